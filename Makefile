@@ -1,0 +1,53 @@
+# CylinderLight: build, demo, tests, install into FreeCAD.
+# The two commands of the README:   make demo   and   make test
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+CC ?= cc
+CFLAGS_COMMON := -std=c11 -D_GNU_SOURCE -fPIC -Wall -Wextra -Wno-unused-parameter -pthread
+CFLAGS ?= -O2 -g
+LIBDIR := core/cylinderlight/lib
+SRC := $(wildcard core/clib/*.c)
+HDR := $(wildcard core/clib/*.h)
+
+.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize bench install-freecad uninstall-freecad clean
+
+all: lib
+
+lib: $(LIBDIR)/libcylinderlight.so
+
+$(LIBDIR)/libcylinderlight.so: $(SRC) $(HDR) Makefile
+	@mkdir -p $(LIBDIR)
+	$(CC) $(CFLAGS_COMMON) $(CFLAGS) -shared -o $@.tmp $(SRC) -lm -Wl,--no-undefined && mv $@.tmp $@
+
+# AddressSanitizer + UndefinedBehaviorSanitizer build, loaded by tests/test_sanitize.py.
+lib-sanitize: $(LIBDIR)/libcylinderlight-sanitize.so
+
+$(LIBDIR)/libcylinderlight-sanitize.so: $(SRC) $(HDR) Makefile
+	@mkdir -p $(LIBDIR)
+	$(CC) $(CFLAGS_COMMON) -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined \
+	  -fno-sanitize-recover=undefined -shared -o $@.tmp $(SRC) -lm && mv $@.tmp $@
+
+setup:
+	@bash tools/setup.sh
+
+# 1. The demo: set up, render the bundled example, print where the pictures are.
+demo: setup
+	@$(VENV)/bin/cylinderlight render examples/teapot/teapot.json -o build/demo/teapot.exr \
+	  --png build/demo/teapot.png --report build/demo/teapot_report.json
+
+# 2. All the tests: engine (pytest), FreeCAD headless, GUI smoke test under Xvfb.
+test: setup
+	@bash tools/run_tests.sh
+
+bench: setup
+	@bash tools/run_bench.sh
+
+install-freecad: setup
+	@$(PY) tools/install_freecad.py install
+
+uninstall-freecad:
+	@$(PY) tools/install_freecad.py uninstall
+
+clean:
+	rm -rf $(LIBDIR) build

@@ -1,0 +1,211 @@
+/* Rational Bezier patch algebra (see bezier.h). */
+#include "bezier.h"
+
+#include <math.h>
+#include <string.h>
+
+/* One de Casteljau pass over n+1 homogeneous points spaced `stride` doubles apart. */
+static void casteljau(const double *src, int n, int stride, double t, double *left, double *right,
+                      int ostride)
+{
+    double tmp[4 * 64];
+    /* n <= CL_MAX_DEGREE (32) is validated at scene creation; tmp holds 64 points */
+    for (int k = 0; k <= n; k++)
+        memcpy(tmp + 4 * k, src + (long)k * stride, 4 * sizeof(double));
+    if (left)
+        memcpy(left, tmp, 4 * sizeof(double));
+    if (right)
+        memcpy(right + (long)n * ostride, tmp + 4 * n, 4 * sizeof(double));
+    for (int r = 1; r <= n; r++) {
+        for (int k = 0; k <= n - r; k++)
+            for (int c = 0; c < 4; c++)
+                tmp[4 * k + c] = (1.0 - t) * tmp[4 * k + c] + t * tmp[4 * (k + 1) + c];
+        if (left)
+            memcpy(left + (long)r * ostride, tmp, 4 * sizeof(double));
+        if (right)
+            memcpy(right + (long)(n - r) * ostride, tmp + 4 * (n - r), 4 * sizeof(double));
+    }
+}
+
+void cl_bez_split_u(const double *cp, int du, int dv, double t, double *left, double *right)
+{
+    int stride = 4 * (dv + 1);
+    for (int j = 0; j <= dv; j++)
+        casteljau(cp + 4 * j, du, stride, t, left ? left + 4 * j : 0, right ? right + 4 * j : 0,
+                  stride);
+}
+
+void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, double *right)
+{
+    int stride = 4 * (dv + 1);
+    for (int i = 0; i <= du; i++)
+        casteljau(cp + (long)i * stride, dv, 4, t, left ? left + (long)i * stride : 0,
+                  right ? right + (long)i * stride : 0, 4);
+}
+
+void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
+                      double *out)
+{
+    int n = 4 * (du + 1) * (dv + 1);
+    double tmp[4 * 33 * 33];
+    memcpy(out, cp, n * sizeof(double));
+    /* [u0,u1]: split at u1 keeping the left, then at u0/u1 keeping the right */
+    if (u1 < 1.0) {
+        cl_bez_split_u(out, du, dv, u1, tmp, 0);
+        memcpy(out, tmp, n * sizeof(double));
+    }
+    if (u0 > 0.0 && u1 > 0.0) {
+        cl_bez_split_u(out, du, dv, u0 / u1, 0, tmp);
+        memcpy(out, tmp, n * sizeof(double));
+    }
+    if (v1 < 1.0) {
+        cl_bez_split_v(out, du, dv, v1, tmp, 0);
+        memcpy(out, tmp, n * sizeof(double));
+    }
+    if (v0 > 0.0 && v1 > 0.0) {
+        cl_bez_split_v(out, du, dv, v0 / v1, 0, tmp);
+        memcpy(out, tmp, n * sizeof(double));
+    }
+}
+
+/* Homogeneous point and its derivatives along one direction by de Casteljau on n+1 points. */
+static void curve_eval(const double *pts, int n, double t, double H[4], double dH[4])
+{
+    double tmp[4 * 64];
+    memcpy(tmp, pts, 4 * (n + 1) * sizeof(double));
+    for (int r = 1; r < n; r++)
+        for (int k = 0; k <= n - r; k++)
+            for (int c = 0; c < 4; c++)
+                tmp[4 * k + c] = (1.0 - t) * tmp[4 * k + c] + t * tmp[4 * (k + 1) + c];
+    if (n == 0) {
+        memcpy(H, tmp, 4 * sizeof(double));
+        memset(dH, 0, 4 * sizeof(double));
+        return;
+    }
+    for (int c = 0; c < 4; c++) {
+        dH[c] = n * (tmp[4 + c] - tmp[c]);
+        H[c] = (1.0 - t) * tmp[c] + t * tmp[4 + c];
+    }
+}
+
+int cl_bez_eval(const double *cp, int du, int dv, double u, double v, double P[3], double Pu[3],
+                double Pv[3])
+{
+    /* Evaluate every row along v, then the resulting curves along u (and its v-derivative). */
+    double row[4 * 33], drow[4 * 33], H[4], Hu[4], Hv[4], dummy[4];
+    for (int i = 0; i <= du; i++)
+        curve_eval(cp + 4L * i * (dv + 1), dv, v, row + 4 * i, drow + 4 * i);
+    curve_eval(row, du, u, H, Hu);
+    curve_eval(drow, du, u, Hv, dummy);
+    if (!(H[3] > 0.0) && !(H[3] < 0.0))
+        return -1;
+    double iw = 1.0 / H[3];
+    for (int c = 0; c < 3; c++) {
+        P[c] = H[c] * iw;
+        /* quotient rule: d(H/w) = (dH - P dw) / w */
+        if (Pu)
+            Pu[c] = (Hu[c] - P[c] * Hu[3]) * iw;
+        if (Pv)
+            Pv[c] = (Hv[c] - P[c] * Hv[3]) * iw;
+    }
+    return 0;
+}
+
+static int unit_cross(const double a[3], const double b[3], double n[3])
+{
+    n[0] = a[1] * b[2] - a[2] * b[1];
+    n[1] = a[2] * b[0] - a[0] * b[2];
+    n[2] = a[0] * b[1] - a[1] * b[0];
+    double l = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    double lb = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+    if (!(l > 1e-12 * la * lb) || !isfinite(l))
+        return -1;
+    n[0] /= l, n[1] /= l, n[2] /= l;
+    return 0;
+}
+
+int cl_bez_normal(const double *cp, int du, int dv, double u, double v, double N[3])
+{
+    double P[3], Pu[3], Pv[3];
+    if (cl_bez_eval(cp, du, dv, u, v, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, N) == 0)
+        return 0;
+    /* A collapsed edge (sphere or cone pole): the normal has a limit, approached by stepping into
+     * the patch toward its centre; halve the step until the cross product is well defined. */
+    for (double h = 1e-6; h <= 0.25; h *= 4.0) {
+        double uu = u + (0.5 - u) * h * 2.0, vv = v + (0.5 - v) * h * 2.0;
+        if (cl_bez_eval(cp, du, dv, uu, vv, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, N) == 0)
+            return 0;
+    }
+    return -1;
+}
+
+void cl_bez_bounds(const double *cp, int du, int dv, double lo[3], double hi[3])
+{
+    int n = (du + 1) * (dv + 1);
+    for (int c = 0; c < 3; c++)
+        lo[c] = INFINITY, hi[c] = -INFINITY;
+    for (int k = 0; k < n; k++)
+        for (int c = 0; c < 3; c++) {
+            double x = cp[4 * k + c] / cp[4 * k + 3];
+            if (x < lo[c])
+                lo[c] = x;
+            if (x > hi[c])
+                hi[c] = x;
+        }
+}
+
+void cl_bez_plane_values(const double *cp, int du, int dv, const double plane[4], double *d)
+{
+    int n = (du + 1) * (dv + 1);
+    for (int k = 0; k < n; k++)
+        d[k] = plane[0] * cp[4 * k] + plane[1] * cp[4 * k + 1] + plane[2] * cp[4 * k + 2] +
+               plane[3] * cp[4 * k + 3];
+}
+
+int cl_bez_clip_range(const double *d, int du, int dv, int along, double *lo, double *hi)
+{
+    /* For each parameter index i the column's min and max bound the hull from below and above;
+     * the hull meets zero on [lo, hi] = the extreme crossings of all segments joining a point on or
+     * below zero to one on or above zero (the hull's crossings are among them). */
+    int n = along == 0 ? du : dv, m = along == 0 ? dv : du;
+    double mn[33], mx[33];
+    for (int i = 0; i <= n; i++) {
+        mn[i] = INFINITY, mx[i] = -INFINITY;
+        for (int j = 0; j <= m; j++) {
+            double x = along == 0 ? d[i * (dv + 1) + j] : d[j * (dv + 1) + i];
+            if (x < mn[i])
+                mn[i] = x;
+            if (x > mx[i])
+                mx[i] = x;
+        }
+    }
+    double a = INFINITY, b = -INFINITY;
+    for (int i = 0; i <= n; i++) {
+        double ti = n ? (double)i / n : 0.0;
+        if (mn[i] <= 0.0 && mx[i] >= 0.0) {
+            if (ti < a)
+                a = ti;
+            if (ti > b)
+                b = ti;
+        }
+        for (int k = 0; k <= n; k++) {
+            if (k == i)
+                continue;
+            double tk = n ? (double)k / n : 0.0;
+            /* segment from a negative point at i to a positive point at k */
+            if (mn[i] < 0.0 && mx[k] > 0.0) {
+                double t = ti + (tk - ti) * (-mn[i]) / (mx[k] - mn[i]);
+                if (t < a)
+                    a = t;
+                if (t > b)
+                    b = t;
+            }
+        }
+    }
+    if (!(a <= b))
+        return 0;
+    *lo = a < 0.0 ? 0.0 : a;
+    *hi = b > 1.0 ? 1.0 : b;
+    return 1;
+}

@@ -1,0 +1,42 @@
+/*
+ * Rational Bezier patch algebra on homogeneous control points (w x, w y, w z, w).
+ * Internal to the library. A patch of degrees (du, dv) stores P[i][j] at cp[4*(i*(dv+1)+j)].
+ */
+#ifndef CL_BEZIER_H
+#define CL_BEZIER_H
+
+/* Split at u = t (de Casteljau along u, for every column j): left covers [0,t], right [t,1].
+ * left or right may be NULL; either may alias nothing else. */
+void cl_bez_split_u(const double *cp, int du, int dv, double t, double *left, double *right);
+/* The same along v. */
+void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, double *right);
+
+/* The sub-patch over [u0,u1] x [v0,v1] of the parameter square, re-parametrised to [0,1]^2. */
+void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
+                      double *out);
+
+/* Point and first derivatives of the rational patch at (u, v): P, dP/du, dP/dv (Pu, Pv may be NULL).
+ * Returns 0, or -1 if the weight vanishes there (invalid patch). */
+int cl_bez_eval(const double *cp, int du, int dv, double u, double v, double P[3], double Pu[3],
+                double Pv[3]);
+
+/* Unit normal dP/du x dP/dv at (u, v). At a collapsed edge (a pole, where the cross product
+ * vanishes) it takes the limit normal by evaluating slightly inside the patch. Returns 0, or -1 if
+ * no normal exists anywhere near (a degenerate patch). */
+int cl_bez_normal(const double *cp, int du, int dv, double u, double v, double N[3]);
+
+/* Axis-aligned bounds of the Euclidean control points (the patch lies inside). */
+void cl_bez_bounds(const double *cp, int du, int dv, double lo[3], double hi[3]);
+
+/* Signed functions for Bezier clipping: d[i*(dv+1)+j] = plane . (w x, w y, w z, w) with
+ * plane = (a, b, c, e): the numerator of a*x + b*y + c*z + e, which has the sign of the distance
+ * since w > 0 (eq. 5-6 in homogeneous form). */
+void cl_bez_plane_values(const double *cp, int du, int dv, const double plane[4], double *d);
+
+/* Bezier clipping (Nishita, Sederberg, Kakimoto 1990) of one scalar Bezier function along one
+ * direction: d holds (du+1)(dv+1) values; along = 0 treats i (u) as the parameter and takes the
+ * convex hull of the points (i/du, d[i][j]) over all j. Writes the parameter range [lo, hi] where
+ * the hull meets zero and returns 1, or returns 0 if the hull does not meet zero (no root). */
+int cl_bez_clip_range(const double *d, int du, int dv, int along, double *lo, double *hi);
+
+#endif

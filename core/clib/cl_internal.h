@@ -1,0 +1,49 @@
+/* Internal definitions shared by the library's modules (not part of the public API). */
+#ifndef CL_INTERNAL_H
+#define CL_INTERNAL_H
+
+#include "cylinderlight.h"
+
+#include <stdio.h>
+
+struct cl_scene {
+    int32_t npatches;
+    int32_t *degree;      /* 2 per patch */
+    int64_t *cp_offset;   /* per patch, in control points */
+    int64_t ncp;
+    double *cp;           /* homogeneous, 4 per control point */
+    double *domain;       /* 4 per patch */
+    int32_t *face;        /* per patch, -1 untrimmed */
+    int32_t nfaces;
+    int32_t *face_loop_offset;
+    int32_t nloops;
+    int32_t *loop_vertex_offset;
+    double *loop_uv;
+    double *lo, *hi;      /* 3 per patch: bounds of the Euclidean control points */
+    double scene_lo[3], scene_hi[3];
+    double size;          /* diagonal of the scene's bounds (model units), > 0 */
+};
+
+/* Control points of patch p. */
+static inline const double *cl_patch_cp(const cl_scene *s, int p)
+{
+    return s->cp + 4 * s->cp_offset[p];
+}
+
+/* Is the patch-local point (s, t) of patch p on its face (inside its trims)? */
+int cl_scene_in_trim(const cl_scene *s, int p, double u, double v);
+
+/* Formats an error message into err (if any) and returns code. */
+int cl_fail(char *err, int errlen, int code, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+
+/* Threads: runs fn(arg, k) for k = 0..n-1 shared among `threads` workers (0 = all cores), taking
+ * work items from a shared counter so uneven items balance. Stops taking items once
+ * progress->cancel is set. Returns CL_OK, CL_ERR_CANCELLED or CL_ERR_NOMEM. */
+int cl_parallel_for(int64_t n, int threads, void (*fn)(void *arg, int64_t k), void *arg,
+                    cl_progress *progress);
+
+#endif

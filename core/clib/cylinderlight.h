@@ -1,0 +1,206 @@
+/*
+ * CylinderLight C library: the public API (the only header Python sees).
+ *
+ * Nishita, Takita and Nakamae, "A Shading Model of Parallel Cylindrical Light Sources".
+ * Equation numbers in comments are the paper's.
+ *
+ * Conventions (Embree-like):
+ *  - Plain C99, no Python.h; loaded with ctypes, so one binary serves every FreeCAD Python.
+ *  - Every entry point validates its arguments and returns CL_OK or a negative CL_ERR_* code; on
+ *    error it writes a one-line message into err (if err != NULL, at most errlen bytes, NUL ended).
+ *    Nothing aborts, nothing writes outside the arrays it was given.
+ *  - All arrays are caller-owned, contiguous, float64 unless stated (int32 for ints).
+ *  - Long calls take a cl_progress*: they add to `done` as work finishes (out of `total`, set by the
+ *    callee) and return CL_ERR_CANCELLED soon after the caller sets `cancel` to non-zero.
+ */
+#ifndef CYLINDERLIGHT_H
+#define CYLINDERLIGHT_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define CL_OK 0
+#define CL_ERR_ARG (-1)       /* a NULL pointer, a size out of range, a non-finite value */
+#define CL_ERR_NOMEM (-2)     /* allocation failed */
+#define CL_ERR_CANCELLED (-3) /* the caller set progress->cancel */
+#define CL_ERR_LIMIT (-4)     /* a size the library refuses (absurd resolution, degree, count) */
+
+/* Limits the library enforces (and reports as CL_ERR_LIMIT). */
+#define CL_MAX_DEGREE 32
+#define CL_MAX_PATCHES 10000000
+#define CL_MAX_SAMPLES_SIDE 65536
+
+typedef struct {
+    volatile int64_t done;  /* work units finished (written by the library) */
+    volatile int64_t total; /* work units in all (written by the library at start) */
+    volatile int32_t cancel;/* set non-zero by the caller to stop */
+} cl_progress;
+
+/* ---------------------------------------------------------------------------------------------
+ * Scene: rational Bezier patches (homogeneous control points) with trims.
+ * Patch p has degrees du = degree[2p], dv = degree[2p+1]; its control point P[i][j]
+ * (i = 0..du along u, j = 0..dv along v) is cp[4*(cp_offset[p] + i*(dv+1) + j) + 0..3]
+ * = (w x, w y, w z, w), w > 0.
+ * The patch's local parameters (s, t) in [0,1]^2 map to its face's parameters
+ * u = domain[4p+0] + s*(domain[4p+1]-domain[4p+0]), v = domain[4p+2] + t*(domain[4p+3]-domain[4p+2]).
+ * Trims: face f = face[p] (or -1: untrimmed) owns the loops face_loop_offset[f] ..
+ * face_loop_offset[f+1]-1; loop k is the closed polyline of (u, v) vertices
+ * loop_uv[2*loop_vertex_offset[k]] .. loop_uv[2*loop_vertex_offset[k+1]-1] (last vertex not repeated).
+ * A face point is on the face when it is inside an odd number of its loops (even-odd rule).
+ * ------------------------------------------------------------------------------------------- */
+typedef struct {
+    int32_t npatches;
+    const int32_t *degree;        /* 2*npatches */
+    const int64_t *cp_offset;     /* npatches */
+    int64_t ncp;                  /* number of control points in cp */
+    const double *cp;             /* 4*ncp */
+    const double *domain;         /* 4*npatches */
+    const int32_t *face;          /* npatches, -1 = untrimmed */
+    int32_t nfaces;
+    const int32_t *face_loop_offset;   /* nfaces+1 (may be NULL when nfaces == 0) */
+    int32_t nloops;
+    const int32_t *loop_vertex_offset; /* nloops+1 */
+    const double *loop_uv;        /* 2*loop_vertex_offset[nloops] */
+} cl_scene_desc;
+
+typedef struct cl_scene cl_scene; /* opaque: copies of the arrays, bounds, hulls, bins */
+
+int cl_scene_create(const cl_scene_desc *desc, cl_scene **out, char *err, int errlen);
+void cl_scene_release(cl_scene *scene);
+
+/* ---------------------------------------------------------------------------------------------
+ * Camera and visibility (scanline hidden-surface removal with Bezier clipping).
+ * Sample (sx, sy), sx = 0..width*aa-1, sy = 0..height*aa-1, sits at the image point
+ * ((sx+0.5)/aa, (sy+0.5)/aa) in pixel units, (0,0) the top-left corner of the image.
+ * ------------------------------------------------------------------------------------------- */
+typedef struct {
+    double eye[3];
+    double forward[3];  /* unit, toward the target */
+    double right[3];    /* unit, image +x */
+    double up[3];       /* unit, image -y (row 0 is the top) */
+    double tan_half_fov_y; /* perspective: tan(fov_y/2) */
+    int32_t ortho;      /* non-zero: orthographic, half height of the view = ortho_half_height */
+    double ortho_half_height;
+    int32_t width, height; /* pixels */
+} cl_camera;
+
+/* Per-sample outputs, each an array of nsamples = width*aa*height*aa entries (row-major, sy then sx);
+ * patch and uv and depth are required, the others may be NULL. patch = -1 where no surface. */
+typedef struct {
+    int32_t *patch;
+    double *uv;       /* 2 per sample: patch-local (s, t) in [0,1] */
+    double *depth;    /* distance from the eye along the ray; +inf where no surface */
+    double *position; /* 3 per sample */
+    double *normal;   /* 3 per sample: unit shading normal, flipped toward the eye */
+    double *dpdu;     /* 3 per sample: dP/ds (patch-local) */
+    double *dpdv;     /* 3 per sample: dP/dt */
+} cl_hits;
+
+typedef struct {
+    int32_t aa;          /* samples per pixel side, >= 1 */
+    int32_t threads;     /* 0 = all cores */
+    double eps_param;    /* Bezier clipping stops when a parameter range is below this (default 1e-10) */
+} cl_visibility_settings;
+
+int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibility_settings *set,
+                  cl_hits *out, cl_progress *progress, char *err, int errlen);
+
+/* ---------------------------------------------------------------------------------------------
+ * Lamp rigs (the C-plane with parallel tubes), paper sec. 2.
+ * Row r's axis is the line origin + row_offset[r]*across + x*axis; tube k of every row covers
+ * x in [tube_x0[k], tube_x1[k]]. normal = axis x across is the emitting side.
+ * ------------------------------------------------------------------------------------------- */
+#define CL_SOURCE_TUBE 0   /* cylinder of diameter 2*radius */
+#define CL_SOURCE_FLAT 1   /* flat strips of width 2*radius in the C-plane, facing normal */
+#define CL_SOURCE_LINE 2   /* linear source (zero width): luminance*2*radius per unit length */
+
+typedef struct {
+    double origin[3], axis[3], across[3], normal[3];
+    int32_t kind;          /* CL_SOURCE_* */
+    double radius;         /* half the diameter (or strip width) */
+    double luminance;      /* cd/m^2 */
+    int32_t nrows;
+    const double *row_offset;  /* nrows */
+    int32_t ntubes;            /* tubes per row */
+    const double *tube_x0, *tube_x1; /* ntubes each, increasing, not overlapping */
+} cl_rig;
+
+/* Diffuse model of a tube for cl_row_illuminance. */
+#define CL_DIFFUSE_CYLINDER 0 /* exact silhouette of the true cylinder (beyond the paper) */
+#define CL_DIFFUSE_STRIP 1    /* the paper's thin rectangle through the axis rotated to face P (eq. 2) */
+
+/* Illuminance (lux) at P with unit normal N from the parts [iv[2k], iv[2k+1]] (k < niv, axis
+ * coordinate x, sorted, disjoint, inside the row's tubes) of row `row` of the rig: eq. (1)-(2), the
+ * tube clipped at P's tangent plane. Pass iv = NULL to mean the whole tubes (no shadow).
+ * tol is the relative error allowed where the model itself is approximated. */
+double cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                          const double *iv, int32_t niv, int32_t model, double tol);
+
+/* Specular (sec. 6, eq. 7-10): integral over the same visible parts of the row of
+ * L * lobe(theta) dOmega, lobe = cos^n(theta) * (normalised ? (n+1)/(2 pi) : 1),
+ * theta the angle between the unit mirror direction R and the direction to the lamp point;
+ * only the part of the tube in front of P's tangent plane (normal N) counts. */
+double cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                       const double R[3], double n, int32_t normalised,
+                       const double *iv, int32_t niv, double tol);
+
+/* Shadows (sec. 5): the parts of row `row` visible from P (not hidden by any patch of the scene),
+ * as sorted disjoint intervals of the axis coordinate written to iv_out (2*max_iv doubles).
+ * Returns the number of intervals (>= 0), or a negative CL_ERR_* (CL_ERR_LIMIT if more than max_iv).
+ * self_patch (or -1) is the patch P lies on: it does not shadow P near P (no acne). */
+int32_t cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
+                       const double N[3], int32_t self_patch, double tol,
+                       double *iv_out, int32_t max_iv);
+
+/* ---------------------------------------------------------------------------------------------
+ * Shading of many points (threads inside): illuminance, diffuse and specular radiance.
+ * ------------------------------------------------------------------------------------------- */
+typedef struct {
+    double diffuse[3];   /* rho per channel */
+    double specular[3];  /* k0 per channel */
+    double exponent;     /* Phong n */
+    int32_t normalised;  /* 1: scene format lobe (n+1)/(2 pi); 0: the paper's */
+} cl_material;
+
+typedef struct {
+    int32_t shadows;       /* 0: no occlusion tests */
+    int32_t specular;      /* 0: skip the specular term */
+    int32_t diffuse_model; /* CL_DIFFUSE_* */
+    int32_t threads;       /* 0 = all cores */
+    double tol;            /* the tolerance knob: relative error of each sample's shading */
+} cl_shade_settings;
+
+/* Counts of what was left out (pruning), for the report. */
+typedef struct {
+    int64_t points;             /* points shaded */
+    int64_t row_pairs;          /* (point, row) pairs considered */
+    int64_t rows_behind;        /* rows skipped: behind the tangent plane or the rig's back side */
+    int64_t rows_unoccluded;    /* rows whose shadow test was settled without clipping */
+    int64_t rows_clipped;       /* rows that needed Bezier clipping */
+    int64_t specular_points;    /* points with a specular material */
+    int64_t specular_rows;      /* rows inside the specular cone (eq. 10) */
+    int64_t specular_rows_skipped; /* rows outside it */
+} cl_shade_stats;
+
+/* For point k: position P[3k..], unit normal N[3k..] (facing the viewer, or the receiver side),
+ * view direction V[3k..] (unit, from P toward the eye; ignored when no specular), material index
+ * mat[k] (or -1: only illuminance), self patch[k] (or -1).
+ * Writes E[k] (lux, shadows included when set->shadows), diffuse_out[3k..] and specular_out[3k..]
+ * (radiance, cd/m^2); diffuse_out/specular_out may be NULL. stats may be NULL. */
+int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
+             const cl_material *mats, int32_t nmats, int64_t npoints,
+             const double *P, const double *N, const double *V, const int32_t *mat,
+             const int32_t *self_patch, const cl_shade_settings *set,
+             double *E, double *diffuse_out, double *specular_out, cl_shade_stats *stats,
+             cl_progress *progress, char *err, int errlen);
+
+/* Version string of the library, for reports. */
+const char *cl_version(void);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

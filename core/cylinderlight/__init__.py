@@ -1,0 +1,7 @@
+"""CylinderLight engine: exact shading of rational Bezier patches under rows of cylindrical lamps.
+
+Nishita, Takita and Nakamae, "A Shading Model of Parallel Cylindrical Light Sources". This package is
+numpy plus a plain C library; nothing here imports FreeCAD (CAD files go through
+``freecad_cylinderlight.convert``).
+"""
+__version__ = "0.1.0"

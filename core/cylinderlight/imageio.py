@@ -1,0 +1,113 @@
+"""Pictures and data files: multi-channel float EXR (OpenEXR), PNG (zlib, no extra dependency),
+tone mapping, and writing files whole or not at all."""
+import contextlib
+import json
+import os
+import struct
+import tempfile
+import zlib
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside `path`; on success it replaces `path` in one rename, on error
+    it is removed, so a reader never sees a half-written file."""
+    path = os.path.abspath(path)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1],
+                               dir=os.path.dirname(path))
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
+
+
+def write_json(path, obj):
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as f:
+            json.dump(obj, f, indent=1, allow_nan=False)
+            f.write("\n")
+
+
+def write_png(path, rgb):
+    """Write an 8-bit RGB (H, W, 3) or grey (H, W) array as PNG."""
+    a = np.ascontiguousarray(rgb, dtype=np.uint8)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    h, w, c = a.shape
+    color = {1: 0, 3: 2, 4: 6}[c]
+    raw = b"".join(b"\x00" + a[y].tobytes() for y in range(h))
+
+    def chunk(kind, data):
+        return (struct.pack(">I", len(data)) + kind + data +
+                struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(png)
+
+
+def read_png(path):
+    """Read an 8-bit non-interlaced PNG written by write_png (for tests and the viewer)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    pos, idat, w = 8, b"", 0
+    while pos < len(data):
+        n, = struct.unpack(">I", data[pos:pos + 4])
+        kind, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            w, h, depth, color = struct.unpack(">IIBB", body[:10])
+            c = {0: 1, 2: 3, 6: 4}[color]
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * c)
+    if np.any(raw[:, 0]):
+        raise ValueError(f"{path}: PNG filters other than 'none' are not supported")
+    return raw[:, 1:].reshape(h, w, c)
+
+
+def srgb_encode(x):
+    """Linear [0,1] to 8-bit sRGB."""
+    x = np.clip(np.nan_to_num(x, nan=0.0, posinf=1.0), 0.0, 1.0)
+    y = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    return np.round(y * 255.0).astype(np.uint8)
+
+
+def tone_map(radiance, exposure=None):
+    """A view of radiance (cd/m^2): scaled by `exposure` (default: the 99th percentile of the lit
+    pixels maps to 1), Reinhard-compressed so bright stripes keep their shape, then sRGB."""
+    rad = np.nan_to_num(np.asarray(radiance, dtype=np.float64), nan=0.0, posinf=0.0)
+    lum = rad.mean(axis=-1) if rad.ndim == 3 else rad
+    if exposure is None:
+        lit = lum[lum > 0]
+        exposure = 1.0 / np.percentile(lit, 99.0) if lit.size else 1.0
+    x = rad * exposure
+    return srgb_encode(x / (1.0 + x / 4.0) * 1.25)
+
+
+def write_exr(path, channels):
+    """Write float channels {name: (H, W) array} as one EXR (float32), whole or not at all."""
+    import OpenEXR  # from PyPI; imported here so the engine works without it for other outputs
+
+    arrays = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in channels.items()}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, arrays) as f:
+            f.write(tmp)
+
+
+def read_exr(path):
+    """Read every channel of an EXR into {name: float32 (H, W) array}."""
+    import OpenEXR
+
+    with OpenEXR.File(path, separate_channels=True) as f:
+        return {name: np.array(ch.pixels) for name, ch in f.channels().items()}
