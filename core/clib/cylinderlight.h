@@ -178,8 +178,8 @@ typedef struct {
     int64_t points;             /* points shaded */
     int64_t row_pairs;          /* (point, row) pairs considered */
     int64_t rows_behind;        /* rows skipped: behind the tangent plane or the rig's back side */
-    int64_t rows_unoccluded;    /* rows whose shadow test was settled without clipping */
-    int64_t rows_clipped;       /* rows that needed Bezier clipping */
+    int64_t rows_unshadowed;    /* rows whose tubes were wholly visible (shadow test passed) */
+    int64_t rows_shadowed;      /* rows partly or wholly hidden by patches */
     int64_t specular_points;    /* points with a specular material */
     int64_t specular_rows;      /* rows inside the specular cone (eq. 10) */
     int64_t specular_rows_skipped; /* rows outside it */

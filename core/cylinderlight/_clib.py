@@ -69,7 +69,7 @@ class ShadeSettings(C.Structure):
 
 class ShadeStats(C.Structure):
     _fields_ = [(name, C.c_int64) for name in (
-        "points", "row_pairs", "rows_behind", "rows_unoccluded", "rows_clipped",
+        "points", "row_pairs", "rows_behind", "rows_unshadowed", "rows_shadowed",
         "specular_points", "specular_rows", "specular_rows_skipped")]
 
     def as_dict(self):

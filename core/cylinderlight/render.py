@@ -1,0 +1,269 @@
+"""Rendering a scene: plan the work the scene needs, find the visible points (scanline Bezier
+clipping, C), shade them (shadows, diffuse, specular, C), combine the samples into pixels.
+
+The result is channels (float arrays), not a picture: see SCENE_FORMAT's output channels. The
+report says how long each stage took, how much work was done, and what was left out.
+"""
+import ctypes as C
+import time
+
+import numpy as np
+
+from . import _clib, imageio
+from .clscene import CScene
+from .scene import SceneError
+
+STAGES = ("prepare", "visibility", "shading", "combine")
+
+
+class Stopwatch:
+    """Wall time per stage, for the report's time_s."""
+
+    def __init__(self):
+        self.times = {}
+        self.t0 = time.perf_counter()
+
+    def run(self, stage, fn, *args, **kw):
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kw)
+        finally:
+            self.times[stage] = self.times.get(stage, 0.0) + time.perf_counter() - t
+
+    def report(self):
+        out = {k: round(v, 6) for k, v in self.times.items()}
+        out["total"] = round(time.perf_counter() - self.t0, 6)
+        return out
+
+
+def materials_array(scene):
+    arr = (_clib.Material * max(1, len(scene.materials)))()
+    for i, m in enumerate(scene.materials):
+        arr[i].diffuse[:] = list(m.diffuse)
+        arr[i].specular[:] = list(m.specular)
+        arr[i].exponent = m.exponent
+        arr[i].normalised = int(m.normalised)
+    return arr
+
+
+def rigs_array(rigs):
+    arr = (_clib.Rig * max(1, len(rigs)))()
+    for i, r in enumerate(rigs):
+        arr[i] = r.struct
+    return arr
+
+
+def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, settings=None,
+                 want_radiance=True, on_progress=None, cancel_event=None):
+    """Illuminance (lux) and diffuse/specular radiance at points P with normals N (C, threads).
+
+    Returns (E, diffuse (n,3) or None, specular (n,3) or None, stats dict)."""
+    s = dict(scene.render)
+    s.update(settings or {})
+    n = len(P)
+    P, N = _clib.f64(P), _clib.f64(N)
+    V = None if V is None else _clib.f64(V)
+    mat = None if mat is None else _clib.i32(mat)
+    self_patch = None if self_patch is None else _clib.i32(self_patch)
+    E = np.zeros(n)
+    dif = np.zeros((n, 3)) if want_radiance else None
+    spe = np.zeros((n, 3)) if want_radiance else None
+    set_ = _clib.ShadeSettings(
+        shadows=int(s["shadows"] and scene.patches.n > 0),
+        specular=int(scene.needs_specular), threads=int(s["threads"]),
+        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
+        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]))
+    stats = _clib.ShadeStats()
+    progress = _clib.Progress()
+    err = C.create_string_buffer(512)
+    rigs = rigs_array(scene.rigs)
+    mats = materials_array(scene)
+    lib = _clib.lib()
+    rc = _clib.run_long(
+        lambda: lib.cl_shade(cscene.handle if cscene else None, rigs, len(scene.rigs), mats,
+                             len(scene.materials), n, _clib.ptr(P), _clib.ptr(N), _clib.ptr(V),
+                             _clib.ptr(mat, _clib._I32), _clib.ptr(self_patch, _clib._I32),
+                             C.byref(set_), _clib.ptr(E), _clib.ptr(dif), _clib.ptr(spe),
+                             C.byref(stats), C.byref(progress), err, len(err)),
+        progress, on_progress, cancel_event)
+    _clib.check(rc, err, "shading")
+    if scene.point_lights:
+        from .lamps import point_light_illuminance
+
+        Ep = point_light_illuminance(P, N, scene.point_lights)
+        E = E + Ep
+        if want_radiance and mat is not None:
+            rho = np.array([m.diffuse for m in scene.materials] or [[0, 0, 0]])
+            dif += np.where(mat[:, None] >= 0, rho[np.maximum(mat, 0)], 0.0) / np.pi * Ep[:, None]
+    return E, dif, spe, stats.as_dict()
+
+
+class RenderResult:
+    """Channels (float32 (H, W) arrays named as in the EXR) and the report."""
+
+    def __init__(self, channels, report):
+        self.channels = channels
+        self.report = report
+
+    def radiance(self):
+        return np.stack([self.channels[c] for c in "RGB"], axis=-1)
+
+    def png_rgb(self, exposure=None):
+        return imageio.tone_map(self.radiance(), exposure)
+
+    def save(self, exr_path, png_path=None, report_path=None):
+        """Write the EXR (every channel), the tone-mapped PNG and the JSON report, each whole or
+        not at all."""
+        if exr_path:
+            imageio.write_exr(exr_path, self.channels)
+        if png_path:
+            imageio.write_png(png_path, self.png_rgb())
+        if report_path:
+            imageio.write_json(report_path, self.report)
+
+
+def _box(a, aa):
+    """Mean over each pixel's aa x aa samples (the box filter of the multi-scanning)."""
+    h, w = a.shape[0] // aa, a.shape[1] // aa
+    return a.reshape(h, aa, w, aa, *a.shape[2:]).mean(axis=(1, 3))
+
+
+def _centre(a, aa):
+    """The sample nearest the pixel centre (geometric channels are not averaged)."""
+    return a[aa // 2::aa, aa // 2::aa]
+
+
+def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
+           shadows=None, on_progress=None, cancel_event=None):
+    """Render `scene` (a cylinderlight.scene.Scene); returns a RenderResult.
+
+    Overrides: width/height/antialias/tolerance/shadows, camera (a scene-format camera dict in
+    the scene's units). on_progress(stage, done, total) is called from the calling thread;
+    setting cancel_event stops the work soon (raises cylinderlight._clib.Cancelled)."""
+    from . import camera as cammod
+    from . import visibility
+
+    watch = Stopwatch()
+    settings = dict(scene.render)
+    for k, v in (("antialias", antialias), ("tolerance", tolerance), ("shadows", shadows)):
+        if v is not None:
+            settings[k] = v
+    if camera is not None:
+        scene._load_camera(camera)
+    cam = dict(scene.camera) if scene.camera else None
+    if cam is None:
+        raise SceneError("camera is missing: render needs a camera")
+    if width:
+        cam["width"] = int(width)
+    if height:
+        cam["height"] = int(height)
+    if not (1 <= cam["width"] <= 16384 and 1 <= cam["height"] <= 16384):
+        raise SceneError(f"image size {cam['width']}x{cam['height']} outside 1..16384")
+    aa = int(settings["antialias"])
+    if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
+        raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
+
+    def stage_progress(stage):
+        return (lambda d, t: on_progress(stage, d, t)) if on_progress else None
+
+    cscene = watch.run("prepare", CScene, scene.patches)
+    ccam = cammod.camera_from_scene(cam)
+    hits = watch.run("visibility", visibility.trace, cscene, ccam, aa=aa,
+                     threads=settings["threads"], on_progress=stage_progress("visibility"),
+                     cancel_event=cancel_event)
+    patch = hits["patch"]
+    hit = patch >= 0
+    P = hits["position"][hit]
+    N = hits["normal"][hit]
+    V = cam["eye"][None, :] - P
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    mat = scene.patches.material[patch[hit]]
+    E, dif, spe, stats = watch.run(
+        "shading", shade_points, cscene, scene, P, N, V, mat, patch[hit], settings,
+        on_progress=stage_progress("shading"), cancel_event=cancel_event)
+
+    def combine():
+        hs, ws = patch.shape
+        full = {}
+        for name, vals, k in (("diffuse", dif, 3), ("specular", spe, 3)):
+            a = np.zeros((hs, ws, k))
+            a[hit] = vals
+            full[name] = _box(a, aa)
+        e = np.zeros((hs, ws))
+        e[hit] = E
+        nhit = _box(hit.astype(np.float64), aa)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lux = np.where(nhit > 0, _box(e, aa) / nhit, np.nan)
+        rad = full["diffuse"] + full["specular"]
+        ch = {}
+        for i, c in enumerate("RGB"):
+            ch[c] = rad[..., i]
+            ch["diffuse." + c] = full["diffuse"][..., i]
+            ch["specular." + c] = full["specular"][..., i]
+        ch["illuminance.Y"] = lux
+        cp = _centre(patch, aa)
+        ch["depth.Z"] = np.where(cp >= 0, _centre(hits["depth"], aa) / scene.unit_m, np.inf)
+        nrm = _centre(hits["normal"], aa)
+        uv = _centre(hits["uv"], aa)
+        for i, c in enumerate("XYZ"):
+            ch["normal." + c] = np.where(cp >= 0, nrm[..., i], 0.0)
+        ch["patch.id"] = cp.astype(np.float64)
+        ch["uv.U"] = np.where(cp >= 0, uv[..., 0], 0.0)
+        ch["uv.V"] = np.where(cp >= 0, uv[..., 1], 0.0)
+        return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in ch.items()}
+
+    channels = watch.run("combine", combine)
+    report = {
+        "time_s": watch.report(),
+        "counts": {"pixels": cam["width"] * cam["height"], "samples": int(patch.size),
+                   "samples_hit": int(hit.sum()), "patches": scene.patches.n,
+                   "rigs": len(scene.rigs),
+                   "tubes": int(sum(r.ntubes_total for r in scene.rigs)),
+                   "point_lights": len(scene.point_lights)},
+        "settings": {"width": cam["width"], "height": cam["height"], "antialias": aa,
+                     "tolerance": settings["tolerance"], "shadows": settings["shadows"],
+                     "specular": settings["specular"], "diffuse_model": settings["diffuse_model"],
+                     "threads": settings["threads"]},
+        "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
+        "shading_stats": stats,
+        "warnings": list(scene.warnings),
+        "library": _clib.lib().cl_version().decode(),
+    }
+    return RenderResult(channels, report)
+
+
+def left_out(scene, settings, stats, empty_samples):
+    """What the renderer did not compute because the scene does not need it, with counts."""
+    out = {"empty_samples": empty_samples,
+           "rows_behind_tangent_plane_or_rig": stats["rows_behind"],
+           "rows_outside_specular_cone": stats["specular_rows_skipped"],
+           "rows_wholly_visible_shadow_test_passed": stats["rows_unshadowed"]}
+    if not scene.needs_specular:
+        out["specular"] = ("no material has a specular term" if settings["specular"]
+                           else "disabled by render.specular")
+    if not settings["shadows"]:
+        out["shadows"] = "disabled by render.shadows"
+    elif scene.patches.n == 0:
+        out["shadows"] = "no patch can cast a shadow"
+    if scene.point_lights:
+        out["point_light_shadows"] = "point lights are not shadowed"
+    return out
+
+
+def grid_illuminance(scene, on_progress=None, cancel_event=None):
+    """Illuminance (lux) at every point of every grid of the scene, shadowed by every object."""
+    from .illuminance import grid_points, lux_stats
+
+    cscene = CScene(scene.patches) if scene.patches.n else None
+    out = []
+    for g in scene.grids:
+        pts = grid_points(g)
+        N = np.tile(g["normal"], (len(pts), 1))
+        E, _, _, _ = shade_points(cscene, scene, pts, N, want_radiance=False,
+                                  on_progress=on_progress, cancel_event=cancel_event)
+        lux = E.reshape(g["nv"], g["nu"])
+        entry = {"name": g["name"], "nu": g["nu"], "nv": g["nv"],
+                 "lux": [[float(x) for x in row] for row in lux]}
+        entry.update(lux_stats(lux))
+        out.append(entry)
+    return {"grids": out}

@@ -1,0 +1,79 @@
+"""Scene-format cameras (SCENE_FORMAT.md, camera) from FreeCAD's 3D view, or fitted to a model.
+
+A camera dict is ``{"eye", "target", "up", "fov_y_deg", "width", "height"}``; an orthographic view adds
+``"ortho_height"``, the full height of the view volume in scene units (FreeCAD's default view is
+orthographic). Nothing here imports FreeCAD: the view's pose comes in as numbers.
+"""
+import math
+
+import numpy as np
+
+
+def rotate(q, v):
+    """Rotate vector v by the unit quaternion q = (x, y, z, w) (Coin's and FreeCAD's order)."""
+    x, y, z, w = (float(c) for c in q)
+    u = np.array([x, y, z])
+    v = np.asarray(v, dtype=float)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def camera_from_pose(position, orientation, kind, angle_or_height, focal_distance, width, height):
+    """The scene camera of a Coin camera node.
+
+    position, orientation (quaternion x, y, z, w): the node's pose; the view direction is the
+    rotated -z, the up direction the rotated +y (Coin's convention). kind: "Perspective" (then
+    angle_or_height is heightAngle in radians) or "Orthographic" (then it is the view volume's height).
+    Coin fits the view volume's height to the viewport when the viewport is wider than tall and its
+    width otherwise; the render of width x height follows the same rule so that it shows what the view
+    shows at that aspect.
+    """
+    if width < 1 or height < 1:
+        raise ValueError(f"resolution must be at least 1 x 1, got {width} x {height}")
+    eye = np.asarray(position, dtype=float)
+    forward = rotate(orientation, (0.0, 0.0, -1.0))
+    up = rotate(orientation, (0.0, 1.0, 0.0))
+    aspect = width / height
+    fit = 1.0 if aspect >= 1.0 else 1.0 / aspect
+    dist = max(float(focal_distance), 1e-9)
+    cam = {"eye": eye.tolist(), "target": (eye + dist * forward).tolist(), "up": up.tolist(),
+           "width": int(width), "height": int(height)}
+    if kind == "Orthographic":
+        cam["ortho_height"] = float(angle_or_height) * fit
+        # fov_y_deg of the perspective camera at the focal distance that frames the same height:
+        # kept so that a reader without orthographic support still sees the same part of the model.
+        cam["fov_y_deg"] = math.degrees(2.0 * math.atan(0.5 * cam["ortho_height"] / dist))
+    elif kind == "Perspective":
+        cam["fov_y_deg"] = math.degrees(2.0 * math.atan(math.tan(0.5 * float(angle_or_height))
+                                                        * fit))
+    else:
+        raise ValueError(f"unknown camera type {kind!r}")
+    return cam
+
+
+def fit_camera(lo, hi, width, height, direction=(0.55, -1.0, 0.75), fov_y_deg=30.0, up=(0, 0, 1)):
+    """A perspective camera looking along -direction at the centre of the box lo..hi, far enough
+    that the box's bounding sphere fits the smaller field of view with a small margin."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
+    d = np.asarray(direction, dtype=float)
+    d /= np.linalg.norm(d)
+    half_y = math.radians(fov_y_deg) / 2.0
+    half = min(half_y, math.atan(math.tan(half_y) * width / height))
+    dist = 1.05 * radius / math.sin(half)
+    return {"eye": (centre + dist * d).tolist(), "target": centre.tolist(), "up": list(up),
+            "fov_y_deg": float(fov_y_deg), "width": int(width), "height": int(height)}
+
+
+def view_camera(view, width, height=None):
+    """The camera of a FreeCAD 3D view (Gui.ActiveDocument.ActiveView) for a render `width` pixels
+    wide; `height` defaults to the view's own aspect so that the render shows what the view shows."""
+    node = view.getCameraNode()
+    kind = view.getCameraType()
+    if height is None:
+        w, h = view.getSize()
+        height = max(1, round(width * h / max(w, 1)))
+    angle = node.heightAngle.getValue() if kind == "Perspective" else node.height.getValue()
+    return camera_from_pose(node.position.getValue().getValue(),
+                            node.orientation.getValue().getValue(), kind, angle,
+                            node.focalDistance.getValue(), width, height)
