@@ -1,8 +1,8 @@
 """Scene-format cameras (SCENE_FORMAT.md, camera) from FreeCAD's 3D view, or fitted to a model.
 
-A camera dict is ``{"eye", "target", "up", "fov_y_deg", "width", "height"}``; an orthographic view adds
-``"ortho_height"``, the full height of the view volume in scene units (FreeCAD's default view is
-orthographic). Nothing here imports FreeCAD: the view's pose comes in as numbers.
+A camera dict is ``{"eye", "target", "up", "fov_y_deg", "width", "height"}``; an orthographic view
+adds ``"ortho_height"``, the full height of the view volume in scene units (FreeCAD's default view
+is orthographic). Nothing here imports FreeCAD: the view's pose comes in as numbers.
 """
 import math
 
@@ -22,10 +22,10 @@ def camera_from_pose(position, orientation, kind, angle_or_height, focal_distanc
 
     position, orientation (quaternion x, y, z, w): the node's pose; the view direction is the
     rotated -z, the up direction the rotated +y (Coin's convention). kind: "Perspective" (then
-    angle_or_height is heightAngle in radians) or "Orthographic" (then it is the view volume's height).
-    Coin fits the view volume's height to the viewport when the viewport is wider than tall and its
-    width otherwise; the render of width x height follows the same rule so that it shows what the view
-    shows at that aspect.
+    angle_or_height is heightAngle in radians) or "Orthographic" (then it is the view volume's
+    height). Coin fits the view volume's height to the viewport when the viewport is wider than
+    tall and its width otherwise; the render of width x height follows the same rule so that it
+    shows what the view shows at that aspect.
     """
     if width < 1 or height < 1:
         raise ValueError(f"resolution must be at least 1 x 1, got {width} x {height}")
@@ -66,8 +66,9 @@ def fit_camera(lo, hi, width, height, direction=(0.55, -1.0, 0.75), fov_y_deg=30
 
 
 def view_camera(view, width, height=None):
-    """The camera of a FreeCAD 3D view (Gui.ActiveDocument.ActiveView) for a render `width` pixels
-    wide; `height` defaults to the view's own aspect so that the render shows what the view shows."""
+    """The camera of a FreeCAD 3D view (Gui.ActiveDocument.ActiveView) for a render `width`
+    pixels wide; `height` defaults to the view's own aspect, so the render shows what the view
+    shows."""
     node = view.getCameraNode()
     kind = view.getCameraType()
     if height is None:

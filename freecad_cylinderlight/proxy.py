@@ -1,9 +1,9 @@
 """One base class for the Python proxies of CylinderLight's document objects and view providers.
 
 FreeCAD saves a proxy's state in the .FCStd through ``dumps``/``loads`` (0.21 and 1.x) or
-``__getstate__``/``__setstate__`` (0.20 and before); the base class defines the former and aliases the
-latter, so a file written by one version reopens in the other. The objects keep everything that matters
-in FreeCAD properties, which FreeCAD saves itself; the proxy state is only the type tag.
+``__getstate__``/``__setstate__`` (0.20 and before); the base class defines the former and aliases
+the latter, so a file written by one version reopens in the other. The objects keep everything that
+matters in FreeCAD properties, which FreeCAD saves itself; the proxy state is only the type tag.
 """
 
 

@@ -1,9 +1,9 @@
 """The LampRig document object: one C-plane of parallel fluorescent tubes (the paper's sec. 2).
 
 Every key of the scene format's rig is a property. The C-plane frame is the object's Placement: its
-base is the corner Q00, its local x axis the tube axis and its local y axis the direction the rows are
-stacked along; the tubes emit toward local +z (``axis x across``). Lengths are FreeCAD lengths (mm);
-the scene a Study builds is in mm accordingly.
+base is the corner Q00, its local x axis the tube axis and its local y axis the direction the rows
+are stacked along; the tubes emit toward local +z (``axis x across``). Lengths are FreeCAD lengths
+(mm); the scene a Study builds is in mm accordingly.
 """
 import math
 
@@ -82,6 +82,27 @@ def rig_dict(obj):
     return d
 
 
+def rig_values(d):
+    """(Placement, property values) of a LampRig from a scene-format rig dict in mm: the inverse
+    of rig_dict (the frame's axis, across and axis x across become the rotation's columns)."""
+    f = d["frame"]
+    a, b = FreeCAD.Vector(*f["axis"]).normalize(), FreeCAD.Vector(*f["across"]).normalize()
+    n = a.cross(b)
+    m = FreeCAD.Matrix(a.x, b.x, n.x, 0, a.y, b.y, n.y, 0, a.z, b.z, n.z, 0, 0, 0, 0, 1)
+    values = {"TubesPerRow": int(d.get("tubes_per_row", 1)),
+              "TubeLength": float(d["tube_length"]), "TubeGap": float(d.get("tube_gap", 0.0)),
+              "Diameter": float(d["diameter"])}
+    if "row_offsets" in d:
+        values["RowOffsets"] = [float(x) for x in d["row_offsets"]]
+    else:
+        values.update(Rows=int(d["rows"]), RowPitch=float(d["row_pitch"]))
+    if "flux_lm" in d:
+        values.update(Photometry="Flux per tube", FluxPerTube=float(d["flux_lm"]))
+    else:
+        values.update(Photometry="Luminance", Luminance=float(d["luminance"]))
+    return FreeCAD.Placement(FreeCAD.Vector(*f["origin"]), FreeCAD.Rotation(m)), values
+
+
 def row_offsets(rig):
     """Distances of the rows from the frame origin along `across` (scene-format rig dict)."""
     if "row_offsets" in rig:
@@ -92,32 +113,35 @@ def row_offsets(rig):
 def tube_spans(rig):
     """The (x0, x1) extent of each tube of a row along `axis`, tubes following each other with the
     gap between them (SCENE_FORMAT.md, lamps)."""
-    n, length, gap = int(rig["tubes_per_row"]), float(rig["tube_length"]), float(rig.get("tube_gap", 0))
+    n, length = int(rig["tubes_per_row"]), float(rig["tube_length"])
+    gap = float(rig.get("tube_gap", 0.0))
     return [(k * (length + gap), k * (length + gap) + length) for k in range(n)]
 
 
 def fitted_rig_values(bound_box):
-    """Placement and sizes of a default rig for a model with this bounding box: a ceiling of 12
-    rows covering the model's plan view with a margin, above it at a height of about the model's
-    size, the tubes emitting downward (so the stripes the paper's Fig. 10 shows cross the part)."""
+    """Placement and sizes of a default rig for a model with this bounding box: a studio ceiling
+    of 12 rows, 4 model sizes long and 3 wide, 1.5 model sizes above the model's top, the tubes
+    emitting downward. That is the proportion of the paper's Fig. 10 (a car body under 12 long
+    tubes): wide enough that the mirror rays of most upward-facing points meet a tube's row."""
     size = max(bound_box.XLength, bound_box.YLength, bound_box.ZLength, 1e-6)
-    length = 1.6 * max(bound_box.XLength, 0.5 * size)
     rows = 12
-    span = 1.6 * max(bound_box.YLength, 0.5 * size)
+    length, span = 4.0 * size, 3.0 * size
     pitch = span / (rows - 1)
-    height = bound_box.ZMax + 1.2 * size
+    height = bound_box.ZMax + 1.5 * size
     # Rotating 180 deg about x keeps the tubes along +x and turns the emitting side to -z; rows then
     # run toward -y, so the corner Q00 is at the +y edge.
     rot = FreeCAD.Rotation(FreeCAD.Vector(1, 0, 0), 180)
     origin = FreeCAD.Vector(bound_box.Center.x - length / 2, bound_box.Center.y + span / 2, height)
+    # T8 tubes (26 mm) at car scale; thinner for small models so a tube stays a line (13 % of the
+    # pitch, the shared shell1 scene's proportion).
     values = {"Rows": rows, "RowPitch": pitch, "TubeLength": length,
-              "Diameter": max(min(0.13 * pitch, 26.0), 1e-3 * size)}
+              "Diameter": min(0.13 * pitch, 26.0)}
     return FreeCAD.Placement(origin, rot), values
 
 
 class ViewProviderLampRig(ViewProxy):
-    """Draws the tubes the rig describes as Coin cylinders, the C-plane outline, and an arrow for the
-    side they light."""
+    """Draws the tubes the rig describes as Coin cylinders, the C-plane outline, and an arrow for
+    the side they light."""
 
     icon = "LampRig.svg"
 

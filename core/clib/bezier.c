@@ -43,29 +43,37 @@ void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, do
                   right ? right + (long)i * stride : 0, 4);
 }
 
+/* In place: the control points of the part [a, b] of the curve of n+1 homogeneous points spaced
+ * `stride` doubles apart: de Casteljau at b keeping the left part (in place, the new point k is
+ * the first of level k), then at a/b keeping the right part. */
+static void curve_range(double *p, int n, long stride, double a, double b)
+{
+    if (b < 1.0)
+        for (int r = 1; r <= n; r++)
+            for (int k = n; k >= r; k--)
+                for (int c = 0; c < 4; c++)
+                    p[k * stride + c] = (1.0 - b) * p[(k - 1) * stride + c] + b * p[k * stride + c];
+    if (a > 0.0 && b > 0.0) {
+        double s = a / b;
+        for (int r = 1; r <= n; r++)
+            for (int k = 0; k <= n - r; k++)
+                for (int c = 0; c < 4; c++)
+                    p[k * stride + c] = (1.0 - s) * p[k * stride + c] + s * p[(k + 1) * stride + c];
+    }
+}
+
 void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
                       double *out)
 {
     int n = 4 * (du + 1) * (dv + 1);
-    double tmp[4 * 33 * 33];
-    memcpy(out, cp, n * sizeof(double));
-    /* [u0,u1]: split at u1 keeping the left, then at u0/u1 keeping the right */
-    if (u1 < 1.0) {
-        cl_bez_split_u(out, du, dv, u1, tmp, 0);
-        memcpy(out, tmp, n * sizeof(double));
-    }
-    if (u0 > 0.0 && u1 > 0.0) {
-        cl_bez_split_u(out, du, dv, u0 / u1, 0, tmp);
-        memcpy(out, tmp, n * sizeof(double));
-    }
-    if (v1 < 1.0) {
-        cl_bez_split_v(out, du, dv, v1, tmp, 0);
-        memcpy(out, tmp, n * sizeof(double));
-    }
-    if (v0 > 0.0 && v1 > 0.0) {
-        cl_bez_split_v(out, du, dv, v0 / v1, 0, tmp);
-        memcpy(out, tmp, n * sizeof(double));
-    }
+    if (out != cp)
+        memcpy(out, cp, n * sizeof(double));
+    if (u0 > 0.0 || u1 < 1.0)
+        for (int j = 0; j <= dv; j++)
+            curve_range(out + 4 * j, du, 4L * (dv + 1), u0, u1);
+    if (v0 > 0.0 || v1 < 1.0)
+        for (int i = 0; i <= du; i++)
+            curve_range(out + 4L * i * (dv + 1), dv, 4, v0, v1);
 }
 
 /* Homogeneous point and its derivatives along one direction by de Casteljau on n+1 points. */
@@ -193,14 +201,19 @@ int cl_bez_clip_range(const double *d, int du, int dv, int along, double *lo, do
             if (k == i)
                 continue;
             double tk = n ? (double)k / n : 0.0;
-            /* segment from a negative point at i to a positive point at k */
-            if (mn[i] < 0.0 && mx[k] > 0.0) {
-                double t = ti + (tk - ti) * (-mn[i]) / (mx[k] - mn[i]);
-                if (t < a)
-                    a = t;
-                if (t > b)
-                    b = t;
-            }
+            /* segments from a negative point at i to a positive point at k: the hull's edges join
+             * column extremes, and the upper (max-max) and lower (min-min) ones bound its zero
+             * set, so all four pairings are needed (min-max alone lies inside the hull) */
+            const double ei[2] = {mn[i], mx[i]}, ek[2] = {mn[k], mx[k]};
+            for (int x = 0; x < 2; x++)
+                for (int y = 0; y < 2; y++)
+                    if (ei[x] < 0.0 && ek[y] > 0.0) {
+                        double t = ti + (tk - ti) * (-ei[x]) / (ek[y] - ei[x]);
+                        if (t < a)
+                            a = t;
+                        if (t > b)
+                            b = t;
+                    }
         }
     }
     if (!(a <= b))
@@ -208,4 +221,57 @@ int cl_bez_clip_range(const double *d, int du, int dv, int along, double *lo, do
     *lo = a < 0.0 ? 0.0 : a;
     *hi = b > 1.0 ? 1.0 : b;
     return 1;
+}
+
+int cl_bez_hull_reach(const double *e, int n, double *lo, double *hi)
+{
+    /* The part <= 0 of the lower hull spans from the points <= 0 to the crossings of the segments
+     * joining one point <= 0 to one > 0; the least (greatest) crossing lies left (right) of its
+     * point <= 0, so each side only looks that way. */
+    double a = INFINITY, b = -INFINITY, dn = n ? 1.0 / n : 0.0;
+    for (int i = 0; i <= n; i++) {
+        if (!(e[i] <= 0.0))
+            continue;
+        double ti = i * dn;
+        if (ti < a)
+            a = ti;
+        if (ti > b)
+            b = ti;
+        for (int k = 0; k < i; k++)
+            if (e[k] > 0.0) {
+                double t = ti + (k - i) * dn * (-e[i]) / (e[k] - e[i]);
+                if (t < a)
+                    a = t;
+            }
+        for (int k = i + 1; k <= n; k++)
+            if (e[k] > 0.0) {
+                double t = ti + (k - i) * dn * (-e[i]) / (e[k] - e[i]);
+                if (t > b)
+                    b = t;
+            }
+    }
+    if (!(a <= b))
+        return 0;
+    *lo = a < 0.0 ? 0.0 : a;
+    *hi = b > 1.0 ? 1.0 : b;
+    return 1;
+}
+
+int cl_bez_reach(const double *d, int du, int dv, int along, int sign, double *lo, double *hi)
+{
+    /* e[i] = the column's extreme toward the wanted side, negated for sign > 0 so that the test is
+     * always "some hull point <= 0", which the lower hull of (i/n, e[i]) decides. */
+    int n = along == 0 ? du : dv, m = along == 0 ? dv : du;
+    double e[33];
+    for (int i = 0; i <= n; i++) {
+        e[i] = INFINITY;
+        for (int j = 0; j <= m; j++) {
+            double x = along == 0 ? d[i * (dv + 1) + j] : d[j * (dv + 1) + i];
+            if (sign > 0)
+                x = -x;
+            if (x < e[i])
+                e[i] = x;
+        }
+    }
+    return cl_bez_hull_reach(e, n, lo, hi);
 }

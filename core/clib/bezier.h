@@ -11,7 +11,8 @@ void cl_bez_split_u(const double *cp, int du, int dv, double t, double *left, do
 /* The same along v. */
 void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, double *right);
 
-/* The sub-patch over [u0,u1] x [v0,v1] of the parameter square, re-parametrised to [0,1]^2. */
+/* The sub-patch over [u0,u1] x [v0,v1] of the parameter square, re-parametrised to [0,1]^2.
+ * out may be cp itself (computed in place). */
 void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
                       double *out);
 
@@ -38,5 +39,15 @@ void cl_bez_plane_values(const double *cp, int du, int dv, const double plane[4]
  * convex hull of the points (i/du, d[i][j]) over all j. Writes the parameter range [lo, hi] where
  * the hull meets zero and returns 1, or returns 0 if the hull does not meet zero (no root). */
 int cl_bez_clip_range(const double *d, int du, int dv, int along, double *lo, double *hi);
+
+/* One side of Bezier clipping: the parameter range [lo, hi] (along = 0: u, 1: v) where the convex
+ * hull of the points (i/du, d[i][j]) has a point <= 0 (sign < 0) or >= 0 (sign > 0), i.e. where the
+ * function may be <= 0 (>= 0). Returns 0 if nowhere. Clipping a band |f| <= tau or a half-space
+ * (depth <= best) needs the two sides separately; cl_bez_clip_range is their intersection. */
+int cl_bez_reach(const double *d, int du, int dv, int along, int sign, double *lo, double *hi);
+
+/* The same from the column extremes e[i] (i = 0..n, at parameter i/n) already reduced to the
+ * "<= 0" side: the range where the lower convex hull of the points (i/n, e[i]) is <= 0. */
+int cl_bez_hull_reach(const double *e, int n, double *lo, double *hi);
 
 #endif

@@ -8,27 +8,30 @@ rational patch is the perspective image of a polynomial patch in R^4 (paper, sec
 rational Bezier patches and control points are transformed, never the surface samples).
 
 Evaluation is vectorised over many parameters. Normals are robust at collapsed edges (sphere and
-cone poles): where dP/du x dP/dv vanishes the limit normal is taken by stepping into the patch, the
-same rule as ``cl_bez_normal`` in C, so that the engine and the C library agree; the result is never
-NaN for a patch that has any area near the point.
+cone poles): where dP/du x dP/dv vanishes the limit normal is taken by stepping into the patch, as
+``cl_bez_normal`` in C does; the result is never NaN for a patch that has any area near the point.
 """
+import math
+
 import numpy as np
 
 
 def bernstein(n, t):
-    """Bernstein basis B_{k,n}(t), k = 0..n, for an array of t: shape (len(t), n+1).
+    """Bernstein basis B_{k,n}(t) = C(n, k) t^k (1 - t)^(n - k), k = 0..n, for an array of t:
+    shape (len(t), n+1). For t in [0, 1] and n <= 32 every factor is positive, so the product
+    form is accurate to a few ulps."""
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
+    k = np.arange(n + 1)
+    return _binomials(n) * t ** k * (1.0 - t) ** (n - k)
 
-    Computed by the de Casteljau-style recurrence (stable for t in [0, 1])."""
-    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    b = np.zeros((len(t), n + 1))
-    b[:, 0] = 1.0
-    s = 1.0 - t
-    for k in range(1, n + 1):
-        prev = b[:, :k].copy()
-        b[:, 0] = s * prev[:, 0]
-        b[:, 1:k] = s[:, None] * prev[:, 1:k] + t[:, None] * prev[:, :k - 1]
-        b[:, k] = t * prev[:, k - 1]
-    return b
+
+_BINOMIALS = {}
+
+
+def _binomials(n):
+    if n not in _BINOMIALS:
+        _BINOMIALS[n] = np.array([math.comb(n, k) for k in range(n + 1)], dtype=np.float64)
+    return _BINOMIALS[n]
 
 
 def bernstein_derivative(n, t):
@@ -86,29 +89,31 @@ def control_scale(cp):
     return float(np.linalg.norm(hi - lo))
 
 
-def normal(cp, u, v, steps=(1e-6, 4e-6, 1.6e-5, 6.4e-5, 2.56e-4, 1.024e-3, 4.096e-3, 1.6384e-2,
-                            6.5536e-2, 0.262144)):
+def normal(cp, u, v, steps=tuple(1e-6 * 4.0 ** k for k in range(10))):
     """Unit normals dP/du x dP/dv at (u[k], v[k]): shape (N, 3).
 
     Where the cross product vanishes (a collapsed edge: pole of a sphere or apex of a cone) the limit
     normal is approached by stepping toward the patch centre, u + (0.5 - u) 2h, with growing h (the
-    rule of cl_bez_normal). A point whose neighbourhood has no area gets a zero vector (never NaN);
-    ``degenerate_patch`` reports such patches before they reach the renderer."""
+    stepping of cl_bez_normal; the test for "vanishes" is stricter, see below). A point whose
+    neighbourhood has no area gets a zero vector (never NaN); ``degenerate_patch`` reports such
+    patches before they reach the renderer."""
     cp = np.asarray(cp, dtype=np.float64)
     u, v = np.broadcast_arrays(np.atleast_1d(u).astype(float), np.atleast_1d(v).astype(float))
-    u, v = u.copy(), v.copy()
     out = np.zeros((len(u), 3))
     todo = np.arange(len(u))
-    # "Vanishes" relative to the patch size squared (the cross product has units of area).
-    tiny = (1e-14 * max(control_scale(cp), 1e-300)) ** 2
-    uu, vv = u, v
+    # |Pu x Pv| = |Pu| |Pv| sin(angle). At a pole the short derivative is rounding noise of about
+    # 1e-16 of the patch size in a random direction (so the angle test alone is fooled); the
+    # cross product "vanishes" when the short derivative's component across the long one is below
+    # 1e-10 of the patch size.
+    scale = max(control_scale(cp), 1e-300)
     for h in (0.0,) + tuple(steps):
         uu = u[todo] + (0.5 - u[todo]) * 2.0 * h
         vv = v[todo] + (0.5 - v[todo]) * 2.0 * h
         _, pu, pv = derivatives(cp, uu, vv)
         n = np.cross(pu, pv)
         length = np.linalg.norm(n, axis=1)
-        ok = np.isfinite(length) & (length > tiny)
+        longer = np.maximum(np.linalg.norm(pu, axis=1), np.linalg.norm(pv, axis=1))
+        ok = np.isfinite(length) & (length > 1e-10 * scale * longer)
         out[todo[ok]] = n[ok] / length[ok, None]
         todo = todo[~ok]
         if not len(todo):

@@ -15,11 +15,13 @@ index map). This matches OCCT's ``BSplCLib::KnotSequence``, which the FreeCAD te
 import numpy as np
 
 
-def flat_knots(knots, mults, degree, periodic=False):
+def flat_knots(knots, mults, degree, periodic=False, cover=None):
     """(flat knot vector, pole index map) for distinct knots with multiplicities.
 
     The pole index map lists, for every basis function of the flat vector, the index of the stored
-    pole it multiplies (the identity unless periodic)."""
+    pole it multiplies (the identity unless periodic). A periodic spline's domain is one period
+    [k0, k0 + T], or as many whole periods as needed to contain ``cover`` = (lo, hi) (a face or a
+    pcurve may use parameters outside the first period)."""
     knots = np.asarray(knots, dtype=np.float64)
     mults = np.asarray(mults, dtype=np.int64)
     p = int(degree)
@@ -44,13 +46,21 @@ def flat_knots(knots, mults, degree, periodic=False):
     extra = p + 1 - int(mults[0])
     if extra < 0 or npoles < 1:
         raise ValueError("periodic B-spline: multiplicity %d exceeds degree+1" % mults[0])
-    # One period of knots repeated as often as the extension needs (a short period can need more
-    # than one neighbouring period on each side).
+    # Periods a .. b-1 (a <= 0 < b) make the domain [k0 + a T, k0 + b T].
+    a, b = 0, 1
+    if cover is not None:
+        scale = max(abs(knots[0]), abs(knots[-1]), period)
+        slack = 1e-12 * scale
+        a = min(0, int(np.floor((cover[0] - knots[0] + slack) / period)))
+        b = max(1, int(np.ceil((cover[1] - knots[0] - slack) / period)))
+    # The knots of one period, repeated as often as the domain and its extension need (a short
+    # period can need more than one neighbouring period on each side).
     body = flat[:npoles]
     reps = extra // len(body) + 2
-    ext = np.concatenate([body + period * k for k in range(-reps, reps + 1)])
+    ext = np.concatenate([body + period * k for k in range(a - reps, b + reps + 1)])
     start = reps * len(body)
-    full = ext[start - extra:start + len(flat) + extra]
+    stop = start + (b - a) * len(body) + int(mults[0])
+    full = ext[start - extra:stop + extra]
     nbasis = len(full) - p - 1
     return full, np.arange(nbasis) % npoles
 
@@ -79,30 +89,67 @@ def insert_knot(flat, degree, poles, t, times=1, axis=0):
     return flat, np.moveaxis(q, 0, axis)
 
 
+def _snap(x, flat, eps):
+    """x moved onto the nearest knot when within eps (a face range that misses a knot by rounding
+    would otherwise leave a sliver patch of zero width)."""
+    k = int(np.argmin(np.abs(flat - x)))
+    return flat[k] if abs(flat[k] - x) <= eps else x
+
+
 def _decompose(flat, degree, poles, axis, lo=None, hi=None):
     """Bezier segments of a (possibly unclamped) B-spline along ``axis``.
 
-    Only spans meeting [lo, hi] (default: the whole domain [t_p, t_n]) are returned, as a list of
-    (control points with the axis of length degree+1, (a, b) the span's parameter range)."""
+    Only the part over [lo, hi] (default and at most: the domain [t_p, t_n]) is returned, as a list
+    of (control points with the axis of length degree+1, (a, b) the segment's parameter range).
+    The range ends are inserted to multiplicity p (Boehm), which clamps the spline to [lo, hi];
+    then every interior knot is raised to multiplicity p in one sweep (Piegl and Tiller, The NURBS
+    Book, algorithm A5.6), each span giving one Bezier segment."""
     p = degree
-    n = poles.shape[axis]
+    q = np.moveaxis(np.asarray(poles, dtype=np.float64), axis, 0)
+    n = q.shape[0]
     dom_lo, dom_hi = flat[p], flat[n]
-    lo = dom_lo if lo is None else max(lo, dom_lo)
-    hi = dom_hi if hi is None else min(hi, dom_hi)
-    values = np.unique(flat[(flat >= lo) & (flat <= hi)])
-    values = np.unique(np.concatenate([[lo, hi], values]))
-    for t in values:
-        # Interior knots need multiplicity p; the range ends need it too, so that an unclamped or a
-        # cut spline starts and ends on a Bezier segment boundary.
+    eps = 1e-10 * (dom_hi - dom_lo)
+    lo = dom_lo if lo is None else _snap(max(lo, dom_lo), flat, eps)
+    hi = dom_hi if hi is None else _snap(min(hi, dom_hi), flat, eps)
+    if not hi > lo:
+        return []
+    for t in (lo, hi):
         m = int(np.count_nonzero(flat == t))
         if m < p:
-            flat, poles = insert_knot(flat, p, poles, t, p - m, axis)
+            flat, q = insert_knot(flat, p, q, t, p - m, 0)
+    i0 = int(np.searchsorted(flat, lo, side="right")) - 1
+    i1 = int(np.searchsorted(flat, hi, side="left"))
+    U = np.concatenate([[lo] * (p + 1), flat[i0 + 1:i1], [hi] * (p + 1)])
+    P = q[i0 - p:i1]
     segments = []
-    for i in range(p, len(flat) - p - 1):
-        a, b = flat[i], flat[i + 1]
-        if b > a and a >= lo and b <= hi:
-            seg = np.take(poles, np.arange(i - p, i + 1), axis=axis)
-            segments.append((seg, (a, b)))
+    m = len(U) - 1
+    a, b = p, p + 1
+    cur = P[:p + 1].copy()
+    nxt = np.empty_like(cur)
+    alphas = np.empty(p)
+    while b < m:
+        i = b
+        while b < m and U[b + 1] == U[b]:
+            b += 1
+        mult = b - i + 1
+        if mult < p:
+            numer = U[b] - U[a]
+            for j in range(p, mult, -1):
+                alphas[j - mult - 1] = numer / (U[a + j] - U[a])
+            r = p - mult
+            for j in range(1, r + 1):
+                save, s = r - j, mult + j
+                for k in range(p, s - 1, -1):
+                    al = alphas[k - s]
+                    cur[k] = al * cur[k] + (1.0 - al) * cur[k - 1]
+                if b < m:
+                    nxt[save] = cur[p]
+        segments.append((cur.copy() if axis == 0 else np.moveaxis(cur, 0, axis).copy(),
+                         (U[a], U[b])))
+        if b < m:
+            nxt[max(p - mult, 0):] = P[b - p + max(p - mult, 0):b + 1]
+            cur, nxt = nxt, np.empty_like(nxt)
+            a, b = b, b + 1
     return segments
 
 
@@ -112,7 +159,8 @@ def curve_to_bezier(poles, knots, mults, degree, periodic=False, lo=None, hi=Non
     ``poles``: (n, d+1) homogeneous points (last column the weight). Returns a list of
     (control points (degree+1, d+1), (t0, t1)) for the spans meeting [lo, hi] (default: all), cut
     exactly at lo and hi."""
-    flat, index = flat_knots(knots, mults, degree, periodic)
+    cover = None if lo is None or hi is None else (lo, hi)
+    flat, index = flat_knots(knots, mults, degree, periodic, cover)
     poles = np.asarray(poles, dtype=np.float64)[index]
     return _decompose(flat, degree, poles, 0, lo, hi)
 
@@ -124,8 +172,8 @@ def surface_to_bezier(poles, uknots, umults, udegree, vknots, vmults, vdegree,
     ``poles``: (nu, nv, 4) homogeneous control points (w x, w y, w z, w). Returns a list of
     (control points (du+1, dv+1, 4), (u0, u1, v0, v1)) covering the parts of the surface within
     ``urange`` x ``vrange`` (default: the whole domain), cut exactly at the range ends."""
-    ufl, uidx = flat_knots(uknots, umults, udegree, uperiodic)
-    vfl, vidx = flat_knots(vknots, vmults, vdegree, vperiodic)
+    ufl, uidx = flat_knots(uknots, umults, udegree, uperiodic, urange)
+    vfl, vidx = flat_knots(vknots, vmults, vdegree, vperiodic, vrange)
     poles = np.asarray(poles, dtype=np.float64)[uidx][:, vidx]
     ulo, uhi = urange if urange is not None else (None, None)
     vlo, vhi = vrange if vrange is not None else (None, None)

@@ -15,11 +15,12 @@ from .scene import SceneError, load_scene
 
 
 class Progress:
-    """Prints `stage: NN%` to stderr at most once a second, after the first second."""
+    """Shows `stage NN%` on stderr once a stage has run for a second: rewritten in place on a
+    terminal, a line every 5 seconds in a log."""
 
     def __init__(self, stream=sys.stderr):
         self.stream = stream
-        self.start = time.monotonic()
+        self.tty = stream.isatty()
         self.last = 0.0
         self.stage = None
 
@@ -27,10 +28,12 @@ class Progress:
         now = time.monotonic()
         if stage != self.stage:
             self.stage, self.stage_start = stage, now
-        if now - self.stage_start < 1.0 or now - self.last < 1.0 or total <= 0:
+        if now - self.stage_start < 1.0 or now - self.last < (0.2 if self.tty else 5.0) or \
+                total <= 0:
             return
         self.last = now
-        self.stream.write(f"cylinderlight: {stage} {100.0 * done / total:5.1f}%\n")
+        end = "\r" if self.tty else "\n"
+        self.stream.write(f"cylinderlight: {stage} {100.0 * done / total:5.1f}%   {end}")
         self.stream.flush()
 
 

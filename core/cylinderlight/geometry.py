@@ -169,25 +169,26 @@ def _rotation(axis, degrees):
     return r
 
 
-def transform_matrix(transform):
+def transform_matrix(transform, key="transform"):
     """The 4x4 affine matrix of an object's ``transform`` {"scale", "rotate_deg", "translate"}.
 
     x' = T + Rz Ry Rx (s x): uniform scale first (default 1), then right-handed rotations in degrees
-    about x, then y, then z, then the translation. ``None`` or {} is the identity."""
+    about x, then y, then z, then the translation. ``None`` or {} is the identity. ``key`` names the
+    transform in error messages (e.g. "objects[2].transform")."""
     if transform is None:
         return np.eye(4)
     if not isinstance(transform, dict):
-        raise GeometryError("transform: expected an object, got %r" % (transform,))
+        raise GeometryError("%s: expected an object, got %r" % (key, transform))
     unknown = sorted(set(transform) - {"scale", "rotate_deg", "translate"})
     if unknown:
-        raise GeometryError("transform: unknown key %r (known: scale, rotate_deg, translate)"
-                            % unknown[0])
+        raise GeometryError("%s: unknown key %r (known: scale, rotate_deg, translate)"
+                            % (key, unknown[0]))
     scale = transform.get("scale", 1.0)
     if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) \
             or scale <= 0:
-        raise GeometryError("transform.scale: expected a positive finite number, got %r" % (scale,))
-    rot = _finite_vector(transform.get("rotate_deg", [0, 0, 0]), "transform.rotate_deg")
-    move = _finite_vector(transform.get("translate", [0, 0, 0]), "transform.translate")
+        raise GeometryError("%s.scale: expected a positive finite number, got %r" % (key, scale))
+    rot = _finite_vector(transform.get("rotate_deg", [0, 0, 0]), key + ".rotate_deg")
+    move = _finite_vector(transform.get("translate", [0, 0, 0]), key + ".translate")
     m = np.eye(4)
     m[:3, :3] = _rotation(2, rot[2]) @ _rotation(1, rot[1]) @ _rotation(0, rot[0]) * scale
     m[:3, 3] = move

@@ -83,13 +83,14 @@ def srgb_encode(x):
 
 
 def tone_map(radiance, exposure=None):
-    """A view of radiance (cd/m^2): scaled by `exposure` (default: the 99th percentile of the lit
-    pixels maps to 1), Reinhard-compressed so bright stripes keep their shape, then sRGB."""
+    """A view of radiance (cd/m^2): scaled by `exposure` (default: the 90th percentile of the lit
+    pixels maps to 0.5, so a diffuse floor reads mid-grey and the brighter tube reflections stand
+    out), Reinhard-compressed so bright stripes keep their shape, then sRGB."""
     rad = np.nan_to_num(np.asarray(radiance, dtype=np.float64), nan=0.0, posinf=0.0)
     lum = rad.mean(axis=-1) if rad.ndim == 3 else rad
     if exposure is None:
         lit = lum[lum > 0]
-        exposure = 1.0 / np.percentile(lit, 99.0) if lit.size else 1.0
+        exposure = 0.5 / np.percentile(lit, 90.0) if lit.size else 1.0
     x = rad * exposure
     return srgb_encode(x / (1.0 + x / 4.0) * 1.25)
 

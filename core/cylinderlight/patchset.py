@@ -9,7 +9,9 @@ A ``PatchSet`` holds n patches of any degrees (du, dv):
   ``loop_vertex_offset`` int32 (nloops+1), ``loop_uv`` float64 (nv, 2): closed polylines in the face's
   (u, v), a point on the face when inside an odd number of its face's loops;
 - ``material``: int32 (n,) index into the scene's materials; ``object_index`` int32 (n,) the scene
-  object each patch came from, and ``face_name`` a label per face for error messages.
+  object each patch came from, and ``face_name`` a label per face for error messages;
+- ``source_face``: int32 (n,) the index of each patch's face in its source model (a CAD shape's
+  ``Faces``, trimmed or not), -1 when it has none (bpt, quad, box).
 """
 import numpy as np
 
@@ -17,7 +19,7 @@ import numpy as np
 class PatchSet:
     def __init__(self, degree, cp_offset, cp, domain=None, face=None, face_loop_offset=None,
                  loop_vertex_offset=None, loop_uv=None, material=None, object_index=None,
-                 face_name=None):
+                 face_name=None, source_face=None):
         n = len(degree)
         self.degree = np.ascontiguousarray(np.reshape(degree, (n, 2)), dtype=np.int32)
         self.cp_offset = np.ascontiguousarray(cp_offset, dtype=np.int64).reshape(n)
@@ -37,6 +39,8 @@ class PatchSet:
         self.object_index = (np.zeros(n, np.int32) if object_index is None
                              else np.ascontiguousarray(object_index, dtype=np.int32).reshape(n))
         self.face_name = list(face_name) if face_name is not None else []
+        self.source_face = (np.full(n, -1, np.int32) if source_face is None
+                            else np.ascontiguousarray(source_face, dtype=np.int32).reshape(n))
 
     @property
     def n(self):
@@ -98,7 +102,8 @@ class PatchSet:
                         np.concatenate([s.domain for s in sets]), face, flo, lvo,
                         np.concatenate([s.loop_uv for s in sets]),
                         np.concatenate([s.material for s in sets]),
-                        np.concatenate([s.object_index for s in sets]), names)
+                        np.concatenate([s.object_index for s in sets]), names,
+                        np.concatenate([s.source_face for s in sets]))
 
     def transformed(self, matrix):
         """A copy with every control point mapped by the 4x4 affine matrix (homogeneous, exact)."""
@@ -107,7 +112,7 @@ class PatchSet:
         cp[:, :3] = self.cp[:, :3] @ m[:3, :3].T + self.cp[:, 3:4] * m[:3, 3]
         out = PatchSet(self.degree, self.cp_offset, cp, self.domain, self.face,
                        self.face_loop_offset, self.loop_vertex_offset, self.loop_uv, self.material,
-                       self.object_index, self.face_name)
+                       self.object_index, self.face_name, self.source_face)
         return out
 
     def bounds(self):

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import _clib, imageio
 from .clscene import CScene
+from .lamps import rig_array
 from .scene import SceneError
 
 STAGES = ("prepare", "visibility", "shading", "combine")
@@ -46,13 +47,6 @@ def materials_array(scene):
     return arr
 
 
-def rigs_array(rigs):
-    arr = (_clib.Rig * max(1, len(rigs)))()
-    for i, r in enumerate(rigs):
-        arr[i] = r.struct
-    return arr
-
-
 def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, settings=None,
                  want_radiance=True, on_progress=None, cancel_event=None):
     """Illuminance (lux) and diffuse/specular radiance at points P with normals N (C, threads).
@@ -76,7 +70,7 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
     stats = _clib.ShadeStats()
     progress = _clib.Progress()
     err = C.create_string_buffer(512)
-    rigs = rigs_array(scene.rigs)
+    rigs = rig_array(scene.rigs)
     mats = materials_array(scene)
     lib = _clib.lib()
     rc = _clib.run_long(
@@ -218,7 +212,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "counts": {"pixels": cam["width"] * cam["height"], "samples": int(patch.size),
                    "samples_hit": int(hit.sum()), "patches": scene.patches.n,
                    "rigs": len(scene.rigs),
-                   "tubes": int(sum(r.ntubes_total for r in scene.rigs)),
+                   "tubes": int(sum(r.nrows * r.ntubes for r in scene.rigs)),
                    "point_lights": len(scene.point_lights)},
         "settings": {"width": cam["width"], "height": cam["height"], "antialias": aa,
                      "tolerance": settings["tolerance"], "shadows": settings["shadows"],

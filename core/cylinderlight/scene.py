@@ -256,8 +256,10 @@ class Scene:
             raise SceneError("lamps must be a list of rigs")
         from . import lamps as lampmod
 
-        self.rigs = [lampmod.rig_from_dict(r, f"lamps[{i}]", self.unit_m)
-                     for i, r in enumerate(lamps)]
+        try:
+            self.rigs = lampmod.rigs_from_scene(lamps, self.unit_m)
+        except lampmod.RigError as e:
+            raise SceneError(str(e)) from None
 
     def _load_point_lights(self, lights):
         if not isinstance(lights, list):

@@ -1,0 +1,477 @@
+/*
+ * Diffuse illuminance from a row of parallel tubes (paper sec. 3, eq. 1-2).
+ *
+ * Lambert's contour integral (eq. 1): a Lambertian source of luminance L whose outline, seen from P,
+ * is the closed curve C gives the illuminance E = L/2 * sum_i beta_i cos(delta_i), beta_i the angle
+ * an edge subtends at P and delta_i the angle between the normal of the plane (P, edge) and the
+ * receiver normal N. The same sum is the contour integral E = L/2 * closed-integral of
+ * N . (R x dR) / |R|^2 (R from P to the outline), so curved outlines work too.
+ *
+ * The outline of one tube (axis A + x*axis, radius r, x in [x0, x1]) is walked in the order
+ * "long line 0 along +axis, end at x1, long line 1 back, end at x0":
+ *  - CL_DIFFUSE_STRIP (the paper): the rectangle of width 2r through the axis, rotated about the axis
+ *    to face P. Its two long edges lie on two lines shared by every tube of the row, so their plane
+ *    normals (cos d1, cos d3 of eq. 2) are computed once per row; per tube only the angles beta.
+ *  - CL_DIFFUSE_CYLINDER (beyond the paper): the exact visible part of the true cylinder. A lateral
+ *    point is visible iff its outward normal faces P (the tube is convex), i.e. the generators with
+ *    cos(phi) > r/D (D = distance of P from the axis, phi measured from the direction toward P). The
+ *    outline is the two silhouette generators (at r^2/D from the axis toward P, half-width
+ *    r sqrt(1 - r^2/D^2)), again two lines shared by the row, and the facing half-arcs of the two
+ *    end circles, whose contour integral has a closed form (arc_integral). The model is exact.
+ *  - CL_SOURCE_FLAT: the rectangle of width 2r in the C-plane (facing the rig's normal).
+ *  - CL_SOURCE_LINE: the strip's limit of zero width with L*2r fixed, in closed form (line_sum).
+ * Visible intervals (shadows, sec. 5) cut the tube along the axis: a cut is a straight edge across
+ * (the paper's linear-source visibility); end arcs are kept only at the tubes' true ends.
+ * Tangent plane: the outline is split where it crosses P's tangent plane, the parts behind are
+ * dropped and each exit point is joined to the next entry point by a straight edge in the tangent
+ * plane (as Sutherland-Hodgman does). Such an edge has cos(delta) = 1 and subtends the same angle as
+ * the true clip curve on the source (all of a convex source lies within a half-space through P), so
+ * clipping adds no error.
+ *
+ * Numerics: every length is divided by a row scale (so tiny and huge scenes compute alike), angles
+ * come from atan2(|a x b|, a.b) and contributions from (N.(a x b)) * angle/|a x b| (no differences of
+ * cosines), so tiny far-field values keep their relative accuracy. Points on the back side of the
+ * C-plane (normal.(P - origin) <= 0, the C-plane itself included) get nothing; points inside a tube
+ * (distance from its axis <= r, including the axis' extensions beyond the ends, from where no lateral
+ * point is visible) get 0. Invalid arguments return NaN (the only NaN the function returns).
+ */
+#include "cl_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+/* 3 parts per end and per line (split at most twice by the tangent plane) */
+#define MAX_PIECES 16
+
+static inline double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static inline void cross3(const double a[3], const double b[3], double c[3])
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static inline int finite3(const double a[3])
+{
+    return isfinite(a[0]) && isfinite(a[1]) && isfinite(a[2]);
+}
+
+/* Eq. (1) for the edge a -> b (vectors from P): beta * cos(delta) with beta = atan2(|a x b|, a.b),
+ * written (N . (a x b)) * beta / |a x b| so that small angles keep their relative accuracy. */
+static double edge_term(const double a[3], const double b[3], const double N[3])
+{
+    double c[3];
+    cross3(a, b, c);
+    double cn = sqrt(dot3(c, c));
+    if (!(cn > 0.0))
+        return 0.0; /* a zero-length edge or one pointing at P: subtends no area */
+    return dot3(N, c) * (atan2(cn, dot3(a, b)) / cn);
+}
+
+/* The row seen from P, lengths divided by `scale`; t = (axis coordinate - xP) / scale. */
+typedef struct {
+    double N[3];          /* unit receiver normal */
+    double a[3];          /* unit axis */
+    double w[3];          /* from the axis to P, perpendicular to the axis */
+    double D;             /* |w| */
+    double xP;            /* axis coordinate of P (unscaled) */
+    double scale;
+    double r;             /* radius */
+    double uhat[3], ehat[3]; /* unit toward P, and axis x uhat */
+    double nu, ne, na;    /* N . uhat, N . ehat, N . axis */
+    double phi0;          /* the facing arc is phi in [-phi0, phi0], cos(phi0) = r / D */
+    double cos_phi0, tan_half_phi0;
+    double u[2][3];       /* from P to the two long lines (perpendicular to the axis) */
+    double rho[2];        /* distances from P to the long lines */
+    double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line) for an edge along +axis */
+    double hu[2];         /* height over the tangent plane of line k at t: hu[k] + t * na */
+} row_view;
+
+/* A part of the outline between two points (vectors from P) and its eq. (1) contribution. */
+typedef struct {
+    double s[3], e[3];
+    double val;
+    int in; /* in front of P's tangent plane */
+} piece;
+
+typedef struct {
+    piece p[MAX_PIECES];
+    int n;
+} outline;
+
+static piece *new_piece(outline *o)
+{
+    return o->n < MAX_PIECES ? &o->p[o->n++] : NULL;
+}
+
+static void line_point(const row_view *rv, int k, double t, double out[3])
+{
+    for (int j = 0; j < 3; j++)
+        out[j] = rv->u[k][j] + t * rv->a[j];
+}
+
+/* Long line k from ta to tb, split where it crosses the tangent plane. Eq. (2): the plane (P, line)
+ * is the row's, so a piece [lo, hi] gives cos(delta_k) * beta with beta = atan2((hi - lo) rho,
+ * rho^2 + lo hi), the angle between u + lo axis and u + hi axis. */
+static void add_line(outline *o, const row_view *rv, int k, double ta, double tb)
+{
+    double cut[3] = {ta, tb, tb};
+    int nc = 2;
+    if (rv->na != 0.0) {
+        double tc = -rv->hu[k] / rv->na;
+        if ((tc - ta) * (tc - tb) < 0.0) {
+            cut[1] = tc;
+            nc = 3;
+        }
+    }
+    double rho = rv->rho[k], dir = tb > ta ? 1.0 : -1.0;
+    for (int i = 0; i + 1 < nc; i++) {
+        piece *q = new_piece(o);
+        if (!q)
+            return;
+        double lo = fmin(cut[i], cut[i + 1]), hi = fmax(cut[i], cut[i + 1]);
+        line_point(rv, k, cut[i], q->s);
+        line_point(rv, k, cut[i + 1], q->e);
+        q->in = rv->hu[k] + 0.5 * (cut[i] + cut[i + 1]) * rv->na > 0.0;
+        q->val = q->in ? dir * rv->cosd[k] * atan2((hi - lo) * rho, rho * rho + lo * hi) : 0.0;
+    }
+}
+
+/* The straight edge across at t from line i to line j (a strip's short edge, or a cut). */
+static void add_across(outline *o, const row_view *rv, double t, int i, int j)
+{
+    double A[3], B[3], M[3];
+    line_point(rv, i, t, A);
+    line_point(rv, j, t, B);
+    double ha = dot3(rv->N, A), hb = dot3(rv->N, B);
+    const double *pts[3] = {A, B, B};
+    int np = 2;
+    if ((ha > 0.0) != (hb > 0.0)) {
+        double s = ha / (ha - hb);
+        for (int k = 0; k < 3; k++)
+            M[k] = A[k] + s * (B[k] - A[k]);
+        pts[1] = M;
+        np = 3;
+    }
+    for (int k = 0; k + 1 < np; k++) {
+        piece *q = new_piece(o);
+        if (!q)
+            return;
+        memcpy(q->s, pts[k], sizeof q->s);
+        memcpy(q->e, pts[k + 1], sizeof q->e);
+        double mid[3];
+        for (int m = 0; m < 3; m++)
+            mid[m] = 0.5 * (q->s[m] + q->e[m]);
+        q->in = dot3(rv->N, mid) > 0.0;
+        q->val = q->in ? edge_term(q->s, q->e, rv->N) : 0.0;
+    }
+}
+
+/* A point of an end circle, phi from uhat toward ehat, with tan(phi/2) and cos(phi) for the
+ * closed form. The arc's ends are the silhouette points: there the row's values are used (no trig),
+ * and the point is the long line's end, so the outline closes exactly. */
+typedef struct {
+    double phi, tan_half, cosp;
+    double pt[3];
+} arc_node;
+
+static void arc_end_node(const row_view *rv, int k, double t, arc_node *n)
+{
+    double sg = k == 0 ? 1.0 : -1.0;
+    n->phi = sg * rv->phi0;
+    n->tan_half = sg * rv->tan_half_phi0;
+    n->cosp = rv->cos_phi0;
+    line_point(rv, k, t, n->pt);
+}
+
+static void arc_node_at(const row_view *rv, double t, double phi, arc_node *n)
+{
+    double c = rv->r * cos(phi), s = rv->r * sin(phi);
+    n->phi = phi;
+    n->tan_half = tan(0.5 * phi);
+    n->cosp = cos(phi);
+    for (int j = 0; j < 3; j++)
+        n->pt[j] = c * rv->uhat[j] + s * rv->ehat[j] - rv->w[j] + t * rv->a[j];
+}
+
+/* Contour integral of N . (R x dR) / |R|^2 along the end circle at t from node a to node b.
+ * With R = c + r (cos phi uhat + sin phi ehat), c = -w + t axis (so c . uhat = -D, c . ehat = 0):
+ *   N . (R x R') = alpha + beta cos phi + gamma sin phi,
+ *     alpha = r^2 (N.a), beta = -r (D (N.a) + t (N.uhat)), gamma = -r t (N.ehat);
+ *   |R|^2 = p - m cos phi, p = D^2 + t^2 + r^2, m = 2 r D, p -/+ m = (D -/+ r)^2 + t^2 > 0.
+ * In closed form, with u = tan(phi/2) (|phi| <= pi/2), k^2 = (p + m)/(p - m), s^2 = p^2 - m^2:
+ *   J0 = int dphi / (p - m cos) = 2/s [atan(k u)],
+ *   Jc = int cos / (p - m cos) = (p J0 - dphi) / m = 2/m [(p/s) atan(k u) - atan(u)],
+ *   Js = int sin / (p - m cos) = [log(p - m cos)] / m.
+ * Jc's bracket is O(m) and would cancel far from the circle (m << p); it is evaluated as
+ * (p/s - 1) atan(k u) + (atan(k u) - atan(u)) with p/s - 1 = m^2 / (s (p + s)) and
+ * atan(k u) - atan(u) = atan2((k - 1) u, 1 + k u^2), k - 1 = 2m / ((p - m)(k + 1)): no cancellation
+ * at any distance. Differences of atan are single atan2 calls (right in every quadrant). */
+static double arc_integral(const row_view *rv, double t, const arc_node *a, const arc_node *b)
+{
+    double r = rv->r, D = rv->D;
+    double alpha = r * r * rv->na, beta = -r * (D * rv->na + t * rv->nu), gamma = -r * t * rv->ne;
+    double p = D * D + t * t + r * r, m = 2.0 * r * D;
+    double pm = (D - r) * (D - r) + t * t, pp = (D + r) * (D + r) + t * t;
+    double s = sqrt(pm * pp), k = sqrt(pp / pm), km1 = 2.0 * m / (pm * (k + 1.0));
+    double ua = a->tan_half, ub = b->tan_half;
+    double dk = atan2(k * (ub - ua), 1.0 + k * k * ua * ub); /* [atan(k u)] */
+    double d1 = atan2(km1 * ub, 1.0 + k * ub * ub) - atan2(km1 * ua, 1.0 + k * ua * ua);
+    double J0 = 2.0 * dk / s;
+    double Jc = 2.0 * m * dk / (s * (p + s)) + 2.0 * d1 / m;
+    /* Js vanishes on the whole (symmetric) arc */
+    double Js = a->cosp == b->cosp ? 0.0 : log1p(m * (a->cosp - b->cosp) / (p - m * a->cosp)) / m;
+    return alpha * J0 + beta * Jc + gamma * Js;
+}
+
+/* The facing half-arc of the end circle at t from long line k (phi = +-phi0) to the other one,
+ * split at the roots of its height over the tangent plane
+ * h(phi) = N.c + r (N.uhat) cos phi + r (N.ehat) sin phi. */
+static void add_arc(outline *o, const row_view *rv, double t, int k)
+{
+    double hc = t * rv->na - dot3(rv->N, rv->w); /* N . c */
+    double A = rv->r * rv->nu, B = rv->r * rv->ne, M = hypot(A, B);
+    arc_node node[4];
+    int nn = 0;
+    arc_end_node(rv, k, t, &node[nn++]);
+    if (M > 0.0 && fabs(hc) < M) {
+        double psi = atan2(B, A), d = acos(-hc / M), roots[2];
+        int nr = 0;
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            double f = remainder(psi + sgn * d, 2.0 * M_PI); /* in [-pi, pi] */
+            if (fabs(f) < rv->phi0)
+                roots[nr++] = f;
+        }
+        /* in walk order: phi decreases from line 0 (+phi0), increases from line 1 (-phi0) */
+        if (nr == 2 && (roots[0] < roots[1]) == (k == 0)) {
+            double tmp = roots[0];
+            roots[0] = roots[1];
+            roots[1] = tmp;
+        }
+        for (int i = 0; i < nr; i++)
+            arc_node_at(rv, t, roots[i], &node[nn++]);
+    }
+    arc_end_node(rv, 1 - k, t, &node[nn++]);
+    for (int i = 0; i + 1 < nn; i++) {
+        piece *q = new_piece(o);
+        if (!q)
+            return;
+        memcpy(q->s, node[i].pt, sizeof q->s);
+        memcpy(q->e, node[i + 1].pt, sizeof q->e);
+        double fm = 0.5 * (node[i].phi + node[i + 1].phi);
+        q->in = hc + A * cos(fm) + B * sin(fm) > 0.0;
+        q->val = q->in ? arc_integral(rv, t, &node[i], &node[i + 1]) : 0.0;
+    }
+}
+
+/* Sum over the outline's parts in front of the tangent plane, each exit joined to the next entry by
+ * a straight edge in the tangent plane. */
+static double walk(const outline *o, const double N[3])
+{
+    int n = o->n, first = -1;
+    for (int i = 0; i < n && first < 0; i++)
+        if (o->p[i].in && !o->p[(i + n - 1) % n].in)
+            first = i;
+    double sum = 0.0;
+    if (first < 0) { /* all in front, or all behind */
+        for (int i = 0; i < n; i++)
+            sum += o->p[i].val;
+        return sum;
+    }
+    const double *exit_pt = NULL;
+    for (int k = 0; k <= n; k++) {
+        const piece *q = &o->p[(first + k) % n];
+        if (q->in) {
+            if (exit_pt)
+                sum += edge_term(exit_pt, q->s, N);
+            exit_pt = NULL;
+            if (k == n)
+                break;
+            sum += q->val;
+        } else if (!exit_pt) {
+            exit_pt = o->p[(first + k + n - 1) % n].e;
+        }
+    }
+    return sum;
+}
+
+/* Eq. (2) in its limit of zero width (CL_SOURCE_LINE): the strip of width w facing P gives
+ * dE = L w D (N.R) / rho^4 dt with R = -w_vec + t axis, rho^2 = D^2 + t^2; in closed form over
+ * [t0, t1] after clipping N.R = alpha + beta t > 0, written without differences of large terms. */
+static double line_sum(const row_view *rv, double t0, double t1)
+{
+    double D = rv->D, alpha = -dot3(rv->N, rv->w), beta = rv->na;
+    if (beta != 0.0) {
+        double tc = -alpha / beta;
+        if (beta > 0.0 && tc > t0)
+            t0 = tc;
+        if (beta < 0.0 && tc < t1)
+            t1 = tc;
+    } else if (!(alpha > 0.0)) {
+        return 0.0;
+    }
+    if (!(t1 > t0) || !(D > 0.0))
+        return 0.0;
+    double r0 = D * D + t0 * t0, r1 = D * D + t1 * t1, dt = t1 - t0;
+    double i0 = dt * (D * D - t0 * t1) / (2.0 * D * D * r0 * r1) +
+                atan2(D * dt, D * D + t0 * t1) / (2.0 * D * D * D);
+    double i1 = dt * (t0 + t1) / (2.0 * r0 * r1);
+    /* in the units of the contour sums (E = L/2 * sum): 2 * (w D (alpha i0 + beta i1)), w = 2r */
+    return 2.0 * (2.0 * rv->r) * D * (alpha * i0 + beta * i1);
+}
+
+static int rig_ok(const cl_rig *rig)
+{
+    if (!finite3(rig->origin) || !finite3(rig->axis) || !finite3(rig->across) ||
+        !finite3(rig->normal))
+        return 0;
+    if (rig->kind < CL_SOURCE_TUBE || rig->kind > CL_SOURCE_LINE)
+        return 0;
+    if (!(rig->radius > 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
+        !isfinite(rig->luminance))
+        return 0;
+    if (rig->nrows < 0 || rig->ntubes < 0 || (rig->nrows > 0 && !rig->row_offset) ||
+        (rig->ntubes > 0 && (!rig->tube_x0 || !rig->tube_x1)))
+        return 0;
+    return 1;
+}
+
+/* Sets up the row's view from P; returns 0 when the row gives nothing (P behind the rig or inside
+ * the tube), 1 otherwise. */
+static int row_setup(const cl_rig *rig, double off, const double P[3], const double N[3],
+                     int model, row_view *rv)
+{
+    double v[3];
+    for (int k = 0; k < 3; k++)
+        v[k] = P[k] - (rig->origin[k] + off * rig->across[k]);
+    if (!(dot3(rig->normal, v) > 0.0))
+        return 0; /* back side of the C-plane, or on it */
+    double xP = dot3(v, rig->axis);
+    double w[3];
+    for (int k = 0; k < 3; k++)
+        w[k] = v[k] - xP * rig->axis[k];
+    double D = sqrt(dot3(w, w));
+    /* The row scale: lengths are divided by it so that tiny and huge scenes compute alike. */
+    double scale = D > rig->radius ? D : rig->radius;
+    double inv = 1.0 / scale;
+    rv->scale = scale;
+    rv->xP = xP;
+    rv->r = rig->radius * inv;
+    rv->D = D * inv;
+    double nn = sqrt(dot3(N, N));
+    for (int k = 0; k < 3; k++) {
+        rv->N[k] = N[k] / nn;
+        rv->a[k] = rig->axis[k];
+        rv->w[k] = w[k] * inv;
+    }
+    if (rig->kind == CL_SOURCE_TUBE && !(rv->D > rv->r))
+        return 0; /* inside the tube or on the extension of its axis: no lateral point visible */
+    for (int k = 0; k < 3; k++)
+        rv->uhat[k] = rv->w[k] / rv->D;
+    cross3(rv->a, rv->uhat, rv->ehat);
+    rv->na = dot3(rv->N, rv->a);
+    rv->nu = dot3(rv->N, rv->uhat);
+    rv->ne = dot3(rv->N, rv->ehat);
+    rv->phi0 = rv->cos_phi0 = rv->tan_half_phi0 = 0.0;
+    /* Offsets o0, o1 of the two long lines from the axis. */
+    double o[2][3];
+    if (rig->kind == CL_SOURCE_FLAT) {
+        for (int k = 0; k < 3; k++) {
+            o[0][k] = rv->r * rig->across[k];
+            o[1][k] = -rv->r * rig->across[k];
+        }
+    } else if (model == CL_DIFFUSE_CYLINDER && rig->kind == CL_SOURCE_TUBE) {
+        double c = rv->r / rv->D;
+        /* sqrt(1 - c^2) without cancellation near the tube surface */
+        double s = sqrt((rv->D - rv->r) * (rv->D + rv->r)) / rv->D;
+        rv->phi0 = atan2(s, c);
+        rv->cos_phi0 = c;
+        rv->tan_half_phi0 = s / (1.0 + c);
+        for (int k = 0; k < 3; k++) {
+            o[0][k] = rv->r * (c * rv->uhat[k] + s * rv->ehat[k]);
+            o[1][k] = rv->r * (c * rv->uhat[k] - s * rv->ehat[k]);
+        }
+    } else {
+        for (int k = 0; k < 3; k++) {
+            o[0][k] = rv->r * rv->ehat[k];
+            o[1][k] = -rv->r * rv->ehat[k];
+        }
+    }
+    for (int i = 0; i < 2; i++) {
+        double m[3];
+        for (int k = 0; k < 3; k++)
+            rv->u[i][k] = o[i][k] - rv->w[k];
+        rv->rho[i] = sqrt(dot3(rv->u[i], rv->u[i]));
+        cross3(rv->u[i], rv->a, m);
+        rv->cosd[i] = rv->rho[i] > 0.0 ? dot3(rv->N, m) / rv->rho[i] : 0.0;
+        rv->hu[i] = dot3(rv->N, rv->u[i]);
+    }
+    return 1;
+}
+
+/* One visible piece [xa, xb] of a tube; cap0/cap1: the piece ends at the tube's true end. */
+static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double xa, double xb,
+                        int cap0, int cap1)
+{
+    double inv = 1.0 / rv->scale;
+    double t0 = (xa - rv->xP) * inv, t1 = (xb - rv->xP) * inv;
+    if (rig->kind == CL_SOURCE_LINE)
+        return line_sum(rv, t0, t1);
+    int arcs = model == CL_DIFFUSE_CYLINDER && rig->kind == CL_SOURCE_TUBE;
+    outline o;
+    o.n = 0;
+    add_line(&o, rv, 0, t0, t1);
+    if (arcs && cap1)
+        add_arc(&o, rv, t1, 0);
+    else
+        add_across(&o, rv, t1, 0, 1);
+    add_line(&o, rv, 1, t1, t0);
+    if (arcs && cap0)
+        add_arc(&o, rv, t0, 1);
+    else
+        add_across(&o, rv, t0, 1, 0);
+    /* The outline's orientation is fixed by the row's frame and the region lies in front of the
+     * tangent plane: its projected solid angle is |sum|. */
+    return fabs(walk(&o, rv->N));
+}
+
+double cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                          const double *iv, int32_t niv, int32_t model, double tol)
+{
+    (void)tol; /* every model here is evaluated exactly: nothing to trade */
+    if (!rig || !P || !N || !rig_ok(rig) || row < 0 || row >= rig->nrows || niv < 0 ||
+        (niv > 0 && !iv) || !finite3(P) || !finite3(N) || !isfinite(tol) ||
+        (model != CL_DIFFUSE_CYLINDER && model != CL_DIFFUSE_STRIP) ||
+        !isfinite(rig->row_offset[row]) || !(dot3(N, N) > 0.0))
+        return NAN;
+    row_view rv;
+    if (!row_setup(rig, rig->row_offset[row], P, N, model, &rv))
+        return 0.0;
+    double sum = 0.0;
+    int j = 0; /* the first interval that may still overlap tube k (both lists are sorted) */
+    for (int k = 0; k < rig->ntubes; k++) {
+        double x0 = rig->tube_x0[k], x1 = rig->tube_x1[k];
+        if (!(x1 > x0))
+            continue;
+        if (!iv) {
+            sum += piece_sum(&rv, rig, model, x0, x1, 1, 1);
+            continue;
+        }
+        /* an end of a piece within this of the tube's end is the true end (keeps its arc) */
+        double eps = 1e-12 * (x1 - x0);
+        while (j < niv && iv[2 * j + 1] <= x0)
+            j++;
+        for (int i = j; i < niv && iv[2 * i] < x1; i++) {
+            double xa = iv[2 * i] > x0 ? iv[2 * i] : x0;
+            double xb = iv[2 * i + 1] < x1 ? iv[2 * i + 1] : x1;
+            if (xb > xa)
+                sum += piece_sum(&rv, rig, model, xa, xb, xa <= x0 + eps, xb >= x1 - eps);
+        }
+    }
+    double E = 0.5 * rig->luminance * sum; /* eq. (1) */
+    return isfinite(E) ? E : 0.0;
+}

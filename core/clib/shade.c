@@ -1,0 +1,264 @@
+/*
+ * Shading of many points: for each point and each row of each rig, the visible parts of the row
+ * (sec. 5), the diffuse illuminance over them (eq. 1-2) and the specular lobe over them (eq. 7-10).
+ * Work a point does not need is left out before it is done, and counted (cl_shade_stats):
+ *  - a rig whose emitting side faces away from P, or whose whole C-plane lies behind P's tangent
+ *    plane, and rows wholly behind the tangent plane (they give P nothing);
+ *  - the specular term where the material has none, and rows outside the specular cone (eq. 10).
+ */
+#include "cl_internal.h"
+#include "specular.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define CHUNK 256   /* points per work item: enough to amortise the pool, small enough to balance */
+#define MAX_IV 256  /* visible intervals per row */
+
+typedef struct {
+    const cl_scene *scene;
+    const cl_rig *rigs;
+    int32_t nrigs;
+    const cl_material *mats;
+    int32_t nmats;
+    int64_t npoints;
+    const double *P, *N, *V;
+    const int32_t *mat, *self_patch;
+    cl_shade_settings set;
+    double *E, *diffuse_out, *specular_out;
+    cl_shade_stats stats; /* totals, added to atomically by each work item */
+    volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
+} shade_job;
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* Signed height of X above P's tangent plane. */
+static double above(const double X[3], const double P[3], const double N[3])
+{
+    double d[3] = {X[0] - P[0], X[1] - P[1], X[2] - P[2]};
+    return dot3(d, N);
+}
+
+/* The point of the rig at row offset y and axis coordinate x. */
+static void rig_point(const cl_rig *rig, double y, double x, double out[3])
+{
+    for (int c = 0; c < 3; c++)
+        out[c] = rig->origin[c] + y * rig->across[c] + x * rig->axis[c];
+}
+
+/* Is the segment of the rig at offset y over [x0, x1] (a tube's radius added) wholly behind the
+ * tangent plane of P? Then it gives P neither diffuse nor specular light. */
+static int behind(const cl_rig *rig, double y, double x0, double x1, const double P[3],
+                  const double N[3])
+{
+    double a[3], b[3];
+    rig_point(rig, y, x0, a);
+    rig_point(rig, y, x1, b);
+    return above(a, P, N) < -rig->radius && above(b, P, N) < -rig->radius;
+}
+
+static void add_stats(cl_shade_stats *to, const cl_shade_stats *from)
+{
+    int64_t *t = (int64_t *)to;
+    const int64_t *f = (const int64_t *)from;
+    for (size_t k = 0; k < sizeof *to / sizeof(int64_t); k++)
+        __atomic_add_fetch(&t[k], f[k], __ATOMIC_RELAXED);
+}
+
+/* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. */
+static double shade_point(shade_job *job, int64_t k, const cl_material *m, double *spec,
+                          cl_shade_stats *st)
+{
+    const double *P = job->P + 3 * k, *N = job->N + 3 * k;
+    double R[3] = {0, 0, 0};
+    int want_spec = m && job->set.specular &&
+                    (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0);
+    if (want_spec) {
+        /* mirror direction of the view about the normal (the Phong lobe's axis, sec. 6) */
+        const double *V = job->V + 3 * k;
+        double nv = dot3(N, V);
+        for (int c = 0; c < 3; c++)
+            R[c] = 2.0 * nv * N[c] - V[c];
+        st->specular_points++;
+    }
+    int self = job->self_patch ? job->self_patch[k] : -1;
+    double E = 0.0, iv[2 * MAX_IV];
+    *spec = 0.0;
+    for (int r = 0; r < job->nrigs; r++) {
+        const cl_rig *rig = &job->rigs[r];
+        double first = rig->nrows ? rig->row_offset[0] : 0, last = first;
+        for (int i = 0; i < rig->nrows; i++) {
+            first = fmin(first, rig->row_offset[i]);
+            last = fmax(last, rig->row_offset[i]);
+        }
+        double x0 = rig->ntubes ? rig->tube_x0[0] : 0, x1 = rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0;
+        double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
+        st->row_pairs += rig->nrows;
+        /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie
+         * wholly behind the tangent plane */
+        if (dot3(d, rig->normal) <= 0.0 ||
+            (behind(rig, first, x0, x1, P, N) && behind(rig, last, x0, x1, P, N))) {
+            st->rows_behind += rig->nrows;
+            continue;
+        }
+        for (int row = 0; row < rig->nrows; row++) {
+            if (behind(rig, rig->row_offset[row], x0, x1, P, N)) {
+                st->rows_behind++;
+                continue;
+            }
+            const double *ivp = NULL;
+            int32_t niv = 0;
+            if (job->set.shadows) {
+                niv = cl_row_visible(job->scene, rig, row, P, N, self, job->set.tol, iv, MAX_IV);
+                if (niv < 0) {
+                    job->error = niv;
+                    continue;
+                }
+                ivp = iv;
+                int whole = niv == rig->ntubes;
+                for (int t = 0; whole && t < niv; t++)
+                    whole = iv[2 * t] == rig->tube_x0[t] && iv[2 * t + 1] == rig->tube_x1[t];
+                if (whole)
+                    st->rows_unshadowed++;
+                else
+                    st->rows_shadowed++;
+                if (niv == 0)
+                    continue;
+            }
+            E += cl_row_illuminance(rig, row, P, N, ivp, niv, job->set.diffuse_model, job->set.tol);
+            if (want_spec) {
+                if (cl_row_in_specular_cone(rig, row, P, R, m->exponent, job->set.tol)) {
+                    st->specular_rows++;
+                    *spec += cl_row_specular(rig, row, P, N, R, m->exponent, m->normalised, ivp,
+                                             niv, job->set.tol);
+                } else {
+                    st->specular_rows_skipped++;
+                }
+            }
+        }
+    }
+    return E;
+}
+
+static void shade_chunk(void *arg, int64_t item)
+{
+    shade_job *job = arg;
+    cl_shade_stats st;
+    memset(&st, 0, sizeof st);
+    int64_t a = item * CHUNK, b = a + CHUNK < job->npoints ? a + CHUNK : job->npoints;
+    for (int64_t k = a; k < b; k++) {
+        int mi = job->mat ? job->mat[k] : -1;
+        const cl_material *m = mi >= 0 ? &job->mats[mi] : NULL;
+        double spec;
+        double E = shade_point(job, k, m, &spec, &st);
+        st.points++;
+        job->E[k] = E;
+        for (int c = 0; c < 3; c++) {
+            /* diffuse radiance = rho / pi * E (Lambert); specular = k0 * lobe integral */
+            if (job->diffuse_out)
+                job->diffuse_out[3 * k + c] = m ? m->diffuse[c] / M_PI * E : 0.0;
+            if (job->specular_out)
+                job->specular_out[3 * k + c] = m ? m->specular[c] * spec : 0.0;
+        }
+    }
+    add_stats(&job->stats, &st);
+}
+
+static int check_rig(const cl_rig *rig, int r, char *err, int errlen)
+{
+    const double *v[4] = {rig->origin, rig->axis, rig->across, rig->normal};
+    for (int i = 0; i < 4; i++)
+        for (int c = 0; c < 3; c++)
+            if (!isfinite(v[i][c]))
+                return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: frame not finite", r);
+    if (!(rig->radius >= 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
+        !isfinite(rig->luminance))
+        return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: radius or luminance invalid", r);
+    if (rig->kind < CL_SOURCE_TUBE || rig->kind > CL_SOURCE_LINE)
+        return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: unknown source kind %d", r, rig->kind);
+    if (rig->nrows < 0 || rig->ntubes < 0 || rig->nrows > 100000 || rig->ntubes > 100000)
+        return cl_fail(err, errlen, CL_ERR_LIMIT, "rig %d: rows or tubes out of range", r);
+    if ((rig->nrows && !rig->row_offset) || (rig->ntubes && (!rig->tube_x0 || !rig->tube_x1)))
+        return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: NULL row or tube array", r);
+    for (int i = 0; i < rig->nrows; i++)
+        if (!isfinite(rig->row_offset[i]))
+            return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: row %d offset not finite", r, i);
+    for (int t = 0; t < rig->ntubes; t++)
+        if (!isfinite(rig->tube_x0[t]) || !isfinite(rig->tube_x1[t]) ||
+            !(rig->tube_x1[t] > rig->tube_x0[t]) || (t && rig->tube_x0[t] < rig->tube_x1[t - 1]))
+            return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: tube %d extent invalid", r, t);
+    return CL_OK;
+}
+
+int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_material *mats,
+             int32_t nmats, int64_t npoints, const double *P, const double *N, const double *V,
+             const int32_t *mat, const int32_t *self_patch, const cl_shade_settings *set,
+             double *E, double *diffuse_out, double *specular_out, cl_shade_stats *stats,
+             cl_progress *progress, char *err, int errlen)
+{
+    if (!set || !E || (npoints > 0 && (!P || !N)) || npoints < 0 || nrigs < 0 || nmats < 0 ||
+        (nrigs && !rigs) || (nmats && !mats))
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: NULL or negative argument");
+    if (set->shadows && !scene)
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: shadows need a scene");
+    if (!(set->tol > 0.0) || !(set->tol < 1.0))
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: tolerance %g outside (0, 1)", set->tol);
+    if (set->diffuse_model != CL_DIFFUSE_CYLINDER && set->diffuse_model != CL_DIFFUSE_STRIP)
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: unknown diffuse model %d",
+                       set->diffuse_model);
+    for (int r = 0; r < nrigs; r++) {
+        int rc = check_rig(&rigs[r], r, err, errlen);
+        if (rc != CL_OK)
+            return rc;
+    }
+    for (int i = 0; i < nmats; i++) {
+        const cl_material *m = &mats[i];
+        int ok = isfinite(m->exponent) && m->exponent >= 0.0;
+        for (int c = 0; c < 3; c++)
+            ok = ok && isfinite(m->diffuse[c]) && isfinite(m->specular[c]) &&
+                 m->diffuse[c] >= 0.0 && m->specular[c] >= 0.0;
+        if (!ok)
+            return cl_fail(err, errlen, CL_ERR_ARG, "material %d: invalid values", i);
+    }
+    int need_v = 0;
+    for (int64_t k = 0; k < npoints; k++) {
+        int mi = mat ? mat[k] : -1;
+        if (mi < -1 || mi >= nmats)
+            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: material %d outside [-1, %d)",
+                           (long long)k, mi, nmats);
+        if (self_patch && scene && (self_patch[k] < -1 || self_patch[k] >= scene->npatches))
+            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: patch %d out of range",
+                           (long long)k, self_patch[k]);
+        for (int c = 0; c < 3; c++)
+            if (!isfinite(P[3 * k + c]) || !isfinite(N[3 * k + c]))
+                return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: position or normal not finite",
+                               (long long)k);
+        need_v |= mi >= 0 && set->specular;
+    }
+    if (need_v && !V)
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: specular needs view directions V");
+    shade_job job;
+    memset(&job, 0, sizeof job);
+    job.scene = scene, job.rigs = rigs, job.nrigs = nrigs, job.mats = mats, job.nmats = nmats;
+    job.npoints = npoints, job.P = P, job.N = N, job.V = V, job.mat = mat;
+    job.self_patch = self_patch, job.set = *set, job.E = E;
+    job.diffuse_out = diffuse_out, job.specular_out = specular_out;
+    int64_t items = (npoints + CHUNK - 1) / CHUNK;
+    if (progress) {
+        progress->total = items;
+        progress->done = 0;
+    }
+    int rc = cl_parallel_for(items, set->threads, shade_chunk, &job, progress);
+    if (stats)
+        *stats = job.stats;
+    if (rc == CL_OK && job.error)
+        return cl_fail(err, errlen, job.error,
+                       "shadows: more than %d visible intervals on one row", MAX_IV);
+    if (rc == CL_ERR_CANCELLED)
+        return cl_fail(err, errlen, rc, "cancelled");
+    return rc;
+}

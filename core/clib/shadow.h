@@ -1,0 +1,29 @@
+/*
+ * Shadows (paper sec. 5), internal stages behind cl_row_visible, for callers that want the
+ * hierarchy across rows (cl_shade) or the penumbra option (several linear sources per tube).
+ */
+#ifndef CL_SHADOW_H
+#define CL_SHADOW_H
+
+#include "cylinderlight.h"
+
+/* Stage 1, once per (point, rig): the patches whose bounds meet the pyramid of apex P over the
+ * rig's C-plane rectangle (eq. 4), between P and the C-plane and in front of P's tangent plane.
+ * Writes their indices to cand (capacity max_cand) and returns their count, CL_ERR_LIMIT if more
+ * than max_cand, or CL_ERR_ARG. A point behind the rig gets 0 candidates. */
+int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const double P[3],
+                             const double N[3], int32_t *cand, int32_t max_cand);
+
+/* Stages 2-3: the parts of the line  origin + (row_offset[row] + dy)*across + dz*normal + x*axis
+ * (x inside the row's tubes) visible from P, as in cl_row_visible. dy = dz = 0 is the row's axis;
+ * other offsets give the extra linear sources of the penumbra option (the paper suggests splitting a
+ * tube across its width, sec. 5). cand/ncand: the patches to test (from cl_shadow_candidates), or
+ * cand = NULL to test every patch (the pyramid test is then done here per patch). nodes (may be
+ * NULL) receives the number of Bezier-clipping nodes visited: 0 means the hierarchy settled the row
+ * without clipping. */
+int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
+                        double dz, const double P[3], const double N[3], int32_t self_patch,
+                        double tol, const int32_t *cand, int32_t ncand, double *iv_out,
+                        int32_t max_iv, int64_t *nodes);
+
+#endif

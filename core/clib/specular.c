@@ -1,0 +1,818 @@
+/*
+ * Specular reflection of the tubes (paper sec. 6, eq. 7-10), stable from n = 0 to a near-mirror.
+ *
+ * Model. Seen from P a tube is the thin rectangle of width 2r through its axis, rotated about the
+ * axis to face P (the same lamp as the diffuse model, eq. 2); CL_SOURCE_FLAT is the strip of width
+ * 2r in the C-plane; CL_SOURCE_LINE the zero-width limit with luminance*2r per unit length. Each
+ * visible interval of a tube (sec. 5) cut at P's tangent plane is a convex planar polygon, and in
+ * eq. (7) cos(alpha)/r^2 dS is exactly its solid angle element (for the rotated rectangle
+ * cos(alpha) = sin(alpha') on the centre line, as the paper says), so the specular radiance is
+ *   I = L * integral over the spherical polygon A of lobe(R . w) dw,  lobe = (n+1)/(2 pi) cos^n
+ * (the scene format's normalised lobe; the paper's is without (n+1)/(2 pi)). A is also clipped at
+ * R . w = 0, where Phong's lobe is cut off. "mass" below is that integral of the normalised lobe: a
+ * number in [0, 1], 1 when the whole lobe falls on the lamp (the mirror limit: I -> L).
+ *
+ * Three ways to get the mass of a polygon, chosen per polygon by what is exact or cheapest within
+ * the tolerance (error contract in specular.h):
+ *  - Contour (any real n; the paper's adaptive integration made exact across the lobe). In polar
+ *    coordinates (theta, phi) about R the lobe integrates in closed form along theta:
+ *    int cos^n(t) sin(t) dt = (1 - cos^(n+1))/(n+1), so by Green's theorem
+ *      mass = 1/(2 pi) * sum over edges of s_i * int (1 - c^(n+1)) / (1 - c^2) dpsi,
+ *    psi the arc length along the edge's great circle, c = R . w(psi) = C cos(psi - psi0) and
+ *    s_i = R . m_i (m_i the edge's inward normal; 1 - c^2 = s^2 + C^2 sin^2(psi - psi0), never a
+ *    difference). The "1" part is the azimuth the edge sweeps about R, in closed form (atan2), and
+ *    sums to 2 pi * [R inside A]; so mass = w - 1/(2 pi) sum B_i with B_i = s_i int c^(n+1)/(1-c^2),
+ *    where only the lobe's core along each edge matters. As in the paper, each edge is integrated
+ *    from its point nearest to R (psi0; the paper's x = x0) outward, only as far as
+ *    c^(n+1) > eps (the paper's cos^n < eps1 stop), by adaptive Gauss-Kronrod (7/15) on panels of
+ *    the lobe's width 1/sqrt(n+1), so a highlight narrower than any fixed sampling is never missed.
+ *    An edge passing within the lobe's width of R uses the bounded form (1 - c^(n+1))/(1 - c^2)
+ *    <= (n+1)/2 instead, so nothing is singular when R crosses an edge.
+ *  - Arvo (1995), integer n <= CL_SPEC_ARVO_MAX: the axial moment tau^n = int_A (R.w)^n dw obeys
+ *    tau^n = ((n-1) tau^(n-2) + sum_i s_i E_i(n-1)) / (n+1), E_i(k) = int_0^Theta_i c^k dpsi, with
+ *    tau^0 = solid angle, tau^-1 = 0, and k E(k) = [h c^(k-1)] + (k-1) C^2 E(k-2) along each edge;
+ *    every factor is below 1 in size, so the recurrences are stable. Exact, O(n) per edge.
+ *  - Asymptotic (large n): the lobe mass outside one great circle at angle beta from R is a
+ *    function of beta alone, Q(beta) = K_n int_beta^(pi/2) cos^n t dt (K_n from the Gamma
+ *    function); with cos t = exp(-y^2/2) it is K_n int_y^inf exp(-n y^2/2) g(y) dy,
+ *    g = y / sqrt(exp(y^2) - 1) = 1 - y^2/4 + y^4/96 + ..., i.e. erfc terms (the lobe as a narrow
+ *    Gaussian) with relative error below (y^2 + 6/n)^3 / 192. Where the lobe meets no corner of the
+ *    polygon (the locally straight strip between the two long edges), mass = 1 - sum_i Q(beta_i)
+ *    up to the lobe mass where two outer half-spaces overlap, bounded by cos^(n+1) of the angle from
+ *    R to that overlap (the cap beyond it); used only when the bounds are within the tolerance.
+ * Eq. (10): tubes entirely outside the cone cos(theta0)^(n+1) = tol^2/2 about R are skipped (all
+ * of them together hold at most that much of the lobe), tested against each tube's bounding
+ * capsule. Nothing here is global or static-mutable: safe to call from many threads.
+ */
+#include "specular.h"
+
+#include "cl_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define MAXV 8            /* a rectangle cut by two planes has at most 6 vertices */
+#define GK_MAXSTACK 48    /* pending segments of the adaptive quadrature */
+#define GK_MAXSEG 400     /* segments per integral: the cost cap (reached only at tol ~ 1e-12) */
+#define ASYM_MIN_N 50.0   /* below this the asymptotic bounds never pass: do not try */
+#define TOL_MIN 1e-8      /* the tolerance floor (tol^2 = 1e-16: double precision) */
+
+/* ------------------------------------------------------------------------------------------- */
+/* small vector helpers */
+
+static inline double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static inline void cross3(const double a[3], const double b[3], double c[3])
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static inline int finite3(const double a[3])
+{
+    return isfinite(a[0]) && isfinite(a[1]) && isfinite(a[2]);
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* The lobe and the error budget of one call. */
+
+typedef struct {
+    double R[3];      /* unit mirror direction */
+    double n, np1;    /* exponent, n + 1 */
+    double tol;       /* relative tolerance */
+    double eps;       /* absolute floor of the mass (tol^2) */
+    double logK;      /* log K_n of the asymptotic form (when n >= ASYM_MIN_N) */
+    int flags;
+    cl_specular_stats *st;
+    int64_t evals;
+} lobe_ctx;
+
+/* ------------------------------------------------------------------------------------------- */
+/* Adaptive Gauss-Kronrod 7/15 along a great circle: c(psi) = C cos(psi - psi0). */
+
+static const double GK_X[8] = {
+    0.991455371120812639206854697526329, 0.949107912342758524526189684047851,
+    0.864864423359769072789712788640926, 0.741531185599394439863864773280788,
+    0.586087235467691130294144845693013, 0.405845151377397166906606412076961,
+    0.207784955007898467600689403773245, 0.0};
+static const double GK_WK[8] = {
+    0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
+    0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
+    0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
+    0.204432940075298892414161999234649, 0.209482141084727828012999174891714};
+static const double GK_WG[4] = { /* Gauss 7 at GK_X[1], [3], [5], [7] */
+    0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
+    0.381830050505118944950369775488975, 0.417959183673469387755102040816327};
+
+enum { F_TAIL, F_NEAR, F_LINE };
+
+typedef struct {
+    int kind;          /* F_TAIL: c^(n+1)/(1-c^2); F_NEAR: (1-c^(n+1))/(1-c^2); F_LINE: c^n cos psi */
+    double C, C2, s2, psi0, logC, p; /* p: the power (n+1, or n for the line) */
+} arc_fn;
+
+static inline double arc_eval(const arc_fn *f, double psi)
+{
+    double u = psi - f->psi0;
+    double su = sin(u), cu = cos(u);
+    if (f->kind == F_LINE) {
+        if (!(cu > 0.0))
+            return 0.0;
+        double lc = f->logC + 0.5 * log1p(-su * su);
+        return exp(f->p * lc) * cos(psi);
+    }
+    double den = f->s2 + f->C2 * su * su; /* 1 - c^2 without cancellation */
+    if (f->kind == F_TAIL) {
+        if (!(cu > 0.0) || !(den > 0.0))
+            return 0.0; /* den = 0 only at R itself, where F_NEAR is used */
+        return exp(f->p * (f->logC + 0.5 * log1p(-su * su))) / den;
+    }
+    if (!(cu > 0.0))
+        return 1.0 / den;
+    if (f->p * den < 1e-12)
+        return 0.5 * f->p; /* the limit (n+1)/2 at R (0/0 otherwise) */
+    return -expm1(f->p * (f->logC + 0.5 * log1p(-su * su))) / den;
+}
+
+/* Integral of f over [a, b], adaptive: a segment is accepted when |K15 - G7| <= rel*|K15| + its
+ * share of abs_tol. The initial panels are `panel` wide (the lobe's width) so that a narrow peak
+ * is always resolved; psi0 (the peak) is a panel boundary. */
+static double arc_integral(const arc_fn *f, double a, double b, double panel, double rel,
+                           double abs_tol, lobe_ctx *lc)
+{
+    if (!(b > a))
+        return 0.0;
+    double len = b - a;
+    double total = 0.0;
+    int nseg = 0;
+    /* Panels: boundaries at psi0 + k*panel inside (a, b); a broad function gets 64 equal ones. */
+    double base = f->psi0;
+    double kmin = ceil((a - base) / panel), kmax = floor((b - base) / panel);
+    if (kmax - kmin > 64.0) {
+        panel = len / 64.0;
+        base = a;
+        kmin = 1.0;
+        kmax = 63.0;
+    }
+    double lo = a;
+    for (double k = kmin;; k += 1.0) {
+        double hi = (k <= kmax) ? base + k * panel : b;
+        if (hi > b)
+            hi = b;
+        if (hi > lo) {
+            double stk[GK_MAXSTACK][2];
+            int top = 0;
+            stk[top][0] = lo;
+            stk[top][1] = hi;
+            top++;
+            while (top > 0) {
+                top--;
+                double sa = stk[top][0], sb = stk[top][1];
+                double c = 0.5 * (sa + sb), h = 0.5 * (sb - sa);
+                double fc = arc_eval(f, c);
+                double rk = GK_WK[7] * fc, rg = GK_WG[3] * fc;
+                for (int j = 0; j < 7; j++) {
+                    double f1 = arc_eval(f, c - h * GK_X[j]), f2 = arc_eval(f, c + h * GK_X[j]);
+                    rk += GK_WK[j] * (f1 + f2);
+                    if (j & 1)
+                        rg += GK_WG[j >> 1] * (f1 + f2);
+                }
+                rk *= h;
+                rg *= h;
+                lc->evals += 15;
+                nseg++;
+                double err = fabs(rk - rg);
+                if (err <= rel * fabs(rk) + abs_tol * (sb - sa) / len || top + 2 > GK_MAXSTACK ||
+                    nseg >= GK_MAXSEG || h < 1e-15 * (fabs(c) + 1.0)) {
+                    total += rk;
+                } else {
+                    stk[top][0] = c;
+                    stk[top][1] = sb;
+                    top++;
+                    stk[top][0] = sa;
+                    stk[top][1] = c;
+                    top++;
+                }
+            }
+        }
+        lo = hi;
+        if (hi >= b)
+            break;
+    }
+    return total;
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* A lamp polygon seen from P: unit vertex directions and per-edge great-circle data. */
+
+typedef struct {
+    double s;          /* R . inward unit normal of the edge's plane (P, edge) */
+    double m[3];       /* that normal */
+    double theta;      /* arc length of the edge */
+    double a, b;       /* R . start, R . t (t: unit tangent at the start, toward the end) */
+    double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta] */
+    double cb;         /* R . end */
+    double dphi;       /* azimuth swept about R, signed so that the sum is 2 pi [R inside] */
+} edge_t;
+
+typedef struct {
+    int nv;            /* edges */
+    int nu;            /* vertices */
+    double u[MAXV][3];
+    edge_t e[MAXV];
+} spoly;
+
+/* Builds the spherical polygon from the vertex vectors V (from P, convex, in order). Returns the
+ * number of edges kept (0: nothing to integrate). */
+static int spoly_make(const double (*V)[3], int nv, const double R[3], spoly *sp)
+{
+    int m = 0;
+    for (int i = 0; i < nv; i++) {
+        double l = sqrt(dot3(V[i], V[i]));
+        if (!(l > 0.0))
+            continue;
+        double u[3] = {V[i][0] / l, V[i][1] / l, V[i][2] / l};
+        if (m > 0) { /* drop repeated directions (a clip through a vertex) */
+            double d[3] = {u[0] - sp->u[m - 1][0], u[1] - sp->u[m - 1][1], u[2] - sp->u[m - 1][2]};
+            if (dot3(d, d) < 1e-28)
+                continue;
+        }
+        memcpy(sp->u[m++], u, sizeof u);
+    }
+    if (m > 1) {
+        double d[3] = {sp->u[0][0] - sp->u[m - 1][0], sp->u[0][1] - sp->u[m - 1][1],
+                       sp->u[0][2] - sp->u[m - 1][2]};
+        if (dot3(d, d) < 1e-28)
+            m--;
+    }
+    if (m < 3)
+        return 0;
+    sp->nu = m;
+    /* Orientation: the edge normals u_i x u_i+1 point into A iff Newell's normal of the vertex
+     * order points away from P (det(u0, u1, u2) > 0 for a triangle). */
+    double nw[3] = {0.0, 0.0, 0.0};
+    for (int i = 0; i < m; i++) {
+        double c[3];
+        cross3(sp->u[i], sp->u[(i + 1) % m], c);
+        nw[0] += c[0];
+        nw[1] += c[1];
+        nw[2] += c[2];
+    }
+    double cen[3] = {0.0, 0.0, 0.0};
+    for (int i = 0; i < m; i++)
+        for (int k = 0; k < 3; k++)
+            cen[k] += sp->u[i][k];
+    double sig = dot3(nw, cen) >= 0.0 ? 1.0 : -1.0;
+    int ne = 0;
+    for (int i = 0; i < m; i++) {
+        const double *ua = sp->u[i], *ub = sp->u[(i + 1) % m];
+        double cr[3];
+        cross3(ua, ub, cr);
+        double sinT = sqrt(dot3(cr, cr)), cosT = dot3(ua, ub);
+        if (!(sinT > 0.0))
+            continue; /* a zero-length edge sweeps nothing */
+        edge_t *e = &sp->e[ne];
+        for (int k = 0; k < 3; k++)
+            e->m[k] = sig * cr[k] / sinT;
+        double g[3], t[3]; /* t = (geometric normal) x ua: the tangent at ua toward ub */
+        for (int k = 0; k < 3; k++)
+            g[k] = cr[k] / sinT;
+        cross3(g, ua, t);
+        e->theta = atan2(sinT, cosT);
+        e->s = dot3(R, e->m);
+        e->a = dot3(R, ua);
+        e->b = dot3(R, t);
+        e->cb = dot3(R, ub);
+        e->C = hypot(e->a, e->b);
+        e->psi0 = atan2(e->b, e->a);
+        /* keep the copy of psi0 nearest the arc's middle, so the lobe's core is one interval */
+        if (e->psi0 - 0.5 * e->theta > M_PI)
+            e->psi0 -= 2.0 * M_PI;
+        else if (e->psi0 - 0.5 * e->theta < -M_PI)
+            e->psi0 += 2.0 * M_PI;
+        /* the swept azimuth: atan2(R.(pa x pb), pa.pb) with p the parts of ua, ub normal to R */
+        e->dphi = atan2(e->s * sinT, cosT - e->a * e->cb);
+        ne++;
+    }
+    sp->nv = ne;
+    return ne;
+}
+
+/* Azimuth about R swept by the sub-arc [p1, p2] of edge e (same sign convention as e->dphi). */
+static double sub_dphi(const edge_t *e, double p1, double p2)
+{
+    double c1 = e->C * cos(p1 - e->psi0), c2 = e->C * cos(p2 - e->psi0);
+    double d = p2 - p1;
+    return atan2(e->s * sin(d), cos(d) - c1 * c2);
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* Contour method: mass = w - 1/(2 pi) sum_i B_i. */
+
+static double mass_contour(const spoly *sp, lobe_ctx *lc)
+{
+    int ne = sp->nv;
+    double sum_dphi = 0.0;
+    for (int i = 0; i < ne; i++)
+        sum_dphi += sp->e[i].dphi;
+    double w = floor(sum_dphi / (2.0 * M_PI) + 0.5);
+    if (w < 0.0) /* cannot happen for a convex polygon; guards round-off */
+        w = 0.0;
+    if (w > 1.0)
+        w = 1.0;
+    /* Budget per edge (in units of B = 2 pi * mass): tails dropped below eps_edge. */
+    double eps_edge = 0.02 * lc->eps / ne;
+    double log_eps_edge = log(eps_edge);
+    double rel = 0.01 * lc->tol;
+    double abs_tol = 0.02 * 2.0 * M_PI * lc->eps / ne;
+    double sigma = 1.0 / sqrt(lc->np1); /* the lobe's width along psi */
+    double panel = 4.0 * sigma;
+    double sumB = 0.0;
+    for (int i = 0; i < ne; i++) {
+        const edge_t *e = &sp->e[i];
+        if (!(e->C > 0.0))
+            continue; /* R is the pole of this great circle: c = 0 on it */
+        double logC = log(e->C);
+        double lpk = lc->np1 * logC; /* log of the peak c^(n+1) on the great circle */
+        if (lpk <= log_eps_edge)
+            continue; /* |B_i| <= pi C^(n+1): negligible */
+        double cuc = exp(log_eps_edge / lc->np1 - logC); /* cos of the core's half-width */
+        double uc = cuc >= 1.0 ? 0.0 : acos(cuc);
+        double lo = fmax(0.0, e->psi0 - uc), hi = fmin(e->theta, e->psi0 + uc);
+        if (!(hi > lo))
+            continue;
+        arc_fn f;
+        f.C = e->C;
+        f.C2 = e->C * e->C;
+        f.s2 = e->s * e->s;
+        f.psi0 = e->psi0;
+        f.logC = logC;
+        f.p = lc->np1;
+        if (lc->np1 * f.s2 < 4.0) {
+            /* near R: B = dphi(core) - s int (1 - c^(n+1))/(1 - c^2); dphi(core) taken as the
+             * full edge's (consistent with w) minus the tails' (well-conditioned, away from R) */
+            f.kind = F_NEAR;
+            double core = e->dphi - sub_dphi(e, 0.0, lo) - sub_dphi(e, hi, e->theta);
+            double G = e->s * arc_integral(&f, lo, hi, panel, rel, abs_tol, lc);
+            sumB += core - G;
+        } else {
+            f.kind = F_TAIL;
+            sumB += e->s * arc_integral(&f, lo, hi, panel, rel, abs_tol, lc);
+        }
+    }
+    double mass = w - sumB / (2.0 * M_PI);
+    return mass > 0.0 ? mass : 0.0;
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* Arvo's closed form for integer n (axial moments). */
+
+static double solid_angle(const spoly *sp_u)
+{
+    int m = sp_u->nu;
+    /* Van Oosterom and Strackee over the fan from u0 (all triangles of a convex polygon have the
+     * same orientation, so the magnitudes add). */
+    double om = 0.0;
+    const double *u0 = sp_u->u[0];
+    for (int i = 1; i + 1 < m; i++) {
+        const double *a = sp_u->u[i], *b = sp_u->u[i + 1];
+        double c[3];
+        cross3(a, b, c);
+        double num = dot3(u0, c);
+        double den = 1.0 + dot3(u0, a) + dot3(a, b) + dot3(b, u0);
+        om += 2.0 * atan2(num, den);
+    }
+    return fabs(om);
+}
+
+static double mass_arvo(const spoly *sp, int n)
+{
+    int ne = sp->nv;
+    if (n == 0)
+        return solid_angle(sp) / (2.0 * M_PI);
+    double E[MAXV], ga[MAXV], gb[MAXV], gpa[MAXV], gpb[MAXV], ha[MAXV], hb[MAXV];
+    int m0 = (n % 2 == 0) ? 2 : 1;
+    /* E(m0 - 1): E(0) = theta, E(1) = h(theta) - h(0), h = a sin psi - b cos psi; g = c(psi) */
+    for (int i = 0; i < ne; i++) {
+        const edge_t *e = &sp->e[i];
+        ga[i] = e->a;
+        gb[i] = e->cb;
+        ha[i] = -e->b;
+        hb[i] = e->a * sin(e->theta) - e->b * cos(e->theta);
+        E[i] = (m0 == 1) ? e->theta : hb[i] - ha[i];
+        gpa[i] = (m0 == 1) ? ga[i] : ga[i] * ga[i]; /* g^m at the ends, for the step after m0 */
+        gpb[i] = (m0 == 1) ? gb[i] : gb[i] * gb[i];
+    }
+    double tau_prev = (m0 == 1) ? 0.0 : solid_angle(sp); /* tau^(m0 - 2): tau^-1 = 0, tau^0 */
+    double tau = 0.0;
+    for (int m = m0;; m += 2) {
+        /* tau^m = ((m-1) tau^(m-2) + sum s_i E_i(m-1)) / (m+1) */
+        double S = 0.0;
+        for (int i = 0; i < ne; i++)
+            S += sp->e[i].s * E[i];
+        tau = ((m - 1) * tau_prev + S) / (m + 1);
+        if (m + 2 > n)
+            break;
+        tau_prev = tau;
+        /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2) */
+        int k = m + 1;
+        for (int i = 0; i < ne; i++) {
+            double C2 = sp->e[i].C * sp->e[i].C;
+            E[i] = (hb[i] * gpb[i] - ha[i] * gpa[i] + (k - 1) * C2 * E[i]) / k;
+            gpa[i] *= ga[i] * ga[i];
+            gpb[i] *= gb[i] * gb[i];
+        }
+    }
+    double mass = (n + 1) / (2.0 * M_PI) * tau;
+    return mass > 0.0 ? mass : 0.0;
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* Asymptotic method (large n). */
+
+/* Lobe mass beyond a great circle at angle beta >= 0 from R, with sin(beta) = s >= 0: Q and its
+ * error bound (absolute). */
+static double half_mass(const lobe_ctx *lc, double s, double *err)
+{
+    double n = lc->n;
+    double y2 = -log1p(-s * s); /* y^2 = -2 log cos(beta) */
+    if (!(0.5 * n * y2 < 700.0)) { /* exp(-n y^2 / 2) underflows: nothing out there */
+        *err = 0.0;
+        return 0.0;
+    }
+    double y = sqrt(y2);
+    double J0 = sqrt(M_PI / (2.0 * n)) * erfc(y * sqrt(0.5 * n));
+    double ex = exp(-0.5 * n * y2);
+    double J2 = (y * ex + J0) / n;
+    double J4 = (y * y2 * ex + 3.0 * J2) / n;
+    double K = exp(lc->logK);
+    double Q = K * (J0 - 0.25 * J2 + J4 / 96.0);
+    double b = y2 + 6.0 / n;
+    double rel = b * b * b / 192.0;
+    if (y2 > 0.5) /* the series' bound is not trusted this far out: take the value as the error */
+        rel = 1.0;
+    if (Q < 0.0)
+        Q = 0.0;
+    *err = Q * rel + 1e-15;
+    return Q;
+}
+
+/* Returns 1 and the mass when the half-space form holds within the budget; 0 otherwise. */
+static int mass_asymptotic(const spoly *sp, lobe_ctx *lc, double *mass_out)
+{
+    int ne = sp->nv;
+    double Q[MAXV], Qerr[MAXV];
+    int neg = -1;
+    for (int i = 0; i < ne; i++) {
+        double s = sp->e[i].s;
+        if (s < 0.0) {
+            if (neg >= 0)
+                return 0; /* R outside two edges: their outer half-spaces overlap at R */
+            neg = i;
+        }
+        Q[i] = half_mass(lc, fabs(s), &Qerr[i]);
+    }
+    double err = 0.0, mass;
+    if (neg < 0) {
+        mass = 1.0;
+        for (int i = 0; i < ne; i++)
+            mass -= Q[i];
+    } else {
+        mass = Q[neg]; /* = 1 - (1 - Q): the mass inside the edge R is outside of */
+        for (int i = 0; i < ne; i++)
+            if (i != neg)
+                mass -= Q[i];
+        Q[neg] = 1.0 - Q[neg]; /* the outer half-space's mass, for the overlap bounds */
+    }
+    for (int i = 0; i < ne; i++)
+        err += Qerr[i];
+    double budget = 0.25 * (lc->tol * fmax(mass, 0.0) + lc->eps);
+    if (err > budget)
+        return 0;
+    /* Overlaps of outer half-spaces: at most min(Q_i, Q_j) and at most the cap beyond the
+     * overlap's nearest point to R (cos^(n+1) of its angle). */
+    for (int i = 0; i < ne && err <= budget; i++) {
+        for (int j = i + 1; j < ne; j++) {
+            double q = fmin(Q[i], Q[j]);
+            if (q <= 1e-3 * budget) {
+                err += q;
+                continue;
+            }
+            const edge_t *ei = &sp->e[i], *ej = &sp->e[j];
+            double x[3];
+            cross3(ei->m, ej->m, x);
+            double xl = sqrt(dot3(x, x));
+            if (!(xl > 1e-12))
+                return 0; /* (anti)parallel planes: no usable bound */
+            double cbest = fabs(dot3(lc->R, x)) / xl;
+            double mij = dot3(ei->m, ej->m);
+            if (ej->s - ei->s * mij < 0.0 && ei->C > cbest) /* R's foot on circle i is outside j */
+                cbest = ei->C;
+            if (ei->s - ej->s * mij < 0.0 && ej->C > cbest)
+                cbest = ej->C;
+            double cap = cbest >= 1.0 ? 1.0 : exp(lc->np1 * log(cbest));
+            err += fmin(q, cap);
+            if (err > budget)
+                break;
+        }
+    }
+    if (err > budget)
+        return 0;
+    *mass_out = mass > 0.0 ? mass : 0.0;
+    return 1;
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* Mass of one convex lamp polygon (vertex vectors from P), clipped at the tangent plane (N) and at
+ * R . w = 0. */
+
+static int clip_plane(const double (*in)[3], int n, const double nrm[3], double (*out)[3])
+{
+    int m = 0;
+    for (int i = 0; i < n && m < MAXV; i++) {
+        const double *a = in[i], *b = in[(i + 1) % n];
+        double ha = dot3(nrm, a), hb = dot3(nrm, b);
+        if (ha >= 0.0)
+            memcpy(out[m++], a, 3 * sizeof(double));
+        if (((ha >= 0.0) != (hb >= 0.0)) && m < MAXV) {
+            double t = ha / (ha - hb);
+            for (int k = 0; k < 3; k++)
+                out[m][k] = a[k] + t * (b[k] - a[k]);
+            m++;
+        }
+    }
+    return m;
+}
+
+static double polygon_mass(const double (*V)[3], int nv, const double N[3], lobe_ctx *lc)
+{
+    double A[MAXV][3], B[MAXV][3];
+    int na = clip_plane(V, nv, N, A);
+    if (na < 3)
+        return 0.0;
+    int nb = clip_plane((const double (*)[3])A, na, lc->R, B);
+    if (nb < 3)
+        return 0.0;
+    spoly sp;
+    if (spoly_make((const double (*)[3])B, nb, lc->R, &sp) < 3)
+        return 0.0;
+    if (lc->st)
+        lc->st->polygons++;
+    double mass;
+    if ((lc->flags & CL_SPEC_ARVO) && lc->n <= CL_SPEC_ARVO_MAX && lc->n == floor(lc->n)) {
+        if (lc->st)
+            lc->st->by_arvo++;
+        return mass_arvo(&sp, (int)lc->n);
+    }
+    if ((lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N && mass_asymptotic(&sp, lc, &mass)) {
+        if (lc->st)
+            lc->st->by_asymptotic++;
+        return mass;
+    }
+    if (lc->st)
+        lc->st->by_contour++;
+    return mass_contour(&sp, lc);
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* The row seen from P. */
+
+typedef struct {
+    double B[3];       /* the row's axis point at x = 0 */
+    double xp;         /* axis coordinate of P */
+    double rho;        /* distance of P from the axis */
+    double hhat[3];    /* unit, from the axis toward P, perpendicular to the axis */
+    double wdir[3];    /* width direction of the lamp rectangle */
+    double r;
+} row_view;
+
+static int rig_valid(const cl_rig *rig, int row)
+{
+    if (!rig || !finite3(rig->origin) || !finite3(rig->axis) || !finite3(rig->across) ||
+        !finite3(rig->normal))
+        return 0;
+    if (rig->kind < CL_SOURCE_TUBE || rig->kind > CL_SOURCE_LINE)
+        return 0;
+    if (!(rig->radius > 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
+        !isfinite(rig->luminance))
+        return 0;
+    if (rig->nrows < 1 || row < 0 || row >= rig->nrows || !rig->row_offset ||
+        !isfinite(rig->row_offset[row]))
+        return 0;
+    if (rig->ntubes < 1 || !rig->tube_x0 || !rig->tube_x1)
+        return 0;
+    for (int k = 0; k < rig->ntubes; k++) {
+        if (!isfinite(rig->tube_x0[k]) || !isfinite(rig->tube_x1[k]) ||
+            !(rig->tube_x0[k] <= rig->tube_x1[k]) ||
+            (k > 0 && !(rig->tube_x1[k - 1] <= rig->tube_x0[k])))
+            return 0;
+    }
+    return 1;
+}
+
+/* Returns 0 when the row gives nothing to P (back side of the rig, inside the tube). */
+static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv)
+{
+    double v[3];
+    for (int k = 0; k < 3; k++) {
+        rv->B[k] = rig->origin[k] + rig->row_offset[row] * rig->across[k];
+        v[k] = P[k] - rv->B[k];
+    }
+    if (!(dot3(rig->normal, v) > 0.0))
+        return 0;
+    rv->xp = dot3(v, rig->axis);
+    double h[3];
+    for (int k = 0; k < 3; k++)
+        h[k] = v[k] - rv->xp * rig->axis[k];
+    rv->rho = sqrt(dot3(h, h));
+    rv->r = rig->radius;
+    if (!(rv->rho > 0.0) || (rig->kind == CL_SOURCE_TUBE && !(rv->rho > rv->r)))
+        return 0;
+    for (int k = 0; k < 3; k++)
+        rv->hhat[k] = h[k] / rv->rho;
+    if (rig->kind == CL_SOURCE_FLAT)
+        memcpy(rv->wdir, rig->across, sizeof rv->wdir);
+    else
+        cross3(rig->axis, rv->hhat, rv->wdir);
+    return 1;
+}
+
+/* cos(theta0) of the cone of eq. (10): the normalised lobe beyond theta0 holds cos^(n+1) of it. */
+static double cone_theta0(double np1, double tol)
+{
+    double t = tol < TOL_MIN ? TOL_MIN : tol;
+    double l = log(0.5 * t * t) / np1;      /* log cos(theta0) */
+    double one_minus = -expm1(l);           /* 1 - cos(theta0), exact for tiny angles */
+    return 2.0 * asin(fmin(1.0, sqrt(0.5 * one_minus)));
+}
+
+/* Is the capsule around the axis segment [xa, xb] (radius r, 0 for a line) within angle theta0 of
+ * R? Directions to the axis are cos(psi)(-hhat) + sin(psi) axis, psi = atan((x - xp)/rho). */
+static int segment_in_cone(const row_view *rv, const cl_rig *rig, const double R[3], double xa,
+                           double xb, double theta0)
+{
+    double a = -dot3(R, rv->hhat), b = dot3(R, rig->axis);
+    double C = hypot(a, b), psi0 = atan2(b, a);
+    double pa = atan((xa - rv->xp) / rv->rho), pb = atan((xb - rv->xp) / rv->rho);
+    double cm = (psi0 >= pa && psi0 <= pb) ? 1.0 : fmax(cos(pa - psi0), cos(pb - psi0));
+    double cmax = fmin(1.0, fmax(-1.0, C * cm));
+    double delta = rig->kind == CL_SOURCE_LINE ? 0.0 : asin(fmin(1.0, rv->r / rv->rho));
+    return acos(cmax) - delta < theta0;
+}
+
+static int unit3(const double a[3], double out[3])
+{
+    double l = sqrt(dot3(a, a));
+    if (!(l > 0.0) || !isfinite(l))
+        return 0;
+    for (int k = 0; k < 3; k++)
+        out[k] = a[k] / l;
+    return 1;
+}
+
+int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const double R[3],
+                            double n, double tol)
+{
+    double Ru[3];
+    if (!rig_valid(rig, row) || !P || !R || !finite3(P) || !finite3(R) || !unit3(R, Ru) ||
+        !isfinite(n) || !(n >= 0.0) || !(tol > 0.0) || !(tol <= 0.5))
+        return CL_ERR_ARG;
+    row_view rv;
+    if (!row_setup(rig, row, P, &rv))
+        return 0;
+    return segment_in_cone(&rv, rig, Ru, rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1],
+                           cone_theta0(n + 1.0, tol));
+}
+
+/* The line source: L*2r/rho * int lobe(c(psi)) cos(psi) dpsi over the piece (x = xp + rho tan psi;
+ * the solid angle per unit length is sin(alpha')/r^2 = rho / |PQ|^3). Returns the lobe integral
+ * without L*2r/rho, in the normalised lobe's units. */
+static double line_piece(const row_view *rv, const cl_rig *rig, const double N[3], double xa,
+                         double xb, lobe_ctx *lc)
+{
+    /* tangent plane: N . (A(x) - P) = -rho N.hhat + (x - xp) N.axis > 0 */
+    double na = dot3(N, rig->axis), nh = dot3(N, rv->hhat);
+    if (na > 0.0)
+        xa = fmax(xa, rv->xp + rv->rho * nh / na);
+    else if (na < 0.0)
+        xb = fmin(xb, rv->xp + rv->rho * nh / na);
+    else if (!(nh < 0.0))
+        return 0.0;
+    if (!(xb > xa))
+        return 0.0;
+    double a = -dot3(lc->R, rv->hhat), b = dot3(lc->R, rig->axis);
+    double C = hypot(a, b);
+    if (!(C > 0.0))
+        return 0.0;
+    double pa = atan((xa - rv->xp) / rv->rho), pb = atan((xb - rv->xp) / rv->rho);
+    arc_fn f;
+    f.kind = F_LINE;
+    f.C = C;
+    f.C2 = C * C;
+    f.s2 = 0.0;
+    f.psi0 = atan2(b, a);
+    f.logC = log(C);
+    f.p = lc->n;
+    double lo = pa, hi = pb;
+    if (lc->n > 0.0) { /* the core where c^n > eps * C^n (relative: the integrand has no sign) */
+        double uc = acos(exp(log(0.01 * lc->eps) / lc->n));
+        lo = fmax(pa, f.psi0 - uc);
+        hi = fmin(pb, f.psi0 + uc);
+    }
+    double v = arc_integral(&f, lo, hi, 2.5 / sqrt(lc->np1), 0.01 * lc->tol, 0.0, lc);
+    return lc->np1 / (2.0 * M_PI) * v;
+}
+
+double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                          const double R[3], double n, int32_t normalised, const double *iv,
+                          int32_t niv, double tol, int32_t flags, cl_specular_stats *stats)
+{
+    lobe_ctx lc;
+    double Nu[3];
+    if (!rig_valid(rig, row) || !P || !N || !R || !finite3(P) || !finite3(N) || !finite3(R) ||
+        !unit3(R, lc.R) || !unit3(N, Nu) || !isfinite(n) || !(n >= 0.0) || !(n <= 1e12) ||
+        !(tol > 0.0) || !(tol <= 0.5) || niv < 0 || (niv > 0 && !iv))
+        return NAN;
+    for (int k = 0; k < 2 * niv; k++)
+        if (!isfinite(iv[k]) || (k > 0 && iv[k] < iv[k - 1]))
+            return NAN;
+    row_view rv;
+    if (rig->luminance == 0.0 || !row_setup(rig, row, P, &rv))
+        return 0.0;
+    lc.n = n;
+    lc.np1 = n + 1.0;
+    lc.tol = tol < TOL_MIN ? TOL_MIN : tol;
+    lc.eps = lc.tol * lc.tol;
+    lc.flags = flags | CL_SPEC_CONTOUR;
+    lc.st = stats;
+    lc.evals = 0;
+    lc.logK = 0.0;
+    if (n >= ASYM_MIN_N) {
+        /* K_n = (n+1) Gamma((n+2)/2) / (2 sqrt(pi) Gamma((n+3)/2)); lgamma_r: no global sign */
+        int sg;
+        lc.logK = log(lc.np1 / (2.0 * sqrt(M_PI))) + lgamma_r(0.5 * (n + 2.0), &sg) -
+                  lgamma_r(0.5 * (n + 3.0), &sg);
+    }
+    double theta0 = cone_theta0(lc.np1, lc.tol);
+    double total = 0.0;
+    int j = 0; /* first interval that may still overlap the current tube (both are sorted) */
+    for (int k = 0; k < rig->ntubes; k++) {
+        double t0 = rig->tube_x0[k], t1 = rig->tube_x1[k];
+        if (!(t1 > t0))
+            continue;
+        if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, theta0)) {
+            if (stats)
+                stats->tubes_skipped++;
+            continue;
+        }
+        for (int q = (iv ? j : 0); iv ? q < niv : q < 1; q++) {
+            double a = t0, b = t1;
+            if (iv) {
+                if (iv[2 * q + 1] <= t0) {
+                    j = q + 1;
+                    continue;
+                }
+                if (iv[2 * q] >= t1)
+                    break;
+                a = fmax(t0, iv[2 * q]);
+                b = fmin(t1, iv[2 * q + 1]);
+            }
+            if (!(b > a))
+                continue;
+            if (rig->kind == CL_SOURCE_LINE) {
+                total += 2.0 * rv.r / rv.rho * line_piece(&rv, rig, Nu, a, b, &lc);
+                continue;
+            }
+            double V[4][3];
+            for (int c = 0; c < 3; c++) {
+                double pa = rv.B[c] + a * rig->axis[c] - P[c];
+                double pb = rv.B[c] + b * rig->axis[c] - P[c];
+                double wo = rv.r * rv.wdir[c];
+                V[0][c] = pa - wo;
+                V[1][c] = pb - wo;
+                V[2][c] = pb + wo;
+                V[3][c] = pa + wo;
+            }
+            total += polygon_mass((const double (*)[3])V, 4, Nu, &lc);
+        }
+    }
+    if (stats)
+        stats->evals += lc.evals;
+    double scale = normalised ? 1.0 : 2.0 * M_PI / lc.np1;
+    return rig->luminance * scale * total;
+}
+
+double cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                       const double R[3], double n, int32_t normalised, const double *iv,
+                       int32_t niv, double tol)
+{
+    return cl_row_specular_ex(rig, row, P, N, R, n, normalised, iv, niv, tol, CL_SPEC_ALL, NULL);
+}

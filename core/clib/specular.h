@@ -1,0 +1,58 @@
+/*
+ * Specular reflection of the tubes (paper sec. 6, eq. 7-10): the parts of the API beyond
+ * cl_row_specular (declared in cylinderlight.h) that the renderer, the tests and the benchmark use.
+ *
+ * Error contract of every call here and of cl_row_specular: with M the largest value the row could
+ * give (M = L for the normalised lobe, L * 2 pi / (n + 1) for the paper's), the result I satisfies
+ * |I - I_exact| <= tol * I_exact + tol^2 * M. Lamp parts whose whole possible contribution is below
+ * that floor (outside the cone of eq. 10) give exactly 0, consistently with cl_row_in_specular_cone.
+ */
+#ifndef CL_SPECULAR_H
+#define CL_SPECULAR_H
+
+#include "cylinderlight.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Eq. (10), the cone test of a whole row: returns 1 when some tube of row `row` may lie inside the
+ * cone about the unit mirror direction R that holds all but tol^2/2 of the normalised lobe
+ * (cos(theta0)^(n+1) = tol^2 / 2; the paper's cos(theta0) = eps1^(1/n) with eps1 from tol), 0 when
+ * the row can be skipped (then cl_row_specular returns exactly 0 for it), CL_ERR_ARG for invalid
+ * arguments. The paper bounds the cone's trace on the C-plane by a box; here the cone is tested
+ * against the row's bounding capsule (the axis segment from the first tube's start to the last
+ * tube's end, radius r) directly, which prunes at least as much and stays bounded when R is nearly
+ * parallel to the C-plane (where the box of eq. 10 is unbounded). Points on the back side of the
+ * rig, or inside the tube, give 0. Costs a few dot products and one acos. */
+int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const double R[3],
+                            double n, double tol);
+
+/* Methods cl_row_specular_ex may use for a lamp polygon (a bit set; cl_row_specular allows all). */
+#define CL_SPEC_ARVO 1        /* closed form, integer n <= CL_SPEC_ARVO_MAX (Arvo 1995) */
+#define CL_SPEC_ASYMPTOTIC 2  /* large n: half-space masses of the lobe, Laplace expansion */
+#define CL_SPEC_CONTOUR 4     /* any n: contour integral, exact across, quadrature along edges */
+#define CL_SPEC_ALL 7
+#define CL_SPEC_NO_CONE 8     /* do not skip tubes outside the cone of eq. 10 (benchmark only) */
+
+#define CL_SPEC_ARVO_MAX 64
+
+/* What a call did (added to, never reset: the caller zeroes it). */
+typedef struct {
+    int64_t polygons;     /* lamp polygons integrated */
+    int64_t by_arvo, by_asymptotic, by_contour;
+    int64_t tubes_skipped;/* tubes outside the cone of eq. 10 */
+    int64_t evals;        /* integrand evaluations of the contour quadrature */
+} cl_specular_stats;
+
+/* cl_row_specular with a choice of methods (flags: CL_SPEC_* bits; CL_SPEC_CONTOUR is always
+ * allowed as the fallback) and statistics (stats may be NULL). Same arguments and result
+ * otherwise; NaN for invalid arguments. */
+double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                          const double R[3], double n, int32_t normalised, const double *iv,
+                          int32_t niv, double tol, int32_t flags, cl_specular_stats *stats);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

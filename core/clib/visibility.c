@@ -1,0 +1,873 @@
+/*
+ * Exact hidden-surface removal on the rational patches: a scanline method with Bezier clipping.
+ *
+ * The paper (sec. 1, after Nishita, Kaneda and Nakamae 1991) removes hidden surfaces without polygons:
+ * each scan plane (through the eye and a scan line) is intersected with the patches by Bezier
+ * clipping on their homogeneous control points. Here, for sub-scanline sy:
+ *  - the scan plane gives d1_ij = plane1 . P_ij (P_ij = (w x, w y, w z, w)), the homogeneous form of
+ *    the paper's d_ij = Y_ij - (y_s/z0) Z_ij (eq. 5-6): its sign is the side of the plane, since w > 0;
+ *  - the active patches are those whose projected control points span the line (the patch lies in
+ *    their convex hull), kept in buckets sorted by first line and updated incrementally along sy;
+ *    a patch whose d1 band test fails is dropped for the line;
+ *  - for each sample the second plane, through the eye and the sample's column, gives d2_ij, and a
+ *    third function d3_ij = D . (P_ij - w O) is the distance along the unit ray direction D;
+ *  - Bezier clipping (Nishita, Sederberg and Kakimoto 1990) alternates u and v; each direction
+ *    clips the distance to a line L through the origin of the (d1, d2) plane (L parallel to the
+ *    image of the other parameter's edges, so one clip narrows this parameter even where the ray's
+ *    planes cut the patch at a slant), keeps
+ *    d3 >= near (only points in front of the eye: patches behind it or crossing the eye plane) and
+ *    d3 <= best (depth pruning by the nearest hit so far); when a round keeps more than 80 % of the
+ *    parameter area the sub-patch is split in half, the nearer half (by its least depth) first;
+ *  - the candidates of a sample are tried previous-sample's patch first (coherence along the line),
+ *    then by least depth, stopping once that exceeds the best depth.
+ * Robustness: d1 and d2 are clipped to a band |d| <= tau (tau tiny, relative to the scene size)
+ * rather than to zero, so a ray through a shared border, a grazing ray or a double root keeps a
+ * non-empty hull on both sides and no crack opens (the nearest hit wins, so double hits do not
+ * matter); a sub-patch is accepted once its control points all lie within a small tolerance of the
+ * ray (this also ends the search at collapsed edges, whose parameter range need not shrink) or its
+ * parameter ranges are below eps_param. Trims are tested on the accepted point; a point off its
+ * face is not a hit and the search goes on.
+ */
+#include "bezier.h"
+#include "cl_internal.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define SPLIT_KEEP 0.8    /* split when a clip round keeps more than 80 % of the area (NSK 1990) */
+#define STACK_CAP 192     /* sub-patches pending per search (depth-first: about 2 per level) */
+#define NODE_LIMIT 20000  /* clip rounds per (sample, patch): a guard against pathologies */
+#define BLOCK_LINES 8     /* sub-scanlines per work item: the active list is updated along them */
+#define TAU_REL 1e-10     /* band half-width for d1, d2, relative to the scene size */
+#define CONV_REL 1e-9     /* accepted sub-patch: control points this close to the ray (relative) */
+#define NEAR_REL 1e-9     /* least depth of a hit (relative): the ray starts at the eye */
+#define PIECE_SAMPLES 16  /* patches are cut into pieces at most this many samples across ... */
+#define PIECE_LEVELS 12   /* ... in at most this many halvings (4096 pieces a patch) */
+
+typedef struct {
+    const cl_scene *s;
+    const cl_camera *cam;
+    cl_hits *out;
+    cl_progress *progress;
+    int aa, ws, hs;        /* samples per pixel side, samples per line, sub-scanlines */
+    double k;              /* per pixel: view slope (perspective) or world length (ortho) */
+    double eps, tau, conv, near;
+    int maxn;              /* most control points of a patch */
+    /* pieces: sub-patches of the visible patches, each at most PIECE_SAMPLES across on the image
+     * so that the projected bounds cull tightly and the clipping starts near its answer */
+    int npieces, cap;
+    int32_t *pc_patch;     /* per piece: its patch */
+    double *pc_box;        /* 4 per piece: its range [u0, u1] x [v0, v1] of the patch */
+    double *pc_cp;         /* its control points, 4 per point, at pc_off[i] */
+    int64_t *pc_off, ncp, cpcap;
+    int32_t *ylo, *yhi;    /* per piece: the sub-scanlines it may cover */
+    double *xlo, *xhi;     /* per piece: the sample columns it may cover */
+    int32_t *order;        /* pieces sorted by ylo */
+    int32_t *bucket;       /* hs+1: order[bucket[r] .. bucket[r+1]) start at line r */
+    int failed;            /* a worker ran out of memory */
+} vis;
+
+typedef struct {
+    double o[3], d[3];     /* ray origin and unit direction */
+    double p2[4], p3[4];   /* column plane and depth function (p1 is the line's) */
+} ray;
+
+typedef struct {
+    double u0, u1, v0, v1;
+} node;
+
+typedef struct {
+    int32_t piece;
+    int64_t off;           /* first d1 value of the piece in the line's pool */
+    double xlo, xhi;
+} entry;
+
+typedef struct {
+    int32_t *active, *open, *cand;
+    double *cand_z;
+    entry *ent;
+    double *d1;            /* the line's d1 values of the entries' control points */
+    int64_t d1cap;
+    double *pool;          /* STACK_CAP sub-patches of 4*maxn values: (d1, d2, d3, w) each */
+    node *nodes;
+    double *tmp, *tmp2;
+} scratch;
+
+typedef struct {
+    int32_t patch, piece;
+    double u, v, t;
+    double P[3], Pu[3], Pv[3]; /* point and derivatives there */
+} hit;
+
+static double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static void cross3(const double *a, const double *b, double *c)
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static void unit3(double *a)
+{
+    double l = 1.0 / sqrt(dot3(a, a));
+    a[0] *= l, a[1] *= l, a[2] *= l;
+}
+
+static int piece_n(const vis *v, int i)
+{
+    int p = v->pc_patch[i];
+    return (v->s->degree[2 * p] + 1) * (v->s->degree[2 * p + 1] + 1);
+}
+
+/* plane . (w x, w y, w z, w) */
+static double hdot(const double *pl, const double *h)
+{
+    return pl[0] * h[0] + pl[1] * h[1] + pl[2] * h[2] + pl[3] * h[3];
+}
+
+/* Offsets of sample column sx (or line sy) from the view centre: slope (perspective) or length. */
+static double col_offset(const vis *v, int sx)
+{
+    return ((sx + 0.5) / v->aa - 0.5 * v->cam->width) * v->k;
+}
+
+static double line_offset(const vis *v, int sy)
+{
+    return (0.5 * v->cam->height - (sy + 0.5) / v->aa) * v->k;
+}
+
+/* The scan plane of line sy: through the eye and the line (eq. 5-6's plane y = y_s z / z0). */
+static void scan_plane(const vis *v, int sy, double p1[4])
+{
+    const cl_camera *c = v->cam;
+    double yy = line_offset(v, sy);
+    if (c->ortho) {
+        memcpy(p1, c->up, 3 * sizeof(double));
+        p1[3] = -dot3(c->up, c->eye) - yy;
+        return;
+    }
+    double b[3] = {c->forward[0] + yy * c->up[0], c->forward[1] + yy * c->up[1],
+                   c->forward[2] + yy * c->up[2]};
+    cross3(c->right, b, p1);
+    unit3(p1);
+    p1[3] = -dot3(p1, c->eye);
+}
+
+/* The ray of sample (sx, sy): origin, unit direction, the column plane and the depth function. */
+static void sample_ray(const vis *v, int sx, int sy, ray *r)
+{
+    const cl_camera *c = v->cam;
+    double xx = col_offset(v, sx), yy = line_offset(v, sy);
+    if (c->ortho) {
+        for (int a = 0; a < 3; a++) {
+            r->o[a] = c->eye[a] + xx * c->right[a] + yy * c->up[a];
+            r->d[a] = c->forward[a];
+        }
+        memcpy(r->p2, c->right, 3 * sizeof(double));
+        r->p2[3] = -dot3(c->right, c->eye) - xx;
+    } else {
+        double cc[3];
+        for (int a = 0; a < 3; a++) {
+            r->o[a] = c->eye[a];
+            r->d[a] = c->forward[a] + xx * c->right[a] + yy * c->up[a];
+            cc[a] = c->forward[a] + xx * c->right[a];
+        }
+        unit3(r->d);
+        cross3(c->up, cc, r->p2);
+        unit3(r->p2);
+        r->p2[3] = -dot3(r->p2, c->eye);
+    }
+    memcpy(r->p3, r->d, 3 * sizeof(double));
+    r->p3[3] = -dot3(r->d, r->o);
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* Bezier clipping of one patch against one ray                                                 */
+
+/* Narrows [*a, *b] (parameter `along`) to where the function f = c . P_ij of the sub-patch h may
+ * be <= tau (want & 1) and >= -tau (want & 2), tau in distance units (tau w_ij homogeneous); each
+ * side is the lower (upper) convex hull of the column extremes meeting the band (NSK 1990).
+ * Returns 0 if nothing is left. */
+static int clip_fn(const double *h, int du, int dv, int along, const double c[4], double tau,
+                   int want, double *a, double *b)
+{
+    int n = along == 0 ? du : dv, m = along == 0 ? dv : du;
+    int si = along == 0 ? dv + 1 : 1, sj = along == 0 ? 1 : dv + 1;
+    double elo[33], ehi[33], lo, hi;
+    for (int i = 0; i <= n; i++) {
+        double mn = INFINITY, mx = INFINITY;
+        for (int j = 0; j <= m; j++) {
+            const double *x = h + 4 * (i * si + j * sj);
+            double f = hdot(c, x), t = tau * x[3];
+            if (f - t < mn)
+                mn = f - t;
+            if (-f - t < mx)
+                mx = -f - t;
+        }
+        elo[i] = mn, ehi[i] = mx;
+    }
+    if (want & 1) {
+        if (!cl_bez_hull_reach(elo, n, &lo, &hi))
+            return 0;
+        *a = lo > *a ? lo : *a, *b = hi < *b ? hi : *b;
+    }
+    if (want & 2) {
+        if (!cl_bez_hull_reach(ehi, n, &lo, &hi))
+            return 0;
+        *a = lo > *a ? lo : *a, *b = hi < *b ? hi : *b;
+    }
+    return *a <= *b;
+}
+
+/* The unit normal (a, b) of the line L through the origin of the (d1, d2) plane along which the
+ * sub-patch's image varies least as the parameter `along` changes (NSK 1990): L is parallel to the
+ * image of the other parameter's edges, so the distance to L varies mainly with `along` and one clip
+ * on it narrows `along` even when the ray's two planes cut the patch at a slant. */
+static void clip_line(const double *h, int du, int dv, int along, double ab[2])
+{
+    const int corner[4] = {0, du * (dv + 1), dv, du * (dv + 1) + dv}; /* 00, 10, 01, 11 */
+    double q[4][2];
+    for (int k = 0; k < 4; k++) {
+        const double *x = h + 4 * corner[k];
+        double iw = 1.0 / x[3];
+        q[k][0] = x[0] * iw, q[k][1] = x[1] * iw;
+    }
+    double e[2];
+    for (int c = 0; c < 2; c++) /* along u: the v edges (00 -> 01, 10 -> 11); along v: the u edges */
+        e[c] = along == 0 ? q[2][c] - q[0][c] + q[3][c] - q[1][c]
+                          : q[1][c] - q[0][c] + q[3][c] - q[2][c];
+    double l = sqrt(e[0] * e[0] + e[1] * e[1]);
+    if (!(l > 0.0) || !isfinite(l)) { /* no edge direction: clip on the plane of this parameter */
+        ab[0] = along == 0 ? 1.0 : 0.0, ab[1] = along == 0 ? 0.0 : 1.0;
+        return;
+    }
+    ab[0] = -e[1] / l, ab[1] = e[0] / l;
+}
+
+/* The parameter range along `along` where the sub-patch h may hold a hit: the distance to L
+ * within tau, and near <= depth <= best. Any root has distance 0 to every line through the origin,
+ * so the clip never loses one; u uses L_u and v uses L_v, which together pin the root down. */
+static int clip_dir(const vis *v, const double *h, int du, int dv, int along, double zmin,
+                    double zmax, double best, double *lo, double *hi)
+{
+    double a = 0.0, b = 1.0, ab[2];
+    clip_line(h, du, dv, along, ab);
+    const double line[4] = {ab[0], ab[1], 0.0, 0.0};
+    if (!clip_fn(h, du, dv, along, line, v->tau, 3, &a, &b))
+        return 0;
+    if (zmin < v->near) {
+        const double c[4] = {0.0, 0.0, 1.0, -v->near};
+        if (!clip_fn(h, du, dv, along, c, 0.0, 2, &a, &b))
+            return 0;
+    }
+    if (zmax > best) {
+        const double c[4] = {0.0, 0.0, 1.0, -best};
+        if (!clip_fn(h, du, dv, along, c, 0.0, 1, &a, &b))
+            return 0;
+    }
+    *lo = a, *hi = b;
+    return 1;
+}
+
+/* Least and greatest depth of a sub-patch (convex hull: d3/w is a weighted mean of d3_ij/w_ij). */
+static void depth_range(const double *h, int n, double *zmin, double *zmax)
+{
+    double a = INFINITY, b = -INFINITY;
+    for (int k = 0; k < n; k++) {
+        double z = h[4 * k + 2] / h[4 * k + 3];
+        if (z < a)
+            a = z;
+        if (z > b)
+            b = z;
+    }
+    *zmin = a, *zmax = b;
+}
+
+/* Do all control points lie within conv of the ray (both planes) and of each other in depth? */
+static int converged(const vis *v, const double *h, int n, double zmin, double zmax)
+{
+    if (zmax - zmin > v->conv)
+        return 0;
+    for (int k = 0; k < n; k++) {
+        double lim = v->conv * h[4 * k + 3];
+        if (fabs(h[4 * k]) > lim || fabs(h[4 * k + 1]) > lim)
+            return 0;
+    }
+    return 1;
+}
+
+/* An accepted sub-patch of piece i: its centre is the hit if it is in front, nearer, and on the
+ * face; evaluated on the patch itself (the piece's range mapped back). */
+static void accept(const vis *v, int i, const node *nd, const ray *r, hit *best)
+{
+    int p = v->pc_patch[i];
+    const double *cp = cl_patch_cp(v->s, p), *bx = v->pc_box + 4 * i;
+    double u = bx[0] + 0.5 * (nd->u0 + nd->u1) * (bx[1] - bx[0]);
+    double w = bx[2] + 0.5 * (nd->v0 + nd->v1) * (bx[3] - bx[2]), P[3], Pu[3], Pv[3];
+    if (cl_bez_eval(cp, v->s->degree[2 * p], v->s->degree[2 * p + 1], u, w, P, Pu, Pv) != 0)
+        return;
+    double q[3] = {P[0] - r->o[0], P[1] - r->o[1], P[2] - r->o[2]};
+    double t = dot3(q, r->d);
+    if (t >= v->near && t < best->t && cl_scene_in_trim(v->s, p, u, w)) {
+        best->patch = p, best->piece = i, best->u = u, best->v = w, best->t = t;
+        memcpy(best->P, P, sizeof P), memcpy(best->Pu, Pu, sizeof Pu), memcpy(best->Pv, Pv, sizeof Pv);
+    }
+}
+
+/* Depth-first Bezier clipping of piece i (its line's d1 values given) against ray r. */
+static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const ray *r, hit *best)
+{
+    const double *cp = v->pc_cp + v->pc_off[i];
+    int p = v->pc_patch[i];
+    int du = v->s->degree[2 * p], dv = v->s->degree[2 * p + 1], n = (du + 1) * (dv + 1);
+    int stride = 4 * n;
+    double *pool = sc->pool;
+    for (int k = 0; k < n; k++) {
+        const double *P = cp + 4 * k;
+        pool[4 * k] = d1[k];
+        pool[4 * k + 1] = hdot(r->p2, P);
+        pool[4 * k + 2] = hdot(r->p3, P);
+        pool[4 * k + 3] = P[3];
+    }
+    sc->nodes[0] = (node){0.0, 1.0, 0.0, 1.0};
+    int top = 0;
+    for (int rounds = 0; top >= 0 && rounds < NODE_LIMIT; rounds++) {
+        node *nd = sc->nodes + top;
+        double *h = pool + (size_t)top * stride, zmin, zmax;
+        depth_range(h, n, &zmin, &zmax);
+        if (zmax < v->near || zmin > best->t) {
+            top--;
+            continue;
+        }
+        if (converged(v, h, n, zmin, zmax) ||
+            (nd->u1 - nd->u0 <= v->eps && nd->v1 - nd->v0 <= v->eps) || top + 1 >= STACK_CAP) {
+            accept(v, i, nd, r, best);
+            top--;
+            continue;
+        }
+        double area0 = (nd->u1 - nd->u0) * (nd->v1 - nd->v0);
+        int empty = 0;
+        for (int along = 0; along < 2 && !empty; along++) {
+            double lo, hi;
+            if (!clip_dir(v, h, du, dv, along, zmin, zmax, best->t, &lo, &hi)) {
+                empty = 1;
+                break;
+            }
+            if (lo <= 0.0 && hi >= 1.0)
+                continue;
+            if (along == 0) {
+                cl_bez_sub_patch(h, du, dv, lo, hi, 0.0, 1.0, h);
+                double w = nd->u1 - nd->u0;
+                nd->u1 = nd->u0 + hi * w, nd->u0 = nd->u0 + lo * w;
+            } else {
+                cl_bez_sub_patch(h, du, dv, 0.0, 1.0, lo, hi, h);
+                double w = nd->v1 - nd->v0;
+                nd->v1 = nd->v0 + hi * w, nd->v0 = nd->v0 + lo * w;
+            }
+            if (along == 0)
+                depth_range(h, n, &zmin, &zmax);
+        }
+        if (empty) {
+            top--;
+            continue;
+        }
+        if ((nd->u1 - nd->u0) * (nd->v1 - nd->v0) <= SPLIT_KEEP * area0)
+            continue;
+        /* Too little clipped (several roots, a tangency or a large curved patch): halve along the
+         * wider parameter range and visit the nearer half first, so that its hit prunes the other. */
+        int along = nd->u1 - nd->u0 >= nd->v1 - nd->v0 ? 0 : 1;
+        node a = *nd, b = *nd;
+        if (along == 0) {
+            cl_bez_split_u(h, du, dv, 0.5, sc->tmp, sc->tmp2);
+            a.u1 = b.u0 = 0.5 * (nd->u0 + nd->u1);
+        } else {
+            cl_bez_split_v(h, du, dv, 0.5, sc->tmp, sc->tmp2);
+            a.v1 = b.v0 = 0.5 * (nd->v0 + nd->v1);
+        }
+        double za, zb, dummy;
+        depth_range(sc->tmp, n, &za, &dummy);
+        depth_range(sc->tmp2, n, &zb, &dummy);
+        int near_a = za <= zb;
+        memcpy(h, near_a ? sc->tmp2 : sc->tmp, stride * sizeof(double));
+        memcpy(h + stride, near_a ? sc->tmp : sc->tmp2, stride * sizeof(double));
+        sc->nodes[top] = near_a ? b : a;
+        sc->nodes[top + 1] = near_a ? a : b;
+        top++;
+    }
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* The scan lines                                                                               */
+
+static int by_xlo(const void *a, const void *b)
+{
+    double x = ((const entry *)a)->xlo, y = ((const entry *)b)->xlo;
+    return (x > y) - (x < y);
+}
+
+/* Quick test of piece i against the ray: the column band and the depth range; least depth. */
+static int candidate(const vis *v, int i, const ray *r, double best, double *zmin_out)
+{
+    const double *cp = v->pc_cp + v->pc_off[i];
+    int n = piece_n(v, i);
+    int below = 0, above = 0;
+    double zmin = INFINITY, zmax = -INFINITY;
+    for (int k = 0; k < n; k++) {
+        const double *P = cp + 4 * k;
+        double d2 = hdot(r->p2, P), lim = v->tau * P[3], z = hdot(r->p3, P) / P[3];
+        below += d2 < -lim;
+        above += d2 > lim;
+        if (z < zmin)
+            zmin = z;
+        if (z > zmax)
+            zmax = z;
+    }
+    if (below == n || above == n || zmax < v->near || zmin > best)
+        return 0;
+    *zmin_out = zmin;
+    return 1;
+}
+
+/* Writes sample (sx, sy)'s outputs from its hit (or the empty sample). */
+static void write_sample(const vis *v, int64_t idx, const ray *r, const hit *h)
+{
+    cl_hits *o = v->out;
+    o->patch[idx] = h->patch;
+    if (h->patch < 0) {
+        o->uv[2 * idx] = o->uv[2 * idx + 1] = NAN;
+        o->depth[idx] = INFINITY;
+        for (int a = 0; a < 3; a++) {
+            if (o->position)
+                o->position[3 * idx + a] = NAN;
+            if (o->normal)
+                o->normal[3 * idx + a] = NAN;
+            if (o->dpdu)
+                o->dpdu[3 * idx + a] = NAN;
+            if (o->dpdv)
+                o->dpdv[3 * idx + a] = NAN;
+        }
+        return;
+    }
+    int p = h->patch;
+    double N[3];
+    o->uv[2 * idx] = h->u, o->uv[2 * idx + 1] = h->v;
+    o->depth[idx] = h->t;
+    cross3(h->Pu, h->Pv, N);
+    double l = sqrt(dot3(N, N));
+    if (l > 1e-12 * sqrt(dot3(h->Pu, h->Pu) * dot3(h->Pv, h->Pv)) && isfinite(l))
+        N[0] /= l, N[1] /= l, N[2] /= l;
+    else if (cl_bez_normal(cl_patch_cp(v->s, p), v->s->degree[2 * p], v->s->degree[2 * p + 1],
+                           h->u, h->v, N) != 0)
+        memcpy(N, r->d, sizeof N); /* collapsed edge with no normal anywhere near: face the eye */
+    if (dot3(N, r->d) > 0.0)
+        N[0] = -N[0], N[1] = -N[1], N[2] = -N[2];
+    const double *P = h->P, *Pu = h->Pu, *Pv = h->Pv;
+    for (int a = 0; a < 3; a++) {
+        if (o->position)
+            o->position[3 * idx + a] = P[a];
+        if (o->normal)
+            o->normal[3 * idx + a] = N[a];
+        if (o->dpdu)
+            o->dpdu[3 * idx + a] = Pu[a];
+        if (o->dpdv)
+            o->dpdv[3 * idx + a] = Pv[a];
+    }
+}
+
+/* One sub-scanline: the entries (active pieces meeting the scan plane), then the samples. */
+static int do_line(const vis *v, scratch *sc, int nact, int sy)
+{
+    double p1[4];
+    scan_plane(v, sy, p1);
+    int64_t need = 0;
+    for (int a = 0; a < nact; a++)
+        need += piece_n(v, sc->active[a]);
+    if (need > sc->d1cap) {
+        double *d = realloc(sc->d1, (size_t)need * sizeof(double));
+        if (!d)
+            return CL_ERR_NOMEM;
+        sc->d1 = d, sc->d1cap = need;
+    }
+    int nent = 0;
+    int64_t off = 0;
+    for (int a = 0; a < nact; a++) {
+        int i = sc->active[a], n = piece_n(v, i), below = 0, above = 0;
+        const double *cp = v->pc_cp + v->pc_off[i];
+        for (int k = 0; k < n; k++) {
+            double d = hdot(p1, cp + 4 * k), lim = v->tau * cp[4 * k + 3];
+            sc->d1[off + k] = d;
+            below += d < -lim;
+            above += d > lim;
+        }
+        if (below == n || above == n)
+            continue; /* the scan plane misses the patch's hull */
+        sc->ent[nent++] = (entry){i, off, v->xlo[i], v->xhi[i]};
+        off += n;
+    }
+    qsort(sc->ent, nent, sizeof(entry), by_xlo);
+    int next = 0, nopen = 0;
+    int32_t prev = -1;
+    int64_t base = (int64_t)sy * v->ws;
+    for (int sx = 0; sx < v->ws; sx++) {
+        while (next < nent && sc->ent[next].xlo <= sx)
+            sc->open[nopen++] = next++;
+        int m = 0;
+        for (int k = 0; k < nopen; k++)
+            if (sc->ent[sc->open[k]].xhi >= sx)
+                sc->open[m++] = sc->open[k];
+        nopen = m;
+        ray r;
+        sample_ray(v, sx, sy, &r);
+        hit best = {.patch = -1, .piece = -1, .t = INFINITY};
+        /* candidates: the previous sample's piece first (coherence), then by least depth */
+        int nc = 0;
+        for (int k = 0; k < nopen; k++) {
+            const entry *e = sc->ent + sc->open[k];
+            double z;
+            if (!candidate(v, e->piece, &r, INFINITY, &z))
+                continue;
+            if (e->piece == prev)
+                z = -INFINITY;
+            int j = nc++;
+            while (j > 0 && sc->cand_z[j - 1] > z) {
+                sc->cand_z[j] = sc->cand_z[j - 1], sc->cand[j] = sc->cand[j - 1];
+                j--;
+            }
+            sc->cand_z[j] = z, sc->cand[j] = sc->open[k];
+        }
+        for (int k = 0; k < nc; k++) {
+            const entry *e = sc->ent + sc->cand[k];
+            if (sc->cand_z[k] > best.t)
+                break;
+            clip_piece(v, sc, e->piece, sc->d1 + e->off, &r, &best);
+        }
+        prev = best.piece;
+        write_sample(v, base + sx, &r, &best);
+    }
+    return CL_OK;
+}
+
+static void free_scratch(scratch *sc)
+{
+    free(sc->active), free(sc->open), free(sc->cand), free(sc->cand_z), free(sc->ent);
+    free(sc->d1), free(sc->pool), free(sc->nodes), free(sc->tmp), free(sc->tmp2);
+}
+
+static void do_block(void *arg, int64_t b)
+{
+    vis *v = arg;
+    int r0 = (int)(b * BLOCK_LINES), r1 = r0 + BLOCK_LINES < v->hs ? r0 + BLOCK_LINES : v->hs;
+    if (__atomic_load_n(&v->failed, __ATOMIC_RELAXED) || (v->progress && v->progress->cancel))
+        return;
+    size_t na = v->npieces ? (size_t)v->npieces : 1, h4 = 4 * (size_t)v->maxn;
+    scratch sc = {0};
+    sc.active = malloc(na * sizeof(int32_t));
+    sc.open = malloc(na * sizeof(int32_t));
+    sc.cand = malloc(na * sizeof(int32_t));
+    sc.cand_z = malloc(na * sizeof(double));
+    sc.ent = malloc(na * sizeof(entry));
+    sc.pool = malloc(STACK_CAP * h4 * sizeof(double));
+    sc.nodes = malloc(STACK_CAP * sizeof(node));
+    sc.tmp = malloc(h4 * sizeof(double));
+    sc.tmp2 = malloc(h4 * sizeof(double));
+    int rc = sc.active && sc.open && sc.cand && sc.cand_z && sc.ent && sc.pool && sc.nodes &&
+                     sc.tmp && sc.tmp2
+                 ? CL_OK
+                 : CL_ERR_NOMEM;
+    /* the active patches of line r0 from the buckets, then updated incrementally line by line */
+    int nact = 0;
+    if (rc == CL_OK)
+        for (int k = 0; k < v->bucket[r0 + 1]; k++)
+            if (v->yhi[v->order[k]] >= r0)
+                sc.active[nact++] = v->order[k];
+    for (int sy = r0; sy < r1 && rc == CL_OK; sy++) {
+        if (v->progress && v->progress->cancel)
+            break;
+        if (sy > r0) {
+            int m = 0;
+            for (int a = 0; a < nact; a++)
+                if (v->yhi[sc.active[a]] >= sy)
+                    sc.active[m++] = sc.active[a];
+            nact = m;
+            for (int k = v->bucket[sy]; k < v->bucket[sy + 1]; k++)
+                sc.active[nact++] = v->order[k];
+        }
+        rc = do_line(v, &sc, nact, sy);
+        if (v->progress)
+            __atomic_add_fetch(&v->progress->done, 1, __ATOMIC_RELAXED);
+    }
+    if (rc != CL_OK)
+        __atomic_store_n(&v->failed, 1, __ATOMIC_RELAXED);
+    free_scratch(&sc);
+}
+
+/* ------------------------------------------------------------------------------------------- */
+/* Set-up: projected bounds of the patches and the buckets                                      */
+
+/* Sample-space bounds b = (x0, x1, y0, y1) of the n control points h, from their projections (the
+ * convex hull projects inside theirs when all lie in front of the eye). Returns 0 if they lie
+ * wholly behind the eye (no ray meets them), 2 if they straddle the eye plane (perspective: any
+ * sample), 1 otherwise. */
+static int project_bounds(const vis *v, const double *h, int n, double b[4])
+{
+    const cl_camera *c = v->cam;
+    double zmin = INFINITY, zmax = -INFINITY;
+    b[0] = b[2] = INFINITY, b[1] = b[3] = -INFINITY;
+    for (int k = 0; k < n; k++) {
+        const double *x = h + 4 * k;
+        double iw = 1.0 / x[3];
+        double q[3] = {x[0] * iw - c->eye[0], x[1] * iw - c->eye[1], x[2] * iw - c->eye[2]};
+        double zc = dot3(q, c->forward), xc = dot3(q, c->right), yc = dot3(q, c->up);
+        zmin = fmin(zmin, zc), zmax = fmax(zmax, zc);
+        if (!c->ortho)
+            xc /= zc, yc /= zc;
+        double sx = (0.5 * c->width + xc / v->k) * v->aa - 0.5;
+        double sy = (0.5 * c->height - yc / v->k) * v->aa - 0.5;
+        b[0] = fmin(b[0], sx), b[1] = fmax(b[1], sx), b[2] = fmin(b[2], sy), b[3] = fmax(b[3], sy);
+    }
+    if (!(zmax > 0.0))
+        return 0;
+    if (!c->ortho && zmin <= NEAR_REL * v->s->size) {
+        b[0] = b[2] = -INFINITY, b[1] = b[3] = INFINITY;
+        return 2;
+    }
+    return 1;
+}
+
+/* Appends a piece of patch p: range box, control points h, bounds b (one sample of margin against
+ * rounding: the clipping decides exactly). Returns CL_ERR_NOMEM if the arrays cannot grow. */
+static int add_piece(vis *v, int p, const double box[4], const double *h, int n, const double b[4])
+{
+    double x0 = b[0] - 1.0, x1 = b[1] + 1.0, y0 = b[2] - 1.0, y1 = b[3] + 1.0;
+    if (!(y1 >= 0.0) || !(y0 <= v->hs - 1) || !(x1 >= 0.0) || !(x0 <= v->ws - 1))
+        return CL_OK; /* outside the image */
+    if (v->npieces == v->cap) {
+        int cap = v->cap ? 2 * v->cap : 1024;
+        int32_t *a = realloc(v->pc_patch, cap * sizeof(int32_t));
+        if (a)
+            v->pc_patch = a;
+        double *bx = realloc(v->pc_box, 4 * (size_t)cap * sizeof(double));
+        if (bx)
+            v->pc_box = bx;
+        int64_t *o = realloc(v->pc_off, cap * sizeof(int64_t));
+        if (o)
+            v->pc_off = o;
+        int32_t *y0a = realloc(v->ylo, cap * sizeof(int32_t));
+        if (y0a)
+            v->ylo = y0a;
+        int32_t *y1a = realloc(v->yhi, cap * sizeof(int32_t));
+        if (y1a)
+            v->yhi = y1a;
+        double *x0a = realloc(v->xlo, cap * sizeof(double));
+        if (x0a)
+            v->xlo = x0a;
+        double *x1a = realloc(v->xhi, cap * sizeof(double));
+        if (x1a)
+            v->xhi = x1a;
+        if (!a || !bx || !o || !y0a || !y1a || !x0a || !x1a)
+            return CL_ERR_NOMEM;
+        v->cap = cap;
+    }
+    if (v->ncp + 4 * n > v->cpcap) {
+        int64_t cap = v->cpcap ? 2 * v->cpcap : 4096;
+        while (cap < v->ncp + 4 * n)
+            cap *= 2;
+        double *c = realloc(v->pc_cp, (size_t)cap * sizeof(double));
+        if (!c)
+            return CL_ERR_NOMEM;
+        v->pc_cp = c, v->cpcap = cap;
+    }
+    int i = v->npieces++;
+    v->pc_patch[i] = p;
+    memcpy(v->pc_box + 4 * i, box, 4 * sizeof(double));
+    v->pc_off[i] = v->ncp;
+    memcpy(v->pc_cp + v->ncp, h, 4 * (size_t)n * sizeof(double));
+    v->ncp += 4 * n;
+    v->ylo[i] = y0 <= 0.0 ? 0 : (int32_t)floor(y0);
+    v->yhi[i] = y1 >= v->hs - 1 ? v->hs - 1 : (int32_t)ceil(y1);
+    v->xlo[i] = x0, v->xhi[i] = x1;
+    return CL_OK;
+}
+
+/* Cuts patch p into pieces: halves (along a parameter of degree > 1, the one whose edges look
+ * longer on the image) until a piece is at most PIECE_SAMPLES across. Pieces off the image, or
+ * behind the eye, are dropped; one crossing the eye plane is kept whole. `work` holds
+ * (PIECE_LEVELS + 2) * 4 * maxn doubles. */
+static int cut_patch(vis *v, int p, double *work)
+{
+    int du = v->s->degree[2 * p], dv = v->s->degree[2 * p + 1], n = (du + 1) * (dv + 1);
+    size_t stride = 4 * (size_t)n;
+    struct {
+        double box[4];
+        int level;
+    } st[PIECE_LEVELS + 2];
+    memcpy(work, cl_patch_cp(v->s, p), stride * sizeof(double));
+    st[0].box[0] = st[0].box[2] = 0.0, st[0].box[1] = st[0].box[3] = 1.0, st[0].level = 0;
+    int top = 0;
+    while (top >= 0) {
+        double *h = work + top * stride, b[4];
+        int kind = project_bounds(v, h, n, b), rc = CL_OK;
+        if (kind == 0) {
+            top--;
+            continue;
+        }
+        int split_u = du > 1, split_v = dv > 1;
+        if (kind == 2 || st[top].level >= PIECE_LEVELS || (!split_u && !split_v) ||
+            (b[1] - b[0] <= PIECE_SAMPLES && b[3] - b[2] <= PIECE_SAMPLES) ||
+            b[1] < 0.0 || b[0] > v->ws - 1 || b[3] < 0.0 || b[2] > v->hs - 1) {
+            rc = add_piece(v, p, st[top].box, h, n, b);
+            if (rc != CL_OK)
+                return rc;
+            top--;
+            continue;
+        }
+        /* the image length of the u edges (P00 -> P10, P01 -> P11) against the v edges */
+        double s[4][2];
+        const int corner[4] = {0, du * (dv + 1), dv, du * (dv + 1) + dv};
+        for (int k = 0; k < 4; k++) {
+            double cb[4];
+            project_bounds(v, h + 4 * corner[k], 1, cb);
+            s[k][0] = cb[0], s[k][1] = cb[2];
+        }
+        double lu = hypot(s[1][0] - s[0][0], s[1][1] - s[0][1]) +
+                    hypot(s[3][0] - s[2][0], s[3][1] - s[2][1]);
+        double lv = hypot(s[2][0] - s[0][0], s[2][1] - s[0][1]) +
+                    hypot(s[3][0] - s[1][0], s[3][1] - s[1][1]);
+        int along = split_u && (!split_v || lu >= lv) ? 0 : 1;
+        double *h2 = h + stride, box[4];
+        memcpy(box, st[top].box, sizeof box);
+        int level = st[top].level + 1;
+        /* h keeps the first half, h2 the second (split in place through the second's slot) */
+        if (along == 0) {
+            cl_bez_split_u(h, du, dv, 0.5, h2 + stride, h2);
+            memcpy(h, h2 + stride, stride * sizeof(double));
+            double m = 0.5 * (box[0] + box[1]);
+            st[top].box[1] = m, st[top + 1].box[0] = m;
+            st[top + 1].box[1] = box[1], st[top + 1].box[2] = box[2], st[top + 1].box[3] = box[3];
+        } else {
+            cl_bez_split_v(h, du, dv, 0.5, h2 + stride, h2);
+            memcpy(h, h2 + stride, stride * sizeof(double));
+            double m = 0.5 * (box[2] + box[3]);
+            st[top].box[3] = m, st[top + 1].box[2] = m;
+            st[top + 1].box[0] = box[0], st[top + 1].box[1] = box[1], st[top + 1].box[3] = box[3];
+        }
+        st[top].level = st[top + 1].level = level;
+        top++;
+    }
+    return CL_OK;
+}
+
+static int bad_vec(const double *a)
+{
+    return !isfinite(a[0]) || !isfinite(a[1]) || !isfinite(a[2]);
+}
+
+static int check_camera(const cl_camera *c, int aa, char *err, int errlen)
+{
+    if (bad_vec(c->eye) || bad_vec(c->forward) || bad_vec(c->right) || bad_vec(c->up))
+        return cl_fail(err, errlen, CL_ERR_ARG, "camera: a non-finite eye or axis");
+    const double *ax[3] = {c->forward, c->right, c->up};
+    const char *name[3] = {"forward", "right", "up"};
+    for (int a = 0; a < 3; a++) {
+        double l = sqrt(dot3(ax[a], ax[a]));
+        if (!(fabs(l - 1.0) <= 1e-6))
+            return cl_fail(err, errlen, CL_ERR_ARG, "camera: %s has length %g (must be unit)",
+                           name[a], l);
+        for (int b = 0; b < a; b++)
+            if (!(fabs(dot3(ax[a], ax[b])) <= 1e-6))
+                return cl_fail(err, errlen, CL_ERR_ARG, "camera: %s is not perpendicular to %s",
+                               name[a], name[b]);
+    }
+    if (c->ortho ? !(c->ortho_half_height > 0.0 && isfinite(c->ortho_half_height))
+                 : !(c->tan_half_fov_y > 0.0 && c->tan_half_fov_y < 1e6))
+        return cl_fail(err, errlen, CL_ERR_ARG, "camera: %s %g out of range",
+                       c->ortho ? "ortho_half_height" : "tan_half_fov_y",
+                       c->ortho ? c->ortho_half_height : c->tan_half_fov_y);
+    if (c->width < 1 || c->height < 1)
+        return cl_fail(err, errlen, CL_ERR_ARG, "camera: image size %dx%d", c->width, c->height);
+    if (aa < 1)
+        return cl_fail(err, errlen, CL_ERR_ARG, "visibility: aa %d < 1", aa);
+    if ((int64_t)c->width * aa > CL_MAX_SAMPLES_SIDE || (int64_t)c->height * aa > CL_MAX_SAMPLES_SIDE)
+        return cl_fail(err, errlen, CL_ERR_LIMIT,
+                       "visibility: %dx%d pixels at aa %d exceed %d samples a side", c->width,
+                       c->height, aa, CL_MAX_SAMPLES_SIDE);
+    return CL_OK;
+}
+
+int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibility_settings *set,
+                  cl_hits *out, cl_progress *progress, char *err, int errlen)
+{
+    if (!scene || !cam || !set || !out)
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_visibility: NULL argument");
+    if (!out->patch || !out->uv || !out->depth)
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_visibility: patch, uv and depth are required");
+    int rc = check_camera(cam, set->aa, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    if (set->threads < 0)
+        return cl_fail(err, errlen, CL_ERR_ARG, "visibility: threads %d < 0", set->threads);
+    double eps = set->eps_param == 0.0 ? 1e-10 : set->eps_param;
+    if (!(eps > 0.0 && eps <= 1e-2))
+        return cl_fail(err, errlen, CL_ERR_ARG, "visibility: eps_param %g outside (0, 0.01]",
+                       set->eps_param);
+    vis v = {0};
+    v.s = scene, v.cam = cam, v.out = out, v.progress = progress, v.aa = set->aa;
+    v.ws = cam->width * set->aa, v.hs = cam->height * set->aa;
+    v.k = (cam->ortho ? cam->ortho_half_height : cam->tan_half_fov_y) / (0.5 * cam->height);
+    v.eps = eps, v.tau = TAU_REL * scene->size, v.conv = CONV_REL * scene->size;
+    v.near = NEAR_REL * scene->size;
+    int np = scene->npatches;
+    v.maxn = 1;
+    for (int p = 0; p < np; p++) {
+        int n = (scene->degree[2 * p] + 1) * (scene->degree[2 * p + 1] + 1);
+        if (n > v.maxn)
+            v.maxn = n;
+    }
+    double *work = malloc((PIECE_LEVELS + 3) * 4 * (size_t)v.maxn * sizeof(double));
+    v.bucket = calloc((size_t)v.hs + 2, sizeof(int32_t));
+    if (progress) {
+        progress->done = 0;
+        progress->total = v.hs;
+    }
+    rc = work && v.bucket ? CL_OK : CL_ERR_NOMEM;
+    for (int p = 0; p < np && rc == CL_OK; p++)
+        rc = cut_patch(&v, p, work);
+    free(work);
+    if (rc == CL_OK) {
+        /* buckets of pieces by first line (a counting sort) */
+        for (int i = 0; i < v.npieces; i++)
+            v.bucket[v.ylo[i] + 1]++;
+        for (int r = 0; r <= v.hs; r++)
+            v.bucket[r + 1] += v.bucket[r];
+        v.order = malloc((v.npieces ? (size_t)v.npieces : 1) * sizeof(int32_t));
+        int32_t *fill = malloc(((size_t)v.hs + 1) * sizeof(int32_t));
+        if (!fill || !v.order)
+            rc = CL_ERR_NOMEM;
+        else {
+            memcpy(fill, v.bucket, ((size_t)v.hs + 1) * sizeof(int32_t));
+            for (int i = 0; i < v.npieces; i++)
+                v.order[fill[v.ylo[i]]++] = i;
+        }
+        free(fill);
+    }
+    if (rc == CL_OK) {
+        int64_t nblocks = (v.hs + BLOCK_LINES - 1) / BLOCK_LINES;
+        rc = cl_parallel_for(nblocks, set->threads, do_block, &v, NULL);
+        if (rc == CL_OK && v.failed)
+            rc = CL_ERR_NOMEM;
+        if (rc == CL_OK && progress && progress->cancel)
+            rc = CL_ERR_CANCELLED;
+    }
+    free(v.ylo), free(v.yhi), free(v.xlo), free(v.xhi), free(v.order), free(v.bucket);
+    free(v.pc_patch), free(v.pc_box), free(v.pc_cp), free(v.pc_off);
+    if (rc == CL_ERR_NOMEM)
+        return cl_fail(err, errlen, rc, "visibility: out of memory");
+    if (rc == CL_ERR_CANCELLED)
+        return cl_fail(err, errlen, rc, "visibility: cancelled");
+    return rc;
+}

@@ -1,0 +1,118 @@
+"""Cameras for the visibility pass (``cl_camera`` of core/clib/cylinderlight.h).
+
+A pinhole camera per the scene format (``eye``, ``target``, ``up``, ``fov_y_deg``, ``width``, ``height``,
+optionally ``ortho_height`` for an orthographic view), or one built from a 3D view's position,
+direction and up vector (FreeCAD's active view). Sample (sx, sy) of an image at ``aa`` samples per
+pixel side sits at the image point ((sx + 0.5)/aa, (sy + 0.5)/aa) in pixels, (0, 0) the top-left corner;
+``pixel_rays`` gives the same rays in numpy, for independent checks.
+"""
+import math
+
+import numpy as np
+
+from ._clib import Camera
+
+MAX_SIDE = 65536
+CAMERA_KEYS = ("eye", "target", "up", "fov_y_deg", "width", "height", "ortho_height")
+
+
+def _vec(value, key):
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{key} must be three numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{key} must be three finite numbers, got {value!r}")
+    return v
+
+
+def _size(value, key):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
+            1 <= value <= MAX_SIDE):
+        raise ValueError(f"{key} must be an integer in 1..{MAX_SIDE}, got {value!r}")
+    return int(value)
+
+
+def _positive(value, key, hi=math.inf):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{key} must be a number, got {value!r}") from None
+    if not (0.0 < x < hi):
+        raise ValueError(f"{key} must be in (0, {hi}), got {value!r}")
+    return x
+
+
+def camera_from_view(position, direction, up, fov_y_deg=None, ortho_height=None, width=640,
+                     height=480, prefix="camera"):
+    """A camera at `position` looking along `direction` with `up` (need not be perpendicular).
+
+    Exactly one of fov_y_deg (perspective, full vertical field of view) and ortho_height
+    (orthographic, full height of the view in model units) is given."""
+    eye = _vec(position, f"{prefix}.eye")
+    fwd = _vec(direction, f"{prefix}.direction")
+    upv = _vec(up, f"{prefix}.up")
+    w, h = _size(width, f"{prefix}.width"), _size(height, f"{prefix}.height")
+    ln = np.linalg.norm(fwd)
+    if not ln > 0.0:
+        raise ValueError(f"{prefix}: the view direction is zero (target equals eye)")
+    fwd = fwd / ln
+    right = np.cross(fwd, upv)
+    lr = np.linalg.norm(right)
+    if not lr > 1e-9 * max(np.linalg.norm(upv), 1e-300):
+        raise ValueError(f"{prefix}.up is zero or parallel to the view direction")
+    right /= lr
+    true_up = np.cross(right, fwd)
+    cam = Camera()
+    cam.eye[:], cam.forward[:], cam.right[:], cam.up[:] = eye, fwd, right, true_up
+    cam.width, cam.height = w, h
+    if (fov_y_deg is None) == (ortho_height is None):
+        raise ValueError(f"{prefix}: give exactly one of fov_y_deg and ortho_height")
+    if ortho_height is not None:
+        cam.ortho = 1
+        cam.ortho_half_height = 0.5 * _positive(ortho_height, f"{prefix}.ortho_height")
+    else:
+        fov = _positive(fov_y_deg, f"{prefix}.fov_y_deg", 180.0)
+        cam.ortho = 0
+        cam.tan_half_fov_y = math.tan(math.radians(fov) / 2.0)
+    return cam
+
+
+def camera_from_scene(cam):
+    """The camera of a scene-format ``camera`` dict (defaults as in SCENE_FORMAT.md)."""
+    if not isinstance(cam, dict):
+        raise ValueError(f"camera must be an object, got {type(cam).__name__}")
+    for k in cam:
+        if k not in CAMERA_KEYS:
+            raise ValueError(f"camera.{k}: unknown key (known: {', '.join(CAMERA_KEYS)})")
+    for k in ("eye", "target"):
+        if k not in cam:
+            raise ValueError(f"camera.{k} is missing")
+    eye = _vec(cam["eye"], "camera.eye")
+    target = _vec(cam["target"], "camera.target")
+    if not np.linalg.norm(target - eye) > 0.0:
+        raise ValueError("camera.target equals camera.eye")
+    ortho = cam.get("ortho_height")
+    return camera_from_view(eye, target - eye, cam.get("up", (0.0, 0.0, 1.0)),
+                            fov_y_deg=None if ortho is not None else cam.get("fov_y_deg", 35.0),
+                            ortho_height=ortho, width=cam.get("width", 640),
+                            height=cam.get("height", 480))
+
+
+def pixel_rays(cam, aa=1):
+    """Origins and unit directions of every sample, two arrays (height*aa, width*aa, 3)."""
+    aa = int(aa)
+    if aa < 1:
+        raise ValueError(f"aa must be >= 1, got {aa}")
+    ws, hs = cam.width * aa, cam.height * aa
+    eye, fwd = np.array(cam.eye[:]), np.array(cam.forward[:])
+    right, up = np.array(cam.right[:]), np.array(cam.up[:])
+    k = (cam.ortho_half_height if cam.ortho else cam.tan_half_fov_y) / (0.5 * cam.height)
+    xx = ((np.arange(ws) + 0.5) / aa - 0.5 * cam.width) * k
+    yy = (0.5 * cam.height - (np.arange(hs) + 0.5) / aa) * k
+    off = xx[None, :, None] * right + yy[:, None, None] * up
+    if cam.ortho:
+        return eye + off, np.broadcast_to(fwd, off.shape).copy()
+    d = fwd + off
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    return np.broadcast_to(eye, d.shape).copy(), d

@@ -1,0 +1,257 @@
+"""Lamp rigs (the paper's C-plane with parallel tubes, sec. 2) and point lights.
+
+A rig comes from a scene file's ``lamps`` entry (SCENE_FORMAT.md)::
+
+    {"frame": {"origin": [x, y, z], "axis": [1, 0, 0], "across": [0, 1, 0]},
+     "rows": 12, "row_pitch": 0.15,            # or "row_offsets": [...]
+     "tubes_per_row": 4, "tube_length": 0.6, "tube_gap": 0.05,
+     "diameter": 0.026, "luminance": 10000,    # or "flux_lm": lumens per tube
+     "kind": "tube"}                           # extension: "tube" (default), "flat", "line"
+
+A rig's lengths are converted to metres with ``scale_to_m`` (the scene's unit in metres), like every
+other length of a loaded scene: lux needs metres for the flux of a tube (a Lambertian cylinder of
+diameter d and length l emits flux = pi^2 * L * d * l) and for the inverse-square law of point
+lights.
+"""
+import numpy as np
+
+from . import _clib
+
+KINDS = {"tube": _clib.SOURCE_TUBE, "flat": _clib.SOURCE_FLAT, "line": _clib.SOURCE_LINE}
+_RIG_KEYS = {"frame", "rows", "row_pitch", "row_offsets", "tubes_per_row", "tube_length",
+             "tube_gap", "diameter", "luminance", "flux_lm", "kind", "name"}
+_FRAME_KEYS = {"origin", "axis", "across"}
+_PERPENDICULAR_TOL = 1e-6
+
+
+class RigError(ValueError):
+    """A lamp rig that the scene format does not allow; the message names the key."""
+
+
+class Rig:
+    """One C-plane of parallel tubes: the arrays the C library reads, kept alive with `.struct`.
+
+    Row k's axis is the line ``origin + row_offsets[k] * across + x * axis``; tube j of every row
+    covers ``x`` in ``[tube_x0[j], tube_x1[j]]``. ``normal = axis x across`` is the emitting side.
+    """
+
+    def __init__(self, origin, axis, across, row_offsets, tube_x0, tube_x1, radius, luminance,
+                 kind="tube", name=None):
+        self.origin = _clib.f64(origin).reshape(3)
+        self.axis = _clib.f64(axis).reshape(3)
+        self.across = _clib.f64(across).reshape(3)
+        self.normal = np.cross(self.axis, self.across)
+        self.row_offsets = _clib.f64(row_offsets).reshape(-1)
+        self.tube_x0 = _clib.f64(tube_x0).reshape(-1)
+        self.tube_x1 = _clib.f64(tube_x1).reshape(-1)
+        self.radius = float(radius)
+        self.luminance = float(luminance)
+        self.kind = kind
+        self.name = name
+        self._check()
+        self.struct = _clib.Rig(
+            origin=_clib.vec3(self.origin), axis=_clib.vec3(self.axis),
+            across=_clib.vec3(self.across), normal=_clib.vec3(self.normal),
+            kind=KINDS[kind], radius=self.radius, luminance=self.luminance,
+            nrows=len(self.row_offsets), row_offset=_clib.ptr(self.row_offsets),
+            ntubes=len(self.tube_x0), tube_x0=_clib.ptr(self.tube_x0),
+            tube_x1=_clib.ptr(self.tube_x1))
+
+    def _check(self):
+        for name in ("axis", "across"):
+            if abs(np.linalg.norm(getattr(self, name)) - 1.0) > 1e-12:
+                raise RigError(f"rig {name} must be a unit vector")
+        if abs(float(self.axis @ self.across)) > 1e-12:
+            raise RigError("rig axis and across must be perpendicular")
+        if self.kind not in KINDS:
+            raise RigError(f"rig kind must be one of {sorted(KINDS)}, not {self.kind!r}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise RigError("rig radius must be > 0")
+        if not (np.isfinite(self.luminance) and self.luminance >= 0):
+            raise RigError("rig luminance must be >= 0")
+        if len(self.tube_x0) != len(self.tube_x1):
+            raise RigError("rig tube_x0 and tube_x1 differ in length")
+        arrays = (self.origin, self.row_offsets, self.tube_x0, self.tube_x1)
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise RigError("rig values must be finite")
+        if np.any(self.tube_x1 <= self.tube_x0) or np.any(self.tube_x0[1:] < self.tube_x1[:-1]):
+            raise RigError("rig tubes must be increasing and not overlap")
+
+    @property
+    def nrows(self):
+        return len(self.row_offsets)
+
+    @property
+    def ntubes(self):
+        return len(self.tube_x0)
+
+
+def _vec(value, key):
+    try:
+        v = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise RigError(f"{key} must be [x, y, z]") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise RigError(f"{key} must be [x, y, z] of finite numbers")
+    return v
+
+
+def _number(entry, key, where, positive=False, default=None):
+    if key not in entry:
+        if default is None:
+            raise RigError(f"{where}.{key} is missing")
+        return default
+    value = entry[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise RigError(f"{where}.{key} must be a number")
+    if positive and not value > 0:
+        raise RigError(f"{where}.{key} must be > 0")
+    if not positive and value < 0:
+        raise RigError(f"{where}.{key} must be >= 0")
+    return float(value)
+
+
+def _count(entry, key, where):
+    if key not in entry:
+        raise RigError(f"{where}.{key} is missing")
+    value = entry[key]
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise RigError(f"{where}.{key} must be an integer >= 1")
+    return value
+
+
+def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
+    """The Rig (in metres) of a scene's lamp rig entry `entry`, named `where` in messages, whose
+    lengths are in units of `scale_to_m` metres. Raises RigError naming the key, e.g.
+    "lamps[0].row_pitch must be > 0"."""
+    if isinstance(scale_to_m, bool) or not isinstance(scale_to_m, (int, float)) or \
+            not (np.isfinite(scale_to_m) and scale_to_m > 0):
+        raise RigError("scale_to_m must be a number > 0")
+    if not isinstance(entry, dict):
+        raise RigError(f"{where} must be an object")
+    unknown = sorted(set(entry) - _RIG_KEYS)
+    if unknown:
+        raise RigError(f"{where}.{unknown[0]} is not a lamp rig key")
+    frame = entry.get("frame")
+    if not isinstance(frame, dict):
+        raise RigError(f"{where}.frame is missing (an object with origin, axis, across)")
+    unknown = sorted(set(frame) - _FRAME_KEYS)
+    if unknown:
+        raise RigError(f"{where}.frame.{unknown[0]} is not a frame key")
+    for key in sorted(_FRAME_KEYS):
+        if key not in frame:
+            raise RigError(f"{where}.frame.{key} is missing")
+    origin = _vec(frame["origin"], f"{where}.frame.origin")
+    axis = _vec(frame["axis"], f"{where}.frame.axis")
+    across = _vec(frame["across"], f"{where}.frame.across")
+    for key, v in (("axis", axis), ("across", across)):
+        if not np.linalg.norm(v) > 0:
+            raise RigError(f"{where}.frame.{key} must not be zero")
+    axis = axis / np.linalg.norm(axis)
+    across = across / np.linalg.norm(across)
+    if abs(axis @ across) > _PERPENDICULAR_TOL:
+        raise RigError(f"{where}.frame: axis and across are not perpendicular "
+                       f"(cosine {axis @ across:.3g})")
+    # make them exactly perpendicular (the C library relies on it)
+    across = across - (axis @ across) * axis
+    across /= np.linalg.norm(across)
+
+    if "row_offsets" in entry:
+        if "rows" in entry or "row_pitch" in entry:
+            raise RigError(f"{where}.row_offsets excludes rows and row_pitch")
+        offsets = entry["row_offsets"]
+        if (not isinstance(offsets, list) or not offsets or
+                not all(isinstance(o, (int, float)) and not isinstance(o, bool)
+                        and np.isfinite(o) for o in offsets)):
+            raise RigError(f"{where}.row_offsets must be a non-empty list of numbers")
+        offsets = np.array(offsets, dtype=np.float64)
+    else:
+        rows = _count(entry, "rows", where)
+        pitch = _number(entry, "row_pitch", where, positive=True,
+                        default=1.0 if rows == 1 else None)
+        offsets = np.arange(rows) * pitch
+
+    ntubes = _count(entry, "tubes_per_row", where)
+    length = _number(entry, "tube_length", where, positive=True)
+    gap = _number(entry, "tube_gap", where, default=0.0)
+    diameter = _number(entry, "diameter", where, positive=True)
+    start = np.arange(ntubes) * (length + gap)
+
+    if ("luminance" in entry) == ("flux_lm" in entry):
+        raise RigError(f"{where}: give exactly one of luminance and flux_lm")
+    k = float(scale_to_m)
+    if "luminance" in entry:
+        luminance = _number(entry, "luminance", where)
+    else:
+        luminance = _number(entry, "flux_lm", where) / (np.pi ** 2 * diameter * length * k * k)
+
+    kind = entry.get("kind", "tube")
+    if kind not in KINDS:
+        raise RigError(f"{where}.kind must be one of {sorted(KINDS)}, not {kind!r}")
+    name = entry.get("name")
+    if name is not None and not isinstance(name, str):
+        raise RigError(f"{where}.name must be a string")
+    return Rig(origin * k, axis, across, offsets * k, start * k, (start + length) * k,
+               diameter / 2 * k, luminance, kind=kind, name=name)
+
+
+def rigs_from_scene(lamps, scale_to_m=1.0):
+    """Every rig (in metres) of a scene's ``lamps`` list."""
+    if not isinstance(lamps, list):
+        raise RigError("lamps must be a list of lamp rigs")
+    return [rig_from_dict(entry, f"lamps[{i}]", scale_to_m) for i, entry in enumerate(lamps)]
+
+
+def rig_array(rigs):
+    """A ctypes array of the rigs' structs for cl_shade (the Rig objects must stay alive)."""
+    arr = (_clib.Rig * max(len(rigs), 1))()
+    for i, rig in enumerate(rigs):
+        arr[i] = rig.struct
+    return arr
+
+
+def tubes(rig):
+    """Every tube's axis end points in world coordinates: an array (nrows * ntubes, 2, 3), row by
+    row, tubes in order along the axis."""
+    base = rig.origin + rig.row_offsets[:, None] * rig.across            # (nrows, 3)
+    ends = np.stack([rig.tube_x0, rig.tube_x1], axis=1)                  # (ntubes, 2)
+    pts = base[:, None, None, :] + ends[None, :, :, None] * rig.axis     # (nrows, ntubes, 2, 3)
+    return pts.reshape(-1, 2, 3)
+
+
+def point_lights_from_scene(lights):
+    """Validate a scene's ``point_lights`` list: [(position (3,), intensity cd), ...]."""
+    if not isinstance(lights, list):
+        raise RigError("point_lights must be a list")
+    out = []
+    for i, light in enumerate(lights):
+        where = f"point_lights[{i}]"
+        if not isinstance(light, dict):
+            raise RigError(f"{where} must be an object")
+        unknown = sorted(set(light) - {"position", "intensity"})
+        if unknown:
+            raise RigError(f"{where}.{unknown[0]} is not a point light key")
+        if "position" not in light:
+            raise RigError(f"{where}.position is missing")
+        out.append((_vec(light["position"], f"{where}.position"),
+                    _number(light, "intensity", where)))
+    return out
+
+
+def point_light_illuminance(P, N, lights, scale_to_m=1.0):
+    """Illuminance (lux) at points P (n, 3) with unit normals N (n, 3) from isotropic point lights
+    (the paper's Fig. 9b comparison): E = I cos(theta) / dist^2, dist in metres, no shadows.
+    `lights` is a scene's ``point_lights`` list or the output of point_lights_from_scene."""
+    if lights and isinstance(lights[0], dict):
+        lights = point_lights_from_scene(lights)
+    P = np.atleast_2d(np.asarray(P, dtype=np.float64))
+    N = np.atleast_2d(np.asarray(N, dtype=np.float64))
+    E = np.zeros(len(P))
+    for position, intensity in lights:
+        d = position - P
+        d2 = np.einsum("ij,ij->i", d, d)
+        cos_d = np.einsum("ij,ij->i", d, N)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = intensity * np.maximum(cos_d, 0.0) / (d2 * np.sqrt(d2))
+        E += np.where(d2 > 0, e, 0.0) / scale_to_m ** 2
+    return E

@@ -1,0 +1,109 @@
+"""Shadows (paper sec. 5): the parts of a row of tubes that a point sees, from the C library.
+
+``row_visible`` wraps ``cl_row_visible`` (core/clib/cylinderlight.h). ``line_visible`` and
+``shadow_candidates`` expose the stages behind it (core/clib/shadow.h): the per-rig candidate
+patches (the pyramid of P over the C-plane, eq. 4) shared by every row of a point, and a line parallel
+to a row's axis, offset across it, for the penumbra option (several linear sources across a tube's
+width); ``penumbra_offsets`` places those lines.
+"""
+import ctypes as C
+
+import numpy as np
+
+from . import _clib
+
+_declared = False
+
+
+def _lib():
+    """The library, with the prototypes of the internal shadow stages declared once."""
+    global _declared
+    h = _clib.lib()
+    if not _declared:
+        h.cl_shadow_candidates.restype = C.c_int32
+        h.cl_shadow_candidates.argtypes = [C.c_void_p, C.POINTER(_clib.Rig), _clib._D, _clib._D,
+                                           _clib._I32, C.c_int32]
+        h.cl_line_visible.restype = C.c_int32
+        h.cl_line_visible.argtypes = [C.c_void_p, C.POINTER(_clib.Rig), C.c_int32, C.c_double,
+                                      C.c_double, _clib._D, _clib._D, C.c_int32, C.c_double,
+                                      _clib._I32, C.c_int32, _clib._D, C.c_int32,
+                                      C.POINTER(C.c_int64)]
+        _declared = True
+    return h
+
+
+def _vec(v, name):
+    a = _clib.f64(v).reshape(-1)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must be a 3-vector")
+    return a
+
+
+def _intervals(rc, buf, what):
+    if rc == _clib.CL_ERR_LIMIT:
+        raise _clib.CLibError(f"{what}: more visible intervals than max_iv")
+    if rc < 0:
+        raise _clib.CLibError(f"{what}: invalid argument (error {rc})")
+    return [(float(buf[2 * k]), float(buf[2 * k + 1])) for k in range(rc)]
+
+
+def row_visible(cscene, rig, row, P, N, self_patch=-1, tol=1e-4, max_iv=256):
+    """The parts of row `row` of the rig (a ``_clib.Rig`` struct) visible from P (normal N).
+
+    Returns sorted disjoint intervals ``(x0, x1)`` of the axis coordinate, inside the row's tubes and
+    in front of P's tangent plane; `self_patch` is the patch P lies on (or -1), `tol` the accuracy
+    of the interval ends relative to the tube length.
+    """
+    P, N = _vec(P, "P"), _vec(N, "N")
+    buf = np.zeros(2 * max_iv)
+    rc = _clib.lib().cl_row_visible(cscene.handle, C.byref(rig), int(row), _clib.ptr(P),
+                                    _clib.ptr(N), int(self_patch), float(tol), _clib.ptr(buf),
+                                    int(max_iv))
+    return _intervals(rc, buf, "cl_row_visible")
+
+
+def shadow_candidates(cscene, rig, P, N):
+    """Indices of the patches that may shadow P from the rig (eq. 4 pyramid and tangent plane)."""
+    P, N = _vec(P, "P"), _vec(N, "N")
+    out = np.zeros(max(cscene.patches.n, 1), np.int32)
+    rc = _lib().cl_shadow_candidates(cscene.handle, C.byref(rig), _clib.ptr(P), _clib.ptr(N),
+                                     _clib.ptr(out, _clib._I32), len(out))
+    if rc < 0:
+        raise _clib.CLibError(f"cl_shadow_candidates: error {rc}")
+    return out[:rc].copy()
+
+
+def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
+                 candidates=None, max_iv=256):
+    """Like row_visible for the row's axis moved by dy*across + dz*normal.
+
+    Returns ``(intervals, nodes)``, nodes = Bezier-clipping nodes visited (0: settled by the
+    bounding tests alone). `candidates` (from shadow_candidates) skips the per-patch pyramid test.
+    """
+    P, N = _vec(P, "P"), _vec(N, "N")
+    buf = np.zeros(2 * max_iv)
+    nodes = C.c_int64(0)
+    cand = None if candidates is None else _clib.i32(candidates)
+    rc = _lib().cl_line_visible(cscene.handle, C.byref(rig), int(row), float(dy), float(dz),
+                                _clib.ptr(P), _clib.ptr(N), int(self_patch), float(tol),
+                                _clib.ptr(cand, _clib._I32), 0 if cand is None else len(cand),
+                                _clib.ptr(buf), int(max_iv), C.byref(nodes))
+    return _intervals(rc, buf, "cl_line_visible"), int(nodes.value)
+
+
+def penumbra_offsets(rig, row, P, lines):
+    """(dy, dz) offsets of `lines` linear sources spread across the tube's width as seen from P.
+
+    A Lambertian tube seen from P is the strip of width 2r through its axis turned to face P (paper
+    sec. 2); its lines sit at the midpoints of `lines` equal parts of that strip, along the direction
+    perpendicular to the axis and to the line of sight.
+    """
+    o = np.array(rig.origin[:]) - _vec(P, "P")
+    across, normal = np.array(rig.across[:]), np.array(rig.normal[:])
+    ys = o @ across + rig.row_offset[row]
+    z0 = -(o @ normal)
+    sight = np.array([ys, -z0])        # P to the axis, in (across, normal) components
+    n = np.hypot(*sight)
+    side = np.array([-sight[1], sight[0]]) / n if n > 0 else np.array([1.0, 0.0])
+    s = rig.radius * (2.0 * (np.arange(lines) + 0.5) / lines - 1.0)
+    return [(float(side[0] * t), float(side[1] * t)) for t in s]

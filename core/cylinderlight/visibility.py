@@ -1,0 +1,40 @@
+"""The visible surface point of every sample: the C library's scanline method with Bezier clipping
+(``cl_visibility``), exactly on the rational patches (paper sec. 1)."""
+import ctypes as C
+
+import numpy as np
+
+from . import _clib
+from ._clib import Hits, Progress, VisibilitySettings, check, lib, ptr, run_long
+
+
+def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, eps_param=0.0):
+    """Hidden-surface removal of `cscene` (a CScene) seen by `camera` (a _clib.Camera).
+
+    Returns arrays shaped (height*aa, width*aa[, k]): ``patch`` (int32, -1 where no surface),
+    ``uv`` (patch-local parameters), ``depth`` (distance along the ray, +inf where none),
+    ``position``, ``normal`` (unit, toward the eye), ``dpdu``, ``dpdv``. Misses hold NaN in the
+    vector channels. on_progress(done, total) counts sub-scanlines; setting cancel_event stops the
+    work (raises _clib.Cancelled)."""
+    aa = int(aa)
+    if aa < 1:
+        raise ValueError(f"antialias must be >= 1, got {aa}")
+    hs, ws = camera.height * aa, camera.width * aa
+    out = {"patch": np.empty((hs, ws), np.int32), "uv": np.empty((hs, ws, 2)),
+           "depth": np.empty((hs, ws))}
+    for name in ("position", "normal", "dpdu", "dpdv"):
+        out[name] = np.empty((hs, ws, 3))
+    hits = Hits(patch=ptr(out["patch"], _clib._I32), uv=ptr(out["uv"]), depth=ptr(out["depth"]),
+                position=ptr(out["position"]), normal=ptr(out["normal"]),
+                dpdu=ptr(out["dpdu"]), dpdv=ptr(out["dpdv"]))
+    settings = VisibilitySettings(aa=aa, threads=int(threads), eps_param=float(eps_param))
+    progress = Progress()
+    err = C.create_string_buffer(512)
+    cam = camera  # kept alive by this frame during the call
+
+    def call():
+        return lib().cl_visibility(cscene.handle, C.byref(cam), C.byref(settings),
+                                   C.byref(hits), C.byref(progress), err, len(err))
+
+    check(run_long(call, progress, on_progress, cancel_event), err, "visibility")
+    return out

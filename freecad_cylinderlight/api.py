@@ -1,0 +1,235 @@
+"""The macro API: render FreeCAD shapes or documents under lamp rigs from scripts and freecadcmd.
+
+    import freecad_cylinderlight as cl
+    result = cl.render(App.ActiveDocument)            # the document's study, rigs, visible shapes
+    result.channels["illuminance.Y"].mean()           # numpy float32 (H, W) arrays
+    result.save("/tmp/part.exr")                      # EXR + tone-mapped PNG + JSON report
+
+``render(doc_or_shapes, rig=None, camera=None, settings=None)`` takes
+- doc_or_shapes: a document (its first Study, if any, chooses objects, materials, rigs and
+  settings), a Study object, a Part.Shape, a document object, a list of shapes/objects, or a file
+  path (.FCStd, .step, .iges, .brep);
+- rig: None (the study's or document's rigs; without any, a rig fitted above the model), a LampRig
+  object, a scene-format rig dict in mm, or a list of these;
+- camera: None (the study's camera source; headless: fitted to the model), a scene-format camera
+  dict in mm, "view" (the active 3D view) or "fit";
+- settings: dict overriding width, height, antialias, tolerance, shadows, specular, lighting
+  ("Cylinder lamps" / "Point lights"), material (a preset name or material dict for every object
+  without an entry in materials) and materials ({object name: preset or dict}).
+It returns a Result. ``prepare`` does everything but the engine's run (the GUI converts in its main
+thread and renders in a worker thread).
+"""
+import json
+import os
+
+import FreeCAD
+
+from . import materials, scenebuild
+from .camera import fit_camera, view_camera
+from .rig import fitted_rig_values, is_rig, rig_dict
+from .study import find_studies, is_study, material_of
+
+
+class Result:
+    """A render's channels ({name: float32 (H, W)}, names as in the EXR), report and camera.
+
+    ``objects`` maps patch ids to the objects they came from:
+    [{"name", "label", "first", "count"}]."""
+
+    def __init__(self, channels, report, camera=None, objects=()):
+        self.channels = channels
+        self.report = report
+        self.camera = camera
+        self.objects = list(objects)
+
+    @property
+    def shape(self):
+        return self.channels["R"].shape
+
+    def radiance(self):
+        import numpy as np
+        return np.stack([self.channels[c] for c in "RGB"], axis=-1)
+
+    def image(self, exposure=None):
+        """The tone-mapped radiance as uint8 (H, W, 3) (cylinderlight.imageio.tone_map)."""
+        from cylinderlight.imageio import tone_map
+        return tone_map(self.radiance(), exposure)
+
+    def object_at(self, patch_id):
+        """The object entry a patch id belongs to, or None (background)."""
+        for o in self.objects:
+            if o["first"] <= patch_id < o["first"] + o["count"]:
+                return o
+        return None
+
+    def save(self, path, png=True, report=True):
+        """Write the EXR at `path` and, beside it, the tone-mapped PNG and the JSON report (which
+        also keeps the camera and the patch-to-object map, so that Result.load restores them)."""
+        from cylinderlight import imageio
+        stem = os.path.splitext(path)[0]
+        imageio.write_exr(path, self.channels)
+        if png:
+            imageio.write_png(stem + ".png", self.image())
+        if report:
+            imageio.write_json(stem + ".json", dict(self.report, camera=self.camera,
+                                                    objects=self.objects))
+        return path
+
+    @staticmethod
+    def load(path):
+        """A Result from an EXR written by save (the report beside it is optional)."""
+        from cylinderlight.imageio import read_exr
+        channels = read_exr(path)
+        report_path = os.path.splitext(path)[0] + ".json"
+        report = {}
+        if os.path.exists(report_path):
+            with open(report_path) as f:
+                report = json.load(f)
+        return Result(channels, report, report.pop("camera", None), report.pop("objects", ()))
+
+
+class Job:
+    """A prepared render: the scene dict (shapes already converted) and what it needs to run."""
+
+    def __init__(self, scene, warnings, objects):
+        self.scene = scene
+        self.warnings = warnings
+        self.objects = objects
+
+    def run(self, on_progress=None, cancel_event=None):
+        """Run the engine (releases the GIL in C: fine in a worker thread); returns a Result."""
+        from cylinderlight.render import render as engine_render
+        from cylinderlight.scene import Scene
+        scene = Scene.from_dict(self.scene, base_dir=".", name="study")
+        rr = engine_render(scene, on_progress=on_progress, cancel_event=cancel_event)
+        rr.report.setdefault("warnings", [])
+        rr.report["warnings"] = self.warnings + [w for w in rr.report["warnings"]
+                                                 if w not in self.warnings]
+        first, objects = 0, []
+        for o in self.objects:
+            objects.append({"name": o["name"], "label": o["label"], "first": first,
+                            "count": o["patches"]})
+            first += o["patches"]
+        return Result(rr.channels, rr.report, self.scene["camera"], objects)
+
+
+def _as_targets(doc_or_shapes):
+    """(document or None, study or None, [(name, label, shape, faces)] or None, a document opened
+    here to close afterwards or None)."""
+    import Part
+    if isinstance(doc_or_shapes, str):
+        path = doc_or_shapes
+        if path.lower().endswith(".fcstd"):
+            real = os.path.realpath(path)
+            for doc in FreeCAD.listDocuments().values():  # already open: use it, leave it open
+                if doc.FileName and os.path.realpath(doc.FileName) == real:
+                    return doc, (find_studies(doc) or [None])[0], None, None
+            doc = FreeCAD.openDocument(path)
+            return doc, (find_studies(doc) or [None])[0], None, doc
+        shape = Part.read(path)
+        name = os.path.splitext(os.path.basename(path))[0]
+        return None, None, [(name, name, shape, None)], None
+    if isinstance(doc_or_shapes, FreeCAD.Document):
+        return doc_or_shapes, (find_studies(doc_or_shapes) or [None])[0], None, None
+    if is_study(doc_or_shapes):
+        return doc_or_shapes.Document, doc_or_shapes, None, None
+    items = doc_or_shapes if isinstance(doc_or_shapes, (list, tuple)) else [doc_or_shapes]
+    out = []
+    for k, item in enumerate(items):
+        if isinstance(item, Part.Shape):
+            out.append((f"shape{k}", f"Shape {k}", item, None))
+        elif hasattr(item, "Shape"):
+            out.append((item.Name, item.Label, scenebuild.global_shape(item), None))
+        else:
+            raise TypeError(f"cannot render {type(item).__name__}: give shapes, objects, a "
+                            "document, a study or a file path")
+    return None, None, out, None
+
+
+def _rigs(rig, doc, study, shapes):
+    if rig is None:
+        objs = scenebuild.rigs_of(doc, study) if doc is not None else []
+        if objs:
+            return [rig_dict(r) for r in objs]
+        placement, values = fitted_rig_values(
+            scenebuild.tight_bound_box([s[2] for s in shapes]))
+        rot = placement.Rotation
+        axis, across = rot.multVec(FreeCAD.Vector(1, 0, 0)), rot.multVec(FreeCAD.Vector(0, 1, 0))
+        return [{"frame": {"origin": list(placement.Base), "axis": list(axis),
+                           "across": list(across)},
+                 "rows": values["Rows"], "row_pitch": values["RowPitch"], "tubes_per_row": 1,
+                 "tube_length": values["TubeLength"], "tube_gap": 0.0,
+                 "diameter": values["Diameter"], "luminance": 10000.0}]
+    items = rig if isinstance(rig, (list, tuple)) else [rig]
+    return [rig_dict(r) if is_rig(r) else dict(r) for r in items]
+
+
+def _camera(camera, study, shapes, settings, explicit):
+    """The scene camera (mm) with its image size: the settings' size, except that a camera dict
+    keeps its own unless the caller's settings give one, and the active view sets the height from
+    its aspect unless the caller's settings give it."""
+    w, h = settings["width"], settings["height"]
+    if isinstance(camera, dict):
+        cam = dict(camera)
+        for key, value in (("width", w), ("height", h)):
+            if key in explicit or key not in cam:
+                cam[key] = value
+        return cam
+    source = camera or (study.CameraSource if study is not None else "fit")
+    if source in ("view", "Active view") and FreeCAD.GuiUp:
+        import FreeCADGui
+        view = FreeCADGui.ActiveDocument.ActiveView if FreeCADGui.ActiveDocument else None
+        if view is not None and hasattr(view, "getCameraNode"):
+            return view_camera(view, w, h if "height" in explicit else None)
+    if source in ("Stored", "stored") and study is not None and study.Camera:
+        return dict(json.loads(study.Camera), width=w, height=h)
+    bb = scenebuild.tight_bound_box([s[2] for s in shapes])
+    return fit_camera((bb.XMin, bb.YMin, bb.ZMin), (bb.XMax, bb.YMax, bb.ZMax), w, h)
+
+
+def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
+    """Everything of render() but the engine's run: returns a Job (see the module docstring)."""
+    settings = dict(settings or {})
+    doc, study, plain, opened = _as_targets(doc_or_shapes)
+    try:
+        defaults = scenebuild.study_settings(study)
+        lighting = settings.pop("lighting", study.Lighting if study else "Cylinder lamps")
+        default_mat = settings.pop("material", None)
+        per_object = settings.pop("materials", {})
+        unknown = set(settings) - set(defaults)
+        if unknown:
+            raise ValueError(f"unknown setting(s): {', '.join(sorted(unknown))}")
+        explicit = set(settings)
+        defaults.update(settings)
+        settings = defaults
+        if plain is None:
+            plain = [(o.Name, o.Label, scenebuild.global_shape(o), faces)
+                     for o, faces in scenebuild.targets(doc, study)]
+        shapes = []
+        for name, label, shape, faces in plain:
+            if name in per_object:
+                mat = _material(per_object[name])
+            elif default_mat is not None:
+                mat = _material(default_mat)
+            else:
+                mat = material_of(study, name)[1]
+            shapes.append((name, label, shape, faces, mat))
+        if not shapes:
+            raise ValueError("nothing to render: no visible shape with faces")
+        rigs = _rigs(rig, doc, study, shapes)
+        cam = _camera(camera, study, shapes, settings, explicit)
+        scene, warnings, objects = scenebuild.build_scene(shapes, rigs, cam, settings, lighting)
+        return Job(scene, warnings, objects)
+    finally:
+        if opened is not None:
+            FreeCAD.closeDocument(opened.Name)
+
+
+def _material(spec):
+    return materials.parse_spec(spec)[1] if isinstance(spec, str) else materials.normalised(spec)
+
+
+def render(doc_or_shapes, rig=None, camera=None, settings=None, on_progress=None,
+           cancel_event=None):
+    """Render shapes or a document under lamp rigs; returns a Result (see the module docstring)."""
+    return prepare(doc_or_shapes, rig, camera, settings).run(on_progress, cancel_event)

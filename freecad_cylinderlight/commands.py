@@ -1,0 +1,238 @@
+"""The workbench's commands (CylinderLight_<Verb>), registered when the workbench is activated."""
+import os
+
+import FreeCAD
+import FreeCADGui
+from PySide import QtCore, QtGui
+
+from .paths import icon
+
+TOOLBAR = ["CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_EditStudy",
+           "Separator", "CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare",
+           "Separator", "CylinderLight_ExportScene"]
+MENU = TOOLBAR
+CONTEXT = ["CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare"]
+
+
+def active_study(doc):
+    """The selected Study, else the document's first, else None."""
+    from .study import find_studies, is_study
+    for obj in FreeCADGui.Selection.getSelection(doc.Name):
+        if is_study(obj):
+            return obj
+    studies = find_studies(doc)
+    return studies[0] if studies else None
+
+
+def _bound_box(doc, study):
+    from .scenebuild import global_shape, targets, tight_bound_box
+    return tight_bound_box([global_shape(obj) for obj, _ in targets(doc, study)])
+
+
+class _Command:
+    pixmap = "CylinderLight.svg"
+    menu = tooltip = ""
+
+    def GetResources(self):
+        return {"Pixmap": icon(self.pixmap), "MenuText": self.menu, "ToolTip": self.tooltip}
+
+    def IsActive(self):
+        return FreeCAD.ActiveDocument is not None
+
+
+class AddRig(_Command):
+    pixmap = "LampRig.svg"
+    menu = "Add lamp rig"
+    tooltip = ("Add a C-plane of parallel fluorescent tubes above the visible shapes "
+               "(edit its rows, pitch, tubes, luminance in the task panel)")
+
+    def Activated(self):
+        from .rig import fitted_rig_values, make_rig
+        doc = FreeCAD.ActiveDocument
+        bb = _bound_box(doc, active_study(doc))
+        if not bb.isValid():
+            bb = FreeCAD.BoundBox(-500, -500, 0, 500, 500, 500)
+        placement, values = fitted_rig_values(bb)
+        doc.openTransaction("Add lamp rig")
+        rig = make_rig(doc, placement=placement, **values)
+        doc.commitTransaction()
+        doc.recompute()
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Selection.addSelection(rig)
+        FreeCADGui.ActiveDocument.setEdit(rig.Name)
+
+
+class PlaceLamps(_Command):
+    pixmap = "PlaceLamps.svg"
+    menu = "Place lamps"
+    tooltip = ("Propose lamp rigs where the mirror rays of the visible surface meet a reference "
+               "plane above it (the paper's sec. 6.1), so that the tubes' reflections cover the "
+               "part; the first existing rig gives the tube sizes")
+
+    def Activated(self):
+        from cylinderlight.placement import place
+        from cylinderlight.scene import Scene
+        from . import api
+        from .rig import make_rig, rig_values
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        width = 240  # visibility only, at a coarse resolution: a second or so
+        settings = {"width": width}
+        if study is not None and study.CameraSource != "Active view":
+            settings["height"] = max(8, round(width * study.Height / study.Width))
+        QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
+        try:
+            job = api.prepare(study if study is not None else doc,
+                              camera=None if study is not None else "view", settings=settings)
+            proposal = place(Scene.from_dict(job.scene, name="study"))
+        except Exception as e:
+            QtGui.QApplication.restoreOverrideCursor()
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot place lamps: {e}")
+            return
+        QtGui.QApplication.restoreOverrideCursor()
+        doc.openTransaction("Place lamps")
+        for r in proposal.rigs_in_units(1e-3):
+            placement, values = rig_values(r)
+            make_rig(doc, "PlacedRig", placement, **values)
+        doc.commitTransaction()
+        doc.recompute()
+        fig = proposal.figures
+        FreeCAD.Console.PrintMessage(
+            f"CylinderLight: placed {fig['rigs']} rig(s); they catch the mirror rays of "
+            f"{100 * fig['predicted_lit_fraction']:.0f} % of the {fig['region_samples']} "
+            "specular samples in view\n")
+
+
+class EditStudy(_Command):
+    pixmap = "Study.svg"
+    menu = "Edit study"
+    tooltip = ("Choose the shapes or faces, materials, resolution, shading and camera of a render "
+               "(creates a study when the document has none)")
+
+    def Activated(self):
+        from .study import make_study
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        if study is None:
+            doc.openTransaction("Add study")
+            study = make_study(doc)
+            doc.commitTransaction()
+        FreeCADGui.ActiveDocument.setEdit(study.Name)
+
+
+class Render(_Command):
+    pixmap = "Render.svg"
+    menu = "Render"
+    tooltip = ("Render what the 3D view shows under the lamp rigs, exactly on the surfaces "
+               "(runs in the background; Cancel in the status bar)")
+
+    def IsActive(self):
+        from . import renderjob
+        return FreeCAD.ActiveDocument is not None and not renderjob.running()
+
+    def Activated(self):
+        from . import renderjob
+        from .viewer import show_result
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        try:
+            renderjob.start(doc, study, None if study is not None else "view",
+                            lambda result, paths: show_result(result, paths["exr"], doc, study))
+        except Exception as e:  # bad input: tell the user, never a traceback dialog
+            FreeCADGui.getMainWindow().statusBar().clearMessage()
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot render: {e}")
+
+
+class ShowResult(_Command):
+    pixmap = "ShowResult.svg"
+    menu = "Show result"
+    tooltip = "Open the last render of the study in the image view"
+
+    def IsActive(self):
+        return self._path() is not None
+
+    def _path(self):
+        from .study import result_paths
+        doc = FreeCAD.ActiveDocument
+        if doc is None:
+            return None
+        p = result_paths(doc, active_study(doc))["exr"]
+        return p if os.path.exists(p) else None
+
+    def Activated(self):
+        from .api import Result
+        from .viewer import show_result
+        doc = FreeCAD.ActiveDocument
+        path = self._path()
+        show_result(Result.load(path), path, doc, active_study(doc))
+
+
+class Compare(_Command):
+    pixmap = "Compare.svg"
+    menu = "Compare with previous"
+    tooltip = ("Show the study's previous and last render side by side with their difference "
+               "and how much changed")
+
+    def _paths(self):
+        from .study import result_paths
+        doc = FreeCAD.ActiveDocument
+        if doc is None:
+            return None
+        study = active_study(doc)
+        a = result_paths(doc, study, "previous")["exr"]
+        b = result_paths(doc, study)["exr"]
+        return (a, b) if os.path.exists(a) and os.path.exists(b) else None
+
+    def IsActive(self):
+        return self._paths() is not None
+
+    def Activated(self):
+        from .api import Result
+        from .viewer import show_compare
+        a, b = self._paths()
+        show_compare(Result.load(a), Result.load(b), a, b)
+
+
+class ExportScene(_Command):
+    pixmap = "ExportScene.svg"
+    menu = "Export scene…"
+    tooltip = ("Write the study as a cylinderlight-scene/1 JSON file with one .brep per shape "
+               "beside it (`cylinderlight render` gives the same image)")
+
+    def Activated(self):
+        from .camera import view_camera
+        from .scenebuild import export_scene
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        start = os.path.join(os.path.dirname(doc.FileName) if doc.FileName else os.getcwd(),
+                             doc.Name + ".json")
+        path, _ = QtGui.QFileDialog.getSaveFileName(FreeCADGui.getMainWindow(),
+                                                    "Export CylinderLight scene", start,
+                                                    "CylinderLight scene (*.json)")
+        if not path:
+            return
+        camera = None
+        view = FreeCADGui.ActiveDocument.ActiveView
+        if (study is None or study.CameraSource == "Active view") and \
+                hasattr(view, "getCameraNode"):
+            camera = view_camera(view, study.Width if study is not None else 640)
+        try:
+            export_scene(path, doc, study, camera)
+        except Exception as e:
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot export: {e}")
+            return
+        FreeCAD.Console.PrintMessage(f"CylinderLight: exported {path}\n")
+
+
+COMMANDS = {"CylinderLight_AddRig": AddRig, "CylinderLight_PlaceLamps": PlaceLamps,
+            "CylinderLight_EditStudy": EditStudy,
+            "CylinderLight_Render": Render, "CylinderLight_ShowResult": ShowResult,
+            "CylinderLight_Compare": Compare, "CylinderLight_ExportScene": ExportScene}
+
+
+def register():
+    for name, cls in COMMANDS.items():
+        FreeCADGui.addCommand(name, cls())

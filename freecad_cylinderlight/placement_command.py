@@ -1,0 +1,113 @@
+"""'Place lamps for this view' (the paper's sec. 6.1) in FreeCAD: count the mirror rays of the
+study's visible surfaces on a reference plane (the ceiling at the first rig's height by default),
+add the proposed C-planes as LampRig objects, and show why (the hit map picture).
+
+``place_lamps(doc, study=None, camera=None, options=None, replace=True)`` works headless (macros,
+tests); ``activated()`` is the GUI command's body (the active view's camera, then the hit map in
+an image window). Lengths are FreeCAD's (mm), as everywhere in the workbench.
+"""
+import os
+import re
+
+import FreeCAD
+
+
+def rig_placement_values(rig):
+    """(Placement, LampRig property values) of a scene-format rig dict in mm: the Placement's
+    local x is the tube axis, local y the row direction, local z = axis x across the lit side."""
+    f = rig["frame"]
+    x, y = FreeCAD.Vector(*f["axis"]), FreeCAD.Vector(*f["across"])
+    x.normalize()
+    y.normalize()
+    z = x.cross(y)
+    m = FreeCAD.Matrix(x.x, y.x, z.x, 0, x.y, y.y, z.y, 0, x.z, y.z, z.z, 0, 0, 0, 0, 1)
+    placement = FreeCAD.Placement(FreeCAD.Vector(*f["origin"]), FreeCAD.Rotation(m))
+    values = {"Rows": int(rig["rows"]), "RowPitch": float(rig["row_pitch"]),
+              "TubesPerRow": int(rig["tubes_per_row"]), "TubeLength": float(rig["tube_length"]),
+              "TubeGap": float(rig.get("tube_gap", 0.0)), "Diameter": float(rig["diameter"]),
+              "Photometry": "Luminance", "Luminance": float(rig["luminance"])}
+    return placement, values
+
+
+def hitmap_path(doc, study=None):
+    """Where the hit map picture of a placement goes: beside the study's results."""
+    from .study import results_dir
+    name = study.Name if study is not None else "Default"
+    return os.path.join(results_dir(doc), re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+                        + ".placement_hitmap.png")
+
+
+def place_lamps(doc, study=None, camera=None, options=None, replace=True):
+    """Propose rigs for the study's (or document's) view and add them to `doc` as LampRig objects,
+    in one undoable transaction. camera: as ``api.render`` ("view", "fit", a camera dict in mm or
+    None for the study's choice); options: keyword arguments of ``cylinderlight.placement.place``
+    (plane, cell in metres, coverage, threshold, orientation, patches, objects, pixels).
+    replace=True makes the study (created when the document has none) light with the new rigs
+    only; replace=False adds them to the study's rigs. Returns {"rigs": [LampRig objects],
+    "proposal": placement.Proposal, "hitmap": path of the PNG}."""
+    from cylinderlight import imageio, placement
+    from cylinderlight.scene import Scene
+
+    from . import api
+    from .rig import make_rig
+    from .study import make_study
+
+    job = api.prepare(study if study is not None else doc, camera=camera)
+    scene = Scene.from_dict(job.scene, name="study")
+    prop = placement.place(scene, **(options or {}))
+    path = hitmap_path(doc, study)
+    imageio.write_png(path, prop.hitmap_rgb())
+    doc.openTransaction("Place lamps")
+    try:
+        objs = []
+        for r in prop.rigs_in_units(scene.unit_m):
+            pl, values = rig_placement_values(r)
+            objs.append(make_rig(doc, "PlacedRig", placement=pl, **values))
+        if replace and study is None:
+            study = make_study(doc)
+        if study is not None:
+            study.Rigs = objs if replace or not study.Rigs else list(study.Rigs) + objs
+    except Exception:
+        doc.abortTransaction()
+        raise
+    doc.commitTransaction()
+    doc.recompute()
+    return {"rigs": objs, "proposal": prop, "hitmap": path}
+
+
+def summary(result):
+    f = result["proposal"].figures
+    return (f"{len(result['rigs'])} lamp rig(s) placed from {f['region_samples']} visible "
+            f"samples: {100 * f['fraction_in_footprint']:.1f}% of them reflect inside the rigs, "
+            f"{100 * f['predicted_lit_fraction']:.1f}% onto a tube; hit map: {result['hitmap']}")
+
+
+def show_hitmap(result, title):
+    """The hit map picture in an image window of FreeCAD's main area (GUI only)."""
+    from cylinderlight import imageio
+
+    from . import viewer
+
+    canvas = viewer.ImageCanvas()
+    canvas.set_image(viewer.qimage(imageio.read_png(result["hitmap"])[..., :3]))
+    canvas.setWindowTitle(title)
+    canvas.setToolTip(summary(result))
+    return viewer._show(canvas)
+
+
+def activated():
+    """The GUI command "Place lamps for this view": the active study (or a new one) lit by rigs
+    placed for the active 3D view's camera, the hit map shown beside the model."""
+    import FreeCADGui
+
+    from .commands import active_study
+
+    doc = FreeCAD.ActiveDocument
+    study = active_study(doc)
+    result = place_lamps(doc, study, camera="view")
+    FreeCAD.Console.PrintMessage("CylinderLight: " + summary(result) + "\n")
+    show_hitmap(result, f"CylinderLight placement – {doc.Label}")
+    FreeCADGui.Selection.clearSelection()
+    for r in result["rigs"]:
+        FreeCADGui.Selection.addSelection(r)
+    return result

@@ -1,0 +1,192 @@
+"""Pictures of a Result's channels (numpy only; the image view shows them): tone-mapped radiance,
+false colour with a legend, normals, patch ids, the paper's Fig. 9 overlays (patch boundaries,
+iso-parameter lines, contour lines), and the before/after difference with its numbers."""
+import numpy as np
+
+CHANNELS = ["Radiance", "Diffuse", "Specular", "Illuminance", "Normal", "Patch id", "Depth"]
+FALSE_COLOUR = ("Illuminance", "Depth")
+UNITS = {"Radiance": "cd/m²", "Diffuse": "cd/m²", "Specular": "cd/m²", "Illuminance": "lx",
+         "Depth": "mm"}
+
+# Anchors of a perceptually ordered blue-cyan-green-yellow-red scale (as lighting tools show lux).
+_ANCHORS = np.array([[0.19, 0.07, 0.23], [0.16, 0.42, 0.87], [0.10, 0.75, 0.82],
+                     [0.36, 0.93, 0.40], [0.85, 0.88, 0.21], [0.98, 0.56, 0.14],
+                     [0.80, 0.18, 0.04], [0.48, 0.02, 0.01]])
+
+
+def colour_scale(t):
+    """Map t in [0, 1] (any shape) to RGB uint8 (..., 3) along the false-colour scale."""
+    t = np.clip(np.nan_to_num(np.asarray(t, dtype=np.float64), nan=0.0), 0.0, 1.0)
+    x = t * (len(_ANCHORS) - 1)
+    i = np.minimum(x.astype(int), len(_ANCHORS) - 2)
+    f = (x - i)[..., None]
+    rgb = _ANCHORS[i] * (1 - f) + _ANCHORS[i + 1] * f
+    return np.round(rgb * 255).astype(np.uint8)
+
+
+def value_range(values, mask):
+    """A legend range for false colour: 0 .. the 99.5th percentile of the covered pixels, so that a
+    few hot pixels do not wash out the scale (the maximum is still reported in the numbers)."""
+    v = values[mask & np.isfinite(values)]
+    if not v.size:
+        return 0.0, 1.0
+    lo = 0.0 if v.min() >= 0 else float(np.percentile(v, 0.5))
+    hi = float(np.percentile(v, 99.5))
+    return lo, hi if hi > lo else lo + 1.0
+
+
+def nice_ticks(lo, hi, count=6):
+    """Round tick values covering lo..hi (1, 2, 5 x 10^k steps)."""
+    span = max(hi - lo, 1e-12)
+    raw = span / max(count - 1, 1)
+    mag = 10 ** np.floor(np.log10(raw))
+    step = next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
+    first = np.ceil(lo / step) * step
+    return [float(t) for t in np.arange(first, hi + 0.5 * step, step) if lo <= t <= hi + 1e-9]
+
+
+def coverage(ch):
+    return ch["patch.id"] >= 0
+
+
+def scalar(ch, name):
+    """The scalar a channel choice shows (for read-out and false colour), or None."""
+    if name == "Radiance":
+        return (ch["R"] + ch["G"] + ch["B"]) / 3.0
+    if name in ("Diffuse", "Specular"):
+        p = name.lower()
+        return (ch[p + ".R"] + ch[p + ".G"] + ch[p + ".B"]) / 3.0
+    if name == "Illuminance":
+        return ch["illuminance.Y"]
+    if name == "Depth":
+        return ch["depth.Z"]
+    return None
+
+
+def picture(ch, name, exposure=None, value_limits=None):
+    """(uint8 (H, W, 3), legend) of a channel choice. exposure: multiplier of the radiance
+    channels (None: automatic, as cylinderlight.imageio.tone_map); legend: (lo, hi, unit) for the
+    false-colour channels, else None. value_limits fixes the false-colour range (compare views)."""
+    from cylinderlight.imageio import tone_map
+    mask = coverage(ch)
+    background = np.array([38, 41, 46], np.uint8)
+    if name in ("Radiance", "Diffuse", "Specular"):
+        keys = "RGB" if name == "Radiance" else [name.lower() + "." + c for c in "RGB"]
+        rgb = np.stack([ch[k] for k in keys], axis=-1)
+        img = tone_map(rgb, exposure if exposure else _auto_exposure(ch))
+        legend = None
+    elif name in FALSE_COLOUR:
+        v = scalar(ch, name)
+        lo, hi = value_limits or value_range(v, mask)
+        img = colour_scale((v - lo) / (hi - lo))
+        legend = (lo, hi, UNITS[name])
+    elif name == "Normal":
+        n = np.stack([ch["normal." + c] for c in "XYZ"], axis=-1)
+        img = np.round((n * 0.5 + 0.5).clip(0, 1) * 255).astype(np.uint8)
+        legend = None
+    elif name == "Patch id":
+        img = patch_colours(ch["patch.id"])
+        legend = None
+    else:
+        raise ValueError(f"unknown channel {name!r}; choose one of {', '.join(CHANNELS)}")
+    img = np.where(mask[..., None], img, background)
+    return np.ascontiguousarray(img), legend
+
+
+def _auto_exposure(ch):
+    """The radiance exposure of the automatic tone mapping (99th percentile of lit pixels -> 1),
+    computed on the total radiance so that diffuse and specular views share the radiance's scale."""
+    lum = (ch["R"] + ch["G"] + ch["B"]) / 3.0
+    lit = lum[np.isfinite(lum) & (lum > 0)]
+    return 1.0 / float(np.percentile(lit, 99.0)) if lit.size else 1.0
+
+
+def patch_colours(pid):
+    """A distinct, stable colour per patch id (a multiplicative hash into hue-like RGB)."""
+    p = np.where(pid >= 0, pid, 0).astype(np.uint64)
+    h = (p * np.uint64(2654435761)) & np.uint64(0xFFFFFF)
+    rgb = np.stack([(h >> np.uint64(s)) & np.uint64(0xFF) for s in (16, 8, 0)], axis=-1)
+    return (80 + (rgb.astype(np.float64) * 175 / 255)).astype(np.uint8)
+
+
+def patch_boundaries(ch):
+    """Pixels where the visible patch changes to a neighbour's (the patch edges of Fig. 9a)."""
+    pid = ch["patch.id"]
+    m = np.zeros(pid.shape, bool)
+    dx = pid[:, 1:] != pid[:, :-1]
+    dy = pid[1:, :] != pid[:-1, :]
+    m[:, 1:] |= dx
+    m[1:, :] |= dy
+    return m & coverage(ch)
+
+
+def iso_parameter_lines(ch, count=8):
+    """Pixels where u or v crosses k/count on the same patch (the patch's parameter net)."""
+    return _crossings(ch["uv.U"] * count, ch) | _crossings(ch["uv.V"] * count, ch)
+
+
+def contours(values, ch, levels):
+    """Pixels where `values` crosses one of `levels` between neighbours on a surface (isophotes of
+    the radiance, iso-lux lines of the illuminance: Fig. 9a's contour lines)."""
+    v = np.nan_to_num(values, nan=-1e30)
+    idx = np.searchsorted(np.asarray(levels, dtype=np.float64), v)
+    return _crossings(idx, ch, quantised=True)
+
+
+def _crossings(x, ch, quantised=False):
+    band = x if quantised else np.floor(x)
+    pid = ch["patch.id"]
+    m = np.zeros(band.shape, bool)
+    for sl_a, sl_b in (((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+                       ((slice(1, None), slice(None)), (slice(None, -1), slice(None)))):
+        cross = (band[sl_a] != band[sl_b]) & (pid[sl_a] == pid[sl_b]) & (pid[sl_a] >= 0)
+        m[sl_a] |= cross
+    return m
+
+
+def overlay(img, mask, colour):
+    out = img.copy()
+    out[mask] = colour
+    return out
+
+
+def difference(before, after):
+    """Signed radiance change (after - before) and the numbers of how much changed.
+
+    Radiance is compared relative to the brighter image's 99th percentile (the tone mapper's white),
+    so the percentages read as "of the stripe brightness". Both results must share a size."""
+    if before["R"].shape != after["R"].shape:
+        raise ValueError(f"the results differ in size: {before['R'].shape[::-1]} and "
+                         f"{after['R'].shape[::-1]}; render both at the same resolution")
+    la, lb = scalar(before, "Radiance"), scalar(after, "Radiance")
+    both = coverage(before) & coverage(after)
+    d = np.where(both, lb - la, 0.0)
+    lit = np.concatenate([la[both], lb[both]])
+    white = float(np.percentile(lit, 99.0)) if lit.size and lit.max() > 0 else 1.0
+    rel = np.abs(d[both]) / white
+    ea, eb = before["illuminance.Y"][both], after["illuminance.Y"][both]
+    ok = np.isfinite(ea) & np.isfinite(eb)
+    stats = {
+        "pixels_compared": int(both.sum()),
+        "coverage_changed_pixels": int((coverage(before) != coverage(after)).sum()),
+        "patch_changed_pixels": int(((before["patch.id"] != after["patch.id"]) & both).sum()),
+        "radiance_white": white,
+        "mean_abs_change": float(rel.mean()) if rel.size else 0.0,
+        "rms_change": float(np.sqrt((rel ** 2).mean())) if rel.size else 0.0,
+        "max_change": float(rel.max()) if rel.size else 0.0,
+        "pixels_changed_1pct": float((rel > 0.01).mean()) if rel.size else 0.0,
+        "illuminance_mean_before": float(ea[ok].mean()) if ok.any() else 0.0,
+        "illuminance_mean_after": float(eb[ok].mean()) if ok.any() else 0.0,
+    }
+    return d / white, stats
+
+
+def difference_picture(rel, mask, scale=0.2):
+    """Signed change in false colour: blue darker, red brighter, white unchanged (saturating at
+    +-scale of the white level)."""
+    t = np.clip(rel / scale, -1, 1)[..., None]
+    white = np.array([245.0, 245.0, 245.0])
+    blue, red = np.array([40.0, 90.0, 230.0]), np.array([225.0, 40.0, 30.0])
+    rgb = np.where(t < 0, white + (blue - white) * -t, white + (red - white) * t)
+    img = np.round(rgb).astype(np.uint8)
+    return np.where(mask[..., None], img, np.array([38, 41, 46], np.uint8))

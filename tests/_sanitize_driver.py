@@ -1,0 +1,110 @@
+"""Drives every C entry point with good and bad arguments; run by test_sanitize.py under the
+AddressSanitizer + UndefinedBehaviorSanitizer build. Exits 0 when every call returned as
+documented (an out-of-bounds access or undefined behaviour aborts the process with a report)."""
+import ctypes as C
+import math
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "core"))
+
+from cylinderlight import _clib  # noqa: E402
+from cylinderlight.clscene import CScene  # noqa: E402
+from cylinderlight.patchset import PatchSet  # noqa: E402
+
+
+def bilinear(corners, w=1.0):
+    c = np.asarray(corners, float)
+    P = np.ones((2, 2, 4)) * w
+    P[0, 0, :3], P[1, 0, :3], P[1, 1, :3], P[0, 1, :3] = c * w
+    return P
+
+
+def main():
+    lib = _clib.lib()
+    err = C.create_string_buffer(256)
+    floor = bilinear([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
+    blocker = bilinear([[-.2, -.2, .5], [.2, -.2, .5], [.2, .2, .5], [-.2, .2, .5]], w=2.0)
+    ps = PatchSet.from_patches([floor, blocker])
+    scene = CScene(ps)
+    # bad scenes: every one must be refused with an error code, never a crash
+    bad = []
+    for mutate in ("nan", "weight", "degree", "offset"):
+        q = PatchSet.from_patches([floor])
+        if mutate == "nan":
+            q.cp[0, 0] = math.nan
+        elif mutate == "weight":
+            q.cp[1, 3] = 0.0
+        elif mutate == "degree":
+            q.degree[0] = (40, 1)
+        else:
+            q.cp_offset[0] = 3
+        try:
+            CScene(q)
+        except _clib.CLibError:
+            bad.append(mutate)
+    assert bad == ["nan", "weight", "degree", "offset"], bad
+    rc = lib.cl_scene_create(None, None, err, len(err))
+    assert rc == _clib.CL_ERR_ARG
+
+    # visibility: a small image, and bad cameras
+    from cylinderlight import camera, visibility
+    cam = camera.camera_from_scene({"eye": [0.3, -2.0, 1.5], "target": [0, 0, 0.2],
+                                    "up": [0, 0, 1], "fov_y_deg": 40, "width": 24,
+                                    "height": 16})
+    hits = visibility.trace(scene, cam, aa=2, threads=2)
+    assert (hits["patch"] >= 0).any()
+    cam.width = 0
+    try:
+        visibility.trace(scene, cam, aa=1)
+        raise AssertionError("width 0 accepted")
+    except _clib.CLibError:
+        pass
+
+    # lamps, shadows, diffuse, specular, shading
+    from cylinderlight import lamps
+    rig_dict = {"frame": {"origin": [-1, 1, 2], "axis": [1, 0, 0], "across": [0, -1, 0]},
+                "rows": 4, "row_pitch": 0.5, "tubes_per_row": 2, "tube_length": 0.9,
+                "tube_gap": 0.1, "diameter": 0.026, "luminance": 1e4}
+    rig = lamps.rig_from_dict(rig_dict, "lamps[0]", 1.0)
+    rs = rig.struct
+    iv = (C.c_double * 16)()
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        P = _clib.vec3(rng.uniform(-1.5, 1.5, 3))
+        N = _clib.vec3(rng.normal(size=3))
+        R = _clib.vec3(rng.normal(size=3))
+        n = lib.cl_row_visible(scene.handle, C.byref(rs), 1, P, N, -1, 1e-4, iv, 8)
+        assert n >= 0 or n == _clib.CL_ERR_LIMIT
+        e = lib.cl_row_illuminance(C.byref(rs), 1, P, N, None, 0, 0, 1e-3)
+        s = lib.cl_row_specular(C.byref(rs), 1, P, N, R, 1e3, 1, None, 0, 1e-3)
+        assert math.isfinite(e) and math.isfinite(s)
+    for bad_row in (-1, 4, 10 ** 6):
+        assert lib.cl_row_visible(scene.handle, C.byref(rs), bad_row, _clib.vec3([0, 0, 0]),
+                                  _clib.vec3([0, 0, 1]), -1, 1e-4, iv, 8) < 0
+    from cylinderlight.scene import Scene
+    sc = Scene.from_dict({"format": "cylinderlight-scene/1", "materials": {
+        "m": {"diffuse": 0.5, "specular": 0.1, "exponent": 100}}, "objects": [],
+        "lamps": [rig_dict]})
+    sc.patches = ps
+    from cylinderlight.render import shade_points
+    P = rng.uniform(-1, 1, (300, 3)) * [1, 1, 0]
+    N = np.tile([0, 0, 1.0], (300, 1))
+    V = np.tile([0, 0.6, 0.8], (300, 1))
+    E, d, s, st = shade_points(scene, sc, P, N, V, np.zeros(300, np.int32),
+                               np.zeros(300, np.int32))
+    assert np.all(np.isfinite(E)) and st["points"] == 300
+    P[5, 1] = math.nan
+    try:
+        shade_points(scene, sc, P, N, V, np.zeros(300, np.int32), None)
+        raise AssertionError("NaN point accepted")
+    except _clib.CLibError:
+        pass
+    scene.close()
+    print("sanitize driver: all calls returned as documented")
+
+
+if __name__ == "__main__":
+    main()

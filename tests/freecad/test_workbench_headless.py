@@ -1,0 +1,298 @@
+"""The workbench without its GUI (FreeCAD imported into the venv's Python): LampRig and Study
+objects on a document with a real model, saved and reopened, exported as a scene, rendered through
+the macro API, and the exported scene rendered by the command line giving the same image.
+
+References are independent of the code under test: FreeCAD's own rotations, its distance and
+normal evaluation on the model (distToShape, Surface.normal), and the scene format's definitions."""
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.append("/usr/lib/freecad-python3/lib")
+FreeCAD = pytest.importorskip("FreeCAD")
+import Part  # noqa: E402
+
+from freecad_cylinderlight import api, camera, materials, rig, scenebuild, study, views  # noqa
+from freecad_cylinderlight.api import Result  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+BALL = os.path.join(os.path.dirname(ROOT), "shared", "data", "occt", "Ball.brep")
+
+
+def _vec(v):
+    return np.array([v.x, v.y, v.z])
+
+
+def test_rig_frame_follows_placement():
+    doc = FreeCAD.newDocument("RigFrame")
+    try:
+        rot = FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), 30).multiply(
+            FreeCAD.Rotation(FreeCAD.Vector(1, 0, 0), 180))
+        r = rig.make_rig(doc, placement=FreeCAD.Placement(FreeCAD.Vector(1, 2, 3), rot),
+                         Rows=3, RowPitch=100, TubesPerRow=2, TubeLength=600, TubeGap=50,
+                         Diameter=26, Luminance=8000)
+        d = rig.rig_dict(r)
+        c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+        np.testing.assert_allclose(d["frame"]["axis"], [c, s, 0], atol=1e-12)
+        # Rx(180) sends +y to -y, then Rz(30): across = -(−s, c, 0); emitting side axis x across
+        # must point down for a ceiling rig.
+        np.testing.assert_allclose(d["frame"]["across"], [s, -c, 0], atol=1e-12)
+        assert np.cross(d["frame"]["axis"], d["frame"]["across"])[2] == pytest.approx(-1)
+        assert d["frame"]["origin"] == [1, 2, 3]
+        assert (d["rows"], d["row_pitch"], d["luminance"]) == (3, 100, 8000)
+        assert rig.tube_spans(d) == [(0, 600), (650, 1250)]
+        assert rig.row_offsets(d) == [0, 100, 200]
+        r.RowOffsets = [0, 60, 1200]
+        r.Photometry = "Flux per tube"
+        r.FluxPerTube = 2500
+        d = rig.rig_dict(r)
+        assert d["row_offsets"] == [0, 60, 1200] and "rows" not in d
+        assert d["flux_lm"] == 2500 and "luminance" not in d
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+
+
+def test_camera_from_pose_matches_freecad_rotation():
+    q = FreeCAD.Rotation(FreeCAD.Vector(1, 2, 3), 40)
+    cam = camera.camera_from_pose((10, 20, 30), q.Q, "Perspective", math.radians(45), 100.0,
+                                  400, 300)
+    fwd = _vec(q.multVec(FreeCAD.Vector(0, 0, -1)))
+    up = _vec(q.multVec(FreeCAD.Vector(0, 1, 0)))
+    np.testing.assert_allclose(np.subtract(cam["target"], cam["eye"]), 100 * fwd, atol=1e-9)
+    np.testing.assert_allclose(cam["up"], up, atol=1e-12)
+    assert cam["fov_y_deg"] == pytest.approx(45)
+    # A tall image: Coin fits the height angle to the width, so the vertical field grows.
+    tall = camera.camera_from_pose((0, 0, 0), q.Q, "Perspective", math.radians(45), 1.0, 300, 600)
+    assert math.tan(math.radians(tall["fov_y_deg"]) / 2) == pytest.approx(
+        2 * math.tan(math.radians(45) / 2))
+    ortho = camera.camera_from_pose((0, 0, 0), q.Q, "Orthographic", 80.0, 50.0, 640, 480)
+    assert ortho["ortho_height"] == 80.0
+    assert 2 * 50 * math.tan(math.radians(ortho["fov_y_deg"]) / 2) == pytest.approx(80)
+
+
+def test_material_specs():
+    assert materials.parse_spec("Black car paint")[1] == {
+        "diffuse": [0.02] * 3, "specular": 0.05, "exponent": 20000.0}
+    assert materials.parse_spec("Matte floor")[1] == {"diffuse": [0.4] * 3}
+    assert materials.format_spec({"diffuse": 0.5, "specular": 0.02, "exponent": 20}) == "Grey clay"
+    custom = materials.format_spec({"diffuse": [0.8, 0.1, 0.1], "specular": 0.3, "exponent": 50})
+    assert materials.parse_spec(custom) == ("Custom", {"diffuse": [0.8, 0.1, 0.1],
+                                                       "specular": 0.3, "exponent": 50.0})
+    with pytest.raises(ValueError, match="exponent"):
+        materials.normalised({"diffuse": 0.1, "specular": 0.5})
+    with pytest.raises(ValueError, match="neither a preset"):
+        materials.parse_spec("Velvet")
+
+
+def _make_document(path):
+    """Ball.brep (17 faces: rational B-splines, sphere, torus, cylinder, plane) on a floor box,
+    a fitted rig and a study with one material per object; saved at `path`."""
+    doc = FreeCAD.newDocument("Ball")
+    ball = doc.addObject("Part::Feature", "Ball")
+    ball.Shape = Part.read(BALL)
+    bb = ball.Shape.BoundBox
+    floor = doc.addObject("Part::Box", "Floor")
+    floor.Length, floor.Width, floor.Height = 4 * bb.XLength, 4 * bb.YLength, 1.0
+    floor.Placement.Base = FreeCAD.Vector(bb.Center.x - 2 * bb.XLength,
+                                          bb.Center.y - 2 * bb.YLength, bb.ZMin - 1.0)
+    doc.recompute()
+    placement, values = rig.fitted_rig_values(bb)
+    lamp = rig.make_rig(doc, placement=placement, **values)
+    st = study.make_study(doc)
+    st.Width, st.Height, st.Antialias = 64, 48, 1
+    st.CameraSource = "Stored"
+    st.Camera = json.dumps(camera.fit_camera((bb.XMin, bb.YMin, bb.ZMin),
+                                             (bb.XMax, bb.YMax, bb.ZMax), 64, 48))
+    st.Materials = {"Floor": "Matte floor"}
+    st.DefaultMaterial = "Grey clay"
+    st.Rigs = [lamp]
+    doc.recompute()
+    doc.saveAs(path)
+    return doc
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    d = tmp_path_factory.mktemp("wb")
+    path = str(d / "ball.FCStd")
+    doc = _make_document(path)
+    expected = {"rig": rig.rig_dict(doc.getObject("LampRig")),
+                "camera": doc.getObject("Study").Camera}
+    FreeCAD.closeDocument(doc.Name)
+    doc = FreeCAD.openDocument(path)
+    yield doc, expected, d
+    FreeCAD.closeDocument(doc.Name)
+
+
+def test_reopened_document_keeps_objects(saved):
+    doc, expected, _ = saved
+    lamp, st = doc.getObject("LampRig"), doc.getObject("Study")
+    assert isinstance(lamp.Proxy, rig.LampRig) and isinstance(st.Proxy, study.Study)
+    assert rig.is_rig(lamp) and study.is_study(st)
+    assert rig.rig_dict(lamp) == expected["rig"]
+    assert (st.Width, st.Height, st.Antialias, st.CameraSource) == (64, 48, 1, "Stored")
+    assert st.Camera == expected["camera"]
+    assert st.Materials == {"Floor": "Matte floor"} and st.DefaultMaterial == "Grey clay"
+    assert [o.Name for o in st.Rigs] == ["LampRig"]
+    assert [o.Name for o, _ in scenebuild.targets(doc, st)] == ["Ball", "Floor"]
+
+
+def test_export_scene_is_valid_and_complete(saved):
+    from cylinderlight.scene import load_scene
+    doc, expected, d = saved
+    path = str(d / "export" / "ball.json")
+    scenebuild.export_scene(path, doc, doc.getObject("Study"))
+    with open(path) as f:
+        data = json.load(f)
+    assert data["units"] == "mm" and data["lamps"] == [expected["rig"]]
+    assert [o["cad"] for o in data["objects"]] == ["Ball.brep", "Floor.brep"]
+    assert data["materials"]["matte_floor"] == {"diffuse": [0.4] * 3}
+    for o in data["objects"]:
+        brep = Part.Shape()
+        brep.read(str(d / "export" / o["cad"]))
+        assert len(brep.Faces) == len(doc.getObject(o["cad"][:-5]).Shape.Faces)
+    scene = load_scene(path)
+    assert scene.patches.n > 17 and len(scene.rigs) == 1
+
+
+@pytest.fixture(scope="module")
+def rendered(saved):
+    doc, _, _ = saved
+    return api.render(doc.getObject("Study"))
+
+
+def _ray(cam, x, y):
+    """The scene format's pinhole ray through pixel centre (x + 0.5, y + 0.5), top-left origin."""
+    eye, target = np.array(cam["eye"]), np.array(cam["target"])
+    f = (target - eye) / np.linalg.norm(target - eye)
+    r = np.cross(f, cam["up"])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    t = math.tan(math.radians(cam["fov_y_deg"]) / 2)
+    w, h = cam["width"], cam["height"]
+    d = f + ((x + 0.5) / w * 2 - 1) * t * w / h * r + (1 - (y + 0.5) / h * 2) * t * u
+    return eye, d / np.linalg.norm(d)
+
+
+def test_render_channels_agree_with_freecad_geometry(saved, rendered):
+    doc, _, _ = saved
+    res = rendered
+    ch = res.channels
+    assert res.shape == (48, 64)
+    pid = ch["patch.id"]
+    hit = pid >= 0
+    assert 0.2 < hit.mean() <= 1.0
+    assert np.all((ch["uv.U"][hit] >= 0) & (ch["uv.U"][hit] <= 1))
+    n = np.stack([ch["normal." + c] for c in "XYZ"], axis=-1)
+    np.testing.assert_allclose(np.linalg.norm(n[hit], axis=1), 1, atol=1e-4)
+    assert np.all(ch["illuminance.Y"][hit] >= 0) and np.nanmax(ch["illuminance.Y"]) > 0
+    shapes = {o.Name: scenebuild.global_shape(o) for o in (doc.Ball, doc.Floor)}
+    size = doc.Ball.Shape.BoundBox.DiagonalLength
+    ys, xs = np.nonzero(hit)
+    rng = np.random.default_rng(1)
+    for k in rng.choice(len(xs), 12, replace=False):
+        x, y = xs[k], ys[k]
+        eye, d = _ray(res.camera, x, y)
+        p = eye + float(ch["depth.Z"][y, x]) * d
+        obj = res.object_at(int(pid[y, x]))
+        dist, pts, info = shapes[obj["name"]].distToShape(Part.Vertex(*p))
+        assert dist < 1e-3 * size, (x, y, obj["name"], dist)
+        # The shading normal is the surface's, turned toward the eye (two-sided surfaces).
+        if info[0][3] == "Face":
+            face = shapes[obj["name"]].Faces[info[0][4]]
+            u, v = face.Surface.parameter(FreeCAD.Vector(*pts[0][1]))
+            ref = _vec(face.Surface.normal(u, v))
+            assert abs(float(np.dot(ref, n[y, x]))) > 0.999, (x, y, obj["name"])
+
+
+def test_materials_reach_the_right_objects(rendered):
+    """diffuse radiance = rho / pi * E (SCENE_FORMAT.md): rho 0.5 on the clay ball, 0.4 on the
+    matte floor, per the study's materials."""
+    ch = rendered.channels
+    pid = ch["patch.id"]
+    E = ch["illuminance.Y"]
+    for name, rho in (("Ball", 0.5), ("Floor", 0.4)):
+        o = next(o for o in rendered.objects if o["name"] == name)
+        m = (pid >= o["first"]) & (pid < o["first"] + o["count"]) & (E > 1e-6 * np.nanmax(E))
+        # pixels inside one object (all four neighbours on it), so the box filter mixes nothing
+        inner = m.copy()
+        inner[1:-1, 1:-1] &= m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
+        inner[[0, -1], :] = inner[:, [0, -1]] = False
+        assert inner.sum() > 20, name
+        np.testing.assert_allclose(ch["diffuse.R"][inner] / E[inner], rho / math.pi, rtol=1e-4)
+
+
+def test_saved_result_round_trips(rendered, tmp_path):
+    path = str(tmp_path / "r.exr")
+    rendered.save(path)
+    assert os.path.exists(str(tmp_path / "r.png")) and os.path.exists(str(tmp_path / "r.json"))
+    back = Result.load(path)
+    for k, v in rendered.channels.items():
+        np.testing.assert_array_equal(back.channels[k], v)
+    assert back.camera == rendered.camera and back.objects == rendered.objects
+
+
+def test_command_line_renders_the_exported_scene_identically(saved, rendered):
+    from cylinderlight import cli
+    from cylinderlight.imageio import read_exr
+    doc, _, d = saved
+    path = str(d / "cli" / "ball.json")
+    scenebuild.export_scene(path, doc, doc.getObject("Study"))
+    out = str(d / "cli" / "ball.exr")
+    assert cli.main(["render", path, "-o", out]) in (0, None)
+    ch = read_exr(out)
+    for k in ("R", "G", "B", "illuminance.Y", "patch.id", "depth.Z"):
+        a, b = rendered.channels[k], ch[k]
+        fin = np.isfinite(a)
+        assert np.array_equal(fin, np.isfinite(b)), k
+        np.testing.assert_allclose(b[fin], a[fin], rtol=1e-5, atol=1e-6 * np.abs(a[fin]).max(),
+                                   err_msg=k)
+
+
+def test_compare_numbers_measure_a_change(rendered):
+    """A brightened copy: every lit pixel changed by the known factor."""
+    before = rendered.channels
+    after = {k: (v * 1.1 if k in "RGB" else v) for k, v in before.items()}
+    rel, stats = views.difference(before, after)
+    lum = views.scalar(before, "Radiance")
+    hit = before["patch.id"] >= 0
+    np.testing.assert_allclose(rel[hit], 0.1 * lum[hit] / stats["radiance_white"], atol=1e-6)
+    assert stats["pixels_compared"] == int(hit.sum()) and stats["patch_changed_pixels"] == 0
+
+
+def test_point_light_comparison_keeps_rig_intensity(saved):
+    """Fig. 9b: each rig becomes one point source at its centre whose intensity equals the rig's
+    side-on luminous intensity, sum over tubes of L * d * length."""
+    doc, _, _ = saved
+    d = rig.rig_dict(doc.LampRig)
+    (pl,) = scenebuild.point_lights([d])
+    assert pl["intensity"] == pytest.approx(
+        d["luminance"] * d["rows"] * d["diameter"] * d["tube_length"] * 1e-6)
+    f = d["frame"]
+    centre = (np.array(f["origin"]) + 0.5 * d["tube_length"] * np.array(f["axis"])
+              + 0.5 * (d["rows"] - 1) * d["row_pitch"] * np.array(f["across"]))
+    np.testing.assert_allclose(pl["position"], centre, atol=1e-9)
+
+
+def test_rig_from_scene_dict_round_trips():
+    """A scene-format rig (one of the shared scenes') becomes a LampRig whose rig_dict is the
+    same rig, in mm."""
+    with open(os.path.join(os.path.dirname(ROOT), "shared", "scenes", "shell1_lamps.json")) as f:
+        src = json.load(f)["lamps"][0]
+    mm = dict(src, frame=dict(src["frame"], origin=[1000 * c for c in src["frame"]["origin"]]),
+              row_pitch=1000 * src["row_pitch"], tube_length=1000 * src["tube_length"],
+              tube_gap=1000 * src["tube_gap"], diameter=1000 * src["diameter"])
+    doc = FreeCAD.newDocument("RigRoundTrip")
+    try:
+        placement, values = rig.rig_values(mm)
+        d = rig.rig_dict(rig.make_rig(doc, placement=placement, **values))
+        for key in ("origin", "axis", "across"):
+            np.testing.assert_allclose(d["frame"][key], mm["frame"][key], atol=1e-9)
+        for key in ("rows", "row_pitch", "tubes_per_row", "tube_length", "diameter", "luminance"):
+            assert d[key] == pytest.approx(mm[key]), key
+    finally:
+        FreeCAD.closeDocument(doc.Name)

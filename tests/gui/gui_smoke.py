@@ -1,0 +1,180 @@
+"""GUI smoke test, run by FreeCAD itself under Xvfb (see run_gui_smoke.sh):
+
+start FreeCAD, activate the CylinderLight workbench, open a real model, add a lamp rig, render the
+3D view (in the worker thread, as a user's click does), open the image view, save a screenshot of
+the main window to build/test-artefacts/gui_workbench.png, and exit with the test's status
+(os._exit: FreeCAD can crash on a normal exit). Each step runs from the event loop (QTimer), so the
+render's progress polling works as in a session.
+"""
+import os
+import sys
+import traceback
+
+import FreeCAD
+import FreeCADGui as Gui
+from PySide import QtCore, QtGui
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+MODEL = os.path.join(os.path.dirname(ROOT), "shared", "data", "occt", "shell1.brep")
+ARTEFACTS = os.path.join(ROOT, "build", "test-artefacts")
+SHOT = os.path.join(ARTEFACTS, "gui_workbench.png")
+TIMEOUT_MS = 300000
+checks = []
+
+
+def log(msg):
+    # FreeCAD redirects sys.stdout to its report view and status bar: write to the real one.
+    sys.__stdout__.write(f"gui_smoke: {msg}\n")
+    sys.__stdout__.flush()
+
+
+def check(cond, what):
+    checks.append((bool(cond), what))
+    log(("ok   " if cond else "FAIL ") + what)
+    if not cond:
+        finish()
+
+
+def finish():
+    failed = [w for ok, w in checks if not ok]
+    log(f"{len(checks) - len(failed)} checks passed, {len(failed)} failed")
+    os._exit(1 if failed or not checks else 0)
+
+
+def step(fn, delay=200):
+    def run():
+        try:
+            fn()
+        except Exception:
+            log(traceback.format_exc())
+            check(False, f"{fn.__name__} raised")
+    QtCore.QTimer.singleShot(delay, run)
+
+
+def start():
+    mw = Gui.getMainWindow()
+    mw.resize(1280, 1000)
+    mw.showMaximized()
+    combo = [d for d in mw.findChildren(QtGui.QDockWidget) if d.objectName() == "Combo View"]
+    if combo:
+        mw.resizeDocks(combo, [380], QtCore.Qt.Horizontal)
+    Gui.activateWorkbench("CylinderLightWorkbench")
+    check(Gui.activeWorkbench().name() == "CylinderLightWorkbench", "workbench activated")
+    toolbar = [t for t in mw.findChildren(QtGui.QToolBar) if t.windowTitle() == "CylinderLight"]
+    check(toolbar and toolbar[0].isVisible(), "CylinderLight toolbar shown")
+    for sub in mw.findChild(QtGui.QMdiArea).subWindowList():
+        sub.close()  # the Start page
+    doc = FreeCAD.newDocument("Shell")
+    obj = doc.addObject("Part::Feature", "Shell")
+    import Part
+    obj.Shape = Part.read(MODEL)
+    doc.recompute()
+    obj.ViewObject.ShapeColor = (0.05, 0.06, 0.08)
+    Gui.ActiveDocument.ActiveView.viewAxonometric()
+    Gui.SendMsgToActiveView("ViewFit")
+    check(len(obj.Shape.Faces) == 99, "model opened (99 faces)")
+    Gui.runCommand("CylinderLight_AddRig")
+    step(after_rig, 500)
+
+
+def after_rig():
+    from freecad_cylinderlight.rig import is_rig
+    doc = FreeCAD.ActiveDocument
+    rigs = [o for o in doc.Objects if is_rig(o)]
+    check(len(rigs) == 1, "lamp rig added")
+    check(Gui.Control.activeDialog(), "rig task panel open")
+    Gui.Control.activeDialog() and Gui.Control.closeDialog()
+    Gui.ActiveDocument.resetEdit()
+    Gui.runCommand("CylinderLight_EditStudy")
+    step(after_study, 500)
+
+
+def after_study():
+    from freecad_cylinderlight.study import find_studies
+    doc = FreeCAD.ActiveDocument
+    studies = find_studies(doc)
+    check(len(studies) == 1, "study added")
+    study = studies[0]
+    panel = Gui.Control.activeDialog()
+    check(panel, "study task panel open")
+    study.Width = 240
+    study.Antialias = 1
+    study.DefaultMaterial = "Black car paint"
+    # Render the part, not the empty space around it: fit the view to the shell alone.
+    Gui.ActiveDocument.ActiveView.viewAxonometric()
+    Gui.Selection.clearSelection()
+    Gui.Selection.addSelection(doc.getObject("Shell"))
+    Gui.SendMsgToActiveView("ViewSelection")
+    Gui.Selection.clearSelection()
+    step(render, 300)
+
+
+def render():
+    from freecad_cylinderlight import renderjob
+    Gui.runCommand("CylinderLight_Render")
+    check(renderjob.running(), "render started in the background")
+    step(wait_render, 200)
+
+
+def wait_render():
+    from freecad_cylinderlight import renderjob
+    QtGui.QApplication.processEvents()
+    if renderjob.running():
+        step(wait_render, 200)
+        return
+    area = Gui.getMainWindow().findChild(QtGui.QMdiArea)
+    views = [s for s in area.subWindowList() if s.windowTitle().startswith("CylinderLight")]
+    check(views, "image view opened in the MDI area")
+    view = views[0].widget()
+    ch = view.result.channels
+    import numpy as np
+    hit = ch["patch.id"] >= 0
+    check(0.05 < hit.mean() < 0.95, f"model covers {100 * hit.mean():.0f} % of the image")
+    check(np.nanmax(ch["illuminance.Y"]) > 0, "lit (illuminance > 0)")
+    check(os.path.exists(view.path), f"EXR saved beside the document ({view.path})")
+    # The picture for the README: the model tree, the 3D view with the rig, the image view.
+    mw = Gui.getMainWindow()
+    for tabs in mw.findChildren(QtGui.QTabWidget):
+        for i in range(tabs.count()):
+            if tabs.tabText(i) == "Model":
+                tabs.setCurrentIndex(i)
+    area.setViewMode(QtGui.QMdiArea.SubWindowView)
+    w, h = area.viewport().width(), area.viewport().height()
+    for sub in area.subWindowList():
+        sub.showNormal()
+        if sub in views:
+            sub.setGeometry(w * 2 // 5, 0, w - w * 2 // 5, h)
+        else:  # the 3D view: the rig above the part
+            sub.setGeometry(0, 0, w * 2 // 5, h)
+            area.setActiveSubWindow(sub)
+            Gui.SendMsgToActiveView("ViewFit")
+    area.setActiveSubWindow(views[0])
+    ys, xs = np.nonzero(hit)
+    k = len(xs) // 2
+    view.hover(int(xs[k]), int(ys[k]))
+    step(screenshot, 1000)
+
+
+def grab_main_window():
+    """The main window as a picture. QWidget.grab() leaves OpenGL viewports blank, so each visible
+    3D view's framebuffer is painted over its place."""
+    mw = Gui.getMainWindow()
+    pix = mw.grab()
+    painter = QtGui.QPainter(pix)
+    for gl in mw.findChildren(QtGui.QOpenGLWidget):
+        if gl.isVisible():
+            painter.drawImage(gl.mapTo(mw, QtCore.QPoint(0, 0)), gl.grabFramebuffer())
+    painter.end()
+    return pix
+
+
+def screenshot():
+    os.makedirs(ARTEFACTS, exist_ok=True)
+    QtGui.QApplication.processEvents()
+    ok = grab_main_window().save(SHOT)
+    check(ok and os.path.getsize(SHOT) > 10000, f"screenshot saved to {SHOT}")
+    finish()
+
+
+QtCore.QTimer.singleShot(TIMEOUT_MS, lambda: (check(False, "timed out"), finish()))
+step(start, 1000)

@@ -1,0 +1,129 @@
+"""The command line's contract: error paths print one clear line and exit non-zero; outputs are
+whole files with the documented layout."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
+
+
+def run(*args, cwd=None):
+    exe = os.path.join(os.path.dirname(sys.executable), "cylinderlight")
+    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "cylinderlight.cli"]
+    return subprocess.run(cmd + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+def one_error_line(p, *words):
+    assert p.returncode != 0
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith("cylinderlight: error:"), lines[0]
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+def write(tmp_path, d, name="s.json"):
+    path = tmp_path / name
+    path.write_text(json.dumps(d) if not isinstance(d, str) else d)
+    return str(path)
+
+
+def scene(**over):
+    d = json.load(open(EXAMPLE))
+    d["objects"][0]["bpt"] = os.path.join(ROOT, "examples", "teapot", "teapot_freeglut.bpt")
+    d.update(over)
+    return d
+
+
+def test_missing_scene_file(tmp_path):
+    p = run("render", str(tmp_path / "nope.json"), "-o", str(tmp_path / "o.exr"))
+    one_error_line(p, "not found", "nope.json")
+    assert not (tmp_path / "o.exr").exists()
+
+
+def test_malformed_json(tmp_path):
+    p = run("render", write(tmp_path, '{"format": "cylinderlight-scene/1", '), "-o",
+            str(tmp_path / "o.exr"))
+    one_error_line(p, "not valid JSON", "line 1")
+
+
+def test_unknown_top_level_key(tmp_path):
+    p = run("render", write(tmp_path, scene(lamp=[])), "-o", str(tmp_path / "o.exr"))
+    one_error_line(p, "unknown key 'lamp'")
+
+
+def test_unknown_nested_key_is_named_with_its_path(tmp_path):
+    d = scene()
+    d["objects"][1]["colour"] = 1
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "o.exr"))
+    one_error_line(p, "objects[1]", "colour")
+
+
+def test_missing_model_file(tmp_path):
+    d = scene()
+    d["objects"][0]["bpt"] = "missing.bpt"
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "o.exr"))
+    one_error_line(p, "objects[0].bpt", "missing.bpt")
+
+
+@pytest.mark.parametrize("key,value,words", [
+    ("render", {"tolerance": -1}, ["render.tolerance"]),
+    ("render", {"antialias": 0}, ["render.antialias"]),
+    ("format", "cylinderlight-scene/2", ["format"]),
+    ("units", "inch", ["units"]),
+])
+def test_bad_values_are_named(tmp_path, key, value, words):
+    p = run("render", write(tmp_path, scene(**{key: value})), "-o", str(tmp_path / "o.exr"))
+    one_error_line(p, *words)
+
+
+def test_nan_in_scene_is_rejected(tmp_path):
+    d = scene()
+    d["camera"]["eye"] = [0.5, float("nan"), 1.0]  # json writes NaN, which Python's json reads
+    p = run("render", write(tmp_path, json.dumps(d)), "-o", str(tmp_path / "o.exr"))
+    one_error_line(p, "camera.eye", "finite")
+
+
+def test_grid_without_grids_is_an_error(tmp_path):
+    d = scene()
+    del d["grids"]
+    p = run("grid", write(tmp_path, d), "-o", str(tmp_path / "g.json"))
+    one_error_line(p, "grids")
+
+
+def test_render_writes_every_channel_and_report(tmp_path):
+    from cylinderlight import imageio
+
+    out, png, rep = tmp_path / "o.exr", tmp_path / "o.png", tmp_path / "r.json"
+    p = run("render", EXAMPLE, "-o", str(out), "--png", str(png), "--report", str(rep),
+            "--width", "64", "--height", "48", cwd=str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    ch = imageio.read_exr(str(out))
+    want = {"R", "G", "B", "diffuse.R", "diffuse.G", "diffuse.B", "specular.R", "specular.G",
+            "specular.B", "illuminance.Y", "depth.Z", "normal.X", "normal.Y", "normal.Z",
+            "patch.id", "uv.U", "uv.V"}
+    assert want <= set(ch)
+    assert ch["R"].shape == (48, 64)
+    assert imageio.read_png(str(png)).shape == (48, 64, 3)
+    r = json.loads(rep.read_text())
+    assert r["counts"]["pixels"] == 64 * 48 and r["counts"]["samples"] == 64 * 48 * 4
+    assert r["counts"]["tubes"] == 48 and r["counts"]["patches"] == 33
+    for stage in ("visibility", "shading", "total"):
+        assert r["time_s"][stage] >= 0
+    assert "left_out" in r and r["settings"]["antialias"] == 2
+
+
+def test_grid_output_layout(tmp_path):
+    out = tmp_path / "g.json"
+    p = run("grid", EXAMPLE, "-o", str(out))
+    assert p.returncode == 0, p.stderr
+    g = json.loads(out.read_text())["grids"][0]
+    assert g["nu"] == 24 and g["nv"] == 24 and len(g["lux"]) == 24 and len(g["lux"][0]) == 24
+    flat = [x for row in g["lux"] for x in row]
+    assert abs(g["average"] - sum(flat) / len(flat)) < 1e-6 * g["average"]
+    assert g["min"] == min(flat) and g["max"] == max(flat)
+    assert abs(g["uniformity"] - g["min"] / g["average"]) < 1e-9
