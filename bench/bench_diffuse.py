@@ -49,7 +49,8 @@ def samples(rig, n, rng):
 
 
 def shade_time(rig, P, N, model, tol, repeat):
-    """Best wall time of cl_shade over the points (one thread, no shadows, no specular)."""
+    """Best CPU time of cl_shade over the points (one thread, no shadows, no specular); CPU time,
+    not wall time, so that other work on the machine does not count."""
     lib = _clib.lib()
     n = len(P)
     P, N = _clib.f64(P), _clib.f64(N)
@@ -59,10 +60,10 @@ def shade_time(rig, P, N, model, tol, repeat):
     err = C.create_string_buffer(256)
     best = np.inf
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         rc = lib.cl_shade(None, rigs, 1, None, 0, n, _clib.ptr(P), _clib.ptr(N), None, None, None,
                           C.byref(settings), _clib.ptr(E), None, None, None, None, err, len(err))
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
         _clib.check(rc, err, "cl_shade")
     return best, E
 
@@ -76,7 +77,7 @@ def main():
     args = ap.parse_args()
     rng = np.random.default_rng(1)
     results = []
-    print(f"cl_shade diffuse only, 1 thread, tol {args.tol:g}, best of {args.repeat}")
+    print(f"cl_shade diffuse only, 1 thread, CPU time, tol {args.tol:g}, best of {args.repeat}")
     print(f"{'config':36s} {'model':9s} {'us/sample':>10s} {'ns/(sample,tube)':>17s} "
           f"{'ns/(sample,row)':>16s}")
     for name, rows, per_row in CONFIGS:
@@ -105,7 +106,7 @@ def main():
         print(f"{model_name}: time per sample ~ {per_row:.0f} ns * rows + {per_tube:.0f} ns * tubes")
     out = os.path.join(ROOT, "build", "bench", "diffuse.json")
     write_json(out, {"tol": args.tol, "results": results, "fit": fits,
-                     "note": "cl_shade, 1 thread, no shadows, no specular"})
+                     "note": "cl_shade, 1 thread, CPU time, no shadows, no specular"})
     print(f"wrote {out}")
 
 

@@ -132,7 +132,7 @@ def _spline_data(surface):
 
 
 def _face_rect(nf, surface, u_periodic, v_periodic):
-    """The face's parameter rectangle, clamped to the surface's domain in non-periodic directions."""
+    """The face's parameter rectangle, clamped to the surface's domain where it is not periodic."""
     r = list(nf.ParameterRange)
     if not all(math.isfinite(x) for x in r):
         raise _FaceError("parameter range %r is not finite" % (r,))
@@ -235,7 +235,9 @@ def convert_shape(shape, faces=None, tolerance=None, label="shape"):
 
     ``tolerance``: the trim loops' chord error in model units (default 1e-5 of the model's
     bounding-box diagonal). ``label`` names the model in face names ("hammer.iges face 12") and
-    warnings. Returns (PatchSet, warnings); ``PatchSet.source_face`` holds each patch's face index.
+    warnings. Returns (PatchSet, warnings): ``source_face`` holds each patch's index into
+    ``shape.Faces``; the PatchSet's faces (``face``, loops, ``face_name``) are the trimmed faces
+    only, untrimmed patches have face -1.
     """
     all_faces = shape.Faces
     size = shape.BoundBox.DiagonalLength if all_faces else 0.0
@@ -315,7 +317,7 @@ def patchset_to_json(ps):
     out = []
     for p in range(ps.n):
         f = int(ps.face[p])
-        out.append({"face": int(ps.source_face[p]) if ps.source_face[p] >= 0 else f,
+        out.append({"face": int(ps.source_face[p]),
                     "degree": [int(d) for d in ps.degree[p]],
                     "points": ps.control_points(p).tolist(),
                     "domain": [float(x) for x in ps.domain[p]],

@@ -113,16 +113,16 @@ def _readout(result, x, y):
     """The read-out text of pixel (x, y): object, patch, u, v, lux, radiance."""
     ch = result.channels
     if x < 0:
-        return "Move the cursor over the image for patch, u, v, illuminance and radiance."
+        return "Move the cursor over the image to read\npatch, u, v, illuminance and radiance."
     pid = int(ch["patch.id"][y, x])
     if pid < 0:
-        return f"({x}, {y})  background"
+        return f"({x}, {y})   background\n"
     obj = result.object_at(pid)
     name = f"{obj['label']}, " if obj else ""
     lum = float((ch["R"][y, x] + ch["G"][y, x] + ch["B"][y, x]) / 3)
     spec = float((ch["specular.R"][y, x] + ch["specular.G"][y, x] + ch["specular.B"][y, x]) / 3)
-    return (f"({x}, {y})   {name}patch {pid}   u {ch['uv.U'][y, x]:.4f}  v {ch['uv.V'][y, x]:.4f}"
-            f"   E {ch['illuminance.Y'][y, x]:.1f} lx   L {lum:.3g} cd/m² "
+    return (f"({x}, {y})   {name}patch {pid}   u {ch['uv.U'][y, x]:.4f}   "
+            f"v {ch['uv.V'][y, x]:.4f}\nE {ch['illuminance.Y'][y, x]:.1f} lx   L {lum:.3g} cd/m² "
             f"(specular {spec:.3g})   depth {ch['depth.Z'][y, x]:.1f} mm")
 
 
@@ -133,14 +133,15 @@ class ChannelControls(QtGui.QWidget):
 
     def __init__(self, parent=None):
         super().__init__(parent)
-        lay = QtGui.QHBoxLayout(self)
-        lay.setContentsMargins(6, 4, 6, 4)
+        lay = QtGui.QGridLayout(self)
+        lay.setContentsMargins(6, 4, 6, 2)
+        lay.setVerticalSpacing(2)
         self.channel = QtGui.QComboBox()
         self.channel.addItems(views.CHANNELS)
         self.channel.setToolTip("Channel of the EXR to show")
         self.exposure = QtGui.QSlider(QtCore.Qt.Horizontal)
         self.exposure.setRange(-6 * EXPOSURE_STEPS, 6 * EXPOSURE_STEPS)
-        self.exposure.setFixedWidth(180)
+        self.exposure.setMinimumWidth(120)
         self.exposure.setToolTip("Exposure in stops relative to the automatic exposure "
                                  "(99th percentile of the lit pixels = white); double-click: 0")
         self.ev = QtGui.QLabel("±0.0 EV")
@@ -152,17 +153,21 @@ class ChannelControls(QtGui.QWidget):
         self.params.setToolTip("Lines of constant u and v at 1/8 steps on each patch")
         self.contours.setToolTip("Contour lines of the shown quantity: isophotes of the radiance, "
                                  "iso-lux lines of the illuminance")
-        lay.addWidget(QtGui.QLabel("Channel"))
-        lay.addWidget(self.channel)
-        lay.addSpacing(12)
-        lay.addWidget(QtGui.QLabel("Exposure"))
-        lay.addWidget(self.exposure)
-        lay.addWidget(self.ev)
-        lay.addSpacing(12)
+        top = QtGui.QHBoxLayout()
+        for w in (QtGui.QLabel("Channel"), self.channel):
+            top.addWidget(w)
+        top.addSpacing(12)
+        for w in (QtGui.QLabel("Exposure"), self.exposure, self.ev):
+            top.addWidget(w)
+        top.addStretch(1)
+        bottom = QtGui.QHBoxLayout()
+        bottom.addWidget(QtGui.QLabel("Overlays"))
         for w in (self.edges, self.params, self.contours):
-            lay.addWidget(w)
+            bottom.addWidget(w)
             w.toggled.connect(self.changed)
-        lay.addStretch(1)
+        bottom.addStretch(1)
+        lay.addLayout(top, 0, 0)
+        lay.addLayout(bottom, 1, 0)
         self.channel.currentIndexChanged.connect(self._channel_changed)
         self.exposure.valueChanged.connect(self._exposure_changed)
 
@@ -242,6 +247,7 @@ class ImageView(QtGui.QWidget):
         self.info = QtGui.QLabel(_summary(result))
         self.info.setToolTip(f"Saved as {path}" if path else "")
         self.info.setStyleSheet("color: palette(mid)")
+        self.info.setWordWrap(True)
         mid = QtGui.QHBoxLayout()
         mid.setContentsMargins(0, 0, 0, 0)
         mid.addWidget(self.canvas, 1)
@@ -331,8 +337,9 @@ class CompareView(QtGui.QWidget):
         if x < 0:
             self.readout.setText("Move the cursor over an image to read both results.")
             return
-        self.readout.setText(f"Before: {_readout(self.before, x, y)}\n"
-                             f"After:  {_readout(self.after, x, y)}")
+        a, b = _readout(self.before, x, y), _readout(self.after, x, y)
+        self.readout.setText(f"Before: {a.replace(chr(10), '   ')}\n"
+                             f"After:  {b.replace(chr(10), '   ')}")
 
 
 def _mdi():

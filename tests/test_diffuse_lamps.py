@@ -58,7 +58,8 @@ def test_flux_kind_offsets_and_millimetres():
 
 @pytest.mark.parametrize("change,message", [
     ({"row_pitch": 0}, "lamps[2].row_pitch must be > 0"),
-    ({"rows": 0}, "lamps[2].rows must be an integer >= 1"),
+    ({"rows": 0}, "lamps[2].rows must be an integer in [1, 100000]"),
+    ({"tubes_per_row": 10 ** 9}, "lamps[2].tubes_per_row must be an integer in [1, 100000]"),
     ({"tube_length": -1}, "lamps[2].tube_length must be > 0"),
     ({"tube_gap": -0.1}, "lamps[2].tube_gap must be >= 0"),
     ({"diameter": "big"}, "lamps[2].diameter must be a number"),

@@ -445,3 +445,35 @@ def test_transform_matrix_order_and_errors():
     p = bezier.evaluate(ps.control_points(0), *np.random.default_rng(12).random((2, 200)))
     assert np.allclose(np.linalg.norm(p - (m[:3, :3] @ c + m[:3, 3]), axis=1), 2 * r,
                        rtol=1e-12)
+
+
+def test_point_in_loops_matches_the_c_library():
+    """The same answer as cl_scene_in_trim (internal but exported) on a unit-domain patch, also at
+    points exactly at vertex heights and on edges, where only the shared half-open rule decides."""
+    import ctypes
+
+    from cylinderlight import _clib
+    from cylinderlight.clscene import CScene
+    from cylinderlight.patchset import PatchSet
+
+    try:
+        fn = _clib.lib().cl_scene_in_trim
+    except (OSError, AttributeError) as e:
+        pytest.skip("C library not built (%s)" % e)
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double]
+    fn.restype = ctypes.c_int
+    loops = [np.array([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]]),
+             np.array([[0.5, 0.2], [0.7, 0.5], [0.5, 0.8], [0.3, 0.5]]),     # diamond hole
+             np.array([[0.2, 0.3], [0.25, 0.35], [0.2, 0.4], [0.15, 0.35]])]  # island
+    quad = geometry.quad_patches([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    ps = PatchSet(quad.degree, quad.cp_offset, quad.cp, face=[0], face_loop_offset=[0, 3],
+                  loop_vertex_offset=np.cumsum([0] + [len(lp) for lp in loops]),
+                  loop_uv=np.concatenate(loops))
+    rng = np.random.default_rng(13)
+    heights = np.concatenate([lp[:, 1] for lp in loops])
+    u = np.concatenate([rng.random(500), rng.random(60), [0.5, 0.3, 0.7, 0.9, 0.1]])
+    v = np.concatenate([rng.random(500), rng.choice(heights, 60), [0.5, 0.5, 0.2, 0.5, 0.1]])
+    mine = trims.point_in_loops(loops, u, v)
+    with CScene(ps) as scene:
+        theirs = np.array([fn(scene.handle, 0, a, b) for a, b in zip(u, v)], bool)
+    assert np.array_equal(mine, theirs)

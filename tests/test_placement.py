@@ -369,6 +369,7 @@ def test_region_mask_selects_patches_objects_pixels():
     assert np.array_equal(got, ref(lambda p, x, y: spec[p]))
     got = placement.region_mask(scene, patch, objects=["b"], aa=aa)
     assert np.array_equal(got, ref(lambda p, x, y: obj[p] == 1))  # chosen: diffuse counts too
+    assert np.array_equal(placement.region_mask(scene, patch, objects=["1"], aa=aa), got)
     got = placement.region_mask(scene, patch, patches=[0, 3], objects=[2], aa=aa)
     assert np.array_equal(got, ref(lambda p, x, y: p in (0, 3) or obj[p] == 2))
     got = placement.region_mask(scene, patch, pixels=(3, 2, 9.5, 7), aa=aa)

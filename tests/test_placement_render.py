@@ -3,6 +3,7 @@ lights at least the fraction of the selected visible region that the counting pr
 moved away from the proposal lights less. The measure is stated in tests/_placement_util.py:
 a region pixel is lit when its specular luminance is at least 0.25 k0 L; the prediction is the
 fraction of the region's samples whose ideal mirror ray meets a proposed tube."""
+import json
 import os
 import sys
 
@@ -98,7 +99,6 @@ def test_place_command_writes_a_loadable_scene_and_a_hit_map(tmp_path):
                                             plane="ceiling:1.8", coverage=0.7))
     placed = load_scene(str(out))
     assert placed.patches.n == load_scene(TEAPOT).patches.n and placed.rigs
-    import json
     lamps = json.load(open(out))["lamps"]
     assert all(abs(r["frame"]["origin"][2] - 1.8) < 1e-9 for r in lamps)
     img = imageio.read_png(str(png))

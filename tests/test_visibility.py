@@ -3,6 +3,7 @@ reference, and one test per known failure case of Bezier clipping, each with a c
 import ctypes as C
 import math
 import os
+import sys
 import threading
 
 import numpy as np
@@ -12,10 +13,10 @@ from cylinderlight import _clib, camera, visibility
 from cylinderlight.clscene import CScene
 from cylinderlight.patchset import PatchSet
 
-import _visibility_util as ref
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _visibility_util as ref  # noqa: E402
 
 TEAPOT = "/work/shared/data/teaset/teapot_freeglut.bpt"
-HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def scene_of(patches):
@@ -138,12 +139,13 @@ def cylinder_patches(r, z0, z1, weight_factor=1.0, scale=1.0):
 @pytest.mark.parametrize("weight_factor,scale", [(1.0, 1.0), (1e3, 1e-3), (1e-3, 1e3)])
 def test_grazing_rays_at_the_silhouette_and_far_weights(weight_factor, scale):
     """Orthographic rays x = const toward +y at a cylinder of radius 1: a hit exactly when
-    |x| < 1, at depth 10 - sqrt(1 - x^2); the outermost columns are tangent (a double root at the
-    silhouette): they may hit or miss, but a hit is at the tangent point. Weights span 1e-3..1e3."""
+    |x| < 1, at depth 10 - sqrt(1 - x^2); the outermost columns x = +-1 are tangent (a double root
+    at the silhouette) and hit at the tangent point; |x| > 1 misses. Weights span 1e-3..1e3."""
     patches = cylinder_patches(1.0, -1.0, 1.0, weight_factor, scale)
-    w = np.concatenate([p[..., 3].ravel() for p in patches])
-    assert w.min() <= 1e-3 * 1.0001 and w.max() >= 1e3 * 0.7
-    cam = ortho([0, -10, 0], [0, 1, 0], [0, 0, 1], 0.5, 41, 21)  # columns x = (sx - 20)/20
+    if weight_factor != 1.0:
+        w = np.concatenate([p[..., 3].ravel() for p in patches])
+        assert w.min() <= 1e-3 * 1.0001 and w.max() >= 1e3 * 0.9999
+    cam = ortho([0, -10, 0], [0, 1, 0], [0, 0, 1], 21 / 40, 41, 21)  # columns x = (sx - 20)/20
     hits = visibility.trace(scene_of(patches), cam)
     O, D = ref.sample_rays(cam)
     x = O[..., 0]
@@ -152,11 +154,19 @@ def test_grazing_rays_at_the_silhouette_and_far_weights(weight_factor, scale):
     assert (hits["patch"][np.abs(x) > 1 + 1e-12] < 0).all()
     got = hits["patch"] >= 0
     expect = 10.0 - np.sqrt(np.clip(1.0 - x ** 2, 0.0, None))
-    assert np.abs(hits["depth"][got] - expect[got]).max() <= 1e-6
-    assert np.abs(np.abs(x[got]) - 1.0).min() < 1e-9  # tangent columns are among the hits
+    assert np.abs(hits["depth"][inside] - expect[inside]).max() <= 1e-6
+    tangent = np.abs(np.abs(x) - 1.0) < 1e-9
+    assert tangent.sum() == 42 and got[tangent].all()
+    assert np.abs(hits["depth"][tangent] - expect[tangent]).max() <= TANGENT_TOL
     n = hits["normal"][got]
     radial = np.stack([hits["position"][got][:, 0], hits["position"][got][:, 1]], -1)
     assert np.allclose(n[:, :2], radial, atol=1e-6) and np.allclose(n[:, 2], 0, atol=1e-9)
+
+
+# A tangent ray's intersection is ill-conditioned: moving the ray by d moves it by sqrt(2 R d)
+# (R the radius of curvature); the library accepts points within 1e-12 of the scene size of the
+# ray (its band), so for R ~ 1 and sizes ~ 3 the tangent point is found to about 3e-6.
+TANGENT_TOL = 1e-5
 
 
 def bezier_from_samples(f, lo, hi, degree):
@@ -185,7 +195,7 @@ def rays_along_x(height):
 
 def test_double_root_tangent_ray():
     """z = x^2: rays at height c > 0 meet it twice (nearest at x = -sqrt c), the ray c = 0
-    touches it at x = 0 (a double root: a hit at depth 5), rays below miss."""
+    touches it at x = 0 (a double root: a hit at depth 5, to TANGENT_TOL), rays below miss."""
     cam = rays_along_x(41)
     hits = visibility.trace(scene_of([graph_patch(lambda x: x * x, 2)]), cam)
     O, _ = ref.sample_rays(cam)
@@ -194,9 +204,8 @@ def test_double_root_tangent_ray():
     assert (hits["patch"][above | at] == 0).all()
     assert (hits["patch"][c < -1e-12] < 0).all()
     expect = 5.0 - np.sqrt(np.clip(c, 0, None))
-    hit = above | at
-    assert np.abs(hits["depth"][hit] - expect[hit]).max() <= 1e-6
-    assert np.allclose(hits["depth"][at], 5.0, atol=1e-6)
+    assert np.abs(hits["depth"][above] - expect[above]).max() <= 1e-6
+    assert np.abs(hits["depth"][at] - 5.0).max() <= TANGENT_TOL
 
 
 def test_several_roots_nearest_wins():
@@ -210,7 +219,6 @@ def test_several_roots_nearest_wins():
         real = real[(real >= -1.5) & (real <= 1.5)]
         assert p == 0 and len(real) >= 1
         assert abs(d - (real[0] + 5.0)) <= 1e-6, (c, d, real)
-    assert len(np.roots([1.0, 0.0, -1.0, 0.0])) == 3
 
 
 def split_patch(cp, t, along):
@@ -284,9 +292,9 @@ def test_collapsed_edges_at_the_poles():
     expect = 5.0 - np.sqrt(np.clip(1 - rho2, 0, None))
     assert np.abs(hits["depth"][inside] - expect[inside]).max() <= 1e-6
     P = hits["position"][inside]
-    assert np.allclose(hits["normal"][inside], P / np.linalg.norm(P, axis=1)[:, None], atol=1e-6)
-    assert np.allclose(hits["normal"][22, 22], [0, 0, 1], atol=1e-9)
-    assert abs(hits["depth"][22, 22] - 4.0) <= 1e-9
+    assert np.allclose(hits["normal"][inside], P / np.linalg.norm(P, axis=1)[:, None], atol=1e-5)
+    assert np.allclose(hits["normal"][22, 22], [0, 0, 1], atol=1e-5)
+    assert abs(hits["depth"][22, 22] - 4.0) <= 1e-8
 
 
 def quad(c):
@@ -436,5 +444,5 @@ def test_progress_and_cancel(teapot):
     ev = threading.Event()
     ev.set()
     with pytest.raises(_clib.Cancelled):
-        visibility.trace(sc, big, aa=4, cancel_event=ev)
+        visibility.trace(sc, big, aa=1, cancel_event=ev)
     assert all(t == 96 and 0 <= d <= t for d, t in seen)

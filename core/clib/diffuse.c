@@ -40,7 +40,8 @@
 #include <math.h>
 #include <string.h>
 
-/* 3 parts per end and per line (split at most twice by the tangent plane) */
+/* a tube's outline: 2 long lines and 2 straight ends split at most once each by the tangent
+ * plane, an arc at most twice: at most 10 pieces */
 #define MAX_PIECES 16
 
 static inline double dot3(const double a[3], const double b[3])
@@ -220,7 +221,9 @@ static double arc_integral(const row_view *rv, double t, const arc_node *a, cons
     double s = sqrt(pm * pp), k = sqrt(pp / pm), km1 = 2.0 * m / (pm * (k + 1.0));
     double ua = a->tan_half, ub = b->tan_half;
     double dk = atan2(k * (ub - ua), 1.0 + k * k * ua * ub); /* [atan(k u)] */
-    double d1 = atan2(km1 * ub, 1.0 + k * ub * ub) - atan2(km1 * ua, 1.0 + k * ua * ua);
+    /* [atan(k u) - atan(u)], odd in u: one call on the whole (symmetric) arc */
+    double d1 = ua == -ub ? 2.0 * atan2(km1 * ub, 1.0 + k * ub * ub)
+                          : atan2(km1 * ub, 1.0 + k * ub * ub) - atan2(km1 * ua, 1.0 + k * ua * ua);
     double J0 = 2.0 * dk / s;
     double Jc = 2.0 * m * dk / (s * (p + s)) + 2.0 * d1 / m;
     /* Js vanishes on the whole (symmetric) arc */

@@ -61,6 +61,22 @@ static int behind(const cl_rig *rig, double y, double x0, double x1, const doubl
     return above(a, P, N) < -rig->radius && above(b, P, N) < -rig->radius;
 }
 
+/* Visible intervals shorter than a billionth of the row are rounding slivers between two
+ * occluders that meet (a closed surface seen from below): they carry no light, but a tube's end arc
+ * would be counted on them by the cylinder model, so they are removed. */
+static int32_t drop_slivers(double *iv, int32_t niv, double x0, double x1)
+{
+    double eps = 1e-9 * (x1 - x0);
+    int32_t m = 0;
+    for (int32_t i = 0; i < niv; i++)
+        if (iv[2 * i + 1] - iv[2 * i] > eps) {
+            iv[2 * m] = iv[2 * i];
+            iv[2 * m + 1] = iv[2 * i + 1];
+            m++;
+        }
+    return m;
+}
+
 static void add_stats(cl_shade_stats *to, const cl_shade_stats *from)
 {
     int64_t *t = (int64_t *)to;
@@ -118,6 +134,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
                     job->error = niv;
                     continue;
                 }
+                niv = drop_slivers(iv, niv, x0, x1);
                 ivp = iv;
                 int whole = niv == rig->ntubes;
                 for (int t = 0; whole && t < niv; t++)

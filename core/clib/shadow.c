@@ -31,6 +31,7 @@
 #define NEAR_P 1e-6      /* crossings this close to P (times scene size) are ignored: no acne */
 #define NEAR_SELF 1e-5   /* the same for P's own patch, whose P carries the hit's error */
 #define FRONT_EPS 1e-9
+#define CLIP_MARGIN 1e-9 /* clipped ranges are widened by this (of the sub-patch) */
 #define PARAM_MIN 1e-12  /* narrowest sub-patch kept by clipping (patch parameters) */
 #define NF 7             /* values per control point: scan plane, X, Z, the 4 wedge functions */   /* occluders within this (times scene size) of P's tangent plane: none */
 
@@ -466,13 +467,17 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
         if (!cl_bez_clip_range(d, du, dv, 0, &ulo, &uhi) ||
             !cl_bez_clip_range(d, du, dv, 1, &vlo, &vhi))
             continue;
+        /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
+         * just outside: keep a margin */
+        ulo = fmax(0.0, ulo - CLIP_MARGIN), uhi = fmin(1.0, uhi + CLIP_MARGIN);
+        vlo = fmax(0.0, vlo - CLIP_MARGIN), vhi = fmin(1.0, vhi + CLIP_MARGIN);
         double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
         node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
                   nd.depth + 1};
         /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
         widen(&k.u0, &k.u1, nd.u0, nd.u1);
         widen(&k.v0, &k.v1, nd.v0, nd.v1);
-        if (uhi - ulo > 0.8 && vhi - vlo > 0.8) {
+        if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h) {
             /* clipping stalls along the crossing curve: halve the longer side (in space) */
             double lu = 0.0, lv = 0.0;
             for (int m = 0; m < 3; m++) {

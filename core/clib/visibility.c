@@ -39,7 +39,7 @@
 #define STACK_CAP 192     /* sub-patches pending per search (depth-first: about 2 per level) */
 #define NODE_LIMIT 20000  /* clip rounds per (sample, patch): a guard against pathologies */
 #define BLOCK_LINES 8     /* sub-scanlines per work item: the active list is updated along them */
-#define TAU_REL 1e-10     /* band half-width for d1, d2, relative to the scene size */
+#define TAU_REL 1e-12     /* band half-width for d1, d2, relative to the scene size */
 #define CONV_REL 1e-9     /* accepted sub-patch: control points this close to the ray (relative) */
 #define NEAR_REL 1e-9     /* least depth of a hit (relative): the ray starts at the eye */
 #define PIECE_SAMPLES 16  /* patches are cut into pieces at most this many samples across ... */
@@ -260,6 +260,13 @@ static int clip_dir(const vis *v, const double *h, int du, int dv, int along, do
     const double line[4] = {ab[0], ab[1], 0.0, 0.0};
     if (!clip_fn(h, du, dv, along, line, v->tau, 3, &a, &b))
         return 0;
+    if (a <= 0.0 && b >= 1.0) {
+        /* L did not narrow: the patch's image is (nearly) a segment along L, as for a patch
+         * seen edge-on; the distance to L's perpendicular is what varies then */
+        const double perp[4] = {-ab[1], ab[0], 0.0, 0.0};
+        if (!clip_fn(h, du, dv, along, perp, v->tau, 3, &a, &b))
+            return 0;
+    }
     if (zmin < v->near) {
         const double c[4] = {0.0, 0.0, 1.0, -v->near};
         if (!clip_fn(h, du, dv, along, c, 0.0, 2, &a, &b))

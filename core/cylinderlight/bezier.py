@@ -1,11 +1,12 @@
 """Rational Bezier algebra on homogeneous control points, in numpy.
 
 A patch of degrees (du, dv) is an array ``cp`` of shape (du+1, dv+1, 4) holding
-P[i][j] = (w x, w y, w z, w), i along u, j along v (the layout of ``PatchSet`` and of the C library's
-``core/clib/bezier.h``). A rational curve of degree n in d dimensions is an array (n+1, d+1) whose last
-column is the weight. Working in homogeneous coordinates makes subdivision and affine maps exact: the
-rational patch is the perspective image of a polynomial patch in R^4 (paper, sec. 3: surfaces are
-rational Bezier patches and control points are transformed, never the surface samples).
+P[i][j] = (w x, w y, w z, w), i along u, j along v (the layout of ``PatchSet`` and of the C
+library's ``core/clib/bezier.h``). A rational curve of degree n in d dimensions is an array
+(n+1, d+1) whose last column is the weight. Working in homogeneous coordinates makes subdivision
+and affine maps exact: the rational patch is the perspective image of a polynomial patch in R^4
+(paper, sec. 3: surfaces are rational Bezier patches and control points are transformed, never the
+surface samples).
 
 Evaluation is vectorised over many parameters. Normals are robust at collapsed edges (sphere and
 cone poles): where dP/du x dP/dv vanishes the limit normal is taken by stepping into the patch, as
@@ -92,9 +93,9 @@ def control_scale(cp):
 def normal(cp, u, v, steps=tuple(1e-6 * 4.0 ** k for k in range(10))):
     """Unit normals dP/du x dP/dv at (u[k], v[k]): shape (N, 3).
 
-    Where the cross product vanishes (a collapsed edge: pole of a sphere or apex of a cone) the limit
-    normal is approached by stepping toward the patch centre, u + (0.5 - u) 2h, with growing h (the
-    stepping of cl_bez_normal; the test for "vanishes" is stricter, see below). A point whose
+    Where the cross product vanishes (a collapsed edge: pole of a sphere or apex of a cone) the
+    limit normal is approached by stepping toward the patch centre, u + (0.5 - u) 2h, with growing
+    h (the stepping of cl_bez_normal; the test for "vanishes" is stricter, see below). A point whose
     neighbourhood has no area gets a zero vector (never NaN); ``degenerate_patch`` reports such
     patches before they reach the renderer."""
     cp = np.asarray(cp, dtype=np.float64)
@@ -198,8 +199,8 @@ def hull_zero_range(d, along=0):
 
     ``d`` has shape (du+1, dv+1) (values of a plane at the control points, eq. 5-6 of the paper in
     homogeneous form). The convex hull of the points (i/du, d[i][j]) over all j (along = 0, or the
-    same over v for along = 1) meets the axis d = 0 on a parameter range [lo, hi] that contains every
-    root; returns (lo, hi) or None when the hull misses zero. Mirrors cl_bez_clip_range."""
+    same over v for along = 1) meets the axis d = 0 on a parameter range [lo, hi] that contains
+    every root; returns (lo, hi) or None when the hull misses zero. Mirrors cl_bez_clip_range."""
     d = np.asarray(d, dtype=np.float64)
     if along == 1:
         d = d.T

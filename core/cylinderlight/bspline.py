@@ -6,11 +6,11 @@ Bezier segment whose control points are consecutive control points of the refine
 1980). Rational splines are refined in homogeneous coordinates (w x, w y, w z, w), which is exact.
 
 Knot vectors follow Open CASCADE (and so FreeCAD): distinct ``knots`` with ``mults``; ``flat_knots``
-expands them. Non-periodic splines may be clamped (end multiplicity degree+1) or not; their domain is
-[t_p, t_n] with n poles. Periodic splines store n poles, their first and last knots are one period T
-apart and have equal multiplicity; the flat vector is extended by p+1-m on each side with the knots
-of the neighbouring periods, and pole index k means pole k mod n (``flat_knots`` returns the pole
-index map). This matches OCCT's ``BSplCLib::KnotSequence``, which the FreeCAD tests check.
+expands them. Non-periodic splines may be clamped (end multiplicity degree+1) or not; their domain
+is [t_p, t_n] with n poles. Periodic splines store n poles, their first and last knots are one
+period T apart and have equal multiplicity; the flat vector is extended by p+1-m on each side with
+the knots of the neighbouring periods, and pole index k means pole k mod n (``flat_knots`` returns
+the pole index map). This matches OCCT's ``BSplCLib::KnotSequence``, which the FreeCAD tests check.
 """
 import numpy as np
 

@@ -124,6 +124,20 @@ def parser():
     pl.add_argument("scene")
     pl.add_argument("-o", "--output", required=True, help="scene file with the proposed rigs")
     pl.add_argument("--hitmap", help="PNG of the hit counts on the reference plane")
+    pl.add_argument("--plane", help="reference plane: ceiling[:Z], wall[:D] or px,py,pz,nx,ny,nz "
+                    "(scene units; default: a ceiling at the first rig's height)")
+    pl.add_argument("--cell", type=float, help="grid cell size on the plane (scene units)")
+    pl.add_argument("--coverage", type=float, help="share of the rays the rigs should catch")
+    pl.add_argument("--threshold", type=int, help="hits per cell that call for a lamp")
+    pl.add_argument("--orientation", help="tube direction: major, minor, template or degrees")
+    pl.add_argument("--patches", type=int, nargs="*", help="only these patches' reflections")
+    pl.add_argument("--objects", nargs="*", help="only these objects (names or indices)")
+    pl.add_argument("--pixels", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
+                    help="only this pixel rectangle (where must the rig be to light it?)")
+    pl.add_argument("--width", type=int)
+    pl.add_argument("--height", type=int)
+    pl.add_argument("--add", action="store_true",
+                    help="add the proposed rigs to the scene's lamps instead of replacing them")
     pl.set_defaults(fn=_place)
     return p
 

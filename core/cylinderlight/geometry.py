@@ -1,6 +1,7 @@
-"""Readers for the scene format's geometry (SCENE_FORMAT.md, objects): ``bpt``, ``quad``, ``box`` and
-the object ``transform``. Each reader returns a ``PatchSet`` of exact rational Bezier patches (the
-paper's sec. 3 input; no tessellation). ``cad`` objects go through ``freecad_cylinderlight.convert``.
+"""Readers for the scene format's geometry (SCENE_FORMAT.md, objects): ``bpt``, ``quad``, ``box``
+and the object ``transform``. Each reader returns a ``PatchSet`` of exact rational Bezier patches
+(the paper's sec. 3 input; no tessellation). ``cad`` objects go through
+``freecad_cylinderlight.convert``.
 
 Errors raise ``GeometryError`` (a ValueError) naming the file and line, or the key, and what is
 wrong. Patches with no area (all control points on a line or a point) are dropped with a

@@ -131,10 +131,12 @@ def _label(value):
     return f"{value:.2e}".replace("e+0", "e").replace("e-0", "e-")
 
 
-def false_colour_png(lux2d, path, title=None, vmin=None, vmax=None, cell=None, levels=8):
+def false_colour_png(lux2d, path, title=None, vmin=None, vmax=None, cell=None, levels=8,
+                     stats=True):
     """Write a false-colour picture of a grid: row j of `lux2d` is grid row j, drawn bottom-up so
     that the grid's v runs upward, in `levels` colour bands between vmin and vmax (default: the
-    grid's range) with a legend labelled in lux, and an optional title. Returns (vmin, vmax)."""
+    grid's range) with a legend labelled in lux, an optional title and (stats) a line with the
+    average, minimum, maximum and uniformity. Returns (vmin, vmax)."""
     a = np.asarray(lux2d, dtype=np.float64)
     if a.ndim != 2 or a.size == 0 or not np.all(np.isfinite(a)):
         raise ValueError("lux2d must be a non-empty 2-D array of finite values")
@@ -154,9 +156,15 @@ def false_colour_png(lux2d, path, title=None, vmin=None, vmax=None, cell=None, l
     labels = [_label(vmin + (vmax - vmin) * k / levels) for k in range(levels + 1)]
     legend_w = 12 + 6 + 4 * scale * max(len(t) for t in labels)
     band_h = max(line, plot.shape[0] // levels)
-    height = top + max(plot.shape[0], band_h * levels) + margin + line // 2
+    footer = ""
+    if stats:
+        st = lux_stats(a)
+        footer = (f"avg {_label(st['average'])} min {_label(st['min'])} "
+                  f"max {_label(st['max'])} lux  U0 {st['uniformity']:.2f}")
+    bottom = top + max(plot.shape[0], band_h * levels) + margin
+    height = bottom + (line + margin if footer else line // 2)
     width = max(margin + plot.shape[1] + margin + legend_w + margin,
-                margin + 4 * scale * len(title or "") + margin)
+                margin + 4 * scale * max(len(title or ""), len(footer)) + margin)
     img = np.ones((height, width, 3))
     img[top:top + plot.shape[0], margin:margin + plot.shape[1]] = plot
     black = np.zeros(3)
@@ -169,5 +177,7 @@ def false_colour_png(lux2d, path, title=None, vmin=None, vmax=None, cell=None, l
     for k, text in enumerate(labels):
         _text(img, x0 + 18, top + (levels - k) * band_h - 5 * scale // 2, text, scale, black)
     _text(img, x0, top - line, "lux", scale, black)
+    if footer:
+        _text(img, margin, bottom, footer, scale, black)
     write_png(path, (img * 255 + 0.5).astype(np.uint8))
     return vmin, vmax

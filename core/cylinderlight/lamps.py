@@ -22,6 +22,7 @@ _RIG_KEYS = {"frame", "rows", "row_pitch", "row_offsets", "tubes_per_row", "tube
              "tube_gap", "diameter", "luminance", "flux_lm", "kind", "name"}
 _FRAME_KEYS = {"origin", "axis", "across"}
 _PERPENDICULAR_TOL = 1e-6
+MAX_COUNT = 100000  # rows or tubes per row (the C library's limit)
 
 
 class RigError(ValueError):
@@ -115,8 +116,8 @@ def _count(entry, key, where):
     if key not in entry:
         raise RigError(f"{where}.{key} is missing")
     value = entry[key]
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise RigError(f"{where}.{key} must be an integer >= 1")
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_COUNT:
+        raise RigError(f"{where}.{key} must be an integer in [1, {MAX_COUNT}]")
     return value
 
 
@@ -160,10 +161,10 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
         if "rows" in entry or "row_pitch" in entry:
             raise RigError(f"{where}.row_offsets excludes rows and row_pitch")
         offsets = entry["row_offsets"]
-        if (not isinstance(offsets, list) or not offsets or
+        if (not isinstance(offsets, list) or not 1 <= len(offsets) <= MAX_COUNT or
                 not all(isinstance(o, (int, float)) and not isinstance(o, bool)
                         and np.isfinite(o) for o in offsets)):
-            raise RigError(f"{where}.row_offsets must be a non-empty list of numbers")
+            raise RigError(f"{where}.row_offsets must be a list of 1 to {MAX_COUNT} numbers")
         offsets = np.array(offsets, dtype=np.float64)
     else:
         rows = _count(entry, "rows", where)

@@ -223,7 +223,8 @@ def region_mask(scene, patch, patches=None, objects=None, pixels=None, aa=1):
         if objects is not None:
             names = [o["name"] for o in scene.objects]
             for o in objects:
-                k = names.index(o) if o in names else o
+                k = names.index(o) if o in names else (
+                    int(o) if isinstance(o, str) and o.isdigit() else o)
                 if not isinstance(k, (int, np.integer)) or not 0 <= k < len(names):
                     raise PlacementError(f"no object {o!r} in the scene (objects: {names})")
                 chosen |= scene.patches.object_index == k
@@ -663,13 +664,15 @@ def _plane_from_spec(spec, scene):
 def place_command(args):
     """``cylinderlight place SCENE -o PLACED [--hitmap PNG]``: the scene with the proposed rigs
     in its lamps, the hit map picture. Optional attributes of args (None: defaults): plane, cell
-    (scene units), coverage, threshold, orientation, patches, objects, pixels, add."""
+    (scene units), coverage, threshold, orientation, patches, objects, pixels, width, height,
+    add."""
     from . import imageio
     from .scene import load_scene
 
     scene = load_scene(args.scene)
     opt = {k: getattr(args, k, None) for k in ("coverage", "threshold", "orientation",
-                                                "patches", "objects", "pixels")}
+                                                "patches", "objects", "pixels", "width",
+                                                "height")}
     opt = {k: v for k, v in opt.items() if v is not None}
     if isinstance(opt.get("orientation"), str):
         try:

@@ -9,9 +9,9 @@ Tolerance (model units). A pcurve segment is replaced by its chord once every Eu
 point of the segment lies within delta of the chord (in (u, v)). With positive weights the rational
 curve lies in the convex hull of its control points, so the curve is within delta of the chord
 everywhere. On the surface S(u, v) a parameter error (du, dv) moves the point by at most
-|S_u| |du| + |S_v| |dv| <= sqrt(Mu^2 + Mv^2) |(du, dv)|, Mu and Mv bounds of |S_u| and |S_v| over the
-face, so the trimming boundary drawn on the surface is within ``tol`` model units of the exact one
-when delta = tol / sqrt(Mu^2 + Mv^2) (``uv_tolerance``). Mu and Mv are estimated from the Bezier
+|S_u| |du| + |S_v| |dv| <= sqrt(Mu^2 + Mv^2) |(du, dv)|, Mu and Mv bounds of |S_u| and |S_v| over
+the face, so the trimming boundary drawn on the surface is within ``tol`` model units of the exact
+one when delta = tol / sqrt(Mu^2 + Mv^2) (``uv_tolerance``). Mu and Mv are estimated from the Bezier
 patches' derivatives on a grid (``derivative_bounds``), with a safety factor.
 """
 import numpy as np

@@ -255,3 +255,19 @@ def test_patchset_to_json_contract():
         assert (entry["trims"] == []) == (f < 0)
         if f >= 0:
             assert [np.array(lp).shape[1] for lp in entry["trims"]] == [2] * len(entry["trims"])
+
+
+def test_rational_bezier_surface_face():
+    rng = np.random.default_rng(6)
+    surface = Part.BezierSurface()
+    surface.increase(3, 2)
+    for i in range(4):
+        for j in range(3):
+            surface.setPole(i + 1, j + 1, FreeCAD.Vector(i, j, float(rng.normal())),
+                            float(rng.uniform(0.5, 2.0)))
+    face = surface.toShape()
+    ps, warnings = convert.convert_shape(face)
+    assert not warnings and ps.n == 1 and tuple(ps.degree[0]) == (3, 2)
+    s, t = rng.random((2, 100))
+    for q, a, b in zip(bezier.evaluate(ps.control_points(0), s, t), s, t):
+        assert np.allclose(q, np.array(face.valueAt(a, b)), atol=1e-13)

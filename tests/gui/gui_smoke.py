@@ -143,12 +143,13 @@ def wait_render():
     for sub in area.subWindowList():
         sub.showNormal()
         if sub in views:
-            sub.setGeometry(w * 2 // 5, 0, w - w * 2 // 5, h)
+            sub.setGeometry(w // 3, 0, w - w // 3, h)
         else:  # the 3D view: the rig above the part
-            sub.setGeometry(0, 0, w * 2 // 5, h)
+            sub.setGeometry(0, 0, w // 3, h)
             area.setActiveSubWindow(sub)
             Gui.SendMsgToActiveView("ViewFit")
     area.setActiveSubWindow(views[0])
+    Gui.Selection.addSelection(FreeCAD.ActiveDocument.getObject("LampRig"))
     ys, xs = np.nonzero(hit)
     k = len(xs) // 2
     view.hover(int(xs[k]), int(ys[k]))
@@ -158,12 +159,18 @@ def wait_render():
 def grab_main_window():
     """The main window as a picture. QWidget.grab() leaves OpenGL viewports blank, so each visible
     3D view's framebuffer is painted over its place."""
+    import tempfile
     mw = Gui.getMainWindow()
     pix = mw.grab()
     painter = QtGui.QPainter(pix)
-    for gl in mw.findChildren(QtGui.QOpenGLWidget):
-        if gl.isVisible():
-            painter.drawImage(gl.mapTo(mw, QtCore.QPoint(0, 0)), gl.grabFramebuffer())
+    area = mw.findChild(QtGui.QMdiArea)
+    view3d = Gui.ActiveDocument.mdiViewsOfType("Gui::View3DInventor")[0]
+    for sub in area.subWindowList():
+        if sub.isVisible() and not sub.windowTitle().startswith("CylinderLight"):  # the 3D view
+            widget = sub.widget()
+            path = os.path.join(tempfile.mkdtemp(), "view.png")
+            view3d.saveImage(path, widget.width(), widget.height(), "Current")
+            painter.drawImage(widget.mapTo(mw, QtCore.QPoint(0, 0)), QtGui.QImage(path))
     painter.end()
     return pix
 

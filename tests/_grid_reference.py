@@ -1,0 +1,38 @@
+"""Comparing `grid_illuminance` with the independent reference lux of ../shared/reference
+(adaptive cubature over each tube, visibility by ray casting a fine tessellation: no shared code)."""
+import json
+import os
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHARED = os.path.join(os.path.dirname(ROOT), "shared")
+
+
+def reference(name):
+    with open(os.path.join(SHARED, "reference", name)) as f:
+        return json.load(f)
+
+
+def relative_errors(scene_file, ref_file, model):
+    """Per grid: (relative error array, the reference's own error estimate)."""
+    from cylinderlight.render import grid_illuminance
+    from cylinderlight.scene import load_scene
+
+    scene = load_scene(os.path.join(SHARED, "scenes", scene_file))
+    ref = reference(ref_file)
+    scene.render["diffuse_model"] = model
+    scene.render["tolerance"] = 1e-4
+    scene._load_grids([g["grid"] for g in ref["grids"]])
+    out = grid_illuminance(scene)["grids"]
+    key = "E_cylinder_lux" if model == "cylinder" else "E_strip_lux"
+    result = []
+    for mine, g in zip(out, ref["grids"]):
+        want = np.asarray(g[key])
+        got = np.asarray(mine["lux"])
+        assert got.shape == want.shape
+        # relative to the value, or to a thousandth of the grid's largest value where the point is
+        # fully shadowed (the reference is 0 inside the teapot's footprint)
+        scale = np.maximum(want, 1e-3 * want.max())
+        result.append((np.abs(got - want) / scale, g["max_rel_error_estimate"]))
+    return result

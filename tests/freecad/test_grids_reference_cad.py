@@ -1,0 +1,16 @@
+"""shell1 (a CAD model converted exactly through FreeCAD) shadowing the floor: lux against the
+independent reference within 0.5 % or the reference's stated error (0.77 % there)."""
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from _grid_reference import relative_errors  # noqa: E402
+
+
+@pytest.mark.parametrize("model", ["cylinder", "strip"])
+def test_shell1_floor_lux_matches_reference(model):
+    for err, ref_err in relative_errors("shell1_lamps.json", "shell1_lamps_grids.json", model):
+        bound = max(5e-3, 2 * ref_err + 1e-4)
+        assert err.max() < bound, (err.max(), err.argmax(), bound)
