@@ -12,7 +12,6 @@ Writes build/bench/diffuse.json.
 """
 import argparse
 import ctypes as C
-import json
 import os
 import sys
 import time
@@ -103,7 +102,8 @@ def main():
         y = np.array([r["us_per_sample"] * 1e3 for r in rs])
         (per_row, per_tube), *_ = np.linalg.lstsq(A, y, rcond=None)
         fits[model_name] = {"ns_per_row": per_row, "ns_per_tube": per_tube}
-        print(f"{model_name}: time per sample ~ {per_row:.0f} ns * rows + {per_tube:.0f} ns * tubes")
+        print(f"{model_name}: time per sample ~ {per_row:.0f} ns * rows + "
+              f"{per_tube:.0f} ns * tubes")
     out = os.path.join(ROOT, "build", "bench", "diffuse.json")
     write_json(out, {"tol": args.tol, "results": results, "fit": fits,
                      "note": "cl_shade, 1 thread, CPU time, no shadows, no specular"})

@@ -14,7 +14,6 @@ quadrature over the cylinder's lateral surface (tests/_diffuse_reference.py) for
 
 Prints a table, writes build/bench/diffuse_model.json and build/bench/diffuse_model.png.
 """
-import json
 import os
 import sys
 
@@ -73,13 +72,13 @@ def main():
             rows.append({"sweep": "tilt", "alpha_deg": 90, "tilt_deg": tilt, "D_over_d": ratio,
                          "E_true": true, "quadrature_error": est, "strip_rel_error": es,
                          "cylinder_rel_error": ec})
-    print("relative error of the strip model (paper) and of the cylinder model vs the true cylinder")
+    print("relative error of the strip model (paper) and the cylinder model vs the true cylinder")
     print(f"{'sweep':6s} {'alpha':>5s} {'tilt':>5s} {'D/d':>8s} {'E_true lx':>12s} "
           f"{'strip':>11s} {'cylinder':>11s}")
     for r in rows:
         if r["D_over_d"] in RATIOS[::4]:
-            print(f"{r['sweep']:6s} {r['alpha_deg']:5.0f} {r['tilt_deg']:5.0f} {r['D_over_d']:8.2f} "
-                  f"{r['E_true']:12.4g} {r['strip_rel_error']:11.3e} "
+            print(f"{r['sweep']:6s} {r['alpha_deg']:5.0f} {r['tilt_deg']:5.0f} "
+                  f"{r['D_over_d']:8.2f} {r['E_true']:12.4g} {r['strip_rel_error']:11.3e} "
                   f"{r['cylinder_rel_error']:11.3e}")
     worst_cyl = max(abs(r["cylinder_rel_error"]) for r in rows)
     summary = {"max_abs_cylinder_rel_error": worst_cyl}

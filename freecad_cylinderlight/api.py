@@ -164,7 +164,23 @@ def _rigs(rig, doc, study, shapes):
     return [rig_dict(r) if is_rig(r) else dict(r) for r in items]
 
 
-def _camera(camera, study, shapes, settings, explicit):
+def view_3d(doc=None):
+    """The 3D view of a document (default: the active one) in the GUI: its active view, or its
+    first 3D view when the active window is another (the image view); None headless."""
+    if not FreeCAD.GuiUp:
+        return None
+    import FreeCADGui
+    gdoc = FreeCADGui.getDocument(doc.Name) if doc is not None else FreeCADGui.ActiveDocument
+    if gdoc is None:
+        return None
+    view = gdoc.ActiveView
+    if hasattr(view, "getCameraNode"):
+        return view
+    views = gdoc.mdiViewsOfType("Gui::View3DInventor")
+    return views[0] if views else None
+
+
+def _camera(camera, doc, study, shapes, settings, explicit):
     """The scene camera (mm) with its image size: the settings' size, except that a camera dict
     keeps its own unless the caller's settings give one, and the active view sets the height from
     its aspect unless the caller's settings give it."""
@@ -176,10 +192,9 @@ def _camera(camera, study, shapes, settings, explicit):
                 cam[key] = value
         return cam
     source = camera or (study.CameraSource if study is not None else "fit")
-    if source in ("view", "Active view") and FreeCAD.GuiUp:
-        import FreeCADGui
-        view = FreeCADGui.ActiveDocument.ActiveView if FreeCADGui.ActiveDocument else None
-        if view is not None and hasattr(view, "getCameraNode"):
+    if source in ("view", "Active view"):
+        view = view_3d(doc)
+        if view is not None:
             return view_camera(view, w, h if "height" in explicit else None)
     if source in ("Stored", "stored") and study is not None and study.Camera:
         return dict(json.loads(study.Camera), width=w, height=h)
@@ -217,7 +232,7 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
         if not shapes:
             raise ValueError("nothing to render: no visible shape with faces")
         rigs = _rigs(rig, doc, study, shapes)
-        cam = _camera(camera, study, shapes, settings, explicit)
+        cam = _camera(camera, doc, study, shapes, settings, explicit)
         scene, warnings, objects = scenebuild.build_scene(shapes, rigs, cam, settings, lighting)
         return Job(scene, warnings, objects)
     finally:

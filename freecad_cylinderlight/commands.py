@@ -202,6 +202,7 @@ class ExportScene(_Command):
                "beside it (`cylinderlight render` gives the same image)")
 
     def Activated(self):
+        from .api import view_3d
         from .camera import view_camera
         from .scenebuild import export_scene
         doc = FreeCAD.ActiveDocument
@@ -214,9 +215,8 @@ class ExportScene(_Command):
         if not path:
             return
         camera = None
-        view = FreeCADGui.ActiveDocument.ActiveView
-        if (study is None or study.CameraSource == "Active view") and \
-                hasattr(view, "getCameraNode"):
+        view = view_3d(doc)
+        if (study is None or study.CameraSource == "Active view") and view is not None:
             camera = view_camera(view, study.Width if study is not None else 640)
         try:
             export_scene(path, doc, study, camera)

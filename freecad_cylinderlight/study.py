@@ -36,7 +36,7 @@ class Study(Proxy):
          (480, 8, 16384, 16)),
         ("App::PropertyIntegerConstraint", "Antialias", "Image",
          "Sub-scanlines and sub-samples per pixel side (the paper's multi-scanning)", (2, 1, 8, 1)),
-        ("App::PropertyFloat", "Tolerance", "Shading",
+        ("App::PropertyPrecision", "Tolerance", "Shading",
          "Target relative error of each pixel's shading (trades error for run time)", 1e-3),
         ("App::PropertyBool", "Shadows", "Shading", "Shadows and penumbrae (the paper's sec. 5)",
          True),

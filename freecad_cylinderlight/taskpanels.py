@@ -379,9 +379,10 @@ class StudyTaskPanel(_TransactionPanel):
         self.camera_info.setText(self._camera_text())
 
     def store_view(self):
+        from .api import view_3d
         from .camera import view_camera
-        view = FreeCADGui.ActiveDocument.ActiveView
-        if not hasattr(view, "getCameraNode"):
+        view = view_3d(self.doc)
+        if view is None:
             return
         cam = view_camera(view, self.obj.Width)
         self.obj.Camera = json.dumps(cam)

@@ -162,6 +162,7 @@ class ChannelControls(QtGui.QWidget):
         top.addStretch(1)
         bottom = QtGui.QHBoxLayout()
         bottom.addWidget(QtGui.QLabel("Overlays"))
+        bottom.addSpacing(6)
         for w in (self.edges, self.params, self.contours):
             bottom.addWidget(w)
             w.toggled.connect(self.changed)
@@ -185,13 +186,16 @@ class ChannelControls(QtGui.QWidget):
     def stops(self):
         return self.exposure.value() / EXPOSURE_STEPS
 
-    def picture(self, result, value_limits=None):
-        """The picture of a result for the current choices, and its legend."""
+    def picture(self, result, value_limits=None, reference=None):
+        """The picture of a result for the current choices, and its legend. reference: the result
+        whose automatic exposure applies (the compare view shows both at the same exposure, else
+        a uniform change would not show)."""
         ch = result.channels
         name = self.channel.currentText()
         exposure = None
         if name in ("Radiance", "Diffuse", "Specular"):
-            exposure = views._auto_exposure(ch) * 2.0 ** self.stops()
+            base = reference if reference is not None else result
+            exposure = views.auto_exposure(base.channels) * 2.0 ** self.stops()
         img, legend = views.picture(ch, name, exposure, value_limits)
         if self.contours.isChecked():
             v = views.scalar(ch, name)
@@ -328,7 +332,7 @@ class CompareView(QtGui.QWidget):
             lb = views.value_range(vb, views.coverage(self.after.channels))
             limits = (min(la[0], lb[0]), max(la[1], lb[1]))
         for c, r in zip(self.canvases, (self.before, self.after)):
-            img, _ = self.controls.picture(r, limits)
+            img, _ = self.controls.picture(r, limits, reference=self.before)
             c.set_image(qimage(img))
         mask = views.coverage(self.before.channels) & views.coverage(self.after.channels)
         self.canvases[2].set_image(qimage(views.difference_picture(self.rel, mask)))

@@ -38,9 +38,9 @@ def value_range(values, mask):
 def nice_ticks(lo, hi, count=6):
     """Round tick values covering lo..hi (1, 2, 5 x 10^k steps)."""
     span = max(hi - lo, 1e-12)
-    raw = span / max(count - 1, 1)
-    mag = 10 ** np.floor(np.log10(raw))
-    step = next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
+    mag = 10 ** np.floor(np.log10(span / max(count - 1, 1)))
+    # the finest round step that gives at most about `count` ticks
+    step = next(m * mag for m in (1, 2, 5, 10) if span / (m * mag) <= count - 0.5)
     first = np.ceil(lo / step) * step
     return [float(t) for t in np.arange(first, hi + 0.5 * step, step) if lo <= t <= hi + 1e-9]
 
@@ -73,7 +73,7 @@ def picture(ch, name, exposure=None, value_limits=None):
     if name in ("Radiance", "Diffuse", "Specular"):
         keys = "RGB" if name == "Radiance" else [name.lower() + "." + c for c in "RGB"]
         rgb = np.stack([ch[k] for k in keys], axis=-1)
-        img = tone_map(rgb, exposure if exposure else _auto_exposure(ch))
+        img = tone_map(rgb, exposure if exposure else auto_exposure(ch))
         legend = None
     elif name in FALSE_COLOUR:
         v = scalar(ch, name)
@@ -93,7 +93,7 @@ def picture(ch, name, exposure=None, value_limits=None):
     return np.ascontiguousarray(img), legend
 
 
-def _auto_exposure(ch):
+def auto_exposure(ch):
     """The radiance exposure of the automatic tone mapping (99th percentile of lit pixels -> 1),
     computed on the total radiance so that diffuse and specular views share the radiance's scale."""
     lum = (ch["R"] + ch["G"] + ch["B"]) / 3.0

@@ -72,27 +72,11 @@ def _project(cam, aa, x):
     return (cam.width / 2.0 + xc / k) * aa - 0.5, (cam.height / 2.0 - yc / k) * aa - 0.5
 
 
-def raycast(patches, cam, aa=1, grid=24, newton=10):
-    """Reference visibility: nearest hit of each sample ray on a grid x grid tessellation of every
-    patch (two triangles per cell), then Newton's method on the exact patch from that hit.
-
-    Returns (patch id (-1 none), depth, uv, ok) arrays; ok is False where Newton did not converge
-    inside the patch (such samples are left out of comparisons)."""
+def raycast_triangles(tri, cam, aa=1):
+    """Nearest triangle of each sample ray: tri (T, 3, 3) in front of the camera. Returns
+    (triangle index (-1 none), depth, barycentrics (b1, b2)) as flat arrays over the samples."""
     O, D = sample_rays(cam, aa)
     hs, ws = D.shape[:2]
-    g = np.linspace(0.0, 1.0, grid + 1)
-    U, V = np.meshgrid(g, g, indexing='ij')
-    tris, tuv, tpatch = [], [], []
-    for p, cp in enumerate(patches):
-        P = evaluate(cp, U, V)[0]
-        uv = np.stack([U, V], -1)
-        a, b, c, d = P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]
-        ua, ub, uc, ud = uv[:-1, :-1], uv[1:, :-1], uv[1:, 1:], uv[:-1, 1:]
-        for t3, u3 in (((a, b, c), (ua, ub, uc)), ((a, c, d), (ua, uc, ud))):
-            tris.append(np.stack(t3, -2).reshape(-1, 3, 3))
-            tuv.append(np.stack(u3, -2).reshape(-1, 3, 2))
-            tpatch.append(np.full(len(tris[-1]), p))
-    tri, tuv, tpatch = np.concatenate(tris), np.concatenate(tuv), np.concatenate(tpatch)
     sx, sy = _project(cam, aa, tri)
     x0 = np.clip(np.floor(sx.min(1)) - 1, 0, ws - 1).astype(np.int64)
     x1 = np.clip(np.ceil(sx.max(1)) + 1, 0, ws - 1).astype(np.int64)
@@ -121,15 +105,44 @@ def raycast(patches, cam, aa=1, grid=24, newton=10):
     order = np.lexsort((t, pix))
     pix, first = np.unique(pix[order], return_index=True)
     sel = order[first]
-    pid = np.full(hs * ws, -1)
-    pid[pix] = tpatch[idx[sel]]
-    uv = np.full((hs * ws, 2), np.nan)
-    w0 = 1.0 - b1[sel] - b2[sel]
-    tu = tuv[idx[sel]]
-    uv[pix] = w0[:, None] * tu[:, 0] + b1[sel, None] * tu[:, 1] + b2[sel, None] * tu[:, 2]
+    tid = np.full(hs * ws, -1)
+    tid[pix] = idx[sel]
     depth = np.full(hs * ws, np.inf)
     depth[pix] = t[sel]
-    ok = pid >= 0
+    bary = np.full((hs * ws, 2), np.nan)
+    bary[pix, 0], bary[pix, 1] = b1[sel], b2[sel]
+    return tid, depth, bary
+
+
+def raycast(patches, cam, aa=1, grid=24, newton=10):
+    """Reference visibility: nearest hit of each sample ray on a grid x grid tessellation of every
+    patch (two triangles per cell), then Newton's method on the exact patch from that hit.
+
+    Returns (patch id (-1 none), depth, uv, ok) arrays; ok is False where Newton did not converge
+    inside the patch (such samples are left out of comparisons)."""
+    O, D = sample_rays(cam, aa)
+    hs, ws = D.shape[:2]
+    g = np.linspace(0.0, 1.0, grid + 1)
+    U, V = np.meshgrid(g, g, indexing='ij')
+    tris, tuv, tpatch = [], [], []
+    for p, cp in enumerate(patches):
+        P = evaluate(cp, U, V)[0]
+        uv = np.stack([U, V], -1)
+        a, b, c, d = P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]
+        ua, ub, uc, ud = uv[:-1, :-1], uv[1:, :-1], uv[1:, 1:], uv[:-1, 1:]
+        for t3, u3 in (((a, b, c), (ua, ub, uc)), ((a, c, d), (ua, uc, ud))):
+            tris.append(np.stack(t3, -2).reshape(-1, 3, 3))
+            tuv.append(np.stack(u3, -2).reshape(-1, 3, 2))
+            tpatch.append(np.full(len(tris[-1]), p))
+    tri, tuv, tpatch = np.concatenate(tris), np.concatenate(tuv), np.concatenate(tpatch)
+    tid, depth, bary = raycast_triangles(tri, cam, aa)
+    hit = tid >= 0
+    pid = np.where(hit, tpatch[np.maximum(tid, 0)], -1)
+    uv = np.full((hs * ws, 2), np.nan)
+    tu = tuv[tid[hit]]
+    b1, b2 = bary[hit, 0:1], bary[hit, 1:2]
+    uv[hit] = (1.0 - b1 - b2) * tu[:, 0] + b1 * tu[:, 1] + b2 * tu[:, 2]
+    ok = hit.copy()
     Of, Df = O.reshape(-1, 3), D.reshape(-1, 3)
     for p, cp in enumerate(patches):
         m = np.nonzero(pid == p)[0]

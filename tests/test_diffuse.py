@@ -1,5 +1,6 @@
-"""Lambert's polygon formula (eq. 1), the paper's strip model (eq. 2), flat and linear sources and the
-long-tube limit, against independent quadrature and closed forms (tests/_diffuse_reference.py)."""
+"""Lambert's polygon formula (eq. 1), the paper's strip model (eq. 2), flat and linear sources and
+the long-tube limit, against independent quadrature and closed forms
+(tests/_diffuse_reference.py)."""
 import os
 import sys
 
@@ -150,3 +151,18 @@ def test_visible_piece_of_the_strip_is_the_sub_rectangle():
         got = row_illuminance(rig, 0, P, N, "strip", visible=[[0.25, 0.9]])
         want, _ = ref.strip_illuminance([0, 0, 2], [1, 0, 0], 0.013, 0.25, 0.9, P, N, LUM)
         assert got == pytest.approx(want, rel=1e-9)
+
+
+@pytest.mark.parametrize("model", ["cylinder", "strip"])
+def test_abutting_tubes_are_one_tube(model):
+    """Two tubes end to end (no gap) light like one tube of their total length: the shared end's
+    edges (the strip's short edges, the cylinder's end arcs) are walked both ways and cancel."""
+    two = lamps.Rig([0, 0, 2], [1, 0, 0], [0, -1, 0], [0.0], [0.0, 0.7], [0.7, 1.2], 0.013, LUM)
+    one = one_tube([0, 0, 2], [1, 0, 0], [0, -1, 0], 0.013, 0.0, 1.2)
+    rng = np.random.default_rng(9)
+    for _ in range(30):
+        P = np.array([rng.uniform(-0.5, 1.7), rng.uniform(-0.4, 0.4), rng.uniform(1.0, 1.97)])
+        N = rng.normal(size=3)
+        N /= np.linalg.norm(N)
+        assert row_illuminance(two, 0, P, N, model) == pytest.approx(
+            row_illuminance(one, 0, P, N, model), rel=1e-10, abs=1e-12)

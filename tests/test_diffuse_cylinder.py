@@ -1,8 +1,9 @@
-"""CL_DIFFUSE_CYLINDER (the exact silhouette of the true Lambertian cylinder) against high-order
-quadrature over the cylinder's lateral surface (tests/_diffuse_reference.py), for single tubes of the
-shared scenes (office: T8 tubes 1.2 m at 2.75 m; teapot rows: 0.6 m at 1.6 m; shell: 3 m at 1.8 m)
-and receivers from far to a few radii, clipped by the tangent plane or not.
-The stated error: the relative error is below `tol` (measured well below it)."""
+"""CL_DIFFUSE_CYLINDER (the exact outline of the true Lambertian cylinder) against high-order
+quadrature over the cylinder's lateral surface (tests/_diffuse_reference.py), for single tubes of
+the shared scenes (office: T8 tubes 1.2 m at 2.75 m; teapot rows: 0.6 m at 1.6 m; shell: 3 m at
+1.8 m) and receivers from far to a few radii, clipped by the tangent plane or not.
+The stated error: the model is exact (closed-form arcs), so the relative error is rounding, below
+1e-9 here (the benchmark measures about 1e-12) whatever the tolerance passed."""
 import os
 import sys
 
@@ -35,7 +36,7 @@ def receivers(start, length):
         (s + [0.5 * length, -1.0, -1.0], np.array([0, 1.0, 0])),       # wall facing the tube
         (s + [0.5 * length, 0.05, -0.3], np.array([0, 1.0, 0.2])),     # wall under it: clipped
         (s + [0.2 * length, 0.1, -0.1], np.array([1.0, 0.3, 0.5])),    # close, clipped across
-        (s + [length, 0.3, -0.5], np.array([-1.0, 0, 0])),             # the end in the tangent plane
+        (s + [length, 0.3, -0.5], np.array([-1.0, 0, 0])),             # end circle in tangent plane
         (s + [0.3 * length, 0.0, -5 * R], up),                         # 5 radii under the axis
         (s + [0.7 * length, 2 * R, -2 * R], np.array([-0.5, -1, 1.0])),  # 2.8 radii, oblique
         (s + [length + 0.02, 0.01, -0.03], np.array([-1.0, 0, 1.0])),  # just beyond an end
@@ -53,14 +54,15 @@ def test_cylinder_matches_surface_quadrature(start, length, P, N):
     rig = lamps.Rig(start, [1, 0, 0], [0, -1, 0], [0.0], [0.0], [length], R, LUM)
     want, err = ref.cylinder_illuminance(start, [1, 0, 0], R, 0.0, length, P, N, LUM, n=24)
     assert want > 0 and err <= 1e-10 * want
-    for tol in (1e-3, 1e-6, 1e-9):
+    for tol in (1e-2, 1e-9):  # nothing is approximated: the tolerance changes nothing
         got = row_illuminance(rig, 0, P, N, "cylinder", tol)
-        assert got == pytest.approx(want, rel=tol), tol
+        assert got == pytest.approx(want, rel=1e-9), tol
 
 
 def test_cylinder_close_to_the_surface():
     """Points a fraction of a radius from the tube (the strip model fails there by up to tens of
-    percent) keep the stated error; on the surface the limit is pi L (a half-space of luminance L)."""
+    percent) keep the stated error; on the surface the limit is pi L (a half-space of
+    luminance L)."""
     rig = lamps.Rig([0, 0, 0], [1, 0, 0], [0, -1, 0], [0.0], [0.0], [1.0], R, LUM)
     n = np.array([0, 0.6, -0.8])
     for gap in (0.5, 0.2, 0.05):
@@ -87,9 +89,8 @@ def test_several_tubes_and_rows_add_up():
 
 def test_random_receivers_clipped_or_not():
     """Random points around a tube and random normals: the tangent plane cuts the generators and
-    the end arcs anywhere."""
+    the end arcs anywhere; every case in a randomly rotated and shifted frame."""
     rng = np.random.default_rng(5)
-    rig = lamps.Rig([0, 0, 0], [1, 0, 0], [0, -1, 0], [0.0], [0.0], [1.2], R, LUM)
     clipped = 0
     for _ in range(40):
         P = np.array([rng.uniform(-0.5, 1.7), rng.uniform(-0.3, 0.3), -rng.uniform(2 * R, 0.5)])
@@ -97,7 +98,11 @@ def test_random_receivers_clipped_or_not():
         N /= np.linalg.norm(N)
         want, err = ref.cylinder_illuminance([0, 0, 0], [1, 0, 0], R, 0.0, 1.2, P, N, LUM)
         assert err <= 1e-10 * max(want, 1e-300)
-        got = row_illuminance(rig, 0, P, N, "cylinder")
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        q *= np.sign(np.linalg.det(q))          # a rotation
+        shift = rng.uniform(-10, 10, 3)
+        rig = lamps.Rig(shift, q[:, 0], -q[:, 1], [0.0], [0.0], [1.2], R, LUM)
+        got = row_illuminance(rig, 0, q @ P + shift, q @ N, "cylinder")
         assert got == pytest.approx(want, rel=1e-9, abs=1e-13 * LUM)
         # some point of the tube's ends behind the tangent plane, some in front
         ends = [np.array([x, R * np.cos(f), R * np.sin(f)]) for x in (0, 1.2)

@@ -39,9 +39,13 @@ def test_flux_kind_offsets_and_millimetres():
     del d["luminance"], d["rows"], d["row_pitch"]
     d.update(flux_lm=3350, row_offsets=[0.2833, 0.3833], kind="flat")
     rig = lamps.rig_from_dict(d, "lamps[1]", 1.0)
-    # a Lambertian cylinder: flux = pi^2 L d length
-    assert rig.luminance == pytest.approx(3350 / (np.pi ** 2 * 0.026 * 1.2))
+    # a one-sided Lambertian rectangle: flux = pi L d length
+    assert rig.luminance == pytest.approx(3350 / (np.pi * 0.026 * 1.2))
     assert rig.kind == "flat" and rig.struct.kind == 1
+    # a Lambertian cylinder (and the line, its limit): flux = pi^2 L d length
+    for kind in ("tube", "line"):
+        t = lamps.rig_from_dict(dict(d, kind=kind), "lamps[1]", 1.0)
+        assert t.luminance == pytest.approx(3350 / (np.pi ** 2 * 0.026 * 1.2))
     mm = copy.deepcopy(d)
     f = mm["frame"]
     f["origin"] = [1000 * x for x in f["origin"]]
@@ -153,3 +157,44 @@ def test_office_workplane_matches_the_reference_where_nothing_shadows():
         want = np.array(grid[key]).reshape(-1)[free]
         got = illuminance(rigs, pts[free], grid["grid"]["normal"], model, 1e-7)
         np.testing.assert_allclose(got, want, rtol=1e-6)
+
+
+def test_rig_array_and_illuminance_of_several_rigs():
+    """Several rigs add up; rig_array hands their structs to cl_shade."""
+    a = lamps.rig_from_dict(RIG, "lamps[0]", 1.0)
+    d = copy.deepcopy(RIG)
+    d["frame"]["origin"] = [0.15, 2.0, 2.5]
+    d["kind"] = "line"
+    b = lamps.rig_from_dict(d, "lamps[1]", 1.0)
+    arr = lamps.rig_array([a, b])
+    assert len(arr) == 2 and arr[1].kind == 2 and arr[1].origin[2] == 2.5
+    P = np.array([[1.0, 3.0, 0.75], [4.0, 1.0, 0.0]])
+    both = illuminance([a, b], P, [0, 0, 1])
+    up = [0, 0, 1]
+    np.testing.assert_allclose(both, illuminance([a], P, up) + illuminance([b], P, up), rtol=1e-14)
+    one = illuminance([a], P[0], [0, 0, 1])
+    assert np.ndim(one) == 0 and one == pytest.approx(both[0] - illuminance([b], P[0], [0, 0, 1]))
+    with pytest.raises(ValueError, match="model"):
+        illuminance([a], P, [0, 0, 1], model="sphere")
+
+
+@pytest.mark.parametrize("kind,share", [("tube", 0.5), ("flat", 1.0), ("line", 0.5)])
+def test_flux_equals_illuminance_over_a_far_hemisphere(kind, share):
+    """A rig given by flux_lm sends that flux through a far sphere: integrating E over the front
+    hemisphere (the rig's back side gets nothing, which for a tube or a line is half its flux)
+    gives share * flux_lm. An independent check of flux -> luminance and of the models."""
+    d = {"frame": {"origin": [0, 0, 0], "axis": [1, 0, 0], "across": [0, -1, 0]}, "rows": 1,
+         "tubes_per_row": 1, "tube_length": 1.2, "diameter": 0.026, "flux_lm": 3350, "kind": kind}
+    rig = lamps.rig_from_dict(d, "lamps[0]", 1.0)
+    centre, rho = np.array([0.6, 0, 0]), 200.0
+    x, w = np.polynomial.legendre.leggauss(24)
+    mu, wmu = 0.5 * (x + 1), 0.5 * w                      # cos of the angle from -z, in (0, 1)
+    phi = (np.arange(48) + 0.5) * 2 * np.pi / 48
+    total = 0.0
+    for m, wm in zip(mu, wmu):
+        s = np.sqrt(1 - m * m)
+        for p in phi:
+            omega = np.array([s * np.cos(p), s * np.sin(p), -m])
+            total += wm * (2 * np.pi / 48) * rho ** 2 * row_illuminance(
+                rig, 0, centre + rho * omega, -omega)
+    assert total == pytest.approx(share * 3350, rel=1e-3)

@@ -1,6 +1,6 @@
 """Numerics of cl_row_illuminance: points on or near a tube, on the C-plane, exactly on the tangent
-plane through a tube end, tubes seen end-on, huge and tiny scales, far points; each with no NaN and a
-bounded error against an independent reference (tests/_diffuse_reference.py)."""
+plane through a tube end, tubes seen end-on, huge and tiny scales, far points; each with no NaN and
+a bounded error against an independent reference (tests/_diffuse_reference.py)."""
 import ctypes as C
 import os
 import sys

@@ -282,13 +282,17 @@ def test_flattened_circle_is_within_tolerance_and_not_over_refined():
         b = np.array([math.cos((k + 1) * math.pi / 2), math.sin((k + 1) * math.pi / 2)])
         quarters.append([[*a, 1.0], [*((a + b) * S2), S2], [*b, 1.0]])
     delta = 1e-4
-    lines = trims.flatten_bezier(np.array(quarters), delta)
-    for line in lines:
-        assert np.allclose(np.linalg.norm(line, axis=1), 1.0, atol=1e-14)
-        chord = np.linalg.norm(np.diff(line, axis=0), axis=1)
-        sagitta = 1 - np.sqrt(1 - (chord / 2) ** 2)
-        assert sagitta.max() <= delta
-        assert sagitta.min() > delta / 16      # halving stops as soon as the hull is flat enough
+    line = trims.flatten_bezier(np.array(quarters), delta)
+    assert np.allclose(line[0], line[-1]) and np.allclose(line[0], [1, 0])
+    assert np.allclose(np.linalg.norm(line, axis=1), 1.0, atol=1e-14)
+    angles = np.unwrap(np.arctan2(line[:, 1], line[:, 0]))
+    assert np.all(np.diff(angles) > 0) and np.isclose(angles[-1] - angles[0], 2 * np.pi)
+    chord = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    sagitta = 1 - np.sqrt(1 - (chord / 2) ** 2)
+    assert sagitta.max() <= delta
+    assert sagitta.min() > delta / 16      # halving stops as soon as the hull is flat enough
+    single = trims.flatten_bezier(np.array(quarters[1]), delta)
+    assert np.allclose(single[[0, -1]], [[0, 1], [-1, 0]], atol=1e-15)
 
 
 def test_flatten_bspline_joins_segments():

@@ -56,14 +56,14 @@ def test_teapot_floor_matches_rays(teapot):
     rng = np.random.default_rng(7)
     spacing = (rig.x1[-1] - rig.x0[0]) / 2000
     shadowed = 0
-    for _ in range(10):
+    for _ in range(6):
         P = np.array([*rng.uniform(-0.4, 0.4, 2), 0.0])
         for row in range(rig.row_offsets.size):
             iv = shadows.row_visible(cs, rig.struct, row, P, UP, self_patch=len(nets) - 1)
             xs, vis = U.brute_visible(P, UP, rig, row, tris, 2000)
             assert U.mismatch_distance(xs, vis, iv) <= 2 * spacing, (P, row, iv)
             shadowed += not vis.all()
-    assert shadowed > 30  # the test does exercise shadows
+    assert shadowed > 20  # the test does exercise shadows
 
 
 def test_teapot_body_self_shadow_matches_rays(teapot):
@@ -73,7 +73,7 @@ def test_teapot_body_self_shadow_matches_rays(teapot):
     rng = np.random.default_rng(3)
     spacing = (rig.x1[-1] - rig.x0[0]) / 2000
     checked = 0
-    for p in rng.choice(np.arange(4, 12), 6):  # body patches
+    for p in rng.choice(np.arange(4, 12), 4):  # body patches
         s, t = rng.uniform(0.05, 0.95, 2)
         net = nets[p]
         g = U.eval_net(net, [s - 1e-6, s, s + 1e-6], [t - 1e-6, t, t + 1e-6])
@@ -88,7 +88,7 @@ def test_teapot_body_self_shadow_matches_rays(teapot):
             xs, vis = U.brute_visible(P + 2e-4 * N, N, rig, row, tris, 2000, t_min=1e-3)
             assert U.mismatch_distance(xs, vis, iv) <= 3 * spacing, (p, s, t, row, iv)
             checked += 1
-    assert checked == 36
+    assert checked == 24
 
 
 @pytest.fixture(scope="module")

@@ -101,8 +101,9 @@ def test_flat_strip_and_line(kind, n):
         iv = random_intervals(rng)
         ref = U.reference(row, P, N, R, n, intervals=iv)
         v = S.row_specular(rig.struct, 0, P, N, R, n, intervals=iv, tol=1e-3)
-        # a line has no area: its largest value is the lobe's peak over the line, not L
-        M = L if kind == U.FLAT else max(ref, 1e-300)
+        # a line has no area: its largest value is the lobe's peak across the line (specular.h)
+        rho = math.hypot(P[1] - B[1], P[2] - B[2])
+        M = L if kind == U.FLAT else L * 2 * RADIUS / rho * math.sqrt((n + 1) / (2 * math.pi))
         assert within(v, ref, 1e-3, M), (P, N, R, v, ref)
 
 
@@ -164,22 +165,28 @@ def mirror_s(row, y):
 
 def test_mirror_limit_stripe_edges():
     """As n grows the stripe's edges (value L/2) converge to the exact mirror image of the tube's
-    rectangle (where R crosses its long edges), and its inside to L."""
+    rectangle (where R crosses its long edges), the soft edge narrows like 1/sqrt(n), and the
+    inside tends to L."""
     row, rig = make()
     y0, y1 = -1.05, -0.85  # brackets the stripe (the mirror point of the tube is y ~ -0.954)
     edges = sorted(bisect(lambda y: mirror_s(row, y) - s, y0, y1) for s in (-RADIUS, RADIUS))
     width = edges[1] - edges[0]
     mid = 0.5 * (edges[0] + edges[1])
-    dist = []
-    for n in (1e4, 1e5, 1e6, 1e7, 1e9):
-        def f(y):
-            P, R = floor_point(y)
-            return S.row_specular(rig.struct, 0, P, UP, R, n, tol=1e-6) - 0.5 * L
-        assert f(mid) > 0
-        half = [bisect(f, y0, mid), bisect(f, mid, y1)]
+    dist, soft = [], []
+    for n in (1e5, 1e6, 1e7, 1e9):
+        def level(q):
+            def f(y):
+                P, R = floor_point(y)
+                return S.row_specular(rig.struct, 0, P, UP, R, n, tol=1e-6) - q * L
+            return f
+        assert level(0.5)(mid) > 0
+        half = [bisect(level(0.5), y0, mid), bisect(level(0.5), mid, y1)]
         dist.append(max(abs(half[0] - edges[0]), abs(half[1] - edges[1])))
-    assert all(b < a for a, b in zip(dist, dist[1:])), dist
-    assert dist[-1] < 1e-3 * width
+        soft.append(bisect(level(0.75), y0, mid) - bisect(level(0.25), y0, mid))
+    assert all(b <= a for a, b in zip(dist, dist[1:])) and dist[-1] < 1e-4 * width, dist
+    for a, b in zip(soft, soft[1:3]):  # 1e5 -> 1e6 -> 1e7: the edge narrows by sqrt(10) each
+        assert b / a == pytest.approx(10 ** -0.5, rel=0.1), soft
+    assert 0 < soft[-1] < 1e-2 * width
     P, R = floor_point(mid)
     assert S.row_specular(rig.struct, 0, P, UP, R, 1e9, tol=1e-6) == pytest.approx(L, rel=1e-6)
     P, R = floor_point(edges[0] - 0.1 * width)  # just off the mirror image: dark

@@ -48,17 +48,23 @@ void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, do
  * the first of level k), then at a/b keeping the right part. */
 static void curve_range(double *p, int n, long stride, double a, double b)
 {
-    if (b < 1.0)
+    if (b < 1.0) {
+        double s = 1.0 - b;
         for (int r = 1; r <= n; r++)
-            for (int k = n; k >= r; k--)
-                for (int c = 0; c < 4; c++)
-                    p[k * stride + c] = (1.0 - b) * p[(k - 1) * stride + c] + b * p[k * stride + c];
+            for (int k = n; k >= r; k--) {
+                double *q = p + k * stride, *q0 = q - stride;
+                q[0] = s * q0[0] + b * q[0], q[1] = s * q0[1] + b * q[1];
+                q[2] = s * q0[2] + b * q[2], q[3] = s * q0[3] + b * q[3];
+            }
+    }
     if (a > 0.0 && b > 0.0) {
-        double s = a / b;
+        double t = a / b, s = 1.0 - t;
         for (int r = 1; r <= n; r++)
-            for (int k = 0; k <= n - r; k++)
-                for (int c = 0; c < 4; c++)
-                    p[k * stride + c] = (1.0 - s) * p[k * stride + c] + s * p[(k + 1) * stride + c];
+            for (int k = 0; k <= n - r; k++) {
+                double *q = p + k * stride, *q1 = q + stride;
+                q[0] = s * q[0] + t * q1[0], q[1] = s * q[1] + t * q1[1];
+                q[2] = s * q[2] + t * q1[2], q[3] = s * q[3] + t * q1[3];
+            }
     }
 }
 
@@ -119,7 +125,9 @@ int cl_bez_eval(const double *cp, int du, int dv, double u, double v, double P[3
     return 0;
 }
 
-static int unit_cross(const double a[3], const double b[3], double n[3])
+/* Unit a x b, or -1 where it is not defined: at a collapsed edge one derivative is rounding noise
+ * (shorter than 1e-10 of the patch size) pointing anywhere, so its angle with the other says nothing. */
+static int unit_cross(const double a[3], const double b[3], double size, double n[3])
 {
     n[0] = a[1] * b[2] - a[2] * b[1];
     n[1] = a[2] * b[0] - a[0] * b[2];
@@ -127,7 +135,7 @@ static int unit_cross(const double a[3], const double b[3], double n[3])
     double l = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
     double lb = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-    if (!(l > 1e-12 * la * lb) || !isfinite(l))
+    if (!(la > 1e-10 * size) || !(lb > 1e-10 * size) || !(l > 1e-12 * la * lb) || !isfinite(l))
         return -1;
     n[0] /= l, n[1] /= l, n[2] /= l;
     return 0;
@@ -135,14 +143,17 @@ static int unit_cross(const double a[3], const double b[3], double n[3])
 
 int cl_bez_normal(const double *cp, int du, int dv, double u, double v, double N[3])
 {
-    double P[3], Pu[3], Pv[3];
-    if (cl_bez_eval(cp, du, dv, u, v, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, N) == 0)
+    double P[3], Pu[3], Pv[3], lo[3], hi[3];
+    cl_bez_bounds(cp, du, dv, lo, hi);
+    double size = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    if (cl_bez_eval(cp, du, dv, u, v, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, size, N) == 0)
         return 0;
     /* A collapsed edge (sphere or cone pole): the normal has a limit, approached by stepping into
-     * the patch toward its centre; halve the step until the cross product is well defined. */
+     * the patch toward its centre; lengthen the step until the cross product is well defined. */
     for (double h = 1e-6; h <= 0.25; h *= 4.0) {
         double uu = u + (0.5 - u) * h * 2.0, vv = v + (0.5 - v) * h * 2.0;
-        if (cl_bez_eval(cp, du, dv, uu, vv, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, N) == 0)
+        if (cl_bez_eval(cp, du, dv, uu, vv, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, size, N) == 0)
             return 0;
     }
     return -1;

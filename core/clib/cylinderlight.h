@@ -135,7 +135,9 @@ typedef struct {
 /* Illuminance (lux) at P with unit normal N from the parts [iv[2k], iv[2k+1]] (k < niv, axis
  * coordinate x, sorted, disjoint, inside the row's tubes) of row `row` of the rig: eq. (1)-(2), the
  * tube clipped at P's tangent plane. Pass iv = NULL to mean the whole tubes (no shadow).
- * tol is the relative error allowed where the model itself is approximated. */
+ * tol is the relative error allowed where the model itself is approximated.
+ * Returns 0 for P on or behind the C-plane or (CL_SOURCE_TUBE) within r of the row's axis line,
+ * NaN only for invalid arguments. */
 double cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                           const double *iv, int32_t niv, int32_t model, double tol);
 

@@ -1,39 +1,41 @@
 /*
  * Diffuse illuminance from a row of parallel tubes (paper sec. 3, eq. 1-2).
  *
- * Lambert's contour integral (eq. 1): a Lambertian source of luminance L whose outline, seen from P,
- * is the closed curve C gives the illuminance E = L/2 * sum_i beta_i cos(delta_i), beta_i the angle
- * an edge subtends at P and delta_i the angle between the normal of the plane (P, edge) and the
- * receiver normal N. The same sum is the contour integral E = L/2 * closed-integral of
+ * Lambert's contour integral (eq. 1): a Lambertian source of luminance L whose outline, seen from
+ * P, is the closed curve C gives the illuminance E = L/2 * sum_i beta_i cos(delta_i), beta_i the
+ * angle an edge subtends at P and delta_i the angle between the normal of the plane (P, edge) and
+ * the receiver normal N. The same sum is the contour integral E = L/2 * closed-integral of
  * N . (R x dR) / |R|^2 (R from P to the outline), so curved outlines work too.
  *
  * The outline of one tube (axis A + x*axis, radius r, x in [x0, x1]) is walked in the order
  * "long line 0 along +axis, end at x1, long line 1 back, end at x0":
- *  - CL_DIFFUSE_STRIP (the paper): the rectangle of width 2r through the axis, rotated about the axis
- *    to face P. Its two long edges lie on two lines shared by every tube of the row, so their plane
- *    normals (cos d1, cos d3 of eq. 2) are computed once per row; per tube only the angles beta.
+ *  - CL_DIFFUSE_STRIP (the paper): the rectangle of width 2r through the axis, rotated about the
+ *    axis to face P. Its two long edges lie on two lines shared by every tube of the row, so their
+ *    plane normals (cos d1, cos d3 of eq. 2) are computed once per row; per tube only the angles.
  *  - CL_DIFFUSE_CYLINDER (beyond the paper): the exact visible part of the true cylinder. A lateral
- *    point is visible iff its outward normal faces P (the tube is convex), i.e. the generators with
- *    cos(phi) > r/D (D = distance of P from the axis, phi measured from the direction toward P). The
- *    outline is the two silhouette generators (at r^2/D from the axis toward P, half-width
+ *    point is visible iff its outward normal faces P (the tube is convex), i.e. the generators
+ *    with cos(phi) > r/D (D = distance of P from the axis, phi measured from the direction toward
+ *    P). The outline is the two silhouette generators (at r^2/D from the axis toward P, half-width
  *    r sqrt(1 - r^2/D^2)), again two lines shared by the row, and the facing half-arcs of the two
- *    end circles, whose contour integral has a closed form (arc_integral). The model is exact.
+ *    end circles, whose contour integral has a closed form (arc_integral). No approximation.
  *  - CL_SOURCE_FLAT: the rectangle of width 2r in the C-plane (facing the rig's normal).
  *  - CL_SOURCE_LINE: the strip's limit of zero width with L*2r fixed, in closed form (line_sum).
+ *  Flat and line sources are the same under both models.
  * Visible intervals (shadows, sec. 5) cut the tube along the axis: a cut is a straight edge across
  * (the paper's linear-source visibility); end arcs are kept only at the tubes' true ends.
  * Tangent plane: the outline is split where it crosses P's tangent plane, the parts behind are
  * dropped and each exit point is joined to the next entry point by a straight edge in the tangent
- * plane (as Sutherland-Hodgman does). Such an edge has cos(delta) = 1 and subtends the same angle as
- * the true clip curve on the source (all of a convex source lies within a half-space through P), so
- * clipping adds no error.
+ * plane (as Sutherland-Hodgman does). Such an edge has cos(delta) = 1 and subtends the same angle
+ * as the true clip curve on the source (all of a convex source lies within a half-space through
+ * P), so clipping adds no error.
  *
  * Numerics: every length is divided by a row scale (so tiny and huge scenes compute alike), angles
- * come from atan2(|a x b|, a.b) and contributions from (N.(a x b)) * angle/|a x b| (no differences of
- * cosines), so tiny far-field values keep their relative accuracy. Points on the back side of the
- * C-plane (normal.(P - origin) <= 0, the C-plane itself included) get nothing; points inside a tube
- * (distance from its axis <= r, including the axis' extensions beyond the ends, from where no lateral
- * point is visible) get 0. Invalid arguments return NaN (the only NaN the function returns).
+ * come from atan2(|a x b|, a.b) (or its series for small angles) and contributions from
+ * (N.(a x b)) * angle/|a x b| (no differences of cosines), so tiny far-field values keep their
+ * relative accuracy. Points on the back side of the C-plane (normal.(P - origin) <= 0, the C-plane
+ * itself included) get nothing; points inside a tube (distance from its axis <= r, including the
+ * axis' extensions beyond the ends, from where no lateral point is visible) get 0. Invalid
+ * arguments return NaN (the only NaN the function returns).
  */
 #include "cl_internal.h"
 
@@ -61,6 +63,31 @@ static inline int finite3(const double a[3])
     return isfinite(a[0]) && isfinite(a[1]) && isfinite(a[2]);
 }
 
+/* atan(q) / q for |q| < 1/10 by its series 1 - q^2/3 + q^4/5 - ... to q^14 (the next term is
+ * below 0.1^16 / 17 relative): much cheaper than atan2 for the many small angles (the short edges
+ * of a strip, everything far away). */
+static inline double atan_over_q(double q)
+{
+    static const double c[7] = {1.0 / 13.0, 1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0,
+                                1.0 / 3.0, 1.0};
+    double q2 = q * q, s = 1.0 / 15.0;
+    for (int i = 0; i < 7; i++)
+        s = c[i] - q2 * s;
+    return s;
+}
+
+/* atan2(y, x) / y for y > 0: the angle per unit of |a x b|. */
+static inline double angle_over(double y, double x)
+{
+    return y < 0.1 * x ? atan_over_q(y / x) / x : atan2(y, x) / y;
+}
+
+/* atan2(y, x), by the series when |y| < x / 10. */
+static inline double atan2_small(double y, double x)
+{
+    return fabs(y) < 0.1 * x ? (y / x) * atan_over_q(y / x) : atan2(y, x);
+}
+
 /* Eq. (1) for the edge a -> b (vectors from P): beta * cos(delta) with beta = atan2(|a x b|, a.b),
  * written (N . (a x b)) * beta / |a x b| so that small angles keep their relative accuracy. */
 static double edge_term(const double a[3], const double b[3], const double N[3])
@@ -70,7 +97,7 @@ static double edge_term(const double a[3], const double b[3], const double N[3])
     double cn = sqrt(dot3(c, c));
     if (!(cn > 0.0))
         return 0.0; /* a zero-length edge or one pointing at P: subtends no area */
-    return dot3(N, c) * (atan2(cn, dot3(a, b)) / cn);
+    return dot3(N, c) * angle_over(cn, dot3(a, b));
 }
 
 /* The row seen from P, lengths divided by `scale`; t = (axis coordinate - xP) / scale. */
@@ -88,8 +115,9 @@ typedef struct {
     double cos_phi0, tan_half_phi0;
     double u[2][3];       /* from P to the two long lines (perpendicular to the axis) */
     double rho[2];        /* distances from P to the long lines */
-    double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line) for an edge along +axis */
+    double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line), edge along +axis */
     double hu[2];         /* height over the tangent plane of line k at t: hu[k] + t * na */
+    double hw, harc;      /* end circle at t: centre height hw + t * na, radius of its heights */
 } row_view;
 
 /* A part of the outline between two points (vectors from P) and its eq. (1) contribution. */
@@ -138,7 +166,9 @@ static void add_line(outline *o, const row_view *rv, int k, double ta, double tb
         line_point(rv, k, cut[i], q->s);
         line_point(rv, k, cut[i + 1], q->e);
         q->in = rv->hu[k] + 0.5 * (cut[i] + cut[i + 1]) * rv->na > 0.0;
-        q->val = q->in ? dir * rv->cosd[k] * atan2((hi - lo) * rho, rho * rho + lo * hi) : 0.0;
+        double y = (hi - lo) * rho;
+        q->val = q->in && y > 0.0 ? dir * rv->cosd[k] * y * angle_over(y, rho * rho + lo * hi)
+                                  : 0.0;
     }
 }
 
@@ -222,8 +252,9 @@ static double arc_integral(const row_view *rv, double t, const arc_node *a, cons
     double ua = a->tan_half, ub = b->tan_half;
     double dk = atan2(k * (ub - ua), 1.0 + k * k * ua * ub); /* [atan(k u)] */
     /* [atan(k u) - atan(u)], odd in u: one call on the whole (symmetric) arc */
-    double d1 = ua == -ub ? 2.0 * atan2(km1 * ub, 1.0 + k * ub * ub)
-                          : atan2(km1 * ub, 1.0 + k * ub * ub) - atan2(km1 * ua, 1.0 + k * ua * ua);
+    double d1 = ua == -ub ? 2.0 * atan2_small(km1 * ub, 1.0 + k * ub * ub)
+                          : atan2_small(km1 * ub, 1.0 + k * ub * ub) -
+                                atan2_small(km1 * ua, 1.0 + k * ua * ua);
     double J0 = 2.0 * dk / s;
     double Jc = 2.0 * m * dk / (s * (p + s)) + 2.0 * d1 / m;
     /* Js vanishes on the whole (symmetric) arc */
@@ -236,8 +267,8 @@ static double arc_integral(const row_view *rv, double t, const arc_node *a, cons
  * h(phi) = N.c + r (N.uhat) cos phi + r (N.ehat) sin phi. */
 static void add_arc(outline *o, const row_view *rv, double t, int k)
 {
-    double hc = t * rv->na - dot3(rv->N, rv->w); /* N . c */
-    double A = rv->r * rv->nu, B = rv->r * rv->ne, M = hypot(A, B);
+    double hc = rv->hw + t * rv->na; /* N . c */
+    double A = rv->r * rv->nu, B = rv->r * rv->ne, M = rv->harc;
     arc_node node[4];
     int nn = 0;
     arc_end_node(rv, k, t, &node[nn++]);
@@ -307,7 +338,7 @@ static double walk(const outline *o, const double N[3])
  * [t0, t1] after clipping N.R = alpha + beta t > 0, written without differences of large terms. */
 static double line_sum(const row_view *rv, double t0, double t1)
 {
-    double D = rv->D, alpha = -dot3(rv->N, rv->w), beta = rv->na;
+    double D = rv->D, alpha = rv->hw, beta = rv->na;
     if (beta != 0.0) {
         double tc = -alpha / beta;
         if (beta > 0.0 && tc > t0)
@@ -380,6 +411,8 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     rv->nu = dot3(rv->N, rv->uhat);
     rv->ne = dot3(rv->N, rv->ehat);
     rv->phi0 = rv->cos_phi0 = rv->tan_half_phi0 = 0.0;
+    rv->hw = -dot3(rv->N, rv->w);
+    rv->harc = rv->r * hypot(rv->nu, rv->ne);
     /* Offsets o0, o1 of the two long lines from the axis. */
     double o[2][3];
     if (rig->kind == CL_SOURCE_FLAT) {
@@ -425,6 +458,49 @@ static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double
     if (rig->kind == CL_SOURCE_LINE)
         return line_sum(rv, t0, t1);
     int arcs = model == CL_DIFFUSE_CYLINDER && rig->kind == CL_SOURCE_TUBE;
+    int arc0 = arcs && cap0, arc1 = arcs && cap1;
+    /* Heights over the tangent plane: the long lines' ends, and the lowest and highest points of
+     * the end circles (centre height hw + t na, +- harc). */
+    double h[4] = {rv->hu[0] + t0 * rv->na, rv->hu[0] + t1 * rv->na, rv->hu[1] + t0 * rv->na,
+                   rv->hu[1] + t1 * rv->na};
+    double c0 = rv->hw + t0 * rv->na, c1 = rv->hw + t1 * rv->na;
+    int front = h[0] > 0.0 && h[1] > 0.0 && h[2] > 0.0 && h[3] > 0.0 &&
+                (!arc0 || c0 - rv->harc > 0.0) && (!arc1 || c1 - rv->harc > 0.0);
+    if (front) {
+        /* all in front (the common case): eq. (2) with the row's plane normals, then the ends */
+        double dt = t1 - t0, tt = t0 * t1, sum = 0.0;
+        for (int k = 0; k < 2; k++) {
+            double y = dt * rv->rho[k];
+            sum += (k ? -rv->cosd[k] : rv->cosd[k]) * y *
+                   angle_over(y, rv->rho[k] * rv->rho[k] + tt);
+        }
+        double a[3], b[3];
+        if (arc1) {
+            arc_node n0, n1;
+            arc_end_node(rv, 0, t1, &n0);
+            arc_end_node(rv, 1, t1, &n1);
+            sum += arc_integral(rv, t1, &n0, &n1);
+        } else {
+            line_point(rv, 0, t1, a);
+            line_point(rv, 1, t1, b);
+            sum += edge_term(a, b, rv->N);
+        }
+        if (arc0) {
+            arc_node n0, n1;
+            arc_end_node(rv, 1, t0, &n1);
+            arc_end_node(rv, 0, t0, &n0);
+            sum += arc_integral(rv, t0, &n1, &n0);
+        } else {
+            line_point(rv, 1, t0, a);
+            line_point(rv, 0, t0, b);
+            sum += edge_term(a, b, rv->N);
+        }
+        return fabs(sum);
+    }
+    int behind = !(h[0] > 0.0 || h[1] > 0.0 || h[2] > 0.0 || h[3] > 0.0) &&
+                 (!arc0 || !(c0 + rv->harc > 0.0)) && (!arc1 || !(c1 + rv->harc > 0.0));
+    if (behind)
+        return 0.0;
     outline o;
     o.n = 0;
     add_line(&o, rv, 0, t0, t1);

@@ -39,6 +39,17 @@ typedef struct {
     double a[3], e;
 } plane;
 
+/* min and max of finite values, inlined (libm's fmin/fmax are calls in the hot loops) */
+static inline double mind(double a, double b)
+{
+    return a < b ? a : b;
+}
+
+static inline double maxd(double a, double b)
+{
+    return a > b ? a : b;
+}
+
 static double dot3(const double a[3], const double b[3])
 {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -176,9 +187,9 @@ static int clip_segment(const plane *pl, int npl, const double A[3], const doubl
         if (fa < 0.0 && fb < 0.0)
             return 0;
         if (fa < 0.0)
-            *t0 = fmax(*t0, fa / (fa - fb));
+            *t0 = maxd(*t0, fa / (fa - fb));
         else if (fb < 0.0)
-            *t1 = fmin(*t1, fa / (fa - fb));
+            *t1 = mind(*t1, fa / (fa - fb));
     }
     return *t1 > *t0;
 }
@@ -282,7 +293,7 @@ static int node_chords(line_ctx *c, int p, const node *nd, const double *cp, int
                 q[i] = A[i] + t * (B[i] - A[i]);
             x[m] = c->z0 * pl_at(&c->px, q) / pl_at(&c->pz, q);
         }
-        lo[count] = fmax(fmin(x[0], x[1]), c->xa), hi[count] = fmin(fmax(x[0], x[1]), c->xb);
+        lo[count] = maxd(mind(x[0], x[1]), c->xa), hi[count] = mind(maxd(x[0], x[1]), c->xb);
         count += hi[count] > lo[count];
     }
     return count;
@@ -294,7 +305,7 @@ static void widen(double *a, double *b, double lo, double hi)
     if (*b - *a >= PARAM_MIN)
         return;
     double m = 0.5 * (*a + *b);
-    *a = fmax(lo, m - 0.5 * PARAM_MIN), *b = fmin(hi, m + 0.5 * PARAM_MIN);
+    *a = maxd(lo, m - 0.5 * PARAM_MIN), *b = mind(hi, m + 0.5 * PARAM_MIN);
 }
 
 /* Does the sub-patch's parameter box meet one of its face's trim curves (Liang-Barsky clipping of
@@ -320,7 +331,7 @@ static int node_meets_trim(const cl_scene *s, int p, const node *nd)
                     continue;
                 }
                 double ta = (lo - p0[c]) / d, tb = (hi - p0[c]) / d;
-                t0 = fmax(t0, fmin(ta, tb)), t1 = fmin(t1, fmax(ta, tb));
+                t0 = maxd(t0, mind(ta, tb)), t1 = mind(t1, maxd(ta, tb));
                 in = t0 <= t1;
             }
             if (in)
@@ -365,14 +376,14 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
                 const double *h = cp + 4 * k;
                 double E[3] = {h[0] / h[3], h[1] / h[3], h[2] / h[3]}, *f = fv + NF * k;
                 d[k] = dot3(c->pd.a, h) + c->pd.e * h[3];
-                dmin = fmin(dmin, d[k]), dmax = fmax(dmax, d[k]);
+                dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
                 f[0] = pl_at(&c->pd, E), f[1] = pl_at(&c->px, E), f[2] = pl_at(&c->pz, E);
                 for (int m = 0; m < 4; m++)
                     f[3 + m] = pl_at(c->tri + m, E);
                 double rr = 0.0;
                 for (int m = 0; m < 3; m++)
                     rr += (E[m] - c->P[m]) * (E[m] - c->P[m]);
-                r2 = fmax(r2, rr);
+                r2 = maxd(r2, rr);
                 /* distance of the control point from the corners' bilinear (flatness) */
                 double su = (double)i / du, sv = (double)j / dv, dd = 0.0;
                 for (int m = 0; m < 3; m++) {
@@ -380,7 +391,7 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
                                su * sv * C[2][m] + (1 - su) * sv * C[3][m];
                     dd += (E[m] - b) * (E[m] - b);
                 }
-                dev = fmax(dev, dd);
+                dev = maxd(dev, dd);
             }
         if (dmin > 0.0 || dmax < 0.0 || r2 <= near2)
             continue; /* one side of the scan plane, or all next to P */
@@ -402,11 +413,11 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
                 for (int m = 1; m < NF; m++)
                     g[m] = fa[m] + t * (fb[m] - fa[m]);
                 for (int m = 0; m < 4; m++)
-                    fmaxv[m] = fmax(fmaxv[m], g[3 + m]);
-                zmin = fmin(zmin, g[2]);
+                    fmaxv[m] = maxd(fmaxv[m], g[3 + m]);
+                zmin = mind(zmin, g[2]);
                 if (g[2] > 0.0) {
                     double xp = c->z0 * g[1] / g[2];
-                    xlo = fmin(xlo, xp), xhi = fmax(xhi, xp);
+                    xlo = mind(xlo, xp), xhi = maxd(xhi, xp);
                 }
             }
         }
@@ -415,7 +426,7 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
             continue;
         double lo = c->xa, hi = c->xb;
         if (zmin > 0.0)
-            lo = fmax(lo, xlo), hi = fmin(hi, xhi);
+            lo = maxd(lo, xlo), hi = mind(hi, xhi);
         if (!(hi >= lo))
             continue;
         double open = cover_gap(&c->cv, lo, hi);
@@ -469,8 +480,8 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
             continue;
         /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
          * just outside: keep a margin */
-        ulo = fmax(0.0, ulo - CLIP_MARGIN), uhi = fmin(1.0, uhi + CLIP_MARGIN);
-        vlo = fmax(0.0, vlo - CLIP_MARGIN), vhi = fmin(1.0, vhi + CLIP_MARGIN);
+        ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
+        vlo = maxd(0.0, vlo - CLIP_MARGIN), vhi = mind(1.0, vhi + CLIP_MARGIN);
         double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
         node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
                   nd.depth + 1};
@@ -549,7 +560,7 @@ static void rig_pyramid(const cl_rig *rig, const rig_frame *f, const double P[3]
         rig->ntubes ? rig->tube_x1[rig->ntubes - 1] + ox : ox;
     double ymin = INFINITY, ymax = -INFINITY;
     for (int r = 0; r < rig->nrows; r++)
-        ymin = fmin(ymin, rig->row_offset[r] + oy), ymax = fmax(ymax, rig->row_offset[r] + oy);
+        ymin = mind(ymin, rig->row_offset[r] + oy), ymax = maxd(ymax, rig->row_offset[r] + oy);
     /* widened by the tube radius so that it holds the penumbra option's offset lines too */
     ymin -= rig->radius, ymax += rig->radius;
     out[0] = local_plane(f, P, *z0, 0, -xmin, 0);
@@ -619,7 +630,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
         for (int32_t k = 0; k < ncand; k++)
             if (cand[k] < 0 || cand[k] >= scene->npatches)
                 return CL_ERR_ARG;
-    tol = fmin(tol, 0.5);
+    tol = mind(tol, 0.5);
     rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0r);
     line_ctx c;
     memset(&c, 0, sizeof c);
@@ -647,19 +658,19 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     for (int k = 0; k < rig->ntubes; k++) {
         double x0 = rig->tube_x0[k] + ox, x1 = rig->tube_x1[k] + ox;
         if (x1 > x0)
-            len = fmin(len, x1 - x0);
-        x0 = fmax(x0, clo), x1 = fmin(x1, chi);
+            len = mind(len, x1 - x0);
+        x0 = maxd(x0, clo), x1 = mind(x1, chi);
         if (!(x1 > x0))
             continue;
         if (c.xb > -INFINITY && x0 > c.xb)
             cover_add(&c.cv, c.xb, x0); /* the gap between tubes hides nothing: mark it done */
-        c.xa = fmin(c.xa, x0), c.xb = x1;
+        c.xa = mind(c.xa, x0), c.xb = x1;
     }
     if (!(c.xb > c.xa))
         return 0;
     c.tol_x = tol * len;
     c.cv.merge = 0.5 * c.tol_x;
-    c.gain = c.z0 + fmax(fabs(c.xa), fabs(c.xb));
+    c.gain = c.z0 + maxd(fabs(c.xa), fabs(c.xb));
 
     /* C-plane-system planes of this line (all through P) */
     c.px = local_plane(&f, P, 1, 0, 0, 0);
@@ -699,7 +710,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     int32_t n = 0;
     double x = c.xa;
     for (int i = 0; i <= c.cv.n; i++) {
-        double e = i < c.cv.n ? fmin(c.cv.lo[i], c.xb) : c.xb;
+        double e = i < c.cv.n ? mind(c.cv.lo[i], c.xb) : c.xb;
         if (e > x) {
             if (n == max_iv)
                 return CL_ERR_LIMIT;
@@ -707,7 +718,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
             n++;
         }
         if (i < c.cv.n)
-            x = fmax(x, c.cv.hi[i]);
+            x = maxd(x, c.cv.hi[i]);
         if (x >= c.xb)
             break;
     }

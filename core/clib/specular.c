@@ -20,14 +20,14 @@
  *      mass = 1/(2 pi) * sum over edges of s_i * int (1 - c^(n+1)) / (1 - c^2) dpsi,
  *    psi the arc length along the edge's great circle, c = R . w(psi) = C cos(psi - psi0) and
  *    s_i = R . m_i (m_i the edge's inward normal; 1 - c^2 = s^2 + C^2 sin^2(psi - psi0), never a
- *    difference). The "1" part is the azimuth the edge sweeps about R, in closed form (atan2), and
- *    sums to 2 pi * [R inside A]; so mass = w - 1/(2 pi) sum B_i with B_i = s_i int c^(n+1)/(1-c^2),
- *    where only the lobe's core along each edge matters. As in the paper, each edge is integrated
- *    from its point nearest to R (psi0; the paper's x = x0) outward, only as far as
- *    c^(n+1) > eps (the paper's cos^n < eps1 stop), by adaptive Gauss-Kronrod (7/15) on panels of
- *    the lobe's width 1/sqrt(n+1), so a highlight narrower than any fixed sampling is never missed.
- *    An edge passing within the lobe's width of R uses the bounded form (1 - c^(n+1))/(1 - c^2)
- *    <= (n+1)/2 instead, so nothing is singular when R crosses an edge.
+ *    difference). The "1" part is the azimuth dphi_i the edge sweeps about R, in closed form
+ *    (atan2); what remains, B_i = s_i int c^(n+1)/(1 - c^2), lives only in the lobe's core along
+ *    the edge. As in the paper, each edge is integrated from its point nearest to R (psi0; the
+ *    paper's x = x0) outward, only as far as c^(n+1) > eps (the paper's cos^n < eps1 stop), by
+ *    adaptive Gauss-Kronrod (7/15) on panels of the lobe's width 1/sqrt(n+1), so a highlight
+ *    narrower than any fixed sampling is never missed. An edge passing within the lobe's width of
+ *    R keeps the bounded form (1 - c^(n+1))/(1 - c^2) <= (n+1)/2 over the core, so nothing is
+ *    singular when R crosses an edge or sits on a vertex (details at mass_contour).
  *  - Arvo (1995), integer n <= CL_SPEC_ARVO_MAX: the axial moment tau^n = int_A (R.w)^n dw obeys
  *    tau^n = ((n-1) tau^(n-2) + sum_i s_i E_i(n-1)) / (n+1), E_i(k) = int_0^Theta_i c^k dpsi, with
  *    tau^0 = solid angle, tau^-1 = 0, and k E(k) = [h c^(k-1)] + (k-1) C^2 E(k-2) along each edge;
@@ -119,6 +119,12 @@ typedef struct {
     double C, C2, s2, psi0, logC, p; /* p: the power (n+1, or n for the line) */
 } arc_fn;
 
+/* log cos(u) for cos(u) > 0, accurate near u = 0 */
+static inline double log_cos(double su, double cu)
+{
+    return su * su < 0.5 ? 0.5 * log1p(-su * su) : log(cu);
+}
+
 static inline double arc_eval(const arc_fn *f, double psi)
 {
     double u = psi - f->psi0;
@@ -126,20 +132,19 @@ static inline double arc_eval(const arc_fn *f, double psi)
     if (f->kind == F_LINE) {
         if (!(cu > 0.0))
             return 0.0;
-        double lc = f->logC + 0.5 * log1p(-su * su);
-        return exp(f->p * lc) * cos(psi);
+        return exp(f->p * (f->logC + log_cos(su, cu))) * cos(psi);
     }
     double den = f->s2 + f->C2 * su * su; /* 1 - c^2 without cancellation */
     if (f->kind == F_TAIL) {
         if (!(cu > 0.0) || !(den > 0.0))
             return 0.0; /* den = 0 only at R itself, where F_NEAR is used */
-        return exp(f->p * (f->logC + 0.5 * log1p(-su * su))) / den;
+        return exp(f->p * (f->logC + log_cos(su, cu))) / den;
     }
     if (!(cu > 0.0))
         return 1.0 / den;
     if (f->p * den < 1e-12)
         return 0.5 * f->p; /* the limit (n+1)/2 at R (0/0 otherwise) */
-    return -expm1(f->p * (f->logC + 0.5 * log1p(-su * su))) / den;
+    return -expm1(f->p * (f->logC + log_cos(su, cu))) / den;
 }
 
 /* Integral of f over [a, b], adaptive: a segment is accepted when |K15 - G7| <= rel*|K15| + its
@@ -309,46 +314,48 @@ static int spoly_make(const double (*V)[3], int nv, const double R[3], spoly *sp
 /* Azimuth about R swept by the sub-arc [p1, p2] of edge e (same sign convention as e->dphi). */
 static double sub_dphi(const edge_t *e, double p1, double p2)
 {
+    if (!(p2 > p1))
+        return 0.0; /* an empty tail (atan2 of two round-off zeros would say pi) */
     double c1 = e->C * cos(p1 - e->psi0), c2 = e->C * cos(p2 - e->psi0);
     double d = p2 - p1;
     return atan2(e->s * sin(d), cos(d) - c1 * c2);
 }
 
 /* ------------------------------------------------------------------------------------------- */
-/* Contour method: mass = w - 1/(2 pi) sum_i B_i. */
-
+/* Contour method: mass = 1/(2 pi) sum_i G_i, G_i = s_i int_edge (1 - c^(n+1)) / (1 - c^2) dpsi.
+ * Per edge, G_i = dphi_i - B_i (B_i = s_i int c^(n+1) / (1 - c^2), only over the lobe's core) when
+ * R is well away from the edge's great circle, where dphi_i is well-conditioned; and G_i = dphi of
+ * the tails (where c^(n+1) is negligible, away from R) + s_i int_core (1 - c^(n+1)) / (1 - c^2) when
+ * it passes within the lobe's width of R, where that integrand is bounded by (n+1)/2. No step uses
+ * an azimuth measured at R itself, so R on an edge or at a vertex is as accurate as anywhere.
+ * The dphi_i sum to 2 pi [R inside A] (0 or 2 pi, up to rounding), so when the lobe is far from
+ * every edge the sum cancels only to rounding (1e-16, far below the floor tol^2). */
 static double mass_contour(const spoly *sp, lobe_ctx *lc)
 {
     int ne = sp->nv;
-    double sum_dphi = 0.0;
-    for (int i = 0; i < ne; i++)
-        sum_dphi += sp->e[i].dphi;
-    double w = floor(sum_dphi / (2.0 * M_PI) + 0.5);
-    if (w < 0.0) /* cannot happen for a convex polygon; guards round-off */
-        w = 0.0;
-    if (w > 1.0)
-        w = 1.0;
-    /* Budget per edge (in units of B = 2 pi * mass): tails dropped below eps_edge. */
+    /* Budget per edge (in units of G = 2 pi * mass): tails dropped below eps_edge. */
     double eps_edge = 0.02 * lc->eps / ne;
     double log_eps_edge = log(eps_edge);
     double rel = 0.01 * lc->tol;
     double abs_tol = 0.02 * 2.0 * M_PI * lc->eps / ne;
     double sigma = 1.0 / sqrt(lc->np1); /* the lobe's width along psi */
     double panel = 4.0 * sigma;
-    double sumB = 0.0;
+    double sumG = 0.0;
     for (int i = 0; i < ne; i++) {
         const edge_t *e = &sp->e[i];
-        if (!(e->C > 0.0))
-            continue; /* R is the pole of this great circle: c = 0 on it */
-        double logC = log(e->C);
-        double lpk = lc->np1 * logC; /* log of the peak c^(n+1) on the great circle */
-        if (lpk <= log_eps_edge)
-            continue; /* |B_i| <= pi C^(n+1): negligible */
+        double logC = e->C > 0.0 ? log(e->C) : -INFINITY;
+        /* |B_i| <= pi C^(n+1): negligible when the lobe's peak on the great circle is */
+        if (lc->np1 * logC <= log_eps_edge) {
+            sumG += e->dphi;
+            continue;
+        }
         double cuc = exp(log_eps_edge / lc->np1 - logC); /* cos of the core's half-width */
         double uc = cuc >= 1.0 ? 0.0 : acos(cuc);
         double lo = fmax(0.0, e->psi0 - uc), hi = fmin(e->theta, e->psi0 + uc);
-        if (!(hi > lo))
+        if (!(hi > lo)) {
+            sumG += e->dphi;
             continue;
+        }
         arc_fn f;
         f.C = e->C;
         f.C2 = e->C * e->C;
@@ -357,18 +364,15 @@ static double mass_contour(const spoly *sp, lobe_ctx *lc)
         f.logC = logC;
         f.p = lc->np1;
         if (lc->np1 * f.s2 < 4.0) {
-            /* near R: B = dphi(core) - s int (1 - c^(n+1))/(1 - c^2); dphi(core) taken as the
-             * full edge's (consistent with w) minus the tails' (well-conditioned, away from R) */
             f.kind = F_NEAR;
-            double core = e->dphi - sub_dphi(e, 0.0, lo) - sub_dphi(e, hi, e->theta);
-            double G = e->s * arc_integral(&f, lo, hi, panel, rel, abs_tol, lc);
-            sumB += core - G;
+            sumG += sub_dphi(e, 0.0, lo) + sub_dphi(e, hi, e->theta) +
+                    e->s * arc_integral(&f, lo, hi, panel, rel, abs_tol, lc);
         } else {
             f.kind = F_TAIL;
-            sumB += e->s * arc_integral(&f, lo, hi, panel, rel, abs_tol, lc);
+            sumG += e->dphi - e->s * arc_integral(&f, lo, hi, panel, rel, abs_tol, lc);
         }
     }
-    double mass = w - sumB / (2.0 * M_PI);
+    double mass = sumG / (2.0 * M_PI);
     return mass > 0.0 ? mass : 0.0;
 }
 
@@ -645,11 +649,15 @@ static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv
     return 1;
 }
 
-/* cos(theta0) of the cone of eq. (10): the normalised lobe beyond theta0 holds cos^(n+1) of it. */
-static double cone_theta0(double np1, double tol)
+/* theta0 of the cone of eq. (10): the normalised lobe beyond theta0 holds cos^(n+1) of it; for a
+ * line source (whose largest value M grows like sqrt(n+1), see specular.h) the cone is widened so
+ * that a line outside it gives below tol^2/2 of that M. */
+static double cone_theta0(double np1, double tol, int kind)
 {
     double t = tol < TOL_MIN ? TOL_MIN : tol;
-    double l = log(0.5 * t * t) / np1;      /* log cos(theta0) */
+    double l = log(0.5 * t * t) / np1; /* log cos(theta0) */
+    if (kind == CL_SOURCE_LINE)
+        l -= 0.5 * log(np1) / np1;
     double one_minus = -expm1(l);           /* 1 - cos(theta0), exact for tiny angles */
     return 2.0 * asin(fmin(1.0, sqrt(0.5 * one_minus)));
 }
@@ -689,7 +697,7 @@ int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const
     if (!row_setup(rig, row, P, &rv))
         return 0;
     return segment_in_cone(&rv, rig, Ru, rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1],
-                           cone_theta0(n + 1.0, tol));
+                           cone_theta0(n + 1.0, tol, rig->kind));
 }
 
 /* The line source: L*2r/rho * int lobe(c(psi)) cos(psi) dpsi over the piece (x = xp + rho tan psi;
@@ -761,7 +769,7 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         lc.logK = log(lc.np1 / (2.0 * sqrt(M_PI))) + lgamma_r(0.5 * (n + 2.0), &sg) -
                   lgamma_r(0.5 * (n + 3.0), &sg);
     }
-    double theta0 = cone_theta0(lc.np1, lc.tol);
+    double theta0 = cone_theta0(lc.np1, lc.tol, rig->kind);
     double total = 0.0;
     int j = 0; /* first interval that may still overlap the current tube (both are sorted) */
     for (int k = 0; k < rig->ntubes; k++) {

@@ -3,7 +3,9 @@
  * cl_row_specular (declared in cylinderlight.h) that the renderer, the tests and the benchmark use.
  *
  * Error contract of every call here and of cl_row_specular: with M the largest value the row could
- * give (M = L for the normalised lobe, L * 2 pi / (n + 1) for the paper's), the result I satisfies
+ * give (M = L for the normalised lobe, L * 2 pi / (n + 1) for the paper's; for CL_SOURCE_LINE, which
+ * has no area, M = L * (2r/rho) * sqrt((n+1) / (2 pi)), the normalised lobe's peak integrated
+ * across a line at distance rho on the mirror direction), the result I satisfies
  * |I - I_exact| <= tol * I_exact + tol^2 * M. Lamp parts whose whole possible contribution is below
  * that floor (outside the cone of eq. 10) give exactly 0, consistently with cl_row_in_specular_cone.
  */

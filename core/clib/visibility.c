@@ -65,6 +65,7 @@ typedef struct {
     double *xlo, *xhi;     /* per piece: the sample columns it may cover */
     int32_t *order;        /* pieces sorted by ylo */
     int32_t *bucket;       /* hs+1: order[bucket[r] .. bucket[r+1]) start at line r */
+    double *colplane;      /* 4 per sample column: the plane through the eye and the column */
     int failed;            /* a worker ran out of memory */
 } vis;
 
@@ -158,30 +159,40 @@ static void scan_plane(const vis *v, int sy, double p1[4])
     p1[3] = -dot3(p1, c->eye);
 }
 
+/* The plane through the eye and sample column sx (the same for every line). */
+static void column_plane(const vis *v, int sx, double p2[4])
+{
+    const cl_camera *c = v->cam;
+    double xx = col_offset(v, sx);
+    if (c->ortho) {
+        memcpy(p2, c->right, 3 * sizeof(double));
+        p2[3] = -dot3(c->right, c->eye) - xx;
+        return;
+    }
+    double cc[3] = {c->forward[0] + xx * c->right[0], c->forward[1] + xx * c->right[1],
+                    c->forward[2] + xx * c->right[2]};
+    cross3(c->up, cc, p2);
+    unit3(p2);
+    p2[3] = -dot3(p2, c->eye);
+}
+
 /* The ray of sample (sx, sy): origin, unit direction, the column plane and the depth function. */
 static void sample_ray(const vis *v, int sx, int sy, ray *r)
 {
     const cl_camera *c = v->cam;
     double xx = col_offset(v, sx), yy = line_offset(v, sy);
-    if (c->ortho) {
-        for (int a = 0; a < 3; a++) {
+    for (int a = 0; a < 3; a++) {
+        if (c->ortho) {
             r->o[a] = c->eye[a] + xx * c->right[a] + yy * c->up[a];
             r->d[a] = c->forward[a];
-        }
-        memcpy(r->p2, c->right, 3 * sizeof(double));
-        r->p2[3] = -dot3(c->right, c->eye) - xx;
-    } else {
-        double cc[3];
-        for (int a = 0; a < 3; a++) {
+        } else {
             r->o[a] = c->eye[a];
             r->d[a] = c->forward[a] + xx * c->right[a] + yy * c->up[a];
-            cc[a] = c->forward[a] + xx * c->right[a];
         }
-        unit3(r->d);
-        cross3(c->up, cc, r->p2);
-        unit3(r->p2);
-        r->p2[3] = -dot3(r->p2, c->eye);
     }
+    if (!c->ortho)
+        unit3(r->d);
+    memcpy(r->p2, v->colplane + 4 * sx, 4 * sizeof(double));
     memcpy(r->p3, r->d, 3 * sizeof(double));
     r->p3[3] = -dot3(r->d, r->o);
 }
@@ -224,11 +235,11 @@ static int clip_fn(const double *h, int du, int dv, int along, const double c[4]
     return *a <= *b;
 }
 
-/* The unit normal (a, b) of the line L through the origin of the (d1, d2) plane along which the
- * sub-patch's image varies least as the parameter `along` changes (NSK 1990): L is parallel to the
- * image of the other parameter's edges, so the distance to L varies mainly with `along` and one clip
- * on it narrows `along` even when the ray's two planes cut the patch at a slant. */
-static void clip_line(const double *h, int du, int dv, int along, double ab[2])
+/* The unit normals ab[along] = (a, b) of the lines L_u, L_v through the origin of the (d1, d2)
+ * plane along which the sub-patch's image varies least as u (v) changes (NSK 1990): L_u is parallel
+ * to the image of the v edges, so the distance to L_u varies mainly with u and one clip on it
+ * narrows u even when the ray's two planes cut the patch at a slant. */
+static void clip_lines(const double *h, int du, int dv, double ab[2][2])
 {
     const int corner[4] = {0, du * (dv + 1), dv, du * (dv + 1) + dv}; /* 00, 10, 01, 11 */
     double q[4][2];
@@ -237,26 +248,28 @@ static void clip_line(const double *h, int du, int dv, int along, double ab[2])
         double iw = 1.0 / x[3];
         q[k][0] = x[0] * iw, q[k][1] = x[1] * iw;
     }
-    double e[2];
-    for (int c = 0; c < 2; c++) /* along u: the v edges (00 -> 01, 10 -> 11); along v: the u edges */
-        e[c] = along == 0 ? q[2][c] - q[0][c] + q[3][c] - q[1][c]
-                          : q[1][c] - q[0][c] + q[3][c] - q[2][c];
-    double l = sqrt(e[0] * e[0] + e[1] * e[1]);
-    if (!(l > 0.0) || !isfinite(l)) { /* no edge direction: clip on the plane of this parameter */
-        ab[0] = along == 0 ? 1.0 : 0.0, ab[1] = along == 0 ? 0.0 : 1.0;
-        return;
+    for (int along = 0; along < 2; along++) {
+        double e[2];
+        for (int c = 0; c < 2; c++) /* along u: the v edges 00 -> 01, 10 -> 11; along v: u edges */
+            e[c] = along == 0 ? q[2][c] - q[0][c] + q[3][c] - q[1][c]
+                              : q[1][c] - q[0][c] + q[3][c] - q[2][c];
+        double l2 = e[0] * e[0] + e[1] * e[1];
+        if (!(l2 > 0.0) || !isfinite(l2)) { /* no edge direction: this parameter's plane */
+            ab[along][0] = along == 0 ? 1.0 : 0.0, ab[along][1] = along == 0 ? 0.0 : 1.0;
+            continue;
+        }
+        double il = 1.0 / sqrt(l2);
+        ab[along][0] = -e[1] * il, ab[along][1] = e[0] * il;
     }
-    ab[0] = -e[1] / l, ab[1] = e[0] / l;
 }
 
 /* The parameter range along `along` where the sub-patch h may hold a hit: the distance to L
  * within tau, and near <= depth <= best. Any root has distance 0 to every line through the origin,
  * so the clip never loses one; u uses L_u and v uses L_v, which together pin the root down. */
-static int clip_dir(const vis *v, const double *h, int du, int dv, int along, double zmin,
-                    double zmax, double best, double *lo, double *hi)
+static int clip_dir(const vis *v, const double *h, int du, int dv, int along, const double ab[2],
+                    double zmin, double zmax, double best, double *lo, double *hi)
 {
-    double a = 0.0, b = 1.0, ab[2];
-    clip_line(h, du, dv, along, ab);
+    double a = 0.0, b = 1.0;
     const double line[4] = {ab[0], ab[1], 0.0, 0.0};
     if (!clip_fn(h, du, dv, along, line, v->tau, 3, &a, &b))
         return 0;
@@ -357,11 +370,12 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
             top--;
             continue;
         }
-        double area0 = (nd->u1 - nd->u0) * (nd->v1 - nd->v0);
+        double area0 = (nd->u1 - nd->u0) * (nd->v1 - nd->v0), ab[2][2];
         int empty = 0;
+        clip_lines(h, du, dv, ab); /* from the round's start: any line through 0 is valid */
         for (int along = 0; along < 2 && !empty; along++) {
             double lo, hi;
-            if (!clip_dir(v, h, du, dv, along, zmin, zmax, best->t, &lo, &hi)) {
+            if (!clip_dir(v, h, du, dv, along, ab[along], zmin, zmax, best->t, &lo, &hi)) {
                 empty = 1;
                 break;
             }
@@ -533,7 +547,9 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
         hit best = {.patch = -1, .piece = -1, .t = INFINITY};
         /* candidates: the previous sample's piece first (coherence), then by least depth */
         int nc = 0;
-        for (int k = 0; k < nopen; k++) {
+        if (nopen == 1) /* nothing to order: the clipping itself rejects a miss */
+            sc->cand_z[nc] = -INFINITY, sc->cand[nc++] = sc->open[0];
+        for (int k = 0; k < nopen && nopen > 1; k++) {
             const entry *e = sc->ent + sc->open[k];
             double z;
             if (!candidate(v, e->piece, &r, INFINITY, &z))
@@ -836,12 +852,16 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
             v.maxn = n;
     }
     double *work = malloc((PIECE_LEVELS + 3) * 4 * (size_t)v.maxn * sizeof(double));
+    v.colplane = malloc(4 * (size_t)v.ws * sizeof(double));
+    if (v.colplane)
+        for (int sx = 0; sx < v.ws; sx++)
+            column_plane(&v, sx, v.colplane + 4 * sx);
     v.bucket = calloc((size_t)v.hs + 2, sizeof(int32_t));
     if (progress) {
         progress->done = 0;
         progress->total = v.hs;
     }
-    rc = work && v.bucket ? CL_OK : CL_ERR_NOMEM;
+    rc = work && v.bucket && v.colplane ? CL_OK : CL_ERR_NOMEM;
     for (int p = 0; p < np && rc == CL_OK; p++)
         rc = cut_patch(&v, p, work);
     free(work);
@@ -871,7 +891,7 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
             rc = CL_ERR_CANCELLED;
     }
     free(v.ylo), free(v.yhi), free(v.xlo), free(v.xhi), free(v.order), free(v.bucket);
-    free(v.pc_patch), free(v.pc_box), free(v.pc_cp), free(v.pc_off);
+    free(v.pc_patch), free(v.pc_box), free(v.pc_cp), free(v.pc_off), free(v.colplane);
     if (rc == CL_ERR_NOMEM)
         return cl_fail(err, errlen, rc, "visibility: out of memory");
     if (rc == CL_ERR_CANCELLED)

@@ -4,6 +4,9 @@ The paper (sec. 3) works on rational Bezier patches and converts B-spline faces 
 every interior knot until its multiplicity equals the degree turns each non-empty knot span into a
 Bezier segment whose control points are consecutive control points of the refined B-spline (Boehm
 1980). Rational splines are refined in homogeneous coordinates (w x, w y, w z, w), which is exact.
+``insert_knot`` is that insertion; the extraction (``curve_to_bezier``, ``surface_to_bezier``)
+computes the same refined control points directly as blossom values, vectorised over all spans
+(see ``_segments``), which is much faster in numpy than one insertion at a time.
 
 Knot vectors follow Open CASCADE (and so FreeCAD): distinct ``knots`` with ``mults``; ``flat_knots``
 expands them. Non-periodic splines may be clamped (end multiplicity degree+1) or not; their domain
@@ -96,61 +99,42 @@ def _snap(x, flat, eps):
     return flat[k] if abs(flat[k] - x) <= eps else x
 
 
-def _decompose(flat, degree, poles, axis, lo=None, hi=None):
-    """Bezier segments of a (possibly unclamped) B-spline along ``axis``.
+def _segments(flat, degree, poles, lo=None, hi=None):
+    """Bezier segments of a (possibly unclamped) B-spline along the first axis of ``poles``.
 
-    Only the part over [lo, hi] (default and at most: the domain [t_p, t_n]) is returned, as a list
-    of (control points with the axis of length degree+1, (a, b) the segment's parameter range).
-    The range ends are inserted to multiplicity p (Boehm), which clamps the spline to [lo, hi];
-    then every interior knot is raised to multiplicity p in one sweep (Piegl and Tiller, The NURBS
-    Book, algorithm A5.6), each span giving one Bezier segment."""
+    Returns (control points (S, degree+1, ...), ranges (S, 2)) for the non-empty spans meeting
+    [lo, hi] (default and at most: the domain [t_p, t_n]), each cut to [lo, hi].
+
+    Inserting every knot of a span's ends to multiplicity p (Boehm) leaves as that span's Bezier
+    points the blossom values b(a^(p-k), b^k), k = 0..p, a and b the span's ends (Ramshaw's polar
+    form; the NURBS Book, sec. 5.4). They are computed here directly, by the de Boor recursion with
+    argument t_r = a for r <= p - k and b after, for all spans and all k at once: the same numbers
+    as the insertion, in p vectorised steps instead of one Python loop per inserted knot. A cut at
+    lo or hi just replaces a or b, so unclamped ends and face ranges need no special case."""
     p = degree
-    q = np.moveaxis(np.asarray(poles, dtype=np.float64), axis, 0)
+    q = np.asarray(poles, dtype=np.float64)
     n = q.shape[0]
     dom_lo, dom_hi = flat[p], flat[n]
     eps = 1e-10 * (dom_hi - dom_lo)
     lo = dom_lo if lo is None else _snap(max(lo, dom_lo), flat, eps)
     hi = dom_hi if hi is None else _snap(min(hi, dom_hi), flat, eps)
-    if not hi > lo:
-        return []
-    for t in (lo, hi):
-        m = int(np.count_nonzero(flat == t))
-        if m < p:
-            flat, q = insert_knot(flat, p, q, t, p - m, 0)
-    i0 = int(np.searchsorted(flat, lo, side="right")) - 1
-    i1 = int(np.searchsorted(flat, hi, side="left"))
-    U = np.concatenate([[lo] * (p + 1), flat[i0 + 1:i1], [hi] * (p + 1)])
-    P = q[i0 - p:i1]
-    segments = []
-    m = len(U) - 1
-    a, b = p, p + 1
-    cur = P[:p + 1].copy()
-    nxt = np.empty_like(cur)
-    alphas = np.empty(p)
-    while b < m:
-        i = b
-        while b < m and U[b + 1] == U[b]:
-            b += 1
-        mult = b - i + 1
-        if mult < p:
-            numer = U[b] - U[a]
-            for j in range(p, mult, -1):
-                alphas[j - mult - 1] = numer / (U[a + j] - U[a])
-            r = p - mult
-            for j in range(1, r + 1):
-                save, s = r - j, mult + j
-                for k in range(p, s - 1, -1):
-                    al = alphas[k - s]
-                    cur[k] = al * cur[k] + (1.0 - al) * cur[k - 1]
-                if b < m:
-                    nxt[save] = cur[p]
-        segments.append((cur.copy() if axis == 0 else np.moveaxis(cur, 0, axis).copy(),
-                         (U[a], U[b])))
-        if b < m:
-            nxt[max(p - mult, 0):] = P[b - p + max(p - mult, 0):b + 1]
-            cur, nxt = nxt, np.empty_like(nxt)
-            a, b = b, b + 1
-    return segments
+    i = np.arange(p, n)
+    a, b = np.maximum(flat[i], lo), np.minimum(flat[i + 1], hi)
+    keep = (flat[i + 1] > flat[i]) & (b > a)
+    i, a, b = i[keep], a[keep], b[keep]
+    rest = q.shape[1:]
+    # d[s, k, jo] = d_{i-p+jo} for span s and Bezier index k.
+    d = np.repeat(q[i[:, None] + np.arange(-p, 1)][:, None], p + 1, axis=1)
+    k = np.arange(p + 1)
+    for r in range(1, p + 1):
+        jo = np.arange(r, p + 1)
+        j = i[:, None] + jo - p
+        uj, ur = flat[j], flat[j + p + 1 - r]
+        t = np.where(r <= p - k, a[:, None], b[:, None])
+        alpha = (t[:, :, None] - uj[:, None, :]) / (ur - uj)[:, None, :]
+        alpha = alpha.reshape(alpha.shape + (1,) * len(rest))
+        d[:, :, jo] = (1.0 - alpha) * d[:, :, jo - 1] + alpha * d[:, :, jo]
+    return d[:, :, p], np.column_stack([a, b])
 
 
 def curve_to_bezier(poles, knots, mults, degree, periodic=False, lo=None, hi=None):
@@ -162,7 +146,8 @@ def curve_to_bezier(poles, knots, mults, degree, periodic=False, lo=None, hi=Non
     cover = None if lo is None or hi is None else (lo, hi)
     flat, index = flat_knots(knots, mults, degree, periodic, cover)
     poles = np.asarray(poles, dtype=np.float64)[index]
-    return _decompose(flat, degree, poles, 0, lo, hi)
+    cps, ranges = _segments(flat, degree, poles, lo, hi)
+    return [(cp, (t0, t1)) for cp, (t0, t1) in zip(cps, ranges)]
 
 
 def surface_to_bezier(poles, uknots, umults, udegree, vknots, vmults, vdegree,
@@ -177,12 +162,12 @@ def surface_to_bezier(poles, uknots, umults, udegree, vknots, vmults, vdegree,
     poles = np.asarray(poles, dtype=np.float64)[uidx][:, vidx]
     ulo, uhi = urange if urange is not None else (None, None)
     vlo, vhi = vrange if vrange is not None else (None, None)
-    out = []
-    # Split along u first (fewer, taller strips), then each strip along v.
-    for strip, (u0, u1) in _decompose(ufl, udegree, poles, 0, ulo, uhi):
-        for patch, (v0, v1) in _decompose(vfl, vdegree, strip, 1, vlo, vhi):
-            out.append((np.ascontiguousarray(patch), (u0, u1, v0, v1)))
-    return out
+    # Along u for all rows of poles at once, then along v for all u-segments at once.
+    su, ur = _segments(ufl, udegree, poles, ulo, uhi)              # (Su, p+1, nv, 4)
+    sv, vr = _segments(vfl, vdegree, np.moveaxis(su, 2, 0), vlo, vhi)  # (Sv, q+1, Su, p+1, 4)
+    patches = np.moveaxis(sv, (0, 1, 2, 3), (1, 3, 0, 2))          # (Su, Sv, p+1, q+1, 4)
+    return [(np.ascontiguousarray(patches[a, b]), (ur[a, 0], ur[a, 1], vr[b, 0], vr[b, 1]))
+            for a in range(len(ur)) for b in range(len(vr))]
 
 
 def evaluate_bspline_curve(poles, flat, degree, t):

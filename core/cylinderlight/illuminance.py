@@ -116,7 +116,7 @@ def _text(img, x, y, s, scale, colour):
 
 
 def _colour_map(t):
-    """Perceptually ordered false colours (dark blue - cyan - green - yellow - red) for t in [0, 1]."""
+    """Ordered false colours (dark blue - cyan - green - yellow - red) for t in [0, 1]."""
     stops = np.array([[0.05, 0.05, 0.45], [0.0, 0.55, 0.9], [0.1, 0.8, 0.3], [0.95, 0.9, 0.1],
                       [0.85, 0.1, 0.05]])
     x = np.clip(t, 0, 1) * (len(stops) - 1)

@@ -8,6 +8,10 @@ A rig comes from a scene file's ``lamps`` entry (SCENE_FORMAT.md)::
      "diameter": 0.026, "luminance": 10000,    # or "flux_lm": lumens per tube
      "kind": "tube"}                           # extension: "tube" (default), "flat", "line"
 
+``kind``: "tube" is the Lambertian cylinder of diameter d; "flat" a one-sided Lambertian strip of
+width d in the C-plane facing ``axis x across``; "line" a linear source, the tube's limit of zero
+width with L * d kept (the paper's method covers all three).
+
 A rig's lengths are converted to metres with ``scale_to_m`` (the scene's unit in metres), like every
 other length of a loaded scene: lux needs metres for the flux of a tube (a Lambertian cylinder of
 diameter d and length l emits flux = pi^2 * L * d * l) and for the inverse-square law of point
@@ -180,15 +184,17 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
 
     if ("luminance" in entry) == ("flux_lm" in entry):
         raise RigError(f"{where}: give exactly one of luminance and flux_lm")
+    kind = entry.get("kind", "tube")
+    if kind not in KINDS:
+        raise RigError(f"{where}.kind must be one of {sorted(KINDS)}, not {kind!r}")
     k = float(scale_to_m)
     if "luminance" in entry:
         luminance = _number(entry, "luminance", where)
     else:
-        luminance = _number(entry, "flux_lm", where) / (np.pi ** 2 * diameter * length * k * k)
-
-    kind = entry.get("kind", "tube")
-    if kind not in KINDS:
-        raise RigError(f"{where}.kind must be one of {sorted(KINDS)}, not {kind!r}")
+        # a Lambertian cylinder (and its zero-width limit, the line) emits pi^2 L d l, a one-sided
+        # Lambertian rectangle d x l emits pi L d l
+        per_luminance = (np.pi if kind == "flat" else np.pi ** 2) * diameter * length * k * k
+        luminance = _number(entry, "flux_lm", where) / per_luminance
     name = entry.get("name")
     if name is not None and not isinstance(name, str):
         raise RigError(f"{where}.name must be a string")

@@ -7,6 +7,7 @@ file's unit so outputs in "the scene's units" (depth) can be converted back. Err
 import json
 import math
 import os
+import warnings
 
 import numpy as np
 
@@ -211,7 +212,11 @@ class Scene:
 
     def _object_patches(self, o, kind, key, geometry):
         if kind == "bpt":
-            return geometry.read_bpt(self._path(o["bpt"], key + ".bpt"))
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", geometry.GeometryWarning)
+                ps = geometry.read_bpt(self._path(o["bpt"], key + ".bpt"))
+            self.warnings += [f"{key}.bpt: {w.message}" for w in caught]
+            return ps
         if kind == "quad":
             pts = o["quad"]
             if not isinstance(pts, list) or len(pts) != 4:

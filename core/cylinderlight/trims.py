@@ -54,15 +54,14 @@ def _hull_distance_to_chord(pts):
 
 
 def flatten_bezier(cps, delta, max_depth=40):
-    """Polylines through rational Bezier curves in (u, v), within ``delta`` of the curves (convex
-    hull bound, see the module doc); both end points included.
+    """Polyline (m, 2) through a rational Bezier curve in (u, v), within ``delta`` of the curve
+    (convex hull bound, see the module doc); both end points included.
 
-    ``cps``: one curve (n+1, 3) (last column the weight) or a batch (k, n+1, 3) of the same
-    degree; returns one (m, 2) array, or a list of k. Halves every piece that is not flat enough,
-    all pieces of one level at once."""
+    ``cps``: one segment (n+1, 3) (last column the weight), or the consecutive segments
+    (k, n+1, 3) of one piecewise curve (each starting where the previous one ends), which give one
+    polyline. Halves every piece that is not flat enough, all pieces of one level at once."""
     cps = np.asarray(cps, dtype=np.float64)
-    single = cps.ndim == 2
-    if single:
+    if cps.ndim == 2:
         cps = cps[None]
     if np.any(cps[..., -1] <= 0) or not np.all(np.isfinite(cps)):
         raise ValueError("trim curve: non-finite control point or non-positive weight")
@@ -91,15 +90,9 @@ def flatten_bezier(cps, delta, max_depth=40):
         active = np.concatenate([left, right])
         owner = np.concatenate([owner[~flat], owner[~flat]])
         start = np.concatenate([start[~flat], start[~flat] + half])
-    owner, start = np.concatenate(done_owner), np.concatenate(done_start)
-    end = np.concatenate(done_end)
-    order = np.lexsort((start, owner))
-    owner, end = owner[order], end[order]
-    first = cps[:, 0, :2] / cps[:, 0, 2:3]
-    bounds = np.searchsorted(owner, np.arange(len(cps) + 1))
-    lines = [np.concatenate([first[k:k + 1], end[bounds[k]:bounds[k + 1]]])
-             for k in range(len(cps))]
-    return lines[0] if single else lines
+    order = np.lexsort((np.concatenate(done_start), np.concatenate(done_owner)))
+    first = cps[0, 0, :2] / cps[0, 0, 2]
+    return np.concatenate([first[None], np.concatenate(done_end)[order]])
 
 
 def flatten_bspline(poles, knots, mults, degree, periodic, first, last, delta):
@@ -108,8 +101,7 @@ def flatten_bspline(poles, knots, mults, degree, periodic, first, last, delta):
     segments = bspline.curve_to_bezier(poles, knots, mults, degree, periodic, first, last)
     if not segments:
         raise ValueError("trim curve: empty parameter range [%g, %g]" % (first, last))
-    parts = flatten_bezier(np.array([cp for cp, _ in segments]), delta)
-    return np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
+    return flatten_bezier(np.array([cp for cp, _ in segments]), delta)
 
 
 def chain_loops(pieces, gap_tol):

@@ -103,10 +103,10 @@ def _make_document(path):
     placement, values = rig.fitted_rig_values(bb)
     lamp = rig.make_rig(doc, placement=placement, **values)
     st = study.make_study(doc)
-    st.Width, st.Height, st.Antialias = 64, 48, 1
+    st.Width, st.Height, st.Antialias = 48, 36, 1
     st.CameraSource = "Stored"
     st.Camera = json.dumps(camera.fit_camera((bb.XMin, bb.YMin, bb.ZMin),
-                                             (bb.XMax, bb.YMax, bb.ZMax), 64, 48))
+                                             (bb.XMax, bb.YMax, bb.ZMax), 48, 36))
     st.Materials = {"Floor": "Matte floor"}
     st.DefaultMaterial = "Grey clay"
     st.Rigs = [lamp]
@@ -134,7 +134,7 @@ def test_reopened_document_keeps_objects(saved):
     assert isinstance(lamp.Proxy, rig.LampRig) and isinstance(st.Proxy, study.Study)
     assert rig.is_rig(lamp) and study.is_study(st)
     assert rig.rig_dict(lamp) == expected["rig"]
-    assert (st.Width, st.Height, st.Antialias, st.CameraSource) == (64, 48, 1, "Stored")
+    assert (st.Width, st.Height, st.Antialias, st.CameraSource) == (48, 36, 1, "Stored")
     assert st.Camera == expected["camera"]
     assert st.Materials == {"Floor": "Matte floor"} and st.DefaultMaterial == "Grey clay"
     assert [o.Name for o in st.Rigs] == ["LampRig"]
@@ -182,7 +182,7 @@ def test_render_channels_agree_with_freecad_geometry(saved, rendered):
     doc, _, _ = saved
     res = rendered
     ch = res.channels
-    assert res.shape == (48, 64)
+    assert res.shape == (36, 48)
     pid = ch["patch.id"]
     hit = pid >= 0
     assert 0.2 < hit.mean() <= 1.0
@@ -296,3 +296,58 @@ def test_rig_from_scene_dict_round_trips():
             assert d[key] == pytest.approx(mm[key]), key
     finally:
         FreeCAD.closeDocument(doc.Name)
+
+
+def test_face_selection_reaches_the_scene(saved, tmp_path):
+    """A study limited to two faces renders exactly those: the export names them and the scene's
+    patches are the conversion of those faces alone."""
+    from cylinderlight.scene import load_scene
+    from freecad_cylinderlight.convert import convert_shape
+    doc, _, _ = saved
+    st = doc.getObject("Study")
+    old = st.Objects
+    try:
+        st.Objects = [(doc.Ball, ["Face1", "Face3"])]
+        assert [(o.Name, f) for o, f in scenebuild.targets(doc, st)] == [("Ball", [0, 2])]
+        path = str(tmp_path / "faces.json")
+        data = scenebuild.export_scene(path, doc, st)
+        assert data["objects"] == [{"cad": "Ball.brep", "material": "grey_clay", "name": "Ball",
+                                    "faces": [0, 2]}]
+        ps, _ = convert_shape(scenebuild.global_shape(doc.Ball), faces=[0, 2])
+        assert load_scene(path).patches.n == ps.n
+    finally:
+        st.Objects = old
+
+
+def test_results_keep_the_previous_one(saved, tmp_path):
+    doc, _, _ = saved
+    st = doc.getObject("Study")
+    cur, prev = study.result_paths(doc, st), study.result_paths(doc, st, "previous")
+    assert os.path.dirname(cur["exr"]) == os.path.join(os.path.dirname(doc.FileName),
+                                                       "ball_cylinderlight")
+    os.makedirs(os.path.dirname(cur["exr"]), exist_ok=True)
+    for k in cur:
+        with open(cur[k], "w") as f:
+            f.write("first " + k)
+    study.rotate_results(doc, st)
+    assert not os.path.exists(cur["exr"])
+    with open(prev["exr"]) as f:
+        assert f.read() == "first exr"
+
+
+def test_overlays_on_a_known_patch_layout():
+    """Two patches side by side, u running left to right across each: the boundary is the
+    column where the id changes, the iso-parameter lines where u crosses k/8, and contour lines
+    where a ramp crosses its levels."""
+    h, w = 4, 16
+    pid = np.zeros((h, w), np.float32)
+    pid[:, 8:] = 1
+    u = np.tile(((np.arange(w) % 8) + 0.5) / 8, (h, 1)).astype(np.float32)
+    ch = {"patch.id": pid, "uv.U": u, "uv.V": np.full((h, w), 0.5, np.float32)}
+    assert np.array_equal(np.nonzero(views.patch_boundaries(ch)[0])[0], [8])
+    iso = views.iso_parameter_lines(ch, count=4)
+    assert np.array_equal(np.nonzero(iso[0])[0], [2, 4, 6, 10, 12, 14])
+    ramp = np.tile(np.arange(w, dtype=np.float64), (h, 1))
+    assert np.array_equal(np.nonzero(views.contours(ramp, ch, [3.5, 11.5])[0])[0], [4, 12])
+    assert views.nice_ticks(0, 523) == [0, 100, 200, 300, 400, 500]
+    assert views.colour_scale(0.0).tolist() == [48, 18, 59]

@@ -12,6 +12,7 @@ import traceback
 
 import FreeCAD
 import FreeCADGui as Gui
+import numpy as np
 from PySide import QtCore, QtGui
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -69,7 +70,6 @@ def start():
     import Part
     obj.Shape = Part.read(MODEL)
     doc.recompute()
-    obj.ViewObject.ShapeColor = (0.05, 0.06, 0.08)
     Gui.ActiveDocument.ActiveView.viewAxonometric()
     Gui.SendMsgToActiveView("ViewFit")
     check(len(obj.Shape.Faces) == 99, "model opened (99 faces)")
@@ -127,11 +127,20 @@ def wait_render():
     check(views, "image view opened in the MDI area")
     view = views[0].widget()
     ch = view.result.channels
-    import numpy as np
     hit = ch["patch.id"] >= 0
     check(0.05 < hit.mean() < 0.95, f"model covers {100 * hit.mean():.0f} % of the image")
     check(np.nanmax(ch["illuminance.Y"]) > 0, "lit (illuminance > 0)")
     check(os.path.exists(view.path), f"EXR saved beside the document ({view.path})")
+    from freecad_cylinderlight import views as pictures
+    for name in pictures.CHANNELS:  # every channel and overlay draws
+        view.controls.channel.setCurrentText(name)
+        for box in (view.controls.edges, view.controls.params, view.controls.contours):
+            box.setChecked(True)
+            box.setChecked(False)
+    view.controls.channel.setCurrentText("Illuminance")
+    check(view.legend.isVisible() and view.legend.range[2] == "lx", "lux legend shown")
+    view.controls.channel.setCurrentText("Radiance")
+    check(not view.legend.isVisible(), "no legend on radiance")
     # The picture for the README: the model tree, the 3D view with the rig, the image view.
     mw = Gui.getMainWindow()
     for tabs in mw.findChildren(QtGui.QTabWidget):
@@ -143,13 +152,11 @@ def wait_render():
     for sub in area.subWindowList():
         sub.showNormal()
         if sub in views:
-            sub.setGeometry(w // 3, 0, w - w // 3, h)
-        else:  # the 3D view: the rig above the part
-            sub.setGeometry(0, 0, w // 3, h)
-            area.setActiveSubWindow(sub)
-            Gui.SendMsgToActiveView("ViewFit")
+            sub.setGeometry(w * 9 // 20, 0, w - w * 9 // 20, h)
+        else:  # the 3D view: the rig above the part (fitted in screenshot(), once laid out)
+            sub.setGeometry(0, 0, w * 9 // 20, h)
     area.setActiveSubWindow(views[0])
-    Gui.Selection.addSelection(FreeCAD.ActiveDocument.getObject("LampRig"))
+    Gui.Selection.addSelection(FreeCAD.ActiveDocument.getObject("Study"))
     ys, xs = np.nonzero(hit)
     k = len(xs) // 2
     view.hover(int(xs[k]), int(ys[k]))
@@ -165,8 +172,11 @@ def grab_main_window():
     painter = QtGui.QPainter(pix)
     area = mw.findChild(QtGui.QMdiArea)
     view3d = Gui.ActiveDocument.mdiViewsOfType("Gui::View3DInventor")[0]
-    for sub in area.subWindowList():
-        if sub.isVisible() and not sub.windowTitle().startswith("CylinderLight"):  # the 3D view
+    subs = area.subWindowList()
+    side_by_side = area.viewMode() == QtGui.QMdiArea.SubWindowView and not any(
+        s.isMaximized() for s in subs)
+    for sub in subs if side_by_side else []:
+        if not sub.windowTitle().startswith("CylinderLight"):  # the 3D view
             widget = sub.widget()
             path = os.path.join(tempfile.mkdtemp(), "view.png")
             view3d.saveImage(path, widget.width(), widget.height(), "Current")
@@ -177,10 +187,34 @@ def grab_main_window():
 
 def screenshot():
     os.makedirs(ARTEFACTS, exist_ok=True)
+    Gui.ActiveDocument.mdiViewsOfType("Gui::View3DInventor")[0].fitAll()
     QtGui.QApplication.processEvents()
     ok = grab_main_window().save(SHOT)
     check(ok and os.path.getsize(SHOT) > 10000, f"screenshot saved to {SHOT}")
-    finish()
+    step(compare, 200)
+
+
+def compare():
+    """The compare view on the result and a copy with the stripes 10 % brighter."""
+    from freecad_cylinderlight.api import Result
+    from freecad_cylinderlight.viewer import show_compare
+    area = Gui.getMainWindow().findChild(QtGui.QMdiArea)
+    view = [s for s in area.subWindowList() if s.windowTitle() == "CylinderLight – Study"][0]
+    before = view.widget().result
+    after = Result({k: v * 1.1 if k in "RGB" else v for k, v in before.channels.items()},
+                   before.report, before.camera, before.objects)
+    area.setViewMode(QtGui.QMdiArea.TabbedView)
+    cmp = show_compare(before, after, "Study.previous.exr", "Study.exr")
+    stats = cmp.stats
+    hit = before.channels["patch.id"] >= 0
+    lum = (before.channels["R"] + before.channels["G"] + before.channels["B"])[hit] / 3
+    expected = 0.1 * lum.mean() / stats["radiance_white"]
+    check(stats["pixels_compared"] == hit.sum() and stats["patch_changed_pixels"] == 0
+          and abs(stats["mean_abs_change"] - expected) < 1e-4 * expected
+          and "Radiance change" in cmp.numbers.text(), "compare view with its numbers")
+    shot = os.path.join(ARTEFACTS, "gui_compare.png")
+    step(lambda: (check(grab_main_window().save(shot), f"compare screenshot {shot}"),
+                  finish()), 800)
 
 
 QtCore.QTimer.singleShot(TIMEOUT_MS, lambda: (check(False, "timed out"), finish()))

@@ -1,0 +1,255 @@
+"""Benchmark of the shadow stage (cl_row_visible, paper sec. 5).
+
+1. The shadow stage inside cl_shade for the real samples of teapot_rows, office and (when FreeCAD
+   can convert its model) shell1_lamps at 640x480, antialias 2: wall and CPU time of cl_shade with
+   shadows minus without (the same points, the scene's tolerance), and cl_shade's counts.
+2. Per call: cl_row_visible over a random subset of those (sample, row) pairs, one thread, at the
+   scene's tolerance and at 1e-4: mean time, and the share of pairs the hierarchy settles without
+   Bezier clipping (the candidate test and the row's wedge leave no patch).
+3. Growth: teapot floor points with 12, 48 and 192 tubes (12x1, 12x4 and 24x8 per rig, same
+   C-plane) and with 32, 128 and 512 patches (the teapot's patches split exactly in 2x2 and 4x4).
+4. Penumbra option: the illuminance from one linear source per tube against 3 and 5 lines across
+   its width (shadows.penumbra_offsets), at floor points next to the teapot: where it matters.
+
+    .venv/bin/python bench/bench_shadows.py [--subset 20000] [--threads 2]
+
+Writes build/bench/shadows.json.
+"""
+import argparse
+import ctypes as C
+import json
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "core"))
+sys.path.insert(0, ROOT)
+
+from cylinderlight import _clib, camera, illuminance, shadows, visibility  # noqa: E402
+from cylinderlight.clscene import CScene  # noqa: E402
+from cylinderlight.patchset import PatchSet  # noqa: E402
+from cylinderlight.render import shade_points  # noqa: E402
+from cylinderlight.scene import load_scene  # noqa: E402
+
+SCENES = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
+
+
+def cpu_seconds():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(fn):
+    w, c = time.perf_counter(), cpu_seconds()
+    out = fn()
+    return out, time.perf_counter() - w, cpu_seconds() - c
+
+
+def samples(scene, cs, aa=2):
+    """The visible points of the scene's camera (640x480 unless the scene says otherwise)."""
+    cam = camera.camera_from_scene(scene.camera)
+    hits = visibility.trace(cs, cam, aa=aa)
+    ok = hits["patch"].reshape(-1) >= 0
+    P = hits["position"].reshape(-1, 3)[ok]
+    N = hits["normal"].reshape(-1, 3)[ok]
+    return P, N, hits["patch"].reshape(-1)[ok], int(ok.size)
+
+
+def shadow_stage(scene, cs, P, N, patch, threads):
+    """Wall/CPU seconds of cl_shade with and without shadows on the same points."""
+    out = {}
+    for flag in (0, 1):
+        (_, _, _, stats), wall, cpu = timed(lambda: shade_points(
+            cs, scene, P, N, self_patch=patch, want_radiance=False,
+            settings={"shadows": bool(flag), "threads": threads}))
+        out[flag] = (wall, cpu, stats)
+    return {"wall_s": out[1][0] - out[0][0], "cpu_s": out[1][1] - out[0][1],
+            "shade_wall_s_with_shadows": out[1][0], "shade_wall_s_without": out[0][0],
+            "stats": out[1][2]}
+
+
+def per_call(cs, rig, P, N, patch, tol, rng, subset):
+    """Mean time of cl_row_visible over random (point, row) pairs and the share settled without
+    clipping (cl_line_visible's node count 0 on the same pairs)."""
+    nrows = rig.nrows if hasattr(rig, "nrows") else rig.row_offsets.size
+    k = rng.integers(len(P), size=subset)
+    rows = rng.integers(nrows, size=subset)
+    f = _clib.lib().cl_row_visible
+    buf = np.zeros(512)
+    Ps, Ns = _clib.f64(P[k]), _clib.f64(N[k])
+    args = [(_clib.ptr(Ps[i]), _clib.ptr(Ns[i]), int(rows[i]), int(patch[k[i]]))
+            for i in range(subset)]
+    rp, bp = C.byref(rig.struct), _clib.ptr(buf)
+    t = time.perf_counter()
+    for pp, nn, r, s in args:
+        f(cs.handle, rp, r, pp, nn, s, tol, bp, 256)
+    dt = (time.perf_counter() - t) / subset
+    behind = _clib.ptr(_clib.f64([0.0, 0.0, 0.0]))
+    t = time.perf_counter()  # the ctypes call alone: a point settled at once (no tubes in front)
+    for pp, nn, r, s in args:
+        f(cs.handle, rp, r, behind, behind, s, tol, bp, 256)
+    overhead = (time.perf_counter() - t) / subset
+    settled = 0
+    nodes = []
+    for i in range(subset):
+        _, n = shadows.line_visible(cs, rig.struct, rows[i], Ps[i], Ns[i], self_patch=args[i][3],
+                                    tol=tol)
+        settled += n == 0
+        nodes.append(n)
+    return {"tol": tol, "pairs": subset, "us_per_call": 1e6 * (dt - overhead),
+            "ctypes_overhead_us": 1e6 * overhead, "settled_without_clipping": settled / subset,
+            "mean_clipping_nodes": float(np.mean(nodes)), "max_clipping_nodes": int(np.max(nodes))}
+
+
+def split_patches(ps, k):
+    """Each patch cut exactly into k x k sub-patches (de Casteljau in numpy)."""
+    def cut(net, axis, t):
+        n = net.shape[axis] - 1
+        pts = [np.take(net, i, axis=axis) for i in range(n + 1)]
+        left, right = [pts[0]], [pts[-1]]
+        while len(pts) > 1:
+            pts = [(1 - t) * a + t * b for a, b in zip(pts[:-1], pts[1:])]
+            left.append(pts[0])
+            right.append(pts[-1])
+        return np.stack(left, axis), np.stack(right[::-1], axis)
+
+    nets = []
+    for p in range(ps.n):
+        rows = [ps.control_points(p)]
+        for axis in (0, 1):
+            out = []
+            for net in rows:
+                rest = net
+                for i in range(k - 1):
+                    a, rest = cut(rest, axis, 1.0 / (k - i))
+                    out.append(a)
+                out.append(rest)
+            rows = out
+        nets += rows
+    return PatchSet.from_patches(nets)
+
+
+def rig_struct(origin, axis, across, offsets, x0, x1, radius=0.013):
+    keep = [_clib.f64(offsets), _clib.f64(x0), _clib.f64(x1)]
+    r = _clib.Rig(origin=_clib.vec3(origin), axis=_clib.vec3(axis), across=_clib.vec3(across),
+                  normal=_clib.vec3(np.cross(axis, across)), kind=0, radius=radius, luminance=1.0,
+                  nrows=len(offsets), row_offset=_clib.ptr(keep[0]), ntubes=len(x0),
+                  tube_x0=_clib.ptr(keep[1]), tube_x1=_clib.ptr(keep[2]))
+
+    class Holder:
+        struct, arrays, row_offsets = r, keep, keep[0]
+    return Holder
+
+
+def growth(scene, rng, points=400):
+    """Time per floor point for all rows, with more tubes and with more (split) patches."""
+    P = np.column_stack([rng.uniform(-0.6, 0.6, (points, 2)), np.zeros(points)])
+    N = np.tile([0.0, 0.0, 1.0], (points, 1))
+    o, ax, ac = [-1.275, 0.825, 1.6], [1.0, 0, 0], [0, -1.0, 0]
+    rigs = {12: rig_struct(o, ax, ac, np.arange(12) * 0.15, [0.0], [2.55]),
+            48: rig_struct(o, ax, ac, np.arange(12) * 0.15, np.arange(4) * 0.65,
+                           np.arange(4) * 0.65 + 0.6),
+            192: rig_struct(o, ax, ac, np.arange(24) * 0.075, np.arange(8) * 0.325,
+                            np.arange(8) * 0.325 + 0.3)}
+    teapot = PatchSet.concat([scene.patches])
+    out = {"tubes": {}, "patches": {}}
+
+    def run(cs, rig):
+        nrows = rig.row_offsets.size
+        t = time.perf_counter()
+        for i in range(points):
+            for r in range(nrows):
+                shadows.row_visible(cs, rig.struct, r, P[i], N[i], tol=1e-3)
+        return 1e6 * (time.perf_counter() - t) / points
+
+    cs = CScene(teapot)
+    for n, rig in rigs.items():
+        out["tubes"][n] = {"us_per_point_all_rows": run(cs, rig), "rows": int(rig.row_offsets.size)}
+    for k in (1, 2, 4):
+        ps = split_patches(teapot, k) if k > 1 else teapot
+        out["patches"][ps.n] = {"us_per_point_all_rows": run(CScene(ps), rigs[48])}
+    return out
+
+
+def penumbra(scene, cs, rng, points=300):
+    """Illuminance from 1 line per tube vs 3 and 5 lines across its width (the penumbra option),
+    at floor points around the teapot; relative differences |E_k - E_1| / E_5."""
+    rig = scene.rigs[0]
+    P = np.column_stack([rng.uniform(-0.5, 0.5, (points, 2)), np.zeros(points)])
+    up = np.array([0.0, 0.0, 1.0])
+    E = {1: [], 3: [], 5: []}
+    for p in P:
+        for lines in E:
+            tot = 0.0
+            for row in range(rig.nrows):
+                e = 0.0
+                for dy, dz in shadows.penumbra_offsets(rig.struct, row, p, lines):
+                    iv, _ = shadows.line_visible(cs, rig.struct, row, p, up, dy=dy, dz=dz,
+                                                 tol=1e-4)
+                    vis = np.array(iv).reshape(-1, 2) if iv else np.zeros((0, 2))
+                    e += illuminance.row_illuminance(rig, row, p, up, visible=vis) if len(vis) \
+                        else 0.0
+                tot += e / lines
+            E[lines].append(tot)
+    E = {k: np.array(v) for k, v in E.items()}
+    ref = np.maximum(E[5], 1e-12)
+    out = {}
+    for k in (1, 3):
+        d = np.abs(E[k] - E[5]) / ref
+        out[f"{k}_vs_5_lines"] = {"max_rel": float(d.max()), "mean_rel": float(d.mean()),
+                                  "share_above_1e-3": float((d > 1e-3).mean()),
+                                  "share_above_1e-2": float((d > 1e-2).mean())}
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--subset", type=int, default=20000)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    rng = np.random.default_rng(1)
+    report = {"scenes": {}}
+    for name in ("teapot_rows", "office", "shell1_lamps"):
+        try:
+            scene = load_scene(os.path.join(SCENES, name + ".json"))
+        except Exception as e:  # shell1 needs FreeCAD's converter
+            report["scenes"][name] = {"skipped": str(e)[:200]}
+            print(f"{name}: skipped ({e})")
+            continue
+        cs = CScene(scene.patches)
+        P, N, patch, nsamples = samples(scene, cs)
+        stage = shadow_stage(scene, cs, P, N, patch, args.threads)
+        calls = [per_call(cs, scene.rigs[0], P, N, patch, tol, rng, args.subset)
+                 for tol in (scene.render["tolerance"], 1e-4)]
+        report["scenes"][name] = {"samples": nsamples, "surface_samples": int(len(P)),
+                                  "shadow_stage": stage, "per_call": calls}
+        print(f"{name}: {len(P)} surface samples of {nsamples}; shadow stage "
+              f"{stage['wall_s']:.2f} s wall ({stage['cpu_s']:.2f} s CPU, {args.threads} threads)")
+        for c in calls:
+            print(f"  tol {c['tol']:g}: {c['us_per_call']:.1f} us per (sample, row) pair, "
+                  f"{100 * c['settled_without_clipping']:.1f} % settled without clipping, "
+                  f"{c['mean_clipping_nodes']:.1f} nodes on average (max {c['max_clipping_nodes']})")
+        if name == "teapot_rows":
+            g = growth(scene, rng)
+            report["growth"] = g
+            for n, v in g["tubes"].items():
+                print(f"  {n:4d} tubes ({v['rows']} rows): {v['us_per_point_all_rows']:.0f} us "
+                      f"per floor point")
+            for n, v in g["patches"].items():
+                print(f"  {n:4d} patches: {v['us_per_point_all_rows']:.0f} us per floor point")
+            pen = penumbra(scene, cs, rng)
+            report["penumbra"] = pen
+            for k, v in pen.items():
+                print(f"  penumbra {k}: max {v['max_rel']:.2e}, mean {v['mean_rel']:.2e}, "
+                      f"{100 * v['share_above_1e-3']:.1f} % of points above 1e-3")
+    os.makedirs(os.path.join(ROOT, "build", "bench"), exist_ok=True)
+    with open(os.path.join(ROOT, "build", "bench", "shadows.json"), "w") as f:
+        json.dump(report, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
