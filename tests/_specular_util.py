@@ -4,7 +4,8 @@ Pure Python (no numpy, no scipy, none of the library's formulas): the lamp recta
 rectangle of width 2r through the axis rotated to face P, or the flat strip in the C-plane) is
 integrated in its own coordinates (x along the axis, s across) of
 L * lobe(cos theta) * cos(alpha) / d^2 dx ds, on panels graded geometrically (ratio 2) away from the
-lobe's peak, 12 Gauss-Legendre nodes each. The tangent plane and Phong's cut-off (R . (Q - P) > 0)
+lobe's peak (along x from where R meets the lamp's plane; along s, for each x, from the lobe's
+ridge, the point of that cross line nearest to R in angle), 16 Gauss-Legendre nodes each. The tangent plane and Phong's cut-off (R . (Q - P) > 0)
 are half-planes of (x, s): for each x node the s range is clipped exactly, and their crossings of
 the rectangle's long edges are x panel boundaries, so every panel's integrand is smooth.
 """
@@ -31,7 +32,7 @@ def _gauss_legendre(m):
     return xs, ws
 
 
-GL_X, GL_W = _gauss_legendre(12)
+GL_X, GL_W = _gauss_legendre(16)
 
 
 def dot(a, b):
@@ -186,6 +187,24 @@ def reference(row, P, N, R, n, normalised=True, intervals=None):
                     return None
             return (lo, hi) if hi > lo else None
 
+        def ridge(d0):
+            """s of the direction nearest to R on the line d0 + s w (seen from P): where the line
+            meets R's projection onto the plane (P, line); the lobe's ridge at this x."""
+            m = cross(d0, wdir)
+            mm = dot(m, m)
+            if mm == 0.0:
+                return sH
+            Rp = add(R, m, -dot(R, m) / mm)
+            # d0 + s w = t Rp: least squares in (s, t)
+            a11, a12, a22 = dot(wdir, wdir), -dot(wdir, Rp), dot(Rp, Rp)
+            b1, b2 = -dot(wdir, d0), dot(Rp, d0)
+            det = a11 * a22 - a12 * a12
+            if det <= 1e-300:
+                return sH
+            s_ = (b1 * a22 - a12 * b2) / det
+            t_ = (a11 * b2 - a12 * b1) / det
+            return s_ if t_ > 0.0 else sH
+
         def inner(x):
             rng = srange(x)
             if rng is None:
@@ -196,7 +215,7 @@ def reference(row, P, N, R, n, normalised=True, intervals=None):
                 d = add(base, wdir, s)
                 lb, dd = lobe(d)
                 return lb * (-dot(d, nrm) / dd) / (dd * dd)
-            sb = _graded(rng[0], rng[1], sH, h)
+            sb = _graded(rng[0], rng[1], ridge(base), h)
             return sum(_gl(fs, u, v) for u, v in zip(sb[:-1], sb[1:]))
         total += row.L * sum(_gl(inner, u, v) for u, v in zip(brk[:-1], brk[1:]))
     return total

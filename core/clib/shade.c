@@ -254,6 +254,9 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
             if (!isfinite(P[3 * k + c]) || !isfinite(N[3 * k + c]))
                 return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: position or normal not finite",
                                (long long)k);
+        if (!(fabs(dot3(N + 3 * k, N + 3 * k) - 1.0) < 1e-6))
+            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: normal is not a unit vector",
+                           (long long)k);
         need_v |= mi >= 0 && set->specular;
     }
     if (need_v && !V)

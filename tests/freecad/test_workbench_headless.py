@@ -351,3 +351,16 @@ def test_overlays_on_a_known_patch_layout():
     assert np.array_equal(np.nonzero(views.contours(ramp, ch, [3.5, 11.5])[0])[0], [4, 12])
     assert views.nice_ticks(0, 523) == [0, 100, 200, 300, 400, 500]
     assert views.colour_scale(0.0).tolist() == [48, 18, 59]
+
+
+def test_cancel_stops_a_render(saved):
+    """The GUI's Cancel button sets the event passed to Job.run: the render stops with Cancelled
+    instead of producing a result."""
+    import threading
+    from cylinderlight._clib import Cancelled
+    doc, _, _ = saved
+    job = api.prepare(doc.getObject("Study"))
+    cancel = threading.Event()
+    cancel.set()
+    with pytest.raises(Cancelled):
+        job.run(cancel_event=cancel)

@@ -214,7 +214,23 @@ def compare():
           and "Radiance change" in cmp.numbers.text(), "compare view with its numbers")
     shot = os.path.join(ARTEFACTS, "gui_compare.png")
     step(lambda: (check(grab_main_window().save(shot), f"compare screenshot {shot}"),
-                  finish()), 800)
+                  step(reopen, 100)), 800)
+
+
+def reopen():
+    """Saved and reopened, the rig's view provider draws its tubes again."""
+    import tempfile
+    from freecad_cylinderlight.rig import ViewProviderLampRig
+    doc = FreeCAD.ActiveDocument
+    path = os.path.join(tempfile.mkdtemp(), "shell.FCStd")
+    doc.saveAs(path)
+    FreeCAD.closeDocument(doc.Name)
+    doc = FreeCAD.openDocument(path)
+    vp = doc.getObject("LampRig").ViewObject.Proxy
+    check(isinstance(vp, ViewProviderLampRig) and vp.content.getNumChildren() == 2
+          and vp.content.getChild(0).getNumChildren() == 1 + 12,
+          "reopened document draws the rig's 12 tubes")
+    finish()
 
 
 QtCore.QTimer.singleShot(TIMEOUT_MS, lambda: (check(False, "timed out"), finish()))
