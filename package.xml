@@ -5,7 +5,7 @@
   <version>0.1.0</version>
   <date>2026-12-13</date>
   <maintainer email="">CylinderLight developers</maintainer>
-  <license>LGPL-2.1-or-later</license>
+  <license file="LICENSE">LGPL-2.1-or-later</license>
   <icon>freecad_cylinderlight/resources/icons/CylinderLight.svg</icon>
   <content>
     <workbench>

@@ -232,7 +232,8 @@ def main():
         for c in calls:
             print(f"  tol {c['tol']:g}: {c['us_per_call']:.1f} us per (sample, row) pair, "
                   f"{100 * c['settled_without_clipping']:.1f} % settled without clipping, "
-                  f"{c['mean_clipping_nodes']:.1f} nodes on average (max {c['max_clipping_nodes']})")
+                  f"{c['mean_clipping_nodes']:.1f} nodes on average "
+                  f"(max {c['max_clipping_nodes']})")
         if name == "teapot_rows":
             g = growth(scene, rng)
             report["growth"] = g

@@ -1,13 +1,13 @@
-"""Specular stage (paper sec. 6, eq. 7-10): error against run time for tolerances 1e-1 .. 1e-5, and the
-time with and without the cone of eq. (10), on configurations sampled from the geometry of
-teapot_rows (the Utah teapot's Bezier patches under its 12 x 4 tubes) and of shell1_lamps (a smooth
-0.6 x 0.4 m cap where the shell sits, under its 12 long tubes), both with the scenes' n = 20000.
+"""Specular stage (paper sec. 6, eq. 7-10): error against run time for tolerances 1e-1 .. 1e-5, and
+the time with and without the cone of eq. (10), on teapot_rows and shell1_lamps (n = 20000).
 
-Timing runs in C (a small driver compiled here, looping over points and rows the way cl_shade does:
-the cone test of eq. 10, then cl_row_specular), one thread. The error of each point's specular sum
-over all rows is measured against tests/_specular_util.py (an independent area quadrature) on a
-subset of the points. The projected time of the stage in a full render at 640 x 480, antialias 2,
-on 2 cores assumes every sample is shiny (an upper bound).
+The configurations are the shiny samples of each scene's own render (its camera, 640 x 480,
+antialias 2: the library's visibility pass gives position and normal, the camera the view, hence
+the mirror direction R). Timing runs in C (a small driver compiled here, looping over points and
+rows the way cl_shade does: the cone test of eq. 10, then cl_row_specular; unshadowed), in thread
+CPU time, one thread; the stage of a full render is every shiny sample's time shared by 2 cores.
+The error of each point's specular sum over all rows is measured against tests/_specular_util.py
+(an independent area quadrature) on a subset of the points, half of them lit.
 
 Prints a table and writes build/bench/specular.json and build/bench/specular.png. Usage:
     .venv/bin/python bench/bench_specular.py [--points 20000] [--ref-points 40] [--seed 1]
@@ -35,19 +35,20 @@ import _specular_util as ref_util  # noqa: E402
 SCENES = os.path.join(ROOT, "..", "shared", "scenes")
 TOLS = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5]
 TARGET_RENDER_S = 3.0
-SAMPLES_640_AA2 = 640 * 480 * 4
+AA = 2
 
 DRIVER_C = r"""
 #include <time.h>
 #include "specular.h"
 /* The specular stage of cl_shade for npts points and every row of one rig: the cone test of
- * eq. (10) (if row_test), then cl_row_specular_ex. Writes each point's sum; returns seconds. */
+ * eq. (10) (if row_test), then cl_row_specular_ex. Writes each point's sum; returns the thread's
+ * CPU seconds. */
 double bench_run(const cl_rig *rig, long npts, const double *P, const double *N, const double *R,
                  double n, double tol, int flags, int row_test, double *out,
                  cl_specular_stats *st, long *visited)
 {
     struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0); /* CPU time: robust on a shared machine */
     for (long k = 0; k < npts; k++) {
         double s = 0.0;
         for (int row = 0; row < rig->nrows; row++) {
@@ -59,7 +60,7 @@ double bench_run(const cl_rig *rig, long npts, const double *P, const double *N,
         }
         out[k] = s;
     }
-    clock_gettime(CLOCK_MONOTONIC, &t1);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t1);
     return (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
 }
 """
@@ -86,73 +87,26 @@ def build_driver(outdir):
 
 
 # --- configurations ------------------------------------------------------------------------------
-def bernstein(deg, t):
-    return np.array([math.comb(deg, i) * t ** i * (1 - t) ** (deg - i) for i in range(deg + 1)])
+def render_samples(name, aa):
+    """The shiny samples of the scene's own render (its camera, 640 x 480, antialias aa): position,
+    normal (toward the eye) and mirror direction, from the library's visibility pass."""
+    from cylinderlight import camera as cammod, visibility
+    from cylinderlight.clscene import CScene
+    from cylinderlight.scene import load_scene
 
-
-def dbernstein(deg, t):
-    if deg == 0:
-        return np.zeros(1)
-    b = bernstein(deg - 1, t)
-    return deg * (np.concatenate([[0.0], b]) - np.concatenate([b, [0.0]]))
-
-
-def read_bpt(path, scale):
-    with open(path) as f:
-        tok = f.read().split()
-    k, patches = 1, []
-    for _ in range(int(tok[0])):
-        du, dv = int(tok[k]), int(tok[k + 1])
-        k += 2
-        m = (du + 1) * (dv + 1) * 3
-        patches.append(np.array(tok[k:k + m], float).reshape(du + 1, dv + 1, 3) * scale)
-        k += m
-    return patches
-
-
-def teapot_points(rng, count, eye):
-    scene = json.load(open(os.path.join(SCENES, "teapot_rows.json")))
-    obj = scene["objects"][0]
-    patches = read_bpt(os.path.join(SCENES, obj["bpt"]), obj["transform"]["scale"])
-    P, N = [], []
-    while len(P) < count:
-        cp = patches[rng.integers(len(patches))]
-        u, v = rng.random(2)
-        du, dv = cp.shape[0] - 1, cp.shape[1] - 1
-        bu, bv = bernstein(du, u), bernstein(dv, v)
-        p = np.einsum("i,j,ijk->k", bu, bv, cp)
-        n = np.cross(np.einsum("i,j,ijk->k", dbernstein(du, u), bv, cp),
-                     np.einsum("i,j,ijk->k", bu, dbernstein(dv, v), cp))
-        if np.linalg.norm(n) < 1e-9:
-            continue
-        P.append(p)
-        N.append(n / np.linalg.norm(n))
-    return np.array(P), np.array(N)
-
-
-def shell_points(rng, count, eye):
-    """A smooth cap where shell1 sits (0.6 x 0.4 m, up to 0.2 m high), sampled uniformly."""
-    th = np.arccos(rng.random(count))  # upper half of the ellipsoid
-    ph = rng.random(count) * 2 * np.pi
-    a = np.array([0.3, 0.2, 0.2])
-    unit = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=1)
-    P = unit * a + np.array([-0.01, -0.04, 0.1])
-    N = unit / a
-    return P, N / np.linalg.norm(N, axis=1)[:, None]
-
-
-def configurations(name, count, rng):
-    scene = json.load(open(os.path.join(SCENES, name + ".json")))
-    eye = np.array(scene["camera"]["eye"], float)
-    P, N = (teapot_points if name == "teapot_rows" else shell_points)(rng, count, eye)
-    V = eye - P
+    scene = load_scene(os.path.join(SCENES, name + ".json"))
+    hits = visibility.trace(CScene(scene.patches), cammod.camera_from_scene(scene.camera), aa=aa)
+    hit = hits["patch"] >= 0
+    mat = scene.patches.material[hits["patch"][hit]]
+    shiny_mats = [i for i, m in enumerate(scene.materials) if m.has_specular]
+    shiny = np.isin(mat, shiny_mats)
+    P = np.ascontiguousarray(hits["position"][hit][shiny])
+    N = np.ascontiguousarray(hits["normal"][hit][shiny])
+    V = np.asarray(scene.camera["eye"], float)[None, :] - P
     V /= np.linalg.norm(V, axis=1)[:, None]
-    flip = np.einsum("ij,ij->i", N, V) < 0  # two-sided: the normal faces the viewer
-    N[flip] *= -1
-    R = 2 * np.einsum("ij,ij->i", N, V)[:, None] * N - V
-    rig = rig_from_dict(scene["lamps"][0])
-    n = scene["materials"]["paint"]["exponent"]
-    return rig, np.ascontiguousarray(P), np.ascontiguousarray(N), np.ascontiguousarray(R), n
+    R = np.ascontiguousarray(2 * np.einsum("ij,ij->i", N, V)[:, None] * N - V)
+    n = max(scene.materials[i].exponent for i in shiny_mats)
+    return scene.rigs[0], P, N, R, n, int(hit.size)
 
 
 def reference_rows(rig):
@@ -176,8 +130,10 @@ def run(drv, rig, P, N, R, n, tol, flags=specular.SPEC_ALL, row_test=True):
     return sec, out, st.as_dict(), visited.value
 
 
-def measure_scene(drv, name, npoints, nref, rng):
-    rig, P, N, R, n = configurations(name, npoints, rng)
+def measure_scene(drv, name, npoints, nref, rng, aa):
+    rig, P_all, N_all, R_all, n, nsamples = render_samples(name, aa)
+    sub = rng.choice(len(P_all), min(npoints, len(P_all)), replace=False)
+    P, N, R = (np.ascontiguousarray(a[sub]) for a in (P_all, N_all, R_all))
     # reference on a subset: half where the tight result is bright, half at random
     _, tight, _, _ = run(drv, rig, P, N, R, n, 1e-9)
     bright = np.flatnonzero(tight > 1e-3 * rig.luminance)
@@ -188,8 +144,8 @@ def measure_scene(drv, name, npoints, nref, rng):
     refs = np.array([sum(ref_util.reference(row, P[k].tolist(), N[k].tolist(), R[k].tolist(), n)
                          for row in rows) for k in pick])
     ref_time = time.perf_counter() - t
-    result = {"points": len(P), "exponent": n, "rows": rig.nrows, "tubes_per_row": rig.ntubes,
-              "luminance": rig.luminance, "reference_points": len(pick),
+    result = {"samples": nsamples, "shiny_samples": len(P_all), "points": len(P), "exponent": n,
+              "rows": rig.nrows, "tubes_per_row": rig.ntubes, "luminance": rig.luminance, "reference_points": len(pick),
               "reference_time_s": round(ref_time, 2), "tolerances": []}
     for tol in TOLS:
         sec, out, st, visited = run(drv, rig, P, N, R, n, tol)
@@ -206,15 +162,18 @@ def measure_scene(drv, name, npoints, nref, rng):
             "methods": {k: st[k] for k in ("by_arvo", "by_asymptotic", "by_contour")},
             "tubes_skipped": st["tubes_skipped"], "contour_evals": st["evals"]})
     tol = 1e-3
-    sec_cone, _, _, vis_cone = run(drv, rig, P, N, R, n, tol)
-    sec_all, _, _, vis_all = run(drv, rig, P, N, R, n, tol, specular.SPEC_ALL | specular.SPEC_NO_CONE,
-                                 row_test=False)
+    sec_cone, _, _, vis_cone = run(drv, rig, P_all, N_all, R_all, n, tol)
+    sec_all, _, _, vis_all = run(drv, rig, P, N, R, n, tol,
+                                 specular.SPEC_ALL | specular.SPEC_NO_CONE, row_test=False)
+    per_point = sec_cone / len(P_all)
     result["cone_at_tol_1e-3"] = {
-        "with_cone_s": sec_cone, "without_cone_s": sec_all, "speedup": sec_all / sec_cone,
-        "rows_visited_per_point_with": vis_cone / len(P),
+        "us_per_point_with": 1e6 * per_point, "us_per_point_without": 1e6 * sec_all / len(P),
+        "speedup": sec_all / len(P) / per_point,
+        "rows_visited_per_point_with": vis_cone / len(P_all),
         "rows_visited_per_point_without": vis_all / len(P)}
-    per_point = sec_cone / len(P)
-    result["projected_render_stage_s"] = per_point * SAMPLES_640_AA2 / 2
+    # every shiny sample of the render, all rows, shared by 2 cores
+    result["render_stage_cpu_s"] = sec_cone
+    result["render_stage_2_cores_s"] = sec_cone / 2
     return result
 
 
@@ -222,19 +181,31 @@ def plot(results, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
     for name, res in results.items():
         rows = res["tolerances"]
-        t = [r["us_per_point"] for r in rows]
-        ax.loglog(t, [max(r["max_rel_error_lit"], 1e-17) for r in rows], "-o",
-                  label=f"{name}: max relative error (lit points)")
-        ax.loglog(t, [r["tol"] for r in rows], ":", color=ax.lines[-1].get_color(),
-                  label=f"{name}: tolerance asked")
-    ax.set_xlabel("time per point, all rows (us, 1 thread)")
-    ax.set_ylabel("relative error of the point's specular sum")
-    ax.set_title(f"specular stage, n = {next(iter(results.values()))['exponent']:g}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+        tol = [r["tol"] for r in rows]
+        ax1.loglog(tol, [max(r["max_rel_error_lit"], 1e-17) for r in rows], "-o", ms=4,
+                   label=f"{name}: max relative error (lit points)")
+        ax1.loglog(tol, [max(r["max_abs_error_over_L"], 1e-17) for r in rows], ":s", ms=3,
+                   color=ax1.lines[-1].get_color(), label=f"{name}: max error / L (all points)")
+        ax2.loglog(tol, [r["us_per_point"] for r in rows], "-o", ms=4, label=f"{name}: with cone")
+        c = res["cone_at_tol_1e-3"]
+        ax2.loglog([1e-3], [c["us_per_point_without"]], "x", ms=9,
+                   color=ax2.lines[-1].get_color(), label=f"{name}: without cone (tol 1e-3)")
+    tols = [r["tol"] for r in next(iter(results.values()))["tolerances"]]
+    ax1.loglog(tols, tols, "k--", lw=1, label="tolerance")
+    ax1.loglog(tols, [t * t for t in tols], "k:", lw=1, label="tolerance^2 (absolute floor)")
+    ax1.set_xlabel("tolerance")
+    ax1.set_ylabel("error of the point's specular sum (all rows)")
+    ax2.set_xlabel("tolerance")
+    ax2.set_ylabel("time per point, all 12 rows (us, 1 thread, CPU)")
+    n = next(iter(results.values()))["exponent"]
+    ax1.set_title(f"error vs an independent area quadrature, n = {n:g}")
+    ax2.set_title("run time of the specular stage")
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -251,9 +222,11 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed)
     results = {}
     for name in ("teapot_rows", "shell1_lamps"):
-        res = results[name] = measure_scene(drv, name, args.points, args.ref_points, rng)
-        print(f"\n{name}: {res['points']} points x {res['rows']} rows, n = {res['exponent']:g}, "
-              f"reference on {res['reference_points']} points ({res['reference_time_s']} s)")
+        res = results[name] = measure_scene(drv, name, args.points, args.ref_points, rng, AA)
+        print(f"\n{name}: {res['shiny_samples']} shiny of {res['samples']} samples (640x480, aa "
+              f"{AA}); sweep on {res['points']} of them x {res['rows']} rows, n = "
+              f"{res['exponent']:g}; reference on {res['reference_points']} points "
+              f"({res['reference_time_s']} s)")
         print(f"{'tol':>8} {'us/point':>9} {'rows/pt':>8} {'max rel err':>12} {'median':>10} "
               f"{'max err/L':>10} {'err/budget':>10}  methods (arvo/asym/contour)")
         for r in res["tolerances"]:
@@ -263,11 +236,12 @@ def main(argv=None):
                   f"{r['max_abs_error_over_L']:10.2e} {r['max_error_over_budget']:10.3f}  "
                   f"{m['by_arvo']}/{m['by_asymptotic']}/{m['by_contour']}")
         c = res["cone_at_tol_1e-3"]
-        print(f"cone of eq. (10) at tol 1e-3: {c['with_cone_s']:.4f} s with, "
-              f"{c['without_cone_s']:.4f} s without (x{c['speedup']:.1f}; rows visited per point "
-              f"{c['rows_visited_per_point_with']:.2f} vs {c['rows_visited_per_point_without']:.0f})")
-        print(f"projected specular stage of a 640x480 aa2 render on 2 cores (every sample shiny): "
-              f"{res['projected_render_stage_s']:.3f} s (target for the whole render: "
+        print(f"cone of eq. (10) at tol 1e-3: {c['us_per_point_with']:.3f} us/point with, "
+              f"{c['us_per_point_without']:.3f} without (x{c['speedup']:.1f}; rows visited per "
+              f"point {c['rows_visited_per_point_with']:.3f} vs "
+              f"{c['rows_visited_per_point_without']:.0f})")
+        print(f"specular stage of the full render at tol 1e-3: {res['render_stage_cpu_s']:.3f} CPU "
+              f"s, {res['render_stage_2_cores_s']:.3f} s on 2 cores (target for the whole render: "
               f"{TARGET_RENDER_S} s)")
     out = {"target_render_s": TARGET_RENDER_S, "scenes": results,
            "library": _clib.lib().cl_version().decode()}

@@ -9,14 +9,12 @@ channel), <name>.png and <name>.json (report), and prints one line of numbers pe
 freecadcmd opens the files it is given as documents too; the macro reads them itself either way.
 """
 import argparse
+import importlib.util
 import os
 import sys
 
-try:
-    import FreeCAD  # noqa: F401  (inside FreeCAD / freecadcmd)
-except ImportError:
+if importlib.util.find_spec("FreeCAD") is None:  # a plain Python: FreeCAD's modules (Debian path)
     sys.path.append("/usr/lib/freecad-python3/lib")
-    import FreeCAD  # noqa: F401,F811
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np  # noqa: E402

@@ -17,7 +17,7 @@
   ("Cylinder lamps" / "Point lights"), material (a preset name or material dict for every object
   without an entry in materials) and materials ({object name: preset or dict}).
 It returns a Result. ``prepare`` does everything but the engine's run (the GUI converts in its main
-thread and renders in a worker thread).
+thread and renders in a worker thread). ``place_lamps`` adds the rigs of the paper's sec. 6.1.
 """
 import json
 import os
@@ -248,3 +248,25 @@ def render(doc_or_shapes, rig=None, camera=None, settings=None, on_progress=None
            cancel_event=None):
     """Render shapes or a document under lamp rigs; returns a Result (see the module docstring)."""
     return prepare(doc_or_shapes, rig, camera, settings).run(on_progress, cancel_event)
+
+
+def place_lamps(doc_or_study, camera=None, width=240, height=None):
+    """Add LampRig objects where the paper's sec. 6.1 puts C-planes: the mirror rays of the
+    visible surface (a visibility pass at width x height, no shading) are counted on a reference
+    plane above the model, and rigs cover where the count is high (cylinderlight.placement). The
+    document's first rig, if any, gives tube sizes and luminance. Returns (rigs, figures); the
+    caller owns the transaction."""
+    from cylinderlight.placement import place
+    from cylinderlight.scene import Scene
+    from .rig import make_rig, rig_values
+    settings = {"width": int(width)}
+    if height:
+        settings["height"] = int(height)
+    job = prepare(doc_or_study, camera=camera, settings=settings)
+    proposal = place(Scene.from_dict(job.scene, name="study"))
+    doc = doc_or_study.Document if is_study(doc_or_study) else doc_or_study
+    rigs = []
+    for r in proposal.rigs_in_units(1e-3):  # the document's unit is mm
+        placement, values = rig_values(r)
+        rigs.append(make_rig(doc, "PlacedRig", placement, **values))
+    return rigs, proposal.figures

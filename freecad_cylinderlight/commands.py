@@ -70,36 +70,29 @@ class PlaceLamps(_Command):
                "part; the first existing rig gives the tube sizes")
 
     def Activated(self):
-        from cylinderlight.placement import place
-        from cylinderlight.scene import Scene
-        from . import api
-        from .rig import make_rig, rig_values
+        from .api import place_lamps
         doc = FreeCAD.ActiveDocument
         study = active_study(doc)
         width = 240  # visibility only, at a coarse resolution: a second or so
-        settings = {"width": width}
+        height = None
         if study is not None and study.CameraSource != "Active view":
-            settings["height"] = max(8, round(width * study.Height / study.Width))
+            height = max(8, round(width * study.Height / study.Width))
         QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
+        doc.openTransaction("Place lamps")
         try:
-            job = api.prepare(study if study is not None else doc,
-                              camera=None if study is not None else "view", settings=settings)
-            proposal = place(Scene.from_dict(job.scene, name="study"))
+            rigs, fig = place_lamps(study if study is not None else doc,
+                                    None if study is not None else "view", width, height)
         except Exception as e:
+            doc.abortTransaction()
             QtGui.QApplication.restoreOverrideCursor()
             QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
                                       f"Cannot place lamps: {e}")
             return
-        QtGui.QApplication.restoreOverrideCursor()
-        doc.openTransaction("Place lamps")
-        for r in proposal.rigs_in_units(1e-3):
-            placement, values = rig_values(r)
-            make_rig(doc, "PlacedRig", placement, **values)
         doc.commitTransaction()
+        QtGui.QApplication.restoreOverrideCursor()
         doc.recompute()
-        fig = proposal.figures
         FreeCAD.Console.PrintMessage(
-            f"CylinderLight: placed {fig['rigs']} rig(s); they catch the mirror rays of "
+            f"CylinderLight: placed {len(rigs)} rig(s); they catch the mirror rays of "
             f"{100 * fig['predicted_lit_fraction']:.0f} % of the {fig['region_samples']} "
             "specular samples in view\n")
 
@@ -192,7 +185,11 @@ class Compare(_Command):
         from .api import Result
         from .viewer import show_compare
         a, b = self._paths()
-        show_compare(Result.load(a), Result.load(b), a, b)
+        try:
+            show_compare(Result.load(a), Result.load(b), a, b)
+        except ValueError as e:  # e.g. the two renders differ in size
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot compare: {e}")
 
 
 class ExportScene(_Command):

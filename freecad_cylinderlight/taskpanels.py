@@ -51,15 +51,18 @@ class _TransactionPanel:
 
     def accept(self):
         self.doc.commitTransaction()
-        self.doc.recompute()
-        FreeCADGui.ActiveDocument.resetEdit()
+        self._close()
         return True
 
     def reject(self):
         self.doc.abortTransaction()
-        self.doc.recompute()
-        FreeCADGui.ActiveDocument.resetEdit()
+        self._close()
         return True
+
+    def _close(self):
+        self.doc.recompute()
+        FreeCADGui.Control.closeDialog()
+        FreeCADGui.ActiveDocument.resetEdit()
 
     def getStandardButtons(self):
         return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
@@ -108,7 +111,7 @@ class RigTaskPanel(_TransactionPanel):
         f1.addRow("Slope", self.tilt)
         self.orient_ok = orient is not None
 
-        tubes, f2 = _box("Tubes")
+        tubes, f2 = _box("Tubes", "LampRig.svg")
         self.rows = _int_spin(1, 10000, obj.Rows)
         self.pitch = _spin(0.1, 1e6, obj.RowPitch.Value, 1, MM, 10)
         self.offsets = QtGui.QLineEdit(", ".join(f"{x:g}" for x in obj.RowOffsets))
@@ -123,7 +126,7 @@ class RigTaskPanel(_TransactionPanel):
                          ("Diameter", self.diameter)):
             f2.addRow(label, w)
 
-        light, f3 = _box("Light")
+        light, f3 = _box("Light", "CylinderLight.svg")
         self.photometry = QtGui.QComboBox()
         self.photometry.addItems(["Luminance", "Flux per tube"])
         self.photometry.setCurrentText(obj.Photometry)
@@ -239,7 +242,7 @@ class StudyTaskPanel(_TransactionPanel):
                                  "per rig at its centre")
         f2.addRow("Lighting", self.lighting)
 
-        cam, f3 = _box("Camera")
+        cam, f3 = _box("Camera", "ShowResult.svg")
         self.camera = QtGui.QComboBox()
         self.camera.addItems(["Active view", "Stored", "Fit to objects"])
         self.camera.setCurrentText(obj.CameraSource)
@@ -258,6 +261,7 @@ class StudyTaskPanel(_TransactionPanel):
             w.currentIndexChanged.connect(self.apply)
         self.tol.currentTextChanged.connect(self.apply)
         self.refresh()
+        self._sync()
 
     # -- geometry ---------------------------------------------------------------------------
     def use_selection(self):
@@ -265,7 +269,8 @@ class StudyTaskPanel(_TransactionPanel):
         for sel in FreeCADGui.Selection.getSelectionEx(self.doc.Name):
             if sel.Object.isDerivedFrom("Part::Feature"):
                 subs = [s for s in sel.SubElementNames if s.startswith("Face")]
-                links.append((sel.Object, subs))
+                # an empty sub-element list would drop the link: "" links the whole object
+                links.append((sel.Object, subs or ""))
         self.obj.Objects = links
         self.refresh()
 
@@ -373,9 +378,14 @@ class StudyTaskPanel(_TransactionPanel):
         o.Specular = self.specular.isChecked()
         o.Lighting = self.lighting.currentText()
         o.CameraSource = self.camera.currentText()
-        self.height.setEnabled(o.CameraSource != "Active view")
-        self.height.setToolTip("From the 3D view's aspect" if o.CameraSource == "Active view"
-                               else "")
+        self._sync()
+
+    def _sync(self):
+        """Widgets that depend on the choices: the height follows the 3D view's aspect when the
+        active view is the camera."""
+        from_view = self.obj.CameraSource == "Active view"
+        self.height.setEnabled(not from_view)
+        self.height.setToolTip("From the 3D view's aspect" if from_view else "")
         self.camera_info.setText(self._camera_text())
 
     def store_view(self):

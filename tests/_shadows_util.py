@@ -1,6 +1,6 @@
-"""Independent references for the shadow tests: patches read and tessellated here with numpy, rigs
-built directly as C structs, and brute-force visibility by ray casting (Moller-Trumbore) from a point
-to dense samples along a tube's axis against the triangles."""
+"""Independent references for the shadow tests: patches read and tessellated here with numpy,
+rigs built directly as C structs, and brute-force visibility by ray casting (Moller-Trumbore) from
+a point to dense samples along a tube's axis against the triangles."""
 import json
 import math
 import os
@@ -165,7 +165,8 @@ def relevant_triangles(P, A, B, tris):
 
 def brute_visible(P, N, rig, row, tris, samples=2000, t_min=1e-9):
     """Sample abscissae x along the row's tubes and their visibility from P (in front of N too)."""
-    xs = np.concatenate([np.linspace(a, b, max(2, int(samples * (b - a) / (rig.x1[-1] - rig.x0[0]))))
+    span = rig.x1[-1] - rig.x0[0]
+    xs = np.concatenate([np.linspace(a, b, max(2, int(samples * (b - a) / span)))
                          for a, b in zip(rig.x0, rig.x1)])
     T = rig.axis_point(row, xs)
     front = (T - P) @ N > 0

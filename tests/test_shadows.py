@@ -68,7 +68,8 @@ def test_teapot_floor_matches_rays(teapot):
 
 def test_teapot_body_self_shadow_matches_rays(teapot):
     """Points on the teapot itself (spout, handle and lid shadow the body; the body must not
-    shadow itself next to P): rays from P lifted off the surface by 1e-6 against the tessellation."""
+    shadow itself next to P): rays from P lifted off the surface by 2e-4 (the tessellation's
+    error) against the tessellation."""
     nets, cs, rig, tris = teapot
     rng = np.random.default_rng(3)
     spacing = (rig.x1[-1] - rig.x0[0]) / 2000
@@ -340,3 +341,33 @@ def test_threads_agree(teapot):
     for t in threads:
         t.join()
     assert out == serial
+
+
+def cylinder_nets(xc, zc, R):
+    """A horizontal circular cylinder along y (y in [-1, 1]) as 4 exact rational patches of degree
+    (2, 1): quarter circles (weights 1, sqrt(2)/2, 1) swept along y."""
+    nets = []
+    for q in range(4):
+        a = q * math.pi / 2
+        ctrl = [(math.cos(a), math.sin(a)), (math.cos(a) + math.cos(a + math.pi / 2),
+                                             math.sin(a) + math.sin(a + math.pi / 2)),
+                (math.cos(a + math.pi / 2), math.sin(a + math.pi / 2))]
+        net = np.zeros((3, 2, 4))
+        for i, ((cx, cz), w) in enumerate(zip(ctrl, (1.0, math.sqrt(0.5), 1.0))):
+            for j, y in enumerate((-1.0, 1.0)):
+                net[i, j] = (w * (xc + R * cx), w * y, w * (zc + R * cz), w)
+        nets.append(net)
+    return nets
+
+
+@pytest.mark.parametrize("tol", [1e-3, 1e-5])
+def test_round_bar_shadow_ends_within_tolerance(tol):
+    """A round bar (exact rational cylinder) between P and the row: the shadow's ends are where the
+    lines of sight graze it, x' = z0 tan(phi -+ asin(R / D)): found to tol times the tube length."""
+    rig = line_rig([-3.0], [3.0])
+    xc, zc, R = 0.3, 1.0, 0.2
+    cs = scene(*cylinder_nets(xc, zc, R))
+    phi, alpha = math.atan2(xc, zc), math.asin(R / math.hypot(xc, zc))
+    want = [(-3.0, 2 * math.tan(phi - alpha)), (2 * math.tan(phi + alpha), 3.0)]
+    iv = shadows.row_visible(cs, rig.struct, 0, [0, 0, 0], UP, tol=tol)
+    assert_intervals(iv, want, tol * 6.0)

@@ -5,17 +5,19 @@
  * (rig across), Z toward the C-plane (minus the rig normal). The rotation is the rig's frame; per
  * point only the translation by P changes, so every test below is a plane function
  * a . (w x, w y, w z) + e w evaluated on the homogeneous world control points (no transformed copy
- * of the scene). The row's axis is the scan line Y = ys on the screen Z = z0; the scan plane through P
- * and that line is d = z0 Y - ys Z = 0 (eq. 5-6, scaled by z0), and a patch point Q in it hides the
- * axis point X' = z0 X / Z (the projection from P) when 0 < Z < z0.
+ * of the scene). The row's axis is the scan line Y = ys on the screen Z = z0; the scan plane
+ * through P and that line is d = z0 Y - ys Z = 0 (eq. 5-6, scaled by z0), and a patch point Q in
+ * it hides the axis point X' = z0 X / Z (the projection from P) when 0 < Z < z0.
  *
  * Hierarchy (cheap rejection first): (1) the patch bounds against the pyramid of P over the
- * C-plane (eq. 4) and P's tangent plane, (2) against the row's wedge (both sides of the scan plane,
- * the triangle P + the row's visible segment), (3) Bezier clipping with subdivision: a sub-patch is
- * dropped when its control points lie on one side of the scan plane, outside the triangle, behind the
- * tangent plane, or project into the part of the row already hidden; it is a leaf when it is flat
- * enough (its crossing with the scan plane is then the crossing of its corner bilinear, a segment
- * projected exactly) or when what it could still hide is below the tolerance.
+ * C-plane (eq. 4) and P's tangent plane, (2) against the row's wedge (both sides of the scan
+ * plane, the triangle P + the row's visible segment), (3) Bezier clipping with subdivision: a
+ * sub-patch is dropped when its control points lie on one side of the scan plane, when its hull
+ * cut by the scan plane lies outside the triangle or behind the tangent plane, or projects into
+ * the part of the row already hidden. It is a leaf when its chords (the true crossings on its
+ * edges, joined as marching squares pairs them) explain its projected range to tol, or it is
+ * flat, or what it could still hide is below tol; the chords' projections are then occluded.
+ * The visible parts are the tubes minus the union of the occluded intervals.
  * Everything lives on the stack: the function is called concurrently from many threads.
  */
 #include "shadow.h"
@@ -30,10 +32,10 @@
 #define MAX_DEPTH 80     /* clipping/subdivision levels per patch (u and v together) */
 #define NEAR_P 1e-6      /* crossings this close to P (times scene size) are ignored: no acne */
 #define NEAR_SELF 1e-5   /* the same for P's own patch, whose P carries the hit's error */
-#define FRONT_EPS 1e-9
+#define FRONT_EPS 1e-9   /* occluders within this (times scene size) of P's tangent plane: none */
 #define CLIP_MARGIN 1e-9 /* clipped ranges are widened by this (of the sub-patch) */
 #define PARAM_MIN 1e-12  /* narrowest sub-patch kept by clipping (patch parameters) */
-#define NF 7             /* values per control point: scan plane, X, Z, the 4 wedge functions */   /* occluders within this (times scene size) of P's tangent plane: none */
+#define NF 7             /* values per control point: scan plane, X, Z, the 4 wedge functions */
 
 typedef struct {
     double a[3], e;
@@ -141,6 +143,8 @@ typedef struct {
     double xa, xb;   /* the hull of the row's parts in front of the tangent plane (local X) */
     double tol_x;    /* the tolerance in axis units: tol times the tube length */
     double gain;     /* (z0 + max|X'|): projection gain numerator, divided by Z per sub-patch */
+    double ga, gb;   /* N . (T(X) - P) = ga X + gb for the line's point T(X) */
+    double front_eps; /* the tangent plane's margin (FRONT_EPS times the scene size) */
     double ns[3];    /* unit normal of the scan plane */
     plane px, pz;    /* X and Z of the C-plane system */
     plane pd;        /* the scan plane, as signed distance (eq. 5-6) */
@@ -195,9 +199,9 @@ static int clip_segment(const plane *pl, int npl, const double A[3], const doubl
 }
 
 /* Where edge e of the sub-patch (0: v = 0, 1: u = 1, 2: v = 1, 3: u = 0, each run from corner e to
- * corner e+1) meets the scan plane, given opposite signs at its ends: Illinois false position on the
- * edge's Bezier function d (homogeneous values, whose sign is the distance's), then the point by de
- * Casteljau. Returns the edge parameter and writes the Euclidean point. */
+ * corner e+1) meets the scan plane, given opposite signs at its ends: Illinois false position on
+ * the edge's Bezier function d (homogeneous values, whose sign is the distance's), then the point
+ * by de Casteljau. Returns the edge parameter and writes the Euclidean point. */
 static double edge_crossing(const line_ctx *c, const double *cp, int du, int dv, int e, double Q[3])
 {
     int n = e & 1 ? dv : du;
@@ -299,6 +303,12 @@ static int node_chords(line_ctx *c, int p, const node *nd, const double *cp, int
     return count;
 }
 
+/* Sine of the elevation of the line's point X above P's tangent plane. */
+static double elevation(const line_ctx *c, double X)
+{
+    return (c->ga * X + c->gb) / sqrt(X * X + c->ys * c->ys + c->z0 * c->z0);
+}
+
 /* Widens [*a, *b] (inside [lo, hi]) to at least PARAM_MIN. */
 static void widen(double *a, double *b, double lo, double hi)
 {
@@ -342,8 +352,9 @@ static int node_meets_trim(const cl_scene *s, int p, const node *nd)
 }
 
 /* The occluded intervals of one patch, depth first over its clipped and split sub-patches. */
-static void patch_occlusion(line_ctx *c, int p, double near2)
+static void patch_occlusion(line_ctx *c, int p, double near)
 {
+    double near2 = near * near;
     const cl_scene *s = c->s;
     int du = s->degree[2 * p], dv = s->degree[2 * p + 1], ncp = (du + 1) * (dv + 1);
     const double *root = cl_patch_cp(s, p);
@@ -395,9 +406,9 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
             }
         if (dmin > 0.0 || dmax < 0.0 || r2 <= near2)
             continue; /* one side of the scan plane, or all next to P */
-        /* The crossing lies in the hull of the control points cut by the scan plane: a polygon whose
-         * vertices are where the segments joining control points of opposite sides meet the plane.
-         * Over it the wedge functions and the projection x' = z0 X / Z (linear-fractional, so
+        /* The crossing lies in the hull of the control points cut by the scan plane: a polygon
+         * whose vertices are where the segments joining control points of opposite sides meet the
+         * plane. Over it the wedge functions and the projection x' = z0 X / Z (linear-fractional, so
          * extreme at vertices) are bounded much more tightly than over the whole hull. */
         double fmaxv[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
         double zmin = INFINITY, xlo = INFINITY, xhi = -INFINITY;
@@ -428,6 +439,14 @@ static void patch_occlusion(line_ctx *c, int p, double near2)
         if (zmin > 0.0)
             lo = maxd(lo, xlo), hi = mind(hi, xhi);
         if (!(hi >= lo))
+            continue;
+        /* An acne bound (with the ball of radius near around P where crossings are ignored): a
+         * point of the sub-patch that hides a part of [lo, hi] sees it at least at the smaller of
+         * the elevations of lo and hi above P's tangent plane (the elevation along the row is
+         * quasi-concave), so it lies within maxN / sin_min of P, maxN bounding the cut hull's height
+         * above that plane. All such points inside the ball: nothing to hide. */
+        double sin_min = mind(elevation(c, lo), elevation(c, hi));
+        if (fmaxv[3] + c->front_eps <= near * sin_min)
             continue;
         double open = cover_gap(&c->cv, lo, hi);
         if (open <= 0.0)
@@ -536,7 +555,8 @@ static int check_rig(const cl_rig *rig, rig_frame *f)
     if (fabs(dot3(f->ax, f->ac)) > 1e-6 || fabs(dot3(f->ax, f->nm)) > 1e-6 ||
         fabs(dot3(f->ac, f->nm)) > 1e-6)
         return CL_ERR_ARG;
-    if (!isfinite(rig->radius) || rig->radius < 0.0 || rig->nrows < 1 || !rig->row_offset || rig->ntubes < 0 ||
+    if (!isfinite(rig->radius) || rig->radius < 0.0 || rig->nrows < 1 || !rig->row_offset ||
+        rig->ntubes < 0 ||
         (rig->ntubes > 0 && (!rig->tube_x0 || !rig->tube_x1)))
         return CL_ERR_ARG;
     for (int r = 0; r < rig->nrows; r++)
@@ -632,8 +652,9 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                 return CL_ERR_ARG;
     tol = mind(tol, 0.5);
     rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0r);
-    line_ctx c;
-    memset(&c, 0, sizeof c);
+    line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
+    c.cv.n = c.cv.overflow = 0;
+    c.nodes = 0;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, f.ax);
     c.s = scene, c.P = P;
@@ -645,6 +666,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     /* the row's tubes in front of the tangent plane: (T - P).N > 0 with
      * T - P = X axis + ys across - z0 normal, a half-line in X */
     double a = dot3(f.ax, Nu), b = c.ys * dot3(f.ac, Nu) - c.z0 * dot3(f.nm, Nu);
+    c.ga = a, c.gb = b, c.front_eps = FRONT_EPS * scene->size;
     double clo = -INFINITY, chi = INFINITY;
     if (fabs(a) <= 1e-15)
         clo = b > 0.0 ? -INFINITY : INFINITY;
@@ -697,7 +719,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
             continue;
         /* (3) Bezier clipping */
         double r = p == self_patch ? near_self : near;
-        patch_occlusion(&c, p, r * r);
+        patch_occlusion(&c, p, r);
         if (c.cv.overflow)
             return CL_ERR_LIMIT;
         if (cover_gap(&c.cv, c.xa, c.xb) <= 0.0)

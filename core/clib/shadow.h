@@ -15,11 +15,11 @@ int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const dou
                              const double N[3], int32_t *cand, int32_t max_cand);
 
 /* Stages 2-3: the parts of the line  origin + (row_offset[row] + dy)*across + dz*normal + x*axis
- * (x inside the row's tubes) visible from P, as in cl_row_visible. dy = dz = 0 is the row's axis;
- * other offsets give the extra linear sources of the penumbra option (the paper suggests splitting a
- * tube across its width, sec. 5). cand/ncand: the patches to test (from cl_shadow_candidates), or
- * cand = NULL to test every patch (the pyramid test is then done here per patch). nodes (may be
- * NULL) receives the number of Bezier-clipping nodes visited: 0 means the hierarchy settled the row
+ * (x inside the row's tubes) visible from P, as in cl_row_visible. dy = dz = 0 is the row's
+ * axis; other offsets give the extra linear sources of the penumbra option (the paper suggests
+ * splitting a tube across its width, sec. 5). cand/ncand: the patches to test (from
+ * cl_shadow_candidates), or cand = NULL to test every patch (the pyramid test is then done here per
+ * patch). nodes (may be NULL) receives the number of Bezier-clipping nodes visited: 0 means the hierarchy settled the row
  * without clipping. */
 int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                         double dz, const double P[3], const double N[3], int32_t self_patch,

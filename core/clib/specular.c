@@ -591,6 +591,7 @@ static double polygon_mass(const double (*V)[3], int nv, const double N[3], lobe
 
 typedef struct {
     double B[3];       /* the row's axis point at x = 0 */
+    double P[3];       /* the shaded point */
     double xp;         /* axis coordinate of P */
     double rho;        /* distance of P from the axis */
     double hhat[3];    /* unit, from the axis toward P, perpendicular to the axis */
@@ -629,6 +630,7 @@ static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv
     for (int k = 0; k < 3; k++) {
         rv->B[k] = rig->origin[k] + rig->row_offset[row] * rig->across[k];
         v[k] = P[k] - rv->B[k];
+        rv->P[k] = P[k];
     }
     if (!(dot3(rig->normal, v) > 0.0))
         return 0;
@@ -649,31 +651,56 @@ static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv
     return 1;
 }
 
-/* theta0 of the cone of eq. (10): the normalised lobe beyond theta0 holds cos^(n+1) of it; for a
- * line source (whose largest value M grows like sqrt(n+1), see specular.h) the cone is widened so
- * that a line outside it gives below tol^2/2 of that M. */
-static double cone_theta0(double np1, double tol, int kind)
+/* The cone of eq. (10) about R: the normalised lobe beyond theta0 holds cos^(n+1)(theta0) of
+ * itself, so cos^(n+1)(theta0) = tol^2/2; for a line source (whose largest value M grows like
+ * sqrt(n+1), see specular.h) the cone is widened so that a line outside it gives below tol^2/2 of
+ * that M. Kept as cos and sin: the tests below compare cosines (no inverse trigonometry). */
+typedef struct {
+    double c, s; /* cos(theta0), sin(theta0) */
+} cone_t;
+
+static cone_t cone_make(double np1, double tol, int kind)
 {
     double t = tol < TOL_MIN ? TOL_MIN : tol;
     double l = log(0.5 * t * t) / np1; /* log cos(theta0) */
     if (kind == CL_SOURCE_LINE)
         l -= 0.5 * log(np1) / np1;
-    double one_minus = -expm1(l);           /* 1 - cos(theta0), exact for tiny angles */
-    return 2.0 * asin(fmin(1.0, sqrt(0.5 * one_minus)));
+    cone_t k = {exp(l), sqrt(-expm1(2.0 * l))}; /* sin from 1 - cos^2, exact for tiny angles */
+    return k;
 }
 
-/* Is the capsule around the axis segment [xa, xb] (radius r, 0 for a line) within angle theta0 of
- * R? Directions to the axis are cos(psi)(-hhat) + sin(psi) axis, psi = atan((x - xp)/rho). */
+/* Does the capsule around the axis segment [xa, xb] (radius r; 0 for a line) reach into the cone?
+ * The direction of the segment nearest to R: R's projection onto the plane (P, segment) if it
+ * falls between the directions to the ends, else the nearer end. The capsule widens the segment
+ * by delta (sin delta = r / rho): inside iff cos(angle to R) > cos(theta0 + delta). */
 static int segment_in_cone(const row_view *rv, const cl_rig *rig, const double R[3], double xa,
-                           double xb, double theta0)
+                           double xb, cone_t k)
 {
-    double a = -dot3(R, rv->hhat), b = dot3(R, rig->axis);
-    double C = hypot(a, b), psi0 = atan2(b, a);
-    double pa = atan((xa - rv->xp) / rv->rho), pb = atan((xb - rv->xp) / rv->rho);
-    double cm = (psi0 >= pa && psi0 <= pb) ? 1.0 : fmax(cos(pa - psi0), cos(pb - psi0));
-    double cmax = fmin(1.0, fmax(-1.0, C * cm));
-    double delta = rig->kind == CL_SOURCE_LINE ? 0.0 : asin(fmin(1.0, rv->r / rv->rho));
-    return acos(cmax) - delta < theta0;
+    double da[3], db[3];
+    for (int i = 0; i < 3; i++) {
+        double base = rv->B[i] - rv->P[i];
+        da[i] = base + xa * rig->axis[i];
+        db[i] = base + xb * rig->axis[i];
+    }
+    double la = sqrt(dot3(da, da)), lb = sqrt(dot3(db, db));
+    double ca = dot3(R, da) / la, cb = dot3(R, db) / lb;
+    double cmax = fmax(ca, cb);
+    double m[3];
+    cross3(da, db, m); /* normal of the plane (P, segment), da to db counter-clockwise */
+    double mm = dot3(m, m);
+    if (mm > 0.0) {
+        double rm = dot3(R, m) / mm;
+        double Rp[3] = {R[0] - rm * m[0], R[1] - rm * m[1], R[2] - rm * m[2]};
+        double t1[3], t2[3];
+        cross3(da, Rp, t1);
+        cross3(Rp, db, t2);
+        if (dot3(t1, m) >= 0.0 && dot3(t2, m) >= 0.0 && dot3(Rp, da) + dot3(Rp, db) > 0.0)
+            cmax = sqrt(fmax(0.0, 1.0 - rm * rm * mm)); /* |Rp| */
+    }
+    double sd = rig->kind == CL_SOURCE_LINE ? 0.0 : fmin(1.0, rv->r / rv->rho);
+    double cd = sqrt(1.0 - sd * sd);
+    /* theta0 < pi/2 (cos theta0 > 0) and delta <= pi/2: cos is monotone on [0, theta0 + delta] */
+    return cmax > k.c * cd - k.s * sd;
 }
 
 static int unit3(const double a[3], double out[3])
@@ -697,7 +724,7 @@ int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const
     if (!row_setup(rig, row, P, &rv))
         return 0;
     return segment_in_cone(&rv, rig, Ru, rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1],
-                           cone_theta0(n + 1.0, tol, rig->kind));
+                           cone_make(n + 1.0, tol, rig->kind));
 }
 
 /* The line source: L*2r/rho * int lobe(c(psi)) cos(psi) dpsi over the piece (x = xp + rho tan psi;
@@ -769,14 +796,14 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         lc.logK = log(lc.np1 / (2.0 * sqrt(M_PI))) + lgamma_r(0.5 * (n + 2.0), &sg) -
                   lgamma_r(0.5 * (n + 3.0), &sg);
     }
-    double theta0 = cone_theta0(lc.np1, lc.tol, rig->kind);
+    cone_t cone = cone_make(lc.np1, lc.tol, rig->kind);
     double total = 0.0;
     int j = 0; /* first interval that may still overlap the current tube (both are sorted) */
     for (int k = 0; k < rig->ntubes; k++) {
         double t0 = rig->tube_x0[k], t1 = rig->tube_x1[k];
         if (!(t1 > t0))
             continue;
-        if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, theta0)) {
+        if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, cone)) {
             if (stats)
                 stats->tubes_skipped++;
             continue;

@@ -6,9 +6,12 @@
  * clipping on their homogeneous control points. Here, for sub-scanline sy:
  *  - the scan plane gives d1_ij = plane1 . P_ij (P_ij = (w x, w y, w z, w)), the homogeneous form of
  *    the paper's d_ij = Y_ij - (y_s/z0) Z_ij (eq. 5-6): its sign is the side of the plane, since w > 0;
- *  - the active patches are those whose projected control points span the line (the patch lies in
+ *  - the patches are first cut (de Casteljau halving) into pieces at most PIECE_SAMPLES samples
+ *    across on the image, so that projected bounds cull tightly and each clipping starts close to
+ *    its answer (fewer rounds, fewer candidates per sample);
+ *  - the active pieces are those whose projected control points span the line (the piece lies in
  *    their convex hull), kept in buckets sorted by first line and updated incrementally along sy;
- *    a patch whose d1 band test fails is dropped for the line;
+ *    a piece whose d1 band test fails is dropped for the line;
  *  - for each sample the second plane, through the eye and the sample's column, gives d2_ij, and a
  *    third function d3_ij = D . (P_ij - w O) is the distance along the unit ray direction D;
  *  - Bezier clipping (Nishita, Sederberg and Kakimoto 1990) alternates u and v; each direction
@@ -390,8 +393,7 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
                 double w = nd->v1 - nd->v0;
                 nd->v1 = nd->v0 + hi * w, nd->v0 = nd->v0 + lo * w;
             }
-            if (along == 0)
-                depth_range(h, n, &zmin, &zmax);
+            /* zmin, zmax of the unclipped sub-patch still bound it: the v clip stays valid */
         }
         if (empty) {
             top--;
@@ -437,18 +439,21 @@ static int candidate(const vis *v, int i, const ray *r, double best, double *zmi
     const double *cp = v->pc_cp + v->pc_off[i];
     int n = piece_n(v, i);
     int below = 0, above = 0;
+    for (int k = 0; k < n; k++) {
+        const double *P = cp + 4 * k;
+        double d2 = hdot(r->p2, P), lim = v->tau * P[3];
+        below += d2 < -lim;
+        above += d2 > lim;
+    }
+    if (below == n || above == n)
+        return 0;
     double zmin = INFINITY, zmax = -INFINITY;
     for (int k = 0; k < n; k++) {
         const double *P = cp + 4 * k;
-        double d2 = hdot(r->p2, P), lim = v->tau * P[3], z = hdot(r->p3, P) / P[3];
-        below += d2 < -lim;
-        above += d2 > lim;
-        if (z < zmin)
-            zmin = z;
-        if (z > zmax)
-            zmax = z;
+        double z = hdot(r->p3, P) / P[3];
+        zmin = z < zmin ? z : zmin, zmax = z > zmax ? z : zmax;
     }
-    if (below == n || above == n || zmax < v->near || zmin > best)
+    if (zmax < v->near || zmin > best)
         return 0;
     *zmin_out = zmin;
     return 1;
@@ -478,13 +483,9 @@ static void write_sample(const vis *v, int64_t idx, const ray *r, const hit *h)
     double N[3];
     o->uv[2 * idx] = h->u, o->uv[2 * idx + 1] = h->v;
     o->depth[idx] = h->t;
-    cross3(h->Pu, h->Pv, N);
-    double l = sqrt(dot3(N, N));
-    if (l > 1e-12 * sqrt(dot3(h->Pu, h->Pu) * dot3(h->Pv, h->Pv)) && isfinite(l))
-        N[0] /= l, N[1] /= l, N[2] /= l;
-    else if (cl_bez_normal(cl_patch_cp(v->s, p), v->s->degree[2 * p], v->s->degree[2 * p + 1],
-                           h->u, h->v, N) != 0)
-        memcpy(N, r->d, sizeof N); /* collapsed edge with no normal anywhere near: face the eye */
+    if (cl_bez_normal(cl_patch_cp(v->s, p), v->s->degree[2 * p], v->s->degree[2 * p + 1], h->u,
+                      h->v, N) != 0)
+        memcpy(N, r->d, sizeof N); /* no normal anywhere near (a degenerate patch): face the eye */
     if (dot3(N, r->d) > 0.0)
         N[0] = -N[0], N[1] = -N[1], N[2] = -N[2];
     const double *P = h->P, *Pu = h->Pu, *Pv = h->Pv;
@@ -670,6 +671,8 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
     if (!(y1 >= 0.0) || !(y0 <= v->hs - 1) || !(x1 >= 0.0) || !(x0 <= v->ws - 1))
         return CL_OK; /* outside the image */
     if (v->npieces == v->cap) {
+        if (v->cap > INT32_MAX / 4)
+            return CL_ERR_NOMEM;
         int cap = v->cap ? 2 * v->cap : 1024;
         int32_t *a = realloc(v->pc_patch, cap * sizeof(int32_t));
         if (a)

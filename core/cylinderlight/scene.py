@@ -244,8 +244,8 @@ class Scene:
             from freecad_cylinderlight.convert import convert_file
         except ImportError as e:
             raise SceneError(f"{key}.cad needs FreeCAD to read {os.path.basename(path)} ({e})")
-        ps, warnings = convert_file(path, faces=faces)
-        self.warnings += [f"{key}: {w}" for w in warnings]
+        ps, conv_warnings = convert_file(path, faces=faces)
+        self.warnings += [f"{key}: {w}" for w in conv_warnings]
         return ps
 
     def _path(self, rel, key):

@@ -2,9 +2,9 @@
 
 ``row_visible`` wraps ``cl_row_visible`` (core/clib/cylinderlight.h). ``line_visible`` and
 ``shadow_candidates`` expose the stages behind it (core/clib/shadow.h): the per-rig candidate
-patches (the pyramid of P over the C-plane, eq. 4) shared by every row of a point, and a line parallel
-to a row's axis, offset across it, for the penumbra option (several linear sources across a tube's
-width); ``penumbra_offsets`` places those lines.
+patches (the pyramid of P over the C-plane, eq. 4) shared by every row of a point, and a line
+parallel to a row's axis, offset across it, for the penumbra option (several linear sources across
+a tube's width); ``penumbra_offsets`` places those lines.
 """
 import ctypes as C
 
@@ -50,9 +50,9 @@ def _intervals(rc, buf, what):
 def row_visible(cscene, rig, row, P, N, self_patch=-1, tol=1e-4, max_iv=256):
     """The parts of row `row` of the rig (a ``_clib.Rig`` struct) visible from P (normal N).
 
-    Returns sorted disjoint intervals ``(x0, x1)`` of the axis coordinate, inside the row's tubes and
-    in front of P's tangent plane; `self_patch` is the patch P lies on (or -1), `tol` the accuracy
-    of the interval ends relative to the tube length.
+    Returns sorted disjoint intervals ``(x0, x1)`` of the axis coordinate, inside the row's tubes
+    and in front of P's tangent plane; `self_patch` is the patch P lies on (or -1), `tol` the
+    accuracy of the interval ends relative to the tube length.
     """
     P, N = _vec(P, "P"), _vec(N, "N")
     buf = np.zeros(2 * max_iv)
@@ -95,8 +95,8 @@ def penumbra_offsets(rig, row, P, lines):
     """(dy, dz) offsets of `lines` linear sources spread across the tube's width as seen from P.
 
     A Lambertian tube seen from P is the strip of width 2r through its axis turned to face P (paper
-    sec. 2); its lines sit at the midpoints of `lines` equal parts of that strip, along the direction
-    perpendicular to the axis and to the line of sight.
+    sec. 2); its lines sit at the midpoints of `lines` equal parts of that strip, along the
+    direction perpendicular to the axis and to the line of sight.
     """
     o = np.array(rig.origin[:]) - _vec(P, "P")
     across, normal = np.array(rig.across[:]), np.array(rig.normal[:])

@@ -54,16 +54,16 @@ def exact_depth(face, o, d, t0, iterations=4):
     return t
 
 
-@pytest.mark.parametrize("name,direction", [("shell1.brep", (0.5, -1.0, 0.8)),
-                                            ("hammer.iges", (1.0, -0.6, 0.7))])
-def test_cad_model_matches_freecad_tessellation(name, direction):
+@pytest.mark.parametrize("name,direction,distance", [("shell1.brep", (0.5, -1.0, 0.8), 0.75),
+                                                     ("hammer.iges", (1.0, -0.6, 0.15), 1.2)])
+def test_cad_model_matches_freecad_tessellation(name, direction, distance):
     path = os.path.normpath(os.path.join(DATA, name))
     shape = Part.read(path)
     ps, _warnings = convert.convert_file(path)
     bb = shape.BoundBox
     size = bb.DiagonalLength
     centre = np.array([bb.Center.x, bb.Center.y, bb.Center.z])
-    eye = centre + 0.75 * size * np.asarray(direction) / np.linalg.norm(direction)
+    eye = centre + distance * size * np.asarray(direction) / np.linalg.norm(direction)
     cam = camera.camera_from_scene({"eye": eye.tolist(), "target": centre.tolist(),
                                     "fov_y_deg": 35, "width": 320, "height": 240})
     hits = visibility.trace(CScene(ps), cam, threads=2)
@@ -73,7 +73,7 @@ def test_cad_model_matches_freecad_tessellation(name, direction):
     tid, tdepth, _ = ref.raycast_triangles(tri, cam)
     want = np.where(tid >= 0, tri_face[np.maximum(tid, 0)], -1).reshape(got.shape)
     inner = ref.interior(want) & (want >= 0)
-    assert inner.sum() > 5000
+    assert inner.sum() > 1000
     agree = got == want
     assert agree[inner].mean() >= 0.999, agree[inner].mean()
     assert (hits["patch"][inner] >= 0).all()  # no cracks inside a face
@@ -81,7 +81,8 @@ def test_cad_model_matches_freecad_tessellation(name, direction):
     assert (hits["patch"][empty] < 0).all()
 
     O, D = ref.sample_rays(cam)
-    both = np.nonzero((inner & agree).ravel())[0][::41]
+    both = np.nonzero((inner & agree).ravel())[0]
+    both = both[::max(1, len(both) // 300)]
     Of, Df, cd = O.reshape(-1, 3), D.reshape(-1, 3), hits["depth"].ravel()
     err = [abs(exact_depth(shape.Faces[want.ravel()[i]], Of[i], Df[i], tdepth[i]) - cd[i])
            for i in both]

@@ -315,6 +315,8 @@ def test_face_selection_reaches_the_scene(saved, tmp_path):
                                     "faces": [0, 2]}]
         ps, _ = convert_shape(scenebuild.global_shape(doc.Ball), faces=[0, 2])
         assert load_scene(path).patches.n == ps.n
+        st.Objects = [(doc.Floor, "")]  # a whole object, as the task panel links one
+        assert [(o.Name, f) for o, f in scenebuild.targets(doc, st)] == [("Floor", None)]
     finally:
         st.Objects = old
 
@@ -364,3 +366,24 @@ def test_cancel_stops_a_render(saved):
     cancel.set()
     with pytest.raises(Cancelled):
         job.run(cancel_event=cancel)
+
+
+def test_placed_lamps_become_rigs(saved):
+    """Place lamps (the paper's sec. 6.1): the proposed rigs become LampRig objects whose
+    scene-format rigs are the proposal's, in the document's mm, tubes sized like the first rig."""
+    from cylinderlight.placement import place
+    from cylinderlight.scene import Scene
+    doc, expected, _ = saved
+    st = doc.getObject("Study")
+    proposal = place(Scene.from_dict(api.prepare(st, settings={"width": 48, "height": 36}).scene))
+    before = set(doc.Objects)
+    rigs, fig = api.place_lamps(st, width=48, height=36)
+    try:
+        assert rigs and fig["rigs"] == len(rigs) and set(doc.Objects) - before == set(rigs)
+        for obj, r in zip(rigs, proposal.rigs_in_units(1e-3)):
+            d = rig.rig_dict(obj)
+            np.testing.assert_allclose(d["frame"]["origin"], r["frame"]["origin"], atol=1e-6)
+            assert d["diameter"] == pytest.approx(expected["rig"]["diameter"], rel=1e-6)
+    finally:
+        for obj in rigs:
+            doc.removeObject(obj.Name)

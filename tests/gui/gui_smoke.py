@@ -83,8 +83,20 @@ def after_rig():
     rigs = [o for o in doc.Objects if is_rig(o)]
     check(len(rigs) == 1, "lamp rig added")
     check(Gui.Control.activeDialog(), "rig task panel open")
-    Gui.Control.activeDialog() and Gui.Control.closeDialog()
+    Gui.Control.closeDialog()
     Gui.ActiveDocument.resetEdit()
+    # The rig panel as a user drives it: edits show live, Cancel undoes them.
+    from freecad_cylinderlight.taskpanels import RigTaskPanel
+    rig = rigs[0]
+    vp = rig.ViewObject.Proxy
+    panel = RigTaskPanel(rig)
+    Gui.Control.showDialog(panel)
+    panel.rows.setValue(5)
+    check(rig.Rows == 5 and vp.content.getChild(0).getNumChildren() == 1 + 5,
+          "rig panel edits apply live (5 tubes drawn)")
+    panel.reject()
+    check(rig.Rows == 12 and vp.content.getChild(0).getNumChildren() == 1 + 12,
+          "Cancel undoes the rig edits (12 tubes again)")
     Gui.runCommand("CylinderLight_EditStudy")
     step(after_study, 500)
 
@@ -95,11 +107,19 @@ def after_study():
     studies = find_studies(doc)
     check(len(studies) == 1, "study added")
     study = studies[0]
-    panel = Gui.Control.activeDialog()
-    check(panel, "study task panel open")
-    study.Width = 240
-    study.Antialias = 1
-    study.DefaultMaterial = "Black car paint"
+    check(Gui.Control.activeDialog(), "study task panel open")
+    Gui.Control.closeDialog()
+    Gui.ActiveDocument.resetEdit()
+    # The study panel as a user drives it: OK keeps the edits.
+    from freecad_cylinderlight.taskpanels import StudyTaskPanel
+    panel = StudyTaskPanel(study)
+    Gui.Control.showDialog(panel)
+    panel.width.setValue(240)
+    panel.aa.setValue(1)
+    panel.default.setCurrentText("Black car paint")
+    panel.accept()
+    check((study.Width, study.Antialias, study.DefaultMaterial) == (240, 1, "Black car paint")
+          and not Gui.Control.activeDialog(), "study panel: OK keeps the settings")
     # Render the part, not the empty space around it: fit the view to the shell alone.
     Gui.ActiveDocument.ActiveView.viewAxonometric()
     Gui.Selection.clearSelection()
@@ -187,7 +207,11 @@ def grab_main_window():
 
 def screenshot():
     os.makedirs(ARTEFACTS, exist_ok=True)
-    Gui.ActiveDocument.mdiViewsOfType("Gui::View3DInventor")[0].fitAll()
+    view3d = Gui.ActiveDocument.mdiViewsOfType("Gui::View3DInventor")[0]
+    view3d.fitAll()
+    cam = view3d.getCameraNode()  # fitAll frames the bounding sphere: closer for a tall pane
+    if view3d.getCameraType() == "Orthographic":
+        cam.height.setValue(0.55 * cam.height.getValue())
     QtGui.QApplication.processEvents()
     ok = grab_main_window().save(SHOT)
     check(ok and os.path.getsize(SHOT) > 10000, f"screenshot saved to {SHOT}")
