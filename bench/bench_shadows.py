@@ -2,7 +2,8 @@
 
 1. The shadow stage inside cl_shade for the real samples of teapot_rows, office and (when FreeCAD
    can convert its model) shell1_lamps at 640x480, antialias 2: wall and CPU time of cl_shade with
-   shadows minus without (the same points, the scene's tolerance), and cl_shade's counts.
+   shadows minus without on a random subset of the visible samples (the same points, the scene's
+   tolerance), scaled to all of them, and cl_shade's counts.
 2. Per call: cl_row_visible over a random subset of those (sample, row) pairs, one thread, at the
    scene's tolerance and at 1e-4: mean time, and the share of pairs the hierarchy settles without
    Bezier clipping (the candidate test and the row's wedge leave no patch).
@@ -11,7 +12,9 @@
 4. Penumbra option: the illuminance from one linear source per tube against 3 and 5 lines across
    its width (shadows.penumbra_offsets), at floor points next to the teapot: where it matters.
 
-    .venv/bin/python bench/bench_shadows.py [--subset 20000] [--threads 2]
+    .venv/bin/python bench/bench_shadows.py [--subset 4000] [--stage 20000] [--threads 2]
+
+Per-call figures are thread CPU time (the machine may be shared); stage figures wall and CPU.
 
 Writes build/bench/shadows.json.
 """
@@ -59,17 +62,23 @@ def samples(scene, cs, aa=2):
     return P, N, hits["patch"].reshape(-1)[ok], int(ok.size)
 
 
-def shadow_stage(scene, cs, P, N, patch, threads):
-    """Wall/CPU seconds of cl_shade with and without shadows on the same points."""
+def shadow_stage(scene, cs, P, N, patch, threads, rng, count):
+    """Wall/CPU seconds of cl_shade with and without shadows on `count` random points, and the
+    same scaled to all the points."""
+    k = rng.choice(len(P), size=min(count, len(P)), replace=False)
+    scale = len(P) / len(k)
+    P, N, patch = P[k], N[k], patch[k]
     out = {}
     for flag in (0, 1):
         (_, _, _, stats), wall, cpu = timed(lambda: shade_points(
             cs, scene, P, N, self_patch=patch, want_radiance=False,
             settings={"shadows": bool(flag), "threads": threads}))
         out[flag] = (wall, cpu, stats)
-    return {"wall_s": out[1][0] - out[0][0], "cpu_s": out[1][1] - out[0][1],
-            "shade_wall_s_with_shadows": out[1][0], "shade_wall_s_without": out[0][0],
-            "stats": out[1][2]}
+    return {"points": int(len(k)), "wall_s": out[1][0] - out[0][0],
+            "cpu_s": out[1][1] - out[0][1], "shade_wall_s_with_shadows": out[1][0],
+            "shade_wall_s_without": out[0][0], "stats": out[1][2],
+            "all_samples_wall_s": scale * (out[1][0] - out[0][0]),
+            "all_samples_cpu_s": scale * (out[1][1] - out[0][1])}
 
 
 def per_call(cs, rig, P, N, patch, tol, rng, subset):
@@ -84,15 +93,15 @@ def per_call(cs, rig, P, N, patch, tol, rng, subset):
     args = [(_clib.ptr(Ps[i]), _clib.ptr(Ns[i]), int(rows[i]), int(patch[k[i]]))
             for i in range(subset)]
     rp, bp = C.byref(rig.struct), _clib.ptr(buf)
-    t = time.perf_counter()
+    t = time.thread_time()
     for pp, nn, r, s in args:
         f(cs.handle, rp, r, pp, nn, s, tol, bp, 256)
-    dt = (time.perf_counter() - t) / subset
-    behind = _clib.ptr(_clib.f64([0.0, 0.0, 0.0]))
-    t = time.perf_counter()  # the ctypes call alone: a point settled at once (no tubes in front)
+    dt = (time.thread_time() - t) / subset
+    bad = _clib.ptr(_clib.f64([0.0, 0.0, 0.0]))
+    t = time.thread_time()  # the ctypes call alone: rejected at once (zero normal)
     for pp, nn, r, s in args:
-        f(cs.handle, rp, r, behind, behind, s, tol, bp, 256)
-    overhead = (time.perf_counter() - t) / subset
+        f(cs.handle, rp, r, pp, bad, s, tol, bp, 256)
+    overhead = (time.thread_time() - t) / subset
     settled = 0
     nodes = []
     for i in range(subset):
@@ -145,7 +154,7 @@ def rig_struct(origin, axis, across, offsets, x0, x1, radius=0.013):
     return Holder
 
 
-def growth(scene, rng, points=400):
+def growth(scene, rng, points=200):
     """Time per floor point for all rows, with more tubes and with more (split) patches."""
     P = np.column_stack([rng.uniform(-0.6, 0.6, (points, 2)), np.zeros(points)])
     N = np.tile([0.0, 0.0, 1.0], (points, 1))
@@ -160,11 +169,11 @@ def growth(scene, rng, points=400):
 
     def run(cs, rig):
         nrows = rig.row_offsets.size
-        t = time.perf_counter()
+        t = time.thread_time()
         for i in range(points):
             for r in range(nrows):
                 shadows.row_visible(cs, rig.struct, r, P[i], N[i], tol=1e-3)
-        return 1e6 * (time.perf_counter() - t) / points
+        return 1e6 * (time.thread_time() - t) / points
 
     cs = CScene(teapot)
     for n, rig in rigs.items():
@@ -175,7 +184,7 @@ def growth(scene, rng, points=400):
     return out
 
 
-def penumbra(scene, cs, rng, points=300):
+def penumbra(scene, cs, rng, points=150):
     """Illuminance from 1 line per tube vs 3 and 5 lines across its width (the penumbra option),
     at floor points around the teapot; relative differences |E_k - E_1| / E_5."""
     rig = scene.rigs[0]
@@ -208,7 +217,8 @@ def penumbra(scene, cs, rng, points=300):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--subset", type=int, default=20000)
+    ap.add_argument("--subset", type=int, default=4000)
+    ap.add_argument("--stage", type=int, default=20000)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     rng = np.random.default_rng(1)
@@ -222,13 +232,15 @@ def main():
             continue
         cs = CScene(scene.patches)
         P, N, patch, nsamples = samples(scene, cs)
-        stage = shadow_stage(scene, cs, P, N, patch, args.threads)
+        stage = shadow_stage(scene, cs, P, N, patch, args.threads, rng, args.stage)
         calls = [per_call(cs, scene.rigs[0], P, N, patch, tol, rng, args.subset)
                  for tol in (scene.render["tolerance"], 1e-4)]
         report["scenes"][name] = {"samples": nsamples, "surface_samples": int(len(P)),
                                   "shadow_stage": stage, "per_call": calls}
-        print(f"{name}: {len(P)} surface samples of {nsamples}; shadow stage "
-              f"{stage['wall_s']:.2f} s wall ({stage['cpu_s']:.2f} s CPU, {args.threads} threads)")
+        print(f"{name}: {len(P)} surface samples of {nsamples}; shadow stage on {stage['points']}: "
+              f"{stage['wall_s']:.2f} s wall, {stage['cpu_s']:.2f} s CPU ({args.threads} threads); "
+              f"all samples: {stage['all_samples_wall_s']:.1f} s wall, "
+              f"{stage['all_samples_cpu_s']:.1f} s CPU")
         for c in calls:
             print(f"  tol {c['tol']:g}: {c['us_per_call']:.1f} us per (sample, row) pair, "
                   f"{100 * c['settled_without_clipping']:.1f} % settled without clipping, "

@@ -6,6 +6,8 @@ antialias 2: the library's visibility pass gives position and normal, the camera
 the mirror direction R). Timing runs in C (a small driver compiled here, looping over points and
 rows the way cl_shade does: the cone test of eq. 10, then cl_row_specular; unshadowed), in thread
 CPU time, one thread; the stage of a full render is every shiny sample's time shared by 2 cores.
+Also timed: without the cone (every row and tube integrated), and with cl_specular_row_range
+(eq. 10's box across the rows, once per point) before the per-row test.
 The error of each point's specular sum over all rows is measured against tests/_specular_util.py
 (an independent area quadrature) on a subset of the points, half of them lit.
 
@@ -38,11 +40,13 @@ TARGET_RENDER_S = 3.0
 AA = 2
 
 DRIVER_C = r"""
+#include <math.h>
 #include <time.h>
 #include "specular.h"
-/* The specular stage of cl_shade for npts points and every row of one rig: the cone test of
- * eq. (10) (if row_test), then cl_row_specular_ex. Writes each point's sum; returns the thread's
- * CPU seconds. */
+/* The specular stage of cl_shade for npts points and every row of one rig: row_test 1: the cone
+ * test of eq. (10) per row; 2: first the rows' offset range of eq. (10) per point, then that test
+ * for the rows inside it; 0: none. Then cl_row_specular_ex. Writes each point's sum; returns the
+ * thread's CPU seconds. */
 double bench_run(const cl_rig *rig, long npts, const double *P, const double *N, const double *R,
                  double n, double tol, int flags, int row_test, double *out,
                  cl_specular_stats *st, long *visited)
@@ -50,8 +54,14 @@ double bench_run(const cl_rig *rig, long npts, const double *P, const double *N,
     struct timespec t0, t1;
     clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0); /* CPU time: robust on a shared machine */
     for (long k = 0; k < npts; k++) {
-        double s = 0.0;
+        double s = 0.0, range[2] = {-INFINITY, INFINITY};
+        if (row_test == 2 && cl_specular_row_range(rig, P + 3 * k, R + 3 * k, n, tol, range) != 1) {
+            out[k] = 0.0;
+            continue;
+        }
         for (int row = 0; row < rig->nrows; row++) {
+            if (rig->row_offset[row] < range[0] || rig->row_offset[row] > range[1])
+                continue;
             if (row_test && cl_row_in_specular_cone(rig, row, P + 3 * k, R + 3 * k, n, tol) != 1)
                 continue;
             (*visited)++;
@@ -120,14 +130,18 @@ def reference_rows(rig):
 
 
 # --- the measurements ----------------------------------------------------------------------------
-def run(drv, rig, P, N, R, n, tol, flags=specular.SPEC_ALL, row_test=True):
+def run(drv, rig, P, N, R, n, tol, flags=specular.SPEC_ALL, row_test="row"):
     out = np.zeros(len(P))
     st = specular.SpecularStats()
     visited = C.c_long(0)
     sec = drv.bench_run(C.byref(rig.struct), len(P), _clib.ptr(P), _clib.ptr(N), _clib.ptr(R),
-                        n, tol, flags, 1 if row_test else 0, _clib.ptr(out), C.byref(st),
+                        n, tol, flags, row_test_mode(row_test), _clib.ptr(out), C.byref(st),
                         C.byref(visited))
     return sec, out, st.as_dict(), visited.value
+
+
+def row_test_mode(name):
+    return {"none": 0, "row": 1, "range": 2}[name]
 
 
 def measure_scene(drv, name, npoints, nref, rng, aa):
@@ -145,7 +159,8 @@ def measure_scene(drv, name, npoints, nref, rng, aa):
                          for row in rows) for k in pick])
     ref_time = time.perf_counter() - t
     result = {"samples": nsamples, "shiny_samples": len(P_all), "points": len(P), "exponent": n,
-              "rows": rig.nrows, "tubes_per_row": rig.ntubes, "luminance": rig.luminance, "reference_points": len(pick),
+              "rows": rig.nrows, "tubes_per_row": rig.ntubes, "luminance": rig.luminance,
+              "reference_points": len(pick),
               "reference_time_s": round(ref_time, 2), "tolerances": []}
     for tol in TOLS:
         sec, out, st, visited = run(drv, rig, P, N, R, n, tol)
@@ -163,17 +178,23 @@ def measure_scene(drv, name, npoints, nref, rng, aa):
             "tubes_skipped": st["tubes_skipped"], "contour_evals": st["evals"]})
     tol = 1e-3
     sec_cone, _, _, vis_cone = run(drv, rig, P_all, N_all, R_all, n, tol)
+    sec_range, out_range, _, vis_range = run(drv, rig, P_all, N_all, R_all, n, tol,
+                                             row_test="range")
+    _, out_row, _, _ = run(drv, rig, P_all, N_all, R_all, n, tol)
     sec_all, _, _, vis_all = run(drv, rig, P, N, R, n, tol,
-                                 specular.SPEC_ALL | specular.SPEC_NO_CONE, row_test=False)
+                                 specular.SPEC_ALL | specular.SPEC_NO_CONE, row_test="none")
     per_point = sec_cone / len(P_all)
     result["cone_at_tol_1e-3"] = {
         "us_per_point_with": 1e6 * per_point, "us_per_point_without": 1e6 * sec_all / len(P),
+        "us_per_point_with_row_range": 1e6 * sec_range / len(P_all),
+        "row_range_changes_results": bool(np.any(out_range != out_row)),
         "speedup": sec_all / len(P) / per_point,
         "rows_visited_per_point_with": vis_cone / len(P_all),
         "rows_visited_per_point_without": vis_all / len(P)}
     # every shiny sample of the render, all rows, shared by 2 cores
     result["render_stage_cpu_s"] = sec_cone
     result["render_stage_2_cores_s"] = sec_cone / 2
+    result["render_stage_2_cores_with_row_range_s"] = sec_range / 2
     return result
 
 
@@ -191,8 +212,11 @@ def plot(results, path):
                    color=ax1.lines[-1].get_color(), label=f"{name}: max error / L (all points)")
         ax2.loglog(tol, [r["us_per_point"] for r in rows], "-o", ms=4, label=f"{name}: with cone")
         c = res["cone_at_tol_1e-3"]
-        ax2.loglog([1e-3], [c["us_per_point_without"]], "x", ms=9,
-                   color=ax2.lines[-1].get_color(), label=f"{name}: without cone (tol 1e-3)")
+        col = ax2.lines[-1].get_color()
+        ax2.loglog([1e-3], [c["us_per_point_without"]], "x", ms=9, color=col,
+                   label=f"{name}: without cone (tol 1e-3)")
+        ax2.loglog([1e-3], [c["us_per_point_with_row_range"]], "^", ms=7, color=col,
+                   label=f"{name}: rows' range first (tol 1e-3)")
     tols = [r["tol"] for r in next(iter(results.values()))["tolerances"]]
     ax1.loglog(tols, tols, "k--", lw=1, label="tolerance")
     ax1.loglog(tols, [t * t for t in tols], "k:", lw=1, label="tolerance^2 (absolute floor)")
@@ -236,13 +260,16 @@ def main(argv=None):
                   f"{r['max_abs_error_over_L']:10.2e} {r['max_error_over_budget']:10.3f}  "
                   f"{m['by_arvo']}/{m['by_asymptotic']}/{m['by_contour']}")
         c = res["cone_at_tol_1e-3"]
-        print(f"cone of eq. (10) at tol 1e-3: {c['us_per_point_with']:.3f} us/point with, "
+        print(f"cone of eq. (10) at tol 1e-3: {c['us_per_point_with']:.3f} us/point with the "
+              f"per-row test, {c['us_per_point_with_row_range']:.3f} with the rows' range first "
+              f"(same results: {not c['row_range_changes_results']}), "
               f"{c['us_per_point_without']:.3f} without (x{c['speedup']:.1f}; rows visited per "
               f"point {c['rows_visited_per_point_with']:.3f} vs "
               f"{c['rows_visited_per_point_without']:.0f})")
         print(f"specular stage of the full render at tol 1e-3: {res['render_stage_cpu_s']:.3f} CPU "
-              f"s, {res['render_stage_2_cores_s']:.3f} s on 2 cores (target for the whole render: "
-              f"{TARGET_RENDER_S} s)")
+              f"s, {res['render_stage_2_cores_s']:.3f} s on 2 cores "
+              f"({res['render_stage_2_cores_with_row_range_s']:.3f} s with the rows' range); "
+              f"target for the whole render: {TARGET_RENDER_S} s")
     out = {"target_render_s": TARGET_RENDER_S, "scenes": results,
            "library": _clib.lib().cl_version().decode()}
     with open(os.path.join(args.outdir, "specular.json"), "w") as f:

@@ -5,9 +5,10 @@ rectangle of width 2r through the axis rotated to face P, or the flat strip in t
 integrated in its own coordinates (x along the axis, s across) of
 L * lobe(cos theta) * cos(alpha) / d^2 dx ds, on panels graded geometrically (ratio 2) away from the
 lobe's peak (along x from where R meets the lamp's plane; along s, for each x, from the lobe's
-ridge, the point of that cross line nearest to R in angle), 16 Gauss-Legendre nodes each. The tangent plane and Phong's cut-off (R . (Q - P) > 0)
-are half-planes of (x, s): for each x node the s range is clipped exactly, and their crossings of
-the rectangle's long edges are x panel boundaries, so every panel's integrand is smooth.
+ridge, the point of that cross line nearest to R in angle), 16 Gauss-Legendre nodes each. The
+tangent plane and Phong's cut-off (R . (Q - P) > 0) are half-planes of (x, s): for each x node the
+s range is clipped exactly, and their crossings of the rectangle's long edges are x panel
+boundaries, so every panel's integrand is smooth.
 """
 import math
 

@@ -92,6 +92,27 @@ def test_teapot_body_self_shadow_matches_rays(teapot):
     assert checked == 24
 
 
+def test_point_on_a_seam(teapot):
+    """P on the seam between body patches 4 (its edge v = 0) and 5 (v = 1): the same answer whichever
+    patch is called P's own, no acne from the neighbour through P, and the rays agree."""
+    nets, cs, rig, tris = teapot
+    spacing = (rig.x1[-1] - rig.x0[0]) / 2000
+    for s in (0.2, 0.5, 0.8):
+        g = U.eval_net(nets[4], [s - 1e-6, s, s + 1e-6], [0.0, 1e-6])
+        P = g[1, 0]
+        assert np.allclose(P, U.eval_net(nets[5], [s], [1.0])[0, 0], atol=1e-12)
+        N = np.cross(g[2, 0] - g[0, 0], g[1, 1] - g[1, 0])
+        N /= np.linalg.norm(N)
+        if N @ np.array([P[0], P[1], 0.0]) < 0:
+            N = -N
+        for row in range(0, 12, 3):
+            a = shadows.row_visible(cs, rig.struct, row, P, N, self_patch=4)
+            b = shadows.row_visible(cs, rig.struct, row, P, N, self_patch=5)
+            assert len(a) == len(b) and np.allclose(a, b, atol=2e-4 * 0.6), (a, b)
+            xs, vis = U.brute_visible(P + 2e-4 * N, N, rig, row, tris, 2000, t_min=1e-3)
+            assert U.mismatch_distance(xs, vis, a) <= 3 * spacing, (s, row, a)
+
+
 @pytest.fixture(scope="module")
 def office():
     nets, d = U.scene_nets("office")

@@ -211,6 +211,30 @@ def test_profile_smooth(n):
     assert d2 < 0.1 * max(abs(d) for d in d1)
 
 
+@pytest.mark.parametrize("n", [1e4, 1e6, 1e9])
+def test_narrow_highlights_are_not_lost(n):
+    """R aimed at a tube's corner and into a 0.2 mm visible sliver: highlights far narrower than
+    any fixed sampling of the lamp keep their value (the lobe is integrated, not sampled)."""
+    row, rig = make()
+    P, N = [0.0, -0.2, 0.1], [0.0, 0.0, 1.0]
+    nrm, wdir, _ = row.frame(P)
+    for x, s, iv in ((0.6, RADIUS, None), (1.9, -RADIUS, None), (1.0001, 0.0, [(1.0, 1.0002)])):
+        T = U.add(U.add(row.B, row.axis, x), wdir, s)
+        R = U.unit(U.sub(T, P))
+        ref = U.reference(row, P, N, R, n, intervals=iv)
+        v = S.row_specular(rig.struct, 0, P, N, R, n, intervals=iv, tol=1e-4)
+        assert ref > 1e-3 * L and within(v, ref, 1e-4), (x, s, v, ref)
+        if iv is None and n >= 1e6:  # the lobe far narrower than the tube
+            # R on the corner: the lobe's share on the lamp tends to the corner's angle seen from
+            # P (between the edges' tangents there, projected normal to R) over 2 pi
+            def tangent(e):
+                return U.unit(U.add(e, R, -U.dot(e, R)))
+            ta = tangent([-c for c in row.axis])
+            tw = tangent([-c * math.copysign(1.0, s) for c in wdir])
+            share = math.acos(U.dot(ta, tw)) / (2 * math.pi)
+            assert v == pytest.approx(share * L, rel=1e-3)
+
+
 def test_far_lobe_consistent_zero():
     """Turning R away from the tube: the value decays monotonically, never negative, accurate
     while above the floor, and exactly 0 once the row is outside the cone of eq. (10)."""
@@ -249,6 +273,32 @@ def test_cone_is_conservative():
             assert U.reference(row, P, N, R, n) <= 0.5 * tol * tol * L
             assert S.row_specular(rig.struct, 0, P, N, R, n, tol=tol) == 0.0
     assert skipped > 3
+
+
+def test_row_range_bounds_every_row_in_the_cone():
+    """Eq. (10)'s box across the rows contains every row the per-row cone test keeps, and is not
+    much wider where the cone's trace lies within the rig (the box ignores the tubes' ends)."""
+    rng = random.Random(8)
+    offsets = [-1.0 + 0.004 * i for i in range(501)]
+    rig = Rig(B, [1, 0, 0], [0, -1, 0], offsets, [0.0], [1.9], RADIUS, L)
+    finite = 0
+    for i in range(60):
+        P = [rng.uniform(-1.0, 1.0), rng.uniform(-0.8, 0.8), rng.uniform(0.0, 1.5)]
+        R = U.unit([rng.gauss(0, 0.6), rng.gauss(0, 0.6), 1.0])
+        n, tol = [10, 1e3, 2e4, 1e6][i % 4], [1e-1, 1e-3, 1e-5][i % 3]
+        rr = S.specular_row_range(rig.struct, P, R, n, tol)
+        inside = [o for k, o in enumerate(offsets)
+                  if S.row_in_specular_cone(rig.struct, k, P, R, n, tol)]
+        if rr is None:
+            assert not inside
+            continue
+        assert all(rr[0] <= o <= rr[1] for o in inside), (P, R, n, tol, rr)
+        if math.isfinite(rr[0]) and math.isfinite(rr[1]) and inside and \
+                offsets[0] < min(inside) and max(inside) < offsets[-1]:
+            finite += 1
+            assert rr[0] > min(inside) - 0.1 and rr[1] < max(inside) + 0.1, (rr, inside)
+    assert finite > 5
+    assert S.specular_row_range(rig.struct, [0, 0, 2.5], [0, 0, 1], 100) is None  # back side
 
 
 def test_degenerate_and_invalid():

@@ -1,5 +1,5 @@
 """Exact hidden-surface removal (cl_visibility): the teapot against an independent ray-cast
-reference, and one test per known failure case of Bezier clipping, each with a closed-form answer."""
+reference, and one test per known failure case of Bezier clipping, each with a closed form."""
 import ctypes as C
 import math
 import os

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .occlusion import Occluders, visible_pieces
+from .occlusion import Occluders, hidden_intervals, visible_pieces
 
 _GL = {n: np.polynomial.legendre.leggauss(n) for n in (8, 16)}
 _GRADE = np.array([0.0] + [s * 2.0 ** k for k in range(-4, 13) for s in (-1, 1)])
@@ -71,10 +71,10 @@ def _mirror_target(P, lobe, tube):
     return float(w0 @ tube.a) + t * b, math.atan2(q[1], q[0]), t
 
 
-def tube_integral(P, N, tube, occ=None, cache=None, lobe=None, tol=1e-8, max_panels=2000):
+def tube_integral(P, N, tube, view=None, lobe=None, tol=1e-7, max_panels=400):
     """(value, error estimate) at P (unit normal N) from one tube: illuminance (lux) when lobe
-    is None, else the specular integral per unit k0 (cd/m^2). occ (Occluders) or None: no
-    shadows; cache: a dict shared by the calls for the same P."""
+    is None, else the specular integral per unit k0 (cd/m^2). view: the occluders seen from P
+    (``Occluders.at``), or None for no shadows."""
     P, N = np.asarray(P, float), np.asarray(N, float)
     if (P - tube.plane_origin) @ tube.plane_normal <= 0:
         return 0.0, 0.0  # behind the rig's C-plane: the scene format gives it no light
@@ -114,11 +114,24 @@ def tube_integral(P, N, tube, occ=None, cache=None, lobe=None, tol=1e-8, max_pan
     pb = np.asarray(phibreak, float)
     pb = lo_arc + (pb - lo_arc) % (2 * math.pi)
     pb = np.unique(np.concatenate([np.linspace(lo_arc, hi_arc, 5), pb[pb < hi_arc]]))
-    Po = occ.origin(P, N) if occ is not None else None
-    cand = occ.candidates(Po, N, tube, cache) if occ is not None else None
     geo = dict(P=P, N=N, tube=tube, xp=xp, rho=rho, phip=phip, c0=c0, Na=Na, N1=N1, N2=N2,
-               lobe=lobe, xbreak=xbreak, cand=cand, Po=Po)
+               lobe=lobe, xbreak=xbreak, cand=None, Po=None)
     panels = list(zip(pb[:-1], pb[1:]))
+    free, free_err = _adaptive(panels, geo, tol, None, max_panels)
+    if view is None:
+        return free, free_err
+    geo["Po"] = view.Po
+    geo["cand"] = view.candidates(tube)
+    if geo["cand"] is None:
+        return free, free_err
+    # shadowed: the error allowed is relative to the tube's unshadowed light (a tube hidden but
+    # for a sliver would otherwise be refined for ever)
+    return _adaptive(panels, geo, tol, tol * free, max_panels)
+
+
+def _adaptive(panels, geo, tol, abs_tol, max_panels):
+    """Adaptive bisection of the phi panels until the 8- and 16-point rules agree."""
+    width = sum(b - a for a, b in panels)
     total, err_sum = 0.0, 0.0
     for _ in range(60):
         a = np.array([q[0] for q in panels])
@@ -127,7 +140,8 @@ def tube_integral(P, N, tube, occ=None, cache=None, lobe=None, tol=1e-8, max_pan
         q16 = _panel_rule(a, b, 16, geo)
         err = np.abs(q16 - q8)
         scale = max(abs(total) + float(q16.sum()), 1e-300)
-        allowed = tol * scale * (b - a) / (hi_arc - lo_arc)
+        target = tol * scale if abs_tol is None else abs_tol
+        allowed = target * (b - a) / width
         # an error far below double precision of the tube's value needs no more work
         done = (err <= allowed) | (err <= 1e-15 * scale) | ((b - a) < 1e-12)
         total += float(q16[done].sum())
@@ -182,7 +196,7 @@ def _ruling_integrals(phi, n, g):
         cb = np.where(alpha > 0, cb, ca)
     lo = hi = None
     if g["cand"] is not None:
-        lo, hi = Occluders.hidden_intervals(g["cand"], g["Po"], tube, phi)
+        lo, hi = hidden_intervals(g["cand"], g["Po"], tube, phi)
     k, pa, pbb = visible_pieces(lo, hi, ca, cb)
     out = np.zeros(M)
     if not len(k):
@@ -208,19 +222,18 @@ def _ruling_integrals(phi, n, g):
     return out
 
 
-def illuminance(ref, P, N, occ=None, tol=1e-8, cache=None):
-    """(E lux, error estimate) at P with unit normal N from every tube of `ref` (a RefScene)."""
-    cache = {} if cache is None else cache
-    vals = [tube_integral(P, N, t, occ, cache, None, tol) for t in ref.tubes]
+def illuminance(ref, P, N, view=None, tol=1e-7):
+    """(E lux, error estimate) at P with unit normal N from every tube of `ref` (a RefScene);
+    view: ``Occluders.at(P, N, ...)`` for shadows, or None."""
+    vals = [tube_integral(P, N, t, view, None, tol) for t in ref.tubes]
     return sum(v for v, _ in vals), sum(e for _, e in vals)
 
 
-def specular(ref, P, N, R, n, normalised=True, occ=None, tol=1e-8, cache=None):
+def specular(ref, P, N, R, n, normalised=True, view=None, tol=1e-7):
     """(integral of L lobe dOmega over the visible lamp surface, error estimate): the specular
     radiance per unit k0 at P (normal N) for the mirror direction R."""
-    cache = {} if cache is None else cache
     lobe = _Lobe(R, n, normalised)
-    vals = [tube_integral(P, N, t, occ, cache, lobe, tol) for t in ref.tubes]
+    vals = [tube_integral(P, N, t, view, lobe, tol) for t in ref.tubes]
     return sum(v for v, _ in vals), sum(e for _, e in vals)
 
 
@@ -228,36 +241,47 @@ def _colour(v):
     return np.array([v] * 3 if isinstance(v, (int, float)) else v, dtype=float)
 
 
-def radiance(ref, P, N, V, material, occ=None, tol=1e-8):
+def radiance(ref, P, N, V, material, view=None, tol=1e-7):
     """Reference shading at P: dict with E (lux), diffuse (3,), specular (3,), radiance (3,) and
     error estimates, for a scene-format material dict and unit view direction V (toward the eye)."""
     P, N, V = (np.asarray(x, float) for x in (P, N, V))
-    cache = {}
-    E, eE = illuminance(ref, P, N, occ, tol, cache)
+    E, eE = illuminance(ref, P, N, view, tol)
     rho = _colour(material.get("diffuse", 0.0))
     k0 = _colour(material.get("specular", 0.0))
     S, eS = 0.0, 0.0
     if np.any(k0 > 0):
         R = 2 * float(N @ V) * N - V
         S, eS = specular(ref, P, N, R, material.get("exponent", 1.0),
-                         material.get("lobe", "normalised") == "normalised", occ, tol, cache)
+                         material.get("lobe", "normalised") == "normalised", view, tol)
     dif, spe = rho / math.pi * E, k0 * S
     return {"E": E, "E_err": eE, "diffuse": dif, "specular": spe, "radiance": dif + spe,
             "radiance_err": rho / math.pi * eE + k0 * eS}
 
 
 class PointReference:
-    """The reference for one scene: its tubes, its mesh as occluders, its materials."""
+    """The reference for one scene (a RefScene): its tubes, its mesh as occluders, its
+    materials. `on_object` (the index of the scene object a point lies on) lifts the ray origin
+    above that object's mesh (4 times its chord error)."""
 
-    def __init__(self, ref, shadows=True, tol=1e-8):
+    def __init__(self, ref, shadows=True, tol=1e-7):
         self.ref = ref
         self.tol = tol
-        self.occ = Occluders(ref.triangles, offset=4 * ref.chord_tol + 1e-9 * ref.size()) \
-            if shadows and len(ref.triangles) else None
+        self.occ = Occluders(ref.triangles) if shadows and len(ref.triangles) else None
+        # points read back from float32 channels sit up to ~1e-7 of the size off their surface
+        self.floor = 1e-6 * ref.size()
 
-    def illuminance(self, P, N):
-        return illuminance(self.ref, P, N, self.occ, self.tol)
+    def view(self, P, N, on_object=None):
+        if self.occ is None:
+            return None
+        lift = self.floor + (4 * self.ref.object_chord[on_object] if on_object is not None
+                             else 0.0)
+        return self.occ.at(P, N, lift)
 
-    def shade(self, P, N, V, material_name):
-        return radiance(self.ref, P, N, V, self.ref.materials[material_name], self.occ,
-                        self.tol)
+    def illuminance(self, P, N, on_object=None):
+        P, N = np.asarray(P, float), np.asarray(N, float)
+        return illuminance(self.ref, P, N, self.view(P, N, on_object), self.tol)
+
+    def shade(self, P, N, V, material_name, on_object=None):
+        P, N = np.asarray(P, float), np.asarray(N, float)
+        return radiance(self.ref, P, N, V, self.ref.materials[material_name],
+                        self.view(P, N, on_object), self.tol)

@@ -18,31 +18,38 @@ def _wrap(a):
 
 
 class Occluders:
-    """A triangle mesh (n, 3, 3) in metres; `offset` lifts every shaded point along its normal
-    before its rays are cast (above the mesh's chord error, so a curved surface does not shadow
-    itself through its own facets)."""
+    """A triangle mesh (n, 3, 3) in metres."""
 
-    def __init__(self, triangles, offset=0.0):
+    def __init__(self, triangles):
         self.tri = np.ascontiguousarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
-        self.offset = float(offset)
 
-    def origin(self, P, N):
-        return np.asarray(P, float) + self.offset * np.asarray(N, float)
+    def at(self, P, N, offset=0.0):
+        """The mesh as seen from P (unit normal N), lifted by `offset` along N first: a point on
+        a curved surface must be lifted above the mesh's chord error, or the surface would shadow
+        itself through its own facets."""
+        return PointView(self, np.asarray(P, float) + offset * np.asarray(N, float),
+                         np.asarray(N, float))
 
-    def candidates(self, Po, N, tube, cache=None):
-        """Triangles that may hide part of `tube` from the ray origin Po: (X, U, W) coordinates
-        of their vertices relative to Po (along the axis, across, rig normal), each (m, 3), or
-        None. `cache` (a dict, one per ray origin) keeps the work shared by tubes of a rig/row."""
-        if not len(self.tri):
+
+class PointView:
+    """Work shared by every tube seen from one ray origin Po."""
+
+    def __init__(self, occ, Po, N):
+        self.Po, self.N = Po, N
+        rel = occ.tri - Po
+        # rays leave Po above its tangent plane: a triangle wholly below it hides nothing
+        self.rel = rel[(rel @ N).max(axis=1) >= 0]
+        self.cache = {}
+
+    def candidates(self, tube):
+        """Triangles that may hide part of `tube` from Po: (X, U, W) coordinates of their
+        vertices relative to Po (along the axis, across, rig normal), each (m, 3), or None."""
+        if not len(self.rel):
             return None
-        cache = {} if cache is None else cache
+        cache, Po = self.cache, self.Po
         fkey = (tuple(tube.a), tuple(tube.e1))
-        if "above" not in cache:
-            # rays leave Po above its tangent plane: a triangle wholly below it hides nothing
-            rel = self.tri - Po
-            cache["above"] = rel[(rel @ N).max(axis=1) >= 0]
         if fkey not in cache:
-            rel = cache["above"]
+            rel = self.rel
             U, W = rel @ tube.e1, rel @ tube.e2
             cr = [U[:, i] * W[:, (i + 1) % 3] - W[:, i] * U[:, (i + 1) % 3] for i in range(3)]
             around = ((cr[0] >= 0) & (cr[1] >= 0) & (cr[2] >= 0)) | (
@@ -72,53 +79,53 @@ class Occluders:
             return None
         return X[k], U[k], W[k]
 
-    @staticmethod
-    def hidden_intervals(cand, Po, tube, phi):
-        """Intervals of x hidden on the rulings at angles phi (M,): arrays lo, hi (M, m), NaN
-        where a triangle hides nothing of that ruling."""
-        X, U, W = cand
-        c = tube.A - Po
-        bu = float(c @ tube.e1) + tube.r * np.cos(phi)
-        bw = float(c @ tube.e2) + tube.r * np.sin(phi)
-        H = np.hypot(bu, bw)[:, None, None]
-        cs, sn = (bu / H[:, 0, 0])[:, None, None], (bw / H[:, 0, 0])[:, None, None]
-        Y = U[None] * cs + W[None] * sn          # toward the ruling, in the fan plane
-        Z = -U[None] * sn + W[None] * cs         # signed distance from the fan plane
-        Xb = np.broadcast_to(X[None], Y.shape)
-        pos = Z >= 0
-        ends = []
-        for i, j in ((0, 1), (1, 2), (2, 0)):
-            cross = pos[..., i] != pos[..., j]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                t = np.where(cross, Z[..., i] / np.where(cross, Z[..., i] - Z[..., j], 1), 0)
-            ends.append((cross, Xb[..., i] + t * (Xb[..., j] - Xb[..., i]),
-                         Y[..., i] + t * (Y[..., j] - Y[..., i])))
-        flags = np.stack([e[0] for e in ends], axis=-1)
-        xs = np.stack([e[1] for e in ends], axis=-1)
-        ys = np.stack([e[2] for e in ends], axis=-1)
-        first = np.argmax(flags, axis=-1)[..., None]
-        last = 2 - np.argmax(flags[..., ::-1], axis=-1)[..., None]
-        x1, y1 = np.take_along_axis(xs, first, -1)[..., 0], np.take_along_axis(ys, first, -1)[..., 0]
-        x2, y2 = np.take_along_axis(xs, last, -1)[..., 0], np.take_along_axis(ys, last, -1)[..., 0]
-        Hm = H[..., 0]
-        ylo, yhi = 1e-9 * Hm, Hm
-        valid = flags.any(axis=-1)
+
+def hidden_intervals(cand, Po, tube, phi):
+    """Intervals of x hidden on the rulings at angles phi (M,): arrays lo, hi (M, m), NaN
+    where a triangle hides nothing of that ruling."""
+    X, U, W = cand
+    c = tube.A - Po
+    bu = float(c @ tube.e1) + tube.r * np.cos(phi)
+    bw = float(c @ tube.e2) + tube.r * np.sin(phi)
+    H = np.hypot(bu, bw)[:, None, None]
+    cs, sn = (bu / H[:, 0, 0])[:, None, None], (bw / H[:, 0, 0])[:, None, None]
+    Y = U[None] * cs + W[None] * sn          # toward the ruling, in the fan plane
+    Z = -U[None] * sn + W[None] * cs         # signed distance from the fan plane
+    Xb = np.broadcast_to(X[None], Y.shape)
+    pos = Z >= 0
+    ends = []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        cross = pos[..., i] != pos[..., j]
         with np.errstate(invalid="ignore", divide="ignore"):
-            dy = y2 - y1
-            flat = np.abs(dy) < 1e-300
-            sa = np.where(flat, 0.0, (np.where(dy > 0, ylo, yhi) - y1) / np.where(flat, 1, dy))
-            sb = np.where(flat, 1.0, (np.where(dy > 0, yhi, ylo) - y1) / np.where(flat, 1, dy))
-            sa, sb = np.maximum(sa, 0.0), np.minimum(sb, 1.0)
-            inside = np.where(flat, (y1 > ylo) & (y1 < yhi), sb > sa)
-            valid &= inside
-            xa, ya = x1 + sa * (x2 - x1), y1 + sa * (y2 - y1)
-            xb, yb = x1 + sb * (x2 - x1), y1 + sb * (y2 - y1)
-            pa = xa * Hm / ya
-            pb = xb * Hm / yb
-        xp = float((Po - tube.A) @ tube.a)
-        lo = np.where(valid, np.minimum(pa, pb) + xp, np.nan)
-        hi = np.where(valid, np.maximum(pa, pb) + xp, np.nan)
-        return lo, hi
+            t = np.where(cross, Z[..., i] / np.where(cross, Z[..., i] - Z[..., j], 1), 0)
+        ends.append((cross, Xb[..., i] + t * (Xb[..., j] - Xb[..., i]),
+                     Y[..., i] + t * (Y[..., j] - Y[..., i])))
+    flags = np.stack([e[0] for e in ends], axis=-1)
+    xs = np.stack([e[1] for e in ends], axis=-1)
+    ys = np.stack([e[2] for e in ends], axis=-1)
+    first = np.argmax(flags, axis=-1)[..., None]
+    last = 2 - np.argmax(flags[..., ::-1], axis=-1)[..., None]
+    x1, y1 = np.take_along_axis(xs, first, -1)[..., 0], np.take_along_axis(ys, first, -1)[..., 0]
+    x2, y2 = np.take_along_axis(xs, last, -1)[..., 0], np.take_along_axis(ys, last, -1)[..., 0]
+    Hm = H[..., 0]
+    ylo, yhi = 1e-9 * Hm, Hm
+    valid = flags.any(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dy = y2 - y1
+        flat = np.abs(dy) < 1e-300
+        sa = np.where(flat, 0.0, (np.where(dy > 0, ylo, yhi) - y1) / np.where(flat, 1, dy))
+        sb = np.where(flat, 1.0, (np.where(dy > 0, yhi, ylo) - y1) / np.where(flat, 1, dy))
+        sa, sb = np.maximum(sa, 0.0), np.minimum(sb, 1.0)
+        inside = np.where(flat, (y1 > ylo) & (y1 < yhi), sb > sa)
+        valid &= inside
+        xa, ya = x1 + sa * (x2 - x1), y1 + sa * (y2 - y1)
+        xb, yb = x1 + sb * (x2 - x1), y1 + sb * (y2 - y1)
+        pa = xa * Hm / ya
+        pb = xb * Hm / yb
+    xp = float((Po - tube.A) @ tube.a)
+    lo = np.where(valid, np.minimum(pa, pb) + xp, np.nan)
+    hi = np.where(valid, np.maximum(pa, pb) + xp, np.nan)
+    return lo, hi
 
 
 def visible_pieces(lo, hi, a, b):

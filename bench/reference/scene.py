@@ -93,7 +93,7 @@ class RefScene:
     materials (name -> dict), object_material (list of names), camera dict (metres)."""
 
     def __init__(self, tubes, triangles, tri_object=None, materials=None, object_material=None,
-                 camera=None, chord_tol=0.0):
+                 camera=None, chord_tol=0.0, object_chord=None):
         self.tubes = list(tubes)
         self.triangles = np.asarray(triangles, float).reshape(-1, 3, 3)
         self.tri_object = (np.zeros(len(self.triangles), int) if tri_object is None
@@ -102,6 +102,8 @@ class RefScene:
         self.object_material = object_material or []
         self.camera = camera
         self.chord_tol = chord_tol  # largest distance of the mesh from the true surface
+        self.object_chord = list(object_chord or [chord_tol] * (int(self.tri_object.max()) + 1
+                                                                if len(self.tri_object) else 0))
 
     def size(self):
         pts = [self.triangles.reshape(-1, 3)] + [np.array([t.A + t.x0 * t.a, t.A + t.x1 * t.a])
@@ -126,7 +128,7 @@ def from_dict(d, base_dir=".", rel_tol=1e-5):
     the object's size."""
     unit = UNITS[d.get("units", "m")]
     tubes = [t for rig in d.get("lamps", []) for t in rig_tubes(rig, unit)]
-    tris, owner, mats, worst = [], [], [], 0.0
+    tris, owner, mats, chords, worst = [], [], [], [], 0.0
     for i, o in enumerate(d.get("objects", [])):
         m = np.diag([unit] * 3 + [1.0]) @ transform_matrix(o.get("transform", {}))
         scale = unit * float(o.get("transform", {}).get("scale", 1.0))
@@ -143,6 +145,7 @@ def from_dict(d, base_dir=".", rel_tol=1e-5):
             t = _apply(m, np.concatenate([q[0] for q in parts]))
             tol = max(q[1] for q in parts)
         worst = max(worst, tol * scale)
+        chords.append(tol * scale)
         tris.append(t)
         owner.append(np.full(len(t), i))
         mats.append(o.get("material"))
@@ -154,7 +157,7 @@ def from_dict(d, base_dir=".", rel_tol=1e-5):
         cam["target"] = np.asarray(c["target"], float) * unit
     return RefScene(tubes, np.concatenate(tris) if tris else np.zeros((0, 3, 3)),
                     np.concatenate(owner) if owner else np.zeros(0, int),
-                    d.get("materials", {}), mats, cam, worst)
+                    d.get("materials", {}), mats, cam, worst, chords)
 
 
 def load(path, rel_tol=1e-5):

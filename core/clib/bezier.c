@@ -141,22 +141,31 @@ static int unit_cross(const double a[3], const double b[3], double size, double 
     return 0;
 }
 
+int cl_bez_frame(const double *cp, int du, int dv, double u, double v, double size, double P[3],
+                 double Pu[3], double Pv[3], double N[3])
+{
+    if (cl_bez_eval(cp, du, dv, u, v, P, Pu, Pv) != 0)
+        return -1;
+    if (unit_cross(Pu, Pv, size, N) == 0)
+        return 0;
+    /* A collapsed edge (sphere or cone pole): the normal has a limit, approached by stepping into
+     * the patch toward its centre; lengthen the step until the cross product is well defined. */
+    double Q[3], Qu[3], Qv[3];
+    for (double h = 1e-6; h <= 0.25; h *= 4.0) {
+        double uu = u + (0.5 - u) * h * 2.0, vv = v + (0.5 - v) * h * 2.0;
+        if (cl_bez_eval(cp, du, dv, uu, vv, Q, Qu, Qv) == 0 && unit_cross(Qu, Qv, size, N) == 0)
+            return 0;
+    }
+    return -1;
+}
+
 int cl_bez_normal(const double *cp, int du, int dv, double u, double v, double N[3])
 {
     double P[3], Pu[3], Pv[3], lo[3], hi[3];
     cl_bez_bounds(cp, du, dv, lo, hi);
     double size = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
                        (hi[2] - lo[2]) * (hi[2] - lo[2]));
-    if (cl_bez_eval(cp, du, dv, u, v, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, size, N) == 0)
-        return 0;
-    /* A collapsed edge (sphere or cone pole): the normal has a limit, approached by stepping into
-     * the patch toward its centre; lengthen the step until the cross product is well defined. */
-    for (double h = 1e-6; h <= 0.25; h *= 4.0) {
-        double uu = u + (0.5 - u) * h * 2.0, vv = v + (0.5 - v) * h * 2.0;
-        if (cl_bez_eval(cp, du, dv, uu, vv, P, Pu, Pv) == 0 && unit_cross(Pu, Pv, size, N) == 0)
-            return 0;
-    }
-    return -1;
+    return cl_bez_frame(cp, du, dv, u, v, size, P, Pu, Pv, N);
 }
 
 void cl_bez_bounds(const double *cp, int du, int dv, double lo[3], double hi[3])

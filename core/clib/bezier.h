@@ -26,6 +26,12 @@ int cl_bez_eval(const double *cp, int du, int dv, double u, double v, double P[3
  * no normal exists anywhere near (a degenerate patch). */
 int cl_bez_normal(const double *cp, int du, int dv, double u, double v, double N[3]);
 
+/* Point, derivatives and unit normal at (u, v) in one evaluation, the normal as cl_bez_normal's
+ * (size: the patch's bounding-box diagonal, which sets what a vanishing derivative is). Returns 0,
+ * or -1 if the weight vanishes at (u, v) or no normal exists anywhere near. */
+int cl_bez_frame(const double *cp, int du, int dv, double u, double v, double size, double P[3],
+                 double Pu[3], double Pv[3], double N[3]);
+
 /* Axis-aligned bounds of the Euclidean control points (the patch lies inside). */
 void cl_bez_bounds(const double *cp, int du, int dv, double lo[3], double hi[3]);
 

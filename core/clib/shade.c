@@ -121,6 +121,10 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             st->rows_behind += rig->nrows;
             continue;
         }
+        /* eq. (10) across the rows, once per point: the band of row offsets the lobe can reach */
+        double band[2] = {0.0, -1.0};
+        int spec_rig = want_spec &&
+                       cl_specular_row_range(rig, P, R, m->exponent, job->set.tol, band) == 1;
         for (int row = 0; row < rig->nrows; row++) {
             if (behind(rig, rig->row_offset[row], x0, x1, P, N)) {
                 st->rows_behind++;
@@ -148,7 +152,9 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             }
             E += cl_row_illuminance(rig, row, P, N, ivp, niv, job->set.diffuse_model, job->set.tol);
             if (want_spec) {
-                if (cl_row_in_specular_cone(rig, row, P, R, m->exponent, job->set.tol)) {
+                double y = rig->row_offset[row];
+                if (spec_rig && y >= band[0] && y <= band[1] &&
+                    cl_row_in_specular_cone(rig, row, P, R, m->exponent, job->set.tol) == 1) {
                     st->specular_rows++;
                     *spec += cl_row_specular(rig, row, P, N, R, m->exponent, m->normalised, ivp,
                                              niv, job->set.tol);

@@ -31,10 +31,11 @@
 #define MAX_COVER 1024   /* occluded intervals kept per line (more: CL_ERR_LIMIT) */
 #define MAX_DEPTH 80     /* clipping/subdivision levels per patch (u and v together) */
 #define NEAR_P 1e-6      /* crossings this close to P (times scene size) are ignored: no acne */
-#define NEAR_SELF 1e-5   /* the same for P's own patch, whose P carries the hit's error */
+#define NEAR_SELF 1e-4   /* the same for P's own patch, whose P carries the hit's error */
 #define FRONT_EPS 1e-9   /* occluders within this (times scene size) of P's tangent plane: none */
 #define CLIP_MARGIN 1e-9 /* clipped ranges are widened by this (of the sub-patch) */
 #define PARAM_MIN 1e-12  /* narrowest sub-patch kept by clipping (patch parameters) */
+#define MAX_CP ((CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1))
 #define NF 7             /* values per control point: scan plane, X, Z, the 4 wedge functions */
 
 typedef struct {
@@ -214,7 +215,7 @@ static double edge_crossing(const line_ctx *c, const double *cp, int du, int dv,
     }
     double t0 = 0.0, t1 = 1.0, f0 = f[0], f1 = f[n], t = 0.0;
     int side = 0;
-    for (int it = 0; it < 60 && t1 - t0 > 1e-14; it++) {
+    for (int it = 0; it < 60 && t1 - t0 > 1e-12; it++) {
         t = f0 == f1 ? 0.5 * (t0 + t1) : t0 + (t1 - t0) * f0 / (f0 - f1);
         if (!(t > t0 && t < t1))
             t = 0.5 * (t0 + t1);
@@ -309,6 +310,24 @@ static double elevation(const line_ctx *c, double X)
     return (c->ga * X + c->gb) / sqrt(X * X + c->ys * c->ys + c->z0 * c->z0);
 }
 
+/* One vertex of a sub-patch's hull cut by the scan plane, at t on the segment between two control
+ * points' values fa -> fb: the wedge functions' extremes, the least Z and the projection's range. */
+static inline void hull_vertex(const line_ctx *c, const double *fa, const double *fb, double t,
+                               double fmaxv[4], double fminv[4], double *zmin, double *xlo,
+                               double *xhi)
+{
+    for (int m = 0; m < 4; m++) {
+        double f = fa[3 + m] + t * (fb[3 + m] - fa[3 + m]);
+        fmaxv[m] = maxd(fmaxv[m], f), fminv[m] = mind(fminv[m], f);
+    }
+    double Z = fa[2] + t * (fb[2] - fa[2]);
+    *zmin = mind(*zmin, Z);
+    if (Z > 0.0) {
+        double xp = c->z0 * (fa[1] + t * (fb[1] - fa[1])) / Z;
+        *xlo = mind(*xlo, xp), *xhi = maxd(*xhi, xp);
+    }
+}
+
 /* Widens [*a, *b] (inside [lo, hi]) to at least PARAM_MIN. */
 static void widen(double *a, double *b, double lo, double hi)
 {
@@ -361,6 +380,7 @@ static void patch_occlusion(line_ctx *c, int p, double near)
     double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double d[(CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
+    int neg[MAX_CP], pos[MAX_CP]; /* control points below and above the scan plane */
     node stack[MAX_DEPTH + 2];
     int top = 0;
     stack[top++] = (node){0.0, 1.0, 0.0, 1.0, 0};
@@ -408,28 +428,26 @@ static void patch_occlusion(line_ctx *c, int p, double near)
             continue; /* one side of the scan plane, or all next to P */
         /* The crossing lies in the hull of the control points cut by the scan plane: a polygon
          * whose vertices are where the segments joining control points of opposite sides meet the
-         * plane. Over it the wedge functions and the projection x' = z0 X / Z (linear-fractional, so
-         * extreme at vertices) are bounded much more tightly than over the whole hull. */
+         * plane. Over it the wedge functions and the projection x' = z0 X / Z (linear-fractional,
+         * so extreme at vertices) are bounded much more tightly than over the whole hull. */
         double fmaxv[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
+        double fminv[4] = {INFINITY, INFINITY, INFINITY, INFINITY};
         double zmin = INFINITY, xlo = INFINITY, xhi = -INFINITY;
+        int nneg = 0, npos = 0;
         for (int a = 0; a < ncp; a++) {
-            const double *fa = fv + NF * a;
-            if (fa[0] > 0.0)
-                continue;
-            for (int b = 0; b < ncp; b++) {
-                const double *fb = fv + NF * b;
-                if (fa[0] < 0.0 ? !(fb[0] > 0.0) : b != a)
-                    continue; /* a vertex: a negative-positive pair, or a point on the plane */
-                double t = fa[0] < 0.0 ? fa[0] / (fa[0] - fb[0]) : 0.0, g[NF];
-                for (int m = 1; m < NF; m++)
-                    g[m] = fa[m] + t * (fb[m] - fa[m]);
-                for (int m = 0; m < 4; m++)
-                    fmaxv[m] = maxd(fmaxv[m], g[3 + m]);
-                zmin = mind(zmin, g[2]);
-                if (g[2] > 0.0) {
-                    double xp = c->z0 * g[1] / g[2];
-                    xlo = mind(xlo, xp), xhi = maxd(xhi, xp);
-                }
+            double da = fv[NF * a];
+            if (da < 0.0)
+                neg[nneg++] = a;
+            else if (da > 0.0)
+                pos[npos++] = a;
+            else /* on the plane: a vertex itself */
+                hull_vertex(c, fv + NF * a, fv + NF * a, 0.0, fmaxv, fminv, &zmin, &xlo, &xhi);
+        }
+        for (int a = 0; a < nneg; a++) {
+            const double *fa = fv + NF * neg[a];
+            for (int b = 0; b < npos; b++) {
+                const double *fb = fv + NF * pos[b];
+                hull_vertex(c, fa, fb, fa[0] / (fa[0] - fb[0]), fmaxv, fminv, &zmin, &xlo, &xhi);
             }
         }
         /* outside the wedge: beyond xa or xb, beyond the tube line, behind the tangent plane */
@@ -443,8 +461,8 @@ static void patch_occlusion(line_ctx *c, int p, double near)
         /* An acne bound (with the ball of radius near around P where crossings are ignored): a
          * point of the sub-patch that hides a part of [lo, hi] sees it at least at the smaller of
          * the elevations of lo and hi above P's tangent plane (the elevation along the row is
-         * quasi-concave), so it lies within maxN / sin_min of P, maxN bounding the cut hull's height
-         * above that plane. All such points inside the ball: nothing to hide. */
+         * quasi-concave), so it lies within maxN / sin_min of P, maxN bounding the cut hull's
+         * height above that plane. All such points inside the ball: nothing to hide. */
         double sin_min = mind(elevation(c, lo), elevation(c, hi));
         if (fmaxv[3] + c->front_eps <= near * sin_min)
             continue;
@@ -483,7 +501,13 @@ static void patch_occlusion(line_ctx *c, int p, double near)
         int nch = zmin > 0.0 ? node_chords(c, p, &nd, cp, du, dv, C, alo, ahi) : 0;
         for (int m = 0; m < nch; m++)
             chord += ahi[m] - alo[m];
-        int tight = hi - lo - chord <= c->tol_x, uniform = !node_meets_trim(s, p, &nd);
+        /* the chords bound the occlusion from inside only if the whole cut lies where a crossing
+         * does hide (between P and the row, in front of the tangent plane): a crossing curve
+         * that leaves that region between the chord's ends need not cover the chord's projection
+         * (nor one through P, where Z = 0: hence the margin) */
+        int inside = zmin > c->front_eps && fminv[2] > 0.0 && fminv[3] > 0.0;
+        int tight = inside && hi - lo - chord <= c->tol_x;
+        int uniform = !node_meets_trim(s, p, &nd);
         if (zmin > 0.0 &&
             ((uniform && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
             for (int m = 0; m < nch; m++)
@@ -728,12 +752,13 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     if (nodes)
         *nodes = c.nodes;
 
-    /* the visible parts: [xa, xb] minus the occluded set (tube gaps included), in axis x */
+    /* the visible parts: [xa, xb] minus the occluded set (tube gaps included), in axis x; slivers
+     * up to the merge width (half the tolerance) are dropped like the gaps between occluders */
     int32_t n = 0;
     double x = c.xa;
     for (int i = 0; i <= c.cv.n; i++) {
         double e = i < c.cv.n ? mind(c.cv.lo[i], c.xb) : c.xb;
-        if (e > x) {
+        if (e - x > c.cv.merge) {
             if (n == max_iv)
                 return CL_ERR_LIMIT;
             iv_out[2 * n] = x - ox, iv_out[2 * n + 1] = e - ox;

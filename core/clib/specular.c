@@ -38,11 +38,24 @@
  *    g = y / sqrt(exp(y^2) - 1) = 1 - y^2/4 + y^4/96 + ..., i.e. erfc terms (the lobe as a narrow
  *    Gaussian) with relative error below (y^2 + 6/n)^3 / 192. Where the lobe meets no corner of the
  *    polygon (the locally straight strip between the two long edges), mass = 1 - sum_i Q(beta_i)
- *    up to the lobe mass where two outer half-spaces overlap, bounded by cos^(n+1) of the angle from
- *    R to that overlap (the cap beyond it); used only when the bounds are within the tolerance.
+ *    up to the lobe mass where two outer half-spaces overlap, bounded by cos^(n+1) of the angle
+ *    from R to that overlap (the cap beyond it); used only when the bounds are within the
+ *    tolerance.
  * Eq. (10): tubes entirely outside the cone cos(theta0)^(n+1) = tol^2/2 about R are skipped (all
  * of them together hold at most that much of the lobe), tested against each tube's bounding
- * capsule. Nothing here is global or static-mutable: safe to call from many threads.
+ * capsule (cl_row_in_specular_cone for a row; cl_specular_row_range bounds the rows' offsets for
+ * all rows at once). Nothing here is global or static-mutable: safe to call from many threads.
+ *
+ * The tolerance, the one knob (contract: |error| <= tol * I + tol^2 * M, specular.h), sets
+ *  - the paper's eps1 twice: the cone above (tol^2/2 of the lobe) and, along each edge, the end of
+ *    the march outward from psi0 where c^(n+1) < 0.02 tol^2 / (number of edges);
+ *  - the sampling: each Gauss-Kronrod panel is refined until its error estimate is below
+ *    0.01 tol of its value plus its share of 0.02 tol^2 (the edges of a thin strip nearly cancel
+ *    when the lobe is much wider than the strip, hence the margin);
+ *  - the asymptotic form's use: only where its bound is below (tol * mass + tol^2) / 4.
+ * The paper's eps2 (refining across the width where cos > eps2) has no counterpart: the lobe is
+ * integrated exactly across. The error is measured in tests/test_specular.py and
+ * bench/bench_specular.py against an independent area quadrature.
  */
 #include "specular.h"
 
@@ -58,7 +71,7 @@
 #define MAXV 8            /* a rectangle cut by two planes has at most 6 vertices */
 #define GK_MAXSTACK 48    /* pending segments of the adaptive quadrature */
 #define GK_MAXSEG 400     /* segments per integral: the cost cap (reached only at tol ~ 1e-12) */
-#define ASYM_MIN_N 50.0   /* below this the asymptotic bounds never pass: do not try */
+#define ASYM_MIN_N 50.0   /* below this the Laplace expansion's bound is too loose to try */
 #define TOL_MIN 1e-8      /* the tolerance floor (tol^2 = 1e-16: double precision) */
 
 /* ------------------------------------------------------------------------------------------- */
@@ -115,7 +128,7 @@ static const double GK_WG[4] = { /* Gauss 7 at GK_X[1], [3], [5], [7] */
 enum { F_TAIL, F_NEAR, F_LINE };
 
 typedef struct {
-    int kind;          /* F_TAIL: c^(n+1)/(1-c^2); F_NEAR: (1-c^(n+1))/(1-c^2); F_LINE: c^n cos psi */
+    int kind; /* F_TAIL: c^(n+1)/(1-c^2); F_NEAR: (1-c^(n+1))/(1-c^2); F_LINE: c^n cos(psi) */
     double C, C2, s2, psi0, logC, p; /* p: the power (n+1, or n for the line) */
 } arc_fn;
 
@@ -324,10 +337,11 @@ static double sub_dphi(const edge_t *e, double p1, double p2)
 /* ------------------------------------------------------------------------------------------- */
 /* Contour method: mass = 1/(2 pi) sum_i G_i, G_i = s_i int_edge (1 - c^(n+1)) / (1 - c^2) dpsi.
  * Per edge, G_i = dphi_i - B_i (B_i = s_i int c^(n+1) / (1 - c^2), only over the lobe's core) when
- * R is well away from the edge's great circle, where dphi_i is well-conditioned; and G_i = dphi of
- * the tails (where c^(n+1) is negligible, away from R) + s_i int_core (1 - c^(n+1)) / (1 - c^2) when
- * it passes within the lobe's width of R, where that integrand is bounded by (n+1)/2. No step uses
- * an azimuth measured at R itself, so R on an edge or at a vertex is as accurate as anywhere.
+ * R is well away from the edge's great circle, where dphi_i is well-conditioned; and G_i = dphi
+ * of the tails (where c^(n+1) is negligible, away from R) + s_i int_core (1 - c^(n+1))/(1 - c^2)
+ * when it passes within the lobe's width of R, where that integrand is bounded by (n+1)/2. No
+ * step uses an azimuth measured at R itself, so R on an edge or at a vertex is as accurate as
+ * anywhere.
  * The dphi_i sum to 2 pi [R inside A] (0 or 2 pi, up to rounding), so when the lobe is far from
  * every edge the sum cancels only to rounding (1e-16, far below the floor tol^2). */
 static double mass_contour(const spoly *sp, lobe_ctx *lc)
@@ -576,7 +590,8 @@ static double polygon_mass(const double (*V)[3], int nv, const double N[3], lobe
             lc->st->by_arvo++;
         return mass_arvo(&sp, (int)lc->n);
     }
-    if ((lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N && mass_asymptotic(&sp, lc, &mass)) {
+    if ((lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N &&
+        mass_asymptotic(&sp, lc, &mass)) {
         if (lc->st)
             lc->st->by_asymptotic++;
         return mass;
@@ -599,6 +614,7 @@ typedef struct {
     double r;
 } row_view;
 
+/* The rig's arrays (row >= 0: and that row) are usable. */
 static int rig_valid(const cl_rig *rig, int row)
 {
     if (!rig || !finite3(rig->origin) || !finite3(rig->axis) || !finite3(rig->across) ||
@@ -609,8 +625,8 @@ static int rig_valid(const cl_rig *rig, int row)
     if (!(rig->radius > 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
         !isfinite(rig->luminance))
         return 0;
-    if (rig->nrows < 1 || row < 0 || row >= rig->nrows || !rig->row_offset ||
-        !isfinite(rig->row_offset[row]))
+    if (rig->nrows < 1 || row >= rig->nrows || !rig->row_offset ||
+        (row >= 0 && !isfinite(rig->row_offset[row])))
         return 0;
     if (rig->ntubes < 1 || !rig->tube_x0 || !rig->tube_x1)
         return 0;
@@ -725,6 +741,49 @@ int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const
         return 0;
     return segment_in_cone(&rv, rig, Ru, rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1],
                            cone_make(n + 1.0, tol, rig->kind));
+}
+
+int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3], double n,
+                          double tol, double range[2])
+{
+    double Ru[3], nu[3];
+    if (!rig_valid(rig, -1) || !P || !R || !range || !finite3(P) || !finite3(R) ||
+        !unit3(R, Ru) || !unit3(rig->normal, nu) || !isfinite(n) || !(n >= 0.0) ||
+        !(tol > 0.0) || !(tol <= 0.5))
+        return CL_ERR_ARG;
+    double v[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
+    double h = dot3(v, nu); /* P's height over the C-plane: every row's distance is >= h */
+    if (!(h > 0.0))
+        return 0;
+    range[0] = -INFINITY;
+    range[1] = INFINITY;
+    /* Row o is a line in the C-plane; the plane (P, line) has normal m(o) = v x axis + o normal
+     * (across x axis = -normal), and the cone meets the row's capsule only if
+     * |R . m(o)| <= sin(theta0 + delta) |m(o)|, sin(delta) = r / h bounding every row's capsule. */
+    cone_t k = cone_make(n + 1.0, tol, rig->kind);
+    double sd = rig->kind == CL_SOURCE_LINE ? 0.0 : fmin(1.0, rig->radius / h);
+    double cd = sqrt(1.0 - sd * sd);
+    double s = k.s * cd + k.c * sd; /* sin(theta0 + delta), theta0 + delta < pi */
+    if (k.c * cd - k.s * sd <= 0.0)
+        return 1; /* theta0 + delta >= pi/2: any plane through P meets the cone */
+    double w[3];
+    cross3(v, rig->axis, w);
+    double a = dot3(Ru, w), b = dot3(Ru, nu), c0 = dot3(w, w), c1 = dot3(w, nu);
+    /* (a + o b)^2 <= s^2 (c0 + 2 o c1 + o^2): A o^2 + 2 B o + C <= 0 */
+    double s2 = s * s;
+    double A = b * b - s2, B = a * b - s2 * c1, Cq = a * a - s2 * c0;
+    double scale = sqrt(c0) + h;
+    if (!(A > 1e-12))
+        return 1; /* R within the cone's angle of the C-plane: the trace is unbounded */
+    double disc = B * B - A * Cq;
+    if (disc < 0.0)
+        return 0; /* no plane through P and a row meets the cone */
+    double q = -(B + copysign(sqrt(disc), B));
+    double r1 = q / A, r2 = q != 0.0 ? Cq / q : r1;
+    double margin = 1e-9 * (scale + fabs(r1) + fabs(r2)); /* round-off at the boundary */
+    range[0] = fmin(r1, r2) - margin;
+    range[1] = fmax(r1, r2) + margin;
+    return 1;
 }
 
 /* The line source: L*2r/rho * int lobe(c(psi)) cos(psi) dpsi over the piece (x = xp + rho tan psi;

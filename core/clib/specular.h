@@ -2,12 +2,13 @@
  * Specular reflection of the tubes (paper sec. 6, eq. 7-10): the parts of the API beyond
  * cl_row_specular (declared in cylinderlight.h) that the renderer, the tests and the benchmark use.
  *
- * Error contract of every call here and of cl_row_specular: with M the largest value the row could
- * give (M = L for the normalised lobe, L * 2 pi / (n + 1) for the paper's; for CL_SOURCE_LINE, which
- * has no area, M = L * (2r/rho) * sqrt((n+1) / (2 pi)), the normalised lobe's peak integrated
- * across a line at distance rho on the mirror direction), the result I satisfies
- * |I - I_exact| <= tol * I_exact + tol^2 * M. Lamp parts whose whole possible contribution is below
- * that floor (outside the cone of eq. 10) give exactly 0, consistently with cl_row_in_specular_cone.
+ * Error contract of every call here and of cl_row_specular: with M the largest value the row
+ * could give (M = L for the normalised lobe, L * 2 pi / (n + 1) for the paper's; for
+ * CL_SOURCE_LINE, which has no area, M = L * (2r/rho) * sqrt((n+1) / (2 pi)), the normalised
+ * lobe's peak integrated across a line at distance rho on the mirror direction), the result I
+ * satisfies |I - I_exact| <= tol * I_exact + tol^2 * M. Lamp parts whose whole possible
+ * contribution is below that floor (outside the cone of eq. 10) give exactly 0, consistently with
+ * cl_row_in_specular_cone.
  */
 #ifndef CL_SPECULAR_H
 #define CL_SPECULAR_H
@@ -29,6 +30,19 @@ extern "C" {
  * rig, or inside the tube, give 0. Costs a few dot products and one acos. */
 int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const double R[3],
                             double n, double tol);
+
+/* Eq. (10)'s bounding box across the rows, for all rows of a rig at once: writes to range the
+ * interval [range[0], range[1]] of across-offsets (row_offset values) of the rows that may meet
+ * the same cone as cl_row_in_specular_cone (bounds may be -inf/+inf), and returns 1; returns 0 when
+ * no row can (P on the back side of the rig, or the cone misses every plane through P and a row),
+ * CL_ERR_ARG for invalid arguments. A row whose offset is outside the interval gets 0 from
+ * cl_row_in_specular_cone and from cl_row_specular, so a caller can skip it without testing it.
+ * Exact for the cone: the paper's box rotates R by +-theta0 in the plane across the rows, which
+ * under-covers when R has a component along the tubes; here the extreme rows are where the plane
+ * through P and the row is at angle theta0 + delta from R (a quadratic in the offset), delta the
+ * capsule's angular radius bound asin(r / h), h the height of P over the C-plane. */
+int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3], double n,
+                          double tol, double range[2]);
 
 /* Methods cl_row_specular_ex may use for a lamp polygon (a bit set; cl_row_specular allows all). */
 #define CL_SPEC_ARVO 1        /* closed form, integer n <= CL_SPEC_ARVO_MAX (Arvo 1995) */

@@ -1,11 +1,12 @@
 /*
  * Exact hidden-surface removal on the rational patches: a scanline method with Bezier clipping.
  *
- * The paper (sec. 1, after Nishita, Kaneda and Nakamae 1991) removes hidden surfaces without polygons:
- * each scan plane (through the eye and a scan line) is intersected with the patches by Bezier
- * clipping on their homogeneous control points. Here, for sub-scanline sy:
- *  - the scan plane gives d1_ij = plane1 . P_ij (P_ij = (w x, w y, w z, w)), the homogeneous form of
- *    the paper's d_ij = Y_ij - (y_s/z0) Z_ij (eq. 5-6): its sign is the side of the plane, since w > 0;
+ * The paper (sec. 1, after Nishita, Kaneda and Nakamae 1991) removes hidden surfaces without
+ * polygons: each scan plane (through the eye and a scan line) is intersected with the patches by
+ * Bezier clipping on their homogeneous control points. Here, for sub-scanline sy:
+ *  - the scan plane gives d1_ij = plane1 . P_ij (P_ij = (w x, w y, w z, w)), the homogeneous form
+ *    of the paper's d_ij = Y_ij - (y_s/z0) Z_ij (eq. 5-6): its sign is the side of the plane, as
+ *    w > 0;
  *  - the patches are first cut (de Casteljau halving) into pieces at most PIECE_SAMPLES samples
  *    across on the image, so that projected bounds cull tightly and each clipping starts close to
  *    its answer (fewer rounds, fewer candidates per sample);
@@ -14,22 +15,27 @@
  *    a piece whose d1 band test fails is dropped for the line;
  *  - for each sample the second plane, through the eye and the sample's column, gives d2_ij, and a
  *    third function d3_ij = D . (P_ij - w O) is the distance along the unit ray direction D;
- *  - Bezier clipping (Nishita, Sederberg and Kakimoto 1990) alternates u and v; each direction
- *    clips the distance to a line L through the origin of the (d1, d2) plane (L parallel to the
- *    image of the other parameter's edges, so one clip narrows this parameter even where the ray's
- *    planes cut the patch at a slant), keeps
+ *  - Bezier clipping (Nishita, Sederberg and Kakimoto 1990) alternates u and v. Choice: each
+ *    direction clips the distance to one line L through the origin of the (d1, d2) plane, L
+ *    parallel to the image of the other parameter's edges (so one clip narrows this parameter
+ *    even where the ray's planes cut the patch at a slant), and only when L narrows nothing (a
+ *    patch seen edge-on, whose image is a segment along L) the distance to L's perpendicular. It
+ *    also keeps
  *    d3 >= near (only points in front of the eye: patches behind it or crossing the eye plane) and
- *    d3 <= best (depth pruning by the nearest hit so far); when a round keeps more than 80 % of the
+ *    d3 <= best (depth pruning by the nearest hit so far). When a round keeps more than 80 % of the
  *    parameter area the sub-patch is split in half, the nearer half (by its least depth) first;
- *  - the candidates of a sample are tried previous-sample's patch first (coherence along the line),
- *    then by least depth, stopping once that exceeds the best depth.
- * Robustness: d1 and d2 are clipped to a band |d| <= tau (tau tiny, relative to the scene size)
- * rather than to zero, so a ray through a shared border, a grazing ray or a double root keeps a
- * non-empty hull on both sides and no crack opens (the nearest hit wins, so double hits do not
- * matter); a sub-patch is accepted once its control points all lie within a small tolerance of the
- * ray (this also ends the search at collapsed edges, whose parameter range need not shrink) or its
- * parameter ranges are below eps_param. Trims are tested on the accepted point; a point off its
- * face is not a hit and the search goes on.
+ *  - the candidates of a sample are tried the previous sample's piece first (coherence along the
+ *    line), then by least depth, stopping once that exceeds the best depth.
+ * Robustness: the distances are clipped to a band |d| <= tau (TAU_REL of the scene size) rather
+ * than to zero, so a ray through a shared border, a grazing ray or a double root keeps a non-empty
+ * hull on both sides and no crack opens (the nearest hit wins, so double hits do not matter). A
+ * sub-patch is accepted once its control points all lie within CONV_REL of the scene size of the
+ * ray and of each other in depth (this also ends the search at collapsed edges, whose parameter
+ * range need not shrink), or its parameter ranges are below eps_param. A tangent ray's hit is
+ * ill-conditioned (moving the ray by tau moves it by sqrt(2 R tau), R the radius of curvature), so
+ * there the depth is good to about sqrt(2 R tau) rather than CONV_REL. Trims are tested on the
+ * accepted point; a point off its face is not a hit and the search goes on. All tolerances are
+ * relative to the scene size, so very small and very large models behave alike.
  */
 #include "bezier.h"
 #include "cl_internal.h"
@@ -101,7 +107,7 @@ typedef struct {
 typedef struct {
     int32_t patch, piece;
     double u, v, t;
-    double P[3], Pu[3], Pv[3]; /* point and derivatives there */
+    double P[3], Pu[3], Pv[3], N[3]; /* point, derivatives and unit normal there */
 } hit;
 
 static double dot3(const double *a, const double *b)
@@ -325,20 +331,28 @@ static int converged(const vis *v, const double *h, int n, double zmin, double z
 }
 
 /* An accepted sub-patch of piece i: its centre is the hit if it is in front, nearer, and on the
- * face; evaluated on the patch itself (the piece's range mapped back). */
+ * face; evaluated on the patch itself (the piece's range mapped back), its normal by the rule of
+ * cl_bez_normal (the limit at collapsed edges; facing the eye if no normal exists at all). */
 static void accept(const vis *v, int i, const node *nd, const ray *r, hit *best)
 {
-    int p = v->pc_patch[i];
+    int p = v->pc_patch[i], du = v->s->degree[2 * p], dv = v->s->degree[2 * p + 1];
     const double *cp = cl_patch_cp(v->s, p), *bx = v->pc_box + 4 * i;
+    const double *lo = v->s->lo + 3 * p, *hi = v->s->hi + 3 * p;
     double u = bx[0] + 0.5 * (nd->u0 + nd->u1) * (bx[1] - bx[0]);
-    double w = bx[2] + 0.5 * (nd->v0 + nd->v1) * (bx[3] - bx[2]), P[3], Pu[3], Pv[3];
-    if (cl_bez_eval(cp, v->s->degree[2 * p], v->s->degree[2 * p + 1], u, w, P, Pu, Pv) != 0)
-        return;
+    double w = bx[2] + 0.5 * (nd->v0 + nd->v1) * (bx[3] - bx[2]), P[3], Pu[3], Pv[3], N[3];
+    double size = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    if (cl_bez_frame(cp, du, dv, u, w, size, P, Pu, Pv, N) != 0) {
+        if (cl_bez_eval(cp, du, dv, u, w, P, Pu, Pv) != 0)
+            return;
+        memcpy(N, r->d, sizeof N);
+    }
     double q[3] = {P[0] - r->o[0], P[1] - r->o[1], P[2] - r->o[2]};
     double t = dot3(q, r->d);
     if (t >= v->near && t < best->t && cl_scene_in_trim(v->s, p, u, w)) {
         best->patch = p, best->piece = i, best->u = u, best->v = w, best->t = t;
-        memcpy(best->P, P, sizeof P), memcpy(best->Pu, Pu, sizeof Pu), memcpy(best->Pv, Pv, sizeof Pv);
+        memcpy(best->P, P, sizeof P), memcpy(best->Pu, Pu, sizeof Pu);
+        memcpy(best->Pv, Pv, sizeof Pv), memcpy(best->N, N, sizeof N);
     }
 }
 
@@ -402,7 +416,7 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
         if ((nd->u1 - nd->u0) * (nd->v1 - nd->v0) <= SPLIT_KEEP * area0)
             continue;
         /* Too little clipped (several roots, a tangency or a large curved patch): halve along the
-         * wider parameter range and visit the nearer half first, so that its hit prunes the other. */
+         * wider parameter range and visit the nearer half first, so its hit prunes the other. */
         int along = nd->u1 - nd->u0 >= nd->v1 - nd->v0 ? 0 : 1;
         node a = *nd, b = *nd;
         if (along == 0) {
@@ -479,13 +493,9 @@ static void write_sample(const vis *v, int64_t idx, const ray *r, const hit *h)
         }
         return;
     }
-    int p = h->patch;
-    double N[3];
+    double N[3] = {h->N[0], h->N[1], h->N[2]};
     o->uv[2 * idx] = h->u, o->uv[2 * idx + 1] = h->v;
     o->depth[idx] = h->t;
-    if (cl_bez_normal(cl_patch_cp(v->s, p), v->s->degree[2 * p], v->s->degree[2 * p + 1], h->u,
-                      h->v, N) != 0)
-        memcpy(N, r->d, sizeof N); /* no normal anywhere near (a degenerate patch): face the eye */
     if (dot3(N, r->d) > 0.0)
         N[0] = -N[0], N[1] = -N[1], N[2] = -N[2];
     const double *P = h->P, *Pu = h->Pu, *Pv = h->Pv;
@@ -818,7 +828,8 @@ static int check_camera(const cl_camera *c, int aa, char *err, int errlen)
         return cl_fail(err, errlen, CL_ERR_ARG, "camera: image size %dx%d", c->width, c->height);
     if (aa < 1)
         return cl_fail(err, errlen, CL_ERR_ARG, "visibility: aa %d < 1", aa);
-    if ((int64_t)c->width * aa > CL_MAX_SAMPLES_SIDE || (int64_t)c->height * aa > CL_MAX_SAMPLES_SIDE)
+    if ((int64_t)c->width * aa > CL_MAX_SAMPLES_SIDE ||
+        (int64_t)c->height * aa > CL_MAX_SAMPLES_SIDE)
         return cl_fail(err, errlen, CL_ERR_LIMIT,
                        "visibility: %dx%d pixels at aa %d exceed %d samples a side", c->width,
                        c->height, aa, CL_MAX_SAMPLES_SIDE);

@@ -1,10 +1,10 @@
 """Cameras for the visibility pass (``cl_camera`` of core/clib/cylinderlight.h).
 
-A pinhole camera per the scene format (``eye``, ``target``, ``up``, ``fov_y_deg``, ``width``, ``height``,
-optionally ``ortho_height`` for an orthographic view), or one built from a 3D view's position,
-direction and up vector (FreeCAD's active view). Sample (sx, sy) of an image at ``aa`` samples per
-pixel side sits at the image point ((sx + 0.5)/aa, (sy + 0.5)/aa) in pixels, (0, 0) the top-left corner;
-``pixel_rays`` gives the same rays in numpy, for independent checks.
+A pinhole camera per the scene format (``eye``, ``target``, ``up``, ``fov_y_deg``, ``width``,
+``height``, optionally ``ortho_height`` for an orthographic view), or one built from a 3D view's
+position, direction and up vector (FreeCAD's active view). Sample (sx, sy) of an image at ``aa``
+samples per pixel side sits at the image point ((sx + 0.5)/aa, (sy + 0.5)/aa) in pixels, (0, 0) the
+top-left corner; ``pixel_rays`` gives the same rays in numpy, for independent checks.
 """
 import math
 

@@ -5,7 +5,7 @@ the integral over the visible lamp surface of L * lobe(theta) dOmega, the lobe n
 ((n+1)/(2 pi) cos^n, the scene format's) or the paper's (cos^n). Error contract (C header
 core/clib/specular.h): ``|I - I_exact| <= tol * I_exact + tol**2 * M``, M the largest value the row
 could give (L, or L * 2 pi / (n+1) for the paper's lobe); rows outside the cone of eq. (10) give
-exactly 0 (``row_in_specular_cone`` tells which).
+exactly 0 (``row_in_specular_cone`` tells which; ``specular_row_range`` bounds them all at once).
 """
 import ctypes as C
 
@@ -44,6 +44,9 @@ def _fn(name):
         if name == "cl_row_in_specular_cone":
             fn.restype = C.c_int
             fn.argtypes = [rig, C.c_int, _D, _D, C.c_double, C.c_double]
+        elif name == "cl_specular_row_range":
+            fn.restype = C.c_int
+            fn.argtypes = [rig, _D, _D, C.c_double, C.c_double, _D]
         elif name == "cl_row_specular_ex":
             fn.restype = C.c_double
             fn.argtypes = [rig, C.c_int32, _D, _D, _D, C.c_double, C.c_int32, _D, C.c_int32,
@@ -88,3 +91,15 @@ def row_in_specular_cone(rig_struct, row, P, R, n, tol=1e-3):
     if rc < 0:
         raise ValueError("cl_row_in_specular_cone: invalid arguments")
     return bool(rc)
+
+
+def specular_row_range(rig_struct, P, R, n, tol=1e-3):
+    """Eq. (10)'s box across the rows: (lo, hi), the across-offsets of the rows that may meet the
+    cone (rows outside give exactly 0), or None when no row can."""
+    out = np.zeros(2)
+    rc = _fn("cl_specular_row_range")(C.byref(rig_struct), _clib.ptr(_clib.f64(P)),
+                                      _clib.ptr(_clib.f64(R)), float(n), float(tol),
+                                      _clib.ptr(out))
+    if rc < 0:
+        raise ValueError("cl_specular_row_range: invalid arguments")
+    return (float(out[0]), float(out[1])) if rc else None
