@@ -10,7 +10,8 @@
 3. Growth: teapot floor points with 12, 48 and 192 tubes (12x1, 12x4 and 24x8 per rig, same
    C-plane) and with 32, 128 and 512 patches (the teapot's patches split exactly in 2x2 and 4x4).
 4. Penumbra option: the illuminance from one linear source per tube against 3 and 5 lines across
-   its width (shadows.penumbra_offsets), at floor points next to the teapot: where it matters.
+   its width (shadows.penumbra_offsets), at floor points next to the teapot: where it matters,
+   relative to the unshadowed illuminance at each point.
 
     .venv/bin/python bench/bench_shadows.py [--subset 4000] [--stage 20000] [--threads 2]
 
@@ -186,29 +187,29 @@ def growth(scene, rng, points=200):
 
 def penumbra(scene, cs, rng, points=150):
     """Illuminance from 1 line per tube vs 3 and 5 lines across its width (the penumbra option),
-    at floor points around the teapot; relative differences |E_k - E_1| / E_5."""
+    at floor points around the teapot: |E_k - E_5| relative to the unshadowed illuminance there."""
     rig = scene.rigs[0]
     P = np.column_stack([rng.uniform(-0.5, 0.5, (points, 2)), np.zeros(points)])
     up = np.array([0.0, 0.0, 1.0])
     E = {1: [], 3: [], 5: []}
+    free = []
     for p in P:
+        free.append(sum(illuminance.row_illuminance(rig, row, p, up) for row in range(rig.nrows)))
         for lines in E:
             tot = 0.0
             for row in range(rig.nrows):
-                e = 0.0
                 for dy, dz in shadows.penumbra_offsets(rig.struct, row, p, lines):
                     iv, _ = shadows.line_visible(cs, rig.struct, row, p, up, dy=dy, dz=dz,
                                                  tol=1e-4)
-                    vis = np.array(iv).reshape(-1, 2) if iv else np.zeros((0, 2))
-                    e += illuminance.row_illuminance(rig, row, p, up, visible=vis) if len(vis) \
-                        else 0.0
-                tot += e / lines
+                    if iv:
+                        tot += illuminance.row_illuminance(
+                            rig, row, p, up, visible=np.array(iv).reshape(-1, 2)) / lines
             E[lines].append(tot)
     E = {k: np.array(v) for k, v in E.items()}
-    ref = np.maximum(E[5], 1e-12)
+    free = np.array(free)
     out = {}
     for k in (1, 3):
-        d = np.abs(E[k] - E[5]) / ref
+        d = np.abs(E[k] - E[5]) / free
         out[f"{k}_vs_5_lines"] = {"max_rel": float(d.max()), "mean_rel": float(d.mean()),
                                   "share_above_1e-3": float((d > 1e-3).mean()),
                                   "share_above_1e-2": float((d > 1e-2).mean())}

@@ -93,8 +93,8 @@ def test_teapot_body_self_shadow_matches_rays(teapot):
 
 
 def test_point_on_a_seam(teapot):
-    """P on the seam between body patches 4 (its edge v = 0) and 5 (v = 1): the same answer whichever
-    patch is called P's own, no acne from the neighbour through P, and the rays agree."""
+    """P on the seam between body patches 4 (its edge v = 0) and 5 (v = 1): the same answer
+    whichever patch is called P's own, no acne from the neighbour through P, the rays agree."""
     nets, cs, rig, tris = teapot
     spacing = (rig.x1[-1] - rig.x0[0]) / 2000
     for s in (0.2, 0.5, 0.8):
@@ -319,6 +319,8 @@ def test_penumbra_lines():
     assert np.allclose(offs @ sight, 0, atol=1e-15)
     assert np.allclose(offs[0], -offs[2]) and np.allclose(offs[1], 0)
     assert np.all(np.hypot(*offs.T) < rig.struct.radius)
+    with pytest.raises(_clib.CLibError):
+        shadows.penumbra_offsets(rig.struct, 0, [0.5, 1.0, 0.0], 0)
 
 
 def test_bad_arguments_and_limits():

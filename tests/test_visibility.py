@@ -446,3 +446,14 @@ def test_progress_and_cancel(teapot):
     with pytest.raises(_clib.Cancelled):
         visibility.trace(sc, big, aa=1, cancel_event=ev)
     assert all(t == 96 and 0 <= d <= t for d, t in seen)
+
+
+def test_empty_scene_and_scene_out_of_view():
+    cam = camera.camera_from_view([0, 0, 5], [0, 0, -1], [0, 1, 0], fov_y_deg=40, width=16,
+                                  height=12)
+    hits = visibility.trace(scene_of([]), cam)
+    assert (hits["patch"] == -1).all() and np.isinf(hits["depth"]).all()
+    aside = quad([[10, 10, 0], [12, 10, 0], [12, 12, 0], [10, 12, 0]])
+    behind = quad([[-1, -1, 6], [1, -1, 6], [1, 1, 6], [-1, 1, 6]])
+    hits = visibility.trace(scene_of([aside, behind]), cam, aa=3)
+    assert hits["patch"].shape == (36, 48) and (hits["patch"] == -1).all()

@@ -1,8 +1,8 @@
 """Closed forms the quadrature (and the renderer) can be checked against.
 
 - Lambert's polygon formula (the paper's eq. 1): E = L/2 * sum_i beta_i cos(delta_i), written as
-  E = L/2 * N . sum_i beta_i u_i (u_i the unit normal of the triangle P, Q_i, Q_i+1, beta_i the angle
-  that edge subtends at P), after clipping the polygon at P's tangent plane.
+  E = L/2 * N . sum_i beta_i u_i (u_i the unit normal of the triangle P, Q_i, Q_i+1, beta_i the
+  angle that edge subtends at P), after clipping the polygon at P's tangent plane.
 - The infinitely long tube: in the cross-section, the light from an infinite Lambertian cylinder is
   pi L / 2 * integral of cos(alpha) d(alpha) over the directions alpha (from N) that see it, and the
   cylinder subtends +-asin(r/D) about its centre: E = pi L r h / D^2 when it lies wholly above the

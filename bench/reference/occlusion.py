@@ -156,7 +156,8 @@ def ray_hits(tri, origins, dirs, tmax, eps=1e-12, chunk=1 << 22):
     """Whether each ray origin + t dir, 0 < t < tmax, hits a triangle (Moller-Trumbore, brute
     force in chunks): bool (n,)."""
     tri = np.asarray(tri, float)
-    o, d = np.atleast_2d(origins), np.atleast_2d(dirs)
+    d = np.atleast_2d(dirs)
+    o = np.broadcast_to(np.asarray(origins, float), d.shape)
     tmax = np.broadcast_to(np.asarray(tmax, float), (len(o),))
     out = np.zeros(len(o), bool)
     if not len(tri):

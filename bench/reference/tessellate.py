@@ -20,7 +20,8 @@ def bernstein(n, t):
 
 
 def evaluate_grid(cp, mu, mv):
-    """Points of the rational patch cp (du+1, dv+1, 4) (homogeneous) at (i/mu, j/mv): (mu+1, mv+1, 3)."""
+    """Points of the rational patch cp (du+1, dv+1, 4) (homogeneous) at (i/mu, j/mv):
+    an array (mu+1, mv+1, 3)."""
     cp = np.asarray(cp, dtype=np.float64)
     bu = bernstein(cp.shape[0] - 1, np.linspace(0.0, 1.0, mu + 1))
     bv = bernstein(cp.shape[1] - 1, np.linspace(0.0, 1.0, mv + 1))

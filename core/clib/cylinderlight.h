@@ -173,6 +173,8 @@ typedef struct {
     int32_t diffuse_model; /* CL_DIFFUSE_* */
     int32_t threads;       /* 0 = all cores */
     double tol;            /* the tolerance knob: relative error of each sample's shading */
+    int32_t penumbra_lines;/* linear sources across each tube for shadows (the paper's remedy for
+                              penumbra stripes, sec. 5); 0 = chosen from tol */
 } cl_shade_settings;
 
 /* Counts of what was left out (pruning), for the report. */

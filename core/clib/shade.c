@@ -7,6 +7,7 @@
  *  - the specular term where the material has none, and rows outside the specular cone (eq. 10).
  */
 #include "cl_internal.h"
+#include "shadow.h"
 #include "specular.h"
 
 #include <math.h>
@@ -15,6 +16,8 @@
 
 #define CHUNK 256   /* points per work item: enough to amortise the pool, small enough to balance */
 #define MAX_IV 256  /* visible intervals per row */
+#define MAX_CAND 4096 /* shadow candidates listed per point and rig (more: every patch is tested) */
+#define MAX_LINES 16 /* linear sources across a tube's width (penumbra option) */
 
 typedef struct {
     const cl_scene *scene;
@@ -26,6 +29,7 @@ typedef struct {
     const double *P, *N, *V;
     const int32_t *mat, *self_patch;
     cl_shade_settings set;
+    int lines;              /* linear sources per tube for shadows (set.penumbra_lines resolved) */
     double *E, *diffuse_out, *specular_out;
     cl_shade_stats stats; /* totals, added to atomically by each work item */
     volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
@@ -85,6 +89,91 @@ static void add_stats(cl_shade_stats *to, const cl_shade_stats *from)
         __atomic_add_fetch(&t[k], f[k], __ATOMIC_RELAXED);
 }
 
+/* What one point needs to know about one rig while its rows are shaded. */
+typedef struct {
+    const double *P, *N, *R;
+    const cl_material *m;  /* NULL: illuminance only */
+    int self;
+    int spec;              /* the specular lobe may reach this rig (eq. 10 band) */
+    double band[2];        /* row offsets inside that band */
+    const int32_t *cand;   /* patches that may shadow the point from this rig (eq. 4), or NULL */
+    int32_t ncand;
+    double x0, x1;         /* the row's extent along the axis */
+} point_rig;
+
+/* Is the visible set the whole of every tube? */
+static int wholly_visible(const cl_rig *rig, const double *iv, int32_t niv)
+{
+    if (niv != rig->ntubes)
+        return 0;
+    for (int t = 0; t < niv; t++)
+        if (iv[2 * t] != rig->tube_x0[t] || iv[2 * t + 1] != rig->tube_x1[t])
+            return 0;
+    return 1;
+}
+
+/* Diffuse illuminance and specular lobe integral from the parts iv (NULL: the whole tubes) of a
+ * row: both terms see the same visible parts (sec. 5 feeds eq. 2 and eq. 7-9 alike). */
+static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
+                           int spec_row, const double *iv, int32_t niv, double *E, double *S)
+{
+    *E += cl_row_illuminance(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
+                             job->set.tol);
+    if (spec_row)
+        *S += cl_row_specular(rig, row, pr->P, pr->N, pr->R, pr->m->exponent, pr->m->normalised,
+                              iv, niv, job->set.tol);
+}
+
+/* One row seen from one point: its visible parts (sec. 5) along `lines` linear sources across the
+ * tube's width (the paper's remedy for the penumbra stripes of a single linear source, Fig. 8),
+ * each line's light weighted equally. */
+static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
+                      double *E, double *S, cl_shade_stats *st)
+{
+    int spec_row = 0;
+    if (pr->spec) {
+        double y = rig->row_offset[row];
+        spec_row = y >= pr->band[0] && y <= pr->band[1] &&
+                   cl_row_in_specular_cone(rig, row, pr->P, pr->R, pr->m->exponent,
+                                           job->set.tol) == 1;
+        if (spec_row)
+            st->specular_rows++;
+        else
+            st->specular_rows_skipped++;
+    }
+    if (!job->set.shadows || pr->ncand == 0) {
+        /* no patch in the pyramid of P over the C-plane (eq. 4): nothing to clip */
+        if (job->set.shadows)
+            st->rows_unshadowed++;
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, E, S);
+        return;
+    }
+    int lines = job->lines;
+    double dy[MAX_LINES] = {0}, dz[MAX_LINES] = {0};
+    if (lines > 1 && cl_penumbra_offsets(rig, row, pr->P, lines, dy, dz) != CL_OK)
+        lines = 1, dy[0] = dz[0] = 0.0;
+    double iv[2 * MAX_IV], e = 0.0, sp = 0.0;
+    int whole = 1;
+    for (int k = 0; k < lines; k++) {
+        int32_t niv = cl_line_visible(job->scene, rig, row, dy[k], dz[k], pr->P, pr->N, pr->self,
+                                      job->set.tol, pr->cand, pr->ncand, iv, MAX_IV, NULL);
+        if (niv < 0) {
+            job->error = niv;
+            return;
+        }
+        niv = drop_slivers(iv, niv, pr->x0, pr->x1);
+        whole = whole && wholly_visible(rig, iv, niv);
+        if (niv > 0)
+            light_of_parts(job, rig, row, pr, spec_row, iv, niv, &e, &sp);
+    }
+    if (whole)
+        st->rows_unshadowed++;
+    else
+        st->rows_shadowed++;
+    *E += e / lines;
+    *S += sp / lines;
+}
+
 /* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. */
 static double shade_point(shade_job *job, int64_t k, const cl_material *m, double *spec,
                           cl_shade_stats *st)
@@ -101,8 +190,8 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             R[c] = 2.0 * nv * N[c] - V[c];
         st->specular_points++;
     }
-    int self = job->self_patch ? job->self_patch[k] : -1;
-    double E = 0.0, iv[2 * MAX_IV];
+    int32_t cand[MAX_CAND];
+    double E = 0.0;
     *spec = 0.0;
     for (int r = 0; r < job->nrigs; r++) {
         const cl_rig *rig = &job->rigs[r];
@@ -111,57 +200,40 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             first = fmin(first, rig->row_offset[i]);
             last = fmax(last, rig->row_offset[i]);
         }
-        double x0 = rig->ntubes ? rig->tube_x0[0] : 0, x1 = rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0;
+        point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
+                        NULL, -1, rig->ntubes ? rig->tube_x0[0] : 0,
+                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0};
         double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
         st->row_pairs += rig->nrows;
         /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie
          * wholly behind the tangent plane */
-        if (dot3(d, rig->normal) <= 0.0 ||
-            (behind(rig, first, x0, x1, P, N) && behind(rig, last, x0, x1, P, N))) {
+        if (dot3(d, rig->normal) <= 0.0 || (behind(rig, first, pr.x0, pr.x1, P, N) &&
+                                            behind(rig, last, pr.x0, pr.x1, P, N))) {
             st->rows_behind += rig->nrows;
             continue;
         }
         /* eq. (10) across the rows, once per point: the band of row offsets the lobe can reach */
-        double band[2] = {0.0, -1.0};
-        int spec_rig = want_spec &&
-                       cl_specular_row_range(rig, P, R, m->exponent, job->set.tol, band) == 1;
+        pr.spec = want_spec &&
+                  cl_specular_row_range(rig, P, R, m->exponent, job->set.tol, pr.band) == 1;
+        if (job->set.shadows) {
+            /* eq. (4) once per point and rig: the patches inside the pyramid of P over the
+             * C-plane; every row then tests only those (too many to list: test them all) */
+            pr.ncand = cl_shadow_candidates(job->scene, rig, P, N, cand, MAX_CAND);
+            if (pr.ncand >= 0)
+                pr.cand = cand;
+            else if (pr.ncand == CL_ERR_LIMIT)
+                pr.cand = NULL, pr.ncand = -1;
+            else {
+                job->error = pr.ncand;
+                continue;
+            }
+        }
         for (int row = 0; row < rig->nrows; row++) {
-            if (behind(rig, rig->row_offset[row], x0, x1, P, N)) {
+            if (behind(rig, rig->row_offset[row], pr.x0, pr.x1, P, N)) {
                 st->rows_behind++;
                 continue;
             }
-            const double *ivp = NULL;
-            int32_t niv = 0;
-            if (job->set.shadows) {
-                niv = cl_row_visible(job->scene, rig, row, P, N, self, job->set.tol, iv, MAX_IV);
-                if (niv < 0) {
-                    job->error = niv;
-                    continue;
-                }
-                niv = drop_slivers(iv, niv, x0, x1);
-                ivp = iv;
-                int whole = niv == rig->ntubes;
-                for (int t = 0; whole && t < niv; t++)
-                    whole = iv[2 * t] == rig->tube_x0[t] && iv[2 * t + 1] == rig->tube_x1[t];
-                if (whole)
-                    st->rows_unshadowed++;
-                else
-                    st->rows_shadowed++;
-                if (niv == 0)
-                    continue;
-            }
-            E += cl_row_illuminance(rig, row, P, N, ivp, niv, job->set.diffuse_model, job->set.tol);
-            if (want_spec) {
-                double y = rig->row_offset[row];
-                if (spec_rig && y >= band[0] && y <= band[1] &&
-                    cl_row_in_specular_cone(rig, row, P, R, m->exponent, job->set.tol) == 1) {
-                    st->specular_rows++;
-                    *spec += cl_row_specular(rig, row, P, N, R, m->exponent, m->normalised, ivp,
-                                             niv, job->set.tol);
-                } else {
-                    st->specular_rows_skipped++;
-                }
-            }
+            shade_row(job, rig, row, &pr, &E, spec, st);
         }
     }
     return E;
@@ -217,6 +289,16 @@ static int check_rig(const cl_rig *rig, int r, char *err, int errlen)
     return CL_OK;
 }
 
+/* The penumbra option: 1 line (the paper's linear source) where the tolerance is loose, more where
+ * the stripes it leaves in penumbrae would exceed it (measured around the teapot: one line differs
+ * from five by up to 0.74 % of the unshadowed light, three lines by up to 0.085 %). */
+static int penumbra_lines(const cl_shade_settings *set)
+{
+    if (set->penumbra_lines > 0)
+        return set->penumbra_lines;
+    return set->tol >= 1e-2 ? 1 : set->tol >= 1e-4 ? 3 : 5;
+}
+
 int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_material *mats,
              int32_t nmats, int64_t npoints, const double *P, const double *N, const double *V,
              const int32_t *mat, const int32_t *self_patch, const cl_shade_settings *set,
@@ -228,6 +310,9 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: NULL or negative argument");
     if (set->shadows && !scene)
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: shadows need a scene");
+    if (set->penumbra_lines < 0 || set->penumbra_lines > MAX_LINES)
+        return cl_fail(err, errlen, CL_ERR_LIMIT, "cl_shade: penumbra_lines %d outside 0..%d",
+                       set->penumbra_lines, MAX_LINES);
     if (!(set->tol > 0.0) || !(set->tol < 1.0))
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: tolerance %g outside (0, 1)", set->tol);
     if (set->diffuse_model != CL_DIFFUSE_CYLINDER && set->diffuse_model != CL_DIFFUSE_STRIP)
@@ -272,6 +357,7 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
     job.scene = scene, job.rigs = rigs, job.nrigs = nrigs, job.mats = mats, job.nmats = nmats;
     job.npoints = npoints, job.P = P, job.N = N, job.V = V, job.mat = mat;
     job.self_patch = self_patch, job.set = *set, job.E = E;
+    job.lines = penumbra_lines(set);
     job.diffuse_out = diffuse_out, job.specular_out = specular_out;
     int64_t items = (npoints + CHUNK - 1) / CHUNK;
     if (progress) {

@@ -31,7 +31,7 @@
 #define MAX_COVER 1024   /* occluded intervals kept per line (more: CL_ERR_LIMIT) */
 #define MAX_DEPTH 80     /* clipping/subdivision levels per patch (u and v together) */
 #define NEAR_P 1e-6      /* crossings this close to P (times scene size) are ignored: no acne */
-#define NEAR_SELF 1e-4   /* the same for P's own patch, whose P carries the hit's error */
+#define NEAR_SELF 1e-5   /* the same for P's own patch, whose P carries the hit's error */
 #define FRONT_EPS 1e-9   /* occluders within this (times scene size) of P's tangent plane: none */
 #define CLIP_MARGIN 1e-9 /* clipped ranges are widened by this (of the sub-patch) */
 #define PARAM_MIN 1e-12  /* narrowest sub-patch kept by clipping (patch parameters) */
@@ -311,7 +311,7 @@ static double elevation(const line_ctx *c, double X)
 }
 
 /* One vertex of a sub-patch's hull cut by the scan plane, at t on the segment between two control
- * points' values fa -> fb: the wedge functions' extremes, the least Z and the projection's range. */
+ * points' values fa -> fb: the wedge functions' extremes, the least Z, the projection's range. */
 static inline void hull_vertex(const line_ctx *c, const double *fa, const double *fb, double t,
                                double fmaxv[4], double fminv[4], double *zmin, double *xlo,
                                double *xhi)
@@ -326,6 +326,39 @@ static inline void hull_vertex(const line_ctx *c, const double *fa, const double
         double xp = c->z0 * (fa[1] + t * (fb[1] - fa[1])) / Z;
         *xlo = mind(*xlo, xp), *xhi = maxd(*xhi, xp);
     }
+}
+
+/* Where on [lo, hi] the elevation sine equals s, by bisection (elevation increasing from lo to
+ * hi when up, else decreasing). */
+static double elevation_cross(const line_ctx *c, double lo, double hi, double s, int up)
+{
+    for (int it = 0; it < 60 && hi - lo > 1e-3 * c->tol_x; it++) {
+        double m = 0.5 * (lo + hi);
+        if ((elevation(c, m) <= s) == up)
+            lo = m;
+        else
+            hi = m;
+    }
+    return 0.5 * (lo + hi);
+}
+
+/* The open (not yet hidden) length of the parts of [lo, hi] seen from P at an elevation sine of at
+ * most s. Along the row the elevation is quasi-concave (its sine is N.(T - P) / |T - P|, linear
+ * over convex): it rises to a single maximum, at X = ga (ys^2 + z0^2) / gb when gb > 0, at an end
+ * otherwise; the low parts are the two ends of [lo, hi] on either side of it. */
+static double low_open(const line_ctx *c, double lo, double hi, double s)
+{
+    double c2 = c->ys * c->ys + c->z0 * c->z0;
+    double xm = c->gb > 0.0 ? c->ga * c2 / c->gb : c->ga > 0.0 ? hi : lo;
+    xm = mind(maxd(xm, lo), hi);
+    double open = 0.0;
+    if (elevation(c, lo) <= s)
+        open += cover_gap(&c->cv, lo,
+                          elevation(c, xm) <= s ? xm : elevation_cross(c, lo, xm, s, 1));
+    if (elevation(c, hi) <= s && xm < hi)
+        open += cover_gap(&c->cv, elevation(c, xm) <= s ? xm : elevation_cross(c, xm, hi, s, 0),
+                          hi);
+    return open;
 }
 
 /* Widens [*a, *b] (inside [lo, hi]) to at least PARAM_MIN. */
@@ -459,12 +492,11 @@ static void patch_occlusion(line_ctx *c, int p, double near)
         if (!(hi >= lo))
             continue;
         /* An acne bound (with the ball of radius near around P where crossings are ignored): a
-         * point of the sub-patch that hides a part of [lo, hi] sees it at least at the smaller of
-         * the elevations of lo and hi above P's tangent plane (the elevation along the row is
-         * quasi-concave), so it lies within maxN / sin_min of P, maxN bounding the cut hull's
-         * height above that plane. All such points inside the ball: nothing to hide. */
-        double sin_min = mind(elevation(c, lo), elevation(c, hi));
-        if (fmaxv[3] + c->front_eps <= near * sin_min)
+         * point q of the cut hull outside the ball sees what it hides at the elevation of q, whose
+         * sine is at most maxN / near, maxN bounding the cut hull's height above P's tangent
+         * plane. So the sub-patch can hide only the parts of [lo, hi] seen that low: if less than
+         * tol_x of them is still open, it is done (a sliver next to the horizon at most). */
+        if (low_open(c, lo, hi, (fmaxv[3] + c->front_eps) / near) <= c->tol_x)
             continue;
         double open = cover_gap(&c->cv, lo, hi);
         if (open <= 0.0)
@@ -770,6 +802,25 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
             break;
     }
     return n;
+}
+
+int cl_penumbra_offsets(const cl_rig *rig, int32_t row, const double P[3], int32_t lines,
+                        double *dy, double *dz)
+{
+    rig_frame f;
+    if (check_rig(rig, &f) || !P || !finite3(P) || row < 0 || row >= rig->nrows || lines < 1 ||
+        !dy || !dz)
+        return CL_ERR_ARG;
+    /* the axis point nearest P minus P, in (across, normal) parts; the strip's direction is
+     * perpendicular to it in that plane */
+    double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
+    double sa = dot3(o, f.ac) + rig->row_offset[row], sn = dot3(o, f.nm), l = hypot(sa, sn);
+    double ua = l > 0.0 ? -sn / l : 1.0, un = l > 0.0 ? sa / l : 0.0;
+    for (int32_t k = 0; k < lines; k++) {
+        double t = rig->radius * (2.0 * (k + 0.5) / lines - 1.0);
+        dy[k] = ua * t, dz[k] = un * t;
+    }
+    return CL_OK;
 }
 
 int32_t cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],

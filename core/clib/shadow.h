@@ -18,12 +18,20 @@ int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const dou
  * (x inside the row's tubes) visible from P, as in cl_row_visible. dy = dz = 0 is the row's
  * axis; other offsets give the extra linear sources of the penumbra option (the paper suggests
  * splitting a tube across its width, sec. 5). cand/ncand: the patches to test (from
- * cl_shadow_candidates), or cand = NULL to test every patch (the pyramid test is then done here per
- * patch). nodes (may be NULL) receives the number of Bezier-clipping nodes visited: 0 means the hierarchy settled the row
- * without clipping. */
+ * cl_shadow_candidates), or cand = NULL to test every patch (the pyramid test is then done here
+ * per patch). nodes (may be NULL) receives the number of Bezier-clipping nodes visited: 0 means
+ * the hierarchy settled the row without clipping. */
 int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                         double dz, const double P[3], const double N[3], int32_t self_patch,
                         double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                         int32_t max_iv, int64_t *nodes);
+
+/* The penumbra option's lines for row `row` seen from P: `lines` offsets (dy[k], dz[k]) for
+ * cl_line_visible at the midpoints of `lines` equal parts of the strip of width 2 radius through
+ * the axis turned to face P (the paper's tube model, sec. 2), i.e. across the axis and the line of
+ * sight. Averaging the lines' illuminances softens the linear source's penumbra stripes (Fig. 8).
+ * Returns CL_OK or CL_ERR_ARG. */
+int cl_penumbra_offsets(const cl_rig *rig, int32_t row, const double P[3], int32_t lines,
+                        double *dy, double *dz);
 
 #endif

@@ -64,7 +64,7 @@ class Material(C.Structure):
 
 class ShadeSettings(C.Structure):
     _fields_ = [("shadows", C.c_int32), ("specular", C.c_int32), ("diffuse_model", C.c_int32),
-                ("threads", C.c_int32), ("tol", C.c_double)]
+                ("threads", C.c_int32), ("tol", C.c_double), ("penumbra_lines", C.c_int32)]
 
 
 class ShadeStats(C.Structure):

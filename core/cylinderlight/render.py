@@ -66,7 +66,8 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
         shadows=int(s["shadows"] and scene.patches.n > 0),
         specular=int(scene.needs_specular), threads=int(s["threads"]),
         diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
-        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]))
+        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
+        penumbra_lines=int(s["penumbra_lines"]))
     stats = _clib.ShadeStats()
     progress = _clib.Progress()
     err = C.create_string_buffer(512)
@@ -217,7 +218,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "settings": {"width": cam["width"], "height": cam["height"], "antialias": aa,
                      "tolerance": settings["tolerance"], "shadows": settings["shadows"],
                      "specular": settings["specular"], "diffuse_model": settings["diffuse_model"],
-                     "threads": settings["threads"]},
+                     "threads": settings["threads"],
+                     "penumbra_lines": settings["penumbra_lines"]},
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
         "shading_stats": stats,
         "warnings": list(scene.warnings),

@@ -27,7 +27,7 @@ MATERIAL_KEYS = {"diffuse", "specular", "exponent", "lobe"}
 OBJECT_GEOMETRY = ("bpt", "cad", "quad", "box", "patches")
 OBJECT_KEYS = set(OBJECT_GEOMETRY) | {"material", "transform", "faces", "name"}
 RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance": 1e-3,
-                   "diffuse_model": "cylinder", "threads": 0}
+                   "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
 
@@ -147,6 +147,7 @@ class Scene:
             raise SceneError("render.diffuse_model must be 'cylinder' or 'strip', "
                              f"got {out['diffuse_model']!r}")
         out["threads"] = _integer(out["threads"], "render.threads", 0, 256)
+        out["penumbra_lines"] = _integer(out["penumbra_lines"], "render.penumbra_lines", 0, 16)
         self.render = out
 
     def _load_camera(self, c):

@@ -28,6 +28,9 @@ def _lib():
                                       C.c_double, _clib._D, _clib._D, C.c_int32, C.c_double,
                                       _clib._I32, C.c_int32, _clib._D, C.c_int32,
                                       C.POINTER(C.c_int64)]
+        h.cl_penumbra_offsets.restype = C.c_int
+        h.cl_penumbra_offsets.argtypes = [C.POINTER(_clib.Rig), C.c_int32, _clib._D, C.c_int32,
+                                          _clib._D, _clib._D]
         _declared = True
     return h
 
@@ -96,14 +99,12 @@ def penumbra_offsets(rig, row, P, lines):
 
     A Lambertian tube seen from P is the strip of width 2r through its axis turned to face P (paper
     sec. 2); its lines sit at the midpoints of `lines` equal parts of that strip, along the
-    direction perpendicular to the axis and to the line of sight.
+    direction perpendicular to the axis and to the line of sight (cl_penumbra_offsets).
     """
-    o = np.array(rig.origin[:]) - _vec(P, "P")
-    across, normal = np.array(rig.across[:]), np.array(rig.normal[:])
-    ys = o @ across + rig.row_offset[row]
-    z0 = -(o @ normal)
-    sight = np.array([ys, -z0])        # P to the axis, in (across, normal) components
-    n = np.hypot(*sight)
-    side = np.array([-sight[1], sight[0]]) / n if n > 0 else np.array([1.0, 0.0])
-    s = rig.radius * (2.0 * (np.arange(lines) + 0.5) / lines - 1.0)
-    return [(float(side[0] * t), float(side[1] * t)) for t in s]
+    P = _vec(P, "P")
+    dy, dz = np.zeros(int(lines)), np.zeros(int(lines))
+    rc = _lib().cl_penumbra_offsets(C.byref(rig), int(row), _clib.ptr(P), int(lines),
+                                    _clib.ptr(dy), _clib.ptr(dz))
+    if rc < 0:
+        raise _clib.CLibError(f"cl_penumbra_offsets: invalid argument (error {rc})")
+    return [(float(a), float(b)) for a, b in zip(dy, dz)]
