@@ -37,6 +37,7 @@
  * axis' extensions beyond the ends, from where no lateral point is visible) get 0. Invalid
  * arguments return NaN (the only NaN the function returns).
  */
+#include "vec3.h"
 #include "cl_internal.h"
 
 #include <math.h>
@@ -46,22 +47,6 @@
  * plane, an arc at most twice: at most 10 pieces */
 #define MAX_PIECES 16
 
-static inline double dot3(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static inline void cross3(const double a[3], const double b[3], double c[3])
-{
-    c[0] = a[1] * b[2] - a[2] * b[1];
-    c[1] = a[2] * b[0] - a[0] * b[2];
-    c[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-static inline int finite3(const double a[3])
-{
-    return isfinite(a[0]) && isfinite(a[1]) && isfinite(a[2]);
-}
 
 /* atan(q) / q for |q| < 1/10 by its series 1 - q^2/3 + q^4/5 - ... to q^14 (the next term is
  * below 0.1^16 / 17 relative): much cheaper than atan2 for the many small angles (the short edges

@@ -9,6 +9,7 @@
 #include "cl_internal.h"
 #include "shadow.h"
 #include "specular.h"
+#include "vec3.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -35,10 +36,6 @@ typedef struct {
     volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
 } shade_job;
 
-static double dot3(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
 
 /* Signed height of X above P's tangent plane. */
 static double above(const double X[3], const double P[3], const double N[3])

@@ -57,6 +57,7 @@
  * integrated exactly across. The error is measured in tests/test_specular.py and
  * bench/bench_specular.py against an independent area quadrature.
  */
+#include "vec3.h"
 #include "specular.h"
 
 #include "cl_internal.h"
@@ -73,26 +74,6 @@
 #define GK_MAXSEG 400     /* segments per integral: the cost cap (reached only at tol ~ 1e-12) */
 #define ASYM_MIN_N 50.0   /* below this the Laplace expansion's bound is too loose to try */
 #define TOL_MIN 1e-8      /* the tolerance floor (tol^2 = 1e-16: double precision) */
-
-/* ------------------------------------------------------------------------------------------- */
-/* small vector helpers */
-
-static inline double dot3(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static inline void cross3(const double a[3], const double b[3], double c[3])
-{
-    c[0] = a[1] * b[2] - a[2] * b[1];
-    c[1] = a[2] * b[0] - a[0] * b[2];
-    c[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-static inline int finite3(const double a[3])
-{
-    return isfinite(a[0]) && isfinite(a[1]) && isfinite(a[2]);
-}
 
 /* ------------------------------------------------------------------------------------------- */
 /* The lobe and the error budget of one call. */

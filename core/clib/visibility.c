@@ -37,6 +37,7 @@
  * accepted point; a point off its face is not a hit and the search goes on. All tolerances are
  * relative to the scene size, so very small and very large models behave alike.
  */
+#include "vec3.h"
 #include "bezier.h"
 #include "cl_internal.h"
 
@@ -109,18 +110,6 @@ typedef struct {
     double u, v, t;
     double P[3], Pu[3], Pv[3], N[3]; /* point, derivatives and unit normal there */
 } hit;
-
-static double dot3(const double *a, const double *b)
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static void cross3(const double *a, const double *b, double *c)
-{
-    c[0] = a[1] * b[2] - a[2] * b[1];
-    c[1] = a[2] * b[0] - a[0] * b[2];
-    c[2] = a[0] * b[1] - a[1] * b[0];
-}
 
 static void unit3(double *a)
 {
