@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Every benchmark (bench/README.md): each prints its figures and writes them under build/bench/.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+mkdir -p build/bench
+status=0
+for b in bench/bench_*.py bench/error_vs_time.py; do
+    [ -f "$b" ] || continue
+    echo "== $b"
+    .venv/bin/python "$b" || status=1
+done
+exit $status
