@@ -10,13 +10,13 @@ of several runs per stage and in total, and three errors, each against its own r
   sample points picked at random from lit pixels, against ``bench/reference`` (brute-force
   quadrature over the true cylinders, visibility against a fine mesh; shares no code with the
   renderer). The renderer shades exactly those points (``shade_points``) at the row's tolerance;
-  ``pt_L*`` leaves out points whose reference error estimate exceeds 1e-4 (penumbra points where
-  the mesh of the reference, not the renderer, limits the comparison);
+  ``pt_L*`` leaves out points whose reference error estimate (the quadrature's; the mesh's chord
+  error is not in it) exceeds 1e-4;
 - ``grid``: maximum relative lux error on the illuminance grids, against
   ../shared/reference/<scene>_grids.json (``E_cylinder_lux`` for the default diffuse model
   "cylinder", ``E_strip_lux`` for "strip"), or against ``bench/reference`` where no shared
-  reference exists (the example teapot). Points below 1 % of the grid's maximum are compared
-  relative to that 1 %.
+  reference exists (the example teapot: every k-th point of its grid, at most about 64). Points
+  below 1 % of the grid's maximum are compared relative to that 1 %.
 
 Writes build/bench/error_vs_time.json and the log-log plot build/bench/error_vs_time.png; the
 reference values at the sample points are cached in build/bench/reference_points_<scene>.json.
@@ -79,7 +79,8 @@ def lit_mask(rad, hit):
 
 def pick_points(scene, width, height, npoints, seed=1):
     """Sample points from the lit pixels of an antialias-1 render: positions from depth along the
-    pixel ray, normals from the normal channel, the patch and its material and object."""
+    pixel ray (lifted 1e-6 of the depth along the normal), normals from the normal channel, the
+    patch and its material and object."""
     res = render(scene, width=width, height=height, antialias=1)
     ch = res.channels
     rad = ch["R"].astype(float) + ch["G"] + ch["B"]
@@ -93,9 +94,12 @@ def pick_points(scene, width, height, npoints, seed=1):
     dirs = pixel_directions(cam, width, height)
     pts = []
     for y, x in sel:
-        P = eye + dirs[y, x] * float(ch["depth.Z"][y, x]) * unit
+        depth = float(ch["depth.Z"][y, x]) * unit
         N = np.array([ch["normal." + c][y, x] for c in "XYZ"], float)
         N /= np.linalg.norm(N)
+        # the float32 depth puts P up to ~1e-7 depth off the surface, maybe inside a solid: lift
+        # it clear (renderer and reference then shade the very same point)
+        P = eye + dirs[y, x] * depth + N * 1e-6 * depth
         V = eye - P
         V /= np.linalg.norm(V)
         p = int(patch[y, x])
@@ -154,6 +158,10 @@ def grid_references(path, scene, out_dir, rel_tol):
     pr = refcyl.PointReference(ref)
     for g in grids:
         pts, N = grid_points(g, scene.unit_m)
+        # every k-th point of every k-th row: at most about 64 points (the reference is slow)
+        k = max(1, math.ceil(math.sqrt(len(pts) / 64)))
+        keep = [j * g["nu"] + i for j in range(0, g["nv"], k) for i in range(0, g["nu"], k)]
+        pts = pts[keep]
         E = np.array([pr.illuminance(p, N)[0] for p in pts])
         out.append((pts, N, E, "bench/reference"))
     return out
@@ -255,6 +263,19 @@ def format_row(r):
               f"{_fmt(r['pt_E'])} {_fmt(r['grid'])}")
 
 
+def markdown_table(rows):
+    """The table as Markdown (for bench/README.md)."""
+    out = ["| scene | aa | tol | prepare | visibility | shading | combine | total (s) | img_rmse "
+           "| pt_L | pt_L* | pt_E | grid |", "|---" * 13 + "|"]
+    for r in rows:
+        t = r["time_s"]
+        cells = [r["scene"], str(r["antialias"]), f"{r['tolerance']:.0e}"]
+        cells += [f"{t[k]:.3f}" for k in STAGES]
+        cells += [_fmt(r[k]).strip() for k in ("img_rmse", "pt_L", "pt_L_good", "pt_E", "grid")]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def plot(rows, path):
     import matplotlib
 
@@ -294,7 +315,13 @@ def main(argv=None):
     ap.add_argument("--rel-tol", type=float, default=1e-4,
                     help="chord error of the reference's mesh, relative to each object's size")
     ap.add_argument("--out", default=os.path.join(ROOT, "build", "bench"))
+    ap.add_argument("--markdown", metavar="JSON",
+                    help="print the table of an earlier run's JSON as Markdown and stop")
     args = ap.parse_args(argv)
+    if args.markdown:
+        with open(args.markdown) as f:
+            print(markdown_table(json.load(f)["rows"]))
+        return
     os.makedirs(args.out, exist_ok=True)
     paths = scene_paths()
     if args.scenes:
@@ -310,7 +337,7 @@ def main(argv=None):
         "time_s": "median wall time of --runs renders, per stage and total",
         "img_rmse": f"relative RMSE over lit pixels vs the same render at tolerance {HIGH_TOL}",
         "pt_L": "max relative radiance error at sample points vs bench/reference",
-        "pt_L_good": "pt_L over the points whose reference error estimate is <= 1e-4",
+        "pt_L_good": "pt_L over the points whose reference quadrature error estimate is <= 1e-4",
         "pt_E": "max relative illuminance error at the sample points vs bench/reference",
         "grid": "max relative lux error on grids vs ../shared/reference (E_cylinder_lux or "
                 "E_strip_lux by the scene's diffuse_model) or bench/reference"},

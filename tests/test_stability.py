@@ -44,6 +44,21 @@ def test_phong_exponent_range(n):
         assert abs(spe[0, 0] / 10000.0 - 1) < 1e-6
 
 
+@pytest.mark.parametrize("target", [[-1.49, 0.0, 2.0], [0.0, 0.0128, 2.0], [-1.49, -0.0128, 2.0],
+                                    [-1.52, 0.0, 2.0], [0.0, 0.0135, 2.0]])
+def test_phong_highlight_at_tube_edge(target):
+    """Expectation: a near-mirror (n = 2e4) whose mirror ray meets the tube 1 cm from its end, near
+    its silhouette, at both, or just misses it (beyond the end, beside the silhouette): the
+    specular radiance is within the tolerance of the reference (relative to k0 L)."""
+    d = scene_dict([rig()], materials={"m": {"specular": 1.0, "exponent": 2e4}})
+    s = make_scene(d)
+    P = np.array([0.3, 0.4, 0.0])
+    V, R = mirror_view(P, UP, np.array(target))
+    _, _, spe, _ = shade(s, P, UP, V, mat=0, tol=TOL)
+    expected = ref_specular(reference(d), P, UP, R, 2e4)
+    assert finite(spe) and abs(spe[0, 0] - expected) <= 2 * TOL * 1e4, (spe[0, 0], expected)
+
+
 def test_phong_n1_is_illuminance_over_pi():
     """Expectation: with n = 1 the normalised lobe integrates to E_R / pi, the illuminance on a
     receiver facing the mirror direction R (Arvo's first moment; the tube is above both tangent
