@@ -26,7 +26,7 @@ def main(argv=None):
                                                     "teapot_rows.json"))
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--output", default=os.path.join(ROOT, "build", "bench", "placement.json"))
     args = ap.parse_args(argv)
     scene = load_scene(args.scene)
@@ -36,7 +36,8 @@ def main(argv=None):
         prop = placement.place(scene, width=args.width, height=args.height)
         wall = time.perf_counter() - t
         runs.append(dict(prop.figures["time_s"], wall=round(wall, 6)))
-    best = min(runs, key=lambda r: r["wall"])
+    # the median run (the machine has 2 cores and is noisy)
+    best = sorted(runs, key=lambda r: r["wall"])[len(runs) // 2]
     # the counting alone on the same visibility pass (what placement adds to a render's pass)
     t = time.perf_counter()
     placement.place(scene, hits=prop.hits)
@@ -52,7 +53,7 @@ def main(argv=None):
     on, foot = placement.predict(coarse.rigs, P, R)
     f = prop.figures
     out = {"scene": os.path.basename(args.scene), "width": args.width, "height": args.height,
-           "aa": 1, "repeat": len(runs), "best_s": best, "runs_s": runs,
+           "aa": 1, "repeat": len(runs), "median_s": best, "runs_s": runs,
            "counting_on_existing_visibility_s": round(reuse, 6), "target_s": TARGET_S,
            "meets_target": best["wall"] < TARGET_S, "threads": scene.render["threads"],
            "cpus": os.cpu_count(),
@@ -66,7 +67,7 @@ def main(argv=None):
                                "full_rays_on_its_tubes": float(on.mean())}}
     imageio.write_json(args.output, out)
     print(f"placement {args.width}x{args.height} ({out['scene']}, {f['region_samples']} of "
-          f"{f['samples']} samples counted): {best['wall']:.3f} s best of {len(runs)} "
+          f"{f['samples']} samples counted): {best['wall']:.3f} s median of {len(runs)} "
           f"(visibility {best['visibility']:.3f} s, counting {best['counting']:.3f} s); "
           f"counting alone on an existing pass {reuse:.3f} s; target {TARGET_S} s: "
           f"{'met' if out['meets_target'] else 'NOT met'}")
