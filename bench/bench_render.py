@@ -1,0 +1,61 @@
+"""Full renders of the shared scenes and the example at their own settings (640x480, antialias 2,
+tolerance 1e-3 unless given): time per stage, median of --runs runs, and the work counts.
+
+    .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [scene.json ...]
+
+Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
+shell1_lamps under 3 s on the 2 cores here."""
+import argparse
+import json
+import os
+import statistics
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "core"))
+
+from cylinderlight.render import render  # noqa: E402
+from cylinderlight.scene import load_scene  # noqa: E402
+
+SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
+DEFAULT = [os.path.join(SHARED, n) for n in ("teapot_rows.json", "office.json",
+                                             "shell1_lamps.json")]
+STAGES = ("prepare", "visibility", "shading", "combine", "total")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="*", default=DEFAULT)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--width", type=int)
+    ap.add_argument("--height", type=int)
+    ap.add_argument("--output", default=os.path.join(ROOT, "build", "bench", "render.json"))
+    args = ap.parse_args(argv)
+    rows = []
+    print(f"{'scene':<18} {'size':>9} " + " ".join(f"{s:>10}" for s in STAGES)
+          + "   (seconds, median of %d)" % args.runs)
+    for path in args.scenes:
+        scene = load_scene(path)
+        times = []
+        for _ in range(max(1, args.runs)):
+            res = render(scene, width=args.width, height=args.height)
+            times.append(res.report["time_s"])
+        med = {s: statistics.median(t.get(s, 0.0) for t in times) for s in STAGES}
+        st = res.report["settings"]
+        row = {"scene": os.path.basename(path), "width": st["width"], "height": st["height"],
+               "antialias": st["antialias"], "tolerance": st["tolerance"],
+               "penumbra_lines": st["penumbra_lines"], "runs": len(times), "median_s": med,
+               "runs_s": times, "counts": res.report["counts"],
+               "shading_stats": res.report["shading_stats"]}
+        rows.append(row)
+        print(f"{row['scene']:<18} {st['width']:>4}x{st['height']:<4} " +
+              " ".join(f"{med[s]:>10.3f}" for s in STAGES))
+    os.makedirs(os.path.dirname(args.output), exist_ok=True)
+    with open(args.output, "w") as f:
+        json.dump({"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows}, f,
+                  indent=1)
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()
