@@ -5,8 +5,9 @@
    shadows minus without on a random subset of the visible samples (the same points, the scene's
    tolerance), scaled to all of them, and cl_shade's counts.
 2. Per call: cl_row_visible over a random subset of those (sample, row) pairs, one thread, at the
-   scene's tolerance and at 1e-4: mean time, and the share of pairs the hierarchy settles without
-   Bezier clipping (the candidate test and the row's wedge leave no patch).
+   scene's tolerance and at 1e-4: mean time (over all pairs, over those settled and the rest), and
+   the share of pairs the hierarchy settles without Bezier clipping (the patches' and their stored
+   sub-patches' bounds against the pyramid, the row's wedge and the part already hidden decide).
 3. Growth: teapot floor points with 12, 48 and 192 tubes (12x1, 12x4 and 24x8 per rig, same
    C-plane) and with 32, 128 and 512 patches (the teapot's patches split exactly in 2x2 and 4x4).
 4. Penumbra option: the illuminance from one linear source per tube against 3 and 5 lines across
@@ -83,8 +84,9 @@ def shadow_stage(scene, cs, P, N, patch, threads, rng, count):
 
 
 def per_call(cs, rig, P, N, patch, tol, rng, subset):
-    """Mean time of cl_row_visible over random (point, row) pairs and the share settled without
-    clipping (cl_line_visible's node count 0 on the same pairs)."""
+    """Mean time of cl_row_visible over random (point, row) pairs, over all of them and over those
+    the hierarchy settles without clipping (cl_line_visible's node count 0 on the same pairs) and
+    the rest, and the share settled."""
     nrows = rig.nrows if hasattr(rig, "nrows") else rig.row_offsets.size
     k = rng.integers(len(P), size=subset)
     rows = rng.integers(nrows, size=subset)
@@ -94,24 +96,32 @@ def per_call(cs, rig, P, N, patch, tol, rng, subset):
     args = [(_clib.ptr(Ps[i]), _clib.ptr(Ns[i]), int(rows[i]), int(patch[k[i]]))
             for i in range(subset)]
     rp, bp = C.byref(rig.struct), _clib.ptr(buf)
-    t = time.thread_time()
-    for pp, nn, r, s in args:
-        f(cs.handle, rp, r, pp, nn, s, tol, bp, 256)
-    dt = (time.thread_time() - t) / subset
     bad = _clib.ptr(_clib.f64([0.0, 0.0, 0.0]))
-    t = time.thread_time()  # the ctypes call alone: rejected at once (zero normal)
-    for pp, nn, r, s in args:
-        f(cs.handle, rp, r, pp, bad, s, tol, bp, 256)
-    overhead = (time.thread_time() - t) / subset
-    settled = 0
-    nodes = []
-    for i in range(subset):
-        _, n = shadows.line_visible(cs, rig.struct, rows[i], Ps[i], Ns[i], self_patch=args[i][3],
-                                    tol=tol)
-        settled += n == 0
-        nodes.append(n)
-    return {"tol": tol, "pairs": subset, "us_per_call": 1e6 * (dt - overhead),
-            "ctypes_overhead_us": 1e6 * overhead, "settled_without_clipping": settled / subset,
+    nodes = np.array([shadows.line_visible(cs, rig.struct, rows[i], Ps[i], Ns[i],
+                                           self_patch=args[i][3], tol=tol)[1]
+                      for i in range(subset)])
+
+    def mean_us(sel):
+        """Thread CPU time per call minus the ctypes call alone (rejected at once: zero normal)."""
+        chosen = [args[i] for i in np.nonzero(sel)[0]]
+        if not chosen:
+            return 0.0, 0.0
+        t = time.thread_time()
+        for pp, nn, r, s in chosen:
+            f(cs.handle, rp, r, pp, nn, s, tol, bp, 256)
+        dt = time.thread_time() - t
+        t = time.thread_time()
+        for pp, nn, r, s in chosen:
+            f(cs.handle, rp, r, pp, bad, s, tol, bp, 256)
+        overhead = time.thread_time() - t
+        return 1e6 * (dt - overhead) / len(chosen), 1e6 * overhead / len(chosen)
+
+    every, overhead = mean_us(np.ones(subset, bool))
+    settled, _ = mean_us(nodes == 0)
+    clipped, _ = mean_us(nodes > 0)
+    return {"tol": tol, "pairs": subset, "us_per_call": every, "ctypes_overhead_us": overhead,
+            "us_per_settled_call": settled, "us_per_clipped_call": clipped,
+            "settled_without_clipping": float(np.mean(nodes == 0)),
             "mean_clipping_nodes": float(np.mean(nodes)), "max_clipping_nodes": int(np.max(nodes))}
 
 
@@ -244,7 +254,9 @@ def main():
               f"{stage['all_samples_cpu_s']:.1f} s CPU")
         for c in calls:
             print(f"  tol {c['tol']:g}: {c['us_per_call']:.1f} us per (sample, row) pair, "
-                  f"{100 * c['settled_without_clipping']:.1f} % settled without clipping, "
+                  f"{100 * c['settled_without_clipping']:.1f} % settled without clipping "
+                  f"({c['us_per_settled_call']:.1f} us each, the rest "
+                  f"{c['us_per_clipped_call']:.1f} us), "
                   f"{c['mean_clipping_nodes']:.1f} nodes on average "
                   f"(max {c['max_clipping_nodes']})")
         if name == "teapot_rows":

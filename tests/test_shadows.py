@@ -383,14 +383,17 @@ def cylinder_nets(xc, zc, R):
     return nets
 
 
-@pytest.mark.parametrize("tol", [1e-3, 1e-5])
-def test_round_bar_shadow_ends_within_tolerance(tol):
+@pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4, 1e-5])
+@pytest.mark.parametrize("xc,zc,R", [(0.3, 1.0, 0.2), (0.05, 1.6, 0.3), (-0.7, 0.5, 0.1)])
+def test_round_bar_shadow_ends_within_tolerance(tol, xc, zc, R):
     """A round bar (exact rational cylinder) between P and the row: the shadow's ends are where the
-    lines of sight graze it, x' = z0 tan(phi -+ asin(R / D)): found to tol times the tube length."""
+    lines of sight graze it, x' = z0 tan(phi -+ asin(R / D)), clipped to the tube [-3, 3]. The
+    stated bound: each end within 0.4 tol times the tube length (the shadow stage aims at a quarter
+    of tol for its chords, plus the merge of slivers up to half of it)."""
     rig = line_rig([-3.0], [3.0])
-    xc, zc, R = 0.3, 1.0, 0.2
     cs = scene(*cylinder_nets(xc, zc, R))
     phi, alpha = math.atan2(xc, zc), math.asin(R / math.hypot(xc, zc))
-    want = [(-3.0, 2 * math.tan(phi - alpha)), (2 * math.tan(phi + alpha), 3.0)]
+    a, b = 2 * math.tan(phi - alpha), 2 * math.tan(phi + alpha)
+    want = [(lo, hi) for lo, hi in ((-3.0, a), (b, 3.0)) if hi > lo]
     iv = shadows.row_visible(cs, rig.struct, 0, [0, 0, 0], UP, tol=tol)
-    assert_intervals(iv, want, tol * 6.0)
+    assert_intervals(iv, want, 0.4 * tol * 6.0)

@@ -22,6 +22,7 @@ struct cl_scene {
     double *lo, *hi;      /* 3 per patch: bounds of the Euclidean control points */
     double scene_lo[3], scene_hi[3];
     double size;          /* diagonal of the scene's bounds (model units), > 0 */
+    struct cl_occluders *occ; /* the shadow stage's hierarchy of sub-patches (occluders.h) */
 };
 
 /* Control points of patch p. */

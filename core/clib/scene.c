@@ -1,6 +1,7 @@
 /* The scene handle: validated copies of the patches and trims, with per-patch bounds. */
 #include "bezier.h"
 #include "cl_internal.h"
+#include "occluders.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -13,6 +14,7 @@ void cl_scene_release(cl_scene *s)
     free(s->degree), free(s->cp_offset), free(s->cp), free(s->domain), free(s->face);
     free(s->face_loop_offset), free(s->loop_vertex_offset), free(s->loop_uv);
     free(s->lo), free(s->hi);
+    cl_occluders_free(s->occ);
     free(s);
 }
 
@@ -145,6 +147,10 @@ int cl_scene_create(const cl_scene_desc *d, cl_scene **out, char *err, int errle
     for (int c = 0; c < 3 && np > 0; c++)
         dd += (s->scene_hi[c] - s->scene_lo[c]) * (s->scene_hi[c] - s->scene_lo[c]);
     s->size = dd > 0.0 && isfinite(dd) ? sqrt(dd) : 1.0;
+    if (cl_occluders_build(s, &s->occ) != CL_OK) {
+        cl_scene_release(s);
+        return cl_fail(err, errlen, CL_ERR_NOMEM, "out of memory building the shadow hierarchy");
+    }
     *out = s;
     return CL_OK;
 }

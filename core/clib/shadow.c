@@ -11,19 +11,29 @@
  *
  * Hierarchy (cheap rejection first): (1) the patch bounds against the pyramid of P over the
  * C-plane (eq. 4) and P's tangent plane, (2) against the row's wedge (both sides of the scan
- * plane, the triangle P + the row's visible segment), (3) Bezier clipping with subdivision: a
- * sub-patch is dropped when its control points lie on one side of the scan plane, when its hull
- * cut by the scan plane lies outside the triangle or behind the tangent plane, or projects into
- * the part of the row already hidden. It is a leaf when its chords (the true crossings on its
- * edges, joined as marching squares pairs them) explain its projected range to tol, or it is
- * flat, or what it could still hide is below tol; the chords' projections are then occluded.
- * The visible parts are the tubes minus the union of the occluded intervals.
- * Everything lives on the stack: the function is called concurrently from many threads.
+ * plane, the triangle P + the row's visible segment), (3) down the patch's stored quadtree of
+ * sub-patches (occluders.h, built once per scene): a node's box is dropped when it misses the
+ * wedge, lies in the ball around P or projects into the part of the row already hidden; a node
+ * flat enough for this line gives its chords from its corners at once; (4) Bezier clipping with
+ * subdivision: a sub-patch is dropped when its control points lie on one side of the scan plane,
+ * when its hull cut by the scan plane lies outside the triangle or behind the tangent plane, or
+ * projects into the part of the row already hidden. It is a leaf when its chords (the true
+ * crossings on its edges, joined as marching squares pairs them) explain its projected range to
+ * tol (with what is already hidden, when the crossing meets its boundary only twice, so that the
+ * chord's projection is surely hidden), or it is flat, or what it could still hide is below tol;
+ * the chords' projections are then occluded. The visible parts are the tubes minus the union of
+ * the occluded intervals.
+ * Error: each end of an occluded interval is within a quarter of tol_x (tol times the shortest
+ * tube) of the true one where a flat test decides, within tol_x where the hull does, and gaps up
+ * to half of tol_x are closed; tests/test_shadows.py checks 0.4 tol_x on exact round bars.
+ * Per call everything lives on the stack, the scene (and its hierarchy) is only read: the
+ * functions are called concurrently from many threads.
  */
 #include "shadow.h"
 
 #include "bezier.h"
 #include "cl_internal.h"
+#include "occluders.h"
 
 #include <math.h>
 #include <string.h>
@@ -36,7 +46,7 @@
 #define CLIP_MARGIN 1e-9 /* clipped ranges are widened by this (of the sub-patch) */
 #define PARAM_MIN 1e-12  /* narrowest sub-patch kept by clipping (patch parameters) */
 #define MAX_CP ((CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1))
-#define NF 7             /* values per control point: scan plane, X, Z, the 4 wedge functions */
+#define NF 4             /* values per control point: scan plane, X, Z, tangent plane */
 
 typedef struct {
     double a[3], e;
@@ -79,6 +89,15 @@ static double pl_box_min(const plane *p, const double lo[3], const double hi[3])
     for (int c = 0; c < 3; c++)
         m += p->a[c] > 0.0 ? p->a[c] * lo[c] : p->a[c] * hi[c];
     return m;
+}
+
+/* Is the box wholly outside one of the half-spaces pl >= 0? */
+static int box_outside(const plane *pl, int npl, const double lo[3], const double hi[3])
+{
+    for (int k = 0; k < npl; k++)
+        if (pl_box_max(pl + k, lo, hi) <= 0.0)
+            return 1;
+    return 0;
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -154,9 +173,12 @@ typedef struct {
     int64_t nodes;
 } line_ctx;
 
+/* A sub-patch of the walk: a stored node of the hierarchy (tn >= 0), or the part [u0,u1] x
+ * [v0,v1] (patch-local) of the stored node `base` that clipping left (tn = -1). */
 typedef struct {
     double u0, u1, v0, v1;
     int depth;
+    int32_t tn, base;
 } node;
 
 /* The rig's unit frame: axis, across and the emitting normal. */
@@ -310,21 +332,26 @@ static double elevation(const line_ctx *c, double X)
     return (c->ga * X + c->gb) / sqrt(X * X + c->ys * c->ys + c->z0 * c->z0);
 }
 
-/* One vertex of a sub-patch's hull cut by the scan plane, at t on the segment between two control
- * points' values fa -> fb: the wedge functions' extremes, the least Z, the projection's range. */
+/* Bounds over a sub-patch's hull cut by the scan plane: of the wedge functions z0 X - xa Z
+ * (X' >= xa) and xb Z - z0 X (X' <= xb), of Z, of the height above the tangent plane H, and the
+ * projection's range where Z > 0. */
+typedef struct {
+    double m0, m1, zmin, zmax, hmin, hmax, xlo, xhi;
+} cut_bounds;
+
+/* One vertex of the cut, at t on the segment between two control points' values fa -> fb (each
+ * the scan plane's distance, X, Z, H). */
 static inline void hull_vertex(const line_ctx *c, const double *fa, const double *fb, double t,
-                               double fmaxv[4], double fminv[4], double *zmin, double *xlo,
-                               double *xhi)
+                               cut_bounds *cb)
 {
-    for (int m = 0; m < 4; m++) {
-        double f = fa[3 + m] + t * (fb[3 + m] - fa[3 + m]);
-        fmaxv[m] = maxd(fmaxv[m], f), fminv[m] = mind(fminv[m], f);
-    }
-    double Z = fa[2] + t * (fb[2] - fa[2]);
-    *zmin = mind(*zmin, Z);
+    double X = fa[1] + t * (fb[1] - fa[1]), Z = fa[2] + t * (fb[2] - fa[2]);
+    double H = fa[3] + t * (fb[3] - fa[3]);
+    cb->m0 = maxd(cb->m0, c->z0 * X - c->xa * Z), cb->m1 = maxd(cb->m1, c->xb * Z - c->z0 * X);
+    cb->zmin = mind(cb->zmin, Z), cb->zmax = maxd(cb->zmax, Z);
+    cb->hmin = mind(cb->hmin, H), cb->hmax = maxd(cb->hmax, H);
     if (Z > 0.0) {
-        double xp = c->z0 * (fa[1] + t * (fb[1] - fa[1])) / Z;
-        *xlo = mind(*xlo, xp), *xhi = maxd(*xhi, xp);
+        double xp = c->z0 * X / Z;
+        cb->xlo = mind(cb->xlo, xp), cb->xhi = maxd(cb->xhi, xp);
     }
 }
 
@@ -370,102 +397,283 @@ static void widen(double *a, double *b, double lo, double hi)
     *a = maxd(lo, m - 0.5 * PARAM_MIN), *b = mind(hi, m + 0.5 * PARAM_MIN);
 }
 
-/* Does the sub-patch's parameter box meet one of its face's trim curves (Liang-Barsky clipping of
- * each trim segment to the box)? If not, the box is wholly on the face or wholly off it. */
-static int node_meets_trim(const cl_scene *s, int p, const node *nd)
+/* Does the scan plane cross the sub-patch's boundary exactly twice? Each edge's control polygon
+ * (values d, homogeneous, signed as the distance) changes sign at most once, so each edge has at
+ * most one root (variation diminishing), and two edges are crossed: the crossing curve then joins
+ * those two boundary points inside the sub-patch (its other parts are closed loops), so their
+ * chord's projection is occluded. */
+static int simple_crossing(const double *d, int du, int dv)
 {
-    int f = s->face[p];
-    if (f < 0)
-        return 0;
-    const double *dm = s->domain + 4 * p;
-    double box[4] = {dm[0] + nd->u0 * (dm[1] - dm[0]), dm[0] + nd->u1 * (dm[1] - dm[0]),
-                     dm[2] + nd->v0 * (dm[3] - dm[2]), dm[2] + nd->v1 * (dm[3] - dm[2])};
-    for (int k = s->face_loop_offset[f]; k < s->face_loop_offset[f + 1]; k++) {
-        int a = s->loop_vertex_offset[k], b = s->loop_vertex_offset[k + 1];
-        for (int i = a; i < b; i++) {
-            const double *p0 = s->loop_uv + 2 * i, *p1 = s->loop_uv + 2 * (i + 1 < b ? i + 1 : a);
-            double t0 = 0.0, t1 = 1.0;
-            int in = 1;
-            for (int c = 0; c < 2 && in; c++) {
-                double d = p1[c] - p0[c], lo = box[2 * c], hi = box[2 * c + 1];
-                if (d == 0.0) {
-                    in = p0[c] >= lo && p0[c] <= hi;
-                    continue;
-                }
-                double ta = (lo - p0[c]) / d, tb = (hi - p0[c]) / d;
-                t0 = maxd(t0, mind(ta, tb)), t1 = mind(t1, maxd(ta, tb));
-                in = t0 <= t1;
-            }
-            if (in)
-                return 1;
+    int total = 0;
+    for (int e = 0; e < 4; e++) {
+        int n = e & 1 ? dv : du, changes = 0;
+        double prev = 0.0;
+        for (int k = 0; k <= n; k++) {
+            int idx = e == 0 ? k * (dv + 1) : e == 1 ? du * (dv + 1) + k
+                    : e == 2 ? (du - k) * (dv + 1) + dv : dv - k;
+            if (d[idx] == 0.0)
+                return 0;
+            changes += k > 0 && (d[idx] < 0.0) != (prev < 0.0);
+            prev = d[idx];
         }
+        if (changes > 1)
+            return 0;
+        total += changes;
+    }
+    return total == 2;
+}
+
+/* Is the box wholly within distance r of P? */
+static int box_near(const double P[3], const double lo[3], const double hi[3], double r)
+{
+    double d2 = 0.0;
+    for (int m = 0; m < 3; m++) {
+        double a = lo[m] - P[m], b = hi[m] - P[m];
+        d2 += maxd(a * a, b * b);
+    }
+    return d2 <= r * r;
+}
+
+/* The range of the projection x' = z0 X / Z over a box with Z > 0 (linear-fractional, so extreme
+ * at its corners), clamped to [xa, xb]. Returns 0 if Z <= 0 somewhere in the box. */
+static int box_projection(const line_ctx *c, const double lo[3], const double hi[3], double *a,
+                          double *b)
+{
+    double xl = INFINITY, xh = -INFINITY;
+    for (int k = 0; k < 8; k++) {
+        double q[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
+        double Z = pl_at(&c->pz, q);
+        if (!(Z > 0.0))
+            return 0;
+        double x = c->z0 * pl_at(&c->px, q) / Z;
+        xl = mind(xl, x), xh = maxd(xh, x);
+    }
+    *a = maxd(xl, c->xa), *b = mind(xh, c->xb);
+    return 1;
+}
+
+/* A stored node flat enough for this line, seen from P: its crossing with the scan plane is
+ * taken from the corners' quadrilateral (marching squares on the corners' sides, each crossing
+ * interpolated along the straight edge), projected from P and added to the occluded set. Flat
+ * enough: the surface lies within `flat` of the corners' bilinear patch, whose crossing lies within
+ * its twist (part of `flat`) of those chords, so the true crossing is within 2 flat / sin(theta)
+ * of them in the scan plane (theta the angle between the node and the scan plane); projected from
+ * P that moves x' by at most (z0 + |x'|) / Z times as much, to be kept below a quarter of tol_x.
+ * Only for a node wholly between P and the row, in front of the tangent plane, with Z > 0
+ * (its box), on its face; [bl, bh] is its box's projection. Returns 1 if done. */
+static int flat_chords(line_ctx *c, const cl_occ_node *tn, double bl, double bh)
+{
+    double zb = pl_box_min(&c->pz, tn->lo, tn->hi);
+    if (!(zb > c->front_eps) || pl_box_min(c->tri + 2, tn->lo, tn->hi) <= 0.0 ||
+        pl_box_min(c->tri + 3, tn->lo, tn->hi) <= 0.0)
+        return 0;
+    double x[3] = {tn->n[1] * c->ns[2] - tn->n[2] * c->ns[1],
+                   tn->n[2] * c->ns[0] - tn->n[0] * c->ns[2],
+                   tn->n[0] * c->ns[1] - tn->n[1] * c->ns[0]};
+    double sin_t = sqrt(dot3(x, x));
+    double gain = c->z0 + maxd(fabs(bl), fabs(bh));
+    if (!(2.0 * tn->flat * gain <= 0.25 * c->tol_x * sin_t * zb))
+        return 0;
+    double dc[4], Q[4][3];
+    int pos[4], n = 0;
+    for (int k = 0; k < 4; k++) {
+        dc[k] = pl_at(&c->pd, tn->C[k]);
+        pos[k] = dc[k] >= 0.0;
+    }
+    for (int e = 0; e < 4; e++) {
+        int a = e, b = (e + 1) & 3;
+        if (pos[a] == pos[b])
+            continue;
+        double t = dc[a] / (dc[a] - dc[b]);
+        for (int m = 0; m < 3; m++)
+            Q[n][m] = tn->C[a][m] + t * (tn->C[b][m] - tn->C[a][m]);
+        n++;
+    }
+    int seg[2][2] = {{0, 1}, {2, 3}};
+    if (n == 4) {
+        /* saddle: the sign at the centre says which pair of opposite corners is connected */
+        double mid = 0.25 * (dc[0] + dc[1] + dc[2] + dc[3]);
+        if ((mid >= 0.0) != pos[0])
+            seg[0][0] = 3, seg[0][1] = 0, seg[1][0] = 1, seg[1][1] = 2;
+    }
+    for (int k = 0; k < n / 2; k++) {
+        double xs[2];
+        for (int m = 0; m < 2; m++) {
+            const double *q = Q[seg[k][m]];
+            xs[m] = c->z0 * pl_at(&c->px, q) / pl_at(&c->pz, q);
+        }
+        cover_add(&c->cv, maxd(mind(xs[0], xs[1]), c->xa), mind(maxd(xs[0], xs[1]), c->xb));
+    }
+    return 1;
+}
+
+/* An elevation bound from P's side: the sub-patch lies in the hull of its control points E_k, so
+ * in the cone of apex P spanned by w_k = E_k - P. If every w_k is within the angle acos(cs) of
+ * one direction (cs > 0), a point q = P + sum l_k w_k (l_k >= 0) of the cone has |q - P| >=
+ * cs sum l_k |w_k| and N.(q - P) <= m sum l_k |w_k|, m the largest N.w_k / |w_k|: its elevation
+ * sine above P's tangent plane is at most m / cs. Useful where P is (next to) a corner of the
+ * sub-patch, as on its own patch split at P; returns 1 (no bound) otherwise. fv holds the
+ * tangent-plane heights minus the front margin (fv[NF k + 3]). */
+static double cone_sine(const line_ctx *c, const double *cp, int ncp, const double *fv)
+{
+    double dir[3] = {0.0, 0.0, 0.0}, w[MAX_CP][3], len[MAX_CP], m = -INFINITY;
+    double tiny = 1e-12 * c->s->size;
+    for (int k = 0; k < ncp; k++) {
+        const double *h = cp + 4 * k;
+        double l2 = 0.0;
+        for (int i = 0; i < 3; i++) {
+            w[k][i] = h[i] / h[3] - c->P[i];
+            l2 += w[k][i] * w[k][i];
+        }
+        len[k] = sqrt(l2);
+        if (!(len[k] > tiny))
+            continue; /* the apex itself */
+        for (int i = 0; i < 3; i++)
+            dir[i] += w[k][i] / len[k];
+        m = maxd(m, (fv[NF * k + 3] + c->front_eps) / len[k]);
+    }
+    double ld = sqrt(dot3(dir, dir)), cs = INFINITY;
+    if (!(ld > 0.0))
+        return 1.0;
+    for (int k = 0; k < ncp; k++)
+        if (len[k] > tiny)
+            cs = mind(cs, dot3(w[k], dir) / (ld * len[k]));
+    if (!(cs > 0.05))
+        return 1.0;
+    return m <= 0.0 ? m : m / cs;
+}
+
+/* P's parameters on its own patch (the patch's control points cp): Gauss-Newton on |S - P|^2
+ * from the nearest of a 3 x 3 grid of starts. Returns 1 and writes uv if S(uv) is within
+ * 1e-9 times the scene size of P, else 0. */
+static int self_params(const line_ctx *c, const double *cp, int du, int dv, double uv[2])
+{
+    double best = INFINITY, S[3], Su[3], Sv[3];
+    uv[0] = uv[1] = 0.5;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double u = 0.25 + 0.25 * i, v = 0.25 + 0.25 * j, d2 = 0.0;
+            if (cl_bez_eval(cp, du, dv, u, v, S, NULL, NULL))
+                return 0;
+            for (int m = 0; m < 3; m++)
+                d2 += (S[m] - c->P[m]) * (S[m] - c->P[m]);
+            if (d2 < best)
+                best = d2, uv[0] = u, uv[1] = v;
+        }
+    for (int it = 0; it < 30; it++) {
+        if (cl_bez_eval(cp, du, dv, uv[0], uv[1], S, Su, Sv))
+            return 0;
+        double r[3] = {c->P[0] - S[0], c->P[1] - S[1], c->P[2] - S[2]};
+        if (sqrt(dot3(r, r)) <= 1e-9 * c->s->size)
+            return 1;
+        double a = dot3(Su, Su), b = dot3(Su, Sv), e = dot3(Sv, Sv);
+        double det = a * e - b * b, gu = dot3(Su, r), gv = dot3(Sv, r);
+        if (!(det > 0.0) || !isfinite(det))
+            return 0;
+        uv[0] = mind(1.0, maxd(0.0, uv[0] + (e * gu - b * gv) / det));
+        uv[1] = mind(1.0, maxd(0.0, uv[1] + (a * gv - b * gu) / det));
     }
     return 0;
 }
 
-/* The occluded intervals of one patch, depth first over its clipped and split sub-patches. */
-static void patch_occlusion(line_ctx *c, int p, double near)
+/* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
+ * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
+ * around P and the part of the row already hidden before its control points are looked at; then,
+ * below the hierarchy's leaves, by Bezier clipping and splitting of the leaf's sub-patches. */
+static void patch_occlusion(line_ctx *c, int p, double near, int self)
 {
     double near2 = near * near;
     const cl_scene *s = c->s;
+    const cl_occluders *T = s->occ;
+    if (T->root[p] < 0)
+        return; /* trimmed away entirely */
     int du = s->degree[2 * p], dv = s->degree[2 * p + 1], ncp = (du + 1) * (dv + 1);
-    const double *root = cl_patch_cp(s, p);
     double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double d[(CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     int neg[MAX_CP], pos[MAX_CP]; /* control points below and above the scan plane */
-    node stack[MAX_DEPTH + 2];
+    /* depth first: at most 3 siblings wait per stored level, 1 per clipping level */
+    node stack[3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8];
+    const int cap = (int)(sizeof stack / sizeof stack[0]);
     int top = 0;
-    stack[top++] = (node){0.0, 1.0, 0.0, 1.0, 0};
-    const int corner[4] = {0, du * (dv + 1), du * (dv + 1) + dv, dv};
+    const cl_occ_node *rn = T->node + T->root[p];
+    double uv[2];
+    if (self && self_params(c, T->cp + 4 * rn->cp, du, dv, uv)) {
+        /* P's own patch split at P: P is a corner of the parts around it, where cone_sine
+         * bounds what they can hide without subdividing down to the ball around P */
+        double us[3] = {0.0, uv[0], 1.0}, vs[3] = {0.0, uv[1], 1.0};
+        for (int i = 0; i < 2; i++)
+            for (int j = 0; j < 2; j++)
+                if (us[i + 1] > us[i] && vs[j + 1] > vs[j])
+                    stack[top++] = (node){us[i], us[i + 1], vs[j], vs[j + 1], 1, -1, T->root[p]};
+    } else {
+        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p]};
+    }
     while (top > 0) {
         node nd = stack[--top];
         if (c->cv.overflow || cover_gap(&c->cv, c->xa, c->xb) <= 0.0)
             return; /* the row is hidden already */
-        c->nodes++;
-        const double *cp = root;
-        if (nd.u0 > 0.0 || nd.u1 < 1.0 || nd.v0 > 0.0 || nd.v1 < 1.0) {
-            cl_bez_sub_patch(root, du, dv, nd.u0, nd.u1, nd.v0, nd.v1, buf);
-            cp = buf;
-        }
-        double C[4][3];
-        for (int k = 0; k < 4; k++)
-            for (int i = 0; i < 3; i++)
-                C[k][i] = cp[4 * corner[k] + i] / cp[4 * corner[k] + 3];
-        /* per control point: the scan-plane distance and the affine functions of the wedge */
-        double dmin = INFINITY, dmax = -INFINITY, r2 = 0.0, dev = 0.0;
-        for (int i = 0; i <= du; i++)
-            for (int j = 0; j <= dv; j++) {
-                int k = i * (dv + 1) + j;
-                const double *h = cp + 4 * k;
-                double E[3] = {h[0] / h[3], h[1] / h[3], h[2] / h[3]}, *f = fv + NF * k;
-                d[k] = dot3(c->pd.a, h) + c->pd.e * h[3];
-                dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
-                f[0] = pl_at(&c->pd, E), f[1] = pl_at(&c->px, E), f[2] = pl_at(&c->pz, E);
-                for (int m = 0; m < 4; m++)
-                    f[3 + m] = pl_at(c->tri + m, E);
-                double rr = 0.0;
-                for (int m = 0; m < 3; m++)
-                    rr += (E[m] - c->P[m]) * (E[m] - c->P[m]);
-                r2 = maxd(r2, rr);
-                /* distance of the control point from the corners' bilinear (flatness) */
-                double su = (double)i / du, sv = (double)j / dv, dd = 0.0;
-                for (int m = 0; m < 3; m++) {
-                    double b = (1 - su) * (1 - sv) * C[0][m] + su * (1 - sv) * C[1][m] +
-                               su * sv * C[2][m] + (1 - su) * sv * C[3][m];
-                    dd += (E[m] - b) * (E[m] - b);
+        const cl_occ_node *tn = nd.tn >= 0 ? T->node + nd.tn : NULL, *bn = T->node + nd.base;
+        if (tn) {
+            /* a stored node: its box against the scan plane, the wedge, the ball around P and
+             * the part of the row already hidden */
+            double bl = c->xa, bh = c->xb;
+            if (pl_box_min(&c->pd, tn->lo, tn->hi) > 0.0 ||
+                pl_box_max(&c->pd, tn->lo, tn->hi) < 0.0 ||
+                box_outside(c->tri, 5, tn->lo, tn->hi) || box_near(c->P, tn->lo, tn->hi, near))
+                continue;
+            int proj = box_projection(c, tn->lo, tn->hi, &bl, &bh);
+            if (proj && (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
+                continue;
+            if (proj && !tn->trimmed && flat_chords(c, tn, bl, bh))
+                continue;
+            if (tn->nchild > 0) {
+                /* split as stored: the children (their boxes are tested when they are taken) */
+                for (int q = 0; q < tn->nchild && top < cap; q++) {
+                    const cl_occ_node *ch = T->node + tn->child + q;
+                    stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
+                                          tn->child + q, tn->child + q};
                 }
-                dev = maxd(dev, dd);
+                continue;
             }
+        }
+        c->nodes++;
+        const double *cp;
+        double C[4][3], flatness;
+        if (tn) {
+            cp = T->cp + 4 * tn->cp;
+            memcpy(C, tn->C, sizeof C);
+            flatness = tn->flat;
+        } else {
+            double w = bn->u1 - bn->u0, h = bn->v1 - bn->v0;
+            cl_bez_sub_patch(T->cp + 4 * bn->cp, du, dv, (nd.u0 - bn->u0) / w,
+                             (nd.u1 - bn->u0) / w, (nd.v0 - bn->v0) / h, (nd.v1 - bn->v0) / h,
+                             buf);
+            cp = buf;
+            flatness = cl_occ_flatness(cp, du, dv, C);
+        }
+        /* per control point: the scan-plane distance and the affine functions of the wedge */
+        double dmin = INFINITY, dmax = -INFINITY, r2 = 0.0;
+        for (int k = 0; k < ncp; k++) {
+            const double *h = cp + 4 * k;
+            double E[3] = {h[0] / h[3], h[1] / h[3], h[2] / h[3]}, *f = fv + NF * k;
+            d[k] = dot3(c->pd.a, h) + c->pd.e * h[3];
+            dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
+            f[0] = pl_at(&c->pd, E), f[1] = pl_at(&c->px, E), f[2] = pl_at(&c->pz, E);
+            f[3] = pl_at(c->tri + 3, E);
+            double rr = 0.0;
+            for (int m = 0; m < 3; m++)
+                rr += (E[m] - c->P[m]) * (E[m] - c->P[m]);
+            r2 = maxd(r2, rr);
+        }
         if (dmin > 0.0 || dmax < 0.0 || r2 <= near2)
             continue; /* one side of the scan plane, or all next to P */
         /* The crossing lies in the hull of the control points cut by the scan plane: a polygon
          * whose vertices are where the segments joining control points of opposite sides meet the
          * plane. Over it the wedge functions and the projection x' = z0 X / Z (linear-fractional,
          * so extreme at vertices) are bounded much more tightly than over the whole hull. */
-        double fmaxv[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
-        double fminv[4] = {INFINITY, INFINITY, INFINITY, INFINITY};
-        double zmin = INFINITY, xlo = INFINITY, xhi = -INFINITY;
+        cut_bounds cb = {-INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY,
+                         INFINITY, -INFINITY};
         int nneg = 0, npos = 0;
         for (int a = 0; a < ncp; a++) {
             double da = fv[NF * a];
@@ -474,18 +682,19 @@ static void patch_occlusion(line_ctx *c, int p, double near)
             else if (da > 0.0)
                 pos[npos++] = a;
             else /* on the plane: a vertex itself */
-                hull_vertex(c, fv + NF * a, fv + NF * a, 0.0, fmaxv, fminv, &zmin, &xlo, &xhi);
+                hull_vertex(c, fv + NF * a, fv + NF * a, 0.0, &cb);
         }
         for (int a = 0; a < nneg; a++) {
             const double *fa = fv + NF * neg[a];
             for (int b = 0; b < npos; b++) {
                 const double *fb = fv + NF * pos[b];
-                hull_vertex(c, fa, fb, fa[0] / (fa[0] - fb[0]), fmaxv, fminv, &zmin, &xlo, &xhi);
+                hull_vertex(c, fa, fb, fa[0] / (fa[0] - fb[0]), &cb);
             }
         }
         /* outside the wedge: beyond xa or xb, beyond the tube line, behind the tangent plane */
-        if (fmaxv[0] <= 0.0 || fmaxv[1] <= 0.0 || fmaxv[2] <= 0.0 || fmaxv[3] <= 0.0)
+        if (cb.m0 <= 0.0 || cb.m1 <= 0.0 || cb.zmin >= c->z0 || cb.hmax <= 0.0)
             continue;
+        double zmin = cb.zmin, xlo = cb.xlo, xhi = cb.xhi;
         double lo = c->xa, hi = c->xb;
         if (zmin > 0.0)
             lo = maxd(lo, xlo), hi = mind(hi, xhi);
@@ -495,23 +704,25 @@ static void patch_occlusion(line_ctx *c, int p, double near)
          * point q of the cut hull outside the ball sees what it hides at the elevation of q, whose
          * sine is at most maxN / near, maxN bounding the cut hull's height above P's tangent
          * plane. So the sub-patch can hide only the parts of [lo, hi] seen that low: if less than
-         * tol_x of them is still open, it is done (a sliver next to the horizon at most). */
-        if (low_open(c, lo, hi, (fmaxv[3] + c->front_eps) / near) <= c->tol_x)
+         * tol_x of them is still open, it is done (a sliver next to the horizon at most). A bound
+         * of 1 or more says nothing (every sine is at most 1). */
+        double sine = (cb.hmax + c->front_eps) / near;
+        if (zmin <= c->front_eps)
+            sine = mind(sine, cone_sine(c, cp, ncp, fv));
+        if (sine < 1.0 && low_open(c, lo, hi, sine) <= c->tol_x)
             continue;
         double open = cover_gap(&c->cv, lo, hi);
         if (open <= 0.0)
             continue; /* projects into the part already hidden (or onto a point) */
-        /* flat: the surface is within dev + twist of the corners' plane; moved by that much across
-         * a plane at angle theta to the scan plane, the crossing moves dev/sin(theta), which the
-         * projection from P magnifies by at most gain / Z */
+        /* flat: the surface is within `flatness` of the corners' bilinear patch; moved by that
+         * much across a plane at angle theta to the scan plane, the crossing moves
+         * flatness / sin(theta), which the projection from P magnifies by at most gain / Z */
         int flat = 0;
         if (zmin > 0.0) {
-            double eu[3], ev[3], nq[3], tw = 0.0;
+            double eu[3], ev[3], nq[3];
             for (int m = 0; m < 3; m++) {
                 eu[m] = C[1][m] - C[0][m] + C[2][m] - C[3][m];
                 ev[m] = C[3][m] - C[0][m] + C[2][m] - C[1][m];
-                double t = 0.25 * (C[0][m] - C[1][m] + C[2][m] - C[3][m]);
-                tw += t * t;
             }
             nq[0] = eu[1] * ev[2] - eu[2] * ev[1];
             nq[1] = eu[2] * ev[0] - eu[0] * ev[2];
@@ -522,8 +733,7 @@ static void patch_occlusion(line_ctx *c, int p, double near)
                                nq[2] * c->ns[0] - nq[0] * c->ns[2],
                                nq[0] * c->ns[1] - nq[1] * c->ns[0]};
                 double sin_t = sqrt(dot3(x, x)) / ln;
-                double err = (sqrt(dev) + sqrt(tw)) * c->gain / zmin;
-                flat = err <= 0.25 * c->tol_x * sin_t;
+                flat = flatness * c->gain / zmin <= 0.25 * c->tol_x * sin_t;
             }
         }
         /* a leaf when the chords are trusted (flat), or when they leave at most tol_x of the hull's
@@ -537,9 +747,17 @@ static void patch_occlusion(line_ctx *c, int p, double near)
          * does hide (between P and the row, in front of the tangent plane): a crossing curve
          * that leaves that region between the chord's ends need not cover the chord's projection
          * (nor one through P, where Z = 0: hence the margin) */
-        int inside = zmin > c->front_eps && fminv[2] > 0.0 && fminv[3] > 0.0;
+        int inside = zmin > c->front_eps && cb.zmax < c->z0 && cb.hmin > 0.0;
+        int uniform = tn ? !tn->trimmed
+                         : !bn->trimmed || !cl_occ_meets_trim(s, p, nd.u0, nd.u1, nd.v0, nd.v1);
         int tight = inside && hi - lo - chord <= c->tol_x;
-        int uniform = !node_meets_trim(s, p, &nd);
+        if (inside && uniform && !tight && !flat && simple_crossing(d, du, dv)) {
+            /* the chords' projections are occluded (the crossing joins their ends inside the
+             * sub-patch): once they are in, refine only if what stays open exceeds tol_x */
+            for (int m = 0; m < nch; m++)
+                cover_add(&c->cv, alo[m], ahi[m]);
+            tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
+        }
         if (zmin > 0.0 &&
             ((uniform && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
             for (int m = 0; m < nch; m++)
@@ -558,12 +776,13 @@ static void patch_occlusion(line_ctx *c, int p, double near)
         ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
         vlo = maxd(0.0, vlo - CLIP_MARGIN), vhi = mind(1.0, vhi + CLIP_MARGIN);
         double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
+        int32_t base = tn ? nd.tn : nd.base;
         node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
-                  nd.depth + 1};
+                  nd.depth + 1, -1, base};
         /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
         widen(&k.u0, &k.u1, nd.u0, nd.u1);
         widen(&k.v0, &k.v1, nd.v0, nd.v1);
-        if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h) {
+        if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h && top + 2 <= cap) {
             /* clipping stalls along the crossing curve: halve the longer side (in space) */
             double lu = 0.0, lv = 0.0;
             for (int m = 0; m < 3; m++) {
@@ -579,7 +798,7 @@ static void patch_occlusion(line_ctx *c, int p, double near)
                 continue; /* below double resolution */
             stack[top++] = k2;
         }
-        if (k.u1 > k.u0 && k.v1 > k.v0)
+        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap)
             stack[top++] = k;
         else /* the crossing collapsed to a parameter line */
             for (int m = 0; m < nch; m++)
@@ -649,19 +868,79 @@ static void rig_pyramid(const cl_rig *rig, const rig_frame *f, const double P[3]
     out[5].e = -dot3(N, P) - FRONT_EPS * size;
 }
 
-static int box_outside(const plane *pl, int npl, const double lo[3], const double hi[3])
-{
-    for (int k = 0; k < npl; k++)
-        if (pl_box_max(pl + k, lo, hi) <= 0.0)
-            return 1;
-    return 0;
-}
-
 static int check_point(const cl_scene *s, const double P[3], const double N[3], double Nu[3])
 {
     if (!s || !P || !N || !finite3(P) || unit3(N, Nu))
         return CL_ERR_ARG;
     return CL_OK;
+}
+
+/* Candidates are taken largest first, as seen from P (box diagonal over distance, squared):
+ * the big occluders hide most of a row early, and the small ones behind or inside their shadow
+ * are then dropped by the part already hidden, before any clipping. Sorting needs a key per
+ * candidate: at most MAX_SORT of them are sorted (more stay in patch order). */
+#define MAX_SORT 1024
+
+static double size_seen(const cl_scene *s, int p, const double P[3])
+{
+    const double *lo = s->lo + 3 * p, *hi = s->hi + 3 * p;
+    double dg = 0.0, dc = 0.0;
+    for (int m = 0; m < 3; m++) {
+        double q = 0.5 * (lo[m] + hi[m]) - P[m];
+        dg += (hi[m] - lo[m]) * (hi[m] - lo[m]), dc += q * q;
+    }
+    return dc > 0.0 ? dg / dc : INFINITY;
+}
+
+/* Is candidate a taken before b (larger size seen, then lower index)? */
+static int before(const double *key, const int32_t *idx, int a, int b)
+{
+    return key[a] > key[b] || (key[a] == key[b] && idx[a] < idx[b]);
+}
+
+/* Sifts entry r down the heap key/idx[0..end-1] whose root is the candidate taken last. */
+static void sift_down(double *key, int32_t *idx, int r, int end)
+{
+    for (int ch = 2 * r + 1; ch < end; r = ch, ch = 2 * r + 1) {
+        if (ch + 1 < end && before(key, idx, ch, ch + 1))
+            ch++;
+        if (!before(key, idx, r, ch))
+            return;
+        double tk = key[r];
+        int32_t ti = idx[r];
+        key[r] = key[ch], idx[r] = idx[ch], key[ch] = tk, idx[ch] = ti;
+    }
+}
+
+/* Heap sort of idx[0..n-1] (n <= MAX_SORT), the largest seen from P first. */
+static void sort_candidates(const cl_scene *s, const double P[3], int32_t *idx, int n)
+{
+    double key[MAX_SORT];
+    for (int i = 0; i < n; i++)
+        key[i] = size_seen(s, idx[i], P);
+    for (int r = n / 2 - 1; r >= 0; r--)
+        sift_down(key, idx, r, n);
+    for (int end = n - 1; end > 0; end--) {
+        double tk = key[0];
+        int32_t ti = idx[0];
+        key[0] = key[end], idx[0] = idx[end], key[end] = tk, idx[end] = ti;
+        sift_down(key, idx, 0, end);
+    }
+}
+
+/* The patches whose bounds meet the pyramid (eq. 4), in patch order; at most max of them
+ * (returns max + 1 when there are more). */
+static int32_t gather_candidates(const cl_scene *s, const plane pyr[6], int32_t *out, int32_t max)
+{
+    int32_t n = 0;
+    for (int p = 0; p < s->npatches; p++) {
+        if (box_outside(pyr, 6, s->lo + 3 * p, s->hi + 3 * p))
+            continue;
+        if (n == max)
+            return max + 1;
+        out[n++] = p;
+    }
+    return n;
 }
 
 int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const double P[3],
@@ -676,15 +955,33 @@ int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const dou
     rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0);
     if (!(z0 > 0.0))
         return 0;
-    int32_t n = 0;
-    for (int p = 0; p < scene->npatches; p++) {
-        if (box_outside(pyr, 6, scene->lo + 3 * p, scene->hi + 3 * p))
-            continue;
-        if (n == max_cand)
-            return CL_ERR_LIMIT;
-        cand[n++] = p;
-    }
+    int32_t n = gather_candidates(scene, pyr, cand, max_cand);
+    if (n > max_cand)
+        return CL_ERR_LIMIT;
+    if (n <= MAX_SORT)
+        sort_candidates(scene, P, cand, n);
     return n;
+}
+
+/* Does the box meet the line's wedge: both sides of the scan plane, inside the triangle of P and
+ * the row's visible segment, in front of the tangent plane? */
+static int line_box(const line_ctx *c, const double lo[3], const double hi[3])
+{
+    return pl_box_min(&c->pd, lo, hi) <= 0.0 && pl_box_max(&c->pd, lo, hi) >= 0.0 &&
+           !box_outside(c->tri, 4, lo, hi);
+}
+
+/* Patch p's share of the line's occlusion: (1) its bounds against the pyramid over the C-plane,
+ * eq. (4), when pyr is given (the caller did not do it per rig), (2) against the row's wedge,
+ * (3) Bezier clipping down its hierarchy. Returns 1 when nothing more is to be done (the line is
+ * hidden, or the occluded set overflowed). */
+static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
+{
+    const double *lo = c->s->lo + 3 * p, *hi = c->s->hi + 3 * p;
+    if ((pyr && box_outside(pyr, 6, lo, hi)) || !line_box(c, lo, hi))
+        return 0;
+    patch_occlusion(c, p, (p == self_patch ? NEAR_SELF : NEAR_P) * c->s->size, p == self_patch);
+    return c->cv.overflow || cover_gap(&c->cv, c->xa, c->xb) <= 0.0;
 }
 
 int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
@@ -761,26 +1058,34 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     c.tri[3] = pyr[5];
     c.tri[4] = local_plane(&f, P, 0, 0, 1, -1e-12 * scene->size);
 
-    double near = NEAR_P * scene->size, near_self = NEAR_SELF * scene->size;
-    int32_t count = cand ? ncand : scene->npatches;
-    for (int32_t k = 0; k < count; k++) {
-        int p = cand ? cand[k] : k;
-        const double *lo = scene->lo + 3 * p, *hi = scene->hi + 3 * p;
-        /* (1) the pyramid over the C-plane, eq. (4), when the caller did not do it per rig */
-        if (!cand && box_outside(pyr, 6, lo, hi))
-            continue;
-        /* (2) the row's wedge: both sides of the scan plane, inside the triangle */
-        if (pl_box_min(&c.pd, lo, hi) > 0.0 || pl_box_max(&c.pd, lo, hi) < 0.0 ||
-            box_outside(c.tri, 4, lo, hi))
-            continue;
-        /* (3) Bezier clipping */
-        double r = p == self_patch ? near_self : near;
-        patch_occlusion(&c, p, r);
-        if (c.cv.overflow)
-            return CL_ERR_LIMIT;
-        if (cover_gap(&c.cv, c.xa, c.xb) <= 0.0)
-            break; /* a tube fully hidden needs no more patches */
+    int32_t list[MAX_SORT], count = ncand;
+    if (!cand) {
+        /* the candidates as cl_shadow_candidates gives them, when they are few enough to sort */
+        count = gather_candidates(scene, pyr, list, MAX_SORT);
+        if (count <= MAX_SORT) {
+            sort_candidates(scene, P, list, count);
+            cand = list;
+        }
     }
+    if (cand) {
+        /* P's own patch last: it needs the deepest clipping (next to P), and other patches
+         * often hide the row, or its part near P's horizon, before */
+        int done = 0, self = 0;
+        for (int32_t k = 0; k < count && !done; k++) {
+            if (cand[k] == self_patch)
+                self = 1;
+            else
+                done = line_patch(&c, cand[k], NULL, self_patch);
+        }
+        if (!done && self)
+            line_patch(&c, self_patch, NULL, self_patch);
+    } else {
+        for (int32_t k = 0; k < scene->npatches; k++)
+            if (line_patch(&c, k, pyr, self_patch))
+                break;
+    }
+    if (c.cv.overflow)
+        return CL_ERR_LIMIT;
     if (nodes)
         *nodes = c.nodes;
 

@@ -10,7 +10,9 @@
 /* Stage 1, once per (point, rig): the patches whose bounds meet the pyramid of apex P over the
  * rig's C-plane rectangle (eq. 4), between P and the C-plane and in front of P's tangent plane.
  * Writes their indices to cand (capacity max_cand) and returns their count, CL_ERR_LIMIT if more
- * than max_cand, or CL_ERR_ARG. A point behind the rig gets 0 candidates. */
+ * than max_cand, or CL_ERR_ARG. A point behind the rig gets 0 candidates. They come in the order
+ * they are best tested in: the largest seen from P first (up to 1024 of them; more stay in patch
+ * order), so that small occluders in a big one's shadow cost no clipping. */
 int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const double P[3],
                              const double N[3], int32_t *cand, int32_t max_cand);
 
@@ -18,9 +20,11 @@ int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const dou
  * (x inside the row's tubes) visible from P, as in cl_row_visible. dy = dz = 0 is the row's
  * axis; other offsets give the extra linear sources of the penumbra option (the paper suggests
  * splitting a tube across its width, sec. 5). cand/ncand: the patches to test (from
- * cl_shadow_candidates), or cand = NULL to test every patch (the pyramid test is then done here
- * per patch). nodes (may be NULL) receives the number of Bezier-clipping nodes visited: 0 means
- * the hierarchy settled the row without clipping. */
+ * cl_shadow_candidates, tested in their order, P's own patch last), or cand = NULL to test every
+ * patch (the pyramid test and the candidates' order are then done here, so both give the same
+ * answer). nodes (may be NULL) receives the number of sub-patches whose control points were
+ * examined: 0 means the bounding boxes of the patches and of their stored sub-patches (the
+ * hierarchy) settled the line without clipping. */
 int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                         double dz, const double P[3], const double N[3], int32_t self_patch,
                         double tol, const int32_t *cand, int32_t ncand, double *iv_out,
