@@ -1,0 +1,198 @@
+/* The per-scene occluder hierarchy for shadows (see occluders.h). */
+#include "occluders.h"
+
+#include "bezier.h"
+#include "cl_internal.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Memory the hierarchy may take (control points and nodes): a scene with more patches gets fewer
+ * levels, down to the patches' roots alone. */
+#define OCC_BUDGET_BYTES (256LL << 20)
+/* Sub-patches flatter than this (times the scene size) are not split further: below any
+ * tolerance's need (the shadow stage treats them as flat). */
+#define OCC_FLAT_STOP 1e-9
+
+int cl_occ_meets_trim(const cl_scene *s, int p, double u0, double u1, double v0, double v1)
+{
+    int f = s->face[p];
+    if (f < 0)
+        return 0;
+    const double *dm = s->domain + 4 * p;
+    double box[4] = {dm[0] + u0 * (dm[1] - dm[0]), dm[0] + u1 * (dm[1] - dm[0]),
+                     dm[2] + v0 * (dm[3] - dm[2]), dm[2] + v1 * (dm[3] - dm[2])};
+    for (int k = s->face_loop_offset[f]; k < s->face_loop_offset[f + 1]; k++) {
+        int a = s->loop_vertex_offset[k], b = s->loop_vertex_offset[k + 1];
+        for (int i = a; i < b; i++) {
+            /* Liang-Barsky clipping of the trim segment to the parameter box */
+            const double *p0 = s->loop_uv + 2 * i, *p1 = s->loop_uv + 2 * (i + 1 < b ? i + 1 : a);
+            double t0 = 0.0, t1 = 1.0;
+            int in = 1;
+            for (int c = 0; c < 2 && in; c++) {
+                double d = p1[c] - p0[c], lo = box[2 * c], hi = box[2 * c + 1];
+                if (d == 0.0) {
+                    in = p0[c] >= lo && p0[c] <= hi;
+                    continue;
+                }
+                double ta = (lo - p0[c]) / d, tb = (hi - p0[c]) / d;
+                t0 = fmax(t0, fmin(ta, tb)), t1 = fmin(t1, fmax(ta, tb));
+                in = t0 <= t1;
+            }
+            if (in)
+                return 1;
+        }
+    }
+    return 0;
+}
+
+double cl_occ_flatness(const double *cp, int du, int dv, double C[4][3])
+{
+    const int corner[4] = {0, du * (dv + 1), du * (dv + 1) + dv, dv};
+    for (int k = 0; k < 4; k++)
+        for (int m = 0; m < 3; m++)
+            C[k][m] = cp[4 * corner[k] + m] / cp[4 * corner[k] + 3];
+    double dev = 0.0, tw = 0.0;
+    for (int i = 0; i <= du; i++)
+        for (int j = 0; j <= dv; j++) {
+            const double *h = cp + 4 * (i * (dv + 1) + j);
+            double su = (double)i / du, sv = (double)j / dv, dd = 0.0;
+            for (int m = 0; m < 3; m++) {
+                double b = (1 - su) * (1 - sv) * C[0][m] + su * (1 - sv) * C[1][m] +
+                           su * sv * C[2][m] + (1 - su) * sv * C[3][m];
+                dd += (h[m] / h[3] - b) * (h[m] / h[3] - b);
+            }
+            dev = fmax(dev, dd);
+        }
+    for (int m = 0; m < 3; m++) {
+        double t = 0.25 * (C[0][m] - C[1][m] + C[2][m] - C[3][m]);
+        tw += t * t;
+    }
+    return sqrt(dev) + sqrt(tw);
+}
+
+void cl_occluders_free(cl_occluders *o)
+{
+    if (!o)
+        return;
+    free(o->root), free(o->node), free(o->cp);
+    free(o);
+}
+
+typedef struct {
+    cl_occ_node *node;
+    int64_t nnodes, cap_nodes;
+    double *cp;
+    int64_t ncp, cap_cp;
+} builder;
+
+/* Appends a node for the part of patch p (control points root) and returns its index, or -1 when
+ * the part is wholly trimmed away, -2 when out of memory. */
+static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root, int level,
+                        double u0, double u1, double v0, double v1)
+{
+    int du = s->degree[2 * p], dv = s->degree[2 * p + 1];
+    int64_t n = (int64_t)(du + 1) * (dv + 1);
+    int trimmed = cl_occ_meets_trim(s, p, u0, u1, v0, v1);
+    if (!trimmed && !cl_scene_in_trim(s, p, 0.5 * (u0 + u1), 0.5 * (v0 + v1)))
+        return -1;
+    if (b->nnodes == b->cap_nodes) {
+        int64_t cap = b->cap_nodes ? 2 * b->cap_nodes : 256;
+        cl_occ_node *q = realloc(b->node, (size_t)cap * sizeof *q);
+        if (!q)
+            return -2;
+        b->node = q, b->cap_nodes = cap;
+    }
+    if (b->ncp + n > b->cap_cp) {
+        int64_t cap = b->cap_cp ? 2 * b->cap_cp : 4096;
+        while (cap < b->ncp + n)
+            cap *= 2;
+        double *q = realloc(b->cp, (size_t)cap * 4 * sizeof *q);
+        if (!q)
+            return -2;
+        b->cp = q, b->cap_cp = cap;
+    }
+    double *cp = b->cp + 4 * b->ncp;
+    cl_bez_sub_patch(root, du, dv, u0, u1, v0, v1, cp);
+    cl_occ_node *nd = b->node + b->nnodes;
+    memset(nd, 0, sizeof *nd);
+    cl_bez_bounds(cp, du, dv, nd->lo, nd->hi);
+    nd->flat = cl_occ_flatness(cp, du, dv, nd->C);
+    double eu[3], ev[3], *C0 = nd->C[0], *C1 = nd->C[1], *C2 = nd->C[2], *C3 = nd->C[3];
+    for (int m = 0; m < 3; m++)
+        eu[m] = C1[m] - C0[m] + C2[m] - C3[m], ev[m] = C3[m] - C0[m] + C2[m] - C1[m];
+    double nq[3] = {eu[1] * ev[2] - eu[2] * ev[1], eu[2] * ev[0] - eu[0] * ev[2],
+                    eu[0] * ev[1] - eu[1] * ev[0]};
+    double ln = sqrt(nq[0] * nq[0] + nq[1] * nq[1] + nq[2] * nq[2]);
+    for (int m = 0; m < 3 && ln > 0.0 && isfinite(ln); m++)
+        nd->n[m] = nq[m] / ln;
+    nd->u0 = u0, nd->u1 = u1, nd->v0 = v0, nd->v1 = v1;
+    nd->cp = b->ncp, nd->level = level, nd->trimmed = trimmed;
+    b->ncp += n;
+    return b->nnodes++;
+}
+
+int cl_occluders_build(const cl_scene *s, cl_occluders **out)
+{
+    *out = NULL;
+    cl_occluders *o = calloc(1, sizeof *o);
+    if (!o)
+        return CL_ERR_NOMEM;
+    o->npatches = s->npatches;
+    o->root = malloc(sizeof(int32_t) * (s->npatches ? s->npatches : 1));
+    if (!o->root) {
+        cl_occluders_free(o);
+        return CL_ERR_NOMEM;
+    }
+    /* the deepest level the budget allows for every patch split fully */
+    int levels = CL_OCC_MAX_LEVEL;
+    for (; levels > 0; levels--) {
+        double bytes = 0.0, nodes = (pow(4.0, levels + 1) - 1.0) / 3.0;
+        for (int p = 0; p < s->npatches; p++)
+            bytes += nodes * (sizeof(cl_occ_node) +
+                              32.0 * (s->degree[2 * p] + 1) * (s->degree[2 * p + 1] + 1));
+        if (bytes <= (double)OCC_BUDGET_BYTES)
+            break;
+    }
+    double stop = OCC_FLAT_STOP * s->size;
+    builder b = {0};
+    int rc = CL_OK;
+    for (int p = 0; p < s->npatches && rc == CL_OK; p++) {
+        const double *root = cl_patch_cp(s, p);
+        int64_t first = add_node(&b, s, p, root, 0, 0.0, 1.0, 0.0, 1.0);
+        if (first == -2 || first > INT32_MAX) {
+            rc = CL_ERR_NOMEM;
+            break;
+        }
+        o->root[p] = (int32_t)first;
+        /* breadth first: the nodes from `first` on are this patch's, children appended in order */
+        for (int64_t k = first; k >= 0 && k < b.nnodes && rc == CL_OK; k++) {
+            cl_occ_node nd = b.node[k];
+            if (nd.level >= levels || nd.flat <= stop)
+                continue;
+            double um = 0.5 * (nd.u0 + nd.u1), vm = 0.5 * (nd.v0 + nd.v1);
+            double part[4][4] = {{nd.u0, um, nd.v0, vm}, {um, nd.u1, nd.v0, vm},
+                                 {um, nd.u1, vm, nd.v1}, {nd.u0, um, vm, nd.v1}};
+            int64_t child = b.nnodes;
+            int nchild = 0;
+            for (int q = 0; q < 4; q++) {
+                int64_t c = add_node(&b, s, p, root, nd.level + 1, part[q][0], part[q][1],
+                                     part[q][2], part[q][3]);
+                if (c == -2 || c > INT32_MAX) {
+                    rc = CL_ERR_NOMEM;
+                    break;
+                }
+                nchild += c >= 0;
+            }
+            b.node[k].child = (int32_t)child, b.node[k].nchild = nchild;
+        }
+    }
+    o->node = b.node, o->nnodes = b.nnodes, o->cp = b.cp;
+    if (rc != CL_OK) {
+        cl_occluders_free(o);
+        return rc;
+    }
+    *out = o;
+    return CL_OK;
+}

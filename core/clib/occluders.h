@@ -1,0 +1,54 @@
+/*
+ * The per-scene occluder hierarchy for shadows (paper sec. 5), built once in cl_scene_create,
+ * independent of the shaded point: each patch is split (de Casteljau, uniformly in u and v) into a
+ * quadtree of sub-patches, every node keeping its control points, bounds, corners, flatness and
+ * whether a trim curve crosses it. Sub-patches wholly trimmed away are left out (they cast no
+ * shadow). The shadow stage walks it per (point, line) instead of re-subdividing each patch from
+ * its root for every point. Read-only after the build, so any number of threads may share it.
+ */
+#ifndef CL_OCCLUDERS_H
+#define CL_OCCLUDERS_H
+
+#include <stdint.h>
+
+#define CL_OCC_MAX_LEVEL 2 /* quadtree levels below a patch's root (at most 4^5 leaves) */
+
+typedef struct {
+    double lo[3], hi[3];   /* bounds of the Euclidean control points (the sub-patch lies inside) */
+    double C[4][3];        /* corners (u,v) = (0,0), (1,0), (1,1), (0,1) of the sub-patch */
+    double flat;           /* the surface lies within this of the corners' bilinear patch */
+    double n[3];           /* unit normal of the corners' quadrilateral (0 if degenerate) */
+    double u0, u1, v0, v1; /* its part of the patch's local parameter square */
+    int64_t cp;            /* its homogeneous control points: cl_occluders.cp + 4 * cp */
+    int32_t child, nchild; /* children node indices child .. child + nchild - 1 (0: a leaf) */
+    int32_t level;         /* 0 at the patch's root */
+    int32_t trimmed;       /* 1: a trim curve crosses it (0: wholly on its face) */
+} cl_occ_node;
+
+typedef struct cl_occluders {
+    int32_t npatches;
+    int32_t *root;     /* per patch: its root node, or -1 when the whole patch is trimmed away */
+    cl_occ_node *node;
+    int64_t nnodes;
+    double *cp;
+} cl_occluders;
+
+struct cl_scene;
+
+/* Builds the hierarchy of the scene's patches (scene fields other than occ must be set).
+ * Returns CL_OK or CL_ERR_NOMEM (then *out is NULL). */
+int cl_occluders_build(const struct cl_scene *s, cl_occluders **out);
+void cl_occluders_free(cl_occluders *o);
+
+/* Does the part [u0,u1] x [v0,v1] of patch p's local parameters meet one of its face's trim
+ * curves? If not, it lies wholly on its face or wholly off it. */
+int cl_occ_meets_trim(const struct cl_scene *s, int p, double u0, double u1, double v0,
+                      double v1);
+
+/* The flatness bound of a sub-patch from its control points: the largest distance of a control
+ * point from the corners' bilinear patch at its Greville point, plus the twist (the bilinear's
+ * distance from a plane), so the surface lies within it of the bilinear patch. Writes the
+ * corners to C. */
+double cl_occ_flatness(const double *cp, int du, int dv, double C[4][3]);
+
+#endif
