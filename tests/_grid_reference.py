@@ -15,7 +15,7 @@ def reference(name):
 
 
 def relative_errors(scene_file, ref_file, model):
-    """Per grid: (relative error array, the reference's own error estimate)."""
+    """Per grid: the error at every point in units of its bound (the test passes below 1)."""
     from cylinderlight.render import grid_illuminance
     from cylinderlight.scene import load_scene
 
@@ -31,8 +31,11 @@ def relative_errors(scene_file, ref_file, model):
         want = np.asarray(g[key])
         got = np.asarray(mine["lux"])
         assert got.shape == want.shape
-        # relative to the value, or to a thousandth of the grid's largest value where the point is
-        # fully shadowed (the reference is 0 inside the teapot's footprint)
-        scale = np.maximum(want, 1e-3 * want.max())
-        result.append((np.abs(got - want) / scale, g["max_rel_error_estimate"]))
+        # the error in units of the bound: 0.5 % of the reference value (the issue's criterion,
+        # or twice the reference's own cubature estimate where larger) plus 1e-4 of the grid's
+        # largest value, the reference's stated accuracy near penumbrae (its ray-cast
+        # tessellation leaks light into nearly full shadows; ../shared/reference/README.md)
+        rel = max(5e-3, 2 * g["max_rel_error_estimate"])
+        bound = rel * want + 1e-4 * want.max()
+        result.append(np.abs(got - want) / bound)
     return result

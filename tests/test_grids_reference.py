@@ -1,6 +1,7 @@
 """Shadowed illuminance on the shared scenes' grids against the independent reference lux
-(../shared/reference): within 0.5 % at every grid point, or the reference's own stated error where
-that is larger (near penumbra edges its ray-cast tessellation limits it to about 1e-4)."""
+(../shared/reference): within 0.5 % at every grid point (or twice the reference's own cubature
+estimate where larger), plus 1e-4 of the grid's maximum: the reference's stated accuracy near
+penumbra edges, which matters only in nearly full shadow."""
 import pytest
 
 from _grid_reference import relative_errors
@@ -10,6 +11,5 @@ from _grid_reference import relative_errors
 @pytest.mark.parametrize("scene,ref", [("office.json", "office_grids.json"),
                                        ("teapot_rows.json", "teapot_rows_grids.json")])
 def test_grid_lux_matches_reference(scene, ref, model):
-    for err, ref_err in relative_errors(scene, ref, model):
-        bound = max(5e-3, 2 * ref_err + 1e-4)
-        assert err.max() < bound, (err.max(), err.argmax(), bound)
+    for err in relative_errors(scene, ref, model):
+        assert err.max() < 1.0, (err.max(), err.argmax())

@@ -69,7 +69,8 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-#define MAXV 8            /* a rectangle cut by two planes has at most 6 vertices */
+#define MAXARC 256        /* chords per end half-arc: the cost cap (reached only at tol < 1e-5) */
+#define MAXV (2 * MAXARC + 16) /* two arcs, two generators, and the clips' added vertices */
 #define GK_MAXSTACK 48    /* pending segments of the adaptive quadrature */
 #define GK_MAXSEG 400     /* segments per integral: the cost cap (reached only at tol ~ 1e-12) */
 #define ASYM_MIN_N 50.0   /* below this the Laplace expansion's bound is too loose to try */
@@ -530,8 +531,10 @@ static int mass_asymptotic(const spoly *sp, lobe_ctx *lc, double *mass_out)
 }
 
 /* ------------------------------------------------------------------------------------------- */
-/* Mass of one convex lamp polygon (vertex vectors from P), clipped at the tangent plane (N) and at
- * R . w = 0. */
+/* Mass of one lamp polygon (vertex vectors from P, simple; convex unless `convex` is 0), clipped at
+ * the tangent plane (N) and at R . w = 0. The contour and Arvo forms are sums over the boundary,
+ * right for any simple polygon (Sutherland-Hodgman's extra edges along a clip plane of a concave
+ * polygon come in cancelling pairs); the asymptotic form's half-spaces need a convex one. */
 
 static int clip_plane(const double (*in)[3], int n, const double nrm[3], double (*out)[3])
 {
@@ -551,7 +554,8 @@ static int clip_plane(const double (*in)[3], int n, const double nrm[3], double 
     return m;
 }
 
-static double polygon_mass(const double (*V)[3], int nv, const double N[3], lobe_ctx *lc)
+static double polygon_mass(const double (*V)[3], int nv, int convex, const double N[3],
+                           lobe_ctx *lc)
 {
     double A[MAXV][3], B[MAXV][3];
     int na = clip_plane(V, nv, N, A);
@@ -571,7 +575,7 @@ static double polygon_mass(const double (*V)[3], int nv, const double N[3], lobe
             lc->st->by_arvo++;
         return mass_arvo(&sp, (int)lc->n);
     }
-    if ((lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N &&
+    if (convex && (lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N &&
         mass_asymptotic(&sp, lc, &mass)) {
         if (lc->st)
             lc->st->by_asymptotic++;
@@ -806,6 +810,74 @@ static double line_piece(const row_view *rv, const cl_rig *rig, const double N[3
     return lc->np1 / (2.0 * M_PI) * v;
 }
 
+/* Chords for the facing half-arc of the end circle at x (from phi = -phi0 to phi0): 1 (the
+ * straight cut) when the end's sphere lies outside the cone of eq. (10), which then holds below
+ * tol^2/2 of the lobe anyway, else enough that the chords' sagitta r (1 - cos(d/2)) ~ r d^2/8 is
+ * below tol/4 of r (the arc's own size: broad lobes) and of the lobe's width times the distance
+ * (narrow lobes: the boundary moves by below tol/4 of a lobe width, so the mass by about as much
+ * relative to the mass a lobe on the boundary sees). */
+static int arc_chords(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
+                      double x, double phi0, int flags)
+{
+    if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(rv, rig, lc->R, x, x, cone))
+        return 1;
+    double d[3];
+    for (int k = 0; k < 3; k++)
+        d[k] = rv->B[k] + x * rig->axis[k] - rv->P[k];
+    double width = sqrt(dot3(d, d)) / (rv->r * sqrt(lc->np1)); /* lobe width over r */
+    double q = 0.25 * lc->tol * fmin(1.0, width);              /* allowed sagitta over r */
+    double m = ceil(2.0 * phi0 / sqrt(8.0 * q));
+    return m < 1.0 ? 1 : (m > MAXARC ? MAXARC : (int)m);
+}
+
+/* The lamp seen from P for the piece [a, b] of a tube (paper sec. 6 with the true cylinder, as
+ * diffuse.c's CL_DIFFUSE_CYLINDER): a lateral point is visible iff its outward normal faces P
+ * (the tube is convex), i.e. phi in [-phi0, phi0] about the direction toward P, cos(phi0) = r/rho.
+ * The outline is the two silhouette generators (r^2/rho from the axis toward P, half-width
+ * r sqrt(1 - r^2/rho^2)), the straight cuts across at the ends of visible intervals, and at the
+ * tube's true ends the facing half-arcs of the end circles, as chords (arc_chords). The half-arc at
+ * an end P lies beyond along the axis bulges into the outline (P sees the end disc): the polygon
+ * is then concave, *convex = 0. CL_SPEC_STRIP: the paper's rectangle of width 2r through the axis
+ * facing P; CL_SOURCE_FLAT: the strip of width 2r in the C-plane. Returns the vertex count. */
+static int lamp_polygon(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
+                        double a, double b, int cap0, int cap1, int flags, double (*V)[3],
+                        int *convex)
+{
+    double c = 0.0, s = 1.0; /* cos, sin of phi0: the strip's edges are at phi = +-90 degrees */
+    int cyl = rig->kind == CL_SOURCE_TUBE && !(flags & CL_SPEC_STRIP);
+    if (cyl) {
+        c = rv->r / rv->rho;
+        s = sqrt((rv->rho - rv->r) * (rv->rho + rv->r)) / rv->rho; /* no cancellation near r */
+    }
+    double phi0 = atan2(s, c);
+    int m1 = cyl && cap1 ? arc_chords(rv, rig, lc, cone, b, phi0, flags) : 1;
+    int m0 = cyl && cap0 ? arc_chords(rv, rig, lc, cone, a, phi0, flags) : 1;
+    *convex = !(m1 > 1 && rv->xp > b) && !(m0 > 1 && rv->xp < a);
+    /* u: toward P (the strip: none), e = axis x hhat; FLAT: its across direction only */
+    const double *e = rv->wdir;
+    double hc = rig->kind == CL_SOURCE_FLAT ? 0.0 : c;
+    int nv = 0;
+    /* the walk: generator -phi0 from a to b, the arc at b up to +phi0, generator +phi0 back,
+     * the arc at a down to -phi0 (arcs: only their interior points; m = 1 is the straight cut) */
+    for (int side = 0; side < 2; side++) {
+        double sg = side ? 1.0 : -1.0, xs = side ? b : a, xe = side ? a : b;
+        int m = side ? m0 : m1;
+        for (int j = -1; j < m; j++) {
+            double x = j < 0 ? xs : xe, cp = hc, sp = sg * s;
+            if (j > 0) {
+                double phi = sg * phi0 * (1.0 - 2.0 * j / m);
+                cp = cos(phi);
+                sp = sin(phi);
+            }
+            for (int k = 0; k < 3; k++)
+                V[nv][k] = rv->B[k] + x * rig->axis[k] - rv->P[k] +
+                           rv->r * (cp * rv->hhat[k] + sp * e[k]);
+            nv++;
+        }
+    }
+    return nv;
+}
+
 double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                           const double R[3], double n, int32_t normalised, const double *iv,
                           int32_t niv, double tol, int32_t flags, cl_specular_stats *stats)
@@ -866,17 +938,12 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
                 total += 2.0 * rv.r / rv.rho * line_piece(&rv, rig, Nu, a, b, &lc);
                 continue;
             }
-            double V[4][3];
-            for (int c = 0; c < 3; c++) {
-                double pa = rv.B[c] + a * rig->axis[c] - P[c];
-                double pb = rv.B[c] + b * rig->axis[c] - P[c];
-                double wo = rv.r * rv.wdir[c];
-                V[0][c] = pa - wo;
-                V[1][c] = pb - wo;
-                V[2][c] = pb + wo;
-                V[3][c] = pa + wo;
-            }
-            total += polygon_mass((const double (*)[3])V, 4, Nu, &lc);
+            double eps_end = 1e-12 * (t1 - t0); /* a piece ending here is at the true end */
+            int cap0 = a <= t0 + eps_end, cap1 = b >= t1 - eps_end;
+            double V[MAXV][3];
+            int convex;
+            int nv = lamp_polygon(&rv, rig, &lc, cone, a, b, cap0, cap1, flags, V, &convex);
+            total += polygon_mass((const double (*)[3])V, nv, convex, Nu, &lc);
         }
     }
     if (stats)
