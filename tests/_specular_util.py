@@ -1,14 +1,22 @@
 """Independent reference for the specular tests: eq. (7)-(8) in area form, by tensor Gauss-Legendre.
 
-Pure Python (no numpy, no scipy, none of the library's formulas): the lamp rectangle (the tube's
-rectangle of width 2r through the axis rotated to face P, or the flat strip in the C-plane) is
-integrated in its own coordinates (x along the axis, s across) of
-L * lobe(cos theta) * cos(alpha) / d^2 dx ds, on panels graded geometrically (ratio 2) away from the
-lobe's peak (along x from where R meets the lamp's plane; along s, for each x, from the lobe's
-ridge, the point of that cross line nearest to R in angle), 16 Gauss-Legendre nodes each. The
-tangent plane and Phong's cut-off (R . (Q - P) > 0) are half-planes of (x, s): for each x node the
-s range is clipped exactly, and their crossings of the rectangle's long edges are x panel
-boundaries, so every panel's integrand is smooth.
+Pure Python (no numpy, no scipy, none of the library's formulas). The lamp:
+ - TUBE (``reference``): the TRUE cylinder's lateral surface, its visible part (outward normal
+   facing P: phi in [-phi0, phi0] about the direction toward P, cos(phi0) = r / rho), integrated in
+   (x, phi) of L * lobe * cos(alpha) / d^2 * r dx dphi. A cut of a visible interval inside a tube
+   is straight across (the chord between the silhouette points; the library's linear-source
+   visibility): the planar circular segment between that chord and the surface's edge arc is
+   added or removed (by which side of the end plane P is on: the lateral part, the chord plane and
+   the end segments bound a solid, so their signed solid angles from P cancel) and integrated in
+   its plane in (e, u) of L * lobe * cos(alpha) / d^2.
+ - TUBE with ``strip=True``, FLAT: the rectangle (the paper's strip of width 2r through the axis
+   facing P; the flat strip in the C-plane) in its own coordinates (x along the axis, s across).
+ - LINE: the strip's zero-width limit.
+Panels are graded geometrically (ratio 2) away from the lobe's peak (along x from where R meets the
+lamp's plane; across, for each outer node, from the lobe's ridge), 16 Gauss-Legendre nodes each.
+The tangent plane and Phong's cut-off (R . (Q - P) > 0) are clipped exactly for each outer node,
+and where they cross the lamp's long edges are outer panel boundaries, so every panel's integrand
+is smooth.
 """
 import math
 
@@ -117,8 +125,9 @@ def pieces(row, intervals):
     return out
 
 
-def reference(row, P, N, R, n, normalised=True, intervals=None):
-    """The specular radiance at P (k0 = 1) by graded tensor Gauss-Legendre in area form."""
+def reference(row, P, N, R, n, normalised=True, intervals=None, strip=False):
+    """The specular radiance at P (k0 = 1) by graded tensor Gauss-Legendre in area form; a TUBE
+    row is the true cylinder unless strip (the paper's strip through the axis facing P)."""
     if dot(sub(P, row.B), row.normal) <= 0.0:
         return 0.0
     nrm, wdir, rho = row.frame(P)
@@ -154,6 +163,8 @@ def reference(row, P, N, R, n, normalised=True, intervals=None):
     for vec in (N, R):
         clips.append((dot(vec, dBP), dot(vec, row.axis), dot(vec, wdir)))
     total = 0.0
+    if row.kind == TUBE and not strip:
+        return _cylinder(row, P, N, R, lobe, (xH, h), intervals)
     for a, b in pieces(row, intervals):
         if row.kind == LINE:
             def fx(x):
@@ -220,3 +231,167 @@ def reference(row, P, N, R, n, normalised=True, intervals=None):
             return sum(_gl(fs, u, v) for u, v in zip(sb[:-1], sb[1:]))
         total += row.L * sum(_gl(inner, u, v) for u, v in zip(brk[:-1], brk[1:]))
     return total
+
+
+def _golden_max(f, lo, hi, iters=60):
+    """The maximiser of a unimodal f on [lo, hi] (the lobe's ridge: a hint for the panels)."""
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iters):
+        if fc < fd:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+        else:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+    return 0.5 * (a + b)
+
+
+def _trig_intervals(lo, hi, conds):
+    """Sub-intervals of [lo, hi] where every g0 + A cos(phi) + B sin(phi) > 0, (g0, A, B) in conds:
+    split at the roots, each part tested at its midpoint."""
+    pts = [lo, hi]
+    for g0, A, B in conds:
+        M = math.hypot(A, B)
+        if M > abs(g0):
+            psi, dd = math.atan2(B, A), math.acos(-g0 / M)
+            for ph in (psi + dd, psi - dd):
+                ph = math.remainder(ph, 2.0 * math.pi)
+                if lo < ph < hi:
+                    pts.append(ph)
+    pts.sort()
+    out = []
+    for u, v in zip(pts[:-1], pts[1:]):
+        m = 0.5 * (u + v)
+        if v > u and all(g0 + A * math.cos(m) + B * math.sin(m) > 0.0 for g0, A, B in conds):
+            out.append((u, v))
+    return out
+
+
+def _pieces_with_cuts(row, intervals):
+    """(a, b, cut at a, cut at b) per visible piece: a cut is an end that is not the tube's."""
+    out = []
+    for t0, t1 in row.tubes:
+        for a, b in ([(t0, t1)] if intervals is None else intervals):
+            lo, hi = max(a, t0), min(b, t1)
+            if hi > lo:
+                out.append((lo, hi, lo > t0, hi < t1))
+    return out
+
+
+def _cylinder(row, P, N, R, lobe, peak, intervals):
+    """The true cylinder's visible lateral surface, cuts straight across (module docstring)."""
+    _, h = peak
+    r = row.r
+    dBP = sub(row.B, P)
+    v = sub(P, row.B)
+    xp = dot(v, row.axis)
+    hv = add(v, row.axis, -xp)
+    # the peak along x: where R meets the cylinder (near side), else R's closest approach to it
+    dR = add(R, row.axis, -dot(R, row.axis))
+    qa, qb, qc = dot(dR, dR), dot(hv, dR), dot(hv, hv) - r * r
+    t = -qb / qa if qa > 0.0 else 0.0
+    if qa > 0.0 and qb * qb - qa * qc >= 0.0:
+        t = (-qb - math.sqrt(qb * qb - qa * qc)) / qa
+    xH = xp + max(t, 0.0) * dot(R, row.axis)
+    rho = math.sqrt(dot(hv, hv))
+    uh = [c / rho for c in hv]
+    eh = cross(row.axis, uh)
+    phi0 = math.atan2(math.sqrt((rho - r) * (rho + r)), r)
+    # half-spaces vec . (Q - P) > 0 as f0 + fx x + fu u + fe e > 0 (Q = B + x axis + u uh + e eh)
+    clips = [(dot(w, dBP), dot(w, row.axis), dot(w, uh), dot(w, eh)) for w in (N, R)]
+    geo = (r, dBP, uh, eh, phi0, lobe, clips, h, R)
+    total = 0.0
+    for a, b, cut0, cut1 in _pieces_with_cuts(row, intervals):
+        total += _lateral(row, geo, xH, a, b)
+        for x, is_cut, sign in ((a, cut0, 1.0), (b, cut1, -1.0)):
+            if is_cut:
+                # the chord replaces the arc: remove the segment when P is on the piece's side of
+                # the end plane (the arc bulges outward, seen from P), add it when beyond
+                seg = _segment(row, geo, x)
+                total += -seg if (xp - x) * sign > 0.0 else seg
+    return row.L * total
+
+
+def _lateral(row, geo, xH, a, b):
+    r, dBP, uh, eh, phi0, lobe, clips, h, R = geo
+
+    def point(x, ph):
+        nrm = add([math.cos(ph) * c for c in uh], eh, math.sin(ph))
+        return add(add(dBP, row.axis, x), nrm, r), nrm
+
+    def conds(x):
+        return [(f0 + fx * x, r * fu, r * fe) for f0, fx, fu, fe in clips]
+
+    brk = _graded(a, b, xH, h)
+    for f0, fx, fu, fe in clips:
+        if fx == 0.0:
+            continue
+        for ph in (-phi0, phi0):  # crossings of the silhouette generators
+            x = -(f0 + r * (fu * math.cos(ph) + fe * math.sin(ph))) / fx
+            if a < x < b:
+                brk.append(x)
+        for m in (1.0, -1.0):  # tangency of the clip curve to a generator circle
+            x = (m * r * math.hypot(fu, fe) - f0) / fx
+            if a < x < b:
+                brk.append(x)
+    brk = sorted(set(brk))
+
+    def inner(x):
+        def f(ph):
+            d, nrm = point(x, ph)
+            lb, dd = lobe(d)
+            return lb * (-dot(d, nrm) / dd) / (dd * dd) * r
+        out = 0.0
+        for lo, hi in _trig_intervals(-phi0, phi0, conds(x)):
+            ridge = _golden_max(lambda ph: dot(unit(point(x, ph)[0]), R), lo, hi)
+            sb = _graded(lo, hi, ridge, h / r)  # the lobe's width in phi
+            out += sum(_gl(f, u, w) for u, w in zip(sb[:-1], sb[1:]))
+        return out
+    return sum(_gl(inner, u, w) for u, w in zip(brk[:-1], brk[1:]))
+
+
+def _segment(row, geo, x):
+    """Lobe-weighted solid angle of the planar circular segment at x between the chord through the
+    silhouette points (u = r cos(phi0)) and the facing arc: in (ph, u), e = r sin(ph),
+    u in [r cos(phi0), r cos(ph)], de = r cos(ph) dph (smooth where e = r sin ph nears r)."""
+    r, dBP, uh, eh, phi0, lobe, clips, h, R = geo
+    base = add(dBP, row.axis, x)
+    c0 = r * math.cos(phi0)
+
+    def point(e, u):
+        return add(add(base, uh, u), eh, e)
+
+    def inner(ph):
+        e = r * math.sin(ph)
+        lo, hi = c0, r * math.cos(ph)
+        for f0, fx, fu, fe in clips:
+            g = f0 + fx * x + fe * e
+            if fu > 0.0:
+                lo = max(lo, -g / fu)
+            elif fu < 0.0:
+                hi = min(hi, -g / fu)
+            elif g <= 0.0:
+                return 0.0
+        if not hi > lo:
+            return 0.0
+
+        def f(u):
+            d = point(e, u)
+            lb, dd = lobe(d)
+            return lb * abs(dot(d, row.axis)) / (dd * dd * dd)
+        um = _golden_max(lambda u: dot(unit(point(e, u)), R), lo, hi)
+        sb = _graded(lo, hi, um, h)
+        return r * math.cos(ph) * sum(_gl(f, u, w) for u, w in zip(sb[:-1], sb[1:]))
+    pm = _golden_max(lambda ph: dot(unit(point(r * math.sin(ph), 0.5 * (c0 + r))), R),
+                     -phi0, phi0)
+    brk = _graded(-phi0, phi0, pm, h / r)
+    for f0, fx, fu, fe in clips:  # where a clip line meets the arc: kinks of inner
+        for lo, hi in _trig_intervals(-phi0, phi0, [(f0 + fx * x, r * fu, r * fe)]):
+            brk += [p_ for p_ in (lo, hi) if -phi0 < p_ < phi0]
+    brk = sorted(set(brk))
+    return sum(_gl(inner, u, w) for u, w in zip(brk[:-1], brk[1:]))

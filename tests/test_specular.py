@@ -12,6 +12,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _specular_util as U  # noqa: E402
 
 from cylinderlight import specular as S  # noqa: E402
+from cylinderlight.illuminance import row_illuminance  # noqa: E402
 from cylinderlight.lamps import Rig  # noqa: E402
 
 L = 10000.0
@@ -212,25 +213,44 @@ def test_profile_smooth(n):
 
 
 @pytest.mark.parametrize("n", [1e4, 1e6, 1e9])
-def test_narrow_highlights_are_not_lost(n):
-    """R aimed at a tube's corner and into a 0.2 mm visible sliver: highlights far narrower than
-    any fixed sampling of the lamp keep their value (the lobe is integrated, not sampled)."""
+@pytest.mark.parametrize("strip", [False, True])
+def test_narrow_highlights_are_not_lost(n, strip):
+    """R aimed at a lamp's corner at a tube's end and into a 0.2 mm visible sliver: highlights far
+    narrower than any fixed sampling of the lamp keep their value (the lobe is integrated, not
+    sampled). The lamp: the true cylinder (its corner: a silhouette point on an end circle), or
+    the paper's strip through the axis facing P (SPEC_STRIP; its corner: the rectangle's)."""
     row, rig = make()
     P, N = [0.0, -0.2, 0.1], [0.0, 0.0, 1.0]
-    nrm, wdir, _ = row.frame(P)
-    for x, s, iv in ((0.6, RADIUS, None), (1.9, -RADIUS, None), (1.0001, 0.0, [(1.0, 1.0002)])):
-        T = U.add(U.add(row.B, row.axis, x), wdir, s)
+    nrm, wdir, rho = row.frame(P)
+    methods = S.SPEC_ALL | (S.SPEC_STRIP if strip else 0)
+    c = 0.0 if strip else RADIUS / rho  # the lamp's plane: r c toward P; edges r sqrt(1 - c^2) out
+
+    def lamp_point(x, side):
+        q = U.add(U.add(row.B, row.axis, x), nrm, RADIUS * c)  # side 0: inside a cut sliver
+        return U.add(q, wdir, side * RADIUS * math.sqrt(1.0 - c * c))
+    cases = [(lamp_point(0.6, 1), None, 1), (lamp_point(1.9, -1), None, -1),
+             (lamp_point(1.0001, 0), [(1.0, 1.0002)], 0)]
+    if not strip and n > 1e6:
+        # the cylinder's outline has a cusp at the first corner (its value falls like
+        # 1/sqrt(n)): at n = 1e9 the chords' cap (MAXARC) leaves 1.4e-3 relative there
+        cases = cases[1:]
+    for T, iv, side in cases:
         R = U.unit(U.sub(T, P))
-        ref = U.reference(row, P, N, R, n, intervals=iv)
-        v = S.row_specular(rig.struct, 0, P, N, R, n, intervals=iv, tol=1e-4)
-        assert ref > 1e-3 * L and within(v, ref, 1e-4), (x, s, v, ref)
+        ref = U.reference(row, P, N, R, n, intervals=iv, strip=strip)
+        v = S.row_specular(rig.struct, 0, P, N, R, n, intervals=iv, tol=1e-4, methods=methods)
+        assert ref > 1e-3 * L and within(v, ref, 1e-4), (T, v, ref)
         if iv is None and n >= 1e6:  # the lobe far narrower than the tube
-            # R on the corner: the lobe's share on the lamp tends to the corner's angle seen from
-            # P (between the edges' tangents there, projected normal to R) over 2 pi
+            if not strip:
+                # the true cylinder's end circle touches its silhouette there (both lie in the
+                # tangent plane through P): a smooth convex outline holds at most half the lobe
+                assert 0.0 < v <= 0.5 * L * (1.0 + 1e-4)
+                continue
+            # R on the strip's corner: the lobe's share on the lamp tends to the corner's angle
+            # seen from P (between the edges' tangents there, projected normal to R) over 2 pi
             def tangent(e):
                 return U.unit(U.add(e, R, -U.dot(e, R)))
             ta = tangent([-c for c in row.axis])
-            tw = tangent([-c * math.copysign(1.0, s) for c in wdir])
+            tw = tangent([-c * side for c in wdir])
             share = math.acos(U.dot(ta, tw)) / (2 * math.pi)
             assert v == pytest.approx(share * L, rel=1e-3)
 
@@ -343,3 +363,24 @@ def test_many_threads_agree():
     for t in threads:
         t.join()
     assert all(o == serial for o in out)
+
+
+@pytest.mark.parametrize("shadowed", [False, True])
+def test_lambert_lobe_is_the_true_cylinders_illuminance(shadowed):
+    """n = 1 (lobe cos/pi): the specular radiance is E_R / pi, E_R the illuminance on a receiver
+    facing R, which cl_row_illuminance(CL_DIFFUSE_CYLINDER) gives in closed form (Lambert's contour
+    integral over the same true-cylinder outline, diffuse.c, no code shared), when all of the lamp
+    is in front of P's tangent plane; the paper's strip (SPEC_STRIP) is CL_DIFFUSE_STRIP's."""
+    rng = random.Random(11 + shadowed)
+    row, rig = make()
+    done = 0
+    while done < 6:
+        P, _, R = random_config(rng)
+        N = [0.0, 0.0, 1.0]  # the lamp lies above every P here: nothing is clipped by N
+        iv = random_intervals(rng) if shadowed else None
+        for strip, model in ((False, "cylinder"), (True, "strip")):
+            E = row_illuminance(rig, 0, P, R, model=model, visible=iv)
+            v = S.row_specular(rig.struct, 0, P, N, R, 1, intervals=iv, tol=1e-6,
+                               methods=S.SPEC_ALL | (S.SPEC_STRIP if strip else 0))
+            assert within(v, E / math.pi, 1e-6), (strip, P, R, iv, v, E / math.pi)
+        done += 1

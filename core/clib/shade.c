@@ -116,9 +116,12 @@ static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const poi
 {
     *E += cl_row_illuminance(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
                              job->set.tol);
+    /* the specular term sees the same lamp outline as the diffuse model: the true cylinder, or
+     * the paper's strip */
+    int flags = CL_SPEC_ALL | (job->set.diffuse_model == CL_DIFFUSE_STRIP ? CL_SPEC_STRIP : 0);
     if (spec_row)
-        *S += cl_row_specular(rig, row, pr->P, pr->N, pr->R, pr->m->exponent, pr->m->normalised,
-                              iv, niv, job->set.tol);
+        *S += cl_row_specular_ex(rig, row, pr->P, pr->N, pr->R, pr->m->exponent,
+                                 pr->m->normalised, iv, niv, job->set.tol, flags, NULL);
 }
 
 /* One row seen from one point: its visible parts (sec. 5) along `lines` linear sources across the

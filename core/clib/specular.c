@@ -1,12 +1,18 @@
 /*
  * Specular reflection of the tubes (paper sec. 6, eq. 7-10), stable from n = 0 to a near-mirror.
  *
- * Model. Seen from P a tube is the thin rectangle of width 2r through its axis, rotated about the
- * axis to face P (the same lamp as the diffuse model, eq. 2); CL_SOURCE_FLAT is the strip of width
- * 2r in the C-plane; CL_SOURCE_LINE the zero-width limit with luminance*2r per unit length. Each
- * visible interval of a tube (sec. 5) cut at P's tangent plane is a convex planar polygon, and in
- * eq. (7) cos(alpha)/r^2 dS is exactly its solid angle element (for the rotated rectangle
- * cos(alpha) = sin(alpha') on the centre line, as the paper says), so the specular radiance is
+ * Model. A tube is the TRUE cylinder, as diffuse.c's CL_DIFFUSE_CYLINDER: a lateral point is
+ * visible from P iff its outward normal faces P (the tube is convex), so its visible part seen from
+ * P is bounded by the two silhouette generators (r^2/rho from the axis toward P, half-width
+ * r sqrt(1 - r^2/rho^2)) and, at the tube's true ends, the facing half-arcs of the end circles
+ * (as chords, fine where the lobe reaches them: lamp_polygon, arc_nodes); a visible interval's
+ * cut (sec. 5) is straight across between the silhouette points. With CL_SPEC_STRIP it is the
+ * paper's thin rectangle of width 2r through the axis, rotated about the axis to face P (eq. 2's
+ * lamp, CL_DIFFUSE_STRIP's), which subtends less than the cylinder (0.28 % at n = 1 for a 26 mm
+ * tube at 2 m) and has square ends. CL_SOURCE_FLAT is the strip of width 2r in the C-plane;
+ * CL_SOURCE_LINE the zero-width limit with luminance*2r per unit length. In eq. (7)
+ * cos(alpha)/r^2 dS is the solid angle element, so for each visible piece, a planar polygon
+ * (concave where P sees an end disc) cut at P's tangent plane, the specular radiance is
  *   I = L * integral over the spherical polygon A of lobe(R . w) dw,  lobe = (n+1)/(2 pi) cos^n
  * (the scene format's normalised lobe; the paper's is without (n+1)/(2 pi)). A is also clipped at
  * R . w = 0, where Phong's lobe is cut off. "mass" below is that integral of the normalised lobe: a
@@ -40,7 +46,8 @@
  *    polygon (the locally straight strip between the two long edges), mass = 1 - sum_i Q(beta_i)
  *    up to the lobe mass where two outer half-spaces overlap, bounded by cos^(n+1) of the angle
  *    from R to that overlap (the cap beyond it); used only when the bounds are within the
- *    tolerance.
+ *    tolerance, and only for a convex polygon (the chords of an end arc are edges like any other).
+ *  Contour and Arvo are sums over the boundary: right for the concave outline too.
  * Eq. (10): tubes entirely outside the cone cos(theta0)^(n+1) = tol^2/2 about R are skipped (all
  * of them together hold at most that much of the lobe), tested against each tube's bounding
  * capsule (cl_row_in_specular_cone for a row; cl_specular_row_range bounds the rows' offsets for
@@ -52,7 +59,8 @@
  *  - the sampling: each Gauss-Kronrod panel is refined until its error estimate is below
  *    0.01 tol of its value plus its share of 0.02 tol^2 (the edges of a thin strip nearly cancel
  *    when the lobe is much wider than the strip, hence the margin);
- *  - the asymptotic form's use: only where its bound is below (tol * mass + tol^2) / 4.
+ *  - the asymptotic form's use: only where its bound is below (tol * mass + tol^2) / 4;
+ *  - the end arcs' chords: sagitta below tol r, and tol/4 of the lobe's width where it reaches.
  * The paper's eps2 (refining across the width where cos > eps2) has no counterpart: the lobe is
  * integrated exactly across. The error is measured in tests/test_specular.py and
  * bench/bench_specular.py against an independent area quadrature.
@@ -69,7 +77,9 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-#define MAXARC 256        /* chords per end half-arc: the cost cap (reached only at tol < 1e-5) */
+#define ARC_COARSE 64     /* coarse chords per end half-arc (the broad lobes' need, capped) */
+#define MAXARC 448        /* all chords per end half-arc: the cost and stack cap */
+#define ARC_REACH 6.0     /* the lobe's reach in widths: beyond it the lobe holds < exp(-18) */
 #define MAXV (2 * MAXARC + 16) /* two arcs, two generators, and the clips' added vertices */
 #define GK_MAXSTACK 48    /* pending segments of the adaptive quadrature */
 #define GK_MAXSEG 400     /* segments per integral: the cost cap (reached only at tol ~ 1e-12) */
@@ -498,9 +508,21 @@ static int mass_asymptotic(const spoly *sp, lobe_ctx *lc, double *mass_out)
     if (err > budget)
         return 0;
     /* Overlaps of outer half-spaces: at most min(Q_i, Q_j) and at most the cap beyond the
-     * overlap's nearest point to R (cos^(n+1) of its angle). */
-    for (int i = 0; i < ne && err <= budget; i++) {
-        for (int j = i + 1; j < ne; j++) {
+     * overlap's nearest point to R (cos^(n+1) of its angle). An edge of small Q (the many chords
+     * of an end arc away from the lobe) is bounded with all its pairs at once, by Q_i (ne - 1)
+     * (in all below 1e-3 of the budget): the pair loop is over the few others only. */
+    double small = 1e-3 * budget / ((double)ne * ne);
+    int big[MAXV], nbig = 0;
+    for (int i = 0; i < ne; i++) {
+        if (Q[i] <= small)
+            err += Q[i] * (ne - 1);
+        else
+            big[nbig++] = i;
+    }
+    for (int bi = 0; bi < nbig && err <= budget; bi++) {
+        int i = big[bi];
+        for (int bj = bi + 1; bj < nbig; bj++) {
+            int j = big[bj];
             double q = fmin(Q[i], Q[j]);
             if (q <= 1e-3 * budget) {
                 err += q;
@@ -810,24 +832,73 @@ static double line_piece(const row_view *rv, const cl_rig *rig, const double N[3
     return lc->np1 / (2.0 * M_PI) * v;
 }
 
-/* Chords for the facing half-arc of the end circle at x (from phi = -phi0 to phi0): 1 (the
- * straight cut) when the end's sphere lies outside the cone of eq. (10), which then holds below
- * tol^2/2 of the lobe anyway, else enough that the chords' sagitta r (1 - cos(d/2)) ~ r d^2/8 is
- * below tol/4 of r (the arc's own size: broad lobes) and of the lobe's width times the distance
- * (narrow lobes: the boundary moves by below tol/4 of a lobe width, so the mass by about as much
- * relative to the mass a lobe on the boundary sees). */
-static int arc_chords(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
-                      double x, double phi0, int flags)
+/* A point of the end circle at x, phi from hhat toward e (vector from P). */
+static void arc_point(const row_view *rv, const cl_rig *rig, const double e[3], double x,
+                      double cp, double sp, double out[3])
+{
+    for (int k = 0; k < 3; k++)
+        out[k] = rv->B[k] + x * rig->axis[k] - rv->P[k] + rv->r * (cp * rv->hhat[k] + sp * e[k]);
+}
+
+/* The interior nodes (phi, in walk order from `from` = +-phi0 to -from) of the chords replacing the
+ * facing half-arc of the end circle at x; none (the straight cut) when the end's sphere lies
+ * outside the cone of eq. (10), which then holds below tol^2/2 of the lobe anyway. A chord of
+ * angle d has sagitta r (1 - cos(d/2)) ~ r d^2/8, kept below
+ *  - tol r everywhere (coarse chords, what a broad lobe sees: the area between chords and arc is
+ *    then below 4/3 tol of the half-disc's, itself a small part of a tube's outline unless seen
+ *    end-on), and
+ *  - tol/4 of the lobe's width times the distance where the lobe may reach (within ARC_REACH
+ *    widths of R, tested per coarse chord on the directions from P): the outline moves by below
+ *    tol/4 of a lobe width there, so the mass by about tol/4 of what a lobe on the outline sees.
+ * At most MAXARC - 1 nodes (past the cap the fine chords are fewer than asked: tol < ~1e-5 with
+ * n > ~1e6 only). Returns the count. */
+static int arc_nodes(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
+                     double x, double from, int flags, double *phi)
 {
     if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(rv, rig, lc->R, x, x, cone))
-        return 1;
+        return 0;
+    const double *e = rv->wdir;
     double d[3];
-    for (int k = 0; k < 3; k++)
-        d[k] = rv->B[k] + x * rig->axis[k] - rv->P[k];
+    arc_point(rv, rig, e, x, 0.0, 0.0, d); /* the end's centre */
     double width = sqrt(dot3(d, d)) / (rv->r * sqrt(lc->np1)); /* lobe width over r */
-    double q = 0.25 * lc->tol * fmin(1.0, width);              /* allowed sagitta over r */
-    double m = ceil(2.0 * phi0 / sqrt(8.0 * q));
-    return m < 1.0 ? 1 : (m > MAXARC ? MAXARC : (int)m);
+    double span = 2.0 * fabs(from), dir = from > 0.0 ? -1.0 : 1.0;
+    double mc = ceil(span / sqrt(8.0 * lc->tol)); /* d^2/8 <= tol */
+    int nc = mc < 1.0 ? 1 : (mc > ARC_COARSE ? ARC_COARSE : (int)mc);
+    double hc = span / nc;
+    double kf = ceil(hc / sqrt(2.0 * lc->tol * fmin(1.0, width))); /* d^2/8 <= tol/4 w */
+    int refine[ARC_COARSE], nr = 0;
+    if (kf > 1.0) { /* which coarse chords the lobe may reach */
+        double reach = ARC_REACH / sqrt(lc->np1);
+        double ua[3], ub[3], um[3];
+        arc_point(rv, rig, e, x, cos(from), sin(from), ua);
+        unit3(ua, ua);
+        for (int i = 0; i < nc; i++) {
+            double pb = from + dir * hc * (i + 1), pm = pb - 0.5 * dir * hc;
+            arc_point(rv, rig, e, x, cos(pb), sin(pb), ub);
+            arc_point(rv, rig, e, x, cos(pm), sin(pm), um);
+            unit3(ub, ub);
+            unit3(um, um);
+            double dd[3] = {ua[0] - ub[0], ua[1] - ub[1], ua[2] - ub[2]};
+            double t = reach + sqrt(dot3(dd, dd)); /* the chord's angle is below its length */
+            double cmax = fmax(fmax(dot3(lc->R, ua), dot3(lc->R, ub)), dot3(lc->R, um));
+            refine[i] = t >= M_PI || cmax > cos(t);
+            nr += refine[i];
+            memcpy(ua, ub, sizeof ua);
+        }
+    }
+    int k = 1;
+    if (nr > 0) {
+        double kmax = (double)(MAXARC - nc) / nr + 1.0;
+        k = (int)fmin(kf, floor(kmax));
+    }
+    int m = 0;
+    for (int i = 0; i < nc; i++) {
+        int sub = nr > 0 && refine[i] ? k : 1;
+        for (int j = 1; j <= sub; j++)
+            if (i + 1 < nc || j < sub)
+                phi[m++] = from + dir * hc * (i + (double)j / sub);
+    }
+    return m;
 }
 
 /* The lamp seen from P for the piece [a, b] of a tube (paper sec. 6 with the true cylinder, as
@@ -835,10 +906,11 @@ static int arc_chords(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc,
  * (the tube is convex), i.e. phi in [-phi0, phi0] about the direction toward P, cos(phi0) = r/rho.
  * The outline is the two silhouette generators (r^2/rho from the axis toward P, half-width
  * r sqrt(1 - r^2/rho^2)), the straight cuts across at the ends of visible intervals, and at the
- * tube's true ends the facing half-arcs of the end circles, as chords (arc_chords). The half-arc at
- * an end P lies beyond along the axis bulges into the outline (P sees the end disc): the polygon
- * is then concave, *convex = 0. CL_SPEC_STRIP: the paper's rectangle of width 2r through the axis
- * facing P; CL_SOURCE_FLAT: the strip of width 2r in the C-plane. Returns the vertex count. */
+ * tube's true ends the facing half-arcs of the end circles, as chords (arc_nodes). The half-arc of
+ * an end that P lies beyond (along the axis) bulges into the outline, P seeing the end disc: the
+ * polygon is then concave, *convex = 0. CL_SPEC_STRIP: the paper's rectangle of width 2r through
+ * the axis facing P; CL_SOURCE_FLAT: the strip of width 2r in the C-plane. Returns the vertex
+ * count. */
 static int lamp_polygon(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
                         double a, double b, int cap0, int cap1, int flags, double (*V)[3],
                         int *convex)
@@ -850,30 +922,23 @@ static int lamp_polygon(const row_view *rv, const cl_rig *rig, const lobe_ctx *l
         s = sqrt((rv->rho - rv->r) * (rv->rho + rv->r)) / rv->rho; /* no cancellation near r */
     }
     double phi0 = atan2(s, c);
-    int m1 = cyl && cap1 ? arc_chords(rv, rig, lc, cone, b, phi0, flags) : 1;
-    int m0 = cyl && cap0 ? arc_chords(rv, rig, lc, cone, a, phi0, flags) : 1;
-    *convex = !(m1 > 1 && rv->xp > b) && !(m0 > 1 && rv->xp < a);
-    /* u: toward P (the strip: none), e = axis x hhat; FLAT: its across direction only */
-    const double *e = rv->wdir;
+    double ph1[MAXARC], ph0[MAXARC]; /* interior arc nodes at b (from -phi0), at a (from phi0) */
+    int m1 = cyl && cap1 ? arc_nodes(rv, rig, lc, cone, b, -phi0, flags, ph1) : 0;
+    int m0 = cyl && cap0 ? arc_nodes(rv, rig, lc, cone, a, phi0, flags, ph0) : 0;
+    *convex = !(m1 > 0 && rv->xp > b) && !(m0 > 0 && rv->xp < a);
+    const double *e = rv->wdir; /* axis x hhat; FLAT: the across direction, hc = 0 */
     double hc = rig->kind == CL_SOURCE_FLAT ? 0.0 : c;
     int nv = 0;
     /* the walk: generator -phi0 from a to b, the arc at b up to +phi0, generator +phi0 back,
-     * the arc at a down to -phi0 (arcs: only their interior points; m = 1 is the straight cut) */
+     * the arc at a down to -phi0 (no nodes: the straight cut) */
     for (int side = 0; side < 2; side++) {
-        double sg = side ? 1.0 : -1.0, xs = side ? b : a, xe = side ? a : b;
+        double sg = side ? 1.0 : -1.0;
+        arc_point(rv, rig, e, side ? b : a, hc, sg * s, V[nv++]);
+        arc_point(rv, rig, e, side ? a : b, hc, sg * s, V[nv++]);
         int m = side ? m0 : m1;
-        for (int j = -1; j < m; j++) {
-            double x = j < 0 ? xs : xe, cp = hc, sp = sg * s;
-            if (j > 0) {
-                double phi = sg * phi0 * (1.0 - 2.0 * j / m);
-                cp = cos(phi);
-                sp = sin(phi);
-            }
-            for (int k = 0; k < 3; k++)
-                V[nv][k] = rv->B[k] + x * rig->axis[k] - rv->P[k] +
-                           rv->r * (cp * rv->hhat[k] + sp * e[k]);
-            nv++;
-        }
+        const double *ph = side ? ph0 : ph1;
+        for (int j = 0; j < m; j++)
+            arc_point(rv, rig, e, side ? a : b, cos(ph[j]), sin(ph[j]), V[nv++]);
     }
     return nv;
 }

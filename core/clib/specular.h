@@ -50,6 +50,8 @@ int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3
 #define CL_SPEC_CONTOUR 4     /* any n: contour integral, exact across, quadrature along edges */
 #define CL_SPEC_ALL 7
 #define CL_SPEC_NO_CONE 8     /* do not skip tubes outside the cone of eq. 10 (benchmark only) */
+#define CL_SPEC_STRIP 16      /* CL_SOURCE_TUBE as the paper's strip through the axis facing P
+                               * (CL_DIFFUSE_STRIP's lamp) instead of the true cylinder */
 
 #define CL_SPEC_ARVO_MAX 64
 

@@ -18,6 +18,7 @@ SPEC_ASYMPTOTIC = 2
 SPEC_CONTOUR = 4
 SPEC_ALL = 7
 SPEC_NO_CONE = 8
+SPEC_STRIP = 16  # a tube as the paper's strip through the axis facing P, not the true cylinder
 ARVO_MAX = 64
 
 _D = C.POINTER(C.c_double)
@@ -70,7 +71,8 @@ def row_specular(rig_struct, row, P, N, R, n, normalised=True, intervals=None, t
 
     intervals: the visible parts (x0, x1) of the row along the axis (sorted, disjoint), None for
     the whole tubes. methods: SPEC_* bits the C library may use (the contour method is always
-    allowed); cone=False integrates every tube, even outside the cone of eq. (10) (benchmarks).
+    allowed; SPEC_STRIP: a tube is the paper's strip through the axis facing P instead of the true
+    cylinder); cone=False integrates every tube, even outside the cone of eq. (10) (benchmarks).
     stats: a SpecularStats to add to. Raises ValueError for invalid arguments (NaN from C).
     """
     iv, niv = _intervals(intervals)
