@@ -68,6 +68,7 @@ def _grid(args):
         for g in out["grids"]:
             path = args.png if len(out["grids"]) == 1 else f"{base}_{g['name']}{ext}"
             false_colour_png(g["lux"], path, title=g["name"])
+            print(f"wrote {os.path.abspath(path)}")
     for g in out["grids"]:
         print(f"{g['name']}: average {g['average']:.1f} lx, min {g['min']:.1f}, "
               f"max {g['max']:.1f}, uniformity {g['uniformity']:.3f}")
