@@ -435,6 +435,22 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
 }
 
 /* One visible piece [xa, xb] of a tube; cap0/cap1: the piece ends at the tube's true end. */
+/* The edge across the tube at axis coordinate t, from long line `from` to long line `to`: the
+ * facing half-arc of the end circle at a true tube end (arc), else the straight cut. */
+static double end_term(const row_view *rv, double t, int from, int to, int arc)
+{
+    if (arc) {
+        arc_node a, b;
+        arc_end_node(rv, from, t, &a);
+        arc_end_node(rv, to, t, &b);
+        return arc_integral(rv, t, &a, &b);
+    }
+    double a[3], b[3];
+    line_point(rv, from, t, a);
+    line_point(rv, to, t, b);
+    return edge_term(a, b, rv->N);
+}
+
 static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double xa, double xb,
                         int cap0, int cap1)
 {
@@ -459,27 +475,8 @@ static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double
             sum += (k ? -rv->cosd[k] : rv->cosd[k]) * y *
                    angle_over(y, rv->rho[k] * rv->rho[k] + tt);
         }
-        double a[3], b[3];
-        if (arc1) {
-            arc_node n0, n1;
-            arc_end_node(rv, 0, t1, &n0);
-            arc_end_node(rv, 1, t1, &n1);
-            sum += arc_integral(rv, t1, &n0, &n1);
-        } else {
-            line_point(rv, 0, t1, a);
-            line_point(rv, 1, t1, b);
-            sum += edge_term(a, b, rv->N);
-        }
-        if (arc0) {
-            arc_node n0, n1;
-            arc_end_node(rv, 1, t0, &n1);
-            arc_end_node(rv, 0, t0, &n0);
-            sum += arc_integral(rv, t0, &n1, &n0);
-        } else {
-            line_point(rv, 1, t0, a);
-            line_point(rv, 0, t0, b);
-            sum += edge_term(a, b, rv->N);
-        }
+        sum += end_term(rv, t1, 0, 1, arc1);
+        sum += end_term(rv, t0, 1, 0, arc0);
         return fabs(sum);
     }
     int behind = !(h[0] > 0.0 || h[1] > 0.0 || h[2] > 0.0 || h[3] > 0.0) &&
