@@ -1,7 +1,13 @@
 """Full renders of the shared scenes and the example at their own settings (640x480, antialias 2,
-tolerance 1e-3 unless given): time per stage, median of --runs runs, and the work counts.
+tolerance 1e-3 unless given): time per stage, median of --runs runs, and the work counts, among
+them how many samples image-space coherence shaded and how many it interpolated.
 
-    .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [scene.json ...]
+    .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [--tolerance T]
+        [--coherence-cell C] [--compare-exact] [scene.json ...]
+
+--compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
+relative error of the interpolating render against it at lit pixels (illuminance and radiance:
+maximum, 99th percentile, RMSE): what coherence costs in accuracy.
 
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
@@ -10,6 +16,8 @@ import json
 import os
 import statistics
 import sys
+
+import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "core"))
@@ -23,12 +31,28 @@ DEFAULT = [os.path.join(SHARED, n) for n in ("teapot_rows.json", "office.json",
 STAGES = ("prepare", "visibility", "shading", "combine", "total")
 
 
+def error_vs_exact(res, exact):
+    """Relative error at lit pixels (above 1e-3 of the brightest) of res against exact."""
+    out = {}
+    for name, f in (("illuminance", lambda r: r.channels["illuminance.Y"]),
+                    ("radiance", lambda r: r.radiance().sum(axis=-1))):
+        a, b = f(res).astype(float), f(exact).astype(float)
+        lit = np.isfinite(b) & (b > 1e-3 * np.nanmax(b))
+        rel = np.abs(a - b)[lit] / b[lit]
+        out[name] = {"max": float(rel.max()), "p99": float(np.percentile(rel, 99)),
+                     "rmse": float(np.sqrt(np.mean(rel ** 2)))}
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=DEFAULT)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
+    ap.add_argument("--tolerance", type=float)
+    ap.add_argument("--coherence-cell", type=int)
+    ap.add_argument("--compare-exact", action="store_true")
     ap.add_argument("--output", default=os.path.join(ROOT, "build", "bench", "render.json"))
     args = ap.parse_args(argv)
     rows = []
@@ -38,7 +62,8 @@ def main(argv=None):
         scene = load_scene(path)
         times = []
         for _ in range(max(1, args.runs)):
-            res = render(scene, width=args.width, height=args.height)
+            res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
+                         coherence_cell=args.coherence_cell)
             times.append(res.report["time_s"])
         med = {s: statistics.median(t.get(s, 0.0) for t in times) for s in STAGES}
         st = res.report["settings"]
@@ -46,10 +71,21 @@ def main(argv=None):
                "antialias": st["antialias"], "tolerance": st["tolerance"],
                "penumbra_lines": st["penumbra_lines"], "runs": len(times), "median_s": med,
                "runs_s": times, "counts": res.report["counts"],
-               "shading_stats": res.report["shading_stats"]}
-        rows.append(row)
+               "shading_stats": res.report["shading_stats"],
+               "coherence_cell": st["coherence_cell"], "coherence": res.report["coherence"]}
+        c = res.report["coherence"]
         print(f"{row['scene']:<18} {st['width']:>4}x{st['height']:<4} " +
-              " ".join(f"{med[s]:>10.3f}" for s in STAGES))
+              " ".join(f"{med[s]:>10.3f}" for s in STAGES) +
+              f"   shaded {c['samples_shaded']}, interpolated {c['samples_interpolated']}")
+        if args.compare_exact:
+            exact = render(scene, width=args.width, height=args.height,
+                           tolerance=args.tolerance, coherence_cell=1)
+            row["exact_total_s"] = exact.report["time_s"]["total"]
+            row["error_vs_exact"] = error_vs_exact(res, exact)
+            print(f"{'':<18} against every sample shaded ({row['exact_total_s']:.1f} s): " +
+                  ", ".join(f"{k} max {v['max']:.2e} p99 {v['p99']:.2e} rmse {v['rmse']:.2e}"
+                            for k, v in row["error_vs_exact"].items()))
+        rows.append(row)
     os.makedirs(os.path.dirname(args.output), exist_ok=True)
     with open(args.output, "w") as f:
         json.dump({"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows}, f,

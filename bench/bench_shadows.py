@@ -3,7 +3,10 @@
 1. The shadow stage inside cl_shade for the real samples of teapot_rows, office and (when FreeCAD
    can convert its model) shell1_lamps at 640x480, antialias 2: wall and CPU time of cl_shade with
    shadows minus without on a random subset of the visible samples (the same points, the scene's
-   tolerance), scaled to all of them, and cl_shade's counts.
+   tolerance), scaled to all of them, and cl_shade's counts. Per sample: the CPU time of the shadow
+   stage on one thread (with minus without, median of 3 runs) on a fixed subset of the samples;
+   --compare LIB measures another build of the library (e.g. the one before a change) on the same
+   points in a subprocess and prints both figures and their ratio.
 2. Per call: cl_row_visible over a random subset of those (sample, row) pairs, one thread, at the
    scene's tolerance and at 1e-4: mean time (over all pairs, over those settled and the rest), and
    the share of pairs the hierarchy settles without Bezier clipping (the patches' and their stored
@@ -15,6 +18,7 @@
    relative to the unshadowed illuminance at each point.
 
     .venv/bin/python bench/bench_shadows.py [--subset 4000] [--stage 20000] [--threads 2]
+        [--per-sample 3000] [--compare path/to/libcylinderlight.so] [--scenes teapot_rows,...]
 
 Per-call figures are thread CPU time (the machine may be shared); stage figures wall and CPU.
 
@@ -25,6 +29,7 @@ import ctypes as C
 import json
 import os
 import resource
+import subprocess
 import sys
 import time
 
@@ -81,6 +86,40 @@ def shadow_stage(scene, cs, P, N, patch, threads, rng, count):
             "shade_wall_s_without": out[0][0], "stats": out[1][2],
             "all_samples_wall_s": scale * (out[1][0] - out[0][0]),
             "all_samples_cpu_s": scale * (out[1][1] - out[0][1])}
+
+
+def per_sample(scene, cs, P, N, patch, count, reps=3):
+    """CPU microseconds per sample of the shadow stage on one thread: cl_shade with shadows minus
+    without, each the median of `reps` runs, on the first `count` of the samples in a fixed random
+    order (the same points in every process)."""
+    k = np.random.default_rng(12).permutation(len(P))[:count]
+    P, N, patch = P[k], N[k], patch[k]
+    cpu = {0: [], 1: []}
+    for _ in range(reps):
+        for flag in (0, 1):
+            _, _, dt = timed(lambda: shade_points(
+                cs, scene, P, N, self_patch=patch, want_radiance=False,
+                settings={"shadows": bool(flag), "threads": 1}))
+            cpu[flag].append(dt)
+    with_, without = float(np.median(cpu[1])), float(np.median(cpu[0]))
+    return {"points": int(len(k)), "us_per_sample": 1e6 * (with_ - without) / len(k),
+            "us_per_sample_with_shadows": 1e6 * with_ / len(k),
+            "us_per_sample_without": 1e6 * without / len(k)}
+
+
+def per_sample_with(lib, name, count):
+    """per_sample for scene `name` with another build of the C library, in a subprocess."""
+    env = dict(os.environ, CYLINDERLIGHT_LIB=os.path.abspath(lib))
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--per-sample-only", name,
+                          "--per-sample", str(count)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def load(name):
+    scene = load_scene(os.path.join(SCENES, name + ".json"))
+    cs = CScene(scene.patches)
+    return (scene, cs) + samples(scene, cs)
 
 
 def per_call(cs, rig, P, N, patch, tol, rng, subset):
@@ -231,27 +270,45 @@ def main():
     ap.add_argument("--subset", type=int, default=4000)
     ap.add_argument("--stage", type=int, default=20000)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--per-sample", type=int, default=3000)
+    ap.add_argument("--compare", help="another build of the C library to measure per sample")
+    ap.add_argument("--scenes", default="teapot_rows,office,shell1_lamps")
+    ap.add_argument("--per-sample-only", help=argparse.SUPPRESS)  # the --compare subprocess
     args = ap.parse_args()
+    if args.per_sample_only:
+        scene, cs, P, N, patch, _ = load(args.per_sample_only)
+        print(json.dumps(per_sample(scene, cs, P, N, patch, args.per_sample)))
+        return
     rng = np.random.default_rng(1)
     report = {"scenes": {}}
-    for name in ("teapot_rows", "office", "shell1_lamps"):
+    for name in args.scenes.split(","):
         try:
-            scene = load_scene(os.path.join(SCENES, name + ".json"))
+            scene, cs, P, N, patch, nsamples = load(name)
         except Exception as e:  # shell1 needs FreeCAD's converter
             report["scenes"][name] = {"skipped": str(e)[:200]}
             print(f"{name}: skipped ({e})")
             continue
-        cs = CScene(scene.patches)
-        P, N, patch, nsamples = samples(scene, cs)
+        sample = per_sample(scene, cs, P, N, patch, args.per_sample)
+        if args.compare:
+            sample["compared"] = dict(per_sample_with(args.compare, name, args.per_sample),
+                                      lib=args.compare)
         stage = shadow_stage(scene, cs, P, N, patch, args.threads, rng, args.stage)
         calls = [per_call(cs, scene.rigs[0], P, N, patch, tol, rng, args.subset)
                  for tol in (scene.render["tolerance"], 1e-4)]
         report["scenes"][name] = {"samples": nsamples, "surface_samples": int(len(P)),
-                                  "shadow_stage": stage, "per_call": calls}
+                                  "per_sample": sample, "shadow_stage": stage, "per_call": calls}
         print(f"{name}: {len(P)} surface samples of {nsamples}; shadow stage on {stage['points']}: "
               f"{stage['wall_s']:.2f} s wall, {stage['cpu_s']:.2f} s CPU ({args.threads} threads); "
               f"all samples: {stage['all_samples_wall_s']:.1f} s wall, "
               f"{stage['all_samples_cpu_s']:.1f} s CPU")
+        print(f"  per sample (1 thread, {sample['points']} samples, median of 3): "
+              f"{sample['us_per_sample']:.1f} us CPU of shadows "
+              f"({sample['us_per_sample_with_shadows']:.1f} with, "
+              f"{sample['us_per_sample_without']:.1f} without)")
+        if args.compare:
+            o = sample["compared"]
+            print(f"  per sample with {args.compare}: {o['us_per_sample']:.1f} us "
+                  f"({o['us_per_sample'] / sample['us_per_sample']:.2f} times this build's)")
         for c in calls:
             print(f"  tol {c['tol']:g}: {c['us_per_call']:.1f} us per (sample, row) pair, "
                   f"{100 * c['settled_without_clipping']:.1f} % settled without clipping "

@@ -7,12 +7,17 @@ the mirror direction R). Timing runs in C (a small driver compiled here, looping
 rows the way cl_shade does: the cone test of eq. 10, then cl_row_specular; unshadowed), in thread
 CPU time, one thread; the stage of a full render is every shiny sample's time shared by 2 cores.
 Also timed: without the cone (every row and tube integrated), and with cl_specular_row_range
-(eq. 10's box across the rows, once per point) before the per-row test.
+(eq. 10's box across the rows, once per point) before the per-row test, which is what cl_shade
+does. Stage times are the median of --runs runs; per call: the cone tests alone (the same loop
+without cl_row_specular) per (point, row) pair, and the rest per row integrated.
 The error of each point's specular sum over all rows is measured against tests/_specular_util.py
 (an independent area quadrature) on a subset of the points, half of them lit.
 
 Prints a table and writes build/bench/specular.json and build/bench/specular.png. Usage:
     .venv/bin/python bench/bench_specular.py [--points 20000] [--ref-points 40] [--seed 1]
+        [--runs 3] [--stage-only]
+--stage-only: only the stage of the full render (both loops, per-call figures), shell1_lamps and
+teapot_rows, no sweep, no reference, no plot (writes build/bench/specular_stage.json).
 """
 import argparse
 import ctypes as C
@@ -45,8 +50,8 @@ DRIVER_C = r"""
 #include "specular.h"
 /* The specular stage of cl_shade for npts points and every row of one rig: row_test 1: the cone
  * test of eq. (10) per row; 2: first the rows' offset range of eq. (10) per point, then that test
- * for the rows inside it; 0: none. Then cl_row_specular_ex. Writes each point's sum; returns the
- * thread's CPU seconds. */
+ * for the rows inside it; 0: none. Then cl_row_specular_ex (flags < 0: not called, the cone tests
+ * alone). Writes each point's sum; returns the thread's CPU seconds. */
 double bench_run(const cl_rig *rig, long npts, const double *P, const double *N, const double *R,
                  double n, double tol, int flags, int row_test, double *out,
                  cl_specular_stats *st, long *visited)
@@ -65,7 +70,8 @@ double bench_run(const cl_rig *rig, long npts, const double *P, const double *N,
             if (row_test && cl_row_in_specular_cone(rig, row, P + 3 * k, R + 3 * k, n, tol) != 1)
                 continue;
             (*visited)++;
-            s += cl_row_specular_ex(rig, row, P + 3 * k, N + 3 * k, R + 3 * k, n, 1, NULL, 0,
+            if (flags >= 0)
+                s += cl_row_specular_ex(rig, row, P + 3 * k, N + 3 * k, R + 3 * k, n, 1, NULL, 0,
                                     tol, flags, st);
         }
         out[k] = s;
@@ -131,6 +137,7 @@ def reference_rows(rig):
 
 # --- the measurements ----------------------------------------------------------------------------
 def run(drv, rig, P, N, R, n, tol, flags=specular.SPEC_ALL, row_test="row"):
+    """One pass of the driver; flags=-1: the cone tests alone."""
     out = np.zeros(len(P))
     st = specular.SpecularStats()
     visited = C.c_long(0)
@@ -144,7 +151,42 @@ def row_test_mode(name):
     return {"none": 0, "row": 1, "range": 2}[name]
 
 
-def measure_scene(drv, name, npoints, nref, rng, aa):
+def measure_stage(drv, rig, P, N, R, n, runs, tol=1e-3):
+    """The specular stage of the full render (every shiny sample, all rows, tol 1e-3), median CPU
+    seconds of `runs` passes, for the per-row cone loop and cl_shade's (rows' range first), and
+    the per-call figures."""
+    out = {}
+    for mode in ("row", "range"):
+        full = [run(drv, rig, P, N, R, n, tol, row_test=mode) for _ in range(runs)]
+        cone = [run(drv, rig, P, N, R, n, tol, flags=-1, row_test=mode)[0] for _ in range(runs)]
+        sec, sec_cone = float(np.median([f[0] for f in full])), float(np.median(cone))
+        st, visited = full[0][2], full[0][3]
+        out[mode] = {
+            "cpu_s": sec, "cpu_s_runs": [f[0] for f in full], "two_cores_s": sec / 2,
+            "cone_tests_cpu_s": sec_cone,
+            "ns_per_point_row_cone_test": 1e9 * sec_cone / (len(P) * rig.nrows),
+            "us_per_row_integrated": 1e6 * (sec - sec_cone) / max(visited, 1),
+            "us_per_polygon": 1e6 * (sec - sec_cone) / max(st["polygons"], 1),
+            "rows_integrated": visited, "polygons": st["polygons"],
+            "methods": {k: st[k] for k in ("by_arvo", "by_asymptotic", "by_contour")},
+            "contour_evals": st["evals"]}
+    return out
+
+
+def print_stage(name, stage):
+    for mode, label in (("row", "per-row cone test"), ("range", "rows' range first (cl_shade)")):
+        s = stage[mode]
+        m = s["methods"]
+        print(f"{name} stage, {label}: {s['cpu_s']:.3f} CPU s (median of "
+              f"{len(s['cpu_s_runs'])}), {s['two_cores_s']:.3f} s on 2 cores; cone tests "
+              f"{s['cone_tests_cpu_s']:.3f} s ({s['ns_per_point_row_cone_test']:.0f} ns per "
+              f"point and row); {s['us_per_row_integrated']:.2f} us per row integrated "
+              f"({s['rows_integrated']} rows, {s['polygons']} polygons: "
+              f"{m['by_arvo']}/{m['by_asymptotic']}/{m['by_contour']} arvo/asym/contour, "
+              f"{s['contour_evals']} contour evaluations)")
+
+
+def measure_scene(drv, name, npoints, nref, rng, aa, runs):
     rig, P_all, N_all, R_all, n, nsamples = render_samples(name, aa)
     sub = rng.choice(len(P_all), min(npoints, len(P_all)), replace=False)
     P, N, R = (np.ascontiguousarray(a[sub]) for a in (P_all, N_all, R_all))
@@ -177,9 +219,10 @@ def measure_scene(drv, name, npoints, nref, rng, aa):
             "methods": {k: st[k] for k in ("by_arvo", "by_asymptotic", "by_contour")},
             "tubes_skipped": st["tubes_skipped"], "contour_evals": st["evals"]})
     tol = 1e-3
-    sec_cone, _, _, vis_cone = run(drv, rig, P_all, N_all, R_all, n, tol)
-    sec_range, out_range, _, vis_range = run(drv, rig, P_all, N_all, R_all, n, tol,
-                                             row_test="range")
+    stage = measure_stage(drv, rig, P_all, N_all, R_all, n, runs, tol)
+    sec_cone, sec_range = stage["row"]["cpu_s"], stage["range"]["cpu_s"]
+    vis_cone = stage["row"]["rows_integrated"]
+    _, out_range, _, _ = run(drv, rig, P_all, N_all, R_all, n, tol, row_test="range")
     _, out_row, _, _ = run(drv, rig, P_all, N_all, R_all, n, tol)
     sec_all, _, _, vis_all = run(drv, rig, P, N, R, n, tol,
                                  specular.SPEC_ALL | specular.SPEC_NO_CONE, row_test="none")
@@ -195,6 +238,7 @@ def measure_scene(drv, name, npoints, nref, rng, aa):
     result["render_stage_cpu_s"] = sec_cone
     result["render_stage_2_cores_s"] = sec_cone / 2
     result["render_stage_2_cores_with_row_range_s"] = sec_range / 2
+    result["stage"] = stage
     return result
 
 
@@ -239,14 +283,30 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=20000)
     ap.add_argument("--ref-points", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--runs", type=int, default=3, help="runs per stage time (median)")
+    ap.add_argument("--stage-only", action="store_true",
+                    help="only the stage of the full render: no sweep, reference or plot")
     ap.add_argument("--outdir", default=os.path.join(ROOT, "build", "bench"))
     args = ap.parse_args(argv)
     os.makedirs(args.outdir, exist_ok=True)
     drv = build_driver(args.outdir)
+    if args.stage_only:
+        stages = {}
+        for name in ("teapot_rows", "shell1_lamps"):
+            rig, P, N, R, n, _ = render_samples(name, AA)
+            stages[name] = measure_stage(drv, rig, P, N, R, n, args.runs)
+            print_stage(name, stages[name])
+        path = os.path.join(args.outdir, "specular_stage.json")
+        with open(path, "w") as f:
+            json.dump({"scenes": stages, "library": _clib.lib().cl_version().decode()}, f,
+                      indent=1)
+        print(f"wrote {path}")
+        return
     rng = np.random.default_rng(args.seed)
     results = {}
     for name in ("teapot_rows", "shell1_lamps"):
-        res = results[name] = measure_scene(drv, name, args.points, args.ref_points, rng, AA)
+        res = results[name] = measure_scene(drv, name, args.points, args.ref_points, rng, AA,
+                                            args.runs)
         print(f"\n{name}: {res['shiny_samples']} shiny of {res['samples']} samples (640x480, aa "
               f"{AA}); sweep on {res['points']} of them x {res['rows']} rows, n = "
               f"{res['exponent']:g}; reference on {res['reference_points']} points "
@@ -270,6 +330,7 @@ def main(argv=None):
               f"s, {res['render_stage_2_cores_s']:.3f} s on 2 cores "
               f"({res['render_stage_2_cores_with_row_range_s']:.3f} s with the rows' range); "
               f"target for the whole render: {TARGET_RENDER_S} s")
+        print_stage(name, res["stage"])
     out = {"target_render_s": TARGET_RENDER_S, "scenes": results,
            "library": _clib.lib().cl_version().decode()}
     with open(os.path.join(args.outdir, "specular.json"), "w") as f:

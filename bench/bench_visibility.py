@@ -6,8 +6,10 @@ shell1_lamps when FreeCAD can convert its model.
 
 Each figure is the median of `--repeat` runs (wall time), with the process CPU time of the same
 runs (the machine may be shared: CPU time over threads shows the work, wall time what a user waits).
+The CPU time of the 1-thread run is the figure to compare variants by on a shared machine: other
+users' load stretches wall time but hardly the work itself.
 
-    .venv/bin/python bench/bench_visibility.py [--repeat 3] [--threads 2]
+    .venv/bin/python bench/bench_visibility.py [--repeat 5] [--threads 2]
 
 Writes build/bench/visibility.json.
 """
@@ -70,7 +72,7 @@ def teapot_grid(base, k):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     rep, th = max(3, args.repeat), args.threads
@@ -120,8 +122,8 @@ def main():
     for name, r in rows:
         print(f"{name:48s} {r['wall_s']:8.3f} {r['cpu_s']:8.3f} {r['us_per_sample_cpu']:14.3f}")
     target = out["teapot_rows_640x480_aa2"]["wall_s"]
-    print(f"target teapot_rows 640x480 aa2 < 0.5 s: {target:.3f} s "
-          f"({'met' if target < 0.5 else 'NOT met'})")
+    print(f"target teapot_rows 640x480 aa2 < 0.5 s: {target:.3f} s wall on {th} threads "
+          f"({'met' if target < 0.5 else 'NOT met'}); 1 thread: {r1['cpu_s']:.3f} s CPU")
     os.makedirs(os.path.join(ROOT, "build", "bench"), exist_ok=True)
     path = os.path.join(ROOT, "build", "bench", "visibility.json")
     with open(path, "w") as f:

@@ -5,13 +5,19 @@ the scene is rendered at a ladder of tolerances; each row of the table gives the
 of several runs per stage and in total, and three errors, each against its own reference:
 
 - ``img_rmse``: relative RMSE of the image (R+G+B) over lit pixels against a render of the same
-  size and antialias at tolerance 1e-6 (self-convergence: the renderer against itself, tightened);
+  size and antialias at tolerance 1e-6 (self-convergence: the renderer against itself, tightened).
+  Each pixel's error is relative to its value or to 1e-3 of the brightest pixel, whichever is
+  larger, as for ``pt_E``: the renderer's tolerance bounds errors relative to the unshadowed light,
+  and a pixel in deep shadow would otherwise count 100 % (shell1: ~150 floor pixels under the
+  shell, dark at tolerance 1e-3, at ~3e-6 of the unshadowed light at 1e-6 from slivers the shadow
+  test leaves open, 1e-14 in bench/reference);
 - ``pt_L``, ``pt_E``: maximum relative error of the radiance (R+G+B) and of the illuminance at
   sample points picked at random from lit pixels, against ``bench/reference`` (brute-force
   quadrature over the true cylinders, visibility against a fine mesh; shares no code with the
   renderer). The renderer shades exactly those points (``shade_points``) at the row's tolerance;
-  ``pt_L*`` leaves out points whose reference error estimate (the quadrature's; the mesh's chord
-  error is not in it) exceeds 1e-4;
+  ``pt_L*`` leaves out points whose reference error estimate exceeds 1e-4 of their value: the
+  quadrature's, plus that of the extrapolation to no lift of the ray origin over the mesh (tubes
+  grazing P's horizon, ``PointReference``); the chord error elsewhere is not in it;
 - ``grid``: maximum relative lux error on the illuminance grids, against
   ../shared/reference/<scene>_grids.json (``E_cylinder_lux`` for the default diffuse model
   "cylinder", ``E_strip_lux`` for "strip"), or against ``bench/reference`` where no shared
@@ -50,6 +56,8 @@ from cylinderlight.scene import load_scene  # noqa: E402
 
 TOLERANCES = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
 HIGH_TOL = 1e-6
+DIM = 1e-3  # pixel errors relative to at least this fraction of the brightest pixel (img_rmse)
+REFERENCE_VERSION = 4  # bump when bench/reference changes what it returns (invalidates caches)
 STAGES = ("prepare", "visibility", "shading", "combine", "total")
 
 
@@ -111,7 +119,8 @@ def pick_points(scene, width, height, npoints, seed=1):
 
 def reference_points(path, scene, pts, out_dir, rel_tol):
     """Reference radiance and illuminance at the points (cached on disk by their inputs)."""
-    key = hashlib.sha1(json.dumps([os.path.abspath(path), pts, rel_tol]).encode()).hexdigest()
+    key = hashlib.sha1(json.dumps([os.path.abspath(path), pts, rel_tol, REFERENCE_VERSION])
+                       .encode()).hexdigest()
     cache = os.path.join(out_dir, "reference_points_%s.json" % os.path.splitext(
         os.path.basename(path))[0])
     if os.path.exists(cache):
@@ -127,7 +136,7 @@ def reference_points(path, scene, pts, out_dir, rel_tol):
         name = scene.materials[q["material"]].name
         r = pr.shade(q["P"], q["N"], q["V"], name, on_object=q["object"])
         vals.append({"E": r["E"], "E_err": r["E_err"], "L": float(r["radiance"].sum()),
-                     "L_err": float(r["radiance_err"].sum())})
+                     "L_err": float(r["radiance_err"].sum()), "lift_err": r["lift_err"]})
     dt = time.perf_counter() - t
     with open(cache, "w") as f:
         json.dump({"key": key, "scene": path, "values": vals, "time_s": dt,
@@ -176,6 +185,11 @@ def grid_points(g, unit):
     return pts, N / np.linalg.norm(N)
 
 
+def reference_converged(r):
+    """Whether a sample point's reference error estimate is within 1e-4 of its radiance."""
+    return r["L_err"] <= 1e-4 * max(r["L"], 1e-300)
+
+
 def point_errors(scene, cs, pts, refs, tol):
     P = np.array([q["P"] for q in pts])
     N = np.array([q["N"] for q in pts])
@@ -186,7 +200,7 @@ def point_errors(scene, cs, pts, refs, tol):
     L = (dif + spe).sum(axis=1)
     Lr = np.array([r["L"] for r in refs])
     Er = np.array([r["E"] for r in refs])
-    good = np.array([r["L_err"] <= 1e-4 * max(r["L"], 1e-300) for r in refs])
+    good = np.array([reference_converged(r) for r in refs])
     eL = np.abs(L - Lr) / np.maximum(Lr, 1e-300)
     eE = np.abs(E - Er) / np.maximum(Er, 1e-3 * Er.max())
     return float(eL.max()), float(eE.max()), float(eL[good].max()) if good.any() else None
@@ -211,10 +225,15 @@ def timed_renders(scene, w, h, aa, tol, runs):
 
 
 def image_rmse(res, hi):
+    """Relative RMSE of res against hi over hi's lit pixels, each error relative to the pixel's
+    value or DIM times the brightest, whichever is larger."""
     a = res.channels["R"].astype(float) + res.channels["G"] + res.channels["B"]
     b = hi.channels["R"].astype(float) + hi.channels["G"] + hi.channels["B"]
     lit = lit_mask(b, hi.channels["patch.id"] >= 0)
-    return float(np.sqrt(np.mean(((a - b)[lit] / b[lit]) ** 2)))
+    if not lit.any():
+        return 0.0
+    scale = np.maximum(b[lit], DIM * float(b[lit].max()))
+    return float(np.sqrt(np.mean(((a - b)[lit] / scale) ** 2)))
 
 
 def run_scene(path, args):
@@ -224,7 +243,9 @@ def run_scene(path, args):
     pts = pick_points(scene, args.width, args.height, args.points)
     refs, ref_time = reference_points(path, scene, pts, args.out, args.rel_tol)
     grids = grid_references(path, scene, args.out, args.rel_tol)
-    print(f"# {name}: {len(pts)} sample points, reference {ref_time or 0:.1f} s, "
+    unsure = sum(not reference_converged(r) for r in refs)
+    print(f"# {name}: {len(pts)} sample points ({unsure} with reference error > 1e-4, not in "
+          f"pt_L*), reference {ref_time or 0:.1f} s, "
           f"grids: {', '.join(sorted({g[3] for g in grids})) or 'none'}", flush=True)
     cs = CScene(scene.patches)
     per_tol = {tol: point_errors(scene, cs, pts, refs, tol) + (grid_error(scene, cs, grids, tol)
@@ -243,7 +264,8 @@ def run_scene(path, args):
             rows.append(row)
             print(format_row(row), flush=True)
     cs.close()
-    return rows, {"scene": name, "points": len(pts), "reference_time_s": ref_time,
+    return rows, {"scene": name, "points": len(pts), "points_not_converged": unsure,
+                  "reference_time_s": ref_time,
                   "bench_time_s": time.perf_counter() - t}
 
 
@@ -335,9 +357,11 @@ def main(argv=None):
         meta.append(m)
     out = {"columns": {
         "time_s": "median wall time of --runs renders, per stage and total",
-        "img_rmse": f"relative RMSE over lit pixels vs the same render at tolerance {HIGH_TOL}",
+        "img_rmse": f"relative RMSE over lit pixels vs the same render at tolerance {HIGH_TOL} "
+                    f"(errors relative to at least {DIM} of the brightest pixel)",
         "pt_L": "max relative radiance error at sample points vs bench/reference",
-        "pt_L_good": "pt_L over the points whose reference quadrature error estimate is <= 1e-4",
+        "pt_L_good": "pt_L over the points whose reference error estimate (quadrature and "
+                     "extrapolation to no lift over the mesh) is <= 1e-4 of their radiance",
         "pt_E": "max relative illuminance error at the sample points vs bench/reference",
         "grid": "max relative lux error on grids vs ../shared/reference (E_cylinder_lux or "
                 "E_strip_lux by the scene's diffuse_model) or bench/reference"},

@@ -13,9 +13,10 @@
   object, a scene-format rig dict in mm, or a list of these;
 - camera: None (the study's camera source; headless: fitted to the model), a scene-format camera
   dict in mm, "view" (the active 3D view) or "fit";
-- settings: dict overriding width, height, antialias, tolerance, shadows, specular, lighting
-  ("Cylinder lamps" / "Point lights"), material (a preset name or material dict for every object
-  without an entry in materials) and materials ({object name: preset or dict}).
+- settings: dict overriding width, height, antialias, tolerance, shadows, specular,
+  coherence_cell, lighting ("Cylinder lamps" / "Point lights"), material (a preset name or
+  material dict for every object without an entry in materials) and materials ({object name:
+  preset or dict}).
 It returns a Result. ``prepare`` does everything but the engine's run (the GUI converts in its main
 thread and renders in a worker thread). ``place_lamps`` adds the rigs of the paper's sec. 6.1.
 """

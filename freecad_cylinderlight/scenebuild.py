@@ -18,6 +18,8 @@ from .rig import is_rig, rig_dict
 from .study import is_study, material_of
 
 FORMAT = "cylinderlight-scene/1"
+#: the render settings a Study carries into the scene (scene format: render.*)
+RENDER_SETTINGS = ("antialias", "tolerance", "shadows", "specular", "coherence_cell")
 
 
 def global_shape(obj):
@@ -78,7 +80,8 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
     shapes: [(name, label, Part.Shape in world mm, faces or None, material dict)];
     rigs: scene-format rig dicts (mm); camera: scene-format camera dict (mm, with its image size) or
     None (fitted at the settings' size);
-    settings: {"width", "height", "antialias", "tolerance", "shadows", "specular"};
+    settings: {"width", "height", "antialias", "tolerance", "shadows", "specular"[,
+    "coherence_cell"]};
     lighting: "Cylinder lamps" or "Point lights" (Fig. 9b); export_dir: write each shape as
     <export_dir>/<name>.brep and reference it, else convert now (in-memory patches).
     Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"}.
@@ -109,7 +112,7 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
         camera = fit_camera(lo, hi, settings["width"], settings["height"])
     scene = {"format": FORMAT, "units": "mm", "camera": dict(camera), "materials": mats,
              "objects": objects,
-             "render": {k: settings[k] for k in ("antialias", "tolerance", "shadows", "specular")}}
+             "render": {k: settings[k] for k in RENDER_SETTINGS if k in settings}}
     if lighting == "Point lights":
         scene["lamps"], scene["point_lights"] = [], point_lights(rigs)
     else:
@@ -148,10 +151,11 @@ def study_settings(study):
     """The render settings of a Study object (defaults without one)."""
     if study is None:
         return {"width": 640, "height": 480, "antialias": 2, "tolerance": 1e-3, "shadows": True,
-                "specular": True}
+                "specular": True, "coherence_cell": 16}
     return {"width": int(study.Width), "height": int(study.Height),
             "antialias": int(study.Antialias), "tolerance": float(study.Tolerance),
-            "shadows": bool(study.Shadows), "specular": bool(study.Specular)}
+            "shadows": bool(study.Shadows), "specular": bool(study.Specular),
+            "coherence_cell": int(study.CoherenceCell)}
 
 
 def study_shapes(doc, study):

@@ -38,6 +38,9 @@ class Study(Proxy):
          "Sub-scanlines and sub-samples per pixel side (the paper's multi-scanning)", (2, 1, 8, 1)),
         ("App::PropertyPrecision", "Tolerance", "Shading",
          "Target relative error of each pixel's shading (trades error for run time)", 1e-3),
+        ("App::PropertyIntegerConstraint", "CoherenceCell", "Shading",
+         "Largest cell of samples whose shading is interpolated where it is smooth within the "
+         "tolerance (1: shade every sample exactly)", (16, 1, 256, 1)),
         ("App::PropertyBool", "Shadows", "Shading", "Shadows and penumbrae (the paper's sec. 5)",
          True),
         ("App::PropertyBool", "Specular", "Shading", "Specular reflection of the tubes (sec. 6)",

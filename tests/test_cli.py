@@ -73,12 +73,19 @@ def test_missing_model_file(tmp_path):
 @pytest.mark.parametrize("key,value,words", [
     ("render", {"tolerance": -1}, ["render.tolerance"]),
     ("render", {"antialias": 0}, ["render.antialias"]),
+    ("render", {"coherence_cell": 0}, ["render.coherence_cell"]),
     ("format", "cylinderlight-scene/2", ["format"]),
     ("units", "inch", ["units"]),
 ])
 def test_bad_values_are_named(tmp_path, key, value, words):
     p = run("render", write(tmp_path, scene(**{key: value})), "-o", str(tmp_path / "o.exr"))
     one_error_line(p, *words)
+
+
+def test_bad_coherence_cell_option_is_named(tmp_path):
+    p = run("render", write(tmp_path, scene()), "-o", str(tmp_path / "o.exr"),
+            "--coherence-cell", "1000")
+    one_error_line(p, "render.coherence_cell")
 
 
 def test_nan_in_scene_is_rejected(tmp_path):

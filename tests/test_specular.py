@@ -230,10 +230,6 @@ def test_narrow_highlights_are_not_lost(n, strip):
         return U.add(q, wdir, side * RADIUS * math.sqrt(1.0 - c * c))
     cases = [(lamp_point(0.6, 1), None, 1), (lamp_point(1.9, -1), None, -1),
              (lamp_point(1.0001, 0), [(1.0, 1.0002)], 0)]
-    if not strip and n > 1e6:
-        # the cylinder's outline has a cusp at the first corner (its value falls like
-        # 1/sqrt(n)): at n = 1e9 the chords' cap (MAXARC) leaves 1.4e-3 relative there
-        cases = cases[1:]
     for T, iv, side in cases:
         R = U.unit(U.sub(T, P))
         ref = U.reference(row, P, N, R, n, intervals=iv, strip=strip)

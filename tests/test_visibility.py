@@ -297,6 +297,37 @@ def test_collapsed_edges_at_the_poles():
     assert abs(hits["depth"][22, 22] - 4.0) <= 1e-8
 
 
+def test_hits_are_the_exact_roots_on_a_rational_sphere():
+    """Seen in perspective from an oblique eye, the sphere of eight rational patches (poles,
+    shared seams) is hit where the ray meets the sphere in closed form. Away from the silhouette
+    and the poles, where the intersection is well conditioned, the hit is the root itself (far
+    below the library's clipping tolerance of 1e-9 of the size); everywhere in the disc within
+    that tolerance; the position lies on the ray."""
+    r = 1.0
+    patches = sphere_octants(r)
+    eye = np.array([2.3, -3.1, 1.7])
+    cam = camera.camera_from_view(eye, -eye, [0, 0, 1], fov_y_deg=32, width=96, height=72)
+    hits = visibility.trace(scene_of(patches), cam, aa=2)
+    O, D = ref.sample_rays(cam, 2)
+    b = np.einsum("...i,...i->...", O, D)
+    disc = b * b - (np.einsum("...i,...i->...", O, O) - r * r)
+    meets = disc > 0.0
+    t = -b - np.sqrt(np.where(meets, disc, 0.0))
+    size = size_of(patches)
+    # impact parameter below 0.95 r: away from the silhouette (tangent rays)
+    judged = meets & (disc > (1 - 0.95 ** 2) * r * r)
+    assert judged.sum() > 2000
+    assert (hits["patch"][judged] >= 0).all()
+    assert (hits["patch"][disc < -1e-9] < 0).all()
+    err = np.abs(hits["depth"] - t)
+    assert err[judged].max() <= 1e-9 * size
+    hit_z = (O + t[..., None] * D)[..., 2]
+    well = judged & (np.abs(hit_z) < 0.9 * r)  # away from the collapsed edges at the poles
+    assert well.sum() > 1000
+    assert err[well].max() <= 1e-11 * size, err[well].max()
+    check_on_rays(hits, cam, 2, size)
+
+
 def quad(c):
     cp = np.ones((2, 2, 4))
     cp[0, 0, :3], cp[1, 0, :3], cp[1, 1, :3], cp[0, 1, :3] = c

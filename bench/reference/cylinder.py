@@ -262,7 +262,18 @@ def radiance(ref, P, N, V, material, view=None, tol=1e-7):
 class PointReference:
     """The reference for one scene (a RefScene): its tubes, its mesh as occluders, its
     materials. `on_object` (the index of the scene object a point lies on) lifts the ray origin
-    above that object's mesh (4 times its chord error)."""
+    above that object's mesh (4 times its chord error), so that the facets of a curved surface do
+    not shadow the point they approximate.
+
+    That lift also raises P's horizon: a tube that grazes it is seen over a surface that in truth
+    hides part of it (shell1, a row on the horizon of a point of the paint: 10.3 lux at a lift of 4
+    chords, 0.67 mm, 5.3 at 0.1 mm, 4.3 on a 10 times finer mesh without lift). Near the horizon
+    what is seen changes about linearly with the lift, so where the lift matters ``shade`` shades
+    again at 2 and 1 chords and extrapolates to no lift at all from 4 and 2 chords (Richardson);
+    the same from 2 and 1 chord, against it, estimates the extrapolation's error (``lift_err``, lux,
+    also added to ``E_err`` and ``radiance_err``). Facets that shadow P at the smaller lifts (a
+    concave spot) make that error large: the reference then says it is not converged.
+    """
 
     def __init__(self, ref, shadows=True, tol=1e-7):
         self.ref = ref
@@ -271,12 +282,15 @@ class PointReference:
         # points read back from float32 channels sit up to ~1e-7 of the size off their surface
         self.floor = 1e-6 * ref.size()
 
-    def view(self, P, N, on_object=None):
+    def lift(self, on_object=None, chords=4):
+        """How far the ray origin is lifted along N over the mesh of object `on_object`."""
+        return self.floor + (chords * self.ref.object_chord[on_object] if on_object is not None
+                             else 0.0)
+
+    def view(self, P, N, on_object=None, chords=4):
         if self.occ is None:
             return None
-        lift = self.floor + (4 * self.ref.object_chord[on_object] if on_object is not None
-                             else 0.0)
-        return self.occ.at(P, N, lift)
+        return self.occ.at(P, N, self.lift(on_object, chords))
 
     def illuminance(self, P, N, on_object=None):
         P, N = np.asarray(P, float), np.asarray(N, float)
@@ -284,5 +298,23 @@ class PointReference:
 
     def shade(self, P, N, V, material_name, on_object=None):
         P, N = np.asarray(P, float), np.asarray(N, float)
-        return radiance(self.ref, P, N, V, self.ref.materials[material_name],
-                        self.view(P, N, on_object), self.tol)
+        mat = self.ref.materials[material_name]
+        out = radiance(self.ref, P, N, V, mat, self.view(P, N, on_object), self.tol)
+        out["lift_err"] = 0.0
+        if self.occ is None or on_object is None or not self.ref.object_chord[on_object] > 0:
+            return out
+        half = radiance(self.ref, P, N, V, mat, self.view(P, N, on_object, chords=2), self.tol)
+        if half["E"] == out["E"] and np.array_equal(half["radiance"], out["radiance"]):
+            return out  # the lift changes nothing P sees
+        one = radiance(self.ref, P, N, V, mat, self.view(P, N, on_object, chords=1), self.tol)
+        h4, h2, h1 = (self.lift(on_object, c) for c in (4, 2, 1))
+        q, q1 = h2 / (h4 - h2), h1 / (h2 - h1)  # straight lines through two lifts, at lift 0
+        alt = {}
+        for k in ("E", "diffuse", "specular", "radiance"):
+            alt[k] = (1 + q1) * one[k] - q1 * half[k]
+            out[k] = (1 + q) * half[k] - q * out[k]
+        out["lift_err"] = abs(out["E"] - alt["E"])
+        out["E_err"] = (1 + q) * half["E_err"] + q * out["E_err"] + out["lift_err"]
+        out["radiance_err"] = ((1 + q) * half["radiance_err"] + q * out["radiance_err"]
+                               + np.abs(out["radiance"] - alt["radiance"]))
+        return out

@@ -173,8 +173,9 @@ typedef struct {
     int32_t diffuse_model; /* CL_DIFFUSE_* */
     int32_t threads;       /* 0 = all cores */
     double tol;            /* the tolerance knob: relative error of each sample's shading */
-    int32_t penumbra_lines;/* linear sources across each tube for shadows (the paper's remedy for
-                              penumbra stripes, sec. 5); 0 = chosen from tol */
+    int32_t penumbra_lines;/* 0: the light averaged across each tube's width adaptively, to tol;
+                              n > 0: n fixed linear sources across it (the paper's remedy for
+                              penumbra stripes, sec. 5) */
 } cl_shade_settings;
 
 /* Counts of what was left out (pruning), for the report. */
@@ -187,6 +188,7 @@ typedef struct {
     int64_t specular_points;    /* points with a specular material */
     int64_t specular_rows;      /* rows inside the specular cone (eq. 10) */
     int64_t specular_rows_skipped; /* rows outside it */
+    int64_t shadow_lines;       /* lines across the tubes' widths tested for shadows */
 } cl_shade_stats;
 
 /* For point k: position P[3k..], unit normal N[3k..] (facing the viewer, or the receiver side),

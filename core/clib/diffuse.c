@@ -343,22 +343,6 @@ static double line_sum(const row_view *rv, double t0, double t1)
     return 2.0 * (2.0 * rv->r) * D * (alpha * i0 + beta * i1);
 }
 
-static int rig_ok(const cl_rig *rig)
-{
-    if (!finite3(rig->origin) || !finite3(rig->axis) || !finite3(rig->across) ||
-        !finite3(rig->normal))
-        return 0;
-    if (rig->kind < CL_SOURCE_TUBE || rig->kind > CL_SOURCE_LINE)
-        return 0;
-    if (!(rig->radius > 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
-        !isfinite(rig->luminance))
-        return 0;
-    if (rig->nrows < 0 || rig->ntubes < 0 || (rig->nrows > 0 && !rig->row_offset) ||
-        (rig->ntubes > 0 && (!rig->tube_x0 || !rig->tube_x1)))
-        return 0;
-    return 1;
-}
-
 /* Sets up the row's view from P; returns 0 when the row gives nothing (P behind the rig or inside
  * the tube), 1 otherwise. */
 static int row_setup(const cl_rig *rig, double off, const double P[3], const double N[3],
@@ -504,10 +488,9 @@ double cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], con
                           const double *iv, int32_t niv, int32_t model, double tol)
 {
     (void)tol; /* every model here is evaluated exactly: nothing to trade */
-    if (!rig || !P || !N || !rig_ok(rig) || row < 0 || row >= rig->nrows || niv < 0 ||
+    if (row < 0 || cl_rig_check(rig, row, NULL, 0) != CL_OK || !P || !N || niv < 0 ||
         (niv > 0 && !iv) || !finite3(P) || !finite3(N) || !isfinite(tol) ||
-        (model != CL_DIFFUSE_CYLINDER && model != CL_DIFFUSE_STRIP) ||
-        !isfinite(rig->row_offset[row]) || !(dot3(N, N) > 0.0))
+        (model != CL_DIFFUSE_CYLINDER && model != CL_DIFFUSE_STRIP) || !(dot3(N, N) > 0.0))
         return NAN;
     row_view rv;
     if (!row_setup(rig, rig->row_offset[row], P, N, model, &rv))

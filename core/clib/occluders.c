@@ -47,29 +47,39 @@ int cl_occ_meets_trim(const cl_scene *s, int p, double u0, double u1, double v0,
     return 0;
 }
 
-double cl_occ_flatness(const double *cp, int du, int dv, double C[4][3])
+void cl_occ_corners(const double *cp, int du, int dv, double C[4][3])
 {
     const int corner[4] = {0, du * (dv + 1), du * (dv + 1) + dv, dv};
     for (int k = 0; k < 4; k++)
         for (int m = 0; m < 3; m++)
             C[k][m] = cp[4 * corner[k] + m] / cp[4 * corner[k] + 3];
-    double dev = 0.0, tw = 0.0;
-    for (int i = 0; i <= du; i++)
-        for (int j = 0; j <= dv; j++) {
-            const double *h = cp + 4 * (i * (dv + 1) + j);
-            double su = (double)i / du, sv = (double)j / dv, dd = 0.0;
-            for (int m = 0; m < 3; m++) {
-                double b = (1 - su) * (1 - sv) * C[0][m] + su * (1 - sv) * C[1][m] +
-                           su * sv * C[2][m] + (1 - su) * sv * C[3][m];
-                dd += (h[m] / h[3] - b) * (h[m] / h[3] - b);
-            }
-            dev = fmax(dev, dd);
-        }
+}
+
+double cl_occ_twist(const double C[4][3])
+{
+    double tw = 0.0;
     for (int m = 0; m < 3; m++) {
         double t = 0.25 * (C[0][m] - C[1][m] + C[2][m] - C[3][m]);
         tw += t * t;
     }
-    return sqrt(dev) + sqrt(tw);
+    return sqrt(tw);
+}
+
+double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3])
+{
+    double dev = 0.0;
+    for (int i = 0; i <= du; i++)
+        for (int j = 0; j <= dv; j++) {
+            const double *h = cp + 4 * (i * (dv + 1) + j);
+            double su = (double)i / du, sv = (double)j / dv, dd = 0.0, iw = 1.0 / h[3];
+            for (int m = 0; m < 3; m++) {
+                double b = (1 - su) * (1 - sv) * C[0][m] + su * (1 - sv) * C[1][m] +
+                           su * sv * C[2][m] + (1 - su) * sv * C[3][m];
+                dd += (h[m] * iw - b) * (h[m] * iw - b);
+            }
+            dev = fmax(dev, dd);
+        }
+    return sqrt(dev) + cl_occ_twist(C);
 }
 
 void cl_occluders_free(cl_occluders *o)
@@ -118,6 +128,7 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
     cl_occ_node *nd = b->node + b->nnodes;
     memset(nd, 0, sizeof *nd);
     cl_bez_bounds(cp, du, dv, nd->lo, nd->hi);
+    cl_occ_corners(cp, du, dv, nd->C);
     nd->flat = cl_occ_flatness(cp, du, dv, nd->C);
     double eu[3], ev[3], *C0 = nd->C[0], *C1 = nd->C[1], *C2 = nd->C[2], *C3 = nd->C[3];
     for (int m = 0; m < 3; m++)

@@ -45,10 +45,17 @@ void cl_occluders_free(cl_occluders *o);
 int cl_occ_meets_trim(const struct cl_scene *s, int p, double u0, double u1, double v0,
                       double v1);
 
-/* The flatness bound of a sub-patch from its control points: the largest distance of a control
- * point from the corners' bilinear patch at its Greville point, plus the twist (the bilinear's
- * distance from a plane), so the surface lies within it of the bilinear patch. Writes the
- * corners to C. */
-double cl_occ_flatness(const double *cp, int du, int dv, double C[4][3]);
+/* The corners (u,v) = (0,0), (1,0), (1,1), (0,1) of a sub-patch (Euclidean), from its control
+ * points. */
+void cl_occ_corners(const double *cp, int du, int dv, double C[4][3]);
+
+/* The twist of the corners' bilinear patch: its largest distance from a plane, a lower bound of
+ * cl_occ_flatness (so a cheap early "not flat"). */
+double cl_occ_twist(const double C[4][3]);
+
+/* The flatness bound of a sub-patch from its control points and corners C: the largest distance
+ * of a control point from the corners' bilinear patch at its Greville point, plus the twist, so
+ * the surface lies within it of the bilinear patch. */
+double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3]);
 
 #endif

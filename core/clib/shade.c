@@ -7,6 +7,7 @@
  *  - the specular term where the material has none, and rows outside the specular cone (eq. 10).
  */
 #include "cl_internal.h"
+#include "penumbra.h"
 #include "shadow.h"
 #include "specular.h"
 #include "vec3.h"
@@ -18,7 +19,7 @@
 #define CHUNK 256   /* points per work item: enough to amortise the pool, small enough to balance */
 #define MAX_IV 256  /* visible intervals per row */
 #define MAX_CAND 4096 /* shadow candidates listed per point and rig (more: every patch is tested) */
-#define MAX_LINES 16 /* linear sources across a tube's width (penumbra option) */
+#define MAX_LINES 16 /* fixed linear sources across a tube's width (set.penumbra_lines) */
 
 typedef struct {
     const cl_scene *scene;
@@ -30,7 +31,6 @@ typedef struct {
     const double *P, *N, *V;
     const int32_t *mat, *self_patch;
     cl_shade_settings set;
-    int lines;              /* linear sources per tube for shadows (set.penumbra_lines resolved) */
     double *E, *diffuse_out, *specular_out;
     cl_shade_stats stats; /* totals, added to atomically by each work item */
     volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
@@ -95,6 +95,7 @@ typedef struct {
     double band[2];        /* row offsets inside that band */
     const int32_t *cand;   /* patches that may shadow the point from this rig (eq. 4), or NULL */
     int32_t ncand;
+    cl_self_hint *hint;    /* P on its own patch, found once for all its rows and lines */
     double x0, x1;         /* the row's extent along the axis */
 } point_rig;
 
@@ -124,9 +125,55 @@ static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const poi
                                  pr->m->normalised, iv, niv, job->set.tol, flags, NULL);
 }
 
-/* One row seen from one point: its visible parts (sec. 5) along `lines` linear sources across the
- * tube's width (the paper's remedy for the penumbra stripes of a single linear source, Fig. 8),
- * each line's light weighted equally. */
+/* The line at offset t across a row's width, seen from one point (cl_penumbra_mean's
+ * cl_line_light): its visible parts (sec. 5) and their light. */
+typedef struct {
+    shade_job *job;
+    const cl_rig *rig;
+    int row, spec_row;
+    const point_rig *pr;
+    double u[2];                /* the direction of the offsets (cl_penumbra_span) */
+    double iv[2][2 * MAX_IV];   /* this line's visible parts and the previous line's */
+    int32_t niv_prev;
+    int cur;
+    double light[2];            /* the previous line's light: reused when its parts are the same */
+    int whole;                  /* every line saw every tube whole */
+    int64_t lines;
+} row_lines;
+
+static int line_light(void *ctx, double t, double out[2])
+{
+    row_lines *c = ctx;
+    shade_job *job = c->job;
+    const point_rig *pr = c->pr;
+    double *iv = c->iv[c->cur];
+    int32_t niv = cl_line_visible_hint(job->scene, c->rig, c->row, c->u[0] * t, c->u[1] * t,
+                                       pr->P, pr->N, pr->self, job->set.tol, pr->cand, pr->ncand,
+                                       iv, MAX_IV, NULL, pr->hint);
+    if (niv < 0)
+        return niv;
+    c->lines++;
+    niv = drop_slivers(iv, niv, pr->x0, pr->x1);
+    c->whole = c->whole && wholly_visible(c->rig, iv, niv);
+    /* a line that sees the previous line's parts (often all of them, or the same parts where an
+     * occluder's edge crosses the tubes squarely) has its light */
+    if (niv != c->niv_prev || memcmp(iv, c->iv[1 - c->cur], 2 * (size_t)niv * sizeof(double))) {
+        c->light[0] = c->light[1] = 0.0;
+        if (niv > 0)
+            light_of_parts(job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
+                           &c->light[1]);
+    }
+    c->niv_prev = niv;
+    c->cur ^= 1;
+    out[0] = c->light[0], out[1] = c->light[1];
+    return CL_OK;
+}
+
+/* One row seen from one point: the mean over the tube's apparent width of the light of the
+ * parts visible along each line across it (sec. 5; a Lambertian tube looks equally bright across
+ * its width). By default adaptive (cl_penumbra_mean: shadow edges along the tubes located to the
+ * tolerance, no penumbra stripes); with set.penumbra_lines, the paper's remedy for the stripes of
+ * one linear source (Fig. 8): that many lines at the midpoints of equal parts of the width. */
 static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
                       double *E, double *S, cl_shade_stats *st)
 {
@@ -148,30 +195,41 @@ static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_ri
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, E, S);
         return;
     }
-    int lines = job->lines;
-    double dy[MAX_LINES] = {0}, dz[MAX_LINES] = {0};
-    if (lines > 1 && cl_penumbra_offsets(rig, row, pr->P, lines, dy, dz) != CL_OK)
-        lines = 1, dy[0] = dz[0] = 0.0;
-    double iv[2 * MAX_IV], e = 0.0, sp = 0.0;
-    int whole = 1;
-    for (int k = 0; k < lines; k++) {
-        int32_t niv = cl_line_visible(job->scene, rig, row, dy[k], dz[k], pr->P, pr->N, pr->self,
-                                      job->set.tol, pr->cand, pr->ncand, iv, MAX_IV, NULL);
-        if (niv < 0) {
-            job->error = niv;
-            return;
-        }
-        niv = drop_slivers(iv, niv, pr->x0, pr->x1);
-        whole = whole && wholly_visible(rig, iv, niv);
-        if (niv > 0)
-            light_of_parts(job, rig, row, pr, spec_row, iv, niv, &e, &sp);
+    row_lines c;
+    c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr;
+    c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
+    double t[2], out[2] = {0.0, 0.0};
+    int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
+    if (rc == 0) {
+        /* the whole width behind P's tangent plane along the row: no light */
+        st->rows_behind++;
+        return;
     }
-    if (whole)
+    int lines = job->set.penumbra_lines;
+    if (rc > 0 && lines > 0) {
+        for (int k = 0; k < lines && rc >= 0; k++) {
+            double o[2];
+            rc = line_light(&c, t[0] + (k + 0.5) * (t[1] - t[0]) / lines, o);
+            out[0] += o[0] / lines, out[1] += o[1] / lines;
+        }
+    } else if (rc > 0) {
+        /* the tolerance is relative to the row's unshadowed light */
+        double scale[2] = {0.0, 0.0};
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &scale[0], &scale[1]);
+        rc = cl_penumbra_mean(line_light, &c, t, job->set.tol >= 1e-2 ? 1 : 2, job->set.tol,
+                              scale, out);
+    }
+    if (rc < 0) {
+        job->error = rc;
+        return;
+    }
+    st->shadow_lines += c.lines;
+    if (c.whole)
         st->rows_unshadowed++;
     else
         st->rows_shadowed++;
-    *E += e / lines;
-    *S += sp / lines;
+    *E += out[0];
+    *S += out[1];
 }
 
 /* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. */
@@ -191,6 +249,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         st->specular_points++;
     }
     int32_t cand[MAX_CAND];
+    cl_self_hint hint = {{0.0, 0.0, 0.0}, -1, 0, {0.0, 0.0}};
     double E = 0.0;
     *spec = 0.0;
     for (int r = 0; r < job->nrigs; r++) {
@@ -201,7 +260,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             last = fmax(last, rig->row_offset[i]);
         }
         point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
-                        NULL, -1, rig->ntubes ? rig->tube_x0[0] : 0,
+                        NULL, -1, &hint, rig->ntubes ? rig->tube_x0[0] : 0,
                         rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0};
         double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
         st->row_pairs += rig->nrows;
@@ -263,42 +322,6 @@ static void shade_chunk(void *arg, int64_t item)
     add_stats(&job->stats, &st);
 }
 
-static int check_rig(const cl_rig *rig, int r, char *err, int errlen)
-{
-    const double *v[4] = {rig->origin, rig->axis, rig->across, rig->normal};
-    for (int i = 0; i < 4; i++)
-        for (int c = 0; c < 3; c++)
-            if (!isfinite(v[i][c]))
-                return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: frame not finite", r);
-    if (!(rig->radius >= 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
-        !isfinite(rig->luminance))
-        return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: radius or luminance invalid", r);
-    if (rig->kind < CL_SOURCE_TUBE || rig->kind > CL_SOURCE_LINE)
-        return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: unknown source kind %d", r, rig->kind);
-    if (rig->nrows < 0 || rig->ntubes < 0 || rig->nrows > 100000 || rig->ntubes > 100000)
-        return cl_fail(err, errlen, CL_ERR_LIMIT, "rig %d: rows or tubes out of range", r);
-    if ((rig->nrows && !rig->row_offset) || (rig->ntubes && (!rig->tube_x0 || !rig->tube_x1)))
-        return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: NULL row or tube array", r);
-    for (int i = 0; i < rig->nrows; i++)
-        if (!isfinite(rig->row_offset[i]))
-            return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: row %d offset not finite", r, i);
-    for (int t = 0; t < rig->ntubes; t++)
-        if (!isfinite(rig->tube_x0[t]) || !isfinite(rig->tube_x1[t]) ||
-            !(rig->tube_x1[t] > rig->tube_x0[t]) || (t && rig->tube_x0[t] < rig->tube_x1[t - 1]))
-            return cl_fail(err, errlen, CL_ERR_ARG, "rig %d: tube %d extent invalid", r, t);
-    return CL_OK;
-}
-
-/* The penumbra option: 1 line (the paper's linear source) where the tolerance is loose, more where
- * the stripes it leaves in penumbrae would exceed it (measured around the teapot: one line differs
- * from five by up to 0.74 % of the unshadowed light, three lines by up to 0.085 %). */
-static int penumbra_lines(const cl_shade_settings *set)
-{
-    if (set->penumbra_lines > 0)
-        return set->penumbra_lines;
-    return set->tol >= 1e-2 ? 1 : set->tol >= 1e-4 ? 3 : 5;
-}
-
 int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_material *mats,
              int32_t nmats, int64_t npoints, const double *P, const double *N, const double *V,
              const int32_t *mat, const int32_t *self_patch, const cl_shade_settings *set,
@@ -319,9 +342,10 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: unknown diffuse model %d",
                        set->diffuse_model);
     for (int r = 0; r < nrigs; r++) {
-        int rc = check_rig(&rigs[r], r, err, errlen);
+        char msg[160];
+        int rc = cl_rig_check(&rigs[r], -1, msg, (int)sizeof msg);
         if (rc != CL_OK)
-            return rc;
+            return cl_fail(err, errlen, rc, "rig %d: %s", r, msg);
     }
     for (int i = 0; i < nmats; i++) {
         const cl_material *m = &mats[i];
@@ -357,7 +381,6 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
     job.scene = scene, job.rigs = rigs, job.nrigs = nrigs, job.mats = mats, job.nmats = nmats;
     job.npoints = npoints, job.P = P, job.N = N, job.V = V, job.mat = mat;
     job.self_patch = self_patch, job.set = *set, job.E = E;
-    job.lines = penumbra_lines(set);
     job.diffuse_out = diffuse_out, job.specular_out = specular_out;
     int64_t items = (npoints + CHUNK - 1) / CHUNK;
     if (progress) {

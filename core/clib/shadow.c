@@ -27,7 +27,8 @@
  * tube) of the true one where a flat test decides, within tol_x where the hull does, and gaps up
  * to half of tol_x are closed; tests/test_shadows.py checks 0.4 tol_x on exact round bars.
  * Per call everything lives on the stack, the scene (and its hierarchy) is only read: the
- * functions are called concurrently from many threads.
+ * functions are called concurrently from many threads. Across the calls of one point only P's
+ * parameters on its own patch are kept (cl_self_hint, owned by the caller): a pure function of P.
  */
 #include "shadow.h"
 
@@ -46,7 +47,10 @@
 #define CLIP_MARGIN 1e-9 /* clipped ranges are widened by this (of the sub-patch) */
 #define PARAM_MIN 1e-12  /* narrowest sub-patch kept by clipping (patch parameters) */
 #define MAX_CP ((CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1))
-#define NF 4             /* values per control point: scan plane, X, Z, tangent plane */
+/* values per control point (fv[NF k + F_*]): scan-plane distance, the wedge functions z0 X - xa Z
+ * and xb Z - z0 X, Z, height above the tangent plane, X */
+#define NF 6
+enum { F_D, F_W0, F_W1, F_Z, F_H, F_X };
 
 typedef struct {
     double a[3], e;
@@ -171,6 +175,7 @@ typedef struct {
     plane tri[5];    /* the wedge: X' >= xa, X' <= xb, Z <= z0, front of the tangent plane, Z > 0 */
     cover cv;
     int64_t nodes;
+    cl_self_hint *hint; /* P's parameters on its own patch, shared by the lines of a point */
 } line_ctx;
 
 /* A sub-patch of the walk: a stored node of the hierarchy (tn >= 0), or the part [u0,u1] x
@@ -195,12 +200,10 @@ static plane local_plane(const rig_frame *f, const double P[3], double alpha, do
     plane p;
     for (int k = 0; k < 3; k++)
         p.a[k] = alpha * f->ax[k] + beta * f->ac[k] - gamma * f->nm[k];
-    double l = sqrt(dot3(p.a, p.a));
-    if (!(l > 0.0))
-        l = 1.0;
+    double l = sqrt(dot3(p.a, p.a)), il = l > 0.0 ? 1.0 / l : 1.0;
     for (int k = 0; k < 3; k++)
-        p.a[k] /= l;
-    p.e = (-dot3(p.a, P) * l + c) / l;
+        p.a[k] *= il;
+    p.e = c * il - dot3(p.a, P);
     return p;
 }
 
@@ -222,43 +225,41 @@ static int clip_segment(const plane *pl, int npl, const double A[3], const doubl
 }
 
 /* Where edge e of the sub-patch (0: v = 0, 1: u = 1, 2: v = 1, 3: u = 0, each run from corner e to
- * corner e+1) meets the scan plane, given opposite signs at its ends: Illinois false position on
- * the edge's Bezier function d (homogeneous values, whose sign is the distance's), then the point
- * by de Casteljau. Returns the edge parameter and writes the Euclidean point. */
-static double edge_crossing(const line_ctx *c, const double *cp, int du, int dv, int e, double Q[3])
+ * corner e+1) meets the scan plane, given opposite signs at its ends: Newton's method on the
+ * edge's Bezier function d (the sub-patch's homogeneous plane values, whose sign is the
+ * distance's; value and derivative by de Casteljau), started at the false position and kept
+ * inside the bracket of the sign changes (bisection where a step leaves it), to 1e-12; then the
+ * point by de Casteljau. Returns the edge parameter and writes the Euclidean point. */
+static double edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
 {
     int n = e & 1 ? dv : du;
-    double h[4 * (CL_MAX_DEGREE + 1)], f[CL_MAX_DEGREE + 1], tmp[4 * (CL_MAX_DEGREE + 1)];
+    double h[4 * (CL_MAX_DEGREE + 1)], f[CL_MAX_DEGREE + 1], b[CL_MAX_DEGREE + 1];
     for (int k = 0; k <= n; k++) {
         int idx = e == 0 ? k * (dv + 1) : e == 1 ? du * (dv + 1) + k
                 : e == 2 ? (du - k) * (dv + 1) + dv : dv - k;
         memcpy(h + 4 * k, cp + 4 * idx, 4 * sizeof(double));
-        f[k] = dot3(c->pd.a, h + 4 * k) + c->pd.e * h[4 * k + 3];
+        f[k] = d[idx];
     }
-    double t0 = 0.0, t1 = 1.0, f0 = f[0], f1 = f[n], t = 0.0;
-    int side = 0;
-    for (int it = 0; it < 60 && t1 - t0 > 1e-12; it++) {
-        t = f0 == f1 ? 0.5 * (t0 + t1) : t0 + (t1 - t0) * f0 / (f0 - f1);
-        if (!(t > t0 && t < t1))
-            t = 0.5 * (t0 + t1);
-        memcpy(tmp, f, (size_t)(n + 1) * sizeof(double));
-        for (int r = 1; r <= n; r++)
+    double t0 = 0.0, t1 = 1.0, t = f[0] != f[n] ? f[0] / (f[0] - f[n]) : 0.5;
+    int neg0 = f[0] < 0.0;
+    for (int it = 0; it < 60 && n > 0; it++) {
+        memcpy(b, f, (size_t)(n + 1) * sizeof(double));
+        for (int r = 1; r < n; r++)
             for (int k = 0; k <= n - r; k++)
-                tmp[k] = (1.0 - t) * tmp[k] + t * tmp[k + 1];
-        double ft = tmp[0];
+                b[k] = (1.0 - t) * b[k] + t * b[k + 1];
+        double ft = (1.0 - t) * b[0] + t * b[1], dft = n * (b[1] - b[0]);
         if (ft == 0.0)
             break;
-        if ((ft < 0.0) == (f0 < 0.0)) {
-            t0 = t, f0 = ft;
-            if (side == -1)
-                f1 *= 0.5; /* Illinois: halve the stale end so the bracket shrinks on both sides */
-            side = -1;
-        } else {
-            t1 = t, f1 = ft;
-            if (side == 1)
-                f0 *= 0.5;
-            side = 1;
-        }
+        if ((ft < 0.0) == neg0)
+            t0 = t;
+        else
+            t1 = t;
+        double step = dft != 0.0 ? ft / dft : INFINITY;
+        if (fabs(step) <= 1e-12)
+            break; /* converged (quadratically: t is far closer than the step) */
+        t = t - step > t0 && t - step < t1 ? t - step : 0.5 * (t0 + t1);
+        if (t1 - t0 <= 1e-12)
+            break;
     }
     for (int r = 1; r <= n; r++)
         for (int k = 0; k <= n - r; k++)
@@ -275,8 +276,8 @@ static double edge_crossing(const line_ctx *c, const double *cp, int du, int dv,
  * the wedge, projected from P (a straight segment with Z > 0 projects onto the interval between its
  * ends' projections) and kept only where the patch is on its face (trims: tested at the segment's
  * middle). Writes up to 2 intervals of local X to lo/hi and returns their count. */
-static int node_chords(line_ctx *c, int p, const node *nd, const double *cp, int du, int dv,
-                       const double C[4][3], double lo[2], double hi[2])
+static int node_chords(line_ctx *c, int p, const node *nd, const double *cp, const double *d,
+                       int du, int dv, const double C[4][3], double lo[2], double hi[2])
 {
     static const double cu[4] = {0, 1, 1, 0}, cvv[4] = {0, 0, 1, 1};
     double dc[4], Q[4][3], uv[4][2];
@@ -289,7 +290,7 @@ static int node_chords(line_ctx *c, int p, const node *nd, const double *cp, int
         int a = e, b = (e + 1) & 3;
         if (pos[a] == pos[b])
             continue;
-        double t = edge_crossing(c, cp, du, dv, e, Q[n]);
+        double t = edge_crossing(cp, d, du, dv, e, Q[n]);
         uv[n][0] = cu[a] + t * (cu[b] - cu[a]);
         uv[n][1] = cvv[a] + t * (cvv[b] - cvv[a]);
         n++;
@@ -337,22 +338,127 @@ static double elevation(const line_ctx *c, double X)
  * projection's range where Z > 0. */
 typedef struct {
     double m0, m1, zmin, zmax, hmin, hmax, xlo, xhi;
+    double uvlo[2], uvhi[2]; /* where xlo and xhi are reached (from the Greville abscissae) */
 } cut_bounds;
 
-/* One vertex of the cut, at t on the segment between two control points' values fa -> fb (each
- * the scan plane's distance, X, Z, H). */
-static inline void hull_vertex(const line_ctx *c, const double *fa, const double *fb, double t,
-                               cut_bounds *cb)
+/* Where (in the sub-patch's parameters) a bound of the cut's x' range is reached: at weight t
+ * of control point b on the segment from control point a (indices), estimated from their Greville
+ * abscissae (i / du, j / dv). */
+static void reach_uv(int du, int dv, int a, int b, double t, double uv[2])
 {
-    double X = fa[1] + t * (fb[1] - fa[1]), Z = fa[2] + t * (fb[2] - fa[2]);
-    double H = fa[3] + t * (fb[3] - fa[3]);
-    cb->m0 = maxd(cb->m0, c->z0 * X - c->xa * Z), cb->m1 = maxd(cb->m1, c->xb * Z - c->z0 * X);
-    cb->zmin = mind(cb->zmin, Z), cb->zmax = maxd(cb->zmax, Z);
-    cb->hmin = mind(cb->hmin, H), cb->hmax = maxd(cb->hmax, H);
-    if (Z > 0.0) {
-        double xp = c->z0 * X / Z;
-        cb->xlo = mind(cb->xlo, xp), cb->xhi = maxd(cb->xhi, xp);
+    uv[0] = du ? ((1.0 - t) * (a / (dv + 1)) + t * (b / (dv + 1))) / du : 0.0;
+    uv[1] = dv ? ((1.0 - t) * (a % (dv + 1)) + t * (b % (dv + 1))) / dv : 0.0;
+}
+
+/* The projection's range alone over the cut of the hull (as cut_hull), for a hull wholly
+ * between P and the row in front of the tangent plane (Z > 0 everywhere). The least and greatest
+ * X / Z are kept as fractions (numerator, positive denominator) and compared crosswise, so that
+ * only the two winners are divided. */
+static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, cut_bounds *cb)
+{
+    int nn = 0, np = 0, ncp = (du + 1) * (dv + 1), nk[MAX_CP], pk[MAX_CP];
+    int alo = 0, blo = 0, ahi = 0, bhi = 0;
+    double tlo = 0.0, thi = 0.0, nlo = 1.0, dlo = 0.0, nhi = -1.0, dhi = 0.0; /* +-infinity */
+    for (int k = 0; k < ncp; k++) {
+        const double *f = fv + NF * k;
+        if (f[F_D] < 0.0) {
+            nk[nn++] = k;
+        } else if (f[F_D] > 0.0) {
+            pk[np++] = k;
+        } else {
+            if (f[F_X] * dlo < nlo * f[F_Z])
+                nlo = f[F_X], dlo = f[F_Z], alo = blo = k, tlo = 0.0;
+            if (f[F_X] * dhi > nhi * f[F_Z])
+                nhi = f[F_X], dhi = f[F_Z], ahi = bhi = k, thi = 0.0;
+        }
     }
+    int plo = -1, phi = -1; /* the winning pairs a * np + b (-1: none) */
+    for (int a = 0; a < nn; a++) {
+        const double *fa = fv + NF * nk[a];
+        for (int b = 0; b < np; b++) {
+            /* X / Z at the vertex: the weights' common factor cancels */
+            const double *fb = fv + NF * pk[b];
+            double ta = fb[F_D], tb = -fa[F_D];
+            double X = fa[F_X] * ta + fb[F_X] * tb, Z = fa[F_Z] * ta + fb[F_Z] * tb;
+            int l = X * dlo < nlo * Z, h = X * dhi > nhi * Z; /* selects, not branches */
+            nlo = l ? X : nlo, dlo = l ? Z : dlo, plo = l ? a * np + b : plo;
+            nhi = h ? X : nhi, dhi = h ? Z : dhi, phi = h ? a * np + b : phi;
+        }
+    }
+    if (plo >= 0) {
+        const double *fa = fv + NF * nk[plo / np], *fb = fv + NF * pk[plo % np];
+        alo = nk[plo / np], blo = pk[plo % np], tlo = -fa[F_D] / (fb[F_D] - fa[F_D]);
+    }
+    if (phi >= 0) {
+        const double *fa = fv + NF * nk[phi / np], *fb = fv + NF * pk[phi % np];
+        ahi = nk[phi / np], bhi = pk[phi % np], thi = -fa[F_D] / (fb[F_D] - fa[F_D]);
+    }
+    cb->xlo = c->z0 * nlo / dlo, cb->xhi = c->z0 * nhi / dhi;
+    reach_uv(du, dv, alo, blo, tlo, cb->uvlo);
+    reach_uv(du, dv, ahi, bhi, thi, cb->uvhi);
+}
+
+/* The crossing lies in the hull of the control points cut by the scan plane: a polygon whose
+ * vertices are where the segments joining control points of opposite sides meet the plane (and
+ * the points on it). Over it the wedge functions, Z and H (affine: interpolated at the vertices)
+ * and the projection x' = z0 X / Z (linear-fractional, so extreme at vertices too) are bounded
+ * much more tightly than over the whole hull, whose bounds cb holds on entry. When the whole hull
+ * lies between P and the row, in front of the tangent plane, the cut's wedge bounds would only
+ * decide what its projection's range decides, and the hull's Z and H bounds (looser) keep the
+ * flat and acne tests on the safe side: only the projection's range is taken over the cut. */
+static void cut_hull(const line_ctx *c, const double *fv, int du, int dv, cut_bounds *cb)
+{
+    if (cb->zmin > c->front_eps && cb->zmax < c->z0 && cb->hmin > 0.0) {
+        cut_projection(c, fv, du, dv, cb);
+        return;
+    }
+    int nn = 0, np = 0, ncp = (du + 1) * (dv + 1), nk[MAX_CP], pk[MAX_CP];
+    int alo = 0, blo = 0, ahi = 0, bhi = 0;
+    double tlo = 0.0, thi = 0.0;
+    double m0 = -INFINITY, m1 = -INFINITY, zmin = INFINITY, zmax = -INFINITY, hmin = INFINITY;
+    double hmax = -INFINITY, xlo = INFINITY, xhi = -INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        const double *f = fv + NF * k;
+        if (f[F_D] < 0.0) {
+            nk[nn++] = k; /* below the plane */
+        } else if (f[F_D] > 0.0) {
+            pk[np++] = k; /* above */
+        } else { /* on the plane: a vertex itself */
+            m0 = maxd(m0, f[F_W0]), m1 = maxd(m1, f[F_W1]);
+            zmin = mind(zmin, f[F_Z]), zmax = maxd(zmax, f[F_Z]);
+            hmin = mind(hmin, f[F_H]), hmax = maxd(hmax, f[F_H]);
+            if (f[F_Z] > 0.0) {
+                double xp = c->z0 * f[F_X] / f[F_Z];
+                if (xp < xlo)
+                    xlo = xp, alo = blo = k, tlo = 0.0;
+                if (xp > xhi)
+                    xhi = xp, ahi = bhi = k, thi = 0.0;
+            }
+        }
+    }
+    for (int a = 0; a < nn; a++) {
+        const double *fa = fv + NF * nk[a];
+        for (int b = 0; b < np; b++) {
+            /* the vertex at t = da / (da - db): value (fa db - fb da) / (db - da) */
+            const double *fb = fv + NF * pk[b];
+            double r = 1.0 / (fb[F_D] - fa[F_D]), ta = fb[F_D] * r, tb = -fa[F_D] * r;
+            double Z = fa[F_Z] * ta + fb[F_Z] * tb, H = fa[F_H] * ta + fb[F_H] * tb;
+            m0 = maxd(m0, fa[F_W0] * ta + fb[F_W0] * tb);
+            m1 = maxd(m1, fa[F_W1] * ta + fb[F_W1] * tb);
+            zmin = mind(zmin, Z), zmax = maxd(zmax, Z);
+            hmin = mind(hmin, H), hmax = maxd(hmax, H);
+            if (Z > 0.0) {
+                double xp = c->z0 * (fa[F_X] * ta + fb[F_X] * tb) / Z;
+                if (xp < xlo)
+                    xlo = xp, alo = nk[a], blo = pk[b], tlo = tb;
+                if (xp > xhi)
+                    xhi = xp, ahi = nk[a], bhi = pk[b], thi = tb;
+            }
+        }
+    }
+    *cb = (cut_bounds){m0, m1, zmin, zmax, hmin, hmax, xlo, xhi, {0.0, 0.0}, {0.0, 0.0}};
+    reach_uv(du, dv, alo, blo, tlo, cb->uvlo);
+    reach_uv(du, dv, ahi, bhi, thi, cb->uvhi);
 }
 
 /* Where on [lo, hi] the elevation sine equals s, by bisection (elevation increasing from lo to
@@ -386,6 +492,35 @@ static double low_open(const line_ctx *c, double lo, double hi, double s)
         open += cover_gap(&c->cv, elevation(c, xm) <= s ? xm : elevation_cross(c, xm, hi, s, 0),
                           hi);
     return open;
+}
+
+/* Bezier clipping (Nishita, Sederberg, Kakimoto 1990) of the plane values d in both directions:
+ * the parameter ranges where the hull of the points (i/du, d[i][j]) (and of (j/dv, d[i][j]))
+ * meets zero, i.e. where its lower boundary is <= 0 and its upper one >= 0: each from the rows'
+ * (columns') extremes, taken in one pass for both directions. Returns 0 if the hull misses zero. */
+static int clip_ranges(const double *d, int du, int dv, double r[4])
+{
+    double umin[CL_MAX_DEGREE + 1], umax[CL_MAX_DEGREE + 1];
+    double vmin[CL_MAX_DEGREE + 1], vmax[CL_MAX_DEGREE + 1];
+    for (int j = 0; j <= dv; j++)
+        vmin[j] = INFINITY, vmax[j] = INFINITY;
+    for (int i = 0; i <= du; i++) {
+        umin[i] = umax[i] = INFINITY;
+        for (int j = 0; j <= dv; j++) {
+            double x = d[i * (dv + 1) + j];
+            umin[i] = mind(umin[i], x), umax[i] = mind(umax[i], -x);
+            vmin[j] = mind(vmin[j], x), vmax[j] = mind(vmax[j], -x);
+        }
+    }
+    double a[2], b[2], e[2];
+    if (!cl_bez_hull_reach(umin, du, a, a + 1) || !cl_bez_hull_reach(umax, du, b, b + 1) ||
+        !cl_bez_hull_reach(vmin, dv, e, e + 1))
+        return 0;
+    r[0] = maxd(a[0], b[0]), r[1] = mind(a[1], b[1]);
+    if (!cl_bez_hull_reach(vmax, dv, a, a + 1))
+        return 0;
+    r[2] = maxd(e[0], a[0]), r[3] = mind(e[1], a[1]);
+    return r[1] >= r[0] && r[3] >= r[2];
 }
 
 /* Widens [*a, *b] (inside [lo, hi]) to at least PARAM_MIN. */
@@ -513,7 +648,7 @@ static int flat_chords(line_ctx *c, const cl_occ_node *tn, double bl, double bh)
  * cs sum l_k |w_k| and N.(q - P) <= m sum l_k |w_k|, m the largest N.w_k / |w_k|: its elevation
  * sine above P's tangent plane is at most m / cs. Useful where P is (next to) a corner of the
  * sub-patch, as on its own patch split at P; returns 1 (no bound) otherwise. fv holds the
- * tangent-plane heights minus the front margin (fv[NF k + 3]). */
+ * tangent-plane heights minus the front margin (fv[NF k + F_H]). */
 static double cone_sine(const line_ctx *c, const double *cp, int ncp, const double *fv)
 {
     double dir[3] = {0.0, 0.0, 0.0}, w[MAX_CP][3], len[MAX_CP], m = -INFINITY;
@@ -530,7 +665,7 @@ static double cone_sine(const line_ctx *c, const double *cp, int ncp, const doub
             continue; /* the apex itself */
         for (int i = 0; i < 3; i++)
             dir[i] += w[k][i] / len[k];
-        m = maxd(m, (fv[NF * k + 3] + c->front_eps) / len[k]);
+        m = maxd(m, (fv[NF * k + F_H] + c->front_eps) / len[k]);
     }
     double ld = sqrt(dot3(dir, dir)), cs = INFINITY;
     if (!(ld > 0.0))
@@ -591,14 +726,29 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
     double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double d[(CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
-    int neg[MAX_CP], pos[MAX_CP]; /* control points below and above the scan plane */
     /* depth first: at most 3 siblings wait per stored level, 1 per clipping level */
     node stack[3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8];
     const int cap = (int)(sizeof stack / sizeof stack[0]);
     int top = 0;
     const cl_occ_node *rn = T->node + T->root[p];
     double uv[2];
-    if (self && self_params(c, T->cp + 4 * rn->cp, du, dv, uv)) {
+    if (pl_box_min(&c->pd, rn->lo, rn->hi) > 0.0 || pl_box_max(&c->pd, rn->lo, rn->hi) < 0.0 ||
+        box_outside(c->tri, 5, rn->lo, rn->hi))
+        return; /* the patch misses the wedge: no need to find P on it either */
+    cl_self_hint *hint = c->hint;
+    int on_self = 0;
+    if (self && hint && hint->state != 0 && hint->patch == p &&
+        !memcmp(hint->P, c->P, sizeof hint->P)) {
+        on_self = hint->state > 0, uv[0] = hint->uv[0], uv[1] = hint->uv[1];
+    } else if (self) {
+        on_self = self_params(c, T->cp + 4 * rn->cp, du, dv, uv);
+        if (hint) {
+            memcpy(hint->P, c->P, sizeof hint->P);
+            hint->patch = p, hint->state = on_self ? 1 : -1;
+            hint->uv[0] = uv[0], hint->uv[1] = uv[1];
+        }
+    }
+    if (on_self) {
         /* P's own patch split at P: P is a corner of the parts around it, where cone_sine
          * bounds what they can hide without subdividing down to the ball around P */
         double us[3] = {0.0, uv[0], 1.0}, vs[3] = {0.0, uv[1], 1.0};
@@ -639,58 +789,55 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         }
         c->nodes++;
         const double *cp;
-        double C[4][3], flatness;
+        double C[4][3];
         if (tn) {
             cp = T->cp + 4 * tn->cp;
             memcpy(C, tn->C, sizeof C);
-            flatness = tn->flat;
         } else {
             double w = bn->u1 - bn->u0, h = bn->v1 - bn->v0;
             cl_bez_sub_patch(T->cp + 4 * bn->cp, du, dv, (nd.u0 - bn->u0) / w,
                              (nd.u1 - bn->u0) / w, (nd.v0 - bn->v0) / h, (nd.v1 - bn->v0) / h,
                              buf);
             cp = buf;
-            flatness = cl_occ_flatness(cp, du, dv, C);
+            cl_occ_corners(cp, du, dv, C);
         }
-        /* per control point: the scan-plane distance and the affine functions of the wedge */
-        double dmin = INFINITY, dmax = -INFINITY, r2 = 0.0;
+        /* per control point: the scan-plane distance and the affine functions of the wedge; over
+         * the whole hull they bound what the cut below bounds more tightly, and often already
+         * settle the sub-patch (culled by the hull, so by the cut inside it) */
+        double dmin = INFINITY, dmax = -INFINITY, m0 = -INFINITY, m1 = -INFINITY;
+        double zlo = INFINITY, zhi = -INFINITY, hlo = INFINITY, hhi = -INFINITY;
         for (int k = 0; k < ncp; k++) {
             const double *h = cp + 4 * k;
-            double E[3] = {h[0] / h[3], h[1] / h[3], h[2] / h[3]}, *f = fv + NF * k;
+            double iw = 1.0 / h[3], E[3] = {h[0] * iw, h[1] * iw, h[2] * iw}, *f = fv + NF * k;
             d[k] = dot3(c->pd.a, h) + c->pd.e * h[3];
             dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
-            f[0] = pl_at(&c->pd, E), f[1] = pl_at(&c->px, E), f[2] = pl_at(&c->pz, E);
-            f[3] = pl_at(c->tri + 3, E);
-            double rr = 0.0;
-            for (int m = 0; m < 3; m++)
-                rr += (E[m] - c->P[m]) * (E[m] - c->P[m]);
-            r2 = maxd(r2, rr);
+            double X = pl_at(&c->px, E), Z = pl_at(&c->pz, E);
+            f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = pl_at(c->tri + 3, E);
+            f[F_W0] = c->z0 * X - c->xa * Z, f[F_W1] = c->xb * Z - c->z0 * X;
+            m0 = maxd(m0, f[F_W0]), m1 = maxd(m1, f[F_W1]);
+            zlo = mind(zlo, Z), zhi = maxd(zhi, Z);
+            hlo = mind(hlo, f[F_H]), hhi = maxd(hhi, f[F_H]);
         }
-        if (dmin > 0.0 || dmax < 0.0 || r2 <= near2)
-            continue; /* one side of the scan plane, or all next to P */
-        /* The crossing lies in the hull of the control points cut by the scan plane: a polygon
-         * whose vertices are where the segments joining control points of opposite sides meet the
-         * plane. Over it the wedge functions and the projection x' = z0 X / Z (linear-fractional,
-         * so extreme at vertices) are bounded much more tightly than over the whole hull. */
-        cut_bounds cb = {-INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY,
-                         INFINITY, -INFINITY};
-        int nneg = 0, npos = 0;
-        for (int a = 0; a < ncp; a++) {
-            double da = fv[NF * a];
-            if (da < 0.0)
-                neg[nneg++] = a;
-            else if (da > 0.0)
-                pos[npos++] = a;
-            else /* on the plane: a vertex itself */
-                hull_vertex(c, fv + NF * a, fv + NF * a, 0.0, &cb);
-        }
-        for (int a = 0; a < nneg; a++) {
-            const double *fa = fv + NF * neg[a];
-            for (int b = 0; b < npos; b++) {
-                const double *fb = fv + NF * pos[b];
-                hull_vertex(c, fa, fb, fa[0] / (fa[0] - fb[0]), &cb);
+        if (dmin > 0.0 || dmax < 0.0)
+            continue; /* one side of the scan plane */
+        if (zhi <= near && zlo >= -near) { /* else a control point is farther from P than |Z| */
+            double r2 = 0.0;
+            for (int k = 0; k < ncp; k++) {
+                const double *h = cp + 4 * k;
+                double rr = 0.0;
+                for (int m = 0; m < 3; m++)
+                    rr += (h[m] / h[3] - c->P[m]) * (h[m] / h[3] - c->P[m]);
+                r2 = maxd(r2, rr);
             }
+            if (r2 <= near2)
+                continue; /* all next to P */
         }
+        if (m0 <= 0.0 || m1 <= 0.0 || zlo >= c->z0 || hhi <= 0.0)
+            continue; /* the hull is outside the wedge (below) */
+        /* the whole hull's bounds; the cut's replace them unless the hull is wholly inside the
+         * part of the wedge where they decide nothing the projection's range does not */
+        cut_bounds cb = {m0, m1, zlo, zhi, hlo, hhi, -INFINITY, INFINITY, {0, 0}, {0, 0}};
+        cut_hull(c, fv, du, dv, &cb);
         /* outside the wedge: beyond xa or xb, beyond the tube line, behind the tangent plane */
         if (cb.m0 <= 0.0 || cb.m1 <= 0.0 || cb.zmin >= c->z0 || cb.hmax <= 0.0)
             continue;
@@ -732,15 +879,17 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
                 double x[3] = {nq[1] * c->ns[2] - nq[2] * c->ns[1],
                                nq[2] * c->ns[0] - nq[0] * c->ns[2],
                                nq[0] * c->ns[1] - nq[1] * c->ns[0]};
-                double sin_t = sqrt(dot3(x, x)) / ln;
-                flat = flatness * c->gain / zmin <= 0.25 * c->tol_x * sin_t;
+                double bound = 0.25 * c->tol_x * sqrt(dot3(x, x)) / ln * zmin / c->gain;
+                /* the twist alone (a part of the flatness) often says no at once */
+                flat = tn ? tn->flat <= bound
+                          : cl_occ_twist(C) <= bound && cl_occ_flatness(cp, du, dv, C) <= bound;
             }
         }
         /* a leaf when the chords are trusted (flat), or when they leave at most tol_x of the hull's
          * projected range unexplained (the true occlusion lies between the two), both only where no
          * trim curve crosses the sub-patch; or when what is still open there is below tol_x */
         double alo[2], ahi[2], chord = 0.0;
-        int nch = zmin > 0.0 ? node_chords(c, p, &nd, cp, du, dv, C, alo, ahi) : 0;
+        int nch = zmin > 0.0 ? node_chords(c, p, &nd, cp, d, du, dv, C, alo, ahi) : 0;
         for (int m = 0; m < nch; m++)
             chord += ahi[m] - alo[m];
         /* the chords bound the occlusion from inside only if the whole cut lies where a crossing
@@ -767,10 +916,10 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         if (nd.depth >= MAX_DEPTH)
             continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
         /* Bezier clipping: the parameter ranges where the hull of d meets zero */
-        double ulo, uhi, vlo, vhi;
-        if (!cl_bez_clip_range(d, du, dv, 0, &ulo, &uhi) ||
-            !cl_bez_clip_range(d, du, dv, 1, &vlo, &vhi))
+        double cr[4];
+        if (!clip_ranges(d, du, dv, cr))
             continue;
+        double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
         /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
          * just outside: keep a margin */
         ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
@@ -790,10 +939,26 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
                 lv += fabs(C[3][m] - C[0][m]) + fabs(C[2][m] - C[1][m]);
             }
             node k2 = k;
+            /* split where the projection's bound is reached that the chords explain least (a
+             * fold of the crossing seen from P: each part then has it on its edge, where the
+             * chord's end is exact), else in the middle */
+            double s = 0.5, gl = 0.0, gh = 0.0;
+            if (nch > 0) { /* the open parts beyond the chords */
+                double cl = alo[0], ch = ahi[0];
+                for (int m = 1; m < nch; m++)
+                    cl = mind(cl, alo[m]), ch = maxd(ch, ahi[m]);
+                gl = cover_gap(&c->cv, lo, cl), gh = cover_gap(&c->cv, ch, hi);
+            }
+            if (maxd(gl, gh) > c->tol_x) {
+                const double *uv = gh >= gl ? cb.uvhi : cb.uvlo;
+                double q = lu >= lv ? (nd.u0 + uv[0] * w - k.u0) / (k.u1 - k.u0)
+                                    : (nd.v0 + uv[1] * h - k.v0) / (k.v1 - k.v0);
+                s = mind(0.75, maxd(0.25, q));
+            }
             if (lu >= lv)
-                k.u1 = k2.u0 = 0.5 * (k.u0 + k.u1);
+                k.u1 = k2.u0 = k.u0 + s * (k.u1 - k.u0);
             else
-                k.v1 = k2.v0 = 0.5 * (k.v0 + k.v1);
+                k.v1 = k2.v0 = k.v0 + s * (k.v1 - k.v0);
             if (!(k.u1 > k.u0 && k.v1 > k.v0 && k2.u1 > k2.u0 && k2.v1 > k2.v0))
                 continue; /* below double resolution */
             stack[top++] = k2;
@@ -984,10 +1149,10 @@ static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
     return c->cv.overflow || cover_gap(&c->cv, c->xa, c->xb) <= 0.0;
 }
 
-int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
-                        double dz, const double P[3], const double N[3], int32_t self_patch,
-                        double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                        int32_t max_iv, int64_t *nodes)
+int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
+                             double dz, const double P[3], const double N[3], int32_t self_patch,
+                             double tol, const int32_t *cand, int32_t ncand, double *iv_out,
+                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint)
 {
     rig_frame f;
     double Nu[3], z0r;
@@ -1008,6 +1173,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
     c.cv.n = c.cv.overflow = 0;
     c.nodes = 0;
+    c.hint = hint;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, f.ax);
     c.s = scene, c.P = P;
@@ -1107,6 +1273,15 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
             break;
     }
     return n;
+}
+
+int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
+                        double dz, const double P[3], const double N[3], int32_t self_patch,
+                        double tol, const int32_t *cand, int32_t ncand, double *iv_out,
+                        int32_t max_iv, int64_t *nodes)
+{
+    return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
+                                iv_out, max_iv, nodes, NULL);
 }
 
 int cl_penumbra_offsets(const cl_rig *rig, int32_t row, const double P[3], int32_t lines,

@@ -30,6 +30,22 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                         double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                         int32_t max_iv, int64_t *nodes);
 
+/* P's parameters on its own patch (where the self-shadow walk splits it), found by the first
+ * line that needs them and reused by the others of the same point and patch: every row and
+ * penumbra line of a point asks the same question. state 0: not known yet (set it so before the
+ * first call for a point); the fields are filled in by cl_line_visible_hint. */
+typedef struct {
+    double P[3];
+    int32_t patch, state; /* state 1: found at uv, -1: P is not on the patch */
+    double uv[2];
+} cl_self_hint;
+
+/* cl_line_visible with a self hint (NULL: none); the same answers. */
+int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
+                             double dz, const double P[3], const double N[3], int32_t self_patch,
+                             double tol, const int32_t *cand, int32_t ncand, double *iv_out,
+                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint);
+
 /* The penumbra option's lines for row `row` seen from P: `lines` offsets (dy[k], dz[k]) for
  * cl_line_visible at the midpoints of `lines` equal parts of the strip of width 2 radius through
  * the axis turned to face P (the paper's tube model, sec. 2), i.e. across the axis and the line of

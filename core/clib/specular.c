@@ -5,15 +5,17 @@
  * visible from P iff its outward normal faces P (the tube is convex), so its visible part seen from
  * P is bounded by the two silhouette generators (r^2/rho from the axis toward P, half-width
  * r sqrt(1 - r^2/rho^2)) and, at the tube's true ends, the facing half-arcs of the end circles
- * (as chords, fine where the lobe reaches them: lamp_polygon, arc_nodes); a visible interval's
- * cut (sec. 5) is straight across between the silhouette points. With CL_SPEC_STRIP it is the
+ * (curved edges of the outline: lamp_outline); a visible interval's cut (sec. 5) is straight
+ * across between the silhouette points. With CL_SPEC_STRIP it is the
  * paper's thin rectangle of width 2r through the axis, rotated about the axis to face P (eq. 2's
  * lamp, CL_DIFFUSE_STRIP's), which subtends less than the cylinder (0.28 % at n = 1 for a 26 mm
  * tube at 2 m) and has square ends. CL_SOURCE_FLAT is the strip of width 2r in the C-plane;
  * CL_SOURCE_LINE the zero-width limit with luminance*2r per unit length. In eq. (7)
- * cos(alpha)/r^2 dS is the solid angle element, so for each visible piece, a planar polygon
- * (concave where P sees an end disc) cut at P's tangent plane, the specular radiance is
- *   I = L * integral over the spherical polygon A of lobe(R . w) dw,  lobe = (n+1)/(2 pi) cos^n
+ * cos(alpha)/r^2 dS is the solid angle element, so for each visible piece, an outline of straight
+ * edges and end arcs (concave where P sees an end disc) cut at P's tangent plane, the specular
+ * radiance is
+ *   I = L * integral over the outline's spherical region A of lobe(R . w) dw,
+ *   lobe = (n+1)/(2 pi) cos^n
  * (the scene format's normalised lobe; the paper's is without (n+1)/(2 pi)). A is also clipped at
  * R . w = 0, where Phong's lobe is cut off. "mass" below is that integral of the normalised lobe: a
  * number in [0, 1], 1 when the whole lobe falls on the lamp (the mirror limit: I -> L).
@@ -33,11 +35,16 @@
  *    adaptive Gauss-Kronrod (7/15) on panels of the lobe's width 1/sqrt(n+1), so a highlight
  *    narrower than any fixed sampling is never missed. An edge passing within the lobe's width of
  *    R keeps the bounded form (1 - c^(n+1))/(1 - c^2) <= (n+1)/2 over the core, so nothing is
- *    singular when R crosses an edge or sits on a vertex (details at mass_contour).
+ *    singular when R crosses an edge or sits on a vertex (details at mass_contour). An end arc is
+ *    integrated the same way along the circle's angle t, with dphi = R.(d x d')/|R x d|^2 dt; its
+ *    swept azimuth is its chord's plus 2 pi where R passes through the sliver between them
+ *    (arc_sweep), its core bounded from a few samples (arc_edge_G): no chords, so the cost does
+ *    not grow where a narrow lobe meets a tube's end.
  *  - Arvo (1995), integer n <= CL_SPEC_ARVO_MAX: the axial moment tau^n = int_A (R.w)^n dw obeys
  *    tau^n = ((n-1) tau^(n-2) + sum_i s_i E_i(n-1)) / (n+1), E_i(k) = int_0^Theta_i c^k dpsi, with
  *    tau^0 = solid angle, tau^-1 = 0, and k E(k) = [h c^(k-1)] + (k-1) C^2 E(k-2) along each edge;
- *    every factor is below 1 in size, so the recurrences are stable. Exact, O(n) per edge.
+ *    every factor is below 1 in size, so the recurrences are stable. Exact, O(n) per edge; an end
+ *    arc enters as chords (arc_nodes, sagitta within the tolerance).
  *  - Asymptotic (large n): the lobe mass outside one great circle at angle beta from R is a
  *    function of beta alone, Q(beta) = K_n int_beta^(pi/2) cos^n t dt (K_n from the Gamma
  *    function); with cos t = exp(-y^2/2) it is K_n int_y^inf exp(-n y^2/2) g(y) dy,
@@ -46,7 +53,8 @@
  *    polygon (the locally straight strip between the two long edges), mass = 1 - sum_i Q(beta_i)
  *    up to the lobe mass where two outer half-spaces overlap, bounded by cos^(n+1) of the angle
  *    from R to that overlap (the cap beyond it); used only when the bounds are within the
- *    tolerance, and only for a convex polygon (the chords of an end arc are edges like any other).
+ *    tolerance, and only for a convex polygon without end arcs (where an arc meets the cone of
+ *    eq. 10 the contour form takes the polygon).
  *  Contour and Arvo are sums over the boundary: right for the concave outline too.
  * Eq. (10): tubes entirely outside the cone cos(theta0)^(n+1) = tol^2/2 about R are skipped (all
  * of them together hold at most that much of the lobe), tested against each tube's bounding
@@ -60,7 +68,8 @@
  *    0.01 tol of its value plus its share of 0.02 tol^2 (the edges of a thin strip nearly cancel
  *    when the lobe is much wider than the strip, hence the margin);
  *  - the asymptotic form's use: only where its bound is below (tol * mass + tol^2) / 4;
- *  - the end arcs' chords: sagitta below tol r, and tol/4 of the lobe's width where it reaches.
+ *  - the end arcs' chords of the closed form: sagitta below tol r, and tol/4 of the lobe's width
+ *    where it reaches.
  * The paper's eps2 (refining across the width where cos > eps2) has no counterpart: the lobe is
  * integrated exactly across. The error is measured in tests/test_specular.py and
  * bench/bench_specular.py against an independent area quadrature.
@@ -80,7 +89,9 @@
 #define ARC_COARSE 64     /* coarse chords per end half-arc (the broad lobes' need, capped) */
 #define MAXARC 448        /* all chords per end half-arc: the cost and stack cap */
 #define ARC_REACH 6.0     /* the lobe's reach in widths: beyond it the lobe holds < exp(-18) */
-#define MAXV (2 * MAXARC + 16) /* two arcs, two generators, and the clips' added vertices */
+#define MAXO 40           /* outline edges (straight or end arcs) after the two clips (<= 32) */
+#define MAXV (2 * MAXARC + MAXO) /* the outline with its end arcs as chords (closed form) */
+#define ARC_SAMPLES 32    /* cap on the samples bounding a curved edge's lobe core */
 #define GK_MAXSTACK 48    /* pending segments of the adaptive quadrature */
 #define GK_MAXSEG 400     /* segments per integral: the cost cap (reached only at tol ~ 1e-12) */
 #define ASYM_MIN_N 50.0   /* below this the Laplace expansion's bound is too loose to try */
@@ -117,11 +128,16 @@ static const double GK_WG[4] = { /* Gauss 7 at GK_X[1], [3], [5], [7] */
     0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
     0.381830050505118944950369775488975, 0.417959183673469387755102040816327};
 
-enum { F_TAIL, F_NEAR, F_LINE };
+enum { F_TAIL, F_NEAR, F_LINE, F_CTAIL, F_CNEAR };
 
 typedef struct {
-    int kind; /* F_TAIL: c^(n+1)/(1-c^2); F_NEAR: (1-c^(n+1))/(1-c^2); F_LINE: c^n cos(psi) */
+    int kind; /* F_TAIL: c^(n+1)/(1-c^2); F_NEAR: (1-c^(n+1))/(1-c^2); F_LINE: c^n cos(psi);
+               * F_CTAIL, F_CNEAR: the same two times dphi/dt along an end circle (curve_eval) */
     double C, C2, s2, psi0, logC, p; /* p: the power (n+1, or n for the line) */
+    /* curves, as sinusoids of the circle's angle t (d(t) the direction from P, unnormalised):
+     * R.d = num[0] + num[1] cos t + num[2] sin t, |d|^2 = den[..], R.(d x d') = jac[..],
+     * R x d = V[0] + V[1] cos t + V[2] sin t */
+    double num[3], den[3], jac[3], V[3][3];
 } arc_fn;
 
 /* log cos(u) for cos(u) > 0, accurate near u = 0 */
@@ -130,8 +146,35 @@ static inline double log_cos(double su, double cu)
     return su * su < 0.5 ? 0.5 * log1p(-su * su) : log(cu);
 }
 
+/* Along an end circle: the azimuth about R moves at dphi/dt = R.(d x d') / |R x d|^2 (|R x d|^2 =
+ * |d|^2 (1 - c^2), without cancellation), and log c = log1p(-|R x d|^2 / |d|^2) / 2 is exact near
+ * c = 1; the same near/tail split as for great circles. */
+static double curve_eval(const arc_fn *f, double t)
+{
+    double sn = sin(t), cs = cos(t);
+    double num = f->num[0] + f->num[1] * cs + f->num[2] * sn;
+    double den = f->den[0] + f->den[1] * cs + f->den[2] * sn;
+    double jac = f->jac[0] + f->jac[1] * cs + f->jac[2] * sn;
+    double w[3];
+    for (int k = 0; k < 3; k++)
+        w[k] = f->V[0][k] + f->V[1][k] * cs + f->V[2][k] * sn;
+    double X = dot3(w, w);
+    if (!(X > 0.0))
+        return f->kind == F_CNEAR ? 0.5 * f->p * jac / den : 0.0; /* at R: the limit, as F_NEAR */
+    double x = fmin(X / den, 1.0); /* 1 - c^2 */
+    if (f->kind == F_CTAIL)
+        return num > 0.0 ? exp(0.5 * f->p * log1p(-x)) * jac / X : 0.0;
+    if (!(num > 0.0))
+        return jac / X;
+    if (f->p * x < 1e-12)
+        return 0.5 * f->p * jac / den;
+    return -expm1(0.5 * f->p * log1p(-x)) * jac / X;
+}
+
 static inline double arc_eval(const arc_fn *f, double psi)
 {
+    if (f->kind >= F_CTAIL)
+        return curve_eval(f, psi);
     double u = psi - f->psi0;
     double su = sin(u), cu = cos(u);
     if (f->kind == F_LINE) {
@@ -221,7 +264,34 @@ static double arc_integral(const arc_fn *f, double a, double b, double panel, do
 }
 
 /* ------------------------------------------------------------------------------------------- */
-/* A lamp polygon seen from P: unit vertex directions and per-edge great-circle data. */
+/* An end circle of a tube seen from P: Q(t) = D0 + r (cos t h + sin t e), vectors from P (the
+ * facing half-arc is an edge of the lamp's outline, paper sec. 6 with the true cylinder). */
+typedef struct {
+    double D0[3];      /* the centre */
+    double h[3], e[3]; /* unit, in the end plane; nC = h x e is its normal */
+    double nC[3];
+    double r, dist;    /* radius, |D0| (> r: P is outside the tube) */
+    int nn;            /* chord nodes of the half-arc, for the closed form (arc_nodes) */
+    double nodes[MAXARC];
+} end_circle;
+
+static void circle_point(const end_circle *c, double t, double out[3])
+{
+    double cs = cos(t), sn = sin(t);
+    for (int k = 0; k < 3; k++)
+        out[k] = c->D0[k] + c->r * (cs * c->h[k] + sn * c->e[k]);
+}
+
+/* The lamp's outline seen from P: edge i runs from v[i] to v[i+1] (cyclic), straight (a great
+ * circle seen from P: arc[i] = -1) or along end circle arc[i] from t = ta[i] to tb[i]. */
+typedef struct {
+    int nv;
+    double v[MAXO][3];
+    int arc[MAXO];
+    double ta[MAXO], tb[MAXO];
+} outline;
+
+/* A lamp polygon seen from P: unit vertex directions and per-edge data (great circle or arc). */
 
 typedef struct {
     double s;          /* R . inward unit normal of the edge's plane (P, edge) */
@@ -231,65 +301,121 @@ typedef struct {
     double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta] */
     double cb;         /* R . end */
     double dphi;       /* azimuth swept about R, signed so that the sum is 2 pi [R inside] */
+    int arc;           /* -1: great circle; else the end circle, from t = ta to tb */
+    double ta, tb;
 } edge_t;
 
 typedef struct {
     int nv;            /* edges */
     int nu;            /* vertices */
+    double sig;        /* orientation: +1 when the walk is counter-clockwise seen from P */
+    const end_circle *ends;
     double u[MAXV][3];
     edge_t e[MAXV];
 } spoly;
 
-/* Builds the spherical polygon from the vertex vectors V (from P, convex, in order). Returns the
- * number of edges kept (0: nothing to integrate). */
-static int spoly_make(const double (*V)[3], int nv, const double R[3], spoly *sp)
+/* Azimuth about R swept along end circle c from t1 to t2 (|t2 - t1| < pi), in the walk's sense
+ * (unsigned by the orientation): the chord's azimuth (atan2 of the two directions' parts normal to
+ * R), plus 2 pi when R's ray passes through the circular segment between chord and arc (the loop
+ * arc + chord back then winds once about R: counter-clockwise about nC iff t2 > t1, seen from P
+ * as the sign of R . nC). */
+static double arc_sweep(const end_circle *c, const double R[3], double t1, double t2)
 {
-    int m = 0;
+    if (t1 == t2)
+        return 0.0;
+    double q1[3], q2[3], x[3];
+    circle_point(c, t1, q1);
+    circle_point(c, t2, q2);
+    cross3(q1, q2, x);
+    double sw = atan2(dot3(R, x), dot3(q1, q2) - dot3(R, q1) * dot3(R, q2));
+    double rn = dot3(R, c->nC), t = dot3(c->D0, c->nC) / rn;
+    if (rn != 0.0 && t > 0.0) {
+        double q[3] = {t * R[0] - c->D0[0], t * R[1] - c->D0[1], t * R[2] - c->D0[2]};
+        double tm = 0.5 * (t1 + t2), cm = cos(tm), sm = sin(tm);
+        double qm = dot3(q, c->h) * cm + dot3(q, c->e) * sm;
+        if (dot3(q, q) < c->r * c->r && qm > c->r * cos(0.5 * fabs(t2 - t1)))
+            sw += 2.0 * M_PI * (t2 > t1 ? 1.0 : -1.0) * (rn > 0.0 ? 1.0 : -1.0);
+    }
+    return sw;
+}
+
+/* Builds the spherical polygon from the outline vertices V (from P, in order; arc NULL: all edges
+ * straight, else arc/ta/tb per edge as in outline, ends the circles). Returns the number of edges
+ * kept (0: nothing to integrate). */
+static int spoly_make(const double (*V)[3], const int *arc, const double *ta, const double *tb,
+                      int nv, const end_circle *ends, const double R[3], spoly *sp)
+{
+    /* unit directions; an edge to a repeated direction (a clip through a vertex) is dropped with
+     * its start vertex */
+    int m = 0, karc[MAXV];
+    double kta[MAXV], ktb[MAXV];
     for (int i = 0; i < nv; i++) {
         double l = sqrt(dot3(V[i], V[i]));
-        if (!(l > 0.0))
-            continue;
+        const double *nx = V[(i + 1) % nv];
+        double ln = sqrt(dot3(nx, nx));
+        if (!(l > 0.0) || !(ln > 0.0))
+            return 0; /* not reached: P is outside the convex tube */
         double u[3] = {V[i][0] / l, V[i][1] / l, V[i][2] / l};
-        if (m > 0) { /* drop repeated directions (a clip through a vertex) */
-            double d[3] = {u[0] - sp->u[m - 1][0], u[1] - sp->u[m - 1][1], u[2] - sp->u[m - 1][2]};
-            if (dot3(d, d) < 1e-28)
-                continue;
-        }
-        memcpy(sp->u[m++], u, sizeof u);
-    }
-    if (m > 1) {
-        double d[3] = {sp->u[0][0] - sp->u[m - 1][0], sp->u[0][1] - sp->u[m - 1][1],
-                       sp->u[0][2] - sp->u[m - 1][2]};
+        double d[3] = {u[0] - nx[0] / ln, u[1] - nx[1] / ln, u[2] - nx[2] / ln};
         if (dot3(d, d) < 1e-28)
-            m--;
+            continue;
+        memcpy(sp->u[m], u, sizeof u);
+        karc[m] = arc ? arc[i] : -1;
+        kta[m] = arc ? ta[i] : 0.0;
+        ktb[m] = arc ? tb[i] : 0.0;
+        m++;
     }
-    if (m < 3)
+    int narc = 0;
+    for (int i = 0; i < m; i++)
+        narc += karc[i] >= 0;
+    if (m + narc < 3)
         return 0;
     sp->nu = m;
+    sp->ends = ends;
     /* Orientation: the edge normals u_i x u_i+1 point into A iff Newell's normal of the vertex
-     * order points away from P (det(u0, u1, u2) > 0 for a triangle). */
-    double nw[3] = {0.0, 0.0, 0.0};
+     * order (arcs through their middles) points away from P (det(u0, u1, u2) > 0 for a triangle).
+     */
+    double nw[3] = {0.0, 0.0, 0.0}, cen[3] = {0.0, 0.0, 0.0};
     for (int i = 0; i < m; i++) {
-        double c[3];
-        cross3(sp->u[i], sp->u[(i + 1) % m], c);
-        nw[0] += c[0];
-        nw[1] += c[1];
-        nw[2] += c[2];
+        double w[2][3];
+        int nw_pts = 1;
+        memcpy(w[0], sp->u[i], sizeof w[0]);
+        if (karc[i] >= 0) {
+            circle_point(&ends[karc[i]], 0.5 * (kta[i] + ktb[i]), w[1]);
+            double l = sqrt(dot3(w[1], w[1]));
+            for (int k = 0; k < 3; k++)
+                w[1][k] /= l;
+            nw_pts = 2;
+        }
+        for (int j = 0; j < nw_pts; j++) {
+            const double *nx = j + 1 < nw_pts ? w[j + 1] : sp->u[(i + 1) % m];
+            double c[3];
+            cross3(w[j], nx, c);
+            for (int k = 0; k < 3; k++) {
+                nw[k] += c[k];
+                cen[k] += w[j][k];
+            }
+        }
     }
-    double cen[3] = {0.0, 0.0, 0.0};
-    for (int i = 0; i < m; i++)
-        for (int k = 0; k < 3; k++)
-            cen[k] += sp->u[i][k];
     double sig = dot3(nw, cen) >= 0.0 ? 1.0 : -1.0;
+    sp->sig = sig;
     int ne = 0;
     for (int i = 0; i < m; i++) {
         const double *ua = sp->u[i], *ub = sp->u[(i + 1) % m];
+        edge_t *e = &sp->e[ne];
+        e->arc = karc[i];
+        if (e->arc >= 0) {
+            e->ta = kta[i];
+            e->tb = ktb[i];
+            e->dphi = sig * arc_sweep(&ends[e->arc], R, e->ta, e->tb);
+            ne++;
+            continue;
+        }
         double cr[3];
         cross3(ua, ub, cr);
         double sinT = sqrt(dot3(cr, cr)), cosT = dot3(ua, ub);
         if (!(sinT > 0.0))
             continue; /* a zero-length edge sweeps nothing */
-        edge_t *e = &sp->e[ne];
         for (int k = 0; k < 3; k++)
             e->m[k] = sig * cr[k] / sinT;
         double g[3], t[3]; /* t = (geometric normal) x ua: the tangent at ua toward ub */
@@ -313,7 +439,7 @@ static int spoly_make(const double (*V)[3], int nv, const double R[3], spoly *sp
         ne++;
     }
     sp->nv = ne;
-    return ne;
+    return ne + narc >= 3 ? ne : 0;
 }
 
 /* Azimuth about R swept by the sub-arc [p1, p2] of edge e (same sign convention as e->dphi). */
@@ -324,6 +450,95 @@ static double sub_dphi(const edge_t *e, double p1, double p2)
     double c1 = e->C * cos(p1 - e->psi0), c2 = e->C * cos(p2 - e->psi0);
     double d = p2 - p1;
     return atan2(e->s * sin(d), cos(d) - c1 * c2);
+}
+
+/* The lobe's integrand along end circle c (arc_fn F_CTAIL/F_CNEAR), from R and the power p. */
+static void curve_setup(const end_circle *c, const double R[3], double p, arc_fn *f)
+{
+    double r = c->r, Dh[3], De[3], RD[3], Rh[3], Re[3];
+    cross3(c->D0, c->h, Dh);
+    cross3(c->D0, c->e, De);
+    cross3(R, c->D0, RD);
+    cross3(R, c->h, Rh);
+    cross3(R, c->e, Re);
+    f->p = p;
+    f->num[0] = dot3(R, c->D0);
+    f->num[1] = r * dot3(R, c->h);
+    f->num[2] = r * dot3(R, c->e);
+    f->den[0] = c->dist * c->dist + r * r;
+    f->den[1] = 2.0 * r * dot3(c->D0, c->h);
+    f->den[2] = 2.0 * r * dot3(c->D0, c->e);
+    /* d x d' = D0 x d' + r^2 h x e, d' = r (-sin t h + cos t e) */
+    f->jac[0] = r * r * dot3(R, c->nC);
+    f->jac[1] = r * dot3(R, De);
+    f->jac[2] = -r * dot3(R, Dh);
+    for (int k = 0; k < 3; k++) {
+        f->V[0][k] = RD[k];
+        f->V[1][k] = r * Rh[k];
+        f->V[2][k] = r * Re[k];
+    }
+}
+
+/* Angle between R and the direction to the circle at t. */
+static double curve_angle(const arc_fn *f, double t)
+{
+    double sn = sin(t), cs = cos(t), w[3];
+    for (int k = 0; k < 3; k++)
+        w[k] = f->V[0][k] + f->V[1][k] * cs + f->V[2][k] * sn;
+    return atan2(sqrt(dot3(w, w)), f->num[0] + f->num[1] * cs + f->num[2] * sn);
+}
+
+/* G of an edge along an end circle (the half-arc the true cylinder's outline has at a tube's end,
+ * integrated as the curve it is): as for a great circle, the swept azimuth in closed form
+ * (arc_sweep) less the lobe's part B over its core, or, where the arc passes within the lobe's
+ * width of R, the tails' azimuth plus the bounded (1 - c^(n+1)) dphi over the core. The core:
+ * the angle theta(t) from R moves at most at lip = r / (|D0| - r) per unit of t, so from samples
+ * theta_j spaced h apart theta >= min(theta_j, theta_j+1) - lip h / 2 between them, which bounds
+ * where c^(n+1) may exceed the per-edge floor and how near the arc comes to R. */
+static double arc_edge_G(const spoly *sp, const edge_t *e, lobe_ctx *lc, double log_eps_edge,
+                         double rel, double abs_tol)
+{
+    const end_circle *c = &sp->ends[e->arc];
+    double lo = fmin(e->ta, e->tb), hi = fmax(e->ta, e->tb), dir = e->tb > e->ta ? 1.0 : -1.0;
+    arc_fn f;
+    curve_setup(c, lc->R, lc->np1, &f);
+    double lip = c->r / (c->dist - c->r);
+    double cc = exp(log_eps_edge / lc->np1);
+    double thc = cc >= 1.0 ? 0.0 : acos(cc); /* the core: theta < thc */
+    double span = hi - lo;
+    double k = ceil(span * lip / fmax(thc, 1e-300));
+    int K = k < 2.0 ? 2 : (k > ARC_SAMPLES ? ARC_SAMPLES : (int)k);
+    double h = span / K, slack = 0.5 * lip * h;
+    double thmin = INFINITY, tpk = lo, thp = 0.0;
+    int first = -1, last = -1;
+    for (int j = 0; j <= K; j++) {
+        double t = j == K ? hi : lo + j * h;
+        double th = curve_angle(&f, t);
+        if (th < thmin) {
+            thmin = th;
+            tpk = t;
+        }
+        if (j > 0 && fmin(th, thp) - slack < thc) {
+            if (first < 0)
+                first = j - 1;
+            last = j - 1;
+        }
+        thp = th;
+    }
+    if (first < 0)
+        return e->dphi; /* B below the floor: c^(n+1) < eps_edge all along */
+    double a = lo + first * h, b = last + 1 == K ? hi : lo + (last + 1) * h;
+    double panel = 4.0 / (sqrt(lc->np1) * lip); /* the lobe's width in t, at the fastest */
+    f.psi0 = tpk;
+    double tmin = thmin - slack;
+    if (tmin <= 0.0 || lc->np1 * pow(sin(fmin(tmin, 0.5 * M_PI)), 2) < 4.0) {
+        f.kind = F_CNEAR;
+        double c1 = dir > 0.0 ? a : b, c2 = dir > 0.0 ? b : a; /* the core, in the walk's order */
+        return sp->sig * (arc_sweep(c, lc->R, e->ta, c1) + arc_sweep(c, lc->R, c2, e->tb) +
+                          dir * arc_integral(&f, a, b, panel, rel, abs_tol, lc));
+    }
+    f.kind = F_CTAIL;
+    return e->dphi - sp->sig * dir * arc_integral(&f, a, b, panel, rel, abs_tol, lc);
 }
 
 /* ------------------------------------------------------------------------------------------- */
@@ -349,6 +564,10 @@ static double mass_contour(const spoly *sp, lobe_ctx *lc)
     double sumG = 0.0;
     for (int i = 0; i < ne; i++) {
         const edge_t *e = &sp->e[i];
+        if (e->arc >= 0) {
+            sumG += arc_edge_G(sp, e, lc, log_eps_edge, rel, abs_tol);
+            continue;
+        }
         double logC = e->C > 0.0 ? log(e->C) : -INFINITY;
         /* |B_i| <= pi C^(n+1): negligible when the lobe's peak on the great circle is */
         if (lc->np1 * logC <= log_eps_edge) {
@@ -553,51 +772,168 @@ static int mass_asymptotic(const spoly *sp, lobe_ctx *lc, double *mass_out)
 }
 
 /* ------------------------------------------------------------------------------------------- */
-/* Mass of one lamp polygon (vertex vectors from P, simple; convex unless `convex` is 0), clipped at
- * the tangent plane (N) and at R . w = 0. The contour and Arvo forms are sums over the boundary,
- * right for any simple polygon (Sutherland-Hodgman's extra edges along a clip plane of a concave
- * polygon come in cancelling pairs); the asymptotic form's half-spaces need a convex one. */
+/* Mass of one lamp outline (vectors from P, simple; its end arcs curved), clipped at the tangent
+ * plane (N) and at R . w = 0. The contour and Arvo forms are sums over the boundary, right for
+ * any simple outline (Sutherland-Hodgman's extra edges along a clip plane of a concave outline
+ * come in cancelling pairs); the asymptotic form's half-spaces need a convex polygon: one without
+ * arcs (an outline is concave only where an end arc bulges into it). */
 
-static int clip_plane(const double (*in)[3], int n, const double nrm[3], double (*out)[3])
+typedef struct {
+    double a[3], b[3]; /* start, end */
+    int arc;
+    double ta, tb;
+} piece;
+
+/* The parts of edge i of `in` where nrm . w >= 0, in the walk's order; returns how many (<= 2). */
+static int clip_edge(const outline *in, int i, const end_circle *ends, const double nrm[3],
+                     piece *out)
+{
+    const double *a = in->v[i], *b = in->v[(i + 1) % in->nv];
+    if (in->arc[i] < 0) {
+        double ha = dot3(nrm, a), hb = dot3(nrm, b);
+        if (ha < 0.0 && hb < 0.0)
+            return 0;
+        out->arc = -1;
+        memcpy(out->a, a, sizeof out->a);
+        memcpy(out->b, b, sizeof out->b);
+        if ((ha >= 0.0) != (hb >= 0.0)) {
+            double t = ha / (ha - hb), *x = ha >= 0.0 ? out->b : out->a;
+            for (int k = 0; k < 3; k++)
+                x[k] = a[k] + t * (b[k] - a[k]);
+        }
+        return 1;
+    }
+    /* along the circle nrm . Q(t) = A + K cos(t - tm): roots tm +- g split [lo, hi] */
+    const end_circle *c = &ends[in->arc[i]];
+    double ta = in->ta[i], tb = in->tb[i], lo = fmin(ta, tb), hi = fmax(ta, tb);
+    double A = dot3(nrm, c->D0), Bc = c->r * dot3(nrm, c->h), Bs = c->r * dot3(nrm, c->e);
+    double K = hypot(Bc, Bs), cut[4] = {lo, hi, hi, hi};
+    int nc = 2;
+    if (K > fabs(A)) {
+        double tm = atan2(Bs, Bc), g = acos(-A / K);
+        for (int s = -1; s <= 1; s += 2)
+            for (int w = -1; w <= 1; w++) {
+                double t = tm + s * g + 2.0 * M_PI * w;
+                if (t > lo && t < hi && nc < 4)
+                    cut[nc++] = t;
+            }
+    }
+    for (int p = 1; p < nc; p++) /* sort the few cuts */
+        for (int q = p; q > 0 && cut[q] < cut[q - 1]; q--) {
+            double tmp = cut[q];
+            cut[q] = cut[q - 1];
+            cut[q - 1] = tmp;
+        }
+    double keep[2][2];
+    int nk = 0;
+    for (int p = 0; p + 1 < nc; p++) {
+        double u = cut[p], w = cut[p + 1], tmid = 0.5 * (u + w);
+        if (!(w > u) || A + Bc * cos(tmid) + Bs * sin(tmid) < 0.0)
+            continue;
+        if (nk > 0 && keep[nk - 1][1] == u)
+            keep[nk - 1][1] = w; /* across a tangency */
+        else if (nk < 2)
+            keep[nk][0] = u, keep[nk][1] = w, nk++;
+    }
+    for (int p = 0; p < nk; p++) {
+        piece *o = &out[p];
+        const double *kp = keep[ta < tb ? p : nk - 1 - p];
+        o->arc = in->arc[i];
+        o->ta = ta < tb ? kp[0] : kp[1];
+        o->tb = ta < tb ? kp[1] : kp[0];
+        if (o->ta == ta)
+            memcpy(o->a, a, sizeof o->a);
+        else
+            circle_point(c, o->ta, o->a);
+        if (o->tb == tb)
+            memcpy(o->b, b, sizeof o->b);
+        else
+            circle_point(c, o->tb, o->b);
+    }
+    return nk;
+}
+
+static void outline_push(outline *o, const double v[3], int arc, double ta, double tb)
+{
+    if (o->nv >= MAXO)
+        return; /* not reached: two clips of the 4-edge outline give at most 32 edges */
+    memcpy(o->v[o->nv], v, 3 * sizeof(double));
+    o->arc[o->nv] = arc;
+    o->ta[o->nv] = ta;
+    o->tb[o->nv] = tb;
+    o->nv++;
+}
+
+static int same3(const double a[3], const double b[3])
+{
+    return a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
+}
+
+/* Sutherland-Hodgman with curved edges: the kept parts of the edges, joined along the clip plane
+ * (a great circle seen from P) where one ends and the next starts elsewhere. */
+static int outline_clip(const outline *in, const end_circle *ends, const double nrm[3],
+                        outline *out)
+{
+    out->nv = 0;
+    double last[3];
+    for (int i = 0; i < in->nv; i++) {
+        piece pc[2];
+        int np = clip_edge(in, i, ends, nrm, pc);
+        for (int p = 0; p < np; p++) {
+            if (out->nv > 0 && !same3(last, pc[p].a))
+                outline_push(out, last, -1, 0.0, 0.0);
+            outline_push(out, pc[p].a, pc[p].arc, pc[p].ta, pc[p].tb);
+            memcpy(last, pc[p].b, sizeof last);
+        }
+    }
+    if (out->nv > 0 && !same3(last, out->v[0]))
+        outline_push(out, last, -1, 0.0, 0.0);
+    return out->nv;
+}
+
+/* The outline with its arcs as chords through the nodes of arc_nodes (for the closed form). */
+static int outline_chords(const outline *o, const end_circle *ends, double (*V)[3])
 {
     int m = 0;
-    for (int i = 0; i < n && m < MAXV; i++) {
-        const double *a = in[i], *b = in[(i + 1) % n];
-        double ha = dot3(nrm, a), hb = dot3(nrm, b);
-        if (ha >= 0.0)
-            memcpy(out[m++], a, 3 * sizeof(double));
-        if (((ha >= 0.0) != (hb >= 0.0)) && m < MAXV) {
-            double t = ha / (ha - hb);
-            for (int k = 0; k < 3; k++)
-                out[m][k] = a[k] + t * (b[k] - a[k]);
-            m++;
-        }
+    for (int i = 0; i < o->nv && m < MAXV; i++) {
+        memcpy(V[m++], o->v[i], 3 * sizeof(double));
+        if (o->arc[i] < 0)
+            continue;
+        const end_circle *c = &ends[o->arc[i]];
+        for (int j = 0; j < c->nn && m < MAXV; j++) /* nodes in the walk's order, as the edge */
+            if ((c->nodes[j] - o->ta[i]) * (o->tb[i] - c->nodes[j]) > 0.0)
+                circle_point(c, c->nodes[j], V[m++]);
     }
     return m;
 }
 
-static double polygon_mass(const double (*V)[3], int nv, int convex, const double N[3],
+static double polygon_mass(const outline *o, const end_circle *ends, const double N[3],
                            lobe_ctx *lc)
 {
-    double A[MAXV][3], B[MAXV][3];
-    int na = clip_plane(V, nv, N, A);
-    if (na < 3)
+    outline o1, o2;
+    if (outline_clip(o, ends, N, &o1) < 2 || outline_clip(&o1, ends, lc->R, &o2) < 2)
         return 0.0;
-    int nb = clip_plane((const double (*)[3])A, na, lc->R, B);
-    if (nb < 3)
-        return 0.0;
+    int has_arc = 0;
+    for (int i = 0; i < o2.nv; i++)
+        has_arc |= o2.arc[i] >= 0;
     spoly sp;
-    if (spoly_make((const double (*)[3])B, nb, lc->R, &sp) < 3)
+    double mass;
+    if ((lc->flags & CL_SPEC_ARVO) && lc->n <= CL_SPEC_ARVO_MAX && lc->n == floor(lc->n)) {
+        double V[MAXV][3];
+        int nv = outline_chords(&o2, ends, V);
+        if (spoly_make((const double (*)[3])V, NULL, NULL, NULL, nv, ends, lc->R, &sp) == 0)
+            return 0.0;
+        if (lc->st) {
+            lc->st->polygons++;
+            lc->st->by_arvo++;
+        }
+        return mass_arvo(&sp, (int)lc->n);
+    }
+    if (spoly_make((const double (*)[3])o2.v, o2.arc, o2.ta, o2.tb, o2.nv, ends, lc->R, &sp) == 0)
         return 0.0;
     if (lc->st)
         lc->st->polygons++;
-    double mass;
-    if ((lc->flags & CL_SPEC_ARVO) && lc->n <= CL_SPEC_ARVO_MAX && lc->n == floor(lc->n)) {
-        if (lc->st)
-            lc->st->by_arvo++;
-        return mass_arvo(&sp, (int)lc->n);
-    }
-    if (convex && (lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N &&
+    if (!has_arc && (lc->flags & CL_SPEC_ASYMPTOTIC) && lc->n >= ASYM_MIN_N &&
         mass_asymptotic(&sp, lc, &mass)) {
         if (lc->st)
             lc->st->by_asymptotic++;
@@ -620,31 +956,6 @@ typedef struct {
     double wdir[3];    /* width direction of the lamp rectangle */
     double r;
 } row_view;
-
-/* The rig's arrays (row >= 0: and that row) are usable. */
-static int rig_valid(const cl_rig *rig, int row)
-{
-    if (!rig || !finite3(rig->origin) || !finite3(rig->axis) || !finite3(rig->across) ||
-        !finite3(rig->normal))
-        return 0;
-    if (rig->kind < CL_SOURCE_TUBE || rig->kind > CL_SOURCE_LINE)
-        return 0;
-    if (!(rig->radius > 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
-        !isfinite(rig->luminance))
-        return 0;
-    if (rig->nrows < 1 || row >= rig->nrows || !rig->row_offset ||
-        (row >= 0 && !isfinite(rig->row_offset[row])))
-        return 0;
-    if (rig->ntubes < 1 || !rig->tube_x0 || !rig->tube_x1)
-        return 0;
-    for (int k = 0; k < rig->ntubes; k++) {
-        if (!isfinite(rig->tube_x0[k]) || !isfinite(rig->tube_x1[k]) ||
-            !(rig->tube_x0[k] <= rig->tube_x1[k]) ||
-            (k > 0 && !(rig->tube_x1[k - 1] <= rig->tube_x0[k])))
-            return 0;
-    }
-    return 1;
-}
 
 /* Returns 0 when the row gives nothing to P (back side of the rig, inside the tube). */
 static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv)
@@ -677,19 +988,30 @@ static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv
 /* The cone of eq. (10) about R: the normalised lobe beyond theta0 holds cos^(n+1)(theta0) of
  * itself, so cos^(n+1)(theta0) = tol^2/2; for a line source (whose largest value M grows like
  * sqrt(n+1), see specular.h) the cone is widened so that a line outside it gives below tol^2/2 of
- * that M. Kept as cos and sin: the tests below compare cosines (no inverse trigonometry). */
+ * that M. Kept as cos and sin: the tests below compare cosines (no inverse trigonometry), and
+ * those are computed only where bounds that need no exp do not already decide (most rows and tubes
+ * are far outside the cone: cos(theta0) >= 1 + l and sin(theta0) <= sqrt(-2 l), l = log cos). */
 typedef struct {
-    double c, s; /* cos(theta0), sin(theta0) */
+    double l;    /* log cos(theta0) */
+    double c, s; /* cos(theta0), sin(theta0); c < 0 until cone_cs */
 } cone_t;
 
 static cone_t cone_make(double np1, double tol, int kind)
 {
     double t = tol < TOL_MIN ? TOL_MIN : tol;
-    double l = log(0.5 * t * t) / np1; /* log cos(theta0) */
+    double l = log(0.5 * t * t) / np1;
     if (kind == CL_SOURCE_LINE)
         l -= 0.5 * log(np1) / np1;
-    cone_t k = {exp(l), sqrt(-expm1(2.0 * l))}; /* sin from 1 - cos^2, exact for tiny angles */
+    cone_t k = {l, -1.0, 0.0};
     return k;
+}
+
+static void cone_cs(cone_t *k)
+{
+    if (k->c < 0.0) {
+        k->c = exp(k->l);
+        k->s = sqrt(-expm1(2.0 * k->l)); /* sin from 1 - cos^2, exact for tiny angles */
+    }
 }
 
 /* Does the capsule around the axis segment [xa, xb] (radius r; 0 for a line) reach into the cone?
@@ -697,7 +1019,7 @@ static cone_t cone_make(double np1, double tol, int kind)
  * falls between the directions to the ends, else the nearer end. The capsule widens the segment
  * by delta (sin delta = r / rho): inside iff cos(angle to R) > cos(theta0 + delta). */
 static int segment_in_cone(const row_view *rv, const cl_rig *rig, const double R[3], double xa,
-                           double xb, cone_t k)
+                           double xb, cone_t *k)
 {
     double da[3], db[3];
     for (int i = 0; i < 3; i++) {
@@ -722,8 +1044,12 @@ static int segment_in_cone(const row_view *rv, const cl_rig *rig, const double R
     }
     double sd = rig->kind == CL_SOURCE_LINE ? 0.0 : fmin(1.0, rv->r / rv->rho);
     double cd = sqrt(1.0 - sd * sd);
-    /* theta0 < pi/2 (cos theta0 > 0) and delta <= pi/2: cos is monotone on [0, theta0 + delta] */
-    return cmax > k.c * cd - k.s * sd;
+    /* theta0 < pi/2 (cos theta0 > 0) and delta <= pi/2: cos is monotone on [0, theta0 + delta];
+     * the bound below cos(theta0 + delta) (less a rounding margin) rejects without exp */
+    if (k->l > -1.0 && cmax <= (1.0 + k->l) * cd - sqrt(-2.0 * k->l) * sd - 1e-15)
+        return 0;
+    cone_cs(k);
+    return cmax > k->c * cd - k->s * sd;
 }
 
 static int unit3(const double a[3], double out[3])
@@ -731,8 +1057,9 @@ static int unit3(const double a[3], double out[3])
     double l = sqrt(dot3(a, a));
     if (!(l > 0.0) || !isfinite(l))
         return 0;
+    double inv = 1.0 / l;
     for (int k = 0; k < 3; k++)
-        out[k] = a[k] / l;
+        out[k] = a[k] * inv;
     return 1;
 }
 
@@ -740,21 +1067,36 @@ int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const
                             double n, double tol)
 {
     double Ru[3];
-    if (!rig_valid(rig, row) || !P || !R || !finite3(P) || !finite3(R) || !unit3(R, Ru) ||
-        !isfinite(n) || !(n >= 0.0) || !(tol > 0.0) || !(tol <= 0.5))
+    if (row < 0 || cl_rig_check(rig, row, NULL, 0) != CL_OK || !P || !R || !finite3(P) ||
+        !finite3(R) || !unit3(R, Ru) || !isfinite(n) || !(n >= 0.0) || !(tol > 0.0) ||
+        !(tol <= 0.5))
         return CL_ERR_ARG;
+    if (rig->ntubes == 0)
+        return 0;
+    cone_t k = cone_make(n + 1.0, tol, rig->kind);
+    /* First the plane through P and the row's axis line, which holds every direction to the axis:
+     * a direction into the capsule is within delta of it, so the cone can meet the capsule only if
+     * |R . m| / |m| < sin(theta0 + delta) <= sqrt(-2 l) + r / rho, m = (P - B) x axis, |m| = rho.
+     * It rejects most rows with one square root and no exp. */
+    double v[3], m[3];
+    for (int i = 0; i < 3; i++)
+        v[i] = P[i] - (rig->origin[i] + rig->row_offset[row] * rig->across[i]);
+    cross3(v, rig->axis, m);
+    double rho = sqrt(dot3(m, m)), rd = rig->kind == CL_SOURCE_LINE ? 0.0 : rig->radius;
+    if (fabs(dot3(Ru, m)) > (sqrt(-2.0 * k.l) * rho + rd) * (1.0 + 1e-12) + 1e-300)
+        return 0;
     row_view rv;
     if (!row_setup(rig, row, P, &rv))
         return 0;
-    return segment_in_cone(&rv, rig, Ru, rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1],
-                           cone_make(n + 1.0, tol, rig->kind));
+    return segment_in_cone(&rv, rig, Ru, rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1], &k);
 }
 
 int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3], double n,
                           double tol, double range[2])
 {
     double Ru[3], nu[3];
-    if (!rig_valid(rig, -1) || !P || !R || !range || !finite3(P) || !finite3(R) ||
+    if (cl_rig_check(rig, -1, NULL, 0) != CL_OK || !P || !R || !range || !finite3(P) ||
+        !finite3(R) ||
         !unit3(R, Ru) || !unit3(rig->normal, nu) || !isfinite(n) || !(n >= 0.0) ||
         !(tol > 0.0) || !(tol <= 0.5))
         return CL_ERR_ARG;
@@ -768,6 +1110,7 @@ int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3
      * (across x axis = -normal), and the cone meets the row's capsule only if
      * |R . m(o)| <= sin(theta0 + delta) |m(o)|, sin(delta) = r / h bounding every row's capsule. */
     cone_t k = cone_make(n + 1.0, tol, rig->kind);
+    cone_cs(&k);
     double sd = rig->kind == CL_SOURCE_LINE ? 0.0 : fmin(1.0, rig->radius / h);
     double cd = sqrt(1.0 - sd * sd);
     double s = k.s * cd + k.c * sd; /* sin(theta0 + delta), theta0 + delta < pi */
@@ -840,10 +1183,10 @@ static void arc_point(const row_view *rv, const cl_rig *rig, const double e[3], 
         out[k] = rv->B[k] + x * rig->axis[k] - rv->P[k] + rv->r * (cp * rv->hhat[k] + sp * e[k]);
 }
 
-/* The interior nodes (phi, in walk order from `from` = +-phi0 to -from) of the chords replacing the
- * facing half-arc of the end circle at x; none (the straight cut) when the end's sphere lies
- * outside the cone of eq. (10), which then holds below tol^2/2 of the lobe anyway. A chord of
- * angle d has sagitta r (1 - cos(d/2)) ~ r d^2/8, kept below
+/* The closed form's chords (Arvo's moments need great circles; the other methods integrate the arc
+ * itself): the interior nodes (phi, in walk order from `from` = +-phi0 to -from) of the chords
+ * replacing the facing half-arc of the end circle at x. A chord of angle d has sagitta
+ * r (1 - cos(d/2)) ~ r d^2/8, kept below
  *  - tol r everywhere (coarse chords, what a broad lobe sees: the area between chords and arc is
  *    then below 4/3 tol of the half-disc's, itself a small part of a tube's outline unless seen
  *    end-on), and
@@ -852,11 +1195,9 @@ static void arc_point(const row_view *rv, const cl_rig *rig, const double e[3], 
  *    tol/4 of a lobe width there, so the mass by about tol/4 of what a lobe on the outline sees.
  * At most MAXARC - 1 nodes (past the cap the fine chords are fewer than asked: tol < ~1e-5 with
  * n > ~1e6 only). Returns the count. */
-static int arc_nodes(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
-                     double x, double from, int flags, double *phi)
+static int arc_nodes(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, double x,
+                     double from, double *phi)
 {
-    if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(rv, rig, lc->R, x, x, cone))
-        return 0;
     const double *e = rv->wdir;
     double d[3];
     arc_point(rv, rig, e, x, 0.0, 0.0, d); /* the end's centre */
@@ -906,14 +1247,14 @@ static int arc_nodes(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, 
  * (the tube is convex), i.e. phi in [-phi0, phi0] about the direction toward P, cos(phi0) = r/rho.
  * The outline is the two silhouette generators (r^2/rho from the axis toward P, half-width
  * r sqrt(1 - r^2/rho^2)), the straight cuts across at the ends of visible intervals, and at the
- * tube's true ends the facing half-arcs of the end circles, as chords (arc_nodes). The half-arc of
- * an end that P lies beyond (along the axis) bulges into the outline, P seeing the end disc: the
- * polygon is then concave, *convex = 0. CL_SPEC_STRIP: the paper's rectangle of width 2r through
- * the axis facing P; CL_SOURCE_FLAT: the strip of width 2r in the C-plane. Returns the vertex
- * count. */
-static int lamp_polygon(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t cone,
-                        double a, double b, int cap0, int cap1, int flags, double (*V)[3],
-                        int *convex)
+ * tube's true ends the facing half-arcs of the end circles (ends[0] at b, ends[1] at a), straight
+ * cuts too when the end's sphere lies outside the cone of eq. (10), which then holds below tol^2/2
+ * of the lobe anyway. The half-arc of an end that P lies beyond (along the axis) bulges into the
+ * outline, P seeing the end disc. CL_SPEC_STRIP: the paper's rectangle of width 2r through the
+ * axis facing P; CL_SOURCE_FLAT: the strip of width 2r in the C-plane. */
+static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t *cone,
+                         double a, double b, int cap0, int cap1, int flags, outline *o,
+                         end_circle ends[2])
 {
     double c = 0.0, s = 1.0; /* cos, sin of phi0: the strip's edges are at phi = +-90 degrees */
     int cyl = rig->kind == CL_SOURCE_TUBE && !(flags & CL_SPEC_STRIP);
@@ -922,25 +1263,34 @@ static int lamp_polygon(const row_view *rv, const cl_rig *rig, const lobe_ctx *l
         s = sqrt((rv->rho - rv->r) * (rv->rho + rv->r)) / rv->rho; /* no cancellation near r */
     }
     double phi0 = atan2(s, c);
-    double ph1[MAXARC], ph0[MAXARC]; /* interior arc nodes at b (from -phi0), at a (from phi0) */
-    int m1 = cyl && cap1 ? arc_nodes(rv, rig, lc, cone, b, -phi0, flags, ph1) : 0;
-    int m0 = cyl && cap0 ? arc_nodes(rv, rig, lc, cone, a, phi0, flags, ph0) : 0;
-    *convex = !(m1 > 0 && rv->xp > b) && !(m0 > 0 && rv->xp < a);
     const double *e = rv->wdir; /* axis x hhat; FLAT: the across direction, hc = 0 */
     double hc = rig->kind == CL_SOURCE_FLAT ? 0.0 : c;
-    int nv = 0;
+    int arvo = (lc->flags & CL_SPEC_ARVO) && lc->n <= CL_SPEC_ARVO_MAX && lc->n == floor(lc->n);
+    o->nv = 0;
     /* the walk: generator -phi0 from a to b, the arc at b up to +phi0, generator +phi0 back,
-     * the arc at a down to -phi0 (no nodes: the straight cut) */
+     * the arc at a down to -phi0 */
     for (int side = 0; side < 2; side++) {
-        double sg = side ? 1.0 : -1.0;
-        arc_point(rv, rig, e, side ? b : a, hc, sg * s, V[nv++]);
-        arc_point(rv, rig, e, side ? a : b, hc, sg * s, V[nv++]);
-        int m = side ? m0 : m1;
-        const double *ph = side ? ph0 : ph1;
-        for (int j = 0; j < m; j++)
-            arc_point(rv, rig, e, side ? a : b, cos(ph[j]), sin(ph[j]), V[nv++]);
+        double sg = side ? 1.0 : -1.0, x = side ? a : b;
+        int cap = cyl && (side ? cap0 : cap1) &&
+                  ((flags & CL_SPEC_NO_CONE) || segment_in_cone(rv, rig, lc->R, x, x, cone));
+        double v0[3], v1[3];
+        arc_point(rv, rig, e, side ? b : a, hc, sg * s, v0);
+        arc_point(rv, rig, e, x, hc, sg * s, v1);
+        outline_push(o, v0, -1, 0.0, 0.0);
+        if (!cap) {
+            outline_push(o, v1, -1, 0.0, 0.0);
+            continue;
+        }
+        end_circle *ec = &ends[side];
+        arc_point(rv, rig, e, x, 0.0, 0.0, ec->D0);
+        memcpy(ec->h, rv->hhat, sizeof ec->h);
+        memcpy(ec->e, e, sizeof ec->e);
+        cross3(ec->h, ec->e, ec->nC);
+        ec->r = rv->r;
+        ec->dist = sqrt(dot3(ec->D0, ec->D0));
+        ec->nn = arvo ? arc_nodes(rv, rig, lc, x, sg * phi0, ec->nodes) : 0;
+        outline_push(o, v1, side, sg * phi0, -sg * phi0);
     }
-    return nv;
 }
 
 double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
@@ -949,7 +1299,8 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
 {
     lobe_ctx lc;
     double Nu[3];
-    if (!rig_valid(rig, row) || !P || !N || !R || !finite3(P) || !finite3(N) || !finite3(R) ||
+    if (row < 0 || cl_rig_check(rig, row, NULL, 0) != CL_OK || !P || !N || !R || !finite3(P) ||
+        !finite3(N) || !finite3(R) ||
         !unit3(R, lc.R) || !unit3(N, Nu) || !isfinite(n) || !(n >= 0.0) || !(n <= 1e12) ||
         !(tol > 0.0) || !(tol <= 0.5) || niv < 0 || (niv > 0 && !iv))
         return NAN;
@@ -980,7 +1331,7 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         double t0 = rig->tube_x0[k], t1 = rig->tube_x1[k];
         if (!(t1 > t0))
             continue;
-        if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, cone)) {
+        if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, &cone)) {
             if (stats)
                 stats->tubes_skipped++;
             continue;
@@ -1005,10 +1356,10 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
             }
             double eps_end = 1e-12 * (t1 - t0); /* a piece ending here is at the true end */
             int cap0 = a <= t0 + eps_end, cap1 = b >= t1 - eps_end;
-            double V[MAXV][3];
-            int convex;
-            int nv = lamp_polygon(&rv, rig, &lc, cone, a, b, cap0, cap1, flags, V, &convex);
-            total += polygon_mass((const double (*)[3])V, nv, convex, Nu, &lc);
+            outline o;
+            end_circle ends[2];
+            lamp_outline(&rv, rig, &lc, &cone, a, b, cap0, cap1, flags, &o, ends);
+            total += polygon_mass(&o, ends, Nu, &lc);
         }
     }
     if (stats)

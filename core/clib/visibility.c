@@ -24,6 +24,14 @@
  *    d3 >= near (only points in front of the eye: patches behind it or crossing the eye plane) and
  *    d3 <= best (depth pruning by the nearest hit so far). When a round keeps more than 80 % of the
  *    parameter area the sub-patch is split in half, the nearer half (by its least depth) first;
+ *  - Newton finishing: before each clipping round, a sub-patch on which G = (d1, d2) is provably
+ *    one-to-one (its Jacobian's interval, from the derivative nets, holds only regular matrices)
+ *    holds at most one hit. A Krawczyk test on that interval tells at once when it holds none
+ *    (the usual miss of a neighbouring piece), and otherwise Newton's method finds the root to
+ *    far below CONV_REL in a few steps, starting where the previous two samples' hits on the
+ *    piece extrapolate (coherence along the line). Only an undecided sub-patch (near a
+ *    silhouette, a tangency, several roots) goes on to clipping. Most hits thus take no clipping
+ *    round at all, and the hit is the exact root rather than a converged sub-patch's centre;
  *  - the candidates of a sample are tried the previous sample's piece first (coherence along the
  *    line), then by least depth, stopping once that exceeds the best depth.
  * Robustness: the distances are clipped to a band |d| <= tau (TAU_REL of the scene size) rather
@@ -54,6 +62,9 @@
 #define NEAR_REL 1e-9     /* least depth of a hit (relative): the ray starts at the eye */
 #define PIECE_SAMPLES 16  /* patches are cut into pieces at most this many samples across ... */
 #define PIECE_LEVELS 12   /* ... in at most this many halvings (4096 pieces a patch) */
+#define NEWTON_RHO 0.9    /* Newton finishing where rho(|Jc^-1| R) < this (one_to_one) ... */
+#define NEWTON_REL 1e-3   /* ... down to this fraction of conv in both plane distances ... */
+#define NEWTON_STEPS 8    /* ... in at most this many steps */
 
 typedef struct {
     const cl_scene *s;
@@ -64,12 +75,14 @@ typedef struct {
     double k;              /* per pixel: view slope (perspective) or world length (ortho) */
     double eps, tau, conv, near;
     int maxn;              /* most control points of a patch */
+    double *psize;         /* per patch: the diagonal of its control points' box */
     /* pieces: sub-patches of the visible patches, each at most PIECE_SAMPLES across on the image
      * so that the projected bounds cull tightly and the clipping starts near its answer */
     int npieces, cap;
     int32_t *pc_patch;     /* per piece: its patch */
     double *pc_box;        /* 4 per piece: its range [u0, u1] x [v0, v1] of the patch */
     double *pc_cp;         /* its control points, 4 per point, at pc_off[i] */
+    double *pc_eu;         /* the same as Euclidean points (x, y, z, 1): candidate's quick test */
     int64_t *pc_off, ncp, cpcap;
     int32_t *ylo, *yhi;    /* per piece: the sub-scanlines it may cover */
     double *xlo, *xhi;     /* per piece: the sample columns it may cover */
@@ -108,6 +121,7 @@ typedef struct {
 typedef struct {
     int32_t patch, piece;
     double u, v, t;
+    double a, b;           /* the same point in piece coordinates */
     double P[3], Pu[3], Pv[3], N[3]; /* point, derivatives and unit normal there */
 } hit;
 
@@ -115,6 +129,11 @@ static void unit3(double *a)
 {
     double l = 1.0 / sqrt(dot3(a, a));
     a[0] *= l, a[1] *= l, a[2] *= l;
+}
+
+static double clamp01(double x)
+{
+    return x < 0.0 ? 0.0 : x > 1.0 ? 1.0 : x;
 }
 
 static int piece_n(const vis *v, int i)
@@ -319,34 +338,237 @@ static int converged(const vis *v, const double *h, int n, double zmin, double z
     return 1;
 }
 
-/* An accepted sub-patch of piece i: its centre is the hit if it is in front, nearer, and on the
- * face; evaluated on the patch itself (the piece's range mapped back), its normal by the rule of
- * cl_bez_normal (the limit at collapsed edges; facing the eye if no normal exists at all). */
-static void accept(const vis *v, int i, const node *nd, const ray *r, hit *best)
+/* Bernstein polynomials of degree n at s and their derivatives (n <= CL_MAX_DEGREE). */
+static void bernstein(int n, double s, double *b, double *db)
+{
+    double t = 1.0 - s;
+    b[0] = 1.0;
+    for (int k = 1; k < n; k++) { /* degree n - 1 first: the derivatives are its differences */
+        b[k] = s * b[k - 1];
+        for (int j = k - 1; j > 0; j--)
+            b[j] = t * b[j] + s * b[j - 1];
+        b[0] *= t;
+    }
+    if (n == 0) {
+        db[0] = 0.0;
+        return;
+    }
+    db[n] = n * b[n - 1], db[0] = -n * b[0];
+    for (int j = n - 1; j > 0; j--)
+        db[j] = n * (b[j - 1] - b[j]);
+    b[n] = s * b[n - 1];
+    for (int j = n - 1; j > 0; j--)
+        b[j] = t * b[j] + s * b[j - 1];
+    b[0] *= t;
+}
+
+/* Point and first derivatives of the rational patch cp at (u, v) from the Bernstein sums (the
+ * quotient rule on the homogeneous sums). Returns -1 if the weight vanishes there. */
+static int patch_frame(const double *cp, int du, int dv, double u, double v, double P[3],
+                       double Pu[3], double Pv[3])
+{
+    double bu[CL_MAX_DEGREE + 1], dbu[CL_MAX_DEGREE + 1], bv[CL_MAX_DEGREE + 1];
+    double dbv[CL_MAX_DEGREE + 1], H[4] = {0}, Hu[4] = {0}, Hv[4] = {0};
+    bernstein(du, u, bu, dbu);
+    bernstein(dv, v, bv, dbv);
+    for (int i = 0; i <= du; i++)
+        for (int j = 0; j <= dv; j++) {
+            const double *x = cp + 4 * (i * (dv + 1) + j);
+            double b = bu[i] * bv[j], bs = dbu[i] * bv[j], bt = bu[i] * dbv[j];
+            for (int c = 0; c < 4; c++)
+                H[c] += b * x[c], Hu[c] += bs * x[c], Hv[c] += bt * x[c];
+        }
+    if (!(H[3] > 0.0) && !(H[3] < 0.0))
+        return -1;
+    double iw = 1.0 / H[3];
+    for (int c = 0; c < 3; c++) {
+        P[c] = H[c] * iw;
+        Pu[c] = (Hu[c] - P[c] * Hu[3]) * iw, Pv[c] = (Hv[c] - P[c] * Hv[3]) * iw;
+    }
+    return 0;
+}
+
+/* The point (a, b) of piece i (piece coordinates): the hit if it is in front, nearer, and on the
+ * face; evaluated on the patch itself (the piece's range mapped back). Its normal is the unit
+ * Pu x Pv where that is well conditioned, else by the rule of cl_bez_normal (the limit at
+ * collapsed edges; facing the eye if no normal exists at all). */
+static void accept(const vis *v, int i, double a, double b, const ray *r, hit *best)
 {
     int p = v->pc_patch[i], du = v->s->degree[2 * p], dv = v->s->degree[2 * p + 1];
     const double *cp = cl_patch_cp(v->s, p), *bx = v->pc_box + 4 * i;
-    const double *lo = v->s->lo + 3 * p, *hi = v->s->hi + 3 * p;
-    double u = bx[0] + 0.5 * (nd->u0 + nd->u1) * (bx[1] - bx[0]);
-    double w = bx[2] + 0.5 * (nd->v0 + nd->v1) * (bx[3] - bx[2]), P[3], Pu[3], Pv[3], N[3];
-    double size = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
-    if (cl_bez_frame(cp, du, dv, u, w, size, P, Pu, Pv, N) != 0) {
-        if (cl_bez_eval(cp, du, dv, u, w, P, Pu, Pv) != 0)
-            return;
-        memcpy(N, r->d, sizeof N);
-    }
+    double u = bx[0] + a * (bx[1] - bx[0]), w = bx[2] + b * (bx[3] - bx[2]);
+    double P[3], Pu[3], Pv[3], N[3];
+    if (patch_frame(cp, du, dv, u, w, P, Pu, Pv) != 0)
+        return;
     double q[3] = {P[0] - r->o[0], P[1] - r->o[1], P[2] - r->o[2]};
     double t = dot3(q, r->d);
-    if (t >= v->near && t < best->t && cl_scene_in_trim(v->s, p, u, w)) {
-        best->patch = p, best->piece = i, best->u = u, best->v = w, best->t = t;
-        memcpy(best->P, P, sizeof P), memcpy(best->Pu, Pu, sizeof Pu);
-        memcpy(best->Pv, Pv, sizeof Pv), memcpy(best->N, N, sizeof N);
+    if (!(t >= v->near && t < best->t) || !cl_scene_in_trim(v->s, p, u, w))
+        return;
+    cross3(Pu, Pv, N);
+    double l2 = dot3(N, N), la2 = dot3(Pu, Pu), lb2 = dot3(Pv, Pv), size = v->psize[p];
+    /* well inside cl_bez_frame's own test (which would give the same normal) */
+    if (l2 > 1e-12 * la2 * lb2 && la2 > 1e-16 * size * size && lb2 > 1e-16 * size * size &&
+        isfinite(l2)) {
+        double il = 1.0 / sqrt(l2);
+        N[0] *= il, N[1] *= il, N[2] *= il;
+    } else {
+        double Q[3], Qu[3], Qv[3];
+        if (cl_bez_frame(cp, du, dv, u, w, size, Q, Qu, Qv, N) != 0)
+            memcpy(N, r->d, sizeof N);
     }
+    best->patch = p, best->piece = i, best->u = u, best->v = w, best->t = t;
+    best->a = a, best->b = b;
+    memcpy(best->P, P, sizeof P), memcpy(best->Pu, Pu, sizeof Pu);
+    memcpy(best->Pv, Pv, sizeof Pv), memcpy(best->N, N, sizeof N);
 }
 
-/* Depth-first Bezier clipping of piece i (its line's d1 values given) against ray r. */
-static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const ray *r, hit *best)
+/* What one_to_one learns of a sub-patch: its Jacobian's interval [Jc - R, Jc + R], Jc's inverse
+ * and the range of its weights, which bound where a root can be and what a Newton step leaves
+ * (newton). */
+typedef struct {
+    double rad[2][2];      /* R */
+    double inv[2][2];      /* Y = Jc^-1 */
+    double wmin, wmax;
+} spread;
+
+/* Is G = (d1, d2), the homogeneous distances of the sub-patch h to the ray's two planes, one-to-one
+ * on the sub-patch? G's roots are the ray's hits (w > 0). For x != y in the parameter square,
+ * G(x) - G(y) = M (x - y) with M the mean of the Jacobian on the segment, which lies in the
+ * interval matrix [Jc - R, Jc + R] bounded by the derivative nets (convex hull property). Every
+ * matrix there is regular when rho(|Jc^-1| R) < 1 (Beeck's criterion): then the square holds at
+ * most one hit, and a root that Newton's method finds in it is the only one. A tangent ray (J
+ * singular at the tangent point) always fails the test and is left to the clipping. */
+static int one_to_one(const double *h, int du, int dv, spread *sp)
+{
+    if (du < 1 || dv < 1)
+        return 0;
+    double lo[2][2] = {{INFINITY, INFINITY}, {INFINITY, INFINITY}};
+    double hi[2][2] = {{-INFINITY, -INFINITY}, {-INFINITY, -INFINITY}};
+    double wmin = INFINITY, wmax = -INFINITY;
+    int si = 4 * (dv + 1), n = (du + 1) * (dv + 1);
+    for (int k = 0; k < n; k++) {
+        double w = h[4 * k + 3];
+        wmin = w < wmin ? w : wmin, wmax = w > wmax ? w : wmax;
+    }
+    for (int k = 0; k < du * (dv + 1); k++) /* differences along u: the u-derivative net / du */
+        for (int c = 0; c < 2; c++) {
+            double g = h[4 * k + si + c] - h[4 * k + c];
+            lo[c][0] = g < lo[c][0] ? g : lo[c][0], hi[c][0] = g > hi[c][0] ? g : hi[c][0];
+        }
+    for (int i = 0; i <= du; i++) /* along v */
+        for (int j = 0; j < dv; j++)
+            for (int c = 0; c < 2; c++) {
+                const double *x = h + si * i + 4 * j + c;
+                double g = x[4] - x[0];
+                lo[c][1] = g < lo[c][1] ? g : lo[c][1], hi[c][1] = g > hi[c][1] ? g : hi[c][1];
+            }
+    double m[2][2];
+    for (int c = 0; c < 2; c++)
+        for (int d = 0; d < 2; d++) {
+            double f = d == 0 ? du : dv;
+            m[c][d] = 0.5 * (lo[c][d] + hi[c][d]) * f;
+            sp->rad[c][d] = 0.5 * (hi[c][d] - lo[c][d]) * f;
+        }
+    sp->wmin = wmin, sp->wmax = wmax;
+    double det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    if (!(fabs(det) > 0.0) || !isfinite(det))
+        return 0;
+    double id = 1.0 / det;
+    sp->inv[0][0] = m[1][1] * id, sp->inv[0][1] = -m[0][1] * id;
+    sp->inv[1][0] = -m[1][0] * id, sp->inv[1][1] = m[0][0] * id;
+    double a[2][2]; /* |Y| R */
+    for (int c = 0; c < 2; c++)
+        for (int d = 0; d < 2; d++)
+            a[c][d] = fabs(sp->inv[c][0]) * sp->rad[0][d] + fabs(sp->inv[c][1]) * sp->rad[1][d];
+    /* rho = half + sqrt(diff^2 + a01 a10) for this non-negative 2 x 2 matrix */
+    double half = 0.5 * (a[0][0] + a[1][1]), diff = 0.5 * (a[0][0] - a[1][1]);
+    double room = NEWTON_RHO - half;
+    return room > 0.0 && diff * diff + a[0][1] * a[1][0] < room * room;
+}
+
+/* Can the sub-patch (one_to_one, spread sp) hold a hit, given G = g at (s, t) inside its square X?
+ * A root x of G - e (|e| <= tau w: the clipping's band) in X has G(x0) - e + M (x - x0) = 0 with
+ * M = Jc + E, |E| <= R, so x - x0 = -Y (G(x0) - e) - Y E (x - x0) lies in the Krawczyk box
+ * -Y G(x0) +- |Y| (R r + tau w_max), r the farthest reach of X from x0. No hit if that box
+ * misses X. */
+static int krawczyk_may_hold(const vis *v, const spread *sp, const double g[2], double s,
+                             double t)
+{
+    double r[2] = {s > 0.5 ? s : 1.0 - s, t > 0.5 ? t : 1.0 - t}, x0[2] = {s, t};
+    double e = v->tau * sp->wmax;
+    for (int c = 0; c < 2; c++) {
+        const double *y = sp->inv[c];
+        double kc = x0[c] - (y[0] * g[0] + y[1] * g[1]);
+        double kr = fabs(y[0]) * (sp->rad[0][0] * r[0] + sp->rad[0][1] * r[1] + e) +
+                    fabs(y[1]) * (sp->rad[1][0] * r[0] + sp->rad[1][1] * r[1] + e);
+        kr = kr * (1.0 + 1e-9) + 1e-12; /* rounding */
+        if (kc + kr < 0.0 || kc - kr > 1.0)
+            return 0;
+    }
+    return 1;
+}
+
+/* Newton's method on G = (d1, d2) of the sub-patch h (one_to_one, spread sp) from (s, t) (its own
+ * coordinates): the root where both homogeneous distances are below NEWTON_REL of conv (times w),
+ * if the iteration reaches it inside the parameter square. A step d from x leaves
+ * |G(x + d) - G(x) - J(x) d| = |(M - J(x)) d| <= 2 R |d| (M and J(x) both in [Jc - R, Jc + R]),
+ * so a step from inside the square whose bound is below the tolerance needs no evaluation after
+ * it (the square is convex: the whole step lies where the bounds hold). Returns 1 with the root,
+ * -1 if the square holds none (krawczyk_may_hold at the start), 0 if undecided (the clipping goes
+ * on). */
+static int newton(const vis *v, const double *h, int du, int dv, const spread *sp, double *ps,
+                  double *pt)
+{
+    double bu[CL_MAX_DEGREE + 1], dbu[CL_MAX_DEGREE + 1], bv[CL_MAX_DEGREE + 1];
+    double dbv[CL_MAX_DEGREE + 1], s = *ps, t = *pt;
+    double tol = NEWTON_REL * v->conv, tolw = tol * sp->wmin;
+    int si = 4 * (dv + 1);
+    for (int it = 0; it < NEWTON_STEPS; it++) {
+        bernstein(du, s, bu, dbu);
+        bernstein(dv, t, bv, dbv);
+        double g[2] = {0.0, 0.0}, gs[2] = {0.0, 0.0}, gt[2] = {0.0, 0.0}, w = 0.0;
+        for (int i = 0; i <= du; i++)
+            for (int j = 0; j <= dv; j++) {
+                const double *x = h + si * i + 4 * j;
+                double b = bu[i] * bv[j], bs = dbu[i] * bv[j], bt = bu[i] * dbv[j];
+                g[0] += b * x[0], g[1] += b * x[1], w += b * x[3];
+                gs[0] += bs * x[0], gs[1] += bs * x[1];
+                gt[0] += bt * x[0], gt[1] += bt * x[1];
+            }
+        if (it == 0 && !krawczyk_may_hold(v, sp, g, s, t))
+            return -1;
+        int done = fabs(g[0]) <= tol * w && fabs(g[1]) <= tol * w;
+        if (!done) {
+            double det = gs[0] * gt[1] - gt[0] * gs[1];
+            if (!(fabs(det) > 0.0))
+                return 0;
+            double ds = (g[0] * gt[1] - gt[0] * g[1]) / det;
+            double dt = (gs[0] * g[1] - g[0] * gs[1]) / det;
+            int from_inside = s >= 0.0 && s <= 1.0 && t >= 0.0 && t <= 1.0;
+            s -= ds, t -= dt;
+            ds = fabs(ds), dt = fabs(dt);
+            done = from_inside && 2.0 * (sp->rad[0][0] * ds + sp->rad[0][1] * dt) <= tolw &&
+                   2.0 * (sp->rad[1][0] * ds + sp->rad[1][1] * dt) <= tolw;
+            /* outside the square by more than twice the step: converging to a root outside it
+             * (the ray misses this sub-patch), which the clipping rejects sooner */
+            double reach = 2.0 * (ds + dt);
+            if (!(s >= -reach && s <= 1.0 + reach && t >= -reach && t <= 1.0 + reach))
+                return 0;
+        }
+        if (done) {
+            if (!(s >= 0.0 && s <= 1.0 && t >= 0.0 && t <= 1.0))
+                return 0;
+            *ps = s, *pt = t;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Depth-first Bezier clipping of piece i (its line's d1 values given) against ray r; warm, if not
+ * NULL, is where the previous sample met this piece (piece coordinates): Newton starts there. */
+static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const ray *r,
+                       const double *warm, hit *best)
 {
     const double *cp = v->pc_cp + v->pc_off[i];
     int p = v->pc_patch[i];
@@ -372,9 +594,25 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
         }
         if (converged(v, h, n, zmin, zmax) ||
             (nd->u1 - nd->u0 <= v->eps && nd->v1 - nd->v0 <= v->eps) || top + 1 >= STACK_CAP) {
-            accept(v, i, nd, r, best);
+            accept(v, i, 0.5 * (nd->u0 + nd->u1), 0.5 * (nd->v0 + nd->v1), r, best);
             top--;
             continue;
+        }
+        spread sp;
+        if (one_to_one(h, du, dv, &sp)) {
+            /* at most one hit here: Newton's method finds it (from the previous sample's point
+             * on the piece when it lies here) far sooner than more clipping rounds */
+            double wu = nd->u1 - nd->u0, wv = nd->v1 - nd->v0, a = 0.5, b = 0.5;
+            if (warm && warm[0] >= nd->u0 && warm[0] <= nd->u1 && warm[1] >= nd->v0 &&
+                warm[1] <= nd->v1)
+                a = (warm[0] - nd->u0) / wu, b = (warm[1] - nd->v0) / wv;
+            int found = newton(v, h, du, dv, &sp, &a, &b);
+            if (found > 0)
+                accept(v, i, nd->u0 + a * wu, nd->v0 + b * wv, r, best);
+            if (found != 0) {
+                top--;
+                continue;
+            }
         }
         double area0 = (nd->u1 - nd->u0) * (nd->v1 - nd->v0), ab[2][2];
         int empty = 0;
@@ -436,27 +674,26 @@ static int by_xlo(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* Quick test of piece i against the ray: the column band and the depth range; least depth. */
+/* Quick test of piece i against the ray: the depth range (in front, nearer than best), then the
+ * column band; its least depth. */
 static int candidate(const vis *v, int i, const ray *r, double best, double *zmin_out)
 {
-    const double *cp = v->pc_cp + v->pc_off[i];
+    const double *eu = v->pc_eu + v->pc_off[i];
     int n = piece_n(v, i);
-    int below = 0, above = 0;
-    for (int k = 0; k < n; k++) {
-        const double *P = cp + 4 * k;
-        double d2 = hdot(r->p2, P), lim = v->tau * P[3];
-        below += d2 < -lim;
-        above += d2 > lim;
-    }
-    if (below == n || above == n)
-        return 0;
     double zmin = INFINITY, zmax = -INFINITY;
     for (int k = 0; k < n; k++) {
-        const double *P = cp + 4 * k;
-        double z = hdot(r->p3, P) / P[3];
+        double z = hdot(r->p3, eu + 4 * k);
         zmin = z < zmin ? z : zmin, zmax = z > zmax ? z : zmax;
     }
     if (zmax < v->near || zmin > best)
+        return 0;
+    int below = 0, above = 0;
+    for (int k = 0; k < n; k++) {
+        double d2 = hdot(r->p2, eu + 4 * k);
+        below += d2 < -v->tau;
+        above += d2 > v->tau;
+    }
+    if (below == n || above == n)
         return 0;
     *zmin_out = zmin;
     return 1;
@@ -532,7 +769,10 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
     }
     qsort(sc->ent, nent, sizeof(entry), by_xlo);
     int next = 0, nopen = 0;
-    int32_t prev = -1;
+    /* the hits of the two previous samples: the next one on the same piece is expected where
+     * they extrapolate (the root moves smoothly along the line), Newton's start */
+    int32_t prev = -1, prev2 = -1;
+    double prev_a = 0.5, prev_b = 0.5, prev2_a = 0.5, prev2_b = 0.5;
     int64_t base = (int64_t)sy * v->ws;
     for (int sx = 0; sx < v->ws; sx++) {
         while (next < nent && sc->ent[next].xlo <= sx)
@@ -545,17 +785,30 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
         ray r;
         sample_ray(v, sx, sy, &r);
         hit best = {.patch = -1, .piece = -1, .t = INFINITY};
-        /* candidates: the previous sample's piece first (coherence), then by least depth */
+        /* the previous sample's piece first (coherence): its hit prunes the others by depth */
+        int warm_k = -1;
+        for (int k = 0; k < nopen && prev >= 0; k++)
+            if (sc->ent[sc->open[k]].piece == prev)
+                warm_k = k;
+        if (warm_k >= 0) {
+            double warm[2] = {prev_a, prev_b};
+            if (prev2 == prev) {
+                warm[0] = clamp01(2.0 * prev_a - prev2_a);
+                warm[1] = clamp01(2.0 * prev_b - prev2_b);
+            }
+            const entry *e = sc->ent + sc->open[warm_k];
+            clip_piece(v, sc, e->piece, sc->d1 + e->off, &r, warm, &best);
+        }
+        /* then the others by least depth */
         int nc = 0;
-        if (nopen == 1) /* nothing to order: the clipping itself rejects a miss */
-            sc->cand_z[nc] = -INFINITY, sc->cand[nc++] = sc->open[0];
-        for (int k = 0; k < nopen && nopen > 1; k++) {
+        for (int k = 0; k < nopen; k++) {
             const entry *e = sc->ent + sc->open[k];
-            double z;
-            if (!candidate(v, e->piece, &r, INFINITY, &z))
+            double z = -INFINITY;
+            if (k == warm_k)
                 continue;
-            if (e->piece == prev)
-                z = -INFINITY;
+            /* alone: nothing to order, the clipping itself rejects a miss */
+            if (nopen > 1 && !candidate(v, e->piece, &r, best.t, &z))
+                continue;
             int j = nc++;
             while (j > 0 && sc->cand_z[j - 1] > z) {
                 sc->cand_z[j] = sc->cand_z[j - 1], sc->cand[j] = sc->cand[j - 1];
@@ -567,9 +820,10 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
             const entry *e = sc->ent + sc->cand[k];
             if (sc->cand_z[k] > best.t)
                 break;
-            clip_piece(v, sc, e->piece, sc->d1 + e->off, &r, &best);
+            clip_piece(v, sc, e->piece, sc->d1 + e->off, &r, NULL, &best);
         }
-        prev = best.piece;
+        prev2 = prev, prev2_a = prev_a, prev2_b = prev_b;
+        prev = best.piece, prev_a = best.a, prev_b = best.b;
         write_sample(v, base + sx, &r, &best);
     }
     return CL_OK;
@@ -703,15 +957,24 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
         while (cap < v->ncp + 4 * n)
             cap *= 2;
         double *c = realloc(v->pc_cp, (size_t)cap * sizeof(double));
-        if (!c)
+        if (c)
+            v->pc_cp = c;
+        double *e = realloc(v->pc_eu, (size_t)cap * sizeof(double));
+        if (e)
+            v->pc_eu = e;
+        if (!c || !e)
             return CL_ERR_NOMEM;
-        v->pc_cp = c, v->cpcap = cap;
+        v->cpcap = cap;
     }
     int i = v->npieces++;
     v->pc_patch[i] = p;
     memcpy(v->pc_box + 4 * i, box, 4 * sizeof(double));
     v->pc_off[i] = v->ncp;
     memcpy(v->pc_cp + v->ncp, h, 4 * (size_t)n * sizeof(double));
+    for (int k = 0; k < n; k++) {
+        double *e = v->pc_eu + v->ncp + 4 * k, iw = 1.0 / h[4 * k + 3];
+        e[0] = h[4 * k] * iw, e[1] = h[4 * k + 1] * iw, e[2] = h[4 * k + 2] * iw, e[3] = 1.0;
+    }
     v->ncp += 4 * n;
     v->ylo[i] = y0 <= 0.0 ? 0 : (int32_t)floor(y0);
     v->yhi[i] = y1 >= v->hs - 1 ? v->hs - 1 : (int32_t)ceil(y1);
@@ -856,6 +1119,12 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
     }
     double *work = malloc((PIECE_LEVELS + 3) * 4 * (size_t)v.maxn * sizeof(double));
     v.colplane = malloc(4 * (size_t)v.ws * sizeof(double));
+    v.psize = malloc((np > 0 ? (size_t)np : 1) * sizeof(double));
+    for (int p = 0; p < np && v.psize; p++) {
+        const double *lo = scene->lo + 3 * p, *hi = scene->hi + 3 * p;
+        double d[3] = {hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
+        v.psize[p] = sqrt(dot3(d, d));
+    }
     if (v.colplane)
         for (int sx = 0; sx < v.ws; sx++)
             column_plane(&v, sx, v.colplane + 4 * sx);
@@ -864,7 +1133,7 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
         progress->done = 0;
         progress->total = v.hs;
     }
-    rc = work && v.bucket && v.colplane ? CL_OK : CL_ERR_NOMEM;
+    rc = work && v.bucket && v.colplane && v.psize ? CL_OK : CL_ERR_NOMEM;
     for (int p = 0; p < np && rc == CL_OK; p++)
         rc = cut_patch(&v, p, work);
     free(work);
@@ -894,7 +1163,8 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
             rc = CL_ERR_CANCELLED;
     }
     free(v.ylo), free(v.yhi), free(v.xlo), free(v.xhi), free(v.order), free(v.bucket);
-    free(v.pc_patch), free(v.pc_box), free(v.pc_cp), free(v.pc_off), free(v.colplane);
+    free(v.pc_patch), free(v.pc_box), free(v.pc_cp), free(v.pc_eu), free(v.pc_off);
+    free(v.colplane), free(v.psize);
     if (rc == CL_ERR_NOMEM)
         return cl_fail(err, errlen, rc, "visibility: out of memory");
     if (rc == CL_ERR_CANCELLED)

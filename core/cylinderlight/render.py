@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from . import _clib, imageio
+from . import _clib, coherence, imageio
 from .clscene import CScene
 from .lamps import rig_array
 from .scene import SceneError
@@ -93,6 +93,52 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
     return E, dif, spe, stats.as_dict()
 
 
+def surface_key(patches):
+    """One id per surface the image must not be smoothed across: a face of a CAD model (its
+    Bezier patches join smoothly inside it), or a patch of a Bezier model (its seams are what a
+    surfacer inspects)."""
+    face = np.where(patches.source_face >= 0, patches.source_face, np.arange(patches.n))
+    _, key = np.unique(np.stack([patches.object_index, face], axis=1), axis=0, return_inverse=True)
+    return key.reshape(-1).astype(np.int64)
+
+
+def shade_samples(cscene, scene, hits, eye, settings, on_progress=None, cancel_event=None):
+    """Shade the visible samples of an image, exactly or, where image-space coherence allows it
+    within the tolerance, by interpolation (coherence.py; render.coherence_cell).
+
+    Returns per hit sample (in the order of hits["patch"] >= 0): E, diffuse (n,3), specular (n,3),
+    the summed shading stats and the coherence counts."""
+    patch = hits["patch"]
+    hit = patch >= 0
+    key = np.full(patch.shape, -1, np.int64)
+    key[hit] = surface_key(scene.patches)[patch[hit]]
+    total = {}
+
+    def shade(iy, ix, report):
+        P = hits["position"][iy, ix]
+        V = eye[None, :] - P
+        V /= np.linalg.norm(V, axis=1, keepdims=True)
+        p = patch[iy, ix]
+        E, dif, spe, st = shade_points(cscene, scene, P, hits["normal"][iy, ix], V,
+                                       scene.patches.material[p], p, settings,
+                                       on_progress=report, cancel_event=cancel_event)
+        for k, v in st.items():
+            total[k] = total.get(k, 0) + v
+        return np.concatenate([E[:, None], dif, spe], axis=1)
+
+    def measure(v):
+        """what the error test watches: the illuminance and the radiance (diffuse + specular)"""
+        return np.concatenate([v[:, :1], v[:, 1:4] + v[:, 4:7]], axis=1)
+
+    vals, counts = coherence.refine(key, shade, 7, settings["tolerance"],
+                                    settings["coherence_cell"], measure, on_progress,
+                                    cancel_event)
+    if not total:
+        total = {k: 0 for k in _clib.ShadeStats().as_dict()}
+    v = vals[hit]
+    return v[:, 0], v[:, 1:4], v[:, 4:7], total, counts
+
+
 class RenderResult:
     """Channels (float32 (H, W) arrays named as in the EXR) and the report."""
 
@@ -129,18 +175,19 @@ def _centre(a, aa):
 
 
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
-           shadows=None, on_progress=None, cancel_event=None):
+           shadows=None, coherence_cell=None, on_progress=None, cancel_event=None):
     """Render `scene` (a cylinderlight.scene.Scene); returns a RenderResult.
 
-    Overrides: width/height/antialias/tolerance/shadows, camera (a scene-format camera dict in
-    the scene's units). on_progress(stage, done, total) is called from the calling thread;
-    setting cancel_event stops the work soon (raises cylinderlight._clib.Cancelled)."""
+    Overrides: width/height/antialias/tolerance/shadows/coherence_cell, camera (a scene-format
+    camera dict in the scene's units). on_progress(stage, done, total) is called from the calling
+    thread; setting cancel_event stops the work soon (raises cylinderlight._clib.Cancelled)."""
     from . import camera as cammod
     from . import visibility
 
     watch = Stopwatch()
     settings = dict(scene.render)
-    for k, v in (("antialias", antialias), ("tolerance", tolerance), ("shadows", shadows)):
+    for k, v in (("antialias", antialias), ("tolerance", tolerance), ("shadows", shadows),
+                 ("coherence_cell", coherence_cell)):
         if v is not None:
             settings[k] = v
     if camera is not None:
@@ -154,6 +201,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         cam["height"] = int(height)
     if not (1 <= cam["width"] <= 16384 and 1 <= cam["height"] <= 16384):
         raise SceneError(f"image size {cam['width']}x{cam['height']} outside 1..16384")
+    if not 1 <= int(settings["coherence_cell"]) <= 256:
+        raise SceneError(f"render.coherence_cell must be 1..256, got {settings['coherence_cell']}")
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
         raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
@@ -168,13 +217,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      cancel_event=cancel_event)
     patch = hits["patch"]
     hit = patch >= 0
-    P = hits["position"][hit]
-    N = hits["normal"][hit]
-    V = cam["eye"][None, :] - P
-    V /= np.linalg.norm(V, axis=1, keepdims=True)
-    mat = scene.patches.material[patch[hit]]
-    E, dif, spe, stats = watch.run(
-        "shading", shade_points, cscene, scene, P, N, V, mat, patch[hit], settings,
+    E, dif, spe, stats, coherent = watch.run(
+        "shading", shade_samples, cscene, scene, hits, cam["eye"], settings,
         on_progress=stage_progress("shading"), cancel_event=cancel_event)
 
     def combine():
@@ -219,9 +263,11 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      "tolerance": settings["tolerance"], "shadows": settings["shadows"],
                      "specular": settings["specular"], "diffuse_model": settings["diffuse_model"],
                      "threads": settings["threads"],
-                     "penumbra_lines": settings["penumbra_lines"]},
+                     "penumbra_lines": settings["penumbra_lines"],
+                     "coherence_cell": settings["coherence_cell"]},
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
         "shading_stats": stats,
+        "coherence": coherent,
         "warnings": list(scene.warnings),
         "library": _clib.lib().cl_version().decode(),
     }

@@ -27,7 +27,8 @@ MATERIAL_KEYS = {"diffuse", "specular", "exponent", "lobe"}
 OBJECT_GEOMETRY = ("bpt", "cad", "quad", "box", "patches")
 OBJECT_KEYS = set(OBJECT_GEOMETRY) | {"material", "transform", "faces", "name"}
 RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance": 1e-3,
-                   "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0}
+                   "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0,
+                   "coherence_cell": 16}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
 
@@ -148,6 +149,7 @@ class Scene:
                              f"got {out['diffuse_model']!r}")
         out["threads"] = _integer(out["threads"], "render.threads", 0, 256)
         out["penumbra_lines"] = _integer(out["penumbra_lines"], "render.penumbra_lines", 0, 16)
+        out["coherence_cell"] = _integer(out["coherence_cell"], "render.coherence_cell", 1, 256)
         self.render = out
 
     def _load_camera(self, c):

@@ -1,0 +1,99 @@
+/* Penumbrae: the light of a row averaged across the tube's apparent width (penumbra.h). */
+#include "penumbra.h"
+
+#include "cl_internal.h"
+#include "vec3.h"
+
+#include <math.h>
+
+#define MAX_STACK 64 /* bisection depth is capped below this */
+
+static int unit(const double v[3], double out[3])
+{
+    double l = sqrt(dot3(v, v));
+    if (!(l > 0.0) || !isfinite(l))
+        return 0;
+    for (int c = 0; c < 3; c++)
+        out[c] = v[c] / l;
+    return 1;
+}
+
+int cl_penumbra_span(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                     double u[2], double t[2])
+{
+    double ax[3], ac[3], nm[3];
+    if (!rig || !P || !N || !u || !t || !finite3(P) || !finite3(N) || row < 0 ||
+        row >= rig->nrows || rig->ntubes < 1 || !unit(rig->axis, ax) || !unit(rig->across, ac) ||
+        !unit(rig->normal, nm) || !(rig->radius >= 0.0))
+        return CL_ERR_ARG;
+    double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
+    double y = rig->row_offset[row];
+    double sa = dot3(o, ac) + y, sn = dot3(o, nm), l = hypot(sa, sn);
+    if (rig->kind == CL_SOURCE_TUBE && l > 0.0)
+        u[0] = -sn / l, u[1] = sa / l; /* across the line of sight: the strip turned to face P */
+    else
+        u[0] = 1.0, u[1] = 0.0;        /* a flat strip lies in the C-plane */
+    double r = rig->kind == CL_SOURCE_LINE ? 0.0 : rig->radius;
+    /* height of the line at offset t above P's tangent plane: h(x) + g t, largest at one end
+     * of the row */
+    double g = u[0] * dot3(ac, N) + u[1] * dot3(nm, N);
+    double h0 = dot3(o, N) + y * dot3(ac, N), ha = dot3(ax, N);
+    double h = fmax(h0 + ha * rig->tube_x0[0], h0 + ha * rig->tube_x1[rig->ntubes - 1]);
+    double lo = -r, hi = r;
+    if (g == 0.0 && h <= 0.0)
+        return 0;
+    if (g > 0.0)
+        lo = fmax(lo, -h / g);
+    else if (g < 0.0)
+        hi = fmin(hi, -h / g);
+    if (!(hi >= lo) || (hi == lo && h + g * lo <= 0.0))
+        return 0;
+    t[0] = lo, t[1] = hi;
+    return 1;
+}
+
+typedef struct {
+    double a, b, fa[2], fb[2];
+    int depth;
+} piece;
+
+int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int panels, double tol,
+                     const double scale[2], double out[2])
+{
+    out[0] = out[1] = 0.0;
+    double w = t[1] - t[0];
+    if (!(w > 0.0))
+        return light(ctx, t[0], out); /* a line source: nothing to average */
+    panels = panels < 1 ? 1 : panels;
+    /* pieces down to tol/8 of the width: below the size the criterion stops at for a step */
+    int maxdepth = (int)ceil(log2(8.0 / (tol * panels)));
+    maxdepth = maxdepth < 0 ? 0 : maxdepth > MAX_STACK - 2 ? MAX_STACK - 2 : maxdepth;
+    piece stack[MAX_STACK];
+    double fa[2], a = t[0];
+    int rc = light(ctx, a, fa);
+    for (int p = 1; rc == CL_OK && p <= panels; p++) {
+        piece first = {a, t[0] + w * p / panels, {fa[0], fa[1]}, {0.0, 0.0}, 0};
+        if ((rc = light(ctx, first.b, first.fb)) != CL_OK)
+            break;
+        int n = 0;
+        stack[n++] = first;
+        while (n > 0 && rc == CL_OK) {
+            piece s = stack[--n];
+            double m = 0.5 * (s.a + s.b), fm[2], h = (s.b - s.a) / w;
+            if ((rc = light(ctx, m, fm)) != CL_OK)
+                break;
+            int split = 0;
+            for (int k = 0; k < 2; k++)
+                split |= fabs(fm[k] - 0.5 * (s.fa[k] + s.fb[k])) * h > 0.25 * tol * scale[k];
+            if (split && s.depth < maxdepth) {
+                stack[n++] = (piece){m, s.b, {fm[0], fm[1]}, {s.fb[0], s.fb[1]}, s.depth + 1};
+                stack[n++] = (piece){s.a, m, {s.fa[0], s.fa[1]}, {fm[0], fm[1]}, s.depth + 1};
+                continue;
+            }
+            for (int k = 0; k < 2; k++) /* the trapezoid on both halves */
+                out[k] += 0.25 * (s.fa[k] + 2.0 * fm[k] + s.fb[k]) * h;
+        }
+        a = first.b, fa[0] = first.fb[0], fa[1] = first.fb[1];
+    }
+    return rc;
+}

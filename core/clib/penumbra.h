@@ -1,0 +1,36 @@
+/*
+ * Penumbrae (paper sec. 5 and Fig. 8): the light of a row averaged across the tube's apparent
+ * width. One linear source through the axis gives hard shadow edges where an occluder's edge runs
+ * along the tubes (the paper's penumbra stripes); the paper's remedy, several linear sources
+ * across the width, leaves a staircase of as many steps. Here the average over the width is an
+ * integral, computed by adaptive bisection to the tolerance.
+ */
+#ifndef CL_PENUMBRA_H
+#define CL_PENUMBRA_H
+
+#include "cylinderlight.h"
+
+/* The offsets across row `row` of `rig` that P can see: lines origin + (row_offset + t u[0])
+ * across + t u[1] normal + x axis for t in [t[0], t[1]], u the unit direction across the axis
+ * and the line of sight in the (across, normal) plane (the paper's strip turned to face P,
+ * sec. 2), t inside [-radius, radius] and in front of P's tangent plane somewhere along the row
+ * (a tube straddling the tangent plane is seen only over its front part: lines behind it would
+ * count as shadowed what is merely below the horizon, which the diffuse and specular models
+ * already clip). Returns 1, 0 when no part is in front, or CL_ERR_ARG. */
+int cl_penumbra_span(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                     double u[2], double t[2]);
+
+/* The light of the parts visible along the line at offset t: writes out[0] (illuminance) and
+ * out[1] (specular lobe integral), returns CL_OK or a negative error. */
+typedef int (*cl_line_light)(void *ctx, double t, double out[2]);
+
+/* The mean over t in [t[0], t[1]] of light(t), both components: `panels` equal panels refined by
+ * bisection while the midpoint differs from the chord (the trapezoid's error) by more than
+ * tol/4 of scale[k] (per unit width), down to a width of tol/2 of the span. A smooth light (an
+ * occluder's edge crossing the tubes) is integrated to tol; a step (an edge along them) is found
+ * to within tol/2 of the width, so its error is below tol/4 of the step. Features narrower than
+ * half a panel can be missed. Returns CL_OK or light's error. */
+int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int panels, double tol,
+                     const double scale[2], double out[2]);
+
+#endif

@@ -1,0 +1,164 @@
+"""Image-space coherence (coherence.py, issue 6): samples interpolated only inside one surface and
+within the tolerance of the exact values, checked against closed-form fields on synthetic grids and
+against the exact render (every sample shaded) of a scene with shadows."""
+import threading
+
+import numpy as np
+import pytest
+
+from _stability_util import make_scene, rig, scene_dict
+from cylinderlight import coherence
+from cylinderlight._clib import Cancelled
+from cylinderlight.render import render
+
+
+def run(key, f, tol=1e-3, cell=16, measure=None):
+    """refine() on grid `key` with exact values f(y, x) -> (n, k); returns values, counts and the
+    mask of samples shaded."""
+    shaded = np.zeros(key.shape, bool)
+
+    def shade(ys, xs, progress):
+        assert not shaded[ys, xs].any(), "a sample was shaded twice"
+        assert (key[ys, xs] >= 0).all(), "a sample without a surface was shaded"
+        shaded[ys, xs] = True
+        return f(ys, xs)
+
+    k = f(np.zeros(1, int), np.zeros(1, int)).shape[1]
+    vals, counts = coherence.refine(key, shade, k, tol, cell, measure)
+    return vals, counts, shaded
+
+
+def exact(key, f):
+    Y, X = np.mgrid[0:key.shape[0], 0:key.shape[1]]
+    v = f(Y.ravel(), X.ravel()).reshape(key.shape + (-1,))
+    v[key < 0] = 0
+    return v
+
+
+def lambert(ys, xs):
+    """Illuminance of a floor under a point light 300 samples up (cosine cubed law)."""
+    r2 = (xs - 400.0) ** 2 + (ys - 250.0) ** 2 + 300.0 ** 2
+    return (300.0 / r2 ** 1.5)[:, None] * 1e6
+
+
+def test_smooth_field_is_interpolated_within_tolerance_from_few_samples():
+    key = np.zeros((480, 640), int)
+    for tol in (1e-2, 1e-3, 1e-4):
+        vals, counts, shaded = run(key, lambert, tol)
+        ref = exact(key, lambert)
+        rel = np.abs(vals - ref) / ref
+        # the test points sit where a bilinear interpolant errs most: the estimate holds
+        assert rel.max() <= 1.5 * tol, (tol, rel.max())
+        assert counts["samples_shaded"] == shaded.sum()
+        assert counts["samples_shaded"] + counts["samples_interpolated"] == key.size
+        if tol >= 1e-3:
+            assert shaded.mean() < 0.05, shaded.mean()
+
+
+def test_surfaces_are_never_interpolated_across_and_misses_never_shaded():
+    """Two surfaces whose values differ by 1000 (a silhouette) and a hole of misses: any cell
+    straddling them would err by ~1000; none does, and no miss is shaded or given a value."""
+    H, W = 200, 300
+    Y, X = np.mgrid[0:H, 0:W]
+    key = np.where((X - 150) ** 2 + (Y - 100) ** 2 < 70 ** 2, 1, 0)
+    key[20:40, 20:260] = -1  # a band of background
+    key[150, 10:290] = 2     # a one-sample-thin surface (a wire seen edge-on)
+
+    def f(ys, xs):
+        return (lambert(ys, xs)[:, 0] + 1000.0 * key[ys, xs])[:, None]
+
+    vals, counts, shaded = run(key, f, 1e-3)
+    ref = exact(key, f)
+    hit = key >= 0
+    assert np.abs(vals - ref)[hit].max() <= 1.5e-3 * ref[hit].max()
+    assert np.all(vals[~hit] == 0) and not shaded[~hit].any()
+    assert shaded[150, 10:290].all(), "a thin surface is shaded at every sample"
+
+
+def test_kink_and_step_are_refined_to_single_samples():
+    """A shadow edge (a step) and a penumbra edge (a kink) across one surface: refined down to
+    the samples beside them, and the interpolation error stays within the tolerance."""
+    key = np.zeros((256, 256), int)
+
+    def f(ys, xs):
+        return (100.0 + 50.0 * (xs > 100.5) + 0.8 * np.maximum(ys - 80.0, 0))[:, None]
+
+    vals, counts, shaded = run(key, f, 1e-3)
+    ref = exact(key, f)
+    assert (np.abs(vals - ref) / ref).max() <= 1e-3
+    assert shaded[:, 100:102].all(), "both sides of the step are shaded"
+
+
+def test_bilinear_field_is_reproduced_on_any_grid_shape():
+    """A bilinear field is reproduced exactly by bilinear cells, whatever the grid's size: one row,
+    one column, a single sample, sizes that are not powers of two."""
+    for H, W in ((1, 1), (1, 37), (29, 1), (2, 3), (17, 33), (100, 7)):
+        key = np.zeros((H, W), int)
+
+        def f(ys, xs):
+            return np.stack([1.0 + 2.0 * xs + 3.0 * ys + 0.5 * xs * ys, 5.0 + xs], axis=1)
+
+        vals, counts, _ = run(key, f, 1e-6, cell=8)
+        assert np.allclose(vals, exact(key, f), rtol=1e-12, atol=1e-12), (H, W)
+        assert counts["samples_shaded"] + counts["samples_interpolated"] == H * W
+
+
+def test_cell_one_shades_every_sample():
+    key = np.zeros((30, 40), int)
+    vals, counts, shaded = run(key, lambert, 1e-1, cell=1)
+    assert shaded.all() and counts["samples_interpolated"] == 0
+    assert np.array_equal(vals, exact(key, lambert))
+
+
+def test_measure_chooses_what_is_tested():
+    """The error test watches measure(values): a channel left out of it may be interpolated
+    beyond the tolerance (here a wildly oscillating one), the measured one may not."""
+    key = np.zeros((64, 64), int)
+
+    def f(ys, xs):
+        return np.stack([lambert(ys, xs)[:, 0], np.sin(xs * 1.3) + 2.0], axis=1)
+
+    only_first = run(key, f, 1e-3, measure=lambda v: v[:, :1])
+    both = run(key, f, 1e-3)
+    ref = exact(key, f)
+    assert (np.abs(only_first[0][..., 0] - ref[..., 0]) / ref[..., 0]).max() <= 1.5e-3
+    assert np.abs(only_first[0][..., 1] - ref[..., 1]).max() > 0.1
+    assert np.abs(both[0][..., 1] - ref[..., 1]).max() <= 1e-3 * 3.0 + 1e-6
+    assert both[1]["samples_shaded"] > only_first[1]["samples_shaded"]
+
+
+def test_cancel_stops_between_passes():
+    key = np.zeros((64, 64), int)
+    ev = threading.Event()
+    ev.set()
+    with pytest.raises(Cancelled):
+        coherence.refine(key, lambda ys, xs, p: lambert(ys, xs), 1, 1e-3, 16, cancel_event=ev)
+
+
+FLOOR = {"quad": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], "material": "m"}
+BOX = {"box": {"min": [-0.15, -0.1, 0.0], "max": [0.15, 0.1, 0.25]}, "material": "m"}
+CAM = {"eye": [0.4, -2.2, 1.6], "target": [0, 0, 0.05], "up": [0, 0, 1], "fov_y_deg": 38,
+       "width": 64, "height": 48}
+
+
+@pytest.mark.parametrize("tol", [1e-2, 1e-3])
+def test_render_with_coherence_matches_every_sample_shaded(tol):
+    """A box casting penumbrae on a floor under three rows of tubes: the interpolated render is
+    within a few tolerances of the render that shades every sample (whose shadows and light
+    the shadow and diffuse tests check against brute force), at every lit pixel, in illuminance
+    and radiance; and it shades fewer samples."""
+    lamps = [rig(rows=3, pitch=0.4, origin=(-1.5, 0.4, 1.5), tubes=2, length=1.4, gap=0.2)]
+    d = scene_dict(lamps, [FLOOR, BOX], camera=CAM,
+                   render={"antialias": 2, "tolerance": tol})
+    coh = render(make_scene(d), coherence_cell=16)
+    ref = render(make_scene(d), coherence_cell=1)
+    for ch in ("illuminance.Y", "R"):
+        a, b = coh.channels[ch].astype(float), ref.channels[ch].astype(float)
+        lit = np.isfinite(b) & (b > 1e-3 * np.nanmax(b))
+        rel = np.abs(a - b)[lit] / b[lit]
+        assert rel.max() <= 3 * tol, (ch, rel.max())
+    c = coh.report["coherence"]
+    share = c["samples_shaded"] / ref.report["coherence"]["samples_shaded"]
+    assert share < (0.4 if tol >= 1e-2 else 0.75), share
+    assert ref.report["coherence"]["samples_interpolated"] == 0
+    assert coh.report["shading_stats"]["points"] == c["samples_shaded"]

@@ -1,0 +1,129 @@
+"""The shadow stage inside cl_shade with the penumbra option (several linear sources per tube).
+
+The lines of one point share work in cl_shade: P's parameters on its own patch are found once for
+all its rows and lines, and a line whose visible parts equal the previous line's reuses its light.
+Each line must still get its own answer: checked against brute-force rays cast along every offset
+line on its own, and against the lines computed one call at a time (cl_line_visible)."""
+import ctypes as C
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _shadows_util as U  # noqa: E402
+
+from cylinderlight import _clib, illuminance, shadows  # noqa: E402
+
+UP = np.array([0.0, 0.0, 1.0])
+TOL = 1e-3
+
+
+def shade(cs, rig, P, N, self_patch, lines, tol=TOL):
+    """Illuminance at the points from cl_shade with shadows, `lines` linear sources per tube."""
+    P, N = _clib.f64(P).reshape(-1, 3), _clib.f64(N).reshape(-1, 3)
+    sp = _clib.i32(self_patch)
+    E = np.zeros(len(P))
+    rigs = (_clib.Rig * 1)(rig.struct)
+    settings = _clib.ShadeSettings(shadows=1, specular=0, diffuse_model=0, threads=1, tol=tol,
+                                   penumbra_lines=lines)
+    stats, err = _clib.ShadeStats(), C.create_string_buffer(256)
+    rc = _clib.lib().cl_shade(cs.handle, rigs, 1, None, 0, len(P), _clib.ptr(P), _clib.ptr(N),
+                              None, None, _clib.ptr(sp, _clib._I32), C.byref(settings),
+                              _clib.ptr(E), None, None, C.byref(stats), None, err, len(err))
+    assert rc == 0, err.value
+    return E, stats
+
+
+def light(rig, row, P, N, ivs):
+    return illuminance.row_illuminance(rig, row, P, N, tol=TOL,
+                                       visible=np.array(ivs).reshape(-1, 2)) if ivs else 0.0
+
+
+def brute_line(P, N, rig, row, dy, dz, tris, samples, t_min=1e-9):
+    """Visible intervals of the offset line by rays from P to `samples` points along its tubes:
+    runs of unblocked samples, each end half a spacing beyond its last sample (within the tube)."""
+    shift = dy * rig.across + dz * rig.normal
+    span = rig.x1[-1] - rig.x0[0]
+    xs = [np.linspace(a, b, max(2, int(samples * (b - a) / span)))
+          for a, b in zip(rig.x0, rig.x1)]
+    T = rig.axis_point(row, np.concatenate(xs)) + shift
+    A, B = rig.axis_point(row, [rig.x0[0], rig.x1[-1]]) + shift
+    vis = ((T - P) @ N > 0) & ~U.ray_blocked(P, T, U.relevant_triangles(P, A, B, tris), t_min)
+    out, k = [], 0
+    for (a, b), x in zip(zip(rig.x0, rig.x1), xs):
+        v, k = vis[k:k + len(x)], k + len(x)
+        h = 0.5 * (x[1] - x[0])
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], v.astype(int), [0]])))
+        out += [(max(a, x[i] - h), min(b, x[j - 1] + h)) for i, j in zip(edges[::2], edges[1::2])]
+    return out
+
+
+@pytest.fixture(scope="module")
+def teapot():
+    nets, d = U.scene_nets("teapot_rows")
+    return nets, U.cscene_of(nets), U.RigStruct.from_scene(d["lamps"][0]), U.tessellate(nets, 24)
+
+
+def body_point(nets, p, s, t):
+    g = U.eval_net(nets[p], [s - 1e-6, s, s + 1e-6], [t - 1e-6, t, t + 1e-6])
+    P = g[1, 1]
+    N = np.cross(g[2, 1] - g[0, 1], g[1, 2] - g[1, 0])
+    N /= np.linalg.norm(N)
+    return P, (-N if N @ np.array([P[0], P[1], 0.0]) < 0 else N)
+
+
+def sample_points(nets, rng):
+    """Floor points in and around the teapot's shadows, and points on its body (self patch)."""
+    pts = [(np.array([*rng.uniform(-0.35, 0.35, 2), 0.0]), UP, len(nets) - 1) for _ in range(4)]
+    while len(pts) < 6:  # body points facing up enough to see the rows
+        p = int(rng.integers(4, 12))
+        P, N = body_point(nets, p, *rng.uniform(0.1, 0.9, 2))
+        if N[2] > 0.3:
+            pts.append((P, N, p))
+    return pts
+
+
+def test_lines_against_rays(teapot):
+    """cl_shade's illuminance with 3 lines per tube against the mean over the lines of the light
+    over each line's brute-force visible parts (3000 rays per line, every line on its own, against
+    a 24 x 24 tessellation of each patch, within 5e-5 of it; body points lift the rays' origin off
+    it). The rays place each shadow end within half
+    a spacing (0.43 mm, tol_x is 0.6 mm): the two agree to 0.1 % of the unshadowed light."""
+    nets, cs, rig, tris = teapot
+    rng = np.random.default_rng(11)
+    pts = sample_points(nets, rng)
+    E, stats = shade(cs, rig, [p[0] for p in pts], [p[1] for p in pts], [p[2] for p in pts], 3)
+    penumbra = 0
+    for k, (P, N, sp) in enumerate(pts):
+        lift, t_min = (0.0, 1e-9) if sp == len(nets) - 1 else (2e-4, 1e-3)
+        ref = free = 0.0
+        for row in range(rig.row_offsets.size):
+            free += illuminance.row_illuminance(rig, row, P, N, tol=TOL)
+            parts = [brute_line(P + lift * N, N, rig, row, dy, dz, tris, 3000, t_min)
+                     for dy, dz in shadows.penumbra_offsets(rig.struct, row, P, 3)]
+            ref += np.mean([light(rig, row, P, N, iv) for iv in parts])
+            penumbra += len({tuple(map(tuple, np.round(iv, 3))) for iv in parts}) > 1
+        assert free > 0.0 and abs(E[k] - ref) <= 1e-3 * free, (k, P, E[k], ref, free)
+    assert stats.rows_shadowed > 10 and penumbra >= 3  # shadows, and lines that differ
+
+
+def test_lines_match_single_line_calls(teapot):
+    """The work shared between a point's lines changes nothing: cl_shade equals the lines computed
+    one cl_line_visible call at a time (no hint, no reuse), for 1, 3 and 5 lines."""
+    nets, cs, rig, _ = teapot
+    rng = np.random.default_rng(4)
+    pts = sample_points(nets, rng) + sample_points(nets, rng)
+    for lines in (1, 3, 5):
+        E, _ = shade(cs, rig, [p[0] for p in pts], [p[1] for p in pts], [p[2] for p in pts],
+                     lines)
+        for k, (P, N, sp) in enumerate(pts):
+            ref = 0.0
+            for row in range(rig.row_offsets.size):
+                offs = shadows.penumbra_offsets(rig.struct, row, P, lines) if lines > 1 else [
+                    (0.0, 0.0)]
+                ref += np.mean([light(rig, row, P, N, shadows.line_visible(
+                    cs, rig.struct, row, P, N, dy=dy, dz=dz, self_patch=sp, tol=TOL)[0])
+                    for dy, dz in offs])
+            assert abs(E[k] - ref) <= 1e-9 * max(ref, 1.0), (lines, k, E[k], ref)

@@ -1,0 +1,102 @@
+"""Specular lobes at a tube's true end (paper sec. 6 with the true cylinder): the facing half-arc of
+the end circle is integrated as the curve it is. Against the independent area quadrature of
+tests/_specular_util.py (which integrates the end's circular segment on its own), for lobes on the
+arc, inside the sliver between the arc and the silhouette points' chord, seen from beyond the end
+(the outline concave), and with the tangent plane cutting the arc."""
+import math
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _specular_util as U  # noqa: E402
+
+from cylinderlight import specular as S  # noqa: E402
+from cylinderlight.lamps import Rig  # noqa: E402
+
+L = 10000.0
+R_TUBE = 0.013
+ROW = U.Row([-1.5, 0.3, 1.8], [1, 0, 0], [0, -1, 0], U.TUBE, R_TUBE, L, [(0.0, 0.6), (0.65, 1.2)])
+RIG = Rig(ROW.B, ROW.axis, ROW.across, [0.0], [t[0] for t in ROW.tubes],
+          [t[1] for t in ROW.tubes], R_TUBE, L, kind="tube")
+END = 0.6  # the first tube's end at x = 0.6 (axis coordinate)
+
+
+def end_point(P, u, phi):
+    """The point of the end plane at x = END with coordinates u along the direction from the axis
+    toward P and r sin(phi) across (u = r cos(phi): on the end circle)."""
+    nrm, wdir, _ = ROW.frame(P)
+    c = U.add(ROW.B, ROW.axis, END)
+    return U.add(U.add(c, nrm, u), wdir, R_TUBE * math.sin(phi))
+
+
+def phi0(P):
+    return math.acos(R_TUBE / ROW.frame(P)[2])
+
+
+def case(name):
+    """(P, N, R) of each configuration."""
+    up = [0.0, 0.0, 1.0]
+    inside = [-1.5 + 0.3, 0.1, 1.3]  # axis coordinate 0.3 < END: the arc bulges outward
+    beyond = [-1.5 + 0.9, 0.1, 1.3]  # past the end: P sees the end disc, the outline is concave
+    if name == "on_arc":
+        P = inside
+        T = end_point(P, R_TUBE * math.cos(0.4), 0.4)
+    elif name == "arc_near_silhouette":
+        P = inside
+        T = end_point(P, R_TUBE * math.cos(0.97 * phi0(P)), -0.97 * phi0(P))
+    elif name == "in_sliver":
+        # between the chord (u = r^2 / rho) and the arc, off both: the lobe wholly on the lamp
+        P = inside
+        rc = R_TUBE * math.cos(phi0(P))
+        T = end_point(P, 0.5 * (rc + R_TUBE), 0.0)
+        T = U.add(T, ROW.axis, -1e-9)
+    elif name == "beyond_end":
+        P = beyond
+        T = end_point(P, R_TUBE * math.cos(0.3), 0.3)
+    else:  # "tangent_plane_cuts_arc": the plane through P nearly contains the direction to T
+        P = inside
+        T = end_point(P, R_TUBE * math.cos(0.2), 0.2)
+        d = U.unit(U.sub(T, P))
+        up = U.unit(U.add(U.add(up, d, -U.dot(up, d)), d, 1e-3))
+    return P, up, U.unit(U.sub(T, P))
+
+
+CASES = ["on_arc", "arc_near_silhouette", "in_sliver", "beyond_end", "tangent_plane_cuts_arc"]
+
+
+def within(v, ref, tol):
+    return abs(v - ref) <= tol * ref + tol * tol * L
+
+
+@pytest.mark.parametrize("name", CASES)
+@pytest.mark.parametrize("n", [20.5, 1e3, 1e5, 1e6])
+def test_end_arc_matches_area_quadrature(name, n):
+    P, N, R = case(name)
+    ref = U.reference(ROW, P, N, R, n)
+    assert ref > 1e-4 * L  # the lobe meets the lamp
+    for tol in (1e-3, 1e-5):
+        st = S.SpecularStats()
+        v = S.row_specular(RIG.struct, 0, P, N, R, n, tol=tol, stats=st)
+        assert within(v, ref, tol), (name, n, tol, v, ref)
+        assert st.by_contour >= 1  # the curved edge: the contour form
+
+
+def test_lobe_inside_the_sliver_is_whole():
+    """A near-mirror lobe inside the sliver between the end arc and the chord through the
+    silhouette points sees the lamp all around: the value is L (the azimuth the arc sweeps about R
+    differs from its chord's by 2 pi there)."""
+    P, N, R = case("in_sliver")
+    assert S.row_specular(RIG.struct, 0, P, N, R, 1e8, tol=1e-5) == pytest.approx(L, rel=1e-5)
+
+
+@pytest.mark.parametrize("n", [2, 30, 64])
+def test_closed_form_with_arc_chords(n):
+    """Integer n <= 64: Arvo's moments over the outline with the arcs as chords, within tol."""
+    for name in ("on_arc", "beyond_end", "tangent_plane_cuts_arc"):
+        P, N, R = case(name)
+        ref = U.reference(ROW, P, N, R, n)
+        st = S.SpecularStats()
+        v = S.row_specular(RIG.struct, 0, P, N, R, n, tol=1e-4, stats=st)
+        assert st.by_arvo >= 1 and within(v, ref, 1e-4), (name, v, ref)
