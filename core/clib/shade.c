@@ -216,8 +216,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_ri
         /* the tolerance is relative to the row's unshadowed light */
         double scale[2] = {0.0, 0.0};
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &scale[0], &scale[1]);
-        rc = cl_penumbra_mean(line_light, &c, t, job->set.tol >= 1e-2 ? 1 : 2, job->set.tol,
-                              scale, out);
+        rc = cl_penumbra_mean(line_light, &c, t, 1, job->set.tol, scale, out);
     }
     if (rc < 0) {
         job->error = rc;
