@@ -11,8 +11,9 @@ highlights. The grid is covered by cells of at most `cell` x `cell` samples, ref
   the same surface (the visible-surface pass knows that for every sample, so silhouettes and
   surface boundaries are never smoothed over) and the interpolation predicts the exact values at
   its five test points (the midpoints of its edges and its centre, where the error of a bilinear
-  interpolant of a smooth function is largest) within |error| <= tol |exact| + tol^2 M (M the
-  largest value shaded so far in that channel: the same contract as the specular integral);
+  interpolant of a smooth function is largest) within |error| <= tol (|exact| + 1e-3 M), M the
+  largest value shaded so far in that channel (so the dark side of a bright highlight is held to
+  the tolerance down to a thousandth of the image's brightest value, where refining would stop);
 - otherwise it splits into four; its test points are its children's corners, so no exact value
   is wasted. A cell of 2 x 2 samples or less has only corners: it is exact.
 
@@ -25,6 +26,7 @@ import numpy as np
 from ._clib import Cancelled
 
 FILL_CHUNK = 1 << 20  # interpolated values built at once while filling cells (memory bound)
+DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
 
 
 def _summed(a):
@@ -137,7 +139,7 @@ def refine(key, shade, nchannels, tol, cell, measure=None, on_progress=None, can
                            _fraction(ty, y0, y1)[:, None])
             exact = measure(vals[ty, tx])
             err = np.abs(exact - measure(guess))
-            ok &= (err <= tol * np.abs(exact) + tol * tol * state["top"]).all(axis=1)
+            ok &= (err <= tol * (np.abs(exact) + DARK * state["top"])).all(axis=1)
         accepted.append(np.stack([x0[ok], y0[ok], x1[ok], y1[ok]]))
         if on_progress:
             area = ((x1[ok] - x0[ok] + 1) * (y1[ok] - y0[ok] + 1)).sum()
