@@ -8,23 +8,13 @@
 
 #define MAX_STACK 64 /* bisection depth is capped below this */
 
-static int unit(const double v[3], double out[3])
-{
-    double l = sqrt(dot3(v, v));
-    if (!(l > 0.0) || !isfinite(l))
-        return 0;
-    for (int c = 0; c < 3; c++)
-        out[c] = v[c] / l;
-    return 1;
-}
-
 int cl_penumbra_span(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                      double u[2], double t[2])
 {
     double ax[3], ac[3], nm[3];
     if (!rig || !P || !N || !u || !t || !finite3(P) || !finite3(N) || row < 0 ||
-        row >= rig->nrows || rig->ntubes < 1 || !unit(rig->axis, ax) || !unit(rig->across, ac) ||
-        !unit(rig->normal, nm) || !(rig->radius >= 0.0))
+        row >= rig->nrows || rig->ntubes < 1 || !unit3(rig->axis, ax) || !unit3(rig->across, ac) ||
+        !unit3(rig->normal, nm) || !(rig->radius >= 0.0))
         return CL_ERR_ARG;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double y = rig->row_offset[row];

@@ -35,6 +35,7 @@
 #include "bezier.h"
 #include "cl_internal.h"
 #include "occluders.h"
+#include "vec3.h"
 
 #include <math.h>
 #include <string.h>
@@ -65,11 +66,6 @@ static inline double mind(double a, double b)
 static inline double maxd(double a, double b)
 {
     return a > b ? a : b;
-}
-
-static double dot3(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
 /* Value of the plane function at a Euclidean point. */
@@ -972,25 +968,10 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
 }
 
 /* ------------------------------------------------------------------------------------------ */
-static int finite3(const double v[3])
-{
-    return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
-}
-
-static int unit3(const double v[3], double out[3])
-{
-    double l = sqrt(dot3(v, v));
-    if (!finite3(v) || !(l > 0.0) || !isfinite(l))
-        return -1;
-    for (int k = 0; k < 3; k++)
-        out[k] = v[k] / l;
-    return 0;
-}
-
 static int check_rig(const cl_rig *rig, rig_frame *f)
 {
-    if (!rig || unit3(rig->axis, f->ax) || unit3(rig->across, f->ac) ||
-        unit3(rig->normal, f->nm) || !finite3(rig->origin))
+    if (!rig || !unit3(rig->axis, f->ax) || !unit3(rig->across, f->ac) ||
+        !unit3(rig->normal, f->nm) || !finite3(rig->origin))
         return CL_ERR_ARG;
     if (fabs(dot3(f->ax, f->ac)) > 1e-6 || fabs(dot3(f->ax, f->nm)) > 1e-6 ||
         fabs(dot3(f->ac, f->nm)) > 1e-6)
@@ -1035,7 +1016,7 @@ static void rig_pyramid(const cl_rig *rig, const rig_frame *f, const double P[3]
 
 static int check_point(const cl_scene *s, const double P[3], const double N[3], double Nu[3])
 {
-    if (!s || !P || !N || !finite3(P) || unit3(N, Nu))
+    if (!s || !P || !N || !finite3(P) || !unit3(N, Nu))
         return CL_ERR_ARG;
     return CL_OK;
 }

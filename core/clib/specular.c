@@ -1052,17 +1052,6 @@ static int segment_in_cone(const row_view *rv, const cl_rig *rig, const double R
     return cmax > k->c * cd - k->s * sd;
 }
 
-static int unit3(const double a[3], double out[3])
-{
-    double l = sqrt(dot3(a, a));
-    if (!(l > 0.0) || !isfinite(l))
-        return 0;
-    double inv = 1.0 / l;
-    for (int k = 0; k < 3; k++)
-        out[k] = a[k] * inv;
-    return 1;
-}
-
 int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const double R[3],
                             double n, double tol)
 {

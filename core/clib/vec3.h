@@ -21,4 +21,16 @@ static inline int finite3(const double a[3])
     return isfinite(a[0]) && isfinite(a[1]) && isfinite(a[2]);
 }
 
+/* out = a / |a| (out may be a); 0 when a is zero or not finite, 1 otherwise. */
+static inline int unit3(const double a[3], double out[3])
+{
+    double l = sqrt(dot3(a, a));
+    if (!(l > 0.0) || !isfinite(l))
+        return 0;
+    double inv = 1.0 / l;
+    for (int k = 0; k < 3; k++)
+        out[k] = a[k] * inv;
+    return 1;
+}
+
 #endif

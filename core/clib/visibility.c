@@ -125,12 +125,6 @@ typedef struct {
     double P[3], Pu[3], Pv[3], N[3]; /* point, derivatives and unit normal there */
 } hit;
 
-static void unit3(double *a)
-{
-    double l = 1.0 / sqrt(dot3(a, a));
-    a[0] *= l, a[1] *= l, a[2] *= l;
-}
-
 static double clamp01(double x)
 {
     return x < 0.0 ? 0.0 : x > 1.0 ? 1.0 : x;
@@ -172,7 +166,7 @@ static void scan_plane(const vis *v, int sy, double p1[4])
     double b[3] = {c->forward[0] + yy * c->up[0], c->forward[1] + yy * c->up[1],
                    c->forward[2] + yy * c->up[2]};
     cross3(c->right, b, p1);
-    unit3(p1);
+    unit3(p1, p1);
     p1[3] = -dot3(p1, c->eye);
 }
 
@@ -189,7 +183,7 @@ static void column_plane(const vis *v, int sx, double p2[4])
     double cc[3] = {c->forward[0] + xx * c->right[0], c->forward[1] + xx * c->right[1],
                     c->forward[2] + xx * c->right[2]};
     cross3(c->up, cc, p2);
-    unit3(p2);
+    unit3(p2, p2);
     p2[3] = -dot3(p2, c->eye);
 }
 
@@ -208,7 +202,7 @@ static void sample_ray(const vis *v, int sx, int sy, ray *r)
         }
     }
     if (!c->ortho)
-        unit3(r->d);
+        unit3(r->d, r->d);
     memcpy(r->p2, v->colplane + 4 * sx, 4 * sizeof(double));
     memcpy(r->p3, r->d, 3 * sizeof(double));
     r->p3[3] = -dot3(r->d, r->o);
