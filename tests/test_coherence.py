@@ -13,19 +13,20 @@ from cylinderlight.render import render
 
 
 def run(key, f, tol=1e-3, cell=16, measure=None):
-    """refine() on grid `key` with exact values f(y, x) -> (n, k); returns values, counts and the
-    mask of samples shaded."""
+    """refine() on grid `key` with exact values f(y, x) -> (n, k) as one group; returns values
+    (H, W, k), counts and the mask of samples shaded."""
     shaded = np.zeros(key.shape, bool)
 
-    def shade(ys, xs, progress):
+    def shade(ys, xs, mask, progress):
+        assert mask.all(), "the only group is asked for"
         assert not shaded[ys, xs].any(), "a sample was shaded twice"
         assert (key[ys, xs] >= 0).all(), "a sample without a surface was shaded"
         shaded[ys, xs] = True
-        return f(ys, xs)
+        return f(ys, xs)[:, None, :]
 
     k = f(np.zeros(1, int), np.zeros(1, int)).shape[1]
-    vals, counts = coherence.refine(key, shade, k, tol, cell, measure)
-    return vals, counts, shaded
+    vals, counts = coherence.refine(key, shade, 1, k, tol, cell, measure)
+    return vals[:, :, 0, :].astype(float), counts, shaded
 
 
 def exact(key, f):
@@ -99,7 +100,8 @@ def test_bilinear_field_is_reproduced_on_any_grid_shape():
             return np.stack([1.0 + 2.0 * xs + 3.0 * ys + 0.5 * xs * ys, 5.0 + xs], axis=1)
 
         vals, counts, _ = run(key, f, 1e-6, cell=8)
-        assert np.allclose(vals, exact(key, f), rtol=1e-12, atol=1e-12), (H, W)
+        # to the rounding of the float32 image channels
+        assert np.allclose(vals, exact(key, f), rtol=1e-6, atol=1e-6), (H, W)
         assert counts["samples_shaded"] + counts["samples_interpolated"] == H * W
 
 
@@ -107,7 +109,7 @@ def test_cell_one_shades_every_sample():
     key = np.zeros((30, 40), int)
     vals, counts, shaded = run(key, lambert, 1e-1, cell=1)
     assert shaded.all() and counts["samples_interpolated"] == 0
-    assert np.array_equal(vals, exact(key, lambert))
+    assert np.allclose(vals, exact(key, lambert), rtol=1e-7, atol=0)
 
 
 def test_measure_chooses_what_is_tested():
@@ -118,7 +120,7 @@ def test_measure_chooses_what_is_tested():
     def f(ys, xs):
         return np.stack([lambert(ys, xs)[:, 0], np.sin(xs * 1.3) + 2.0], axis=1)
 
-    only_first = run(key, f, 1e-3, measure=lambda v: v[:, :1])
+    only_first = run(key, f, 1e-3, measure=lambda v, ys, xs: v[..., :1])
     both = run(key, f, 1e-3)
     ref = exact(key, f)
     assert (np.abs(only_first[0][..., 0] - ref[..., 0]) / ref[..., 0]).max() <= 1.5e-3
@@ -132,7 +134,8 @@ def test_cancel_stops_between_passes():
     ev = threading.Event()
     ev.set()
     with pytest.raises(Cancelled):
-        coherence.refine(key, lambda ys, xs, p: lambert(ys, xs), 1, 1e-3, 16, cancel_event=ev)
+        coherence.refine(key, lambda ys, xs, m, p: lambert(ys, xs)[:, None], 1, 1, 1e-3, 16,
+                         cancel_event=ev)
 
 
 FLOOR = {"quad": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], "material": "m"}
@@ -158,7 +161,80 @@ def test_render_with_coherence_matches_every_sample_shaded(tol):
         rel = np.abs(a - b)[lit] / b[lit]
         assert rel.max() <= 3 * tol, (ch, rel.max())
     c = coh.report["coherence"]
-    share = c["samples_shaded"] / ref.report["coherence"]["samples_shaded"]
-    assert share < (0.4 if tol >= 1e-2 else 0.75), share
+    assert c["group_share_shaded"] < (0.4 if tol >= 1e-2 else 0.75), c
     assert ref.report["coherence"]["samples_interpolated"] == 0
-    assert coh.report["shading_stats"]["points"] == c["samples_shaded"]
+    assert ref.report["coherence"]["group_share_shaded"] == 1.0
+    assert coh.report["shading_stats"]["points"] >= c["samples_shaded"]
+
+
+def test_groups_are_refined_only_along_their_own_edges():
+    """Two groups of light, each with a kink of its own (a shadow edge of one row along x, of
+    another along y): refined apart, each group is shaded again only near its own kink, so fewer
+    (sample, group) pairs are shaded than when the two are refined as one sum; the sum stays within
+    the tolerance of the exact values either way, and no group is asked for twice at a sample."""
+    key = np.zeros((200, 240), int)
+
+    def parts(ys, xs):
+        a = 100.0 + 0.9 * np.maximum(xs - 97.3, 0)
+        b = 80.0 + 0.7 * np.maximum(131.6 - ys, 0)
+        return np.stack([a, b], axis=1)
+
+    asked = np.zeros(key.shape + (2,), int)
+
+    def shade(ys, xs, mask, progress):
+        asked[ys, xs] += mask
+        return parts(ys, xs)[:, :, None]
+
+    vals, counts = coherence.refine(key, shade, 2, 1, 1e-3, 16)
+    assert asked.max() == 1
+    ref = exact(key, parts).sum(axis=2)
+    total = vals[..., 0].astype(float).sum(axis=2)
+    assert (np.abs(total - ref) / ref).max() <= 1.5e-3
+    one_sum = run(key, lambda ys, xs: parts(ys, xs).sum(axis=1, keepdims=True), 1e-3)
+    apart = asked.sum()
+    together = 2 * one_sum[2].sum()
+    assert apart < 0.75 * together, (apart, together)
+    # group a is shaded again along its kink only: far from x = 97 it is interpolated
+    assert asked[:, 140:, 0].mean() < 0.05 and asked[:, 140:, 1].mean() > asked[:, 140:, 0].mean()
+
+
+def test_row_groups_give_each_rows_own_light():
+    """cl_shade with row groups (what coherence per row asks for): each group's illuminance and
+    specular integral equal those of a scene lit by that group's rows alone (another rig, other
+    shadow candidates: an independent path), only the marked groups are shaded, and bad groups
+    are refused with a message naming them."""
+    from cylinderlight._clib import CLibError
+    from cylinderlight.clscene import CScene
+    from cylinderlight.render import shade_points, shade_row_groups
+
+    origin, pitch = (-1.5, 0.4, 1.5), 0.4
+    mats = {"m": {"diffuse": 0.5, "specular": 0.2, "exponent": 40}}
+    whole = make_scene(scene_dict([rig(rows=3, pitch=pitch, origin=origin, tubes=2, length=1.4,
+                                       gap=0.2)], [FLOOR, BOX], mats))
+    rng = np.random.default_rng(5)
+    n = 200
+    P = np.c_[rng.uniform(-0.6, 0.6, (n, 2)), np.zeros(n)]
+    N = np.tile([0.0, 0.0, 1.0], (n, 1))
+    V = np.array([0.3, -0.5, 1.0]) - P
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    mat, own = np.zeros(n, np.int32), np.full(n, -1, np.int32)
+    cs = CScene(whole.patches)
+    group = np.array([0, 1, 2], np.int32)
+    mask = rng.random((n, 3)) < 0.6
+    settings = {"tolerance": 1e-4}
+    gE, gS, _ = shade_row_groups(cs, whole, P, N, V, mat, own, settings, group, 3, mask)
+    assert np.all(gE[~mask] == 0) and np.all(gS[~mask] == 0)
+    for g in range(3):
+        o = (origin[0], origin[1] - g * pitch, origin[2])  # across is -y
+        alone = make_scene(scene_dict([rig(rows=1, origin=o, tubes=2, length=1.4, gap=0.2)],
+                                      [FLOOR, BOX], mats))
+        E, _, spe, _ = shade_points(cs, alone, P, N, V, mat, own, settings)
+        m = mask[:, g]
+        assert np.allclose(gE[m, g], E[m], rtol=1e-9, atol=1e-9), g
+        assert np.allclose(0.2 * gS[m, g], spe[m, 0], rtol=1e-9, atol=1e-12), g
+        assert (E[m] > 0).mean() > 0.8  # lit points (those under the box get nothing)
+    for bad, what in ((np.array([0, 1, 3], np.int32), "group 3"),
+                      (np.array([0, 1], np.int32), "row groups list 2 rows")):
+        with pytest.raises(CLibError, match=what):
+            shade_row_groups(cs, whole, P, N, V, mat, own, settings, bad, 3, mask)
+    cs.close()

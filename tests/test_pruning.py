@@ -57,8 +57,11 @@ def test_rig_behind_tangent_plane_is_skipped():
     the image equals that without the rig, and its rows are counted as skipped for every point."""
     above = rig(rows=3, pitch=0.3, origin=(-1.5, 0.3, 2.0))
     below = rig(rows=2, pitch=0.3, origin=(-1.5, 0.3, -1.0))
-    one = render(make_scene(scene_dict([above], [FLOOR], camera=CAM, render=SETTINGS)))
-    two = render(make_scene(scene_dict([above, below], [FLOOR], camera=CAM, render=SETTINGS)))
+    # every sample shaded (coherence would leave the rig's rows out where they are smooth)
+    one = render(make_scene(scene_dict([above], [FLOOR], camera=CAM, render=SETTINGS)),
+                 coherence_cell=1)
+    two = render(make_scene(scene_dict([above, below], [FLOOR], camera=CAM, render=SETTINGS)),
+                 coherence_cell=1)
     hit = two.report["counts"]["samples_hit"]
     behind = two.report["shading_stats"]["rows_behind"] - one.report["shading_stats"]["rows_behind"]
     assert behind == 2 * hit

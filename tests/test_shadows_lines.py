@@ -31,7 +31,7 @@ def shade(cs, rig, P, N, self_patch, lines, tol=TOL):
     stats, err = _clib.ShadeStats(), C.create_string_buffer(256)
     rc = _clib.lib().cl_shade(cs.handle, rigs, 1, None, 0, len(P), _clib.ptr(P), _clib.ptr(N),
                               None, None, _clib.ptr(sp, _clib._I32), C.byref(settings),
-                              _clib.ptr(E), None, None, C.byref(stats), None, err, len(err))
+                              _clib.ptr(E), None, None, None, C.byref(stats), None, err, len(err))
     assert rc == 0, err.value
     return E, stats
 

@@ -191,16 +191,33 @@ typedef struct {
     int64_t shadow_lines;       /* lines across the tubes' widths tested for shadows */
 } cl_shade_stats;
 
+/* The light of each row kept apart, for image-space coherence per row (the caller interpolates
+ * each group of rows where it is smooth and shades only the groups that are not): the rows of all
+ * rigs, numbered rig after rig, fall into ngroups groups; per point, only the groups marked are
+ * shaded, and each group's light is written separately. */
+#define CL_MAX_ROW_GROUPS 64
+typedef struct {
+    int32_t ngroups;       /* 1..CL_MAX_ROW_GROUPS */
+    int32_t nrows;         /* rows of all rigs: the length of group */
+    const int32_t *group;  /* row -> its group in [0, ngroups) */
+    const uint8_t *mask;   /* npoints x ngroups: nonzero = shade the group at the point; NULL: all */
+    double *E;             /* npoints x ngroups: the group's illuminance (lux), or NULL */
+    double *S;             /* npoints x ngroups: its specular lobe integral per unit k0, or NULL */
+} cl_row_groups;
+
 /* For point k: position P[3k..], unit normal N[3k..] (facing the viewer, or the receiver side),
  * view direction V[3k..] (unit, from P toward the eye; ignored when no specular), material index
  * mat[k] (or -1: only illuminance), self patch[k] (or -1).
  * Writes E[k] (lux, shadows included when set->shadows), diffuse_out[3k..] and specular_out[3k..]
- * (radiance, cd/m^2); diffuse_out/specular_out may be NULL. stats may be NULL. */
+ * (radiance, cd/m^2); diffuse_out/specular_out may be NULL. stats may be NULL. groups may be NULL
+ * (every row, no split); otherwise only the marked groups are shaded, E and the radiances are their
+ * sum, and groups->E/S receive each group's part (0 for groups not marked). */
 int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
              const cl_material *mats, int32_t nmats, int64_t npoints,
              const double *P, const double *N, const double *V, const int32_t *mat,
              const int32_t *self_patch, const cl_shade_settings *set,
-             double *E, double *diffuse_out, double *specular_out, cl_shade_stats *stats,
+             double *E, double *diffuse_out, double *specular_out,
+             const cl_row_groups *groups, cl_shade_stats *stats,
              cl_progress *progress, char *err, int errlen);
 
 /* Version string of the library, for reports. */

@@ -32,6 +32,7 @@ typedef struct {
     const int32_t *mat, *self_patch;
     cl_shade_settings set;
     double *E, *diffuse_out, *specular_out;
+    const cl_row_groups *groups; /* NULL: every row, no split */
     cl_shade_stats stats; /* totals, added to atomically by each work item */
     volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
 } shade_job;
@@ -251,8 +252,24 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
     cl_self_hint hint = {{0.0, 0.0, 0.0}, -1, 0, {0.0, 0.0}};
     double E = 0.0;
     *spec = 0.0;
-    for (int r = 0; r < job->nrigs; r++) {
+    const cl_row_groups *g = job->groups;
+    const uint8_t *mask = g && g->mask ? g->mask + k * g->ngroups : NULL;
+    double *gE = g && g->E ? g->E + k * g->ngroups : NULL;
+    double *gS = g && g->S ? g->S + k * g->ngroups : NULL;
+    for (int i = 0; g && i < g->ngroups; i++) {
+        if (gE)
+            gE[i] = 0.0;
+        if (gS)
+            gS[i] = 0.0;
+    }
+    for (int r = 0, base = 0; r < job->nrigs; base += job->rigs[r].nrows, r++) {
         const cl_rig *rig = &job->rigs[r];
+        /* a rig none of whose rows is wanted costs nothing (not even its shadow candidates) */
+        int wanted = !mask;
+        for (int i = 0; !wanted && i < rig->nrows; i++)
+            wanted = mask[g->group[base + i]] != 0;
+        if (!wanted)
+            continue;
         double first = rig->nrows ? rig->row_offset[0] : 0, last = first;
         for (int i = 0; i < rig->nrows; i++) {
             first = fmin(first, rig->row_offset[i]);
@@ -287,11 +304,20 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             }
         }
         for (int row = 0; row < rig->nrows; row++) {
+            int gi = g ? g->group[base + row] : 0;
+            if (mask && !mask[gi])
+                continue;
             if (behind(rig, rig->row_offset[row], pr.x0, pr.x1, P, N)) {
                 st->rows_behind++;
                 continue;
             }
-            shade_row(job, rig, row, &pr, &E, spec, st);
+            double e = 0.0, s = 0.0;
+            shade_row(job, rig, row, &pr, &e, &s, st);
+            E += e, *spec += s;
+            if (gE)
+                gE[gi] += e;
+            if (gS)
+                gS[gi] += s;
         }
     }
     return E;
@@ -324,7 +350,8 @@ static void shade_chunk(void *arg, int64_t item)
 int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_material *mats,
              int32_t nmats, int64_t npoints, const double *P, const double *N, const double *V,
              const int32_t *mat, const int32_t *self_patch, const cl_shade_settings *set,
-             double *E, double *diffuse_out, double *specular_out, cl_shade_stats *stats,
+             double *E, double *diffuse_out, double *specular_out,
+             const cl_row_groups *groups, cl_shade_stats *stats,
              cl_progress *progress, char *err, int errlen)
 {
     if (!set || !E || (npoints > 0 && (!P || !N)) || npoints < 0 || nrigs < 0 || nmats < 0 ||
@@ -355,6 +382,22 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
         if (!ok)
             return cl_fail(err, errlen, CL_ERR_ARG, "material %d: invalid values", i);
     }
+    if (groups) {
+        int64_t nrows = 0;
+        for (int r = 0; r < nrigs; r++)
+            nrows += rigs[r].nrows;
+        if (groups->ngroups < 1 || groups->ngroups > CL_MAX_ROW_GROUPS)
+            return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: row groups %d outside 1..%d",
+                           groups->ngroups, CL_MAX_ROW_GROUPS);
+        if (groups->nrows != nrows || (nrows && !groups->group))
+            return cl_fail(err, errlen, CL_ERR_ARG,
+                           "cl_shade: row groups list %d rows, the rigs have %lld",
+                           groups->nrows, (long long)nrows);
+        for (int64_t i = 0; i < nrows; i++)
+            if (groups->group[i] < 0 || groups->group[i] >= groups->ngroups)
+                return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: row %lld: group %d outside [0, %d)",
+                               (long long)i, groups->group[i], groups->ngroups);
+    }
     int need_v = 0;
     for (int64_t k = 0; k < npoints; k++) {
         int mi = mat ? mat[k] : -1;
@@ -380,7 +423,7 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
     job.scene = scene, job.rigs = rigs, job.nrigs = nrigs, job.mats = mats, job.nmats = nmats;
     job.npoints = npoints, job.P = P, job.N = N, job.V = V, job.mat = mat;
     job.self_patch = self_patch, job.set = *set, job.E = E;
-    job.diffuse_out = diffuse_out, job.specular_out = specular_out;
+    job.diffuse_out = diffuse_out, job.specular_out = specular_out, job.groups = groups;
     int64_t items = (npoints + CHUNK - 1) / CHUNK;
     if (progress) {
         progress->total = items;

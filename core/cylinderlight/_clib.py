@@ -21,6 +21,7 @@ DIFFUSE_CYLINDER, DIFFUSE_STRIP = 0, 1
 
 _D = C.POINTER(C.c_double)
 _I32 = C.POINTER(C.c_int32)
+_U8 = C.POINTER(C.c_uint8)
 _I64 = C.POINTER(C.c_int64)
 
 
@@ -76,6 +77,15 @@ class ShadeStats(C.Structure):
         return {name: int(getattr(self, name)) for name, _ in self._fields_}
 
 
+class RowGroups(C.Structure):
+    _fields_ = [("ngroups", C.c_int32), ("nrows", C.c_int32), ("group", C.POINTER(C.c_int32)),
+                ("mask", C.POINTER(C.c_uint8)), ("E", C.POINTER(C.c_double)),
+                ("S", C.POINTER(C.c_double))]
+
+
+MAX_ROW_GROUPS = 64
+
+
 class CLibError(RuntimeError):
     """An error code returned by the C library, with its message."""
 
@@ -125,7 +135,8 @@ def _declare(h):
                                        C.c_double, _D, C.c_int32)),
         "cl_shade": (C.c_int, (C.c_void_p, C.POINTER(Rig), C.c_int32, C.POINTER(Material),
                                C.c_int32, C.c_int64, _D, _D, _D, _I32, _I32,
-                               C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(ShadeStats),
+                               C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(RowGroups),
+                               C.POINTER(ShadeStats),
                                C.POINTER(Progress)) + err),
     }
     for name, (res, args) in proto.items():

@@ -4,18 +4,25 @@ error test says the interpolation is within the tolerance.
 Neighbouring samples on one smooth surface see nearly the same light (the same candidate
 occluders, nearly the same visible intervals, eq. 2 and 7-9 smooth in P and N), so the shading is
 a smooth function over the sample grid except at silhouettes, surface boundaries, shadow edges and
-highlights. The grid is covered by cells of at most `cell` x `cell` samples, refined as a quadtree:
+highlights. The light is split into groups (the caller's: groups of lamp rows), each smooth except
+along its own edges: a row's shadow has kinks only where an occluder's outline crosses that row's
+tube ends, and its highlight is that row's stripe; the sum of a dozen rows has all of their edges.
+So each group is refined on its own, and only the groups with an edge in a cell are shaded again
+inside it. The grid is covered by cells of at most `cell` x `cell` samples, refined as a quadtree:
 
-- a cell's four corners are shaded exactly;
-- the cell is interpolated (bilinearly from its corners) only when every one of its samples sees
-  the same surface (the visible-surface pass knows that for every sample, so silhouettes and
-  surface boundaries are never smoothed over) and the interpolation predicts the exact values at
-  its five test points (the midpoints of its edges and its centre, where the error of a bilinear
-  interpolant of a smooth function is largest) within |error| <= tol (|exact| + 1e-3 M), M the
-  largest value shaded so far in that channel (so the dark side of a bright highlight is held to
-  the tolerance down to a thousandth of the image's brightest value, where refining would stop);
-- otherwise it splits into four; its test points are its children's corners, so no exact value
-  is wasted. A cell of 2 x 2 samples or less has only corners: it is exact.
+- a cell's four corners are shaded exactly (for the groups still open in the cell);
+- the cell's groups are interpolated (bilinearly from the corners) only when every sample of the
+  cell sees the same surface (the visible-surface pass knows that for every sample, so silhouettes
+  and surface boundaries are never smoothed over), and the errors of the interpolation at the
+  cell's five test points (the midpoints of its edges and its centre, where the error of a
+  bilinear interpolant of a smooth function is largest) are within the budget: summed over the
+  groups, at most tol (|exact| + 1e-3 M) of the whole light, M the largest value on the coarsest
+  lattice (so the dark side of a bright highlight is held to the tolerance down to a thousandth of
+  the image's brightest value, where refining would stop);
+- otherwise the groups with the smallest errors are interpolated as long as their errors fit in
+  half the cell's budget, and the cell splits into four with the other groups open and the budget
+  left over; its test points are its children's corners, so no exact value is wasted. A cell of
+  2 x 2 samples or less has only corners: it is exact. With one group this is the plain test.
 
 The test is an error estimate, not a bound: a feature narrower than half a cell that misses all
 five test points (a thin shadow or stripe) can be smoothed away. `cell = 1` shades every sample
@@ -26,6 +33,7 @@ import numpy as np
 from ._clib import Cancelled
 
 FILL_CHUNK = 1 << 20  # interpolated values built at once while filling cells (memory bound)
+CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their errors per test point and group)
 DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
 
 
@@ -71,114 +79,177 @@ def _fraction(a, a0, a1):
     return np.where(a1 > a0, (a - a0) / np.maximum(a1 - a0, 1), 0.0)
 
 
-def refine(key, shade, nchannels, tol, cell, measure=None, on_progress=None, cancel_event=None):
-    """Values (H, W, nchannels) at every sample of the grid, shaded or interpolated.
+def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=None,
+           cancel_event=None):
+    """Values (H, W, groups, channels), float32, at every sample of the grid, shaded or
+    interpolated.
 
     key: (H, W) int array, the surface each sample sees (-1: nothing to shade, the value is 0).
-    shade(iy, ix, on_progress) returns the exact values (n, nchannels) at samples (iy, ix);
-    on_progress(done, total) is then called with samples settled so far. measure(values) gives
-    the quantities (n, k) the error test is applied to (default: every channel); they must be
-    linear in the values, so that interpolating the values interpolates them.
-    Returns (values, counts) with counts = {"samples_shaded", "samples_interpolated", "cells"}.
+    shade(iy, ix, mask, on_progress) returns the exact values (n, groups, channels) at samples
+    (iy, ix) for the groups where mask (n, groups) is set (the others are ignored);
+    on_progress(done, total) is then called with samples settled so far. measure(values, iy, ix)
+    gives the quantities (n, groups, k) the error test is applied to (default: every channel);
+    they must be linear in the values, so that interpolating the values interpolates them.
+    Returns (values, counts) with counts = {"samples_shaded" (with at least one group exact),
+    "samples_interpolated" (every group interpolated), "group_share_shaded" (exact (sample,
+    group) pairs over all), "cells" (accepted (cell, group) pairs)}.
     """
     key = np.asarray(key)
     H, W = key.shape
+    G = int(groups)
     cell = max(1, int(cell))
-    vals = np.zeros((H, W, nchannels))
-    done = np.zeros((H, W), bool)
+    vals = np.zeros((H, W, G, channels), np.float32)  # the image channels are float32 too
+    done = np.zeros((H, W, G), bool)
+    filled = np.zeros((H, W, G), bool)
     total = int((key >= 0).sum())
-    measure = measure or (lambda v: v)
-    state = {"settled": 0, "top": None}  # samples shaded; largest |measure| shaded so far
+    measure = measure or (lambda v, iy, ix: v)
+    state = {"settled": 0, "top": 0.0}  # (sample, group) pairs settled; largest total shaded
 
-    def compute(ys, xs):
-        """Shade the samples (ys, xs) that see a surface and are not shaded yet."""
+    def report(extra=0):
+        if on_progress:
+            on_progress(min(total, (state["settled"] + extra) // G), total)
+
+    def compute(ys, xs, need):
+        """Shade the groups `need` (n, G) at samples (ys, xs) that see a surface and do not have
+        them exactly yet."""
         if cancel_event is not None and cancel_event.is_set():
             raise Cancelled("cancelled")
-        flat = np.unique(ys * W + xs)
-        ys, xs = flat // W, flat % W
-        m = (key[ys, xs] >= 0) & ~done[ys, xs]
-        ys, xs = ys[m], xs[m]
-        if len(ys) == 0:
+        need = need & (key[ys, xs] >= 0)[:, None] & ~done[ys, xs]
+        some = need.any(axis=1)
+        if not some.any():
             return
-        base = state["settled"]
-        report = (lambda d, t: on_progress(min(total, base + d * len(ys) // max(t, 1)), total)
-                  ) if on_progress else None
-        v = np.asarray(shade(ys, xs, report), dtype=np.float64).reshape(len(ys), nchannels)
-        vals[ys, xs] = v
-        done[ys, xs] = True
-        m = np.abs(measure(v)).max(axis=0)
-        state["top"] = m if state["top"] is None else np.maximum(state["top"], m)
-        state["settled"] += len(ys)
+        flat, need = ys[some] * W + xs[some], need[some]
+        order = np.argsort(flat, kind="stable")
+        flat, need = flat[order], need[order]
+        starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
+        need = np.logical_or.reduceat(need, starts, axis=0)
+        ys, xs = flat[starts] // W, flat[starts] % W
+        pairs = int(need.sum())
+        v = np.asarray(shade(ys, xs, need, (lambda d, t: report(pairs * d // max(t, 1)))
+                             if on_progress else None), dtype=np.float64)
+        v = v.reshape(len(ys), G, channels)
+        vals[ys, xs] = np.where(need[..., None], v, vals[ys, xs])
+        done[ys, xs] |= need
+        state["settled"] += pairs
 
     lx, ly = _lattice(W, cell), _lattice(H, cell)
-    gy, gx = np.meshgrid(ly, lx, indexing="ij")
-    compute(gy.ravel(), gx.ravel())
+    gy, gx = (a.ravel() for a in np.meshgrid(ly, lx, indexing="ij"))
+    compute(gy, gx, np.ones((len(gy), G), bool))
+    lit = key[gy, gx] >= 0
+    if lit.any():
+        state["top"] = np.abs(measure(vals[gy[lit], gx[lit]], gy[lit], gx[lit]).sum(axis=1)).max(0)
     px = (lx[:-1], lx[1:]) if len(lx) > 1 else (lx, lx)
     py = (ly[:-1], ly[1:]) if len(ly) > 1 else (ly, ly)
     cy0, cx0 = np.meshgrid(py[0], px[0], indexing="ij")
     cy1, cx1 = np.meshgrid(py[1], px[1], indexing="ij")
-    cells = [a.ravel() for a in (cx0, cy0, cx1, cy1)]
     surfaces = _Surfaces(key)
-    accepted = []
-    while len(cells[0]):
-        x0, y0, x1, y1 = cells
+    accepted = 0
+
+    def judge(x0, y0, x1, y1, open_, budget):
+        """One pass over some cells of a level: shade their test points, interpolate the groups
+        that pass, return the children with the groups still open and their budgets."""
+        nonlocal accepted
         # cells of at most 2 x 2 samples have only corners, all shaded
         keep = (x1 - x0 >= 2) | (y1 - y0 >= 2)
         same = surfaces.uniform(x0, y0, x1, y1)
-        empty = same & (key[y0, x0] < 0)
-        keep &= ~empty
-        x0, y0, x1, y1, same = x0[keep], y0[keep], x1[keep], y1[keep], same[keep]
+        keep &= ~(same & (key[y0, x0] < 0))
+        x0, y0, x1, y1, same, open_, budget = (a[keep] for a in (x0, y0, x1, y1, same, open_,
+                                                                 budget))
         xm, ym = (x0 + x1) // 2, (y0 + y1) // 2
         tests = ((xm, y0), (xm, y1), (x0, ym), (x1, ym), (xm, ym))
-        compute(np.concatenate([t[1] for t in tests]), np.concatenate([t[0] for t in tests]))
-        ok = same.copy()
-        for tx, ty in tests:
-            if not ok.any():
-                break
-            guess = _lerp2(vals, x0, y0, x1, y1, _fraction(tx, x0, x1)[:, None],
-                           _fraction(ty, y0, y1)[:, None])
-            exact = measure(vals[ty, tx])
-            err = np.abs(exact - measure(guess))
-            ok &= (err <= tol * (np.abs(exact) + DARK * state["top"])).all(axis=1)
-        accepted.append(np.stack([x0[ok], y0[ok], x1[ok], y1[ok]]))
-        if on_progress:
-            area = ((x1[ok] - x0[ok] + 1) * (y1[ok] - y0[ok] + 1)).sum()
-            on_progress(min(total, state["settled"] + int(area)), total)
-        x0, y0, x1, y1, xm, ym = (a[~ok] for a in (x0, y0, x1, y1, xm, ym))
-        cells = _children(x0, y0, x1, y1, xm, ym)
-    acc = np.concatenate(accepted, axis=1) if accepted else np.zeros((4, 0), np.int64)
-    filled = _fill(vals, done, key, acc)
-    missing = (key >= 0) & ~done & ~filled
+        compute(np.concatenate([t[1] for t in tests]), np.concatenate([t[0] for t in tests]),
+                np.tile(open_, (len(tests), 1)))
+        errs = np.stack([_errors(vals, measure, tol, state["top"], x0, y0, x1, y1, tx, ty)
+                         for tx, ty in tests])
+        ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget)
+        for g in np.flatnonzero(ok.any(axis=0)):
+            c = ok[:, g]
+            filled[..., g] |= _fill(vals[..., g, :], done[..., g],
+                                    np.stack([x0[c], y0[c], x1[c], y1[c]]))
+        state["settled"] += int((((x1 - x0 + 1) * (y1 - y0 + 1))[:, None] * ok).sum())
+        accepted += int(ok.sum())
+        report()
+        failing = open_ & ~ok
+        split = failing.any(axis=1)
+        children, parent = _children(*(a[split] for a in (x0, y0, x1, y1, xm, ym)))
+        return children + [failing[split][parent], budget[split][parent]]
+
+    level = [a.ravel() for a in (cx0, cy0, cx1, cy1)]
+    level += [np.ones((len(level[0]), G), bool), np.ones(len(level[0]))]
+    while len(level[0]):
+        parts = [judge(*(a[i:i + CELLS_AT_ONCE] for a in level))
+                 for i in range(0, len(level[0]), CELLS_AT_ONCE)]
+        level = [np.concatenate(c) for c in zip(*parts)]
+    missing = (key >= 0)[..., None] & ~done & ~filled
     if missing.any():  # cannot happen (every cell splits to corners): shade rather than guess
-        compute(*np.nonzero(missing))
-    if on_progress:
-        on_progress(total, total)
-    counts = {"samples_shaded": int(done.sum()),
-              "samples_interpolated": int(((key >= 0) & ~done).sum()), "cells": int(acc.shape[1])}
+        ys, xs = np.nonzero(missing.any(axis=2))
+        compute(ys, xs, missing[ys, xs])
+    report(total * G)
+    hit = key >= 0
+    exact = done.any(axis=2) & hit
+    counts = {"samples_shaded": int(exact.sum()),
+              "samples_interpolated": int((hit & ~exact).sum()),
+              "group_share_shaded": round(float(done[hit].mean()) if hit.any() else 0.0, 4),
+              "cells": accepted}
     return vals, counts
 
 
+def _errors(vals, measure, tol, top, x0, y0, x1, y1, tx, ty):
+    """The signed error (cells, groups, k) of the bilinear interpolation of each group at test
+    points (tx, ty) of the cells, in units of the whole budget tol (|exact| + 1e-3 M) there."""
+    guess = _lerp2(vals, x0, y0, x1, y1, _fraction(tx, x0, x1)[:, None, None],
+                   _fraction(ty, y0, y1)[:, None, None])
+    exact = measure(vals[ty, tx].astype(np.float64), ty, tx)
+    err = exact - measure(guess, ty, tx)
+    allowed = tol * (np.abs(exact.sum(axis=1, keepdims=True)) + DARK * top)
+    return np.divide(err, allowed, out=np.where(err != 0, np.inf, 0.0), where=allowed > 0)
+
+
+def _choose(errs, open_, same, budget):
+    """Which open groups of each cell are interpolated, and the budget left to the others.
+
+    errs (tests, cells, groups, k): signed errors in units of the whole budget, 0 for closed
+    groups. All open groups pass when the error of their sum is within the cell's budget at every
+    test point (the errors of rows can cancel: the sum is what the image shows). Otherwise the
+    groups with the smallest errors pass as long as the error of their sum stays within half the
+    budget, and what that error uses is taken from the budget of the rest."""
+    smooth = open_ & same[:, None]
+    ok = open_ & (same & (np.abs(errs.sum(axis=2)).max(axis=(0, 2)) <= budget))[:, None]
+    order = np.argsort(np.where(smooth, np.abs(errs).max(axis=(0, 3)), np.inf), axis=1)
+    ranked = np.take_along_axis(errs, order[None, :, :, None], axis=2)
+    spent = np.abs(np.cumsum(ranked, axis=2)).max(axis=(0, 3))  # the first j+1 groups together
+    fits = np.cumprod(spent <= budget[:, None] / 2, axis=1).astype(bool)
+    fits &= np.take_along_axis(smooth, order, axis=1)
+    first = np.zeros_like(fits)
+    np.put_along_axis(first, order, fits, axis=1)
+    return ok | first, budget - np.where(fits, spent, 0.0).max(axis=1, initial=0.0)
+
+
 def _children(x0, y0, x1, y1, xm, ym):
-    """The four quarters of each cell (halves or the cell itself along a side of 1 sample)."""
+    """The four quarters of each cell (halves or the cell itself along a side of 1 sample), and
+    the index of each child's parent."""
     def halves(a0, a1, am):
         split = a1 - a0 >= 2
         cut = np.where(split, am, a1)
         # a side that does not split keeps one child, the cell's own side
         return [(a0, cut, np.ones(len(a0), bool)), (cut, a1, split)]
 
-    out = [[], [], [], []]
+    out = [[], [], [], [], []]
+    index = np.arange(len(x0))
     for ax0, ax1, realx in halves(x0, x1, xm):
         for ay0, ay1, realy in halves(y0, y1, ym):
             real = realx & realy
-            for lst, a in zip(out, (ax0, ay0, ax1, ay1)):
+            for lst, a in zip(out, (ax0, ay0, ax1, ay1, index)):
                 lst.append(a[real])
-    return [np.concatenate(lst) for lst in out]
+    out = [np.concatenate(lst) for lst in out]
+    return out[:4], out[4]
 
 
-def _fill(vals, done, key, acc):
-    """Bilinear values at the samples of the accepted cells that were not shaded; returns the
-    mask of samples filled. Cells sharing an edge give it the same values (linear between the
-    same two corners), so the interpolated image has no cracks."""
+def _fill(vals, done, acc):
+    """Bilinear values at the samples of the accepted cells that were not shaded (vals (H, W, C)
+    and done (H, W) of one group); returns the mask of samples filled. Cells sharing an edge give
+    it the same values (linear between the same two corners), so the interpolated image has no
+    cracks."""
     filled = np.zeros(done.shape, bool)
     x0, y0, x1, y1 = acc
     w, h = x1 - x0, y1 - y0

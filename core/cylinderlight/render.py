@@ -47,11 +47,22 @@ def materials_array(scene):
     return arr
 
 
-def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, settings=None,
-                 want_radiance=True, on_progress=None, cancel_event=None):
-    """Illuminance (lux) and diffuse/specular radiance at points P with normals N (C, threads).
+ROW_GROUPS = 16  # at most this many groups of rows kept apart by image-space coherence (memory)
 
-    Returns (E, diffuse (n,3) or None, specular (n,3) or None, stats dict)."""
+
+def _settings_struct(scene, s):
+    return _clib.ShadeSettings(
+        shadows=int(s["shadows"] and scene.patches.n > 0),
+        specular=int(scene.needs_specular), threads=int(s["threads"]),
+        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
+        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
+        penumbra_lines=int(s["penumbra_lines"]))
+
+
+def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, groups,
+              on_progress, cancel_event):
+    """cl_shade on the points: (E, diffuse, specular, stats); groups (a _clib.RowGroups) receives
+    each group's light when given."""
     s = dict(scene.render)
     s.update(settings or {})
     n = len(P)
@@ -62,12 +73,7 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
     E = np.zeros(n)
     dif = np.zeros((n, 3)) if want_radiance else None
     spe = np.zeros((n, 3)) if want_radiance else None
-    set_ = _clib.ShadeSettings(
-        shadows=int(s["shadows"] and scene.patches.n > 0),
-        specular=int(scene.needs_specular), threads=int(s["threads"]),
-        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
-        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
-        penumbra_lines=int(s["penumbra_lines"]))
+    set_ = _settings_struct(scene, s)
     stats = _clib.ShadeStats()
     progress = _clib.Progress()
     err = C.create_string_buffer(512)
@@ -79,18 +85,65 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
                              len(scene.materials), n, _clib.ptr(P), _clib.ptr(N), _clib.ptr(V),
                              _clib.ptr(mat, _clib._I32), _clib.ptr(self_patch, _clib._I32),
                              C.byref(set_), _clib.ptr(E), _clib.ptr(dif), _clib.ptr(spe),
+                             None if groups is None else C.byref(groups),
                              C.byref(stats), C.byref(progress), err, len(err)),
         progress, on_progress, cancel_event)
     _clib.check(rc, err, "shading")
-    if scene.point_lights:
-        from .lamps import point_light_illuminance
-
-        Ep = point_light_illuminance(P, N, scene.point_lights)
-        E = E + Ep
-        if want_radiance and mat is not None:
-            rho = np.array([m.diffuse for m in scene.materials] or [[0, 0, 0]])
-            dif += np.where(mat[:, None] >= 0, rho[np.maximum(mat, 0)], 0.0) / np.pi * Ep[:, None]
     return E, dif, spe, stats.as_dict()
+
+
+def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, settings=None,
+                 want_radiance=True, on_progress=None, cancel_event=None):
+    """Illuminance (lux) and diffuse/specular radiance at points P with normals N (C, threads).
+
+    Returns (E, diffuse (n,3) or None, specular (n,3) or None, stats dict)."""
+    E, dif, spe, stats = _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings,
+                                   want_radiance, None, on_progress, cancel_event)
+    if scene.point_lights:
+        E, dif = _add_point_lights(scene, P, N, mat, E, dif)
+    return E, dif, spe, stats
+
+
+def _add_point_lights(scene, P, N, mat, E, dif):
+    """The point lights' illuminance (unshadowed) and its diffuse radiance added."""
+    from .lamps import point_light_illuminance
+
+    Ep = point_light_illuminance(P, N, scene.point_lights)
+    if dif is not None and mat is not None:
+        rho = _material_table(scene)[0]
+        dif = dif + rho[np.asarray(mat)] / np.pi * Ep[:, None]
+    return E + Ep, dif
+
+
+def _material_table(scene):
+    """rho and k0 per material index, with a last row of zeros for index -1 (no material)."""
+    rho = np.array([m.diffuse for m in scene.materials] + [[0.0, 0.0, 0.0]], float)
+    ks = np.array([m.specular for m in scene.materials] + [[0.0, 0.0, 0.0]], float)
+    return rho, ks
+
+
+def row_groups(rigs, limit=ROW_GROUPS):
+    """The group of every row of every rig (rig after rig) and the number of groups: each row its
+    own group when there are at most `limit`, else neighbouring rows together."""
+    nrows = sum(r.nrows for r in rigs)
+    ngroups = max(1, min(nrows, limit))
+    return _clib.i32(np.arange(nrows) * ngroups // max(nrows, 1)), ngroups
+
+
+def shade_row_groups(cscene, scene, P, N, V, mat, self_patch, settings, group, ngroups, mask,
+                     on_progress=None, cancel_event=None):
+    """Each group's illuminance (n, ngroups) and specular lobe integral per unit k0 (n, ngroups)
+    at the points, shaded only where mask (n, ngroups) is set (0 elsewhere); point lights not
+    included. Returns (E, S, stats)."""
+    n = len(P)
+    gE, gS = np.zeros((n, ngroups)), np.zeros((n, ngroups))
+    m8 = np.ascontiguousarray(mask, dtype=np.uint8)
+    groups = _clib.RowGroups(ngroups=ngroups, nrows=len(group),
+                             group=_clib.ptr(group, _clib._I32), mask=_clib.ptr(m8, _clib._U8),
+                             E=_clib.ptr(gE), S=_clib.ptr(gS))
+    _, _, _, stats = _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, False, groups,
+                               on_progress, cancel_event)
+    return gE, gS, stats
 
 
 def surface_key(patches):
@@ -104,7 +157,9 @@ def surface_key(patches):
 
 def shade_samples(cscene, scene, hits, eye, settings, on_progress=None, cancel_event=None):
     """Shade the visible samples of an image, exactly or, where image-space coherence allows it
-    within the tolerance, by interpolation (coherence.py; render.coherence_cell).
+    within the tolerance, by interpolation (coherence.py; render.coherence_cell). Each group of
+    lamp rows is interpolated on its own: a row's light is smooth except along its own shadow and
+    highlight edges, so only the rows with an edge in a cell are shaded again there.
 
     Returns per hit sample (in the order of hits["patch"] >= 0): E, diffuse (n,3), specular (n,3),
     the summed shading stats and the coherence counts."""
@@ -112,31 +167,43 @@ def shade_samples(cscene, scene, hits, eye, settings, on_progress=None, cancel_e
     hit = patch >= 0
     key = np.full(patch.shape, -1, np.int64)
     key[hit] = surface_key(scene.patches)[patch[hit]]
+    group, ngroups = row_groups(scene.rigs)
+    rho, ks = _material_table(scene)
+    material = scene.patches.material
     total = {}
 
-    def shade(iy, ix, report):
+    def shade(iy, ix, mask, report):
         P = hits["position"][iy, ix]
         V = eye[None, :] - P
         V /= np.linalg.norm(V, axis=1, keepdims=True)
         p = patch[iy, ix]
-        E, dif, spe, st = shade_points(cscene, scene, P, hits["normal"][iy, ix], V,
-                                       scene.patches.material[p], p, settings,
-                                       on_progress=report, cancel_event=cancel_event)
+        gE, gS, st = shade_row_groups(cscene, scene, P, hits["normal"][iy, ix], V, material[p],
+                                      p, settings, group, ngroups, mask, report, cancel_event)
         for k, v in st.items():
             total[k] = total.get(k, 0) + v
-        return np.concatenate([E[:, None], dif, spe], axis=1)
+        return np.stack([gE, gS], axis=2)
 
-    def measure(v):
-        """what the error test watches: the illuminance and the radiance (diffuse + specular)"""
-        return np.concatenate([v[:, :1], v[:, 1:4] + v[:, 4:7]], axis=1)
+    def measure(v, iy, ix):
+        """what the error test watches, per group: the illuminance and the radiance (diffuse +
+        specular, summed over the colour channels)"""
+        m = material[patch[iy, ix]]
+        a = (rho[m].sum(axis=1) / np.pi)[:, None]
+        b = ks[m].sum(axis=1)[:, None]
+        return np.stack([v[..., 0], a * v[..., 0] + b * v[..., 1]], axis=2)
 
-    vals, counts = coherence.refine(key, shade, 7, settings["tolerance"],
+    vals, counts = coherence.refine(key, shade, ngroups, 2, settings["tolerance"],
                                     settings["coherence_cell"], measure, on_progress,
                                     cancel_event)
     if not total:
         total = {k: 0 for k in _clib.ShadeStats().as_dict()}
-    v = vals[hit]
-    return v[:, 0], v[:, 1:4], v[:, 4:7], total, counts
+    v = vals[hit].sum(axis=1, dtype=np.float64)
+    m = material[patch[hit]]
+    E = v[:, 0]
+    dif = rho[m] / np.pi * E[:, None]
+    spe = ks[m] * v[:, 1:2]
+    if scene.point_lights:
+        E, dif = _add_point_lights(scene, hits["position"][hit], hits["normal"][hit], m, E, dif)
+    return E, dif, spe, total, counts
 
 
 class RenderResult:
