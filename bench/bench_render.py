@@ -1,6 +1,7 @@
 """Full renders of the shared scenes and the example at their own settings (640x480, antialias 2,
 tolerance 1e-3 unless given): time per stage, median of --runs runs, and the work counts, among
-them how many samples image-space coherence shaded and how many it interpolated.
+them how many samples image-space coherence shaded and how many it interpolated, and the share of
+(sample, row group) pairs it shaded exactly (coherence refines each group of lamp rows on its own).
 
     .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [--tolerance T]
         [--coherence-cell C] [--compare-exact] [scene.json ...]
@@ -76,7 +77,8 @@ def main(argv=None):
         c = res.report["coherence"]
         print(f"{row['scene']:<18} {st['width']:>4}x{st['height']:<4} " +
               " ".join(f"{med[s]:>10.3f}" for s in STAGES) +
-              f"   shaded {c['samples_shaded']}, interpolated {c['samples_interpolated']}")
+              f"   shaded {c['samples_shaded']}, interpolated {c['samples_interpolated']}, "
+              f"row-group pairs shaded {100 * c['group_share_shaded']:.1f} %")
         if args.compare_exact:
             exact = render(scene, width=args.width, height=args.height,
                            tolerance=args.tolerance, coherence_cell=1)

@@ -43,18 +43,20 @@ void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, do
                   right ? right + (long)i * stride : 0, 4);
 }
 
-/* In place: the control points of the part [a, b] of the curve of n+1 homogeneous points spaced
- * `stride` doubles apart: de Casteljau at b keeping the left part (in place, the new point k is
- * the first of level k), then at a/b keeping the right part. */
-static void curve_range(double *p, int n, long stride, double a, double b)
+/* In place: the control points of the part [a, b] of the curve of n+1 points spaced `stride`
+ * doubles apart, each point `len` doubles (a multiple of 4: one homogeneous point, or a whole row
+ * of them, i.e. len / 4 curves side by side, which share their de Casteljau steps and run as one
+ * loop over contiguous doubles): de Casteljau at b keeping the left part (in place, the new point
+ * k is the first of level k), then at a/b keeping the right part. */
+static void curve_range(double *p, int n, long stride, int len, double a, double b)
 {
     if (b < 1.0) {
         double s = 1.0 - b;
         for (int r = 1; r <= n; r++)
             for (int k = n; k >= r; k--) {
                 double *q = p + k * stride, *q0 = q - stride;
-                q[0] = s * q0[0] + b * q[0], q[1] = s * q0[1] + b * q[1];
-                q[2] = s * q0[2] + b * q[2], q[3] = s * q0[3] + b * q[3];
+                for (int e = 0; e < len; e += 4)
+                    cl_bez_lerp4(q + e, q0 + e, q + e, s, b);
             }
     }
     if (a > 0.0 && b > 0.0) {
@@ -62,8 +64,8 @@ static void curve_range(double *p, int n, long stride, double a, double b)
         for (int r = 1; r <= n; r++)
             for (int k = 0; k <= n - r; k++) {
                 double *q = p + k * stride, *q1 = q + stride;
-                q[0] = s * q[0] + t * q1[0], q[1] = s * q[1] + t * q1[1];
-                q[2] = s * q[2] + t * q1[2], q[3] = s * q[3] + t * q1[3];
+                for (int e = 0; e < len; e += 4)
+                    cl_bez_lerp4(q + e, q + e, q1 + e, s, t);
             }
     }
 }
@@ -74,12 +76,12 @@ void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, do
     int n = 4 * (du + 1) * (dv + 1);
     if (out != cp)
         memcpy(out, cp, n * sizeof(double));
+    /* along u: the rows i (each the dv + 1 points of one u-parameter) as one curve of rows */
     if (u0 > 0.0 || u1 < 1.0)
-        for (int j = 0; j <= dv; j++)
-            curve_range(out + 4 * j, du, 4L * (dv + 1), u0, u1);
+        curve_range(out, du, 4L * (dv + 1), 4 * (dv + 1), u0, u1);
     if (v0 > 0.0 || v1 < 1.0)
         for (int i = 0; i <= du; i++)
-            curve_range(out + 4L * i * (dv + 1), dv, 4, v0, v1);
+            curve_range(out + 4L * i * (dv + 1), dv, 4, 4, v0, v1);
 }
 
 /* Homogeneous point and its derivatives along one direction by de Casteljau on n+1 points. */

@@ -5,6 +5,16 @@
 #ifndef CL_BEZIER_H
 #define CL_BEZIER_H
 
+/* out = s x + t y for one homogeneous point (out may be x or y): the four coordinates are read
+ * before any is written, so that the compiler may pair them in vector registers (de Casteljau's
+ * step; the same arithmetic as coordinate by coordinate). */
+static inline void cl_bez_lerp4(double *out, const double *x, const double *y, double s, double t)
+{
+    double x0 = x[0], x1 = x[1], x2 = x[2], x3 = x[3], y0 = y[0], y1 = y[1], y2 = y[2], y3 = y[3];
+    out[0] = s * x0 + t * y0, out[1] = s * x1 + t * y1;
+    out[2] = s * x2 + t * y2, out[3] = s * x3 + t * y3;
+}
+
 /* Split at u = t (de Casteljau along u, for every column j): left covers [0,t], right [t,1].
  * left or right may be NULL; either may alias nothing else. */
 void cl_bez_split_u(const double *cp, int du, int dv, double t, double *left, double *right);

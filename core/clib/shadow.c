@@ -104,6 +104,8 @@ static int box_outside(const plane *pl, int npl, const double lo[3], const doubl
 /* The occluded part of the line: sorted disjoint intervals of local X. */
 typedef struct {
     int n, overflow;
+    int full;     /* one interval holds [xa, xb]: the whole line is hidden */
+    double xa, xb; /* the line's extent (full is only set once these are) */
     double merge; /* gaps up to this are closed (slivers between neighbouring leaves) */
     double lo[MAX_COVER], hi[MAX_COVER];
 } cover;
@@ -137,6 +139,9 @@ static void cover_add(cover *cv, double a, double b)
         cv->n -= j - i - 1;
     }
     cv->lo[i] = a, cv->hi[i] = b;
+    /* the intervals stay apart (each gap wider than merge >= 0), so the line is wholly hidden
+     * exactly when one of them holds it: what cover_gap(xa, xb) <= 0 says, in O(1) per test */
+    cv->full = cv->full || (a <= cv->xa && b >= cv->xb);
 }
 
 /* Length of [lo, hi] not yet occluded. */
@@ -229,17 +234,17 @@ static int clip_segment(const plane *pl, int npl, const double A[3], const doubl
 static double edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
 {
     int n = e & 1 ? dv : du;
-    double h[4 * (CL_MAX_DEGREE + 1)], f[CL_MAX_DEGREE + 1], b[CL_MAX_DEGREE + 1];
-    for (int k = 0; k <= n; k++) {
-        int idx = e == 0 ? k * (dv + 1) : e == 1 ? du * (dv + 1) + k
-                : e == 2 ? (du - k) * (dv + 1) + dv : dv - k;
-        memcpy(h + 4 * k, cp + 4 * idx, 4 * sizeof(double));
-        f[k] = d[idx];
-    }
+    /* the edge's k-th control point is idx0 + k step */
+    int idx0 = e == 0 ? 0 : e == 1 ? du * (dv + 1) : e == 2 ? du * (dv + 1) + dv : dv;
+    int step = e == 0 ? dv + 1 : e == 1 ? 1 : e == 2 ? -(dv + 1) : -1;
+    double f[CL_MAX_DEGREE + 1], b[CL_MAX_DEGREE + 1];
+    for (int k = 0; k <= n; k++)
+        f[k] = d[idx0 + k * step];
     double t0 = 0.0, t1 = 1.0, t = f[0] != f[n] ? f[0] / (f[0] - f[n]) : 0.5;
     int neg0 = f[0] < 0.0;
     for (int it = 0; it < 60 && n > 0; it++) {
-        memcpy(b, f, (size_t)(n + 1) * sizeof(double));
+        for (int k = 0; k <= n; k++) /* a loop, not memcpy: a few doubles, no library call */
+            b[k] = f[k];
         for (int r = 1; r < n; r++)
             for (int k = 0; k <= n - r; k++)
                 b[k] = (1.0 - t) * b[k] + t * b[k + 1];
@@ -250,17 +255,20 @@ static double edge_crossing(const double *cp, const double *d, int du, int dv, i
             t0 = t;
         else
             t1 = t;
-        double step = dft != 0.0 ? ft / dft : INFINITY;
-        if (fabs(step) <= 1e-12)
+        double step_t = dft != 0.0 ? ft / dft : INFINITY;
+        if (fabs(step_t) <= 1e-12)
             break; /* converged (quadratically: t is far closer than the step) */
-        t = t - step > t0 && t - step < t1 ? t - step : 0.5 * (t0 + t1);
+        t = t - step_t > t0 && t - step_t < t1 ? t - step_t : 0.5 * (t0 + t1);
         if (t1 - t0 <= 1e-12)
             break;
     }
+    /* the point by de Casteljau on the edge's homogeneous control points */
+    double h[4 * (CL_MAX_DEGREE + 1)];
+    for (int k = 0; k <= n; k++)
+        memcpy(h + 4 * k, cp + 4 * (idx0 + k * step), 4 * sizeof(double));
     for (int r = 1; r <= n; r++)
         for (int k = 0; k <= n - r; k++)
-            for (int m = 0; m < 4; m++)
-                h[4 * k + m] = (1.0 - t) * h[4 * k + m] + t * h[4 * (k + 1) + m];
+            cl_bez_lerp4(h + 4 * k, h + 4 * k, h + 4 * (k + 1), 1.0 - t, t);
     for (int m = 0; m < 3; m++)
         Q[m] = h[m] / h[3];
     return t;
@@ -334,7 +342,11 @@ static double elevation(const line_ctx *c, double X)
  * projection's range where Z > 0. */
 typedef struct {
     double m0, m1, zmin, zmax, hmin, hmax, xlo, xhi;
-    double uvlo[2], uvhi[2]; /* where xlo and xhi are reached (from the Greville abscissae) */
+    /* where xlo and xhi are reached: at weight t[s] of control point b[s] on the segment from
+     * control point a[s] (s = 0: xlo, 1: xhi); reach_uv turns it into parameters when a split
+     * needs them (seldom, so not per sub-patch) */
+    int a[2], b[2];
+    double t[2];
 } cut_bounds;
 
 /* Where (in the sub-patch's parameters) a bound of the cut's x' range is reached: at weight t
@@ -390,8 +402,8 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
         ahi = nk[phi / np], bhi = pk[phi % np], thi = -fa[F_D] / (fb[F_D] - fa[F_D]);
     }
     cb->xlo = c->z0 * nlo / dlo, cb->xhi = c->z0 * nhi / dhi;
-    reach_uv(du, dv, alo, blo, tlo, cb->uvlo);
-    reach_uv(du, dv, ahi, bhi, thi, cb->uvhi);
+    cb->a[0] = alo, cb->b[0] = blo, cb->t[0] = tlo;
+    cb->a[1] = ahi, cb->b[1] = bhi, cb->t[1] = thi;
 }
 
 /* The crossing lies in the hull of the control points cut by the scan plane: a polygon whose
@@ -452,9 +464,8 @@ static void cut_hull(const line_ctx *c, const double *fv, int du, int dv, cut_bo
             }
         }
     }
-    *cb = (cut_bounds){m0, m1, zmin, zmax, hmin, hmax, xlo, xhi, {0.0, 0.0}, {0.0, 0.0}};
-    reach_uv(du, dv, alo, blo, tlo, cb->uvlo);
-    reach_uv(du, dv, ahi, bhi, thi, cb->uvhi);
+    *cb = (cut_bounds){m0, m1, zmin, zmax, hmin, hmax, xlo, xhi, {alo, ahi}, {blo, bhi},
+                       {tlo, thi}};
 }
 
 /* Where on [lo, hi] the elevation sine equals s, by bisection (elevation increasing from lo to
@@ -757,16 +768,17 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
     }
     while (top > 0) {
         node nd = stack[--top];
-        if (c->cv.overflow || cover_gap(&c->cv, c->xa, c->xb) <= 0.0)
+        if (c->cv.overflow || c->cv.full)
             return; /* the row is hidden already */
         const cl_occ_node *tn = nd.tn >= 0 ? T->node + nd.tn : NULL, *bn = T->node + nd.base;
         if (tn) {
-            /* a stored node: its box against the scan plane, the wedge, the ball around P and
-             * the part of the row already hidden */
+            /* a stored node: its box against the scan plane, the wedge (both already passed by
+             * the root's, above), the ball around P and the part of the row already hidden */
             double bl = c->xa, bh = c->xb;
-            if (pl_box_min(&c->pd, tn->lo, tn->hi) > 0.0 ||
-                pl_box_max(&c->pd, tn->lo, tn->hi) < 0.0 ||
-                box_outside(c->tri, 5, tn->lo, tn->hi) || box_near(c->P, tn->lo, tn->hi, near))
+            if ((tn != rn && (pl_box_min(&c->pd, tn->lo, tn->hi) > 0.0 ||
+                              pl_box_max(&c->pd, tn->lo, tn->hi) < 0.0 ||
+                              box_outside(c->tri, 5, tn->lo, tn->hi))) ||
+                box_near(c->P, tn->lo, tn->hi, near))
                 continue;
             int proj = box_projection(c, tn->lo, tn->hi, &bl, &bh);
             if (proj && (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
@@ -832,7 +844,8 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
             continue; /* the hull is outside the wedge (below) */
         /* the whole hull's bounds; the cut's replace them unless the hull is wholly inside the
          * part of the wedge where they decide nothing the projection's range does not */
-        cut_bounds cb = {m0, m1, zlo, zhi, hlo, hhi, -INFINITY, INFINITY, {0, 0}, {0, 0}};
+        cut_bounds cb = {m0, m1, zlo, zhi, hlo, hhi, -INFINITY, INFINITY, {0, 0}, {0, 0},
+                         {0.0, 0.0}};
         cut_hull(c, fv, du, dv, &cb);
         /* outside the wedge: beyond xa or xb, beyond the tube line, behind the tangent plane */
         if (cb.m0 <= 0.0 || cb.m1 <= 0.0 || cb.zmin >= c->z0 || cb.hmax <= 0.0)
@@ -946,7 +959,9 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
                 gl = cover_gap(&c->cv, lo, cl), gh = cover_gap(&c->cv, ch, hi);
             }
             if (maxd(gl, gh) > c->tol_x) {
-                const double *uv = gh >= gl ? cb.uvhi : cb.uvlo;
+                int side = gh >= gl;
+                double uv[2];
+                reach_uv(du, dv, cb.a[side], cb.b[side], cb.t[side], uv);
                 double q = lu >= lv ? (nd.u0 + uv[0] * w - k.u0) / (k.u1 - k.u0)
                                     : (nd.v0 + uv[1] * h - k.v0) / (k.v1 - k.v0);
                 s = mind(0.75, maxd(0.25, q));
@@ -1127,7 +1142,7 @@ static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
     if ((pyr && box_outside(pyr, 6, lo, hi)) || !line_box(c, lo, hi))
         return 0;
     patch_occlusion(c, p, (p == self_patch ? NEAR_SELF : NEAR_P) * c->s->size, p == self_patch);
-    return c->cv.overflow || cover_gap(&c->cv, c->xa, c->xb) <= 0.0;
+    return c->cv.overflow || c->cv.full;
 }
 
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
@@ -1152,7 +1167,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     tol = mind(tol, 0.5);
     rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0r);
     line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
-    c.cv.n = c.cv.overflow = 0;
+    c.cv.n = c.cv.overflow = c.cv.full = 0;
+    c.cv.xa = -INFINITY, c.cv.xb = INFINITY; /* never full before the line is known */
     c.nodes = 0;
     c.hint = hint;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
@@ -1192,6 +1208,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
         return 0;
     c.tol_x = tol * len;
     c.cv.merge = 0.5 * c.tol_x;
+    /* the gaps between tubes lie strictly inside [xa, xb]: none holds it */
+    c.cv.xa = c.xa, c.cv.xb = c.xb;
     c.gain = c.z0 + maxd(fabs(c.xa), fabs(c.xb));
 
     /* C-plane-system planes of this line (all through P) */
