@@ -19,9 +19,9 @@ inside it. The grid is covered by cells of at most `cell` x `cell` samples, refi
   groups, at most tol (|exact| + 1e-3 M) of the whole light, M the largest value on the coarsest
   lattice (so the dark side of a bright highlight is held to the tolerance down to a thousandth of
   the image's brightest value, where refining would stop);
-- otherwise the groups with the smallest errors are interpolated as long as their errors fit in
-  half the cell's budget, and the cell splits into four with the other groups open and the budget
-  left over; its test points are its children's corners, so no exact value is wasted. A cell of
+- otherwise (in cells more than 4 samples a side) the groups with the smallest errors are
+  interpolated as long as their errors fit in half the cell's budget, and the cell splits into
+  four with the other groups open and the budget left over; its test points are its children's corners, so no exact value is wasted. A cell of
   2 x 2 samples or less has only corners: it is exact. With one group this is the plain test.
 
 The test is an error estimate, not a bound: a feature narrower than half a cell that misses all
@@ -35,6 +35,10 @@ from ._clib import Cancelled
 FILL_CHUNK = 1 << 20  # interpolated values built at once while filling cells (memory bound)
 CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their errors per test point and group)
 DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
+# groups are interpolated apart from the others only in cells more than this many samples a side:
+# in smaller ones a feature of one row two or three samples wide fits between the test points
+# (office at tolerance 1e-3: worst pixel 4.7e-3 when allowed in 4 x 4 cells, 8.2e-4 without)
+APART_ABOVE = 4
 
 
 def _summed(a):
@@ -161,7 +165,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
                 np.tile(open_, (len(tests), 1)))
         errs = np.stack([_errors(vals, measure, tol, state["top"], x0, y0, x1, y1, tx, ty)
                          for tx, ty in tests])
-        ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget)
+        ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget,
+                             np.maximum(x1 - x0, y1 - y0) > APART_ABOVE)
         for g in np.flatnonzero(ok.any(axis=0)):
             c = ok[:, g]
             filled[..., g] |= _fill(vals[..., g, :], done[..., g],
@@ -205,8 +210,9 @@ def _errors(vals, measure, tol, top, x0, y0, x1, y1, tx, ty):
     return np.divide(err, allowed, out=np.where(err != 0, np.inf, 0.0), where=allowed > 0)
 
 
-def _choose(errs, open_, same, budget):
-    """Which open groups of each cell are interpolated, and the budget left to the others.
+def _choose(errs, open_, same, budget, apart):
+    """Which open groups of each cell are interpolated, and the budget left to the others
+    (apart: the cells where some groups may be interpolated without the others).
 
     errs (tests, cells, groups, k): signed errors in units of the whole budget, 0 for closed
     groups. All open groups pass when the error of their sum is within the cell's budget at every
@@ -219,7 +225,7 @@ def _choose(errs, open_, same, budget):
     ranked = np.take_along_axis(errs, order[None, :, :, None], axis=2)
     spent = np.abs(np.cumsum(ranked, axis=2)).max(axis=(0, 3))  # the first j+1 groups together
     fits = np.cumprod(spent <= budget[:, None] / 2, axis=1).astype(bool)
-    fits &= np.take_along_axis(smooth, order, axis=1)
+    fits &= np.take_along_axis(smooth & apart[:, None], order, axis=1)
     first = np.zeros_like(fits)
     np.put_along_axis(first, order, fits, axis=1)
     return ok | first, budget - np.where(fits, spent, 0.0).max(axis=1, initial=0.0)
