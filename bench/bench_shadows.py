@@ -247,7 +247,7 @@ def penumbra(scene, cs, rng, points=150):
         for lines in E:
             tot = 0.0
             for row in range(rig.nrows):
-                for dy, dz in shadows.penumbra_offsets(rig.struct, row, p, lines):
+                for dy, dz in shadows.penumbra_offsets(rig.struct, row, p, up, lines):
                     iv, _ = shadows.line_visible(cs, rig.struct, row, p, up, dy=dy, dz=dz,
                                                  tol=1e-4)
                     if iv:

@@ -314,13 +314,13 @@ def test_penumbra_lines():
     a, _ = shadows.line_visible(cs, rig.struct, 0, [0, 0, 0], UP, dy=-0.01, dz=-0.004)
     b = shadows.row_visible(cs, moved.struct, 0, [0, 0, 0], UP)
     assert_intervals(a, b, 1e-12)
-    offs = np.array(shadows.penumbra_offsets(rig.struct, 0, [0.5, 1.0, 0.0], 3))
+    offs = np.array(shadows.penumbra_offsets(rig.struct, 0, [0.5, 1.0, 0.0], UP, 3))
     sight = np.array([-1.0, 2.0])  # (across, normal) parts of the axis point minus P
     assert np.allclose(offs @ sight, 0, atol=1e-15)
     assert np.allclose(offs[0], -offs[2]) and np.allclose(offs[1], 0)
     assert np.all(np.hypot(*offs.T) < rig.struct.radius)
     with pytest.raises(_clib.CLibError):
-        shadows.penumbra_offsets(rig.struct, 0, [0.5, 1.0, 0.0], 0)
+        shadows.penumbra_offsets(rig.struct, 0, [0.5, 1.0, 0.0], UP, 0)
 
 
 def test_bad_arguments_and_limits():

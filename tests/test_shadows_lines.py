@@ -102,8 +102,9 @@ def test_lines_against_rays(teapot):
         for row in range(rig.row_offsets.size):
             free += illuminance.row_illuminance(rig, row, P, N, tol=TOL)
             parts = [brute_line(P + lift * N, N, rig, row, dy, dz, tris, 3000, t_min)
-                     for dy, dz in shadows.penumbra_offsets(rig.struct, row, P, 3)]
-            ref += np.mean([light(rig, row, P, N, iv) for iv in parts])
+                     for dy, dz in shadows.penumbra_offsets(rig.struct, row, P, N, 3)]
+            # no lines: the row's width is all behind P's tangent plane
+            ref += np.mean([light(rig, row, P, N, iv) for iv in parts]) if parts else 0.0
             penumbra += len({tuple(map(tuple, np.round(iv, 3))) for iv in parts}) > 1
         assert free > 0.0 and abs(E[k] - ref) <= 1e-3 * free, (k, P, E[k], ref, free)
     assert stats.rows_shadowed > 10 and penumbra >= 3  # shadows, and lines that differ
@@ -121,9 +122,8 @@ def test_lines_match_single_line_calls(teapot):
         for k, (P, N, sp) in enumerate(pts):
             ref = 0.0
             for row in range(rig.row_offsets.size):
-                offs = shadows.penumbra_offsets(rig.struct, row, P, lines) if lines > 1 else [
-                    (0.0, 0.0)]
+                offs = shadows.penumbra_offsets(rig.struct, row, P, N, lines)
                 ref += np.mean([light(rig, row, P, N, shadows.line_visible(
                     cs, rig.struct, row, P, N, dy=dy, dz=dz, self_patch=sp, tol=TOL)[0])
-                    for dy, dz in offs])
+                    for dy, dz in offs]) if offs else 0.0
             assert abs(E[k] - ref) <= 1e-9 * max(ref, 1.0), (lines, k, E[k], ref)

@@ -1283,25 +1283,6 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                                 iv_out, max_iv, nodes, NULL);
 }
 
-int cl_penumbra_offsets(const cl_rig *rig, int32_t row, const double P[3], int32_t lines,
-                        double *dy, double *dz)
-{
-    rig_frame f;
-    if (check_rig(rig, &f) || !P || !finite3(P) || row < 0 || row >= rig->nrows || lines < 1 ||
-        !dy || !dz)
-        return CL_ERR_ARG;
-    /* the axis point nearest P minus P, in (across, normal) parts; the strip's direction is
-     * perpendicular to it in that plane */
-    double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
-    double sa = dot3(o, f.ac) + rig->row_offset[row], sn = dot3(o, f.nm), l = hypot(sa, sn);
-    double ua = l > 0.0 ? -sn / l : 1.0, un = l > 0.0 ? sa / l : 0.0;
-    for (int32_t k = 0; k < lines; k++) {
-        double t = rig->radius * (2.0 * (k + 0.5) / lines - 1.0);
-        dy[k] = ua * t, dz[k] = un * t;
-    }
-    return CL_OK;
-}
-
 int32_t cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
                        const double N[3], int32_t self_patch, double tol, double *iv_out,
                        int32_t max_iv)

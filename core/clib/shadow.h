@@ -46,12 +46,4 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                              int32_t max_iv, int64_t *nodes, cl_self_hint *hint);
 
-/* The penumbra option's lines for row `row` seen from P: `lines` offsets (dy[k], dz[k]) for
- * cl_line_visible at the midpoints of `lines` equal parts of the strip of width 2 radius through
- * the axis turned to face P (the paper's tube model, sec. 2), i.e. across the axis and the line of
- * sight. Averaging the lines' illuminances softens the linear source's penumbra stripes (Fig. 8).
- * Returns CL_OK or CL_ERR_ARG. */
-int cl_penumbra_offsets(const cl_rig *rig, int32_t row, const double P[3], int32_t lines,
-                        double *dy, double *dz);
-
 #endif

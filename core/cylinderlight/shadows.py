@@ -4,7 +4,7 @@
 ``shadow_candidates`` expose the stages behind it (core/clib/shadow.h): the per-rig candidate
 patches (the pyramid of P over the C-plane, eq. 4) shared by every row of a point, and a line
 parallel to a row's axis, offset across it, for the penumbra option (several linear sources across
-a tube's width); ``penumbra_offsets`` places those lines.
+a tube's width); ``penumbra_offsets`` places those lines as cl_shade does.
 """
 import ctypes as C
 
@@ -28,9 +28,9 @@ def _lib():
                                       C.c_double, _clib._D, _clib._D, C.c_int32, C.c_double,
                                       _clib._I32, C.c_int32, _clib._D, C.c_int32,
                                       C.POINTER(C.c_int64)]
-        h.cl_penumbra_offsets.restype = C.c_int
-        h.cl_penumbra_offsets.argtypes = [C.POINTER(_clib.Rig), C.c_int32, _clib._D, C.c_int32,
-                                          _clib._D, _clib._D]
+        h.cl_penumbra_span.restype = C.c_int
+        h.cl_penumbra_span.argtypes = [C.POINTER(_clib.Rig), C.c_int32, _clib._D, _clib._D,
+                                       _clib._D, _clib._D]
         _declared = True
     return h
 
@@ -94,17 +94,24 @@ def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4
     return _intervals(rc, buf, "cl_line_visible"), int(nodes.value)
 
 
-def penumbra_offsets(rig, row, P, lines):
-    """(dy, dz) offsets of `lines` linear sources spread across the tube's width as seen from P.
+def penumbra_offsets(rig, row, P, N, lines):
+    """(dy, dz) offsets of `lines` linear sources across the tube's width as seen from P, where
+    cl_shade puts them with render.penumbra_lines = lines.
 
     A Lambertian tube seen from P is the strip of width 2r through its axis turned to face P (paper
-    sec. 2); its lines sit at the midpoints of `lines` equal parts of that strip, along the
-    direction perpendicular to the axis and to the line of sight (cl_penumbra_offsets).
+    sec. 2), across the axis and the line of sight; the lines sit at the midpoints of `lines`
+    equal parts of the part of it in front of P's tangent plane (cl_penumbra_span, penumbra.c).
+    [] when all of it is behind the tangent plane.
     """
-    P = _vec(P, "P")
-    dy, dz = np.zeros(int(lines)), np.zeros(int(lines))
-    rc = _lib().cl_penumbra_offsets(C.byref(rig), int(row), _clib.ptr(P), int(lines),
-                                    _clib.ptr(dy), _clib.ptr(dz))
+    P, N = _vec(P, "P"), _vec(N, "N")
+    if int(lines) < 1:
+        raise _clib.CLibError(f"penumbra_offsets: lines must be at least 1, got {lines}")
+    u, t = np.zeros(2), np.zeros(2)
+    rc = _lib().cl_penumbra_span(C.byref(rig), int(row), _clib.ptr(P), _clib.ptr(N),
+                                 _clib.ptr(u), _clib.ptr(t))
     if rc < 0:
-        raise _clib.CLibError(f"cl_penumbra_offsets: invalid argument (error {rc})")
-    return [(float(a), float(b)) for a, b in zip(dy, dz)]
+        raise _clib.CLibError(f"cl_penumbra_span: invalid argument (error {rc})")
+    if rc == 0:
+        return []
+    mids = t[0] + (np.arange(int(lines)) + 0.5) * (t[1] - t[0]) / int(lines)
+    return [(float(u[0] * m), float(u[1] * m)) for m in mids]

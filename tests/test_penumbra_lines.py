@@ -1,0 +1,313 @@
+"""The light of a row averaged across the tube's width (cl_shade's adaptive penumbra,
+core/clib/penumbra.c, called by core/clib/shade.c) against an independent
+dense reference: the lines' visible parts from cl_line_visible and their light from
+cl_row_illuminance / cl_row_specular (the stages, each tested on its own elsewhere), averaged in
+Python over 64 equal panels refined by bisection where the midpoint strays from the chord by 1e-7
+of the row's light. On real teapot_rows samples (floor points in the teapot's penumbra, points
+on the teapot) and on constructed cases: an occluder edge parallel to the tubes inside the width
+(a step), and a silhouette tangent to the axis inside the width (a disc just reaching into it).
+Errors must be within the tolerance relative to the row's unshadowed light."""
+import copy
+import ctypes as C
+import os
+
+import numpy as np
+import pytest
+
+from cylinderlight import _clib, camera, shadows, visibility
+from cylinderlight.clscene import CScene
+from cylinderlight.lamps import Rig
+from cylinderlight.render import shade_points
+from cylinderlight.scene import Scene, load_scene
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+TEAPOT_ROWS = os.path.join(ROOT, "..", "shared", "scenes", "teapot_rows.json")
+TOLS = (1e-2, 1e-3, 1e-4)
+
+
+def _lib():
+    h = _clib.lib()
+    h.cl_penumbra_span.restype = C.c_int
+    h.cl_penumbra_span.argtypes = [C.POINTER(_clib.Rig), C.c_int32, _clib._D, _clib._D,
+                                   _clib._D, _clib._D]
+    return h
+
+
+def one_row(rig, row):
+    """The rig cut down to one row: cl_shade's light of a point is then that row's mean."""
+    return Rig(rig.origin, rig.axis, rig.across, [rig.row_offsets[row]], rig.tube_x0, rig.tube_x1,
+               rig.radius, rig.luminance, rig.kind)
+
+
+class RowCase:
+    """One point and one row of a scene: the engine's mean and the dense reference."""
+
+    def __init__(self, scene, cscene, rig, row, P, N, self_patch=-1, mat=-1, V=None):
+        self.scene, self.cs = scene, cscene
+        self.rig = one_row(rig, row)
+        self.P, self.N = np.asarray(P, float), np.asarray(N, float)
+        self.self_patch, self.mat = int(self_patch), int(mat)
+        self.V = self.N if V is None else np.asarray(V, float)
+        m = scene.materials[mat] if mat >= 0 else None
+        self.spec = m is not None and float(np.max(m.specular)) > 0
+        if self.spec:
+            nv = float(self.N @ self.V)
+            self.R = 2 * nv * self.N - self.V
+            self.k0, self.exponent, self.normalised = m.specular[0], m.exponent, m.normalised
+        u, t = np.zeros(2), np.zeros(2)
+        self.front = _lib().cl_penumbra_span(C.byref(self.rig.struct), 0, _clib.ptr(self.P),
+                                             _clib.ptr(self.N), _clib.ptr(u), _clib.ptr(t))
+        self.u, self.t = u, t
+
+    def parts(self, t, tol):
+        iv, _ = shadows.line_visible(self.cs, self.rig.struct, 0, self.P, self.N,
+                                     dy=self.u[0] * t, dz=self.u[1] * t,
+                                     self_patch=self.self_patch, tol=tol)
+        eps = 1e-9 * (self.rig.tube_x1[-1] - self.rig.tube_x0[0])
+        return [p for p in iv if p[1] - p[0] > eps]  # slivers carry no light (shade.c)
+
+    def light(self, iv, tol):
+        """(illuminance, specular lobe integral) of the parts iv (None: the whole tubes)."""
+        if iv is not None and not iv:
+            return np.zeros(2)
+        a = None if iv is None else np.array(iv, float).reshape(-1)
+        n = 0 if iv is None else len(iv)
+        h = _clib.lib()
+        E = h.cl_row_illuminance(C.byref(self.rig.struct), 0, _clib.ptr(self.P),
+                                 _clib.ptr(self.N), _clib.ptr(a), n, _clib.DIFFUSE_CYLINDER, tol)
+        S = 0.0
+        if self.spec:
+            S = h.cl_row_specular(C.byref(self.rig.struct), 0, _clib.ptr(self.P),
+                                  _clib.ptr(self.N), _clib.ptr(self.R), self.exponent,
+                                  int(self.normalised), _clib.ptr(a), n, tol)
+        return np.array([E, S])
+
+    def unshadowed(self, tol):
+        return self.light(None, tol)
+
+    def reference(self, tol, panels=64, rel=1e-7, depth=24):
+        """The mean over the width: trapezoids on `panels` equal panels, each bisected while its
+        midpoint is off the chord by more than rel of the unshadowed light (steps located to
+        2^-depth of a panel). Returns (mean, lines evaluated)."""
+        if self.front != 1:
+            return np.zeros(2), 0
+        scale = np.maximum(self.unshadowed(tol), 1e-300)
+        f = lambda t: self.light(self.parts(t, tol), tol)  # noqa: E731
+        t0, t1 = self.t
+        ts = np.linspace(t0, t1, panels + 1)
+        fs = [f(t) for t in ts]
+        count = len(ts)
+        total = np.zeros(2)
+        stack = [(ts[k], ts[k + 1], fs[k], fs[k + 1], 0) for k in range(panels)]
+        while stack:
+            a, b, fa, fb, d = stack.pop()
+            m = 0.5 * (a + b)
+            fm = f(m)
+            count += 1
+            if d < depth and np.any(np.abs(fm - 0.5 * (fa + fb)) > rel * scale):
+                stack += [(a, m, fa, fm, d + 1), (m, b, fm, fb, d + 1)]
+            else:
+                total += (b - a) * (fa + 2 * fm + fb) / 4
+        return total / (t1 - t0), count
+
+    def engine(self, tol):
+        """cl_shade's adaptive mean: (illuminance, specular lobe integral), lines used."""
+        sc = copy.copy(self.scene)
+        sc.rigs = [self.rig]
+        V = self.V[None]
+        mat = None if self.mat < 0 else np.array([self.mat], np.int32)
+        E, _, spe, st = shade_points(self.cs, sc, self.P[None], self.N[None], V, mat,
+                                     np.array([self.self_patch], np.int32),
+                                     {"tolerance": tol, "penumbra_lines": 0, "threads": 1},
+                                     want_radiance=self.spec)
+        S = spe[0, 0] / self.k0 if self.spec else 0.0
+        return np.array([E[0], S]), st["shadow_lines"]
+
+
+def check(case, tol, ref=None):
+    """The engine's error against the reference, relative to the unshadowed light, per
+    component; returns (errors, lines)."""
+    ref = case.reference(tol)[0] if ref is None else ref
+    got, lines = case.engine(tol)
+    scale = case.unshadowed(tol)
+    err = np.where(scale > 0, np.abs(got - ref) / np.where(scale > 0, scale, 1), 0.0)
+    return err, lines
+
+
+# -- real samples: teapot_rows --------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def teapot():
+    sc = load_scene(TEAPOT_ROWS)
+    cs = CScene(sc.patches)
+    yield sc, cs
+    cs.close()
+
+
+def partial_rows(case_of, rows, limit):
+    """Rows whose end lines or middle line are partly hidden: the penumbra cases."""
+    out = []
+    for row in rows:
+        c = case_of(row)
+        if c.front != 1:
+            continue
+        whole = [(float(a), float(b)) for a, b in zip(c.rig.tube_x0, c.rig.tube_x1)]
+        seen = [c.parts(t, 1e-4) for t in (c.t[0], 0.5 * (c.t[0] + c.t[1]), c.t[1])]
+        if any(s != whole for s in seen) and any(s for s in seen):
+            out.append(c)
+        if len(out) >= limit:
+            break
+    return out
+
+
+def floor_cases(sc, cs, limit=12):
+    rig = sc.rigs[0]
+    floor = [i for i, m in enumerate(sc.materials) if m.name == "floor"][0]
+    rng = np.random.default_rng(3)
+    out = []
+    for x, y in rng.uniform(-0.35, 0.35, (400, 2)):
+        P, N = [x, y, 0.0], [0.0, 0.0, 1.0]
+        rows = rng.permutation(rig.nrows)
+        out += partial_rows(lambda r: RowCase(sc, cs, rig, r, P, N, -1, floor), rows, 1)
+        if len(out) >= limit:
+            break
+    return out
+
+
+def teapot_cases(sc, cs, limit=12):
+    rig = sc.rigs[0]
+    cam = dict(sc.camera, width=48, height=36)
+    hits = visibility.trace(cs, camera.camera_from_scene(cam))
+    paint = [i for i, m in enumerate(sc.materials) if m.name == "paint"][0]
+    iy, ix = np.nonzero(hits["patch"] >= 0)
+    rng = np.random.default_rng(5)
+    eye = np.asarray(sc.camera["eye"], float)
+    out = []
+    for k in rng.permutation(len(iy)):
+        p = int(hits["patch"][iy[k], ix[k]])
+        if sc.patches.material[p] != paint:
+            continue
+        P, N = hits["position"][iy[k], ix[k]], hits["normal"][iy[k], ix[k]]
+        V = (eye - P) / np.linalg.norm(eye - P)
+        rows = rng.permutation(rig.nrows)
+        out += partial_rows(lambda r: RowCase(sc, cs, rig, r, P, N, p, paint, V), rows, 1)
+        if len(out) >= limit:
+            break
+    return out
+
+
+@pytest.mark.parametrize("where", ["floor", "teapot"])
+def test_teapot_rows_penumbra_within_tolerance(teapot, where):
+    sc, cs = teapot
+    cases = (floor_cases if where == "floor" else teapot_cases)(sc, cs)
+    assert len(cases) >= 8
+    for case in cases:
+        for tol in TOLS:
+            err, lines = check(case, tol)
+            assert np.all(err <= tol), (where, tol, case.P, err, lines)
+
+
+# -- constructed cases ------------------------------------------------------------------------
+
+def board_scene(quads):
+    """One tube 3 m long at height 2 m above a floor point, occluded by flat quads."""
+    d = {"format": "cylinderlight-scene/1", "units": "m",
+         "materials": {"m": {"diffuse": 0.5}},
+         "objects": [{"quad": q, "material": "m"} for q in quads],
+         "lamps": [{"frame": {"origin": [-1.5, 0.0, 2.0], "axis": [1, 0, 0],
+                              "across": [0, -1, 0]},
+                    "rows": 1, "tubes_per_row": 1, "tube_length": 3.0,
+                    "diameter": 0.026, "luminance": 10000}]}
+    sc = Scene.from_dict(d)
+    return sc, CScene(sc.patches)
+
+
+def within_tolerance(quads, P, N, what):
+    """Row 0 of a board scene seen from P: the engine's mean within each tolerance of the
+    reference."""
+    sc, cs = board_scene(quads)
+    try:
+        case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+        for tol in TOLS:
+            err, _ = check(case, tol)
+            assert err[0] <= tol, (what, tol, err)
+    finally:
+        cs.close()
+
+
+def test_edge_along_the_tubes_inside_the_width():
+    """A board's edge parallel to the tubes casts its penumbra on P: the light is a step across
+    the width, located to the tolerance, at the step's place anywhere across it."""
+    P, N = [0.2, 0.0, 0.0], [0.0, 0.0, 1.0]
+    for frac in (0.13, 0.5, 0.91):
+        # the edge at height 1 m halfway to the tube: its shadow line crosses the width at frac
+        y = 0.5 * 0.013 * (2 * frac - 1)
+        within_tolerance([[[-3, y, 1.0], [3, y, 1.0], [3, 1.0, 1.0], [-3, 1.0, 1.0]]], P, N, frac)
+
+
+def test_edge_across_the_tubes_takes_three_lines():
+    """A board's edge crossing the tubes squarely hides their far part: every line sees the same
+    part, so the midpoint line agrees with the chord of the end lines (mirror images about the
+    plane through P and the axis) and three lines settle it exactly."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    sc, cs = board_scene([[[0.5, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [0.5, 1.0, 1.0]]])
+    try:
+        case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+        for tol in TOLS:
+            err, lines = check(case, tol)
+            assert err[0] <= 1e-12 and lines == 3, (tol, err, lines)
+    finally:
+        cs.close()
+
+
+def test_oblique_edge_takes_its_midpoint_line():
+    """A board's edge crossing the tubes obliquely: the end lines see the edge at two places, and
+    the midpoint line is evaluated and agrees with their chord (the light is linear)."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    sc, cs = board_scene([[[0.0, -1.0, 1.0], [0.3, 1.0, 1.0], [3, 1.0, 1.0], [3, -1.0, 1.0]]])
+    try:
+        case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+        for tol in TOLS:
+            err, lines = check(case, tol)
+            assert err[0] <= tol and lines == 3, (tol, err, lines)
+    finally:
+        cs.close()
+
+
+@pytest.mark.parametrize("reach", [0.2, 0.5, 0.8, 1.2])
+def test_silhouette_tangent_inside_the_width(reach):
+    """A disc whose silhouette seen from P is tangent to the axis inside the width (reach < 1:
+    the share of the width its shadow covers): lines on one side of the tangent miss it, lines
+    past it see its chord, growing as the square root of the offset from the tangent. The end
+    lines see different parts. With reach 1.2 the tangent is just outside the width and both
+    end lines see the disc, their chords far apart (the chord of the ends errs by 6e-3 there)."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    # the cap of a disc of radius 0.2 m at height 1 m, cut in strips parallel to the axis, dense
+    # near its tip (the width is 0.026 m at the tube, 0.013 m at the disc)
+    rad = 0.2
+    tip = 0.5 * 0.013 * (1 - 2 * reach)
+    ys = tip + 0.05 * np.linspace(0, 1, 41) ** 2
+    half = np.sqrt(np.maximum(rad ** 2 - (ys - tip - rad) ** 2, 0.0))
+    quads = [[[-half[j], ys[j], 1.0], [half[j], ys[j], 1.0], [half[j + 1], ys[j + 1], 1.0],
+              [-half[j + 1], ys[j + 1], 1.0]] for j in range(len(ys) - 1)]
+    within_tolerance(quads, P, N, reach)
+
+
+def test_kink_between_equal_ends():
+    """Two boards whose edges cross inside the width, moving opposite ways: the visible part ends
+    at the nearer edge, a kink, and both end lines (mirror images) see the end at the same
+    place while the lines between see it up to 13 mm further (the chord of the ends errs by
+    2.4e-3): the midpoint is evaluated."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    sc, cs = board_scene([[[-0.7, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [1.3, 1.0, 1.0]],
+                          [[1.3, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [-0.7, 1.0, 1.0]]])
+    try:
+        case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+        ends = [case.parts(t, 1e-4) for t in case.t]
+        assert ends[0] == ends[1]
+        for tol in TOLS:
+            err, lines = check(case, tol)
+            assert err[0] <= tol and lines >= 3, (tol, err, lines)
+    finally:
+        cs.close()
