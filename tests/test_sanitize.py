@@ -16,8 +16,9 @@ def runtime(name):
 
 
 def test_c_library_is_clean_under_sanitizers():
-    if not os.path.exists(SAN_LIB):
-        subprocess.run(["make", "-s", "-C", ROOT, "lib-sanitize"], check=True)
+    # make rebuilds it whenever a source or header changed (a stale build would not match the
+    # header's structs and calls)
+    subprocess.run(["make", "-s", "-C", ROOT, "lib-sanitize"], check=True)
     env = dict(os.environ)
     env["CYLINDERLIGHT_LIB"] = SAN_LIB
     env["LD_PRELOAD"] = " ".join([runtime("libasan.so"), runtime("libubsan.so")])
