@@ -238,3 +238,33 @@ def test_row_groups_give_each_rows_own_light():
         with pytest.raises(CLibError, match=what):
             shade_row_groups(cs, whole, P, N, V, mat, own, settings, bad, 3, mask)
     cs.close()
+
+
+def test_orthographic_view_direction_is_the_cameras():
+    """An orthographic camera's rays are parallel: the highlight at every sample is that of the
+    view direction -forward (shade_points with V = -forward at the visible points), not of the
+    direction to the camera's position."""
+    from cylinderlight.clscene import CScene
+    from cylinderlight.render import shade_points
+
+    lamps = [rig(rows=3, pitch=0.4, origin=(-1.5, 0.4, 1.5), tubes=2, length=1.4, gap=0.2)]
+    mats = {"m": {"diffuse": 0.1, "specular": 0.5, "exponent": 30}}
+    cam = {"eye": [0.3, -0.2, 0.5], "target": [0.3, -0.2, 0.0], "up": [0, 1, 0],
+           "ortho_height": 1.2, "width": 24, "height": 18}
+    sc = make_scene(scene_dict(lamps, [FLOOR], mats, cam, {"antialias": 1, "tolerance": 1e-4}))
+    res = render(sc, coherence_cell=1)
+    h, w = 18, 24
+    # the floor point at each pixel centre of the orthographic view (z = 0)
+    xs = 0.3 + ((np.arange(w) + 0.5) / w - 0.5) * 1.2 * w / h
+    ys = -0.2 - ((np.arange(h) + 0.5) / h - 0.5) * 1.2
+    X, Y = np.meshgrid(xs, ys)
+    P = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
+    N = np.tile([0.0, 0.0, 1.0], (len(P), 1))
+    cs = CScene(sc.patches)
+    _, _, spe, _ = shade_points(cs, sc, P, N, N.copy(), np.zeros(len(P), np.int32),
+                                np.zeros(len(P), np.int32), {"tolerance": 1e-4})
+    cs.close()
+    got = res.channels["specular.R"].astype(float).ravel()
+    hit = res.channels["patch.id"].ravel() >= 0  # the view reaches past the floor's edge
+    assert hit.mean() > 0.8 and spe[hit, 0].min() > 0
+    assert np.allclose(got[hit], spe[hit, 0], rtol=2e-3, atol=0)

@@ -155,7 +155,7 @@ def surface_key(patches):
     return key.reshape(-1).astype(np.int64)
 
 
-def shade_samples(cscene, scene, hits, eye, settings, on_progress=None, cancel_event=None):
+def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_event=None):
     """Shade the visible samples of an image, exactly or, where image-space coherence allows it
     within the tolerance, by interpolation (coherence.py; render.coherence_cell). Each group of
     lamp rows is interpolated on its own: a row's light is smooth except along its own shadow and
@@ -174,8 +174,11 @@ def shade_samples(cscene, scene, hits, eye, settings, on_progress=None, cancel_e
 
     def shade(iy, ix, mask, report):
         P = hits["position"][iy, ix]
-        V = eye[None, :] - P
-        V /= np.linalg.norm(V, axis=1, keepdims=True)
+        if ccam.ortho:  # parallel rays: one view direction
+            V = np.tile(-np.array(ccam.forward[:]), (len(P), 1))
+        else:
+            V = np.array(ccam.eye[:])[None, :] - P
+            V /= np.linalg.norm(V, axis=1, keepdims=True)
         p = patch[iy, ix]
         gE, gS, st = shade_row_groups(cscene, scene, P, hits["normal"][iy, ix], V, material[p],
                                       p, settings, group, ngroups, mask, report, cancel_event)
@@ -285,7 +288,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
-        "shading", shade_samples, cscene, scene, hits, cam["eye"], settings,
+        "shading", shade_samples, cscene, scene, hits, ccam, settings,
         on_progress=stage_progress("shading"), cancel_event=cancel_event)
 
     def combine():
