@@ -6,7 +6,7 @@ import ctypes as C
 import numpy as np
 import pytest
 
-from cylinderlight import _clib
+from cylinderlight import _clib, shadows
 from cylinderlight.lamps import Rig
 
 LIGHT = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_double, C.POINTER(C.c_double))
@@ -14,9 +14,6 @@ LIGHT = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_double, C.POINTER(C.c_double))
 
 def lib():
     h = _clib.lib()
-    h.cl_penumbra_span.restype = C.c_int
-    h.cl_penumbra_span.argtypes = [C.POINTER(_clib.Rig), C.c_int32, _clib._D, _clib._D,
-                                   _clib._D, _clib._D]
     h.cl_penumbra_mean.restype = C.c_int
     h.cl_penumbra_mean.argtypes = [LIGHT, C.c_void_p, _clib._D, C.c_int, C.c_double, _clib._D,
                                    _clib._D]
@@ -97,10 +94,7 @@ def make_rig(kind="tube"):
 
 
 def span(rig, row, P, N):
-    u, t = np.zeros(2), np.zeros(2)
-    rc = lib().cl_penumbra_span(C.byref(rig.struct), row, _clib.ptr(np.array(P, float)),
-                                _clib.ptr(np.array(N, float)), _clib.ptr(u), _clib.ptr(t))
-    return rc, u, t
+    return shadows.penumbra_span(rig.struct, row, P, N)
 
 
 def line_height(rig, row, u, t, x, P, N):

@@ -25,14 +25,6 @@ TEAPOT_ROWS = os.path.join(ROOT, "..", "shared", "scenes", "teapot_rows.json")
 TOLS = (1e-2, 1e-3, 1e-4)
 
 
-def _lib():
-    h = _clib.lib()
-    h.cl_penumbra_span.restype = C.c_int
-    h.cl_penumbra_span.argtypes = [C.POINTER(_clib.Rig), C.c_int32, _clib._D, _clib._D,
-                                   _clib._D, _clib._D]
-    return h
-
-
 def one_row(rig, row):
     """The rig cut down to one row: cl_shade's light of a point is then that row's mean."""
     return Rig(rig.origin, rig.axis, rig.across, [rig.row_offsets[row]], rig.tube_x0, rig.tube_x1,
@@ -54,10 +46,7 @@ class RowCase:
             nv = float(self.N @ self.V)
             self.R = 2 * nv * self.N - self.V
             self.k0, self.exponent, self.normalised = m.specular[0], m.exponent, m.normalised
-        u, t = np.zeros(2), np.zeros(2)
-        self.front = _lib().cl_penumbra_span(C.byref(self.rig.struct), 0, _clib.ptr(self.P),
-                                             _clib.ptr(self.N), _clib.ptr(u), _clib.ptr(t))
-        self.u, self.t = u, t
+        self.front, self.u, self.t = shadows.penumbra_span(self.rig.struct, 0, self.P, self.N)
 
     def parts(self, t, tol):
         iv, _ = shadows.line_visible(self.cs, self.rig.struct, 0, self.P, self.N,

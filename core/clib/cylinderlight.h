@@ -200,7 +200,7 @@ typedef struct {
     int32_t ngroups;       /* 1..CL_MAX_ROW_GROUPS */
     int32_t nrows;         /* rows of all rigs: the length of group */
     const int32_t *group;  /* row -> its group in [0, ngroups) */
-    const uint8_t *mask;   /* npoints x ngroups: nonzero = shade the group at the point; NULL: all */
+    const uint8_t *mask;   /* npoints x ngroups: nonzero = shade the group there; NULL: all */
     double *E;             /* npoints x ngroups: the group's illuminance (lux), or NULL */
     double *S;             /* npoints x ngroups: its specular lobe integral per unit k0, or NULL */
 } cl_row_groups;

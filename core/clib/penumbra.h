@@ -26,7 +26,7 @@ typedef int (*cl_line_light)(void *ctx, double t, double out[2]);
 
 /* The mean over t in [t[0], t[1]] of light(t), both components: `panels` equal panels refined by
  * bisection while the midpoint differs from the chord (the trapezoid's error) by more than
- * tol/4 of scale[k] (per unit width), down to a width of tol/2 of the span. A smooth light (an
+ * tol/4 of scale[k] (per unit width), no piece narrower than tol/8 of the span. A smooth light (an
  * occluder's edge crossing the tubes) is integrated to tol; a step (an edge along them) is found
  * to within tol/2 of the width, so its error is below tol/4 of the step. Features narrower than
  * half a panel can be missed. Returns CL_OK or light's error. */

@@ -395,8 +395,9 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
                            groups->nrows, (long long)nrows);
         for (int64_t i = 0; i < nrows; i++)
             if (groups->group[i] < 0 || groups->group[i] >= groups->ngroups)
-                return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: row %lld: group %d outside [0, %d)",
-                               (long long)i, groups->group[i], groups->ngroups);
+                return cl_fail(err, errlen, CL_ERR_ARG,
+                               "cl_shade: row %lld: group %d outside [0, %d)", (long long)i,
+                               groups->group[i], groups->ngroups);
     }
     int need_v = 0;
     for (int64_t k = 0; k < npoints; k++) {

@@ -83,8 +83,6 @@ class RowGroups(C.Structure):
                 ("S", C.POINTER(C.c_double))]
 
 
-MAX_ROW_GROUPS = 64
-
 
 class CLibError(RuntimeError):
     """An error code returned by the C library, with its message."""

@@ -21,8 +21,9 @@ inside it. The grid is covered by cells of at most `cell` x `cell` samples, refi
   the image's brightest value, where refining would stop);
 - otherwise (in cells more than 4 samples a side) the groups with the smallest errors are
   interpolated as long as their errors fit in half the cell's budget, and the cell splits into
-  four with the other groups open and the budget left over; its test points are its children's corners, so no exact value is wasted. A cell of
-  2 x 2 samples or less has only corners: it is exact. With one group this is the plain test.
+  four with the other groups open and the budget left over; its test points are its children's
+  corners, so no exact value is wasted. A cell of 2 x 2 samples or less has only corners: it is
+  exact. With one group this is the plain test.
 
 The test is an error estimate, not a bound: a feature narrower than half a cell that misses all
 five test points (a thin shadow or stripe) can be smoothed away. `cell = 1` shades every sample
@@ -107,7 +108,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     filled = np.zeros((H, W, G), bool)
     total = int((key >= 0).sum())
     measure = measure or (lambda v, iy, ix: v)
-    state = {"settled": 0, "top": 0.0}  # (sample, group) pairs settled; largest total shaded
+    state = {"settled": 0, "top": 0.0}  # (sample, group) pairs settled; M of the lattice
 
     def report(extra=0):
         if on_progress:

@@ -50,15 +50,6 @@ def materials_array(scene):
 ROW_GROUPS = 16  # at most this many groups of rows kept apart by image-space coherence (memory)
 
 
-def _settings_struct(scene, s):
-    return _clib.ShadeSettings(
-        shadows=int(s["shadows"] and scene.patches.n > 0),
-        specular=int(scene.needs_specular), threads=int(s["threads"]),
-        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
-        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
-        penumbra_lines=int(s["penumbra_lines"]))
-
-
 def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, groups,
               on_progress, cancel_event):
     """cl_shade on the points: (E, diffuse, specular, stats); groups (a _clib.RowGroups) receives
@@ -73,7 +64,12 @@ def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, 
     E = np.zeros(n)
     dif = np.zeros((n, 3)) if want_radiance else None
     spe = np.zeros((n, 3)) if want_radiance else None
-    set_ = _settings_struct(scene, s)
+    set_ = _clib.ShadeSettings(
+        shadows=int(s["shadows"] and scene.patches.n > 0),
+        specular=int(scene.needs_specular), threads=int(s["threads"]),
+        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
+        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
+        penumbra_lines=int(s["penumbra_lines"]))
     stats = _clib.ShadeStats()
     progress = _clib.Progress()
     err = C.create_string_buffer(512)
@@ -169,6 +165,8 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
     key[hit] = surface_key(scene.patches)[patch[hit]]
     group, ngroups = row_groups(scene.rigs)
     rho, ks = _material_table(scene)
+    # per material: radiance per lux (diffuse) and per unit lobe integral (specular), R+G+B
+    per_lux, per_lobe = rho.sum(axis=1) / np.pi, ks.sum(axis=1)
     material = scene.patches.material
     total = {}
 
@@ -190,9 +188,8 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
         """what the error test watches, per group: the illuminance and the radiance (diffuse +
         specular, summed over the colour channels)"""
         m = material[patch[iy, ix]]
-        a = (rho[m].sum(axis=1) / np.pi)[:, None]
-        b = ks[m].sum(axis=1)[:, None]
-        return np.stack([v[..., 0], a * v[..., 0] + b * v[..., 1]], axis=2)
+        return np.stack([v[..., 0], per_lux[m][:, None] * v[..., 0] +
+                         per_lobe[m][:, None] * v[..., 1]], axis=2)
 
     vals, counts = coherence.refine(key, shade, ngroups, 2, settings["tolerance"],
                                     settings["coherence_cell"], measure, on_progress,

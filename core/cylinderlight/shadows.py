@@ -94,21 +94,28 @@ def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4
     return _intervals(rc, buf, "cl_line_visible"), int(nodes.value)
 
 
+def penumbra_span(rig, row, P, N):
+    """cl_penumbra_span (penumbra.c): (rc, u, t) with u the direction (across, normal) of the
+    offsets across the tube's width that P sees, t their range in front of P's tangent plane;
+    rc 1, 0 when all of the width is behind the plane, negative for invalid arguments."""
+    u, t = np.zeros(2), np.zeros(2)
+    rc = _lib().cl_penumbra_span(C.byref(rig), int(row), _clib.ptr(_vec(P, "P")),
+                                 _clib.ptr(_vec(N, "N")), _clib.ptr(u), _clib.ptr(t))
+    return rc, u, t
+
+
 def penumbra_offsets(rig, row, P, N, lines):
     """(dy, dz) offsets of `lines` linear sources across the tube's width as seen from P, where
     cl_shade puts them with render.penumbra_lines = lines.
 
     A Lambertian tube seen from P is the strip of width 2r through its axis turned to face P (paper
     sec. 2), across the axis and the line of sight; the lines sit at the midpoints of `lines`
-    equal parts of the part of it in front of P's tangent plane (cl_penumbra_span, penumbra.c).
+    equal parts of the part of it in front of P's tangent plane (penumbra_span).
     [] when all of it is behind the tangent plane.
     """
-    P, N = _vec(P, "P"), _vec(N, "N")
     if int(lines) < 1:
         raise _clib.CLibError(f"penumbra_offsets: lines must be at least 1, got {lines}")
-    u, t = np.zeros(2), np.zeros(2)
-    rc = _lib().cl_penumbra_span(C.byref(rig), int(row), _clib.ptr(P), _clib.ptr(N),
-                                 _clib.ptr(u), _clib.ptr(t))
+    rc, u, t = penumbra_span(rig, row, P, N)
     if rc < 0:
         raise _clib.CLibError(f"cl_penumbra_span: invalid argument (error {rc})")
     if rc == 0:
