@@ -11,6 +11,7 @@ import os
 import re
 
 import FreeCAD
+from cylinderlight.scene import RENDER_DEFAULTS
 
 from . import materials
 from .camera import fit_camera
@@ -151,7 +152,7 @@ def study_settings(study):
     """The render settings of a Study object (defaults without one)."""
     if study is None:
         return {"width": 640, "height": 480, "antialias": 2, "tolerance": 1e-3, "shadows": True,
-                "specular": True, "coherence_cell": 16}
+                "specular": True, "coherence_cell": RENDER_DEFAULTS["coherence_cell"]}
     return {"width": int(study.Width), "height": int(study.Height),
             "antialias": int(study.Antialias), "tolerance": float(study.Tolerance),
             "shadows": bool(study.Shadows), "specular": bool(study.Specular),

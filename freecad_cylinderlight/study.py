@@ -11,6 +11,8 @@ import tempfile
 
 import FreeCAD
 
+from cylinderlight.scene import RENDER_DEFAULTS
+
 from . import materials
 from .proxy import Proxy, ViewProxy
 
@@ -40,7 +42,8 @@ class Study(Proxy):
          "Target relative error of each pixel's shading (trades error for run time)", 1e-3),
         ("App::PropertyIntegerConstraint", "CoherenceCell", "Shading",
          "Largest cell of samples whose shading is interpolated where it is smooth within the "
-         "tolerance (1: shade every sample exactly)", (16, 1, 256, 1)),
+         "tolerance (1: shade every sample exactly)",
+         (RENDER_DEFAULTS["coherence_cell"], 1, 256, 1)),
         ("App::PropertyBool", "Shadows", "Shading", "Shadows and penumbrae (the paper's sec. 5)",
          True),
         ("App::PropertyBool", "Specular", "Shading", "Specular reflection of the tubes (sec. 6)",

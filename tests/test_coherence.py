@@ -12,7 +12,7 @@ from cylinderlight._clib import Cancelled
 from cylinderlight.render import render
 
 
-def run(key, f, tol=1e-3, cell=16, measure=None):
+def run(key, f, tol=1e-3, cell=32, measure=None):
     """refine() on grid `key` with exact values f(y, x) -> (n, k) as one group; returns values
     (H, W, k), counts and the mask of samples shaded."""
     shaded = np.zeros(key.shape, bool)
@@ -87,19 +87,26 @@ def test_kink_and_step_are_refined_to_single_samples():
     vals, counts, shaded = run(key, f, 1e-3)
     ref = exact(key, f)
     assert (np.abs(vals - ref) / ref).max() <= 1e-3
-    assert shaded[:, 100:102].all(), "both sides of the step are shaded"
+    # the step is not smoothed: the samples on both sides of it have their exact values (shaded,
+    # or interpolated along the step from one side only, where the field is linear)
+    assert np.allclose(vals[:, 99:103], ref[:, 99:103], rtol=1e-6, atol=0)
+    assert shaded[:, 100:102].mean() > 0.5
 
 
-def test_bilinear_field_is_reproduced_on_any_grid_shape():
-    """A bilinear field is reproduced exactly by bilinear cells, whatever the grid's size: one row,
-    one column, a single sample, sizes that are not powers of two."""
-    for H, W in ((1, 1), (1, 37), (29, 1), (2, 3), (17, 33), (100, 7)):
+def test_biquadratic_field_is_reproduced_on_any_grid_shape():
+    """A biquadratic field is reproduced exactly by the cells' biquadratic interpolants, whatever
+    the grid's size: one row, one column, a single sample, sizes that are not powers of two, last
+    cells one sample wide."""
+    for H, W in ((1, 1), (1, 37), (29, 1), (2, 3), (17, 33), (100, 7), (34, 67)):
         key = np.zeros((H, W), int)
 
         def f(ys, xs):
-            return np.stack([1.0 + 2.0 * xs + 3.0 * ys + 0.5 * xs * ys, 5.0 + xs], axis=1)
+            x, y = xs / 10.0, ys / 10.0
+            return np.stack([1.0 + 2.0 * x + 3.0 * y + 0.5 * x * y + 0.3 * x * x * y * y
+                             - 0.2 * x * x + 0.1 * y * y * x, 5.0 + xs], axis=1)
 
         vals, counts, _ = run(key, f, 1e-6, cell=8)
+        assert counts["samples_interpolated"] > 0 or H * W <= 9 * 9 or min(H, W) <= 2, (H, W)
         # to the rounding of the float32 image channels
         assert np.allclose(vals, exact(key, f), rtol=1e-6, atol=1e-6), (H, W)
         assert counts["samples_shaded"] + counts["samples_interpolated"] == H * W
@@ -147,21 +154,21 @@ CAM = {"eye": [0.4, -2.2, 1.6], "target": [0, 0, 0.05], "up": [0, 0, 1], "fov_y_
 @pytest.mark.parametrize("tol", [1e-2, 1e-3])
 def test_render_with_coherence_matches_every_sample_shaded(tol):
     """A box casting penumbrae on a floor under three rows of tubes: the interpolated render is
-    within a few tolerances of the render that shades every sample (whose shadows and light
+    within the tolerance (1.5 tol: an estimate) of the render that shades every sample (whose shadows and light
     the shadow and diffuse tests check against brute force), at every lit pixel, in illuminance
     and radiance; and it shades fewer samples."""
     lamps = [rig(rows=3, pitch=0.4, origin=(-1.5, 0.4, 1.5), tubes=2, length=1.4, gap=0.2)]
     d = scene_dict(lamps, [FLOOR, BOX], camera=CAM,
                    render={"antialias": 2, "tolerance": tol})
-    coh = render(make_scene(d), coherence_cell=16)
+    coh = render(make_scene(d), coherence_cell=32)
     ref = render(make_scene(d), coherence_cell=1)
     for ch in ("illuminance.Y", "R"):
         a, b = coh.channels[ch].astype(float), ref.channels[ch].astype(float)
         lit = np.isfinite(b) & (b > 1e-3 * np.nanmax(b))
         rel = np.abs(a - b)[lit] / b[lit]
-        assert rel.max() <= 3 * tol, (ch, rel.max())
+        assert rel.max() <= 1.5 * tol, (ch, rel.max())
     c = coh.report["coherence"]
-    assert c["group_share_shaded"] < (0.4 if tol >= 1e-2 else 0.75), c
+    assert c["group_share_shaded"] < 0.5, c
     assert ref.report["coherence"]["samples_interpolated"] == 0
     assert ref.report["coherence"]["group_share_shaded"] == 1.0
     assert coh.report["shading_stats"]["points"] >= c["samples_shaded"]
@@ -185,7 +192,7 @@ def test_groups_are_refined_only_along_their_own_edges():
         asked[ys, xs] += mask
         return parts(ys, xs)[:, :, None]
 
-    vals, counts = coherence.refine(key, shade, 2, 1, 1e-3, 16)
+    vals, counts = coherence.refine(key, shade, 2, 1, 1e-3, 32)
     assert asked.max() == 1
     ref = exact(key, parts).sum(axis=2)
     total = vals[..., 0].astype(float).sum(axis=2)

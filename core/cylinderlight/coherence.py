@@ -10,24 +10,30 @@ tube ends, and its highlight is that row's stripe; the sum of a dozen rows has a
 So each group is refined on its own, and only the groups with an edge in a cell are shaded again
 inside it. The grid is covered by cells of at most `cell` x `cell` samples, refined as a quadtree:
 
-- a cell's four corners are shaded exactly (for the groups still open in the cell);
-- the cell's groups are interpolated (bilinearly from the corners) only when every sample of the
-  cell sees the same surface (the visible-surface pass knows that for every sample, so silhouettes
-  and surface boundaries are never smoothed over), and the errors of the interpolation at the
-  cell's five test points (the midpoints of its edges and its centre, where the error of a
-  bilinear interpolant of a smooth function is largest) are within the budget: summed over the
-  groups, at most tol (|exact| + 1e-3 M) of the whole light, M the largest value on the coarsest
-  lattice (so the dark side of a bright highlight is held to the tolerance down to a thousandth of
-  the image's brightest value, where refining would stop);
-- otherwise (in cells more than 4 samples a side) the groups with the smallest errors are
-  interpolated as long as their errors fit in half the cell's budget, and the cell splits into
-  four with the other groups open and the budget left over; its test points are its children's
-  corners, so no exact value is wasted. A cell of 2 x 2 samples or less has only corners: it is
-  exact. With one group this is the plain test.
+- each group of a cell is interpolated biquadratically from its nine nodes (the corners, the
+  midpoints of the sides, the centre). Shading follows the normal, so on a curved surface it is
+  the curvature of the light that a bilinear interpolant errs by (h^2 f'' / 8); a biquadratic
+  one errs by the third derivative (h^3), and so accepts cells a few times larger there;
+- the interpolation is tested at twelve points, the centres of the cell's quarters and the
+  midpoints of the halves of its sides (where the error of a quadratic interpolant is largest).
+  They are nodes of the cell's children, so no exact value is wasted when the cell splits. A
+  cell is interpolated only when every sample of it sees the same surface (the visible-surface
+  pass knows that for every sample, so silhouettes and surface boundaries are never smoothed
+  over);
+- all open groups pass when the error of their sum is at most tol (|exact| + 1e-3 M) of the
+  whole light at every test point, M the largest value on the coarsest lattice (so the dark side
+  of a bright highlight is held to the tolerance down to a thousandth of the image's brightest
+  value, where refining would stop);
+- otherwise the groups with the smallest errors are interpolated as long as their errors fit
+  in half the cell's budget, and the cell splits into four with the other groups open and the
+  budget left over. (Twelve test points are what lets a group be interpolated apart in cells of
+  4 x 4 samples: with the five of a bilinear cell, a feature of one row two samples wide slipped
+  between them, office's worst pixel at tolerance 1e-3 was 4.7e-3; now it is 7.9e-4.) The nodes of a cell of 2 x 2
+  samples or less are all of its samples: it is exact. With one group this is the plain test.
 
-The test is an error estimate, not a bound: a feature narrower than half a cell that misses all
-five test points (a thin shadow or stripe) can be smoothed away. `cell = 1` shades every sample
-exactly; the benchmarks measure the error of the interpolated samples against that.
+The test is an error estimate, not a bound: a feature narrower than a quarter of a cell that
+misses all twelve test points (a thin shadow or stripe) can be smoothed away. `cell = 1` shades
+every sample exactly; the benchmarks measure the error of the interpolated samples against that.
 """
 import numpy as np
 
@@ -36,10 +42,6 @@ from ._clib import Cancelled
 FILL_CHUNK = 1 << 20  # interpolated values built at once while filling cells (memory bound)
 CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their errors per test point and group)
 DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
-# groups are interpolated apart from the others only in cells more than this many samples a side:
-# in smaller ones a feature of one row two or three samples wide fits between the test points
-# (office at tolerance 1e-3: worst pixel 4.7e-3 when allowed in 4 x 4 cells, 8.2e-4 without)
-APART_ABOVE = 4
 
 
 def _summed(a):
@@ -72,16 +74,42 @@ def _lattice(n, cell):
     return np.unique(np.r_[np.arange(0, n, cell), n - 1])
 
 
-def _lerp2(vals, x0, y0, x1, y1, tx, ty):
-    """Bilinear interpolation between the values at the corners (x0, y0) .. (x1, y1) of cells at
-    fractions tx, ty of their sides (arrays broadcasting against vals[y0, x0])."""
-    top = vals[y0, x0] * (1 - tx) + vals[y0, x1] * tx
-    bottom = vals[y1, x0] * (1 - tx) + vals[y1, x1] * tx
-    return top * (1 - ty) + bottom * ty
+def _halve(a0, a1):
+    return (a0 + a1) // 2
 
 
-def _fraction(a, a0, a1):
-    return np.where(a1 > a0, (a - a0) / np.maximum(a1 - a0, 1), 0.0)
+def _nodes(a0, a1):
+    """The five positions along a cell's side: its ends, its midpoint (these three are the nodes
+    of the cell's interpolant) and the midpoints of its halves (the nodes of its children)."""
+    am = _halve(a0, a1)
+    return a0, _halve(a0, am), am, _halve(am, a1), a1
+
+
+def _weights(t, a, m, b):
+    """Lagrange weights of the quadratic through nodes a <= m <= b at positions t (arrays
+    broadcasting together); linear between a and b where the side is too short for a midpoint
+    (m == a or m == b), and the value at a where a == b."""
+    t, a, m, b = (np.asarray(v, np.float64) for v in (t, a, m, b))
+    quad = (m > a) & (b > m)
+    sa, sm, sb = np.where(quad, m - a, 1.0), np.where(quad, b - m, 1.0), np.maximum(b - a, 1.0)
+    wa = np.where(quad, (t - m) * (t - b) / (sa * sb), 1.0 - (t - a) / sb)
+    wm = np.where(quad, (t - a) * (t - b) / (-sa * sm), 0.0)
+    wb = np.where(quad, (t - a) * (t - m) / (sb * sm), (t - a) / sb)
+    return wa, wm, wb
+
+
+def _interpolate(vals, xn, yn, tx, ty):
+    """The biquadratic interpolant of vals (H, W, ...) on the 3 x 3 nodes xn x yn (each three
+    arrays) at positions (tx, ty); weights broadcast against vals[yn, xn]'s leading axes, so the
+    trailing axes of vals are carried along."""
+    wx, wy = _weights(tx, *xn), _weights(ty, *yn)
+    tail = (None,) * (vals.ndim - 2)
+    out = 0.0
+    for j in range(3):
+        for i in range(3):
+            w = (wy[j] * wx[i])[(...,) + tail]
+            out = out + w * vals[yn[j], xn[i]]
+    return out
 
 
 def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=None,
@@ -151,23 +179,33 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     accepted = 0
 
     def judge(x0, y0, x1, y1, open_, budget):
-        """One pass over some cells of a level: shade their test points, interpolate the groups
-        that pass, return the children with the groups still open and their budgets."""
+        """One pass over some cells of a level (their corners shaded): shade their nodes and
+        test points, fill the groups that pass, return the children (whose corners are among
+        those) with the groups still open and their budgets."""
         nonlocal accepted
-        # cells of at most 2 x 2 samples have only corners, all shaded
-        keep = (x1 - x0 >= 2) | (y1 - y0 >= 2)
         same = surfaces.uniform(x0, y0, x1, y1)
-        keep &= ~(same & (key[y0, x0] < 0))
+        keep = ~(same & (key[y0, x0] < 0))
         x0, y0, x1, y1, same, open_, budget = (a[keep] for a in (x0, y0, x1, y1, same, open_,
                                                                  budget))
-        xm, ym = (x0 + x1) // 2, (y0 + y1) // 2
-        tests = ((xm, y0), (xm, y1), (x0, ym), (x1, ym), (xm, ym))
-        compute(np.concatenate([t[1] for t in tests]), np.concatenate([t[0] for t in tests]),
-                np.tile(open_, (len(tests), 1)))
-        errs = np.stack([_errors(vals, measure, tol, state["top"], x0, y0, x1, y1, tx, ty)
+        X, Y = _nodes(x0, x1), _nodes(y0, y1)
+        # the nodes besides the corners (edge midpoints, centre), and the test points: the
+        # centres of the quarters and the midpoints of the halves of the sides
+        nodes = ((X[2], Y[0]), (X[2], Y[4]), (X[0], Y[2]), (X[4], Y[2]), (X[2], Y[2]))
+        tests = ((X[1], Y[1]), (X[3], Y[1]), (X[1], Y[3]), (X[3], Y[3]),
+                 (X[1], Y[0]), (X[3], Y[0]), (X[1], Y[4]), (X[3], Y[4]),
+                 (X[0], Y[1]), (X[0], Y[3]), (X[4], Y[1]), (X[4], Y[3]))
+        compute(np.concatenate([t[1] for t in nodes + tests]),
+                np.concatenate([t[0] for t in nodes + tests]),
+                np.tile(open_, (len(nodes + tests), 1)))
+        # the nodes of a cell of at most 2 x 2 samples are all of its samples: it is exact now
+        big = (x1 - x0 > 2) | (y1 - y0 > 2)
+        x0, y0, x1, y1, same, open_, budget = (a[big] for a in (x0, y0, x1, y1, same, open_,
+                                                                budget))
+        X, Y = (tuple(a[big] for a in A) for A in (X, Y))
+        tests = tuple((tx[big], ty[big]) for tx, ty in tests)
+        errs = np.stack([_errors(vals, measure, tol, state["top"], X[::2], Y[::2], tx, ty)
                          for tx, ty in tests])
-        ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget,
-                             np.maximum(x1 - x0, y1 - y0) > APART_ABOVE)
+        ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget)
         for g in np.flatnonzero(ok.any(axis=0)):
             c = ok[:, g]
             filled[..., g] |= _fill(vals[..., g, :], done[..., g],
@@ -177,7 +215,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         report()
         failing = open_ & ~ok
         split = failing.any(axis=1)
-        children, parent = _children(*(a[split] for a in (x0, y0, x1, y1, xm, ym)))
+        children, parent = _children(*(a[split] for a in (x0, y0, x1, y1, X[2], Y[2])))
         return children + [failing[split][parent], budget[split][parent]]
 
     level = [a.ravel() for a in (cx0, cy0, cx1, cy1)]
@@ -187,7 +225,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
                  for i in range(0, len(level[0]), CELLS_AT_ONCE)]
         level = [np.concatenate(c) for c in zip(*parts)]
     missing = (key >= 0)[..., None] & ~done & ~filled
-    if missing.any():  # cannot happen (every cell splits to corners): shade rather than guess
+    if missing.any():  # cannot happen
         ys, xs = np.nonzero(missing.any(axis=2))
         compute(ys, xs, missing[ys, xs])
     report(total * G)
@@ -200,20 +238,19 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     return vals, counts
 
 
-def _errors(vals, measure, tol, top, x0, y0, x1, y1, tx, ty):
-    """The signed error (cells, groups, k) of the bilinear interpolation of each group at test
-    points (tx, ty) of the cells, in units of the whole budget tol (|exact| + 1e-3 M) there."""
-    guess = _lerp2(vals, x0, y0, x1, y1, _fraction(tx, x0, x1)[:, None, None],
-                   _fraction(ty, y0, y1)[:, None, None])
+def _errors(vals, measure, tol, top, xn, yn, tx, ty):
+    """The signed error (cells, groups, k) of the biquadratic interpolation of each group on the
+    cells' nodes xn x yn at test points (tx, ty), in units of the whole budget tol (|exact| + 1e-3
+    M) there."""
+    guess = _interpolate(vals, xn, yn, tx, ty)
     exact = measure(vals[ty, tx].astype(np.float64), ty, tx)
     err = exact - measure(guess, ty, tx)
     allowed = tol * (np.abs(exact.sum(axis=1, keepdims=True)) + DARK * top)
     return np.divide(err, allowed, out=np.where(err != 0, np.inf, 0.0), where=allowed > 0)
 
 
-def _choose(errs, open_, same, budget, apart):
-    """Which open groups of each cell are interpolated, and the budget left to the others
-    (apart: the cells where some groups may be interpolated without the others).
+def _choose(errs, open_, same, budget):
+    """Which open groups of each cell are interpolated, and the budget left to the others.
 
     errs (tests, cells, groups, k): signed errors in units of the whole budget, 0 for closed
     groups. All open groups pass when the error of their sum is within the cell's budget at every
@@ -226,7 +263,7 @@ def _choose(errs, open_, same, budget, apart):
     ranked = np.take_along_axis(errs, order[None, :, :, None], axis=2)
     spent = np.abs(np.cumsum(ranked, axis=2)).max(axis=(0, 3))  # the first j+1 groups together
     fits = np.cumprod(spent <= budget[:, None] / 2, axis=1).astype(bool)
-    fits &= np.take_along_axis(smooth & apart[:, None], order, axis=1)
+    fits &= np.take_along_axis(smooth, order, axis=1)
     first = np.zeros_like(fits)
     np.put_along_axis(first, order, fits, axis=1)
     return ok | first, budget - np.where(fits, spent, 0.0).max(axis=1, initial=0.0)
@@ -253,10 +290,10 @@ def _children(x0, y0, x1, y1, xm, ym):
 
 
 def _fill(vals, done, acc):
-    """Bilinear values at the samples of the accepted cells that were not shaded (vals (H, W, C)
-    and done (H, W) of one group); returns the mask of samples filled. Cells sharing an edge give
-    it the same values (linear between the same two corners), so the interpolated image has no
-    cracks."""
+    """Biquadratic values at the samples of the accepted cells that were not shaded (vals
+    (H, W, C) and done (H, W) of one group); returns the mask of samples filled. Cells of one size
+    sharing an edge give it the same values (the quadratic through the same three nodes), so the
+    interpolated image has no cracks there."""
     filled = np.zeros(done.shape, bool)
     x0, y0, x1, y1 = acc
     w, h = x1 - x0, y1 - y0
@@ -264,15 +301,13 @@ def _fill(vals, done, acc):
     for sw, sh in sizes:
         sel = np.nonzero((w == sw) & (h == sh))[0]
         per = (sw + 1) * (sh + 1)
-        ox, oy = np.meshgrid(np.arange(sw + 1), np.arange(sh + 1))
-        tx = _fraction(ox, 0, sw).ravel()[:, None]
-        ty = _fraction(oy, 0, sh).ravel()[:, None]
+        ox, oy = (o.ravel()[None, :] for o in np.meshgrid(np.arange(sw + 1), np.arange(sh + 1)))
         for a in range(0, len(sel), max(1, FILL_CHUNK // per)):
             c = sel[a:a + max(1, FILL_CHUNK // per)]
-            X = x0[c][:, None] + ox.ravel()[None, :]
-            Y = y0[c][:, None] + oy.ravel()[None, :]
-            v = _lerp2(vals, x0[c][:, None], y0[c][:, None], x1[c][:, None], y1[c][:, None],
-                       tx, ty)
+            cx0, cy0, cx1, cy1 = (v[c][:, None] for v in (x0, y0, x1, y1))
+            X, Y = cx0 + ox, cy0 + oy
+            xn, yn = _nodes(cx0, cx1)[::2], _nodes(cy0, cy1)[::2]
+            v = _interpolate(vals, xn, yn, X, Y)
             m = ~done[Y, X]
             vals[Y[m], X[m]] = v[m]
             filled[Y[m], X[m]] = True

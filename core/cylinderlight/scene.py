@@ -28,7 +28,7 @@ OBJECT_GEOMETRY = ("bpt", "cad", "quad", "box", "patches")
 OBJECT_KEYS = set(OBJECT_GEOMETRY) | {"material", "transform", "faces", "name"}
 RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance": 1e-3,
                    "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0,
-                   "coherence_cell": 16}
+                   "coherence_cell": 32}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
 
