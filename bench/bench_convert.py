@@ -7,19 +7,17 @@ build/bench/convert.json. Target (issue 3): hammer.iges under 2 s.
 Run: .venv/bin/python bench/bench_convert.py
 """
 import glob
-import json
 import os
 import statistics
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [os.path.join(ROOT, "core"), ROOT]
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import geometry  # noqa: E402
-from freecad_cylinderlight import convert  # noqa: E402
+from cylinderlight import geometry
+from freecad_cylinderlight import convert
 
-DATA = os.path.join(os.path.dirname(ROOT), "shared", "data")
+DATA = os.path.join(_bench.SHARED, "data")
 CAD = (".brep", ".step", ".stp", ".iges", ".igs", ".fcstd")
 TARGETS = {"hammer.iges": 2.0}
 
@@ -53,10 +51,8 @@ def main(runs=3):
                                                 else "  MISSED"))
     out = {"load_average_1min": os.getloadavg()[0], "cpus": os.cpu_count(), "runs": runs,
            "models": results}
-    os.makedirs(os.path.join(ROOT, "build", "bench"), exist_ok=True)
-    dest = os.path.join(ROOT, "build", "bench", "convert.json")
-    with open(dest, "w") as f:
-        json.dump(out, f, indent=1)
+    dest = os.path.join(_bench.OUT_DIR, "convert.json")
+    _bench.write_json(dest, out)
     print("load average %.1f on %d cpus; wrote %s" % (out["load_average_1min"], out["cpus"], dest))
     return all(r["meets_target"] is not False for r in results.values())
 

@@ -13,16 +13,13 @@ Writes build/bench/diffuse.json.
 import argparse
 import ctypes as C
 import os
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import _clib, lamps  # noqa: E402
-from cylinderlight.imageio import write_json  # noqa: E402
+from cylinderlight import _clib, lamps
 
 # (name, rows, tubes per row): the paper's examples and a large ceiling
 CONFIGS = [("1 tube", 1, 1), ("12 long tubes (car, 12 rows x 1)", 12, 1),
@@ -104,9 +101,9 @@ def main():
         fits[model_name] = {"ns_per_row": per_row, "ns_per_tube": per_tube}
         print(f"{model_name}: time per sample ~ {per_row:.0f} ns * rows + "
               f"{per_tube:.0f} ns * tubes")
-    out = os.path.join(ROOT, "build", "bench", "diffuse.json")
-    write_json(out, {"tol": args.tol, "results": results, "fit": fits,
-                     "note": "cl_shade, 1 thread, CPU time, no shadows, no specular"})
+    out = os.path.join(_bench.OUT_DIR, "diffuse.json")
+    _bench.write_json(out, {"tol": args.tol, "results": results, "fit": fits,
+                            "note": "cl_shade, 1 thread, CPU time, no shadows, no specular"})
     print(f"wrote {out}")
 
 

@@ -15,19 +15,16 @@ quadrature over the cylinder's lateral surface (tests/_diffuse_reference.py) for
 Prints a table, writes build/bench/diffuse_model.json and build/bench/diffuse_model.png.
 """
 import os
-import sys
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
+from cylinderlight import lamps
+from cylinderlight.illuminance import row_illuminance
+
+_bench.on_sys_path(_bench.TESTS)
 import _diffuse_reference as ref  # noqa: E402
-
-from cylinderlight import lamps  # noqa: E402
-from cylinderlight.illuminance import row_illuminance  # noqa: E402
-from cylinderlight.imageio import write_json  # noqa: E402
 
 R, LENGTH, LUM = 0.013, 1.2, 1e4
 RATIOS = np.geomspace(0.6, 1000, 25)       # D / d
@@ -88,9 +85,10 @@ def main():
     print(f"cylinder model: max |relative error| {worst_cyl:.2e}")
     for k, v in summary.items():
         print(f"{k}: {v}")
-    out_dir = os.path.join(ROOT, "build", "bench")
-    write_json(os.path.join(out_dir, "diffuse_model.json"),
-               {"tube": {"diameter": 2 * R, "length": LENGTH}, "rows": rows, "summary": summary})
+    out_dir = _bench.OUT_DIR
+    _bench.write_json(os.path.join(out_dir, "diffuse_model.json"),
+                      {"tube": {"diameter": 2 * R, "length": LENGTH}, "rows": rows,
+                       "summary": summary})
     plot(rows, os.path.join(out_dir, "diffuse_model.png"))
     print(f"wrote {os.path.join(out_dir, 'diffuse_model.json')} and diffuse_model.png")
 

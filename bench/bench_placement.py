@@ -6,28 +6,24 @@ Prints the figures and writes build/bench/placement.json. Usage:
     .venv/bin/python bench/bench_placement.py [--repeat 3] [--scene PATH] [--width 640 --height 480]
 """
 import argparse
-import json
 import os
-import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import imageio, placement  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
+from cylinderlight import placement
+from cylinderlight.scene import load_scene
 
 TARGET_S = 0.5
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default=os.path.join(ROOT, "..", "shared", "scenes",
-                                                    "teapot_rows.json"))
+    ap.add_argument("--scene", default=os.path.join(_bench.SCENES, "teapot_rows.json"))
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--output", default=os.path.join(ROOT, "build", "bench", "placement.json"))
+    ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "placement.json"))
     args = ap.parse_args(argv)
     scene = load_scene(args.scene)
     runs = []
@@ -65,7 +61,7 @@ def main(argv=None):
                                "time_s": round(coarse_s, 6), "rigs": len(coarse.rigs),
                                "full_rays_in_its_footprint": float(foot.mean()),
                                "full_rays_on_its_tubes": float(on.mean())}}
-    imageio.write_json(args.output, out)
+    _bench.write_json(args.output, out)
     print(f"placement {args.width}x{args.height} ({out['scene']}, {f['region_samples']} of "
           f"{f['samples']} samples counted): {best['wall']:.3f} s median of {len(runs)} "
           f"(visibility {best['visibility']:.3f} s, counting {best['counting']:.3f} s); "

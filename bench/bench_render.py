@@ -13,22 +13,18 @@ maximum, 99th percentile, RMSE): what coherence costs in accuracy.
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
 import argparse
-import json
 import os
 import statistics
-import sys
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight.render import render  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
+from cylinderlight.render import render
+from cylinderlight.scene import load_scene
 
-SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
-DEFAULT = [os.path.join(SHARED, n) for n in ("teapot_rows.json", "office.json",
-                                             "shell1_lamps.json")]
+DEFAULT = [os.path.join(_bench.SCENES, n)
+           for n in ("teapot_rows.json", "office.json", "shell1_lamps.json")]
 STAGES = ("prepare", "visibility", "shading", "combine", "total")
 
 
@@ -54,7 +50,7 @@ def main(argv=None):
     ap.add_argument("--tolerance", type=float)
     ap.add_argument("--coherence-cell", type=int)
     ap.add_argument("--compare-exact", action="store_true")
-    ap.add_argument("--output", default=os.path.join(ROOT, "build", "bench", "render.json"))
+    ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "render.json"))
     args = ap.parse_args(argv)
     rows = []
     print(f"{'scene':<18} {'size':>9} " + " ".join(f"{s:>10}" for s in STAGES)
@@ -88,10 +84,8 @@ def main(argv=None):
                   ", ".join(f"{k} max {v['max']:.2e} p99 {v['p99']:.2e} rmse {v['rmse']:.2e}"
                             for k, v in row["error_vs_exact"].items()))
         rows.append(row)
-    os.makedirs(os.path.dirname(args.output), exist_ok=True)
-    with open(args.output, "w") as f:
-        json.dump({"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows}, f,
-                  indent=1)
+    _bench.write_json(args.output, {"cpus": os.cpu_count(), "load_average": os.getloadavg(),
+                                    "renders": rows})
     print(f"wrote {args.output}")
 
 

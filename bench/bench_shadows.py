@@ -28,35 +28,19 @@ import argparse
 import ctypes as C
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
-sys.path.insert(0, ROOT)
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import _clib, camera, illuminance, shadows, visibility  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.patchset import PatchSet  # noqa: E402
-from cylinderlight.render import shade_points  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
-
-SCENES = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
-
-
-def cpu_seconds():
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
-
-
-def timed(fn):
-    w, c = time.perf_counter(), cpu_seconds()
-    out = fn()
-    return out, time.perf_counter() - w, cpu_seconds() - c
+from cylinderlight import _clib, camera, illuminance, shadows, visibility
+from cylinderlight.clscene import CScene
+from cylinderlight.patchset import PatchSet
+from cylinderlight.render import shade_points
+from cylinderlight.scene import load_scene
 
 
 def samples(scene, cs, aa=2):
@@ -77,7 +61,7 @@ def shadow_stage(scene, cs, P, N, patch, threads, rng, count):
     P, N, patch = P[k], N[k], patch[k]
     out = {}
     for flag in (0, 1):
-        (_, _, _, stats), wall, cpu = timed(lambda: shade_points(
+        (_, _, _, stats), wall, cpu = _bench.timed(lambda: shade_points(
             cs, scene, P, N, self_patch=patch, want_radiance=False,
             settings={"shadows": bool(flag), "threads": threads}))
         out[flag] = (wall, cpu, stats)
@@ -97,7 +81,7 @@ def per_sample(scene, cs, P, N, patch, count, reps=3):
     cpu = {0: [], 1: []}
     for _ in range(reps):
         for flag in (0, 1):
-            _, _, dt = timed(lambda: shade_points(
+            _, _, dt = _bench.timed(lambda: shade_points(
                 cs, scene, P, N, self_patch=patch, want_radiance=False,
                 settings={"shadows": bool(flag), "threads": 1}))
             cpu[flag].append(dt)
@@ -117,7 +101,7 @@ def per_sample_with(lib, name, count):
 
 
 def load(name):
-    scene = load_scene(os.path.join(SCENES, name + ".json"))
+    scene = load_scene(os.path.join(_bench.SCENES, name + ".json"))
     cs = CScene(scene.patches)
     return (scene, cs) + samples(scene, cs)
 
@@ -329,9 +313,7 @@ def main():
             for k, v in pen.items():
                 print(f"  penumbra {k}: max {v['max_rel']:.2e}, mean {v['mean_rel']:.2e}, "
                       f"{100 * v['share_above_1e-3']:.1f} % of points above 1e-3")
-    os.makedirs(os.path.join(ROOT, "build", "bench"), exist_ok=True)
-    with open(os.path.join(ROOT, "build", "bench", "shadows.json"), "w") as f:
-        json.dump(report, f, indent=1)
+    _bench.write_json(os.path.join(_bench.OUT_DIR, "shadows.json"), report)
 
 
 if __name__ == "__main__":

@@ -21,25 +21,19 @@ teapot_rows, no sweep, no reference, no plot (writes build/bench/specular_stage.
 """
 import argparse
 import ctypes as C
-import json
-import math
 import os
 import subprocess
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
-sys.path.insert(0, os.path.join(ROOT, "tests"))
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import _clib, specular  # noqa: E402
-from cylinderlight.lamps import rig_from_dict  # noqa: E402
+from cylinderlight import _clib, specular
 
+_bench.on_sys_path(_bench.TESTS)
 import _specular_util as ref_util  # noqa: E402
 
-SCENES = os.path.join(ROOT, "..", "shared", "scenes")
 TOLS = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5]
 TARGET_RENDER_S = 3.0
 AA = 2
@@ -83,15 +77,14 @@ double bench_run(const cl_rig *rig, long npts, const double *P, const double *N,
 
 
 def build_driver(outdir):
-    libdir = os.path.join(ROOT, "core", "cylinderlight", "lib")
+    libdir = os.path.join(_bench.CORE, "cylinderlight", "lib")
     src = os.path.join(outdir, "specular_driver.c")
     so = os.path.join(outdir, "specular_driver.so")
     with open(src, "w") as f:
         f.write(DRIVER_C)
     subprocess.run(["cc", "-std=c11", "-D_GNU_SOURCE", "-O2", "-fPIC", "-shared", "-I",
-                    os.path.join(ROOT, "core",
-                    "clib"), "-o", so, src, "-L", libdir, "-lcylinderlight",
-                    "-Wl,-rpath," + libdir], check=True)
+                    os.path.join(_bench.CORE, "clib"), "-o", so, src, "-L", libdir,
+                    "-lcylinderlight", "-Wl,-rpath," + libdir], check=True)
     _clib.lib()  # the same library, loaded first
     drv = C.CDLL(so)
     D = C.POINTER(C.c_double)
@@ -110,7 +103,7 @@ def render_samples(name, aa):
     from cylinderlight.clscene import CScene
     from cylinderlight.scene import load_scene
 
-    scene = load_scene(os.path.join(SCENES, name + ".json"))
+    scene = load_scene(os.path.join(_bench.SCENES, name + ".json"))
     hits = visibility.trace(CScene(scene.patches), cammod.camera_from_scene(scene.camera), aa=aa)
     hit = hits["patch"] >= 0
     mat = scene.patches.material[hits["patch"][hit]]
@@ -286,7 +279,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=3, help="runs per stage time (median)")
     ap.add_argument("--stage-only", action="store_true",
                     help="only the stage of the full render: no sweep, reference or plot")
-    ap.add_argument("--outdir", default=os.path.join(ROOT, "build", "bench"))
+    ap.add_argument("--outdir", default=_bench.OUT_DIR)
     args = ap.parse_args(argv)
     os.makedirs(args.outdir, exist_ok=True)
     drv = build_driver(args.outdir)
@@ -297,9 +290,7 @@ def main(argv=None):
             stages[name] = measure_stage(drv, rig, P, N, R, n, args.runs)
             print_stage(name, stages[name])
         path = os.path.join(args.outdir, "specular_stage.json")
-        with open(path, "w") as f:
-            json.dump({"scenes": stages, "library": _clib.lib().cl_version().decode()}, f,
-                      indent=1)
+        _bench.write_json(path, {"scenes": stages, "library": _clib.lib().cl_version().decode()})
         print(f"wrote {path}")
         return
     rng = np.random.default_rng(args.seed)
@@ -333,8 +324,7 @@ def main(argv=None):
         print_stage(name, res["stage"])
     out = {"target_render_s": TARGET_RENDER_S, "scenes": results,
            "library": _clib.lib().cl_version().decode()}
-    with open(os.path.join(args.outdir, "specular.json"), "w") as f:
-        json.dump(out, f, indent=1)
+    _bench.write_json(os.path.join(args.outdir, "specular.json"), out)
     plot(results, os.path.join(args.outdir, "specular.png"))
     print(f"\nwrote {os.path.join(args.outdir, 'specular.json')} and specular.png")
 

@@ -14,39 +14,26 @@ users' load stretches wall time but hardly the work itself.
 Writes build/bench/visibility.json.
 """
 import argparse
-import json
 import os
-import resource
 import statistics
-import sys
-import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "core"))
-sys.path.insert(0, ROOT)
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import camera, visibility  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.patchset import PatchSet  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
-
-SCENES = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
-
-
-def cpu_seconds():
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
+from cylinderlight import camera, visibility
+from cylinderlight.clscene import CScene
+from cylinderlight.patchset import PatchSet
+from cylinderlight.scene import load_scene
 
 
 def measure(cscene, cam, aa, threads, repeat):
     walls, cpus = [], []
     for _ in range(repeat):
-        c0, t0 = cpu_seconds(), time.perf_counter()
-        hits = visibility.trace(cscene, cam, aa=aa, threads=threads)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(cpu_seconds() - c0)
+        hits, wall, cpu = _bench.timed(lambda: visibility.trace(cscene, cam, aa=aa,
+                                                                threads=threads))
+        walls.append(wall)
+        cpus.append(cpu)
     n = hits["patch"].size
     return {"wall_s": statistics.median(walls), "cpu_s": statistics.median(cpus),
             "samples": n, "hit_fraction": float((hits["patch"] >= 0).mean()),
@@ -76,7 +63,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     rep, th = max(3, args.repeat), args.threads
-    scene = load_scene(os.path.join(SCENES, "teapot_rows.json"))
+    scene = load_scene(os.path.join(_bench.SCENES, "teapot_rows.json"))
     cs = CScene(scene.patches)
     cam_d = dict(scene.camera)
     out = {"threads": th, "repeat": rep}
@@ -108,7 +95,7 @@ def main():
         rows.append((f"{k * k:2d} teapots ({ps.n} patches) 640x480 aa2", r))
 
     try:
-        shell = load_scene(os.path.join(SCENES, "shell1_lamps.json"))
+        shell = load_scene(os.path.join(_bench.SCENES, "shell1_lamps.json"))
         r = measure(CScene(shell.patches), camera.camera_from_scene(shell.camera), 2, th, rep)
         r.update(patches=int(shell.patches.n))
         out["shell1_lamps_640x480_aa2"] = r
@@ -124,10 +111,8 @@ def main():
     target = out["teapot_rows_640x480_aa2"]["wall_s"]
     print(f"target teapot_rows 640x480 aa2 < 0.5 s: {target:.3f} s wall on {th} threads "
           f"({'met' if target < 0.5 else 'NOT met'}); 1 thread: {r1['cpu_s']:.3f} s CPU")
-    os.makedirs(os.path.join(ROOT, "build", "bench"), exist_ok=True)
-    path = os.path.join(ROOT, "build", "bench", "visibility.json")
-    with open(path, "w") as f:
-        json.dump(out, f, indent=1)
+    path = os.path.join(_bench.OUT_DIR, "visibility.json")
+    _bench.write_json(path, out)
     print("wrote", path)
 
 

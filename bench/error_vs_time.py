@@ -36,23 +36,17 @@ import hashlib
 import json
 import math
 import os
-import sys
 import time
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-SHARED = os.path.join(os.path.dirname(ROOT), "shared")
-for p in (os.path.join(ROOT, "core"), ROOT):
-    if p not in sys.path:
-        sys.path.insert(0, p)
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from bench.reference import cylinder as refcyl  # noqa: E402
-from bench.reference import scene as refscene  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.render import render, shade_points  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
+from bench.reference import cylinder as refcyl
+from bench.reference import scene as refscene
+from cylinderlight.clscene import CScene
+from cylinderlight.render import render, shade_points
+from cylinderlight.scene import load_scene
 
 TOLERANCES = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
 HIGH_TOL = 1e-6
@@ -62,8 +56,8 @@ STAGES = ("prepare", "visibility", "shading", "combine", "total")
 
 
 def scene_paths():
-    paths = sorted(glob.glob(os.path.join(SHARED, "scenes", "*.json")))
-    return paths + [os.path.join(ROOT, "examples", "teapot", "teapot.json")]
+    paths = sorted(glob.glob(os.path.join(_bench.SCENES, "*.json")))
+    return paths + [os.path.join(_bench.ROOT, "examples", "teapot", "teapot.json")]
 
 
 def pixel_directions(cam, width, height):
@@ -138,9 +132,9 @@ def reference_points(path, scene, pts, out_dir, rel_tol):
         vals.append({"E": r["E"], "E_err": r["E_err"], "L": float(r["radiance"].sum()),
                      "L_err": float(r["radiance_err"].sum()), "lift_err": r["lift_err"]})
     dt = time.perf_counter() - t
-    with open(cache, "w") as f:
-        json.dump({"key": key, "scene": path, "values": vals, "time_s": dt,
-                   "n_triangles": int(len(ref.triangles)), "chord_m": ref.chord_tol}, f)
+    _bench.write_json(cache, {"key": key, "scene": path, "values": vals, "time_s": dt,
+                              "n_triangles": int(len(ref.triangles)), "chord_m": ref.chord_tol},
+                      indent=None)
     return vals, dt
 
 
@@ -148,7 +142,7 @@ def grid_references(path, scene, out_dir, rel_tol):
     """[(points (n,3), normal, E_ref (n,), source)] for the scene's illuminance grids."""
     name = os.path.splitext(os.path.basename(path))[0]
     model = scene.render["diffuse_model"]
-    shared = os.path.join(SHARED, "reference", name + "_grids.json")
+    shared = os.path.join(_bench.SHARED, "reference", name + "_grids.json")
     out = []
     if os.path.exists(shared):
         with open(shared) as f:
@@ -336,7 +330,7 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=100)
     ap.add_argument("--rel-tol", type=float, default=1e-4,
                     help="chord error of the reference's mesh, relative to each object's size")
-    ap.add_argument("--out", default=os.path.join(ROOT, "build", "bench"))
+    ap.add_argument("--out", default=_bench.OUT_DIR)
     ap.add_argument("--markdown", metavar="JSON",
                     help="print the table of an earlier run's JSON as Markdown and stop")
     args = ap.parse_args(argv)
@@ -368,8 +362,7 @@ def main(argv=None):
         "settings": {"width": args.width, "height": args.height, "runs": args.runs,
                      "points": args.points, "reference_rel_tol": args.rel_tol},
         "scenes": meta, "rows": rows}
-    with open(os.path.join(args.out, "error_vs_time.json"), "w") as f:
-        json.dump(out, f, indent=1)
+    _bench.write_json(os.path.join(args.out, "error_vs_time.json"), out)
     plot(rows, os.path.join(args.out, "error_vs_time.png"))
     print(f"wrote {os.path.join(args.out, 'error_vs_time.json')} and error_vs_time.png")
 

@@ -47,15 +47,12 @@ import time
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-SHARED = os.path.join(os.path.dirname(ROOT), "shared")
-sys.path.insert(0, os.path.join(ROOT, "core"))
+import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import geometry, lamps  # noqa: E402
-from cylinderlight.illuminance import grid_points  # noqa: E402
-from cylinderlight.render import grid_illuminance  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
+from cylinderlight import geometry, lamps
+from cylinderlight.illuminance import grid_points
+from cylinderlight.render import grid_illuminance
+from cylinderlight.scene import load_scene
 
 SENSOR_RADIUS = 1e-4   # m: the illuminance varies by far less than 1e-6 over such a disk
 INSTALL_HINT = ("mitsuba is not installed: this optional check needs the extra "
@@ -195,7 +192,7 @@ def _stats(x):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default=os.path.join(SHARED, "scenes", "office.json"))
+    ap.add_argument("--scene", default=os.path.join(_bench.SCENES, "office.json"))
     ap.add_argument("--reference", default=None,
                     help="reference grids JSON (default ../shared/reference/<scene>_grids.json)")
     ap.add_argument("--points", type=int, default=40, help="points per grid (spread over it)")
@@ -207,7 +204,7 @@ def main(argv=None):
     ap.add_argument("--pilot", type=int, default=16,
                     help="renders that estimate the spread before the count is fixed")
     ap.add_argument("--max-renders", type=int, default=400)
-    ap.add_argument("--out", default=os.path.join(ROOT, "build", "bench", "mitsuba_check.json"))
+    ap.add_argument("--out", default=os.path.join(_bench.OUT_DIR, "mitsuba_check.json"))
     args = ap.parse_args(argv)
 
     try:
@@ -220,7 +217,7 @@ def main(argv=None):
     t_start = time.time()
     scene = load_scene(args.scene)
     name = os.path.splitext(os.path.basename(args.scene))[0]
-    ref_path = args.reference or os.path.join(SHARED, "reference", f"{name}_grids.json")
+    ref_path = args.reference or os.path.join(_bench.SHARED, "reference", f"{name}_grids.json")
     ref = {}
     if os.path.isfile(ref_path):
         with open(ref_path) as f:
@@ -295,16 +292,15 @@ def main(argv=None):
     print(f"time: ours {ours_time[1e-3]:.2f} s (1e-3), {ours_time[1e-5]:.2f} s (1e-5); "
           f"Mitsuba {t_mi:.1f} s; total {total:.1f} s")
 
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"scene": args.scene, "reference": ref_path if has_ref else None,
-                   "mitsuba": mi.__version__, "variant": "scalar_rgb",
-                   "spp_per_render": args.spp, "target_rel_stderr": args.target,
-                   "sensor_radius_m": SENSOR_RADIUS, "end_caps": "none (open cylinders)",
-                   "time_s": {"ours_1e-3": ours_time[1e-3], "ours_1e-5": ours_time[1e-5],
-                              "mitsuba": t_mi, "total": total},
-                   "summary": summary, "points": rows}, f, indent=1)
-    print(f"wrote {os.path.relpath(args.out, ROOT)}")
+    _bench.write_json(args.out, {
+        "scene": args.scene, "reference": ref_path if has_ref else None,
+        "mitsuba": mi.__version__, "variant": "scalar_rgb",
+        "spp_per_render": args.spp, "target_rel_stderr": args.target,
+        "sensor_radius_m": SENSOR_RADIUS, "end_caps": "none (open cylinders)",
+        "time_s": {"ours_1e-3": ours_time[1e-3], "ours_1e-5": ours_time[1e-5],
+                   "mitsuba": t_mi, "total": total},
+        "summary": summary, "points": rows})
+    print(f"wrote {os.path.relpath(args.out, _bench.ROOT)}")
     return 0
 
 

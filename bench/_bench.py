@@ -1,0 +1,56 @@
+"""What the bench scripts share: where the checkout and the shared data are, the import path, CPU
+time, and writing the JSON figures whole or not at all.
+
+Importing this module puts core/ (the `cylinderlight` package) and the checkout root
+(`freecad_cylinderlight`, `bench.reference`) first on sys.path, so that a script run as
+`.venv/bin/python bench/X.py` from any directory imports this checkout's code; a script that needs
+tests/ helper modules adds TESTS with `on_sys_path`. Import it before any project module.
+"""
+import json
+import os
+import resource
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CORE = os.path.join(ROOT, "core")
+TESTS = os.path.join(ROOT, "tests")
+SHARED = os.path.join(os.path.dirname(ROOT), "shared")  # ../shared beside the checkout
+SCENES = os.path.join(SHARED, "scenes")
+OUT_DIR = os.path.join(ROOT, "build", "bench")  # where the scripts write their figures by default
+
+
+def on_sys_path(*dirs):
+    """Put dirs at the front of sys.path in this order (moved there if already on it)."""
+    for d in reversed(dirs):
+        while d in sys.path:
+            sys.path.remove(d)
+        sys.path.insert(0, d)
+
+
+on_sys_path(CORE, ROOT)
+
+
+def cpu_seconds():
+    """User + system CPU seconds of this process, all threads (other users' load hardly counts)."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(fn):
+    """(fn(), wall seconds, process CPU seconds) of one call."""
+    w, c = time.perf_counter(), cpu_seconds()
+    out = fn()
+    return out, time.perf_counter() - w, cpu_seconds() - c
+
+
+def write_json(path, obj, indent=1):
+    """Write obj as JSON to path, whole or not at all (cylinderlight.imageio.atomic_path: a
+    temporary file beside it, renamed into place), creating its directory. NaN is written as
+    such: a figure that could not be measured stays in the table."""
+    from cylinderlight.imageio import atomic_path
+
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as f:
+            json.dump(obj, f, indent=indent)
+            f.write("\n")
