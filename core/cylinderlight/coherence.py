@@ -206,10 +206,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         errs = np.stack([_errors(vals, measure, tol, state["top"], X[::2], Y[::2], tx, ty)
                          for tx, ty in tests])
         ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget)
-        for g in np.flatnonzero(ok.any(axis=0)):
-            c = ok[:, g]
-            filled[..., g] |= _fill(vals[..., g, :], done[..., g],
-                                    np.stack([x0[c], y0[c], x1[c], y1[c]]))
+        c = ok.any(axis=1)
+        _fill(vals, done, filled, np.stack([x0[c], y0[c], x1[c], y1[c]]), ok[c])
         state["settled"] += int((((x1 - x0 + 1) * (y1 - y0 + 1))[:, None] * ok).sum())
         accepted += int(ok.sum())
         report()
@@ -289,26 +287,30 @@ def _children(x0, y0, x1, y1, xm, ym):
     return out[:4], out[4]
 
 
-def _fill(vals, done, acc):
-    """Biquadratic values at the samples of the accepted cells that were not shaded (vals
-    (H, W, C) and done (H, W) of one group); returns the mask of samples filled. Cells of one size
-    sharing an edge give it the same values (the quadratic through the same three nodes), so the
-    interpolated image has no cracks there."""
-    filled = np.zeros(done.shape, bool)
+def _fill(vals, done, filled, acc, ok):
+    """Biquadratic values at the samples of the accepted cells acc (4, n) for their accepted
+    groups ok (n, G) that were not shaded (vals (H, W, G, C), done and filled (H, W, G); filled
+    is set where a value is written). Cells of one size sharing an edge give it the same values
+    (the quadratic through the same three nodes), so the interpolated image has no cracks there."""
     x0, y0, x1, y1 = acc
     w, h = x1 - x0, y1 - y0
+    G = vals.shape[2]
     sizes = np.unique(np.stack([w, h], axis=1), axis=0) if acc.shape[1] else []
     for sw, sh in sizes:
         sel = np.nonzero((w == sw) & (h == sh))[0]
-        per = (sw + 1) * (sh + 1)
-        ox, oy = (o.ravel()[None, :] for o in np.meshgrid(np.arange(sw + 1), np.arange(sh + 1)))
-        for a in range(0, len(sel), max(1, FILL_CHUNK // per)):
-            c = sel[a:a + max(1, FILL_CHUNK // per)]
-            cx0, cy0, cx1, cy1 = (v[c][:, None] for v in (x0, y0, x1, y1))
-            X, Y = cx0 + ox, cy0 + oy
-            xn, yn = _nodes(cx0, cx1)[::2], _nodes(cy0, cy1)[::2]
-            v = _interpolate(vals, xn, yn, X, Y)
-            m = ~done[Y, X]
-            vals[Y[m], X[m]] = v[m]
-            filled[Y[m], X[m]] = True
-    return filled
+        ox, oy = (o.ravel() for o in np.meshgrid(np.arange(sw + 1), np.arange(sh + 1)))
+        xn, yn = _nodes(0, sw)[::2], _nodes(0, sh)[::2]
+        wx, wy = _weights(ox, *xn), _weights(oy, *yn)
+        # the nine nodes' weights at every sample of a cell of this size, the same for all
+        weights = np.stack([wy[j] * wx[i] for j in range(3) for i in range(3)])
+        nx = np.array([xn[i] for j in range(3) for i in range(3)])
+        ny = np.array([yn[j] for j in range(3) for i in range(3)])
+        step = max(1, FILL_CHUNK // (len(ox) * G))
+        for a in range(0, len(sel), step):
+            c = sel[a:a + step]
+            X, Y = x0[c][:, None] + ox, y0[c][:, None] + oy
+            nodes = vals[y0[c][:, None] + ny, x0[c][:, None] + nx]  # (cells, 9, G, C)
+            v = np.einsum("kp,nkgc->npgc", weights, nodes)
+            i, q, g = np.nonzero(ok[c][:, None, :] & ~done[Y, X])
+            vals[Y[i, q], X[i, q], g] = v[i, q, g]
+            filled[Y[i, q], X[i, q], g] = True
