@@ -19,6 +19,9 @@ def atomic_path(path):
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1],
                                dir=os.path.dirname(path))
     os.close(fd)
+    # mkstemp makes the file private (0600); the result gets the permissions a file opened for
+    # writing would have: the replaced file's, or those the umask allows
+    os.chmod(tmp, _mode_for(path))
     try:
         yield tmp
         os.replace(tmp, path)
@@ -26,6 +29,16 @@ def atomic_path(path):
         with contextlib.suppress(OSError):
             os.remove(tmp)
         raise
+
+
+def _mode_for(path):
+    """The permission bits for a new file at path: an existing file's, else 0666 less the umask."""
+    try:
+        return os.stat(path).st_mode & 0o777
+    except FileNotFoundError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
 
 
 def write_json(path, obj):
