@@ -111,7 +111,8 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
 /* ---------------------------------------------------------------------------------------------
  * Lamp rigs (the C-plane with parallel tubes), paper sec. 2.
  * Row r's axis is the line origin + row_offset[r]*across + x*axis; tube k of every row covers
- * x in [tube_x0[k], tube_x1[k]]. normal = axis x across is the emitting side.
+ * x in [tube_x0[k], tube_x1[k]]. axis and across are orthogonal unit vectors and normal = axis x
+ * across (to 1e-6; every entry point refuses another frame) is the emitting side.
  * ------------------------------------------------------------------------------------------- */
 #define CL_SOURCE_TUBE 0   /* cylinder of diameter 2*radius */
 #define CL_SOURCE_FLAT 1   /* flat strips of width 2*radius in the C-plane, facing normal */

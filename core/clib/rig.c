@@ -4,6 +4,8 @@
 
 #include <math.h>
 
+#define FRAME_EPS 1e-6 /* unit lengths and right angles of the frame, to this */
+
 int cl_rig_check(const cl_rig *rig, int row, char *err, int errlen)
 {
     if (!rig)
@@ -11,6 +13,16 @@ int cl_rig_check(const cl_rig *rig, int row, char *err, int errlen)
     if (!finite3(rig->origin) || !finite3(rig->axis) || !finite3(rig->across) ||
         !finite3(rig->normal))
         return cl_fail(err, errlen, CL_ERR_ARG, "frame not finite");
+    /* every module reads C-plane coordinates as dot products with the frame, and the emitting
+     * side is normal = axis x across: the frame must be orthonormal and right-handed */
+    double c[3];
+    cross3(rig->axis, rig->across, c);
+    if (fabs(dot3(rig->axis, rig->axis) - 1.0) > 2.0 * FRAME_EPS ||
+        fabs(dot3(rig->across, rig->across) - 1.0) > 2.0 * FRAME_EPS ||
+        fabs(dot3(rig->axis, rig->across)) > FRAME_EPS || fabs(c[0] - rig->normal[0]) > FRAME_EPS ||
+        fabs(c[1] - rig->normal[1]) > FRAME_EPS || fabs(c[2] - rig->normal[2]) > FRAME_EPS)
+        return cl_fail(err, errlen, CL_ERR_ARG,
+                       "frame not orthonormal (unit axis and across, normal = axis x across)");
     if (!(rig->radius > 0.0) || !isfinite(rig->radius) || !(rig->luminance >= 0.0) ||
         !isfinite(rig->luminance))
         return cl_fail(err, errlen, CL_ERR_ARG, "radius or luminance invalid");

@@ -983,25 +983,13 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
 }
 
 /* ------------------------------------------------------------------------------------------ */
-static int check_rig(const cl_rig *rig, rig_frame *f)
+static int check_rig(const cl_rig *rig, int row, rig_frame *f)
 {
-    if (!rig || !unit3(rig->axis, f->ax) || !unit3(rig->across, f->ac) ||
-        !unit3(rig->normal, f->nm) || !finite3(rig->origin))
+    /* the one rig validation (rig.c); a shadow needs a row to cast on */
+    if (cl_rig_check(rig, row, NULL, 0) != CL_OK || rig->nrows < 1)
         return CL_ERR_ARG;
-    if (fabs(dot3(f->ax, f->ac)) > 1e-6 || fabs(dot3(f->ax, f->nm)) > 1e-6 ||
-        fabs(dot3(f->ac, f->nm)) > 1e-6)
-        return CL_ERR_ARG;
-    if (!isfinite(rig->radius) || rig->radius < 0.0 || rig->nrows < 1 || !rig->row_offset ||
-        rig->ntubes < 0 ||
-        (rig->ntubes > 0 && (!rig->tube_x0 || !rig->tube_x1)))
-        return CL_ERR_ARG;
-    for (int r = 0; r < rig->nrows; r++)
-        if (!isfinite(rig->row_offset[r]))
-            return CL_ERR_ARG;
-    for (int k = 0; k < rig->ntubes; k++)
-        if (!isfinite(rig->tube_x0[k]) || !isfinite(rig->tube_x1[k]) ||
-            rig->tube_x1[k] < rig->tube_x0[k] || (k > 0 && rig->tube_x0[k] < rig->tube_x1[k - 1]))
-            return CL_ERR_ARG;
+    for (int k = 0; k < 3; k++)
+        f->ax[k] = rig->axis[k], f->ac[k] = rig->across[k], f->nm[k] = rig->normal[k];
     return CL_OK;
 }
 
@@ -1110,7 +1098,7 @@ int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const dou
     rig_frame f;
     double Nu[3], z0;
     plane pyr[6];
-    if (check_point(scene, P, N, Nu) || check_rig(rig, &f) || max_cand < 0 ||
+    if (check_point(scene, P, N, Nu) || check_rig(rig, -1, &f) || max_cand < 0 ||
         (max_cand > 0 && !cand))
         return CL_ERR_ARG;
     rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0);
@@ -1155,7 +1143,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     plane pyr[6];
     if (nodes)
         *nodes = 0;
-    if (check_point(scene, P, N, Nu) || check_rig(rig, &f) || row < 0 || row >= rig->nrows ||
+    if (check_point(scene, P, N, Nu) || row < 0 || check_rig(rig, row, &f) ||
         !isfinite(dy) || !isfinite(dz) || !isfinite(tol) || !(tol > 0.0) ||
         self_patch < -1 || self_patch >= scene->npatches || max_iv < 0 ||
         (max_iv > 0 && !iv_out) || (cand && (ncand < 0 || ncand > scene->npatches)))
