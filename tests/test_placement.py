@@ -397,3 +397,24 @@ def test_plane_specs_in_scene_units():
     assert placement._plane_from_spec(None, scene) is None
     with pytest.raises(PlacementError):
         placement._plane_from_spec("floor", scene)
+
+
+def test_region_in_the_bend_of_another_shares_its_rig():
+    """An L-shaped region and a small one in its bend, one cell apart: fitted apart, the L's
+    rectangle would cover the small region and its rig overlap the other. They get one rig that
+    holds every ray of both, and no two proposed rigs overlap anywhere."""
+    P1, R1, _ = rays_to_rectangle((0.0, 0.0), 1.6, 0.2, 0.0, seed=11)     # the L's foot
+    P2, R2, _ = rays_to_rectangle((-0.7, 0.7), 0.2, 1.2, 0.0, seed=12)    # the L's upright
+    P3, R3, _ = rays_to_rectangle((0.1, 0.55), 0.3, 0.3, 0.0, seed=13)    # in the bend
+    P, R = np.concatenate([P1, P2, P3]), np.concatenate([R1, R2, R3])
+    plane = ReferencePlane.ceiling(2.0)
+    hm, _, _ = placement.count_hits(plane, P, R, 0.05)
+    assert placement.label_components(hm.density() >= 1).max() == 1, "two regions"
+    rigs, _ = placement.propose(hm, TEMPLATE, 1, min_share=0.01)
+    assert len(rigs) == 1
+    assert placement.rays_in_footprint(rigs[0], P, R).all()
+    # and the test itself: two rectangles crossing overlap, two side by side do not
+    a = dict(rigs[0], frame=dict(rigs[0]["frame"]))
+    b = dict(a, frame=dict(a["frame"], origin=list(np.add(a["frame"]["origin"], [5.0, 0, 0]))))
+    assert placement._overlapping([a, b], plane) is None
+    assert placement._overlapping([a, a], plane) == (0, 1)

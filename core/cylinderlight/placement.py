@@ -408,7 +408,8 @@ def propose(hitmap, template, threshold, orientation="major", min_rows=3, min_sh
     least `threshold`: each is fitted to the region's cells that received rays, the fullest region
     first; regions holding less than `min_share` of the thresholded rays are dropped (the fullest
     is always kept), and at most `max_rigs` kept. Connectivity comes from the smoothed density, so
-    a sparse map's neighbouring hit cells join one region.
+    a sparse map's neighbouring hit cells join one region. Regions whose rigs' rectangles would
+    overlap are fitted with one rig together (no two rigs share a part of the plane).
     Returns (rigs, mask of the cells the rigs were fitted to)."""
     dens = hitmap.density()
     above = dens >= max(int(threshold), 1)
@@ -422,8 +423,47 @@ def propose(hitmap, template, threshold, orientation="major", min_rows=3, min_sh
     keep = [int(c) for i, c in enumerate(order[:max_rigs])
             if i == 0 or weight[c] >= min_share * weight.sum()]
     kept = hit & np.isin(lab, keep)
-    rigs = [fit_rig(hitmap, hit & (lab == c), template, orientation, min_rows) for c in keep]
-    return rigs, kept
+    groups = [[c] for c in keep]
+    while True:
+        rigs = [fit_rig(hitmap, hit & np.isin(lab, g), template, orientation, min_rows)
+                for g in groups]
+        pair = _overlapping(rigs, hitmap.plane)
+        if pair is None:
+            return rigs, kept
+        # two C-planes cannot share the ceiling: their regions get one rig (a small region in
+        # the bend of an L-shaped one is inside the L's rectangle)
+        i, j = pair
+        groups[i] += groups.pop(j)
+
+
+def _footprint(rig, plane):
+    """The corners (4, 2) of a rig's rectangle (see rays_in_footprint) in plane coordinates, in
+    order around it."""
+    origin, axis, across, x0, x1 = _rig_arrays(rig)
+    half, top = 0.5 * float(rig["row_pitch"]), (int(rig["rows"]) - 1) * float(rig["row_pitch"])
+    xy = ((x0[0], -half), (x1[-1], -half), (x1[-1], top + half), (x0[0], top + half))
+    return plane.coords(np.array([origin + x * axis + y * across for x, y in xy]))
+
+
+def _overlapping(rigs, plane):
+    """The first pair (i, j), i < j, of rigs whose rectangles overlap (more than touch), or None:
+    two convex polygons are disjoint when the edge normal of one of them separates them."""
+    quads = [_footprint(r, plane) for r in rigs]
+    for i in range(len(quads)):
+        for j in range(i + 1, len(quads)):
+            a, b = quads[i], quads[j]
+            apart = False
+            for q in (a, b):
+                for k in range(4):
+                    e = q[(k + 1) % 4] - q[k]
+                    n = np.array([-e[1], e[0]])
+                    pa, pb = a @ n, b @ n
+                    tol = 1e-9 * np.abs(n).sum() * (np.abs(a).max() + np.abs(b).max() + 1.0)
+                    if pa.max() <= pb.min() + tol or pb.max() <= pa.min() + tol:
+                        apart = True
+            if not apart:
+                return i, j
+    return None
 
 
 def _rig_arrays(rig):
