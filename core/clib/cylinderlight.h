@@ -221,6 +221,16 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
              const cl_row_groups *groups, cl_shade_stats *stats,
              cl_progress *progress, char *err, int errlen);
 
+/* Shadows of a point light at L (the paper's Fig. 9b comparison): visible[k] = 1 when the segment
+ * from P[3k..] (unit normal N[3k..], on patch self_patch[k] or -1; self_patch may be NULL) to L is
+ * unobstructed by the scene's patches, 0 when it is blocked or L is behind P's tangent plane, a
+ * fraction only where an occluder's edge passes within a millionth of the scene size of the line
+ * of sight (the tubes' shadow stage on a tube shrunk to a point). threads 0: all cores. */
+int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double *P,
+                           const double *N, const int32_t *self_patch, const double L[3],
+                           int32_t threads, double *visible, cl_progress *progress, char *err,
+                           int errlen);
+
 /* Version string of the library, for reports. */
 const char *cl_version(void);
 

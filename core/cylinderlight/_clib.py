@@ -136,6 +136,8 @@ def _declare(h):
                                C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(RowGroups),
                                C.POINTER(ShadeStats),
                                C.POINTER(Progress)) + err),
+        "cl_point_light_visible": (C.c_int, (C.c_void_p, C.c_int64, _D, _D, _I32, _D, C.c_int32,
+                                             _D, C.POINTER(Progress)) + err),
     }
     for name, (res, args) in proto.items():
         fn = getattr(h, name, None)

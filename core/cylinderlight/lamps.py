@@ -245,10 +245,12 @@ def point_lights_from_scene(lights):
     return out
 
 
-def point_light_illuminance(P, N, lights, scale_to_m=1.0):
+def point_light_illuminance(P, N, lights, scale_to_m=1.0, visible=None):
     """Illuminance (lux) at points P (n, 3) with unit normals N (n, 3) from isotropic point lights
-    (the paper's Fig. 9b comparison): E = I cos(theta) / dist^2, dist in metres, no shadows.
-    `lights` is a scene's ``point_lights`` list or the output of point_lights_from_scene."""
+    (the paper's Fig. 9b comparison): E = I cos(theta) / dist^2, dist in metres, times
+    visible(position) (the share of the light each point sees: shadows.point_light_visible) when
+    given, else unshadowed. `lights` is a scene's ``point_lights`` list or the output of
+    point_lights_from_scene."""
     if lights and isinstance(lights[0], dict):
         lights = point_lights_from_scene(lights)
     P = np.atleast_2d(np.asarray(P, dtype=np.float64))
@@ -260,5 +262,6 @@ def point_light_illuminance(P, N, lights, scale_to_m=1.0):
         cos_d = np.einsum("ij,ij->i", d, N)
         with np.errstate(divide="ignore", invalid="ignore"):
             e = intensity * np.maximum(cos_d, 0.0) / (d2 * np.sqrt(d2))
-        E += np.where(d2 > 0, e, 0.0) / scale_to_m ** 2
+        e = np.where(d2 > 0, e, 0.0) / scale_to_m ** 2
+        E += e if visible is None else e * visible(position)
     return E

@@ -96,15 +96,25 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
     E, dif, spe, stats = _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings,
                                    want_radiance, None, on_progress, cancel_event)
     if scene.point_lights:
-        E, dif = _add_point_lights(scene, P, N, mat, E, dif)
+        E, dif = _add_point_lights(cscene, scene, P, N, mat, self_patch, settings, E, dif,
+                                   cancel_event)
     return E, dif, spe, stats
 
 
-def _add_point_lights(scene, P, N, mat, E, dif):
-    """The point lights' illuminance (unshadowed) and its diffuse radiance added."""
+def _add_point_lights(cscene, scene, P, N, mat, self_patch, settings, E, dif, cancel_event=None):
+    """The point lights' illuminance (shadowed by the patches, when shadows are on) and its
+    diffuse radiance added."""
     from .lamps import point_light_illuminance
+    from .shadows import point_light_visible
 
-    Ep = point_light_illuminance(P, N, scene.point_lights)
+    s = dict(scene.render)
+    s.update(settings or {})
+    visible = None
+    if s["shadows"] and cscene is not None and scene.patches.n > 0:
+        def visible(L):
+            return point_light_visible(cscene, P, N, L, self_patch, s["threads"],
+                                       cancel_event=cancel_event)
+    Ep = point_light_illuminance(P, N, scene.point_lights, visible=visible)
     if dif is not None and mat is not None:
         rho = _material_table(scene)[0]
         dif = dif + rho[np.asarray(mat)] / np.pi * Ep[:, None]
@@ -202,7 +212,8 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
     dif = rho[m] / np.pi * E[:, None]
     spe = ks[m] * v[:, 1:2]
     if scene.point_lights:
-        E, dif = _add_point_lights(scene, hits["position"][hit], hits["normal"][hit], m, E, dif)
+        E, dif = _add_point_lights(cscene, scene, hits["position"][hit], hits["normal"][hit], m,
+                                   patch[hit], settings, E, dif, cancel_event)
     return E, dif, spe, total, counts
 
 
@@ -354,8 +365,8 @@ def left_out(scene, settings, stats, empty_samples):
         out["shadows"] = "disabled by render.shadows"
     elif scene.patches.n == 0:
         out["shadows"] = "no patch can cast a shadow"
-    if scene.point_lights:
-        out["point_light_shadows"] = "point lights are not shadowed"
+    if scene.point_lights and not settings["shadows"]:
+        out["point_light_shadows"] = "disabled by render.shadows"
     return out
 
 

@@ -5,6 +5,8 @@
 patches (the pyramid of P over the C-plane, eq. 4) shared by every row of a point, and a line
 parallel to a row's axis, offset across it, for the penumbra option (several linear sources across
 a tube's width); ``penumbra_offsets`` places those lines as cl_shade does.
+``point_light_visible`` wraps ``cl_point_light_visible``: the shadows of a point light (the
+paper's Fig. 9b comparison).
 """
 import ctypes as C
 
@@ -122,3 +124,26 @@ def penumbra_offsets(rig, row, P, N, lines):
         return []
     mids = t[0] + (np.arange(int(lines)) + 0.5) * (t[1] - t[0]) / int(lines)
     return [(float(u[0] * m), float(u[1] * m)) for m in mids]
+
+
+def point_light_visible(cscene, P, N, L, self_patch=None, threads=0, on_progress=None,
+                        cancel_event=None):
+    """Per point P[k] (unit normal N[k], on patch self_patch[k] or -1): 1 where the point light at
+    L is unobstructed, 0 where a patch blocks it or L is behind P's tangent plane (a fraction only
+    on an occluder's edge, within a millionth of the scene size). Threads in C; on_progress(done,
+    total) and cancel_event as for the renders."""
+    P, N = _clib.f64(P).reshape(-1, 3), _clib.f64(N).reshape(-1, 3)
+    sp = None if self_patch is None else _clib.i32(self_patch)
+    out = np.zeros(len(P))
+    light = _vec(L, "light position")
+    progress = _clib.Progress()
+    err = C.create_string_buffer(256)
+    rc = _clib.run_long(
+        lambda: _clib.lib().cl_point_light_visible(cscene.handle, len(P), _clib.ptr(P),
+                                                   _clib.ptr(N), _clib.ptr(sp, _clib._I32),
+                                                   _clib.ptr(light), int(threads),
+                                                   _clib.ptr(out), C.byref(progress), err,
+                                                   len(err)),
+        progress, on_progress, cancel_event)
+    _clib.check(rc, err, "point light shadows")
+    return out
