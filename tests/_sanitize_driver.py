@@ -102,6 +102,25 @@ def main():
         raise AssertionError("NaN point accepted")
     except _clib.CLibError:
         pass
+    # point light shadows: good points, a light at a point, bad lights and normals
+    from cylinderlight import shadows
+    vis = shadows.point_light_visible(scene, P[:5], N[:5], [0.05, 0.0, 1.5],
+                                      np.zeros(5, np.int32), threads=2)
+    assert np.all((vis >= 0) & (vis <= 1))
+    assert shadows.point_light_visible(scene, P[:1], N[:1], P[0])[0] == 0.0
+    for light, normal in (([math.inf, 0, 1], N[:1]), ([0, 0, 1], 2 * N[:1])):
+        try:
+            shadows.point_light_visible(scene, P[:1], normal, light)
+            raise AssertionError("bad point light call accepted")
+        except _clib.CLibError:
+            pass
+    # a skewed rig frame is refused by every entry point that reads rigs
+    skew = lamps.rig_from_dict(rig_dict, "lamps[0]", 1.0)
+    skew.struct.across = _clib.vec3([0.1, -1.0, 0.0])
+    assert lib.cl_row_visible(scene.handle, C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
+                              _clib.vec3([0, 0, 1]), -1, 1e-4, iv, 8) < 0
+    assert math.isnan(lib.cl_row_illuminance(C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
+                                             _clib.vec3([0, 0, 1]), None, 0, 0, 1e-3))
     scene.close()
     print("sanitize driver: all calls returned as documented")
 
