@@ -11,11 +11,11 @@
 int cl_penumbra_span(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                      double u[2], double t[2])
 {
-    double ax[3], ac[3], nm[3];
-    if (!rig || !P || !N || !u || !t || !finite3(P) || !finite3(N) || row < 0 ||
-        row >= rig->nrows || rig->ntubes < 1 || !unit3(rig->axis, ax) || !unit3(rig->across, ac) ||
-        !unit3(rig->normal, nm) || !(rig->radius >= 0.0))
+    /* the one rig validation (rig.c: an orthonormal frame among the rest); a span needs a tube */
+    if (!P || !N || !u || !t || !finite3(P) || !finite3(N) || row < 0 ||
+        cl_rig_check(rig, row, NULL, 0) != CL_OK || rig->ntubes < 1)
         return CL_ERR_ARG;
+    const double *ax = rig->axis, *ac = rig->across, *nm = rig->normal;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double y = rig->row_offset[row];
     double sa = dot3(o, ac) + y, sn = dot3(o, nm), l = hypot(sa, sn);

@@ -76,7 +76,8 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
                            int errlen)
 {
     if (!scene || npoints < 0 || (npoints > 0 && (!P || !N || !visible)) || !L)
-        return cl_fail(err, errlen, CL_ERR_ARG, "cl_point_light_visible: NULL or negative argument");
+        return cl_fail(err, errlen, CL_ERR_ARG,
+                       "cl_point_light_visible: NULL or negative argument");
     if (!finite3(L))
         return cl_fail(err, errlen, CL_ERR_ARG, "point light: position not finite");
     for (int64_t k = 0; k < npoints; k++) {

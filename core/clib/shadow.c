@@ -187,20 +187,15 @@ typedef struct {
     int32_t tn, base;
 } node;
 
-/* The rig's unit frame: axis, across and the emitting normal. */
-typedef struct {
-    double ax[3], ac[3], nm[3];
-} rig_frame;
-
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
  * unit gradient (so its values are distances). */
-static plane local_plane(const rig_frame *f, const double P[3], double alpha, double beta,
+static plane local_plane(const cl_rig *rig, const double P[3], double alpha, double beta,
                          double gamma, double c)
 {
     plane p;
     for (int k = 0; k < 3; k++)
-        p.a[k] = alpha * f->ax[k] + beta * f->ac[k] - gamma * f->nm[k];
+        p.a[k] = alpha * rig->axis[k] + beta * rig->across[k] - gamma * rig->normal[k];
     double l = sqrt(dot3(p.a, p.a)), il = l > 0.0 ? 1.0 / l : 1.0;
     for (int k = 0; k < 3; k++)
         p.a[k] *= il;
@@ -983,23 +978,22 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
 }
 
 /* ------------------------------------------------------------------------------------------ */
-static int check_rig(const cl_rig *rig, int row, rig_frame *f)
+static int check_rig(const cl_rig *rig, int row)
 {
-    /* the one rig validation (rig.c); a shadow needs a row to cast on */
+    /* the one rig validation (rig.c: its frame is orthonormal, used as it is); a shadow needs a
+     * row to cast on */
     if (cl_rig_check(rig, row, NULL, 0) != CL_OK || rig->nrows < 1)
         return CL_ERR_ARG;
-    for (int k = 0; k < 3; k++)
-        f->ax[k] = rig->axis[k], f->ac[k] = rig->across[k], f->nm[k] = rig->normal[k];
     return CL_OK;
 }
 
 /* The pyramid of P over the C-plane rectangle (eq. 4) with the tangent plane: 6 half-spaces. */
-static void rig_pyramid(const cl_rig *rig, const rig_frame *f, const double P[3], const double N[3],
+static void rig_pyramid(const cl_rig *rig, const double P[3], const double N[3],
                         double size, plane out[6], double *z0)
 {
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
-    double ox = dot3(o, f->ax), oy = dot3(o, f->ac);
-    *z0 = -dot3(o, f->nm);
+    double ox = dot3(o, rig->axis), oy = dot3(o, rig->across);
+    *z0 = -dot3(o, rig->normal);
     double xmin = rig->ntubes ? rig->tube_x0[0] + ox : ox, xmax =
         rig->ntubes ? rig->tube_x1[rig->ntubes - 1] + ox : ox;
     double ymin = INFINITY, ymax = -INFINITY;
@@ -1007,11 +1001,11 @@ static void rig_pyramid(const cl_rig *rig, const rig_frame *f, const double P[3]
         ymin = mind(ymin, rig->row_offset[r] + oy), ymax = maxd(ymax, rig->row_offset[r] + oy);
     /* widened by the tube radius so that it holds the penumbra option's offset lines too */
     ymin -= rig->radius, ymax += rig->radius;
-    out[0] = local_plane(f, P, *z0, 0, -xmin, 0);
-    out[1] = local_plane(f, P, -*z0, 0, xmax, 0);
-    out[2] = local_plane(f, P, 0, *z0, -ymin, 0);
-    out[3] = local_plane(f, P, 0, -*z0, ymax, 0);
-    out[4] = local_plane(f, P, 0, 0, -1, *z0 + rig->radius);
+    out[0] = local_plane(rig, P, *z0, 0, -xmin, 0);
+    out[1] = local_plane(rig, P, -*z0, 0, xmax, 0);
+    out[2] = local_plane(rig, P, 0, *z0, -ymin, 0);
+    out[3] = local_plane(rig, P, 0, -*z0, ymax, 0);
+    out[4] = local_plane(rig, P, 0, 0, -1, *z0 + rig->radius);
     for (int k = 0; k < 3; k++)
         out[5].a[k] = N[k];
     out[5].e = -dot3(N, P) - FRONT_EPS * size;
@@ -1095,13 +1089,12 @@ static int32_t gather_candidates(const cl_scene *s, const plane pyr[6], int32_t 
 int32_t cl_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const double P[3],
                              const double N[3], int32_t *cand, int32_t max_cand)
 {
-    rig_frame f;
     double Nu[3], z0;
     plane pyr[6];
-    if (check_point(scene, P, N, Nu) || check_rig(rig, -1, &f) || max_cand < 0 ||
+    if (check_point(scene, P, N, Nu) || check_rig(rig, -1) || max_cand < 0 ||
         (max_cand > 0 && !cand))
         return CL_ERR_ARG;
-    rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0);
+    rig_pyramid(rig, P, Nu, scene->size, pyr, &z0);
     if (!(z0 > 0.0))
         return 0;
     int32_t n = gather_candidates(scene, pyr, cand, max_cand);
@@ -1138,12 +1131,11 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                              int32_t max_iv, int64_t *nodes, cl_self_hint *hint)
 {
-    rig_frame f;
     double Nu[3], z0r;
     plane pyr[6];
     if (nodes)
         *nodes = 0;
-    if (check_point(scene, P, N, Nu) || row < 0 || check_rig(rig, row, &f) ||
+    if (check_point(scene, P, N, Nu) || row < 0 || check_rig(rig, row) ||
         !isfinite(dy) || !isfinite(dz) || !isfinite(tol) || !(tol > 0.0) ||
         self_patch < -1 || self_patch >= scene->npatches || max_iv < 0 ||
         (max_iv > 0 && !iv_out) || (cand && (ncand < 0 || ncand > scene->npatches)))
@@ -1153,23 +1145,24 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             if (cand[k] < 0 || cand[k] >= scene->npatches)
                 return CL_ERR_ARG;
     tol = mind(tol, 0.5);
-    rig_pyramid(rig, &f, P, Nu, scene->size, pyr, &z0r);
+    rig_pyramid(rig, P, Nu, scene->size, pyr, &z0r);
     line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
     c.cv.n = c.cv.overflow = c.cv.full = 0;
     c.cv.xa = -INFINITY, c.cv.xb = INFINITY; /* never full before the line is known */
     c.nodes = 0;
     c.hint = hint;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
-    double ox = dot3(o, f.ax);
+    double ox = dot3(o, rig->axis);
     c.s = scene, c.P = P;
     c.z0 = z0r - dz;
-    c.ys = dot3(o, f.ac) + rig->row_offset[row] + dy;
+    c.ys = dot3(o, rig->across) + rig->row_offset[row] + dy;
     if (!(c.z0 > 0.0))
         return 0; /* behind the rig (or its line): nothing emitted toward P */
 
     /* the row's tubes in front of the tangent plane: (T - P).N > 0 with
      * T - P = X axis + ys across - z0 normal, a half-line in X */
-    double a = dot3(f.ax, Nu), b = c.ys * dot3(f.ac, Nu) - c.z0 * dot3(f.nm, Nu);
+    double a = dot3(rig->axis, Nu);
+    double b = c.ys * dot3(rig->across, Nu) - c.z0 * dot3(rig->normal, Nu);
     c.ga = a, c.gb = b, c.front_eps = FRONT_EPS * scene->size;
     double clo = -INFINITY, chi = INFINITY;
     if (fabs(a) <= 1e-15)
@@ -1201,15 +1194,15 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.gain = c.z0 + maxd(fabs(c.xa), fabs(c.xb));
 
     /* C-plane-system planes of this line (all through P) */
-    c.px = local_plane(&f, P, 1, 0, 0, 0);
-    c.pz = local_plane(&f, P, 0, 0, 1, 0);
-    c.pd = local_plane(&f, P, 0, c.z0, -c.ys, 0);
+    c.px = local_plane(rig, P, 1, 0, 0, 0);
+    c.pz = local_plane(rig, P, 0, 0, 1, 0);
+    c.pd = local_plane(rig, P, 0, c.z0, -c.ys, 0);
     memcpy(c.ns, c.pd.a, sizeof c.ns);
-    c.tri[0] = local_plane(&f, P, c.z0, 0, -c.xa, 0);
-    c.tri[1] = local_plane(&f, P, -c.z0, 0, c.xb, 0);
-    c.tri[2] = local_plane(&f, P, 0, 0, -1, c.z0);
+    c.tri[0] = local_plane(rig, P, c.z0, 0, -c.xa, 0);
+    c.tri[1] = local_plane(rig, P, -c.z0, 0, c.xb, 0);
+    c.tri[2] = local_plane(rig, P, 0, 0, -1, c.z0);
     c.tri[3] = pyr[5];
-    c.tri[4] = local_plane(&f, P, 0, 0, 1, -1e-12 * scene->size);
+    c.tri[4] = local_plane(rig, P, 0, 0, 1, -1e-12 * scene->size);
 
     int32_t list[MAX_SORT], count = ncand;
     if (!cand) {

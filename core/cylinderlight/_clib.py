@@ -83,7 +83,6 @@ class RowGroups(C.Structure):
                 ("S", C.POINTER(C.c_double))]
 
 
-
 class CLibError(RuntimeError):
     """An error code returned by the C library, with its message."""
 

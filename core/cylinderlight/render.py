@@ -50,12 +50,18 @@ def materials_array(scene):
 ROW_GROUPS = 16  # at most this many groups of rows kept apart by image-space coherence (memory)
 
 
+def _settings(scene, settings):
+    """The scene's render settings with the caller's overrides."""
+    s = dict(scene.render)
+    s.update(settings or {})
+    return s
+
+
 def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, groups,
               on_progress, cancel_event):
     """cl_shade on the points: (E, diffuse, specular, stats); groups (a _clib.RowGroups) receives
     each group's light when given."""
-    s = dict(scene.render)
-    s.update(settings or {})
+    s = _settings(scene, settings)
     n = len(P)
     P, N = _clib.f64(P), _clib.f64(N)
     V = None if V is None else _clib.f64(V)
@@ -107,8 +113,7 @@ def _add_point_lights(cscene, scene, P, N, mat, self_patch, settings, E, dif, ca
     from .lamps import point_light_illuminance
     from .shadows import point_light_visible
 
-    s = dict(scene.render)
-    s.update(settings or {})
+    s = _settings(scene, settings)
     visible = None
     if s["shadows"] and cscene is not None and scene.patches.n > 0:
         def visible(L):
