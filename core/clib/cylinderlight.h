@@ -190,6 +190,8 @@ typedef struct {
     int64_t specular_rows;      /* rows inside the specular cone (eq. 10) */
     int64_t specular_rows_skipped; /* rows outside it */
     int64_t shadow_lines;       /* lines across the tubes' widths tested for shadows */
+    int64_t rows_refined;       /* rows shaded again with a finer visibility: their error estimate
+                                   was large against the light at P (seen through narrow gaps) */
 } cl_shade_stats;
 
 /* The light of each row kept apart, for image-space coherence per row (the caller interpolates

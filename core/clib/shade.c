@@ -98,6 +98,7 @@ typedef struct {
     int32_t ncand;
     cl_self_hint *hint;    /* P on its own patch, found once for all its rows and lines */
     double x0, x1;         /* the row's extent along the axis */
+    double tube_min;       /* the shortest tube: the visibility's tolerance is tol times it */
 } point_rig;
 
 /* Is the visible set the whole of every tube? */
@@ -134,34 +135,70 @@ typedef struct {
     int row, spec_row;
     const point_rig *pr;
     double u[2];                /* the direction of the offsets (cl_penumbra_span) */
+    double vis_tol;             /* the tolerance the visible parts are found to (shadow.c) */
     double iv[2][2 * MAX_IV];   /* this line's visible parts and the previous line's */
     int32_t niv_prev;
     int cur;
     double light[2];            /* the previous line's light: reused when its parts are the same */
     int whole;                  /* every line saw every tube whole */
+    double error;               /* the largest line_error of the lines */
     int64_t lines;
 } row_lines;
+
+/* Is x (axis coordinate) at the end of a tube, or where the line at offsets (dy, dz) crosses P's
+ * tangent plane? Such ends of visible parts are exact; the others are made by occluders. */
+static int exact_end(const row_lines *c, double dy, double dz, double x)
+{
+    const cl_rig *rig = c->rig;
+    double eps = 1e-9 * (c->pr->x1 - c->pr->x0), T[3];
+    for (int k = 0; k < rig->ntubes; k++)
+        if (fabs(x - rig->tube_x0[k]) <= eps || fabs(x - rig->tube_x1[k]) <= eps)
+            return 1;
+    rig_point(rig, rig->row_offset[c->row] + dy, x, T);
+    for (int m = 0; m < 3; m++)
+        T[m] += dz * rig->normal[m] - c->pr->P[m];
+    return fabs(dot3(T, c->pr->N)) <= 1e-9 * sqrt(dot3(T, T));
+}
+
+/* An estimate of the visibility's error on a line's light, relative to that light. The shadow
+ * stage finds each end of a visible part that an occluder makes to within tol_x (tol times the
+ * shortest tube, shadow.c), measured within 0.4 tol_x on round bars (tests/test_shadows.py), so
+ * half of tol_x is taken; such an end moves the light by the density there times its error. With
+ * the density taken as even over the visible parts, their light errs by (such ends) tol_x / 2 /
+ * (their length): small where much of a row of short tubes is seen, large where P sees the tubes
+ * through narrow gaps (deep in a penumbra, under an object resting on the floor). */
+static double line_error(const row_lines *c, double dy, double dz, const double *iv, int32_t niv,
+                         double tol)
+{
+    double len = 0.0;
+    int ends = 0;
+    for (int32_t i = 0; i < niv; i++) {
+        len += iv[2 * i + 1] - iv[2 * i];
+        ends += !exact_end(c, dy, dz, iv[2 * i]) + !exact_end(c, dy, dz, iv[2 * i + 1]);
+    }
+    return ends && len > 0.0 ? 0.5 * ends * fmin(tol, 0.5) * c->pr->tube_min / len : 0.0;
+}
 
 static int line_light(void *ctx, double t, double out[2])
 {
     row_lines *c = ctx;
-    shade_job *job = c->job;
     const point_rig *pr = c->pr;
-    double *iv = c->iv[c->cur];
-    int32_t niv = cl_line_visible_hint(job->scene, c->rig, c->row, c->u[0] * t, c->u[1] * t,
-                                       pr->P, pr->N, pr->self, job->set.tol, pr->cand, pr->ncand,
-                                       iv, MAX_IV, NULL, pr->hint);
+    double *iv = c->iv[c->cur], dy = c->u[0] * t, dz = c->u[1] * t;
+    int32_t niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N,
+                                       pr->self, c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV,
+                                       NULL, pr->hint);
     if (niv < 0)
         return niv;
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
     c->whole = c->whole && wholly_visible(c->rig, iv, niv);
+    c->error = fmax(c->error, line_error(c, dy, dz, iv, niv, c->vis_tol));
     /* a line that sees the previous line's parts (often all of them, or the same parts where an
      * occluder's edge crosses the tubes squarely) has its light */
     if (niv != c->niv_prev || memcmp(iv, c->iv[1 - c->cur], 2 * (size_t)niv * sizeof(double))) {
         c->light[0] = c->light[1] = 0.0;
         if (niv > 0)
-            light_of_parts(job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
+            light_of_parts(c->job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
                            &c->light[1]);
     }
     c->niv_prev = niv;
@@ -170,15 +207,26 @@ static int line_light(void *ctx, double t, double out[2])
     return CL_OK;
 }
 
-/* One row seen from one point: the mean over the tube's apparent width of the light of the
- * parts visible along each line across it (sec. 5; a Lambertian tube looks equally bright across
- * its width). By default adaptive (cl_penumbra_mean: shadow edges along the tubes located to the
- * tolerance, no penumbra stripes); with set.penumbra_lines, the paper's remedy for the stripes of
- * one linear source (Fig. 8): that many lines at the midpoints of equal parts of the width. */
-static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
-                      double *E, double *S, cl_shade_stats *st)
+/* What shading one row at one point gave: its light (illuminance, specular lobe integral), its
+ * unshadowed light, and the estimate of the visibility's error relative to the light (the largest
+ * line_error of its lines, 0 when no line was clipped). */
+typedef struct {
+    int row, group;
+    double light[2], scale[2], error;
+} row_result;
+
+/* One row seen from one point with the visible parts found to vis_tol: the mean over the tube's
+ * apparent width of the light of the parts visible along each line across it (sec. 5; a
+ * Lambertian tube looks equally bright across its width). By default adaptive (cl_penumbra_mean:
+ * shadow edges along the tubes located to the tolerance, no penumbra stripes, the tolerance
+ * relative to the row's unshadowed light); with set.penumbra_lines, the paper's remedy for the
+ * stripes of one linear source (Fig. 8): that many lines at the midpoints of equal parts of the
+ * width. */
+static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, double vis_tol,
+                      row_result *out, cl_shade_stats *st)
 {
-    int spec_row = 0;
+    int row = out->row, spec_row = 0;
+    out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = out->error = 0.0;
     if (pr->spec) {
         double y = rig->row_offset[row];
         spec_row = y >= pr->band[0] && y <= pr->band[1] &&
@@ -193,31 +241,32 @@ static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_ri
         /* no patch in the pyramid of P over the C-plane (eq. 4): nothing to clip */
         if (job->set.shadows)
             st->rows_unshadowed++;
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, E, S);
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1]);
+        out->scale[0] = out->light[0], out->scale[1] = out->light[1];
         return;
     }
     row_lines c;
-    c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr;
+    c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
-    double t[2], out[2] = {0.0, 0.0};
+    c.error = 0.0;
+    double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
     if (rc == 0) {
         /* the whole width behind P's tangent plane along the row: no light */
         st->rows_behind++;
         return;
     }
+    if (rc > 0)
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1]);
     int lines = job->set.penumbra_lines;
     if (rc > 0 && lines > 0) {
         for (int k = 0; k < lines && rc >= 0; k++) {
             double o[2];
             rc = line_light(&c, t[0] + (k + 0.5) * (t[1] - t[0]) / lines, o);
-            out[0] += o[0] / lines, out[1] += o[1] / lines;
+            out->light[0] += o[0] / lines, out->light[1] += o[1] / lines;
         }
     } else if (rc > 0) {
-        /* the tolerance is relative to the row's unshadowed light */
-        double scale[2] = {0.0, 0.0};
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &scale[0], &scale[1]);
-        rc = cl_penumbra_mean(line_light, &c, t, 1, job->set.tol, scale, out);
+        rc = cl_penumbra_mean(line_light, &c, t, 1, job->set.tol, out->scale, out->light);
     }
     if (rc < 0) {
         job->error = rc;
@@ -228,8 +277,71 @@ static void shade_row(shade_job *job, const cl_rig *rig, int row, const point_ri
         st->rows_unshadowed++;
     else
         st->rows_shadowed++;
-    *E += out[0];
-    *S += out[1];
+    out->error = c.error;
+}
+
+/* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
+ * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
+#define DIM 1e-3
+#define MAX_TIGHTEN 1e3 /* the finest visibility asked for: the tolerance over this */
+#define MAX_HELD 256    /* rows of a rig weighed together at a point (more: each on its own) */
+
+/* The visibility's share of the error of a rig's light at P: each row's estimate times its
+ * light, summed over the rows (held[0..n-1]), in units of the budget, the tolerance of the rig's
+ * light at P (or of DIM of its unshadowed light), in illuminance or in the specular lobe. The
+ * estimate takes each end's error at half of tol_x where most ends err by a quarter, so when it
+ * exceeds twice the budget the rows with the largest shares are shaded again: as few as bring the
+ * others' sum within half the budget, each with a visibility fine enough to bring its share to an
+ * equal part of the other half. So a row seen through narrow gaps is refined where its light
+ * matters at P (under an object resting on the floor every row is), and not where the other rows
+ * outshine it (a sliver deep in one row's penumbra). */
+static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, row_result *held,
+                        int n, cl_shade_stats *st)
+{
+    double budget[2], share[MAX_HELD], total = 0.0;
+    for (int k = 0; k < 2; k++) {
+        double light = 0.0, scale = 0.0;
+        for (int i = 0; i < n; i++)
+            light += held[i].light[k], scale += held[i].scale[k];
+        budget[k] = job->set.tol * fmax(light, DIM * scale);
+    }
+    for (int i = 0; i < n; i++) {
+        share[i] = 0.0;
+        for (int k = 0; k < 2; k++)
+            if (budget[k] > 0.0)
+                share[i] = fmax(share[i], held[i].error * held[i].light[k] / budget[k]);
+        total += share[i];
+    }
+    if (!(total > 2.0))
+        return;
+    int order[MAX_HELD]; /* by share, largest first: insertion (few rows, few points come here) */
+    for (int i = 0; i < n; i++) {
+        int j = i;
+        for (; j > 0 && share[order[j - 1]] < share[i]; j--)
+            order[j] = order[j - 1];
+        order[j] = i;
+    }
+    int m = 0;
+    while (m < n && total > 0.5)
+        total -= share[order[m++]];
+    for (int j = 0; j < m; j++) {
+        row_result *r = held + order[j];
+        double f = fmax(0.5 / (m * share[order[j]]), 1.0 / MAX_TIGHTEN);
+        cl_shade_stats again;
+        memset(&again, 0, sizeof again);
+        shade_row(job, rig, pr, job->set.tol * f, r, &again);
+        st->shadow_lines += again.shadow_lines;
+        st->rows_refined++;
+    }
+}
+
+static void add_row(const row_result *r, double *E, double *S, double *gE, double *gS)
+{
+    *E += r->light[0], *S += r->light[1];
+    if (gE)
+        gE[r->group] += r->light[0];
+    if (gS)
+        gS[r->group] += r->light[1];
 }
 
 /* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. */
@@ -277,7 +389,10 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         }
         point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
                         NULL, -1, &hint, rig->ntubes ? rig->tube_x0[0] : 0,
-                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0};
+                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, INFINITY};
+        for (int t = 0; t < rig->ntubes; t++) /* as shadow.c takes it */
+            if (rig->tube_x1[t] > rig->tube_x0[t])
+                pr.tube_min = fmin(pr.tube_min, rig->tube_x1[t] - rig->tube_x0[t]);
         double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
         st->row_pairs += rig->nrows;
         /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie
@@ -303,6 +418,10 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
                 continue;
             }
         }
+        /* the rows, held (up to MAX_HELD, the rest weighed alone) until the visibility's error
+         * is weighed against the rig's light at P */
+        row_result held[MAX_HELD];
+        int nheld = 0;
         for (int row = 0; row < rig->nrows; row++) {
             int gi = g ? g->group[base + row] : 0;
             if (mask && !mask[gi])
@@ -311,14 +430,17 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
                 st->rows_behind++;
                 continue;
             }
-            double e = 0.0, s = 0.0;
-            shade_row(job, rig, row, &pr, &e, &s, st);
-            E += e, *spec += s;
-            if (gE)
-                gE[gi] += e;
-            if (gS)
-                gS[gi] += s;
+            row_result one, *r = nheld < MAX_HELD ? &held[nheld++] : &one;
+            r->row = row, r->group = gi;
+            shade_row(job, rig, &pr, job->set.tol, r, st);
+            if (r == &one) {
+                refine_rows(job, rig, &pr, r, 1, st);
+                add_row(r, &E, spec, gE, gS);
+            }
         }
+        refine_rows(job, rig, &pr, held, nheld, st);
+        for (int i = 0; i < nheld; i++)
+            add_row(&held[i], &E, spec, gE, gS);
     }
     return E;
 }

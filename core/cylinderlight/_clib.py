@@ -71,7 +71,8 @@ class ShadeSettings(C.Structure):
 class ShadeStats(C.Structure):
     _fields_ = [(name, C.c_int64) for name in (
         "points", "row_pairs", "rows_behind", "rows_unshadowed", "rows_shadowed",
-        "specular_points", "specular_rows", "specular_rows_skipped", "shadow_lines")]
+        "specular_points", "specular_rows", "specular_rows_skipped", "shadow_lines",
+        "rows_refined")]
 
     def as_dict(self):
         return {name: int(getattr(self, name)) for name, _ in self._fields_}

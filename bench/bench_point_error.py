@@ -1,0 +1,93 @@
+"""The error of every sample shaded exactly (no image-space coherence): random visible samples of
+each scene shaded by cl_shade at the tolerance, against the same samples at 1e-6 (self-convergence:
+shadow ends, width means and lobes all found a thousand times more finely), with the CPU time.
+
+    .venv/bin/python bench/bench_point_error.py [--samples 3000] [--tolerance 1e-3] [scene.json ...]
+
+The error is relative to each sample's own illuminance (and radiance, R+G+B), floored at 1e-3 of
+the largest value among the samples, as the image errors of bench_render and error_vs_time are:
+the worst sample, the 99th percentile and the RMSE. It shows what a point of the picture costs
+and how close to the tolerance it is, including the points a few random ones miss: those that see
+the tubes through narrow gaps (rows_refined counts the lines whose visible parts cl_shade found
+again more finely there). Prints a table and writes build/bench/point_error.json."""
+import argparse
+import os
+
+import numpy as np
+
+import _bench  # first: puts this checkout's core/ and root on sys.path
+
+from cylinderlight import camera, visibility
+from cylinderlight.clscene import CScene
+from cylinderlight.render import _material_table, shade_points
+from cylinderlight.scene import load_scene
+
+DEFAULT = [os.path.join(_bench.SCENES, n)
+           for n in ("teapot_rows.json", "office.json", "shell1_lamps.json")]
+REFERENCE_TOL = 1e-6
+
+
+def samples(scene, cs, n, seed):
+    """n random visible samples of the scene's camera at 160 x 120, antialias 2: position, normal,
+    view direction, material, patch."""
+    cam = dict(scene.camera, width=160, height=120)
+    ccam = camera.camera_from_scene(cam)
+    hits = visibility.trace(cs, ccam, aa=2, threads=0)
+    hit = np.flatnonzero(hits["patch"].reshape(-1) >= 0)
+    pick = np.sort(np.random.default_rng(seed).choice(hit, min(n, len(hit)), replace=False))
+    P = hits["position"].reshape(-1, 3)[pick]
+    V = np.array(ccam.eye[:])[None, :] - P
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    patch = hits["patch"].reshape(-1)[pick]
+    return P, hits["normal"].reshape(-1, 3)[pick], V, scene.patches.material[patch], patch
+
+
+def shade(scene, cs, pts, tol):
+    P, N, V, mat, patch = pts
+    (E, dif, spe, st), wall, cpu = _bench.timed(lambda: shade_points(
+        cs, scene, P, N, V, mat, patch, settings={"tolerance": tol}))
+    return E, (dif + spe).sum(axis=1), st, cpu
+
+
+def errors(x, ref):
+    rel = np.abs(x - ref) / (np.abs(ref) + 1e-3 * np.abs(ref).max())
+    return {"max": float(rel.max()), "p99": float(np.percentile(rel, 99)),
+            "rmse": float(np.sqrt(np.mean(rel ** 2)))}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="*", default=DEFAULT)
+    ap.add_argument("--samples", type=int, default=3000)
+    ap.add_argument("--tolerance", type=float, default=1e-3)
+    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "point_error.json"))
+    args = ap.parse_args(argv)
+    rows = []
+    print(f"{'scene':<18} {'samples':>7} {'cpu s':>7} {'ref cpu s':>9} {'refined':>8}   "
+          "illuminance max / p99 / rmse      radiance max / p99 / rmse")
+    for path in args.scenes:
+        scene = load_scene(path)
+        cs = CScene(scene.patches)
+        try:
+            pts = samples(scene, cs, args.samples, args.seed)
+            E, L, st, cpu = shade(scene, cs, pts, args.tolerance)
+            Er, Lr, _, cpu_ref = shade(scene, cs, pts, REFERENCE_TOL)
+        finally:
+            cs.close()
+        row = {"scene": os.path.basename(path), "samples": len(E), "tolerance": args.tolerance,
+               "cpu_s": cpu, "reference_cpu_s": cpu_ref, "rows_refined": st["rows_refined"],
+               "shadow_lines": st["shadow_lines"], "illuminance": errors(E, Er),
+               "radiance": errors(L, Lr) if _material_table(scene)[0].any() else None}
+        rows.append(row)
+        fmt = " / ".join("{%s:.2e}" % k for k in ("max", "p99", "rmse"))
+        rad = fmt.format(**row["radiance"]) if row["radiance"] else "-"
+        print(f"{row['scene']:<18} {len(E):>7} {cpu:>7.2f} {cpu_ref:>9.2f} "
+              f"{st['rows_refined']:>8}   {fmt.format(**row['illuminance'])}   {rad}")
+    _bench.write_json(args.output, {"cpus": os.cpu_count(), "load_average": os.getloadavg(),
+                                    "reference_tolerance": REFERENCE_TOL, "rows": rows})
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()

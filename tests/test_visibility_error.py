@@ -1,0 +1,120 @@
+"""The visibility's share of a shaded point's error, against closed forms (core/clib/shade.c).
+
+The shadow stage finds the ends of the visible parts to tol times the shortest tube (shadow.c).
+Where P sees the tubes only through a narrow gap, that is a large error against the little light
+that passes, so cl_shade estimates it per row and shades the rows again with a finer visibility
+when it exceeds the tolerance of the light at P. Reference: two exact round bars (rational cylinders) across the
+tubes leave a slit whose ends are where the lines of sight graze them, x' = z0 tan(phi +- asin(R /
+D)); its light is cl_row_illuminance over those ends (the diffuse stage, tested on its own
+elsewhere). The bars lie across the tubes, so every line across a tube's width sees the same
+parts and the width's mean is that light."""
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from test_shadows import cylinder_nets  # noqa: E402
+
+from cylinderlight.clscene import CScene  # noqa: E402
+from cylinderlight.illuminance import row_illuminance  # noqa: E402
+from cylinderlight.patchset import PatchSet  # noqa: E402
+from cylinderlight.render import shade_points  # noqa: E402
+from cylinderlight.scene import Scene  # noqa: E402
+
+HEIGHT, LENGTH = 2.0, 6.0  # one tube along x over [-3, 3] at this height above P = 0
+
+
+def bars_scene(bars, tubes=1, gap=0.0):
+    nets = [n for b in bars for n in cylinder_nets(*b)]
+    d = {"format": "cylinderlight-scene/1", "units": "m",
+         "materials": {"m": {"diffuse": 0.5}},
+         "objects": [{"patches": PatchSet.from_patches(nets), "material": "m"}],
+         "lamps": [{"frame": {"origin": [-LENGTH / 2, 0.0, HEIGHT], "axis": [1, 0, 0],
+                              "across": [0, -1, 0]},
+                    "rows": 1, "tubes_per_row": tubes, "tube_gap": gap,
+                    "tube_length": (LENGTH - (tubes - 1) * gap) / tubes,
+                    "diameter": 0.026, "luminance": 10000}]}
+    sc = Scene.from_dict(d)
+    sc.bars = bars
+    return sc, CScene(sc.patches)
+
+
+def hidden(xc, zc, R):
+    """The part of the tube (axis coordinate) a bar hides from P = 0."""
+    phi, alpha = math.atan2(xc, zc), math.asin(R / math.hypot(xc, zc))
+    return (HEIGHT * math.tan(phi - alpha) + LENGTH / 2,
+            HEIGHT * math.tan(phi + alpha) + LENGTH / 2)
+
+
+def bar_hiding(lo, hi, D):
+    """A bar at distance D from P hiding the axis coordinates [lo, hi] of the tube."""
+    a, b = (math.atan((x - LENGTH / 2) / HEIGHT) for x in (lo, hi))
+    phi, alpha = 0.5 * (a + b), 0.5 * (b - a)
+    return D * math.sin(phi), D * math.cos(phi), D * math.sin(alpha)
+
+
+def visible(rig, bars):
+    """The tubes minus the bars' shadows: sorted disjoint parts."""
+    parts = []
+    for t0, t1 in zip(rig.tube_x0, rig.tube_x1):
+        x = t0
+        for lo, hi in sorted(hidden(*b) for b in bars):
+            if lo > x:
+                parts.append((x, min(lo, t1)))
+            x = max(x, hi)
+        if x < t1:
+            parts.append((x, t1))
+    return [(a, b) for a, b in parts if b > a]
+
+
+DIM = 1e-3  # shade.c: below this share of the unshadowed light, errors are held to tol of it
+
+
+def shaded(sc, cs, tol):
+    """The shaded light at P, the closed form's and the error allowed: tol of the light, or of
+    DIM of the unshadowed light where less passes."""
+    P, N = np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]])
+    E, _, _, st = shade_points(cs, sc, P, N, settings={"tolerance": tol, "threads": 1},
+                               want_radiance=False)
+    ref = row_illuminance(sc.rigs[0], 0, P[0], N[0], visible=visible(sc.rigs[0], sc.bars),
+                          tol=1e-9)
+    whole = row_illuminance(sc.rigs[0], 0, P[0], N[0], tol=1e-9)
+    return E[0], ref, tol * max(ref, DIM * whole), st
+
+
+# a gap narrower than half the shadow stage's tolerance (tol times the tube: 3 cm at 1e-2 here) is
+# closed like the gaps between occluders (shadow.c): the 1 cm slit is tested from 1e-3 on
+@pytest.mark.parametrize("slit,tol", [(0.05, 1e-2), (0.05, 1e-3), (0.05, 1e-4), (0.01, 1e-3),
+                                      (0.01, 1e-4)])
+def test_light_through_a_slit_within_tolerance_of_itself(slit, tol):
+    """Two bars hide the tube but for a slit of 5 or 1 cm (a hundredth or less of the tube, whose
+    length sets the shadow stage's tolerance; 0.6 % and 0.1 % of the unshadowed light pass): the
+    light through it is within tol of itself, not only of the tube's unshadowed light, and the
+    row was refined to get there (before, at tol 1e-2 the 5 cm slit passed 76 % too much)."""
+    bars = [bar_hiding(-1.0, 3.4, 0.5), bar_hiding(3.4 + slit, LENGTH + 1.0, 0.5)]
+    sc, cs = bars_scene(bars)
+    try:
+        assert np.allclose(visible(sc.rigs[0], bars), [(3.4, 3.4 + slit)])
+        E, ref, allowed, st = shaded(sc, cs, tol)
+        assert abs(E - ref) <= allowed, (E, ref, tol)
+        assert st["rows_refined"] > 0
+    finally:
+        cs.close()
+
+
+@pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4])
+def test_mostly_visible_row_needs_no_refinement(tol):
+    """One bar hides 0.8 m of a row of four 1.35 m tubes: the ends' error is small against the
+    light, so the row is not shaded again (the refinement costs nothing where it is not needed), and
+    the light is within tol of the closed form."""
+    bars = [bar_hiding(2.0, 2.8, 0.8)]
+    sc, cs = bars_scene(bars, tubes=4, gap=0.2)
+    try:
+        E, ref, allowed, st = shaded(sc, cs, tol)
+        assert abs(E - ref) <= allowed, (E, ref, tol)
+        assert st["rows_refined"] == 0
+    finally:
+        cs.close()
