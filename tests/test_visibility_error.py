@@ -85,15 +85,16 @@ def shaded(sc, cs, tol):
     return E[0], ref, tol * max(ref, DIM * whole), st
 
 
-# a gap narrower than half the shadow stage's tolerance (tol times the tube: 3 cm at 1e-2 here) is
-# closed like the gaps between occluders (shadow.c): the 1 cm slit is tested from 1e-3 on
-@pytest.mark.parametrize("slit,tol", [(0.05, 1e-2), (0.05, 1e-3), (0.05, 1e-4), (0.01, 1e-3),
-                                      (0.01, 1e-4)])
+@pytest.mark.parametrize("slit", [0.05, 0.01])
+@pytest.mark.parametrize("tol", [1e-1, 1e-2, 1e-3, 1e-4])
 def test_light_through_a_slit_within_tolerance_of_itself(slit, tol):
     """Two bars hide the tube but for a slit of 5 or 1 cm (a hundredth or less of the tube, whose
     length sets the shadow stage's tolerance; 0.6 % and 0.1 % of the unshadowed light pass): the
     light through it is within tol of itself, not only of the tube's unshadowed light, and the
-    row was refined to get there (before, at tol 1e-2 the 5 cm slit passed 76 % too much)."""
+    row was refined to get there (before, at tol 1e-2 the 5 cm slit passed 76 % too much). Where
+    the slit is narrower than half the shadow stage's tolerance (3 cm at 1e-2, 30 cm at 1e-1) it
+    is closed at first, like the gaps between occluders: the length closed counts in the estimate,
+    so the row is shaded again and the slit found (before, no light passed)."""
     bars = [bar_hiding(-1.0, 3.4, 0.5), bar_hiding(3.4 + slit, LENGTH + 1.0, 0.5)]
     sc, cs = bars_scene(bars)
     try:

@@ -99,6 +99,7 @@ typedef struct {
     cl_self_hint *hint;    /* P on its own patch, found once for all its rows and lines */
     double x0, x1;         /* the row's extent along the axis */
     double tube_min;       /* the shortest tube: the visibility's tolerance is tol times it */
+    double tube_len;       /* the tubes' length along a row */
 } point_rig;
 
 /* Is the visible set the whole of every tube? */
@@ -141,7 +142,8 @@ typedef struct {
     int cur;
     double light[2];            /* the previous line's light: reused when its parts are the same */
     int whole;                  /* every line saw every tube whole */
-    double error;               /* the largest line_error of the lines */
+    double density[2];          /* the row's unshadowed light per unit length (both components) */
+    double error[2];            /* the largest error estimate of the lines' light (line_light) */
     int64_t lines;
 } row_lines;
 
@@ -184,15 +186,16 @@ static int line_light(void *ctx, double t, double out[2])
     row_lines *c = ctx;
     const point_rig *pr = c->pr;
     double *iv = c->iv[c->cur], dy = c->u[0] * t, dz = c->u[1] * t;
+    double closed;
     int32_t niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N,
                                        pr->self, c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV,
-                                       NULL, pr->hint);
+                                       NULL, pr->hint, &closed);
     if (niv < 0)
         return niv;
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
     c->whole = c->whole && wholly_visible(c->rig, iv, niv);
-    c->error = fmax(c->error, line_error(c, dy, dz, iv, niv, c->vis_tol));
+    double rel = line_error(c, dy, dz, iv, niv, c->vis_tol);
     /* a line that sees the previous line's parts (often all of them, or the same parts where an
      * occluder's edge crosses the tubes squarely) has its light */
     if (niv != c->niv_prev || memcmp(iv, c->iv[1 - c->cur], 2 * (size_t)niv * sizeof(double))) {
@@ -201,6 +204,11 @@ static int line_light(void *ctx, double t, double out[2])
             light_of_parts(c->job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
                            &c->light[1]);
     }
+    /* the estimate of this line's error: its ends' (line_error), and the light of the gaps the
+     * shadow stage closed at the row's mean density (what P loses where it sees nothing else,
+     * deep in a shadow), doubled to be as pessimistic as the ends' (refine_rows) */
+    for (int k = 0; k < 2; k++)
+        c->error[k] = fmax(c->error[k], rel * c->light[k] + 2.0 * closed * c->density[k]);
     c->niv_prev = niv;
     c->cur ^= 1;
     out[0] = c->light[0], out[1] = c->light[1];
@@ -208,11 +216,11 @@ static int line_light(void *ctx, double t, double out[2])
 }
 
 /* What shading one row at one point gave: its light (illuminance, specular lobe integral), its
- * unshadowed light, and the estimate of the visibility's error relative to the light (the largest
- * line_error of its lines, 0 when no line was clipped). */
+ * unshadowed light, and the estimate of the visibility's error in it (the largest of its lines',
+ * 0 when no line was clipped). */
 typedef struct {
     int row, group;
-    double light[2], scale[2], error;
+    double light[2], scale[2], error[2];
 } row_result;
 
 /* One row seen from one point with the visible parts found to vis_tol: the mean over the tube's
@@ -226,7 +234,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
                       row_result *out, cl_shade_stats *st)
 {
     int row = out->row, spec_row = 0;
-    out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = out->error = 0.0;
+    out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
+    out->error[0] = out->error[1] = 0.0;
     if (pr->spec) {
         double y = rig->row_offset[row];
         spec_row = y >= pr->band[0] && y <= pr->band[1] &&
@@ -248,7 +257,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     row_lines c;
     c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
-    c.error = 0.0;
+    c.error[0] = c.error[1] = 0.0;
     double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
     if (rc == 0) {
@@ -258,6 +267,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     }
     if (rc > 0)
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1]);
+    for (int k = 0; k < 2; k++)
+        c.density[k] = pr->tube_len > 0.0 ? out->scale[k] / pr->tube_len : 0.0;
     int lines = job->set.penumbra_lines;
     if (rc > 0 && lines > 0) {
         for (int k = 0; k < lines && rc >= 0; k++) {
@@ -277,7 +288,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         st->rows_unshadowed++;
     else
         st->rows_shadowed++;
-    out->error = c.error;
+    out->error[0] = c.error[0], out->error[1] = c.error[1];
 }
 
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
@@ -286,8 +297,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
 #define MAX_TIGHTEN 1e3 /* the finest visibility asked for: the tolerance over this */
 #define MAX_HELD 256    /* rows of a rig weighed together at a point (more: each on its own) */
 
-/* The visibility's share of the error of a rig's light at P: each row's estimate times its
- * light, summed over the rows (held[0..n-1]), in units of the budget, the tolerance of the rig's
+/* The visibility's share of the error of a rig's light at P: each row's estimate, summed over
+ * the rows (held[0..n-1]), in units of the budget, the tolerance of the rig's
  * light at P (or of DIM of its unshadowed light), in illuminance or in the specular lobe. The
  * estimate takes each end's error at half of tol_x where most ends err by a quarter, so when it
  * exceeds twice the budget the rows with the largest shares are shaded again: as few as bring the
@@ -309,7 +320,7 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
         share[i] = 0.0;
         for (int k = 0; k < 2; k++)
             if (budget[k] > 0.0)
-                share[i] = fmax(share[i], held[i].error * held[i].light[k] / budget[k]);
+                share[i] = fmax(share[i], held[i].error[k] / budget[k]);
         total += share[i];
     }
     if (!(total > 2.0))
@@ -389,10 +400,12 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         }
         point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
                         NULL, -1, &hint, rig->ntubes ? rig->tube_x0[0] : 0,
-                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, INFINITY};
+                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, INFINITY, 0.0};
         for (int t = 0; t < rig->ntubes; t++) /* as shadow.c takes it */
-            if (rig->tube_x1[t] > rig->tube_x0[t])
+            if (rig->tube_x1[t] > rig->tube_x0[t]) {
                 pr.tube_min = fmin(pr.tube_min, rig->tube_x1[t] - rig->tube_x0[t]);
+                pr.tube_len += rig->tube_x1[t] - rig->tube_x0[t];
+            }
         double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
         st->row_pairs += rig->nrows;
         /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie
