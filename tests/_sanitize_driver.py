@@ -96,6 +96,14 @@ def main():
     E, d, s, st = shade_points(scene, sc, P, N, V, np.zeros(300, np.int32),
                                np.zeros(300, np.int32))
     assert np.all(np.isfinite(E)) and st["points"] == 300
+    # a point that sees the tubes only through a slit: its rows are shaded again (shade.c)
+    slit = CScene(PatchSet.from_patches([
+        bilinear([[-2, -1, .5], [.2, -1, .5], [.2, 1, .5], [-2, 1, .5]]),
+        bilinear([[.21, -1, .5], [2, -1, .5], [2, 1, .5], [.21, 1, .5]])]))
+    _, _, _, st1 = shade_points(slit, sc, np.zeros((1, 3)), N[:1], V[:1], np.zeros(1, np.int32),
+                                None, settings={"tolerance": 1e-2})
+    assert st1["rows_refined"] > 0, st1
+    slit.close()
     P[5, 1] = math.nan
     try:
         shade_points(scene, sc, P, N, V, np.zeros(300, np.int32), None)
