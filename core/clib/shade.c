@@ -144,6 +144,7 @@ typedef struct {
     int whole;                  /* every line saw every tube whole */
     double density[2];          /* the row's unshadowed light per unit length (both components) */
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
+    double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
     int64_t lines;
 } row_lines;
 
@@ -186,10 +187,10 @@ static int line_light(void *ctx, double t, double out[2])
     row_lines *c = ctx;
     const point_rig *pr = c->pr;
     double *iv = c->iv[c->cur], dy = c->u[0] * t, dz = c->u[1] * t;
-    double closed;
+    double closed[2];
     int32_t niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N,
                                        pr->self, c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV,
-                                       NULL, pr->hint, &closed);
+                                       NULL, pr->hint, closed);
     if (niv < 0)
         return niv;
     c->lines++;
@@ -208,7 +209,9 @@ static int line_light(void *ctx, double t, double out[2])
      * shadow stage closed at the row's mean density (what P loses where it sees nothing else,
      * deep in a shadow), doubled to be as pessimistic as the ends' (refine_rows) */
     for (int k = 0; k < 2; k++)
-        c->error[k] = fmax(c->error[k], rel * c->light[k] + 2.0 * closed * c->density[k]);
+        c->error[k] = fmax(c->error[k], rel * c->light[k] + 2.0 * closed[0] * c->density[k]);
+    c->gap_error = fmax(c->gap_error, 2.0 * closed[0] * c->density[0]);
+    c->widest = fmax(c->widest, closed[1]);
     c->niv_prev = niv;
     c->cur ^= 1;
     out[0] = c->light[0], out[1] = c->light[1];
@@ -221,6 +224,7 @@ static int line_light(void *ctx, double t, double out[2])
 typedef struct {
     int row, group;
     double light[2], scale[2], error[2];
+    double gap_error, widest; /* as row_lines' */
 } row_result;
 
 /* One row seen from one point with the visible parts found to vis_tol: the mean over the tube's
@@ -235,7 +239,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
 {
     int row = out->row, spec_row = 0;
     out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
-    out->error[0] = out->error[1] = 0.0;
+    out->error[0] = out->error[1] = out->gap_error = out->widest = 0.0;
     if (pr->spec) {
         double y = rig->row_offset[row];
         spec_row = y >= pr->band[0] && y <= pr->band[1] &&
@@ -257,7 +261,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     row_lines c;
     c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
-    c.error[0] = c.error[1] = 0.0;
+    c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
     double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
     if (rc == 0) {
@@ -289,6 +293,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     else
         st->rows_shadowed++;
     out->error[0] = c.error[0], out->error[1] = c.error[1];
+    out->gap_error = c.gap_error, out->widest = c.widest;
 }
 
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
@@ -337,7 +342,12 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
         total -= share[order[m++]];
     for (int j = 0; j < m; j++) {
         row_result *r = held + order[j];
-        double f = fmax(0.5 / (m * share[order[j]]), 1.0 / MAX_TIGHTEN);
+        double f = 0.5 / (m * share[order[j]]);
+        /* a closed gap stays closed until the shadow stage's merge width (half of tol_x) falls
+         * below it: where closed gaps make most of the estimate, fine enough for the widest */
+        if (r->gap_error >= 0.5 * r->error[0] && r->widest > 0.0)
+            f = fmin(f, r->widest / (fmin(job->set.tol, 0.5) * pr->tube_min));
+        f = fmax(f, 1.0 / MAX_TIGHTEN);
         cl_shade_stats again;
         memset(&again, 0, sizeof again);
         shade_row(job, rig, pr, job->set.tol * f, r, &again);

@@ -107,9 +107,29 @@ typedef struct {
     int full;     /* one interval holds [xa, xb]: the whole line is hidden */
     double xa, xb; /* the line's extent (full is only set once these are) */
     double merge; /* gaps up to this are closed (slivers between neighbouring leaves) */
-    double closed; /* the length of the gaps closed so */
+    double closed[2]; /* the length of the gaps closed so, and the widest of them */
     double lo[MAX_COVER], hi[MAX_COVER];
 } cover;
+
+/* Adds to the cover's closed gaps those between the intervals i..j-1 (sorted, disjoint) and
+ * [a, b], which one interval is about to replace: walked in the order of their starts. */
+static void closed_gaps(cover *cv, int i, int j, double a, double b)
+{
+    double end = -INFINITY;
+    int taken = 0; /* [a, b] walked */
+    for (int k = i; k < j || !taken;) {
+        double lo, hi;
+        if (!taken && (k == j || a <= cv->lo[k]))
+            lo = a, hi = b, taken = 1;
+        else
+            lo = cv->lo[k], hi = cv->hi[k], k++;
+        if (end > -INFINITY && lo > end) {
+            cv->closed[0] += lo - end;
+            cv->closed[1] = maxd(cv->closed[1], lo - end);
+        }
+        end = maxd(end, hi);
+    }
+}
 
 static void cover_add(cover *cv, double a, double b)
 {
@@ -119,18 +139,15 @@ static void cover_add(cover *cv, double a, double b)
     while (i < cv->n && cv->hi[i] < a - cv->merge)
         i++;
     int j = i;
-    /* what the merged interval covers that neither [a, b] nor the intervals i..j-1 (disjoint)
-     * did is a closed gap */
-    double a0 = a, b0 = b, covered = b - a;
+    double a0 = a, b0 = b;
     while (j < cv->n && cv->lo[j] <= b + cv->merge) {
-        covered += cv->hi[j] - cv->lo[j] - maxd(0.0, mind(b0, cv->hi[j]) - maxd(a0, cv->lo[j]));
         if (cv->lo[j] < a)
             a = cv->lo[j];
         if (cv->hi[j] > b)
             b = cv->hi[j];
         j++;
     }
-    cv->closed += maxd(0.0, b - a - covered);
+    closed_gaps(cv, i, j, a0, b0);
     if (j == i) { /* a new interval at i */
         if (cv->n == MAX_COVER) {
             cv->overflow = 1;
@@ -1135,14 +1152,14 @@ static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double *closed)
+                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2])
 {
     double Nu[3], z0r;
     plane pyr[6];
     if (nodes)
         *nodes = 0;
     if (closed)
-        *closed = 0.0;
+        closed[0] = closed[1] = 0.0;
     if (check_point(scene, P, N, Nu) || row < 0 || check_rig(rig, row) ||
         !isfinite(dy) || !isfinite(dz) || !isfinite(tol) || !(tol > 0.0) ||
         self_patch < -1 || self_patch >= scene->npatches || max_iv < 0 ||
@@ -1156,7 +1173,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     rig_pyramid(rig, P, Nu, scene->size, pyr, &z0r);
     line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
     c.cv.n = c.cv.overflow = c.cv.full = 0;
-    c.cv.closed = 0.0;
+    c.cv.closed[0] = c.cv.closed[1] = 0.0;
     c.cv.xa = -INFINITY, c.cv.xb = INFINITY; /* never full before the line is known */
     c.nodes = 0;
     c.hint = hint;
@@ -1247,7 +1264,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     /* the visible parts: [xa, xb] minus the occluded set (tube gaps included), in axis x; slivers
      * up to the merge width (half the tolerance) are dropped like the gaps between occluders */
     int32_t n = 0;
-    double x = c.xa, dropped = 0.0;
+    double x = c.xa;
     for (int i = 0; i <= c.cv.n; i++) {
         double e = i < c.cv.n ? mind(c.cv.lo[i], c.xb) : c.xb;
         if (e - x > c.cv.merge) {
@@ -1256,7 +1273,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             iv_out[2 * n] = x - ox, iv_out[2 * n + 1] = e - ox;
             n++;
         } else if (e > x) {
-            dropped += e - x;
+            c.cv.closed[0] += e - x;
+            c.cv.closed[1] = maxd(c.cv.closed[1], e - x);
         }
         if (i < c.cv.n)
             x = maxd(x, c.cv.hi[i]);
@@ -1264,7 +1282,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             break;
     }
     if (closed)
-        *closed = c.cv.closed + dropped;
+        closed[0] = c.cv.closed[0], closed[1] = c.cv.closed[1];
     return n;
 }
 

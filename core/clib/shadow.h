@@ -41,11 +41,12 @@ typedef struct {
 } cl_self_hint;
 
 /* cl_line_visible with a self hint (NULL: none); the same answers. closed (may be NULL) receives
- * the length of the gaps the tolerance closed: between occluded parts less than half of tol_x
- * apart, and visible parts up to that long (what the visible parts leave out that P may see). */
+ * the length of the gaps the tolerance closed (between occluded parts less than half of tol_x
+ * apart, and visible parts up to that long: what the visible parts leave out that P may see) and
+ * the widest of them. */
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double *closed);
+                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2]);
 
 #endif
