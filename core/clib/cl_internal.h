@@ -50,8 +50,9 @@ int cl_parallel_for(int64_t n, int threads, void (*fn)(void *arg, int64_t k), vo
 /* Rig validation (rig.c), shared by every entry point that reads a cl_rig: a finite orthonormal
  * frame (normal = axis x across, to 1e-6), a known kind, radius > 0, luminance >= 0, at most
  * CL_MAX_RIG_COUNT rows and tubes, the arrays present, tubes with x0 < x1 in increasing order, not
- * overlapping; row >= 0: that row exists and its offset is finite, row < 0: every row's offset is. Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT (message in
- * err, if any, without the rig's index). */
+ * overlapping; row >= 0: that row exists and its offset is finite, row < 0: every row's offset
+ * is. Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT (message in err, if any, without the rig's
+ * index). */
 #define CL_MAX_RIG_COUNT 100000
 int cl_rig_check(const cl_rig *rig, int row, char *err, int errlen);
 

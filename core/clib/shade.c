@@ -98,7 +98,6 @@ typedef struct {
     int32_t ncand;
     cl_self_hint *hint;    /* P on its own patch, found once for all its rows and lines */
     double x0, x1;         /* the row's extent along the axis */
-    double tube_min;       /* the shortest tube: the visibility's tolerance is tol times it */
     double tube_len;       /* the tubes' length along a row */
 } point_rig;
 
@@ -164,14 +163,14 @@ static int exact_end(const row_lines *c, double dy, double dz, double x)
 }
 
 /* An estimate of the visibility's error on a line's light, relative to that light. The shadow
- * stage finds each end of a visible part that an occluder makes to within tol_x (tol times the
- * shortest tube, shadow.c), measured within 0.4 tol_x on round bars (tests/test_shadows.py), so
- * half of tol_x is taken; such an end moves the light by the density there times its error. With
- * the density taken as even over the visible parts, their light errs by (such ends) tol_x / 2 /
- * (their length): small where much of a row of short tubes is seen, large where P sees the tubes
- * through narrow gaps (deep in a penumbra, under an object resting on the floor). */
-static double line_error(const row_lines *c, double dy, double dz, const double *iv, int32_t niv,
-                         double tol)
+ * stage finds each end of a visible part that an occluder makes to within tol_x (vis_tol times
+ * the shortest tube, cl_shadow_tol_x), measured within 0.4 tol_x on round bars
+ * (tests/test_shadows.py), so half of tol_x is taken; such an end moves the light by the density
+ * there times its error. With the density taken as even over the visible parts, their light errs
+ * by (such ends) tol_x / 2 / (their length): small where much of a row of short tubes is seen,
+ * large where P sees the tubes through narrow gaps (deep in a penumbra, under an object resting on
+ * the floor). */
+static double line_error(const row_lines *c, double dy, double dz, const double *iv, int32_t niv)
 {
     double len = 0.0;
     int ends = 0;
@@ -179,7 +178,7 @@ static double line_error(const row_lines *c, double dy, double dz, const double 
         len += iv[2 * i + 1] - iv[2 * i];
         ends += !exact_end(c, dy, dz, iv[2 * i]) + !exact_end(c, dy, dz, iv[2 * i + 1]);
     }
-    return ends && len > 0.0 ? 0.5 * ends * fmin(tol, 0.5) * c->pr->tube_min / len : 0.0;
+    return ends && len > 0.0 ? 0.5 * ends * cl_shadow_tol_x(c->rig, c->vis_tol) / len : 0.0;
 }
 
 static int line_light(void *ctx, double t, double out[2])
@@ -196,7 +195,7 @@ static int line_light(void *ctx, double t, double out[2])
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
     c->whole = c->whole && wholly_visible(c->rig, iv, niv);
-    double rel = line_error(c, dy, dz, iv, niv, c->vis_tol);
+    double rel = line_error(c, dy, dz, iv, niv);
     /* a line that sees the previous line's parts (often all of them, or the same parts where an
      * occluder's edge crosses the tubes squarely) has its light */
     if (niv != c->niv_prev || memcmp(iv, c->iv[1 - c->cur], 2 * (size_t)niv * sizeof(double))) {
@@ -346,7 +345,7 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
         /* a closed gap stays closed until the shadow stage's merge width (half of tol_x) falls
          * below it: where closed gaps make most of the estimate, fine enough for the widest */
         if (r->gap_error >= 0.5 * r->error[0] && r->widest > 0.0)
-            f = fmin(f, r->widest / (fmin(job->set.tol, 0.5) * pr->tube_min));
+            f = fmin(f, r->widest / cl_shadow_tol_x(rig, job->set.tol));
         f = fmax(f, 1.0 / MAX_TIGHTEN);
         cl_shade_stats again;
         memset(&again, 0, sizeof again);
@@ -410,12 +409,9 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         }
         point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
                         NULL, -1, &hint, rig->ntubes ? rig->tube_x0[0] : 0,
-                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, INFINITY, 0.0};
-        for (int t = 0; t < rig->ntubes; t++) /* as shadow.c takes it */
-            if (rig->tube_x1[t] > rig->tube_x0[t]) {
-                pr.tube_min = fmin(pr.tube_min, rig->tube_x1[t] - rig->tube_x0[t]);
-                pr.tube_len += rig->tube_x1[t] - rig->tube_x0[t];
-            }
+                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, 0.0};
+        for (int t = 0; t < rig->ntubes; t++)
+            pr.tube_len += rig->tube_x1[t] - rig->tube_x0[t];
         double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
         st->row_pairs += rig->nrows;
         /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie

@@ -1149,6 +1149,15 @@ static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
     return c->cv.overflow || c->cv.full;
 }
 
+double cl_shadow_tol_x(const cl_rig *rig, double tol)
+{
+    double len = INFINITY;
+    for (int k = 0; k < rig->ntubes; k++)
+        if (rig->tube_x1[k] > rig->tube_x0[k])
+            len = mind(len, rig->tube_x1[k] - rig->tube_x0[k]);
+    return mind(tol, 0.5) * len;
+}
+
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
@@ -1197,14 +1206,10 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
         clo = -b / a;
     else
         chi = -b / a;
-    double len = INFINITY;
     c.cv.merge = 0.0;
     c.xa = INFINITY, c.xb = -INFINITY;
     for (int k = 0; k < rig->ntubes; k++) {
-        double x0 = rig->tube_x0[k] + ox, x1 = rig->tube_x1[k] + ox;
-        if (x1 > x0)
-            len = mind(len, x1 - x0);
-        x0 = maxd(x0, clo), x1 = mind(x1, chi);
+        double x0 = maxd(rig->tube_x0[k] + ox, clo), x1 = mind(rig->tube_x1[k] + ox, chi);
         if (!(x1 > x0))
             continue;
         if (c.xb > -INFINITY && x0 > c.xb)
@@ -1213,7 +1218,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     }
     if (!(c.xb > c.xa))
         return 0;
-    c.tol_x = tol * len;
+    c.tol_x = cl_shadow_tol_x(rig, tol);
     c.cv.merge = 0.5 * c.tol_x;
     /* the gaps between tubes lie strictly inside [xa, xb]: none holds it */
     c.cv.xa = c.xa, c.cv.xb = c.xb;

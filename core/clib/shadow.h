@@ -40,6 +40,10 @@ typedef struct {
     double uv[2];
 } cl_self_hint;
 
+/* The shadow stage's tolerance along the axis for tolerance tol: tol (at most 0.5) times the
+ * rig's shortest tube. Ends of visible parts are found to it, and gaps up to half of it closed. */
+double cl_shadow_tol_x(const cl_rig *rig, double tol);
+
 /* cl_line_visible with a self hint (NULL: none); the same answers. closed (may be NULL) receives
  * the length of the gaps the tolerance closed (between occluded parts less than half of tol_x
  * apart, and visible parts up to that long: what the visible parts leave out that P may see) and
