@@ -4,11 +4,15 @@ them how many samples image-space coherence shaded and how many it interpolated,
 (sample, row group) pairs it shaded exactly (coherence refines each group of lamp rows on its own).
 
     .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [--tolerance T]
-        [--coherence-cell C] [--compare-exact] [scene.json ...]
+        [--coherence-cell C] [--compare-exact] [--by-object] [scene.json ...]
 
 --compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
 relative error of the interpolating render against it at lit pixels (illuminance and radiance:
 maximum, 99th percentile, RMSE): what coherence costs in accuracy.
+
+--by-object also renders once with the exact shading of each scene object timed apart (every
+call of the shading stage split by the object its samples see): where the time goes, per object,
+as exactly shaded (sample, row group) pairs and wall seconds.
 
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
@@ -16,10 +20,13 @@ import argparse
 import os
 import statistics
 
+import time
+
 import numpy as np
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
+from cylinderlight import render as render_module
 from cylinderlight.render import render
 from cylinderlight.scene import load_scene
 
@@ -41,6 +48,43 @@ def error_vs_exact(res, exact):
     return out
 
 
+def by_object(scene, **kw):
+    """One render with the shading stage's calls split by the object each sample sees (the
+    samples' own patch): per object name, exactly shaded (sample, row group) pairs, the wall
+    seconds their shading took, the rows found shadowed among them and the lines across the
+    tubes' width clipped for them (shading_stats.shadow_lines)."""
+    inner = render_module.shade_row_groups
+    obj = np.asarray(scene.patches.object_index)
+    out = {}
+
+    def split(cscene, sc, P, N, V, mat, self_patch, settings, group, ngroups, mask, *a, **k):
+        n = len(P)
+        gE, gS, total = np.zeros((n, ngroups)), np.zeros((n, ngroups)), {}
+        which = obj[self_patch]
+        for o in np.unique(which):
+            s = which == o
+            t = time.perf_counter()
+            e, sp, st = inner(cscene, sc, P[s], N[s], V[s], mat[s], self_patch[s], settings,
+                              group, ngroups, mask[s], None, *a[1:], **k)
+            rec = out.setdefault(scene.objects[o]["name"], {"pairs_shaded": 0, "shading_s": 0.0,
+                                                            "rows_shadowed": 0, "shadow_lines": 0})
+            rec["shading_s"] += time.perf_counter() - t
+            rec["pairs_shaded"] += int(mask[s].sum())
+            rec["rows_shadowed"] += st["rows_shadowed"]
+            rec["shadow_lines"] += st["shadow_lines"]
+            gE[s], gS[s] = e, sp
+            for key, v in st.items():
+                total[key] = total.get(key, 0) + v
+        return gE, gS, total
+
+    render_module.shade_row_groups = split
+    try:
+        render(scene, **kw)
+    finally:
+        render_module.shade_row_groups = inner
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=DEFAULT)
@@ -50,6 +94,7 @@ def main(argv=None):
     ap.add_argument("--tolerance", type=float)
     ap.add_argument("--coherence-cell", type=int)
     ap.add_argument("--compare-exact", action="store_true")
+    ap.add_argument("--by-object", action="store_true")
     ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "render.json"))
     args = ap.parse_args(argv)
     rows = []
@@ -83,6 +128,14 @@ def main(argv=None):
             print(f"{'':<18} against every sample shaded ({row['exact_total_s']:.1f} s): " +
                   ", ".join(f"{k} max {v['max']:.2e} p99 {v['p99']:.2e} rmse {v['rmse']:.2e}"
                             for k, v in row["error_vs_exact"].items()))
+        if args.by_object:
+            row["by_object"] = by_object(scene, width=args.width, height=args.height,
+                                         tolerance=args.tolerance,
+                                         coherence_cell=args.coherence_cell)
+            for name, rec in row["by_object"].items():
+                print(f"{'':<18} {name}: {rec['pairs_shaded']} (sample, row group) pairs shaded "
+                      f"exactly in {rec['shading_s']:.2f} s, {rec['rows_shadowed']} rows "
+                      f"shadowed, {rec['shadow_lines']} lines")
         rows.append(row)
     _bench.write_json(args.output, {"cpus": os.cpu_count(), "load_average": os.getloadavg(),
                                     "renders": rows})

@@ -381,7 +381,9 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         st->specular_points++;
     }
     int32_t cand[MAX_CAND];
-    cl_self_hint hint = {{0.0, 0.0, 0.0}, -1, 0, {0.0, 0.0}};
+    cl_self_hint hint;
+    memset(&hint, 0, sizeof hint);
+    hint.patch = -1;
     double E = 0.0;
     *spec = 0.0;
     const cl_row_groups *g = job->groups;

@@ -736,6 +736,40 @@ static int self_params(const line_ctx *c, const double *cp, int du, int dv, doub
     return 0;
 }
 
+/* The bounds of part q of P's own patch (the patch's control points cp; buf and fv are scratch):
+ * its control points as patch_occlusion takes them from the patch, their box, their greatest
+ * height above P's tangent plane and cone_sine's bound of their elevation. */
+static void quarter_bounds(const line_ctx *c, const double *cp, int du, int dv, double *buf,
+                           double *fv, cl_self_quarter *q)
+{
+    int ncp = (du + 1) * (dv + 1);
+    cl_bez_sub_patch(cp, du, dv, q->u0, q->u1, q->v0, q->v1, buf);
+    q->hmax = -INFINITY;
+    for (int m = 0; m < 3; m++)
+        q->lo[m] = INFINITY, q->hi[m] = -INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        const double *h = buf + 4 * k;
+        double iw = 1.0 / h[3], E[3] = {h[0] * iw, h[1] * iw, h[2] * iw};
+        for (int m = 0; m < 3; m++)
+            q->lo[m] = mind(q->lo[m], E[m]), q->hi[m] = maxd(q->hi[m], E[m]);
+        fv[NF * k + F_H] = pl_at(c->tri + 3, E);
+        q->hmax = maxd(q->hmax, fv[NF * k + F_H]);
+    }
+    q->sine = cone_sine(c, buf, ncp, fv);
+}
+
+/* Does part q of P's own patch surely hide nothing of this line that is still open? When its
+ * control points lie below the tangent plane, on one side of the scan plane or outside the wedge,
+ * or when what it could hide (seen no higher than its elevation bound) is below tol_x: what
+ * patch_occlusion would find from its control points. */
+static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
+{
+    if (q->hmax <= 0.0 || pl_box_min(&c->pd, q->lo, q->hi) > 0.0 ||
+        pl_box_max(&c->pd, q->lo, q->hi) < 0.0 || box_outside(c->tri, 4, q->lo, q->hi))
+        return 1;
+    return q->sine < 1.0 && low_open(c, c->xa, c->xb, q->sine) <= c->tol_x;
+}
+
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
@@ -771,16 +805,32 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
             memcpy(hint->P, c->P, sizeof hint->P);
             hint->patch = p, hint->state = on_self ? 1 : -1;
             hint->uv[0] = uv[0], hint->uv[1] = uv[1];
+            hint->nq = 0;
         }
     }
     if (on_self) {
         /* P's own patch split at P: P is a corner of the parts around it, where cone_sine
-         * bounds what they can hide without subdividing down to the ball around P */
+         * bounds what they can hide without subdividing down to the ball around P. Their bounds
+         * depend on P only: with a hint they are found once per point, and a part they settle
+         * for this line is not looked at again (most lie below P's tangent plane, or on one
+         * side of the scan plane) */
         double us[3] = {0.0, uv[0], 1.0}, vs[3] = {0.0, uv[1], 1.0};
+        cl_self_quarter own[4];
+        int nq = 0;
         for (int i = 0; i < 2; i++)
             for (int j = 0; j < 2; j++)
                 if (us[i + 1] > us[i] && vs[j + 1] > vs[j])
-                    stack[top++] = (node){us[i], us[i + 1], vs[j], vs[j + 1], 1, -1, T->root[p]};
+                    own[nq++] = (cl_self_quarter){us[i], us[i + 1], vs[j], vs[j + 1], {0.0}, {0.0}, 0.0, 1.0};
+        if (hint && hint->nq == 0) {
+            for (int q = 0; q < nq; q++)
+                quarter_bounds(c, T->cp + 4 * rn->cp, du, dv, buf, fv, own + q);
+            memcpy(hint->q, own, sizeof own);
+            hint->nq = nq;
+        }
+        for (int q = 0; q < nq; q++)
+            if (!hint || !quarter_settled(c, hint->q + q))
+                stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1,
+                                      T->root[p]};
     } else {
         stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p]};
     }

@@ -30,14 +30,25 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                         double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                         int32_t max_iv, int64_t *nodes);
 
-/* P's parameters on its own patch (where the self-shadow walk splits it), found by the first
- * line that needs them and reused by the others of the same point and patch: every row and
- * penumbra line of a point asks the same question. state 0: not known yet (set it so before the
+/* P's parameters on its own patch (where the self-shadow walk splits it) and the bounds of the
+ * parts it splits into, found by the first line that needs them and reused by the others of the
+ * same point and patch: every row and penumbra line of a point asks the same question. state 0: not known yet (set it so before the
  * first call for a point); the fields are filled in by cl_line_visible_hint. */
+typedef struct {
+    double u0, u1, v0, v1; /* its part of the patch's parameters, P at one corner */
+    double lo[3], hi[3];   /* bounds of its control points */
+    double hmax;           /* their greatest height above P's tangent plane (its margin included) */
+    double sine;           /* the greatest elevation sine from P of its hull (1: no bound) */
+} cl_self_quarter;
+
 typedef struct {
     double P[3];
     int32_t patch, state; /* state 1: found at uv, -1: P is not on the patch */
     double uv[2];
+    /* the parts of the patch around P (up to 4), whose bounds depend on P only: tested against
+     * each line before their control points are (0: not found yet) */
+    int32_t nq;
+    cl_self_quarter q[4];
 } cl_self_hint;
 
 /* The shadow stage's tolerance along the axis for tolerance tol: tol (at most 0.5) times the
