@@ -100,3 +100,29 @@ def test_closed_form_with_arc_chords(n):
         st = S.SpecularStats()
         v = S.row_specular(RIG.struct, 0, P, N, R, n, tol=1e-4, stats=st)
         assert st.by_arvo >= 1 and within(v, ref, 1e-4), (name, v, ref)
+
+
+ONE = U.Row(ROW.B, ROW.axis, ROW.across, U.TUBE, R_TUBE, L, [(0.0, 0.6)])
+ONE_RIG = Rig(ONE.B, ONE.axis, ONE.across, [0.0], [0.0], [0.6], R_TUBE, L, kind="tube")
+
+
+@pytest.mark.parametrize("n", [1, 10, 40, 64])
+def test_closed_form_takes_few_chords_unless_the_end_matters(n):
+    """A broad lobe (the closed form's n <= 64) sees a tube's end disc as a small part of an even
+    outline: aimed at the middle of a tube (so no denser at its ends than on average), the
+    half-arcs as the few equal chords of the first try are within the tolerance and nothing finer
+    is taken (what makes a glossy desk under a row cheap). Seen end-on from between two tubes,
+    the end discs are much of what P sees, and more chords are taken. Both within tol of the
+    independent area quadrature."""
+    below = [-1.5 + 0.3, 0.1, 1.3]
+    between = [-1.5 + 0.625, 0.3 + 0.04, 1.8 - 0.02]  # 4.5 cm off the axis, in the 5 cm gap
+    for row, rig, P, aim, more in ((ONE, ONE_RIG, below, [-1.5 + 0.3, 0.3, 1.8], False),
+                                   (ROW, RIG, between, [-1.5 + 0.6, 0.3, 1.8], True)):
+        R = U.unit(U.sub(aim, P))
+        ref = U.reference(row, P, R, R, n)
+        assert ref > 1e-3 * L
+        for tol in (1e-2, 1e-3, 1e-4):
+            st = S.SpecularStats()
+            v = S.row_specular(rig.struct, 0, P, R, R, n, tol=tol, stats=st)
+            assert st.by_arvo >= 1 and within(v, ref, tol), (P, tol, v, ref)
+            assert (st.fine_arcs > 0) == more, (P, tol, st.as_dict())

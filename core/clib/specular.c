@@ -44,7 +44,9 @@
  *    tau^n = ((n-1) tau^(n-2) + sum_i s_i E_i(n-1)) / (n+1), E_i(k) = int_0^Theta_i c^k dpsi, with
  *    tau^0 = solid angle, tau^-1 = 0, and k E(k) = [h c^(k-1)] + (k-1) C^2 E(k-2) along each edge;
  *    every factor is below 1 in size, so the recurrences are stable. Exact, O(n) per edge; an end
- *    arc enters as chords (arc_nodes, sagitta within the tolerance).
+ *    arc enters as chords: a few equal ones, as many more as a bound on the lobe mass between
+ *    them and the arc asks for (lamp_mass: within tol/4 of the polygon's mass), or arc_nodes'
+ *    (sagitta within the tolerance, finer where the lobe reaches) when those are fewer.
  *  - Asymptotic (large n): the lobe mass outside one great circle at angle beta from R is a
  *    function of beta alone, Q(beta) = K_n int_beta^(pi/2) cos^n t dt (K_n from the Gamma
  *    function); with cos t = exp(-y^2/2) it is K_n int_y^inf exp(-n y^2/2) g(y) dy,
@@ -68,8 +70,9 @@
  *    0.01 tol of its value plus its share of 0.02 tol^2 (the edges of a thin strip nearly cancel
  *    when the lobe is much wider than the strip, hence the margin);
  *  - the asymptotic form's use: only where its bound is below (tol * mass + tol^2) / 4;
- *  - the end arcs' chords of the closed form: sagitta below tol r, and tol/4 of the lobe's width
- *    where it reaches.
+ *  - the end arcs' chords of the closed form: the lobe mass between them and the arcs bounded
+ *    below (tol * mass + tol^2) / 4 (a dozen chords for a broad lobe on a long tube), or sagitta
+ *    below tol r and tol/4 of the lobe's width where it reaches.
  * The paper's eps2 (refining across the width where cos > eps2) has no counterpart: the lobe is
  * integrated exactly across. The error is measured in tests/test_specular.py and
  * bench/bench_specular.py against an independent area quadrature.
@@ -271,7 +274,9 @@ typedef struct {
     double h[3], e[3]; /* unit, in the end plane; nC = h x e is its normal */
     double nC[3];
     double r, dist;    /* radius, |D0| (> r: P is outside the tube) */
-    int nn;            /* chord nodes of the half-arc, for the closed form (arc_nodes) */
+    double x, from;    /* its axis coordinate; the half-arc runs from phi = from to -from */
+    int even;          /* the equal chords the closed form tries first (lamp_outline) */
+    int nn;            /* chord nodes of the half-arc, for the closed form (lamp_mass) */
     double nodes[MAXARC];
 } end_circle;
 
@@ -1231,6 +1236,72 @@ static int arc_nodes(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, 
     return m;
 }
 
+/* The interior nodes of nch equal chords of end c's half-arc. */
+static int even_nodes(end_circle *c, int nch)
+{
+    double dir = c->from > 0.0 ? -1.0 : 1.0, span = 2.0 * fabs(c->from);
+    for (int j = 1; j < nch; j++)
+        c->nodes[j - 1] = c->from + dir * span * j / nch;
+    return nch - 1;
+}
+
+/* A bound on the lobe mass between end c's half-arc and nch equal chords of it: each circular
+ * segment of angle d has area r^2 (d - sin d) / 2 <= r^2 d^3 / 12, seen from at least dist - r
+ * away (so a solid angle below alpha^2 d^3 / 12, alpha = r / (dist - r)), where the lobe's
+ * density is at most (n+1)/(2 pi) cos^n of the angle from R to the disc's sphere. It falls as
+ * 1 / nch^2. */
+static double even_chords_error(const end_circle *c, const lobe_ctx *lc, int nch)
+{
+    double span = 2.0 * fabs(c->from), d = span / nch, alpha = c->r / (c->dist - c->r);
+    double cr = fmax(-1.0, fmin(1.0, dot3(lc->R, c->D0) / c->dist));
+    double gap = acos(cr) - asin(fmin(1.0, c->r / c->dist)); /* R to the nearest of the disc */
+    double dens = gap <= 0.0 ? 1.0 : gap >= 0.5 * M_PI ? 0.0 : pow(cos(gap), lc->n);
+    return lc->np1 / (2.0 * M_PI) * dens * alpha * alpha * d * d * span / 12.0;
+}
+
+/* The lobe mass of a piece's outline (polygon_mass). For the closed form the end half-arcs are
+ * chords: a few equal ones first (end_circle.even). Where their error bound (even_chords_error) is not within a
+ * quarter of the tolerance of that mass (plus a quarter of the floor tol^2), the half-arcs take
+ * as many equal chords as the bound asks for, or arc_nodes' chords (fine where the lobe reaches)
+ * when those are fewer, and the mass is found again. A broad lobe (the closed form's n <= 64 is
+ * one: wider than 7 degrees, where an end disc of a 26 mm tube 2 m away subtends 0.4) sees the
+ * ends as a small part of an even outline, so a dozen chords are enough wherever the tube is
+ * not seen end-on or from close by, and the outline has 30 edges instead of hundreds. */
+static double lamp_mass(const row_view *rv, const cl_rig *rig, lobe_ctx *lc, const outline *o,
+                        end_circle ends[2], const double N[3])
+{
+    int present[2] = {0, 0};
+    for (int i = 0; i < o->nv; i++)
+        if (o->arc[i] >= 0)
+            present[o->arc[i]] = 1;
+    double mass = polygon_mass(o, ends, N, lc);
+    if (!((present[0] && ends[0].nn > 0) || (present[1] && ends[1].nn > 0)))
+        return mass; /* no end arc, or not the closed form (the others integrate the arcs) */
+    double err = 0.0;
+    for (int k = 0; k < 2; k++)
+        err += present[k] ? even_chords_error(&ends[k], lc, ends[k].even) : 0.0;
+    double allowed = 0.25 * (lc->tol * fmax(mass - err, 0.0) + lc->eps);
+    if (err <= allowed)
+        return mass;
+    double grow = sqrt(err / allowed); /* the bound falls as the square of the chords' angle */
+    for (int k = 0; k < 2; k++) {
+        if (!present[k])
+            continue;
+        end_circle *c = &ends[k];
+        double need = ceil(c->even * grow);
+        c->nn = arc_nodes(rv, rig, lc, c->x, c->from, c->nodes);
+        if (need - 1.0 < c->nn)
+            c->nn = even_nodes(c, (int)need);
+    }
+    cl_specular_stats *st = lc->st;
+    lc->st = NULL; /* the same polygon, counted once */
+    mass = polygon_mass(o, ends, N, lc);
+    lc->st = st;
+    if (st)
+        st->fine_arcs++;
+    return mass;
+}
+
 /* The lamp seen from P for the piece [a, b] of a tube (paper sec. 6 with the true cylinder, as
  * diffuse.c's CL_DIFFUSE_CYLINDER): a lateral point is visible iff its outward normal faces P
  * (the tube is convex), i.e. phi in [-phi0, phi0] about the direction toward P, cos(phi0) = r/rho.
@@ -1277,7 +1348,14 @@ static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *
         cross3(ec->h, ec->e, ec->nC);
         ec->r = rv->r;
         ec->dist = sqrt(dot3(ec->D0, ec->D0));
-        ec->nn = arvo ? arc_nodes(rv, rig, lc, x, sg * phi0, ec->nodes) : 0;
+        ec->x = x, ec->from = sg * phi0;
+        /* equal chords enough for the closed form where the lobe is as dense at the end as
+         * on average over the piece: the segments' share of the piece's solid angle is about
+         * pi r d^2 / (12 (b - a)) (even_chords_error over the piece's 2 r (b - a) / dist^2),
+         * kept below tol/4 */
+        double span = 2.0 * phi0, d = sqrt(3.0 * lc->tol * (b - a) / (M_PI * rv->r));
+        ec->even = (int)fmin(ARC_COARSE, fmax(4.0, ceil(span / d)));
+        ec->nn = arvo ? even_nodes(ec, ec->even) : 0;
         outline_push(o, v1, side, sg * phi0, -sg * phi0);
     }
 }
@@ -1348,7 +1426,7 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
             outline o;
             end_circle ends[2];
             lamp_outline(&rv, rig, &lc, &cone, a, b, cap0, cap1, flags, &o, ends);
-            total += polygon_mass(&o, ends, Nu, &lc);
+            total += lamp_mass(&rv, rig, &lc, &o, ends, Nu);
         }
     }
     if (stats)

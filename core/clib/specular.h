@@ -61,6 +61,7 @@ typedef struct {
     int64_t by_arvo, by_asymptotic, by_contour;
     int64_t tubes_skipped;/* tubes outside the cone of eq. 10 */
     int64_t evals;        /* integrand evaluations of the contour quadrature */
+    int64_t fine_arcs;    /* closed-form polygons whose end arcs needed more than the few chords */
 } cl_specular_stats;
 
 /* cl_row_specular with a choice of methods (flags: CL_SPEC_* bits; CL_SPEC_CONTOUR is always

@@ -25,9 +25,11 @@ _D = C.POINTER(C.c_double)
 
 
 class SpecularStats(C.Structure):
-    """cl_specular_stats: what a call did (polygons by method, tubes skipped by eq. 10, evals)."""
+    """cl_specular_stats: what a call did (polygons by method, tubes skipped by eq. 10, evals,
+    closed-form polygons whose end arcs needed fine chords)."""
     _fields_ = [(name, C.c_int64) for name in (
-        "polygons", "by_arvo", "by_asymptotic", "by_contour", "tubes_skipped", "evals")]
+        "polygons", "by_arvo", "by_asymptotic", "by_contour", "tubes_skipped", "evals",
+        "fine_arcs")]
 
     def as_dict(self):
         return {name: int(getattr(self, name)) for name, _ in self._fields_}
