@@ -310,7 +310,10 @@ def _fill(vals, done, filled, acc, ok):
             c = sel[a:a + step]
             X, Y = x0[c][:, None] + ox, y0[c][:, None] + oy
             nodes = vals[y0[c][:, None] + ny, x0[c][:, None] + nx]  # (cells, 9, G, C)
-            v = np.einsum("kp,nkgc->npgc", weights, nodes)
-            i, q, g = np.nonzero(ok[c][:, None, :] & ~done[Y, X])
-            vals[Y[i, q], X[i, q], g] = v[i, q, g]
-            filled[Y[i, q], X[i, q], g] = True
+            v = np.tensordot(nodes, weights, axes=([1], [0])).transpose(0, 3, 1, 2)  # BLAS
+            # one flat index per (sample, group) pair: a single fancy index is much faster
+            # than three (the writes keep their order, so a shared edge gets the same value)
+            put = ok[c][:, None, :] & ~done[Y, X]
+            flat = ((Y * vals.shape[1] + X)[:, :, None] * G + np.arange(G))[put]
+            vals.reshape(-1, vals.shape[3])[flat] = v[put]
+            filled.reshape(-1)[flat] = True
