@@ -820,7 +820,8 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         for (int i = 0; i < 2; i++)
             for (int j = 0; j < 2; j++)
                 if (us[i + 1] > us[i] && vs[j + 1] > vs[j])
-                    own[nq++] = (cl_self_quarter){us[i], us[i + 1], vs[j], vs[j + 1], {0.0}, {0.0}, 0.0, 1.0};
+                    own[nq++] = (cl_self_quarter){us[i], us[i + 1], vs[j], vs[j + 1],
+                                                  {0.0}, {0.0}, 0.0, 1.0};
         if (hint && hint->nq == 0) {
             for (int q = 0; q < nq; q++)
                 quarter_bounds(c, T->cp + 4 * rn->cp, du, dv, buf, fv, own + q);

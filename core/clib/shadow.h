@@ -32,8 +32,9 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
 
 /* P's parameters on its own patch (where the self-shadow walk splits it) and the bounds of the
  * parts it splits into, found by the first line that needs them and reused by the others of the
- * same point and patch: every row and penumbra line of a point asks the same question. state 0: not known yet (set it so before the
- * first call for a point); the fields are filled in by cl_line_visible_hint. */
+ * same point and patch: every row and penumbra line of a point asks the same question. state 0:
+ * not known yet (set it so before the first call for a point); the fields are filled in by
+ * cl_line_visible_hint. */
 typedef struct {
     double u0, u1, v0, v1; /* its part of the patch's parameters, P at one corner */
     double lo[3], hi[3];   /* bounds of its control points */

@@ -1260,13 +1260,14 @@ static double even_chords_error(const end_circle *c, const lobe_ctx *lc, int nch
 }
 
 /* The lobe mass of a piece's outline (polygon_mass). For the closed form the end half-arcs are
- * chords: a few equal ones first (end_circle.even). Where their error bound (even_chords_error) is not within a
- * quarter of the tolerance of that mass (plus a quarter of the floor tol^2), the half-arcs take
- * as many equal chords as the bound asks for, or arc_nodes' chords (fine where the lobe reaches)
- * when those are fewer, and the mass is found again. A broad lobe (the closed form's n <= 64 is
- * one: wider than 7 degrees, where an end disc of a 26 mm tube 2 m away subtends 0.4) sees the
- * ends as a small part of an even outline, so a dozen chords are enough wherever the tube is
- * not seen end-on or from close by, and the outline has 30 edges instead of hundreds. */
+ * chords: a few equal ones first (end_circle.even). Where their error bound (even_chords_error)
+ * is not within a quarter of the tolerance of that mass (plus a quarter of the floor tol^2), the
+ * half-arcs take as many equal chords as the bound asks for, or arc_nodes' chords (fine where
+ * the lobe reaches) when those are fewer, and the mass is found again. A broad lobe (the closed
+ * form's n <= 64 is one: wider than 7 degrees, where the end disc of a 26 mm tube 2 m away is
+ * 0.4 degrees in radius) sees the ends as a small part of an even outline, so about a dozen
+ * chords are enough wherever the tube is not seen end-on, and the outline has 30 edges instead of
+ * hundreds. */
 static double lamp_mass(const row_view *rv, const cl_rig *rig, lobe_ctx *lc, const outline *o,
                         end_circle ends[2], const double N[3])
 {
