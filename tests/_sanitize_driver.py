@@ -81,6 +81,9 @@ def main():
         e = lib.cl_row_illuminance(C.byref(rs), 1, P, N, None, 0, 0, 1e-3)
         s = lib.cl_row_specular(C.byref(rs), 1, P, N, R, 1e3, 1, None, 0, 1e-3)
         assert math.isfinite(e) and math.isfinite(s)
+        for n_broad in (3.0, 40.0):  # the closed form, its end arcs as few or more chords
+            s = lib.cl_row_specular(C.byref(rs), 1, P, N, R, n_broad, 1, None, 0, 1e-3)
+            assert math.isfinite(s)
     for bad_row in (-1, 4, 10 ** 6):
         assert lib.cl_row_visible(scene.handle, C.byref(rs), bad_row, _clib.vec3([0, 0, 0]),
                                   _clib.vec3([0, 0, 1]), -1, 1e-4, iv, 8) < 0
