@@ -111,6 +111,13 @@ typedef struct {
     double lo[MAX_COVER], hi[MAX_COVER];
 } cover;
 
+/* Counts a gap of width w that the merge width closes (its length and the widest so far). */
+static void gap_closed(cover *cv, double w)
+{
+    cv->closed[0] += w;
+    cv->closed[1] = maxd(cv->closed[1], w);
+}
+
 /* Adds to the cover's closed gaps those between the intervals i..j-1 (sorted, disjoint) and
  * [a, b], which one interval is about to replace: walked in the order of their starts. */
 static void closed_gaps(cover *cv, int i, int j, double a, double b)
@@ -123,10 +130,8 @@ static void closed_gaps(cover *cv, int i, int j, double a, double b)
             lo = a, hi = b, taken = 1;
         else
             lo = cv->lo[k], hi = cv->hi[k], k++;
-        if (end > -INFINITY && lo > end) {
-            cv->closed[0] += lo - end;
-            cv->closed[1] = maxd(cv->closed[1], lo - end);
-        }
+        if (end > -INFINITY && lo > end)
+            gap_closed(cv, lo - end);
         end = maxd(end, hi);
     }
 }
@@ -1329,8 +1334,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             iv_out[2 * n] = x - ox, iv_out[2 * n + 1] = e - ox;
             n++;
         } else if (e > x) {
-            c.cv.closed[0] += e - x;
-            c.cv.closed[1] = maxd(c.cv.closed[1], e - x);
+            gap_closed(&c.cv, e - x);
         }
         if (i < c.cv.n)
             x = maxd(x, c.cv.hi[i]);

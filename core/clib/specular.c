@@ -1350,13 +1350,16 @@ static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *
         ec->r = rv->r;
         ec->dist = sqrt(dot3(ec->D0, ec->D0));
         ec->x = x, ec->from = sg * phi0;
-        /* equal chords enough for the closed form where the lobe is as dense at the end as
-         * on average over the piece: the segments' share of the piece's solid angle is about
-         * pi r d^2 / (12 (b - a)) (even_chords_error over the piece's 2 r (b - a) / dist^2),
-         * kept below tol/4 */
-        double span = 2.0 * phi0, d = sqrt(3.0 * lc->tol * (b - a) / (M_PI * rv->r));
-        ec->even = (int)fmin(ARC_COARSE, fmax(4.0, ceil(span / d)));
-        ec->nn = arvo ? even_nodes(ec, ec->even) : 0;
+        ec->even = ec->nn = 0;
+        if (arvo) {
+            /* equal chords enough for the closed form where the lobe is as dense at the end as
+             * on average over the piece: the segments' share of the piece's solid angle is
+             * about pi r d^2 / (12 (b - a)) (even_chords_error over the piece's
+             * 2 r (b - a) / dist^2), kept below tol/4 */
+            double span = 2.0 * phi0, d = sqrt(3.0 * lc->tol * (b - a) / (M_PI * rv->r));
+            ec->even = (int)fmin(ARC_COARSE, fmax(4.0, ceil(span / d)));
+            ec->nn = even_nodes(ec, ec->even);
+        }
         outline_push(o, v1, side, sg * phi0, -sg * phi0);
     }
 }
