@@ -8,7 +8,7 @@ import pytest
 
 from _stability_util import make_scene, rig, scene_dict
 from cylinderlight import coherence
-from cylinderlight._clib import Cancelled
+from cylinderlight._clib import Cancelled, CLibError
 from cylinderlight.render import render
 
 
@@ -110,6 +110,34 @@ def test_biquadratic_field_is_reproduced_on_any_grid_shape():
         # to the rounding of the float32 image channels
         assert np.allclose(vals, exact(key, f), rtol=1e-6, atol=1e-6), (H, W)
         assert counts["samples_shaded"] + counts["samples_interpolated"] == H * W
+
+
+def test_fill_writes_only_accepted_groups_not_shaded_and_refuses_cells_outside_the_grid():
+    """The C fill (cl_coherence_fill) against the biquadratic written out here: it writes the
+    accepted groups of every sample of a cell except the shaded ones, and a cell reaching outside
+    the grid is an error that names it, with nothing written."""
+    H, W, G = 9, 13, 3
+    ys, xs = np.mgrid[0:H, 0:W]
+    truth = np.stack([1 + 0.3 * xs + 0.2 * ys - 0.05 * xs * ys + 0.01 * xs ** 2 * ys ** 2,
+                      2 - 0.1 * xs ** 2 + 0.4 * ys, 3 + 0.02 * xs * ys ** 2], axis=2)
+    vals = np.zeros((H, W, G, 1), np.float32)
+    done = np.zeros((H, W, G), bool)
+    nodes = np.ix_([0, 4, 8], [0, 6, 12])  # the nine nodes of the cell (0, 0)-(12, 8)
+    vals[nodes] = truth[nodes][..., None]
+    done[nodes] = True
+    done[3, 5, 0] = True  # shaded: kept as it is (0 here)
+    filled = np.zeros_like(done)
+    coherence._fill(vals, done, filled, np.array([[0], [0], [12], [8]]),
+                    np.array([[True, False, True]]))
+    assert np.allclose(vals[..., 0, 0][~done[..., 0]], truth[..., 0][~done[..., 0]], rtol=1e-6)
+    assert vals[3, 5, 0, 0] == 0 and not filled[3, 5, 0]
+    assert not filled[..., 1].any() and not vals[..., 1, 0][~done[..., 1]].any()
+    assert np.allclose(vals[..., 2, 0], truth[..., 2], rtol=1e-6)
+    before = vals.copy()
+    with pytest.raises(CLibError, match=r"cell 0 \(0, 0\)-\(13, 8\) is not inside the 13 x 9 grid"):
+        coherence._fill(vals, done, filled, np.array([[0], [0], [13], [8]]),
+                        np.ones((1, G), bool))
+    assert np.array_equal(vals, before)
 
 
 def test_cell_one_shades_every_sample():

@@ -233,6 +233,16 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
                            int32_t threads, double *visible, cl_progress *progress, char *err,
                            int errlen);
 
+/* Image-space coherence (coherence.py): the samples of accepted cells interpolated biquadratically
+ * from each cell's nine nodes (corners, side midpoints, centre; linear along a side too short for a
+ * midpoint). vals: H x W x G x C (float), done and filled: H x W x G; cells: ncells x (x0, y0, x1,
+ * y1) with corners inclusive; ok: ncells x G, the groups accepted in each cell. For every sample of
+ * a cell and accepted group not done (shaded exactly), the value is written and filled set; the
+ * nodes must be done. Cells are taken in order. Returns CL_OK or CL_ERR_ARG. */
+int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
+                      const uint8_t *done, uint8_t *filled, int64_t ncells,
+                      const int32_t *cells, const uint8_t *ok, char *err, int errlen);
+
 /* Version string of the library, for reports. */
 const char *cl_version(void);
 

@@ -35,11 +35,14 @@ The test is an error estimate, not a bound: a feature narrower than a quarter of
 misses all twelve test points (a thin shadow or stripe) can be smoothed away. `cell = 1` shades
 every sample exactly; the benchmarks measure the error of the interpolated samples against that.
 """
+import ctypes
+
 import numpy as np
 
+from . import _clib
 from ._clib import Cancelled
 
-FILL_CHUNK = 1 << 20  # interpolated values built at once while filling cells (memory bound)
+_F32 = ctypes.POINTER(ctypes.c_float)
 CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their errors per test point and group)
 DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
 
@@ -290,30 +293,20 @@ def _children(x0, y0, x1, y1, xm, ym):
 def _fill(vals, done, filled, acc, ok):
     """Biquadratic values at the samples of the accepted cells acc (4, n) for their accepted
     groups ok (n, G) that were not shaded (vals (H, W, G, C), done and filled (H, W, G); filled
-    is set where a value is written). Cells of one size sharing an edge give it the same values
-    (the quadratic through the same three nodes), so the interpolated image has no cracks there."""
+    is set where a value is written), by the C library's loop (cl_coherence_fill). Cells of one
+    size sharing an edge give it the same values (the quadratic through the same three nodes), so
+    the interpolated image has no cracks there; where two sizes meet, the larger cell's values
+    stay (cells are filled by width, then height)."""
+    if not acc.shape[1]:
+        return
     x0, y0, x1, y1 = acc
-    w, h = x1 - x0, y1 - y0
-    G = vals.shape[2]
-    sizes = np.unique(np.stack([w, h], axis=1), axis=0) if acc.shape[1] else []
-    for sw, sh in sizes:
-        sel = np.nonzero((w == sw) & (h == sh))[0]
-        ox, oy = (o.ravel() for o in np.meshgrid(np.arange(sw + 1), np.arange(sh + 1)))
-        xn, yn = _nodes(0, sw)[::2], _nodes(0, sh)[::2]
-        wx, wy = _weights(ox, *xn), _weights(oy, *yn)
-        # the nine nodes' weights at every sample of a cell of this size, the same for all
-        weights = np.stack([wy[j] * wx[i] for j in range(3) for i in range(3)])
-        nx = np.array([xn[i] for j in range(3) for i in range(3)])
-        ny = np.array([yn[j] for j in range(3) for i in range(3)])
-        step = max(1, FILL_CHUNK // (len(ox) * G))
-        for a in range(0, len(sel), step):
-            c = sel[a:a + step]
-            X, Y = x0[c][:, None] + ox, y0[c][:, None] + oy
-            nodes = vals[y0[c][:, None] + ny, x0[c][:, None] + nx]  # (cells, 9, G, C)
-            v = np.tensordot(nodes, weights, axes=([1], [0])).transpose(0, 3, 1, 2)  # BLAS
-            # one flat index per (sample, group) pair: a single fancy index is much faster
-            # than three (the writes keep their order, so a shared edge gets the same value)
-            put = ok[c][:, None, :] & ~done[Y, X]
-            flat = ((Y * vals.shape[1] + X)[:, :, None] * G + np.arange(G))[put]
-            vals.reshape(-1, vals.shape[3])[flat] = v[put]
-            filled.reshape(-1)[flat] = True
+    order = np.lexsort((y1 - y0, x1 - x0))
+    cells = np.ascontiguousarray(acc.T[order], dtype=np.int32)
+    ok8 = np.ascontiguousarray(ok[order], dtype=np.uint8)
+    H, W, G, C = vals.shape
+    err = ctypes.create_string_buffer(256)
+    rc = _clib.lib().cl_coherence_fill(
+        _clib.ptr(vals, _F32), H, W, G, C, _clib.ptr(done, _clib._U8),
+        _clib.ptr(filled, _clib._U8), len(cells), _clib.ptr(cells, _clib._I32),
+        _clib.ptr(ok8, _clib._U8), err, len(err))
+    _clib.check(rc, err, "coherence")
