@@ -39,10 +39,11 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
     /* in the caller's order: where cells of different sizes share an edge the later one's values
      * stay (as they did in numpy) */
     int64_t gc = (int64_t)G * C;
-    double acc[CL_MAX_ROW_GROUPS * 4];
-    if (gc > (int64_t)(sizeof acc / sizeof acc[0]))
+    enum { MAX_GC = CL_MAX_ROW_GROUPS * 4 };
+    double row[3][MAX_GC];
+    if (gc > MAX_GC)
         return cl_fail(err, errlen, CL_ERR_LIMIT, "coherence fill: %d groups of %d channels is "
-                       "more than %d values per sample", G, C, (int)(sizeof acc / sizeof acc[0]));
+                       "more than %d values per sample", G, C, MAX_GC);
     for (int64_t k = 0; k < ncells; k++) {
         const int32_t *c = cells + 4 * k;
         const uint8_t *okc = ok + k * G;
@@ -52,28 +53,27 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
         for (int j = 0; j < 3; j++)
             for (int i = 0; i < 3; i++)
                 node[3 * j + i] = vals + ((int64_t)yn[j] * W + xn[i]) * gc;
-        for (int oy = 0; oy <= sh; oy++) {
-            double wy[3];
-            side_weights(oy, 0.0, sh / 2, sh, wy);
-            for (int ox = 0; ox <= sw; ox++) {
-                double wx[3];
-                side_weights(ox, 0.0, sw / 2, sw, wx);
-                int64_t at = (int64_t)(y0 + oy) * W + x0 + ox;
-                /* every group and channel at once (contiguous: vectorised), the nine nodes in
-                 * order */
+        for (int ox = 0; ox <= sw; ox++) {
+            /* along x first: the quadratic through each row of nodes at ox (every group and
+             * channel at once, contiguous), then along y for each sample of the column */
+            double wx[3];
+            side_weights(ox, 0.0, sw / 2, sw, wx);
+            for (int j = 0; j < 3; j++)
                 for (int64_t q = 0; q < gc; q++)
-                    acc[q] = 0.0;
-                for (int n = 0; n < 9; n++) {
-                    double w = wy[n / 3] * wx[n % 3];
-                    const float *v = node[n];
-                    for (int64_t q = 0; q < gc; q++)
-                        acc[q] += w * v[q];
-                }
+                    row[j][q] = wx[0] * node[3 * j][q] + wx[1] * node[3 * j + 1][q] +
+                                wx[2] * node[3 * j + 2][q];
+            for (int oy = 0; oy <= sh; oy++) {
+                double wy[3];
+                side_weights(oy, 0.0, sh / 2, sh, wy);
+                int64_t at = (int64_t)(y0 + oy) * W + x0 + ox;
                 for (int g = 0; g < G; g++) {
                     if (!okc[g] || done[at * G + g])
                         continue;
-                    for (int ch = 0; ch < C; ch++)
-                        vals[at * gc + (int64_t)g * C + ch] = (float)acc[g * C + ch];
+                    for (int ch = 0; ch < C; ch++) {
+                        int64_t q = (int64_t)g * C + ch;
+                        vals[at * gc + q] = (float)(wy[0] * row[0][q] + wy[1] * row[1][q] +
+                                                    wy[2] * row[2][q]);
+                    }
                     filled[at * G + g] = 1;
                 }
             }

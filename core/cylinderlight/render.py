@@ -252,9 +252,14 @@ class RenderResult:
 
 
 def _box(a, aa):
-    """Mean over each pixel's aa x aa samples (the box filter of the multi-scanning)."""
-    h, w = a.shape[0] // aa, a.shape[1] // aa
-    return a.reshape(h, aa, w, aa, *a.shape[2:]).mean(axis=(1, 3))
+    """Mean over each pixel's aa x aa samples (the box filter of the multi-scanning), as the sum
+    of aa x aa strided views (a few times faster than a mean over two strided axes)."""
+    out = a[0::aa, 0::aa].astype(np.float64)
+    for i in range(aa):
+        for j in range(aa):
+            if i or j:
+                out += a[i::aa, j::aa]
+    return out / (aa * aa)
 
 
 def _centre(a, aa):
