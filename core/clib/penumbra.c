@@ -70,6 +70,15 @@ int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int pane
         while (n > 0 && rc == CL_OK) {
             piece s = stack[--n];
             double m = 0.5 * (s.a + s.b), fm[2], h = (s.b - s.a) / w;
+            if (s.depth > 0 && s.fa[0] == s.fb[0] && s.fa[1] == s.fb[1]) {
+                /* a half whose ends see the same light (the same parts: a step's flat side, an
+                 * occluder's edge crossing the tubes squarely): flat, without the line at its
+                 * middle. What it could miss lies within the half: narrower than half a panel,
+                 * which the first panel's midpoint test may miss too */
+                for (int k = 0; k < 2; k++)
+                    out[k] += s.fa[k] * h;
+                continue;
+            }
             if ((rc = light(ctx, m, fm)) != CL_OK)
                 break;
             int split = 0;

@@ -28,8 +28,9 @@ typedef int (*cl_line_light)(void *ctx, double t, double out[2]);
  * bisection while the midpoint differs from the chord (the trapezoid's error) by more than
  * tol/4 of scale[k] (per unit width), no piece narrower than tol/8 of the span. A smooth light (an
  * occluder's edge crossing the tubes) is integrated to tol; a step (an edge along them) is found
- * to within tol/2 of the width, so its error is below tol/4 of the step. Features narrower than
- * half a panel can be missed. Returns CL_OK or light's error. */
+ * to within tol/2 of the width, so its error is below tol/4 of the step. A half (below the
+ * panels) whose ends have the same light is taken as flat without its midpoint (a step's flat
+ * sides). Features narrower than half a panel can be missed. Returns CL_OK or light's error. */
 int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int panels, double tol,
                      const double scale[2], double out[2]);
 
