@@ -4,7 +4,7 @@ them how many samples image-space coherence shaded and how many it interpolated,
 (sample, row group) pairs it shaded exactly (coherence refines each group of lamp rows on its own).
 
     .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [--tolerance T]
-        [--coherence-cell C] [--compare-exact] [--by-object] [scene.json ...]
+        [--coherence-cell C] [--compare-exact] [--by-object] [--no-shadows] [scene.json ...]
 
 --compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
 relative error of the interpolating render against it at lit pixels (illuminance and radiance:
@@ -13,6 +13,10 @@ maximum, 99th percentile, RMSE): what coherence costs in accuracy.
 --by-object also renders once with the exact shading of each scene object timed apart (every
 call of the shading stage split by the object its samples see): where the time goes, per object,
 as exactly shaded (sample, row group) pairs and wall seconds.
+
+--no-shadows renders without the shadow stage (render.shadows off): what the rest of the renderer
+(visibility, unshadowed light and specular, coherence, the combine) costs; written to
+build/bench/render_no_shadows.json.
 
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
@@ -95,8 +99,12 @@ def main(argv=None):
     ap.add_argument("--coherence-cell", type=int)
     ap.add_argument("--compare-exact", action="store_true")
     ap.add_argument("--by-object", action="store_true")
-    ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "render.json"))
+    ap.add_argument("--no-shadows", action="store_true")
+    ap.add_argument("--output")
     args = ap.parse_args(argv)
+    shadows = False if args.no_shadows else None  # None: the scene's own setting
+    args.output = args.output or os.path.join(
+        _bench.OUT_DIR, "render_no_shadows.json" if args.no_shadows else "render.json")
     rows = []
     print(f"{'scene':<18} {'size':>9} " + " ".join(f"{s:>10}" for s in STAGES)
           + "   (seconds, median of %d)" % args.runs)
@@ -105,13 +113,13 @@ def main(argv=None):
         times = []
         for _ in range(max(1, args.runs)):
             res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
-                         coherence_cell=args.coherence_cell)
+                         coherence_cell=args.coherence_cell, shadows=shadows)
             times.append(res.report["time_s"])
         med = {s: statistics.median(t.get(s, 0.0) for t in times) for s in STAGES}
         st = res.report["settings"]
         row = {"scene": os.path.basename(path), "width": st["width"], "height": st["height"],
                "antialias": st["antialias"], "tolerance": st["tolerance"],
-               "penumbra_lines": st["penumbra_lines"], "runs": len(times), "median_s": med,
+               "shadows": st["shadows"], "penumbra_lines": st["penumbra_lines"], "runs": len(times), "median_s": med,
                "runs_s": times, "counts": res.report["counts"],
                "shading_stats": res.report["shading_stats"],
                "coherence_cell": st["coherence_cell"], "coherence": res.report["coherence"]}
@@ -122,7 +130,7 @@ def main(argv=None):
               f"row-group pairs shaded {100 * c['group_share_shaded']:.1f} %")
         if args.compare_exact:
             exact = render(scene, width=args.width, height=args.height,
-                           tolerance=args.tolerance, coherence_cell=1)
+                           tolerance=args.tolerance, coherence_cell=1, shadows=shadows)
             row["exact_total_s"] = exact.report["time_s"]["total"]
             row["error_vs_exact"] = error_vs_exact(res, exact)
             print(f"{'':<18} against every sample shaded ({row['exact_total_s']:.1f} s): " +
@@ -131,7 +139,7 @@ def main(argv=None):
         if args.by_object:
             row["by_object"] = by_object(scene, width=args.width, height=args.height,
                                          tolerance=args.tolerance,
-                                         coherence_cell=args.coherence_cell)
+                                         coherence_cell=args.coherence_cell, shadows=shadows)
             for name, rec in row["by_object"].items():
                 print(f"{'':<18} {name}: {rec['pairs_shaded']} (sample, row group) pairs shaded "
                       f"exactly in {rec['shading_s']:.2f} s, {rec['rows_shadowed']} rows "
