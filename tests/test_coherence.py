@@ -52,6 +52,11 @@ def test_smooth_field_is_interpolated_within_tolerance_from_few_samples():
         assert rel.max() <= 1.5 * tol, (tol, rel.max())
         assert counts["samples_shaded"] == shaded.sum()
         assert counts["samples_shaded"] + counts["samples_interpolated"] == key.size
+        # every exact pair counted once, by the level that asked for it: the lattice of cells
+        # of 32 (16 x 21 samples of 480 x 640), then the cells' nodes and test points
+        levels = counts["pairs_by_level"]
+        assert sum(levels.values()) == shaded.sum() and levels["lattice"] == 16 * 21, levels
+        assert all(k == "lattice" or k in ("32", "16", "8", "4", "2") for k in levels), levels
         if tol >= 1e-3:
             assert shaded.mean() < 0.05, shaded.mean()
 

@@ -128,7 +128,9 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     they must be linear in the values, so that interpolating the values interpolates them.
     Returns (values, counts) with counts = {"samples_shaded" (with at least one group exact),
     "samples_interpolated" (every group interpolated), "group_share_shaded" (exact (sample,
-    group) pairs over all), "cells" (accepted (cell, group) pairs)}.
+    group) pairs over all), "cells" (accepted (cell, group) pairs), "pairs_by_level" (exact
+    (sample, group) pairs shaded for the lattice and for each level of the refinement, named by
+    the level's largest cell side in samples: where the exact shading goes)}.
     """
     key = np.asarray(key)
     H, W = key.shape
@@ -140,14 +142,15 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     total = int((key >= 0).sum())
     measure = measure or (lambda v, iy, ix: v)
     state = {"settled": 0, "top": 0.0}  # (sample, group) pairs settled; M of the lattice
+    by_level = {}
 
     def report(extra=0):
         if on_progress:
             on_progress(min(total, (state["settled"] + extra) // G), total)
 
-    def compute(ys, xs, need):
+    def compute(ys, xs, need, level):
         """Shade the groups `need` (n, G) at samples (ys, xs) that see a surface and do not have
-        them exactly yet."""
+        them exactly yet (counted for `level`)."""
         if cancel_event is not None and cancel_event.is_set():
             raise Cancelled("cancelled")
         need = need & (key[ys, xs] >= 0)[:, None] & ~done[ys, xs]
@@ -167,10 +170,11 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         vals[ys, xs] = np.where(need[..., None], v, vals[ys, xs])
         done[ys, xs] |= need
         state["settled"] += pairs
+        by_level[level] = by_level.get(level, 0) + pairs
 
     lx, ly = _lattice(W, cell), _lattice(H, cell)
     gy, gx = (a.ravel() for a in np.meshgrid(ly, lx, indexing="ij"))
-    compute(gy, gx, np.ones((len(gy), G), bool))
+    compute(gy, gx, np.ones((len(gy), G), bool), "lattice")
     lit = key[gy, gx] >= 0
     if lit.any():
         state["top"] = np.abs(measure(vals[gy[lit], gx[lit]], gy[lit], gx[lit]).sum(axis=1)).max(0)
@@ -199,7 +203,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
                  (X[0], Y[1]), (X[0], Y[3]), (X[4], Y[1]), (X[4], Y[3]))
         compute(np.concatenate([t[1] for t in nodes + tests]),
                 np.concatenate([t[0] for t in nodes + tests]),
-                np.tile(open_, (len(nodes + tests), 1)))
+                np.tile(open_, (len(nodes + tests), 1)),
+                str(int(np.maximum(x1 - x0, y1 - y0).max())) if len(x0) else "empty")
         # the nodes of a cell of at most 2 x 2 samples are all of its samples: it is exact now
         big = (x1 - x0 > 2) | (y1 - y0 > 2)
         x0, y0, x1, y1, same, open_, budget = (a[big] for a in (x0, y0, x1, y1, same, open_,
@@ -228,14 +233,14 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     missing = (key >= 0)[..., None] & ~done & ~filled
     if missing.any():  # cannot happen
         ys, xs = np.nonzero(missing.any(axis=2))
-        compute(ys, xs, missing[ys, xs])
+        compute(ys, xs, missing[ys, xs], "missing")
     report(total * G)
     hit = key >= 0
     exact = done.any(axis=2) & hit
     counts = {"samples_shaded": int(exact.sum()),
               "samples_interpolated": int((hit & ~exact).sum()),
               "group_share_shaded": round(float(done[hit].mean()) if hit.any() else 0.0, 4),
-              "cells": accepted}
+              "cells": accepted, "pairs_by_level": by_level}
     return vals, counts
 
 
