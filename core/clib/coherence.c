@@ -37,7 +37,7 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
                            "grid", (long long)k, c[0], c[1], c[2], c[3], W, H);
     }
     /* in the caller's order: where cells of different sizes share an edge the later one's values
-     * stay (as they did in numpy) */
+     * stay (coherence._fill puts the larger last) */
     int64_t gc = (int64_t)G * C;
     enum { MAX_GC = CL_MAX_ROW_GROUPS * 4 };
     double row[3][MAX_GC];
