@@ -101,17 +101,23 @@ def _weights(t, a, m, b):
     return wa, wm, wb
 
 
-def _interpolate(vals, xn, yn, tx, ty):
-    """The biquadratic interpolant of vals (H, W, ...) on the 3 x 3 nodes xn x yn (each three
-    arrays) at positions (tx, ty); weights broadcast against vals[yn, xn]'s leading axes, so the
-    trailing axes of vals are carried along."""
+def _node_values(vals, xn, yn):
+    """The values vals[yn[j], xn[i]] at the 3 x 3 nodes xn x yn of some cells (each three
+    arrays), taken once for all the test points of those cells."""
+    return [[vals[yn[j], xn[i]] for i in range(3)] for j in range(3)]
+
+
+def _interpolate(nodes, xn, yn, tx, ty):
+    """The biquadratic interpolant through the values at the 3 x 3 nodes xn x yn (_node_values)
+    at positions (tx, ty); the weights broadcast against the values' leading axis, so their
+    trailing axes are carried along."""
     wx, wy = _weights(tx, *xn), _weights(ty, *yn)
-    tail = (None,) * (vals.ndim - 2)
+    tail = (None,) * (nodes[0][0].ndim - 1)
     out = 0.0
     for j in range(3):
         for i in range(3):
             w = (wy[j] * wx[i])[(...,) + tail]
-            out = out + w * vals[yn[j], xn[i]]
+            out = out + w * nodes[j][i]
     return out
 
 
@@ -211,9 +217,12 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
                                                                 budget))
         X, Y = (tuple(a[big] for a in A) for A in (X, Y))
         tests = tuple((tx[big], ty[big]) for tx, ty in tests)
-        errs = np.stack([_errors(vals, measure, tol, state["top"], X[::2], Y[::2], tx, ty)
-                         for tx, ty in tests])
-        ok, budget = _choose(np.where(open_[None, :, :, None], errs, 0.0), open_, same, budget)
+        # the errors (cells, groups, tests, k): each cell's errors of one group side by side, so
+        # that _choose reduces over contiguous memory
+        at_nodes = _node_values(vals, X[::2], Y[::2])
+        errs = np.stack([_errors(vals, at_nodes, measure, tol, state["top"], X[::2], Y[::2],
+                                 tx, ty) for tx, ty in tests], axis=2)
+        ok, budget = _choose(np.where(open_[:, :, None, None], errs, 0.0), open_, same, budget)
         c = ok.any(axis=1)
         _fill(vals, done, filled, np.stack([x0[c], y0[c], x1[c], y1[c]]), ok[c])
         state["settled"] += int((((x1 - x0 + 1) * (y1 - y0 + 1))[:, None] * ok).sum())
@@ -244,11 +253,11 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     return vals, counts
 
 
-def _errors(vals, measure, tol, top, xn, yn, tx, ty):
-    """The signed error (cells, groups, k) of the biquadratic interpolation of each group on the
-    cells' nodes xn x yn at test points (tx, ty), in units of the whole budget tol (|exact| + 1e-3
-    M) there."""
-    guess = _interpolate(vals, xn, yn, tx, ty)
+def _errors(vals, nodes, measure, tol, top, xn, yn, tx, ty):
+    """The signed error (cells, groups, k) of the biquadratic interpolation of each group through
+    the values at the cells' nodes xn x yn (_node_values) at test points (tx, ty), in units of the
+    whole budget tol (|exact| + 1e-3 M) there."""
+    guess = _interpolate(nodes, xn, yn, tx, ty)
     exact = measure(vals[ty, tx].astype(np.float64), ty, tx)
     err = exact - measure(guess, ty, tx)
     allowed = tol * (np.abs(exact.sum(axis=1, keepdims=True)) + DARK * top)
@@ -258,16 +267,18 @@ def _errors(vals, measure, tol, top, xn, yn, tx, ty):
 def _choose(errs, open_, same, budget):
     """Which open groups of each cell are interpolated, and the budget left to the others.
 
-    errs (tests, cells, groups, k): signed errors in units of the whole budget, 0 for closed
+    errs (cells, groups, tests, k): signed errors in units of the whole budget, 0 for closed
     groups. All open groups pass when the error of their sum is within the cell's budget at every
     test point (the errors of rows can cancel: the sum is what the image shows). Otherwise the
     groups with the smallest errors pass as long as the error of their sum stays within half the
     budget, and what that error uses is taken from the budget of the rest."""
+    n, g, t, k = errs.shape
+    errs = errs.reshape(n, g, t * k)  # the tests and the quantities together
     smooth = open_ & same[:, None]
-    ok = open_ & (same & (np.abs(errs.sum(axis=2)).max(axis=(0, 2)) <= budget))[:, None]
-    order = np.argsort(np.where(smooth, np.abs(errs).max(axis=(0, 3)), np.inf), axis=1)
-    ranked = np.take_along_axis(errs, order[None, :, :, None], axis=2)
-    spent = np.abs(np.cumsum(ranked, axis=2)).max(axis=(0, 3))  # the first j+1 groups together
+    ok = open_ & (same & (np.abs(errs.sum(axis=1)).max(axis=1) <= budget))[:, None]
+    order = np.argsort(np.where(smooth, np.abs(errs).max(axis=2), np.inf), axis=1)
+    ranked = np.take_along_axis(errs, order[:, :, None], axis=1)
+    spent = np.abs(np.cumsum(ranked, axis=1)).max(axis=2)  # the first j+1 groups together
     fits = np.cumprod(spent <= budget[:, None] / 2, axis=1).astype(bool)
     fits &= np.take_along_axis(smooth, order, axis=1)
     first = np.zeros_like(fits)
