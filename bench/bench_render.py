@@ -119,7 +119,8 @@ def main(argv=None):
         st = res.report["settings"]
         row = {"scene": os.path.basename(path), "width": st["width"], "height": st["height"],
                "antialias": st["antialias"], "tolerance": st["tolerance"],
-               "shadows": st["shadows"], "penumbra_lines": st["penumbra_lines"], "runs": len(times), "median_s": med,
+               "shadows": st["shadows"], "penumbra_lines": st["penumbra_lines"],
+               "runs": len(times), "median_s": med,
                "runs_s": times, "counts": res.report["counts"],
                "shading_stats": res.report["shading_stats"],
                "coherence_cell": st["coherence_cell"], "coherence": res.report["coherence"]}

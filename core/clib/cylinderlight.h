@@ -238,7 +238,8 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
  * midpoint). vals: H x W x G x C (float), done and filled: H x W x G; cells: ncells x (x0, y0, x1,
  * y1) with corners inclusive; ok: ncells x G, the groups accepted in each cell. For every sample of
  * a cell and accepted group not done (shaded exactly), the value is written and filled set; the
- * nodes must be done. Cells are taken in order. Returns CL_OK or CL_ERR_ARG. */
+ * nodes must be done. Cells are taken in order. Returns CL_OK, CL_ERR_ARG (nothing written) or
+ * CL_ERR_LIMIT (more than CL_MAX_ROW_GROUPS * 4 values per sample). */
 int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
                       const uint8_t *done, uint8_t *filled, int64_t ncells,
                       const int32_t *cells, const uint8_t *ok, char *err, int errlen);
