@@ -136,6 +136,7 @@ typedef struct {
     const point_rig *pr;
     double u[2];                /* the direction of the offsets (cl_penumbra_span) */
     double vis_tol;             /* the tolerance the visible parts are found to (shadow.c) */
+    double tol_x;               /* its length along the axis (cl_shadow_tol_x), once per row */
     double iv[2][2 * MAX_IV];   /* this line's visible parts and the previous line's */
     int32_t niv_prev;
     int cur;
@@ -178,7 +179,7 @@ static double line_error(const row_lines *c, double dy, double dz, const double 
         len += iv[2 * i + 1] - iv[2 * i];
         ends += !exact_end(c, dy, dz, iv[2 * i]) + !exact_end(c, dy, dz, iv[2 * i + 1]);
     }
-    return ends && len > 0.0 ? 0.5 * ends * cl_shadow_tol_x(c->rig, c->vis_tol) / len : 0.0;
+    return ends && len > 0.0 ? 0.5 * ends * c->tol_x / len : 0.0;
 }
 
 static int line_light(void *ctx, double t, double out[2])
@@ -259,6 +260,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     }
     row_lines c;
     c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
+    c.tol_x = cl_shadow_tol_x(rig, vis_tol);
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
     c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
     double t[2];
