@@ -133,7 +133,7 @@ def main():
     assert math.isnan(lib.cl_row_illuminance(C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
                                              _clib.vec3([0, 0, 1]), None, 0, 0, 1e-3))
     scene.close()
-    # coherence fill: cells at the grid's edges (one-sample sides, degenerate ones), then bad cells
+    # coherence fill and error test: cells at the grid's edges (one-sample sides, degenerate ones), then bad cells
     from cylinderlight import coherence
     rng = np.random.default_rng(3)
     vals = rng.random((9, 7, 3, 2)).astype(np.float32)
@@ -141,12 +141,22 @@ def main():
     done[::2, ::2] = done[:, -1] = done[-1] = True
     cells = np.array([[0, 0, 6, 8], [4, 4, 6, 6], [6, 0, 6, 8], [0, 8, 6, 8], [2, 2, 2, 2]]).T
     coherence._fill(vals, done, filled, cells, rng.random((5, 3)) < 0.7)
+    # the error test on the same cells (two threads), with NaN and infinite values among them
+    vals[1, 1, 0, 0], vals[4, 2, 1, 1] = np.nan, np.inf
+    measure = (np.zeros((9, 7), np.int32), rng.random((1, 3, 2)))
+    n = cells.shape[1]
+    coherence._judge(vals, measure, 1e-3, np.ones(3), cells, np.ones((n, 3), bool),
+                     np.ones(n, bool), np.ones(n), 2)
     for bad in ([0, 0, 7, 8], [-1, 0, 2, 2], [3, 0, 2, 2], [0, 0, 2, 9]):
-        try:
-            coherence._fill(vals, done, filled, np.array([bad]).T, np.ones((1, 3), bool))
-            raise AssertionError(f"cell {bad} outside the grid accepted")
-        except _clib.CLibError:
-            pass
+        for call in (lambda c: coherence._fill(vals, done, filled, c, np.ones((1, 3), bool)),
+                     lambda c: coherence._judge(vals, measure, 1e-3, np.ones(3), c,
+                                                np.ones((1, 3), bool), np.ones(1, bool),
+                                                np.ones(1), 1)):
+            try:
+                call(np.array([bad]).T)
+                raise AssertionError(f"cell {bad} outside the grid accepted")
+            except _clib.CLibError:
+                pass
     print("sanitize driver: all calls returned as documented")
 
 

@@ -153,14 +153,14 @@ def test_cell_one_shades_every_sample():
 
 
 def test_measure_chooses_what_is_tested():
-    """The error test watches measure(values): a channel left out of it may be interpolated
+    """The error test watches the measure's quantities: a channel left out of it may be interpolated
     beyond the tolerance (here a wildly oscillating one), the measured one may not."""
     key = np.zeros((64, 64), int)
 
     def f(ys, xs):
         return np.stack([lambert(ys, xs)[:, 0], np.sin(xs * 1.3) + 2.0], axis=1)
 
-    only_first = run(key, f, 1e-3, measure=lambda v, ys, xs: v[..., :1])
+    only_first = run(key, f, 1e-3, measure=(np.zeros(key.shape, int), np.array([[[1.0, 0.0]]])))
     both = run(key, f, 1e-3)
     ref = exact(key, f)
     assert (np.abs(only_first[0][..., 0] - ref[..., 0]) / ref[..., 0]).max() <= 1.5e-3
@@ -308,3 +308,65 @@ def test_orthographic_view_direction_is_the_cameras():
     hit = res.channels["patch.id"].ravel() >= 0  # the view reaches past the floor's edge
     assert hit.mean() > 0.8 and spe[hit, 0].min() > 0
     assert np.allclose(got[hit], spe[hit, 0], rtol=2e-3, atol=0)
+
+
+def test_judge_accepts_groups_whose_interpolants_hold_lets_errors_cancel_and_names_bad_input():
+    """The C error test (cl_coherence_judge) on one cell of 9 x 9 samples, against what the
+    module's rule gives by hand: a biquadratic group passes (no error); a group with a bump of
+    size b at a test point errs by b there, in units of tol (|light| + 1e-3 M); two opposite
+    bumps cancel in the sum, so every group passes together, and a lone bump beyond the budget
+    keeps its group open while the others pass (taking nothing from the budget); a cell that
+    sees two surfaces passes nothing; a bad measure index or a cell outside the grid is an error
+    that names it."""
+    H = W = 9
+    ys, xs = np.mgrid[0:H, 0:W]
+    smooth = 50.0 + 0.5 * xs + 0.25 * ys + xs * ys ** 2 / 64.0  # exact in float32
+    vals = np.zeros((H, W, 3, 1), np.float32)
+    vals[..., 0, 0] = smooth
+    vals[..., 1, 0] = vals[..., 2, 0] = 25.0
+    cell = np.array([[0], [0], [8], [8]])
+    index, mats = np.zeros((H, W), np.int32), np.ones((1, 1, 1))
+    tol, top = 1e-3, np.array([100.0])
+
+    def judge(v, open_=(True, True, True), same=True, budget=1.0):
+        return coherence._judge(v, (index, mats), tol, top, cell, np.array([open_]),
+                                np.array([same]), np.array([budget]), 1)
+
+    ok, left = judge(vals)
+    assert ok.all() and left[0] == 1.0
+    # a bump of b at the test point (2, 2) errs by b / (tol (light there + 0.1)) of the budget
+    light = smooth[2, 2] + 50.0
+
+    def units(b):
+        return b / (tol * (light + b + 0.1))
+
+    v = vals.copy()
+    v[2, 2, 1, 0] += 3 / 64
+    assert units(3 / 64) < 0.5 and judge(v)[0].all()
+    v[2, 2, 1, 0] += 7 / 64
+    assert units(10 / 64) > 1.0
+    ok, left = judge(v)
+    assert ok[0].tolist() == [True, False, True] and left[0] == 1.0  # the others err by nothing
+    # a small bump in one group (within half the budget) and a large one in another elsewhere:
+    # the first passes and takes its error from the budget the other is left to refine with
+    v = vals.copy()
+    v[2, 2, 1, 0] += 1 / 32  # exact in float32, as all values here
+    v[6, 6, 2, 0] += 0.5
+    ok, left = judge(v)
+    assert ok[0].tolist() == [True, True, False]
+    assert left[0] == pytest.approx(1.0 - units(1 / 32), rel=1e-12)
+    v = vals.copy()
+    v[2, 2, 1, 0] += 0.15
+    v[2, 2, 2, 0] -= 0.15
+    assert judge(v)[0].all()
+    ok, left = judge(v, open_=(True, False, True))
+    assert ok[0].tolist() == [True, False, False] and left[0] == 1.0
+    assert not judge(vals, same=False)[0].any()
+    bad = index.copy()
+    bad[3, 7] = 1
+    with pytest.raises(CLibError, match=r"measure of sample \(7, 3\) is 1, not one of the 1"):
+        coherence._judge(vals, (bad, mats), tol, top, cell, np.ones((1, 3), bool),
+                         np.array([True]), np.array([1.0]), 1)
+    with pytest.raises(CLibError, match=r"cell 0 \(0, 0\)-\(9, 8\) is not inside the 9 x 9 grid"):
+        coherence._judge(vals, (index, mats), tol, top, np.array([[0], [0], [9], [8]]),
+                         np.ones((1, 3), bool), np.array([True]), np.array([1.0]), 1)

@@ -233,6 +233,20 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
                            int32_t threads, double *visible, cl_progress *progress, char *err,
                            int errlen);
 
+/* Image-space coherence (coherence.py): the error test of ncells cells (x0, y0, x1, y1, corners
+ * inclusive, more than 2 x 2 samples) whose nodes and test points are shaded in vals (H x W x G x
+ * C, float). The quantities tested at sample s are measure[index[s]] (K x C, M of them) times each
+ * group's values; top (K) is M of the lattice. For each cell, the groups open[n][g] are tested
+ * (same[n]: the cell sees one surface) and ok[n][g] says which may be interpolated; budget[n] (in
+ * units of the whole budget) is lowered by what they use (coherence._choose). threads 0: all
+ * cores. Returns CL_OK, CL_ERR_ARG (nothing written) or CL_ERR_LIMIT (G > CL_MAX_ROW_GROUPS, C or
+ * K > 4). */
+int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
+                       const int32_t *index, int32_t M, int32_t K, const double *measure,
+                       double tol, const double *top, int64_t ncells, const int32_t *cells,
+                       const uint8_t *same, const uint8_t *open, double *budget, uint8_t *ok,
+                       int32_t threads, char *err, int errlen);
+
 /* Image-space coherence (coherence.py): the samples of accepted cells interpolated biquadratically
  * from each cell's nine nodes (corners, side midpoints, centre; linear along a side too short for a
  * midpoint). vals: H x W x G x C (float), done and filled: H x W x G; cells: ncells x (x0, y0, x1,

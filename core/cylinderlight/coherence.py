@@ -43,7 +43,7 @@ from . import _clib
 from ._clib import Cancelled
 
 _F32 = ctypes.POINTER(ctypes.c_float)
-CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their errors per test point and group)
+CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their nodes' and test points' groups)
 DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
 
 
@@ -88,50 +88,19 @@ def _nodes(a0, a1):
     return a0, _halve(a0, am), am, _halve(am, a1), a1
 
 
-def _weights(t, a, m, b):
-    """Lagrange weights of the quadratic through nodes a <= m <= b at positions t (arrays
-    broadcasting together); linear between a and b where the side is too short for a midpoint
-    (m == a or m == b), and the value at a where a == b."""
-    t, a, m, b = (np.asarray(v, np.float64) for v in (t, a, m, b))
-    quad = (m > a) & (b > m)
-    sa, sm, sb = np.where(quad, m - a, 1.0), np.where(quad, b - m, 1.0), np.maximum(b - a, 1.0)
-    wa = np.where(quad, (t - m) * (t - b) / (sa * sb), 1.0 - (t - a) / sb)
-    wm = np.where(quad, (t - a) * (t - b) / (-sa * sm), 0.0)
-    wb = np.where(quad, (t - a) * (t - m) / (sb * sm), (t - a) / sb)
-    return wa, wm, wb
-
-
-def _node_values(vals, xn, yn):
-    """The values vals[yn[j], xn[i]] at the 3 x 3 nodes xn x yn of some cells (each three
-    arrays), taken once for all the test points of those cells."""
-    return [[vals[yn[j], xn[i]] for i in range(3)] for j in range(3)]
-
-
-def _interpolate(nodes, xn, yn, tx, ty):
-    """The biquadratic interpolant through the values at the 3 x 3 nodes xn x yn (_node_values)
-    at positions (tx, ty); the weights broadcast against the values' leading axis, so their
-    trailing axes are carried along."""
-    wx, wy = _weights(tx, *xn), _weights(ty, *yn)
-    tail = (None,) * (nodes[0][0].ndim - 1)
-    out = 0.0
-    for j in range(3):
-        for i in range(3):
-            w = (wy[j] * wx[i])[(...,) + tail]
-            out = out + w * nodes[j][i]
-    return out
-
-
 def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=None,
-           cancel_event=None):
+           cancel_event=None, threads=0):
     """Values (H, W, groups, channels), float32, at every sample of the grid, shaded or
     interpolated.
 
     key: (H, W) int array, the surface each sample sees (-1: nothing to shade, the value is 0).
     shade(iy, ix, mask, on_progress) returns the exact values (n, groups, channels) at samples
     (iy, ix) for the groups where mask (n, groups) is set (the others are ignored);
-    on_progress(done, total) is then called with samples settled so far. measure(values, iy, ix)
-    gives the quantities (n, groups, k) the error test is applied to (default: every channel);
-    they must be linear in the values, so that interpolating the values interpolates them.
+    on_progress(done, total) is then called with samples settled so far. measure = (index,
+    matrices) gives the quantities the error test is applied to: at sample (y, x), the matrix
+    matrices[index[y, x]] (k x channels, k <= 4) times each group's values (default: every
+    channel). They are linear in the values, so that interpolating the values interpolates them.
+    threads: the error test's (0: all cores).
     Returns (values, counts) with counts = {"samples_shaded" (with at least one group exact),
     "samples_interpolated" (every group interpolated), "group_share_shaded" (exact (sample,
     group) pairs over all), "cells" (accepted (cell, group) pairs), "pairs_by_level" (exact
@@ -146,7 +115,12 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     done = np.zeros((H, W, G), bool)
     filled = np.zeros((H, W, G), bool)
     total = int((key >= 0).sum())
-    measure = measure or (lambda v, iy, ix: v)
+    if measure is None:
+        measure = (np.zeros((H, W), np.int32), np.eye(channels)[None])
+    measure = (_clib.i32(measure[0]), _clib.f64(measure[1]))
+    if measure[0].shape != (H, W) or measure[1].ndim != 3 or measure[1].shape[2] != channels:
+        raise ValueError(f"coherence: the measure's index is {measure[0].shape} for a grid of "
+                         f"{(H, W)}, its matrices {measure[1].shape} for {channels} channels")
     state = {"settled": 0, "top": 0.0}  # (sample, group) pairs settled; M of the lattice
     by_level = {}
 
@@ -183,7 +157,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     compute(gy, gx, np.ones((len(gy), G), bool), "lattice")
     lit = key[gy, gx] >= 0
     if lit.any():
-        state["top"] = np.abs(measure(vals[gy[lit], gx[lit]], gy[lit], gx[lit]).sum(axis=1)).max(0)
+        at = measure[1][measure[0][gy[lit], gx[lit]]]
+        state["top"] = np.abs(_measured(vals[gy[lit], gx[lit]], at).sum(axis=1)).max(0)
     px = (lx[:-1], lx[1:]) if len(lx) > 1 else (lx, lx)
     py = (ly[:-1], ly[1:]) if len(ly) > 1 else (ly, ly)
     cy0, cx0 = np.meshgrid(py[0], px[0], indexing="ij")
@@ -215,14 +190,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         big = (x1 - x0 > 2) | (y1 - y0 > 2)
         x0, y0, x1, y1, same, open_, budget = (a[big] for a in (x0, y0, x1, y1, same, open_,
                                                                 budget))
-        X, Y = (tuple(a[big] for a in A) for A in (X, Y))
-        tests = tuple((tx[big], ty[big]) for tx, ty in tests)
-        # the errors (cells, groups, tests, k): each cell's errors of one group side by side, so
-        # that _choose reduces over contiguous memory
-        at_nodes = _node_values(vals, X[::2], Y[::2])
-        errs = np.stack([_errors(vals, at_nodes, measure, tol, state["top"], X[::2], Y[::2],
-                                 tx, ty) for tx, ty in tests], axis=2)
-        ok, budget = _choose(np.where(open_[:, :, None, None], errs, 0.0), open_, same, budget)
+        ok, budget = _judge(vals, measure, tol, state["top"], np.stack([x0, y0, x1, y1]), open_,
+                            same, budget, threads)
         c = ok.any(axis=1)
         _fill(vals, done, filled, np.stack([x0[c], y0[c], x1[c], y1[c]]), ok[c])
         state["settled"] += int((((x1 - x0 + 1) * (y1 - y0 + 1))[:, None] * ok).sum())
@@ -230,7 +199,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         report()
         failing = open_ & ~ok
         split = failing.any(axis=1)
-        children, parent = _children(*(a[split] for a in (x0, y0, x1, y1, X[2], Y[2])))
+        children, parent = _children(*(a[split] for a in (x0, y0, x1, y1, _halve(x0, x1),
+                                                          _halve(y0, y1))))
         return children + [failing[split][parent], budget[split][parent]]
 
     level = [a.ravel() for a in (cx0, cy0, cx1, cy1)]
@@ -253,37 +223,38 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     return vals, counts
 
 
-def _errors(vals, nodes, measure, tol, top, xn, yn, tx, ty):
-    """The signed error (cells, groups, k) of the biquadratic interpolation of each group through
-    the values at the cells' nodes xn x yn (_node_values) at test points (tx, ty), in units of the
-    whole budget tol (|exact| + 1e-3 M) there."""
-    guess = _interpolate(nodes, xn, yn, tx, ty)
-    exact = measure(vals[ty, tx].astype(np.float64), ty, tx)
-    err = exact - measure(guess, ty, tx)
-    allowed = tol * (np.abs(exact.sum(axis=1, keepdims=True)) + DARK * top)
-    return np.divide(err, allowed, out=np.where(err != 0, np.inf, 0.0), where=allowed > 0)
+def _measured(vals, mats):
+    """The quantities (n, groups, k) the error test watches: each sample's matrix (n, k, channels)
+    times each group's values (n, groups, channels)."""
+    return np.einsum("nkc,ngc->ngk", mats, vals.astype(np.float64))
 
 
-def _choose(errs, open_, same, budget):
-    """Which open groups of each cell are interpolated, and the budget left to the others.
-
-    errs (cells, groups, tests, k): signed errors in units of the whole budget, 0 for closed
-    groups. All open groups pass when the error of their sum is within the cell's budget at every
-    test point (the errors of rows can cancel: the sum is what the image shows). Otherwise the
-    groups with the smallest errors pass as long as the error of their sum stays within half the
-    budget, and what that error uses is taken from the budget of the rest."""
-    n, g, t, k = errs.shape
-    errs = errs.reshape(n, g, t * k)  # the tests and the quantities together
-    smooth = open_ & same[:, None]
-    ok = open_ & (same & (np.abs(errs.sum(axis=1)).max(axis=1) <= budget))[:, None]
-    order = np.argsort(np.where(smooth, np.abs(errs).max(axis=2), np.inf), axis=1)
-    ranked = np.take_along_axis(errs, order[:, :, None], axis=1)
-    spent = np.abs(np.cumsum(ranked, axis=1)).max(axis=2)  # the first j+1 groups together
-    fits = np.cumprod(spent <= budget[:, None] / 2, axis=1).astype(bool)
-    fits &= np.take_along_axis(smooth, order, axis=1)
-    first = np.zeros_like(fits)
-    np.put_along_axis(first, order, fits, axis=1)
-    return ok | first, budget - np.where(fits, spent, 0.0).max(axis=1, initial=0.0)
+def _judge(vals, measure, tol, top, cells, open_, same, budget, threads):
+    """Which open groups of each cell may be interpolated (ok (n, G)), and the budget left to the
+    others, by the C library's error test (cl_coherence_judge): the errors of the groups'
+    biquadratic interpolants at the twelve test points in units of the whole budget tol
+    (|exact| + DARK M) there; all open groups pass when the error of their sum is within the
+    cell's budget at every test point (the errors of rows can cancel: the sum is what the image
+    shows); otherwise the groups with the smallest errors pass as long as the error of their sum
+    stays within half the budget, and what that error uses is taken from the budget of the
+    rest."""
+    index, mats = measure
+    H, W, G, C = vals.shape
+    n = cells.shape[1]
+    cells = np.ascontiguousarray(cells.T, dtype=np.int32)
+    open8 = np.ascontiguousarray(open_, dtype=np.uint8)
+    same8 = np.ascontiguousarray(same, dtype=np.uint8)
+    budget = np.array(budget, np.float64)
+    ok = np.zeros((n, G), np.uint8)
+    top = _clib.f64(top)
+    err = ctypes.create_string_buffer(256)
+    rc = _clib.lib().cl_coherence_judge(
+        _clib.ptr(vals, _F32), H, W, G, C, _clib.ptr(index, _clib._I32), len(mats),
+        mats.shape[1], _clib.ptr(mats), float(tol), _clib.ptr(top), n,
+        _clib.ptr(cells, _clib._I32), _clib.ptr(same8, _clib._U8), _clib.ptr(open8, _clib._U8),
+        _clib.ptr(budget), _clib.ptr(ok, _clib._U8), int(threads), err, len(err))
+    _clib.check(rc, err, "coherence")
+    return ok.astype(bool), budget
 
 
 def _children(x0, y0, x1, y1, xm, ym):

@@ -199,16 +199,15 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
             total[k] = total.get(k, 0) + v
         return np.stack([gE, gS], axis=2)
 
-    def measure(v, iy, ix):
-        """what the error test watches, per group: the illuminance and the radiance (diffuse +
-        specular, summed over the colour channels)"""
-        m = material[patch[iy, ix]]
-        return np.stack([v[..., 0], per_lux[m][:, None] * v[..., 0] +
-                         per_lobe[m][:, None] * v[..., 1]], axis=2)
-
+    # what the error test watches, per group: the illuminance and the radiance (diffuse +
+    # specular, summed over the colour channels), per material
+    at = material[np.maximum(patch, 0)]
+    measure = (np.where(hit & (at >= 0), at, len(per_lux) - 1),  # -1: the last row, no material
+               np.stack([np.stack([np.ones_like(per_lux), np.zeros_like(per_lux)], axis=1),
+                         np.stack([per_lux, per_lobe], axis=1)], axis=1))
     vals, counts = coherence.refine(key, shade, ngroups, 2, settings["tolerance"],
                                     settings["coherence_cell"], measure, on_progress,
-                                    cancel_event)
+                                    cancel_event, settings["threads"])
     if not total:
         total = {k: 0 for k in _clib.ShadeStats().as_dict()}
     # the groups summed one after the other (as numpy's reduction over the group axis adds them,
