@@ -370,3 +370,17 @@ def test_judge_accepts_groups_whose_interpolants_hold_lets_errors_cancel_and_nam
     with pytest.raises(CLibError, match=r"cell 0 \(0, 0\)-\(9, 8\) is not inside the 9 x 9 grid"):
         coherence._judge(vals, (index, mats), tol, top, np.array([[0], [0], [9], [8]]),
                          np.ones((1, 3), bool), np.array([True]), np.array([1.0]), 1)
+
+
+def test_sum_groups_adds_every_group_in_double():
+    """The groups' sum (cl_coherence_sum) against numpy's in double; float32 values whose sum
+    float32 would round (1 + many small ones) keep their small parts; no groups is an error."""
+    rng = np.random.default_rng(5)
+    vals = rng.random((7, 11, 13, 2)).astype(np.float32)
+    vals[0, 0, :, 0] = [1.0] + [2.0 ** -30] * 12
+    out = coherence.sum_groups(vals)
+    assert out.dtype == np.float64 and out.shape == (7, 11, 2)
+    assert np.allclose(out, vals.astype(np.float64).sum(axis=2), rtol=1e-15, atol=0)
+    assert out[0, 0, 0] == 1.0 + 12 * 2.0 ** -30
+    with pytest.raises(CLibError, match="0 groups"):
+        coherence.sum_groups(np.zeros((2, 2, 0, 2), np.float32))

@@ -277,3 +277,23 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
     }
     return CL_OK;
 }
+
+int cl_coherence_sum(const float *vals, int64_t n, int32_t G, int32_t C, double *out, char *err,
+                     int errlen)
+{
+    if (!vals || !out || n < 0 || G < 1 || C < 1)
+        return cl_fail(err, errlen, CL_ERR_ARG, "coherence sum: %lld samples of %d groups of %d "
+                       "channels%s", (long long)n, G, C, vals && out ? "" : ", an array missing");
+    /* one sample's groups after one another, in double: the order numpy's loop over the groups
+     * had, so the image is the same */
+    for (int64_t k = 0; k < n; k++) {
+        const float *v = vals + k * G * C;
+        for (int c = 0; c < C; c++) {
+            double s = v[c];
+            for (int g = 1; g < G; g++)
+                s += v[g * C + c];
+            out[k * C + c] = s;
+        }
+    }
+    return CL_OK;
+}

@@ -258,6 +258,11 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
                       const uint8_t *done, uint8_t *filled, int64_t ncells,
                       const int32_t *cells, const uint8_t *ok, char *err, int errlen);
 
+/* The groups of coherence's values summed: out[k][c] = sum over g of vals[k][g][c] (n samples of
+ * G groups of C channels; in double, the groups in order). Returns CL_OK or CL_ERR_ARG. */
+int cl_coherence_sum(const float *vals, int64_t n, int32_t G, int32_t C, double *out, char *err,
+                     int errlen);
+
 /* Version string of the library, for reports. */
 const char *cl_version(void);
 

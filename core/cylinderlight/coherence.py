@@ -297,3 +297,16 @@ def _fill(vals, done, filled, acc, ok):
         _clib.ptr(filled, _clib._U8), len(cells), _clib.ptr(cells, _clib._I32),
         _clib.ptr(ok8, _clib._U8), err, len(err))
     _clib.check(rc, err, "coherence")
+
+
+def sum_groups(vals):
+    """The values (H, W, G, C) summed over the groups, (H, W, C) float64 (cl_coherence_sum: the
+    groups one after the other, a few times faster than numpy's strided loop over them)."""
+    H, W, G, C = vals.shape
+    vals = np.ascontiguousarray(vals, dtype=np.float32)
+    out = np.empty((H, W, C), np.float64)
+    err = ctypes.create_string_buffer(256)
+    rc = _clib.lib().cl_coherence_sum(_clib.ptr(vals, _F32), H * W, G, C, _clib.ptr(out), err,
+                                      len(err))
+    _clib.check(rc, err, "coherence")
+    return out

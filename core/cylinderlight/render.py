@@ -210,12 +210,7 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
                                     cancel_event, settings["threads"])
     if not total:
         total = {k: 0 for k in _clib.ShadeStats().as_dict()}
-    # the groups summed one after the other (as numpy's reduction over the group axis adds them,
-    # a few times faster than it for a dozen groups)
-    v = vals[:, :, 0].astype(np.float64)
-    for g in range(1, vals.shape[2]):
-        v += vals[:, :, g]
-    v = v[hit]
+    v = coherence.sum_groups(vals)[hit]
     m = material[patch[hit]]
     E = v[:, 0]
     dif = rho[m] / np.pi * E[:, None]
