@@ -88,6 +88,23 @@ def test_bad_coherence_cell_option_is_named(tmp_path):
     one_error_line(p, "render.coherence_cell")
 
 
+def test_render_larger_than_memory_is_refused_before_any_work(tmp_path):
+    """16000 x 16000 samples (under the sample limit) need about 100 GiB: refused at once, naming
+    the keys, instead of being killed by the system part way (FreeCAD with it)."""
+    from cylinderlight import render as R
+
+    need = 16000 * 16000 * (R.BYTES_PER_SAMPLE + R.BYTES_PER_GROUP * 2)
+    free = R._available_memory()
+    if free is None or free >= need:
+        pytest.skip(f"this machine has {free} bytes available, enough for the render")
+    d = scene()
+    d["render"]["antialias"] = 1
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "o.exr"), "--width", "16000",
+            "--height", "16000")
+    one_error_line(p, "16000 x 16000", "camera.width", "render.antialias", "GiB of memory")
+    assert not (tmp_path / "o.exr").exists()
+
+
 def test_nan_in_scene_is_rejected(tmp_path):
     d = scene()
     d["camera"]["eye"] = [0.5, float("nan"), 1.0]  # json writes NaN, which Python's json reads

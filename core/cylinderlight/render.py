@@ -261,6 +261,38 @@ def _centre(a, aa):
     return a[aa // 2::aa, aa // 2::aa]
 
 
+# Memory per sample of a render: the visible-surface hits, the key, the combine's arrays, and per
+# group of rows coherence's two channels (float32) and two flags. The peak resident size over the
+# start's (`.venv/bin/python bench/bench_memory.py`) is 268-277 B per sample with 1 or 4 groups
+# and 322-340 B with 12 (the three scenes at 1280 x 960, antialias 2): about 220 + 10 per group,
+# 276 at least. The estimate is 12-25 % above that.
+BYTES_PER_SAMPLE, BYTES_PER_GROUP = 300, 10
+
+
+def _available_memory():
+    """Bytes of memory available for new work (Linux's MemAvailable), None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _check_memory(width, height, aa, ngroups):
+    """Refuse, before any work, a render that would need more memory than is available (the
+    system would kill the process, FreeCAD with it, instead of raising an error)."""
+    need = width * height * aa * aa * (BYTES_PER_SAMPLE + BYTES_PER_GROUP * ngroups)
+    free = _available_memory()
+    if free is not None and need > free:
+        raise SceneError(
+            f"a render of {width} x {height} pixels at antialias {aa} (camera.width, "
+            f"camera.height, render.antialias) needs about {need / 2 ** 30:.1f} GiB of memory, "
+            f"more than the {free / 2 ** 30:.1f} GiB available: lower them")
+
+
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
            shadows=None, coherence_cell=None, on_progress=None, cancel_event=None):
     """Render `scene` (a cylinderlight.scene.Scene); returns a RenderResult.
@@ -293,6 +325,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
         raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
+    _check_memory(cam["width"], cam["height"], aa, row_groups(scene.rigs)[1])
 
     def stage_progress(stage):
         return (lambda d, t: on_progress(stage, d, t)) if on_progress else None

@@ -1,0 +1,72 @@
+"""Peak memory of a render per sample: what render._check_memory's estimate (BYTES_PER_SAMPLE +
+BYTES_PER_GROUP per group of rows) must cover. Each render runs in a child process (peak resident
+size is a high-water mark), without shadows (they allocate nothing per sample) so that it is quick,
+with the rows kept apart in 1, 4 and the scene's own number of groups.
+
+    .venv/bin/python bench/bench_memory.py [--width 1280 --height 960] [scene.json ...]
+
+Prints the peak over the child's resident size before the render, per sample, beside the estimate,
+and writes build/bench/memory.json."""
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+import _bench  # first: puts this checkout's core/ and root on sys.path
+
+from cylinderlight import render as render_module
+
+CHILD = """
+import json, resource, sys
+sys.path[:0] = {path!r}
+from cylinderlight import render as R
+from cylinderlight.scene import load_scene
+scene = load_scene({scene!r})
+own = R.row_groups
+R.row_groups = lambda rigs, limit={groups}: own(rigs, min(limit, {groups}))
+groups = R.row_groups(scene.rigs)[1]
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+R.render(scene, width={width}, height={height}, shadows=False)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"groups": groups, "antialias": scene.render["antialias"],
+                  "before_kib": before, "peak_kib": peak}}))
+"""
+
+
+def measure(scene, width, height, groups):
+    code = CHILD.format(path=[_bench.CORE, _bench.ROOT], scene=scene, width=width,
+                        height=height, groups=groups)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    samples = width * height * r["antialias"] ** 2
+    r["bytes_per_sample"] = round((r["peak_kib"] - r["before_kib"]) * 1024 / samples, 1)
+    r["estimate_per_sample"] = (render_module.BYTES_PER_SAMPLE +
+                                render_module.BYTES_PER_GROUP * r["groups"])
+    return r
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="*", default=[os.path.join(_bench.SCENES, n) for n in (
+        "teapot_rows.json", "office.json", "shell1_lamps.json")])
+    ap.add_argument("--width", type=int, default=1280)
+    ap.add_argument("--height", type=int, default=960)
+    ap.add_argument("--out", default=os.path.join(_bench.OUT_DIR, "memory.json"))
+    a = ap.parse_args()
+    rows = []
+    print(f"{'scene':22s} {'groups':>6s} {'B/sample':>9s} {'estimate':>9s}")
+    for scene in a.scenes:
+        for groups in (1, 4, render_module.ROW_GROUPS):
+            r = measure(scene, a.width, a.height, groups)
+            r.update(scene=os.path.basename(scene), width=a.width, height=a.height)
+            rows.append(r)
+            print(f"{r['scene']:22s} {r['groups']:6d} {r['bytes_per_sample']:9.1f} "
+                  f"{r['estimate_per_sample']:9d}", flush=True)
+    _bench.write_json(a.out, {"renders": rows})
+    print("wrote", a.out)
+
+
+if __name__ == "__main__":
+    main()
