@@ -24,6 +24,10 @@ class RenderJob(QtCore.QObject):
     result moves to the 'previous' slot) and calls on_done(result, paths)."""
 
     STAGES = {"visibility": "Visible surfaces", "shading": "Shading"}
+    # the visible-surface pass's share of a render's time, with and without shadows (the three
+    # shared scenes at 640 x 480: 0.3-4 % and 15-17 %, bench/bench_render.py), so that the bar
+    # moves with the time; the shading stage's own progress follows its exact shading
+    VISIBILITY_SHARE = {True: 0.03, False: 0.17}
 
     def __init__(self, doc, study, job, on_done):
         super().__init__()
@@ -75,9 +79,9 @@ class RenderJob(QtCore.QObject):
 
     def _poll(self):
         stage, done, total = self.progress
-        # The two stages take comparable time; visibility fills the first half of the bar.
+        first = self.VISIBILITY_SHARE[bool(self.job.scene.get("render", {}).get("shadows", True))]
         frac = (done / total if total > 0 else 0.0)
-        frac = 0.5 * frac + (0.5 if stage == "shading" else 0.0)
+        frac = first + (1.0 - first) * frac if stage == "shading" else first * frac
         self.bar.setValue(int(1000 * min(frac, 1.0)))
         if not self.cancel_event.is_set():
             self.bar.setFormat(f"{self.STAGES.get(stage, 'Preparing')} %p%")

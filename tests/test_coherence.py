@@ -120,7 +120,7 @@ def test_biquadratic_field_is_reproduced_on_any_grid_shape():
 def test_fill_writes_only_accepted_groups_not_shaded_and_refuses_cells_outside_the_grid():
     """The C fill (cl_coherence_fill) against the biquadratic written out here: it writes the
     accepted groups of every sample of a cell except the shaded ones, and a cell reaching outside
-    the grid is an error that names it, with nothing written."""
+    the grid is an error that names it, with nothing written; it counts the pairs it newly fills."""
     H, W, G = 9, 13, 3
     ys, xs = np.mgrid[0:H, 0:W]
     truth = np.stack([1 + 0.3 * xs + 0.2 * ys - 0.05 * xs * ys + 0.01 * xs ** 2 * ys ** 2,
@@ -132,17 +132,48 @@ def test_fill_writes_only_accepted_groups_not_shaded_and_refuses_cells_outside_t
     done[nodes] = True
     done[3, 5, 0] = True  # shaded: kept as it is (0 here)
     filled = np.zeros_like(done)
-    coherence._fill(vals, done, filled, np.array([[0], [0], [12], [8]]),
-                    np.array([[True, False, True]]))
+    cell, ok = np.array([[0], [0], [12], [8]]), np.array([[True, False, True]])
+    # 117 samples less the 9 nodes in groups 0 and 2, and the one shaded in group 0
+    assert coherence._fill(vals, done, filled, cell, ok) == 2 * (117 - 9) - 1
+    assert filled.sum() == 2 * (117 - 9) - 1
     assert np.allclose(vals[..., 0, 0][~done[..., 0]], truth[..., 0][~done[..., 0]], rtol=1e-6)
     assert vals[3, 5, 0, 0] == 0 and not filled[3, 5, 0]
     assert not filled[..., 1].any() and not vals[..., 1, 0][~done[..., 1]].any()
     assert np.allclose(vals[..., 2, 0], truth[..., 2], rtol=1e-6)
+    assert coherence._fill(vals, done, filled, cell, ok) == 0  # filled already: none newly
     before = vals.copy()
     with pytest.raises(CLibError, match=r"cell 0 \(0, 0\)-\(13, 8\) is not inside the 13 x 9 grid"):
         coherence._fill(vals, done, filled, np.array([[0], [0], [13], [8]]),
                         np.ones((1, G), bool))
     assert np.array_equal(vals, before)
+
+
+def test_progress_follows_the_exact_shading_never_ahead_of_it():
+    """The progress reported rises monotonically, reaches its end only when the work does, and is
+    never ahead of the share of the exact shading done (counted here by the pairs asked for),
+    though the coarse cells settle most samples long before the fine ones are shaded."""
+    key = np.zeros((200, 240), int)
+    calls, asked = [], [0]
+
+    def f(ys, xs):
+        return (100.0 + 50.0 * (xs > 100.5) + 0.8 * np.maximum(ys - 80.0, 0))[:, None, None]
+
+    def shade(ys, xs, mask, progress):
+        asked[0] += int(mask.sum())
+        for d in (1, 2):  # the C library reports part of a call, then all of it
+            progress(d, 2)
+        return f(ys, xs)
+
+    def on_progress(done, total):
+        calls.append((done / total if total else 0.0, asked[0]))
+
+    coherence.refine(key, shade, 1, 1, 1e-3, 32, on_progress=on_progress)
+    frac = np.array([c[0] for c in calls])
+    share = np.array([c[1] for c in calls]) / asked[0]
+    assert np.all(np.diff(frac) >= 0) and frac[-1] == 1.0
+    assert np.all(frac <= share + 1e-12), np.max(frac - share)  # so 1 only once all is asked
+    # and it is not stuck near 0 either: half way through the exact work it shows a third at least
+    assert frac[np.searchsorted(share, 0.5)] > 0.3, list(zip(frac, share))
 
 
 def test_cell_one_shades_every_sample():

@@ -222,9 +222,10 @@ int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32
 
 int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
                       const uint8_t *done, uint8_t *filled, int64_t ncells,
-                      const int32_t *cells, const uint8_t *ok, char *err, int errlen)
+                      const int32_t *cells, const uint8_t *ok, int64_t *nfilled, char *err,
+                      int errlen)
 {
-    if (!vals || !done || !filled || (ncells > 0 && (!cells || !ok)))
+    if (!vals || !done || !filled || !nfilled || (ncells > 0 && (!cells || !ok)))
         return cl_fail(err, errlen, CL_ERR_ARG, "coherence fill: an array is missing");
     if (H < 1 || W < 1 || G < 1 || C < 1 || ncells < 0)
         return cl_fail(err, errlen, CL_ERR_ARG,
@@ -240,6 +241,7 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
     if (gc > MAX_GC)
         return cl_fail(err, errlen, CL_ERR_LIMIT, "coherence fill: %d groups of %d channels is "
                        "more than %d values per sample", G, C, MAX_GC);
+    *nfilled = 0;
     for (int64_t k = 0; k < ncells; k++) {
         const int32_t *c = cells + 4 * k;
         const uint8_t *okc = ok + k * G;
@@ -270,6 +272,7 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
                         vals[at * gc + q] = (float)(wy[0] * row[0][q] + wy[1] * row[1][q] +
                                                     wy[2] * row[2][q]);
                     }
+                    *nfilled += !filled[at * G + g];
                     filled[at * G + g] = 1;
                 }
             }

@@ -252,11 +252,13 @@ int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32
  * midpoint). vals: H x W x G x C (float), done and filled: H x W x G; cells: ncells x (x0, y0, x1,
  * y1) with corners inclusive; ok: ncells x G, the groups accepted in each cell. For every sample of
  * a cell and accepted group not done (shaded exactly), the value is written and filled set; the
- * nodes must be done. Cells are taken in order. Returns CL_OK, CL_ERR_ARG (nothing written) or
- * CL_ERR_LIMIT (more than CL_MAX_ROW_GROUPS * 4 values per sample). */
+ * nodes must be done; *nfilled is the number of (sample, group) pairs filled that were not before.
+ * Cells are taken in order. Returns CL_OK, CL_ERR_ARG (nothing written) or CL_ERR_LIMIT (more than
+ * CL_MAX_ROW_GROUPS * 4 values per sample). */
 int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
                       const uint8_t *done, uint8_t *filled, int64_t ncells,
-                      const int32_t *cells, const uint8_t *ok, char *err, int errlen);
+                      const int32_t *cells, const uint8_t *ok, int64_t *nfilled, char *err,
+                      int errlen);
 
 /* The groups of coherence's values summed: out[k][c] = sum over g of vals[k][g][c] (n samples of
  * G groups of C channels; in double, the groups in order). Returns CL_OK or CL_ERR_ARG. */

@@ -143,7 +143,8 @@ def _declare(h):
         "cl_coherence_sum": (C.c_int, (C.POINTER(C.c_float), C.c_int64, C.c_int32, C.c_int32, _D)
                              + err),
         "cl_coherence_fill": (C.c_int, (C.POINTER(C.c_float), C.c_int32, C.c_int32, C.c_int32,
-                                        C.c_int32, _U8, _U8, C.c_int64, _I32, _U8) + err),
+                                        C.c_int32, _U8, _U8, C.c_int64, _I32, _U8, _I64)
+                              + err),
         "cl_point_light_visible": (C.c_int, (C.c_void_p, C.c_int64, _D, _D, _I32, _D, C.c_int32,
                                              _D, C.POINTER(Progress)) + err),
     }

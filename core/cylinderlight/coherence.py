@@ -96,10 +96,10 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     key: (H, W) int array, the surface each sample sees (-1: nothing to shade, the value is 0).
     shade(iy, ix, mask, on_progress) returns the exact values (n, groups, channels) at samples
     (iy, ix) for the groups where mask (n, groups) is set (the others are ignored);
-    on_progress(done, total) is then called with samples settled so far. measure = (index,
-    matrices) gives the quantities the error test is applied to: at sample (y, x), the matrix
-    matrices[index[y, x]] (k x channels, k <= 4) times each group's values (default: every
-    channel). They are linear in the values, so that interpolating the values interpolates them.
+    on_progress(done, total) is then called with the exact shading's progress (report, below).
+    measure = (index, matrices) gives the quantities the error test is applied to: at sample
+    (y, x), the matrix matrices[index[y, x]] (k x channels, k <= 4) times each group's values
+    (default: every channel). They are linear in the values, so that interpolating the values interpolates them.
     threads: the error test's (0: all cores).
     Returns (values, counts) with counts = {"samples_shaded" (with at least one group exact),
     "samples_interpolated" (every group interpolated), "group_share_shaded" (exact (sample,
@@ -121,12 +121,18 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     if measure[0].shape != (H, W) or measure[1].ndim != 3 or measure[1].shape[2] != channels:
         raise ValueError(f"coherence: the measure's index is {measure[0].shape} for a grid of "
                          f"{(H, W)}, its matrices {measure[1].shape} for {channels} channels")
-    state = {"settled": 0, "top": 0.0}  # (sample, group) pairs settled; M of the lattice
+    # exact (sample, group) pairs shaded; pairs neither shaded nor interpolated yet; M of the
+    # lattice
+    state = {"exact": 0, "open": total * G, "top": 0.0}
     by_level = {}
 
     def report(extra=0):
+        """Progress as the exact pairs shaded (extra: of the pass running) over those plus the
+        pairs still open, which bound the pairs left to shade: it follows the exact shading,
+        where the time goes (most of it in the last levels, which settle few samples), and is
+        never ahead of it; it rises monotonically and reaches the end only with the work."""
         if on_progress:
-            on_progress(min(total, (state["settled"] + extra) // G), total)
+            on_progress(state["exact"] + extra, state["exact"] + state["open"])
 
     def compute(ys, xs, need, level):
         """Shade the groups `need` (n, G) at samples (ys, xs) that see a surface and do not have
@@ -149,7 +155,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         v = v.reshape(len(ys), G, channels)
         vals[ys, xs] = np.where(need[..., None], v, vals[ys, xs])
         done[ys, xs] |= need
-        state["settled"] += pairs
+        state["exact"] += pairs
+        state["open"] -= int((need & ~filled[ys, xs]).sum())
         by_level[level] = by_level.get(level, 0) + pairs
 
     lx, ly = _lattice(W, cell), _lattice(H, cell)
@@ -193,8 +200,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         ok, budget = _judge(vals, measure, tol, state["top"], np.stack([x0, y0, x1, y1]), open_,
                             same, budget, threads)
         c = ok.any(axis=1)
-        _fill(vals, done, filled, np.stack([x0[c], y0[c], x1[c], y1[c]]), ok[c])
-        state["settled"] += int((((x1 - x0 + 1) * (y1 - y0 + 1))[:, None] * ok).sum())
+        state["open"] -= _fill(vals, done, filled, np.stack([x0[c], y0[c], x1[c], y1[c]]), ok[c])
         accepted += int(ok.sum())
         report()
         failing = open_ & ~ok
@@ -213,7 +219,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     if missing.any():  # cannot happen
         ys, xs = np.nonzero(missing.any(axis=2))
         compute(ys, xs, missing[ys, xs], "missing")
-    report(total * G)
+    report()
     hit = key >= 0
     exact = done.any(axis=2) & hit
     counts = {"samples_shaded": int(exact.sum()),
@@ -283,20 +289,23 @@ def _fill(vals, done, filled, acc, ok):
     is set where a value is written), by the C library's loop (cl_coherence_fill). Cells of one
     size sharing an edge give it the same values (the quadratic through the same three nodes), so
     the interpolated image has no cracks there; where two sizes meet, the larger cell's values
-    stay (cells are filled by width, then height)."""
+    stay (cells are filled by width, then height). Returns the number of (sample, group) pairs
+    filled that were not before."""
     if not acc.shape[1]:
-        return
+        return 0
     x0, y0, x1, y1 = acc
     order = np.lexsort((y1 - y0, x1 - x0))
     cells = np.ascontiguousarray(acc.T[order], dtype=np.int32)
     ok8 = np.ascontiguousarray(ok[order], dtype=np.uint8)
     H, W, G, C = vals.shape
     err = ctypes.create_string_buffer(256)
+    count = ctypes.c_int64(0)
     rc = _clib.lib().cl_coherence_fill(
         _clib.ptr(vals, _F32), H, W, G, C, _clib.ptr(done, _clib._U8),
         _clib.ptr(filled, _clib._U8), len(cells), _clib.ptr(cells, _clib._I32),
-        _clib.ptr(ok8, _clib._U8), err, len(err))
+        _clib.ptr(ok8, _clib._U8), ctypes.byref(count), err, len(err))
     _clib.check(rc, err, "coherence")
+    return count.value
 
 
 def sum_groups(vals):
