@@ -141,6 +141,26 @@ def test_render_writes_every_channel_and_report(tmp_path):
     assert "left_out" in r and r["settings"]["antialias"] == 2
 
 
+def test_no_shadows_option_leaves_out_only_the_shadows(tmp_path):
+    """--no-shadows: the report says so, no row is clipped, and every pixel gets at least the
+    light it gets with shadows (within the tolerance), more where the teapot shades the floor."""
+    from cylinderlight import imageio
+
+    lux = {}
+    for opt in ((), ("--no-shadows",)):
+        out, rep = tmp_path / f"o{len(opt)}.exr", tmp_path / f"r{len(opt)}.json"
+        p = run("render", EXAMPLE, "-o", str(out), "--report", str(rep), "--width", "64",
+                "--height", "48", *opt, cwd=str(tmp_path))
+        assert p.returncode == 0, p.stderr
+        r = json.loads(rep.read_text())
+        assert r["settings"]["shadows"] is (not opt)
+        assert (r["shading_stats"]["shadow_lines"] == 0) is bool(opt)
+        lux[bool(opt)] = imageio.read_exr(str(out))["illuminance.Y"].astype(float)
+    lit = lux[False] > 0
+    assert (lux[True][lit] >= lux[False][lit] * (1 - 2e-3)).all()
+    assert (lux[True][lit] > 1.5 * lux[False][lit]).sum() > 20  # the teapot's shadow
+
+
 def test_grid_output_layout(tmp_path):
     out = tmp_path / "g.json"
     p = run("grid", EXAMPLE, "-o", str(out))

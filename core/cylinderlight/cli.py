@@ -43,7 +43,7 @@ def _render(args):
     scene = load_scene(args.scene)
     res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
                  antialias=args.antialias, coherence_cell=args.coherence_cell,
-                 on_progress=Progress())
+                 shadows=False if args.no_shadows else None, on_progress=Progress())
     res.save(args.output, args.png, args.report)
     for w in scene.warnings:
         print(f"cylinderlight: warning: {w}", file=sys.stderr)
@@ -111,6 +111,9 @@ def parser():
     r.add_argument("--tolerance", type=float)
     r.add_argument("--coherence-cell", type=int,
                    help="largest cell of samples interpolated (1: shade every sample exactly)")
+    r.add_argument("--no-shadows", action="store_true",
+                   help="leave out the shadow stage (the stripes in seconds: most of a full "
+                        "render's time is its shadows)")
     r.add_argument("--report", help="JSON report to write")
     r.set_defaults(fn=_render)
     g = sub.add_parser("grid", help="illuminance on the scene's grids (lux)")
