@@ -97,11 +97,19 @@ class Job:
         self.warnings = warnings
         self.objects = objects
 
-    def run(self, on_progress=None, cancel_event=None):
-        """Run the engine (releases the GIL in C: fine in a worker thread); returns a Result."""
+    def run(self, on_progress=None, cancel_event=None, preview=False):
+        """Run the engine (releases the GIL in C: fine in a worker thread); returns a Result.
+        preview: at half the width and height and without shadows (a first look at the stripes
+        in about a second, where the full render's shadows take a minute)."""
         from cylinderlight.render import render as engine_render
         from cylinderlight.scene import Scene
-        scene = Scene.from_dict(self.scene, base_dir=".", name="study")
+        d = self.scene
+        if preview:
+            cam = d["camera"]
+            d = dict(d, render=dict(d.get("render", {}), shadows=False),
+                     camera=dict(cam, width=max(1, cam["width"] // 2),
+                                 height=max(1, cam["height"] // 2)))
+        scene = Scene.from_dict(d, base_dir=".", name="study")
         rr = engine_render(scene, on_progress=on_progress, cancel_event=cancel_event)
         rr.report.setdefault("warnings", [])
         rr.report["warnings"] = self.warnings + [w for w in rr.report["warnings"]
@@ -111,7 +119,7 @@ class Job:
             objects.append({"name": o["name"], "label": o["label"], "first": first,
                             "count": o["patches"]})
             first += o["patches"]
-        return Result(rr.channels, rr.report, self.scene["camera"], objects)
+        return Result(rr.channels, rr.report, d["camera"], objects)
 
 
 def _as_targets(doc_or_shapes):

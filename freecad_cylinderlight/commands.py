@@ -131,7 +131,8 @@ class Render(_Command):
         study = active_study(doc)
         try:
             renderjob.start(doc, study, None if study is not None else "view",
-                            lambda result, paths: show_result(result, paths["exr"], doc, study))
+                            lambda result, paths: show_result(result, paths["exr"], doc, study),
+                            lambda preview, note: show_result(preview, None, doc, study, note))
         except Exception as e:  # bad input: tell the user, never a traceback dialog
             FreeCADGui.getMainWindow().statusBar().clearMessage()
             QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",

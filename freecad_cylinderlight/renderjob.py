@@ -21,17 +21,27 @@ def running():
 
 class RenderJob(QtCore.QObject):
     """Runs api.Job in a thread; on success saves the result beside the document (the previous
-    result moves to the 'previous' slot) and calls on_done(result, paths)."""
+    result moves to the 'previous' slot) and calls on_done(result, paths). With shadows on and
+    on_preview given, a preview (half size, no shadows: api.Job.run) is rendered first and passed
+    to on_preview(result, note), which shows it with the note and returns its view (or None); it
+    is neither saved nor kept."""
 
-    STAGES = {"visibility": "Visible surfaces", "shading": "Shading"}
+    STAGES = {"preview": "Preview", "visibility": "Visible surfaces", "shading": "Shading"}
     # the visible-surface pass's share of a render's time, with and without shadows (the three
     # shared scenes at 640 x 480: 0.3-4 % and 15-17 %, bench/bench_render.py), so that the bar
     # moves with the time; the shading stage's own progress follows its exact shading
     VISIBILITY_SHARE = {True: 0.03, False: 0.17}
+    # the preview's share of a render with shadows (the shared scenes at 640 x 480: 0.55-1.3 s
+    # of 9-92 s, bench/README.md)
+    PREVIEW_SHARE = 0.02
+    PREVIEW_NOTE = "Preview: half size, no shadows; the full render {}"
 
-    def __init__(self, doc, study, job, on_done):
+    def __init__(self, doc, study, job, on_done, on_preview=None):
         super().__init__()
         self.doc, self.study, self.job, self.on_done = doc, study, job, on_done
+        self.shadows = bool(job.scene.get("render", {}).get("shadows", True))
+        self.on_preview = on_preview if self.shadows else None
+        self.preview, self.preview_shown, self.preview_view = None, False, None
         self.cancel_event = threading.Event()
         self.progress = ("starting", 0, 1)
         self.result = self.error = None
@@ -68,6 +78,11 @@ class RenderJob(QtCore.QObject):
 
     def _work(self):
         try:
+            if self.on_preview:
+                self.preview = self.job.run(
+                    on_progress=lambda stage, done, total: self._on_progress(
+                        "preview", (done + (total if stage == "shading" else 0)), 2 * total),
+                    cancel_event=self.cancel_event, preview=True)
             self.result = self.job.run(on_progress=self._on_progress,
                                        cancel_event=self.cancel_event)
         except Exception as e:  # reported in the GUI thread by _poll
@@ -79,12 +94,21 @@ class RenderJob(QtCore.QObject):
 
     def _poll(self):
         stage, done, total = self.progress
-        first = self.VISIBILITY_SHARE[bool(self.job.scene.get("render", {}).get("shadows", True))]
+        pre = self.PREVIEW_SHARE if self.on_preview else 0.0
+        vis = self.VISIBILITY_SHARE[self.shadows] * (1.0 - pre)
         frac = (done / total if total > 0 else 0.0)
-        frac = first + (1.0 - first) * frac if stage == "shading" else first * frac
+        frac = {"preview": pre * frac, "visibility": pre + vis * frac}.get(
+            stage, pre + vis + (1.0 - pre - vis) * frac)
         self.bar.setValue(int(1000 * min(frac, 1.0)))
         if not self.cancel_event.is_set():
             self.bar.setFormat(f"{self.STAGES.get(stage, 'Preparing')} %p%")
+        if self.preview is not None and not self.preview_shown and not self.error:
+            self.preview_shown = True
+            preview, self.preview = self.preview, None
+            try:
+                self.preview_view = self.on_preview(preview, self.PREVIEW_NOTE.format("follows"))
+            except Exception as e:  # a preview that cannot be shown must not stop the render
+                FreeCAD.Console.PrintError(f"CylinderLight: cannot show the preview: {e}\n")
         if self.finished:
             self._finish()
 
@@ -99,6 +123,12 @@ class RenderJob(QtCore.QObject):
         elapsed = time.monotonic() - self.started
         if self.error is not None:
             from cylinderlight._clib import Cancelled
+            if self.preview_view is not None:  # it said that the full render follows
+                try:
+                    self.preview_view.set_note(self.PREVIEW_NOTE.format(
+                        "was cancelled" if isinstance(self.error, Cancelled) else "failed"))
+                except RuntimeError:  # the user closed it
+                    pass
             if isinstance(self.error, Cancelled):
                 bar.showMessage("CylinderLight: render cancelled", 5000)
                 FreeCAD.Console.PrintMessage("CylinderLight: render cancelled\n")
@@ -131,12 +161,13 @@ def save_result(doc, study, result):
     return paths
 
 
-def start(doc, study, camera, on_done):
-    """Prepare (main thread) and start a render of the study (or the document's defaults)."""
+def start(doc, study, camera, on_done, on_preview=None):
+    """Prepare (main thread) and start a render of the study (or the document's defaults);
+    on_preview(result) shows the preview of a render with shadows (RenderJob)."""
     bar = FreeCADGui.getMainWindow().statusBar()
     bar.showMessage("CylinderLight: converting faces to Bezier patches…")
     QtGui.QApplication.processEvents()
     job = api.prepare(study if study is not None else doc, camera=camera)
-    rj = RenderJob(doc, study, job, on_done)
+    rj = RenderJob(doc, study, job, on_done, on_preview)
     rj.start()
     return rj

@@ -238,7 +238,7 @@ def _summary(result):
 class ImageView(QtGui.QWidget):
     """One result in an MDI window."""
 
-    def __init__(self, result, path, title):
+    def __init__(self, result, path, title, note=None):
         super().__init__()
         self.result, self.path = result, path
         self.setWindowTitle(title)
@@ -248,7 +248,8 @@ class ImageView(QtGui.QWidget):
         self.legend = Legend()
         self.readout = QtGui.QLabel()
         self.readout.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
-        self.info = QtGui.QLabel(_summary(result))
+        self.info = QtGui.QLabel()
+        self.set_note(note)
         self.info.setToolTip(f"Saved as {path}" if path else "")
         self.info.setStyleSheet("color: palette(mid)")
         self.info.setWordWrap(True)
@@ -268,6 +269,9 @@ class ImageView(QtGui.QWidget):
         self.canvas.hovered.connect(self.hover)
         self.hover(-1, -1)
         self.redraw()
+
+    def set_note(self, note):
+        self.info.setText((note + "   ·   " if note else "") + _summary(self.result))
 
     def redraw(self):
         img, legend = self.controls.picture(self.result)
@@ -363,9 +367,11 @@ def _show(widget):
     return widget
 
 
-def show_result(result, path, doc, study):
+def show_result(result, path, doc, study, note=None):
+    """The result in the study's image view (replacing the one shown); note: a line before its
+    summary (a preview says what it leaves out)."""
     name = study.Label if study is not None else doc.Label
-    return _show(ImageView(result, path, f"CylinderLight – {name}"))
+    return _show(ImageView(result, path, f"CylinderLight – {name}", note))
 
 
 def show_compare(before, after, path_before, path_after):

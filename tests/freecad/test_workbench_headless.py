@@ -368,6 +368,28 @@ def test_cancel_stops_a_render(saved):
         job.run(cancel_event=cancel)
 
 
+def test_preview_is_half_size_without_shadows_and_at_least_as_bright(saved):
+    """The GUI's preview (Job.run(preview=True)): half the width and height, shadows left out,
+    so wherever both see the part its light is at least the full render's, more somewhere (the
+    shell shades itself); the job's own scene is left as it was."""
+    doc, _, _ = saved
+    job = api.prepare(doc.getObject("Study"), settings={"width": 64, "height": 48,
+                                                        "antialias": 2})
+    before = json.dumps([job.scene["render"], job.scene["camera"]], sort_keys=True)
+    full, pre = job.run(), job.run(preview=True)
+    assert json.dumps([job.scene["render"], job.scene["camera"]], sort_keys=True) == before
+    assert full.shape == (48, 64) and pre.shape == (24, 32)
+    assert pre.report["settings"]["shadows"] is False and full.report["settings"]["shadows"]
+    # a preview pixel covers 2 x 2 full pixels (the same camera, half the resolution)
+    f = full.channels["illuminance.Y"].astype(float).reshape(24, 2, 32, 2)
+    both = np.isfinite(f).all(axis=(1, 3)) & np.isfinite(pre.channels["illuminance.Y"])
+    with np.errstate(invalid="ignore"):  # blocks with background (NaN lux) are left out
+        mean = f.mean(axis=(1, 3))[both]
+    lux = pre.channels["illuminance.Y"].astype(float)[both]
+    assert both.sum() > 50 and (lux >= 0.9 * mean).mean() > 0.95
+    assert (lux > 1.2 * mean).any()
+
+
 def test_placed_lamps_become_rigs(saved):
     """Place lamps (the paper's sec. 6.1): the proposed rigs become LampRig objects whose
     scene-format rigs are the proposal's, in the document's mm, tubes sized like the first rig."""

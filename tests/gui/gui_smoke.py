@@ -129,8 +129,18 @@ def after_study():
     step(render, 300)
 
 
+SHOWN = []  # (note, path) of each result the render command showed, in order
+
+
 def render():
-    from freecad_cylinderlight import renderjob
+    from freecad_cylinderlight import renderjob, viewer
+    own = viewer.show_result
+
+    def recording(result, path, doc, study, note=None):
+        SHOWN.append((note, path))
+        return own(result, path, doc, study, note)
+
+    viewer.show_result = recording  # the command imports it when it runs
     Gui.runCommand("CylinderLight_Render")
     check(renderjob.running(), "render started in the background")
     step(wait_render, 200)
@@ -145,6 +155,9 @@ def wait_render():
     area = Gui.getMainWindow().findChild(QtGui.QMdiArea)
     views = [s for s in area.subWindowList() if s.windowTitle().startswith("CylinderLight")]
     check(views, "image view opened in the MDI area")
+    check(len(SHOWN) == 2 and SHOWN[0][0].startswith("Preview") and SHOWN[0][1] is None and
+          SHOWN[1][1] and len(views) == 1,
+          f"a preview (not saved) shown first, then replaced by the full render: {SHOWN}")
     view = views[0].widget()
     ch = view.result.channels
     hit = ch["patch.id"] >= 0
