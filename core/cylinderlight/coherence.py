@@ -99,8 +99,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     on_progress(done, total) is then called with the exact shading's progress (report, below).
     measure = (index, matrices) gives the quantities the error test is applied to: at sample
     (y, x), the matrix matrices[index[y, x]] (k x channels, k <= 4) times each group's values
-    (default: every channel). They are linear in the values, so that interpolating the values interpolates them.
-    threads: the error test's (0: all cores).
+    (default: every channel). They are linear in the values, so that interpolating the values
+    interpolates them. threads: the error test's (0: all cores).
     Returns (values, counts) with counts = {"samples_shaded" (with at least one group exact),
     "samples_interpolated" (every group interpolated), "group_share_shaded" (exact (sample,
     group) pairs over all), "cells" (accepted (cell, group) pairs), "pairs_by_level" (exact
