@@ -1,12 +1,14 @@
-"""Peak memory of a render per sample: what render._check_memory's estimate (BYTES_PER_SAMPLE +
-BYTES_PER_GROUP per group of rows) must cover. Each render runs in a child process (peak resident
-size is a high-water mark), without shadows (they allocate nothing per sample) so that it is quick,
-with the rows kept apart in 1, 4 and the scene's own number of groups.
+"""Peak memory of a render per sample and of a grid per point: what render._check_memory's
+estimates (BYTES_PER_SAMPLE + BYTES_PER_GROUP per group of rows; BYTES_PER_GRID_POINT) must cover.
+Each run is a child process (peak resident size is a high-water mark). Renders run without shadows
+(they allocate nothing per sample) so that they are quick, with the rows kept apart in 1, 4 and
+the scene's own number of groups; grids are office's workplane at two sizes, its objects kept,
+and the JSON written, per point the difference of the peaks over that of the points.
 
     .venv/bin/python bench/bench_memory.py [--width 1280 --height 960] [scene.json ...]
 
-Prints the peak over the child's resident size before the render, per sample, beside the estimate,
-and writes build/bench/memory.json."""
+Prints the peak over the child's resident size before the work, per sample (per grid point),
+beside the estimate, and writes build/bench/memory.json."""
 import argparse
 import json
 import os
@@ -47,6 +49,27 @@ def measure(scene, width, height, groups):
     return r
 
 
+GRID_CHILD = """
+import json, resource, sys
+sys.path[:0] = {path!r}
+from cylinderlight.render import grid_illuminance
+from cylinderlight.scene import load_scene
+scene = load_scene({scene!r})
+scene.grids[0]["nu"] = scene.grids[0]["nv"] = {n}
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+text = json.dumps(grid_illuminance(scene))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"before_kib": before, "peak_kib": peak, "json_bytes": len(text)}}))
+"""
+
+
+def grid_peak(scene, n):
+    code = GRID_CHILD.format(path=[_bench.CORE, _bench.ROOT], scene=scene, n=n)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=[os.path.join(_bench.SCENES, n) for n in (
@@ -64,7 +87,15 @@ def main():
             rows.append(r)
             print(f"{r['scene']:22s} {r['groups']:6d} {r['bytes_per_sample']:9.1f} "
                   f"{r['estimate_per_sample']:9d}", flush=True)
-    _bench.write_json(a.out, {"renders": rows})
+    office = os.path.join(_bench.SCENES, "office.json")
+    small, large = grid_peak(office, 300), grid_peak(office, 600)
+    per_point = (large["peak_kib"] - small["peak_kib"]) * 1024 / (600 ** 2 - 300 ** 2)
+    grids = {"scene": "office.json", "sizes": [300, 600], "runs": [small, large],
+             "bytes_per_point": round(per_point, 1),
+             "estimate_per_point": render_module.BYTES_PER_GRID_POINT}
+    print(f"office grid 300^2 -> 600^2: {per_point:.1f} B per point, estimate "
+          f"{render_module.BYTES_PER_GRID_POINT}")
+    _bench.write_json(a.out, {"renders": rows, "grids": grids})
     print("wrote", a.out)
 
 

@@ -105,6 +105,32 @@ def test_render_larger_than_memory_is_refused_before_any_work(tmp_path):
     assert not (tmp_path / "o.exr").exists()
 
 
+def test_grid_larger_than_memory_is_refused_before_any_work(tmp_path):
+    """A grid of 100000 x 100000 points (the format's largest) needs about 1.4 TiB: refused at
+    once, naming the grid's keys."""
+    d = scene()
+    d["grids"][0]["nu"] = d["grids"][0]["nv"] = 100000
+    p = run("grid", write(tmp_path, d), "-o", str(tmp_path / "g.json"))
+    one_error_line(p, "grids[0].nu", "100000 x 100000", "GiB of memory")
+    assert not (tmp_path / "g.json").exists()
+
+
+def test_memory_error_is_one_line_too(tmp_path, monkeypatch, capsys):
+    """Should an allocation fail all the same (the estimate is an estimate), the command line
+    says so in one line and exits with 2, as for any bad input."""
+    from cylinderlight import cli, render as R
+
+    def no_memory(*a, **k):
+        raise MemoryError("Unable to allocate 9.5 GiB for an array with shape (1280, 960, 16)")
+
+    monkeypatch.setattr(R, "render", no_memory)
+    assert cli.main(["render", EXAMPLE, "-o", str(tmp_path / "o.exr")]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert err == ["cylinderlight: error: Unable to allocate 9.5 GiB for an array with shape "
+                   "(1280, 960, 16)"]
+    assert not (tmp_path / "o.exr").exists()
+
+
 def test_nan_in_scene_is_rejected(tmp_path):
     d = scene()
     d["camera"]["eye"] = [0.5, float("nan"), 1.0]  # json writes NaN, which Python's json reads

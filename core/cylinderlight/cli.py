@@ -153,7 +153,7 @@ def main(argv=None):
     args = parser().parse_args(argv)
     try:
         args.fn(args)
-    except (SceneError, CLibError, OSError, ValueError) as e:
+    except (SceneError, CLibError, OSError, ValueError, MemoryError) as e:
         if isinstance(e, Cancelled):
             print("cylinderlight: cancelled", file=sys.stderr)
             return 130

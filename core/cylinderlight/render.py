@@ -265,8 +265,10 @@ def _centre(a, aa):
 # group of rows coherence's two channels (float32) and two flags. The peak resident size over the
 # start's (`.venv/bin/python bench/bench_memory.py`) is 268-277 B per sample with 1 or 4 groups
 # and 322-340 B with 12 (the three scenes at 1280 x 960, antialias 2): about 220 + 10 per group,
-# 276 at least. The estimate is 12-25 % above that.
-BYTES_PER_SAMPLE, BYTES_PER_GROUP = 300, 10
+# 276 at least. The estimate is 12-25 % above that. A grid point (its position, normal, light and
+# its number in the output) takes 93 B (office's workplane from 300 x 300 to 600 x 600, the same
+# script; 93-95 B from 250 x 250 to 1000 x 1000 with and without its objects); taken as 150.
+BYTES_PER_SAMPLE, BYTES_PER_GROUP, BYTES_PER_GRID_POINT = 300, 10, 150
 
 
 def _available_memory():
@@ -281,16 +283,13 @@ def _available_memory():
     return None
 
 
-def _check_memory(width, height, aa, ngroups):
-    """Refuse, before any work, a render that would need more memory than is available (the
-    system would kill the process, FreeCAD with it, instead of raising an error)."""
-    need = width * height * aa * aa * (BYTES_PER_SAMPLE + BYTES_PER_GROUP * ngroups)
+def _check_memory(need, what):
+    """Refuse, before any work, what would need more memory (bytes) than is available: the
+    system would kill the process, FreeCAD with it, instead of raising an error."""
     free = _available_memory()
     if free is not None and need > free:
-        raise SceneError(
-            f"a render of {width} x {height} pixels at antialias {aa} (camera.width, "
-            f"camera.height, render.antialias) needs about {need / 2 ** 30:.1f} GiB of memory, "
-            f"more than the {free / 2 ** 30:.1f} GiB available: lower them")
+        raise SceneError(f"{what} needs about {need / 2 ** 30:.1f} GiB of memory, more than the "
+                         f"{free / 2 ** 30:.1f} GiB available: lower them")
 
 
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
@@ -325,7 +324,10 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
         raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
-    _check_memory(cam["width"], cam["height"], aa, row_groups(scene.rigs)[1])
+    _check_memory(cam["width"] * cam["height"] * aa * aa *
+                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * row_groups(scene.rigs)[1]),
+                  f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "
+                  f"(camera.width, camera.height, render.antialias)")
 
     def stage_progress(stage):
         return (lambda d, t: on_progress(stage, d, t)) if on_progress else None
@@ -416,6 +418,12 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
     """Illuminance (lux) at every point of every grid of the scene, shadowed by every object."""
     from .illuminance import grid_points, lux_stats
 
+    sizes = [g["nu"] * g["nv"] for g in scene.grids]
+    if sizes:
+        i = int(np.argmax(sizes))
+        _check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
+                      f"the grids' {sum(sizes)} points (the largest grids[{i}], "
+                      f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
     cscene = CScene(scene.patches) if scene.patches.n else None
     out = []
     for g in scene.grids:
