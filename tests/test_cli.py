@@ -115,6 +115,19 @@ def test_grid_larger_than_memory_is_refused_before_any_work(tmp_path):
     assert not (tmp_path / "g.json").exists()
 
 
+def test_placement_larger_than_memory_is_refused_before_any_work(tmp_path):
+    """Placement's view at 16384 x 16384 pixels (the largest side) needs about 50 GiB."""
+    from cylinderlight import placement, render as R
+
+    free = R._available_memory()
+    if free is None or free >= 16384 ** 2 * placement.BYTES_PER_SAMPLE:
+        pytest.skip(f"this machine has {free} bytes available, enough for the view")
+    p = run("place", EXAMPLE, "-o", str(tmp_path / "p.json"), "--width", "16384", "--height",
+            "16384")
+    one_error_line(p, "16384 x 16384", "camera.width", "GiB of memory")
+    assert not (tmp_path / "p.json").exists()
+
+
 def test_memory_error_is_one_line_too(tmp_path, monkeypatch, capsys):
     """Should an allocation fail all the same (the estimate is an estimate), the command line
     says so in one line and exits with 2, as for any bad input."""

@@ -36,6 +36,9 @@ DEFAULT_LUMINANCE = 10000.0
 
 #: Largest grid side in cells (the cell grows when a window would need more).
 MAX_CELLS = 1024
+# Memory per sample of the visibility pass and the counting: 144 B (teapot_rows at 640 x 480 and
+# 1280 x 960, the growth of the peak resident size of `cylinderlight place`); taken as 200.
+BYTES_PER_SAMPLE = 200
 
 
 class PlacementError(ValueError):
@@ -187,6 +190,7 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
     from . import camera as cammod
     from . import visibility
     from .clscene import CScene
+    from .render import _check_memory
     from .scene import SceneError
 
     if scene.camera is None:
@@ -196,6 +200,9 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
         cam["width"] = int(width)
     if height:
         cam["height"] = int(height)
+    _check_memory(cam["width"] * cam["height"] * aa * aa * BYTES_PER_SAMPLE,
+                  f"placement's view of {cam['width']} x {cam['height']} pixels at antialias {aa} "
+                  f"(camera.width, camera.height)")
     with CScene(scene.patches) as cscene:
         hits = visibility.trace(cscene, cammod.camera_from_scene(cam), aa=aa,
                                 threads=scene.render["threads"], on_progress=on_progress,
