@@ -2,8 +2,9 @@
 estimates (BYTES_PER_SAMPLE + BYTES_PER_GROUP per group of rows; BYTES_PER_GRID_POINT) must cover.
 Each run is a child process (peak resident size is a high-water mark). Renders run without shadows
 (they allocate nothing per sample) so that they are quick, with the rows kept apart in 1, 4 and
-the scene's own number of groups; grids are office's workplane at two sizes, its objects kept,
-and the JSON written, per point the difference of the peaks over that of the points.
+the scene's own number of groups; grids are office's workplane at two sizes (its objects kept,
+the JSON written) and placement teapot_rows' view at two sizes, per point (pixel) the difference
+of the peaks over that of the points.
 
     .venv/bin/python bench/bench_memory.py [--width 1280 --height 960] [scene.json ...]
 
@@ -17,7 +18,7 @@ import sys
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import render as render_module
+from cylinderlight import placement, render as render_module
 
 CHILD = """
 import json, resource, sys
@@ -63,11 +64,31 @@ print(json.dumps({{"before_kib": before, "peak_kib": peak, "json_bytes": len(tex
 """
 
 
-def grid_peak(scene, n):
-    code = GRID_CHILD.format(path=[_bench.CORE, _bench.ROOT], scene=scene, n=n)
+PLACE_CHILD = """
+import json, resource, sys
+sys.path[:0] = {path!r}
+from cylinderlight.placement import place
+from cylinderlight.scene import load_scene
+scene = load_scene({scene!r})
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+place(scene, width={n}, height={n} * 3 // 4)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"before_kib": before, "peak_kib": peak}}))
+"""
+
+
+def child_peak(template, scene, n):
+    code = template.format(path=[_bench.CORE, _bench.ROOT], scene=scene, n=n)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def growth(template, scene, sizes, count):
+    """Bytes per unit (count(n) of them at size n) from the peaks at two sizes."""
+    small, large = (child_peak(template, scene, n) for n in sizes)
+    per = (large["peak_kib"] - small["peak_kib"]) * 1024 / (count(sizes[1]) - count(sizes[0]))
+    return round(per, 1), [small, large]
 
 
 def main():
@@ -87,15 +108,19 @@ def main():
             rows.append(r)
             print(f"{r['scene']:22s} {r['groups']:6d} {r['bytes_per_sample']:9.1f} "
                   f"{r['estimate_per_sample']:9d}", flush=True)
-    office = os.path.join(_bench.SCENES, "office.json")
-    small, large = grid_peak(office, 300), grid_peak(office, 600)
-    per_point = (large["peak_kib"] - small["peak_kib"]) * 1024 / (600 ** 2 - 300 ** 2)
-    grids = {"scene": "office.json", "sizes": [300, 600], "runs": [small, large],
-             "bytes_per_point": round(per_point, 1),
-             "estimate_per_point": render_module.BYTES_PER_GRID_POINT}
+    per_point, runs = growth(GRID_CHILD, os.path.join(_bench.SCENES, "office.json"), (300, 600),
+                             lambda n: n * n)
+    grids = {"scene": "office.json", "sizes": [300, 600], "runs": runs,
+             "bytes_per_point": per_point, "estimate_per_point": render_module.BYTES_PER_GRID_POINT}
     print(f"office grid 300^2 -> 600^2: {per_point:.1f} B per point, estimate "
           f"{render_module.BYTES_PER_GRID_POINT}")
-    _bench.write_json(a.out, {"renders": rows, "grids": grids})
+    per_pixel, runs = growth(PLACE_CHILD, os.path.join(_bench.SCENES, "teapot_rows.json"),
+                             (640, 1280), lambda n: n * (n * 3 // 4))
+    placing = {"scene": "teapot_rows.json", "widths": [640, 1280], "runs": runs,
+               "bytes_per_pixel": per_pixel, "estimate_per_pixel": placement.BYTES_PER_SAMPLE}
+    print(f"teapot_rows placement 640 -> 1280 wide: {per_pixel:.1f} B per pixel, estimate "
+          f"{placement.BYTES_PER_SAMPLE}")
+    _bench.write_json(a.out, {"renders": rows, "grids": grids, "placement": placing})
     print("wrote", a.out)
 
 

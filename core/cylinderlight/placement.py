@@ -36,8 +36,9 @@ DEFAULT_LUMINANCE = 10000.0
 
 #: Largest grid side in cells (the cell grows when a window would need more).
 MAX_CELLS = 1024
-# Memory per sample of the visibility pass and the counting: 144 B (teapot_rows at 640 x 480 and
-# 1280 x 960, the growth of the peak resident size of `cylinderlight place`); taken as 200.
+# Memory per sample of the visibility pass and the counting: 144-148 B (teapot_rows from 640 x 480
+# to 1280 x 960, the growth of the peak resident size: `.venv/bin/python bench/bench_memory.py`);
+# taken as 200.
 BYTES_PER_SAMPLE = 200
 
 
