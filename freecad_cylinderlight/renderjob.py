@@ -9,6 +9,8 @@ import FreeCAD
 import FreeCADGui
 from PySide import QtCore, QtGui
 
+from cylinderlight.progress import time_left
+
 from . import api
 from .study import rotate_results, result_paths
 
@@ -101,7 +103,9 @@ class RenderJob(QtCore.QObject):
             stage, pre + vis + (1.0 - pre - vis) * frac)
         self.bar.setValue(int(1000 * min(frac, 1.0)))
         if not self.cancel_event.is_set():
-            self.bar.setFormat(f"{self.STAGES.get(stage, 'Preparing')} %p%")
+            left = time_left(time.monotonic() - self.started, frac)
+            eta = f" · {left:.0f} s left" if left is not None else ""
+            self.bar.setFormat(f"{self.STAGES.get(stage, 'Preparing')} %p%{eta}")
         if self.preview is not None and not self.preview_shown and not self.error:
             self.preview_shown = True
             preview, self.preview = self.preview, None

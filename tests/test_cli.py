@@ -39,6 +39,27 @@ def scene(**over):
     return d
 
 
+def test_progress_tells_the_time_left_once_it_can():
+    """The progress line: nothing in a stage's first second, then the percentage, and the time
+    left once a twentieth is done and two seconds have passed (elapsed (1 - f) / f)."""
+    import io
+
+    from cylinderlight.cli import Progress
+    from cylinderlight.progress import time_left
+
+    now = [100.0]
+    out = io.StringIO()
+    p = Progress(out, clock=lambda: now[0])
+    for t, done in ((100.0, 0), (100.5, 1), (101.5, 2), (110.0, 25), (120.0, 50)):
+        now[0] = t
+        p("shading", done, 100)
+    lines = out.getvalue().splitlines()
+    assert lines == ["cylinderlight: shading   2.0%   ", "cylinderlight: shading  25.0%, about "
+                     "30 s left   ", "cylinderlight: shading  50.0%, about 20 s left   "], lines
+    assert time_left(10.0, 0.04) is None and time_left(1.0, 0.5) is None
+    assert time_left(10.0, 1.0) is None and time_left(10.0, 0.25) == 30.0
+
+
 def test_missing_scene_file(tmp_path):
     p = run("render", str(tmp_path / "nope.json"), "-o", str(tmp_path / "o.exr"))
     one_error_line(p, "not found", "nope.json")

@@ -11,21 +11,23 @@ import time
 
 from . import imageio
 from ._clib import Cancelled, CLibError
+from .progress import time_left
 from .scene import SceneError, load_scene
 
 
 class Progress:
-    """Shows `stage NN%` on stderr once a stage has run for a second: rewritten in place on a
-    terminal, a line every 5 seconds in a log."""
+    """Shows `stage NN%` on stderr once a stage has run for a second, and the time it still needs
+    once that can be told (time_left): rewritten in place on a terminal, a line every 5 seconds
+    in a log."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
+    def __init__(self, stream=sys.stderr, clock=time.monotonic):
+        self.stream, self.clock = stream, clock
         self.tty = stream.isatty()
         self.last = 0.0
         self.stage = None
 
     def __call__(self, stage, done, total):
-        now = time.monotonic()
+        now = self.clock()
         if stage != self.stage:
             self.stage, self.stage_start = stage, now
         if now - self.stage_start < 1.0 or now - self.last < (0.2 if self.tty else 5.0) or \
@@ -33,7 +35,9 @@ class Progress:
             return
         self.last = now
         end = "\r" if self.tty else "\n"
-        self.stream.write(f"cylinderlight: {stage} {100.0 * done / total:5.1f}%   {end}")
+        left = time_left(now - self.stage_start, done / total)
+        eta = f", about {left:.0f} s left" if left is not None else ""
+        self.stream.write(f"cylinderlight: {stage} {100.0 * done / total:5.1f}%{eta}   {end}")
         self.stream.flush()
 
 
