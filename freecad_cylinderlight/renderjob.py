@@ -33,8 +33,8 @@ class RenderJob(QtCore.QObject):
     # shared scenes at 640 x 480: 0.3-4 % and 15-17 %, bench/bench_render.py), so that the bar
     # moves with the time; the shading stage's own progress follows its exact shading
     VISIBILITY_SHARE = {True: 0.03, False: 0.17}
-    # the preview's share of a render with shadows (the shared scenes at 640 x 480: 0.55-1.3 s
-    # of 9-92 s, bench/README.md)
+    # the preview's share of a render with shadows (the shared scenes at half size without
+    # shadows: 0.55-1.3 s, against 9-91 s at 640 x 480 with them; README, measured figures)
     PREVIEW_SHARE = 0.02
     PREVIEW_NOTE = "Preview: half size, no shadows; the full render {}"
 
@@ -99,8 +99,8 @@ class RenderJob(QtCore.QObject):
         pre = self.PREVIEW_SHARE if self.on_preview else 0.0
         vis = self.VISIBILITY_SHARE[self.shadows] * (1.0 - pre)
         frac = (done / total if total > 0 else 0.0)
-        frac = {"preview": pre * frac, "visibility": pre + vis * frac}.get(
-            stage, pre + vis + (1.0 - pre - vis) * frac)
+        frac = {"preview": pre * frac, "visibility": pre + vis * frac,
+                "shading": pre + vis + (1.0 - pre - vis) * frac}.get(stage, 0.0)
         self.bar.setValue(int(1000 * min(frac, 1.0)))
         if not self.cancel_event.is_set():
             left = time_left(time.monotonic() - self.started, frac)
@@ -167,7 +167,7 @@ def save_result(doc, study, result):
 
 def start(doc, study, camera, on_done, on_preview=None):
     """Prepare (main thread) and start a render of the study (or the document's defaults);
-    on_preview(result) shows the preview of a render with shadows (RenderJob)."""
+    on_preview(result, note) shows the preview of a render with shadows (RenderJob)."""
     bar = FreeCADGui.getMainWindow().statusBar()
     bar.showMessage("CylinderLight: converting faces to Bezier patches…")
     QtGui.QApplication.processEvents()
