@@ -31,6 +31,16 @@ static void side_nodes(int a0, int a1, int out[5])
     out[0] = a0, out[1] = (a0 + am) / 2, out[2] = am, out[3] = (am + a1) / 2, out[4] = a1;
 }
 
+/* The values of a cell's nine nodes (X[0, 2, 4] x Y[0, 2, 4], side_nodes), row by row: each
+ * points at that sample's gc values (every group and channel). */
+static void cell_nodes(const float *vals, int32_t W, int64_t gc, const int X[5], const int Y[5],
+                       const float *node[9])
+{
+    for (int b = 0; b < 3; b++)
+        for (int a = 0; a < 3; a++)
+            node[3 * b + a] = vals + ((int64_t)Y[2 * b] * W + X[2 * a]) * gc;
+}
+
 /* Are the cells (x0, y0, x1, y1, corners inclusive) inside the H x W grid? If not, says which. */
 static int cells_inside(const int32_t *cells, int64_t ncells, int32_t H, int32_t W,
                         const char *what, char *err, int errlen)
@@ -97,42 +107,34 @@ static void judge_cell(const judge_job *j, int64_t n)
     static const int TY[TESTS] = {1, 1, 3, 3, 0, 0, 4, 4, 1, 3, 1, 3};
     double e[CL_MAX_ROW_GROUPS][TESTS * MAX_K];
     const float *node[9];
-    for (int b = 0; b < 3; b++)
-        for (int a = 0; a < 3; a++)
-            node[3 * b + a] = j->vals + ((int64_t)Y[2 * b] * j->W + X[2 * a]) * gc;
+    cell_nodes(j->vals, j->W, gc, X, Y, node);
     for (int t = 0; t < TESTS; t++) {
         int tx = X[TX[t]], ty = Y[TY[t]];
         int64_t at = (int64_t)ty * j->W + tx;
         double wx[3], wy[3], exact[CL_MAX_ROW_GROUPS][MAX_K], sum[MAX_K] = {0.0};
         side_weights(tx, X[0], X[2], X[4], wx);
         side_weights(ty, Y[0], Y[2], Y[4], wy);
+        /* the budget counts every group's light, the closed ones' too (they are exact here);
+         * only the open groups are interpolated */
         for (int g = 0; g < G; g++) {
+            double v[MAX_C], guess[MAX_C], q[MAX_K];
+            for (int c = 0; c < C; c++)
+                v[c] = j->vals[at * gc + g * C + c];
+            measured(j, at, v, exact[g]);
+            for (int k = 0; k < K; k++)
+                sum[k] += exact[g][k];
             if (!open[g])
                 continue;
-            double v[MAX_C], guess[MAX_C], q[MAX_K];
             for (int c = 0; c < C; c++) {
                 double s = 0.0;
                 for (int b = 0; b < 3; b++)
                     for (int a = 0; a < 3; a++)
                         s += wy[b] * wx[a] * node[3 * b + a][g * C + c];
                 guess[c] = s;
-                v[c] = j->vals[at * gc + g * C + c];
             }
-            measured(j, at, v, exact[g]);
             measured(j, at, guess, q);
             for (int k = 0; k < K; k++)
                 e[g][t * K + k] = exact[g][k] - q[k];
-        }
-        /* the budget counts every group's light, the closed ones' too (they are exact here) */
-        for (int g = 0; g < G; g++) {
-            if (!open[g]) {
-                double v[MAX_C];
-                for (int c = 0; c < C; c++)
-                    v[c] = j->vals[at * gc + g * C + c];
-                measured(j, at, v, exact[g]);
-            }
-            for (int k = 0; k < K; k++)
-                sum[k] += exact[g][k];
         }
         for (int k = 0; k < K; k++) {
             double allowed = j->tol * (fabs(sum[k]) + DARK * j->top[k]);
@@ -245,12 +247,11 @@ int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
     for (int64_t k = 0; k < ncells; k++) {
         const int32_t *c = cells + 4 * k;
         const uint8_t *okc = ok + k * G;
-        int x0 = c[0], y0 = c[1], sw = c[2] - c[0], sh = c[3] - c[1];
-        int xn[3] = {x0, x0 + sw / 2, x0 + sw}, yn[3] = {y0, y0 + sh / 2, y0 + sh};
+        int x0 = c[0], y0 = c[1], sw = c[2] - c[0], sh = c[3] - c[1], X[5], Y[5];
+        side_nodes(c[0], c[2], X);
+        side_nodes(c[1], c[3], Y);
         const float *node[9];
-        for (int j = 0; j < 3; j++)
-            for (int i = 0; i < 3; i++)
-                node[3 * j + i] = vals + ((int64_t)yn[j] * W + xn[i]) * gc;
+        cell_nodes(vals, W, gc, X, Y, node);
         for (int ox = 0; ox <= sw; ox++) {
             /* along x first: the quadratic through each row of nodes at ox (every group and
              * channel at once, contiguous), then along y for each sample of the column */
