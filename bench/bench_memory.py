@@ -38,11 +38,7 @@ print(json.dumps({{"groups": groups, "antialias": scene.render["antialias"],
 
 
 def measure(scene, width, height, groups):
-    code = CHILD.format(path=[_bench.CORE, _bench.ROOT], scene=scene, width=width,
-                        height=height, groups=groups)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    r = json.loads(out.stdout.strip().splitlines()[-1])
+    r = child_peak(CHILD, scene=scene, width=width, height=height, groups=groups)
     samples = width * height * r["antialias"] ** 2
     r["bytes_per_sample"] = round((r["peak_kib"] - r["before_kib"]) * 1024 / samples, 1)
     r["estimate_per_sample"] = (render_module.BYTES_PER_SAMPLE +
@@ -77,8 +73,10 @@ print(json.dumps({{"before_kib": before, "peak_kib": peak}}))
 """
 
 
-def child_peak(template, scene, n):
-    code = template.format(path=[_bench.CORE, _bench.ROOT], scene=scene, n=n)
+def child_peak(template, **fields):
+    """What the child process `template` (formatted with fields and this checkout's path)
+    prints last, as JSON: its peak resident size and what else it reports."""
+    code = template.format(path=[_bench.CORE, _bench.ROOT], **fields)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -86,7 +84,7 @@ def child_peak(template, scene, n):
 
 def growth(template, scene, sizes, count):
     """Bytes per unit (count(n) of them at size n) from the peaks at two sizes."""
-    small, large = (child_peak(template, scene, n) for n in sizes)
+    small, large = (child_peak(template, scene=scene, n=n) for n in sizes)
     per = (large["peak_kib"] - small["peak_kib"]) * 1024 / (count(sizes[1]) - count(sizes[0]))
     return round(per, 1), [small, large]
 
