@@ -1,4 +1,4 @@
-"""Peak memory of a render per sample and of a grid per point: what render._check_memory's
+"""Peak memory of a render per sample and of a grid per point: what render.check_memory's
 estimates (BYTES_PER_SAMPLE + BYTES_PER_GROUP per group of rows; BYTES_PER_GRID_POINT) must cover.
 Each run is a child process (peak resident size is a high-water mark). Renders run without shadows
 (they allocate nothing per sample) so that they are quick, with the rows kept apart in 1, 4 and

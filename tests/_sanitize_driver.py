@@ -133,7 +133,8 @@ def main():
     assert math.isnan(lib.cl_row_illuminance(C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
                                              _clib.vec3([0, 0, 1]), None, 0, 0, 1e-3))
     scene.close()
-    # coherence fill and error test: cells at the grid's edges (one-sample sides, degenerate ones), then bad cells
+    # coherence fill and error test: cells at the grid's edges (one-sample sides, degenerate
+    # ones), then bad cells
     from cylinderlight import coherence
     rng = np.random.default_rng(3)
     vals = rng.random((9, 7, 3, 2)).astype(np.float32)

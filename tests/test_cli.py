@@ -115,7 +115,7 @@ def test_render_larger_than_memory_is_refused_before_any_work(tmp_path):
     from cylinderlight import render as R
 
     need = 16000 * 16000 * (R.BYTES_PER_SAMPLE + R.BYTES_PER_GROUP * 2)
-    free = R._available_memory()
+    free = R.available_memory()
     if free is None or free >= need:
         pytest.skip(f"this machine has {free} bytes available, enough for the render")
     d = scene()
@@ -140,7 +140,7 @@ def test_placement_larger_than_memory_is_refused_before_any_work(tmp_path):
     """Placement's view at 16384 x 16384 pixels (the largest side) needs about 50 GiB."""
     from cylinderlight import placement, render as R
 
-    free = R._available_memory()
+    free = R.available_memory()
     if free is None or free >= 16384 ** 2 * placement.BYTES_PER_SAMPLE:
         pytest.skip(f"this machine has {free} bytes available, enough for the view")
     p = run("place", EXAMPLE, "-o", str(tmp_path / "p.json"), "--width", "16384", "--height",

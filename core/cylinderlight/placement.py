@@ -191,7 +191,7 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
     from . import camera as cammod
     from . import visibility
     from .clscene import CScene
-    from .render import _check_memory
+    from .render import check_memory
     from .scene import SceneError
 
     if scene.camera is None:
@@ -201,7 +201,7 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
         cam["width"] = int(width)
     if height:
         cam["height"] = int(height)
-    _check_memory(cam["width"] * cam["height"] * aa * aa * BYTES_PER_SAMPLE,
+    check_memory(cam["width"] * cam["height"] * aa * aa * BYTES_PER_SAMPLE,
                   f"placement's view of {cam['width']} x {cam['height']} pixels at antialias {aa} "
                   f"(camera.width, camera.height)")
     with CScene(scene.patches) as cscene:

@@ -271,7 +271,7 @@ def _centre(a, aa):
 BYTES_PER_SAMPLE, BYTES_PER_GROUP, BYTES_PER_GRID_POINT = 300, 10, 150
 
 
-def _available_memory():
+def available_memory():
     """Bytes of memory available for new work (Linux's MemAvailable), None if unknown."""
     try:
         with open("/proc/meminfo") as f:
@@ -283,10 +283,10 @@ def _available_memory():
     return None
 
 
-def _check_memory(need, what):
+def check_memory(need, what):
     """Refuse, before any work, what would need more memory (bytes) than is available: the
     system would kill the process, FreeCAD with it, instead of raising an error."""
-    free = _available_memory()
+    free = available_memory()
     if free is not None and need > free:
         raise SceneError(f"{what} needs about {need / 2 ** 30:.1f} GiB of memory, more than the "
                          f"{free / 2 ** 30:.1f} GiB available: lower them")
@@ -324,7 +324,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
         raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
-    _check_memory(cam["width"] * cam["height"] * aa * aa *
+    check_memory(cam["width"] * cam["height"] * aa * aa *
                   (BYTES_PER_SAMPLE + BYTES_PER_GROUP * row_groups(scene.rigs)[1]),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "
                   f"(camera.width, camera.height, render.antialias)")
@@ -421,7 +421,7 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
     sizes = [g["nu"] * g["nv"] for g in scene.grids]
     if sizes:
         i = int(np.argmax(sizes))
-        _check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
+        check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
                       f"the grids' {sum(sizes)} points (the largest grids[{i}], "
                       f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
     cscene = CScene(scene.patches) if scene.patches.n else None
