@@ -76,7 +76,8 @@ typedef struct {
 } judge_job;
 
 /* The quantities (K) of group g at sample `at`: measure[index[at]] (K x C) times the values v
- * (the group's C channels at that sample, or their interpolant). */
+ * (the group's C channels at that sample, or their interpolant); coherence._measured computes
+ * the same for M of the lattice. */
 static void measured(const judge_job *j, int64_t at, const double *v, double *q)
 {
     const double *m = j->measure + (int64_t)j->index[at] * j->K * j->C;

@@ -231,7 +231,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
 
 def _measured(vals, mats):
     """The quantities (n, groups, k) the error test watches: each sample's matrix (n, k, channels)
-    times each group's values (n, groups, channels)."""
+    times each group's values (n, groups, channels); what the C error test's `measured` computes
+    per sample, here for M of the lattice."""
     return np.einsum("nkc,ngc->ngk", mats, vals.astype(np.float64))
 
 
