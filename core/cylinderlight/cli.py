@@ -149,6 +149,13 @@ def parser():
     pl.add_argument("--height", type=int)
     pl.add_argument("--add", action="store_true",
                     help="add the proposed rigs to the scene's lamps instead of replacing them")
+    pl.add_argument("--fit", choices=["tunnel"],
+                    help="fit a light tunnel to the view (tunnel.py) instead of counting rays on "
+                         "one plane: the scene's own tunnel entry, or the defaults")
+    pl.add_argument("--stripes", type=int, help="with --fit tunnel: tubes across the part")
+    pl.add_argument("--direction", type=float,
+                    help="with --fit tunnel: the tubes' direction in degrees from the camera's "
+                         "right toward its up (default: across the seams or the long axis)")
     pl.set_defaults(fn=_place)
     return p
 

@@ -251,8 +251,9 @@ def region_mask(scene, patch, patches=None, objects=None, pixels=None, aa=1):
 def default_plane(scene, P):
     """A ceiling through the first rig's origin, or without rigs one above the region at a height
     of the region's size (at least 1 m), as the paper's studio ceiling."""
-    if scene.rigs:
-        z = float(np.asarray(scene.source["lamps"][0]["frame"]["origin"])[2]) * scene.unit_m
+    given = _given_rigs(scene)
+    if given:
+        z = float(np.asarray(given[0]["frame"]["origin"])[2]) * scene.unit_m
     else:
         size = float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))) if len(P) else 1.0
         z = float(P[:, 2].max()) + max(size, 1.0)
@@ -315,11 +316,18 @@ def label_components(mask):
     return np.where(mask, out, -1)
 
 
+def _given_rigs(scene):
+    """The scene file's lamp entries that are rigs (not tunnels to fit), as written."""
+    from .tunnel import is_tunnel
+
+    return [e for e in (scene.source or {}).get("lamps") or [] if not is_tunnel(e)]
+
+
 def _template(scene):
     """Tube sizes and photometry to copy (metres): the scene's first rig, or T8 defaults."""
     t = {"row_pitch": DEFAULT_PITCH, "diameter": DEFAULT_DIAMETER,
          "luminance": DEFAULT_LUMINANCE, "tube_length": None, "tube_gap": 0.0, "axis": None}
-    lamps = (scene.source or {}).get("lamps") or []
+    lamps = _given_rigs(scene)
     if lamps:
         r, s = lamps[0], scene.unit_m
         t["diameter"] = float(r["diameter"]) * s
@@ -718,6 +726,8 @@ def place_command(args):
     from .scene import load_scene
 
     scene = load_scene(args.scene)
+    if getattr(args, "fit", None) == "tunnel":
+        return _place_tunnel(scene, args)
     opt = {k: getattr(args, k, None) for k in ("coverage", "threshold", "orientation",
                                                 "patches", "objects", "pixels", "width",
                                                 "height")}
@@ -741,3 +751,30 @@ def place_command(args):
           f"(threshold {f['threshold']} hits per 3 x 3 cells, {f['time_s']['total']:.2f} s)")
     print(f"wrote {os.path.abspath(args.output)}" +
           (f" and {os.path.abspath(args.hitmap)}" if args.hitmap else ""))
+
+
+def _place_tunnel(scene, args):
+    """``place --fit tunnel``: the scene's tunnel entry (or a default one, with the options'
+    stripes, direction and coverage) fitted to the scene's camera, written as ordinary rigs."""
+    from . import imageio, tunnel
+
+    entry = next((dict(e) for e in scene.source.get("lamps", []) if tunnel.is_tunnel(e)),
+                 {"fit": "tunnel"})
+    for key, opt in (("stripes", "stripes"), ("direction_deg", "direction"),
+                     ("coverage", "coverage")):
+        if getattr(args, opt, None) is not None:
+            entry[key] = getattr(args, opt)
+    spec = tunnel.spec_from_dict(entry, 0, scene.unit_m)
+    if scene.camera is None:
+        raise PlacementError("a fitted tunnel needs the scene's camera (camera is missing)")
+    hits, cam = tunnel.fit_hits(scene, scene.camera, getattr(args, "width", None))
+    f = tunnel.fit(scene, spec, cam, hits)
+    imageio.write_json(args.output, scene_with_rigs(scene, f.rigs, args.output,
+                                                    bool(getattr(args, "add", False))))
+    d = f.details
+    print(f"a tunnel of {d['rigs']} rig(s), {d['tubes']} tubes at {d['direction_deg']:.1f} deg "
+          f"({d['direction_reason']}): {100 * f.coverage:.1f}% of {d['samples']} target "
+          f"samples reflect inside it ({d['time_s']:.2f} s)")
+    for cause in d["uncovered"].values():
+        print(f"  {cause['samples']} not covered: {cause['why']}")
+    print(f"wrote {os.path.abspath(args.output)}")

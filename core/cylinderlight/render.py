@@ -9,12 +9,12 @@ import time
 
 import numpy as np
 
-from . import _clib, coherence, imageio
+from . import _clib, coherence, imageio, tunnel
 from .clscene import CScene
 from .lamps import rig_array
 from .scene import SceneError
 
-STAGES = ("prepare", "visibility", "shading", "combine")
+STAGES = ("prepare", "visibility", "fit", "shading", "combine")
 
 
 class Stopwatch:
@@ -324,8 +324,9 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
         raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
+    groups = ROW_GROUPS if scene.tunnels else row_groups(scene.rigs)[1]
     check_memory(cam["width"] * cam["height"] * aa * aa *
-                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * row_groups(scene.rigs)[1]),
+                 (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "
                   f"(camera.width, camera.height, render.antialias)")
 
@@ -337,6 +338,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     hits = watch.run("visibility", visibility.trace, cscene, ccam, aa=aa,
                      threads=settings["threads"], on_progress=stage_progress("visibility"),
                      cancel_event=cancel_event)
+    # the lamp entries {"fit": "tunnel"} become rigs fitted to this view (tunnel.py)
+    scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam, aa)
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
@@ -393,6 +396,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "warnings": list(scene.warnings),
         "library": _clib.lib().cl_version().decode(),
     }
+    if fits:
+        report.update(tunnel.report_entries(fits, scene.unit_m))
     return RenderResult(channels, report)
 
 

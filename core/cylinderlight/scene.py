@@ -106,6 +106,7 @@ class Scene:
         self.patches = PatchSet.from_patches([])
         self.objects = []
         self.rigs = []
+        self.tunnels = []  # lamp entries {"fit": "tunnel"}: rigs fitted to the view at render time
         self.point_lights = []
         self.grids = []
         self.render = dict(RENDER_DEFAULTS)
@@ -263,9 +264,19 @@ class Scene:
         if not isinstance(lamps, list):
             raise SceneError("lamps must be a list of rigs")
         from . import lamps as lampmod
+        from . import tunnel
 
         try:
-            self.rigs = lampmod.rigs_from_scene(lamps, self.unit_m)
+            for i, entry in enumerate(lamps):
+                if tunnel.is_tunnel(entry):
+                    spec = tunnel.spec_from_dict(entry, i, self.unit_m)
+                    bad = [t for t in spec.targets or () if t >= len(self.objects)]
+                    if bad:
+                        raise SceneError(f"lamps[{i}].targets: no object {bad[0]} (the scene "
+                                         f"has {len(self.objects)})")
+                    self.tunnels.append(spec)
+                else:
+                    self.rigs.append(lampmod.rig_from_dict(entry, f"lamps[{i}]", self.unit_m))
         except lampmod.RigError as e:
             raise SceneError(str(e)) from None
 

@@ -1,0 +1,483 @@
+"""The light tunnel: parallel tubes on the planes of a prism around the part, fitted to the view.
+
+A design studio judges a surface in a light tunnel, rows of parallel tubes on several planes (or an
+arch) around the part, so that every visible point reflects some of them. A scene asks for one
+with a lamp entry ``{"fit": "tunnel"}`` (docs/scene_format.md); at render time it becomes ordinary
+rigs (C-planes of the paper's sec. 2), fitted to the camera and to the mirror directions of the
+visible target samples:
+
+1. the tubes' direction ``t`` lies in the image plane, at ``direction_deg`` from the camera's right
+   toward its up; by default across the longest visible seams (``seam_direction``), else across
+   the part's long axis in the image;
+2. in the cross-section perpendicular to ``t`` through the targets' centre, each sample's mirror
+   ray R = 2 (N.V) N - V (the axis of the specular lobe of eq. (7)-(9)) meets a circle of
+   ``DISTANCE`` times the targets' radius at an angle phi; the tunnel spans the smallest arc of phi
+   that holds the share of the rays to cover, widened for the drift between the circle and the
+   prism's planes;
+3. the arc is cut into facets of at most ``MAX_FACET_DEG``, each a plane tangent to the circle at
+   its middle: one rig whose rows (at one pitch) fill the facet from corner to corner, so the
+   rigs' tube areas (rows +- half a pitch, ``placement.rays_in_footprint``) tile the arc without a
+   gap; the facets get the ``stripes`` tubes in proportion to half the rays they receive plus
+   half their angle, so stripes are dense where the part is and none of the arc is dark;
+4. the tubes' common length holds the share of the rays' crossings along ``t`` (rays within
+   ``MAX_AXIAL_DEG`` of ``t`` are let out of the tunnel's open ends: they are named in the
+   report); if the share covered falls short, the shares are raised and the fit repeated.
+
+Coverage is what the fit promises and what the report states: the share of the target samples
+whose mirror ray meets a fitted rig's tube area (``placement.predict``; between the tubes counts).
+Everything is in metres, as in a loaded ``Scene``.
+"""
+import copy
+import math
+import time
+
+import numpy as np
+
+from .lamps import RigError, rig_from_dict
+
+TUNNEL_KEYS = {"fit", "stripes", "direction_deg", "targets", "coverage", "diameter", "luminance",
+               "kind", "name"}
+DEFAULTS = {"stripes": 12, "coverage": 0.95, "luminance": 10000.0, "kind": "tube"}
+#: the tunnel's planes stand this many times the targets' radius from its axis (the larger, the
+#: less a ray's start point matters and the longer the tubes)
+DISTANCE = 2.5
+#: largest angle one plane of the tunnel spans, seen from its axis
+MAX_FACET_DEG = 30.0
+#: rays closer than this to the tubes' direction leave through the open ends (the tubes' length is
+#: at most 2 tan(MAX_AXIAL_DEG) times the tunnel's distance)
+MAX_AXIAL_DEG = 80.0
+#: a tube's diameter as a share of its row pitch when the entry gives none: the lit share of a
+#: stripe's period on a mirror-like surface
+DUTY = 0.35
+#: target samples the fit looks at (evenly spread over the image)
+FIT_SAMPLES = 40000
+#: the longer side of the visibility pass when the fit has none to reuse
+FIT_SIDE = 200
+
+
+class TunnelSpec:
+    """A validated ``{"fit": "tunnel"}`` lamp entry (lengths in metres)."""
+
+    def __init__(self, index, stripes, direction_deg, targets, coverage, diameter, luminance,
+                 kind, name, source):
+        self.index, self.stripes, self.direction_deg = index, stripes, direction_deg
+        self.targets, self.coverage, self.diameter = targets, coverage, diameter
+        self.luminance, self.kind, self.name, self.source = luminance, kind, name, source
+
+    @property
+    def where(self):
+        return f"lamps[{self.index}]"
+
+
+def is_tunnel(entry):
+    """Whether a scene's lamp entry asks for a fitted tunnel rather than giving a rig."""
+    return isinstance(entry, dict) and "fit" in entry
+
+
+def spec_from_dict(entry, index, unit_m=1.0):
+    """The TunnelSpec of lamp entry `index`; raises RigError naming the key."""
+    where = f"lamps[{index}]"
+    unknown = sorted(set(entry) - TUNNEL_KEYS)
+    if unknown:
+        raise RigError(f"{where}.{unknown[0]} is not a key of a fitted tunnel "
+                       f"(allowed: {', '.join(sorted(TUNNEL_KEYS))})")
+    if entry["fit"] != "tunnel":
+        raise RigError(f"{where}.fit must be 'tunnel', got {entry['fit']!r}")
+
+    def number(key, lo, hi, default, integer=False):
+        v = entry.get(key, default)
+        ok = not isinstance(v, bool) and isinstance(v, int if integer else (int, float))
+        if not ok or not math.isfinite(v) or not lo <= v <= hi:
+            kind = "a whole number" if integer else "a number"
+            raise RigError(f"{where}.{key} must be {kind} in [{lo}, {hi}], got {v!r}")
+        return v
+
+    stripes = number("stripes", 1, 1000, DEFAULTS["stripes"], integer=True)
+    coverage = float(number("coverage", 0.01, 1.0, DEFAULTS["coverage"]))
+    direction = entry.get("direction_deg")
+    if direction is not None:
+        direction = float(number("direction_deg", -360.0, 360.0, None))
+    targets = entry.get("targets")
+    if targets is not None and (not isinstance(targets, list) or not targets or not all(
+            isinstance(t, int) and not isinstance(t, bool) and t >= 0 for t in targets)):
+        raise RigError(f"{where}.targets must be a list of object indices >= 0, got {targets!r}")
+    diameter = entry.get("diameter")
+    if diameter is not None:
+        diameter = float(number("diameter", 0.0, 1e12, None)) * unit_m
+        if not diameter > 0:
+            raise RigError(f"{where}.diameter must be > 0")
+    luminance = float(number("luminance", 0.0, 1e12, DEFAULTS["luminance"]))
+    kind = entry.get("kind", DEFAULTS["kind"])
+    if kind not in ("tube", "flat", "line"):
+        raise RigError(f"{where}.kind must be one of flat, line, tube, not {kind!r}")
+    name = entry.get("name")
+    if name is not None and not isinstance(name, str):
+        raise RigError(f"{where}.name must be a string")
+    return TunnelSpec(index, stripes, direction, targets, coverage, diameter, luminance, kind,
+                      name, entry)
+
+
+class TunnelFit:
+    """A fitted tunnel: its rigs (scene-format dicts in metres), the share of the target samples
+    covered, and the figures of the fit (``details``, JSON-ready)."""
+
+    def __init__(self, spec, rigs, coverage, details):
+        self.spec, self.rigs, self.coverage, self.details = spec, rigs, coverage, details
+
+
+# -- the direction of the tubes ------------------------------------------------------------------
+def _doubled_mean_angle(angles, weights):
+    """The mean of axial directions (angles modulo pi) weighted: half the angle of the mean of
+    the doubled angles' unit vectors, and the length of that mean (0: no preferred direction)."""
+    c, s = (weights * np.cos(2 * angles)).sum(), (weights * np.sin(2 * angles)).sum()
+    w = weights.sum()
+    return 0.5 * math.atan2(s, c), (math.hypot(c, s) / w if w > 0 else 0.0)
+
+
+def _principal_angle(x, y, w=None):
+    """Angle of the principal axis of points (x, y) in the image (y up), and its anisotropy."""
+    w = np.ones_like(x) if w is None else w
+    mx, my = (w * x).sum() / w.sum(), (w * y).sum() / w.sum()
+    cxx, cyy = (w * (x - mx) ** 2).sum(), (w * (y - my) ** 2).sum()
+    cxy = (w * (x - mx) * (y - my)).sum()
+    return 0.5 * math.atan2(2 * cxy, cxx - cyy), math.hypot(cxx - cyy, 2 * cxy) / max(
+        cxx + cyy, 1e-300)
+
+
+def seam_direction(key, mask):
+    """The direction (radians from the image's right toward its up) of the longest visible seams
+    among the target samples, or None when they show none: `key` (H, W) is the surface each
+    sample sees (``render.surface_key``: a CAD face or a Bezier patch, -1 for none), `mask` the
+    target samples. Each seam (the samples where one surface meets another) counts with its
+    length (samples along it) and how straight it is (the anisotropy of its samples' spread),
+    so a long straight seam outweighs a ring of short ones."""
+    pairs, xs, ys = [], [], []
+    for dy, dx in ((0, 1), (1, 0)):
+        a, b = key[:key.shape[0] - dy, :key.shape[1] - dx], key[dy:, dx:]
+        both = mask[:key.shape[0] - dy, :key.shape[1] - dx] & mask[dy:, dx:]
+        seam = both & (a != b)
+        iy, ix = np.nonzero(seam)
+        lo, hi = np.minimum(a[seam], b[seam]), np.maximum(a[seam], b[seam])
+        pairs.append(lo * (int(key.max()) + 2) + hi)
+        xs.append(ix + 0.5 * dx)
+        ys.append(-(iy + 0.5 * dy))
+    pair = np.concatenate(pairs)
+    if pair.size < 8:
+        return None
+    x, y = np.concatenate(xs).astype(float), np.concatenate(ys).astype(float)
+    _, group = np.unique(pair, return_inverse=True)
+    angles, weights = [], []
+    for g in range(group.max() + 1):
+        sel = group == g
+        if sel.sum() < 4:
+            continue
+        angle, aniso = _principal_angle(x[sel], y[sel])
+        angles.append(angle)
+        weights.append(sel.sum() * aniso)
+    if not angles or sum(weights) <= 0:
+        return None
+    angle, strength = _doubled_mean_angle(np.array(angles), np.array(weights))
+    return angle if strength > 0.2 else None
+
+
+def auto_direction(key, mask, aa=1):
+    """The default direction of the tubes (degrees from the camera's right toward its up) and
+    why: across the longest visible seams, else across the targets' long axis in the image
+    (stripes run along the tubes, so tubes across a seam make the stripes cross it)."""
+    seam = seam_direction(key, mask)
+    if seam is not None:
+        return math.degrees(seam) + 90.0, "across the longest visible seams"
+    iy, ix = np.nonzero(mask)
+    if len(ix) < 3:
+        return 0.0, "too few target samples to choose (the camera's right)"
+    angle, aniso = _principal_angle(ix / aa, -iy / aa)
+    if aniso < 0.05:
+        return 0.0, "the part shows no long axis (the camera's right)"
+    return math.degrees(angle) + 90.0, "across the part's long axis in the image"
+
+
+# -- the fit ---------------------------------------------------------------------------------------
+def _smallest_arc(phi, share):
+    """(start, width) of the smallest arc of the circle holding `share` of the angles phi."""
+    s = np.sort(np.mod(phi, 2 * math.pi))
+    n = len(s)
+    k = min(n, max(1, int(math.ceil(share * n - 1e-9))))
+    ext = np.concatenate([s, s + 2 * math.pi])
+    widths = ext[k - 1:k - 1 + n] - ext[:n]
+    i = int(np.argmin(widths))
+    return float(ext[i]), float(widths[i])
+
+
+def _shortest_interval(x, share):
+    """(lo, hi): the shortest interval holding `share` of the values x."""
+    s = np.sort(x)
+    n = len(s)
+    k = min(n, max(1, int(math.ceil(share * n - 1e-9))))
+    widths = s[k - 1:] - s[:n - k + 1]
+    i = int(np.argmin(widths))
+    return float(s[i]), float(s[i + k - 1])
+
+
+class _Frame:
+    """The tunnel's axis through `centre` along t, and its cross-section's axes b1 (the view's
+    forward direction, made perpendicular to t) and b2 = t x b1, so that (b1, b2, t) is
+    right-handed: the direction at angle phi is cos(phi) b1 + sin(phi) b2."""
+
+    def __init__(self, centre, t, forward):
+        self.c, self.t = centre, t / np.linalg.norm(t)
+        b1 = forward - (forward @ self.t) * self.t
+        self.b1 = b1 / np.linalg.norm(b1)
+        self.b2 = np.cross(self.t, self.b1)
+
+    def radial(self, phi):
+        return math.cos(phi) * self.b1 + math.sin(phi) * self.b2
+
+
+def _circle_angles(p, r, D):
+    """Where the 2D rays p + s r (p inside the circle of radius D) leave it: angles, and which
+    rays move in the cross-section at all."""
+    a = (r * r).sum(1)
+    moving = a > 1e-12
+    b = 2 * (p * r).sum(1)
+    c = (p * p).sum(1) - D * D
+    s = (-b + np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))) / (2 * np.where(moving, a, 1.0))
+    q = p + s[:, None] * r
+    return np.arctan2(q[:, 1], q[:, 0]), moving
+
+
+def _fit_direction(P, R, t, forward, spec, radius_floor):
+    """Fit the tunnel around the rays P + s R (the target samples' mirror rays) with tubes along
+    t; returns (rigs in metres, covered (n,) bool, in_arc (n,) bool: the rays that meet a
+    facet's plane between its corners, whatever their crossing along t, figures)."""
+    from .placement import predict
+
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    frame = _Frame(0.5 * (lo + hi), t, forward)
+    d = P - frame.c
+    p = np.stack([d @ frame.b1, d @ frame.b2], axis=1)
+    r = np.stack([R @ frame.b1, R @ frame.b2], axis=1)
+    rho = max(float(np.sqrt((p * p).sum(1)).max()), radius_floor)
+    D = DISTANCE * rho
+    phi, moving = _circle_angles(p, r, D)
+    half_len_cap = D * math.tan(math.radians(MAX_AXIAL_DEG))
+    share = 1.0 - 0.25 * (1.0 - spec.coverage)
+    best = None
+    for _ in range(5):
+        start, width = _smallest_arc(phi[moving], share) if moving.any() else (0.0, 0.0)
+        # the prism's planes stand outside the circle by up to D (1 / cos(half facet) - 1): a ray
+        # drifts by at most that much in angle after crossing it; and a little to spare
+        margin = 0.05 * width + math.radians(MAX_FACET_DEG) * 0.25
+        full = width + 2 * margin >= 2 * math.pi - math.radians(MAX_FACET_DEG)
+        if full:
+            start, width = start + 0.5 * width - math.pi, 2 * math.pi
+        else:
+            start, width = start - margin, width + 2 * margin
+        nfac = max(1, int(math.ceil(width / math.radians(MAX_FACET_DEG) - 1e-9)))
+        w = width / nfac
+        # tubes per facet: half in proportion to the rays it receives, half to its angle
+        k = np.floor(np.mod(phi - start, 2 * math.pi) / w).astype(int)
+        counts = np.bincount(k[moving & (k < nfac)], minlength=nfac)[:nfac]
+        mass = 0.5 * counts / max(counts.sum(), 1) + 0.5 / nfac
+        rows = np.maximum(1, np.round(spec.stripes * mass)).astype(int)
+        facets = []
+        for j in range(nfac):
+            a0, a1 = start + j * w, start + (j + 1) * w
+            ac = 0.5 * (a0 + a1)
+            n = frame.radial(ac)
+            s = np.cross(frame.t, n)  # increasing phi; t x s = -n: the tubes light the axis
+            y0, y1 = D * math.tan(a0 - ac), D * math.tan(a1 - ac)
+            facets.append((n, s, y0, y1, int(rows[j])))
+        # the rays' crossings of the facets' planes, to size the tubes' common length
+        xs, in_arc = [], np.zeros(len(P), bool)
+        for n, s, y0, y1, _ in facets:
+            toward = R @ n
+            h = D - d @ n
+            ok = (toward > 1e-12) & (h > 0)
+            sh = np.where(ok, h / np.where(ok, toward, 1.0), 0.0)
+            X = d + sh[:, None] * R
+            y = X @ s
+            inside = ok & (y >= y0) & (y <= y1)
+            in_arc |= inside
+            xs.append(X[inside] @ frame.t)
+        x_all = np.concatenate(xs) if xs else np.zeros(0)
+        if x_all.size == 0:
+            x_lo, x_hi = -rho, rho
+        else:
+            x_lo, x_hi = _shortest_interval(x_all, share)
+        x_lo, x_hi = max(x_lo, -half_len_cap), min(x_hi, half_len_cap)
+        pad = 0.02 * (x_hi - x_lo) + 0.05 * rho
+        x_lo, x_hi = x_lo - pad, x_hi + pad
+        rigs = []
+        for n, s, y0, y1, m in facets:
+            pitch = (y1 - y0) / m
+            origin = frame.c + D * n + (y0 + 0.5 * pitch) * s + x_lo * frame.t
+            dia = spec.diameter if spec.diameter else DUTY * pitch
+            rig = {"frame": {"origin": origin.tolist(), "axis": frame.t.tolist(),
+                             "across": s.tolist()},
+                   "rows": m, "row_pitch": float(pitch), "tubes_per_row": 1,
+                   "tube_length": float(x_hi - x_lo), "tube_gap": 0.0,
+                   "diameter": float(min(dia, 0.9 * pitch)), "luminance": spec.luminance}
+            if spec.kind != "tube":
+                rig["kind"] = spec.kind
+            if spec.name:
+                rig["name"] = spec.name
+            rigs.append(rig)
+        _, covered = predict(rigs, P, R)
+        figures = {"distance_m": D, "radius_m": rho, "arc_deg": math.degrees(width),
+                   "closed": bool(full), "facets": nfac, "tubes": int(rows.sum()),
+                   "length_m": x_hi - x_lo, "share_sized_for": share}
+        if best is None or covered.mean() > best[1].mean():
+            best = (rigs, covered, in_arc, figures)
+        if covered.mean() >= spec.coverage or share >= 1.0 - 1e-6:
+            break
+        share = 1.0 - 0.5 * (1.0 - share)
+    return best
+
+
+def _uncovered_reasons(R, t, covered, in_arc):
+    """Why the uncovered samples are uncovered, counted by cause: mirror rays within
+    MAX_AXIAL_DEG of the tubes (out of the tunnel's open ends), rays that pass the facets' ends
+    (the tubes' length holds the share asked for, not every ray), and rays where the tunnel's arc
+    stops (the fit leaves out the fewest, farthest directions)."""
+    along = np.abs(R @ t) > math.cos(math.radians(MAX_AXIAL_DEG))
+    miss = ~covered
+    causes = (
+        ("along_tubes", miss & along,
+         f"their mirror rays run within {MAX_AXIAL_DEG:g} degrees of the tubes' direction and "
+         "leave through the tunnel's open ends (another direction_deg lights them)"),
+        ("past_ends", miss & ~along & in_arc,
+         "their mirror rays pass beyond the tubes' ends (the length holds the share asked for)"),
+        ("outside_arc", miss & ~along & ~in_arc,
+         "their mirror rays point where the tunnel's arc stops: the fit leaves out the fewest, "
+         "farthest directions (a higher coverage reaches them)"))
+    return {name: {"samples": int(sel.sum()), "why": why} for name, sel, why in causes
+            if sel.any()}
+
+
+def target_mask(scene, patch, spec):
+    """The samples a tunnel is fitted to: its `targets` objects, or every object whose material
+    has a specular term, or (a scene without one) every visible sample; and what was used."""
+    from .placement import PlacementError, region_mask
+
+    hit = patch >= 0
+    if spec.targets is not None:
+        bad = [t for t in spec.targets if t >= len(scene.objects)]
+        if bad:
+            raise RigError(f"{spec.where}.targets: no object {bad[0]} (the scene has "
+                           f"{len(scene.objects)})")
+        try:
+            return region_mask(scene, patch, objects=spec.targets), "the targets given"
+        except PlacementError as e:
+            raise RigError(f"{spec.where}.targets: {e}") from None
+    mask = region_mask(scene, patch)
+    if mask.any():
+        return mask, "every object with a specular material"
+    return hit, "every visible object (no material in view has a specular term)"
+
+
+def fit(scene, spec, cam, hits, aa=1):
+    """Fit the tunnel `spec` to the view: `cam` the scene camera dict (metres) of the visibility
+    pass `hits` (``visibility.trace``'s dict, at antialias aa). Returns a TunnelFit."""
+    from .placement import mirror_rays, view_directions
+    from .render import surface_key
+
+    t0 = time.perf_counter()
+    patch = hits["patch"]
+    mask, chosen = target_mask(scene, patch, spec)
+    if not mask.any():
+        raise RigError(f"{spec.where}: no target sample is visible from the camera: the tunnel "
+                       f"has nothing to be fitted to (lamps[{spec.index}].targets, camera)")
+    forward = np.asarray(cam["target"], float) - np.asarray(cam["eye"], float)
+    forward /= np.linalg.norm(forward)
+    up = np.asarray(cam.get("up", (0, 0, 1)), float)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    if spec.direction_deg is not None:
+        candidates, reason = [spec.direction_deg], "given (direction_deg)"
+    else:
+        key = np.full(patch.shape, -1, np.int64)
+        hit = patch >= 0
+        key[hit] = surface_key(scene.patches)[patch[hit]]
+        auto, reason = auto_direction(key, mask, aa)
+        candidates = [auto, auto + 90.0, auto + 45.0, auto - 45.0]
+    idx = np.flatnonzero(mask.ravel())
+    if len(idx) > FIT_SAMPLES:
+        idx = idx[np.linspace(0, len(idx) - 1, FIT_SAMPLES).astype(np.int64)]
+    P = hits["position"].reshape(-1, 3)[idx]
+    N = hits["normal"].reshape(-1, 3)[idx]
+    R = mirror_rays(N, view_directions(cam, P))
+    floor = 1e-3 * max(scene.size(), 1e-9)
+    best = None
+    for k, deg in enumerate(candidates):
+        a = math.radians(deg)
+        t = math.cos(a) * right + math.sin(a) * up
+        rigs, covered, in_arc, figures = _fit_direction(P, R, t, forward, spec, floor)
+        if best is None or covered.mean() > best[2].mean() + 1e-9:
+            best = (deg, rigs, covered, in_arc, figures, t, k)
+        if covered.mean() >= spec.coverage:
+            break
+    deg, rigs, covered, in_arc, figures, t, k = best
+    if k > 0:
+        reason += (f"; turned by {candidates[k] - candidates[0]:+g} degrees, which covers more "
+                   f"({100 * covered.mean():.1f} %)")
+    share = float(covered.mean())
+    details = {"lamps_index": spec.index, "direction_deg": round(float(np.mod(deg + 180, 360)
+                                                                       - 180), 6),
+               "direction_reason": reason, "stripes": spec.stripes,
+               "targets": chosen, "samples": int(len(P)), "coverage": share,
+               "coverage_target": spec.coverage, "rigs": len(rigs),
+               **{k2: (round(v, 6) if isinstance(v, float) else v) for k2, v in figures.items()},
+               "uncovered": _uncovered_reasons(R, t, covered, in_arc),
+               "time_s": round(time.perf_counter() - t0, 6)}
+    if share < spec.coverage:
+        details["short_of_target"] = (
+            f"{100 * share:.1f} % covered, short of {100 * spec.coverage:.0f} %: see uncovered")
+    return TunnelFit(spec, rigs, share, details)
+
+
+def fit_hits(scene, cam, width=None):
+    """A visibility pass for fitting without a render's: the camera at a longer side of FIT_SIDE
+    pixels (or `width`), antialias 1. Returns (hits, camera dict)."""
+    from .placement import visible_samples
+
+    w, h = cam["width"], cam["height"]
+    side = width or FIT_SIDE
+    k = min(1.0, side / max(w, h))
+    probe = copy.copy(scene)
+    probe.camera = dict(cam, width=max(1, round(w * k)), height=max(1, round(h * k)))
+    return visible_samples(probe)
+
+
+def resolve(scene, hits=None, cam=None, aa=1, on_fit=None):
+    """The scene with its fitted tunnels as ordinary rigs (a shallow copy; the scene given is not
+    changed) and the fits. hits/cam/aa: a visibility pass to reuse (the render's own); without
+    one a small pass of the scene's camera is made. A scene without tunnels is returned as is."""
+    if not scene.tunnels:
+        return scene, []
+    if hits is None:
+        if scene.camera is None:
+            raise RigError(f"{scene.tunnels[0].where}: a fitted tunnel needs the scene's camera "
+                           "(camera is missing)")
+        hits, cam = fit_hits(scene, scene.camera)
+        aa = 1
+    fits = [fit(scene, spec, cam, hits, aa) for spec in scene.tunnels]
+    out = copy.copy(scene)
+    out.rigs = list(scene.rigs)
+    for f in fits:
+        for j, r in enumerate(f.rigs):
+            out.rigs.append(rig_from_dict(r, f"{f.spec.where} (fitted rig {j})"))
+    out.tunnels = []
+    return out, fits
+
+
+def report_entries(fits, unit_m):
+    """The report's keys for fitted tunnels: ``fitted_lamps`` (scene-format rigs in the scene's
+    units, as a scene file would give them), ``coverage`` (the share of the target samples whose
+    mirror ray meets a fitted rig's tube area; the least of the tunnels') and ``tunnel`` (each
+    fit's figures)."""
+    from .placement import rig_in_units
+
+    return {"fitted_lamps": [rig_in_units(r, unit_m) for f in fits for r in f.rigs],
+            "coverage": min(f.coverage for f in fits),
+            "tunnel": [f.details for f in fits]}
