@@ -7,6 +7,7 @@ is orthographic). Nothing here imports FreeCAD: the view's pose comes in as numb
 import math
 
 import numpy as np
+from cylinderlight.camera import fit_camera  # noqa: F401  (re-exported: the workbench's cameras)
 
 
 def rotate(q, v):
@@ -48,21 +49,6 @@ def camera_from_pose(position, orientation, kind, angle_or_height, focal_distanc
     else:
         raise ValueError(f"unknown camera type {kind!r}")
     return cam
-
-
-def fit_camera(lo, hi, width, height, direction=(0.55, -1.0, 0.75), fov_y_deg=30.0, up=(0, 0, 1)):
-    """A perspective camera looking along -direction at the centre of the box lo..hi, far enough
-    that the box's bounding sphere fits the smaller field of view with a small margin."""
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    centre = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
-    d = np.asarray(direction, dtype=float)
-    d /= np.linalg.norm(d)
-    half_y = math.radians(fov_y_deg) / 2.0
-    half = min(half_y, math.atan(math.tan(half_y) * width / height))
-    dist = 1.05 * radius / math.sin(half)
-    return {"eye": (centre + dist * d).tolist(), "target": centre.tolist(), "up": list(up),
-            "fov_y_deg": float(fov_y_deg), "width": int(width), "height": int(height)}
 
 
 def view_camera(view, width, height=None):

@@ -116,3 +116,42 @@ def pixel_rays(cam, aa=1):
     d = fwd + off
     d /= np.linalg.norm(d, axis=2, keepdims=True)
     return np.broadcast_to(eye, d.shape).copy(), d
+
+
+#: Named view directions (from the part toward the eye) and their up vectors: the batch's and the
+#: macro API's "iso", "front", "top", ... (FreeCAD's standard views, z up).
+NAMED_VIEWS = {"iso": ((1.0, -1.0, 1.0), (0, 0, 1)), "front": ((0.0, -1.0, 0.0), (0, 0, 1)),
+               "back": ((0.0, 1.0, 0.0), (0, 0, 1)), "left": ((-1.0, 0.0, 0.0), (0, 0, 1)),
+               "right": ((1.0, 0.0, 0.0), (0, 0, 1)), "top": ((0.0, 0.0, 1.0), (0, 1, 0)),
+               "bottom": ((0.0, 0.0, -1.0), (0, 1, 0))}
+
+
+def view_direction(view):
+    """(direction toward the eye, up) of a named view or of a direction [x, y, z] (up: z, or y
+    for a direction near the vertical)."""
+    if isinstance(view, str):
+        if view not in NAMED_VIEWS:
+            raise ValueError(f"view must be one of {', '.join(NAMED_VIEWS)} or [x, y, z], "
+                             f"got {view!r}")
+        return NAMED_VIEWS[view]
+    d = _vec(view, "view")
+    if not np.linalg.norm(d) > 0:
+        raise ValueError("view direction must not be zero")
+    d = d / np.linalg.norm(d)
+    return tuple(d), ((0, 1, 0) if abs(d[2]) > 0.99 else (0, 0, 1))
+
+
+def fit_camera(lo, hi, width, height, direction=(0.55, -1.0, 0.75), fov_y_deg=30.0, up=(0, 0, 1)):
+    """A perspective camera (a scene camera dict) looking along -direction at the centre of the
+    box lo..hi, far enough that the box's bounding sphere fits the smaller field of view with a
+    small margin."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
+    d = np.asarray(direction, dtype=float)
+    d /= np.linalg.norm(d)
+    half_y = math.radians(fov_y_deg) / 2.0
+    half = min(half_y, math.atan(math.tan(half_y) * width / height))
+    dist = 1.05 * radius / math.sin(half)
+    return {"eye": (centre + dist * d).tolist(), "target": centre.tolist(), "up": list(up),
+            "fov_y_deg": float(fov_y_deg), "width": int(width), "height": int(height)}

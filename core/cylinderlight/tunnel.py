@@ -218,6 +218,18 @@ def _shortest_interval(x, share):
     return float(s[i]), float(s[i + k - 1])
 
 
+def _apportion(total, mass):
+    """Whole tube counts per facet, at least one each, in proportion to mass and adding up to
+    `total` (or to the number of facets when that is more): the largest remainders get the
+    tubes that rounding down leaves over."""
+    raw = total * np.asarray(mass, float) / max(float(np.sum(mass)), 1e-300)
+    rows = np.maximum(1, np.floor(raw)).astype(int)
+    left = total - int(rows.sum())
+    if left > 0:
+        rows[np.argsort(-(raw - np.floor(raw)), kind="stable")[:left]] += 1
+    return rows
+
+
 class _Frame:
     """The tunnel's axis through `centre` along t, and its cross-section's axes b1 (the view's
     forward direction, made perpendicular to t) and b2 = t x b1, so that (b1, b2, t) is
@@ -278,7 +290,7 @@ def _fit_direction(P, R, t, forward, spec, radius_floor):
         k = np.floor(np.mod(phi - start, 2 * math.pi) / w).astype(int)
         counts = np.bincount(k[moving & (k < nfac)], minlength=nfac)[:nfac]
         mass = 0.5 * counts / max(counts.sum(), 1) + 0.5 / nfac
-        rows = np.maximum(1, np.round(spec.stripes * mass)).astype(int)
+        rows = _apportion(spec.stripes, mass)
         facets = []
         for j in range(nfac):
             a0, a1 = start + j * w, start + (j + 1) * w
