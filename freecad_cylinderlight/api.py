@@ -27,8 +27,8 @@ import FreeCAD
 
 from . import materials, scenebuild
 from .camera import fit_camera, view_camera
-from .rig import fitted_rig_values, is_rig, rig_dict
-from .study import find_studies, is_study, material_of
+from .rig import is_rig, rig_dict
+from .study import find_studies, is_study, material_of, tunnel_entry
 
 
 class Result:
@@ -155,22 +155,42 @@ def _as_targets(doc_or_shapes):
     return None, None, out, None
 
 
-def _rigs(rig, doc, study, shapes):
+def _rigs(rig, doc, study):
+    """The scene's lamp entries (mm): the given ones, else the study's choice (a tunnel fitted
+    to the view, or its rigs), else the document's rigs, else a tunnel."""
     if rig is None:
-        objs = scenebuild.rigs_of(doc, study) if doc is not None else []
-        if objs:
-            return [rig_dict(r) for r in objs]
-        placement, values = fitted_rig_values(
-            scenebuild.tight_bound_box([s[2] for s in shapes]))
-        rot = placement.Rotation
-        axis, across = rot.multVec(FreeCAD.Vector(1, 0, 0)), rot.multVec(FreeCAD.Vector(0, 1, 0))
-        return [{"frame": {"origin": list(placement.Base), "axis": list(axis),
-                           "across": list(across)},
-                 "rows": values["Rows"], "row_pitch": values["RowPitch"], "tubes_per_row": 1,
-                 "tube_length": values["TubeLength"], "tube_gap": 0.0,
-                 "diameter": values["Diameter"], "luminance": 10000.0}]
+        return scenebuild.study_lamps(doc, study)
+    if isinstance(rig, str) and rig == "tunnel":
+        return [tunnel_entry(None)]
+    if isinstance(rig, str):
+        return rig_file(rig)
     items = rig if isinstance(rig, (list, tuple)) else [rig]
     return [rig_dict(r) if is_rig(r) else dict(r) for r in items]
+
+
+def rig_file(path):
+    """The lamp entries of a rig file, in mm: a scene file (its ``lamps``, in its ``units``), a
+    JSON list of rigs or one rig (in mm unless the file gives ``units``)."""
+    from cylinderlight.lamps import scale_rig
+    from cylinderlight.scene import UNITS
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"rig file {path}: {e}") from None
+    units = d.get("units", "mm") if isinstance(d, dict) else "mm"
+    if units not in UNITS:
+        raise ValueError(f"rig file {path}: units must be 'm' or 'mm', got {units!r}")
+    entries = d.get("lamps", [d]) if isinstance(d, dict) and "frame" not in d else (
+        d if isinstance(d, list) else [d])
+    if not entries or not all(isinstance(e, dict) for e in entries):
+        raise ValueError(f"rig file {path}: no lamp rig in it (give a scene's lamps, a list of "
+                         "rigs or one rig)")
+    try:
+        return [scale_rig(e, UNITS[units] / 1e-3) for e in entries]
+    except (TypeError, KeyError) as e:
+        raise ValueError(f"rig file {path}: a rig's frame.origin or a length is not a number "
+                         f"({e})") from None
 
 
 def view_3d(doc=None):
@@ -240,13 +260,50 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
             shapes.append((name, label, shape, faces, mat))
         if not shapes:
             raise ValueError("nothing to render: no visible shape with faces")
-        rigs = _rigs(rig, doc, study, shapes)
+        rigs = _rigs(rig, doc, study)
         cam = _camera(camera, doc, study, shapes, settings, explicit)
-        scene, warnings, objects = scenebuild.build_scene(shapes, rigs, cam, settings, lighting)
+        scene, warnings, objects = scenebuild.build_scene(shapes, rigs, cam, settings)
+        if lighting == "Point lights":  # Fig. 9b: a point source per rig (a tunnel's fitted)
+            scene["lamps"], scene["point_lights"] = [], scenebuild.point_lights(
+                fitted_lamps(scene))
         return Job(scene, warnings, objects)
     finally:
         if opened is not None:
             FreeCAD.closeDocument(opened.Name)
+
+
+def fitted_lamps(scene):
+    """The lamp entries of a scene dict (mm) with every tunnel {"fit": "tunnel"} fitted to the
+    scene's camera (cylinderlight.tunnel): plain rigs only, in mm."""
+    from cylinderlight import tunnel
+    from cylinderlight.placement import rig_in_units
+    from cylinderlight.scene import Scene
+    given = [e for e in scene["lamps"] if not tunnel.is_tunnel(e)]
+    if len(given) == len(scene["lamps"]):
+        return given
+    loaded = Scene.from_dict(scene, name="study")
+    _, fits = tunnel.resolve(loaded)
+    return given + [rig_in_units(r, loaded.unit_m) for f in fits for r in f.rigs]
+
+
+def freeze_lights(doc_or_study, camera=None):
+    """Turn the study's fitted tunnel (or the default one) into LampRig objects for its current
+    view: the study then lights with them (LampSource "Lamp rigs") and they no longer follow the
+    view. Returns the new rigs; the caller owns the transaction."""
+    from .rig import make_rig, rig_values
+    from .study import make_study
+    job = prepare(doc_or_study, camera=camera)
+    doc = doc_or_study.Document if is_study(doc_or_study) else doc_or_study
+    study = doc_or_study if is_study(doc_or_study) else (find_studies(doc) or [None])[0]
+    rigs = []
+    for r in fitted_lamps(job.scene):
+        placement, values = rig_values(r)
+        rigs.append(make_rig(doc, "TunnelRig", placement, **values))
+    if study is None:
+        study = make_study(doc)
+    study.Rigs = rigs
+    study.LampSource = "Lamp rigs"
+    return rigs
 
 
 def _material(spec):

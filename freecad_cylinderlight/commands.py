@@ -7,7 +7,8 @@ from PySide import QtCore, QtGui
 
 from .paths import icon
 
-TOOLBAR = ["CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_EditStudy",
+TOOLBAR = ["CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_PlaceLampsAdd",
+           "CylinderLight_FreezeLights", "CylinderLight_EditStudy",
            "Separator", "CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare",
            "Separator", "CylinderLight_ExportScene"]
 MENU = TOOLBAR
@@ -65,36 +66,56 @@ class AddRig(_Command):
 class PlaceLamps(_Command):
     pixmap = "PlaceLamps.svg"
     menu = "Place lamps"
-    tooltip = ("Propose lamp rigs where the mirror rays of the visible surface meet a reference "
-               "plane above it (the paper's sec. 6.1), so that the tubes' reflections cover the "
-               "part; the first existing rig gives the tube sizes")
+    tooltip = ("Replace the study's lamps by rigs placed where the mirror rays of the visible "
+               "surface meet a reference plane above it (the paper's sec. 6.1), or by a light "
+               "tunnel where one plane would catch too few of them (a vertical part); undoable")
+    replace = True
 
     def Activated(self):
-        from .api import place_lamps
-        doc = FreeCAD.ActiveDocument
-        study = active_study(doc)
-        width = 240  # visibility only, at a coarse resolution: a second or so
-        height = None
-        if study is not None and study.CameraSource != "Active view":
-            height = max(8, round(width * study.Height / study.Width))
+        from .placement_command import activated
         QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
-        doc.openTransaction("Place lamps")
         try:
-            rigs, fig = place_lamps(study if study is not None else doc,
-                                    None if study is not None else "view", width, height)
+            activated(replace=self.replace)
         except Exception as e:
-            doc.abortTransaction()
-            QtGui.QApplication.restoreOverrideCursor()
             QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
                                       f"Cannot place lamps: {e}")
+        finally:
+            QtGui.QApplication.restoreOverrideCursor()
+
+
+class PlaceLampsAdd(PlaceLamps):
+    menu = "Place lamps (add)"
+    tooltip = ("Place lamps as Place lamps does, adding the new rigs to the study's instead of "
+               "replacing them")
+    replace = False
+
+
+class FreezeLights(_Command):
+    pixmap = "LampRig.svg"
+    menu = "Freeze lights"
+    tooltip = ("Turn the light tunnel fitted to the current view into LampRig objects that no "
+               "longer follow the view (the study then lights with them; undoable)")
+
+    def Activated(self):
+        from .api import freeze_lights
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
+        doc.openTransaction("Freeze lights")
+        try:
+            rigs = freeze_lights(study if study is not None else doc,
+                                 None if study is not None else "view")
+        except Exception as e:
+            doc.abortTransaction()
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot freeze the lights: {e}")
             return
+        finally:
+            QtGui.QApplication.restoreOverrideCursor()
         doc.commitTransaction()
-        QtGui.QApplication.restoreOverrideCursor()
         doc.recompute()
-        FreeCAD.Console.PrintMessage(
-            f"CylinderLight: placed {len(rigs)} rig(s); they catch the mirror rays of "
-            f"{100 * fig['predicted_lit_fraction']:.0f} % of the {fig['region_samples']} "
-            "specular samples in view\n")
+        FreeCAD.Console.PrintMessage(f"CylinderLight: the fitted tunnel is now {len(rigs)} lamp "
+                                     "rig(s)\n")
 
 
 class EditStudy(_Command):
@@ -226,6 +247,8 @@ class ExportScene(_Command):
 
 
 COMMANDS = {"CylinderLight_AddRig": AddRig, "CylinderLight_PlaceLamps": PlaceLamps,
+            "CylinderLight_PlaceLampsAdd": PlaceLampsAdd,
+            "CylinderLight_FreezeLights": FreezeLights,
             "CylinderLight_EditStudy": EditStudy,
             "CylinderLight_Render": Render, "CylinderLight_ShowResult": ShowResult,
             "CylinderLight_Compare": Compare, "CylinderLight_ExportScene": ExportScene}

@@ -237,6 +237,14 @@ class ViewProviderLampRig(ViewProxy):
         FreeCADGui.Control.showDialog(RigTaskPanel(obj))
 
 
+def rig_centre(obj):
+    """The centre of a rig's C-plane rectangle (its tubes' extent by its rows) in its own frame,
+    a FreeCAD Vector: the point it turns about."""
+    d = rig_dict_local(obj)
+    spans, rows = tube_spans(d), row_offsets(d)
+    return FreeCAD.Vector(0.5 * (spans[0][0] + spans[-1][1]), 0.5 * (min(rows) + max(rows)), 0)
+
+
 def rig_dict_local(obj):
     """rig_dict in the rig's own frame (identity placement), for drawing under its SoTransform."""
     d = rig_dict(obj)

@@ -16,7 +16,7 @@ from cylinderlight.scene import RENDER_DEFAULTS
 from . import materials
 from .camera import fit_camera
 from .rig import is_rig, rig_dict
-from .study import is_study, material_of
+from .study import is_study, material_of, tunnel_entry
 
 FORMAT = "cylinderlight-scene/1"
 #: the render settings a Study carries into the scene (scene format: render.*)
@@ -54,6 +54,16 @@ def rigs_of(doc, study=None):
     if study is not None and study.Rigs:
         return list(study.Rigs)
     return [o for o in doc.Objects if is_rig(o)]
+
+
+def study_lamps(doc, study=None):
+    """The scene's lamp entries (mm) a study asks for: a tunnel fitted to the view
+    (``{"fit": "tunnel"}`` with the study's stripes, direction and coverage), or its rigs (the
+    study's, else every rig of the document); a tunnel when there is no rig at all."""
+    if study is not None and study.LampSource == "Fitted tunnel":
+        return [tunnel_entry(study)]
+    objs = rigs_of(doc, study) if doc is not None else []
+    return [rig_dict(r) for r in objs] or [tunnel_entry(study)]
 
 
 def point_lights(rigs):
@@ -115,6 +125,9 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
              "objects": objects,
              "render": {k: settings[k] for k in RENDER_SETTINGS if k in settings}}
     if lighting == "Point lights":
+        if any("fit" in r for r in rigs):
+            raise ValueError("Point lights need lamp rigs: a fitted tunnel has none until it is "
+                             "fitted (Freeze lights makes rigs of it)")
         scene["lamps"], scene["point_lights"] = [], point_lights(rigs)
     else:
         scene["lamps"] = list(rigs)
@@ -176,7 +189,7 @@ def export_scene(path, doc, study, camera=None):
     os.makedirs(out_dir, exist_ok=True)
     if camera is None and study is not None and study.Camera:
         camera = json.loads(study.Camera)
-    scene, _, _ = build_scene(study_shapes(doc, study), [rig_dict(r) for r in rigs_of(doc, study)],
+    scene, _, _ = build_scene(study_shapes(doc, study), study_lamps(doc, study),
                               camera, study_settings(study),
                               study.Lighting if study else "Cylinder lamps", export_dir=out_dir)
     scene["description"] = f"FreeCAD document {doc.Label}, study {study.Label if study else '-'}"

@@ -18,6 +18,9 @@ from .proxy import Proxy, ViewProxy
 
 CAMERA_SOURCES = ["Active view", "Stored", "Fit to objects"]
 LIGHTING = ["Cylinder lamps", "Point lights"]
+#: where a study's lamps come from: a light tunnel fitted to each render's view
+#: (cylinderlight.tunnel), or the LampRig objects of the document
+LAMP_SOURCES = ["Fitted tunnel", "Lamp rigs"]
 
 
 class Study(Proxy):
@@ -27,6 +30,21 @@ class Study(Proxy):
          "Shapes or faces to render; empty: every visible shape of the document", None),
         ("App::PropertyLinkList", "Rigs", "Lamps", "Lamp rigs lighting the study; empty: all rigs",
          None),
+        ("App::PropertyEnumeration", "LampSource", "Lamps",
+         "Fitted tunnel: parallel tubes around the part, fitted to each render's view so that "
+         "the stripes cover it; Lamp rigs: the study's (or the document's) LampRig objects",
+         LAMP_SOURCES),
+        ("App::PropertyIntegerConstraint", "TunnelStripes", "Lamps",
+         "Fitted tunnel: how many tubes across the visible part", (12, 1, 1000, 1)),
+        ("App::PropertyBool", "TunnelAutoDirection", "Lamps",
+         "Fitted tunnel: choose the tubes' direction (across the longest visible seams, else "
+         "across the part's long axis)", True),
+        ("App::PropertyAngle", "TunnelDirection", "Lamps",
+         "Fitted tunnel: the tubes' direction in the image, from the view's right toward its "
+         "up (used when TunnelAutoDirection is off)", 0.0),
+        ("App::PropertyFloatConstraint", "TunnelCoverage", "Lamps",
+         "Fitted tunnel: the share of the visible specular surface whose reflection must meet "
+         "the tunnel", (0.95, 0.01, 1.0, 0.01)),
         ("App::PropertyEnumeration", "DefaultMaterial", "Materials",
          "Material of objects without an entry in Materials", list(materials.PRESETS)),
         ("App::PropertyMap", "Materials", "Materials",
@@ -57,6 +75,27 @@ class Study(Proxy):
         ("App::PropertyString", "Camera", "Camera",
          "Stored scene-format camera (JSON), set by the task panel's 'Store view' button", ""),
     )
+
+
+    def onDocumentRestored(self, obj):
+        # a study saved before the fitted tunnel existed was lit by the document's rigs: it keeps
+        # them (the default of a new study is the tunnel)
+        older = "LampSource" not in obj.PropertiesList
+        super().onDocumentRestored(obj)
+        if older:
+            obj.LampSource = "Lamp rigs"
+
+
+def tunnel_entry(study):
+    """The scene-format lamp entry {"fit": "tunnel", ...} of a study's tunnel settings (or the
+    defaults without a study)."""
+    entry = {"fit": "tunnel"}
+    if study is not None:
+        entry["stripes"] = int(study.TunnelStripes)
+        entry["coverage"] = float(study.TunnelCoverage)
+        if not study.TunnelAutoDirection:
+            entry["direction_deg"] = float(study.TunnelDirection)
+    return entry
 
 
 def make_study(doc, name="Study"):

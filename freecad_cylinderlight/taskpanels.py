@@ -9,6 +9,7 @@ from PySide import QtCore, QtGui
 
 from . import materials
 from .paths import icon
+from .rig import rig_centre
 
 MM = " mm"
 
@@ -149,7 +150,16 @@ class RigTaskPanel(_TransactionPanel):
         o = self.obj
         rot = rig_rotation(self.yaw.value(), self.tilt.value()) if self.orient_ok \
             else o.Placement.Rotation
-        o.Placement = FreeCAD.Placement(FreeCAD.Vector(*[s.value() for s in self.origin]), rot)
+        base = FreeCAD.Vector(*[s.value() for s in self.origin])
+        if not rot.isSame(o.Placement.Rotation, 1e-12):
+            # a turn keeps the rig's centre in place (not its corner Q00)
+            c = rig_centre(o)
+            base = base + o.Placement.Rotation.multVec(c) - rot.multVec(c)
+            for spin, value in zip(self.origin, (base.x, base.y, base.z)):
+                spin.blockSignals(True)
+                spin.setValue(value)
+                spin.blockSignals(False)
+        o.Placement = FreeCAD.Placement(base, rot)
         o.Rows = self.rows.value()
         o.RowPitch = self.pitch.value()
         try:
@@ -252,7 +262,8 @@ class StudyTaskPanel(_TransactionPanel):
         f3.addRow("Camera", self.camera)
         f3.addRow(store)
         f3.addRow(self.camera_info)
-        self.form = [geo, img, cam]
+        lamps = self._lamps_box(obj)
+        self.form = [geo, img, lamps, cam]
         for w in (self.width, self.height, self.aa):
             w.valueChanged.connect(self.apply)
         for w in (self.shadows, self.specular):
@@ -262,6 +273,84 @@ class StudyTaskPanel(_TransactionPanel):
         self.tol.currentTextChanged.connect(self.apply)
         self.refresh()
         self._sync()
+
+    def _lamps_box(self, obj):
+        """Where the lamps come from: a light tunnel fitted to each render's view (its stripes,
+        their direction, "across this edge", Freeze lights) or the LampRig objects."""
+        box, form = _box("Lamps", "LampRig.svg")
+        self.source = QtGui.QComboBox()
+        self.source.addItems(["Fitted tunnel", "Lamp rigs"])
+        self.source.setCurrentText(obj.LampSource)
+        self.source.setToolTip("Fitted tunnel: parallel tubes around the part, fitted to each "
+                               "render's view so that the stripes cover it")
+        form.addRow("Lamps", self.source)
+        self.stripes = _int_spin(1, 1000, obj.TunnelStripes)
+        self.stripes.setToolTip("How many tubes across the visible part")
+        form.addRow("Stripes", self.stripes)
+        self.auto_direction = QtGui.QCheckBox("Across the seams (automatic)")
+        self.auto_direction.setChecked(obj.TunnelAutoDirection)
+        self.direction = _spin(-180, 180, float(obj.TunnelDirection), 1, " °", 5)
+        self.direction.setToolTip("The tubes' direction in the image, from the view's right "
+                                  "toward its up (the stripes run along them)")
+        form.addRow(self.auto_direction)
+        form.addRow("Direction", self.direction)
+        across = QtGui.QPushButton("Across selected edge")
+        across.setToolTip("Turn the tubes to 90° from the edge selected in the 3D view, so "
+                          "that the stripes cross it")
+        across.clicked.connect(self.across_edge)
+        freeze = QtGui.QPushButton("Freeze lights")
+        freeze.setToolTip("Make LampRig objects of the tunnel fitted to the current view; the "
+                          "study then lights with them (Cancel undoes it)")
+        freeze.clicked.connect(self.freeze)
+        buttons = QtGui.QHBoxLayout()
+        buttons.addWidget(across)
+        buttons.addWidget(freeze)
+        form.addRow(buttons)
+        self.source.currentIndexChanged.connect(self.apply)
+        self.stripes.valueChanged.connect(self.apply)
+        self.direction.valueChanged.connect(self.apply)
+        self.auto_direction.toggled.connect(self.apply)
+        return box
+
+    def _study_camera(self):
+        """The camera the study renders with now (the active view's or the stored one)."""
+        from .api import view_3d
+        from .camera import view_camera
+        view = view_3d(self.doc)
+        if self.obj.CameraSource == "Active view" and view is not None:
+            return view_camera(view, self.obj.Width)
+        return json.loads(self.obj.Camera) if self.obj.Camera else None
+
+    def across_edge(self):
+        from cylinderlight.tunnel import direction_across
+        from .scenebuild import global_shape
+        bar = FreeCADGui.getMainWindow().statusBar()
+        edges = [(sel.Object, name) for sel in FreeCADGui.Selection.getSelectionEx(self.doc.Name)
+                 for name in sel.SubElementNames if name.startswith("Edge")]
+        cam = self._study_camera()
+        if not edges or cam is None:
+            bar.showMessage("Across selected edge: select an edge in the 3D view first" if
+                            not edges else "Across selected edge: the study has no camera", 5000)
+            return
+        obj, name = edges[0]
+        edge = global_shape(obj).getElement(name)
+        tangent = edge.tangentAt(0.5 * (edge.FirstParameter + edge.LastParameter))
+        self.auto_direction.setChecked(False)
+        self.direction.setValue(direction_across(cam, (tangent.x, tangent.y, tangent.z)))
+        self.source.setCurrentText("Fitted tunnel")
+        self.apply()
+
+    def freeze(self):
+        from .api import freeze_lights
+        try:
+            rigs = freeze_lights(self.obj, camera=self._study_camera())
+        except Exception as e:
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot freeze the lights: {e}")
+            return
+        self.source.setCurrentText("Lamp rigs")
+        FreeCADGui.getMainWindow().statusBar().showMessage(
+            f"The fitted tunnel is now {len(rigs)} lamp rig(s)", 5000)
 
     # -- geometry ---------------------------------------------------------------------------
     def use_selection(self):
@@ -378,12 +467,20 @@ class StudyTaskPanel(_TransactionPanel):
         o.Specular = self.specular.isChecked()
         o.Lighting = self.lighting.currentText()
         o.CameraSource = self.camera.currentText()
+        o.LampSource = self.source.currentText()
+        o.TunnelStripes = self.stripes.value()
+        o.TunnelAutoDirection = self.auto_direction.isChecked()
+        o.TunnelDirection = self.direction.value()
         self._sync()
 
     def _sync(self):
         """Widgets that depend on the choices: the height follows the 3D view's aspect when the
         active view is the camera."""
         from_view = self.obj.CameraSource == "Active view"
+        tunnel = self.obj.LampSource == "Fitted tunnel"
+        for w in (self.stripes, self.auto_direction):
+            w.setEnabled(tunnel)
+        self.direction.setEnabled(tunnel and not self.obj.TunnelAutoDirection)
         self.height.setEnabled(not from_view)
         self.height.setToolTip("From the 3D view's aspect" if from_view else "")
         self.camera_info.setText(self._camera_text())

@@ -155,3 +155,21 @@ def fit_camera(lo, hi, width, height, direction=(0.55, -1.0, 0.75), fov_y_deg=30
     dist = 1.05 * radius / math.sin(half)
     return {"eye": (centre + dist * d).tolist(), "target": centre.tolist(), "up": list(up),
             "fov_y_deg": float(fov_y_deg), "width": int(width), "height": int(height)}
+
+
+def image_basis(cam):
+    """(forward, right, up): the unit view direction and the image's right and up directions of
+    a scene camera dict (up made perpendicular to the view)."""
+    forward = np.asarray(cam["target"], float) - np.asarray(cam["eye"], float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, np.asarray(cam.get("up", (0.0, 0.0, 1.0)), float))
+    right /= np.linalg.norm(right)
+    return forward, right, np.cross(right, forward)
+
+
+def image_angle(cam, vector):
+    """The angle (degrees, from the image's right toward its up) of a 3D direction as the
+    camera sees it (its projection on the image plane)."""
+    _, right, up = image_basis(cam)
+    v = np.asarray(vector, float)
+    return math.degrees(math.atan2(v @ up, v @ right))

@@ -202,6 +202,24 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
                diameter / 2 * k, luminance, kind=kind, name=name)
 
 
+#: the keys of a lamp entry (a rig, or a tunnel to fit) that are lengths
+LENGTH_KEYS = ("row_pitch", "tube_length", "tube_gap", "diameter")
+
+
+def scale_rig(entry, k):
+    """A lamp entry with every length multiplied by k (a change of units; luminance and flux
+    unchanged)."""
+    out = dict(entry)
+    if "frame" in entry:
+        out["frame"] = dict(entry["frame"], origin=[c * k for c in entry["frame"]["origin"]])
+    if "row_offsets" in entry:
+        out["row_offsets"] = [x * k for x in entry["row_offsets"]]
+    for key in LENGTH_KEYS:
+        if key in entry:
+            out[key] = entry[key] * k
+    return out
+
+
 def rigs_from_scene(lamps, scale_to_m=1.0):
     """Every rig (in metres) of a scene's ``lamps`` list."""
     if not isinstance(lamps, list):

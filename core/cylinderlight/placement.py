@@ -186,8 +186,9 @@ def view_directions(cam, P):
 
 
 def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, cancel_event=None):
-    """The visibility pass of the scene's camera (no shading): the hits dict of
-    ``visibility.trace`` (arrays (H*aa, W*aa[, 3])) and the camera dict used."""
+    """The visibility pass of the scene's camera (no shading), at width x height (a width alone
+    keeps the camera's aspect): the hits dict of ``visibility.trace`` (arrays (H*aa, W*aa[, 3]))
+    and the camera dict used."""
     from . import camera as cammod
     from . import visibility
     from .clscene import CScene
@@ -197,6 +198,8 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
     if scene.camera is None:
         raise SceneError("camera is missing: placement needs the view to place lamps for")
     cam = dict(scene.camera)
+    if width and not height:  # the camera's aspect kept
+        height = max(1, round(cam["height"] * int(width) / cam["width"]))
     if width:
         cam["width"] = int(width)
     if height:

@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 
+from .camera import image_angle, image_basis
 from .lamps import RigError, rig_from_dict
 
 TUNNEL_KEYS = {"fit", "stripes", "direction_deg", "targets", "coverage", "diameter", "luminance",
@@ -40,12 +41,12 @@ TUNNEL_KEYS = {"fit", "stripes", "direction_deg", "targets", "coverage", "diamet
 DEFAULTS = {"stripes": 12, "coverage": 0.95, "luminance": 10000.0, "kind": "tube"}
 #: the tunnel's planes stand this many times the targets' radius from its axis (the larger, the
 #: less a ray's start point matters and the longer the tubes)
-DISTANCE = 2.5
+DISTANCE = 4.0
 #: largest angle one plane of the tunnel spans, seen from its axis
 MAX_FACET_DEG = 30.0
 #: rays closer than this to the tubes' direction leave through the open ends (the tubes' length is
 #: at most 2 tan(MAX_AXIAL_DEG) times the tunnel's distance)
-MAX_AXIAL_DEG = 80.0
+MAX_AXIAL_DEG = 40.0
 #: a tube's diameter as a share of its row pitch when the entry gives none: the lit share of a
 #: stripe's period on a mirror-like surface
 DUTY = 0.35
@@ -196,6 +197,13 @@ def auto_direction(key, mask, aa=1):
     return math.degrees(angle) + 90.0, "across the part's long axis in the image"
 
 
+def direction_across(cam, edge_direction):
+    """direction_deg for tubes at right angles to an edge (3D direction) as the camera sees it:
+    the stripes, which run along the tubes, then cross the edge (the workbench's "across this
+    edge")."""
+    return float(np.mod(image_angle(cam, edge_direction) + 90.0 + 180.0, 360.0) - 180.0)
+
+
 # -- the fit ---------------------------------------------------------------------------------------
 def _smallest_arc(phi, share):
     """(start, width) of the smallest arc of the circle holding `share` of the angles phi."""
@@ -257,6 +265,81 @@ def _circle_angles(p, r, D):
     return np.arctan2(q[:, 1], q[:, 0]), moving
 
 
+def _rig(origin, axis, across, rows, pitch, length, spec):
+    """A scene-format rig (metres): `rows` rows at `pitch`, one tube of `length` per row."""
+    dia = spec.diameter if spec.diameter else DUTY * pitch
+    rig = {"frame": {"origin": origin.tolist(), "axis": axis.tolist(), "across": across.tolist()},
+           "rows": int(rows), "row_pitch": float(pitch), "tubes_per_row": 1,
+           "tube_length": float(length), "tube_gap": 0.0,
+           "diameter": float(min(dia, 0.9 * pitch)), "luminance": spec.luminance}
+    if spec.kind != "tube":
+        rig["kind"] = spec.kind
+    if spec.name:
+        rig["name"] = spec.name
+    return rig
+
+
+def _facets(frame, D, phi, moving, share, stripes):
+    """The prism's facets for the arc holding `share` of the rays' angles: [(n, s, y0, y1,
+    rows)] (outward normal, direction of increasing phi, the facet's extent along s, its tube
+    count), and the arc's figures."""
+    start, width = _smallest_arc(phi[moving], share) if moving.any() else (0.0, 0.0)
+    # the prism's planes stand outside the circle by up to D (1 / cos(half facet) - 1): a ray
+    # drifts by at most that much in angle after crossing it; and a little to spare
+    margin = 0.05 * width + math.radians(MAX_FACET_DEG) * 0.25
+    full = width + 2 * margin >= 2 * math.pi - math.radians(MAX_FACET_DEG)
+    if full:
+        start, width = start + 0.5 * width - math.pi, 2 * math.pi
+    else:
+        start, width = start - margin, width + 2 * margin
+    nfac = max(1, int(math.ceil(width / math.radians(MAX_FACET_DEG) - 1e-9)))
+    w = width / nfac
+    # tubes per facet: half in proportion to the rays it receives, half to its angle
+    k = np.floor(np.mod(phi - start, 2 * math.pi) / w).astype(int)
+    counts = np.bincount(k[moving & (k < nfac)], minlength=nfac)[:nfac]
+    rows = _apportion(stripes, 0.5 * counts / max(counts.sum(), 1) + 0.5 / nfac)
+    facets = []
+    for j in range(nfac):
+        a0, a1 = start + j * w, start + (j + 1) * w
+        ac = 0.5 * (a0 + a1)
+        n = frame.radial(ac)
+        s = np.cross(frame.t, n)  # increasing phi; t x s = -n: the tubes light the axis
+        facets.append((n, s, D * math.tan(a0 - ac), D * math.tan(a1 - ac), int(rows[j])))
+    return facets, {"arc_deg": math.degrees(width), "closed": bool(full), "facets": nfac,
+                    "circumradius_m": D / math.cos(0.5 * w)}
+
+
+def _facet_crossings(frame, D, facets, d, R):
+    """Where the rays (start d from the axis' centre, direction R) cross the facets between their
+    corners: (crossings along t of those that do, which rays do)."""
+    xs, in_arc = [], np.zeros(len(d), bool)
+    for n, s, y0, y1, _ in facets:
+        toward = R @ n
+        h = D - d @ n
+        ok = (toward > 1e-12) & (h > 0)
+        X = d + np.where(ok, h / np.where(ok, toward, 1.0), 0.0)[:, None] * R
+        y = X @ s
+        inside = ok & (y >= y0) & (y <= y1)
+        in_arc |= inside
+        xs.append(X[inside] @ frame.t)
+    return np.concatenate(xs), in_arc
+
+
+def _end_caps(frame, x_lo, x_hi, half, ends, spec):
+    """Rigs closing the tunnel's ends (planes across t at x_lo and x_hi, squares of side 2 half),
+    tubes along b2, for the ends in `ends` (+1: x_hi, -1: x_lo): they catch the mirror rays that
+    run nearly along the tubes."""
+    rows = max(2, spec.stripes // 2)
+    pitch = 2 * half / rows
+    caps = []
+    for e in ends:
+        across = e * frame.b1  # axis x across = b2 x (e b1) = -e t: it lights into the tunnel
+        x = x_hi if e > 0 else x_lo
+        origin = frame.c + x * frame.t - half * frame.b2 + (-half + 0.5 * pitch) * across
+        caps.append(_rig(origin, frame.b2, across, rows, pitch, 2 * half, spec))
+    return caps
+
+
 def _fit_direction(P, R, t, forward, spec, radius_floor):
     """Fit the tunnel around the rays P + s R (the target samples' mirror rays) with tubes along
     t; returns (rigs in metres, covered (n,) bool, in_arc (n,) bool: the rays that meet a
@@ -275,69 +358,26 @@ def _fit_direction(P, R, t, forward, spec, radius_floor):
     share = 1.0 - 0.25 * (1.0 - spec.coverage)
     best = None
     for _ in range(5):
-        start, width = _smallest_arc(phi[moving], share) if moving.any() else (0.0, 0.0)
-        # the prism's planes stand outside the circle by up to D (1 / cos(half facet) - 1): a ray
-        # drifts by at most that much in angle after crossing it; and a little to spare
-        margin = 0.05 * width + math.radians(MAX_FACET_DEG) * 0.25
-        full = width + 2 * margin >= 2 * math.pi - math.radians(MAX_FACET_DEG)
-        if full:
-            start, width = start + 0.5 * width - math.pi, 2 * math.pi
-        else:
-            start, width = start - margin, width + 2 * margin
-        nfac = max(1, int(math.ceil(width / math.radians(MAX_FACET_DEG) - 1e-9)))
-        w = width / nfac
-        # tubes per facet: half in proportion to the rays it receives, half to its angle
-        k = np.floor(np.mod(phi - start, 2 * math.pi) / w).astype(int)
-        counts = np.bincount(k[moving & (k < nfac)], minlength=nfac)[:nfac]
-        mass = 0.5 * counts / max(counts.sum(), 1) + 0.5 / nfac
-        rows = _apportion(spec.stripes, mass)
-        facets = []
-        for j in range(nfac):
-            a0, a1 = start + j * w, start + (j + 1) * w
-            ac = 0.5 * (a0 + a1)
-            n = frame.radial(ac)
-            s = np.cross(frame.t, n)  # increasing phi; t x s = -n: the tubes light the axis
-            y0, y1 = D * math.tan(a0 - ac), D * math.tan(a1 - ac)
-            facets.append((n, s, y0, y1, int(rows[j])))
-        # the rays' crossings of the facets' planes, to size the tubes' common length
-        xs, in_arc = [], np.zeros(len(P), bool)
-        for n, s, y0, y1, _ in facets:
-            toward = R @ n
-            h = D - d @ n
-            ok = (toward > 1e-12) & (h > 0)
-            sh = np.where(ok, h / np.where(ok, toward, 1.0), 0.0)
-            X = d + sh[:, None] * R
-            y = X @ s
-            inside = ok & (y >= y0) & (y <= y1)
-            in_arc |= inside
-            xs.append(X[inside] @ frame.t)
-        x_all = np.concatenate(xs) if xs else np.zeros(0)
-        if x_all.size == 0:
-            x_lo, x_hi = -rho, rho
-        else:
-            x_lo, x_hi = _shortest_interval(x_all, share)
+        facets, figures = _facets(frame, D, phi, moving, share, spec.stripes)
+        x_all, in_arc = _facet_crossings(frame, D, facets, d, R)
+        x_lo, x_hi = _shortest_interval(x_all, share) if x_all.size else (-rho, rho)
         x_lo, x_hi = max(x_lo, -half_len_cap), min(x_hi, half_len_cap)
         pad = 0.02 * (x_hi - x_lo) + 0.05 * rho
         x_lo, x_hi = x_lo - pad, x_hi + pad
-        rigs = []
-        for n, s, y0, y1, m in facets:
-            pitch = (y1 - y0) / m
-            origin = frame.c + D * n + (y0 + 0.5 * pitch) * s + x_lo * frame.t
-            dia = spec.diameter if spec.diameter else DUTY * pitch
-            rig = {"frame": {"origin": origin.tolist(), "axis": frame.t.tolist(),
-                             "across": s.tolist()},
-                   "rows": m, "row_pitch": float(pitch), "tubes_per_row": 1,
-                   "tube_length": float(x_hi - x_lo), "tube_gap": 0.0,
-                   "diameter": float(min(dia, 0.9 * pitch)), "luminance": spec.luminance}
-            if spec.kind != "tube":
-                rig["kind"] = spec.kind
-            if spec.name:
-                rig["name"] = spec.name
-            rigs.append(rig)
+        rigs = [_rig(frame.c + D * n + (y0 + 0.5 * (y1 - y0) / m) * s + x_lo * frame.t,
+                     frame.t, s, m, (y1 - y0) / m, x_hi - x_lo, spec)
+                for n, s, y0, y1, m in facets]
         _, covered = predict(rigs, P, R)
-        figures = {"distance_m": D, "radius_m": rho, "arc_deg": math.degrees(width),
-                   "closed": bool(full), "facets": nfac, "tubes": int(rows.sum()),
-                   "length_m": x_hi - x_lo, "share_sized_for": share}
+        if covered.mean() < spec.coverage:
+            # the rays left out along the tubes, by end: close the ends they leave through
+            along = R @ frame.t
+            ends = [e for e in (1, -1) if (~covered & (e * along > 0)).mean() > 0.002]
+            if ends:
+                rigs += _end_caps(frame, x_lo, x_hi, figures["circumradius_m"], ends, spec)
+                _, covered = predict(rigs, P, R)
+            figures["end_caps"] = len(ends)
+        figures.update(distance_m=D, radius_m=rho, tubes=sum(r["rows"] for r in rigs),
+                       length_m=x_hi - x_lo, share_sized_for=share)
         if best is None or covered.mean() > best[1].mean():
             best = (rigs, covered, in_arc, figures)
         if covered.mean() >= spec.coverage or share >= 1.0 - 1e-6:
@@ -399,12 +439,7 @@ def fit(scene, spec, cam, hits, aa=1):
     if not mask.any():
         raise RigError(f"{spec.where}: no target sample is visible from the camera: the tunnel "
                        f"has nothing to be fitted to (lamps[{spec.index}].targets, camera)")
-    forward = np.asarray(cam["target"], float) - np.asarray(cam["eye"], float)
-    forward /= np.linalg.norm(forward)
-    up = np.asarray(cam.get("up", (0, 0, 1)), float)
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
+    forward, right, up = image_basis(cam)
     if spec.direction_deg is not None:
         candidates, reason = [spec.direction_deg], "given (direction_deg)"
     else:
@@ -448,20 +483,20 @@ def fit(scene, spec, cam, hits, aa=1):
     return TunnelFit(spec, rigs, share, details)
 
 
-def fit_hits(scene, cam, width=None):
-    """A visibility pass for fitting without a render's: the camera at a longer side of FIT_SIDE
-    pixels (or `width`), antialias 1. Returns (hits, camera dict)."""
+def fit_hits(scene, cam, side=None):
+    """A visibility pass for fitting without a render's: the camera at a longer side of `side`
+    pixels (default FIT_SIDE; never more than its own), antialias 1. Returns (hits, camera
+    dict)."""
     from .placement import visible_samples
 
     w, h = cam["width"], cam["height"]
-    side = width or FIT_SIDE
-    k = min(1.0, side / max(w, h))
+    k = min(1.0, (side or FIT_SIDE) / max(w, h))
     probe = copy.copy(scene)
     probe.camera = dict(cam, width=max(1, round(w * k)), height=max(1, round(h * k)))
     return visible_samples(probe)
 
 
-def resolve(scene, hits=None, cam=None, aa=1, on_fit=None):
+def resolve(scene, hits=None, cam=None, aa=1):
     """The scene with its fitted tunnels as ordinary rigs (a shallow copy; the scene given is not
     changed) and the fits. hits/cam/aa: a visibility pass to reuse (the render's own); without
     one a small pass of the scene's camera is made. A scene without tunnels is returned as is."""

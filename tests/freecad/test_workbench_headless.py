@@ -110,6 +110,7 @@ def _make_document(path):
     st.Materials = {"Floor": "Matte floor"}
     st.DefaultMaterial = "Grey clay"
     st.Rigs = [lamp]
+    st.LampSource = "Lamp rigs"
     doc.recompute()
     doc.saveAs(path)
     return doc

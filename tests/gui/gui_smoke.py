@@ -163,6 +163,7 @@ def wait_render():
     hit = ch["patch.id"] >= 0
     check(0.05 < hit.mean() < 0.95, f"model covers {100 * hit.mean():.0f} % of the image")
     check(np.nanmax(ch["illuminance.Y"]) > 0, "lit (illuminance > 0)")
+    stripes_cover(view.result, hit)
     check(os.path.exists(view.path), f"EXR saved beside the document ({view.path})")
     from freecad_cylinderlight import views as pictures
     for name in pictures.CHANNELS:  # every channel and overlay draws
@@ -194,6 +195,39 @@ def wait_render():
     k = len(xs) // 2
     view.hover(int(xs[k]), int(ys[k]))
     step(screenshot, 1000)
+
+
+def stripes_cover(result, hit):
+    """The default study lights with the tunnel fitted to the view: its report claims the
+    coverage, and the stripes (specular above 5 % of a tube's reflection in black paint) run
+    over the whole shell: in each quarter of its box in the image, lit and dark pixels both."""
+    rep = result.report
+    check(rep.get("coverage", 0) >= 0.95 and rep.get("fitted_lamps"),
+          f"default study: a tunnel fitted to the view covers "
+          f"{100 * rep.get('coverage', 0):.1f} % of the shell ({len(rep.get('fitted_lamps', []))}"
+          f" rigs)")
+    lit = hit & (result.channels["specular.G"] > 0.05 * 0.05 * 10000.0)
+    ys, xs = np.nonzero(hit)
+    my, mx = int(np.median(ys)), int(np.median(xs))
+    quarters = [(slice(None, my), slice(None, mx)), (slice(None, my), slice(mx, None)),
+                (slice(my, None), slice(None, mx)), (slice(my, None), slice(mx, None))]
+    check(all(lit[q].any() and (hit[q] & ~lit[q]).any() for q in quarters)
+          and 0.1 < lit.sum() / hit.sum() < 0.9,
+          f"stripes over the whole shell ({100 * lit.sum() / hit.sum():.0f} % of it on a stripe)")
+
+
+def freeze():
+    """Freeze lights: the tunnel of this view becomes LampRig objects the study lights with."""
+    from freecad_cylinderlight.rig import is_rig
+    from freecad_cylinderlight.study import find_studies
+    doc = FreeCAD.ActiveDocument
+    before = {o.Name for o in doc.Objects if is_rig(o)}
+    Gui.runCommand("CylinderLight_FreezeLights")
+    study = find_studies(doc)[0]
+    new = [o for o in doc.Objects if is_rig(o) and o.Name not in before]
+    check(new and list(study.Rigs) == new and study.LampSource == "Lamp rigs",
+          f"Freeze lights made {len(new)} rig(s) of the tunnel; the study lights with them")
+    step(reopen, 100)
 
 
 def grab_main_window():
@@ -251,7 +285,7 @@ def compare():
           and "Radiance change" in cmp.numbers.text(), "compare view with its numbers")
     shot = os.path.join(ARTEFACTS, "gui_compare.png")
     step(lambda: (check(grab_main_window().save(shot), f"compare screenshot {shot}"),
-                  step(reopen, 100)), 800)
+                  step(freeze, 100)), 800)
 
 
 def reopen():

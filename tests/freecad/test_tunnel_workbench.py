@@ -1,0 +1,127 @@
+"""The light tunnel in the workbench, headless: a new study lights with it, a vertical part gets
+stripes, Place lamps falls back to it, Freeze lights turns it into LampRig objects (undoably), and a
+study saved before it existed keeps its rigs. Coverage is counted again with FreeCAD's own normals
+(Face.normalAt at the visible point's face parameters)."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.append("/usr/lib/freecad-python3/lib")
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+FreeCAD = pytest.importorskip("FreeCAD")
+import Part  # noqa: E402
+
+from cylinderlight.camera import camera_from_scene, pixel_rays  # noqa: E402
+from freecad_cylinderlight import api, study as studymod  # noqa: E402
+from freecad_cylinderlight.rig import is_rig, rig_dict  # noqa: E402
+from test_tunnel import in_tube_area  # noqa: E402
+
+BLACK_PAINT = "Black car paint"
+
+
+@pytest.fixture
+def doc():
+    d = FreeCAD.newDocument("tunnel_test")
+    d.UndoMode = 1
+    yield d
+    FreeCAD.closeDocument(d.Name)
+
+
+def vertical_panel(doc):
+    """A tall vertical cambered B-spline panel (200 x 1000 mm), the kind of part whose
+    reflections miss a ceiling rig."""
+    pts = [[FreeCAD.Vector(100 * s, 40 * (1 - s * s) + 30 * s * (t - 0.5), 1000 * t)
+            for t in (0, 1 / 3, 2 / 3, 1)] for s in (-1, -1 / 3, 1 / 3, 1)]
+    surf = Part.BSplineSurface()
+    surf.buildFromPolesMultsKnots(pts, [4, 4], [4, 4], [0, 1], [0, 1], False, False, 3, 3)
+    obj = doc.addObject("Part::Feature", "Blade")
+    obj.Shape = surf.toShape()
+    doc.recompute()
+    return obj
+
+
+CAMERA = {"eye": [1500, -2200, 900], "target": [0, 0, 500], "up": [0, 0, 1], "fov_y_deg": 30,
+          "width": 60, "height": 80}
+
+
+def freecad_coverage(result, shape, rigs):
+    """Share of the visible samples whose mirror ray (reflected at FreeCAD's normal of the face
+    at the sample's face parameters) meets a rig's tube area."""
+    ch = result.channels
+    cam = dict(result.camera)
+    origins, dirs = pixel_rays(camera_from_scene(cam), 1)
+    face = shape.Faces[0]
+    (u0, u1, v0, v1) = face.ParameterRange
+    pid = ch["patch.id"].astype(int)
+    covered = total = 0
+    for iy, ix in zip(*np.nonzero(pid >= 0)):
+        # one Bezier patch per face here: its uv is the face's parameters scaled to [0, 1]
+        u = u0 + float(ch["uv.U"][iy, ix]) * (u1 - u0)
+        v = v0 + float(ch["uv.V"][iy, ix]) * (v1 - v0)
+        n = np.array(face.normalAt(u, v))
+        D = dirs[iy, ix]
+        P = origins[iy, ix] + float(ch["depth.Z"][iy, ix]) * D
+        R = D - 2 * (D @ n) * n
+        total += 1
+        covered += in_tube_area(rigs, P, R)
+    return covered / total
+
+
+def test_new_study_lights_a_vertical_part_with_a_fitted_tunnel(doc):
+    blade = vertical_panel(doc)
+    st = studymod.make_study(doc)
+    assert st.LampSource == "Fitted tunnel"
+    st.DefaultMaterial = BLACK_PAINT
+    res = api.render(st, camera=CAMERA, settings={"shadows": False, "antialias": 1})
+    assert res.report["coverage"] >= 0.95
+    counted = freecad_coverage(res, blade.Shape, res.report["fitted_lamps"])
+    assert counted >= 0.95 and abs(counted - res.report["coverage"]) < 0.01
+    on = res.channels["patch.id"] >= 0
+    assert (res.channels["specular.G"][on] > 25.0).mean() > 0.1  # stripes, not black
+
+
+def test_place_lamps_falls_back_to_the_tunnel_for_a_vertical_part(doc):
+    from freecad_cylinderlight.placement_command import place_lamps
+    vertical_panel(doc)
+    st = studymod.make_study(doc)
+    st.DefaultMaterial = BLACK_PAINT
+    out = place_lamps(doc, st, camera=CAMERA)
+    assert out["tunnel"] is not None and out["proposal"] is None
+    assert out["tunnel"].coverage >= 0.95
+    assert list(st.Rigs) == out["rigs"] and st.LampSource == "Lamp rigs"
+    doc.undo()
+    assert not [o for o in doc.Objects if is_rig(o)] and st.LampSource == "Fitted tunnel"
+
+
+def test_freeze_lights_makes_the_tunnel_rigs(doc):
+    blade = vertical_panel(doc)
+    st = studymod.make_study(doc)
+    st.DefaultMaterial = BLACK_PAINT
+    fitted = api.render(st, camera=CAMERA, settings={"shadows": False, "antialias": 1})
+    doc.openTransaction("Freeze lights")
+    rigs = api.freeze_lights(st, camera=CAMERA)
+    doc.commitTransaction()
+    assert st.LampSource == "Lamp rigs" and list(st.Rigs) == rigs
+    frozen = [rig_dict(r) for r in rigs]
+    for got, want in zip(frozen, fitted.report["fitted_lamps"]):
+        assert np.allclose(got["frame"]["origin"], want["frame"]["origin"], atol=1e-3)
+        assert got["rows"] == want["rows"]
+    res = api.render(st, camera=CAMERA, settings={"shadows": False, "antialias": 1})
+    assert "fitted_lamps" not in res.report
+    assert freecad_coverage(res, blade.Shape, frozen) >= 0.95
+
+
+def test_a_study_saved_before_the_tunnel_keeps_its_rigs(tmp_path):
+    d = FreeCAD.newDocument("old_study")
+    st = studymod.make_study(d)
+    st.removeProperty("LampSource")  # as a file from before the tunnel has it
+    path = str(tmp_path / "old.FCStd")
+    d.saveAs(path)
+    FreeCAD.closeDocument(d.Name)
+    d = FreeCAD.openDocument(path)
+    try:
+        assert d.getObject("Study").LampSource == "Lamp rigs"
+    finally:
+        FreeCAD.closeDocument(d.Name)
