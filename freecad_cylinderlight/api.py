@@ -9,10 +9,14 @@
 - doc_or_shapes: a document (its first Study, if any, chooses objects, materials, rigs and
   settings), a Study object, a Part.Shape, a document object, a list of shapes/objects, or a file
   path (.FCStd, .step, .iges, .brep);
-- rig: None (the study's or document's rigs; without any, a rig fitted above the model), a LampRig
-  object, a scene-format rig dict in mm, or a list of these;
+- rig: None (the study's lamps: a light tunnel fitted to the view, or its rigs; without a study,
+  the document's rigs, and without any a tunnel), "tunnel", a LampRig object, a scene-format
+  lamp entry in mm (a rig, or a tunnel ``{"fit": "tunnel", ...}``), a rig file (a scene file's
+  lamps, a JSON list of rigs or one rig: ``rig_file``), or a list of these;
 - camera: None (the study's camera source; headless: fitted to the model), a scene-format camera
-  dict in mm, "view" (the active 3D view) or "fit";
+  dict in mm, "view" (the active 3D view), "fit", a named view fitted to the model ("iso",
+  "front", "back", "left", "right", "top", "bottom") or a view direction [x, y, z] (from the
+  model toward the eye);
 - settings: dict overriding width, height, antialias, tolerance, shadows, specular,
   coherence_cell, lighting ("Cylinder lamps" / "Point lights"), material (a preset name or
   material dict for every object without an entry in materials) and materials ({object name:
@@ -26,6 +30,8 @@ import os
 import FreeCAD
 
 from . import materials, scenebuild
+from cylinderlight.camera import NAMED_VIEWS, view_direction
+
 from .camera import fit_camera, view_camera
 from .rig import is_rig, rig_dict
 from .study import find_studies, is_study, material_of, tunnel_entry
@@ -160,12 +166,17 @@ def _rigs(rig, doc, study):
     to the view, or its rigs), else the document's rigs, else a tunnel."""
     if rig is None:
         return scenebuild.study_lamps(doc, study)
-    if isinstance(rig, str) and rig == "tunnel":
-        return [tunnel_entry(None)]
-    if isinstance(rig, str):
-        return rig_file(rig)
-    items = rig if isinstance(rig, (list, tuple)) else [rig]
-    return [rig_dict(r) if is_rig(r) else dict(r) for r in items]
+    out = []
+    for r in rig if isinstance(rig, (list, tuple)) else [rig]:
+        if is_rig(r):
+            out.append(rig_dict(r))
+        elif r == "tunnel":
+            out.append(tunnel_entry(None))
+        elif isinstance(r, str):
+            out += rig_file(r)
+        else:
+            out.append(dict(r))
+    return out
 
 
 def rig_file(path):
@@ -220,7 +231,8 @@ def _camera(camera, doc, study, shapes, settings, explicit):
             if key in explicit or key not in cam:
                 cam[key] = value
         return cam
-    source = camera or (study.CameraSource if study is not None else "fit")
+    source = camera if camera is not None else (study.CameraSource if study is not None
+                                                 else "fit")
     if source in ("view", "Active view"):
         view = view_3d(doc)
         if view is not None:
@@ -228,7 +240,11 @@ def _camera(camera, doc, study, shapes, settings, explicit):
     if source in ("Stored", "stored") and study is not None and study.Camera:
         return dict(json.loads(study.Camera), width=w, height=h)
     bb = scenebuild.tight_bound_box([s[2] for s in shapes])
-    return fit_camera((bb.XMin, bb.YMin, bb.ZMin), (bb.XMax, bb.YMax, bb.ZMax), w, h)
+    lo, hi = (bb.XMin, bb.YMin, bb.ZMin), (bb.XMax, bb.YMax, bb.ZMax)
+    if not isinstance(source, str) or source in NAMED_VIEWS:
+        direction, up = view_direction(source)  # "iso", "front", ... or a direction [x, y, z]
+        return fit_camera(lo, hi, w, h, direction, up=up)
+    return fit_camera(lo, hi, w, h)
 
 
 def prepare(doc_or_shapes, rig=None, camera=None, settings=None):

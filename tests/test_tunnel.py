@@ -193,9 +193,11 @@ def test_given_direction_and_stripes_are_obeyed():
     up = np.cross(right, f)
     want = math.cos(math.radians(30)) * right + math.sin(math.radians(30)) * up
     rigs = res.report["fitted_lamps"]
-    for r in rigs:
-        assert abs(abs(np.dot(r["frame"]["axis"], want)) - 1) < 1e-9
-    assert sum(r["rows"] for r in rigs) >= 20
+    along = [r for r in rigs if abs(abs(np.dot(r["frame"]["axis"], want)) - 1) < 1e-9]
+    caps = [r for r in rigs if abs(np.dot(r["frame"]["axis"], want)) < 1e-9]
+    assert len(caps) == res.report["tunnel"][0].get("end_caps", 0) and len(along) + len(
+        caps) == len(rigs)
+    assert sum(r["rows"] for r in along) >= 20
     assert res.report["tunnel"][0]["direction_reason"] == "given (direction_deg)"
 
 

@@ -279,43 +279,68 @@ def _rig(origin, axis, across, rows, pitch, length, spec):
     return rig
 
 
+#: a facet is not split narrower than this (degrees)
+MIN_FACET_DEG = 1.0
+
+
+def _facet_edges(rel, width, stripes):
+    """The facets' edges (angles from the arc's start): facets of at most MAX_FACET_DEG, and any
+    holding more than 1.5 / stripes of the rays `rel` (sorted angles from the arc's start) halved
+    until none does (or it is MIN_FACET_DEG wide): within a facet the rows are evenly spaced, so
+    a facet where the rays crowd (a flat region of the part) must be narrow for its tubes to land
+    where the rays are."""
+    n0 = max(1, int(math.ceil(width / math.radians(MAX_FACET_DEG) - 1e-9)))
+    edges = list(np.linspace(0.0, width, n0 + 1))
+    limit = 1.5 / stripes * max(len(rel), 1)
+    for _ in range(4 * stripes):
+        counts = np.diff(np.searchsorted(rel, edges))
+        widths = np.diff(edges)
+        crowded = (counts > limit) & (widths > 2 * math.radians(MIN_FACET_DEG))
+        if not crowded.any():
+            break
+        j = int(np.argmax(np.where(crowded, counts, -1)))
+        edges.insert(j + 1, 0.5 * (edges[j] + edges[j + 1]))
+    counts = np.diff(np.searchsorted(rel, edges))
+    return np.array(edges), counts
+
+
 def _facets(frame, D, phi, moving, share, stripes):
-    """The prism's facets for the arc holding `share` of the rays' angles: [(n, s, y0, y1,
-    rows)] (outward normal, direction of increasing phi, the facet's extent along s, its tube
-    count), and the arc's figures."""
+    """The prism's facets for the arc holding `share` of the rays' angles: [(n, s, h, y0, y1,
+    rows)] (outward normal, direction of increasing phi, the facet's distance from the axis, its
+    extent along s, its tube count), and the arc's figures. Every facet's corners lie on the
+    circle of radius D, so neighbouring facets meet and their tube areas tile the arc."""
     start, width = _smallest_arc(phi[moving], share) if moving.any() else (0.0, 0.0)
-    # the prism's planes stand outside the circle by up to D (1 / cos(half facet) - 1): a ray
-    # drifts by at most that much in angle after crossing it; and a little to spare
+    # a ray crossing the circle drifts in angle before it meets a facet inside it; spare a little
     margin = 0.05 * width + math.radians(MAX_FACET_DEG) * 0.25
     full = width + 2 * margin >= 2 * math.pi - math.radians(MAX_FACET_DEG)
     if full:
         start, width = start + 0.5 * width - math.pi, 2 * math.pi
     else:
         start, width = start - margin, width + 2 * margin
-    nfac = max(1, int(math.ceil(width / math.radians(MAX_FACET_DEG) - 1e-9)))
-    w = width / nfac
-    # tubes per facet: half in proportion to the rays it receives, half to its angle
-    k = np.floor(np.mod(phi - start, 2 * math.pi) / w).astype(int)
-    counts = np.bincount(k[moving & (k < nfac)], minlength=nfac)[:nfac]
-    rows = _apportion(stripes, 0.5 * counts / max(counts.sum(), 1) + 0.5 / nfac)
+    rel = np.sort(np.mod(phi[moving] - start, 2 * math.pi))
+    rel = rel[rel <= width]
+    edges, counts = _facet_edges(rel, width, stripes)
+    widths = np.diff(edges)
+    # tubes per facet: mostly in proportion to the rays it receives, a little to its angle
+    rows = _apportion(stripes, 0.9 * counts / max(counts.sum(), 1) + 0.1 * widths / width)
     facets = []
-    for j in range(nfac):
-        a0, a1 = start + j * w, start + (j + 1) * w
-        ac = 0.5 * (a0 + a1)
+    for j in range(len(widths)):
+        ac = start + 0.5 * (edges[j] + edges[j + 1])
         n = frame.radial(ac)
         s = np.cross(frame.t, n)  # increasing phi; t x s = -n: the tubes light the axis
-        facets.append((n, s, D * math.tan(a0 - ac), D * math.tan(a1 - ac), int(rows[j])))
-    return facets, {"arc_deg": math.degrees(width), "closed": bool(full), "facets": nfac,
-                    "circumradius_m": D / math.cos(0.5 * w)}
+        half = D * math.sin(0.5 * widths[j])
+        facets.append((n, s, D * math.cos(0.5 * widths[j]), -half, half, int(rows[j])))
+    return facets, {"arc_deg": math.degrees(width), "closed": bool(full),
+                    "facets": len(widths), "circumradius_m": D}
 
 
-def _facet_crossings(frame, D, facets, d, R):
+def _facet_crossings(frame, facets, d, R):
     """Where the rays (start d from the axis' centre, direction R) cross the facets between their
     corners: (crossings along t of those that do, which rays do)."""
     xs, in_arc = [], np.zeros(len(d), bool)
-    for n, s, y0, y1, _ in facets:
+    for n, s, h_facet, y0, y1, _ in facets:
         toward = R @ n
-        h = D - d @ n
+        h = h_facet - d @ n
         ok = (toward > 1e-12) & (h > 0)
         X = d + np.where(ok, h / np.where(ok, toward, 1.0), 0.0)[:, None] * R
         y = X @ s
@@ -359,15 +384,16 @@ def _fit_direction(P, R, t, forward, spec, radius_floor):
     best = None
     for _ in range(5):
         facets, figures = _facets(frame, D, phi, moving, share, spec.stripes)
-        x_all, in_arc = _facet_crossings(frame, D, facets, d, R)
+        x_all, in_arc = _facet_crossings(frame, facets, d, R)
         x_lo, x_hi = _shortest_interval(x_all, share) if x_all.size else (-rho, rho)
         x_lo, x_hi = max(x_lo, -half_len_cap), min(x_hi, half_len_cap)
         pad = 0.02 * (x_hi - x_lo) + 0.05 * rho
         x_lo, x_hi = x_lo - pad, x_hi + pad
-        rigs = [_rig(frame.c + D * n + (y0 + 0.5 * (y1 - y0) / m) * s + x_lo * frame.t,
+        rigs = [_rig(frame.c + h * n + (y0 + 0.5 * (y1 - y0) / m) * s + x_lo * frame.t,
                      frame.t, s, m, (y1 - y0) / m, x_hi - x_lo, spec)
-                for n, s, y0, y1, m in facets]
+                for n, s, h, y0, y1, m in facets]
         _, covered = predict(rigs, P, R)
+        figures["side_coverage"] = float(covered.mean())
         if covered.mean() < spec.coverage:
             # the rays left out along the tubes, by end: close the ends they leave through
             along = R @ frame.t
@@ -455,19 +481,24 @@ def fit(scene, spec, cam, hits, aa=1):
     N = hits["normal"].reshape(-1, 3)[idx]
     R = mirror_rays(N, view_directions(cam, P))
     floor = 1e-3 * max(scene.size(), 1e-9)
-    best = None
+    # the first direction whose side planes alone reach the coverage; else the one covering most
+    # (end caps included), the side planes' share breaking ties: the stripes of the caps run
+    # across the others', so the fewer rays they take, the more uniform the picture
+    best, best_key = None, None
     for k, deg in enumerate(candidates):
         a = math.radians(deg)
         t = math.cos(a) * right + math.sin(a) * up
         rigs, covered, in_arc, figures = _fit_direction(P, R, t, forward, spec, floor)
-        if best is None or covered.mean() > best[2].mean() + 1e-9:
+        key = (round(covered.mean(), 3), figures["side_coverage"])
+        if best is None or key > best_key:
+            best, best_key = (deg, rigs, covered, in_arc, figures, t, k), key
+        if figures["side_coverage"] >= spec.coverage:
             best = (deg, rigs, covered, in_arc, figures, t, k)
-        if covered.mean() >= spec.coverage:
             break
     deg, rigs, covered, in_arc, figures, t, k = best
     if k > 0:
-        reason += (f"; turned by {candidates[k] - candidates[0]:+g} degrees, which covers more "
-                   f"({100 * covered.mean():.1f} %)")
+        reason += (f"; turned by {candidates[k] - candidates[0]:+g} degrees, where more of the "
+                   f"reflections meet the side planes ({100 * figures['side_coverage']:.1f} %)")
     share = float(covered.mean())
     details = {"lamps_index": spec.index, "direction_deg": round(float(np.mod(deg + 180, 360)
                                                                        - 180), 6),

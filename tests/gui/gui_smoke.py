@@ -114,11 +114,11 @@ def after_study():
     from freecad_cylinderlight.taskpanels import StudyTaskPanel
     panel = StudyTaskPanel(study)
     Gui.Control.showDialog(panel)
-    panel.width.setValue(240)
+    panel.width.setValue(160)  # a tunnel's shadows take long: a small render
     panel.aa.setValue(1)
     panel.default.setCurrentText("Black car paint")
     panel.accept()
-    check((study.Width, study.Antialias, study.DefaultMaterial) == (240, 1, "Black car paint")
+    check((study.Width, study.Antialias, study.DefaultMaterial) == (160, 1, "Black car paint")
           and not Gui.Control.activeDialog(), "study panel: OK keeps the settings")
     # Render the part, not the empty space around it: fit the view to the shell alone.
     Gui.ActiveDocument.ActiveView.viewAxonometric()
