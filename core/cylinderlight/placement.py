@@ -535,14 +535,35 @@ def rays_in_footprint(rig, P, R):
     return ok & (x >= x0[0]) & (x <= x1[-1]) & (y >= -half) & (y <= top + half)
 
 
+def rays_in_footprints(rigs, P, R):
+    """Which rays meet any rig's rectangle (``rays_in_footprint`` of every rig at once: the rays'
+    crossings of all the C-planes as (rays, rigs) arrays)."""
+    if not rigs:
+        return np.zeros(len(P), bool)
+    arrays = [_rig_arrays(r) for r in rigs]
+    O = np.array([a[0] for a in arrays])
+    A = np.array([a[1] for a in arrays])
+    B = np.array([a[2] for a in arrays])
+    Nrm = np.cross(A, B)
+    toward = R @ Nrm.T
+    h = P @ Nrm.T - np.einsum("ij,ij->i", O, Nrm)
+    ok = (toward < 0) & (h > 0)
+    t = np.where(ok, h / np.where(ok, -toward, 1.0), 0.0)
+    x = P @ A.T - np.einsum("ij,ij->i", O, A) + t * (R @ A.T)
+    y = P @ B.T - np.einsum("ij,ij->i", O, B) + t * (R @ B.T)
+    half = np.array([0.5 * float(r["row_pitch"]) for r in rigs])
+    top = np.array([(int(r["rows"]) - 1) * float(r["row_pitch"]) for r in rigs])
+    x0 = np.array([a[3][0] for a in arrays])
+    x1 = np.array([a[4][-1] for a in arrays])
+    return (ok & (x >= x0) & (x <= x1) & (y >= -half) & (y <= top + half)).any(axis=1)
+
+
 def predict(rigs, P, R):
     """(on_tube, in_footprint): boolean per ray for a list of rigs (metres)."""
     on = np.zeros(len(P), bool)
-    foot = np.zeros(len(P), bool)
     for r in rigs:
         on |= rays_on_rig(r, P, R)
-        foot |= rays_in_footprint(r, P, R)
-    return on, foot
+    return on, rays_in_footprints(rigs, P, R)
 
 
 class Proposal:

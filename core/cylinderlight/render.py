@@ -339,7 +339,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      threads=settings["threads"], on_progress=stage_progress("visibility"),
                      cancel_event=cancel_event)
     # the lamp entries {"fit": "tunnel"} become rigs fitted to this view (tunnel.py)
-    scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam, aa)
+    scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam)
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(

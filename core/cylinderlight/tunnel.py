@@ -24,7 +24,8 @@ visible target samples:
    report); if the share covered falls short, the shares are raised and the fit repeated.
 
 Coverage is what the fit promises and what the report states: the share of the target samples
-whose mirror ray meets a fitted rig's tube area (``placement.predict``; between the tubes counts).
+whose mirror ray meets a fitted rig's tube area (``placement.rays_in_footprints``; between the
+tubes counts).
 Everything is in metres, as in a loaded ``Scene``.
 """
 import copy
@@ -51,7 +52,7 @@ MAX_AXIAL_DEG = 40.0
 #: stripe's period on a mirror-like surface
 DUTY = 0.35
 #: target samples the fit looks at (evenly spread over the image)
-FIT_SAMPLES = 40000
+FIT_SAMPLES = 20000
 #: the longer side of the visibility pass when the fit has none to reuse
 FIT_SIDE = 200
 
@@ -181,7 +182,7 @@ def seam_direction(key, mask):
     return angle if strength > 0.2 else None
 
 
-def auto_direction(key, mask, aa=1):
+def auto_direction(key, mask):
     """The default direction of the tubes (degrees from the camera's right toward its up) and
     why: across the longest visible seams, else across the targets' long axis in the image
     (stripes run along the tubes, so tubes across a seam make the stripes cross it)."""
@@ -191,7 +192,7 @@ def auto_direction(key, mask, aa=1):
     iy, ix = np.nonzero(mask)
     if len(ix) < 3:
         return 0.0, "too few target samples to choose (the camera's right)"
-    angle, aniso = _principal_angle(ix / aa, -iy / aa)
+    angle, aniso = _principal_angle(ix.astype(float), -iy.astype(float))
     if aniso < 0.05:
         return 0.0, "the part shows no long axis (the camera's right)"
     return math.degrees(angle) + 90.0, "across the part's long axis in the image"
@@ -335,19 +336,20 @@ def _facets(frame, D, phi, moving, share, stripes):
 
 
 def _facet_crossings(frame, facets, d, R):
-    """Where the rays (start d from the axis' centre, direction R) cross the facets between their
-    corners: (crossings along t of those that do, which rays do)."""
-    xs, in_arc = [], np.zeros(len(d), bool)
-    for n, s, h_facet, y0, y1, _ in facets:
-        toward = R @ n
-        h = h_facet - d @ n
-        ok = (toward > 1e-12) & (h > 0)
-        X = d + np.where(ok, h / np.where(ok, toward, 1.0), 0.0)[:, None] * R
-        y = X @ s
-        inside = ok & (y >= y0) & (y <= y1)
-        in_arc |= inside
-        xs.append(X[inside] @ frame.t)
-    return np.concatenate(xs), in_arc
+    """Where the rays (start d from the axis' centre, direction R) cross the facets' planes along
+    t, and whether between the facets' corners: two (rays, facets) arrays."""
+    N = np.array([f[0] for f in facets])
+    S = np.array([f[1] for f in facets])
+    H = np.array([f[2] for f in facets])
+    y0, y1 = np.array([f[3] for f in facets]), np.array([f[4] for f in facets])
+    toward = R @ N.T
+    h = H - d @ N.T
+    ok = (toward > 1e-12) & (h > 0)
+    k = np.where(ok, h / np.where(ok, toward, 1.0), 0.0)
+    y = d @ S.T + k * (R @ S.T)
+    inside = ok & (y >= y0) & (y <= y1)
+    x = (d @ frame.t)[:, None] + k * (R @ frame.t)[:, None]
+    return x, inside
 
 
 def _end_caps(frame, x_lo, x_hi, half, ends, spec):
@@ -369,7 +371,7 @@ def _fit_direction(P, R, t, forward, spec, radius_floor):
     """Fit the tunnel around the rays P + s R (the target samples' mirror rays) with tubes along
     t; returns (rigs in metres, covered (n,) bool, in_arc (n,) bool: the rays that meet a
     facet's plane between its corners, whatever their crossing along t, figures)."""
-    from .placement import predict
+    from .placement import rays_in_footprints
 
     lo, hi = P.min(axis=0), P.max(axis=0)
     frame = _Frame(0.5 * (lo + hi), t, forward)
@@ -384,23 +386,28 @@ def _fit_direction(P, R, t, forward, spec, radius_floor):
     best = None
     for _ in range(5):
         facets, figures = _facets(frame, D, phi, moving, share, spec.stripes)
-        x_all, in_arc = _facet_crossings(frame, facets, d, R)
-        x_lo, x_hi = _shortest_interval(x_all, share) if x_all.size else (-rho, rho)
+        x, inside = _facet_crossings(frame, facets, d, R)
+        in_arc = inside.any(axis=1)
+        x_lo, x_hi = _shortest_interval(x[inside], share) if in_arc.any() else (-rho, rho)
         x_lo, x_hi = max(x_lo, -half_len_cap), min(x_hi, half_len_cap)
         pad = 0.02 * (x_hi - x_lo) + 0.05 * rho
         x_lo, x_hi = x_lo - pad, x_hi + pad
         rigs = [_rig(frame.c + h * n + (y0 + 0.5 * (y1 - y0) / m) * s + x_lo * frame.t,
                      frame.t, s, m, (y1 - y0) / m, x_hi - x_lo, spec)
                 for n, s, h, y0, y1, m in facets]
-        _, covered = predict(rigs, P, R)
+        # a facet's rig's tube area is the facet (its rows +- half a pitch fill it corner to
+        # corner) over the tubes' length
+        covered = (inside & (x >= x_lo) & (x <= x_hi)).any(axis=1)
         figures["side_coverage"] = float(covered.mean())
         if covered.mean() < spec.coverage:
             # the rays left out along the tubes, by end: close the ends they leave through
             along = R @ frame.t
             ends = [e for e in (1, -1) if (~covered & (e * along > 0)).mean() > 0.002]
             if ends:
-                rigs += _end_caps(frame, x_lo, x_hi, figures["circumradius_m"], ends, spec)
-                _, covered = predict(rigs, P, R)
+                caps = _end_caps(frame, x_lo, x_hi, figures["circumradius_m"], ends, spec)
+                rigs += caps
+                miss = np.flatnonzero(~covered)
+                covered[miss] = rays_in_footprints(caps, P[miss], R[miss])
             figures["end_caps"] = len(ends)
         figures.update(distance_m=D, radius_m=rho, tubes=sum(r["rows"] for r in rigs),
                        length_m=x_hi - x_lo, share_sized_for=share)
@@ -453,14 +460,34 @@ def target_mask(scene, patch, spec):
     return hit, "every visible object (no material in view has a specular term)"
 
 
-def fit(scene, spec, cam, hits, aa=1):
+def _choose_direction(candidates, P, R, forward, right, up, spec, floor):
+    """The index of the first direction (degrees in the image) whose side planes alone reach the
+    coverage; else of the one covering most (end caps included), the side planes' share breaking
+    ties: the caps' stripes run across the others', so the fewer rays they take, the more
+    uniform the picture."""
+    best, best_key = 0, None
+    for k, deg in enumerate(candidates):
+        a = math.radians(deg)
+        _, covered, _, figures = _fit_direction(P, R, math.cos(a) * right + math.sin(a) * up,
+                                                forward, spec, floor)
+        if figures["side_coverage"] >= spec.coverage:
+            return k
+        key = (round(covered.mean(), 3), figures["side_coverage"])
+        if best_key is None or key > best_key:
+            best, best_key = k, key
+    return best
+
+
+def fit(scene, spec, cam, hits):
     """Fit the tunnel `spec` to the view: `cam` the scene camera dict (metres) of the visibility
-    pass `hits` (``visibility.trace``'s dict, at antialias aa). Returns a TunnelFit."""
+    pass `hits` (``visibility.trace``'s dict, at any antialias). Returns a TunnelFit."""
     from .placement import mirror_rays, view_directions
     from .render import surface_key
 
     t0 = time.perf_counter()
-    patch = hits["patch"]
+    # every s-th sample each way, for about 4 FIT_SAMPLES of them: what the fit looks at
+    s = max(1, int(math.sqrt(hits["patch"].size / (4 * FIT_SAMPLES))))
+    patch = hits["patch"][::s, ::s]
     mask, chosen = target_mask(scene, patch, spec)
     if not mask.any():
         raise RigError(f"{spec.where}: no target sample is visible from the camera: the tunnel "
@@ -472,40 +499,34 @@ def fit(scene, spec, cam, hits, aa=1):
         key = np.full(patch.shape, -1, np.int64)
         hit = patch >= 0
         key[hit] = surface_key(scene.patches)[patch[hit]]
-        auto, reason = auto_direction(key, mask, aa)
+        auto, reason = auto_direction(key, mask)
         candidates = [auto, auto + 90.0, auto + 45.0, auto - 45.0]
     idx = np.flatnonzero(mask.ravel())
     if len(idx) > FIT_SAMPLES:
         idx = idx[np.linspace(0, len(idx) - 1, FIT_SAMPLES).astype(np.int64)]
-    P = hits["position"].reshape(-1, 3)[idx]
-    N = hits["normal"].reshape(-1, 3)[idx]
+    P = hits["position"][::s, ::s].reshape(-1, 3)[idx]
+    N = hits["normal"][::s, ::s].reshape(-1, 3)[idx]
     R = mirror_rays(N, view_directions(cam, P))
     floor = 1e-3 * max(scene.size(), 1e-9)
-    # the first direction whose side planes alone reach the coverage; else the one covering most
-    # (end caps included), the side planes' share breaking ties: the stripes of the caps run
-    # across the others', so the fewer rays they take, the more uniform the picture
-    best, best_key = None, None
-    for k, deg in enumerate(candidates):
-        a = math.radians(deg)
-        t = math.cos(a) * right + math.sin(a) * up
-        rigs, covered, in_arc, figures = _fit_direction(P, R, t, forward, spec, floor)
-        key = (round(covered.mean(), 3), figures["side_coverage"])
-        if best is None or key > best_key:
-            best, best_key = (deg, rigs, covered, in_arc, figures, t, k), key
-        if figures["side_coverage"] >= spec.coverage:
-            best = (deg, rigs, covered, in_arc, figures, t, k)
-            break
-    deg, rigs, covered, in_arc, figures, t, k = best
-    if k > 0:
-        reason += (f"; turned by {candidates[k] - candidates[0]:+g} degrees, where more of the "
-                   f"reflections meet the side planes ({100 * figures['side_coverage']:.1f} %)")
+    if len(candidates) > 1:  # choose the direction on a tenth of the samples
+        few = np.linspace(0, len(P) - 1, min(len(P), FIT_SAMPLES // 10)).astype(np.int64)
+        k = _choose_direction(candidates, P[few], R[few], forward, right, up, spec, floor)
+        candidates = [candidates[k]]
+        if k > 0:
+            reason += (f"; turned by {candidates[0] - auto:+g} degrees, where more of the "
+                       "reflections meet the side planes")
+    deg = candidates[0]
+    a = math.radians(deg)
+    t = math.cos(a) * right + math.sin(a) * up
+    rigs, covered, in_arc, figures = _fit_direction(P, R, t, forward, spec, floor)
     share = float(covered.mean())
     details = {"lamps_index": spec.index, "direction_deg": round(float(np.mod(deg + 180, 360)
                                                                        - 180), 6),
                "direction_reason": reason, "stripes": spec.stripes,
                "targets": chosen, "samples": int(len(P)), "coverage": share,
                "coverage_target": spec.coverage, "rigs": len(rigs),
-               **{k2: (round(v, 6) if isinstance(v, float) else v) for k2, v in figures.items()},
+               **{name: (round(v, 6) if isinstance(v, float) else v)
+                  for name, v in figures.items()},
                "uncovered": _uncovered_reasons(R, t, covered, in_arc),
                "time_s": round(time.perf_counter() - t0, 6)}
     if share < spec.coverage:
@@ -527,9 +548,9 @@ def fit_hits(scene, cam, side=None):
     return visible_samples(probe)
 
 
-def resolve(scene, hits=None, cam=None, aa=1):
+def resolve(scene, hits=None, cam=None):
     """The scene with its fitted tunnels as ordinary rigs (a shallow copy; the scene given is not
-    changed) and the fits. hits/cam/aa: a visibility pass to reuse (the render's own); without
+    changed) and the fits. hits/cam: a visibility pass to reuse (the render's own); without
     one a small pass of the scene's camera is made. A scene without tunnels is returned as is."""
     if not scene.tunnels:
         return scene, []
@@ -538,8 +559,7 @@ def resolve(scene, hits=None, cam=None, aa=1):
             raise RigError(f"{scene.tunnels[0].where}: a fitted tunnel needs the scene's camera "
                            "(camera is missing)")
         hits, cam = fit_hits(scene, scene.camera)
-        aa = 1
-    fits = [fit(scene, spec, cam, hits, aa) for spec in scene.tunnels]
+    fits = [fit(scene, spec, cam, hits) for spec in scene.tunnels]
     out = copy.copy(scene)
     out.rigs = list(scene.rigs)
     for f in fits:
