@@ -253,3 +253,43 @@ def test_scene_given_is_not_changed_by_the_fit():
     scene = teapot(view="iso")
     render(scene)
     assert scene.rigs == [] and len(scene.tunnels) == 1
+
+
+def test_grid_lux_under_a_tunnel_is_the_lux_of_its_rigs():
+    """A lux grid of a scene with a tunnel is lit by the rigs fitted to its camera: the same
+    lux as the scene with those rigs written out (place --fit tunnel's output)."""
+    from cylinderlight import tunnel
+    from cylinderlight.render import grid_illuminance
+    scene = teapot(view="iso")
+    d = dict(scene.source, grids=[{"name": "desk", "origin": [-0.6, -0.6, -0.3],
+                                   "u": [1.2, 0, 0], "v": [0, 1.2, 0], "nu": 3, "nv": 3}])
+    with_tunnel = Scene.from_dict(d)
+    _, fits = tunnel.resolve(with_tunnel)
+    plain = Scene.from_dict(dict(d, lamps=[r for f in fits for r in f.rigs]))
+    a = grid_illuminance(with_tunnel)["grids"][0]["lux"]
+    b = grid_illuminance(plain)["grids"][0]["lux"]
+    assert np.max(a) > 0 and np.allclose(a, b, rtol=1e-9)
+
+
+def test_orthographic_view_and_a_tiny_part_are_covered():
+    """Parallel eye rays (an orthographic camera, FreeCAD's default view) and a part a million
+    times smaller than a metre: the fit is scale-free."""
+    scene = teapot(view="iso")
+    cam = dict(scene.source["camera"], ortho_height=4.0)
+    tiny = {"bpt": TEAPOT, "material": "paint", "transform": {"scale": 1e-6}}
+    for objects, camera in (([{"bpt": TEAPOT, "material": "paint"}], cam),
+                            ([tiny], dict(cam, eye=[c * 1e-6 for c in cam["eye"]],
+                                          target=[c * 1e-6 for c in cam["target"]],
+                                          ortho_height=4e-6))):
+        s = Scene.from_dict(dict(scene.source, objects=objects, camera=camera))
+        res = render(s)
+        counted, n = independent_coverage(s, res, res.report["fitted_lamps"])
+        assert n > 300 and counted >= 0.95 and abs(counted - res.report["coverage"]) < 0.005
+
+
+def test_a_tunnel_with_no_visible_target_is_refused_naming_the_key():
+    scene = teapot(view="iso")
+    away = dict(scene.source["camera"], target=[50, 50, 50])
+    s = Scene.from_dict(dict(scene.source, camera=away))
+    with pytest.raises(SceneError, match=r"lamps\[0\].*no target sample is visible"):
+        render(s)

@@ -429,6 +429,7 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
         check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
                       f"the grids' {sum(sizes)} points (the largest grids[{i}], "
                       f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
+    scene, _ = tunnel.resolve(scene)  # a tunnel fitted to the scene's camera
     cscene = CScene(scene.patches) if scene.patches.n else None
     out = []
     for g in scene.grids:

@@ -36,6 +36,7 @@ import numpy as np
 
 from .camera import image_angle, image_basis
 from .lamps import RigError, rig_from_dict
+from .scene import SceneError
 
 TUNNEL_KEYS = {"fit", "stripes", "direction_deg", "targets", "coverage", "diameter", "luminance",
                "kind", "name"}
@@ -448,12 +449,12 @@ def target_mask(scene, patch, spec):
     if spec.targets is not None:
         bad = [t for t in spec.targets if t >= len(scene.objects)]
         if bad:
-            raise RigError(f"{spec.where}.targets: no object {bad[0]} (the scene has "
+            raise SceneError(f"{spec.where}.targets: no object {bad[0]} (the scene has "
                            f"{len(scene.objects)})")
         try:
             return region_mask(scene, patch, objects=spec.targets), "the targets given"
         except PlacementError as e:
-            raise RigError(f"{spec.where}.targets: {e}") from None
+            raise SceneError(f"{spec.where}.targets: {e}") from None
     mask = region_mask(scene, patch)
     if mask.any():
         return mask, "every object with a specular material"
@@ -490,7 +491,7 @@ def fit(scene, spec, cam, hits):
     patch = hits["patch"][::s, ::s]
     mask, chosen = target_mask(scene, patch, spec)
     if not mask.any():
-        raise RigError(f"{spec.where}: no target sample is visible from the camera: the tunnel "
+        raise SceneError(f"{spec.where}: no target sample is visible from the camera: the tunnel "
                        f"has nothing to be fitted to (lamps[{spec.index}].targets, camera)")
     forward, right, up = image_basis(cam)
     if spec.direction_deg is not None:
@@ -556,7 +557,7 @@ def resolve(scene, hits=None, cam=None):
         return scene, []
     if hits is None:
         if scene.camera is None:
-            raise RigError(f"{scene.tunnels[0].where}: a fitted tunnel needs the scene's camera "
+            raise SceneError(f"{scene.tunnels[0].where}: a fitted tunnel needs the scene's camera "
                            "(camera is missing)")
         hits, cam = fit_hits(scene, scene.camera)
     fits = [fit(scene, spec, cam, hits) for spec in scene.tunnels]

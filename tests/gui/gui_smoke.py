@@ -6,6 +6,7 @@ the main window to build/test-artefacts/gui_workbench.png, and exit with the tes
 (os._exit: FreeCAD can crash on a normal exit). Each step runs from the event loop (QTimer), so the
 render's progress polling works as in a session.
 """
+import math
 import os
 import sys
 import traceback
@@ -94,6 +95,14 @@ def after_rig():
     panel.rows.setValue(5)
     check(rig.Rows == 5 and vp.content.getChild(0).getNumChildren() == 1 + 5,
           "rig panel edits apply live (5 tubes drawn)")
+    from freecad_cylinderlight.rig import rig_centre
+    centre = rig.Placement.multVec(rig_centre(rig))
+    axis = rig.Placement.Rotation.multVec(FreeCAD.Vector(1, 0, 0))
+    panel.yaw.setValue(panel.yaw.value() + 30)
+    moved = (rig.Placement.multVec(rig_centre(rig)) - centre).Length
+    turned = math.degrees(axis.getAngle(rig.Placement.Rotation.multVec(FreeCAD.Vector(1, 0, 0))))
+    check(moved < 1e-6 * rig.TubeLength.Value and abs(turned - 30) < 1e-6,
+          f"a turn of {turned:.1f} deg keeps the rig's centre (moved {moved:.2g} mm)")
     panel.reject()
     check(rig.Rows == 12 and vp.content.getChild(0).getNumChildren() == 1 + 12,
           "Cancel undoes the rig edits (12 tubes again)")
