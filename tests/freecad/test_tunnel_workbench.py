@@ -125,3 +125,29 @@ def test_a_study_saved_before_the_tunnel_keeps_its_rigs(tmp_path):
         assert d.getObject("Study").LampSource == "Lamp rigs"
     finally:
         FreeCAD.closeDocument(d.Name)
+
+
+def test_batch_macro_defaults_give_stripes_on_every_part_and_view(tmp_path):
+    """examples/batch_macro.py with its defaults (a tunnel fitted to each view) on two real
+    parts in three views: each render's tunnel covers the part and its PNG shows stripes."""
+    import importlib.util
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__)))), "examples", "batch_macro.py")
+    # under another name: the macro runs itself when imported as "batch_macro" (freecadcmd)
+    spec = importlib.util.spec_from_file_location("cl_batch_macro", path)
+    batch_macro = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(batch_macro)
+    from cylinderlight.imageio import read_exr
+    shared = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))))), "shared", "data")
+    parts = [os.path.join(shared, "occt", "Ball.brep"),
+             os.path.join(shared, "pygeo", "pygeo_wing.step")]
+    rows = batch_macro.render_files(parts, str(tmp_path), 64, 48, ["iso", "front", [1, -1, 0.3]],
+                                    antialias=1)
+    assert len(rows) == 6
+    for name, view, _, cover, _, exr in rows:
+        assert cover >= 0.95, (name, view, cover)
+        ch = read_exr(exr)
+        on = ch["patch.id"] >= 0
+        lit = on & (ch["specular.G"] > 25.0)
+        assert 0.05 < lit.sum() / on.sum() < 0.95, (name, view)

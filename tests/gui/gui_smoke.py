@@ -126,6 +126,7 @@ def after_study():
     panel.width.setValue(160)  # a tunnel's shadows take long: a small render
     panel.aa.setValue(1)
     panel.default.setCurrentText("Black car paint")
+    across_edge(panel, study, doc)
     panel.accept()
     check((study.Width, study.Antialias, study.DefaultMaterial) == (160, 1, "Black car paint")
           and not Gui.Control.activeDialog(), "study panel: OK keeps the settings")
@@ -136,6 +137,23 @@ def after_study():
     Gui.SendMsgToActiveView("ViewSelection")
     Gui.Selection.clearSelection()
     step(render, 300)
+
+
+def across_edge(panel, study, doc):
+    """'Across selected edge': the tubes at 90 degrees to a picked edge as the view sees it, the
+    direction no longer automatic; then back to automatic for the render."""
+    from cylinderlight.camera import image_angle
+    Gui.Selection.clearSelection()
+    Gui.Selection.addSelection(doc.getObject("Shell"), "Edge1")
+    panel.across_edge()
+    edge = doc.getObject("Shell").Shape.Edges[0]
+    tangent = edge.tangentAt(0.5 * (edge.FirstParameter + edge.LastParameter))
+    cam = panel._study_camera()
+    turn = (float(study.TunnelDirection) - image_angle(cam, tuple(tangent))) % 180.0
+    check(not study.TunnelAutoDirection and abs(turn - 90.0) < 0.051,  # the field: 0.1 deg
+          f"across selected edge: tubes at {turn:.1f} deg to Edge1 in the view")
+    Gui.Selection.clearSelection()
+    panel.auto_direction.setChecked(True)
 
 
 SHOWN = []  # (note, path) of each result the render command showed, in order
