@@ -8,20 +8,24 @@ visible target samples:
 
 1. the tubes' direction ``t`` lies in the image plane, at ``direction_deg`` from the camera's right
    toward its up; by default across the longest visible seams (``seam_direction``), else across
-   the part's long axis in the image;
+   the part's long axis in the image, turned by 90 or 45 degrees where more of the reflections
+   then meet the side planes (``_choose_direction``);
 2. in the cross-section perpendicular to ``t`` through the targets' centre, each sample's mirror
-   ray R = 2 (N.V) N - V (the axis of the specular lobe of eq. (7)-(9)) meets a circle of
+   ray R = 2 (N.V) N - V (the axis of the specular lobe of eq. (7)-(9)) leaves a circle of
    ``DISTANCE`` times the targets' radius at an angle phi; the tunnel spans the smallest arc of phi
-   that holds the share of the rays to cover, widened for the drift between the circle and the
-   prism's planes;
-3. the arc is cut into facets of at most ``MAX_FACET_DEG``, each a plane tangent to the circle at
-   its middle: one rig whose rows (at one pitch) fill the facet from corner to corner, so the
-   rigs' tube areas (rows +- half a pitch, ``placement.rays_in_footprint``) tile the arc without a
-   gap; the facets get the ``stripes`` tubes in proportion to half the rays they receive plus
-   half their angle, so stripes are dense where the part is and none of the arc is dark;
-4. the tubes' common length holds the share of the rays' crossings along ``t`` (rays within
-   ``MAX_AXIAL_DEG`` of ``t`` are let out of the tunnel's open ends: they are named in the
-   report); if the share covered falls short, the shares are raised and the fit repeated.
+   that holds the share of the rays to cover (or the whole circle), with a little to spare;
+3. the arc is cut into facets of at most ``MAX_FACET_DEG``, crowded ones halved
+   (``_facet_edges``), each a plane whose corners lie on the circle: one rig whose rows (at one
+   pitch) fill the facet from corner to corner, so the rigs' tube areas (rows +- half a pitch,
+   ``placement.rays_in_footprint``) tile the arc without a gap; the ``stripes`` tubes go to the
+   facets mostly in proportion to the rays they receive, so the stripes are dense where the part
+   is, and at least one to each, so none of the arc is dark;
+4. the tubes' common length holds the share of the rays' crossings along ``t``, at most
+   ``MAX_AXIAL_DEG`` from the cross-section (longer tubes would be hidden by the part itself from
+   most points, and the shadow stage slows with them); where the rays left out run along the
+   tubes, end caps (``_end_caps``) close the tunnel's ends; if the share covered still falls
+   short, the shares are raised and the fit repeated. What stays uncovered is counted by cause
+   in the report (``_uncovered_reasons``).
 
 Coverage is what the fit promises and what the report states: the share of the target samples
 whose mirror ray meets a fitted rig's tube area (``placement.rays_in_footprints``; between the
@@ -41,13 +45,13 @@ from .scene import SceneError
 TUNNEL_KEYS = {"fit", "stripes", "direction_deg", "targets", "coverage", "diameter", "luminance",
                "kind", "name"}
 DEFAULTS = {"stripes": 12, "coverage": 0.95, "luminance": 10000.0, "kind": "tube"}
-#: the tunnel's planes stand this many times the targets' radius from its axis (the larger, the
-#: less a ray's start point matters and the longer the tubes)
+#: the corners of the tunnel's planes lie on a circle of this many times the targets' radius about
+#: its axis (the larger, the less a ray's start point matters and the longer the tubes)
 DISTANCE = 4.0
 #: largest angle one plane of the tunnel spans, seen from its axis
 MAX_FACET_DEG = 30.0
-#: rays closer than this to the tubes' direction leave through the open ends (the tubes' length is
-#: at most 2 tan(MAX_AXIAL_DEG) times the tunnel's distance)
+#: the tubes' length is at most 2 tan(MAX_AXIAL_DEG) times the tunnel's distance: rays closer than
+#: 90 - MAX_AXIAL_DEG to the tubes' direction leave through the ends (or meet the end caps)
 MAX_AXIAL_DEG = 40.0
 #: a tube's diameter as a share of its row pitch when the entry gives none: the lit share of a
 #: stripe's period on a mirror-like surface
@@ -421,16 +425,16 @@ def _fit_direction(P, R, t, forward, spec, radius_floor):
 
 
 def _uncovered_reasons(R, t, covered, in_arc):
-    """Why the uncovered samples are uncovered, counted by cause: mirror rays within
-    MAX_AXIAL_DEG of the tubes (out of the tunnel's open ends), rays that pass the facets' ends
-    (the tubes' length holds the share asked for, not every ray), and rays where the tunnel's arc
-    stops (the fit leaves out the fewest, farthest directions)."""
-    along = np.abs(R @ t) > math.cos(math.radians(MAX_AXIAL_DEG))
+    """Why the uncovered samples are uncovered, counted by cause: mirror rays more than
+    MAX_AXIAL_DEG out of the cross-section (nearly along the tubes: out of the tunnel's ends), rays
+    that pass the facets' ends (the tubes' length holds the share asked for, not every ray), and
+    rays where the tunnel's arc stops (the fit leaves out the fewest, farthest directions)."""
+    along = np.abs(R @ t) > math.sin(math.radians(MAX_AXIAL_DEG))
     miss = ~covered
     causes = (
         ("along_tubes", miss & along,
-         f"their mirror rays run within {MAX_AXIAL_DEG:g} degrees of the tubes' direction and "
-         "leave through the tunnel's open ends (another direction_deg lights them)"),
+         f"their mirror rays run within {90 - MAX_AXIAL_DEG:g} degrees of the tubes' direction "
+         "and leave through the tunnel's ends (another direction_deg lights them)"),
         ("past_ends", miss & ~along & in_arc,
          "their mirror rays pass beyond the tubes' ends (the length holds the share asked for)"),
         ("outside_arc", miss & ~along & ~in_arc,
