@@ -282,7 +282,8 @@ def count_hits(plane, P, R, cell, window=None):
     inside = ok & (uv[:, 0] >= wu0) & (uv[:, 0] < wu1) & (uv[:, 1] >= wv0) & (uv[:, 1] < wv1)
     if not inside.any():
         raise PlacementError("no reflected ray of the region reaches the reference plane "
-                             "inside the grid window")
+                             "inside the grid window (a vertical part's reflections miss a "
+                             "ceiling: try --plane wall, or --fit tunnel)")
     q = uv[inside]
     cell = max(float(cell), float(np.max(q.max(axis=0) - q.min(axis=0))) / MAX_CELLS * 1.001)
     u0 = math.floor(q[:, 0].min() / cell) * cell
