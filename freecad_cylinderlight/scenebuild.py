@@ -164,7 +164,7 @@ def _bounds(shapes):
 def study_settings(study):
     """The render settings of a Study object (defaults without one)."""
     if study is None:
-        return {"width": 640, "height": 480, "antialias": 2, "tolerance": 1e-3, "shadows": True,
+        return {"width": 640, "height": 480, "antialias": 2, "tolerance": 1e-3, "shadows": False,
                 "specular": True, "coherence_cell": RENDER_DEFAULTS["coherence_cell"]}
     return {"width": int(study.Width), "height": int(study.Height),
             "antialias": int(study.Antialias), "tolerance": float(study.Tolerance),

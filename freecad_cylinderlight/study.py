@@ -62,8 +62,10 @@ class Study(Proxy):
          "Largest cell of samples whose shading is interpolated where it is smooth within the "
          "tolerance (1: shade every sample exactly)",
          (RENDER_DEFAULTS["coherence_cell"], 1, 256, 1)),
-        ("App::PropertyBool", "Shadows", "Shading", "Shadows and penumbrae (the paper's sec. 5)",
-         True),
+        ("App::PropertyBool", "Shadows", "Shading",
+         "Shadows and penumbrae (the paper's sec. 5); off for a new study: the stripes need none, "
+         "and under a light tunnel around the part they take minutes where the stripes take a "
+         "second", False),
         ("App::PropertyBool", "Specular", "Shading", "Specular reflection of the tubes (sec. 6)",
          True),
         ("App::PropertyEnumeration", "Lighting", "Shading",

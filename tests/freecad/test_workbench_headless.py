@@ -111,6 +111,7 @@ def _make_document(path):
     st.DefaultMaterial = "Grey clay"
     st.Rigs = [lamp]
     st.LampSource = "Lamp rigs"
+    st.Shadows = True
     doc.recompute()
     doc.saveAs(path)
     return doc

@@ -126,6 +126,7 @@ def after_study():
     panel.width.setValue(160)  # a tunnel's shadows take long: a small render
     panel.aa.setValue(1)
     panel.default.setCurrentText("Black car paint")
+    panel.shadows.setChecked(True)  # off in a new study: on, the preview comes first
     across_edge(panel, study, doc)
     panel.accept()
     check((study.Width, study.Antialias, study.DefaultMaterial) == (160, 1, "Black car paint")
