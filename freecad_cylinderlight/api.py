@@ -32,16 +32,22 @@ from .study import find_studies, is_study, material_of
 
 
 class Result:
-    """A render's channels ({name: float32 (H, W)}, names as in the EXR), report and camera.
+    """A render's channels ({name: float32 (H, W)}, names as in the EXR), report, camera and
+    exposure (EV at ISO 100, cylinderlight.imageio.tone_map: the PNG's, and where the image view
+    starts).
 
     ``objects`` maps patch ids to the objects they came from:
-    [{"name", "label", "first", "count"}]."""
+    [{"name", "label", "first", "count", "faces"}], faces: each patch's 0-based index into its
+    shape's Faces (the CAD face it is part of)."""
 
-    def __init__(self, channels, report, camera=None, objects=()):
+    def __init__(self, channels, report, camera=None, objects=(), exposure_ev=None):
+        from cylinderlight.imageio import auto_exposure_ev
         self.channels = channels
         self.report = report
         self.camera = camera
         self.objects = list(objects)
+        self.exposure_ev = (auto_exposure_ev(self.radiance()) if exposure_ev is None
+                            else float(exposure_ev))
 
     @property
     def shape(self):
@@ -51,10 +57,11 @@ class Result:
         import numpy as np
         return np.stack([self.channels[c] for c in "RGB"], axis=-1)
 
-    def image(self, exposure=None):
-        """The tone-mapped radiance as uint8 (H, W, 3) (cylinderlight.imageio.tone_map)."""
-        from cylinderlight.imageio import tone_map
-        return tone_map(self.radiance(), exposure)
+    def image(self, ev=None):
+        """The tone-mapped radiance as uint8 (H, W, 3) at exposure ev (default: the result's),
+        as the PNG and the image view show it (cylinderlight.imageio.radiance_picture)."""
+        from cylinderlight.imageio import radiance_picture
+        return radiance_picture(self.channels, self.exposure_ev if ev is None else ev)
 
     def object_at(self, patch_id):
         """The object entry a patch id belongs to, or None (background)."""
@@ -63,14 +70,23 @@ class Result:
                 return o
         return None
 
+    def face_at(self, patch_id):
+        """(object entry, CAD face name such as "Face12" or None) of a patch id; (None, None) on
+        the background."""
+        o = self.object_at(patch_id)
+        if o is None:
+            return None, None
+        faces = o.get("faces") or ()
+        k = patch_id - o["first"]
+        return o, (f"Face{faces[k] + 1}" if k < len(faces) and faces[k] >= 0 else None)
+
     def save(self, path, png=True, report=True):
-        """Write the EXR at `path` and, beside it, the tone-mapped PNG and the JSON report (which
-        also keeps the camera and the patch-to-object map, so that Result.load restores them)."""
+        """Write the EXR at `path` (its exposure in the header) and, beside it, the PNG at that
+        exposure and the JSON report (which also keeps the camera and the patch-to-object map,
+        so that Result.load restores them)."""
         from cylinderlight import imageio
         stem = os.path.splitext(path)[0]
-        imageio.write_exr(path, self.channels)
-        if png:
-            imageio.write_png(stem + ".png", self.image())
+        imageio.save_render(path, stem + ".png" if png else None, self.channels, self.exposure_ev)
         if report:
             imageio.write_json(stem + ".json", dict(self.report, camera=self.camera,
                                                     objects=self.objects))
@@ -79,14 +95,15 @@ class Result:
     @staticmethod
     def load(path):
         """A Result from an EXR written by save (the report beside it is optional)."""
-        from cylinderlight.imageio import read_exr
-        channels = read_exr(path)
+        from cylinderlight.imageio import EXPOSURE_ATTRIBUTE, read_exr
+        channels, header = read_exr(path, with_header=True)
         report_path = os.path.splitext(path)[0] + ".json"
         report = {}
         if os.path.exists(report_path):
             with open(report_path) as f:
                 report = json.load(f)
-        return Result(channels, report, report.pop("camera", None), report.pop("objects", ()))
+        return Result(channels, report, report.pop("camera", None), report.pop("objects", ()),
+                      header.get(EXPOSURE_ATTRIBUTE))
 
 
 class Job:
@@ -117,7 +134,7 @@ class Job:
         first, objects = 0, []
         for o in self.objects:
             objects.append({"name": o["name"], "label": o["label"], "first": first,
-                            "count": o["patches"]})
+                            "count": o["patches"], "faces": o.get("faces", [])})
             first += o["patches"]
         return Result(rr.channels, rr.report, d["camera"], objects)
 
@@ -190,9 +207,10 @@ def view_3d(doc=None):
 
 
 def _camera(camera, doc, study, shapes, settings, explicit):
-    """The scene camera (mm) with its image size: the settings' size, except that a camera dict
-    keeps its own unless the caller's settings give one, and the active view sets the height from
-    its aspect unless the caller's settings give it."""
+    """The scene camera (mm) with its image size: the settings' size (a study's Width x Height:
+    the active view is letterboxed to it), except that a camera dict keeps its own unless the
+    caller's settings give one, and without a study the active view sets the height from its
+    aspect unless the caller's settings give it."""
     w, h = settings["width"], settings["height"]
     if isinstance(camera, dict):
         cam = dict(camera)
@@ -204,7 +222,8 @@ def _camera(camera, doc, study, shapes, settings, explicit):
     if source in ("view", "Active view"):
         view = view_3d(doc)
         if view is not None:
-            return view_camera(view, w, h if "height" in explicit else None)
+            return view_camera(view, w, h if "height" in explicit or study is not None
+                               else None)
     if source in ("Stored", "stored") and study is not None and study.Camera:
         return dict(json.loads(study.Camera), width=w, height=h)
     bb = scenebuild.tight_bound_box([s[2] for s in shapes])

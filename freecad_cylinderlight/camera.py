@@ -17,15 +17,18 @@ def rotate(q, v):
     return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
-def camera_from_pose(position, orientation, kind, angle_or_height, focal_distance, width, height):
+def camera_from_pose(position, orientation, kind, angle_or_height, focal_distance, width, height,
+                     view_aspect=None):
     """The scene camera of a Coin camera node.
 
     position, orientation (quaternion x, y, z, w): the node's pose; the view direction is the
     rotated -z, the up direction the rotated +y (Coin's convention). kind: "Perspective" (then
     angle_or_height is heightAngle in radians) or "Orthographic" (then it is the view volume's
     height). Coin fits the view volume's height to the viewport when the viewport is wider than
-    tall and its width otherwise; the render of width x height follows the same rule so that it
-    shows what the view shows at that aspect.
+    tall and its width otherwise. view_aspect: the viewport's width / height; the render of
+    width x height then shows the largest centred rectangle of its own aspect inside the view
+    (letterboxed: the whole render is what the view shows there). Without it the viewport is taken
+    to have the render's aspect.
     """
     if width < 1 or height < 1:
         raise ValueError(f"resolution must be at least 1 x 1, got {width} x {height}")
@@ -33,7 +36,10 @@ def camera_from_pose(position, orientation, kind, angle_or_height, focal_distanc
     forward = rotate(orientation, (0.0, 0.0, -1.0))
     up = rotate(orientation, (0.0, 1.0, 0.0))
     aspect = width / height
-    fit = 1.0 if aspect >= 1.0 else 1.0 / aspect
+    va = aspect if view_aspect is None else float(view_aspect)
+    # the view's extent in units of the camera's height: Coin fits the shorter side
+    view_w, view_h = (va, 1.0) if va >= 1.0 else (1.0, 1.0 / va)
+    fit = min(view_h, view_w / aspect)
     dist = max(float(focal_distance), 1e-9)
     cam = {"eye": eye.tolist(), "target": (eye + dist * forward).tolist(), "up": up.tolist(),
            "width": int(width), "height": int(height)}
@@ -66,15 +72,15 @@ def fit_camera(lo, hi, width, height, direction=(0.55, -1.0, 0.75), fov_y_deg=30
 
 
 def view_camera(view, width, height=None):
-    """The camera of a FreeCAD 3D view (Gui.ActiveDocument.ActiveView) for a render `width`
-    pixels wide; `height` defaults to the view's own aspect, so the render shows what the view
-    shows."""
+    """The camera of a FreeCAD 3D view (Gui.ActiveDocument.ActiveView) for a render of width x
+    height pixels, showing the largest centred rectangle of that aspect in the view (so the size
+    is the user's, whatever docks are shown); `height` defaults to the view's own aspect."""
     node = view.getCameraNode()
     kind = view.getCameraType()
+    w, h = view.getSize()
     if height is None:
-        w, h = view.getSize()
         height = max(1, round(width * h / max(w, 1)))
     angle = node.heightAngle.getValue() if kind == "Perspective" else node.height.getValue()
     return camera_from_pose(node.position.getValue().getValue(),
                             node.orientation.getValue().getValue(), kind, angle,
-                            node.focalDistance.getValue(), width, height)
+                            node.focalDistance.getValue(), width, height, w / max(h, 1))

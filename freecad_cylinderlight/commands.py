@@ -74,9 +74,7 @@ class PlaceLamps(_Command):
         doc = FreeCAD.ActiveDocument
         study = active_study(doc)
         width = 240  # visibility only, at a coarse resolution: a second or so
-        height = None
-        if study is not None and study.CameraSource != "Active view":
-            height = max(8, round(width * study.Height / study.Width))
+        height = None if study is None else max(8, round(width * study.Height / study.Width))
         QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
         doc.openTransaction("Place lamps")
         try:
@@ -187,7 +185,7 @@ class Compare(_Command):
         from .viewer import show_compare
         a, b = self._paths()
         try:
-            show_compare(Result.load(a), Result.load(b), a, b)
+            show_compare(Result.load(a), Result.load(b), a, b, FreeCAD.ActiveDocument)
         except ValueError as e:  # e.g. the two renders differ in size
             QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
                                       f"Cannot compare: {e}")
@@ -215,7 +213,8 @@ class ExportScene(_Command):
         camera = None
         view = view_3d(doc)
         if (study is None or study.CameraSource == "Active view") and view is not None:
-            camera = view_camera(view, study.Width if study is not None else 640)
+            camera = (view_camera(view, study.Width, study.Height) if study is not None
+                      else view_camera(view, 640))
         try:
             export_scene(path, doc, study, camera)
         except Exception as e:

@@ -85,7 +85,8 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
     "coherence_cell"]};
     lighting: "Cylinder lamps" or "Point lights" (Fig. 9b); export_dir: write each shape as
     <export_dir>/<name>.brep and reference it, else convert now (in-memory patches).
-    Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"}.
+    Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"[,
+    "faces": each patch's 0-based face index in its shape, when converted now]}.
     """
     from .convert import convert_shape
 
@@ -106,6 +107,8 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
             count = ps.n
         objects.append(o)
         info.append({"name": name, "label": label, "patches": count})
+        if export_dir is None:  # each patch's CAD face, for the image view's read-out
+            info[-1]["faces"] = ps.source_face.tolist()
     if not objects:
         raise ValueError("nothing to render: no visible shape with faces")
     if camera is None:

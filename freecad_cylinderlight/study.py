@@ -34,7 +34,7 @@ class Study(Proxy):
         ("App::PropertyIntegerConstraint", "Width", "Image", "Image width in pixels",
          (640, 8, 16384, 16)),
         ("App::PropertyIntegerConstraint", "Height", "Image",
-         "Image height in pixels (with the active view as camera: from the view's aspect)",
+         "Image height in pixels (the active view is letterboxed to Width x Height)",
          (480, 8, 16384, 16)),
         ("App::PropertyIntegerConstraint", "Antialias", "Image",
          "Sub-scanlines and sub-samples per pixel side (the paper's multi-scanning)", (2, 1, 8, 1)),

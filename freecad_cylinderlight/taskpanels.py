@@ -219,6 +219,10 @@ class StudyTaskPanel(_TransactionPanel):
         size.addWidget(self.width)
         size.addWidget(QtGui.QLabel("×"))
         size.addWidget(self.height)
+        for w in (self.width, self.height):
+            w.setToolTip("The render's size in pixels, whatever the 3D view's shape: the view "
+                         "is letterboxed to its aspect (the largest centred rectangle of it is "
+                         "rendered), so renders of one study always compare")
         f2.addRow("Resolution", size)
         self.aa = _int_spin(1, 8, obj.Antialias)
         self.aa.setToolTip("Sub-scanlines and sub-samples per pixel side")
@@ -381,11 +385,7 @@ class StudyTaskPanel(_TransactionPanel):
         self._sync()
 
     def _sync(self):
-        """Widgets that depend on the choices: the height follows the 3D view's aspect when the
-        active view is the camera."""
-        from_view = self.obj.CameraSource == "Active view"
-        self.height.setEnabled(not from_view)
-        self.height.setToolTip("From the 3D view's aspect" if from_view else "")
+        """Widgets that depend on the choices."""
         self.camera_info.setText(self._camera_text())
 
     def store_view(self):
@@ -394,10 +394,8 @@ class StudyTaskPanel(_TransactionPanel):
         view = view_3d(self.doc)
         if view is None:
             return
-        cam = view_camera(view, self.obj.Width)
+        cam = view_camera(view, self.obj.Width, self.obj.Height)
         self.obj.Camera = json.dumps(cam)
-        self.obj.Height = cam["height"]
-        self.height.setValue(cam["height"])
         self.camera.setCurrentText("Stored")
         self.apply()
 

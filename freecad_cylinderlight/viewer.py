@@ -3,7 +3,6 @@ specular, illuminance in false colour with a legend, normal, patch id, depth), w
 control, the paper's Fig. 9 overlays, and a read-out of the pixel under the cursor; and the compare
 view (before, after, difference, and the numbers of how much changed). The EXR stays the data: the
 window shows pictures of its channels (FreeCAD's image module reads no EXR)."""
-import math
 import os
 
 import numpy as np
@@ -11,9 +10,12 @@ import FreeCADGui
 from PySide import QtCore, QtGui
 
 from . import views
+from .canvas import ImageCanvas
 from .paths import icon
 
-EXPOSURE_STEPS = 10  # slider steps per stop
+EXPOSURE_STEPS = 10  # slider steps per EV
+EXPOSURE_RANGE = 8  # EV either side of the result's own exposure
+PARAMETER_LINE_SPACING = 12  # screen-independent: image pixels between parameter lines at least
 
 
 def qimage(rgb):
@@ -21,54 +23,6 @@ def qimage(rgb):
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     h, w, _ = rgb.shape
     return QtGui.QImage(rgb.tobytes(), w, h, 3 * w, QtGui.QImage.Format_RGB888).copy()
-
-
-class ImageCanvas(QtGui.QWidget):
-    """Paints an image scaled to fit (aspect kept, pixels sharp when enlarged) and reports the
-    image pixel under the cursor."""
-
-    hovered = QtCore.Signal(int, int)
-
-    def __init__(self, parent=None):
-        super().__init__(parent)
-        self.image = None
-        self.setMouseTracking(True)
-        self.setMinimumSize(160, 120)
-        self.setSizePolicy(QtGui.QSizePolicy.Expanding, QtGui.QSizePolicy.Expanding)
-
-    def set_image(self, img):
-        self.image = img
-        self.update()
-
-    def _target(self):
-        w, h = self.image.width(), self.image.height()
-        s = min(self.width() / w, self.height() / h)
-        if s >= 1:  # enlarge by whole pixels so every image pixel stays square
-            s = max(1, math.floor(s))
-        tw, th = w * s, h * s
-        return QtCore.QRectF((self.width() - tw) / 2, (self.height() - th) / 2, tw, th), s
-
-    def paintEvent(self, event):
-        p = QtGui.QPainter(self)
-        p.fillRect(self.rect(), QtGui.QColor(30, 32, 36))
-        if self.image is not None:
-            rect, s = self._target()
-            p.setRenderHint(QtGui.QPainter.SmoothPixmapTransform, s < 1)
-            p.drawImage(rect, self.image)
-        p.end()
-
-    def mouseMoveEvent(self, event):
-        if self.image is None:
-            return
-        rect, s = self._target()
-        pos = event.pos()
-        x = int((pos.x() - rect.x()) / s)
-        y = int((pos.y() - rect.y()) / s)
-        inside = 0 <= x < self.image.width() and 0 <= y < self.image.height()
-        self.hovered.emit(x if inside else -1, y if inside else -1)
-
-    def leaveEvent(self, event):
-        self.hovered.emit(-1, -1)
 
 
 class Legend(QtGui.QWidget):
@@ -109,25 +63,50 @@ class Legend(QtGui.QWidget):
         p.end()
 
 
+def surface_name(result, pid):
+    """What the user calls the surface of patch id pid: "<object label>, Face12" for a CAD face
+    (the name FreeCAD's selection and property view use), "<label>, patch 5" for a Bezier model
+    without faces."""
+    obj, face = result.face_at(pid)
+    if obj is None:
+        return f"patch {pid}"
+    return f"{obj['label']}, " + (face or f"patch {pid - obj['first']}")
+
+
 def _readout(result, x, y):
-    """The read-out text of pixel (x, y): object, patch, u, v, lux, radiance."""
+    """The read-out text of pixel (x, y): object and CAD face, u, v, lux, radiance."""
     ch = result.channels
     if x < 0:
-        return "Move the cursor over the image to read\npatch, u, v, illuminance and radiance."
+        return ("Move the cursor over the image to read face, u, v, illuminance and radiance; "
+                "click to select the face.\n")
     pid = int(ch["patch.id"][y, x])
     if pid < 0:
         return f"({x}, {y})   background\n"
-    obj = result.object_at(pid)
-    name = f"{obj['label']}, " if obj else ""
     lum = float((ch["R"][y, x] + ch["G"][y, x] + ch["B"][y, x]) / 3)
     spec = float((ch["specular.R"][y, x] + ch["specular.G"][y, x] + ch["specular.B"][y, x]) / 3)
-    return (f"({x}, {y})   {name}patch {pid}   u {ch['uv.U'][y, x]:.4f}   "
+    return (f"({x}, {y})   {surface_name(result, pid)}   u {ch['uv.U'][y, x]:.4f}   "
             f"v {ch['uv.V'][y, x]:.4f}\nE {ch['illuminance.Y'][y, x]:.1f} lx   L {lum:.3g} cd/m² "
             f"(specular {spec:.3g})   depth {ch['depth.Z'][y, x]:.1f} mm")
 
 
+def select_face(result, doc_name, x, y):
+    """Select the CAD face seen at pixel (x, y) in the 3D view (FreeCADGui.Selection); returns
+    (object name, face name) or None on the background or a face-less model."""
+    pid = int(result.channels["patch.id"][y, x])
+    obj, face = result.face_at(pid) if pid >= 0 else (None, None)
+    FreeCADGui.Selection.clearSelection()
+    if obj is None or doc_name is None:
+        return None
+    import FreeCAD
+    doc = FreeCAD.getDocument(doc_name) if doc_name in FreeCAD.listDocuments() else None
+    if doc is None or doc.getObject(obj["name"]) is None:
+        return None
+    FreeCADGui.Selection.addSelection(doc.Name, obj["name"], face or "")
+    return obj["name"], face
+
+
 class ChannelControls(QtGui.QWidget):
-    """Channel choice, exposure (stops around the automatic exposure) and Fig. 9 overlays."""
+    """Channel choice, exposure (EV at ISO 100, the PNG's tone map) and Fig. 9 overlays."""
 
     changed = QtCore.Signal()
 
@@ -139,20 +118,21 @@ class ChannelControls(QtGui.QWidget):
         self.channel = QtGui.QComboBox()
         self.channel.addItems(views.CHANNELS)
         self.channel.setToolTip("Channel of the EXR to show")
+        self.base_ev = None
         self.exposure = QtGui.QSlider(QtCore.Qt.Horizontal)
-        self.exposure.setRange(-6 * EXPOSURE_STEPS, 6 * EXPOSURE_STEPS)
         self.exposure.setMinimumWidth(120)
-        self.exposure.setToolTip("Exposure in stops relative to the automatic exposure "
-                                 "(99th percentile of the lit pixels = white); double-click: 0")
-        self.ev = QtGui.QLabel("±0.0 EV")
-        self.ev.setMinimumWidth(56)
+        self.exposure.setToolTip("Exposure in EV (ISO 100): white is 1.2 · 2^EV cd/m², "
+                                 "linear below (the PNG's tone map, README); it starts at the "
+                                 "PNG's exposure, stored in the EXR; double-click: back to it")
+        self.ev = QtGui.QLabel()
+        self.ev.setMinimumWidth(self.ev.fontMetrics().horizontalAdvance("EV -10.0 (PNG)") + 4)
         self.edges = QtGui.QCheckBox("Patch edges")
         self.params = QtGui.QCheckBox("Parameter lines")
-        self.contours = QtGui.QCheckBox("Contours")
+        self.contours = QtGui.QCheckBox("Isophotes")
         self.edges.setToolTip("Boundaries between patches (the paper's Fig. 9a)")
-        self.params.setToolTip("Lines of constant u and v at 1/8 steps on each patch")
-        self.contours.setToolTip("Contour lines of the shown quantity: isophotes of the radiance, "
-                                 "iso-lux lines of the illuminance")
+        self.params.setToolTip("Lines of constant u and v on each patch, at 1/2, 1/4 or 1/8 "
+                               f"steps: as fine as keeps them {PARAMETER_LINE_SPACING} pixels "
+                               "apart")
         top = QtGui.QHBoxLayout()
         for w in (QtGui.QLabel("Channel"), self.channel):
             top.addWidget(w)
@@ -169,43 +149,61 @@ class ChannelControls(QtGui.QWidget):
         bottom.addStretch(1)
         lay.addLayout(top, 0, 0)
         lay.addLayout(bottom, 1, 0)
+        self.set_base_ev(0.0)
+        self._channel_changed(0)
         self.channel.currentIndexChanged.connect(self._channel_changed)
         self.exposure.valueChanged.connect(self._exposure_changed)
 
+    def set_base_ev(self, ev):
+        """The result's own exposure (its PNG's): the slider centres on it and keeps the user's
+        offset from the last one (a live view's exposure follows each update's)."""
+        offset = 0.0 if self.base_ev is None else self.ev_value() - self.base_ev
+        self.base_ev = float(ev)
+        self.exposure.blockSignals(True)
+        self.exposure.setRange(round((ev - EXPOSURE_RANGE) * EXPOSURE_STEPS),
+                               round((ev + EXPOSURE_RANGE) * EXPOSURE_STEPS))
+        self.exposure.setValue(round((ev + offset) * EXPOSURE_STEPS))
+        self.exposure.blockSignals(False)
+        self._label()
+
+    def ev_value(self):
+        return self.exposure.value() / EXPOSURE_STEPS
+
+    def _label(self):
+        ev = self.ev_value()
+        same = abs(ev - self.base_ev) < 0.5 / EXPOSURE_STEPS
+        self.ev.setText(f"EV {ev:.1f}" + (" (PNG)" if same else ""))
+
     def _channel_changed(self, i):
-        self.exposure.setEnabled(self.channel.currentText() in ("Radiance", "Diffuse", "Specular"))
+        name = self.channel.currentText()
+        self.exposure.setEnabled(name in ("Radiance", "Diffuse", "Specular"))
+        what = views.contoured(name)
+        self.contours.setText(what[0])
+        self.contours.setToolTip(what[1])
         self.changed.emit()
 
     def _exposure_changed(self, v):
-        self.ev.setText(f"{v / EXPOSURE_STEPS:+.1f} EV")
+        self._label()
         self.changed.emit()
 
     def mouseDoubleClickEvent(self, event):
-        self.exposure.setValue(0)
+        self.exposure.setValue(round(self.base_ev * EXPOSURE_STEPS))
 
-    def stops(self):
-        return self.exposure.value() / EXPOSURE_STEPS
-
-    def picture(self, result, value_limits=None, reference=None):
-        """The picture of a result for the current choices, and its legend. reference: the result
-        whose automatic exposure applies (the compare view shows both at the same exposure, else
-        a uniform change would not show)."""
+    def picture(self, result, value_limits=None):
+        """The picture of a result for the current choices, and its legend. The exposure is the
+        slider's (the compare view shows both results at the same exposure, else a uniform
+        change would not show)."""
         ch = result.channels
         name = self.channel.currentText()
-        exposure = None
-        if name in ("Radiance", "Diffuse", "Specular"):
-            base = reference if reference is not None else result
-            exposure = views.auto_exposure(base.channels) * 2.0 ** self.stops()
-        img, legend = views.picture(ch, name, exposure, value_limits)
+        img, legend = views.picture(ch, name, self.ev_value(), value_limits)
         if self.contours.isChecked():
-            v = views.scalar(ch, name)
-            if v is None:
-                v = views.scalar(ch, "Radiance")
+            v = views.scalar(ch, views.contoured(name)[2])
             lo, hi = legend[:2] if legend else views.value_range(v, views.coverage(ch))
             img = views.overlay(img, views.contours(v, ch, np.linspace(lo, hi, 12)[1:-1]),
                                 (255, 255, 255))
         if self.params.isChecked():
-            img = views.overlay(img, views.iso_parameter_lines(ch), (110, 200, 255))
+            img = views.overlay(img, views.iso_parameter_lines(ch, PARAMETER_LINE_SPACING),
+                                (110, 200, 255))
         if self.edges.isChecked():
             img = views.overlay(img, views.patch_boundaries(ch), (255, 196, 0))
         return img, legend
@@ -236,11 +234,11 @@ def _summary(result):
 
 
 class ImageView(QtGui.QWidget):
-    """One result in an MDI window."""
+    """One result in an MDI window; doc_name: the document whose faces a click selects."""
 
-    def __init__(self, result, path, title, note=None):
+    def __init__(self, result, path, title, note=None, doc_name=None):
         super().__init__()
-        self.result, self.path = result, path
+        self.doc_name = doc_name
         self.setWindowTitle(title)
         self.setWindowIcon(QtGui.QIcon(icon("ShowResult.svg")))
         self.controls = ChannelControls()
@@ -249,8 +247,6 @@ class ImageView(QtGui.QWidget):
         self.readout = QtGui.QLabel()
         self.readout.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
         self.info = QtGui.QLabel()
-        self.set_note(note)
-        self.info.setToolTip(f"Saved as {path}" if path else "")
         self.info.setStyleSheet("color: palette(mid)")
         self.info.setWordWrap(True)
         mid = QtGui.QHBoxLayout()
@@ -267,6 +263,16 @@ class ImageView(QtGui.QWidget):
             lay.addWidget(label)
         self.controls.changed.connect(self.redraw)
         self.canvas.hovered.connect(self.hover)
+        self.canvas.clicked.connect(self.select)
+        self.set_result(result, path, note)
+
+    def set_result(self, result, path=None, note=None):
+        """Show another result in this window (a live update, the full render after a preview),
+        keeping the channel, overlays, zoom and the exposure's offset from the result's own."""
+        self.result, self.path = result, path
+        self.info.setToolTip(f"Saved as {path}" if path else "")
+        self.set_note(note)
+        self.controls.set_base_ev(result.exposure_ev)
         self.hover(-1, -1)
         self.redraw()
 
@@ -281,17 +287,22 @@ class ImageView(QtGui.QWidget):
     def hover(self, x, y):
         self.readout.setText(_readout(self.result, x, y))
 
+    def select(self, x, y):
+        select_face(self.result, self.doc_name, x, y)
+
 
 class CompareView(QtGui.QWidget):
-    """Before and after side by side, their signed difference, and the numbers."""
+    """Before and after side by side, their signed difference, and the numbers; the three
+    canvases zoom and pan together."""
 
-    def __init__(self, before, after, title):
+    def __init__(self, before, after, title, doc_name=None):
         super().__init__()
-        self.before, self.after = before, after
+        self.before, self.after, self.doc_name = before, after, doc_name
         self.setWindowTitle(title)
         self.setWindowIcon(QtGui.QIcon(icon("Compare.svg")))
         self.rel, self.stats = views.difference(before.channels, after.channels)
         self.controls = ChannelControls()
+        self.controls.set_base_ev(before.exposure_ev)
         self.canvases = [ImageCanvas() for _ in range(3)]
         grid = QtGui.QGridLayout()
         for k, (name, c) in enumerate(zip(("Before", "After", "Difference (red brighter, blue "
@@ -301,6 +312,9 @@ class CompareView(QtGui.QWidget):
             grid.addWidget(t, 0, k)
             grid.addWidget(c, 1, k)
             c.hovered.connect(self.hover)
+            c.clicked.connect(lambda x, y, r=(before, after, after)[k]:
+                              select_face(r, self.doc_name, x, y))
+            c.view_changed.connect(lambda s, x, y, me=c: self.follow(me, s, x, y))
         grid.setRowStretch(1, 1)
         self.readout = QtGui.QLabel()
         self.numbers = QtGui.QLabel(self._numbers_text())
@@ -313,6 +327,12 @@ class CompareView(QtGui.QWidget):
         self.controls.changed.connect(self.redraw)
         self.hover(-1, -1)
         self.redraw()
+
+    def follow(self, source, scale, x, y):
+        """The other canvases take the zoom and pan of the one the user moved."""
+        for c in self.canvases:
+            if c is not source:
+                c.set_view(scale or None, x, y)
 
     def _numbers_text(self):
         s = self.stats
@@ -336,7 +356,7 @@ class CompareView(QtGui.QWidget):
             lb = views.value_range(vb, views.coverage(self.after.channels))
             limits = (min(la[0], lb[0]), max(la[1], lb[1]))
         for c, r in zip(self.canvases, (self.before, self.after)):
-            img, _ = self.controls.picture(r, limits, reference=self.before)
+            img, _ = self.controls.picture(r, limits)
             c.set_image(qimage(img))
         mask = views.coverage(self.before.channels) & views.coverage(self.after.channels)
         self.canvases[2].set_image(qimage(views.difference_picture(self.rel, mask)))
@@ -368,12 +388,19 @@ def _show(widget):
 
 
 def show_result(result, path, doc, study, note=None):
-    """The result in the study's image view (replacing the one shown); note: a line before its
-    summary (a preview says what it leaves out)."""
+    """The result in the study's image view: an open one shows it in place (its channel, zoom
+    and overlays kept), else a new one opens; note: a line before its summary (a preview says
+    what it leaves out)."""
     name = study.Label if study is not None else doc.Label
-    return _show(ImageView(result, path, f"CylinderLight – {name}", note))
+    title = f"CylinderLight – {name}"
+    for sub in _mdi().subWindowList():
+        if sub.windowTitle() == title and isinstance(sub.widget(), ImageView):
+            sub.widget().set_result(result, path, note)
+            return sub.widget()
+    return _show(ImageView(result, path, title, note, doc.Name))
 
 
-def show_compare(before, after, path_before, path_after):
+def show_compare(before, after, path_before, path_after, doc=None):
     name = os.path.splitext(os.path.basename(path_after))[0]
-    return _show(CompareView(before, after, f"CylinderLight compare – {name}"))
+    return _show(CompareView(before, after, f"CylinderLight compare – {name}",
+                             doc.Name if doc is not None else None))

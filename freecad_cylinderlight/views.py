@@ -63,18 +63,16 @@ def scalar(ch, name):
     return None
 
 
-def picture(ch, name, exposure=None, value_limits=None):
-    """(uint8 (H, W, 3), legend) of a channel choice. exposure: multiplier of the radiance
-    channels (None: automatic, as cylinderlight.imageio.tone_map); legend: (lo, hi, unit) for the
-    false-colour channels, else None. value_limits fixes the false-colour range (compare views)."""
-    from cylinderlight.imageio import tone_map
+def picture(ch, name, ev=0.0, value_limits=None):
+    """(uint8 (H, W, 3), legend) of a channel choice. ev: the exposure of the radiance channels
+    (EV at ISO 100, cylinderlight.imageio.tone_map, the PNG's tone map); legend: (lo, hi, unit)
+    for the false-colour channels, else None. value_limits fixes the false-colour range (compare
+    views)."""
+    from cylinderlight.imageio import BACKGROUND, radiance_picture
     mask = coverage(ch)
-    background = np.array([38, 41, 46], np.uint8)
     if name in ("Radiance", "Diffuse", "Specular"):
         keys = "RGB" if name == "Radiance" else [name.lower() + "." + c for c in "RGB"]
-        rgb = np.stack([ch[k] for k in keys], axis=-1)
-        img = tone_map(rgb, exposure if exposure else auto_exposure(ch))
-        legend = None
+        return radiance_picture(ch, ev, keys), None
     elif name in FALSE_COLOUR:
         v = scalar(ch, name)
         lo, hi = value_limits or value_range(v, mask)
@@ -89,16 +87,8 @@ def picture(ch, name, exposure=None, value_limits=None):
         legend = None
     else:
         raise ValueError(f"unknown channel {name!r}; choose one of {', '.join(CHANNELS)}")
-    img = np.where(mask[..., None], img, background)
+    img = np.where(mask[..., None], img, np.array(BACKGROUND, np.uint8))
     return np.ascontiguousarray(img), legend
-
-
-def auto_exposure(ch):
-    """The radiance exposure of the automatic tone mapping (99th percentile of lit pixels -> 1),
-    computed on the total radiance so that diffuse and specular views share the radiance's scale."""
-    lum = (ch["R"] + ch["G"] + ch["B"]) / 3.0
-    lit = lum[np.isfinite(lum) & (lum > 0)]
-    return 1.0 / float(np.percentile(lit, 99.0)) if lit.size else 1.0
 
 
 def patch_colours(pid):
@@ -120,14 +110,53 @@ def patch_boundaries(ch):
     return m & coverage(ch)
 
 
-def iso_parameter_lines(ch, count=8):
-    """Pixels where u or v crosses k/count on the same patch (the patch's parameter net)."""
-    return _crossings(ch["uv.U"] * count, ch) | _crossings(ch["uv.V"] * count, ch)
+def iso_parameter_lines(ch, spacing=12, finest=8):
+    """Pixels where u or v crosses k/n on the same patch (the patch's parameter net), n per
+    patch and direction the largest of 1, 2, 4 .. finest that keeps the lines about `spacing`
+    pixels apart where the patch is seen (a small or distant patch gets none inside: its edges
+    are the patch boundaries), so the net never floods a patch."""
+    pid = ch["patch.id"].astype(np.int64)  # float32 in an EXR
+    return (_crossings(ch["uv.U"] * _line_counts(ch["uv.U"], pid, spacing, finest)[pid], ch) |
+            _crossings(ch["uv.V"] * _line_counts(ch["uv.V"], pid, spacing, finest)[pid], ch))
+
+
+def _line_counts(t, pid, spacing, finest):
+    """Per patch id (indexable by pid, -1 included), the number n of parameter steps 1/n whose
+    lines lie `spacing` pixels apart: n = 2^floor(log2(1 / (spacing * mean |step of t| per
+    pixel))), 0 when even n = 1 would be closer (no interior line), at most `finest`."""
+    size = int(pid.max()) + 2 if pid.size else 1
+    step = np.zeros(pid.shape)
+    for a, b in (((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+                 ((slice(1, None), slice(None)), (slice(None, -1), slice(None)))):
+        same = (pid[a] == pid[b]) & (pid[a] >= 0)
+        step[a] = np.maximum(step[a], np.where(same, np.abs(t[a] - t[b]), 0.0))
+    on = pid >= 0
+    total = np.bincount(pid[on] + 1, weights=step[on], minlength=size)
+    count = np.bincount(pid[on] + 1, minlength=size)
+    mean = total / np.maximum(count, 1)
+    with np.errstate(divide="ignore"):
+        n = np.where(mean > 0, np.floor(np.log2(1.0 / (spacing * np.maximum(mean, 1e-300)))),
+                     np.log2(finest))
+    n = np.where(n < 0, 0.0, 2.0 ** np.minimum(n, np.log2(finest)))
+    return np.roll(n, -1)  # index 0 held pid -1: rolled to the end, where pid -1 reads it
+
+
+def contoured(name):
+    """(overlay name, what it contours, scalar channel) of the contour overlay on a channel:
+    iso-lux lines on illuminance, depth contours on depth, else isophotes of the diffuse shading
+    (lines of equal diffuse radiance, which follow the body's curvature; the radiance's own
+    contours would trace the stripes)."""
+    if name == "Illuminance":
+        return "Iso-lux lines", "Lines of equal illuminance (lx), 10 levels over the legend's range", name
+    if name == "Depth":
+        return "Depth contours", "Lines of equal distance from the eye (mm)", name
+    return ("Isophotes", "Isophotes of the diffuse shading: lines of equal diffuse radiance "
+            "(the paper's Fig. 9a contour lines), which follow the body's curvature", "Diffuse")
 
 
 def contours(values, ch, levels):
     """Pixels where `values` crosses one of `levels` between neighbours on a surface (isophotes of
-    the radiance, iso-lux lines of the illuminance: Fig. 9a's contour lines)."""
+    the diffuse radiance, iso-lux lines of the illuminance: Fig. 9a's contour lines)."""
     v = np.nan_to_num(values, nan=-1e30)
     idx = np.searchsorted(np.asarray(levels, dtype=np.float64), v)
     return _crossings(idx, ch, quantised=True)

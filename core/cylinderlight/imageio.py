@@ -95,33 +95,93 @@ def srgb_encode(x):
     return np.round(y * 255.0).astype(np.uint8)
 
 
-def tone_map(radiance, exposure=None):
-    """A view of radiance (cd/m^2): scaled by `exposure` (default: the 90th percentile of the lit
-    pixels maps to 0.5, so a diffuse floor reads mid-grey and the brighter tube reflections stand
-    out), Reinhard-compressed so bright stripes keep their shape, then sRGB."""
-    rad = np.nan_to_num(np.asarray(radiance, dtype=np.float64), nan=0.0, posinf=0.0)
+#: The luminance (cd/m^2) that a camera at exposure value EV (ISO 100) saturates: ISO 12232's
+#: saturation-based rule L_sat = 78 / (S q) * 2^EV with S = 100 and lens transmission q = 0.65
+#: (the figure game and film renderers use, e.g. Lagarde and de Rousiers 2014, "Moving Frostbite
+#: to PBR", sec. 5.1). One number then says how bright the picture is, the same in every tool.
+SATURATION_LUMINANCE_EV0 = 78.0 / (100 * 0.65)
+#: The EXR header attribute holding the exposure (EV at ISO 100) its PNG was tone-mapped with.
+EXPOSURE_ATTRIBUTE = "cylinderlight.exposureEV"
+#: The share of the lit pixels that stays below white under the automatic exposure.
+AUTO_WHITE_PERCENTILE = 99.9
+
+
+def white_luminance(ev):
+    """The radiance (cd/m^2) that maps to white at exposure `ev`."""
+    return SATURATION_LUMINANCE_EV0 * 2.0 ** float(ev)
+
+
+def auto_exposure_ev(radiance):
+    """The automatic exposure of an (H, W[, 3]) radiance: the EV at which the 99.9th percentile
+    of the lit pixels' luminance is white, rounded down to 0.1 EV (a number one can type), so the
+    stripes' peaks just saturate and everything darker keeps its linear share (a black paint stays
+    black)."""
+    rad = np.asarray(radiance, dtype=np.float64)
     lum = rad.mean(axis=-1) if rad.ndim == 3 else rad
-    if exposure is None:
-        lit = lum[lum > 0]
-        exposure = 0.5 / np.percentile(lit, 90.0) if lit.size else 1.0
-    x = rad * exposure
-    return srgb_encode(x / (1.0 + x / 4.0) * 1.25)
+    lit = lum[np.isfinite(lum) & (lum > 0)]
+    if not lit.size:
+        return 0.0
+    white = float(np.percentile(lit, AUTO_WHITE_PERCENTILE))
+    return float(np.floor(10.0 * np.log2(white / SATURATION_LUMINANCE_EV0)) / 10.0)
 
 
-def write_exr(path, channels):
-    """Write float channels {name: (H, W) array} as one EXR (float32), whole or not at all."""
+def tone_map(radiance, ev):
+    """The one tone map of the project (the PNG writer and the image view both use it): radiance
+    (cd/m^2) divided by the white luminance of exposure `ev` (EV at ISO 100, auto_exposure_ev by
+    default), clipped to [0, 1], sRGB-encoded. Linear below white on purpose: a surfacer reads
+    a dark paint's body and a stripe's falloff in proportion, which a compressive curve lifting
+    the dark parts would hide."""
+    rad = np.nan_to_num(np.asarray(radiance, dtype=np.float64), nan=0.0, posinf=0.0)
+    return srgb_encode(rad / white_luminance(ev))
+
+
+def write_exr(path, channels, attributes=None):
+    """Write float channels {name: (H, W) array} as one EXR (float32), whole or not at all;
+    attributes: extra header attributes {name: float or str} (e.g. EXPOSURE_ATTRIBUTE)."""
     import OpenEXR  # from PyPI; imported here so the engine works without it for other outputs
 
     arrays = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in channels.items()}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    header.update(attributes or {})
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, arrays) as f:
             f.write(tmp)
 
 
-def read_exr(path):
-    """Read every channel of an EXR into {name: float32 (H, W) array}."""
+def read_exr(path, with_header=False):
+    """Read every channel of an EXR into {name: float32 (H, W) array}; with_header: also return
+    the header's attributes, ({channels}, {attribute: value})."""
     import OpenEXR
 
     with OpenEXR.File(path, separate_channels=True) as f:
-        return {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+        channels = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+        return (channels, dict(f.header())) if with_header else channels
+
+
+#: The colour of pixels that see no surface (patch.id < 0), in the PNG and the image view alike:
+#: a dark grey, so that a black part's silhouette shows.
+BACKGROUND = (38, 41, 46)
+
+
+def radiance_picture(channels, ev, keys="RGB"):
+    """The picture of a render: channels `keys` (default the radiance R, G, B) tone-mapped at
+    exposure ev, BACKGROUND where no surface is seen. The PNG writer and the image view both draw
+    it, so they agree pixel for pixel."""
+    img = tone_map(np.stack([channels[k] for k in keys], axis=-1), ev)
+    if "patch.id" in channels:
+        img[channels["patch.id"] < 0] = BACKGROUND
+    return img
+
+
+def save_render(exr_path, png_path, channels, ev=None):
+    """Write a render's channels as an EXR and/or its picture (radiance_picture) as a PNG at
+    exposure `ev` (None: automatic), the EV stored in the EXR header (EXPOSURE_ATTRIBUTE) so that
+    a viewer shows the PNG's picture. Returns the EV used."""
+    if ev is None:
+        ev = auto_exposure_ev(np.stack([channels[c] for c in "RGB"], axis=-1))
+    ev = float(np.float32(ev))  # the header's float is 32-bit: the PNG uses the EV it keeps
+    if exr_path:
+        write_exr(exr_path, channels, {EXPOSURE_ATTRIBUTE: float(ev)})
+    if png_path:
+        write_png(png_path, radiance_picture(channels, ev))
+    return ev

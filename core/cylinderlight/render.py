@@ -231,16 +231,10 @@ class RenderResult:
     def radiance(self):
         return np.stack([self.channels[c] for c in "RGB"], axis=-1)
 
-    def png_rgb(self, exposure=None):
-        return imageio.tone_map(self.radiance(), exposure)
-
     def save(self, exr_path, png_path=None, report_path=None):
-        """Write the EXR (every channel), the tone-mapped PNG and the JSON report, each whole or
-        not at all."""
-        if exr_path:
-            imageio.write_exr(exr_path, self.channels)
-        if png_path:
-            imageio.write_png(png_path, self.png_rgb())
+        """Write the EXR (every channel, the PNG's exposure in its header), the tone-mapped PNG
+        and the JSON report, each whole or not at all."""
+        imageio.save_render(exr_path, png_path, self.channels)
         if report_path:
             imageio.write_json(report_path, self.report)
 

@@ -74,6 +74,29 @@ def test_camera_from_pose_matches_freecad_rotation():
     assert 2 * 50 * math.tan(math.radians(ortho["fov_y_deg"]) / 2) == pytest.approx(80)
 
 
+@pytest.mark.parametrize("view_w, view_h, width, height", [
+    (1000, 500, 640, 480), (1000, 500, 640, 200), (400, 800, 640, 480), (400, 800, 200, 600),
+    (700, 700, 640, 480)])
+def test_the_render_is_letterboxed_into_the_view(view_w, view_h, width, height):
+    """A render of the study's size shows the largest centred rectangle of its aspect inside
+    the 3D view: Coin shows ortho height h0 across the viewport's shorter side, so the view
+    spans (h0 w / s, h0 h / s), s the shorter side; the render's extent fits inside that and
+    touches it on one side."""
+    q = FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), 10)
+    h0 = 80.0
+    cam = camera.camera_from_pose((0, 0, 0), q.Q, "Orthographic", h0, 50.0, width, height,
+                                  view_w / view_h)
+    short = min(view_w, view_h)
+    span_w, span_h = h0 * view_w / short, h0 * view_h / short
+    rw, rh = cam["ortho_height"] * width / height, cam["ortho_height"]
+    assert rw <= span_w * (1 + 1e-12) and rh <= span_h * (1 + 1e-12)
+    assert max(rw / span_w, rh / span_h) == pytest.approx(1.0)
+    persp = camera.camera_from_pose((0, 0, 0), q.Q, "Perspective", math.radians(40), 50.0,
+                                    width, height, view_w / view_h)
+    assert math.tan(math.radians(persp["fov_y_deg"]) / 2) == pytest.approx(
+        math.tan(math.radians(20)) * rh / h0)
+
+
 def test_material_specs():
     assert materials.parse_spec("Black car paint")[1] == {
         "diffuse": [0.02] * 3, "specular": 0.05, "exponent": 20000.0}
@@ -203,6 +226,8 @@ def test_render_channels_agree_with_freecad_geometry(saved, rendered):
         assert dist < 1e-3 * size, (x, y, obj["name"], dist)
         # The shading normal is the surface's, turned toward the eye (two-sided surfaces).
         if info[0][3] == "Face":
+            # the read-out's CAD face is the face FreeCAD finds nearest to the visible point
+            assert res.face_at(int(pid[y, x])) == (obj, f"Face{info[0][4] + 1}"), (x, y)
             face = shapes[obj["name"]].Faces[info[0][4]]
             u, v = face.Surface.parameter(FreeCAD.Vector(*pts[0][1]))
             ref = _vec(face.Surface.normal(u, v))
@@ -234,6 +259,10 @@ def test_saved_result_round_trips(rendered, tmp_path):
     for k, v in rendered.channels.items():
         np.testing.assert_array_equal(back.channels[k], v)
     assert back.camera == rendered.camera and back.objects == rendered.objects
+    # the PNG is the picture the image view draws at the exposure kept in the EXR
+    from cylinderlight.imageio import read_png
+    assert back.exposure_ev == np.float32(rendered.exposure_ev)
+    np.testing.assert_array_equal(read_png(str(tmp_path / "r.png")), back.image())
 
 
 def test_command_line_renders_the_exported_scene_identically(saved, rendered):
@@ -339,7 +368,7 @@ def test_results_keep_the_previous_one(saved, tmp_path):
 
 def test_overlays_on_a_known_patch_layout():
     """Two patches side by side, u running left to right across each: the boundary is the
-    column where the id changes, the iso-parameter lines where u crosses k/8, and contour lines
+    column where the id changes, the iso-parameter lines where u crosses k/n, and contour lines
     where a ramp crosses its levels."""
     h, w = 4, 16
     pid = np.zeros((h, w), np.float32)
@@ -347,8 +376,13 @@ def test_overlays_on_a_known_patch_layout():
     u = np.tile(((np.arange(w) % 8) + 0.5) / 8, (h, 1)).astype(np.float32)
     ch = {"patch.id": pid, "uv.U": u, "uv.V": np.full((h, w), 0.5, np.float32)}
     assert np.array_equal(np.nonzero(views.patch_boundaries(ch)[0])[0], [8])
-    iso = views.iso_parameter_lines(ch, count=4)
-    assert np.array_equal(np.nonzero(iso[0])[0], [2, 4, 6, 10, 12, 14])
+    # the lines' density follows the pixel size: u steps 1/8 per pixel, so lines k/n lie 8/n
+    # pixels apart; n is the largest power of two (at most 8) keeping them `spacing` apart
+    iso = views.iso_parameter_lines(ch, spacing=2)
+    assert np.array_equal(np.nonzero(iso[0])[0], [2, 4, 6, 10, 12, 14])  # n = 4
+    iso = views.iso_parameter_lines(ch, spacing=3)
+    assert np.array_equal(np.nonzero(iso[0])[0], [4, 12])  # n = 2
+    assert not views.iso_parameter_lines(ch, spacing=12).any()  # a patch 8 pixels wide: none
     ramp = np.tile(np.arange(w, dtype=np.float64), (h, 1))
     assert np.array_equal(np.nonzero(views.contours(ramp, ch, [3.5, 11.5])[0])[0], [4, 12])
     assert views.nice_ticks(0, 523) == [0, 100, 200, 300, 400, 500]
