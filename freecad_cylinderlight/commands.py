@@ -7,8 +7,9 @@ from PySide import QtCore, QtGui
 
 from .paths import icon
 
-TOOLBAR = ["CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_EditStudy",
-           "Separator", "CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare",
+TOOLBAR = ["CylinderLight_OpenCAD", "Separator",
+           "CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_EditStudy",
+           "Separator", "CylinderLight_Render", "CylinderLight_Live", "CylinderLight_ShowResult", "CylinderLight_Compare",
            "Separator", "CylinderLight_ExportScene"]
 MENU = TOOLBAR
 CONTEXT = ["CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare"]
@@ -137,6 +138,55 @@ class Render(_Command):
                                       f"Cannot render: {e}")
 
 
+class Live(_Command):
+    pixmap = "Live.svg"
+    menu = "Live mode (start / stop)"
+    tooltip = ("While you orbit, the image view follows the 3D view with quick renders without "
+               "shadows (about 0.3 s each); the full render follows when the view rests. Run "
+               "again or press Stop live in the status bar to end it")
+
+    def Activated(self):
+        from . import live
+        from .viewer import show_result
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        try:
+            mode = live.toggle(doc, study, lambda result, path, note:
+                               show_result(result, path, doc, study, note, tile=True))
+        except Exception as e:
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot start live mode: {e}")
+            return
+        if mode is not None:
+            FreeCADGui.getMainWindow().statusBar().showMessage(
+                "CylinderLight: live mode: orbit the 3D view", 5000)
+
+
+class OpenCAD(_Command):
+    pixmap = "CylinderLight.svg"
+    menu = "Open CAD file…"
+    tooltip = ("Open a STEP, IGES or BREP file as a new document, its part labelled with the "
+               "file's name (FreeCAD's Gui.open does not take STEP; ImportGui.open does, but "
+               "labels the part after the translator)")
+
+    def IsActive(self):
+        return True
+
+    def Activated(self):
+        from .cadfile import FILTER, open_cad
+        path, _ = QtGui.QFileDialog.getOpenFileName(FreeCADGui.getMainWindow(), "Open CAD file",
+                                                    os.getcwd(), FILTER)
+        if not path:
+            return
+        try:
+            open_cad(path)
+        except Exception as e:
+            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                      f"Cannot open {path}: {e}")
+            return
+        FreeCADGui.SendMsgToActiveView("ViewFit")
+
+
 class ShowResult(_Command):
     pixmap = "ShowResult.svg"
     menu = "Show result"
@@ -224,7 +274,8 @@ class ExportScene(_Command):
         FreeCAD.Console.PrintMessage(f"CylinderLight: exported {path}\n")
 
 
-COMMANDS = {"CylinderLight_AddRig": AddRig, "CylinderLight_PlaceLamps": PlaceLamps,
+COMMANDS = {"CylinderLight_OpenCAD": OpenCAD, "CylinderLight_Live": Live,
+            "CylinderLight_AddRig": AddRig, "CylinderLight_PlaceLamps": PlaceLamps,
             "CylinderLight_EditStudy": EditStudy,
             "CylinderLight_Render": Render, "CylinderLight_ShowResult": ShowResult,
             "CylinderLight_Compare": Compare, "CylinderLight_ExportScene": ExportScene}

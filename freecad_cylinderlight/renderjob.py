@@ -21,6 +21,11 @@ def running():
     return _current is not None
 
 
+def current():
+    """The running RenderJob, or None."""
+    return _current
+
+
 class RenderJob(QtCore.QObject):
     """Runs api.Job in a thread; on success saves the result beside the document (the previous
     result moves to the 'previous' slot) and calls on_done(result, paths). With shadows on and
@@ -56,16 +61,14 @@ class RenderJob(QtCore.QObject):
         self._make_status_widgets()
 
     def _make_status_widgets(self):
-        bar = FreeCADGui.getMainWindow().statusBar()
         self.bar = QtGui.QProgressBar()
-        self.bar.setMaximumWidth(220)
+        # wide enough for the longest text it shows, so that it neither wraps nor clips
+        longest = f"{max(self.STAGES.values(), key=len)} 100% · 9999 s left"
+        self.bar.setFixedWidth(self.bar.fontMetrics().horizontalAdvance(longest) + 40)
         self.bar.setRange(0, 1000)
         self.bar.setFormat("Rendering %p%")
-        self.cancel_button = QtGui.QPushButton("Cancel")
-        self.cancel_button.setToolTip("Stop the CylinderLight render")
-        self.cancel_button.clicked.connect(self.cancel)
-        bar.addPermanentWidget(self.bar)
-        bar.addPermanentWidget(self.cancel_button)
+        self.cancel_button = button("Cancel", "Stop the CylinderLight render", self.cancel)
+        add_to_status_bar(self.bar, self.cancel_button)
 
     def start(self):
         global _current
@@ -119,10 +122,7 @@ class RenderJob(QtCore.QObject):
     def _finish(self):
         global _current
         self.timer.stop()
-        bar = FreeCADGui.getMainWindow().statusBar()
-        for w in (self.bar, self.cancel_button):
-            bar.removeWidget(w)
-            w.deleteLater()
+        bar = remove_from_status_bar(self.bar, self.cancel_button)
         _current = None
         elapsed = time.monotonic() - self.started
         if self.error is not None:
@@ -156,6 +156,29 @@ class RenderJob(QtCore.QObject):
         self.on_done(self.result, paths)
 
 
+def button(text, tooltip, slot):
+    b = QtGui.QPushButton(text)
+    b.setToolTip(tooltip)
+    b.clicked.connect(slot)
+    return b
+
+
+def add_to_status_bar(*widgets):
+    """Show widgets at the right of FreeCAD's status bar (a render's or live mode's)."""
+    bar = FreeCADGui.getMainWindow().statusBar()
+    for w in widgets:
+        bar.addPermanentWidget(w)
+
+
+def remove_from_status_bar(*widgets):
+    """Remove and delete widgets add_to_status_bar showed; returns the status bar."""
+    bar = FreeCADGui.getMainWindow().statusBar()
+    for w in widgets:
+        bar.removeWidget(w)
+        w.deleteLater()
+    return bar
+
+
 def save_result(doc, study, result):
     """Save a new result beside the document, keeping the last one as 'previous'."""
     paths = result_paths(doc, study)
@@ -168,10 +191,16 @@ def save_result(doc, study, result):
 def start(doc, study, camera, on_done, on_preview=None):
     """Prepare (main thread) and start a render of the study (or the document's defaults);
     on_preview(result, note) shows the preview of a render with shadows (RenderJob)."""
+    if camera is None and study is not None and study.CameraSource == "Active view":
+        from . import letterbox
+        letterbox.show(doc, study.Width, study.Height)  # what of the view the render holds
     bar = FreeCADGui.getMainWindow().statusBar()
     bar.showMessage("CylinderLight: converting faces to Bezier patches…")
     QtGui.QApplication.processEvents()
-    job = api.prepare(study if study is not None else doc, camera=camera)
+    try:
+        job = api.prepare(study if study is not None else doc, camera=camera)
+    finally:
+        bar.clearMessage()
     rj = RenderJob(doc, study, job, on_done, on_preview)
     rj.start()
     return rj

@@ -25,8 +25,9 @@ RENDER_SETTINGS = ("antialias", "tolerance", "shadows", "specular", "coherence_c
 
 def global_shape(obj):
     """obj's shape in world coordinates: the placements of the containers (App::Part) it sits in
-    are applied on top of its own."""
-    shape = obj.Shape.copy()
+    are applied on top of its own. The copy keeps the shape's triangulation (the 3D view's, when
+    it shows the object), so that tight_bound_box reuses it instead of meshing again."""
+    shape = obj.Shape.copy(True, True)
     parents = obj.getGlobalPlacement().multiply(obj.Placement.inverse())
     shape.Placement = parents.multiply(shape.Placement)
     return shape

@@ -387,17 +387,27 @@ def _show(widget):
     return widget
 
 
-def show_result(result, path, doc, study, note=None):
+def show_result(result, path, doc, study, note=None, tile=False):
     """The result in the study's image view: an open one shows it in place (its channel, zoom
     and overlays kept), else a new one opens; note: a line before its summary (a preview says
-    what it leaves out)."""
+    what it leaves out); tile: lay the image view beside the 3D view (live mode) when it hides
+    it."""
     name = study.Label if study is not None else doc.Label
     title = f"CylinderLight – {name}"
-    for sub in _mdi().subWindowList():
-        if sub.windowTitle() == title and isinstance(sub.widget(), ImageView):
-            sub.widget().set_result(result, path, note)
-            return sub.widget()
-    return _show(ImageView(result, path, title, note, doc.Name))
+    area = _mdi()
+    view = next((sub.widget() for sub in area.subWindowList()
+                 if sub.windowTitle() == title and isinstance(sub.widget(), ImageView)), None)
+    if view is not None:
+        view.set_result(result, path, note)
+    else:
+        view = _show(ImageView(result, path, title, note, doc.Name))
+    if tile and (area.viewMode() == QtGui.QMdiArea.TabbedView or
+                 any(sub.isMaximized() for sub in area.subWindowList())):
+        area.setViewMode(QtGui.QMdiArea.SubWindowView)
+        for sub in area.subWindowList():
+            sub.showNormal()
+        area.tileSubWindows()
+    return view
 
 
 def show_compare(before, after, path_before, path_after, doc=None):

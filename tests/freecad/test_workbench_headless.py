@@ -217,6 +217,7 @@ def test_render_channels_agree_with_freecad_geometry(saved, rendered):
     size = doc.Ball.Shape.BoundBox.DiagonalLength
     ys, xs = np.nonzero(hit)
     rng = np.random.default_rng(1)
+    faces_checked = 0
     for k in rng.choice(len(xs), 12, replace=False):
         x, y = xs[k], ys[k]
         eye, d = _ray(res.camera, x, y)
@@ -225,13 +226,16 @@ def test_render_channels_agree_with_freecad_geometry(saved, rendered):
         dist, pts, info = shapes[obj["name"]].distToShape(Part.Vertex(*p))
         assert dist < 1e-3 * size, (x, y, obj["name"], dist)
         # The shading normal is the surface's, turned toward the eye (two-sided surfaces).
-        if info[0][3] == "Face":
+        # info[0]: (support type, index, parameters) on the shape, then on the vertex
+        if info[0][0] == "Face":
             # the read-out's CAD face is the face FreeCAD finds nearest to the visible point
-            assert res.face_at(int(pid[y, x])) == (obj, f"Face{info[0][4] + 1}"), (x, y)
-            face = shapes[obj["name"]].Faces[info[0][4]]
+            assert res.face_at(int(pid[y, x])) == (obj, f"Face{info[0][1] + 1}"), (x, y)
+            faces_checked += 1
+            face = shapes[obj["name"]].Faces[info[0][1]]
             u, v = face.Surface.parameter(FreeCAD.Vector(*pts[0][1]))
             ref = _vec(face.Surface.normal(u, v))
             assert abs(float(np.dot(ref, n[y, x]))) > 0.999, (x, y, obj["name"])
+    assert faces_checked >= 6  # most points lie inside a face, not on an edge
 
 
 def test_materials_reach_the_right_objects(rendered):

@@ -7,7 +7,10 @@ home="$(mktemp -d)"
 trap 'rm -rf "$home"' EXIT
 mkdir -p build/test-artefacts
 HOME="$home" .venv/bin/python tools/install_freecad.py install >/dev/null || exit 1
-HOME="$home" QTWEBENGINE_DISABLE_SANDBOX=1 timeout 600 \
+# a private TMPDIR too: an unsaved document's results go under the temporary directory, which
+# another checkout's smoke test running at the same time would share
+mkdir -p "$home/tmp"
+HOME="$home" TMPDIR="$home/tmp" QTWEBENGINE_DISABLE_SANDBOX=1 timeout 600 \
     xvfb-run -a -s "-screen 0 1280x1024x24" freecad tests/gui/gui_smoke.py \
     > build/test-artefacts/gui_smoke.log 2>&1
 status=$?
