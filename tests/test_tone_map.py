@@ -93,3 +93,16 @@ def test_the_picture_shows_the_background_where_no_surface_is_seen():
     img = imageio.radiance_picture(ch, 0.0)
     assert np.all(img[:, 1] == imageio.BACKGROUND)
     assert np.all(img[:, 0] == srgb_reference(0.6 / white_reference(0.0)))
+
+
+def test_cli_exposure_option_sets_the_png_and_the_header(tmp_path):
+    exe = os.path.join(os.path.dirname(sys.executable), "cylinderlight")
+    out, png = tmp_path / "o.exr", tmp_path / "o.png"
+    p = subprocess.run([exe, "render", EXAMPLE, "-o", str(out), "--png", str(png), "--width",
+                        "32", "--height", "24", "--no-shadows", "--exposure", "5.5"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    ch, header = imageio.read_exr(str(out), with_header=True)
+    assert header[imageio.EXPOSURE_ATTRIBUTE] == 5.5
+    lin = np.clip(ch["G"][5, 7] / white_reference(5.5), 0, 1)
+    assert abs(int(imageio.read_png(str(png))[5, 7, 1]) - srgb_reference(float(lin))) <= 1

@@ -48,7 +48,7 @@ def _render(args):
     res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
                  antialias=args.antialias, coherence_cell=args.coherence_cell,
                  shadows=False if args.no_shadows else None, on_progress=Progress())
-    res.save(args.output, args.png, args.report)
+    res.save(args.output, args.png, args.report, args.exposure)
     for w in scene.warnings:
         print(f"cylinderlight: warning: {w}", file=sys.stderr)
     t = res.report["time_s"]["total"]
@@ -118,6 +118,9 @@ def parser():
     r.add_argument("--no-shadows", action="store_true",
                    help="leave out the shadow stage (the stripes in seconds: most of a full "
                         "render's time is its shadows)")
+    r.add_argument("--exposure", type=float, metavar="EV",
+                   help="the PNG's exposure, EV at ISO 100: white is 1.2 * 2^EV cd/m^2 "
+                        "(default: the stripe peaks' EV, kept in the EXR header either way)")
     r.add_argument("--report", help="JSON report to write")
     r.set_defaults(fn=_render)
     g = sub.add_parser("grid", help="illuminance on the scene's grids (lux)")

@@ -231,10 +231,11 @@ class RenderResult:
     def radiance(self):
         return np.stack([self.channels[c] for c in "RGB"], axis=-1)
 
-    def save(self, exr_path, png_path=None, report_path=None):
-        """Write the EXR (every channel, the PNG's exposure in its header), the tone-mapped PNG
-        and the JSON report, each whole or not at all."""
-        imageio.save_render(exr_path, png_path, self.channels)
+    def save(self, exr_path, png_path=None, report_path=None, ev=None):
+        """Write the EXR (every channel, the PNG's exposure in its header), the PNG tone-mapped at
+        exposure ev (EV at ISO 100; None: automatic) and the JSON report, each whole or not at
+        all."""
+        imageio.save_render(exr_path, png_path, self.channels, ev)
         if report_path:
             imageio.write_json(report_path, self.report)
 

@@ -447,3 +447,23 @@ def test_placed_lamps_become_rigs(saved):
     finally:
         for obj in rigs:
             doc.removeObject(obj.Name)
+
+
+def test_live_pacing_settles_on_the_size_that_takes_the_target_time():
+    """pacing.next_width against a render whose time is c * pixels (+ a fixed part): from 160
+    pixels wide it reaches, within a few updates, the width whose time is the target (the closed
+    form w = sqrt((target - t0) / (c * h / w))), never changing the pixels by more than 2x per
+    update, and stays within its bounds."""
+    from freecad_cylinderlight.pacing import next_width
+    aspect = 480 / 640
+    for c, t0 in ((2.5e-6, 0.0), (1e-5, 0.02), (4e-7, 0.01)):
+        want = math.sqrt((0.25 - t0) / (c * aspect))
+        w, widths = 160, []
+        for _ in range(12):
+            new = next_width(w, t0 + c * w * w * aspect, 0.25, 32, 640)
+            assert 0.5 - 0.02 <= (new / w) ** 2 <= 2.0 + 0.02
+            w = new
+            widths.append(w)
+        assert abs(widths[-1] - min(want, 640)) <= 0.1 * min(want, 640) + 1, (c, t0, widths)
+    assert next_width(100, 10.0, 0.25, 32, 640) == 71  # halved pixels at most
+    assert next_width(40, 10.0, 0.25, 32, 640) == 32 and next_width(600, 1e-4, 0.25, 32, 640) == 640

@@ -133,6 +133,7 @@ def after_study():
 
 
 SHOWN = []  # (note, path) of each result the render command showed, in order
+STATUS = []  # the progress bar's text when the status bar was checked
 
 
 def render():
@@ -152,7 +153,19 @@ def render():
 def wait_render():
     from freecad_cylinderlight import renderjob
     QtGui.QApplication.processEvents()
-    if renderjob.running():
+    job = renderjob.current()
+    if job is not None:
+        text = job.bar.text()
+        if "%" in text and not STATUS:
+            STATUS.append(text)
+            message = Gui.getMainWindow().statusBar().currentMessage()
+            check("converting" not in message, f"status bar: the conversion message cleared "
+                  f"({message!r})")
+            need = job.bar.fontMetrics().horizontalAdvance(
+                f"{max(job.STAGES.values(), key=len)} 100% · 9999 s left")
+            check(need < job.bar.width() and job.bar.height() < 2.5 * job.bar.fontMetrics()
+                  .height(), f"status bar: the progress text ({text!r}) fits, one line: "
+                  f"{need} < {job.bar.width()} px")
         step(wait_render, 200)
         return
     area = Gui.getMainWindow().findChild(QtGui.QMdiArea)
