@@ -9,7 +9,8 @@ from .paths import icon
 
 TOOLBAR = ["CylinderLight_OpenCAD", "Separator",
            "CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_EditStudy",
-           "Separator", "CylinderLight_Render", "CylinderLight_Live", "CylinderLight_ShowResult", "CylinderLight_Compare",
+           "Separator", "CylinderLight_Render", "CylinderLight_Live", "CylinderLight_ShowResult",
+           "CylinderLight_Compare",
            "Separator", "CylinderLight_ExportScene"]
 MENU = TOOLBAR
 CONTEXT = ["CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare"]

@@ -73,3 +73,19 @@ def show(doc, width, height):
     box = viewer.findChild(Letterbox, "CylinderLightLetterbox") or Letterbox(viewer)
     box.set_aspect(width / height)
     return box
+
+
+def hide(doc):
+    """No frame in the document's 3D view (its render's camera is not the view)."""
+    viewer = _viewer_widget(doc)
+    box = viewer.findChild(Letterbox, "CylinderLightLetterbox") if viewer is not None else None
+    if box is not None:
+        box.hide()
+
+
+def follow_study(study):
+    """The frame of a study's render in its document's 3D view, when the view is its camera."""
+    if study.CameraSource == "Active view":
+        show(study.Document, study.Width, study.Height)
+    else:
+        hide(study.Document)

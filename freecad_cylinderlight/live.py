@@ -167,8 +167,8 @@ class LiveMode(QtCore.QObject):
         scene = dict(self.job.scene, camera=view_camera(self.view, *self.size))
         job = api.Job(scene, self.job.warnings, self.job.objects)
         self.full_pose = now_pose
-        self.full = renderjob.RenderJob(self.doc, self.study, job,
-                              lambda result, paths: self.show(result, paths["exr"], None))
+        self.full = renderjob.RenderJob(
+            self.doc, self.study, job, lambda result, paths: self.show(result, paths["exr"], None))
         self.full.start()
 
 

@@ -191,9 +191,9 @@ def save_result(doc, study, result):
 def start(doc, study, camera, on_done, on_preview=None):
     """Prepare (main thread) and start a render of the study (or the document's defaults);
     on_preview(result, note) shows the preview of a render with shadows (RenderJob)."""
-    if camera is None and study is not None and study.CameraSource == "Active view":
+    if camera is None and study is not None:
         from . import letterbox
-        letterbox.show(doc, study.Width, study.Height)  # what of the view the render holds
+        letterbox.follow_study(study)  # what of the view the render holds
     bar = FreeCADGui.getMainWindow().statusBar()
     bar.showMessage("CylinderLight: converting faces to Bezier patches…")
     QtGui.QApplication.processEvents()

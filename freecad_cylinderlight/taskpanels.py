@@ -385,8 +385,10 @@ class StudyTaskPanel(_TransactionPanel):
         self._sync()
 
     def _sync(self):
-        """Widgets that depend on the choices."""
+        """Widgets that depend on the choices, and the render's frame in the 3D view."""
+        from . import letterbox
         self.camera_info.setText(self._camera_text())
+        letterbox.follow_study(self.obj)
 
     def store_view(self):
         from .api import view_3d

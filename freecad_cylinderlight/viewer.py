@@ -6,6 +6,7 @@ window shows pictures of its channels (FreeCAD's image module reads no EXR)."""
 import os
 
 import numpy as np
+import FreeCAD
 import FreeCADGui
 from PySide import QtCore, QtGui
 
@@ -90,14 +91,14 @@ def _readout(result, x, y):
 
 
 def select_face(result, doc_name, x, y):
-    """Select the CAD face seen at pixel (x, y) in the 3D view (FreeCADGui.Selection); returns
-    (object name, face name) or None on the background or a face-less model."""
+    """Select the CAD face seen at pixel (x, y) in the 3D view (FreeCADGui.Selection; the whole
+    object when its patches name no face); returns (object name, face name or None), or None on
+    the background or when the object is not in the document."""
     pid = int(result.channels["patch.id"][y, x])
     obj, face = result.face_at(pid) if pid >= 0 else (None, None)
     FreeCADGui.Selection.clearSelection()
     if obj is None or doc_name is None:
         return None
-    import FreeCAD
     doc = FreeCAD.getDocument(doc_name) if doc_name in FreeCAD.listDocuments() else None
     if doc is None or doc.getObject(obj["name"]) is None:
         return None

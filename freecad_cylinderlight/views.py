@@ -147,7 +147,8 @@ def contoured(name):
     (lines of equal diffuse radiance, which follow the body's curvature; the radiance's own
     contours would trace the stripes)."""
     if name == "Illuminance":
-        return "Iso-lux lines", "Lines of equal illuminance (lx), 10 levels over the legend's range", name
+        return ("Iso-lux lines", "Lines of equal illuminance (lx), 10 levels over the legend's "
+                "range", name)
     if name == "Depth":
         return "Depth contours", "Lines of equal distance from the eye (mm)", name
     return ("Isophotes", "Isophotes of the diffuse shading: lines of equal diffuse radiance "
