@@ -113,6 +113,9 @@ class ChannelControls(QtGui.QWidget):
 
     def __init__(self, parent=None):
         super().__init__(parent)
+        # narrower than its rows, the controls are cut at the right rather than widening the
+        # window (an image view tiled beside the 3D view in live mode)
+        self.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
         lay = QtGui.QGridLayout(self)
         lay.setContentsMargins(6, 4, 6, 2)
         lay.setVerticalSpacing(2)
@@ -120,6 +123,7 @@ class ChannelControls(QtGui.QWidget):
         self.channel.addItems(views.CHANNELS)
         self.channel.setToolTip("Channel of the EXR to show")
         self.base_ev = None
+        self.base_name = "PNG"  # what the result's own exposure is: its PNG's, or automatic
         self.exposure = QtGui.QSlider(QtCore.Qt.Horizontal)
         self.exposure.setMinimumWidth(120)
         self.exposure.setToolTip("Exposure in EV (ISO 100): white is 1.2 · 2^EV cd/m², "
@@ -148,6 +152,7 @@ class ChannelControls(QtGui.QWidget):
             bottom.addWidget(w)
             w.toggled.connect(self.changed)
         bottom.addStretch(1)
+        self.bottom = bottom
         lay.addLayout(top, 0, 0)
         lay.addLayout(bottom, 1, 0)
         self.set_base_ev(0.0)
@@ -155,10 +160,16 @@ class ChannelControls(QtGui.QWidget):
         self.channel.currentIndexChanged.connect(self._channel_changed)
         self.exposure.valueChanged.connect(self._exposure_changed)
 
-    def set_base_ev(self, ev):
+    def add_button(self, button):
+        """A button at the end of the controls' second row."""
+        self.bottom.addWidget(button)
+
+    def set_base_ev(self, ev, keep_offset=True):
         """The result's own exposure (its PNG's): the slider centres on it and keeps the user's
-        offset from the last one (a live view's exposure follows each update's)."""
-        offset = 0.0 if self.base_ev is None else self.ev_value() - self.base_ev
+        offset from the last one (a live view's exposure follows each update's), or, with
+        keep_offset False, shows it."""
+        offset = 0.0 if self.base_ev is None or not keep_offset else \
+            self.ev_value() - self.base_ev
         self.base_ev = float(ev)
         self.exposure.blockSignals(True)
         self.exposure.setRange(round((ev - EXPOSURE_RANGE) * EXPOSURE_STEPS),
@@ -173,7 +184,7 @@ class ChannelControls(QtGui.QWidget):
     def _label(self):
         ev = self.ev_value()
         same = abs(ev - self.base_ev) < 0.5 / EXPOSURE_STEPS
-        self.ev.setText(f"EV {ev:.1f}" + (" (PNG)" if same else ""))
+        self.ev.setText(f"EV {ev:.1f}" + (f" ({self.base_name})" if same else ""))
 
     def _channel_changed(self, i):
         name = self.channel.currentText()
@@ -247,6 +258,8 @@ class ImageView(QtGui.QWidget):
         self.legend = Legend()
         self.readout = QtGui.QLabel()
         self.readout.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
+        # a long read-out is cut at the right rather than widening the window
+        self.readout.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
         self.info = QtGui.QLabel()
         self.info.setStyleSheet("color: palette(mid)")
         self.info.setWordWrap(True)
@@ -262,6 +275,11 @@ class ImageView(QtGui.QWidget):
         for label in (self.readout, self.info):
             label.setContentsMargins(8, 0, 8, 0)
             lay.addWidget(label)
+        self.save_png = QtGui.QPushButton("Save PNG")
+        self.save_png.setToolTip("Write the result's PNG again at the exposure shown (and keep "
+                                 "that EV in the EXR's header), so that the PNG is what you see")
+        self.save_png.clicked.connect(self.write_png)
+        self.controls.add_button(self.save_png)
         self.controls.changed.connect(self.redraw)
         self.canvas.hovered.connect(self.hover)
         self.canvas.clicked.connect(self.select)
@@ -272,6 +290,8 @@ class ImageView(QtGui.QWidget):
         keeping the channel, overlays, zoom and the exposure's offset from the result's own."""
         self.result, self.path = result, path
         self.info.setToolTip(f"Saved as {path}" if path else "")
+        self.save_png.setEnabled(bool(path))  # a preview or live update is not saved
+        self.controls.base_name = "PNG" if path else "auto"
         self.set_note(note)
         self.controls.set_base_ev(result.exposure_ev)
         self.hover(-1, -1)
@@ -279,6 +299,24 @@ class ImageView(QtGui.QWidget):
 
     def set_note(self, note):
         self.info.setText((note + "   ·   " if note else "") + _summary(self.result))
+
+    def write_png(self):
+        """The saved result's EXR and PNG written again (whole or not at all) with the exposure
+        shown; that exposure becomes the result's."""
+        if not self.path:
+            return
+        from cylinderlight.imageio import save_render
+        ev = self.controls.ev_value()
+        try:
+            ev = save_render(self.path, os.path.splitext(self.path)[0] + ".png",
+                             self.result.channels, ev)
+        except Exception as e:  # e.g. a read-only folder
+            QtGui.QMessageBox.warning(self, "CylinderLight", f"Cannot write the PNG: {e}")
+            return
+        self.result.exposure_ev = ev
+        self.controls.set_base_ev(ev, keep_offset=False)
+        FreeCADGui.getMainWindow().statusBar().showMessage(
+            f"CylinderLight: {os.path.splitext(self.path)[0]}.png written at EV {ev:.1f}", 5000)
 
     def redraw(self):
         img, legend = self.controls.picture(self.result)

@@ -54,6 +54,9 @@ def step(fn, delay=200):
 
 
 def start():
+    # view changes jump to their end (no animation), so that a change is one pose to follow
+    FreeCAD.ParamGet("User parameter:BaseApp/Preferences/View").SetBool(
+        "UseNavigationAnimations", False)
     mw = Gui.getMainWindow()
     mw.resize(1280, 1000)
     mw.showMaximized()
@@ -256,6 +259,20 @@ def view_matches_png(view):
           and not np.array_equal(up, png), "at EV + 1 the view is the tone map at EV + 1")
     view.controls.mouseDoubleClickEvent(None)
     check(np.array_equal(canvas_pixels(view.canvas), png), "double-click: back to the PNG's EV")
+    # "Save PNG": the PNG and the EXR's header take the exposure shown
+    stem = os.path.splitext(view.path)[0]
+    view.controls.exposure.setValue(view.controls.exposure.value() - 7)
+    shown = canvas_pixels(view.canvas)
+    view.save_png.click()
+    _, header = imageio.read_exr(view.path, with_header=True)
+    check(np.array_equal(imageio.read_png(stem + ".png"), shown) and
+          abs(header[imageio.EXPOSURE_ATTRIBUTE] - (ev - 0.7)) < 1e-6 and
+          "(PNG)" in view.controls.ev.text(),
+          f"Save PNG: written at EV {header[imageio.EXPOSURE_ATTRIBUTE]:.1f}, "
+          "the PNG is the view")
+    view.controls.exposure.setValue(round(ev * 10))
+    view.save_png.click()  # back to the automatic exposure for the checks that follow
+    png = imageio.read_png(stem + ".png")
     hit = view.result.channels["patch.id"] >= 0
     check(np.median(png[hit]) < 80, f"black car paint looks dark: median {np.median(png[hit])}")
 
@@ -510,10 +527,11 @@ def live_change():
     if k == 3:
         step(live_rest, 50)
         return
-    cam = view.getCameraNode()
-    rot = FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), 25 * (k + 1))
-    q = FreeCAD.Rotation(*cam.orientation.getValue().getValue())
-    cam.orientation.setValue(*rot.multiply(q).Q)
+    # three standard views, each fitted to the part, as a user clicks them
+    getattr(view, ("viewFront", "viewRight", "viewIsometric")[k])()
+    Gui.Selection.addSelection(FreeCAD.ActiveDocument.getObject("Shell"))
+    Gui.SendMsgToActiveView("ViewSelection")
+    Gui.Selection.clearSelection()
     LIVE["t0"] = __import__("time").monotonic()
     LIVE["pose"] = live.pose(view)
     step(live_wait, 10)
@@ -537,6 +555,8 @@ def live_wait():
             if s.windowTitle() == "CylinderLight – Study"][0]
     check(view.result.shape == (h, w) and view.info.text().startswith("Live"),
           "the image view shows the live render")
+    if len(LIVE["changes"]) == 3:  # the 3D view and the live image beside it
+        grab_main_window().save(os.path.join(ARTEFACTS, "gui_live.png"))
     step(live_change, 50)
 
 
