@@ -25,8 +25,9 @@ RENDER_SETTINGS = ("antialias", "tolerance", "shadows", "specular", "coherence_c
 
 def global_shape(obj):
     """obj's shape in world coordinates: the placements of the containers (App::Part) it sits in
-    are applied on top of its own."""
-    shape = obj.Shape.copy()
+    are applied on top of its own. The copy keeps the shape's triangulation (the 3D view's, when
+    it shows the object), so that tight_bound_box reuses it instead of meshing again."""
+    shape = obj.Shape.copy(True, True)
     parents = obj.getGlobalPlacement().multiply(obj.Placement.inverse())
     shape.Placement = parents.multiply(shape.Placement)
     return shape
@@ -95,7 +96,8 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
     "coherence_cell"]};
     lighting: "Cylinder lamps" or "Point lights" (Fig. 9b); export_dir: write each shape as
     <export_dir>/<name>.brep and reference it, else convert now (in-memory patches).
-    Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"}.
+    Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"[,
+    "faces": each patch's 0-based face index in its shape, when converted now]}.
     """
     from .convert import convert_shape
 
@@ -116,6 +118,8 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
             count = ps.n
         objects.append(o)
         info.append({"name": name, "label": label, "patches": count})
+        if export_dir is None:  # each patch's CAD face, for the image view's read-out
+            info[-1]["faces"] = ps.source_face.tolist()
     if not objects:
         raise ValueError("nothing to render: no visible shape with faces")
     if camera is None:

@@ -229,6 +229,10 @@ class StudyTaskPanel(_TransactionPanel):
         size.addWidget(self.width)
         size.addWidget(QtGui.QLabel("×"))
         size.addWidget(self.height)
+        for w in (self.width, self.height):
+            w.setToolTip("The render's size in pixels, whatever the 3D view's shape: the view "
+                         "is letterboxed to its aspect (the largest centred rectangle of it is "
+                         "rendered), so renders of one study always compare")
         f2.addRow("Resolution", size)
         self.aa = _int_spin(1, 8, obj.Antialias)
         self.aa.setToolTip("Sub-scanlines and sub-samples per pixel side")
@@ -318,7 +322,7 @@ class StudyTaskPanel(_TransactionPanel):
         from .camera import view_camera
         view = view_3d(self.doc)
         if self.obj.CameraSource == "Active view" and view is not None:
-            return view_camera(view, self.obj.Width)
+            return view_camera(view, self.obj.Width, self.obj.Height)
         return json.loads(self.obj.Camera) if self.obj.Camera else None
 
     def across_edge(self):
@@ -474,16 +478,14 @@ class StudyTaskPanel(_TransactionPanel):
         self._sync()
 
     def _sync(self):
-        """Widgets that depend on the choices: the height follows the 3D view's aspect when the
-        active view is the camera."""
-        from_view = self.obj.CameraSource == "Active view"
+        """Widgets that depend on the choices, and the render's frame in the 3D view."""
+        from . import letterbox
         tunnel = self.obj.LampSource == "Fitted tunnel"
         for w in (self.stripes, self.auto_direction):
             w.setEnabled(tunnel)
         self.direction.setEnabled(tunnel and not self.obj.TunnelAutoDirection)
-        self.height.setEnabled(not from_view)
-        self.height.setToolTip("From the 3D view's aspect" if from_view else "")
         self.camera_info.setText(self._camera_text())
+        letterbox.follow_study(self.obj)
 
     def store_view(self):
         from .api import view_3d
@@ -491,10 +493,8 @@ class StudyTaskPanel(_TransactionPanel):
         view = view_3d(self.doc)
         if view is None:
             return
-        cam = view_camera(view, self.obj.Width)
+        cam = view_camera(view, self.obj.Width, self.obj.Height)
         self.obj.Camera = json.dumps(cam)
-        self.obj.Height = cam["height"]
-        self.height.setValue(cam["height"])
         self.camera.setCurrentText("Stored")
         self.apply()
 
