@@ -222,7 +222,7 @@ def wait_render():
     check(view.legend.isVisible() and view.legend.range[2] == "lx", "lux legend shown")
     view.controls.channel.setCurrentText("Radiance")
     check(not view.legend.isVisible(), "no legend on radiance")
-    check(view.result.shape == (180, 240), f"the study's size, 240 x 180: {view.result.shape}")
+    check(view.result.shape == (120, 160), f"the study's size, 160 x 120: {view.result.shape}")
     letterbox_shown()
     view_matches_png(view)
     readout_names_faces(view)
@@ -298,7 +298,7 @@ def letterbox_shown():
         return
     x, y, w, h = boxes[0].frame()
     W, H = boxes[0].width(), boxes[0].height()
-    check(abs(w / h - 240 / 180) < 1e-9 and (abs(w - W) < 1e-9 or abs(h - H) < 1e-9)
+    check(abs(w / h - 160 / 120) < 1e-9 and (abs(w - W) < 1e-9 or abs(h - H) < 1e-9)
           and w <= W + 1e-9 and h <= H + 1e-9,
           f"letterbox: a {w:.0f} x {h:.0f} frame of the render's aspect in the {W} x {H} view")
 
@@ -549,9 +549,9 @@ def compare_command(docks):
     area = Gui.getMainWindow().findChild(QtGui.QMdiArea)
     cmp = [s.widget() for s in area.subWindowList()
            if s.windowTitle().startswith("CylinderLight compare")]
-    check(cmp and cmp[0].before.shape == cmp[0].after.shape == (180, 240) and
+    check(cmp and cmp[0].before.shape == cmp[0].after.shape == (120, 160) and
           cmp[0].stats["pixels_compared"] > 1000,
-          "Compare works after a dock was hidden (both renders 240 x 180): "
+          "Compare works after a dock was hidden (both renders 160 x 120): "
           + (f"{cmp[0].before.shape}, {cmp[0].after.shape}, "
              f"{cmp[0].stats['pixels_compared']} pixels compared" if cmp else
              f"no compare view among {[s.windowTitle() for s in area.subWindowList()]}"))
