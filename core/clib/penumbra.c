@@ -96,3 +96,60 @@ int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int pane
     }
     return rc;
 }
+
+/* erf(b) - erf(a) for a <= b without cancellation in the tails. */
+static double erf_mass(double a, double b)
+{
+    if (a >= 0.0)
+        return erfc(a) - erfc(b);
+    if (b <= 0.0)
+        return erfc(-b) - erfc(-a);
+    return erf(b) - erf(a);
+}
+
+/* lambda(t) - lambda_R, wrapped to (-pi, pi]. */
+static double across_angle(const cl_lobe_across *la, double t)
+{
+    double d = atan2(la->sn + t * la->u[1], la->sa + t * la->u[0]) - la->lam;
+    return d > M_PI ? d - 2.0 * M_PI : d <= -M_PI ? d + 2.0 * M_PI : d;
+}
+
+double cl_lobe_across_make(const cl_rig *rig, int32_t row, const double P[3], const double R[3],
+                           double n, const double u[2], const double t[2], cl_lobe_across *la)
+{
+    double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
+    double ra = dot3(R, rig->across), rn = dot3(R, rig->normal);
+    la->sa = dot3(o, rig->across) + rig->row_offset[row], la->sn = dot3(o, rig->normal);
+    la->u[0] = u[0], la->u[1] = u[1];
+    la->lam = atan2(rn, ra);
+    la->k = hypot(ra, rn) * sqrt(0.5 * n);
+    la->t[0] = t[0], la->t[1] = t[1];
+    la->za = la->k * across_angle(la, t[0]);
+    la->zb = la->k * across_angle(la, t[1]);
+    double lo = fmin(la->za, la->zb), hi = fmax(la->za, la->zb);
+    la->mass = erf_mass(lo, hi);
+    if (!(la->mass > 0.0) || !isfinite(la->mass))
+        return -1.0;
+    double near = lo > 0.0 ? lo : hi < 0.0 ? hi : 0.0, far = fmax(fabs(lo), fabs(hi));
+    return expm1((far - near) * (far + near)); /* exp(-near^2) / exp(-far^2) - 1 */
+}
+
+double cl_lobe_across_offset(const cl_lobe_across *la, double F)
+{
+    /* z from the span's start with erf mass F * mass, by bisection (erf_mass is monotone in the
+     * moving end); then the line whose plane is at lambda_R + z / k */
+    double want = F * la->mass, lo = fmin(la->za, la->zb), hi = fmax(la->za, la->zb);
+    int up = la->zb >= la->za;
+    for (int it = 0; it < 64 && hi - lo > 1e-15 * (1.0 + fabs(lo)); it++) {
+        double z = 0.5 * (lo + hi);
+        double m = up ? erf_mass(la->za, z) : erf_mass(z, la->za);
+        if ((m < want) == up)
+            lo = z;
+        else
+            hi = z;
+    }
+    double lam = la->lam + 0.5 * (lo + hi) / la->k, c = cos(lam), s = sin(lam);
+    /* (sn + t u1) cos(lam) = (sa + t u0) sin(lam) */
+    double t = (la->sa * s - la->sn * c) / (la->u[1] * c - la->u[0] * s);
+    return fmin(fmax(t, la->t[0]), la->t[1]);
+}

@@ -34,4 +34,34 @@ typedef int (*cl_line_light)(void *ctx, double t, double out[2]);
 int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int panels, double tol,
                      const double scale[2], double out[2]);
 
+/* The specular lobe's footprint across a row's width (eq. 7 over the lines of cl_penumbra_span).
+ * cl_penumbra_mean weighs every line across the width alike, which is right for the diffuse light
+ * (a Lambertian tube looks equally bright across its width) but not for a narrow lobe: its
+ * footprint (about 1/sqrt(n) radians wide) can cover a small part of the width, and where an
+ * occluder's edge crosses the tube obliquely the lines' visible parts differ, so the lines under
+ * the footprint must count for what it holds. Seen from P, the line at offset t lies in the plane
+ * through P parallel to the axis at angle lambda(t) about it; the normalised lobe's mass between
+ * two such planes is, for a lobe narrow against a radian, that of a Gaussian in lambda of rate
+ * k = sin(alpha_R) sqrt(n / 2) (alpha_R the angle between R and the axis): erf(k (lambda -
+ * lambda_R)) differences, with relative error below 1/n where the lobe holds any mass (cos^n against
+ * exp(-n theta^2 / 2)). A broad lobe is nearly even across the width, and the form tends to that. */
+typedef struct {
+    double sa, sn, u[2]; /* the line at offset t is at (sa + t u[0], sn + t u[1]) from P, in
+                          * (across, normal) coordinates */
+    double lam, k;       /* lambda_R and the rate k */
+    double t[2];         /* the span */
+    double za, zb, mass; /* z = k (lambda - lambda_R) at the span's ends, the erf mass between */
+} cl_lobe_across;
+
+/* The footprint of the lobe about the unit mirror direction R, exponent n, across the span t of
+ * row `row` seen from P along the direction u (cl_penumbra_span's). Returns how uneven it is,
+ * the ratio of its largest to its smallest density over the span less 1 (0: even), or -1 when the
+ * lobe holds no mass there that double precision can tell apart (take it as even). */
+double cl_lobe_across_make(const cl_rig *rig, int32_t row, const double P[3], const double R[3],
+                           double n, const double u[2], const double t[2], cl_lobe_across *la);
+
+/* The offset t of the span at which the footprint's mass from the span's start is the share F
+ * (in [0, 1]) of its mass over the span: the lines at F = (k + 1/2) / m hold equal parts. */
+double cl_lobe_across_offset(const cl_lobe_across *la, double F);
+
 #endif

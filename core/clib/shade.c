@@ -20,6 +20,9 @@
 #define MAX_IV 256  /* visible intervals per row */
 #define MAX_CAND 4096 /* shadow candidates listed per point and rig (more: every patch is tested) */
 #define MAX_LINES 16 /* fixed linear sources across a tube's width (set.penumbra_lines) */
+/* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
+ * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
+#define DIM 1e-3
 
 typedef struct {
     const cl_scene *scene;
@@ -112,6 +115,54 @@ static int wholly_visible(const cl_rig *rig, const double *iv, int32_t niv)
     return 1;
 }
 
+/* The parts iv (axis coordinates, niv of them) of a row as the lamp models take them, in out.
+ * The shadow stage cuts its lines through the axis and across the line of sight (sec. 5,
+ * cl_penumbra_span), so an end that an occluder makes lies in the plane through P, the axis point
+ * at x and the width direction; the true cylinder's outline (diffuse.c, specular.c) cuts a part
+ * straight across between its silhouette generators, r^2 / rho from the axis toward P, which that
+ * plane meets at xp + (x - xp) (1 - r^2 / rho^2) (xp: P's axis coordinate, rho: its distance
+ * from the axis). A near-mirror's footprint is narrow enough to tell: 25 um at 0.6 m from P's
+ * foot and 2 m from the axis is 1 % of the light of a lobe of n = 1e6 cut there. The diffuse
+ * light, even along the tube, moves by the density times that shift (1e-5 of it there), so only
+ * the specular term takes the parts so. The tubes' own ends stay (they are where the outline's
+ * end arcs are); the strip models cut at x itself. */
+static const double *silhouette_parts(shade_job *job, const cl_rig *rig, int row,
+                                      const point_rig *pr, const double *iv, int32_t niv,
+                                      double *out)
+{
+    if (!iv || rig->kind != CL_SOURCE_TUBE || job->set.diffuse_model != CL_DIFFUSE_CYLINDER)
+        return iv;
+    double d[3];
+    for (int m = 0; m < 3; m++)
+        d[m] = pr->P[m] - rig->origin[m] - rig->row_offset[row] * rig->across[m];
+    double xp = dot3(d, rig->axis);
+    double rho2 = dot3(d, d) - xp * xp, shrink = 1.0 - rig->radius * rig->radius / rho2;
+    if (!(rho2 > 0.0) || !(shrink > 0.0))
+        return iv;
+    for (int32_t i = 0; i < 2 * niv; i++) {
+        double x = iv[i];
+        out[i] = xp + (x - xp) * shrink;
+        for (int k = 0; k < rig->ntubes; k++)
+            if (fabs(x - rig->tube_x0[k]) <= 1e-12 * (rig->tube_x1[k] - rig->tube_x0[k]) ||
+                fabs(x - rig->tube_x1[k]) <= 1e-12 * (rig->tube_x1[k] - rig->tube_x0[k]))
+                out[i] = x;
+    }
+    return out;
+}
+
+/* The specular lobe integral over the parts iv (NULL: the whole tubes; in the shadow stage's
+ * axis coordinates) of a row, seen as the diffuse model sees the lamp outline: the true
+ * cylinder, or the paper's strip. */
+static double specular_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
+                                const double *iv, int32_t niv)
+{
+    double buf[4 * MAX_IV];
+    const double *cut = silhouette_parts(job, rig, row, pr, iv, niv, buf);
+    int flags = CL_SPEC_ALL | (job->set.diffuse_model == CL_DIFFUSE_STRIP ? CL_SPEC_STRIP : 0);
+    return cl_row_specular_ex(rig, row, pr->P, pr->N, pr->R, pr->m->exponent, pr->m->normalised,
+                              cut, niv, job->set.tol, flags, NULL);
+}
+
 /* Diffuse illuminance and specular lobe integral from the parts iv (NULL: the whole tubes) of a
  * row: both terms see the same visible parts (sec. 5 feeds eq. 2 and eq. 7-9 alike). */
 static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
@@ -119,12 +170,8 @@ static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const poi
 {
     *E += cl_row_illuminance(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
                              job->set.tol);
-    /* the specular term sees the same lamp outline as the diffuse model: the true cylinder, or
-     * the paper's strip */
-    int flags = CL_SPEC_ALL | (job->set.diffuse_model == CL_DIFFUSE_STRIP ? CL_SPEC_STRIP : 0);
     if (spec_row)
-        *S += cl_row_specular_ex(rig, row, pr->P, pr->N, pr->R, pr->m->exponent,
-                                 pr->m->normalised, iv, niv, job->set.tol, flags, NULL);
+        *S += specular_of_parts(job, rig, row, pr, iv, niv);
 }
 
 /* The line at offset t across a row's width, seen from one point (cl_penumbra_mean's
@@ -141,6 +188,8 @@ typedef struct {
     int32_t niv_prev;
     int cur;
     double light[2];            /* the previous line's light: reused when its parts are the same */
+    double end_error[2];        /* the error of that light from its ends' (line_error) */
+    double spec_lo, spec_hi;    /* the least and the largest specular light of the lines */
     int whole;                  /* every line saw every tube whole */
     double density[2];          /* the row's unshadowed light per unit length (both components) */
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
@@ -170,14 +219,24 @@ static int exact_end(const row_lines *c, double dy, double dz, double x)
  * there times its error. With the density taken as even over the visible parts, their light errs
  * by (such ends) tol_x / 2 / (their length): small where much of a row of short tubes is seen,
  * large where P sees the tubes through narrow gaps (deep in a penumbra, under an object resting on
- * the floor). */
-static double line_error(const row_lines *c, double dy, double dz, const double *iv, int32_t niv)
+ * the floor). Writes the windows of half-width tol_x / 2 about those ends, merged where they
+ * overlap, to win (capacity 2 * MAX_IV intervals) and their count to *nwin. */
+static double line_error(const row_lines *c, double dy, double dz, const double *iv, int32_t niv,
+                         double *win, int32_t *nwin)
 {
-    double len = 0.0;
+    double len = 0.0, h = 0.5 * c->tol_x;
     int ends = 0;
-    for (int32_t i = 0; i < niv; i++) {
-        len += iv[2 * i + 1] - iv[2 * i];
-        ends += !exact_end(c, dy, dz, iv[2 * i]) + !exact_end(c, dy, dz, iv[2 * i + 1]);
+    *nwin = 0;
+    for (int32_t i = 0; i < 2 * niv; i++) {
+        if (i % 2)
+            len += iv[i] - iv[i - 1];
+        if (exact_end(c, dy, dz, iv[i]))
+            continue;
+        ends++;
+        if (*nwin > 0 && win[2 * *nwin - 1] >= iv[i] - h)
+            win[2 * *nwin - 1] = iv[i] + h;
+        else
+            win[2 * *nwin] = iv[i] - h, win[2 * *nwin + 1] = iv[i] + h, ++*nwin;
     }
     return ends && len > 0.0 ? 0.5 * ends * c->tol_x / len : 0.0;
 }
@@ -196,26 +255,79 @@ static int line_light(void *ctx, double t, double out[2])
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
     c->whole = c->whole && wholly_visible(c->rig, iv, niv);
-    double rel = line_error(c, dy, dz, iv, niv);
+    double win[4 * MAX_IV];
+    int32_t nwin;
+    double rel = line_error(c, dy, dz, iv, niv, win, &nwin);
     /* a line that sees the previous line's parts (often all of them, or the same parts where an
-     * occluder's edge crosses the tubes squarely) has its light */
+     * occluder's edge crosses the tubes squarely) has its light, and its ends' error */
     if (niv != c->niv_prev || memcmp(iv, c->iv[1 - c->cur], 2 * (size_t)niv * sizeof(double))) {
-        c->light[0] = c->light[1] = 0.0;
+        c->light[0] = c->light[1] = c->end_error[1] = 0.0;
         if (niv > 0)
             light_of_parts(c->job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
                            &c->light[1]);
+        /* the lobe is not even over the parts: a near-mirror's footprint on the tube (about
+         * 1/sqrt(n) radians wide, eq. 7) can be narrower than tol_x and lie on an end. So the
+         * specular term's ends err by the lobe's light within tol_x / 2 of them, taken at half
+         * (as the density times tol_x / 2 above, which it is where the lobe is broad) */
+        if (c->spec_row && nwin > 0)
+            c->end_error[1] = specular_of_parts(c->job, c->rig, c->row, pr, win, nwin);
     }
+    c->end_error[0] = rel * c->light[0];
     /* the estimate of this line's error: its ends' (line_error), and the light of the gaps the
      * shadow stage closed at the row's mean density (what P loses where it sees nothing else,
      * deep in a shadow), doubled to be as pessimistic as the ends' (refine_rows) */
     for (int k = 0; k < 2; k++)
-        c->error[k] = fmax(c->error[k], rel * c->light[k] + 2.0 * closed[0] * c->density[k]);
+        c->error[k] = fmax(c->error[k], c->end_error[k] + 2.0 * closed[0] * c->density[k]);
     c->gap_error = fmax(c->gap_error, 2.0 * closed[0] * c->density[0]);
+    c->spec_lo = fmin(c->spec_lo, c->light[1]), c->spec_hi = fmax(c->spec_hi, c->light[1]);
     c->widest = fmax(c->widest, closed[1]);
     c->niv_prev = niv;
     c->cur ^= 1;
     out[0] = c->light[0], out[1] = c->light[1];
     return CL_OK;
+}
+
+/* The lines of a row placed by the specular lobe's footprint across its width: the line at
+ * share F of the footprint's mass (cl_lobe_across_offset), its specular light alone. */
+typedef struct {
+    row_lines *c;
+    cl_lobe_across la;
+} lobe_lines;
+
+static int lobe_line_light(void *ctx, double F, double out[2])
+{
+    lobe_lines *l = ctx;
+    int rc = line_light(l->c, cl_lobe_across_offset(&l->la, F), out);
+    out[0] = 0.0;
+    return rc;
+}
+
+/* The specular light of a row whose lines saw different specular light (an occluder's edge
+ * crossing the tubes obliquely): the mean across the width weighs every line alike, but a narrow
+ * lobe's light comes from the lines under its footprint (cl_lobe_across). Where the footprint is
+ * uneven enough across the span t that weighing the lines alike could err by a quarter of the
+ * tolerance (the lines' range of light times half its unevenness, as cl_penumbra_mean's
+ * criterion), the mean is taken again over the footprint's mass: lines placed at equal shares of
+ * it, bisected as cl_penumbra_mean does, so they gather where the lobe's light is. */
+static int lobe_mean(row_lines *c, const double t[2], const double scale[2], double *S)
+{
+    if (!(c->spec_hi > c->spec_lo))
+        return CL_OK;
+    const point_rig *pr = c->pr;
+    lobe_lines l;
+    l.c = c;
+    double uneven = cl_lobe_across_make(c->rig, c->row, pr->P, pr->R, pr->m->exponent, c->u, t,
+                                        &l.la);
+    double tol = c->job->set.tol;
+    if (!((c->spec_hi - c->spec_lo) * 0.5 * uneven > 0.25 * tol * scale[1]))
+        return CL_OK;
+    /* held to the tolerance of the row's light where an occluder hides most of the footprint
+     * (the mean across the width holds it to that of the unshadowed light) */
+    double unit[2] = {0.0, 1.0}, out[2], held[2] = {scale[0], fmax(*S, DIM * scale[1])};
+    int rc = cl_penumbra_mean(lobe_line_light, &l, unit, 1, tol, held, out);
+    if (rc == CL_OK)
+        *S = out[1];
+    return rc;
 }
 
 /* What shading one row at one point gave: its light (illuminance, specular lobe integral), its
@@ -262,6 +374,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
     c.tol_x = cl_shadow_tol_x(rig, vis_tol);
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
+    c.end_error[0] = c.end_error[1] = 0.0, c.spec_lo = INFINITY, c.spec_hi = -INFINITY;
     c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
     double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
@@ -283,6 +396,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         }
     } else if (rc > 0) {
         rc = cl_penumbra_mean(line_light, &c, t, 1, job->set.tol, out->scale, out->light);
+        if (rc == CL_OK && spec_row)
+            rc = lobe_mean(&c, t, out->scale, &out->light[1]);
     }
     if (rc < 0) {
         job->error = rc;
@@ -297,11 +412,20 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     out->gap_error = c.gap_error, out->widest = c.widest;
 }
 
-/* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
- * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
-#define DIM 1e-3
 #define MAX_TIGHTEN 1e3 /* the finest visibility asked for: the tolerance over this */
 #define MAX_HELD 256    /* rows of a rig weighed together at a point (more: each on its own) */
+#define MAX_PASSES 4    /* times a row is shaded again while its share stays too large */
+
+/* A row's estimate of the visibility's error in units of the budget (the larger of its two
+ * components'). */
+static double row_share(const row_result *r, const double budget[2])
+{
+    double share = 0.0;
+    for (int k = 0; k < 2; k++)
+        if (budget[k] > 0.0)
+            share = fmax(share, r->error[k] / budget[k]);
+    return share;
+}
 
 /* The visibility's share of the error of a rig's light at P: each row's estimate, summed over
  * the rows (held[0..n-1]), in units of the budget, the tolerance of the rig's
@@ -311,7 +435,10 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
  * others' sum within half the budget, each with a visibility fine enough to bring its share to an
  * equal part of the other half. So a row seen through narrow gaps is refined where its light
  * matters at P (under an object resting on the floor every row is), and not where the other rows
- * outshine it (a sliver deep in one row's penumbra). */
+ * outshine it (a sliver deep in one row's penumbra). The share falls in proportion to the
+ * visibility's tolerance where the light is even near the ends, but more slowly where a narrow
+ * lobe's footprint lies within tol_x of one (line_light): a row whose share is still above twice
+ * its part is shaded again, up to MAX_PASSES times. */
 static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, row_result *held,
                         int n, cl_shade_stats *st)
 {
@@ -322,13 +449,8 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
             light += held[i].light[k], scale += held[i].scale[k];
         budget[k] = job->set.tol * fmax(light, DIM * scale);
     }
-    for (int i = 0; i < n; i++) {
-        share[i] = 0.0;
-        for (int k = 0; k < 2; k++)
-            if (budget[k] > 0.0)
-                share[i] = fmax(share[i], held[i].error[k] / budget[k]);
-        total += share[i];
-    }
+    for (int i = 0; i < n; i++)
+        total += share[i] = row_share(&held[i], budget);
     if (!(total > 2.0))
         return;
     int order[MAX_HELD]; /* by share, largest first: insertion (few rows, few points come here) */
@@ -341,19 +463,27 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
     int m = 0;
     while (m < n && total > 0.5)
         total -= share[order[m++]];
+    double part = 0.5 / m, tol_x = cl_shadow_tol_x(rig, job->set.tol);
     for (int j = 0; j < m; j++) {
         row_result *r = held + order[j];
-        double f = 0.5 / (m * share[order[j]]);
-        /* a closed gap stays closed until the shadow stage's merge width (half of tol_x) falls
-         * below it: where closed gaps make most of the estimate, fine enough for the widest */
-        if (r->gap_error >= 0.5 * r->error[0] && r->widest > 0.0)
-            f = fmin(f, r->widest / cl_shadow_tol_x(rig, job->set.tol));
-        f = fmax(f, 1.0 / MAX_TIGHTEN);
-        cl_shade_stats again;
-        memset(&again, 0, sizeof again);
-        shade_row(job, rig, pr, job->set.tol * f, r, &again);
-        st->shadow_lines += again.shadow_lines;
-        st->rows_refined++;
+        double f = 1.0, s = share[order[j]];
+        for (int pass = 0;
+             pass == 0 || (pass < MAX_PASSES && s > 2.0 * part && f > 1.0 / MAX_TIGHTEN);
+             pass++) {
+            f *= part / s;
+            /* a closed gap stays closed until the shadow stage's merge width (half of tol_x)
+             * falls below it: where closed gaps make most of the estimate, fine enough for the
+             * widest */
+            if (r->gap_error >= 0.5 * r->error[0] && r->widest > 0.0)
+                f = fmin(f, r->widest / tol_x);
+            f = fmax(f, 1.0 / MAX_TIGHTEN);
+            cl_shade_stats again;
+            memset(&again, 0, sizeof again);
+            shade_row(job, rig, pr, job->set.tol * f, r, &again);
+            st->shadow_lines += again.shadow_lines;
+            st->rows_refined++;
+            s = row_share(r, budget);
+        }
     }
 }
 
