@@ -194,3 +194,49 @@ def mismatch_distance(xs, vis, ivs):
     if len(ends) == 0:
         return np.inf
     return float(np.max(np.min(np.abs(xs[bad][:, None] - ends[None]), axis=1)))
+
+
+def round_bar_nets(xc, zc, R, y0=-1.0, y1=1.0):
+    """A horizontal circular cylinder along y (y in [y0, y1]) as 4 exact rational patches of
+    degree (2, 1): quarter circles (weights 1, sqrt(2)/2, 1) swept along y."""
+    nets = []
+    for q in range(4):
+        a = q * math.pi / 2
+        ctrl = [(math.cos(a), math.sin(a)), (math.cos(a) + math.cos(a + math.pi / 2),
+                                             math.sin(a) + math.sin(a + math.pi / 2)),
+                (math.cos(a + math.pi / 2), math.sin(a + math.pi / 2))]
+        net = np.zeros((3, 2, 4))
+        for i, ((cx, cz), w) in enumerate(zip(ctrl, (1.0, math.sqrt(0.5), 1.0))):
+            for j, y in enumerate((y0, y1)):
+                net[i, j] = (w * (xc + R * cx), w * y, w * (zc + R * cz), w)
+        nets.append(net)
+    return nets
+
+
+def bar_silhouette(P, xc, zc, R, y0=-1.0, y1=1.0):
+    """Two triangles spanning the two silhouette lines, seen from P, of the bar of
+    round_bar_nets: the planes through P tangent to the bar touch it along generators at angles
+    phi -+ asin(R / D) about P in the xz-plane, so from P the quad between them hides exactly
+    what the bar hides (an exact occluder for bench/reference, whose mesh would not be)."""
+    dx, dz = xc - P[0], zc - P[2]
+    D = math.hypot(dx, dz)
+    phi, alpha, L = math.atan2(dz, dx), math.asin(R / D), math.sqrt(D * D - R * R)
+    (xa, za), (xb, zb) = [(P[0] + L * math.cos(phi + s * alpha), P[2] + L * math.sin(phi + s * alpha))
+                          for s in (-1, 1)]
+    c = [[xa, y0, za], [xb, y0, zb], [xb, y1, zb], [xa, y1, za]]
+    return np.array([[c[0], c[1], c[2]], [c[0], c[2], c[3]]], float)
+
+
+def turned_bar(P, centre, R, psi, half=1.5):
+    """The bar of round_bar_nets (radius R, length 2 half) through `centre` along the horizontal
+    direction (cos psi, sin psi, 0): its nets and bar_silhouette's triangles seen from P."""
+    c, s = math.cos(psi - math.pi / 2), math.sin(psi - math.pi / 2)
+    M = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # world = M @ bar frame + centre
+    Pf = M.T @ (np.asarray(P, float) - centre)
+    nets = []
+    for net in round_bar_nets(0.0, 0.0, R, -half, half):
+        w = net[..., 3:4]
+        out = net.copy()
+        out[..., :3] = ((net[..., :3] / w) @ M.T + centre) * w
+        nets.append(out)
+    return nets, bar_silhouette(Pf, 0.0, 0.0, R, -half, half) @ M.T + centre

@@ -366,21 +366,7 @@ def test_threads_agree(teapot):
     assert out == serial
 
 
-def cylinder_nets(xc, zc, R):
-    """A horizontal circular cylinder along y (y in [-1, 1]) as 4 exact rational patches of degree
-    (2, 1): quarter circles (weights 1, sqrt(2)/2, 1) swept along y."""
-    nets = []
-    for q in range(4):
-        a = q * math.pi / 2
-        ctrl = [(math.cos(a), math.sin(a)), (math.cos(a) + math.cos(a + math.pi / 2),
-                                             math.sin(a) + math.sin(a + math.pi / 2)),
-                (math.cos(a + math.pi / 2), math.sin(a + math.pi / 2))]
-        net = np.zeros((3, 2, 4))
-        for i, ((cx, cz), w) in enumerate(zip(ctrl, (1.0, math.sqrt(0.5), 1.0))):
-            for j, y in enumerate((-1.0, 1.0)):
-                net[i, j] = (w * (xc + R * cx), w * y, w * (zc + R * cz), w)
-        nets.append(net)
-    return nets
+cylinder_nets = U.round_bar_nets
 
 
 @pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4, 1e-5])
