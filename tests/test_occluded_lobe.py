@@ -1,5 +1,6 @@
-"""A near-mirror's stripe partly hidden by an occluder (issue 28): the specular term where an
-occluder's edge crosses the lobe's footprint on a tube, against bench/reference (adaptive
+"""Occluders crossing what a point sees of a tube (issue 28). First a near-mirror's stripe partly
+hidden: the specular term where an occluder's edge crosses the lobe's footprint on a tube, against
+bench/reference (adaptive
 quadrature of the Phong lobe over the true cylinder's surface, each ruling's hidden parts found
 exactly on the occluder's triangles; no code shared with the renderer).
 
@@ -12,6 +13,9 @@ whose silhouette the shadow stage finds to within its tolerance; for the referen
 between its two silhouette lines seen from P hides exactly what the bar hides). The mirror point
 lies off P's foot along the tube, so the edge crosses the tube obliquely as seen from P (its
 shadow moves along the tube across the tube's width by more than the footprint at n = 1e6).
+
+The second part is the diffuse light on the floor in the penumbra of a thin rod (a rim thinner
+than a hundredth of the tube's distance), the same reference.
 """
 import math
 import os
@@ -21,7 +25,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _shadows_util import bar_silhouette, round_bar_nets  # noqa: E402
+from _shadows_util import bar_silhouette, round_bar_nets, turned_bar  # noqa: E402
 from _stability_util import (make_scene, mirror_view, patch_object, quad_cp, reference, rig,  # noqa: E402
                              scene_dict, shade)
 from bench.reference import cylinder as refcyl  # noqa: E402
@@ -74,3 +78,48 @@ def test_edge_across_the_footprint(kind, xm, n):
         for tol in (1e-2, 1e-3, 1e-4):
             _, _, spe, _ = shade(scene, P, UP, V, mat=0, tol=tol)
             assert abs(spe[0, 0] - S) <= tol * S, (s, tol, spe[0, 0], S)
+
+
+# -- a thin rim over a diffuse receiver in its penumbra -------------------------------------------
+ROD_R = 0.003   # 6 mm thick, 1 m from P: 3/1000 of the tube's distance
+FLOOR_P = np.array([0.1, 0.0, 0.0])
+
+
+def rod_case(psi, frac):
+    """A round rod of radius ROD_R halfway between P and the tube, along the horizontal direction
+    at psi from the tubes' axis, its middle on the sight line to the tube's axis offset frac r
+    across it (psi = 0) or frac 0.3 m along it: (scene, reference E, its error, unshadowed E)."""
+    T = np.array([FLOOR_P[0], 0.013 * frac, TUBE_Z]) if psi == 0.0 else \
+        np.array([FLOOR_P[0] + 0.3 * frac, 0.0, TUBE_Z])
+    nets, tris = turned_bar(FLOOR_P, FLOOR_P + 0.5 * (T - FLOOR_P), ROD_R, psi)
+    d = scene_dict([rig()], [patch_object(nets)])
+    ref = reference(d, tris)
+    E, err = refcyl.illuminance(ref, FLOOR_P, UP, Occluders(ref.triangles).at(FLOOR_P, UP), 1e-9)
+    free, _ = refcyl.illuminance(ref, FLOOR_P, UP, None, 1e-9)
+    return make_scene(d), E, err, free
+
+
+@pytest.mark.parametrize("psi", [0.0, 0.3, math.pi / 2])
+def test_thin_rim_penumbra(psi):
+    """Expectation: a rod 6 mm thick halfway to the tube hides a band of the tube seen from P on
+    the floor (along the tubes: a band across their width, between the lines across the width
+    that the mean starts with; across or oblique: a short part of every line); P's illuminance is
+    within the tolerance of the reference, relative to itself, at 1e-2 and 1e-3, wherever the
+    rod's shadow falls."""
+    for frac in (-0.9, -0.5, 0.0, 0.4, 0.8):
+        scene, E, err, free = rod_case(psi, frac)
+        assert E < 0.999 * free and err < 1e-7 * E, (frac, E, free, err)
+        for tol in (1e-2, 1e-3):
+            e = shade(scene, FLOOR_P, UP, tol=tol)[0][0]
+            assert abs(e - E) <= tol * E, (frac, tol, e, E)
+
+
+@pytest.mark.xfail(strict=True, reason="the mean across the width weighs its lines alike, but the "
+                   "true cylinder's end arcs make the middle of the width brighter per unit width "
+                   "(by 0.5 % here): a band hidden there errs by up to 5.5e-4 of the light")
+def test_thin_rim_penumbra_at_1e4():
+    """The case above at tolerance 1e-4, the rod along the tubes: a known limit (README)."""
+    for frac in (-0.9, -0.5, 0.0, 0.4, 0.8):
+        scene, E, _, _ = rod_case(0.0, frac)
+        e = shade(scene, FLOOR_P, UP, tol=1e-4)[0][0]
+        assert abs(e - E) <= 1e-4 * E, (frac, e, E)

@@ -134,6 +134,13 @@ double cl_lobe_across_make(const cl_rig *rig, int32_t row, const double P[3], co
     return expm1((far - near) * (far + near)); /* exp(-near^2) / exp(-far^2) - 1 */
 }
 
+double cl_lobe_across_share(const cl_lobe_across *la, double t)
+{
+    double z = la->k * across_angle(la, t);
+    double m = la->zb >= la->za ? erf_mass(la->za, z) : erf_mass(z, la->za);
+    return fmin(fmax(m / la->mass, 0.0), 1.0);
+}
+
 double cl_lobe_across_offset(const cl_lobe_across *la, double F)
 {
     /* z from the span's start with erf mass F * mass, by bisection (erf_mass is monotone in the

@@ -60,6 +60,9 @@ typedef struct {
 double cl_lobe_across_make(const cl_rig *rig, int32_t row, const double P[3], const double R[3],
                            double n, const double u[2], const double t[2], cl_lobe_across *la);
 
+/* The footprint's share of its mass over the span from the span's start to offset t. */
+double cl_lobe_across_share(const cl_lobe_across *la, double t);
+
 /* The offset t of the span at which the footprint's mass from the span's start is the share F
  * (in [0, 1]) of its mass over the span: the lines at F = (k + 1/2) / m hold equal parts. */
 double cl_lobe_across_offset(const cl_lobe_across *la, double F);

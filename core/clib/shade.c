@@ -20,6 +20,7 @@
 #define MAX_IV 256  /* visible intervals per row */
 #define MAX_CAND 4096 /* shadow candidates listed per point and rig (more: every patch is tested) */
 #define MAX_LINES 16 /* fixed linear sources across a tube's width (set.penumbra_lines) */
+#define MAX_BREAKS 16 /* offsets across a row's width where the mean starts a panel (width_edges) */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
  * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
 #define DIM 1e-3
@@ -287,6 +288,84 @@ static int line_light(void *ctx, double t, double out[2])
     return CL_OK;
 }
 
+/* Where the candidates' bounds begin and end across the width of a row seen from P: the offsets
+ * in the open span t of the lines (cl_penumbra_span's, at u) that pass a corner of a candidate
+ * patch's box, as projected from P onto the strip of those lines. cl_penumbra_mean finds what
+ * varies between the lines it samples, but an occluder whose shadow lies wholly between two of
+ * them hides nothing from any (a thin rim running along the tubes, P in its penumbra: the light
+ * of the unshadowed row, 86 % too much at every tolerance for a 6 mm rod 1 m from P under a 26 mm
+ * tube 2 m away). With the ends of each box's shadow among the panels' ends, the panel it lies
+ * in has its middle line sampled too. A patch whose box P does not see wholly on the side of the
+ * row shadows the width from edge to edge as far as its box tells: no break. Writes t[0], the
+ * breaks in order (at most MAX_BREAKS, evenly chosen when there are more) and t[1] to edges and
+ * returns their count. */
+static int width_edges(const shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
+                       const double u[2], const double t[2], double *edges)
+{
+    const cl_scene *sc = job->scene;
+    double o[3] = {rig->origin[0] - pr->P[0], rig->origin[1] - pr->P[1],
+                   rig->origin[2] - pr->P[2]};
+    double sa = dot3(o, rig->across) + rig->row_offset[row], sn = dot3(o, rig->normal);
+    /* the line at offset t is at (sa, sn) + t u from P; the sight line along (ca, cn) meets it
+     * at t = (ca sn - cn sa) / D, D = u0 cn - u1 ca, on the row's side where D has the sign
+     * it has for (sa, sn) */
+    double dref = u[0] * sn - u[1] * sa, brk[256];
+    int nb = 0;
+    for (int32_t i = 0; pr->cand && i < pr->ncand && nb + 2 <= 256; i++) {
+        const double *lo = sc->lo + 3 * pr->cand[i], *hi = sc->hi + 3 * pr->cand[i];
+        double a = INFINITY, b = -INFINITY;
+        for (int k = 0; k < 8 && a <= INFINITY; k++) {
+            double X[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
+            double c[3] = {X[0] - pr->P[0], X[1] - pr->P[1], X[2] - pr->P[2]};
+            double ca = dot3(c, rig->across), cn = dot3(c, rig->normal);
+            double D = u[0] * cn - u[1] * ca;
+            if (!(D * dref > 1e-12 * fabs(dref) * sqrt(dot3(c, c)))) {
+                a = NAN; /* not wholly on the row's side: stop */
+                break;
+            }
+            double tc = (ca * sn - cn * sa) / D;
+            a = fmin(a, tc), b = fmax(b, tc);
+        }
+        if (!(a <= b) || b <= t[0] || a >= t[1])
+            continue;
+        if (a > t[0])
+            brk[nb++] = a;
+        if (b < t[1])
+            brk[nb++] = b;
+    }
+    for (int i = 1; i < nb; i++) /* insertion: a few breaks */
+        for (int j = i; j > 0 && brk[j - 1] > brk[j]; j--) {
+            double x = brk[j];
+            brk[j] = brk[j - 1], brk[j - 1] = x;
+        }
+    int ne = 0;
+    edges[ne++] = t[0];
+    for (int i = 0; i < (nb < MAX_BREAKS ? nb : MAX_BREAKS); i++)
+        edges[ne++] = brk[nb <= MAX_BREAKS ? i : (int)((i + 0.5) * nb / MAX_BREAKS)];
+    edges[ne++] = t[1];
+    return ne;
+}
+
+/* cl_penumbra_mean over the panels between the n edges (increasing), each held to the tolerance
+ * of its share of the width. */
+static int mean_over(cl_line_light light, void *ctx, const double *edges, int n, double tol,
+                     const double scale[2], double out[2])
+{
+    out[0] = out[1] = 0.0;
+    double w = edges[n - 1] - edges[0];
+    for (int i = 0; i + 1 < n; i++) {
+        double piece[2] = {edges[i], edges[i + 1]}, m[2];
+        if (!(piece[1] > piece[0]))
+            continue;
+        int rc = cl_penumbra_mean(light, ctx, piece, 1, tol, scale, m);
+        if (rc != CL_OK)
+            return rc;
+        for (int k = 0; k < 2; k++)
+            out[k] += m[k] * (piece[1] - piece[0]) / w;
+    }
+    return CL_OK;
+}
+
 /* The lines of a row placed by the specular lobe's footprint across its width: the line at
  * share F of the footprint's mass (cl_lobe_across_offset), its specular light alone. */
 typedef struct {
@@ -309,7 +388,8 @@ static int lobe_line_light(void *ctx, double F, double out[2])
  * tolerance (the lines' range of light times half its unevenness, as cl_penumbra_mean's
  * criterion), the mean is taken again over the footprint's mass: lines placed at equal shares of
  * it, bisected as cl_penumbra_mean does, so they gather where the lobe's light is. */
-static int lobe_mean(row_lines *c, const double t[2], const double scale[2], double *S)
+static int lobe_mean(row_lines *c, const double t[2], const double *edges, int nedges,
+                     const double scale[2], double *S)
 {
     if (!(c->spec_hi > c->spec_lo))
         return CL_OK;
@@ -321,10 +401,18 @@ static int lobe_mean(row_lines *c, const double t[2], const double scale[2], dou
     double tol = c->job->set.tol;
     if (!((c->spec_hi - c->spec_lo) * 0.5 * uneven > 0.25 * tol * scale[1]))
         return CL_OK;
-    /* held to the tolerance of the row's light where an occluder hides most of the footprint
-     * (the mean across the width holds it to that of the unshadowed light) */
-    double unit[2] = {0.0, 1.0}, out[2], held[2] = {scale[0], fmax(*S, DIM * scale[1])};
-    int rc = cl_penumbra_mean(lobe_line_light, &l, unit, 1, tol, held, out);
+    /* the panels' ends (width_edges) at their shares of the footprint; held to the tolerance
+     * of the row's light where an occluder hides most of the footprint (the mean across the
+     * width holds it to that of the unshadowed light) */
+    double shares[MAX_BREAKS + 2], out[2], held[2] = {scale[0], fmax(*S, DIM * scale[1])};
+    for (int i = 0; i < nedges; i++)
+        shares[i] = i == 0 ? 0.0 : i == nedges - 1 ? 1.0 : cl_lobe_across_share(&l.la, edges[i]);
+    if (shares[nedges - 1] < shares[0]) /* the footprint's share runs against t */
+        for (int i = 0; i < nedges - 1 - i; i++) {
+            double x = shares[i];
+            shares[i] = shares[nedges - 1 - i], shares[nedges - 1 - i] = x;
+        }
+    int rc = mean_over(lobe_line_light, &l, shares, nedges, tol, held, out);
     if (rc == CL_OK)
         *S = out[1];
     return rc;
@@ -395,9 +483,11 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
             out->light[0] += o[0] / lines, out->light[1] += o[1] / lines;
         }
     } else if (rc > 0) {
-        rc = cl_penumbra_mean(line_light, &c, t, 1, job->set.tol, out->scale, out->light);
+        double edges[MAX_BREAKS + 2];
+        int nedges = width_edges(job, rig, row, pr, c.u, t, edges);
+        rc = mean_over(line_light, &c, edges, nedges, job->set.tol, out->scale, out->light);
         if (rc == CL_OK && spec_row)
-            rc = lobe_mean(&c, t, out->scale, &out->light[1]);
+            rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
     }
     if (rc < 0) {
         job->error = rc;
