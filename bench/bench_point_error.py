@@ -9,13 +9,22 @@ the largest value among the samples, as the image errors of bench_render and err
 the worst sample, the 99th percentile and the RMSE. It shows what a point of the picture costs
 and how close to the tolerance it is, including the points a few random ones miss: those that see
 the tubes through narrow gaps (rows_refined counts the lines whose visible parts cl_shade found
-again more finely there). Prints a table and writes build/bench/point_error.json."""
+again more finely there).
+
+Two sample sets that the scenes' random samples seldom hit come after them, checked against
+bench/reference (quadrature over the true cylinder, exact occluders; tests/_occluder_util.py)
+instead of the renderer at 1e-6: occluded_mirror, near-mirror stripes (n = 1e3 to 1e6) partly
+hidden by an occluder's edge at five places across the lobe's footprint (the specular radiance),
+and thin_rim, a floor point in the penumbra of a 6 mm rod (the illuminance). --no-sets leaves them
+out. Prints a table and writes build/bench/point_error.json."""
 import argparse
 import os
 
 import numpy as np
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
+_bench.on_sys_path(_bench.TESTS)
+import _occluder_util as occ  # noqa: E402
 
 from cylinderlight import camera, visibility
 from cylinderlight.clscene import CScene
@@ -55,12 +64,48 @@ def errors(x, ref):
             "rmse": float(np.sqrt(np.mean(rel ** 2)))}
 
 
+def occluded_sets(tol):
+    """The occluded_mirror and thin_rim sets at tolerance tol: per set, the samples' relative
+    errors against the reference (relative to each sample's own value) and the CPU time of the
+    renderer's shading."""
+    out = []
+    for name, cases, build in (("occluded_mirror", occ.EDGE_CASES, occ.edge_case),
+                               ("thin_rim", occ.ROD_CASES, occ.rod_case)):
+        got, ref, cpu, refined = [], [], 0.0, 0
+        for case in cases:
+            if name == "occluded_mirror":   # the specular radiance per unit k0 (k0 = 1 there)
+                scene, V, value, _, _ = build(*case)
+                args = (occ.P[None], occ.UP[None], V[None], np.zeros(1, np.int32),
+                        np.full(1, -1, np.int32))
+            else:                           # the illuminance
+                scene, value, _, _ = build(*case)
+                args = (occ.FLOOR_P[None], occ.UP[None], None, None, None)
+            cs = CScene(scene.patches)
+            try:
+                (E, dif, spe, st), _, c = _bench.timed(lambda: shade_points(
+                    cs, scene, *args, settings={"tolerance": tol}))
+            finally:
+                cs.close()
+            got.append(spe[0, 0] if name == "occluded_mirror" else E[0])
+            ref.append(value)
+            cpu += c
+            refined += st["rows_refined"]
+        rel = np.abs(np.array(got) - ref) / np.abs(ref)
+        out.append({"set": name, "samples": len(cases), "tolerance": tol, "cpu_s": cpu,
+                    "rows_refined": refined,
+                    "error": {"max": float(rel.max()), "p99": float(np.percentile(rel, 99)),
+                              "rmse": float(np.sqrt(np.mean(rel ** 2))),
+                              "max_over_tolerance": float(rel.max() / tol)}})
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=DEFAULT)
     ap.add_argument("--samples", type=int, default=3000)
     ap.add_argument("--tolerance", type=float, default=1e-3)
     ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--no-sets", action="store_true", help="leave out the occluded sample sets")
     ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "point_error.json"))
     args = ap.parse_args(argv)
     rows = []
@@ -84,8 +129,16 @@ def main(argv=None):
         rad = fmt.format(**row["radiance"]) if row["radiance"] else "-"
         print(f"{row['scene']:<18} {len(E):>7} {cpu:>7.2f} {cpu_ref:>9.2f} "
               f"{st['rows_refined']:>8}   {fmt.format(**row['illuminance'])}   {rad}")
+    sets = [] if args.no_sets else occluded_sets(args.tolerance)
+    for r in sets:
+        e = r["error"]
+        print(f"{r['set']:<18} {r['samples']:>7} {r['cpu_s']:>7.2f} {'(quadrature)':>9} "
+              f"{r['rows_refined']:>8}   against bench/reference: max / p99 / rmse "
+              f"{e['max']:.2e} / {e['p99']:.2e} / {e['rmse']:.2e} "
+              f"(max {e['max_over_tolerance']:.2f} of the tolerance)")
     _bench.write_json(args.output, {"cpus": os.cpu_count(), "load_average": os.getloadavg(),
-                                    "reference_tolerance": REFERENCE_TOL, "rows": rows})
+                                    "reference_tolerance": REFERENCE_TOL, "rows": rows,
+                                    "sets": sets})
     print(f"wrote {args.output}")
 
 

@@ -4,7 +4,8 @@ them how many samples image-space coherence shaded and how many it interpolated,
 (sample, row group) pairs it shaded exactly (coherence refines each group of lamp rows on its own).
 
     .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [--tolerance T]
-        [--coherence-cell C] [--compare-exact] [--by-object] [--no-shadows] [scene.json ...]
+        [--coherence-cell C] [--compare-exact] [--by-object] [--no-shadows] [--compare LIB]
+        [scene.json ...]
 
 --compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
 relative error of the interpolating render against it at lit pixels (illuminance and radiance:
@@ -18,12 +19,20 @@ as exactly shaded (sample, row group) pairs and wall seconds.
 (visibility, unshadowed light and specular, coherence, the combine) costs; written to
 build/bench/render_no_shadows.json.
 
+--compare LIB renders each scene with this checkout's build and with LIB (another build of the C
+library, e.g. the one before a change) in turn, each render in a process of its own, --runs
+times interleaved: the median times of both, their ratio, and the work counts of both
+(shadow lines, rows refined); written to build/bench/render_compare.json.
+
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
 import argparse
+import json
 import os
 import statistics
-
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -89,6 +98,48 @@ def by_object(scene, **kw):
     return out
 
 
+def compare_builds(args):
+    """--compare: each scene rendered by this build and by args.compare in turn, one process per
+    render (a build is loaded once per process), the two interleaved run by run."""
+    this = os.path.join(_bench.ROOT, "core", "cylinderlight", "lib", "libcylinderlight.so")
+    opts = [f"--{k.replace('_', '-')}={v}" for k, v in
+            (("width", args.width), ("height", args.height), ("tolerance", args.tolerance),
+             ("coherence_cell", args.coherence_cell)) if v is not None]
+    if args.no_shadows:
+        opts.append("--no-shadows")
+    rows = []
+    print(f"{'scene':<18} {'build':<6} {'total s':>8} {'shading s':>10} {'lines':>10} "
+          f"{'refined':>8}   (median of {args.runs}, interleaved)")
+    for path in args.scenes:
+        runs = {"this": [], "other": []}
+        with tempfile.TemporaryDirectory() as tmp:
+            out = os.path.join(tmp, "r.json")
+            for _ in range(max(1, args.runs)):
+                for key, lib in (("this", this), ("other", args.compare)):
+                    env = dict(os.environ, CYLINDERLIGHT_LIB=os.path.abspath(lib))
+                    subprocess.run([sys.executable, os.path.abspath(__file__), path, "--runs",
+                                    "1", "--output", out] + opts, env=env, check=True,
+                                   stdout=subprocess.DEVNULL)
+                    with open(out) as f:
+                        runs[key].append(json.load(f)["renders"][0])
+        row = {"scene": os.path.basename(path), "compared": os.path.abspath(args.compare)}
+        for key, rs in runs.items():
+            row[key] = {"total_s": statistics.median(r["median_s"]["total"] for r in rs),
+                        "shading_s": statistics.median(r["median_s"]["shading"] for r in rs),
+                        "runs_total_s": [r["median_s"]["total"] for r in rs],
+                        "shadow_lines": rs[-1]["shading_stats"]["shadow_lines"],
+                        "rows_refined": rs[-1]["shading_stats"]["rows_refined"],
+                        "size": [rs[-1]["width"], rs[-1]["height"]]}
+            r = row[key]
+            print(f"{row['scene']:<18} {key:<6} {r['total_s']:>8.2f} {r['shading_s']:>10.2f} "
+                  f"{r['shadow_lines']:>10} {r['rows_refined']:>8}")
+        row["total_ratio"] = row["this"]["total_s"] / row["other"]["total_s"]
+        print(f"{'':<18} this / other: {row['total_ratio']:.3f}")
+        rows.append(row)
+    _bench.write_json(args.output or os.path.join(_bench.OUT_DIR, "render_compare.json"),
+                      {"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=DEFAULT)
@@ -100,8 +151,11 @@ def main(argv=None):
     ap.add_argument("--compare-exact", action="store_true")
     ap.add_argument("--by-object", action="store_true")
     ap.add_argument("--no-shadows", action="store_true")
+    ap.add_argument("--compare", metavar="LIB", help="another build of the C library to time")
     ap.add_argument("--output")
     args = ap.parse_args(argv)
+    if args.compare:
+        return compare_builds(args)
     shadows = False if args.no_shadows else None  # None: the scene's own setting
     args.output = args.output or os.path.join(
         _bench.OUT_DIR, "render_no_shadows.json" if args.no_shadows else "render.json")

@@ -221,8 +221,8 @@ def bar_silhouette(P, xc, zc, R, y0=-1.0, y1=1.0):
     dx, dz = xc - P[0], zc - P[2]
     D = math.hypot(dx, dz)
     phi, alpha, L = math.atan2(dz, dx), math.asin(R / D), math.sqrt(D * D - R * R)
-    (xa, za), (xb, zb) = [(P[0] + L * math.cos(phi + s * alpha), P[2] + L * math.sin(phi + s * alpha))
-                          for s in (-1, 1)]
+    (xa, za), (xb, zb) = [(P[0] + L * math.cos(phi + s * alpha),
+                           P[2] + L * math.sin(phi + s * alpha)) for s in (-1, 1)]
     c = [[xa, y0, za], [xb, y0, zb], [xb, y1, zb], [xa, y1, za]]
     return np.array([[c[0], c[1], c[2]], [c[0], c[2], c[3]]], float)
 

@@ -42,9 +42,11 @@ int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int pane
  * the footprint must count for what it holds. Seen from P, the line at offset t lies in the plane
  * through P parallel to the axis at angle lambda(t) about it; the normalised lobe's mass between
  * two such planes is, for a lobe narrow against a radian, that of a Gaussian in lambda of rate
- * k = sin(alpha_R) sqrt(n / 2) (alpha_R the angle between R and the axis): erf(k (lambda -
- * lambda_R)) differences, with relative error below 1/n where the lobe holds any mass (cos^n against
- * exp(-n theta^2 / 2)). A broad lobe is nearly even across the width, and the form tends to that. */
+ * k = sin(alpha_R) sqrt(n / 2) (alpha_R the angle between R and the axis): differences of
+ * erf(k (lambda - lambda_R)). cos^n theta is taken as exp(-n theta^2 / 2), which differs by
+ * about n theta^4 / 12 (a few 1/n within three widths of the axis). A broad lobe is nearly even
+ * across the width (k times the width's angle is small), and the form tends to that. The error
+ * of the weighted mean is measured in tests/test_occluded_lobe.py against quadrature. */
 typedef struct {
     double sa, sn, u[2]; /* the line at offset t is at (sa + t u[0], sn + t u[1]) from P, in
                           * (across, normal) coordinates */

@@ -295,10 +295,12 @@ static int line_light(void *ctx, double t, double out[2])
  * them hides nothing from any (a thin rim running along the tubes, P in its penumbra: the light
  * of the unshadowed row, 86 % too much at every tolerance for a 6 mm rod 1 m from P under a 26 mm
  * tube 2 m away). With the ends of each box's shadow among the panels' ends, the panel it lies
- * in has its middle line sampled too. A patch whose box P does not see wholly on the side of the
- * row shadows the width from edge to edge as far as its box tells: no break. Writes t[0], the
- * breaks in order (at most MAX_BREAKS, evenly chosen when there are more) and t[1] to edges and
- * returns their count. */
+ * in has its middle line sampled too. Only boxes whose shadow lies wholly inside the span are
+ * such features: one that reaches past an end may hide the line there, and where it hides one
+ * of two lines and not the other the mean splits between them anyway (and the breaks of every
+ * box that reaches into the width would double the lines on a shell whose own patches surround
+ * P). Writes t[0], the breaks in order (at most MAX_BREAKS, evenly chosen when there are more)
+ * and t[1] to edges and returns their count. */
 static int width_edges(const shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
                        const double u[2], const double t[2], double *edges)
 {
@@ -314,7 +316,7 @@ static int width_edges(const shade_job *job, const cl_rig *rig, int row, const p
     for (int32_t i = 0; pr->cand && i < pr->ncand && nb + 2 <= 256; i++) {
         const double *lo = sc->lo + 3 * pr->cand[i], *hi = sc->hi + 3 * pr->cand[i];
         double a = INFINITY, b = -INFINITY;
-        for (int k = 0; k < 8 && a <= INFINITY; k++) {
+        for (int k = 0; k < 8; k++) {
             double X[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
             double c[3] = {X[0] - pr->P[0], X[1] - pr->P[1], X[2] - pr->P[2]};
             double ca = dot3(c, rig->across), cn = dot3(c, rig->normal);
@@ -326,12 +328,10 @@ static int width_edges(const shade_job *job, const cl_rig *rig, int row, const p
             double tc = (ca * sn - cn * sa) / D;
             a = fmin(a, tc), b = fmax(b, tc);
         }
-        if (!(a <= b) || b <= t[0] || a >= t[1])
+        if (!(a > t[0] && b < t[1]))
             continue;
-        if (a > t[0])
-            brk[nb++] = a;
-        if (b < t[1])
-            brk[nb++] = b;
+        brk[nb++] = a;
+        brk[nb++] = b;
     }
     for (int i = 1; i < nb; i++) /* insertion: a few breaks */
         for (int j = i; j > 0 && brk[j - 1] > brk[j]; j--) {

@@ -1419,7 +1419,11 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
                 a = fmax(t0, iv[2 * q]);
                 b = fmin(t1, iv[2 * q + 1]);
             }
-            if (!(b > a))
+            /* a part outside the cone of eq. (10) holds below its share of tol^2/2 of the lobe
+             * (the shadow stage's parts far from the footprint, shade.c's windows about their
+             * ends) */
+            if (!(b > a) || (iv && !(flags & CL_SPEC_NO_CONE) &&
+                             !segment_in_cone(&rv, rig, lc.R, a, b, &cone)))
                 continue;
             if (rig->kind == CL_SOURCE_LINE) {
                 total += 2.0 * rv.r / rv.rho * line_piece(&rv, rig, Nu, a, b, &lc);
