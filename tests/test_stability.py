@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from _occluder_util import P as OCC_P, edge_case
 from _stability_util import (channels_finite, elevate, finite, make_scene, mirror_view,
                              patch_object, quad_cp, ref_E, ref_specular, reference, rig,
                              scene_dict, shade)
@@ -323,3 +324,18 @@ def test_million_to_one_dynamic_range():
     assert channels_finite(res)
     lux = res.channels["illuminance.Y"][res.channels["patch.id"] >= 0]
     assert np.all(lux >= 0) and lux.max() / lux.min() > 1e6
+
+
+# -- a near-mirror stripe partly hidden (issue 28) ------------------------------------------------
+@pytest.mark.parametrize("n", [1e3, 1e6])
+@pytest.mark.parametrize("s", [-0.5, 0.5])
+def test_mirror_stripe_partly_hidden(n, s):
+    """Expectation: a round bar halfway up whose silhouette crosses the lobe's footprint on the
+    tube half a footprint from the mirror point, which lies 0.6 m along the tube from P's foot (the
+    edge seen obliquely across the tube): the specular radiance is within the tolerance of the
+    reference (bench/reference over the true cylinder, the bar's silhouettes as an exact quad;
+    tests/_occluder_util.py), whether most of the lobe is seen or little of it."""
+    scene, V, expected, _, free = edge_case("bar", n, 0.6, s)
+    _, _, spe, _ = shade(scene, OCC_P, UP, V, mat=0, tol=TOL)
+    assert finite(spe) and 0.1 * free < expected < 0.9 * free
+    assert within(spe[0, 0], expected), (spe[0, 0], expected)
