@@ -21,6 +21,7 @@
 #define MAX_CAND 4096 /* shadow candidates listed per point and rig (more: every patch is tested) */
 #define MAX_LINES 16 /* fixed linear sources across a tube's width (set.penumbra_lines) */
 #define MAX_BREAKS 16 /* offsets across a row's width where the mean starts a panel (width_edges) */
+#define MAX_THIN 32   /* candidates thin enough to lie inside a row's width, per point and rig */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
  * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
 #define DIM 1e-3
@@ -103,6 +104,8 @@ typedef struct {
     cl_self_hint *hint;    /* P on its own patch, found once for all its rows and lines */
     double x0, x1;         /* the row's extent along the axis */
     double tube_len;       /* the tubes' length along a row */
+    const double *thin;    /* thin_candidates': 16 numbers per thin candidate */
+    int nthin;
 } point_rig;
 
 /* Is the visible set the whole of every tube? */
@@ -301,28 +304,24 @@ static int line_light(void *ctx, double t, double out[2])
  * box that reaches into the width would double the lines on a shell whose own patches surround
  * P). Writes t[0], the breaks in order (at most MAX_BREAKS, evenly chosen when there are more)
  * and t[1] to edges and returns their count. */
-static int width_edges(const shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
-                       const double u[2], const double t[2], double *edges)
+static int width_edges(const cl_rig *rig, int row, const point_rig *pr, const double u[2],
+                       const double t[2], double *edges)
 {
-    const cl_scene *sc = job->scene;
     double o[3] = {rig->origin[0] - pr->P[0], rig->origin[1] - pr->P[1],
                    rig->origin[2] - pr->P[2]};
     double sa = dot3(o, rig->across) + rig->row_offset[row], sn = dot3(o, rig->normal);
     /* the line at offset t is at (sa, sn) + t u from P; the sight line along (ca, cn) meets it
      * at t = (ca sn - cn sa) / D, D = u0 cn - u1 ca, on the row's side where D has the sign
      * it has for (sa, sn) */
-    double dref = u[0] * sn - u[1] * sa, brk[256];
+    double dref = u[0] * sn - u[1] * sa, brk[2 * MAX_THIN];
     int nb = 0;
-    for (int32_t i = 0; pr->cand && i < pr->ncand && nb + 2 <= 256; i++) {
-        const double *lo = sc->lo + 3 * pr->cand[i], *hi = sc->hi + 3 * pr->cand[i];
+    for (int i = 0; i < pr->nthin; i++) {
+        const double *cc = pr->thin + 16 * i;
         double a = INFINITY, b = -INFINITY;
         for (int k = 0; k < 8; k++) {
-            double X[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
-            double c[3] = {X[0] - pr->P[0], X[1] - pr->P[1], X[2] - pr->P[2]};
-            double ca = dot3(c, rig->across), cn = dot3(c, rig->normal);
-            double D = u[0] * cn - u[1] * ca;
-            if (!(D * dref > 1e-12 * fabs(dref) * sqrt(dot3(c, c)))) {
-                a = NAN; /* not wholly on the row's side: stop */
+            double ca = cc[2 * k], cn = cc[2 * k + 1], D = u[0] * cn - u[1] * ca;
+            if (!(D * dref > 1e-12 * fabs(dref) * hypot(ca, cn))) {
+                a = NAN; /* not wholly on the row's side */
                 break;
             }
             double tc = (ca * sn - cn * sa) / D;
@@ -344,6 +343,44 @@ static int width_edges(const shade_job *job, const cl_rig *rig, int row, const p
         edges[ne++] = brk[nb <= MAX_BREAKS ? i : (int)((i + 0.5) * nb / MAX_BREAKS)];
     edges[ne++] = t[1];
     return ne;
+}
+
+/* The candidates (eq. 4) whose boxes are thin enough to shadow less than a row's width, for
+ * width_edges: seen from P, the sight lines through a box's corners meet the C-plane over a
+ * stretch of the across axis; a row's width (2r across the line of sight, at distance l from P)
+ * meets it over 2 r l / h, h the C-plane's distance from P. A box wholly toward the C-plane whose
+ * stretch is below the widest row's is thin: its corners' (across, normal) coordinates from P go
+ * to out (16 numbers each, up to MAX_THIN boxes: the largest seen from P come first); returns how
+ * many. Once per point and rig, so that the rows test only these (most points: none). */
+static int thin_candidates(const shade_job *job, const cl_rig *rig, const point_rig *pr,
+                           double *out)
+{
+    double o[3] = {rig->origin[0] - pr->P[0], rig->origin[1] - pr->P[1],
+                   rig->origin[2] - pr->P[2]};
+    double sa0 = dot3(o, rig->across), sn = dot3(o, rig->normal), lmax = 0.0;
+    if (!pr->cand || sn == 0.0)
+        return 0;
+    for (int i = 0; i < rig->nrows; i++)
+        lmax = fmax(lmax, hypot(sa0 + rig->row_offset[i], sn));
+    double widest = 2.02 * rig->radius * lmax / fabs(sn);
+    int n = 0;
+    for (int32_t i = 0; i < pr->ncand && n < MAX_THIN; i++) {
+        const double *lo = job->scene->lo + 3 * pr->cand[i], *hi = job->scene->hi + 3 * pr->cand[i];
+        double *cc = out + 16 * n, a = INFINITY, b = -INFINITY;
+        for (int k = 0; k < 8; k++) {
+            double c[3] = {(k & 1 ? hi[0] : lo[0]) - pr->P[0], (k & 2 ? hi[1] : lo[1]) - pr->P[1],
+                           (k & 4 ? hi[2] : lo[2]) - pr->P[2]};
+            cc[2 * k] = dot3(c, rig->across), cc[2 * k + 1] = dot3(c, rig->normal);
+            if (!(cc[2 * k + 1] * sn > 0.0)) {
+                a = NAN; /* not wholly toward the C-plane */
+                break;
+            }
+            double x = cc[2 * k] * sn / cc[2 * k + 1];
+            a = fmin(a, x), b = fmax(b, x);
+        }
+        n += b - a < widest;
+    }
+    return n;
 }
 
 /* cl_penumbra_mean over the panels between the n edges (increasing), each held to the tolerance
@@ -405,13 +442,8 @@ static int lobe_mean(row_lines *c, const double t[2], const double *edges, int n
      * of the row's light where an occluder hides most of the footprint (the mean across the
      * width holds it to that of the unshadowed light) */
     double shares[MAX_BREAKS + 2], out[2], held[2] = {scale[0], fmax(*S, DIM * scale[1])};
-    for (int i = 0; i < nedges; i++)
+    for (int i = 0; i < nedges; i++) /* increasing with t, from 0 to 1 */
         shares[i] = i == 0 ? 0.0 : i == nedges - 1 ? 1.0 : cl_lobe_across_share(&l.la, edges[i]);
-    if (shares[nedges - 1] < shares[0]) /* the footprint's share runs against t */
-        for (int i = 0; i < nedges - 1 - i; i++) {
-            double x = shares[i];
-            shares[i] = shares[nedges - 1 - i], shares[nedges - 1 - i] = x;
-        }
     int rc = mean_over(lobe_line_light, &l, shares, nedges, tol, held, out);
     if (rc == CL_OK)
         *S = out[1];
@@ -484,7 +516,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         }
     } else if (rc > 0) {
         double edges[MAX_BREAKS + 2];
-        int nedges = width_edges(job, rig, row, pr, c.u, t, edges);
+        int nedges = width_edges(rig, row, pr, c.u, t, edges);
         rc = mean_over(line_light, &c, edges, nedges, job->set.tol, out->scale, out->light);
         if (rc == CL_OK && spec_row)
             rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
@@ -603,6 +635,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         st->specular_points++;
     }
     int32_t cand[MAX_CAND];
+    double thin[16 * MAX_THIN];
     cl_self_hint hint;
     memset(&hint, 0, sizeof hint);
     hint.patch = -1;
@@ -633,7 +666,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         }
         point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
                         NULL, -1, &hint, rig->ntubes ? rig->tube_x0[0] : 0,
-                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, 0.0};
+                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, 0.0, thin, 0};
         for (int t = 0; t < rig->ntubes; t++)
             pr.tube_len += rig->tube_x1[t] - rig->tube_x0[t];
         double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
@@ -660,6 +693,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
                 job->error = pr.ncand;
                 continue;
             }
+            pr.nthin = thin_candidates(job, rig, &pr, thin);
         }
         /* the rows, held (up to MAX_HELD, the rest weighed alone) until the visibility's error
          * is weighed against the rig's light at P */
