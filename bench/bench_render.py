@@ -21,14 +21,16 @@ build/bench/render_no_shadows.json.
 
 --compare LIB renders each scene with this checkout's build and with LIB (another build of the C
 library, e.g. the one before a change) in turn, each render in a process of its own, --runs
-times interleaved: the median times of both, their ratio, and the work counts of both
-(shadow lines, rows refined); written to build/bench/render_compare.json.
+times interleaved: the median times of both (wall, and the render process's CPU, less disturbed
+by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
+refined); written to build/bench/render_compare.json.
 
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -108,8 +110,8 @@ def compare_builds(args):
     if args.no_shadows:
         opts.append("--no-shadows")
     rows = []
-    print(f"{'scene':<18} {'build':<6} {'total s':>8} {'shading s':>10} {'lines':>10} "
-          f"{'refined':>8}   (median of {args.runs}, interleaved)")
+    print(f"{'scene':<18} {'build':<6} {'total s':>8} {'shading s':>10} {'CPU s':>8} "
+          f"{'lines':>10} {'refined':>8}   (median of {args.runs}, interleaved)")
     for path in args.scenes:
         runs = {"this": [], "other": []}
         with tempfile.TemporaryDirectory() as tmp:
@@ -117,14 +119,22 @@ def compare_builds(args):
             for _ in range(max(1, args.runs)):
                 for key, lib in (("this", this), ("other", args.compare)):
                     env = dict(os.environ, CYLINDERLIGHT_LIB=os.path.abspath(lib))
+                    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     subprocess.run([sys.executable, os.path.abspath(__file__), path, "--runs",
                                     "1", "--output", out] + opts, env=env, check=True,
                                    stdout=subprocess.DEVNULL)
+                    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     with open(out) as f:
                         runs[key].append(json.load(f)["renders"][0])
+                    # the render's process CPU (all its threads, loading included): less
+                    # disturbed than wall time by others' work on a shared machine
+                    runs[key][-1]["cpu_s"] = (cpu1.ru_utime - cpu0.ru_utime +
+                                              cpu1.ru_stime - cpu0.ru_stime)
         row = {"scene": os.path.basename(path), "compared": os.path.abspath(args.compare)}
         for key, rs in runs.items():
             row[key] = {"total_s": statistics.median(r["median_s"]["total"] for r in rs),
+                        "cpu_s": statistics.median(r["cpu_s"] for r in rs),
+                        "runs_cpu_s": [r["cpu_s"] for r in rs],
                         "shading_s": statistics.median(r["median_s"]["shading"] for r in rs),
                         "runs_total_s": [r["median_s"]["total"] for r in rs],
                         "shadow_lines": rs[-1]["shading_stats"]["shadow_lines"],
@@ -132,9 +142,10 @@ def compare_builds(args):
                         "size": [rs[-1]["width"], rs[-1]["height"]]}
             r = row[key]
             print(f"{row['scene']:<18} {key:<6} {r['total_s']:>8.2f} {r['shading_s']:>10.2f} "
-                  f"{r['shadow_lines']:>10} {r['rows_refined']:>8}")
+                  f"{r['cpu_s']:>8.2f} {r['shadow_lines']:>10} {r['rows_refined']:>8}")
         row["total_ratio"] = row["this"]["total_s"] / row["other"]["total_s"]
-        print(f"{'':<18} this / other: {row['total_ratio']:.3f}")
+        row["cpu_ratio"] = row["this"]["cpu_s"] / row["other"]["cpu_s"]
+        print(f"{'':<18} this / other: wall {row['total_ratio']:.3f}, CPU {row['cpu_ratio']:.3f}")
         rows.append(row)
     _bench.write_json(args.output or os.path.join(_bench.OUT_DIR, "render_compare.json"),
                       {"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows})

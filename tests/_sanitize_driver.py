@@ -107,6 +107,21 @@ def main():
                                 None, settings={"tolerance": 1e-2})
     assert st1["rows_refined"] > 0, st1
     slit.close()
+    # issue 28: a near-mirror's footprint cut obliquely by a bar (the windows about the ends, the
+    # passes of refine_rows, the lobe's mean across the width) and a thin rod along the tubes
+    # (the thin candidates' breaks across the width)
+    import _occluder_util as occ
+    mirror, Vm, _, _, _ = occ.edge_case("bar", 1e6, 0.6, -0.5)
+    rod = occ.rod_case(0.0, -0.5)[0]
+    for scn, Pq, Vq, m in ((mirror, occ.P, Vm, 0), (rod, occ.FLOOR_P, None, None)):
+        cs = CScene(scn.patches)
+        E1, _, s1, st2 = shade_points(cs, scn, Pq[None], occ.UP[None],
+                                      None if Vq is None else Vq[None],
+                                      None if m is None else np.zeros(1, np.int32),
+                                      None if m is None else np.full(1, -1, np.int32),
+                                      settings={"tolerance": 1e-4})
+        assert np.all(np.isfinite(E1)) and np.all(np.isfinite(s1)), st2
+        cs.close()
     P[5, 1] = math.nan
     try:
         shade_points(scene, sc, P, N, V, np.zeros(300, np.int32), None)

@@ -271,8 +271,9 @@ static int line_light(void *ctx, double t, double out[2])
                            &c->light[1]);
         /* the lobe is not even over the parts: a near-mirror's footprint on the tube (about
          * 1/sqrt(n) radians wide, eq. 7) can be narrower than tol_x and lie on an end. So the
-         * specular term's ends err by the lobe's light within tol_x / 2 of them, taken at half
-         * (as the density times tol_x / 2 above, which it is where the lobe is broad) */
+         * specular term's ends err by the lobe's light within tol_x / 2 of them, taken whole
+         * (a footprint narrower than that may lie wholly on the wrong side of the end found;
+         * where the lobe is broad it is twice the even share's estimate above) */
         if (c->spec_row && nwin > 0)
             c->end_error[1] = specular_of_parts(c->job, c->rig, c->row, pr, win, nwin);
     }
