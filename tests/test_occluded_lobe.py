@@ -6,6 +6,7 @@ import math
 import os
 import sys
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -53,3 +54,26 @@ def test_thin_rim_penumbra_at_1e4():
         scene, E, _, _ = rod_case(0.0, frac)
         e = shade(scene, FLOOR_P, UP, tol=1e-4)[0][0]
         assert abs(e - E) <= 1e-4 * E, (frac, e, E)
+
+
+def test_cut_next_to_a_tube_end_stays_in_order():
+    """A point on the teapot (teapot_rows) whose row, at tolerance 1e-6, has a cut within the
+    specular term's shift of the cut (issue 28) of a tube's end: the parts stay in order, so the
+    lobe integral is a number (it was NaN, the specular code's answer to unordered parts)."""
+    from cylinderlight.clscene import CScene
+    from cylinderlight.render import shade_points
+    from cylinderlight.scene import load_scene
+    scene = load_scene(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
+                                    "shared", "scenes", "teapot_rows.json"))
+    cs = CScene(scene.patches)
+    try:
+        P = [[0.03481107639374312, -0.04513606824022712, 0.2589964536569344]]
+        N = [[0.10266394240034425, -0.1339082773866757, 0.9856615484932706]]
+        V = [[0.3906127755446225, -0.47376762880281414, 0.7892818846773852]]
+        for tol in (1e-3, 1e-6):
+            E, _, spe, _ = shade_points(cs, scene, np.array(P), np.array(N), np.array(V),
+                                        np.zeros(1, np.int32), np.full(1, 16, np.int32),
+                                        settings={"tolerance": tol})
+            assert np.isfinite(E[0]) and np.all(np.isfinite(spe)) and spe[0, 0] > 0, (tol, spe)
+    finally:
+        cs.close()

@@ -150,6 +150,10 @@ static const double *silhouette_parts(shade_job *job, const cl_rig *rig, int row
             if (fabs(x - rig->tube_x0[k]) <= 1e-12 * (rig->tube_x1[k] - rig->tube_x0[k]) ||
                 fabs(x - rig->tube_x1[k]) <= 1e-12 * (rig->tube_x1[k] - rig->tube_x0[k]))
                 out[i] = x;
+        /* a cut within the shift of a tube's end it is not moved past: the parts stay in order
+         * (a part left empty gives nothing) */
+        if (i > 0)
+            out[i] = fmax(out[i], out[i - 1]);
     }
     return out;
 }
