@@ -77,3 +77,27 @@ def test_cut_next_to_a_tube_end_stays_in_order():
             assert np.isfinite(E[0]) and np.all(np.isfinite(spe)) and spe[0, 0] > 0, (tol, spe)
     finally:
         cs.close()
+
+
+@pytest.mark.parametrize("kind", ["line", "tube"])
+def test_occluder_beside_the_sight_lines_hides_nothing(kind):
+    """A plate inside the pyramid of P over the C-plane (so the shadow stage runs) but beside
+    every sight line to the row: P's illuminance is that without shadows, for a line source (a
+    span without width, one line) as for a tube; a plate hiding the row's far half from P's foot
+    on gives the light of the near half (the rig cut there, without shadows)."""
+    from _stability_util import make_scene, patch_object, quad_cp, rig, scene_dict
+    P, N = [0.0, 0.3, 0.0], [0.0, 0.0, 1.0]
+    lamp = dict(rig(), kind=kind)
+    beside = [[-1.0, -0.4, 1.0], [1.0, -0.4, 1.0], [1.0, -0.3, 1.0], [-1.0, -0.3, 1.0]]
+    far = [[0.0, -0.5, 1.0], [2.0, -0.5, 1.0], [2.0, 1.0, 1.0], [0.0, 1.0, 1.0]]
+    free = shade(make_scene(scene_dict([lamp])), P, N, shadows=False)[0][0]
+    for tol in (1e-2, 1e-4):
+        e = shade(make_scene(scene_dict([lamp], [patch_object([quad_cp(beside)])])), P, N,
+                  tol=tol)[0][0]
+        assert abs(e - free) <= 1e-12 * free, (tol, e, free)
+    near = dict(lamp, tube_length=1.5)  # x in [-1.5, 0]: what the far plate leaves
+    want = shade(make_scene(scene_dict([near])), P, N, shadows=False, tol=1e-8)[0][0]
+    for tol in (1e-2, 1e-3, 1e-4):
+        e = shade(make_scene(scene_dict([lamp], [patch_object([quad_cp(far)])])), P, N,
+                  tol=tol)[0][0]
+        assert abs(e - want) <= tol * want, (tol, e, want)

@@ -389,12 +389,14 @@ static int thin_candidates(const shade_job *job, const cl_rig *rig, const point_
 }
 
 /* cl_penumbra_mean over the panels between the n edges (increasing), each held to the tolerance
- * of its share of the width. */
+ * of its share of the width; a span without width (a line source) is its one line. */
 static int mean_over(cl_line_light light, void *ctx, const double *edges, int n, double tol,
                      const double scale[2], double out[2])
 {
     out[0] = out[1] = 0.0;
     double w = edges[n - 1] - edges[0];
+    if (!(w > 0.0))
+        return light(ctx, edges[0], out);
     for (int i = 0; i + 1 < n; i++) {
         double piece[2] = {edges[i], edges[i + 1]}, m[2];
         if (!(piece[1] > piece[0]))
