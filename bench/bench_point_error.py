@@ -14,9 +14,9 @@ again more finely there).
 Two sample sets that the scenes' random samples seldom hit come after them, checked against
 bench/reference (quadrature over the true cylinder, exact occluders; tests/_occluder_util.py)
 instead of the renderer at 1e-6: occluded_mirror, near-mirror stripes (n = 1e3 to 1e6) partly
-hidden by an occluder's edge at five places across the lobe's footprint (the specular radiance),
-and thin_rim, a floor point in the penumbra of a 6 mm rod (the illuminance). --no-sets leaves them
-out. Prints a table and writes build/bench/point_error.json."""
+hidden by an occluder's edge at five places across the lobe's footprint (the specular radiance;
+--tube-height 1 brings the tube from 2 m down to 1 m), and thin_rim, a floor point in the
+penumbra of a 6 mm rod (the illuminance). --no-sets leaves them out. Prints a table and writes build/bench/point_error.json."""
 import argparse
 import os
 
@@ -64,17 +64,17 @@ def errors(x, ref):
             "rmse": float(np.sqrt(np.mean(rel ** 2)))}
 
 
-def occluded_sets(tol):
-    """The occluded_mirror and thin_rim sets at tolerance tol: per set, the samples' relative
-    errors against the reference (relative to each sample's own value) and the CPU time of the
-    renderer's shading."""
+def occluded_sets(tol, tube_z=occ.TUBE_Z):
+    """The occluded_mirror (its tube at height tube_z) and thin_rim sets at tolerance tol: per
+    set, the samples' relative errors against the reference (relative to each sample's own value)
+    and the CPU time of the renderer's shading."""
     out = []
     for name, cases, build in (("occluded_mirror", occ.EDGE_CASES, occ.edge_case),
                                ("thin_rim", occ.ROD_CASES, occ.rod_case)):
         got, ref, cpu, refined = [], [], 0.0, 0
         for case in cases:
             if name == "occluded_mirror":   # the specular radiance per unit k0 (k0 = 1 there)
-                scene, V, value, _, _ = build(*case)
+                scene, V, value, _, _ = build(*case, tube_z=tube_z)
                 args = (occ.P[None], occ.UP[None], V[None], np.zeros(1, np.int32),
                         np.full(1, -1, np.int32))
             else:                           # the illuminance
@@ -92,6 +92,7 @@ def occluded_sets(tol):
             refined += st["rows_refined"]
         rel = np.abs(np.array(got) - ref) / np.abs(ref)
         out.append({"set": name, "samples": len(cases), "tolerance": tol, "cpu_s": cpu,
+                    "tube_height": tube_z if name == "occluded_mirror" else occ.TUBE_Z,
                     "rows_refined": refined,
                     "error": {"max": float(rel.max()), "p99": float(np.percentile(rel, 99)),
                               "rmse": float(np.sqrt(np.mean(rel ** 2))),
@@ -106,6 +107,8 @@ def main(argv=None):
     ap.add_argument("--tolerance", type=float, default=1e-3)
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--no-sets", action="store_true", help="leave out the occluded sample sets")
+    ap.add_argument("--tube-height", type=float, default=occ.TUBE_Z,
+                    help="the occluded_mirror set's tube height (m; 1: footprints of 1 mm)")
     ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "point_error.json"))
     args = ap.parse_args(argv)
     rows = []
@@ -129,7 +132,7 @@ def main(argv=None):
         rad = fmt.format(**row["radiance"]) if row["radiance"] else "-"
         print(f"{row['scene']:<18} {len(E):>7} {cpu:>7.2f} {cpu_ref:>9.2f} "
               f"{st['rows_refined']:>8}   {fmt.format(**row['illuminance'])}   {rad}")
-    sets = [] if args.no_sets else occluded_sets(args.tolerance)
+    sets = [] if args.no_sets else occluded_sets(args.tolerance, args.tube_height)
     for r in sets:
         e = r["error"]
         print(f"{r['set']:<18} {r['samples']:>7} {r['cpu_s']:>7.2f} {'(quadrature)':>9} "

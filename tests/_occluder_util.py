@@ -32,21 +32,21 @@ from bench.reference.occlusion import Occluders  # noqa: E402
 
 UP = np.array([0.0, 0.0, 1.0])
 P = np.array([0.0, 0.3, 0.0])
-TUBE_Z = 2.0
-EDGE_Z = 1.0   # the occluder's edge halfway up
+TUBE_Z = 2.0   # the tube's height (edge_case can take another)
 BAR_R = 0.05
 
 
-def sigma(n):
-    return TUBE_Z / math.sqrt(n)
+def sigma(n, tube_z=TUBE_Z):
+    return tube_z / math.sqrt(n)
 
 
-def edge_case(kind, n, xm, s):
-    """(scene, V, R, reference value, its error estimate, the unshadowed reference value) for the
-    occluder `kind` whose edge passes the sight line to the tube at xm + s sigma(n)."""
-    T = np.array([xm + s * sigma(n), 0.0, TUBE_Z])
+def edge_case(kind, n, xm, s, tube_z=TUBE_Z):
+    """(scene, V, reference value, its error estimate, the unshadowed reference value) for the
+    occluder `kind` halfway up, whose edge passes the sight line to the tube (at height tube_z)
+    at xm + s sigma(n)."""
+    T = np.array([xm + s * sigma(n, tube_z), 0.0, tube_z])
     d = (T - P) / np.linalg.norm(T - P)
-    Q = P + d * (EDGE_Z - P[2]) / d[2]         # where the sight line crosses the edge's height
+    Q = P + d * (0.5 * tube_z - P[2]) / d[2]   # where the sight line crosses the edge's height
     if kind == "plate":                         # hides the tube below the edge (x < T.x)
         c = [[-3.0, -1.0, Q[2]], [Q[0], -1.0, Q[2]], [Q[0], 1.5, Q[2]], [-3.0, 1.5, Q[2]]]
         nets, tris = [quad_cp(c)], np.array([[c[0], c[1], c[2]], [c[0], c[2], c[3]]])
@@ -54,9 +54,9 @@ def edge_case(kind, n, xm, s):
         perp = np.array([-d[2], 0.0, d[0]]) / math.hypot(d[0], d[2])
         C = Q - BAR_R * perp
         nets, tris = round_bar_nets(C[0], C[2], BAR_R), bar_silhouette(P, C[0], C[2], BAR_R)
-    d = scene_dict([rig()], [patch_object(nets)],
+    d = scene_dict([rig(origin=(-1.5, 0.0, tube_z))], [patch_object(nets)],
                    materials={"m": {"specular": 1.0, "exponent": n}})
-    V, R = mirror_view(P, UP, np.array([xm, 0.0, TUBE_Z]))
+    V, R = mirror_view(P, UP, np.array([xm, 0.0, tube_z]))
     ref = reference(d, tris)
     S, err = refcyl.specular(ref, P, UP, R, n, True, Occluders(ref.triangles).at(P, UP), 1e-9)
     free, _ = refcyl.specular(ref, P, UP, R, n, True, None, 1e-9)

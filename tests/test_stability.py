@@ -339,3 +339,16 @@ def test_mirror_stripe_partly_hidden(n, s):
     _, _, spe, _ = shade(scene, OCC_P, UP, V, mat=0, tol=TOL)
     assert finite(spe) and 0.1 * free < expected < 0.9 * free
     assert within(spe[0, 0], expected), (spe[0, 0], expected)
+
+
+@pytest.mark.parametrize("kind", ["plate", "bar"])
+@pytest.mark.parametrize("s", [-1.5, 0.0, 1.5])
+def test_mirror_stripe_partly_hidden_tube_close(kind, s):
+    """Expectation: the case above with the tube 1 m above the floor (n = 1e6: a 1 mm footprint,
+    the issue's held-out scene), the occluder's edge across the footprint at three places: the
+    specular radiance is within the tolerance of the reference (the lobe integrals, the ends and
+    the mean across the width each err by a part of it: 1.45 TOL measured at worst)."""
+    scene, V, expected, _, free = edge_case(kind, 1e6, 0.6, s, tube_z=1.0)
+    _, _, spe, _ = shade(scene, OCC_P, UP, V, mat=0, tol=TOL)
+    assert finite(spe) and 0.05 * free < expected < 0.95 * free
+    assert within(spe[0, 0], expected), (spe[0, 0], expected)
