@@ -16,7 +16,9 @@ bench/reference (quadrature over the true cylinder, exact occluders; tests/_occl
 instead of the renderer at 1e-6: occluded_mirror, near-mirror stripes (n = 1e3 to 1e6) partly
 hidden by an occluder's edge at five places across the lobe's footprint (the specular radiance;
 --tube-height 1 brings the tube from 2 m down to 1 m), and thin_rim, a floor point in the
-penumbra of a 6 mm rod (the illuminance). --no-sets leaves them out. Prints a table and writes build/bench/point_error.json."""
+penumbra of a 6 mm rod (the illuminance). --no-sets leaves them out.
+
+Prints a table and writes build/bench/point_error.json."""
 import argparse
 import os
 
