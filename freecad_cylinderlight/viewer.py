@@ -179,7 +179,9 @@ class ChannelControls(QtGui.QWidget):
         self._label()
 
     def ev_value(self):
-        return self.exposure.value() / EXPOSURE_STEPS
+        # as 32-bit, the EV an EXR header keeps and a saved PNG is drawn at (imageio.save_render):
+        # the view and the PNG then use the very same scale
+        return float(np.float32(self.exposure.value() / EXPOSURE_STEPS))
 
     def _label(self):
         ev = self.ev_value()

@@ -333,8 +333,11 @@ def view_matches_png(view):
     view.controls.exposure.setValue(round(ev * 10))
     view.save_png.click()  # back to the automatic exposure for the checks that follow
     png = imageio.read_png(stem + ".png")
-    hit = view.result.channels["patch.id"] >= 0
-    check(np.median(png[hit]) < 80, f"black car paint looks dark: median {np.median(png[hit])}")
+    # between the stripes (the paint's own diffuse light: no tube reflected), black paint is dark
+    ch = view.result.channels
+    between = (ch["patch.id"] >= 0) & (ch["specular.G"] < 0.01 * ch["diffuse.G"] + 1e-3)
+    check(between.sum() > 50 and np.median(png[between]) < 80,
+          f"black car paint looks dark between the stripes: median {np.median(png[between])}")
 
 
 def pixel_ray(cam, x, y):
