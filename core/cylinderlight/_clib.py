@@ -6,6 +6,7 @@ One binary serves every FreeCAD Python (no Python.h). The library path is
 """
 import ctypes as C
 import os
+import signal
 import threading
 
 import numpy as np
@@ -191,29 +192,58 @@ def run_long(call, progress, on_progress=None, cancel_event=None, poll=0.1):
     """Run call() (a C entry point taking `progress`) in a worker thread; report progress and cancel.
 
     ctypes releases the GIL during the call, so this thread polls `progress.done/total` and
-    forwards them to on_progress(done, total); Ctrl-C (KeyboardInterrupt) or cancel_event set ask
-    the library to stop and Cancelled is raised once it has. Returns call()'s return value.
+    forwards them to on_progress(done, total); Ctrl-C or cancel_event set ask the library to stop
+    and Cancelled is raised once it has. Returns call()'s return value.
+
+    Nothing returns or raises here before call() has returned: the C work reads memory (the
+    CScene, the arrays) that the caller frees as soon as this returns, and a worker still running
+    then crashes the process. So the wait does not trust Thread.join/is_alive (on Python 3.11 a
+    join interrupted by KeyboardInterrupt can mark a running thread stopped, bpo-45274's
+    handler), it polls a flag the worker sets last; in the main thread Ctrl-C is taken by a
+    handler that only asks the library to stop (no exception can then land mid-wait), and any
+    exception that still arrives (an on_progress error, another handler's) cancels the work and
+    is raised after it has stopped.
     """
-    result = {}
+    state = {"done": False, "interrupted": False}
+    finished = threading.Event()  # wakes the wait early; the flag, set first, is what counts
 
     def target():
-        result["rc"] = call()
+        try:
+            state["rc"] = call()
+        except BaseException as e:  # a ctypes argument error: raised in the caller's thread
+            state["error"] = e
+        finally:
+            state["done"] = True
+            finished.set()
 
-    t = threading.Thread(target=target, daemon=True)
-    t.start()
-    interrupted = False
-    try:
-        while t.is_alive():
-            t.join(poll)
-            if cancel_event is not None and cancel_event.is_set():
-                progress.cancel = 1
-            if on_progress and progress.total > 0:
-                on_progress(int(progress.done), int(progress.total))
-    except KeyboardInterrupt:
-        interrupted = True
+    def on_sigint(signum, frame):
+        state["interrupted"] = True
         progress.cancel = 1
-        while t.is_alive():
-            t.join(poll)
-    if interrupted:
+
+    own_handler = (threading.current_thread() is threading.main_thread()
+                   and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    if own_handler:
+        signal.signal(signal.SIGINT, on_sigint)
+    pending = None
+    try:
+        threading.Thread(target=target, daemon=True).start()
+        while not state["done"]:
+            try:
+                finished.wait(poll)
+                if cancel_event is not None and cancel_event.is_set():
+                    progress.cancel = 1
+                if on_progress and progress.total > 0:
+                    on_progress(int(progress.done), int(progress.total))
+            except BaseException as e:  # KeyboardInterrupt included: stop the C work first
+                progress.cancel = 1
+                pending = pending or e
+    finally:
+        if own_handler:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    if state["interrupted"] or isinstance(pending, KeyboardInterrupt):
         raise Cancelled("cancelled by the user")
-    return result["rc"]
+    if pending is not None:
+        raise pending
+    if "error" in state:
+        raise state["error"]
+    return state["rc"]
