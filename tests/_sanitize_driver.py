@@ -158,6 +158,13 @@ def main():
                 raise AssertionError(f"cell {bad} outside the grid accepted")
             except _clib.CLibError:
                 pass
+    # no lattice sample sees a surface (a patch smaller than a cell, a box seen from far): the
+    # error test's largest values are zeros, one per quantity (a scalar was read past its end)
+    key = np.full((9, 9), -1)
+    key[3:6, 3:6] = 0
+    smooth = coherence.refine(key, lambda iy, ix, mask, report: np.stack(
+        [np.stack([iy + 1.0, ix + 1.0], 1)] * 2, 1), 2, 2, 1e-3, 8, threads=2)[0]
+    assert np.allclose(smooth[3:6, 3:6, 0, 0], np.arange(4, 7)[:, None]), smooth[..., 0, 0]
     print("sanitize driver: all calls returned as documented")
 
 

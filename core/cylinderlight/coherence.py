@@ -122,8 +122,8 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         raise ValueError(f"coherence: the measure's index is {measure[0].shape} for a grid of "
                          f"{(H, W)}, its matrices {measure[1].shape} for {channels} channels")
     # exact (sample, group) pairs shaded; pairs neither shaded nor interpolated yet; M of the
-    # lattice
-    state = {"exact": 0, "open": total * G, "top": 0.0}
+    # lattice (one per quantity, 0 when no lattice sample sees a surface)
+    state = {"exact": 0, "open": total * G, "top": np.zeros(measure[1].shape[1])}
     by_level = {}
 
     def report(extra=0):
@@ -254,6 +254,8 @@ def _judge(vals, measure, tol, top, cells, open_, same, budget, threads):
     budget = np.array(budget, np.float64)
     ok = np.zeros((n, G), np.uint8)
     top = _clib.f64(top)
+    if top.shape != (mats.shape[1],):  # the C test reads one per quantity
+        raise ValueError(f"coherence: {top.shape} largest values for {mats.shape[1]} quantities")
     err = ctypes.create_string_buffer(256)
     rc = _clib.lib().cl_coherence_judge(
         _clib.ptr(vals, _F32), H, W, G, C, _clib.ptr(index, _clib._I32), len(mats),
