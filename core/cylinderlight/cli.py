@@ -5,14 +5,16 @@ stderr and status 2 (bad input) or 130 (interrupted). Progress goes to stderr on
 for a second.
 """
 import argparse
+import math
 import os
 import sys
 import time
 
 from . import imageio
 from ._clib import Cancelled, CLibError
+from .outputs import check_outputs, safe_name
 from .progress import time_left
-from .scene import SceneError, load_scene
+from .scene import SceneError, _number, load_scene, setting
 
 
 class Progress:
@@ -41,14 +43,34 @@ class Progress:
         self.stream.flush()
 
 
+def _options(args, **keys):
+    """The options given (name=scene key), each checked as its key is (scene.setting): an
+    option never gets past a bound the scene file is held to. The message names both."""
+    return {name: setting(key, getattr(args, name), "--" + name.replace("_", "-"))
+            for name, key in keys.items() if getattr(args, name, None) is not None}
+
+
+def _load(path, outputs):
+    """The scene at `path`, once the outputs are known to be none of its files (check_outputs:
+    before it is read, and again with the model files it reads)."""
+    check_outputs(outputs, [path])
+    scene = load_scene(path)
+    check_outputs(outputs, scene.inputs)
+    return scene
+
+
 def _render(args):
     from .render import render
 
-    scene = load_scene(args.scene)
-    res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
-                 antialias=args.antialias, coherence_cell=args.coherence_cell,
-                 shadows=False if args.no_shadows else None, on_progress=Progress())
-    res.save(args.output, args.png, args.report)
+    opt = _options(args, width="camera.width", height="camera.height",
+                   tolerance="render.tolerance", antialias="render.antialias",
+                   coherence_cell="render.coherence_cell")
+    scene = _load(args.scene, [("-o", args.output), ("--png", args.png),
+                               ("--report", args.report)])
+    res = render(scene, shadows=False if args.no_shadows else None, on_progress=Progress(),
+                 **opt)
+    with imageio.written_together():
+        res.save(args.output, args.png, args.report)
     for w in scene.warnings:
         print(f"cylinderlight: warning: {w}", file=sys.stderr)
     t = res.report["time_s"]["total"]
@@ -59,25 +81,41 @@ def _render(args):
 def _grid(args):
     from .render import grid_illuminance
 
-    scene = load_scene(args.scene)
+    opt = _options(args, tolerance="render.tolerance")
+    scene = _load(args.scene, [("-o", args.output), ("--png", args.png)])
     if not scene.grids:
         raise SceneError(f"{os.path.basename(args.scene)}: grids: the scene has no grid")
-    if args.tolerance:
-        scene.render["tolerance"] = args.tolerance
+    scene.render.update(opt)
+    pngs = _grid_pictures(args.png, [g["name"] for g in scene.grids])
+    check_outputs([("-o", args.output)] + [("--png", p) for p in pngs], scene.inputs)
     out = grid_illuminance(scene, on_progress=lambda d, t: Progress()("grid", d, t))
-    imageio.write_json(args.output, out)
-    if args.png:
-        from .illuminance import false_colour_png
+    with imageio.written_together():
+        imageio.write_json(args.output, out)
+        if args.png:
+            from .illuminance import false_colour_png
 
-        base, ext = os.path.splitext(args.png)
-        for g in out["grids"]:
-            path = args.png if len(out["grids"]) == 1 else f"{base}_{g['name']}{ext}"
-            false_colour_png(g["lux"], path, title=g["name"])
-            print(f"wrote {os.path.abspath(path)}")
+            for g, path in zip(out["grids"], pngs):
+                false_colour_png(g["lux"], path, title=g["name"])
+    for path in pngs:
+        print(f"wrote {os.path.abspath(path)}")
     for g in out["grids"]:
         print(f"{g['name']}: average {g['average']:.1f} lx, min {g['min']:.1f}, "
               f"max {g['max']:.1f}, uniformity {g['uniformity']:.3f}")
     print(f"wrote {os.path.abspath(args.output)}")
+
+
+def _grid_pictures(png, names):
+    """The grids' pictures: `png` itself for one grid, else `png` with each grid's name (made
+    safe for a file name, and told apart by its index when two come out the same) before the
+    extension."""
+    if not png:
+        return []
+    if len(names) == 1:
+        return [png]
+    base, ext = os.path.splitext(png)
+    safe = [safe_name(n) for n in names]
+    return [f"{base}_{s}{ext}" if safe.count(s) == 1 else f"{base}_{s}_{i}{ext}"
+            for i, s in enumerate(safe)]
 
 
 def _convert(args):
@@ -87,6 +125,7 @@ def _convert(args):
         raise SceneError(f"convert needs FreeCAD ({e})")
     if not os.path.isfile(args.model):
         raise SceneError(f"model file not found: {args.model}")
+    check_outputs([("-o", args.output)], [args.model])
     ps, warnings = convert_file(args.model, faces=args.faces)
     for w in warnings:
         print(f"cylinderlight: warning: {w}", file=sys.stderr)
@@ -94,14 +133,36 @@ def _convert(args):
     print(f"wrote {ps.n} patches to {os.path.abspath(args.output)}")
 
 
+# place's own options (no scene key): (low, high, low excluded)
+PLACE_RANGES = {"cell": (0.0, math.inf, True), "coverage": (0.0, 1.0, True),
+                "threshold": (1, math.inf, False)}
+
+
 def _place(args):
     from .placement import place_command
 
-    place_command(args)
+    for name, value in _options(args, width="camera.width", height="camera.height").items():
+        setattr(args, name, value)
+    for name, (lo, hi, lo_open) in PLACE_RANGES.items():
+        if getattr(args, name) is not None:
+            _number(getattr(args, name), "--" + name, lo, hi, lo_open)
+    if args.pixels is not None and not all(map(math.isfinite, args.pixels)):
+        raise SceneError(f"--pixels must be 4 finite numbers, got {args.pixels}")
+    check_outputs([("-o", args.output), ("--hitmap", args.hitmap)], [args.scene])
+    with imageio.written_together():
+        place_command(args)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, whose errors are one line like every other (not its usage block)."""
+
+    def error(self, message):
+        command = " ".join(self.prog.split()[1:])  # the subcommand's name, if any
+        self.exit(2, f"cylinderlight: error: {command + ': ' if command else ''}{message}\n")
 
 
 def parser():
-    p = argparse.ArgumentParser(prog="cylinderlight", description=(
+    p = _Parser(prog="cylinderlight", description=(
         "Shade rational Bezier patches under rows of cylindrical lamps (Nishita, Takita, "
         "Nakamae) and measure illuminance."))
     sub = p.add_subparsers(dest="command", required=True)
@@ -153,10 +214,36 @@ def parser():
     return p
 
 
+class _Reader:
+    """stdout for the run's lines: a reader that goes away (``| head -1``) does not fail a run
+    whose outputs are its files; what it would have read goes to /dev/null."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text):
+        return self._safely(self.stream.write, text) or len(text)
+
+    def flush(self):
+        self._safely(self.stream.flush)
+
+    def _safely(self, fn, *args):
+        try:
+            return fn(*args)
+        except BrokenPipeError:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
+            return None
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
 def main(argv=None):
     args = parser().parse_args(argv)
+    stdout, sys.stdout = sys.stdout, _Reader(sys.stdout)
     try:
         args.fn(args)
+        sys.stdout.flush()
     except (SceneError, CLibError, OSError, ValueError, MemoryError) as e:
         if isinstance(e, Cancelled):
             print("cylinderlight: cancelled", file=sys.stderr)
@@ -167,6 +254,8 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("cylinderlight: cancelled", file=sys.stderr)
         return 130
+    finally:
+        sys.stdout = stdout
     return 0
 
 

@@ -5,30 +5,72 @@ import json
 import os
 import struct
 import tempfile
+import threading
 import zlib
 
 import numpy as np
 
 
+_staged = threading.local()  # the files of the innermost written_together block of a thread
+
+
 @contextlib.contextmanager
 def atomic_path(path):
-    """Yield a temporary path beside `path`; on success it replaces `path` in one rename, on error
-    it is removed, so a reader never sees a half-written file."""
+    """Yield a temporary path beside `path`; on success it replaces `path` in one rename (at the
+    end of the enclosing written_together block, if any), on error it is removed, so a reader
+    never sees a half-written file."""
     path = os.path.abspath(path)
     os.makedirs(os.path.dirname(path), exist_ok=True)
+    # mkstemp makes the file private (0600); the result gets the permissions a file opened for
+    # writing would have: the replaced file's, or those the umask allows (looked up first: a
+    # path that cannot be looked up, a symlink loop, must not leave a temporary behind)
+    mode = _mode_for(path)
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1],
                                dir=os.path.dirname(path))
     os.close(fd)
-    # mkstemp makes the file private (0600); the result gets the permissions a file opened for
-    # writing would have: the replaced file's, or those the umask allows
-    os.chmod(tmp, _mode_for(path))
     try:
+        os.chmod(tmp, mode)
         yield tmp
-        os.replace(tmp, path)
+        staged = getattr(_staged, "files", None)
+        if staged is None:
+            os.replace(tmp, path)
+        else:
+            staged.append((tmp, path))
     except BaseException:
         with contextlib.suppress(OSError):
             os.remove(tmp)
         raise
+
+
+@contextlib.contextmanager
+def written_together():
+    """A run's outputs as one: the files written inside the block stay in their temporaries
+    until it ends without error, then all are renamed into place; after an error none is, and
+    every file the run would have replaced is left as it was (a run whose PNG cannot be written
+    leaves no EXR either)."""
+    if getattr(_staged, "files", None) is not None:  # inside another block: part of its run
+        yield
+        return
+    _staged.files = staged = []
+    try:
+        yield
+    except BaseException:
+        _discard(staged)
+        raise
+    finally:
+        _staged.files = None
+    for i, (tmp, path) in enumerate(staged):
+        try:
+            os.replace(tmp, path)
+        except BaseException:
+            _discard(staged[i:])
+            raise
+
+
+def _discard(staged):
+    for tmp, _ in staged:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
 
 
 def _mode_for(path):
@@ -116,7 +158,10 @@ def write_exr(path, channels):
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, arrays) as f:
-            f.write(tmp)
+            try:
+                f.write(tmp)
+            except RuntimeError as e:  # OpenEXR's for an I/O error (a full disk)
+                raise OSError(f"cannot write {path}: {str(e).splitlines()[0]}") from None
 
 
 def read_exr(path):

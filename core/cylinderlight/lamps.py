@@ -180,6 +180,11 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
     length = _number(entry, "tube_length", where, positive=True)
     gap = _number(entry, "tube_gap", where, default=0.0)
     diameter = _number(entry, "diameter", where, positive=True)
+    spacing = np.diff(np.sort(offsets))
+    if spacing.size and spacing.min() < diameter:  # tubes inside tubes: no rig, and no end of work
+        raise RigError(f"{where}.{'row_offsets' if 'row_offsets' in entry else 'row_pitch'}: "
+                       f"rows {spacing.min():g} apart, closer than the tubes' diameter "
+                       f"{diameter:g}: the tubes would overlap")
     start = np.arange(ntubes) * (length + gap)
 
     if ("luminance" in entry) == ("flux_lm" in entry):

@@ -36,6 +36,7 @@ DEFAULT_LUMINANCE = 10000.0
 
 #: Largest grid side in cells (the cell grows when a window would need more).
 MAX_CELLS = 1024
+MAX_PLANE_DISTANCE_M = 1e6  # a reference plane's coordinates: no lamp lights from farther
 # Memory per sample of the visibility pass and the counting: 144-148 B (teapot_rows from 640 x 480
 # to 1280 x 960, the growth of the peak resident size: `.venv/bin/python bench/bench_memory.py`);
 # taken as 200.
@@ -688,8 +689,19 @@ def _plane_from_spec(spec, scene):
         return None
     s = scene.unit_m
     kind, _, arg = str(spec).partition(":")
+
+    def length(text):
+        try:
+            x = float(text) * s
+        except ValueError:
+            x = math.nan
+        if not abs(x) <= MAX_PLANE_DISTANCE_M:
+            raise PlacementError(f"--plane {spec!r}: {text!r} is not a distance within "
+                                 f"{MAX_PLANE_DISTANCE_M:g} m")
+        return x
+
     if kind == "ceiling":
-        return ReferencePlane.ceiling(float(arg) * s) if arg else None
+        return ReferencePlane.ceiling(length(arg)) if arg else None
     if kind == "wall":
         cam = scene.camera
         if cam is None:
@@ -697,16 +709,17 @@ def _plane_from_spec(spec, scene):
         h = cam["eye"] - cam["target"]
         h[2] = 0.0
         h = _unit(h, "the camera's horizontal view direction")
-        dist = float(arg) * s if arg else float(h @ (cam["eye"] - cam["target"]))
+        dist = length(arg) if arg else float(h @ (cam["eye"] - cam["target"]))
         return ReferencePlane(cam["target"] + dist * h, -h)
-    try:
-        v = [float(x) for x in str(spec).split(",")]
-    except ValueError:
-        v = []
-    if len(v) != 6:
-        raise PlacementError(f"plane must be 'ceiling[:Z]', 'wall[:D]' or 'px,py,pz,nx,ny,nz', "
+    parts = str(spec).split(",")
+    if len(parts) != 6:
+        raise PlacementError(f"--plane must be 'ceiling[:Z]', 'wall[:D]' or 'px,py,pz,nx,ny,nz', "
                              f"got {spec!r}")
-    return ReferencePlane(np.array(v[:3]) * s, v[3:])
+    try:
+        normal = [float(x) for x in parts[3:]]
+    except ValueError:
+        raise PlacementError(f"--plane {spec!r}: nx,ny,nz must be numbers") from None
+    return ReferencePlane(np.array([length(x) for x in parts[:3]]), normal)
 
 
 def place_command(args):
@@ -715,9 +728,11 @@ def place_command(args):
     (scene units), coverage, threshold, orientation, patches, objects, pixels, width, height,
     add."""
     from . import imageio
+    from .outputs import check_outputs
     from .scene import load_scene
 
     scene = load_scene(args.scene)
+    check_outputs([("-o", args.output), ("--hitmap", args.hitmap)], scene.inputs)
     opt = {k: getattr(args, k, None) for k in ("coverage", "threshold", "orientation",
                                                 "patches", "objects", "pixels", "width",
                                                 "height")}

@@ -12,7 +12,7 @@ import numpy as np
 from . import _clib, coherence, imageio
 from .clscene import CScene
 from .lamps import rig_array
-from .scene import SceneError
+from .scene import SceneError, setting
 
 STAGES = ("prepare", "visibility", "shading", "combine")
 
@@ -292,6 +292,23 @@ def check_memory(need, what):
                          f"{free / 2 ** 30:.1f} GiB available: lower them")
 
 
+# The (point, row) pairs a render or a grid may shade exactly at the most: every point for every
+# row of tubes. Coherence shades a tenth to a sixth of them on the shared scenes (README), at 12-60
+# us of one core per pair (teapot 32 x 24: 80 k pairs/s on the 2 cores), so above this a run takes
+# hours to days: refused before any work, naming the keys, rather than left to run.
+MAX_ROW_PAIRS = 2 ** 32
+
+
+def check_work(points, rigs, what):
+    """Refuse `points` to shade under `rigs` beyond MAX_ROW_PAIRS (point, row) pairs."""
+    rows = [r.nrows for r in rigs]
+    if points * sum(rows) > MAX_ROW_PAIRS:
+        most = int(np.argmax(rows))
+        raise SceneError(f"{what} under {sum(rows)} rows of tubes (the most in lamps[{most}].rows"
+                         f" or .row_offsets: {rows[most]}) are {points * sum(rows):.3g} (point, "
+                         f"row) pairs to shade, more than {MAX_ROW_PAIRS:.3g}: lower them")
+
+
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
            shadows=None, coherence_cell=None, on_progress=None, cancel_event=None):
     """Render `scene` (a cylinderlight.scene.Scene); returns a RenderResult.
@@ -304,26 +321,28 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
 
     watch = Stopwatch()
     settings = dict(scene.render)
-    for k, v in (("antialias", antialias), ("tolerance", tolerance), ("shadows", shadows),
+    for k, v in (("antialias", antialias), ("tolerance", tolerance),
                  ("coherence_cell", coherence_cell)):
         if v is not None:
-            settings[k] = v
+            settings[k] = setting("render." + k, v)
+    if shadows is not None:
+        settings["shadows"] = bool(shadows)
     if camera is not None:
         scene._load_camera(camera)
     cam = dict(scene.camera) if scene.camera else None
     if cam is None:
         raise SceneError("camera is missing: render needs a camera")
-    if width:
-        cam["width"] = int(width)
-    if height:
-        cam["height"] = int(height)
-    if not (1 <= cam["width"] <= 16384 and 1 <= cam["height"] <= 16384):
-        raise SceneError(f"image size {cam['width']}x{cam['height']} outside 1..16384")
-    if not 1 <= int(settings["coherence_cell"]) <= 256:
-        raise SceneError(f"render.coherence_cell must be 1..256, got {settings['coherence_cell']}")
+    for k, v in (("width", width), ("height", height)):
+        if v is not None:
+            cam[k] = int(setting("camera." + k, v))
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
-        raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
+        raise SceneError(f"{cam['width']} x {cam['height']} pixels at antialias {aa} are "
+                         f"{cam['width'] * cam['height'] * aa * aa} samples, more than 2^28 "
+                         "(camera.width, camera.height, render.antialias)")
+    check_work(cam["width"] * cam["height"] * aa * aa, scene.rigs,
+               f"{cam['width']} x {cam['height']} pixels at antialias {aa} (camera.width, "
+               "camera.height, render.antialias)")
     check_memory(cam["width"] * cam["height"] * aa * aa *
                   (BYTES_PER_SAMPLE + BYTES_PER_GROUP * row_groups(scene.rigs)[1]),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "
@@ -424,6 +443,7 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
         check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
                       f"the grids' {sum(sizes)} points (the largest grids[{i}], "
                       f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
+        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points")
     cscene = CScene(scene.patches) if scene.patches.n else None
     out = []
     for g in scene.grids:

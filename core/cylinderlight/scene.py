@@ -6,6 +6,7 @@ file's unit so outputs in "the scene's units" (depth) can be converted back. Err
 """
 import json
 import math
+import numbers
 import os
 import warnings
 
@@ -31,6 +32,12 @@ RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance
                    "coherence_cell": 32}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
+# The numeric settings a command-line option or an API argument can override, with the bounds the
+# scene loader holds them to (kind, low, high): an override goes through `setting`, as the key.
+SETTINGS = {"render.antialias": ("whole", 1, 16), "render.tolerance": ("number", 1e-9, 0.5),
+            "render.threads": ("whole", 0, 256), "render.penumbra_lines": ("whole", 0, 16),
+            "render.coherence_cell": ("whole", 1, 256), "camera.width": ("whole", 1, MAX_SIDE),
+            "camera.height": ("whole", 1, MAX_SIDE)}
 
 
 def _finite_vec(value, key, n=3):
@@ -54,9 +61,20 @@ def _number(value, key, lo=-math.inf, hi=math.inf, lo_open=False):
 
 
 def _integer(value, key, lo, hi):
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= value <= hi:
         raise SceneError(f"{key} must be a whole number in [{lo}, {hi}], got {value!r}")
     return value
+
+
+def setting(key, value, option=None):
+    """`value` for the setting `key` (one of SETTINGS: "render.tolerance", "camera.width", ...),
+    checked as the scene loader checks the key; the message names `option` too (a command-line
+    option, an API argument) when the value comes from one."""
+    kind, lo, hi = SETTINGS[key]
+    try:
+        return _integer(value, key, lo, hi) if kind == "whole" else _number(value, key, lo, hi)
+    except SceneError as e:
+        raise SceneError(f"{option}: {e}" if option else str(e)) from None
 
 
 def _colour(value, key):
@@ -111,6 +129,7 @@ class Scene:
         self.render = dict(RENDER_DEFAULTS)
         self.warnings = []
         self.source = None  # the dict as given (for reports and export)
+        self.inputs = []  # the files it was read from (its own, its models'): no output may be one
 
     @staticmethod
     def from_dict(d, base_dir=".", name="scene"):
@@ -139,17 +158,16 @@ class Scene:
         _only(r, RENDER_DEFAULTS, "render")
         out = dict(RENDER_DEFAULTS)
         out.update(r)
-        out["antialias"] = _integer(out["antialias"], "render.antialias", 1, 16)
+        out["antialias"] = setting("render.antialias", out["antialias"])
         for k in ("shadows", "specular"):
             if not isinstance(out[k], bool):
                 raise SceneError(f"render.{k} must be true or false, got {out[k]!r}")
-        out["tolerance"] = _number(out["tolerance"], "render.tolerance", 1e-9, 0.5)
+        out["tolerance"] = setting("render.tolerance", out["tolerance"])
         if out["diffuse_model"] not in ("cylinder", "strip"):
             raise SceneError("render.diffuse_model must be 'cylinder' or 'strip', "
                              f"got {out['diffuse_model']!r}")
-        out["threads"] = _integer(out["threads"], "render.threads", 0, 256)
-        out["penumbra_lines"] = _integer(out["penumbra_lines"], "render.penumbra_lines", 0, 16)
-        out["coherence_cell"] = _integer(out["coherence_cell"], "render.coherence_cell", 1, 256)
+        for k in ("threads", "penumbra_lines", "coherence_cell"):
+            out[k] = setting("render." + k, out[k])
         self.render = out
 
     def _load_camera(self, c):
@@ -164,8 +182,8 @@ class Scene:
                "target": _finite_vec(c["target"], "camera.target") * self.unit_m,
                "up": _finite_vec(c.get("up", [0, 0, 1]), "camera.up"),
                "fov_y_deg": _number(c.get("fov_y_deg", 35.0), "camera.fov_y_deg", 0.0, 179.0, True),
-               "width": _integer(c.get("width", 640), "camera.width", 1, MAX_SIDE),
-               "height": _integer(c.get("height", 480), "camera.height", 1, MAX_SIDE)}
+               "width": setting("camera.width", c.get("width", 640)),
+               "height": setting("camera.height", c.get("height", 480))}
         if "ortho_height" in c:
             cam["ortho_height"] = _number(c["ortho_height"], "camera.ortho_height", 0.0,
                                           lo_open=True) * self.unit_m
@@ -257,6 +275,7 @@ class Scene:
         path = rel if os.path.isabs(rel) else os.path.join(self.base_dir, rel)
         if not os.path.isfile(path):
             raise SceneError(f"{key}: file not found: {path}")
+        self.inputs.append(path)
         return path
 
     def _load_lamps(self, lamps):
@@ -329,6 +348,8 @@ def load_scene(path):
     if not isinstance(d, dict):
         raise SceneError(f"{name}: the top level must be an object")
     try:
-        return Scene.from_dict(d, os.path.dirname(os.path.abspath(path)), name)
+        scene = Scene.from_dict(d, os.path.dirname(os.path.abspath(path)), name)
     except SceneError as e:
         raise SceneError(f"{name}: {e}") from None
+    scene.inputs.insert(0, path)
+    return scene
