@@ -68,6 +68,7 @@ def read_shape(path):
         raise ConvertError("%s: no such file" % path)
     if os.path.splitext(path)[1].lower() == ".fcstd":
         return _read_fcstd(path)
+    _check_complete(path)
     try:
         shape = Part.read(path)
     except Exception as e:  # FreeCAD raises its own exception types
@@ -75,6 +76,25 @@ def read_shape(path):
     if shape.isNull() or not shape.Faces:
         raise ConvertError("%s: the model has no faces" % path)
     return shape
+
+
+def _check_complete(path):
+    """Refuse a STEP or IGES file cut short: FreeCAD reads the faces before the cut without a
+    word (40 of hammer.iges's 68). A STEP file ends with END-ISO-10303-21; (ISO 10303-21), an
+    IGES file with its Terminate line, 'T' in column 73 (IGES 5.3, sec. 2.2.4.6)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".step", ".stp", ".iges", ".igs"):
+        return
+    with open(path, "rb") as f:
+        f.seek(max(0, os.path.getsize(path) - 4096))
+        tail = f.read().rstrip()
+    if ext in (".step", ".stp"):
+        complete, end = tail.endswith(b"END-ISO-10303-21;"), "END-ISO-10303-21;"
+    else:
+        last = tail.splitlines()[-1] if tail else b""
+        complete, end = last[72:73] == b"T", "its Terminate line (T in column 73)"
+    if not complete:
+        raise ConvertError("%s: the file is cut short (it does not end with %s)" % (path, end))
 
 
 def _read_fcstd(path):
@@ -256,8 +276,8 @@ def convert_shape(shape, faces=None, tolerance=None, label="shape"):
             if isinstance(i, (int, np.integer)) and 0 <= i < len(all_faces):
                 indices.append(int(i))
             else:
-                warnings.append("%s: face %r does not exist (the model has %d faces, 0-based)"
-                                % (label, i, len(all_faces)))
+                raise ConvertError("%s: face %r does not exist (the model has %d faces, 0-based)"
+                                   % (label, i, len(all_faces)))
     cps, degree, offset, domain, patch_face, source = [], [], [], [], [], []
     loop_offset, vertex_offset, loop_uv, names = [0], [0], [], []
     o = 0

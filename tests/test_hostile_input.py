@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -114,3 +115,118 @@ def test_work_beyond_the_limit_is_refused_before_it_starts(tmp_path):
     p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"))
     one_error_line(p, "camera.width", "render.antialias", "lamps[0].rows", "pairs")
     assert time.monotonic() - t < 30
+
+
+# -- scenes that gave tracebacks ---------------------------------------------------------------------
+@pytest.mark.parametrize("content,words", [
+    ("[" * 100000, ["s.json", "nested too deeply"]),
+    (bytes(range(256)) * 4, ["s.json", "JSON"]),
+    (b'{"format": "\xc3\x28"}', ["s.json", "UTF-8, UTF-16 or UTF-32"]),
+])
+def test_unreadable_scenes_are_one_line(tmp_path, content, words):
+    p = run("render", write(tmp_path, content), "-o", str(tmp_path / "x.exr"))
+    one_error_line(p, *words)
+
+
+def test_a_utf16_scene_is_read(tmp_path):
+    """A scene saved as UTF-16 (PowerShell's `>`) is JSON all the same (RFC 8259 allows it)."""
+    d = scene()
+    d["camera"].update(width=16, height=12)
+    d["render"]["shadows"] = False
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(d), encoding="utf-16")
+    p = run("render", str(path), "-o", str(tmp_path / "x.exr"))
+    assert p.returncode == 0, p.stderr
+
+
+def test_an_endless_scene_is_refused(tmp_path):
+    """/dev/zero as the scene: refused once past the size limit, not a MemoryError."""
+    p = run("render", "/dev/zero", "-o", str(tmp_path / "x.exr"))
+    one_error_line(p, "zero", "MiB")
+
+
+@pytest.mark.parametrize("path,value,words", [
+    (("units",), ["m"], ["units", "'m' or 'mm'"]),
+    (("objects", 0, "material"), ["paint"], ["objects[0].material"]),
+    (("camera", "eye"), [1e308, 0, 0], ["camera.eye", "1e+15 m"]),
+    (("camera", "target"), [0, -1e300, 0], ["camera.target"]),
+    (("lamps", 0, "luminance"), 1e308, ["lamps[0].luminance"]),
+    (("lamps", 0, "frame", "origin"), [1e300, 0, 0], ["lamps[0]", "frame.origin"]),
+    (("lamps", 0, "row_pitch"), 1e300, ["lamps[0]", "row_pitch"]),
+    (("materials", "paint", "diffuse"), 1e308, ["materials.paint.diffuse", "[0, 1]"]),
+    (("materials", "floor", "diffuse"), [0.5, 2, 0.5], ["materials.floor.diffuse"]),
+    (("materials", "paint", "specular"), 1e308, ["materials.paint.specular"]),
+    (("point_lights",), [{"position": [0, 0, 1], "intensity": 1e308}],
+     ["point_lights[0].intensity"]),
+    (("point_lights",), [{"position": [0, 0, 1e300], "intensity": 1}],
+     ["point_lights[0].position"]),
+    (("grids", 0, "origin"), [1e300, 0, 0], ["grids[0].origin"]),
+    (("objects", 0, "transform"), {"scale": 1e300}, ["objects[0]", "transform"]),
+])
+def test_values_beyond_the_bounds_are_named(tmp_path, path, value, words):
+    """Unhashable values (a traceback), values that made inf radiance in an EXR with exit 0 and
+    coordinates that overflowed (camera.eye at 1e308 blamed camera.up): each refused, naming the
+    key."""
+    d = scene()
+    node = d
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = value
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"))
+    one_error_line(p, *words)
+    assert not (tmp_path / "x.exr").exists()
+
+
+def test_a_scene_too_far_from_the_origin_for_its_size_is_refused(tmp_path):
+    """The teapot (0.5 m across) moved 1e14 m away: doubles there are 0.016 m apart, 3 % of its
+    size (it lost its shape, or vanished, without a word); refused with the precision and the
+    ratio of sizes. 1e11 m away (1.6e-5 m apart) it renders."""
+    for far, ok in ((1e14, False), (1e11, True)):
+        d = scene()
+        d["objects"] = [dict(d["objects"][0], transform={"scale": 0.1,
+                                                         "translate": [far, 0, 0]})]
+        for k in ("eye", "target"):
+            d["camera"][k][0] += far
+        d["camera"].update(width=16, height=12)
+        d["lamps"], d["grids"] = [], []
+        d["point_lights"] = [{"position": [far, 0, 1.0], "intensity": 10.0}]
+        p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"))
+        if ok:
+            assert p.returncode == 0, p.stderr
+            assert "warning" not in p.stderr
+        else:
+            one_error_line(p, "doubles are", "ratio of sizes", "render.tolerance")
+
+
+def test_a_camera_that_sees_nothing_says_so(tmp_path):
+    d = scene()
+    d["camera"]["target"] = [0, 0, 10]
+    d["camera"]["eye"] = [0, 0, 5]
+    d["camera"]["up"] = [0, 1, 0]
+    d["camera"].update(width=16, height=12)
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"))
+    assert p.returncode == 0
+    assert "warning: no sample sees a surface" in p.stderr
+
+
+def test_non_finite_output_is_refused(monkeypatch):
+    """The last guard: were a value to overflow all the same, the render raises instead of
+    returning inf radiance."""
+    from cylinderlight import render as R
+    from cylinderlight.scene import Scene, SceneError
+
+    d = scene()
+    d["camera"].update(width=8, height=6)
+    d["render"].update(shadows=False, antialias=1)
+    d["lamps"], d["grids"] = [], []
+    d["point_lights"] = [{"position": [0, 0, 1.0], "intensity": 10.0}]
+    s = Scene.from_dict(d)
+    real = R.shade_samples
+
+    def overflowing(*a, **kw):
+        E, dif, spe, stats, counts = real(*a, **kw)
+        return E, dif * np.inf, spe, stats, counts
+
+    monkeypatch.setattr(R, "shade_samples", overflowing)
+    with pytest.raises(SceneError, match="not finite"):
+        R.render(s)

@@ -71,7 +71,7 @@ def _render(args):
                  **opt)
     with imageio.written_together():
         res.save(args.output, args.png, args.report)
-    for w in scene.warnings:
+    for w in res.report["warnings"]:
         print(f"cylinderlight: warning: {w}", file=sys.stderr)
     t = res.report["time_s"]["total"]
     print(f"wrote {os.path.abspath(args.output)}" + (

@@ -20,6 +20,7 @@ lights.
 import numpy as np
 
 from . import _clib
+from .bounds import MAX_COORD_M, MAX_LUMINANCE
 
 KINDS = {"tube": _clib.SOURCE_TUBE, "flat": _clib.SOURCE_FLAT, "line": _clib.SOURCE_LINE}
 _RIG_KEYS = {"frame", "rows", "row_pitch", "row_offsets", "tubes_per_row", "tube_length",
@@ -200,6 +201,13 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
         # Lambertian rectangle d x l emits pi L d l
         per_luminance = (np.pi if kind == "flat" else np.pi ** 2) * diameter * length * k * k
         luminance = _number(entry, "flux_lm", where) / per_luminance
+    if not luminance <= MAX_LUMINANCE:
+        raise RigError(f"{where}.{'luminance' if 'luminance' in entry else 'flux_lm'}: a "
+                       f"luminance of {luminance:.3g} cd/m^2, above {MAX_LUMINANCE:g}")
+    reach = np.abs(origin) + np.max(np.abs(offsets)) + (start[-1] + length + diameter)
+    if not np.all(reach * k <= MAX_COORD_M):
+        raise RigError(f"{where}: the rig reaches beyond {MAX_COORD_M:g} m from the origin "
+                       "(frame.origin, row_pitch or row_offsets, tube_length, tube_gap)")
     name = entry.get("name")
     if name is not None and not isinstance(name, str):
         raise RigError(f"{where}.name must be a string")

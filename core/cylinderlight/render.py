@@ -327,6 +327,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
             settings[k] = setting("render." + k, v)
     if shadows is not None:
         settings["shadows"] = bool(shadows)
+    scene.check_precision(settings["tolerance"])
     if camera is not None:
         scene._load_camera(camera)
     cam = dict(scene.camera) if scene.camera else None
@@ -393,6 +394,17 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in ch.items()}
 
     channels = watch.run("combine", combine)
+    warnings = list(scene.warnings)
+    if scene.patches.n and not hit.any():
+        warnings.append(f"no sample sees a surface: the camera sees none of the "
+                        f"{scene.patches.n} patches (camera.eye, camera.target, camera.fov_y_deg)")
+    lit = _box(hit.astype(np.float64), aa) > 0  # illuminance is NaN on the other pixels
+    bad = int(sum(np.count_nonzero(~np.isfinite(channels[c])) for c in "RGB") +
+              np.count_nonzero(~np.isfinite(channels["illuminance.Y"][lit])))
+    if bad:  # the bounds of the loader keep the values finite; this is the last guard
+        raise SceneError(f"the render's radiance or illuminance is not finite at {bad} "
+                         "pixel values: lower the lamps' luminance or the point lights' "
+                         "intensity, or move them away from the surfaces")
     report = {
         "time_s": watch.report(),
         "counts": {"pixels": cam["width"] * cam["height"], "samples": int(patch.size),
@@ -409,7 +421,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
         "shading_stats": stats,
         "coherence": coherent,
-        "warnings": list(scene.warnings),
+        "warnings": warnings,
         "library": _clib.lib().cl_version().decode(),
     }
     return RenderResult(channels, report)

@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 
+from .bounds import MAX_COORD_M, MAX_INTENSITY, precision_error
 from .patchset import PatchSet
 
 FORMAT = "cylinderlight-scene/1"
@@ -32,6 +33,7 @@ RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance
                    "coherence_cell": 32}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
+MAX_SCENE_BYTES = 256 << 20  # a scene is settings and names; its models are other files
 # The numeric settings a command-line option or an API argument can override, with the bounds the
 # scene loader holds them to (kind, low, high): an override goes through `setting`, as the key.
 SETTINGS = {"render.antialias": ("whole", 1, 16), "render.tolerance": ("number", 1e-9, 0.5),
@@ -77,12 +79,22 @@ def setting(key, value, option=None):
         raise SceneError(f"{option}: {e}" if option else str(e)) from None
 
 
+def _point(value, key, unit):
+    """A position (metres) within bounds.MAX_COORD_M of the origin."""
+    p = _finite_vec(value, key) * unit
+    if not np.all(np.abs(p) <= MAX_COORD_M):
+        raise SceneError(f"{key} {value!r} is beyond {MAX_COORD_M:g} m from the origin")
+    return p
+
+
 def _colour(value, key):
+    """A reflectance per channel, in [0, 1]: a surface reflects at most the light it gets (and
+    1e308 made the radiance inf)."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [value] * 3
     c = _finite_vec(value, key)
-    if np.any(c < 0):
-        raise SceneError(f"{key} must not be negative, got {value!r}")
+    if np.any(c < 0) or np.any(c > 1):
+        raise SceneError(f"{key} must be a reflectance in [0, 1] per channel, got {value!r}")
     return c
 
 
@@ -141,7 +153,7 @@ class Scene:
             raise SceneError(f"{name}: format must be '{FORMAT}', got {d.get('format')!r}")
         s.description = str(d.get("description", ""))
         units = d.get("units", "m")
-        if units not in UNITS:
+        if not isinstance(units, str) or units not in UNITS:
             raise SceneError(f"units must be 'm' or 'mm', got {units!r}")
         s.unit_m = UNITS[units]
         s._load_render(d.get("render", {}))
@@ -151,6 +163,7 @@ class Scene:
         s._load_lamps(d.get("lamps", []))
         s._load_point_lights(d.get("point_lights", []))
         s._load_grids(d.get("grids", []))
+        s.check_precision(s.render["tolerance"])
         return s
 
     # -- sections ---------------------------------------------------------------------------
@@ -178,8 +191,8 @@ class Scene:
         for k in ("eye", "target"):
             if k not in c:
                 raise SceneError(f"camera.{k} is missing")
-        cam = {"eye": _finite_vec(c["eye"], "camera.eye") * self.unit_m,
-               "target": _finite_vec(c["target"], "camera.target") * self.unit_m,
+        cam = {"eye": _point(c["eye"], "camera.eye", self.unit_m),
+               "target": _point(c["target"], "camera.target", self.unit_m),
                "up": _finite_vec(c.get("up", [0, 0, 1]), "camera.up"),
                "fov_y_deg": _number(c.get("fov_y_deg", 35.0), "camera.fov_y_deg", 0.0, 179.0, True),
                "width": setting("camera.width", c.get("width", 640)),
@@ -215,7 +228,7 @@ class Scene:
                 raise SceneError(f"{key} needs exactly one of {', '.join(OBJECT_GEOMETRY[:4])}")
             kind = kinds[0]
             mat = o.get("material")
-            if mat not in self._material_index:
+            if not isinstance(mat, str) or mat not in self._material_index:
                 raise SceneError(f"{key}.material {mat!r} is not in materials")
             try:
                 ps = self._object_patches(o, kind, key, geometry)
@@ -224,6 +237,10 @@ class Scene:
                 raise SceneError(f"{key}: {e}") from None
             m = np.diag([self.unit_m] * 3 + [1.0]) @ m
             ps = ps.transformed(m)
+            reach = float(np.max(np.abs(ps.bounds()))) if ps.n else 0.0
+            if not reach <= MAX_COORD_M:
+                raise SceneError(f"{key}: its patches reach {reach:.3g} m from the origin (its "
+                                 f"{kind}, its transform), beyond {MAX_COORD_M:g} m")
             ps.material[:] = self._material_index[mat]
             ps.object_index[:] = i
             self.objects.append({"kind": kind, "name": o.get("name", f"{kind} {i}"),
@@ -262,10 +279,13 @@ class Scene:
                 isinstance(f, int) and not isinstance(f, bool) and f >= 0 for f in faces)):
             raise SceneError(f"{key}.faces must be a list of face indices >= 0")
         try:
-            from freecad_cylinderlight.convert import convert_file
+            from freecad_cylinderlight.convert import ConvertError, convert_file
         except ImportError as e:
             raise SceneError(f"{key}.cad needs FreeCAD to read {os.path.basename(path)} ({e})")
-        ps, conv_warnings = convert_file(path, faces=faces)
+        try:
+            ps, conv_warnings = convert_file(path, faces=faces)
+        except ConvertError as e:
+            raise SceneError(f"{key}: {e}") from None
         self.warnings += [f"{key}: {w}" for w in conv_warnings]
         return ps
 
@@ -295,8 +315,9 @@ class Scene:
         for i, p in enumerate(lights):
             key = f"point_lights[{i}]"
             _only(p, {"position", "intensity"}, key)
-            out.append({"position": _finite_vec(p.get("position"), key + ".position") * self.unit_m,
-                        "intensity": _number(p.get("intensity"), key + ".intensity", 0.0)})
+            out.append({"position": _point(p.get("position"), key + ".position", self.unit_m),
+                        "intensity": _number(p.get("intensity"), key + ".intensity", 0.0,
+                                             MAX_INTENSITY)})
         self.point_lights = out
 
     def _load_grids(self, grids):
@@ -307,9 +328,9 @@ class Scene:
             key = f"grids[{i}]"
             _only(g, GRID_KEYS, key)
             grid = {"name": str(g.get("name", f"grid{i}")),
-                    "origin": _finite_vec(g.get("origin"), key + ".origin") * self.unit_m,
-                    "u": _finite_vec(g.get("u"), key + ".u") * self.unit_m,
-                    "v": _finite_vec(g.get("v"), key + ".v") * self.unit_m,
+                    "origin": _point(g.get("origin"), key + ".origin", self.unit_m),
+                    "u": _point(g.get("u"), key + ".u", self.unit_m),
+                    "v": _point(g.get("v"), key + ".v", self.unit_m),
                     "nu": _integer(g.get("nu"), key + ".nu", 1, 100000),
                     "nv": _integer(g.get("nv"), key + ".nv", 1, 100000),
                     "normal": _finite_vec(g.get("normal", [0, 0, 1]), key + ".normal")}
@@ -325,6 +346,18 @@ class Scene:
         """Whether any material reflects specularly (else no specular work is done at all)."""
         return self.render["specular"] and any(m.has_specular for m in self.materials)
 
+    def check_precision(self, tolerance):
+        """Refuse a scene whose coordinates are too coarse for its size at `tolerance`
+        (bounds.precision_error): it would render wrong, or not at all, without a word."""
+        if not self.patches.n:
+            return
+        lo, hi = self.patches.bounds()
+        reach = max([float(np.max(np.abs([lo, hi])))] + [
+            float(np.max(np.abs(self.camera[k]))) for k in ("eye", "target") if self.camera])
+        why = precision_error(reach, float(np.linalg.norm(hi - lo)), tolerance)
+        if why:
+            raise SceneError(f"the scene cannot be shown to render.tolerance: {why}")
+
     def size(self):
         lo, hi = self.patches.bounds()
         return float(np.linalg.norm(hi - lo))
@@ -334,17 +367,25 @@ def load_scene(path):
     """Read and validate a scene file; errors name the file and the key."""
     name = os.path.basename(path)
     try:
-        with open(path) as f:
-            text = f.read()
+        with open(path, "rb") as f:
+            data = f.read(MAX_SCENE_BYTES + 1)  # /dev/zero has no end
     except FileNotFoundError:
         raise SceneError(f"scene file not found: {path}") from None
     except OSError as e:
         raise SceneError(f"cannot read {path}: {e.strerror}") from None
+    if len(data) > MAX_SCENE_BYTES:
+        raise SceneError(f"{name}: larger than {MAX_SCENE_BYTES >> 20} MiB, not a scene (models "
+                         "belong in the files its objects name)")
     try:
-        d = json.loads(text)
+        d = json.loads(data)  # UTF-8, -16 or -32, told by the first bytes (RFC 8259)
     except json.JSONDecodeError as e:
         raise SceneError(f"{name}: not valid JSON at line {e.lineno} column {e.colno}: {e.msg}") \
             from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{name}: not a JSON text (UTF-8, UTF-16 or UTF-32), a binary file?") \
+            from None
+    except RecursionError:
+        raise SceneError(f"{name}: nested too deeply to be a scene") from None
     if not isinstance(d, dict):
         raise SceneError(f"{name}: the top level must be an object")
     try:

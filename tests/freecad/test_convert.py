@@ -205,9 +205,11 @@ def test_bad_input_gives_errors_and_warnings(tmp_path):
     with pytest.raises(convert.ConvertError, match="no such file"):
         convert.convert_file(str(tmp_path / "missing.iges"))
     box = Part.makeBox(1, 1, 1)
-    ps, warnings = convert.convert_shape(box, faces=[0, 7, 2], label="box")
+    ps, warnings = convert.convert_shape(box, faces=[0, 2], label="box")
     assert ps.n == 2 and list(ps.source_face) == [0, 2]
-    assert any("face 7 does not exist" in w for w in warnings)
+    for bad in (7, -1):  # an index the model does not have is an error naming it (issue 25)
+        with pytest.raises(convert.ConvertError, match=f"box: face {bad} does not exist"):
+            convert.convert_shape(box, faces=[0, bad, 2], label="box")
     with pytest.raises(convert.ConvertError, match="tolerance"):
         convert.convert_shape(box, tolerance=-1.0)
     # A face whose surface has no area (poles on a line) is skipped with a warning naming it; the
