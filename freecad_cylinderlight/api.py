@@ -25,7 +25,10 @@ import os
 
 import FreeCAD
 
+from cylinderlight.scene import SETTINGS, SceneError, setting
+
 from . import materials, scenebuild
+from .convert import ConvertError
 from .camera import fit_camera, view_camera
 from .rig import fitted_rig_values, is_rig, rig_dict
 from .study import find_studies, is_study, material_of
@@ -222,7 +225,11 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
         per_object = settings.pop("materials", {})
         unknown = set(settings) - set(defaults)
         if unknown:
-            raise ValueError(f"unknown setting(s): {', '.join(sorted(unknown))}")
+            raise SceneError(f"unknown setting(s): {', '.join(sorted(unknown))}")
+        for name, value in settings.items():  # held to their scene keys' bounds
+            key = next((k for k in SETTINGS if k.endswith("." + name)), None)
+            if key is not None:
+                settings[name] = setting(key, value, f"settings[{name!r}]")
         explicit = set(settings)
         defaults.update(settings)
         settings = defaults
@@ -231,6 +238,7 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
                      for o, faces in scenebuild.targets(doc, study)]
         shapes = []
         for name, label, shape, faces in plain:
+            _check_shape(label, shape)
             if name in per_object:
                 mat = _material(per_object[name])
             elif default_mat is not None:
@@ -239,7 +247,7 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
                 mat = material_of(study, name)[1]
             shapes.append((name, label, shape, faces, mat))
         if not shapes:
-            raise ValueError("nothing to render: no visible shape with faces")
+            raise ConvertError("nothing to render: no visible shape with faces")
         rigs = _rigs(rig, doc, study, shapes)
         cam = _camera(camera, doc, study, shapes, settings, explicit)
         scene, warnings, objects = scenebuild.build_scene(shapes, rigs, cam, settings, lighting)
@@ -247,6 +255,23 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
     finally:
         if opened is not None:
             FreeCAD.closeDocument(opened.Name)
+
+
+def _check_shape(label, shape):
+    """Refuse, naming the object, what has no face to show (an empty shape, a wire, a sketch)
+    and what is smaller than FreeCAD's modelling precision (its edges' tolerances exceed it and
+    BRepMesh refuses it)."""
+    import Part
+    if shape.isNull() or not shape.Faces:
+        kind = "" if shape.isNull() else shape.ShapeType.lower()
+        what = "an empty shape" if not kind else \
+            f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} without faces"
+        raise ConvertError(f"{label} is {what}: only faces are rendered (a solid, a shell or a "
+                           "face, not a wire or a sketch)")
+    size, precision = shape.BoundBox.DiagonalLength, Part.Precision.confusion()
+    if not size > 100 * precision:
+        raise ConvertError(f"{label} is {size:.3g} mm across, below 100 times FreeCAD's "
+                           f"modelling precision ({precision:g} mm): too small to be shown")
 
 
 def _material(spec):

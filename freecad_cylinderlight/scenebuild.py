@@ -87,7 +87,7 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
     <export_dir>/<name>.brep and reference it, else convert now (in-memory patches).
     Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"}.
     """
-    from .convert import convert_shape
+    from .convert import ConvertError, convert_shape
 
     mats, objects, info, warnings = {}, [], [], []
     for name, label, shape, faces, mat in shapes:
@@ -100,8 +100,11 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
                 o["faces"] = list(faces)
             count = len(faces) if faces is not None else len(shape.Faces)
         else:
-            ps, warn = convert_shape(shape, faces=faces)
-            warnings += [f"{label}: {w}" for w in warn]
+            ps, warn = convert_shape(shape, faces=faces, label=label)
+            warnings += warn
+            if ps.n == 0:
+                raise ConvertError(f"{label}: no face could be converted"
+                                   + (f" ({warn[0]})" if warn else ""))
             o = {"patches": ps, "material": key, "name": label}
             count = ps.n
         objects.append(o)
@@ -140,6 +143,8 @@ def tight_bound_box(shapes):
         points, _ = s.tessellate(0.01 * max(s.BoundBox.DiagonalLength, 1e-9))
         for p in points:
             bb.add(p)
+        if not points:  # faces without area (a degenerate B-spline) mesh to nothing
+            bb.add(s.BoundBox)
     return bb
 
 

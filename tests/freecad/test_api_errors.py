@@ -1,0 +1,60 @@
+"""The macro API's errors (issue 25): the project's own exception types (ConvertError for what a
+shape cannot give, SceneError for a setting), with a message naming the object and the face,
+never FreeCAD's OCCError, FloatingPointError or ZeroDivisionError."""
+import sys
+
+import pytest
+
+sys.path.append("/usr/lib/freecad-python3/lib")
+FreeCAD = pytest.importorskip("FreeCAD")
+import Part  # noqa: E402
+
+from cylinderlight.scene import SceneError  # noqa: E402
+from freecad_cylinderlight import api  # noqa: E402
+from freecad_cylinderlight.convert import ConvertError  # noqa: E402
+
+SMALL = {"width": 24, "height": 18, "shadows": False}
+
+
+def degenerate_face():
+    """A B-spline face whose poles lie on a line: no area."""
+    s = Part.BSplineSurface()
+    s.buildFromPolesMultsKnots([[FreeCAD.Vector(i, 0, 0) for _ in range(2)] for i in range(2)],
+                               [2, 2], [2, 2], [0, 1], [0, 1], False, False, 1, 1)
+    return Part.Face(s)
+
+
+@pytest.mark.parametrize("make,words", [
+    (lambda: Part.Shape(), ["Shape 0", "empty shape"]),
+    (lambda: Part.makeCircle(10), ["Shape 0", "edge without faces"]),
+    (lambda: Part.Wire([Part.makeLine((0, 0, 0), (10, 0, 0)),
+                        Part.makeLine((10, 0, 0), (10, 10, 0))]), ["wire without faces"]),
+    (lambda: Part.Vertex(0, 0, 0), ["vertex without faces"]),
+    (lambda: Part.makeSphere(1e-9), ["Shape 0", "modelling precision"]),
+    (degenerate_face, ["Shape 0", "face 0", "zero area"]),
+])
+def test_shapes_that_cannot_be_shown_are_named(make, words):
+    with pytest.raises(ConvertError) as e:
+        api.render(make(), settings=dict(SMALL))
+    for w in words:
+        assert w in str(e.value), (w, str(e.value))
+
+
+@pytest.mark.parametrize("settings,words", [
+    ({"width": 0}, ["settings['width']", "camera.width"]),
+    ({"height": -3}, ["settings['height']", "camera.height"]),
+    ({"tolerance": float("nan")}, ["settings['tolerance']", "render.tolerance"]),
+    ({"antialias": 17}, ["settings['antialias']", "render.antialias"]),
+    ({"widht": 10}, ["widht"]),
+])
+def test_bad_settings_are_named(settings, words):
+    with pytest.raises(SceneError) as e:
+        api.render(Part.makeBox(10, 10, 10), settings=dict(SMALL, **settings))
+    for w in words:
+        assert w in str(e.value), (w, str(e.value))
+
+
+def test_a_huge_box_renders():
+    """The issue's Part.makeBox(1e9, 1e9, 1e9) (1000 km): renders, and some samples see it."""
+    r = api.render(Part.makeBox(1e9, 1e9, 1e9), settings=dict(SMALL))
+    assert (r.channels["patch.id"] >= 0).any()
