@@ -112,3 +112,33 @@ def test_ctrl_c_many_times_never_crashes(tmp_path, command):
         elif os.path.exists(out):
             os.remove(out)
     assert statuses.count(130) >= 5, statuses
+
+
+def test_sigkill_never_leaves_a_partial_output(tmp_path):
+    """SIGKILL at random moments of a render (640 x 480, 1.3 s, then 0.3 s of writing), most
+    near its end where the outputs are written, 10 times:
+    each output is either absent or whole (an EXR OpenEXR reads, a PNG that decodes), never a
+    partial file under its name; only temporaries (.tmp-*) may stay, which SIGKILL cannot
+    clean."""
+    from cylinderlight import imageio
+
+    rng = random.Random(9)
+    exr, png = tmp_path / "x.exr", tmp_path / "x.png"
+    args = ["render", EXAMPLE, "-o", str(exr), "--png", str(png), "--width", "640",
+            "--height", "480", "--antialias", "1", "--no-shadows"]
+    for _ in range(10):
+        p = subprocess.Popen(_cli() + args, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, cwd=tmp_path)
+        while p.poll() is None and not _library_loaded(p.pid):
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.8, 1.8))
+        p.kill()
+        p.wait(timeout=60)
+        if exr.exists():
+            assert set(imageio.read_exr(str(exr))) >= {"R", "G", "B", "illuminance.Y"}
+        if png.exists():
+            assert imageio.read_png(str(png)).shape == (480, 640, 3)
+        for f in (exr, png):
+            if f.exists():
+                f.unlink()
+        assert all(f.startswith(".tmp-") for f in os.listdir(tmp_path)), os.listdir(tmp_path)
