@@ -71,6 +71,8 @@ def test_options_are_held_to_their_keys_bounds(tmp_path, command, option, value,
 
 @pytest.mark.parametrize("args,words", [
     (["render", EXAMPLE, "-o", "x.exr", "--width", "abc"], ["--width", "abc"]),
+    (["render", EXAMPLE, "-o", "x.exr", "--width", "16384", "--height", "16384",
+      "--antialias", "16"], ["camera.width", "camera.height", "render.antialias", "2^28"]),
     (["render", EXAMPLE], ["-o/--output"]),
     (["frob"], ["frob"]),
     (["place", EXAMPLE, "-o", "p.json", "--threshold", "1.5"], ["--threshold"]),
