@@ -165,6 +165,16 @@ def main():
     smooth = coherence.refine(key, lambda iy, ix, mask, report: np.stack(
         [np.stack([iy + 1.0, ix + 1.0], 1)] * 2, 1), 2, 2, 1e-3, 8, threads=2)[0]
     assert np.allclose(smooth[3:6, 3:6, 0, 0], np.arange(4, 7)[:, None]), smooth[..., 0, 0]
+    # the same through a render: a 1e-12 m patch alone, 2 x 2 pixels of a 40 x 30 image
+    from cylinderlight.render import render
+    t = 1e-12
+    tiny = Scene.from_dict({
+        "format": "cylinderlight-scene/1", "objects": [
+            {"quad": [[-t, -t, 0], [t, -t, 0], [t, t, 0], [-t, t, 0]], "material": "m"}],
+        "camera": {"eye": [0, -3e-11, 2e-11], "target": [0, 0, 0], "width": 40, "height": 30},
+        "materials": {"m": {"diffuse": 0.5, "specular": 0.1, "exponent": 10}},
+        "lamps": [dict(rig_dict, rows=2)], "render": {"antialias": 1}})
+    assert (render(tiny).channels["patch.id"] >= 0).sum() > 0
     print("sanitize driver: all calls returned as documented")
 
 
