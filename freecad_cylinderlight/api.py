@@ -28,7 +28,7 @@ import FreeCAD
 from cylinderlight.scene import SETTINGS, SceneError, setting
 
 from . import materials, scenebuild
-from .convert import ConvertError
+from .convert import ConvertError, read_shape
 from .camera import fit_camera, view_camera
 from .rig import fitted_rig_values, is_rig, rig_dict
 from .study import find_studies, is_study, material_of
@@ -71,12 +71,13 @@ class Result:
         also keeps the camera and the patch-to-object map, so that Result.load restores them)."""
         from cylinderlight import imageio
         stem = os.path.splitext(path)[0]
-        imageio.write_exr(path, self.channels)
-        if png:
-            imageio.write_png(stem + ".png", self.image())
-        if report:
-            imageio.write_json(stem + ".json", dict(self.report, camera=self.camera,
-                                                    objects=self.objects))
+        with imageio.written_together():  # all three, or none if one fails
+            imageio.write_exr(path, self.channels)
+            if png:
+                imageio.write_png(stem + ".png", self.image())
+            if report:
+                imageio.write_json(stem + ".json", dict(self.report, camera=self.camera,
+                                                        objects=self.objects))
         return path
 
     @staticmethod
@@ -136,9 +137,14 @@ def _as_targets(doc_or_shapes):
             for doc in FreeCAD.listDocuments().values():  # already open: use it, leave it open
                 if doc.FileName and os.path.realpath(doc.FileName) == real:
                     return doc, (find_studies(doc) or [None])[0], None, None
-            doc = FreeCAD.openDocument(path)
+            if not os.path.isfile(path):
+                raise ConvertError(f"{path}: no such file")
+            try:
+                doc = FreeCAD.openDocument(path)
+            except Exception as e:  # FreeCAD raises its own exception types
+                raise ConvertError(f"{path}: FreeCAD cannot open it ({e})") from None
             return doc, (find_studies(doc) or [None])[0], None, doc
-        shape = Part.read(path)
+        shape = read_shape(path)
         name = os.path.splitext(os.path.basename(path))[0]
         return None, None, [(name, name, shape, None)], None
     if isinstance(doc_or_shapes, FreeCAD.Document):

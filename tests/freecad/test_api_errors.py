@@ -1,6 +1,7 @@
 """The macro API's errors (issue 25): the project's own exception types (ConvertError for what a
 shape cannot give, SceneError for a setting), with a message naming the object and the face,
 never FreeCAD's OCCError, FloatingPointError or ZeroDivisionError."""
+import os
 import sys
 
 import pytest
@@ -58,3 +59,38 @@ def test_a_huge_box_renders():
     """The issue's Part.makeBox(1e9, 1e9, 1e9) (1000 km): renders, and some samples see it."""
     r = api.render(Part.makeBox(1e9, 1e9, 1e9), settings=dict(SMALL))
     assert (r.channels["patch.id"] >= 0).any()
+
+
+@pytest.mark.parametrize("name,content,words", [
+    ("missing.step", None, ["missing.step", "no such file"]),
+    ("missing.FCStd", None, ["missing.FCStd", "no such file"]),
+    ("garbage.step", b"this is not STEP\n", ["garbage.step"]),
+    ("cut.step", b"ISO-10303-21;\nHEADER;\n", ["cut.step", "cut short"]),
+    ("garbage.FCStd", b"not a zip", ["garbage.FCStd", "cannot open"]),
+])
+def test_model_files_that_cannot_be_read_are_named(tmp_path, name, content, words):
+    """A file path given to the API: FreeCAD's own exceptions (OCCError from Part.read, its
+    document errors) become ConvertError naming the file."""
+    path = tmp_path / name
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(ConvertError) as e:
+        api.render(str(path), settings=dict(SMALL))
+    for w in words:
+        assert w in str(e.value), (w, str(e.value))
+
+
+def test_a_result_is_saved_whole_or_not_at_all(tmp_path, monkeypatch):
+    """Result.save writes the EXR, the PNG and the report together: when the PNG fails, no EXR
+    is left either (and no temporary file)."""
+    from cylinderlight import imageio
+
+    r = api.render(Part.makeBox(10, 10, 10), settings=dict(SMALL))
+
+    def no_png(path, rgb):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(imageio, "write_png", no_png)
+    with pytest.raises(OSError):
+        r.save(str(tmp_path / "r.exr"))
+    assert os.listdir(tmp_path) == []
