@@ -327,9 +327,9 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
             settings[k] = setting("render." + k, v)
     if shadows is not None:
         settings["shadows"] = bool(shadows)
-    scene.check_precision(settings["tolerance"])
     if camera is not None:
         scene._load_camera(camera)
+    scene.check_precision(settings["tolerance"])
     cam = dict(scene.camera) if scene.camera else None
     if cam is None:
         raise SceneError("camera is missing: render needs a camera")
