@@ -10,7 +10,7 @@ LIBDIR := core/cylinderlight/lib
 SRC := $(wildcard core/clib/*.c)
 HDR := $(wildcard core/clib/*.h)
 
-.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize bench install-freecad uninstall-freecad clean
+.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize fuzz bench install-freecad uninstall-freecad clean
 
 all: lib
 
@@ -39,6 +39,11 @@ demo: setup
 # 2. All the tests: engine (pytest), FreeCAD headless, GUI smoke test under Xvfb.
 test: setup
 	@bash tools/run_tests.sh
+
+# The hostile-input campaign, long (tests/test_properties.py, test_cancel.py and others, 20 times
+# over, against the sanitizer build): `make test` runs it short.
+fuzz: setup
+	@bash tools/run_fuzz.sh
 
 bench: setup
 	@bash tools/run_bench.sh

@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from _campaign import times
 from cylinderlight import _clib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -95,14 +96,14 @@ def _interrupt(args, rng, tmp_path, spread):
 
 @pytest.mark.parametrize("command", ["render", "place"])
 def test_ctrl_c_many_times_never_crashes(tmp_path, command):
-    """SIGINT at random moments of the C work, 10 times per command: every run ends with status
+    """SIGINT at random moments of the C work, 10 times per command (times CYLINDERLIGHT_FUZZ): every run ends with status
     130 (or 0 if it finished first), never by a signal (the crash), and leaves no output."""
     rng = random.Random(25)
     out = str(tmp_path / ("out.exr" if command == "render" else "placed.json"))
     size, spread = (("160", "120"), 2.0) if command == "render" else (("1600", "1200"), 0.3)
     args = [command, EXAMPLE, "-o", out, "--width", size[0], "--height", size[1]]
     statuses = []
-    for _ in range(10):
+    for _ in range(times(10)):
         rc, err = _interrupt(args, rng, tmp_path, spread)
         statuses.append(rc)
         assert rc in (0, 130), (rc, err)
@@ -111,12 +112,12 @@ def test_ctrl_c_many_times_never_crashes(tmp_path, command):
             assert not os.path.exists(out)
         elif os.path.exists(out):
             os.remove(out)
-    assert statuses.count(130) >= 5, statuses
+    assert statuses.count(130) >= len(statuses) // 2, statuses
 
 
 def test_sigkill_never_leaves_a_partial_output(tmp_path):
     """SIGKILL at random moments of a render (640 x 480, 1.3 s, then 0.3 s of writing), most
-    near its end where the outputs are written, 10 times:
+    near its end where the outputs are written, 10 times (times CYLINDERLIGHT_FUZZ):
     each output is either absent or whole (an EXR OpenEXR reads, a PNG that decodes), never a
     partial file under its name; only temporaries (.tmp-*) may stay, which SIGKILL cannot
     clean."""
@@ -126,7 +127,7 @@ def test_sigkill_never_leaves_a_partial_output(tmp_path):
     exr, png = tmp_path / "x.exr", tmp_path / "x.png"
     args = ["render", EXAMPLE, "-o", str(exr), "--png", str(png), "--width", "640",
             "--height", "480", "--antialias", "1", "--no-shadows"]
-    for _ in range(10):
+    for _ in range(times(10)):
         p = subprocess.Popen(_cli() + args, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, cwd=tmp_path)
         while p.poll() is None and not _library_loaded(p.pid):

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _campaign import HYPOTHESIS, times
 from cylinderlight import cli
 from cylinderlight.scene import Scene, SceneError
 
@@ -58,10 +59,6 @@ JSON = st.recursive(st.one_of(st.none(), st.booleans(), NUMBERS, st.text(max_siz
                     max_leaves=12)
 
 
-# The same examples on every run (CI stays reproducible) and no example database in the tree.
-FIXED = {"deadline": None, "derandomize": True, "database": None}
-
-
 def loads_or_one_line(d):
     """Scene.from_dict(d), or None after a SceneError of one line; any other exception fails."""
     try:
@@ -71,7 +68,7 @@ def loads_or_one_line(d):
         return None
 
 
-@settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow], **FIXED)
+@settings(max_examples=times(300), suppress_health_check=[HealthCheck.too_slow], **HYPOTHESIS)
 @given(st.sampled_from(PATHS), JSON, st.booleans())
 def test_any_value_at_any_key_is_a_scene_or_one_line(path, value, delete):
     """Replace (or delete) any key of a valid scene by any JSON value: a Scene or a SceneError,
@@ -104,7 +101,7 @@ KEYS = {"width": "camera.width", "height": "camera.height", "antialias": "render
 
 
 @pytest.mark.parametrize("command,name,path,kind", OPTIONS)
-@settings(max_examples=150, **FIXED)
+@settings(max_examples=times(150), **HYPOTHESIS)
 @given(data=st.data())
 def test_an_option_is_accepted_exactly_when_its_key_is(command, name, path, kind, data):
     """Any value argparse can hand over for an option: accepted by the command line's check
@@ -123,7 +120,7 @@ def test_an_option_is_accepted_exactly_when_its_key_is(command, name, path, kind
     assert option_ok == key_ok, (value, option_ok, key_ok)
 
 
-@settings(max_examples=200, **FIXED)
+@settings(max_examples=times(200), **HYPOTHESIS)
 @given(st.sampled_from(["--width", "--height", "--antialias", "--tolerance",
                         "--coherence-cell"]), st.text(max_size=12))
 def test_any_option_text_gives_one_error_line(option, text):
@@ -139,3 +136,22 @@ def test_any_option_text_gives_one_error_line(option, text):
     lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
     assert status == 2 and len(lines) == 1, (status, err.getvalue())
     assert lines[0].startswith("cylinderlight: error:")
+
+
+@pytest.mark.parametrize("value", [1e308, -1e308, 1e200, [1e308, 1e308, 1e308],
+                                   [1e308, -1e308, 0], [1e200, 1e200, 0]])
+def test_huge_values_are_refused_before_they_overflow(value):
+    """Every key set to a huge number or vector: refused (or loaded) without an overflow on the
+    way (an up of 1e308 was called parallel to the view; a corner of 1e200 made inf patches
+    before the bound caught them)."""
+    import warnings
+
+    for path in PATHS:
+        d = copy.deepcopy(BASE)
+        node = d
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loads_or_one_line(d)

@@ -114,6 +114,8 @@ def _number(entry, key, where, positive=False, default=None):
         raise RigError(f"{where}.{key} must be > 0")
     if not positive and value < 0:
         raise RigError(f"{where}.{key} must be >= 0")
+    if not value <= MAX_COORD_M:  # a length (or a luminance, bounded tighter below)
+        raise RigError(f"{where}.{key} must be at most {MAX_COORD_M:g}")
     return float(value)
 
 
@@ -151,8 +153,10 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
     axis = _vec(frame["axis"], f"{where}.frame.axis")
     across = _vec(frame["across"], f"{where}.frame.across")
     for key, v in (("axis", axis), ("across", across)):
-        if not np.linalg.norm(v) > 0:
+        if not np.max(np.abs(v)) > 0:
             raise RigError(f"{where}.frame.{key} must not be zero")
+    # scaled to a largest component of 1 first: the norm of [1e308, 1e308, 0] overflows
+    axis, across = axis / np.max(np.abs(axis)), across / np.max(np.abs(across))
     axis = axis / np.linalg.norm(axis)
     across = across / np.linalg.norm(across)
     if abs(axis @ across) > _PERPENDICULAR_TOL:

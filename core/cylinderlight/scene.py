@@ -79,6 +79,14 @@ def setting(key, value, option=None):
         raise SceneError(f"{option}: {e}" if option else str(e)) from None
 
 
+def _direction(value, key):
+    """A direction, scaled to a largest component of 1 or -1 (or 0): its squares cannot
+    overflow (an up of 1e308 was called parallel to the view)."""
+    d = _finite_vec(value, key)
+    top = np.max(np.abs(d))
+    return d / top if top > 0 else d
+
+
 def _point(value, key, unit):
     """A position (metres) within bounds.MAX_COORD_M of the origin."""
     p = _finite_vec(value, key) * unit
@@ -193,7 +201,7 @@ class Scene:
                 raise SceneError(f"camera.{k} is missing")
         cam = {"eye": _point(c["eye"], "camera.eye", self.unit_m),
                "target": _point(c["target"], "camera.target", self.unit_m),
-               "up": _finite_vec(c.get("up", [0, 0, 1]), "camera.up"),
+               "up": _direction(c.get("up", [0, 0, 1]), "camera.up"),
                "fov_y_deg": _number(c.get("fov_y_deg", 35.0), "camera.fov_y_deg", 0.0, 179.0, True),
                "width": setting("camera.width", c.get("width", 640)),
                "height": setting("camera.height", c.get("height", 480))}
@@ -259,13 +267,13 @@ class Scene:
             pts = o["quad"]
             if not isinstance(pts, list) or len(pts) != 4:
                 raise SceneError(f"{key}.quad must be a list of 4 points")
-            return geometry.quad_patches([_finite_vec(p, f"{key}.quad[{j}]")
+            return geometry.quad_patches([_point(p, f"{key}.quad[{j}]", 1.0)
                                           for j, p in enumerate(pts)])
         if kind == "box":
             b = o["box"]
             _only(b, {"min", "max"}, key + ".box")
-            lo = _finite_vec(b.get("min"), key + ".box.min")
-            hi = _finite_vec(b.get("max"), key + ".box.max")
+            lo = _point(b.get("min"), key + ".box.min", 1.0)
+            hi = _point(b.get("max"), key + ".box.max", 1.0)
             if not np.all(hi > lo):
                 raise SceneError(f"{key}.box: max must exceed min on every axis")
             return geometry.box_patches(lo, hi)
