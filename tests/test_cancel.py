@@ -96,8 +96,9 @@ def _interrupt(args, rng, tmp_path, spread):
 
 @pytest.mark.parametrize("command", ["render", "place"])
 def test_ctrl_c_many_times_never_crashes(tmp_path, command):
-    """SIGINT at random moments of the C work, 10 times per command (times CYLINDERLIGHT_FUZZ): every run ends with status
-    130 (or 0 if it finished first), never by a signal (the crash), and leaves no output."""
+    """SIGINT at random moments of the C work, 10 times per command (times CYLINDERLIGHT_FUZZ):
+    every run ends with status 130 (or 0 if it finished first), never by a signal (the crash,
+    -11 before the fix), and leaves no output."""
     rng = random.Random(25)
     out = str(tmp_path / ("out.exr" if command == "render" else "placed.json"))
     size, spread = (("160", "120"), 2.0) if command == "render" else (("1600", "1200"), 0.3)

@@ -119,7 +119,7 @@ def test_work_beyond_the_limit_is_refused_before_it_starts(tmp_path):
     assert time.monotonic() - t < 30
 
 
-# -- scenes that gave tracebacks ---------------------------------------------------------------------
+# -- scenes that gave tracebacks ---------------------------------------------------------------
 @pytest.mark.parametrize("content,words", [
     ("[" * 100000, ["s.json", "nested too deeply"]),
     (bytes(range(256)) * 4, ["s.json", "JSON"]),
