@@ -73,12 +73,17 @@ def _cli():
     return [exe] if os.path.exists(exe) else [sys.executable, "-m", "cylinderlight.cli"]
 
 
-def _library_loaded(pid):
+def _mapped(pid, name):
+    """Whether the process has a library named `name` loaded."""
     try:
         with open(f"/proc/{pid}/maps") as f:
-            return "libcylinderlight" in f.read()
+            return name in f.read()
     except OSError:
         return False
+
+
+def _library_loaded(pid):
+    return _mapped(pid, "libcylinderlight")
 
 
 def _interrupt(args, rng, tmp_path, spread):
@@ -144,3 +149,18 @@ def test_sigkill_never_leaves_a_partial_output(tmp_path):
             if f.exists():
                 f.unlink()
         assert all(f.startswith(".tmp-") for f in os.listdir(tmp_path)), os.listdir(tmp_path)
+
+
+def test_ctrl_c_while_the_modules_load(tmp_path):
+    """SIGINT as soon as numpy's core library is mapped (the engine's modules are loading, before
+    cli.main runs), 5 times: one line, status 130, no traceback (it was a traceback and a death
+    by SIGINT)."""
+    for _ in range(times(5)):
+        p = subprocess.Popen(_cli() + ["render", EXAMPLE, "-o", str(tmp_path / "x.exr")],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        while p.poll() is None and not _mapped(p.pid, "_multiarray_umath"):
+            time.sleep(0.001)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 130 and "Traceback" not in err, (p.returncode, err)
+        assert err.strip().splitlines()[-1] == "cylinderlight: cancelled", err
