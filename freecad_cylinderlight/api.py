@@ -29,10 +29,12 @@ import os
 
 import FreeCAD
 
-from . import materials, scenebuild
 from cylinderlight.camera import NAMED_VIEWS, view_direction
+from cylinderlight.scene import SETTINGS, SceneError, setting
 
+from . import materials, scenebuild
 from .camera import fit_camera, view_camera
+from .convert import ConvertError, read_shape
 from .rig import is_rig, rig_dict
 from .study import find_studies, is_study, material_of, tunnel_entry
 
@@ -92,10 +94,12 @@ class Result:
         so that Result.load restores them)."""
         from cylinderlight import imageio
         stem = os.path.splitext(path)[0]
-        imageio.save_render(path, stem + ".png" if png else None, self.channels, self.exposure_ev)
-        if report:
-            imageio.write_json(stem + ".json", dict(self.report, camera=self.camera,
-                                                    objects=self.objects))
+        with imageio.written_together():  # all three, or none if one fails
+            imageio.save_render(path, stem + ".png" if png else None, self.channels,
+                                self.exposure_ev)
+            if report:
+                imageio.write_json(stem + ".json", dict(self.report, camera=self.camera,
+                                                        objects=self.objects))
         return path
 
     @staticmethod
@@ -156,9 +160,14 @@ def _as_targets(doc_or_shapes):
             for doc in FreeCAD.listDocuments().values():  # already open: use it, leave it open
                 if doc.FileName and os.path.realpath(doc.FileName) == real:
                     return doc, (find_studies(doc) or [None])[0], None, None
-            doc = FreeCAD.openDocument(path)
+            if not os.path.isfile(path):
+                raise ConvertError(f"{path}: no such file")
+            try:
+                doc = FreeCAD.openDocument(path)
+            except Exception as e:  # FreeCAD raises its own exception types
+                raise ConvertError(f"{path}: FreeCAD cannot open it ({e})") from None
             return doc, (find_studies(doc) or [None])[0], None, doc
-        shape = Part.read(path)
+        shape = read_shape(path)
         name = os.path.splitext(os.path.basename(path))[0]
         return None, None, [(name, name, shape, None)], None
     if isinstance(doc_or_shapes, FreeCAD.Document):
@@ -277,7 +286,11 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
         per_object = settings.pop("materials", {})
         unknown = set(settings) - set(defaults)
         if unknown:
-            raise ValueError(f"unknown setting(s): {', '.join(sorted(unknown))}")
+            raise SceneError(f"unknown setting(s): {', '.join(sorted(unknown))}")
+        for name, value in settings.items():  # held to their scene keys' bounds
+            key = next((k for k in SETTINGS if k.endswith("." + name)), None)
+            if key is not None:
+                settings[name] = setting(key, value, f"settings[{name!r}]")
         explicit = set(settings)
         defaults.update(settings)
         settings = defaults
@@ -286,6 +299,7 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
                      for o, faces in scenebuild.targets(doc, study)]
         shapes = []
         for name, label, shape, faces in plain:
+            _check_shape(label, shape)
             if name in per_object:
                 mat = _material(per_object[name])
             elif default_mat is not None:
@@ -294,7 +308,7 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
                 mat = material_of(study, name)[1]
             shapes.append((name, label, shape, faces, mat))
         if not shapes:
-            raise ValueError("nothing to render: no visible shape with faces")
+            raise ConvertError("nothing to render: no visible shape with faces")
         rigs = _rigs(rig, doc, study)
         cam = _camera(camera, doc, study, shapes, settings, explicit)
         scene, warnings, objects = scenebuild.build_scene(shapes, rigs, cam, settings)
@@ -339,6 +353,21 @@ def freeze_lights(doc_or_study, camera=None):
     study.Rigs = rigs
     study.LampSource = "Lamp rigs"
     return rigs
+def _check_shape(label, shape):
+    """Refuse, naming the object, what has no face to show (an empty shape, a wire, a sketch)
+    and what is smaller than FreeCAD's modelling precision (its edges' tolerances exceed it and
+    BRepMesh refuses it)."""
+    import Part
+    if shape.isNull() or not shape.Faces:
+        kind = "" if shape.isNull() else shape.ShapeType.lower()
+        what = "an empty shape" if not kind else \
+            f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} without faces"
+        raise ConvertError(f"{label} is {what}: only faces are rendered (a solid, a shell or a "
+                           "face, not a wire or a sketch)")
+    size, precision = shape.BoundBox.DiagonalLength, Part.Precision.confusion()
+    if not size > 100 * precision:
+        raise ConvertError(f"{label} is {size:.3g} mm across, below 100 times FreeCAD's "
+                           f"modelling precision ({precision:g} mm): too small to be shown")
 
 
 def _material(spec):

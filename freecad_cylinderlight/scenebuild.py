@@ -99,7 +99,7 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
     Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"[,
     "faces": each patch's 0-based face index in its shape, when converted now]}.
     """
-    from .convert import convert_shape
+    from .convert import ConvertError, convert_shape
 
     mats, objects, info, warnings = {}, [], [], []
     for name, label, shape, faces, mat in shapes:
@@ -112,8 +112,11 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
                 o["faces"] = list(faces)
             count = len(faces) if faces is not None else len(shape.Faces)
         else:
-            ps, warn = convert_shape(shape, faces=faces)
-            warnings += [f"{label}: {w}" for w in warn]
+            ps, warn = convert_shape(shape, faces=faces, label=label)
+            warnings += warn
+            if ps.n == 0:
+                raise ConvertError(f"{label}: no face could be converted"
+                                   + (f" ({warn[0]})" if warn else ""))
             o = {"patches": ps, "material": key, "name": label}
             count = ps.n
         objects.append(o)
@@ -157,6 +160,8 @@ def tight_bound_box(shapes):
         points, _ = s.tessellate(0.01 * max(s.BoundBox.DiagonalLength, 1e-9))
         for p in points:
             bb.add(p)
+        if not points:  # faces without area (a degenerate B-spline) mesh to nothing
+            bb.add(s.BoundBox)
     return bb
 
 

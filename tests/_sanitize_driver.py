@@ -173,6 +173,23 @@ def main():
                 raise AssertionError(f"cell {bad} outside the grid accepted")
             except _clib.CLibError:
                 pass
+    # no lattice sample sees a surface (a patch smaller than a cell, a box seen from far): the
+    # error test's largest values are zeros, one per quantity (a scalar was read past its end)
+    key = np.full((9, 9), -1)
+    key[3:6, 3:6] = 0
+    smooth = coherence.refine(key, lambda iy, ix, mask, report: np.stack(
+        [np.stack([iy + 1.0, ix + 1.0], 1)] * 2, 1), 2, 2, 1e-3, 8, threads=2)[0]
+    assert np.allclose(smooth[3:6, 3:6, 0, 0], np.arange(4, 7)[:, None]), smooth[..., 0, 0]
+    # the same through a render: a 1e-12 m patch alone, 2 x 2 pixels of a 40 x 30 image
+    from cylinderlight.render import render
+    t = 1e-12
+    tiny = Scene.from_dict({
+        "format": "cylinderlight-scene/1", "objects": [
+            {"quad": [[-t, -t, 0], [t, -t, 0], [t, t, 0], [-t, t, 0]], "material": "m"}],
+        "camera": {"eye": [0, -3e-11, 2e-11], "target": [0, 0, 0], "width": 40, "height": 30},
+        "materials": {"m": {"diffuse": 0.5, "specular": 0.1, "exponent": 10}},
+        "lamps": [dict(rig_dict, rows=2)], "render": {"antialias": 1}})
+    assert (render(tiny).channels["patch.id"] >= 0).sum() > 0
     print("sanitize driver: all calls returned as documented")
 
 

@@ -20,6 +20,7 @@ lights.
 import numpy as np
 
 from . import _clib
+from .bounds import MAX_COORD_M, MAX_LUMINANCE
 
 KINDS = {"tube": _clib.SOURCE_TUBE, "flat": _clib.SOURCE_FLAT, "line": _clib.SOURCE_LINE}
 _RIG_KEYS = {"frame", "rows", "row_pitch", "row_offsets", "tubes_per_row", "tube_length",
@@ -113,6 +114,8 @@ def _number(entry, key, where, positive=False, default=None):
         raise RigError(f"{where}.{key} must be > 0")
     if not positive and value < 0:
         raise RigError(f"{where}.{key} must be >= 0")
+    if not value <= MAX_COORD_M:  # a length (or a luminance, bounded tighter below)
+        raise RigError(f"{where}.{key} must be at most {MAX_COORD_M:g}")
     return float(value)
 
 
@@ -150,8 +153,10 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
     axis = _vec(frame["axis"], f"{where}.frame.axis")
     across = _vec(frame["across"], f"{where}.frame.across")
     for key, v in (("axis", axis), ("across", across)):
-        if not np.linalg.norm(v) > 0:
+        if not np.max(np.abs(v)) > 0:
             raise RigError(f"{where}.frame.{key} must not be zero")
+    # scaled to a largest component of 1 first: the norm of [1e308, 1e308, 0] overflows
+    axis, across = axis / np.max(np.abs(axis)), across / np.max(np.abs(across))
     axis = axis / np.linalg.norm(axis)
     across = across / np.linalg.norm(across)
     if abs(axis @ across) > _PERPENDICULAR_TOL:
@@ -180,6 +185,11 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
     length = _number(entry, "tube_length", where, positive=True)
     gap = _number(entry, "tube_gap", where, default=0.0)
     diameter = _number(entry, "diameter", where, positive=True)
+    spacing = np.diff(np.sort(offsets))
+    if spacing.size and spacing.min() < diameter:  # tubes inside tubes: no rig, and no end of work
+        raise RigError(f"{where}.{'row_offsets' if 'row_offsets' in entry else 'row_pitch'}: "
+                       f"rows {spacing.min():g} apart, closer than the tubes' diameter "
+                       f"{diameter:g}: the tubes would overlap")
     start = np.arange(ntubes) * (length + gap)
 
     if ("luminance" in entry) == ("flux_lm" in entry):
@@ -195,6 +205,13 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
         # Lambertian rectangle d x l emits pi L d l
         per_luminance = (np.pi if kind == "flat" else np.pi ** 2) * diameter * length * k * k
         luminance = _number(entry, "flux_lm", where) / per_luminance
+    if not luminance <= MAX_LUMINANCE:
+        raise RigError(f"{where}.{'luminance' if 'luminance' in entry else 'flux_lm'}: a "
+                       f"luminance of {luminance:.3g} cd/m^2, above {MAX_LUMINANCE:g}")
+    reach = np.abs(origin) + np.max(np.abs(offsets)) + (start[-1] + length + diameter)
+    if not np.all(reach * k <= MAX_COORD_M):
+        raise RigError(f"{where}: the rig reaches beyond {MAX_COORD_M:g} m from the origin "
+                       "(frame.origin, row_pitch or row_offsets, tube_length, tube_gap)")
     name = entry.get("name")
     if name is not None and not isinstance(name, str):
         raise RigError(f"{where}.name must be a string")

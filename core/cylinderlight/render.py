@@ -12,7 +12,7 @@ import numpy as np
 from . import _clib, coherence, imageio, tunnel
 from .clscene import CScene
 from .lamps import rig_array
-from .scene import SceneError
+from .scene import SceneError, setting
 
 STAGES = ("prepare", "visibility", "fit", "shading", "combine")
 
@@ -287,6 +287,23 @@ def check_memory(need, what):
                          f"{free / 2 ** 30:.1f} GiB available: lower them")
 
 
+# The (point, row) pairs a render or a grid may shade exactly at the most: every point for every
+# row of tubes. Coherence shades a tenth to a sixth of them on the shared scenes (README), at 12-60
+# us of one core per pair (teapot 32 x 24: 80 k pairs/s on the 2 cores), so above this a run takes
+# hours to days: refused before any work, naming the keys, rather than left to run.
+MAX_ROW_PAIRS = 2 ** 32
+
+
+def check_work(points, rigs, what):
+    """Refuse `points` to shade under `rigs` beyond MAX_ROW_PAIRS (point, row) pairs."""
+    rows = [r.nrows for r in rigs]
+    if points * sum(rows) > MAX_ROW_PAIRS:
+        most = int(np.argmax(rows))
+        raise SceneError(f"{what} under {sum(rows)} rows of tubes (the most in lamps[{most}].rows"
+                         f" or .row_offsets: {rows[most]}) are {points * sum(rows):.3g} (point, "
+                         f"row) pairs to shade, more than {MAX_ROW_PAIRS:.3g}: lower them")
+
+
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
            shadows=None, coherence_cell=None, on_progress=None, cancel_event=None):
     """Render `scene` (a cylinderlight.scene.Scene); returns a RenderResult.
@@ -299,26 +316,30 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
 
     watch = Stopwatch()
     settings = dict(scene.render)
-    for k, v in (("antialias", antialias), ("tolerance", tolerance), ("shadows", shadows),
+    for k, v in (("antialias", antialias), ("tolerance", tolerance),
                  ("coherence_cell", coherence_cell)):
         if v is not None:
-            settings[k] = v
+            settings[k] = setting("render." + k, v)
+    if shadows is not None:
+        settings["shadows"] = bool(shadows)
     if camera is not None:
         scene._load_camera(camera)
+    scene.check_precision(settings["tolerance"])
     cam = dict(scene.camera) if scene.camera else None
     if cam is None:
         raise SceneError("camera is missing: render needs a camera")
-    if width:
-        cam["width"] = int(width)
-    if height:
-        cam["height"] = int(height)
-    if not (1 <= cam["width"] <= 16384 and 1 <= cam["height"] <= 16384):
-        raise SceneError(f"image size {cam['width']}x{cam['height']} outside 1..16384")
-    if not 1 <= int(settings["coherence_cell"]) <= 256:
-        raise SceneError(f"render.coherence_cell must be 1..256, got {settings['coherence_cell']}")
+    for k, v in (("width", width), ("height", height)):
+        if v is not None:
+            cam[k] = int(setting("camera." + k, v))
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
-        raise SceneError(f"{cam['width']}x{cam['height']} at antialias {aa} is too many samples")
+        raise SceneError(f"{cam['width']} x {cam['height']} pixels at antialias {aa} are "
+                         f"{cam['width'] * cam['height'] * aa * aa} samples, more than 2^28 "
+                         "(camera.width, camera.height, render.antialias)")
+    samples = cam["width"] * cam["height"] * aa * aa
+    work = (f"{cam['width']} x {cam['height']} pixels at antialias {aa} (camera.width, "
+            "camera.height, render.antialias)")
+    check_work(samples, scene.rigs, work)
     groups = ROW_GROUPS if scene.tunnels else row_groups(scene.rigs)[1]
     check_memory(cam["width"] * cam["height"] * aa * aa *
                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
@@ -335,6 +356,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      cancel_event=cancel_event)
     # the lamp entries {"fit": "tunnel"} become rigs fitted to this view (tunnel.py)
     scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam)
+    if fits:  # with the fitted rigs' rows too
+        check_work(samples, scene.rigs, work)
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
@@ -372,6 +395,17 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in ch.items()}
 
     channels = watch.run("combine", combine)
+    warnings = list(scene.warnings)
+    if scene.patches.n and not hit.any():
+        warnings.append(f"no sample sees a surface: the camera sees none of the "
+                        f"{scene.patches.n} patches (camera.eye, camera.target, camera.fov_y_deg)")
+    lit = _box(hit.astype(np.float64), aa) > 0  # illuminance is NaN on the other pixels
+    bad = int(sum(np.count_nonzero(~np.isfinite(channels[c])) for c in "RGB") +
+              np.count_nonzero(~np.isfinite(channels["illuminance.Y"][lit])))
+    if bad:  # the bounds of the loader keep the values finite; this is the last guard
+        raise SceneError(f"the render's radiance or illuminance is not finite at {bad} "
+                         "pixel values: lower the lamps' luminance or the point lights' "
+                         "intensity, or move them away from the surfaces")
     report = {
         "time_s": watch.report(),
         "counts": {"pixels": cam["width"] * cam["height"], "samples": int(patch.size),
@@ -388,7 +422,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
         "shading_stats": stats,
         "coherence": coherent,
-        "warnings": list(scene.warnings),
+        "warnings": warnings,
         "library": _clib.lib().cl_version().decode(),
     }
     if fits:
@@ -418,13 +452,14 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
     """Illuminance (lux) at every point of every grid of the scene, shadowed by every object."""
     from .illuminance import grid_points, lux_stats
 
+    scene, _ = tunnel.resolve(scene)  # a tunnel fitted to the scene's camera
     sizes = [g["nu"] * g["nv"] for g in scene.grids]
     if sizes:
         i = int(np.argmax(sizes))
         check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
                       f"the grids' {sum(sizes)} points (the largest grids[{i}], "
                       f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
-    scene, _ = tunnel.resolve(scene)  # a tunnel fitted to the scene's camera
+        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points")
     cscene = CScene(scene.patches) if scene.patches.n else None
     out = []
     for g in scene.grids:

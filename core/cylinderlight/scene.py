@@ -6,11 +6,13 @@ file's unit so outputs in "the scene's units" (depth) can be converted back. Err
 """
 import json
 import math
+import numbers
 import os
 import warnings
 
 import numpy as np
 
+from .bounds import MAX_COORD_M, MAX_INTENSITY, precision_error
 from .patchset import PatchSet
 
 FORMAT = "cylinderlight-scene/1"
@@ -31,6 +33,13 @@ RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance
                    "coherence_cell": 32}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
+MAX_SCENE_BYTES = 256 << 20  # a scene is settings and names; its models are other files
+# The numeric settings a command-line option or an API argument can override, with the bounds the
+# scene loader holds them to (kind, low, high): an override goes through `setting`, as the key.
+SETTINGS = {"render.antialias": ("whole", 1, 16), "render.tolerance": ("number", 1e-9, 0.5),
+            "render.threads": ("whole", 0, 256), "render.penumbra_lines": ("whole", 0, 16),
+            "render.coherence_cell": ("whole", 1, 256), "camera.width": ("whole", 1, MAX_SIDE),
+            "camera.height": ("whole", 1, MAX_SIDE)}
 
 
 def _finite_vec(value, key, n=3):
@@ -54,17 +63,46 @@ def _number(value, key, lo=-math.inf, hi=math.inf, lo_open=False):
 
 
 def _integer(value, key, lo, hi):
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= value <= hi:
         raise SceneError(f"{key} must be a whole number in [{lo}, {hi}], got {value!r}")
     return value
 
 
+def setting(key, value, option=None):
+    """`value` for the setting `key` (one of SETTINGS: "render.tolerance", "camera.width", ...),
+    checked as the scene loader checks the key; the message names `option` too (a command-line
+    option, an API argument) when the value comes from one."""
+    kind, lo, hi = SETTINGS[key]
+    try:
+        return _integer(value, key, lo, hi) if kind == "whole" else _number(value, key, lo, hi)
+    except SceneError as e:
+        raise SceneError(f"{option}: {e}" if option else str(e)) from None
+
+
+def _direction(value, key):
+    """A direction, scaled to a largest component of 1 or -1 (or 0): its squares cannot
+    overflow (an up of 1e308 was called parallel to the view)."""
+    d = _finite_vec(value, key)
+    top = np.max(np.abs(d))
+    return d / top if top > 0 else d
+
+
+def _point(value, key, unit):
+    """A position (metres) within bounds.MAX_COORD_M of the origin."""
+    p = _finite_vec(value, key) * unit
+    if not np.all(np.abs(p) <= MAX_COORD_M):
+        raise SceneError(f"{key} {value!r} is beyond {MAX_COORD_M:g} m from the origin")
+    return p
+
+
 def _colour(value, key):
+    """A reflectance per channel, in [0, 1]: a surface reflects at most the light it gets (and
+    1e308 made the radiance inf)."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [value] * 3
     c = _finite_vec(value, key)
-    if np.any(c < 0):
-        raise SceneError(f"{key} must not be negative, got {value!r}")
+    if np.any(c < 0) or np.any(c > 1):
+        raise SceneError(f"{key} must be a reflectance in [0, 1] per channel, got {value!r}")
     return c
 
 
@@ -112,6 +150,7 @@ class Scene:
         self.render = dict(RENDER_DEFAULTS)
         self.warnings = []
         self.source = None  # the dict as given (for reports and export)
+        self.inputs = []  # the files it was read from (its own, its models'): no output may be one
 
     @staticmethod
     def from_dict(d, base_dir=".", name="scene"):
@@ -123,7 +162,7 @@ class Scene:
             raise SceneError(f"{name}: format must be '{FORMAT}', got {d.get('format')!r}")
         s.description = str(d.get("description", ""))
         units = d.get("units", "m")
-        if units not in UNITS:
+        if not isinstance(units, str) or units not in UNITS:
             raise SceneError(f"units must be 'm' or 'mm', got {units!r}")
         s.unit_m = UNITS[units]
         s._load_render(d.get("render", {}))
@@ -133,6 +172,7 @@ class Scene:
         s._load_lamps(d.get("lamps", []))
         s._load_point_lights(d.get("point_lights", []))
         s._load_grids(d.get("grids", []))
+        s.check_precision(s.render["tolerance"])
         return s
 
     # -- sections ---------------------------------------------------------------------------
@@ -140,17 +180,16 @@ class Scene:
         _only(r, RENDER_DEFAULTS, "render")
         out = dict(RENDER_DEFAULTS)
         out.update(r)
-        out["antialias"] = _integer(out["antialias"], "render.antialias", 1, 16)
+        out["antialias"] = setting("render.antialias", out["antialias"])
         for k in ("shadows", "specular"):
             if not isinstance(out[k], bool):
                 raise SceneError(f"render.{k} must be true or false, got {out[k]!r}")
-        out["tolerance"] = _number(out["tolerance"], "render.tolerance", 1e-9, 0.5)
+        out["tolerance"] = setting("render.tolerance", out["tolerance"])
         if out["diffuse_model"] not in ("cylinder", "strip"):
             raise SceneError("render.diffuse_model must be 'cylinder' or 'strip', "
                              f"got {out['diffuse_model']!r}")
-        out["threads"] = _integer(out["threads"], "render.threads", 0, 256)
-        out["penumbra_lines"] = _integer(out["penumbra_lines"], "render.penumbra_lines", 0, 16)
-        out["coherence_cell"] = _integer(out["coherence_cell"], "render.coherence_cell", 1, 256)
+        for k in ("threads", "penumbra_lines", "coherence_cell"):
+            out[k] = setting("render." + k, out[k])
         self.render = out
 
     def _load_camera(self, c):
@@ -161,12 +200,12 @@ class Scene:
         for k in ("eye", "target"):
             if k not in c:
                 raise SceneError(f"camera.{k} is missing")
-        cam = {"eye": _finite_vec(c["eye"], "camera.eye") * self.unit_m,
-               "target": _finite_vec(c["target"], "camera.target") * self.unit_m,
-               "up": _finite_vec(c.get("up", [0, 0, 1]), "camera.up"),
+        cam = {"eye": _point(c["eye"], "camera.eye", self.unit_m),
+               "target": _point(c["target"], "camera.target", self.unit_m),
+               "up": _direction(c.get("up", [0, 0, 1]), "camera.up"),
                "fov_y_deg": _number(c.get("fov_y_deg", 35.0), "camera.fov_y_deg", 0.0, 179.0, True),
-               "width": _integer(c.get("width", 640), "camera.width", 1, MAX_SIDE),
-               "height": _integer(c.get("height", 480), "camera.height", 1, MAX_SIDE)}
+               "width": setting("camera.width", c.get("width", 640)),
+               "height": setting("camera.height", c.get("height", 480))}
         if "ortho_height" in c:
             cam["ortho_height"] = _number(c["ortho_height"], "camera.ortho_height", 0.0,
                                           lo_open=True) * self.unit_m
@@ -198,7 +237,7 @@ class Scene:
                 raise SceneError(f"{key} needs exactly one of {', '.join(OBJECT_GEOMETRY[:4])}")
             kind = kinds[0]
             mat = o.get("material")
-            if mat not in self._material_index:
+            if not isinstance(mat, str) or mat not in self._material_index:
                 raise SceneError(f"{key}.material {mat!r} is not in materials")
             try:
                 ps = self._object_patches(o, kind, key, geometry)
@@ -207,6 +246,10 @@ class Scene:
                 raise SceneError(f"{key}: {e}") from None
             m = np.diag([self.unit_m] * 3 + [1.0]) @ m
             ps = ps.transformed(m)
+            reach = float(np.max(np.abs(ps.bounds()))) if ps.n else 0.0
+            if not reach <= MAX_COORD_M:
+                raise SceneError(f"{key}: its patches reach {reach:.3g} m from the origin (its "
+                                 f"{kind}, its transform), beyond {MAX_COORD_M:g} m")
             ps.material[:] = self._material_index[mat]
             ps.object_index[:] = i
             self.objects.append({"kind": kind, "name": o.get("name", f"{kind} {i}"),
@@ -225,13 +268,13 @@ class Scene:
             pts = o["quad"]
             if not isinstance(pts, list) or len(pts) != 4:
                 raise SceneError(f"{key}.quad must be a list of 4 points")
-            return geometry.quad_patches([_finite_vec(p, f"{key}.quad[{j}]")
+            return geometry.quad_patches([_point(p, f"{key}.quad[{j}]", 1.0)
                                           for j, p in enumerate(pts)])
         if kind == "box":
             b = o["box"]
             _only(b, {"min", "max"}, key + ".box")
-            lo = _finite_vec(b.get("min"), key + ".box.min")
-            hi = _finite_vec(b.get("max"), key + ".box.max")
+            lo = _point(b.get("min"), key + ".box.min", 1.0)
+            hi = _point(b.get("max"), key + ".box.max", 1.0)
             if not np.all(hi > lo):
                 raise SceneError(f"{key}.box: max must exceed min on every axis")
             return geometry.box_patches(lo, hi)
@@ -245,10 +288,13 @@ class Scene:
                 isinstance(f, int) and not isinstance(f, bool) and f >= 0 for f in faces)):
             raise SceneError(f"{key}.faces must be a list of face indices >= 0")
         try:
-            from freecad_cylinderlight.convert import convert_file
+            from freecad_cylinderlight.convert import ConvertError, convert_file
         except ImportError as e:
             raise SceneError(f"{key}.cad needs FreeCAD to read {os.path.basename(path)} ({e})")
-        ps, conv_warnings = convert_file(path, faces=faces)
+        try:
+            ps, conv_warnings = convert_file(path, faces=faces)
+        except ConvertError as e:
+            raise SceneError(f"{key}: {e}") from None
         self.warnings += [f"{key}: {w}" for w in conv_warnings]
         return ps
 
@@ -258,6 +304,7 @@ class Scene:
         path = rel if os.path.isabs(rel) else os.path.join(self.base_dir, rel)
         if not os.path.isfile(path):
             raise SceneError(f"{key}: file not found: {path}")
+        self.inputs.append(path)
         return path
 
     def _load_lamps(self, lamps):
@@ -287,8 +334,9 @@ class Scene:
         for i, p in enumerate(lights):
             key = f"point_lights[{i}]"
             _only(p, {"position", "intensity"}, key)
-            out.append({"position": _finite_vec(p.get("position"), key + ".position") * self.unit_m,
-                        "intensity": _number(p.get("intensity"), key + ".intensity", 0.0)})
+            out.append({"position": _point(p.get("position"), key + ".position", self.unit_m),
+                        "intensity": _number(p.get("intensity"), key + ".intensity", 0.0,
+                                             MAX_INTENSITY)})
         self.point_lights = out
 
     def _load_grids(self, grids):
@@ -299,9 +347,9 @@ class Scene:
             key = f"grids[{i}]"
             _only(g, GRID_KEYS, key)
             grid = {"name": str(g.get("name", f"grid{i}")),
-                    "origin": _finite_vec(g.get("origin"), key + ".origin") * self.unit_m,
-                    "u": _finite_vec(g.get("u"), key + ".u") * self.unit_m,
-                    "v": _finite_vec(g.get("v"), key + ".v") * self.unit_m,
+                    "origin": _point(g.get("origin"), key + ".origin", self.unit_m),
+                    "u": _point(g.get("u"), key + ".u", self.unit_m),
+                    "v": _point(g.get("v"), key + ".v", self.unit_m),
                     "nu": _integer(g.get("nu"), key + ".nu", 1, 100000),
                     "nv": _integer(g.get("nv"), key + ".nv", 1, 100000),
                     "normal": _finite_vec(g.get("normal", [0, 0, 1]), key + ".normal")}
@@ -317,6 +365,18 @@ class Scene:
         """Whether any material reflects specularly (else no specular work is done at all)."""
         return self.render["specular"] and any(m.has_specular for m in self.materials)
 
+    def check_precision(self, tolerance):
+        """Refuse a scene whose coordinates are too coarse for its size at `tolerance`
+        (bounds.precision_error): it would render wrong, or not at all, without a word."""
+        if not self.patches.n:
+            return
+        lo, hi = self.patches.bounds()
+        reach = max([float(np.max(np.abs([lo, hi])))] + [
+            float(np.max(np.abs(self.camera[k]))) for k in ("eye", "target") if self.camera])
+        why = precision_error(reach, float(np.linalg.norm(hi - lo)), tolerance)
+        if why:
+            raise SceneError(f"the scene cannot be shown to render.tolerance: {why}")
+
     def size(self):
         lo, hi = self.patches.bounds()
         return float(np.linalg.norm(hi - lo))
@@ -326,20 +386,30 @@ def load_scene(path):
     """Read and validate a scene file; errors name the file and the key."""
     name = os.path.basename(path)
     try:
-        with open(path) as f:
-            text = f.read()
+        with open(path, "rb") as f:
+            data = f.read(MAX_SCENE_BYTES + 1)  # /dev/zero has no end
     except FileNotFoundError:
         raise SceneError(f"scene file not found: {path}") from None
     except OSError as e:
         raise SceneError(f"cannot read {path}: {e.strerror}") from None
+    if len(data) > MAX_SCENE_BYTES:
+        raise SceneError(f"{name}: larger than {MAX_SCENE_BYTES >> 20} MiB, not a scene (models "
+                         "belong in the files its objects name)")
     try:
-        d = json.loads(text)
+        d = json.loads(data)  # UTF-8, -16 or -32, told by the first bytes (RFC 8259)
     except json.JSONDecodeError as e:
         raise SceneError(f"{name}: not valid JSON at line {e.lineno} column {e.colno}: {e.msg}") \
             from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{name}: not a JSON text (UTF-8, UTF-16 or UTF-32), a binary file?") \
+            from None
+    except RecursionError:
+        raise SceneError(f"{name}: nested too deeply to be a scene") from None
     if not isinstance(d, dict):
         raise SceneError(f"{name}: the top level must be an object")
     try:
-        return Scene.from_dict(d, os.path.dirname(os.path.abspath(path)), name)
+        scene = Scene.from_dict(d, os.path.dirname(os.path.abspath(path)), name)
     except SceneError as e:
         raise SceneError(f"{name}: {e}") from None
+    scene.inputs.insert(0, path)
+    return scene
