@@ -31,6 +31,7 @@ import FreeCAD
 
 from . import materials, scenebuild
 from cylinderlight.camera import NAMED_VIEWS, view_direction
+from cylinderlight.lamps import rig_file
 
 from .camera import fit_camera, view_camera
 from .rig import is_rig, rig_dict
@@ -177,31 +178,6 @@ def _rigs(rig, doc, study):
         else:
             out.append(dict(r))
     return out
-
-
-def rig_file(path):
-    """The lamp entries of a rig file, in mm: a scene file (its ``lamps``, in its ``units``), a
-    JSON list of rigs or one rig (in mm unless the file gives ``units``)."""
-    from cylinderlight.lamps import scale_rig
-    from cylinderlight.scene import UNITS
-    try:
-        with open(path) as f:
-            d = json.load(f)
-    except (OSError, ValueError) as e:
-        raise ValueError(f"rig file {path}: {e}") from None
-    units = d.get("units", "mm") if isinstance(d, dict) else "mm"
-    if units not in UNITS:
-        raise ValueError(f"rig file {path}: units must be 'm' or 'mm', got {units!r}")
-    entries = d.get("lamps", [d]) if isinstance(d, dict) and "frame" not in d else (
-        d if isinstance(d, list) else [d])
-    if not entries or not all(isinstance(e, dict) for e in entries):
-        raise ValueError(f"rig file {path}: no lamp rig in it (give a scene's lamps, a list of "
-                         "rigs or one rig)")
-    try:
-        return [scale_rig(e, UNITS[units] / 1e-3) for e in entries]
-    except (TypeError, KeyError) as e:
-        raise ValueError(f"rig file {path}: a rig's frame.origin or a length is not a number "
-                         f"({e})") from None
 
 
 def view_3d(doc=None):

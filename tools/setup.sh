@@ -3,7 +3,8 @@
 # fast when nothing is missing:
 #   - FreeCAD, Xvfb, a C compiler (Debian packages, when missing; as root or with sudo);
 #   - .venv from the system Python that FreeCAD uses, with --system-site-packages (FreeCAD, numpy);
-#   - OpenEXR and the test tools from PyPI, the project installed in editable mode;
+#   - OpenEXR, the test tools and dask.distributed (the batch's extra, which its tests need) from
+#     PyPI, the project installed in editable mode;
 #   - the C library (make lib).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -36,8 +37,8 @@ SITE=$(.venv/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purel
 STAMP=.venv/.cylinderlight-installed
 WANT=$(cat pyproject.toml | sha1sum | cut -d' ' -f1)
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ] || [ ! -x .venv/bin/cylinderlight ]; then
-    say "installing Python packages (OpenEXR, pytest) and the project"
-    .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[test]"
+    say "installing Python packages (OpenEXR, pytest, dask.distributed) and the project"
+    .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[test,batch]"
     echo "$WANT" > "$STAMP"
 fi
 

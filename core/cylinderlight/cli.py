@@ -1,4 +1,4 @@
-"""The command line: ``cylinderlight render | grid | convert | place``.
+"""The command line: ``cylinderlight render | grid | convert | place | batch``.
 
 Exit status 0 on success; otherwise one line ``cylinderlight: error: ...`` naming the problem on
 stderr and status 2 (bad input) or 130 (interrupted). Progress goes to stderr once a stage has run
@@ -100,6 +100,19 @@ def _place(args):
     place_command(args)
 
 
+def _batch(args):
+    from .batch import load_jobs
+    from .batch_cluster import run_batch
+
+    jobs = load_jobs(args.jobs, args.output, {
+        "width": args.width, "height": args.height, "antialias": args.antialias,
+        "shadows": False if args.no_shadows else None})
+    s = run_batch(jobs, args.output, scheduler=args.scheduler, workers=args.workers,
+                  resume=args.resume)
+    print(f"{s['ok']} ok, {s['failed']} failed of {s['total']} jobs ({s['time_s']:.1f} s): "
+          f"{os.path.abspath(os.path.join(args.output, 'index.html'))}")
+
+
 def parser():
     p = argparse.ArgumentParser(prog="cylinderlight", description=(
         "Shade rational Bezier patches under rows of cylindrical lamps (Nishita, Takita, "
@@ -157,6 +170,19 @@ def parser():
                     help="with --fit tunnel: the tubes' direction in degrees from the camera's "
                          "right toward its up (default: across the seams or the long axis)")
     pl.set_defaults(fn=_place)
+    b = sub.add_parser("batch", help="render many parts from several views, on this machine or "
+                       "a Dask cluster (docs/batch.md)")
+    b.add_argument("jobs", help="a jobs file (JSON) or a directory of CAD files")
+    b.add_argument("-o", "--output", required=True, help="directory for the results")
+    b.add_argument("--scheduler", help="a Dask scheduler's address, tcp://host:8786 (default: "
+                   "worker processes on this machine)")
+    b.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    b.add_argument("--resume", action="store_true", help="skip jobs whose outputs are complete")
+    b.add_argument("--width", type=int)
+    b.add_argument("--height", type=int)
+    b.add_argument("--antialias", type=int)
+    b.add_argument("--no-shadows", action="store_true")
+    b.set_defaults(fn=_batch)
     return p
 
 

@@ -17,6 +17,8 @@ other length of a loaded scene: lux needs metres for the flux of a tube (a Lambe
 diameter d and length l emits flux = pi^2 * L * d * l) and for the inverse-square law of point
 lights.
 """
+import json
+
 import numpy as np
 
 from . import _clib
@@ -283,3 +285,28 @@ def point_light_illuminance(P, N, lights, scale_to_m=1.0, visible=None):
         e = np.where(d2 > 0, e, 0.0) / scale_to_m ** 2
         E += e if visible is None else e * visible(position)
     return E
+
+
+def rig_file(path):
+    """The lamp entries of a rig file, in mm: a scene file (its ``lamps``, in its ``units``), a
+    JSON list of rigs or one rig (in mm unless the file gives ``units``)."""
+    from .scene import UNITS
+
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"rig file {path}: {e}") from None
+    units = d.get("units", "mm") if isinstance(d, dict) else "mm"
+    if units not in UNITS:
+        raise ValueError(f"rig file {path}: units must be 'm' or 'mm', got {units!r}")
+    entries = d.get("lamps", [d]) if isinstance(d, dict) and "frame" not in d else (
+        d if isinstance(d, list) else [d])
+    if not entries or not all(isinstance(e, dict) for e in entries):
+        raise ValueError(f"rig file {path}: no lamp rig in it (give a scene's lamps, a list of "
+                         "rigs or one rig)")
+    try:
+        return [scale_rig(e, UNITS[units] / 1e-3) for e in entries]
+    except (TypeError, KeyError) as e:
+        raise ValueError(f"rig file {path}: a rig's frame.origin or a length is not a number "
+                         f"({e})") from None

@@ -1,0 +1,118 @@
+"""Running a batch's jobs on dask.distributed: one job per task, each retried once, none able to
+stop the batch.
+
+No scheduler address: a LocalCluster of worker processes on this machine, on loopback only
+(127.0.0.1). An address (``tcp://host:8786``): an existing cluster (``dask scheduler``,
+``dask worker``; the workers need the project installed). A job that raises, or whose worker
+dies (a segfault, out of memory: the scheduler marks the task KilledWorker at the first death,
+``distributed.scheduler.allowed-failures`` = 0, and the nanny starts a new worker), is resubmitted
+once; its second failure is recorded with its message. Progress goes to stderr: done, failed,
+left and the time left.
+"""
+import sys
+import time
+
+from .batch import completed_row, run_job
+from .batch_summary import write_summary
+from .progress import time_left
+
+
+def _message(exc):
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _failed_row(job, messages):
+    return {"part": job["part"], "view": job["view_name"], "status": "failed",
+            "message": messages[-1], "time_s": None, "outputs": {}, "coverage": None,
+            "attempts": len(messages), "messages": messages}
+
+
+class Progress:
+    """`batch: N done, F failed, L left, about T s left` on stderr after each job."""
+
+    def __init__(self, total, stream=sys.stderr, clock=time.monotonic):
+        self.total, self.stream, self.clock = total, stream, clock
+        self.start = clock()
+        self.done = self.failed = 0
+
+    def __call__(self, row):
+        self.done += row["status"] == "ok"
+        self.failed += row["status"] == "failed"
+        finished = self.done + self.failed
+        left = time_left(self.clock() - self.start, finished / self.total) if self.total else 0
+        eta = f", about {left:.0f} s left" if left is not None and finished < self.total else ""
+        self.stream.write(f"batch: {self.done} done, {self.failed} failed, "
+                          f"{self.total - finished} left{eta}  ({row['part']}/{row['view']}: "
+                          f"{row['status']})\n")
+        self.stream.flush()
+
+
+def local_cluster(workers):
+    """A LocalCluster of `workers` processes with one thread each, on 127.0.0.1 only, without
+    the dashboard, its workers' logs silenced (their failures are in the summary); a worker's death fails its task at once (allowed-failures 0: the batch
+    retries it itself)."""
+    import logging
+
+    import dask
+    from distributed import LocalCluster
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", dashboard_address=None, protocol="tcp",
+                            silence_logs=logging.CRITICAL)  # failures: in the summary
+
+
+def run_batch(jobs, out_dir, scheduler=None, workers=2, resume=False, run=run_job,
+              stream=sys.stderr, title="CylinderLight batch"):
+    """Run the jobs (batch.load_jobs) on Dask; writes out_dir/summary.json and index.html and
+    returns the summary. run(job) -> row is the task (tests swap in one that kills its worker).
+    Ctrl-C cancels the tasks left, writes the summary of the jobs finished and re-raises."""
+    from distributed import Client, as_completed
+
+    start = time.monotonic()
+    rows = {}
+    todo = []
+    for k, job in enumerate(jobs):
+        done = completed_row(job) if resume else None
+        if done is not None:
+            rows[k] = dict(done, skipped=True, message="skipped (--resume): outputs complete")
+        else:
+            todo.append(k)
+    progress = Progress(len(todo), stream)
+    cluster = None
+    if todo:
+        cluster = None if scheduler else local_cluster(workers)
+        client = Client(scheduler or cluster)
+        try:
+            messages = {k: [] for k in todo}
+            futures = {client.submit(run, jobs[k], key=f"job-{k}-0", pure=False): k for k in todo}
+            pending = as_completed(futures)
+            for fut in pending:
+                k = futures[fut]
+                exc = fut.exception() if fut.status == "error" else None
+                if exc is None and fut.status == "finished":
+                    rows[k] = fut.result()
+                    progress(rows[k])
+                    continue
+                messages[k].append(_message(exc) if exc is not None else f"task {fut.status}")
+                if len(messages[k]) < 2:  # the one retry, on whichever worker is free
+                    retry = client.submit(run, jobs[k], key=f"job-{k}-{len(messages[k])}",
+                                          pure=False)
+                    futures[retry] = k
+                    pending.add(retry)
+                else:
+                    rows[k] = _failed_row(jobs[k], messages[k])
+                    progress(rows[k])
+        except KeyboardInterrupt:
+            client.cancel(list(futures))
+            raise
+        finally:
+            summary = write_summary(out_dir, [rows[k] for k in sorted(rows)], len(jobs),
+                                    time.monotonic() - start, title)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        summary = write_summary(out_dir, [rows[k] for k in sorted(rows)], len(jobs),
+                                time.monotonic() - start, title)
+    return summary
