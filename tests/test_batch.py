@@ -1,0 +1,170 @@
+"""The batch (cylinderlight batch): jobs on a Dask LocalCluster of 2 worker processes on loopback,
+tiny renders (32 x 24, antialias 1, no shadows). A broken file, a job whose worker dies and a
+second run with --resume must leave the batch standing and the summary telling what happened."""
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+
+from conftest import SHARED  # noqa: E402
+from cylinderlight import batch, imageio  # noqa: E402
+from cylinderlight.batch_cluster import run_batch  # noqa: E402
+from cylinderlight.cli import main  # noqa: E402
+from cylinderlight.scene import SceneError  # noqa: E402
+
+TEAPOT = os.path.join(SHARED, "data", "teaset", "teapot_freeglut.bpt")
+TEACUP = os.path.join(SHARED, "data", "teaset", "teacup_freeglut.bpt")
+SHELL = os.path.join(SHARED, "data", "occt", "shell1.brep")
+TINY = {"width": 32, "height": 24, "antialias": 1, "shadows": False}
+
+
+def write_jobs(tmp_path, parts, **defaults):
+    path = tmp_path / "jobs.json"
+    path.write_text(json.dumps({"defaults": dict(TINY, **defaults), "parts": parts}))
+    return str(path)
+
+
+def by_job(summary):
+    return {(r["part"], r["view"]): r for r in summary["jobs"]}
+
+
+def test_broken_file_is_one_recorded_failure_among_four(tmp_path):
+    broken = tmp_path / "broken.step"
+    broken.write_text("ISO-10303-21; this is not a STEP file\n")
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": "m", "views": ["iso", "front"]},
+        {"file": SHELL, "views": ["iso"]},
+        {"file": str(broken), "views": ["iso"]}]), str(tmp_path / "out"))
+    assert len(jobs) == 4
+    out = tmp_path / "out"
+    summary = run_batch(jobs, str(out), workers=2)
+    rows = by_job(summary)
+    assert sorted(rows) == [("broken", "iso"), ("shell1", "iso"), ("teapot_freeglut", "front"),
+                            ("teapot_freeglut", "iso")]
+    assert (summary["ok"], summary["failed"], summary["total"]) == (3, 1, 4)
+    failed = rows[("broken", "iso")]
+    assert failed["status"] == "failed" and "broken.step" in failed["message"]
+    assert failed["attempts"] == 2  # retried once
+    assert not (out / "broken" / "iso" / "report.json").exists()
+    for key, row in rows.items():
+        if key[0] == "broken":
+            continue
+        assert row["status"] == "ok" and row["time_s"] > 0
+        ch = imageio.read_exr(str(out / row["outputs"]["exr"]))
+        assert ch["R"].shape == (24, 32)
+        assert (ch["patch.id"] >= 0).any()  # the fitted camera sees the part
+        assert imageio.read_png(str(out / row["outputs"]["png"])).shape[:2] == (24, 32)
+        report = json.loads((out / row["outputs"]["report"]).read_text())
+        assert report["settings"]["shadows"] is False and "fitted_lamps" in report
+        assert 0 < row["coverage"] <= 1
+    # the two views of one part are different pictures
+    a, b = (imageio.read_exr(str(out / rows[("teapot_freeglut", v)]["outputs"]["exr"]))
+            for v in ("iso", "front"))
+    assert not np.array_equal(a["patch.id"], b["patch.id"])
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert len(on_disk["jobs"]) == 4
+    assert all({"part", "view", "status", "message", "time_s", "outputs"} <= set(r)
+               for r in on_disk["jobs"])
+    page = (out / "index.html").read_text()
+    assert page.count("<tr class=") == 4 and page.count('<img src="') == 3
+
+
+def test_resume_runs_nothing_the_second_time(tmp_path):
+    out = tmp_path / "out"
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": "m", "views": ["iso"]},
+        {"file": TEACUP, "units": "m", "views": ["top"]}]), str(out))
+    first = run_batch(jobs, str(out), workers=2)
+    assert first["ok"] == 2
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("render.*")}
+
+    def must_not_run(job):
+        raise AssertionError(f"{job['part']} ran again")
+
+    again = run_batch(jobs, str(out), resume=True, run=must_not_run)
+    assert again["ok"] == 2 and again["failed"] == 0
+    assert all(r.get("skipped") for r in again["jobs"])
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("render.*")} == stamps
+    # a job without its report is incomplete: resume runs that one only
+    (out / "teacup_freeglut" / "top" / "report.json").unlink()
+    ran = []
+
+    def record(job):
+        ran.append(job["part"])
+        return batch.run_job(job)
+
+    third = run_batch(jobs, str(out), resume=True, run=record, workers=1)
+    assert third["ok"] == 2
+    assert (out / "teacup_freeglut" / "top" / "report.json").exists()
+    assert not by_job(third)[("teacup_freeglut", "top")].get("skipped")
+    assert by_job(third)[("teapot_freeglut", "iso")].get("skipped")
+
+
+def test_a_worker_killed_mid_job_is_survived_and_recorded(tmp_path):
+    out = tmp_path / "out"
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": "m", "views": ["iso", "top"]},
+        {"name": "victim", "file": TEACUP, "units": "m", "views": ["iso"]}]), str(out))
+
+    def kill_for_victim(job):  # a local function: pickled by value into the workers
+        import os as os_
+        from cylinderlight import batch as batch_
+        if job["part"] == "victim":
+            os_._exit(3)  # the worker process dies as in a segfault
+        return batch_.run_job(job)
+
+    summary = run_batch(jobs, str(out), workers=2, run=kill_for_victim)
+    rows = by_job(summary)
+    assert len(rows) == 3 and summary["ok"] == 2 and summary["failed"] == 1
+    victim = rows[("victim", "iso")]
+    assert victim["status"] == "failed" and victim["attempts"] == 2
+    assert "KilledWorker" in victim["message"]
+    assert all(rows[("teapot_freeglut", v)]["status"] == "ok" for v in ("iso", "top"))
+
+
+def test_a_part_is_read_once_per_process(tmp_path, monkeypatch):
+    from cylinderlight import geometry
+    calls = []
+    real = geometry.read_bpt
+    monkeypatch.setattr(geometry, "read_bpt", lambda p: calls.append(p) or real(p))
+    monkeypatch.setattr(batch, "_PARTS", {})
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": "m", "views": ["iso", "front"]}]), str(tmp_path / "out"))
+    rows = [batch.run_job(j) for j in jobs]
+    assert [r["status"] for r in rows] == ["ok", "ok"] and calls == [TEAPOT]
+
+
+def test_a_directory_of_cad_files_gets_the_defaults(tmp_path):
+    for name in ("a.step", "b.brep", "notes.txt"):
+        (tmp_path / name).write_text("x")
+    jobs = batch.load_jobs(str(tmp_path), str(tmp_path / "out"))
+    assert [(j["part"], j["view_name"]) for j in jobs] == [
+        (p, v) for p in ("a", "b") for v in ("iso", "front", "top")]
+    assert all(j["lighting"] == "tunnel" for j in jobs)
+
+
+def test_overrides_apply_to_every_job(tmp_path):
+    jobs = batch.load_jobs(write_jobs(tmp_path, [{"file": TEAPOT, "width": 64}]),
+                           str(tmp_path / "out"), {"width": 20, "antialias": None})
+    assert jobs[0]["width"] == 20 and jobs[0]["antialias"] == 1
+
+
+@pytest.mark.parametrize("part, key", [
+    ({"file": TEAPOT, "views": ["sideways"]}, "parts[0].views[0]"),
+    ({"file": TEAPOT, "antialias": 0}, "parts[0].antialias"),
+    ({"file": TEAPOT, "run": ["seams"]}, "parts[0].run"),
+    ({"file": "part.xyz"}, "parts[0].file"),
+    ({"file": TEAPOT, "colour": 1}, "parts[0]"),
+])
+def test_bad_jobs_file_names_the_file_and_key(tmp_path, part, key, capsys):
+    path = write_jobs(tmp_path, [part])
+    with pytest.raises(SceneError, match="^" + re.escape(f"jobs.json: {key}")):
+        batch.load_jobs(path, str(tmp_path / "out"))
+    assert main(["batch", path, "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cylinderlight: error: jobs.json: " + key)
+    assert not (tmp_path / "out").exists()
