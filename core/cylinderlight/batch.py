@@ -23,7 +23,7 @@ PART_SUFFIXES = CAD_SUFFIXES + (".bpt",)
 #: light tunnel, black car paint, the stripes without shadows).
 DEFAULTS = {"views": ["iso", "front", "top"], "lighting": "tunnel", "width": 480, "height": 360,
             "antialias": 2, "shadows": False, "tolerance": 1e-3, "material": "Black car paint",
-            "units": "mm", "run": ["render"]}
+            "units": "mm", "run": ["render"], "threads": 0}
 PART_KEYS = set(DEFAULTS) | {"name", "file", "scene"}
 RUNS = ("render",)  # seams and grid: later work (docs/batch.md)
 OUTPUTS = ("exr", "png", "report")
@@ -100,6 +100,10 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
     if isinstance(s["tolerance"], bool) or not isinstance(s["tolerance"], (int, float)) or \
             not 0 < s["tolerance"] <= 0.5:
         raise _error(f"{where}.tolerance", f"must be a number in (0, 0.5], got {s['tolerance']!r}")
+    if isinstance(s["threads"], bool) or not isinstance(s["threads"], int) or \
+            not 0 <= s["threads"] <= 256:
+        raise _error(f"{where}.threads", f"must be an integer in 0..256 (0: every core), got "
+                                         f"{s['threads']!r}")
     if s["units"] not in UNITS:
         raise _error(f"{where}.units", f"must be 'm' or 'mm', got {s['units']!r}")
     runs = s["run"]
@@ -128,6 +132,7 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
                          lighting=lighting, material=s["material"], units=s["units"],
                          width=s["width"], height=s["height"], antialias=s["antialias"],
                          shadows=s["shadows"], tolerance=float(s["tolerance"]), run=list(runs),
+                         threads=s["threads"],
                          out=os.path.join(out_dir, name, vname)))
     return name, jobs
 
@@ -230,6 +235,7 @@ def _job_scene(job):
     part = _part_scene(job)
     scene = copy.copy(part)
     scene.warnings = list(part.warnings)
+    scene.render = dict(part.render, threads=job["threads"] or part.render["threads"])
     if job["lighting"] != "scene":
         entries = [{"fit": "tunnel"}] if job["lighting"] == "tunnel" else [
             dict(e) for e in _rig_file_in(job["lighting"], part.unit_m)]

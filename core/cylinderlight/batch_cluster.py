@@ -9,6 +9,7 @@ dies (a segfault, out of memory: the scheduler marks the task KilledWorker at th
 once; its second failure is recorded with its message. Progress goes to stderr: done, failed,
 left and the time left.
 """
+import os
 import sys
 import time
 
@@ -64,55 +65,62 @@ def local_cluster(workers):
 
 def run_batch(jobs, out_dir, scheduler=None, workers=2, resume=False, run=run_job,
               stream=sys.stderr, title="CylinderLight batch"):
-    """Run the jobs (batch.load_jobs) on Dask; writes out_dir/summary.json and index.html and
-    returns the summary. run(job) -> row is the task (tests swap in one that kills its worker).
-    Ctrl-C cancels the tasks left, writes the summary of the jobs finished and re-raises."""
-    from distributed import Client, as_completed
-
+    """Run the jobs (batch.load_jobs) on Dask: scheduler None (a LocalCluster of `workers`
+    processes, closed at the end), a scheduler's address, or a running LocalCluster (left
+    running). Writes out_dir/summary.json and index.html, also when interrupted (Ctrl-C cancels
+    the tasks left; the summary lists the jobs finished), and returns the summary. run(job) ->
+    row is the task (tests and the benchmark swap in one that kills its worker)."""
     start = time.monotonic()
-    rows = {}
-    todo = []
+    rows, todo = {}, []
     for k, job in enumerate(jobs):
         done = completed_row(job) if resume else None
         if done is not None:
             rows[k] = dict(done, skipped=True, message="skipped (--resume): outputs complete")
         else:
             todo.append(k)
-    progress = Progress(len(todo), stream)
-    cluster = None
-    if todo:
-        cluster = None if scheduler else local_cluster(workers)
-        client = Client(scheduler or cluster)
-        try:
-            messages = {k: [] for k in todo}
-            futures = {client.submit(run, jobs[k], key=f"job-{k}-0", pure=False): k for k in todo}
-            pending = as_completed(futures)
-            for fut in pending:
-                k = futures[fut]
-                exc = fut.exception() if fut.status == "error" else None
-                if exc is None and fut.status == "finished":
-                    rows[k] = fut.result()
-                    progress(rows[k])
-                    continue
-                messages[k].append(_message(exc) if exc is not None else f"task {fut.status}")
-                if len(messages[k]) < 2:  # the one retry, on whichever worker is free
-                    retry = client.submit(run, jobs[k], key=f"job-{k}-{len(messages[k])}",
-                                          pure=False)
-                    futures[retry] = k
-                    pending.add(retry)
-                else:
-                    rows[k] = _failed_row(jobs[k], messages[k])
-                    progress(rows[k])
-        except KeyboardInterrupt:
-            client.cancel(list(futures))
-            raise
-        finally:
-            summary = write_summary(out_dir, [rows[k] for k in sorted(rows)], len(jobs),
-                                    time.monotonic() - start, title)
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    else:
+    try:
+        if todo:
+            _run_on_dask(jobs, todo, rows, scheduler, workers, run, Progress(len(todo), stream))
+    finally:
         summary = write_summary(out_dir, [rows[k] for k in sorted(rows)], len(jobs),
                                 time.monotonic() - start, title)
     return summary
+
+
+def _run_on_dask(jobs, todo, rows, scheduler, workers, run, progress):
+    """Fill rows[k] for the jobs k of todo: a task each, a failed one resubmitted once."""
+    from distributed import Client, as_completed
+
+    cluster = None
+    if not isinstance(scheduler, str):  # the workers share this machine's cores, and so do
+        cluster = scheduler or local_cluster(workers)  # the threads of their renders
+        share = max(1, (os.cpu_count() or 1) // len(cluster.workers))
+        jobs = [dict(j, threads=j["threads"] or share) for j in jobs]
+    client = Client(cluster or scheduler)
+    futures = {}
+    try:
+        messages = {k: [] for k in todo}
+        futures = {client.submit(run, jobs[k], key=f"job-{k}-0", pure=False): k for k in todo}
+        pending = as_completed(futures)
+        for fut in pending:
+            k = futures[fut]
+            if fut.status == "finished":
+                rows[k] = fut.result()
+                progress(rows[k])
+                continue
+            exc = fut.exception() if fut.status == "error" else None
+            messages[k].append(_message(exc) if exc is not None else f"task {fut.status}")
+            if len(messages[k]) < 2:  # the one retry, on whichever worker is free
+                retry = client.submit(run, jobs[k], key=f"job-{k}-1", pure=False)
+                futures[retry] = k
+                pending.add(retry)
+            else:
+                rows[k] = _failed_row(jobs[k], messages[k])
+                progress(rows[k])
+    except KeyboardInterrupt:
+        client.cancel(list(futures))
+        raise
+    finally:
+        client.close()
+        if cluster is not None and cluster is not scheduler:
+            cluster.close()
