@@ -19,6 +19,10 @@ from .progress import time_left
 
 
 def _message(exc):
+    """One line: the exception's type and first line (a dead worker's in plain words)."""
+    if type(exc).__name__ == "KilledWorker":
+        return ("KilledWorker: the worker process died while running the job (a crash, "
+                "os._exit or out of memory)")
     text = str(exc).splitlines()[0] if str(exc) else ""
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
