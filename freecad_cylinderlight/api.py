@@ -21,7 +21,9 @@
   coherence_cell, lighting ("Cylinder lamps" / "Point lights"), material (a preset name or
   material dict for every object without an entry in materials) and materials ({object name:
   preset or dict}).
-It returns a Result. ``prepare`` does everything but the engine's run (the GUI converts in its main
+It returns a Result. ``batch(parts, out_dir, ...)`` renders many parts from several views on
+Dask worker processes (docs/batch.md), from a jobs file, a list of parts or a document's parts.
+``prepare`` does everything but the engine's run (the GUI converts in its main
 thread and renders in a worker thread). ``place_lamps`` adds the rigs of the paper's sec. 6.1.
 """
 import json
@@ -328,3 +330,68 @@ def place_lamps(doc_or_study, camera=None, width=240, height=None):
         placement, values = rig_values(r)
         rigs.append(make_rig(doc, "PlacedRig", placement, **values))
     return rigs, proposal.figures
+
+
+def batch(parts, out_dir, scheduler=None, workers=2, resume=False, defaults=None, **overrides):
+    """``cylinderlight batch`` from a macro (docs/batch.md); returns the summary dict.
+
+    parts: a jobs file or a directory of CAD files (a path); a list of part entries as in a jobs
+    file (``{"file": ...}`` or ``{"scene": ...}``, paths relative to the current directory, with
+    the keys of docs/batch.md); or a document, a study or a list of document objects, whose
+    shapes (a study's chosen faces) are written to ``out_dir/parts/<Name>.brep`` for the worker
+    processes to read. defaults: keys for every part; overrides (width, height, antialias,
+    shadows) win over every job's. scheduler, workers, resume: as on the command line."""
+    from cylinderlight.batch import jobs_from_dict, load_jobs
+    from cylinderlight.batch_cluster import run_batch
+    if isinstance(parts, str):
+        if defaults:
+            raise ValueError("batch: defaults are for a list of parts or a document (a jobs "
+                             "file has its own)")
+        jobs = load_jobs(parts, out_dir, overrides)
+    else:
+        entries = _part_entries(parts, out_dir) if not (
+            isinstance(parts, (list, tuple)) and parts and isinstance(parts[0], dict)) else parts
+        jobs = jobs_from_dict({"parts": list(entries), "defaults": dict(defaults or {})},
+                              os.getcwd(), "batch", out_dir, overrides)
+    if scheduler is None:
+        _python_for_workers()
+    return run_batch(jobs, out_dir, scheduler=scheduler, workers=workers, resume=resume)
+
+
+def _python_for_workers():
+    """Local worker processes are started as `sys.executable -c ...` (multiprocessing's spawn):
+    inside FreeCAD or freecadcmd that is FreeCAD itself, so point spawn at the checkout's venv
+    Python (which has dask and the project), else at the system Python FreeCAD uses."""
+    import multiprocessing
+    import sys
+    if os.path.basename(sys.executable).startswith("python"):
+        return
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    venv = os.path.join(root, ".venv", "bin", "python")
+    multiprocessing.set_executable(venv if os.path.exists(venv) else "/usr/bin/python3")
+
+
+def _part_entries(parts, out_dir):
+    """Part entries for a document, a study or document objects: each shape written as a BREP
+    file (whole or not at all) that worker processes can read."""
+    from cylinderlight.imageio import atomic_path
+    if isinstance(parts, FreeCAD.Document) or is_study(parts):
+        doc = parts.Document if is_study(parts) else parts
+        study = parts if is_study(parts) else (find_studies(doc) or [None])[0]
+        chosen = scenebuild.targets(doc, study)
+    else:
+        chosen = [(o, None) for o in (parts if isinstance(parts, (list, tuple)) else [parts])]
+    entries = []
+    for obj, faces in chosen:
+        shape = scenebuild.global_shape(obj)
+        if faces is not None:
+            import Part
+            shape = Part.makeCompound([shape.Faces[i] for i in faces])
+        path = os.path.join(os.path.abspath(out_dir), "parts", obj.Name + ".brep")
+        with atomic_path(path) as tmp:
+            shape.exportBrep(tmp)
+        entries.append({"name": obj.Name, "file": path})
+    if not entries:
+        raise ValueError("batch: nothing to render: no visible shape with faces")
+    return entries
+

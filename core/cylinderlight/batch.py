@@ -141,13 +141,12 @@ def load_jobs(path, out_dir, overrides=None):
     """The jobs (one per part and view) of a JOBS file or of a directory of CAD files (each part
     with the defaults); overrides (width, height, antialias, shadows) apply to every job. Errors
     are SceneErrors naming the file and the key."""
-    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     label = os.path.basename(os.path.normpath(path))
     if os.path.isdir(path):
         files = sorted(f for f in os.listdir(path) if f.lower().endswith(PART_SUFFIXES))
         if not files:
             raise SceneError(f"{path}: no CAD file in it ({', '.join(PART_SUFFIXES)})")
-        d, base_dir = {"parts": [{"file": f} for f in files]}, path
+        d, base_dir = {"parts": [{"file": f} for f in files]}, os.path.abspath(path)
     else:
         try:
             with open(path) as f:
@@ -157,10 +156,19 @@ def load_jobs(path, out_dir, overrides=None):
         except ValueError as e:
             raise SceneError(f"{label}: not valid JSON ({e})") from None
         base_dir = os.path.dirname(os.path.abspath(path))
+    return jobs_from_dict(d, base_dir, label, out_dir, overrides)
+
+
+def jobs_from_dict(d, base_dir, label, out_dir, overrides=None):
+    """The jobs of a jobs file's content d ({"parts", "defaults"}); paths relative to base_dir,
+    errors naming `label` and the key."""
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    out_dir = os.path.abspath(out_dir)
     if not isinstance(d, dict) or not isinstance(d.get("parts"), list) or not d["parts"]:
         raise SceneError(f"{label}: parts: must be a non-empty list of parts")
     if set(d) - {"parts", "defaults"}:
-        raise SceneError(f"{label}: unknown key(s) {', '.join(sorted(set(d) - {'parts', 'defaults'}))}")
+        extra = ", ".join(sorted(set(d) - {"parts", "defaults"}))
+        raise SceneError(f"{label}: unknown key(s) {extra} (allowed: parts, defaults)")
     defaults = dict(DEFAULTS)
     given = d.get("defaults", {})
     if not isinstance(given, dict) or set(given) - set(DEFAULTS):
