@@ -8,7 +8,7 @@
 Jobs: the freeglut teapot, teacup and teaspoon (.bpt, 32, 26 and 16 patches) in 7 named views
 (the first 20 of 21 part-views), the fitted light tunnel, black car paint, no shadows. Prints the
 figures and writes build/bench/batch.json. Usage:
-    .venv/bin/python bench/bench_batch.py [--width 160 --height 120 --antialias 1] [--workers 2]
+    .venv/bin/python bench/bench_batch.py [--width 320 --height 240 --antialias 2] [--workers 2]
 """
 import argparse
 import json
@@ -53,9 +53,9 @@ def jobs_in(work, out, args):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--width", type=int, default=160)
-    p.add_argument("--height", type=int, default=120)
-    p.add_argument("--antialias", type=int, default=1)
+    p.add_argument("--width", type=int, default=320)
+    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--antialias", type=int, default=2)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("-o", "--output", default=os.path.join(_bench.OUT_DIR, "batch.json"))
     args = p.parse_args()
@@ -78,7 +78,9 @@ def main():
             par, par_s = batch_run("cluster", batch.run_job)
             print(f"LocalCluster of {args.workers} (started in {start_s:.2f} s): {par['ok']} ok "
                   f"in {par_s:.2f} s ({par_s / n:.3f} s per job), speed-up "
-                  f"{seq_s / par_s:.2f} x")
+                  f"{seq_s / par_s:.2f} x; the jobs' own times add up to "
+                  f"{sum(r['time_s'] for r in par['jobs']):.2f} s in the workers, "
+                  f"{sum(r['time_s'] for r in seq_rows):.2f} s in one process")
             idle, idle_s = batch_run("nothing", nothing)
             print(f"scheduling overhead: {n} empty jobs in {idle_s:.3f} s, "
                   f"{1000 * idle_s / n:.1f} ms per job")
@@ -98,6 +100,8 @@ def main():
             "sequential_ok": sum(r["status"] == "ok" for r in seq_rows),
             "cluster_start_s": start_s, "cluster_s": par_s, "cluster_per_job_s": par_s / n,
             "cluster_ok": par["ok"], "speedup": seq_s / par_s,
+            "sequential_job_s_sum": sum(r["time_s"] for r in seq_rows),
+            "cluster_job_s_sum": sum(r["time_s"] for r in par["jobs"]),
             "render_s_in_workers": sum(r["render_s"] for r in par["jobs"]),
             "scheduling_overhead_per_job_s": idle_s / n,
             "fault": {"total": fault["total"], "ok": fault["ok"], "failed": fault["failed"],
