@@ -168,3 +168,41 @@ def test_bad_jobs_file_names_the_file_and_key(tmp_path, part, key, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("cylinderlight: error: jobs.json: " + key)
     assert not (tmp_path / "out").exists()
+
+
+def test_ctrl_c_cancels_cleanly(tmp_path):
+    """SIGINT once two quick jobs are done, while two slow ones (tunnel shadows) run: status 130,
+    a summary of the two finished, and no worker process left behind."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    jobs = write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": "m", "views": ["iso", "front"]},
+        {"name": "slow", "file": TEAPOT, "units": "m", "views": ["top", "back"], "shadows": True,
+         "width": 200, "height": 150, "antialias": 2}])
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cylinderlight.cli", "batch", jobs, "-o",
+                             str(out)], stderr=subprocess.PIPE, text=True)
+    try:
+        seen = ""
+        while "2 done" not in seen:
+            line = proc.stderr.readline()
+            assert line, f"the batch ended before two jobs were done: {seen}"
+            seen += line
+        children = psutil.Process(proc.pid).children(recursive=True)
+        assert children  # the LocalCluster's worker processes
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 130
+        assert "cancelled" in proc.stderr.read()
+    finally:
+        proc.kill()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["total"] == 4 and summary["ok"] >= 2 and summary["not_run"] >= 1
+    assert all(r["status"] == "ok" for r in summary["jobs"])
+    deadline = time.monotonic() + 10
+    while any(c.is_running() for c in children) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in children)

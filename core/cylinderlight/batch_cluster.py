@@ -100,7 +100,10 @@ def _run_on_dask(jobs, todo, rows, scheduler, workers, run, progress):
         cluster = scheduler or local_cluster(workers)  # the threads of their renders
         share = max(1, (os.cpu_count() or 1) // len(cluster.workers))
         jobs = [dict(j, threads=j["threads"] or share) for j in jobs]
-    client = Client(cluster or scheduler)
+    try:
+        client = Client(cluster or scheduler)
+    except OSError as e:
+        raise OSError(f"scheduler {scheduler}: {e}") from None
     futures = {}
     try:
         messages = {k: [] for k in todo}

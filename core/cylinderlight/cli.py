@@ -113,6 +113,12 @@ def _batch(args):
           f"{os.path.abspath(os.path.join(args.output, 'index.html'))}")
 
 
+def _positive_int(text):
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, got {text!r}")
+    return int(text)
+
+
 def parser():
     p = argparse.ArgumentParser(prog="cylinderlight", description=(
         "Shade rational Bezier patches under rows of cylindrical lamps (Nishita, Takita, "
@@ -176,7 +182,8 @@ def parser():
     b.add_argument("-o", "--output", required=True, help="directory for the results")
     b.add_argument("--scheduler", help="a Dask scheduler's address, tcp://host:8786 (default: "
                    "worker processes on this machine)")
-    b.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    b.add_argument("--workers", type=_positive_int, default=2,
+                   help="local worker processes (default 2)")
     b.add_argument("--resume", action="store_true", help="skip jobs whose outputs are complete")
     b.add_argument("--width", type=int)
     b.add_argument("--height", type=int)
