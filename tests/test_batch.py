@@ -107,8 +107,8 @@ def test_resume_runs_nothing_the_second_time(tmp_path):
 def test_a_worker_killed_mid_job_is_survived_and_recorded(tmp_path):
     out = tmp_path / "out"
     jobs = batch.load_jobs(write_jobs(tmp_path, [
-        {"file": TEAPOT, "units": "m", "views": ["iso", "top"]},
-        {"name": "victim", "file": TEACUP, "units": "m", "views": ["iso"]}]), str(out))
+        {"name": "victim", "file": TEACUP, "units": "m", "views": ["iso"]},
+        {"file": TEAPOT, "units": "m", "views": ["iso", "top", "front", "back"]}]), str(out))
 
     def kill_for_victim(job):  # a local function: pickled by value into the workers
         import os as os_
@@ -119,11 +119,14 @@ def test_a_worker_killed_mid_job_is_survived_and_recorded(tmp_path):
 
     summary = run_batch(jobs, str(out), workers=2, run=kill_for_victim)
     rows = by_job(summary)
-    assert len(rows) == 3 and summary["ok"] == 2 and summary["failed"] == 1
+    assert len(rows) == 5 and summary["ok"] == 4 and summary["failed"] == 1
     victim = rows[("victim", "iso")]
     assert victim["status"] == "failed" and victim["attempts"] == 2
     assert "KilledWorker" in victim["message"]
-    assert all(rows[("teapot_freeglut", v)]["status"] == "ok" for v in ("iso", "top"))
+    # the others ran once: the death failed no job queued behind the victim
+    assert all(rows[("teapot_freeglut", v)]["status"] == "ok" and
+               rows[("teapot_freeglut", v)]["attempts"] == 1
+               for v in ("iso", "top", "front", "back"))
 
 
 def test_a_part_is_read_once_per_process(tmp_path, monkeypatch):
@@ -206,3 +209,24 @@ def test_ctrl_c_cancels_cleanly(tmp_path):
     while any(c.is_running() for c in children) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in children)
+
+
+def test_a_before_after_pair_gets_the_change(tmp_path):
+    """The same part twice changes nothing; the same part in grey clay instead of black paint
+    changes the picture."""
+    out = tmp_path / "out"
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"name": "v1", "file": TEAPOT},
+        {"name": "v1_again", "file": TEAPOT, "before": "v1"},
+        {"name": "v2_clay", "file": TEAPOT, "before": "v1", "material": "Grey clay"}],
+        units="m", views=["iso"]), str(out))
+    rows = by_job(run_batch(jobs, str(out), workers=2))
+    assert "change" not in rows[("v1", "iso")]
+    same, clay = rows[("v1_again", "iso")]["change"], rows[("v2_clay", "iso")]["change"]
+    assert same["before"] == "v1" and same["pixels_compared"] > 0
+    assert same["rms_change"] == 0 and same["max_change"] == 0
+    assert clay["rms_change"] > 0.01 and clay["pixels_changed_1pct"] > 0.1
+    assert "RMS" in (out / "index.html").read_text()
+    with pytest.raises(SceneError, match=r"parts\[0\]\.before"):
+        batch.load_jobs(write_jobs(tmp_path, [{"file": TEAPOT, "before": "teapot_freeglut"}]),
+                        str(out))

@@ -24,7 +24,7 @@ PART_SUFFIXES = CAD_SUFFIXES + (".bpt",)
 DEFAULTS = {"views": ["iso", "front", "top"], "lighting": "tunnel", "width": 480, "height": 360,
             "antialias": 2, "shadows": False, "tolerance": 1e-3, "material": "Black car paint",
             "units": "mm", "run": ["render"], "threads": 0}
-PART_KEYS = set(DEFAULTS) | {"name", "file", "scene"}
+PART_KEYS = set(DEFAULTS) | {"name", "file", "scene", "before"}
 RUNS = ("render",)  # seams and grid: later work (docs/batch.md)
 OUTPUTS = ("exr", "png", "report")
 OUTPUT_NAMES = {"exr": "render.exr", "png": "render.png", "report": "report.json"}
@@ -132,7 +132,7 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
                          lighting=lighting, material=s["material"], units=s["units"],
                          width=s["width"], height=s["height"], antialias=s["antialias"],
                          shadows=s["shadows"], tolerance=float(s["tolerance"]), run=list(runs),
-                         threads=s["threads"],
+                         threads=s["threads"], before=part.get("before"),
                          out=os.path.join(out_dir, name, vname)))
     return name, jobs
 
@@ -174,14 +174,19 @@ def jobs_from_dict(d, base_dir, label, out_dir, overrides=None):
     if not isinstance(given, dict) or set(given) - set(DEFAULTS):
         raise SceneError(f"{label}: defaults: an object of {', '.join(sorted(DEFAULTS))}")
     defaults.update(given)
-    jobs, parts = [], set()
+    jobs, names = [], []
     for i, part in enumerate(d["parts"]):
         name, part_jobs = _part_jobs(part, defaults, base_dir, f"{label}: parts[{i}]",
                                      overrides, out_dir)
-        if name in parts:
+        if name in names:
             raise SceneError(f"{label}: parts[{i}].name: part {name!r} is listed twice")
-        parts.add(name)
+        names.append(name)
         jobs += part_jobs
+    for i, (part, name) in enumerate(zip(d["parts"], names)):
+        before = part.get("before")
+        if before is not None and (before not in names or before == name):
+            raise SceneError(f"{label}: parts[{i}].before: must name another part of the "
+                             f"jobs, got {before!r}")
     return jobs
 
 

@@ -5,7 +5,8 @@ No scheduler address: a LocalCluster of worker processes on this machine, on loo
 (127.0.0.1). An address (``tcp://host:8786``): an existing cluster (``dask scheduler``,
 ``dask worker``; the workers need the project installed). A job that raises, or whose worker
 dies (a segfault, out of memory: the scheduler marks the task KilledWorker at the first death,
-``distributed.scheduler.allowed-failures`` = 0, and the nanny starts a new worker), is resubmitted
+``distributed.scheduler.allowed-failures`` = 0, and the nanny starts a new worker; no more tasks
+are out than the cluster has threads, so a death fails no job queued behind), is resubmitted
 once; its second failure is recorded with its message. Progress goes to stderr: done, failed,
 left and the time left.
 """
@@ -14,6 +15,7 @@ import sys
 import time
 
 from .batch import completed_row, run_job
+from .batch_compare import add_changes
 from .batch_summary import write_summary
 from .progress import time_left
 
@@ -85,6 +87,7 @@ def run_batch(jobs, out_dir, scheduler=None, workers=2, resume=False, run=run_jo
     try:
         if todo:
             _run_on_dask(jobs, todo, rows, scheduler, workers, run, Progress(len(todo), stream))
+        add_changes(jobs, rows, out_dir)
     finally:
         summary = write_summary(out_dir, [rows[k] for k in sorted(rows)], len(jobs),
                                 time.monotonic() - start, title)
@@ -92,7 +95,9 @@ def run_batch(jobs, out_dir, scheduler=None, workers=2, resume=False, run=run_jo
 
 
 def _run_on_dask(jobs, todo, rows, scheduler, workers, run, progress):
-    """Fill rows[k] for the jobs k of todo: a task each, a failed one resubmitted once."""
+    """Fill rows[k] for the jobs k of todo: a task each, a failed one resubmitted once. No more
+    tasks are out than the cluster has threads, so that a worker holds only the job it runs and
+    its death fails no job queued behind (Dask hands a worker every task it is given at once)."""
     from distributed import Client, as_completed
 
     cluster = None
@@ -104,26 +109,38 @@ def _run_on_dask(jobs, todo, rows, scheduler, workers, run, progress):
         client = Client(cluster or scheduler)
     except OSError as e:
         raise OSError(f"scheduler {scheduler}: {e}") from None
-    futures = {}
+    futures, waiting, retries = {}, list(reversed(todo)), []
+    messages = {k: [] for k in todo}
+    pending = as_completed()
+
+    def fill():
+        """Submit retries first, then new jobs, while fewer are out than the live workers have
+        threads (at least one: a dead worker's replacement may still be starting)."""
+        slots = max(1, sum(client.nthreads().values()))
+        while (retries or waiting) and pending.count() < slots:
+            k = retries.pop() if retries else waiting.pop()
+            fut = client.submit(run, jobs[k], key=f"job-{k}-{len(messages[k])}", pure=False)
+            futures[fut] = k
+            pending.add(fut)
+
     try:
-        messages = {k: [] for k in todo}
-        futures = {client.submit(run, jobs[k], key=f"job-{k}-0", pure=False): k for k in todo}
-        pending = as_completed(futures)
+        fill()
         for fut in pending:
             k = futures[fut]
             if fut.status == "finished":
-                rows[k] = fut.result()
+                rows[k] = dict(fut.result(), attempts=len(messages[k]) + 1)
+                if messages[k]:
+                    rows[k]["messages"] = messages[k]
                 progress(rows[k])
-                continue
-            exc = fut.exception() if fut.status == "error" else None
-            messages[k].append(_message(exc) if exc is not None else f"task {fut.status}")
-            if len(messages[k]) < 2:  # the one retry, on whichever worker is free
-                retry = client.submit(run, jobs[k], key=f"job-{k}-1", pure=False)
-                futures[retry] = k
-                pending.add(retry)
             else:
-                rows[k] = _failed_row(jobs[k], messages[k])
-                progress(rows[k])
+                exc = fut.exception() if fut.status == "error" else None
+                messages[k].append(_message(exc) if exc is not None else f"task {fut.status}")
+                if len(messages[k]) < 2:  # the one retry, on whichever worker is free
+                    retries.append(k)
+                else:
+                    rows[k] = _failed_row(jobs[k], messages[k])
+                    progress(rows[k])
+            fill()
     except KeyboardInterrupt:
         client.cancel(list(futures))
         raise
