@@ -162,6 +162,8 @@ def test_overrides_apply_to_every_job(tmp_path):
     ({"file": TEAPOT, "run": ["seams"]}, "parts[0].run"),
     ({"file": "part.xyz"}, "parts[0].file"),
     ({"file": TEAPOT, "colour": 1}, "parts[0]"),
+    ({"file": TEAPOT, "material": "Gold"}, "parts[0].material"),
+    ({"file": TEAPOT, "threads": -1}, "parts[0].threads"),
 ])
 def test_bad_jobs_file_names_the_file_and_key(tmp_path, part, key, capsys):
     path = write_jobs(tmp_path, [part])

@@ -1,7 +1,8 @@
 """Batch checks: the jobs file (docs/batch.md) and running one job (a part seen from one view).
 
-``load_jobs(path, overrides)`` reads a JOBS file, or a directory of CAD files with the defaults,
-into plain job dicts (picklable: they travel to Dask workers); ``run_job(job)`` renders one of them
+``load_jobs(path, out_dir, overrides)`` reads a JOBS file, or a directory of CAD files with the
+defaults (``jobs_from_dict``: the same from a dict), into plain job dicts (picklable: they travel
+to Dask workers); ``run_job(job)`` renders one of them
 into ``<out>/<part>/<view>/`` (render.exr, render.png, then report.json, each whole or not at
 all: a job whose report is there is complete) and returns its summary row. Parts are read once
 per process (``_PARTS``): a worker converts a CAD file for its first job of that part only.
@@ -26,8 +27,7 @@ DEFAULTS = {"views": ["iso", "front", "top"], "lighting": "tunnel", "width": 480
             "units": "mm", "run": ["render"], "threads": 0}
 PART_KEYS = set(DEFAULTS) | {"name", "file", "scene", "before"}
 RUNS = ("render",)  # seams and grid: later work (docs/batch.md)
-OUTPUTS = ("exr", "png", "report")
-OUTPUT_NAMES = {"exr": "render.exr", "png": "render.png", "report": "report.json"}
+OUTPUTS = {"exr": "render.exr", "png": "render.png", "report": "report.json"}  # the report last
 
 _PARTS = {}  # per process: (kind, path, mtime_ns, size, units, material) -> loaded Scene
 
@@ -36,8 +36,16 @@ def _error(where, msg):
     return SceneError(f"{where}: {msg}")
 
 
+def _file_name(name, where):
+    """A part's or view's name: it names a folder under OUTDIR."""
+    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+        raise _error(where, f"must be a file name, got {name!r}")
+    return name
+
+
 def _view_entry(view, where):
-    """(name, {"direction", "up"} or {"camera"}) of a view of the jobs file."""
+    """(folder name, {"view": a named view or a direction} or {"camera": a scene camera}) of a
+    view of the jobs file."""
     if isinstance(view, str):
         if view != "scene":
             try:
@@ -47,15 +55,13 @@ def _view_entry(view, where):
         return view, {"view": view}
     if isinstance(view, list):
         try:
-            d, _ = cammod.view_direction(view)
+            cammod.view_direction(view)
         except ValueError as e:
             raise _error(where, e) from None
         return "dir_" + "_".join(f"{c:g}" for c in view), {"view": [float(c) for c in view]}
     if isinstance(view, dict) and set(view) <= {"name", "direction", "camera"} and \
             "name" in view and len(view) == 2:
-        name = view["name"]
-        if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
-            raise _error(where + ".name", f"must be a file name, got {name!r}")
+        name = _file_name(view["name"], where + ".name")
         if "camera" in view:
             if not isinstance(view["camera"], dict):
                 raise _error(where + ".camera", "must be a scene-format camera")
@@ -88,10 +94,10 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
         s.update(views=["scene"], lighting="scene")
     s.update({k: v for k, v in part.items() if k in DEFAULTS})
     s.update(overrides)
-    name = part.get("name", os.path.splitext(os.path.basename(path))[0])
-    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
-        raise _error(f"{where}.name", f"must be a file name, got {name!r}")
-    for key, lo, hi in (("width", 1, 16384), ("height", 1, 16384), ("antialias", 1, 16)):
+    name = _file_name(part.get("name", os.path.splitext(os.path.basename(path))[0]),
+                      f"{where}.name")
+    for key, lo, hi in (("width", 1, 16384), ("height", 1, 16384), ("antialias", 1, 16),
+                        ("threads", 0, 256)):
         v = s[key]
         if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
             raise _error(f"{where}.{key}", f"must be an integer in {lo}..{hi}, got {v!r}")
@@ -100,12 +106,13 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
     if isinstance(s["tolerance"], bool) or not isinstance(s["tolerance"], (int, float)) or \
             not 0 < s["tolerance"] <= 0.5:
         raise _error(f"{where}.tolerance", f"must be a number in (0, 0.5], got {s['tolerance']!r}")
-    if isinstance(s["threads"], bool) or not isinstance(s["threads"], int) or \
-            not 0 <= s["threads"] <= 256:
-        raise _error(f"{where}.threads", f"must be an integer in 0..256 (0: every core), got "
-                                         f"{s['threads']!r}")
     if s["units"] not in UNITS:
         raise _error(f"{where}.units", f"must be 'm' or 'mm', got {s['units']!r}")
+    if kind == "file":
+        try:
+            _material(s["material"])
+        except SceneError as e:
+            raise _error(f"{where}.material", e) from None
     runs = s["run"]
     if not isinstance(runs, list) or not runs or any(r not in RUNS for r in runs):
         raise _error(f"{where}.run", f"must list what to run, of {', '.join(RUNS)} (seams and "
@@ -192,7 +199,7 @@ def jobs_from_dict(d, base_dir, label, out_dir, overrides=None):
 
 def outputs(job):
     """The paths a job writes, by kind (exr, png, report)."""
-    return {k: os.path.join(job["out"], OUTPUT_NAMES[k]) for k in OUTPUTS}
+    return {k: os.path.join(job["out"], name) for k, name in OUTPUTS.items()}
 
 
 def completed_row(job):
@@ -213,6 +220,7 @@ def completed_row(job):
 
 
 def _material(spec):
+    """A scene-format material: the dict given, or a preset's (freecad_cylinderlight.materials)."""
     if isinstance(spec, dict):
         return spec
     from freecad_cylinderlight.materials import PRESETS  # plain data, no FreeCAD

@@ -57,8 +57,8 @@ class Progress:
 
 def local_cluster(workers):
     """A LocalCluster of `workers` processes with one thread each, on 127.0.0.1 only, without
-    the dashboard, its workers' logs silenced (their failures are in the summary); a worker's death fails its task at once (allowed-failures 0: the batch
-    retries it itself)."""
+    the dashboard, its workers' logs silenced (their failures are in the summary); a worker's
+    death fails its task at once (allowed-failures 0: the batch retries it itself)."""
     import logging
 
     import dask
@@ -66,6 +66,9 @@ def local_cluster(workers):
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                             host="127.0.0.1", dashboard_address=None, protocol="tcp",
+                            # the scheduler's HTTP server (metrics) on a free loopback port, not
+                            # on 8787, which another batch may hold
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                             silence_logs=logging.CRITICAL)  # failures: in the summary
 
 
