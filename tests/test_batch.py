@@ -160,6 +160,7 @@ def test_overrides_apply_to_every_job(tmp_path):
     ({"file": TEAPOT, "views": ["sideways"]}, "parts[0].views[0]"),
     ({"file": TEAPOT, "antialias": 0}, "parts[0].antialias"),
     ({"file": TEAPOT, "run": ["seams"]}, "parts[0].run"),
+    ({"file": TEAPOT, "run": ["render", "grid"]}, "parts[0].run"),
     ({"file": "part.xyz"}, "parts[0].file"),
     ({"file": TEAPOT, "colour": 1}, "parts[0]"),
     ({"file": TEAPOT, "material": "Gold"}, "parts[0].material"),
@@ -232,3 +233,21 @@ def test_a_before_after_pair_gets_the_change(tmp_path):
     with pytest.raises(SceneError, match=r"parts\[0\]\.before"):
         batch.load_jobs(write_jobs(tmp_path, [{"file": TEAPOT, "before": "teapot_freeglut"}]),
                         str(out))
+
+
+def test_a_scenes_lux_grid_matches_the_reference(tmp_path):
+    """run: grid writes the scene's grids; the office's work plane agrees with the independent
+    reference lux of ../shared/reference (within 1 % plus 1e-4 of the largest value)."""
+    office = os.path.join(SHARED, "scenes", "office.json")
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"scene": office, "run": ["grid"], "tolerance": 1e-4}]), str(tmp_path / "out"))
+    row = batch.run_job(jobs[0])
+    got = json.loads((tmp_path / "out" / row["outputs"]["grid"]).read_text())["grids"][0]
+    with open(os.path.join(SHARED, "reference", "office_grids.json")) as f:
+        want = np.asarray(json.load(f)["grids"][0]["E_cylinder_lux"])
+    lux = np.asarray(got["lux"])
+    assert lux.shape == want.shape
+    assert np.all(np.abs(lux - want) <= 0.01 * want + 1e-4 * want.max())
+    assert row["grids"][0]["average"] == pytest.approx(lux.mean())
+    assert set(row["outputs"]) == {"grid", "report"}  # no render asked for
+    assert batch.completed_row(jobs[0])["grids"] == row["grids"]

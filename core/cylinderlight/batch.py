@@ -26,8 +26,9 @@ DEFAULTS = {"views": ["iso", "front", "top"], "lighting": "tunnel", "width": 480
             "antialias": 2, "shadows": False, "tolerance": 1e-3, "material": "Black car paint",
             "units": "mm", "run": ["render"], "threads": 0}
 PART_KEYS = set(DEFAULTS) | {"name", "file", "scene", "before"}
-RUNS = ("render",)  # seams and grid: later work (docs/batch.md)
-OUTPUTS = {"exr": "render.exr", "png": "render.png", "report": "report.json"}  # the report last
+RUNS = ("render", "grid")  # seams: later work (docs/batch.md)
+OUTPUTS = {"exr": "render.exr", "png": "render.png", "grid": "grid.json",
+           "report": "report.json"}  # the report last
 
 _PARTS = {}  # per process: (kind, path, mtime_ns, size, units, material) -> loaded Scene
 
@@ -115,8 +116,10 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
             raise _error(f"{where}.material", e) from None
     runs = s["run"]
     if not isinstance(runs, list) or not runs or any(r not in RUNS for r in runs):
-        raise _error(f"{where}.run", f"must list what to run, of {', '.join(RUNS)} (seams and "
-                                     f"grid are not in the batch yet), got {runs!r}")
+        raise _error(f"{where}.run", f"must list what to run, of {', '.join(RUNS)} (seams are "
+                                     f"not in the batch yet), got {runs!r}")
+    if "grid" in runs and kind != "scene":
+        raise _error(f"{where}.run", "grid needs a part given as a scene with grids")
     lighting = s["lighting"]
     if lighting not in ("tunnel", "scene"):
         if not isinstance(lighting, str):
@@ -198,8 +201,10 @@ def jobs_from_dict(d, base_dir, label, out_dir, overrides=None):
 
 
 def outputs(job):
-    """The paths a job writes, by kind (exr, png, report)."""
-    return {k: os.path.join(job["out"], name) for k, name in OUTPUTS.items()}
+    """The paths a job writes, by kind (exr and png for a render, grid, report)."""
+    wanted = {"report"} | ({"exr", "png"} if "render" in job["run"] else set()) | (
+        {"grid"} if "grid" in job["run"] else set())
+    return {k: os.path.join(job["out"], name) for k, name in OUTPUTS.items() if k in wanted}
 
 
 def completed_row(job):
@@ -252,30 +257,32 @@ def _part_scene(job):
 
 
 def _job_scene(job):
-    """A shallow copy of the part's scene with the job's lighting and camera (scene units)."""
+    """A shallow copy of the part's scene with the job's lighting, camera and settings."""
     part = _part_scene(job)
     scene = copy.copy(part)
     scene.warnings = list(part.warnings)
-    scene.render = dict(part.render, threads=job["threads"] or part.render["threads"])
+    scene.render = dict(part.render, threads=job["threads"] or part.render["threads"],
+                        tolerance=job["tolerance"])
     if job["lighting"] != "scene":
         entries = [{"fit": "tunnel"}] if job["lighting"] == "tunnel" else [
             dict(e) for e in _rig_file_in(job["lighting"], part.unit_m)]
         scene.rigs, scene.tunnels = [], []
         scene._load_lamps(entries)
     if "camera" in job:
-        cam = dict(job["camera"], width=job["width"], height=job["height"])
+        scene._load_camera(job["camera"])
     elif job["view"] == "scene":
         if part.camera is None:
             raise SceneError(f"{os.path.basename(job['path'])}: camera is missing (give views)")
-        cam = None
     else:
         if part.patches.n == 0:
             raise SceneError(f"{os.path.basename(job['path'])}: the part has no patches")
         lo, hi = part.patches.bounds()
         direction, up = cammod.view_direction(job["view"])
-        cam = cammod.fit_camera(np.asarray(lo) / part.unit_m, np.asarray(hi) / part.unit_m,
-                                job["width"], job["height"], direction, up=up)
-    return scene, cam
+        scene._load_camera(cammod.fit_camera(np.asarray(lo) / part.unit_m,
+                                             np.asarray(hi) / part.unit_m, job["width"],
+                                             job["height"], direction, up=up))
+    scene.camera = dict(scene.camera, width=job["width"], height=job["height"])
+    return scene
 
 
 def _rig_file_in(path, unit_m):
@@ -285,25 +292,36 @@ def _rig_file_in(path, unit_m):
 
 
 def run_job(job):
-    """Render one job and write its outputs; returns its summary row (raises on failure)."""
-    from .render import render
+    """Run one job (a render, the scene's lux grids, or both) and write its outputs; returns its
+    summary row (raises on failure)."""
+    from . import imageio
+    from .render import grid_illuminance, render
     start = time.monotonic()
-    scene, cam = _job_scene(job)
-    res = render(scene, width=job["width"], height=job["height"], antialias=job["antialias"],
-                 tolerance=job["tolerance"], shadows=job["shadows"], camera=cam)
+    scene = _job_scene(job)
     paths = outputs(job)
-    lux = res.channels["illuminance.Y"]
-    seen = np.isfinite(lux) & (res.channels["patch.id"] >= 0)
     row = {"part": job["part"], "view": job["view_name"], "status": "ok", "message": "",
            "time_s": None, "outputs": {k: os.path.relpath(p, os.path.dirname(
                os.path.dirname(job["out"]))) for k, p in paths.items()},
-           "coverage": res.report.get("coverage"),
-           "patches": res.report["counts"]["patches"],
-           "mean_lux": float(lux[seen].mean()) if seen.any() else None,
-           "render_s": res.report["time_s"]["total"], "warnings": len(scene.warnings),
+           "coverage": None, "patches": scene.patches.n, "warnings": len(scene.warnings),
            "pid": os.getpid()}
-    res.save(paths["exr"], paths["png"], None)
+    report = {}
+    if "render" in job["run"]:
+        res = render(scene, antialias=job["antialias"], shadows=job["shadows"])
+        lux = res.channels["illuminance.Y"]
+        seen = np.isfinite(lux) & (res.channels["patch.id"] >= 0)
+        row.update(coverage=res.report.get("coverage"), render_s=res.report["time_s"]["total"],
+                   mean_lux=float(lux[seen].mean()) if seen.any() else None)
+        res.save(paths["exr"], paths["png"], None)
+        report = res.report
+    if "grid" in job["run"]:
+        if not scene.grids:
+            raise SceneError(f"{os.path.basename(job['path'])}: grids: the scene has no grid "
+                             "(run: grid)")
+        grids = grid_illuminance(scene)
+        imageio.write_json(paths["grid"], grids)
+        row["grids"] = [{k: g[k] for k in ("name", "average", "min", "max", "uniformity")}
+                        for g in grids["grids"]]
     row["time_s"] = time.monotonic() - start
-    res.report["batch"] = dict(row, job={k: v for k, v in job.items() if k != "out"})
-    res.save(None, None, paths["report"])  # last: a report says the job is complete
+    report["batch"] = dict(row, job={k: v for k, v in job.items() if k != "out"})
+    imageio.write_json(paths["report"], report)  # last: a report says the job is complete
     return row
