@@ -1,5 +1,5 @@
 """A batch's summary: ``summary.json`` (a contract, docs/batch.md) and ``index.html``, a static
-page with one row per job (thumbnail, status, time, coverage, the change from a before part)
+page with one row per job (thumbnail, status, time, coverage, lux, the change from a before part)
 that a browser opens from disk."""
 import html
 import os
@@ -35,6 +35,10 @@ def index_html(summary, title):
         thumb = (f'<a href="{esc(png)}"><img src="{esc(png)}" alt="{esc(r["part"])} '
                  f'{esc(r["view"])}"></a>') if png else ""
         cov = _cell(r.get("coverage"), "{:.1%}")
+        lux = ([f'{r["mean_lux"]:.0f} lx mean'] if r.get("mean_lux") is not None else []) + [
+            f'{esc(g["name"])}: {g["average"]:.0f} lx, U0 {g["uniformity"]:.2f}'
+            for g in r.get("grids", ())]
+        lux = "; ".join(lux)
         change = r.get("change")
         change = "" if not change else esc(f'from {change["before"]}: ' + (
             change["error"] if "error" in change else
@@ -43,7 +47,7 @@ def index_html(summary, title):
         rows.append(f'<tr class="{esc(r["status"])}"><td>{thumb}</td><td>{esc(r["part"])}</td>'
                     f'<td>{esc(r["view"])}</td><td>{esc(r["status"])}</td>'
                     f'<td>{_cell(r.get("time_s"), "{:.2f} s")}</td><td>{cov}</td>'
-                    f'<td>{change}</td>'
+                    f'<td>{lux}</td><td>{change}</td>'
                     f'<td>{esc(r.get("message") or "")}</td></tr>')
     head = (f'{summary["ok"]} ok, {summary["failed"]} failed, {summary["not_run"]} not run '
             f'of {summary["total"]} jobs in {summary["time_s"]:.1f} s')
@@ -58,7 +62,7 @@ tr.failed td {{ background: #fdd; }}
 </style></head>
 <body><h1>{esc(title)}</h1><p>{esc(head)}</p>
 <table><tr><th></th><th>part</th><th>view</th><th>status</th><th>time</th><th>coverage</th>
-<th>change</th><th>message</th></tr>
+<th>lux</th><th>change</th><th>message</th></tr>
 {chr(10).join(rows)}
 </table></body></html>
 """
