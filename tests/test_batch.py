@@ -251,3 +251,22 @@ def test_a_scenes_lux_grid_matches_the_reference(tmp_path):
     assert row["grids"][0]["average"] == pytest.approx(lux.mean())
     assert set(row["outputs"]) == {"grid", "report"}  # no render asked for
     assert batch.completed_row(jobs[0])["grids"] == row["grids"]
+
+
+def test_the_command_line_on_a_running_scheduler(tmp_path, capsys):
+    """--scheduler ADDRESS: the jobs go to an existing cluster (here one worker on loopback),
+    which the batch leaves running."""
+    from cylinderlight.batch_cluster import local_cluster
+
+    jobs = write_jobs(tmp_path, [{"file": TEAPOT, "units": "m", "views": ["iso", "top"]}])
+    cluster = local_cluster(1)
+    try:
+        assert main(["batch", jobs, "-o", str(tmp_path / "out"), "--scheduler",
+                     cluster.scheduler_address, "--width", "16"]) == 0
+        assert len(cluster.workers) == 1  # still there
+    finally:
+        cluster.close()
+    assert "2 ok, 0 failed of 2 jobs" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    for r in summary["jobs"]:
+        assert imageio.read_png(str(tmp_path / "out" / r["outputs"]["png"])).shape[:2] == (24, 16)
