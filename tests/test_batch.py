@@ -270,3 +270,17 @@ def test_the_command_line_on_a_running_scheduler(tmp_path, capsys):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     for r in summary["jobs"]:
         assert imageio.read_png(str(tmp_path / "out" / r["outputs"]["png"])).shape[:2] == (24, 16)
+
+
+@pytest.mark.parametrize("units", ["m", "mm"])
+def test_a_rig_file_lights_the_part_where_it_says(tmp_path, units):
+    """A scene file's lamps as the lighting: the rig stands where the file puts it (metres in
+    the engine), whatever the part's units."""
+    rigs = os.path.join(SHARED, "scenes", "teapot_rows.json")
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": units, "lighting": rigs, "views": ["iso"]}]),
+        str(tmp_path / "out"))
+    scene = batch._job_scene(jobs[0])
+    assert not scene.tunnels and len(scene.rigs) == 1
+    np.testing.assert_allclose(scene.rigs[0].origin, [-1.275, 0.825, 1.6], atol=1e-12)
+    assert scene.rigs[0].nrows * scene.rigs[0].ntubes == 48
