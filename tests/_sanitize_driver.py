@@ -56,6 +56,25 @@ def main():
                                     "height": 16})
     hits = visibility.trace(scene, cam, aa=2, threads=2)
     assert (hits["patch"] >= 0).any()
+    # a trimmed face: a curved (degree 2 x 1) plate with a round hole and a square hole, so the
+    # pieces are sorted against the loops (kept, dropped, tested) and the counts written
+    cp = np.ones((3, 2, 4))
+    for i in range(3):
+        for j in range(2):
+            cp[i, j, :3] = [-1 + i, -1 + 2 * j, 0.3 * (i == 1)]
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    hole = np.column_stack([0.3 + 0.1 * np.cos(t), 0.5 + 0.2 * np.sin(t)])
+    square = np.array([[0.6, 0.2], [0.6, 0.4], [0.8, 0.4], [0.8, 0.2]])
+    outer = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    loops = [outer, hole, square]
+    plate = PatchSet(np.array([[2, 1]]), [0], cp.reshape(-1, 4), face=[0],
+                     face_loop_offset=[0, 3],
+                     loop_vertex_offset=np.cumsum([0] + [len(lp) for lp in loops]),
+                     loop_uv=np.concatenate(loops))
+    with CScene(plate) as trimmed:
+        st = {}
+        hits = visibility.trace(trimmed, cam, aa=2, threads=2, stats=st)
+        assert (hits["patch"] >= 0).any() and st["pieces_on_trim"] > 0, st
     cam.width = 0
     try:
         visibility.trace(scene, cam, aa=1)

@@ -34,6 +34,26 @@ static inline const double *cl_patch_cp(const cl_scene *s, int p)
 /* Is the patch-local point (s, t) of patch p on its face (inside its trims)? */
 int cl_scene_in_trim(const cl_scene *s, int p, double u, double v);
 
+/* Trims against parameter boxes (trim.c). An edge of a trim loop is the pair of its vertices'
+ * indices into loop_uv. */
+/* Does the segment p0-p1 meet the closed box (u0, u1, v0, v1)? */
+int cl_trim_edge_meets_box(const double *p0, const double *p1, const double box[4]);
+/* The part box = (u0, u1, v0, v1) of patch p's local square in its face's parameters (fbox);
+ * returns the face (-1: untrimmed). */
+int cl_trim_face_box(const cl_scene *s, int p, const double box[4], double fbox[4]);
+/* The edges of patch p's face meeting the local box, from the nin edges `in` (a superset, found for
+ * a box holding this one) or, if in is NULL, from all the face's edges (at most
+ * cl_trim_face_edges): written to out (2 per edge), their number returned. */
+int cl_trim_edges_in_box(const cl_scene *s, int p, const double box[4], const int32_t *in, int nin,
+                         int32_t *out);
+/* The number of edges of patch p's face's loops (0 untrimmed). */
+int cl_trim_face_edges(const cl_scene *s, int p);
+/* Is the face point q inside the trims, given a point r whose status is r_inside and the n edges
+ * (edge, 2 each) meeting a box that holds both r and q? Agrees with cl_scene_in_trim but for
+ * points within rounding of an edge. */
+int cl_trim_inside_from(const cl_scene *s, const int32_t *edge, int n, const double r[2],
+                        int r_inside, const double q[2]);
+
 /* Formats an error message into err (if any) and returns code. */
 int cl_fail(char *err, int errlen, int code, const char *fmt, ...)
 #if defined(__GNUC__)

@@ -97,7 +97,25 @@ typedef struct {
     double *normal;   /* 3 per sample: unit shading normal, flipped toward the eye */
     double *dpdu;     /* 3 per sample: dP/ds (patch-local) */
     double *dpdv;     /* 3 per sample: dP/dt */
+    struct cl_visibility_stats *stats; /* may be NULL: counts of the work done (below) */
 } cl_hits;
+
+/* What the visibility pass did, to tell where its time goes. Pieces: the sub-patches the patches
+ * are cut into, at most a few samples across on the image; a piece of a trimmed face whose
+ * parameter box no trim edge meets lies wholly on the face (its hits need no trim test) or wholly
+ * off it (left out). */
+typedef struct cl_visibility_stats {
+    int64_t pieces;           /* pieces on the image (kept) */
+    int64_t pieces_off_face;  /* pieces left out: wholly trimmed away */
+    int64_t pieces_on_trim;   /* pieces a trim edge meets: their hits are tested */
+    int64_t line_entries;     /* (sub-scanline, piece) pairs: the piece's hull meets the scan plane */
+    int64_t samples;
+    int64_t clips;            /* (sample, piece) pairs clipped (Newton or Bezier clipping) */
+    int64_t clip_rounds;      /* rounds of those clippings */
+    int64_t trim_tests;       /* points tested against their face's trims */
+    int64_t trim_edges;       /* trim edges those tests visited */
+    int64_t trim_rejects;     /* points found off their face (the search went on) */
+} cl_visibility_stats;
 
 typedef struct {
     int32_t aa;          /* samples per pixel side, >= 1 */

@@ -17,32 +17,17 @@
 
 int cl_occ_meets_trim(const cl_scene *s, int p, double u0, double u1, double v0, double v1)
 {
-    int f = s->face[p];
+    const double box[4] = {u0, u1, v0, v1};
+    double fb[4];
+    int f = cl_trim_face_box(s, p, box, fb);
     if (f < 0)
         return 0;
-    const double *dm = s->domain + 4 * p;
-    double box[4] = {dm[0] + u0 * (dm[1] - dm[0]), dm[0] + u1 * (dm[1] - dm[0]),
-                     dm[2] + v0 * (dm[3] - dm[2]), dm[2] + v1 * (dm[3] - dm[2])};
     for (int k = s->face_loop_offset[f]; k < s->face_loop_offset[f + 1]; k++) {
         int a = s->loop_vertex_offset[k], b = s->loop_vertex_offset[k + 1];
-        for (int i = a; i < b; i++) {
-            /* Liang-Barsky clipping of the trim segment to the parameter box */
-            const double *p0 = s->loop_uv + 2 * i, *p1 = s->loop_uv + 2 * (i + 1 < b ? i + 1 : a);
-            double t0 = 0.0, t1 = 1.0;
-            int in = 1;
-            for (int c = 0; c < 2 && in; c++) {
-                double d = p1[c] - p0[c], lo = box[2 * c], hi = box[2 * c + 1];
-                if (d == 0.0) {
-                    in = p0[c] >= lo && p0[c] <= hi;
-                    continue;
-                }
-                double ta = (lo - p0[c]) / d, tb = (hi - p0[c]) / d;
-                t0 = fmax(t0, fmin(ta, tb)), t1 = fmin(t1, fmax(ta, tb));
-                in = t0 <= t1;
-            }
-            if (in)
+        for (int i = a; i < b; i++)
+            if (cl_trim_edge_meets_box(s->loop_uv + 2 * i, s->loop_uv + 2 * (i + 1 < b ? i + 1 : a),
+                                       fb))
                 return 1;
-        }
     }
     return 0;
 }

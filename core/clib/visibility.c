@@ -66,6 +66,15 @@
 #define NEWTON_REL 1e-3   /* ... down to this fraction of conv in both plane distances ... */
 #define NEWTON_STEPS 8    /* ... in at most this many steps */
 
+/* A piece's part of its face's trims: the edges meeting its parameter box, so that a hit is tested
+ * against these few (cl_trim_inside_from, from the box's centre) instead of the whole loops. */
+typedef struct {
+    int32_t n;             /* edges; -1: no test (untrimmed, or no edge meets it: wholly on) */
+    int32_t inside;        /* is ref on the face */
+    int64_t off;           /* its edges: tr_edge + 2 * off */
+    double ref[2];         /* the centre of its box, in face parameters */
+} piece_trim;
+
 typedef struct {
     const cl_scene *s;
     const cl_camera *cam;
@@ -84,12 +93,16 @@ typedef struct {
     double *pc_cp;         /* its control points, 4 per point, at pc_off[i] */
     double *pc_eu;         /* the same as Euclidean points (x, y, z, 1): candidate's quick test */
     int64_t *pc_off, ncp, cpcap;
+    piece_trim *pc_trim;   /* per piece: the trim edges its hits are tested against */
+    int32_t *tr_edge;      /* those edges, 2 vertex indices each, at pc_trim[i].off */
+    int64_t ntr, trcap;
     int32_t *ylo, *yhi;    /* per piece: the sub-scanlines it may cover */
     double *xlo, *xhi;     /* per piece: the sample columns it may cover */
     int32_t *order;        /* pieces sorted by ylo */
     int32_t *bucket;       /* hs+1: order[bucket[r] .. bucket[r+1]) start at line r */
     double *colplane;      /* 4 per sample column: the plane through the eye and the column */
     int failed;            /* a worker ran out of memory */
+    cl_visibility_stats count; /* the set-up's counts (pieces); the workers add theirs to out */
 } vis;
 
 typedef struct {
@@ -116,6 +129,7 @@ typedef struct {
     double *pool;          /* STACK_CAP sub-patches of 4*maxn values: (d1, d2, d3, w) each */
     node *nodes;
     double *tmp, *tmp2;
+    cl_visibility_stats count; /* this worker's counts, added to the output's at the end */
 } scratch;
 
 typedef struct {
@@ -386,7 +400,7 @@ static int patch_frame(const double *cp, int du, int dv, double u, double v, dou
  * face; evaluated on the patch itself (the piece's range mapped back). Its normal is the unit
  * Pu x Pv where that is well conditioned, else by the rule of cl_bez_normal (the limit at
  * collapsed edges; facing the eye if no normal exists at all). */
-static void accept(const vis *v, int i, double a, double b, const ray *r, hit *best)
+static void accept(const vis *v, scratch *sc, int i, double a, double b, const ray *r, hit *best)
 {
     int p = v->pc_patch[i], du = v->s->degree[2 * p], dv = v->s->degree[2 * p + 1];
     const double *cp = cl_patch_cp(v->s, p), *bx = v->pc_box + 4 * i;
@@ -396,8 +410,20 @@ static void accept(const vis *v, int i, double a, double b, const ray *r, hit *b
         return;
     double q[3] = {P[0] - r->o[0], P[1] - r->o[1], P[2] - r->o[2]};
     double t = dot3(q, r->d);
-    if (!(t >= v->near && t < best->t) || !cl_scene_in_trim(v->s, p, u, w))
+    if (!(t >= v->near && t < best->t))
         return;
+    const piece_trim *tr = v->pc_trim + i;
+    if (tr->n >= 0) {
+        const double at[4] = {u, u, w, w};
+        double fb[4];
+        cl_trim_face_box(v->s, p, at, fb);
+        const double q[2] = {fb[0], fb[2]};
+        sc->count.trim_tests++, sc->count.trim_edges += tr->n;
+        if (!cl_trim_inside_from(v->s, v->tr_edge + 2 * tr->off, tr->n, tr->ref, tr->inside, q)) {
+            sc->count.trim_rejects++;
+            return;
+        }
+    }
     cross3(Pu, Pv, N);
     double l2 = dot3(N, N), la2 = dot3(Pu, Pu), lb2 = dot3(Pv, Pv), size = v->psize[p];
     /* well inside cl_bez_frame's own test (which would give the same normal) */
@@ -578,7 +604,9 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
     }
     sc->nodes[0] = (node){0.0, 1.0, 0.0, 1.0};
     int top = 0;
+    sc->count.clips++;
     for (int rounds = 0; top >= 0 && rounds < NODE_LIMIT; rounds++) {
+        sc->count.clip_rounds++;
         node *nd = sc->nodes + top;
         double *h = pool + (size_t)top * stride, zmin, zmax;
         depth_range(h, n, &zmin, &zmax);
@@ -588,7 +616,7 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
         }
         if (converged(v, h, n, zmin, zmax) ||
             (nd->u1 - nd->u0 <= v->eps && nd->v1 - nd->v0 <= v->eps) || top + 1 >= STACK_CAP) {
-            accept(v, i, 0.5 * (nd->u0 + nd->u1), 0.5 * (nd->v0 + nd->v1), r, best);
+            accept(v, sc, i, 0.5 * (nd->u0 + nd->u1), 0.5 * (nd->v0 + nd->v1), r, best);
             top--;
             continue;
         }
@@ -602,7 +630,7 @@ static void clip_piece(const vis *v, scratch *sc, int i, const double *d1, const
                 a = (warm[0] - nd->u0) / wu, b = (warm[1] - nd->v0) / wv;
             int found = newton(v, h, du, dv, &sp, &a, &b);
             if (found > 0)
-                accept(v, i, nd->u0 + a * wu, nd->v0 + b * wv, r, best);
+                accept(v, sc, i, nd->u0 + a * wu, nd->v0 + b * wv, r, best);
             if (found != 0) {
                 top--;
                 continue;
@@ -761,6 +789,7 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
         sc->ent[nent++] = (entry){i, off, v->xlo[i], v->xhi[i]};
         off += n;
     }
+    sc->count.line_entries += nent, sc->count.samples += v->ws;
     qsort(sc->ent, nent, sizeof(entry), by_xlo);
     int next = 0, nopen = 0;
     /* the hits of the two previous samples: the next one on the same piece is expected where
@@ -777,8 +806,13 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
                 sc->open[m++] = sc->open[k];
         nopen = m;
         ray r;
-        sample_ray(v, sx, sy, &r);
         hit best = {.patch = -1, .piece = -1, .t = INFINITY};
+        if (nopen == 0) { /* no piece here: the empty sample, without its ray */
+            prev2 = prev, prev = -1;
+            write_sample(v, base + sx, NULL, &best);
+            continue;
+        }
+        sample_ray(v, sx, sy, &r);
         /* the previous sample's piece first (coherence): its hit prunes the others by depth */
         int warm_k = -1;
         for (int k = 0; k < nopen && prev >= 0; k++)
@@ -829,6 +863,15 @@ static void free_scratch(scratch *sc)
     free(sc->d1), free(sc->pool), free(sc->nodes), free(sc->tmp), free(sc->tmp2);
 }
 
+/* to += c, field by field (all int64), atomically: the workers share the output's counts. */
+static void add_counts(cl_visibility_stats *to, const cl_visibility_stats *c)
+{
+    int64_t *t = (int64_t *)to;
+    const int64_t *a = (const int64_t *)c;
+    for (size_t k = 0; k < sizeof *c / sizeof(int64_t); k++)
+        __atomic_add_fetch(t + k, a[k], __ATOMIC_RELAXED);
+}
+
 static void do_block(void *arg, int64_t b)
 {
     vis *v = arg;
@@ -874,6 +917,8 @@ static void do_block(void *arg, int64_t b)
     }
     if (rc != CL_OK)
         __atomic_store_n(&v->failed, 1, __ATOMIC_RELAXED);
+    if (v->out->stats)
+        add_counts(v->out->stats, &sc.count);
     free_scratch(&sc);
 }
 
@@ -911,8 +956,10 @@ static int project_bounds(const vis *v, const double *h, int n, double b[4])
 }
 
 /* Appends a piece of patch p: range box, control points h, bounds b (one sample of margin against
- * rounding: the clipping decides exactly). Returns CL_ERR_NOMEM if the arrays cannot grow. */
-static int add_piece(vis *v, int p, const double box[4], const double *h, int n, const double b[4])
+ * rounding: the clipping decides exactly), and the ne trim edges meeting its box (ne < 0: its
+ * hits need no trim test). Returns CL_ERR_NOMEM if the arrays cannot grow. */
+static int add_piece(vis *v, int p, const double box[4], const double *h, int n, const double b[4],
+                     const int32_t *edge, int ne)
 {
     double x0 = b[0] - 1.0, x1 = b[1] + 1.0, y0 = b[2] - 1.0, y1 = b[3] + 1.0;
     if (!(y1 >= 0.0) || !(y0 <= v->hs - 1) || !(x1 >= 0.0) || !(x0 <= v->ws - 1))
@@ -930,6 +977,9 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
         int64_t *o = realloc(v->pc_off, cap * sizeof(int64_t));
         if (o)
             v->pc_off = o;
+        piece_trim *t = realloc(v->pc_trim, cap * sizeof(piece_trim));
+        if (t)
+            v->pc_trim = t;
         int32_t *y0a = realloc(v->ylo, cap * sizeof(int32_t));
         if (y0a)
             v->ylo = y0a;
@@ -942,9 +992,18 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
         double *x1a = realloc(v->xhi, cap * sizeof(double));
         if (x1a)
             v->xhi = x1a;
-        if (!a || !bx || !o || !y0a || !y1a || !x0a || !x1a)
+        if (!a || !bx || !o || !t || !y0a || !y1a || !x0a || !x1a)
             return CL_ERR_NOMEM;
         v->cap = cap;
+    }
+    if (ne > 0 && v->ntr + ne > v->trcap) {
+        int64_t cap = v->trcap ? 2 * v->trcap : 1024;
+        while (cap < v->ntr + ne)
+            cap *= 2;
+        int32_t *e = realloc(v->tr_edge, 2 * (size_t)cap * sizeof(int32_t));
+        if (!e)
+            return CL_ERR_NOMEM;
+        v->tr_edge = e, v->trcap = cap;
     }
     if (v->ncp + 4 * n > v->cpcap) {
         int64_t cap = v->cpcap ? 2 * v->cpcap : 4096;
@@ -964,6 +1023,21 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
     v->pc_patch[i] = p;
     memcpy(v->pc_box + 4 * i, box, 4 * sizeof(double));
     v->pc_off[i] = v->ncp;
+    piece_trim *tr = v->pc_trim + i;
+    tr->n = ne < 0 ? -1 : ne, tr->inside = 1, tr->off = v->ntr;
+    if (ne >= 0) {
+        /* the status of the box's centre by the whole loops, the start of each hit's test */
+        const double mid[4] = {0.5 * (box[0] + box[1]), 0.5 * (box[0] + box[1]),
+                               0.5 * (box[2] + box[3]), 0.5 * (box[2] + box[3])};
+        double fb[4];
+        cl_trim_face_box(v->s, p, mid, fb);
+        tr->ref[0] = fb[0], tr->ref[1] = fb[2];
+        tr->inside = cl_scene_in_trim(v->s, p, mid[0], mid[2]);
+        memcpy(v->tr_edge + 2 * v->ntr, edge, 2 * (size_t)ne * sizeof(int32_t));
+        v->ntr += ne;
+        v->count.pieces_on_trim++;
+    }
+    v->count.pieces++;
     memcpy(v->pc_cp + v->ncp, h, 4 * (size_t)n * sizeof(double));
     for (int k = 0; k < n; k++) {
         double *e = v->pc_eu + v->ncp + 4 * k, iw = 1.0 / h[4 * k + 3];
@@ -976,20 +1050,35 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
     return CL_OK;
 }
 
-/* Cuts patch p into pieces: halves (along a parameter of degree > 1, the one whose edges look
- * longer on the image) until a piece is at most PIECE_SAMPLES across. Pieces off the image, or
- * behind the eye, are dropped; one crossing the eye plane is kept whole. `work` holds
- * (PIECE_LEVELS + 2) * 4 * maxn doubles. */
-static int cut_patch(vis *v, int p, double *work)
+/* Cuts patch p into pieces: halves (along the parameter whose edges look longer on the image)
+ * until a piece is at most PIECE_SAMPLES across. Both parameters are halved, a linear one too: a
+ * cylinder or a ruled fillet is linear along its rulings, and a piece halved only across them stays
+ * as long as the patch (a sliver whose bounds cover many lines and columns: thousands of such
+ * slivers on a CAD part, each a candidate at many samples). Only an untrimmed bilinear patch is
+ * kept whole: its control points are its corners, so its bounds are already its image's, and
+ * Newton's method meets its one root in a step or two at any size; halving it would only add
+ * entries (a floor). Pieces off the image, or behind the eye, are dropped; one crossing the eye
+ * plane is kept whole.
+ * On a trimmed face, each part is also sorted against the trim loops: the edges meeting its
+ * parameter box are found among its parent's (cl_trim_edges_in_box); with none, the part lies
+ * wholly on its face (its hits need no test) or wholly off it (dropped, with all it would have
+ * been cut into: a hole, or the part of a patch's rectangle outside a fillet's narrow strip).
+ * `work` holds (PIECE_LEVELS + 2) * 4 * maxn doubles, `ework` (PIECE_LEVELS + 2) * 2 * the face's
+ * edge count ints: the edge lists of the parts on the path from the patch to the current part. */
+static int cut_patch(vis *v, int p, double *work, int32_t *ework)
 {
     int du = v->s->degree[2 * p], dv = v->s->degree[2 * p + 1], n = (du + 1) * (dv + 1);
     size_t stride = 4 * (size_t)n;
+    int trimmed = v->s->face[p] >= 0;
     struct {
         double box[4];
         int level;
+        int64_t eoff; /* its edge list: ework + eoff, en edges (-1: no test, -2: all the face's) */
+        int en;
     } st[PIECE_LEVELS + 2];
     memcpy(work, cl_patch_cp(v->s, p), stride * sizeof(double));
     st[0].box[0] = st[0].box[2] = 0.0, st[0].box[1] = st[0].box[3] = 1.0, st[0].level = 0;
+    st[0].eoff = 0, st[0].en = trimmed ? -2 : -1;
     int top = 0;
     while (top >= 0) {
         double *h = work + top * stride, b[4];
@@ -998,11 +1087,27 @@ static int cut_patch(vis *v, int p, double *work)
             top--;
             continue;
         }
-        int split_u = du > 1, split_v = dv > 1;
-        if (kind == 2 || st[top].level >= PIECE_LEVELS || (!split_u && !split_v) ||
+        if (st[top].en != -1) {
+            /* its edges among its parent's, written after the parent's list */
+            int64_t base = st[top].en >= 0 ? st[top].eoff + 2 * (int64_t)st[top].en : 0;
+            int m = cl_trim_edges_in_box(v->s, p, st[top].box,
+                                         st[top].en >= 0 ? ework + st[top].eoff : NULL,
+                                         st[top].en, ework + base);
+            st[top].eoff = base, st[top].en = m;
+            if (m == 0) {
+                const double *bx = st[top].box;
+                if (!cl_scene_in_trim(v->s, p, 0.5 * (bx[0] + bx[1]), 0.5 * (bx[2] + bx[3]))) {
+                    v->count.pieces_off_face++;
+                    top--;
+                    continue;
+                }
+                st[top].en = -1;
+            }
+        }
+        if (kind == 2 || st[top].level >= PIECE_LEVELS || (du == 1 && dv == 1 && !trimmed) ||
             (b[1] - b[0] <= PIECE_SAMPLES && b[3] - b[2] <= PIECE_SAMPLES) ||
             b[1] < 0.0 || b[0] > v->ws - 1 || b[3] < 0.0 || b[2] > v->hs - 1) {
-            rc = add_piece(v, p, st[top].box, h, n, b);
+            rc = add_piece(v, p, st[top].box, h, n, b, ework + st[top].eoff, st[top].en);
             if (rc != CL_OK)
                 return rc;
             top--;
@@ -1020,7 +1125,7 @@ static int cut_patch(vis *v, int p, double *work)
                     hypot(s[3][0] - s[2][0], s[3][1] - s[2][1]);
         double lv = hypot(s[2][0] - s[0][0], s[2][1] - s[0][1]) +
                     hypot(s[3][0] - s[1][0], s[3][1] - s[1][1]);
-        int along = split_u && (!split_v || lu >= lv) ? 0 : 1;
+        int along = lu >= lv ? 0 : 1;
         double *h2 = h + stride, box[4];
         memcpy(box, st[top].box, sizeof box);
         int level = st[top].level + 1;
@@ -1039,6 +1144,7 @@ static int cut_patch(vis *v, int p, double *work)
             st[top + 1].box[0] = box[0], st[top + 1].box[1] = box[1], st[top + 1].box[3] = box[3];
         }
         st[top].level = st[top + 1].level = level;
+        st[top + 1].eoff = st[top].eoff, st[top + 1].en = st[top].en; /* both halves: its list */
         top++;
     }
     return CL_OK;
@@ -1128,9 +1234,20 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
         progress->total = v.hs;
     }
     rc = work && v.bucket && v.colplane && v.psize ? CL_OK : CL_ERR_NOMEM;
+    int maxe = 1;
+    for (int p = 0; p < np; p++)
+        maxe = cl_trim_face_edges(scene, p) > maxe ? cl_trim_face_edges(scene, p) : maxe;
+    int32_t *ework = malloc((PIECE_LEVELS + 2) * 2 * (size_t)maxe * sizeof(int32_t));
+    if (!ework)
+        rc = CL_ERR_NOMEM;
     for (int p = 0; p < np && rc == CL_OK; p++)
-        rc = cut_patch(&v, p, work);
-    free(work);
+        rc = cut_patch(&v, p, work, ework);
+    free(work), free(ework);
+    if (out->stats) {
+        memset(out->stats, 0, sizeof *out->stats);
+        out->stats->pieces = v.count.pieces, out->stats->pieces_off_face = v.count.pieces_off_face;
+        out->stats->pieces_on_trim = v.count.pieces_on_trim;
+    }
     if (rc == CL_OK) {
         /* buckets of pieces by first line (a counting sort) */
         for (int i = 0; i < v.npieces; i++)
@@ -1158,6 +1275,7 @@ int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibili
     }
     free(v.ylo), free(v.yhi), free(v.xlo), free(v.xhi), free(v.order), free(v.bucket);
     free(v.pc_patch), free(v.pc_box), free(v.pc_cp), free(v.pc_eu), free(v.pc_off);
+    free(v.pc_trim), free(v.tr_edge);
     free(v.colplane), free(v.psize);
     if (rc == CL_ERR_NOMEM)
         return cl_fail(err, errlen, rc, "visibility: out of memory");

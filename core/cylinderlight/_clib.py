@@ -42,9 +42,22 @@ class Camera(C.Structure):
                 ("ortho_half_height", C.c_double), ("width", C.c_int32), ("height", C.c_int32)]
 
 
+class _Counts(C.Structure):
+    """A C struct of int64 counts, read as a dict."""
+
+    def as_dict(self):
+        return {name: int(getattr(self, name)) for name, _ in self._fields_}
+
+
+class VisibilityStats(_Counts):
+    _fields_ = [(name, C.c_int64) for name in (
+        "pieces", "pieces_off_face", "pieces_on_trim", "line_entries", "samples", "clips",
+        "clip_rounds", "trim_tests", "trim_edges", "trim_rejects")]
+
+
 class Hits(C.Structure):
     _fields_ = [("patch", _I32), ("uv", _D), ("depth", _D), ("position", _D), ("normal", _D),
-                ("dpdu", _D), ("dpdv", _D)]
+                ("dpdu", _D), ("dpdv", _D), ("stats", C.POINTER(VisibilityStats))]
 
 
 class VisibilitySettings(C.Structure):
@@ -68,14 +81,11 @@ class ShadeSettings(C.Structure):
                 ("threads", C.c_int32), ("tol", C.c_double), ("penumbra_lines", C.c_int32)]
 
 
-class ShadeStats(C.Structure):
+class ShadeStats(_Counts):
     _fields_ = [(name, C.c_int64) for name in (
         "points", "row_pairs", "rows_behind", "rows_unshadowed", "rows_shadowed",
         "specular_points", "specular_rows", "specular_rows_skipped", "shadow_lines",
         "rows_refined")]
-
-    def as_dict(self):
-        return {name: int(getattr(self, name)) for name, _ in self._fields_}
 
 
 class RowGroups(C.Structure):

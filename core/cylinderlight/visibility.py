@@ -8,14 +8,17 @@ from . import _clib
 from ._clib import Hits, Progress, VisibilitySettings, check, lib, ptr, run_long
 
 
-def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, eps_param=0.0):
+def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, eps_param=0.0,
+          stats=None):
     """Hidden-surface removal of `cscene` (a CScene) seen by `camera` (a _clib.Camera).
 
     Returns arrays shaped (height*aa, width*aa[, k]): ``patch`` (int32, -1 where no surface),
     ``uv`` (patch-local parameters), ``depth`` (distance along the ray, +inf where none),
     ``position``, ``normal`` (unit, toward the eye), ``dpdu``, ``dpdv``. Misses hold NaN in the
     vector channels. on_progress(done, total) counts sub-scanlines; setting cancel_event stops the
-    work (raises _clib.Cancelled)."""
+    work (raises _clib.Cancelled). A dict passed as `stats` receives the pass's counts (pieces,
+    pieces_off_face, pieces_on_trim, line_entries, samples, clips, clip_rounds, trim_tests,
+    trim_edges, trim_rejects: cl_visibility_stats in cylinderlight.h)."""
     aa = int(aa)
     if aa < 1:
         raise ValueError(f"antialias must be >= 1, got {aa}")
@@ -27,6 +30,9 @@ def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, 
     hits = Hits(patch=ptr(out["patch"], _clib._I32), uv=ptr(out["uv"]), depth=ptr(out["depth"]),
                 position=ptr(out["position"]), normal=ptr(out["normal"]),
                 dpdu=ptr(out["dpdu"]), dpdv=ptr(out["dpdv"]))
+    counts = _clib.VisibilityStats()
+    if stats is not None:
+        hits.stats = C.pointer(counts)
     settings = VisibilitySettings(aa=aa, threads=int(threads), eps_param=float(eps_param))
     progress = Progress()
     err = C.create_string_buffer(512)
@@ -37,4 +43,6 @@ def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, 
                                    C.byref(hits), C.byref(progress), err, len(err))
 
     check(run_long(call, progress, on_progress, cancel_event), err, "visibility")
+    if stats is not None:
+        stats.update(counts.as_dict())
     return out
