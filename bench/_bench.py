@@ -37,6 +37,18 @@ def cpu_seconds():
     return r.ru_utime + r.ru_stime
 
 
+def timing_args(doc, repeat=5, threads=2):
+    """(repeat, threads) from the command line (--repeat, at least 3; --threads) of a timing
+    script described by its docstring doc."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=repeat)
+    ap.add_argument("--threads", type=int, default=threads)
+    args = ap.parse_args()
+    return max(3, args.repeat), args.threads
+
+
 def timed(fn):
     """(fn(), wall seconds, process CPU seconds) of one call."""
     w, c = time.perf_counter(), cpu_seconds()

@@ -13,7 +13,6 @@ users' load stretches wall time but hardly the work itself.
 
 Writes build/bench/visibility.json.
 """
-import argparse
 import os
 import statistics
 
@@ -58,11 +57,7 @@ def teapot_grid(base, k):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=2)
-    args = ap.parse_args()
-    rep, th = max(3, args.repeat), args.threads
+    rep, th = _bench.timing_args(__doc__)
     scene = load_scene(os.path.join(_bench.SCENES, "teapot_rows.json"))
     cs = CScene(scene.patches)
     cam_d = dict(scene.camera)
