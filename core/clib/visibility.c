@@ -9,7 +9,9 @@
  *    w > 0;
  *  - the patches are first cut (de Casteljau halving) into pieces at most PIECE_SAMPLES samples
  *    across on the image, so that projected bounds cull tightly and each clipping starts close to
- *    its answer (fewer rounds, fewer candidates per sample);
+ *    its answer (fewer rounds, fewer candidates per sample); on a trimmed face the pieces are
+ *    sorted against the trim loops as they are cut, so a piece wholly off its face is never made
+ *    and one a trim edge meets keeps those edges for the test of its hits (cut_patch);
  *  - the active pieces are those whose projected control points span the line (the piece lies in
  *    their convex hull), kept in buckets sorted by first line and updated incrementally along sy;
  *    a piece whose d1 band test fails is dropped for the line;
@@ -42,7 +44,8 @@
  * range need not shrink), or its parameter ranges are below eps_param. A tangent ray's hit is
  * ill-conditioned (moving the ray by tau moves it by sqrt(2 R tau), R the radius of curvature), so
  * there the depth is good to about sqrt(2 R tau) rather than CONV_REL. Trims are tested on the
- * accepted point; a point off its face is not a hit and the search goes on. All tolerances are
+ * accepted point (against its piece's edges); a point off its face is not a hit and the search
+ * goes on. All tolerances are
  * relative to the scene size, so very small and very large models behave alike.
  */
 #include "vec3.h"
