@@ -102,6 +102,7 @@ def test_empty_pixels_are_left_out():
         "empty_samples"]
     counts = rep["counts"]
     assert rep["left_out"]["empty_samples"] == counts["samples"] - counts["samples_hit"]
+    assert rep["visibility_stats"]["samples"] == counts["samples"]
     assert rep["left_out"]["empty_samples"] == int(empty.sum())
     assert np.all(res.channels["R"][empty] == 0)
     assert np.all(np.isinf(res.channels["depth.Z"][empty]))

@@ -370,7 +370,9 @@ def test_patches_behind_the_eye_and_crossing_its_plane():
 
 def test_trims_cut_holes():
     """A square with a circular hole (even-odd loops) in front of a backdrop: rays through the
-    hole (by a margin) reach the backdrop, the others stop on the square."""
+    hole (by a margin) reach the backdrop, the others stop on the square. The square is cut into
+    pieces of at most 16 samples, so the pieces wholly in the hole are left out and the hits are
+    tested against the few edges of the circle near them (cl_visibility_stats)."""
     sq = quad([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
     back = quad([[-2, -2, -1], [2, -2, -1], [2, 2, -1], [-2, 2, -1]])
     ang = np.linspace(0, 2 * np.pi, 200, endpoint=False)
@@ -379,14 +381,19 @@ def test_trims_cut_holes():
     base = PatchSet.from_patches([sq, back])
     ps = PatchSet(base.degree, base.cp_offset, base.cp, face=[0, -1], face_loop_offset=[0, 2],
                   loop_vertex_offset=[0, 4, 204], loop_uv=np.concatenate([outer, circle]))
-    cam = ortho([0, 0, 5], [0, 0, -1], [0, 1, 0], 1.5, 60, 60)
-    hits = visibility.trace(CScene(ps), cam)
+    cam = ortho([0, 0, 5], [0, 0, -1], [0, 1, 0], 1.5, 240, 240)
+    stats = {}
+    hits = visibility.trace(CScene(ps), cam, stats=stats)
     O, _ = ref.sample_rays(cam)
     r = np.hypot(O[..., 0], O[..., 1])  # the hole has radius 0.5 in x, y
     on_square = (np.abs(O[..., 0]) < 1) & (np.abs(O[..., 1]) < 1)
-    assert (hits["patch"][r < 0.49] == 1).all()
-    assert (hits["patch"][on_square & (r > 0.51)] == 0).all()
-    assert np.allclose(hits["depth"][r < 0.49], 6.0)
+    assert (hits["patch"][r < 0.495] == 1).all()
+    assert (hits["patch"][on_square & (r > 0.505)] == 0).all()
+    assert np.allclose(hits["depth"][r < 0.495], 6.0)
+    assert stats["samples"] == 240 * 240 and stats["pieces_off_face"] > 0, stats
+    # every hit on the square near the circle is tested, against a few of its 200 edges
+    assert stats["trim_tests"] >= (on_square & (np.abs(r - 0.5) < 0.02)).sum()
+    assert 0 < stats["trim_edges"] < 20 * stats["trim_tests"], stats
 
 
 # --- arguments, progress, cancel ---------------------------------------------------------------

@@ -334,9 +334,10 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
 
     cscene = watch.run("prepare", CScene, scene.patches)
     ccam = cammod.camera_from_scene(cam)
+    vis_stats = {}
     hits = watch.run("visibility", visibility.trace, cscene, ccam, aa=aa,
                      threads=settings["threads"], on_progress=stage_progress("visibility"),
-                     cancel_event=cancel_event)
+                     cancel_event=cancel_event, stats=vis_stats)
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
@@ -388,6 +389,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      "penumbra_lines": settings["penumbra_lines"],
                      "coherence_cell": settings["coherence_cell"]},
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
+        "visibility_stats": vis_stats,
         "shading_stats": stats,
         "coherence": coherent,
         "warnings": list(scene.warnings),
