@@ -396,6 +396,28 @@ def test_trims_cut_holes():
     assert 0 < stats["trim_edges"] < 20 * stats["trim_tests"], stats
 
 
+def test_trim_edges_through_the_pieces_centres():
+    """A square trimmed to the rectangle u >= 3/8, v <= 5/8 (CAD trims run along iso-lines at
+    round parameters) seen so that it is cut into 4 x 4 pieces: the trim edges pass through the
+    centres of pieces, where a piece's trim test could start on an edge. The square is seen
+    exactly over its trimmed region (by a margin of half a sample), the backdrop elsewhere."""
+    sq = quad([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
+    back = quad([[-2, -2, -1], [2, -2, -1], [2, 2, -1], [-2, 2, -1]])
+    loop = np.array([[0.375, 0.0], [1.0, 0.0], [1.0, 0.625], [0.375, 0.625]])
+    base = PatchSet.from_patches([sq, back])
+    ps = PatchSet(base.degree, base.cp_offset, base.cp, face=[0, -1], face_loop_offset=[0, 1],
+                  loop_vertex_offset=[0, 4], loop_uv=loop)
+    cam = ortho([0, 0, 5], [0, 0, -1], [0, 1, 0], 1.0, 64, 64)
+    stats = {}
+    hits = visibility.trace(CScene(ps), cam, stats=stats)
+    assert stats["pieces_on_trim"] > 0 and stats["pieces_off_face"] > 0, stats
+    O, _ = ref.sample_rays(cam)
+    u, v = (O[..., 0] + 1) / 2, (O[..., 1] + 1) / 2  # the square's parameters under each ray
+    half = 0.5 / 64
+    assert (hits["patch"][(u > 0.375 + half) & (v < 0.625 - half)] == 0).all()
+    assert (hits["patch"][(u < 0.375 - half) | (v > 0.625 + half)] == 1).all()
+
+
 # --- arguments, progress, cancel ---------------------------------------------------------------
 
 def raw_call(scene, cam, aa=1, threads=0, eps=0.0, hits_ok=True):

@@ -48,6 +48,11 @@ int cl_trim_edges_in_box(const cl_scene *s, int p, const double box[4], const in
                          int32_t *out);
 /* The number of edges of patch p's face's loops (0 untrimmed). */
 int cl_trim_face_edges(const cl_scene *s, int p);
+/* A point (patch-local, written to local) of the local box, off the n edges meeting it (farther
+ * than 1e-9 of the box's diagonal from each, if one of a few tried is): a start for
+ * cl_trim_inside_from, whose status a point on an edge would not tell. */
+void cl_trim_reference(const cl_scene *s, int p, const double box[4], const int32_t *edge, int n,
+                       double local[2]);
 /* Is the face point q inside the trims, given a point r whose status is r_inside and the n edges
  * (edge, 2 each) meeting a box that holds both r and q? Agrees with cl_scene_in_trim but for
  * points within rounding of an edge. */

@@ -92,3 +92,41 @@ int cl_trim_inside_from(const cl_scene *s, const int32_t *edge, int n, const dou
     }
     return inside;
 }
+
+/* Squared distance from x to the segment a-b. */
+static double seg_dist2(const double *x, const double *a, const double *b)
+{
+    double e[2] = {b[0] - a[0], b[1] - a[1]}, d[2] = {x[0] - a[0], x[1] - a[1]};
+    double ee = e[0] * e[0] + e[1] * e[1], t = ee > 0.0 ? (d[0] * e[0] + d[1] * e[1]) / ee : 0.0;
+    t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
+    d[0] -= t * e[0], d[1] -= t * e[1];
+    return d[0] * d[0] + d[1] * d[1];
+}
+
+void cl_trim_reference(const cl_scene *s, int p, const double box[4], const int32_t *edge, int n,
+                       double local[2])
+{
+    /* the centre first, then points at golden-ratio fractions of the box: CAD trims often run
+     * along iso-lines at round parameters, which the halvings' centres can lie on */
+    static const double frac[5][2] = {{0.5, 0.5}, {0.381966011, 0.618033989},
+                                      {0.618033989, 0.381966011}, {0.236067977, 0.236067977},
+                                      {0.763932023, 0.763932023}};
+    double best = -1.0;
+    for (int k = 0; k < 5; k++) {
+        double l[2] = {box[0] + frac[k][0] * (box[1] - box[0]),
+                       box[2] + frac[k][1] * (box[3] - box[2])};
+        const double at[4] = {l[0], l[0], l[1], l[1]};
+        double fb[4], far = INFINITY;
+        cl_trim_face_box(s, p, at, fb);
+        const double x[2] = {fb[0], fb[2]};
+        cl_trim_face_box(s, p, box, fb);
+        double lim = 1e-9 * hypot(fb[1] - fb[0], fb[3] - fb[2]);
+        for (int j = 0; j < n; j++)
+            far = fmin(far, seg_dist2(x, s->loop_uv + 2 * edge[2 * j],
+                                      s->loop_uv + 2 * edge[2 * j + 1]));
+        if (far > best)
+            best = far, local[0] = l[0], local[1] = l[1];
+        if (far > lim * lim)
+            return;
+    }
+}

@@ -70,12 +70,13 @@
 #define NEWTON_STEPS 8    /* ... in at most this many steps */
 
 /* A piece's part of its face's trims: the edges meeting its parameter box, so that a hit is tested
- * against these few (cl_trim_inside_from, from the box's centre) instead of the whole loops. */
+ * against these few (cl_trim_inside_from, from a point of the box off them) instead of the whole
+ * loops. */
 typedef struct {
     int32_t n;             /* edges; -1: no test (untrimmed, or no edge meets it: wholly on) */
     int32_t inside;        /* is ref on the face */
     int64_t off;           /* its edges: tr_edge + 2 * off */
-    double ref[2];         /* the centre of its box, in face parameters */
+    double ref[2];         /* a point of its box off those edges, in face parameters */
 } piece_trim;
 
 typedef struct {
@@ -1029,13 +1030,14 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
     piece_trim *tr = v->pc_trim + i;
     tr->n = ne < 0 ? -1 : ne, tr->inside = 1, tr->off = v->ntr;
     if (ne >= 0) {
-        /* the status of the box's centre by the whole loops, the start of each hit's test */
-        const double mid[4] = {0.5 * (box[0] + box[1]), 0.5 * (box[0] + box[1]),
-                               0.5 * (box[2] + box[3]), 0.5 * (box[2] + box[3])};
-        double fb[4];
-        cl_trim_face_box(v->s, p, mid, fb);
+        /* the status of a point of the box off its edges by the whole loops: the start of each
+         * hit's test */
+        double l[2], fb[4];
+        cl_trim_reference(v->s, p, box, edge, ne, l);
+        const double at[4] = {l[0], l[0], l[1], l[1]};
+        cl_trim_face_box(v->s, p, at, fb);
         tr->ref[0] = fb[0], tr->ref[1] = fb[2];
-        tr->inside = cl_scene_in_trim(v->s, p, mid[0], mid[2]);
+        tr->inside = cl_scene_in_trim(v->s, p, l[0], l[1]);
         memcpy(v->tr_edge + 2 * v->ntr, edge, 2 * (size_t)ne * sizeof(int32_t));
         v->ntr += ne;
         v->count.pieces_on_trim++;
