@@ -35,15 +35,19 @@ def _binomials(n):
     return _BINOMIALS[n]
 
 
-def bernstein_derivative(n, t):
-    """d/dt of B_{k,n}(t): n (B_{k-1,n-1} - B_{k,n-1}); shape (len(t), n+1)."""
+def bernstein_derivative(n, t, order=1):
+    """The order-th derivative d^r/dt^r of B_{k,n}(t), shape (len(t), n+1): applying
+    d/dt B_{k,m} = m (B_{k-1,m-1} - B_{k,m-1}) r times, B_{k,n}^(r) = n!/(n-r)! sum_i (-1)^(r-i)
+    C(r, i) B_{k-i,n-r}; zero when r > n."""
     t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    if n == 0:
-        return np.zeros((len(t), 1))
-    b = bernstein(n - 1, t)
-    d = np.zeros((len(t), n + 1))
-    d[:, 1:] += n * b
-    d[:, :-1] -= n * b
+    if order > n:
+        return np.zeros((len(t), n + 1))
+    d = bernstein(n - order, t)
+    for m in range(n - order + 1, n + 1):
+        up = np.zeros((len(t), m + 1))
+        up[:, 1:] += m * d
+        up[:, :-1] -= m * d
+        d = up
     return d
 
 
@@ -59,6 +63,24 @@ def _homogeneous_and_derivatives(cp, u, v):
     hu = np.einsum('ki,kic->kc', dbu, cv)
     hv = np.einsum('ki,kic->kc', bu, cdv)
     return h, hu, hv
+
+
+def homogeneous_taylor(cp, u, v, order):
+    """Taylor coefficients of the homogeneous patch H = (w P, w) at (u[k], v[k]) up to total
+    degree `order`: an array (order+1, order+1, N, 4) holding d^(i+j) H / du^i dv^j / (i! j!) at
+    [i, j] for i + j <= order (zero elsewhere). H is polynomial, so these are exact sums of
+    Bernstein derivatives; the rational point's series follows by dividing by w's (jets.py)."""
+    cp = np.asarray(cp, dtype=np.float64)
+    u, v = np.broadcast_arrays(np.atleast_1d(u).astype(float), np.atleast_1d(v).astype(float))
+    du, dv = cp.shape[0] - 1, cp.shape[1] - 1
+    out = np.zeros((order + 1, order + 1, len(u), 4))
+    bv = [bernstein_derivative(dv, v, j) / math.factorial(j) for j in range(order + 1)]
+    for i in range(order + 1):
+        bu = bernstein_derivative(du, u, i) / math.factorial(i)
+        cu = np.einsum('ki,ijc->kjc', bu, cp)
+        for j in range(order + 1 - i):
+            out[i, j] = np.einsum('kj,kjc->kc', bv[j], cu)
+    return out
 
 
 def evaluate(cp, u, v):

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from . import _clib, coherence, imageio, tunnel
+from . import _clib, coherence, imageio, reflection, tunnel
 from .clscene import CScene
 from .lamps import rig_array
 from .scene import SceneError
@@ -374,6 +374,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         ch["patch.id"] = cp.astype(np.float64)
         ch["uv.U"] = np.where(cp >= 0, uv[..., 0], 0.0)
         ch["uv.V"] = np.where(cp >= 0, uv[..., 1], 0.0)
+        ch["stripe.S"] = reflection.stripe_samples(scene.rigs, cam, _centre(hits["position"], aa),
+                                                   nrm)[0]
         return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in ch.items()}
 
     channels = watch.run("combine", combine)
