@@ -173,3 +173,16 @@ def image_angle(cam, vector):
     _, right, up = image_basis(cam)
     v = np.asarray(vector, float)
     return math.degrees(math.atan2(v @ up, v @ right))
+
+
+def project(cam, X):
+    """Image coordinates (x right, y down, pixel (0, 0)'s centre at (0.5, 0.5)) of points X (n, 3)
+    seen by a scene camera dict: the inverse of pixel_rays' mapping."""
+    forward, right, up = image_basis(cam)
+    d = np.asarray(X, float) - np.asarray(cam["eye"], float)
+    if "ortho_height" in cam:
+        depth, k = np.ones(len(d)), 0.5 * cam["ortho_height"] / (0.5 * cam["height"])
+    else:
+        depth, k = d @ forward, math.tan(math.radians(cam["fov_y_deg"]) / 2) / (0.5 * cam["height"])
+    return np.stack([(d @ right) / depth / k + 0.5 * cam["width"],
+                     0.5 * cam["height"] - (d @ up) / depth / k], axis=1)

@@ -1,0 +1,293 @@
+"""Seam continuity measured from the exact reflection lines.
+
+A G^k join of two surfaces gives reflection lines that are G^(k-1) across it (Klass 1980; Theisel
+and Farin on characteristic curves): a G0 join (a normal kink) breaks the lines, a G1 join (a
+curvature jump) kinks them, a G2 join leaves them tangent-continuous with a jump of their
+curvature. At sample points of a seam the reflection map S (reflection.py) is evaluated on both
+sides with the exact patches and its jets, and four measures are taken:
+
+- ``g0_break``: |S_a - S_b|, the break of the reflection lines, in row pitches;
+- ``g1_kink_deg``: the angle between the two sides' reflection lines (the level lines of S);
+- ``g2_jump``: |k_a - k_b| / max(|k_a|, |k_b|, 1 / size): the relative jump of the lines'
+  curvature vectors (as space curves), size the diagonal of the scene's patches;
+- ``normal_jump_deg``: the angle between the two sides' normals, for reference.
+
+A seam is G0 when its break or its normal jump exceeds the thresholds, else G1 when its kink does,
+else G2 (THRESHOLDS, the round-off that the exact evaluation reaches, with a wide margin; see
+docs/seams.md).
+
+Seams are found between the Bezier patches' boundaries: two boundary curves of patches of
+different faces (CAD faces, or the patches of a Bezier model) that coincide within
+MATCH_TOLERANCE of the scene size. A CAD edge that is a trim curve inside a patch is not found
+(not yet: only patch boundaries are compared). With ``bezier_seams`` the seams between the patches
+of one face are measured too.
+"""
+import time
+
+import numpy as np
+
+from . import bezier, jets, reflection, trims
+
+#: Defaults: a seam is G0 above either of the first two, G1 above the kink's (docs/seams.md)
+THRESHOLDS = {"g0_break": 1e-7, "normal_jump_deg": 1e-6, "g1_kink_deg": 1e-6}
+MATCH_TOLERANCE = 1e-7  # boundary curves closer than this share of the scene size coincide
+SIDES = ("u0", "u1", "v0", "v1")
+
+
+def side_parameters(side, t):
+    """Patch parameters (u, v) of the points t in [0, 1] along a side of [0, 1]^2."""
+    t = np.asarray(t, dtype=np.float64)
+    zero, one = np.zeros_like(t), np.ones_like(t)
+    return {"u0": (zero, t), "u1": (one, t), "v0": (t, zero), "v1": (t, one)}[side]
+
+
+def _inward(side, u, v, step):
+    """The parameters stepped into the patch across a side (for the trim test)."""
+    du = {"u0": step, "u1": -step}.get(side, 0.0)
+    dv = {"v0": step, "v1": -step}.get(side, 0.0)
+    return u + du, v + dv
+
+
+def boundary_points(cp, side, m):
+    """Points of a patch's side at m + 1 even parameters: (m + 1, 3)."""
+    u, v = side_parameters(side, np.linspace(0.0, 1.0, m + 1))
+    return bezier.evaluate(cp, u, v)
+
+
+def project_to_side(cp, side, X, iterations=12, starts=64):
+    """The parameter t of the point of a patch's side nearest each X (n, 3), and the distance:
+    the nearest of `starts` + 1 even samples, then Gauss-Newton on (C(t) - X).C'(t) = 0."""
+    grid = np.linspace(0.0, 1.0, starts + 1)
+    C = boundary_points(cp, side, starts)
+    t = grid[np.argmin(np.linalg.norm(X[:, None, :] - C[None], axis=2), axis=1)]
+    k = 0 if side[0] == "v" else 1  # which derivative runs along the side
+    for _ in range(iterations):
+        u, v = side_parameters(side, t)
+        p, pu, pv = bezier.derivatives(cp, u, v)
+        d = (pu, pv)[k]
+        step = np.einsum("ij,ij->i", p - X, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+        t = np.clip(t - step, 0.0, 1.0)
+    u, v = side_parameters(side, t)
+    return t, np.linalg.norm(bezier.evaluate(cp, u, v) - X, axis=1)
+
+
+def _face_key(ps):
+    """(object, face) of every patch: its CAD face, or the patch itself in a Bezier model."""
+    face = np.where(ps.source_face >= 0, ps.source_face, np.arange(ps.n))
+    return ps.object_index, face
+
+
+def find_seams(ps, bezier_seams=False, tolerance=None, probe=8):
+    """Pairs of patch sides that coincide: a list of (p, side_p, q, side_q), p < q, p's side
+    sampled at `probe` points all within `tolerance` (default MATCH_TOLERANCE of the patches'
+    size) of q's side or q's side's within it of p's (a side may cover part of the other)."""
+    lo, hi = ps.bounds()
+    tol = (tolerance if tolerance is not None else
+           MATCH_TOLERANCE * max(float(np.linalg.norm(hi - lo)), 1e-300))
+    obj, face = _face_key(ps)
+    cps = [ps.control_points(p) for p in range(ps.n)]
+    boxes, owners = [], []
+    for p in range(ps.n):
+        for s in SIDES:
+            row = {"u0": cps[p][0], "u1": cps[p][-1], "v0": cps[p][:, 0], "v1": cps[p][:, -1]}[s]
+            e = row[:, :3] / row[:, 3:4]
+            boxes.append((e.min(0) - tol, e.max(0) + tol))
+            owners.append((p, s))
+    blo = np.array([b[0] for b in boxes])
+    bhi = np.array([b[1] for b in boxes])
+    t_probe = (np.arange(probe) + 0.5) / probe
+    out = []
+    for a, (p, s) in enumerate(owners):
+        near = np.nonzero(np.all(blo[a + 1:] <= bhi[a], axis=1) &
+                          np.all(bhi[a + 1:] >= blo[a], axis=1))[0] + a + 1
+        for b in near:
+            q, r = owners[b]
+            if q == p or (not bezier_seams and obj[p] == obj[q] and face[p] == face[q]):
+                continue
+            if obj[p] != obj[q]:
+                continue
+            Xp = bezier.evaluate(cps[p], *side_parameters(s, t_probe))
+            Xq = bezier.evaluate(cps[q], *side_parameters(r, t_probe))
+            if (np.all(project_to_side(cps[q], r, Xp)[1] <= tol) or
+                    np.all(project_to_side(cps[p], s, Xq)[1] <= tol)):
+                out.append((p, s, q, r))
+    return out, tol
+
+
+def _inside_trim(ps, p, side, u, v):
+    """Whether the points of patch p's side at (u, v) lie on its face (trim test just inside)."""
+    f = ps.face[p]
+    if f < 0:
+        return np.ones(len(u), bool)
+    uu, vv = _inward(side, u, v, 1e-4)
+    d = ps.domain[p]
+    return trims.point_in_loops(ps.loops_of_face(f), d[0] + uu * (d[1] - d[0]),
+                                d[2] + vv * (d[3] - d[2]))
+
+
+def seam_samples(ps, seam, n, tol):
+    """Sample points of one seam: n even parameters on p's side (midpoints of n intervals) and,
+    where the side runs beyond q's, of q's side projected back (a side covering part of the
+    other); kept where they lie on both sides (within tol) and on both faces. Returns the
+    parameters (u_p, v_p, u_q, v_q) (arrays)."""
+    p, s, q, r = seam
+    cp, cq = ps.control_points(p), ps.control_points(q)
+    t = (np.arange(n) + 0.5) / n
+    up, vp = side_parameters(s, t)
+    tq, dist = project_to_side(cq, r, bezier.evaluate(cp, up, vp))
+    keep = dist <= tol
+    if keep.sum() < n // 2:  # p's side is the longer one: sample q's side instead
+        uq, vq = side_parameters(r, t)
+        tp, dist = project_to_side(cp, s, bezier.evaluate(cq, uq, vq))
+        up, vp = side_parameters(s, tp)
+        keep = dist <= tol
+    else:
+        uq, vq = side_parameters(r, tq)
+    keep &= _inside_trim(ps, p, s, up, vp) & _inside_trim(ps, q, r, uq, vq)
+    return up[keep], vp[keep], uq[keep], vq[keep]
+
+
+def angle_deg(a, b, lines=False):
+    """Angles (degrees) between unit vectors a and b (n, 3), of lines when `lines` (sign
+    ignored): atan2(|a x b|, a.b), accurate at small angles (acos is not)."""
+    c = np.einsum("ij,ij->i", a, b)
+    s = np.linalg.norm(np.cross(a, b), axis=1)
+    return np.degrees(np.arctan2(s, np.abs(c) if lines else c))
+
+
+def measure_side_pair(cp_a, ua, va, cp_b, ub, vb, cam, frame, size):
+    """The four measures at each sample (arrays), the points (side a) and S on side a."""
+    Pa, Na, Sa, lit_a, _ = reflection.patch_stripe(cp_a, ua, va, cam, frame)
+    Pb, Nb, Sb, lit_b, _ = reflection.patch_stripe(cp_b, ub, vb, cam, frame)
+    _, ta, ka = reflection.line_geometry(Pa, Sa)
+    _, tb, kb = reflection.line_geometry(Pb, Sb)
+    na, nb = jets.values(Na), jets.values(Nb)
+    mag_a, mag_b = np.linalg.norm(ka, axis=1), np.linalg.norm(kb, axis=1)
+    return {"g0_break": np.abs(Sa.value - Sb.value),
+            "g1_kink_deg": angle_deg(ta, tb, lines=True),
+            "g2_jump": np.linalg.norm(ka - kb, axis=1) / np.maximum(
+                np.maximum(mag_a, mag_b), 1.0 / size),
+            "normal_jump_deg": angle_deg(na, nb, lines=True),
+            "point": jets.values(Pa), "S": Sa.value, "ok": lit_a & lit_b}
+
+
+def classify(m, thresholds):
+    if m["g0_break"] > thresholds["g0_break"] or m["normal_jump_deg"] > thresholds[
+            "normal_jump_deg"]:
+        return "G0"
+    if m["g1_kink_deg"] > thresholds["g1_kink_deg"]:
+        return "G1"
+    return "G2"
+
+
+#: which measure locates the worst point of a seam of each class
+WORST_BY = {"G0": "g0_break", "G1": "g1_kink_deg", "G2": "g2_jump"}
+MEASURES = ("g0_break", "g1_kink_deg", "g2_jump", "normal_jump_deg")
+
+
+def _edge_entry(scene, key, pieces, thresholds, unit_m, cam):
+    """One edge of SEAMS.json from the measured samples of its pieces."""
+    obj, fa, fb = key
+    m = {k: np.concatenate([pc[k] for pc in pieces]) for k in MEASURES + ("point",)}
+    entry = {"object": scene.objects[obj]["name"], "faces": [int(fa), int(fb)],
+             "patches": sorted({int(x) for pc in pieces for x in pc["patches"]}),
+             "length": float(sum(pc["length"] for pc in pieces)) / unit_m,
+             "samples": int(len(m["g0_break"]))}
+    if not entry["samples"]:
+        entry.update({"class": None, "worst": None}, **{k: None for k in MEASURES})
+        return entry
+    worst = {k: float(np.max(m[k])) for k in MEASURES}
+    cls = classify(worst, thresholds)
+    i = int(np.argmax(m[WORST_BY[cls]]))
+    pixel = project_pixel(cam, m["point"][i:i + 1])[0]
+    entry.update({"class": cls}, **worst)
+    entry["worst"] = {"point": (m["point"][i] / unit_m).tolist(), "pixel": pixel}
+    return entry
+
+
+def project_pixel(cam, X):
+    from .camera import project
+
+    return [[float(round(c, 3)) for c in xy] for xy in project(cam, X)]
+
+
+def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=None):
+    """SEAMS.json's content (docs/seams.md) for a scene (cylinderlight.scene.Scene): every seam
+    found, sampled at `samples` points per pair of patch sides, measured where both sides are
+    visible in the scene's camera (at `width` pixels, default the camera's) and the mirror ray of
+    side a meets a rig's footprint (fitted tunnels included). Times each step (time_s)."""
+    from . import placement, tunnel
+
+    thresholds = dict(THRESHOLDS, **(thresholds or {}))
+    times = {}
+    t0 = time.perf_counter()
+    hits, cam = placement.visible_samples(scene, width=width)
+    times["visibility"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    scene, _ = tunnel.resolve(scene, hits, cam, 1)
+    if not scene.rigs:
+        from .scene import SceneError
+        raise SceneError("lamps: seams needs a rig (or a fitted tunnel) to reflect")
+    times["fit"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ps = scene.patches
+    found, tol = find_seams(ps, bezier_seams)
+    times["find"] = time.perf_counter() - t
+    t = time.perf_counter()
+    lo, hi = ps.bounds()
+    size = float(np.linalg.norm(hi - lo))
+    obj, face = _face_key(ps)
+    hit_patch = hits["patch"]
+    frames = [reflection.StripeFrame(r) for r in scene.rigs]
+    edges = {}
+    for seam in found:
+        p, s, q, r = seam
+        a, b = sorted([(int(face[p]), p, s), (int(face[q]), q, r)])
+        key = (int(obj[p]), a[0], b[0])
+        piece = {"patches": (p, q), **{k: np.zeros(0) for k in MEASURES},
+                 "point": np.zeros((0, 3))}
+        up, vp, uq, vq = seam_samples(ps, seam, samples, tol)
+        cp, cq = ps.control_points(p), ps.control_points(q)
+        piece["length"] = side_length(cp, s) * len(up) / samples  # the share on both faces
+        X = bezier.evaluate(cp, up, vp)
+        seen = _visible(hits, hit_patch, cam, X, face, obj, {int(face[p]), int(face[q])},
+                        int(obj[p]))
+        S, rig = reflection.stripe_samples(scene.rigs, cam, X, bezier.normal(cp, up, vp))
+        use = seen & (rig >= 0)
+        parts = []
+        for k in np.unique(rig[use]):
+            sel = use & (rig == k)
+            m = measure_side_pair(cp, up[sel], vp[sel], cq, uq[sel], vq[sel], cam, frames[k],
+                                  size)
+            good = m["ok"] & np.all([np.isfinite(m[x]) for x in MEASURES], axis=0)
+            parts.append({x: m[x][good] for x in MEASURES + ("point",)})
+        for x in MEASURES + ("point",):
+            piece[x] = np.concatenate([piece[x]] + [pt[x] for pt in parts])
+        edges.setdefault(key, []).append(piece)
+    out = [_edge_entry(scene, k, v, thresholds, scene.unit_m, cam)
+           for k, v in sorted(edges.items())]
+    times["measure"] = time.perf_counter() - t
+    times["total"] = time.perf_counter() - t0
+    return {"format": "cylinderlight-seams/1", "edges": out, "thresholds": thresholds,
+            "match_tolerance": tol / scene.unit_m, "samples_per_side": samples,
+            "bezier_seams": bool(bezier_seams), "rigs": len(scene.rigs),
+            "time_s": {k: round(v, 6) for k, v in times.items()}}
+
+
+def side_length(cp, side):
+    """The length of a patch's side (a 64-segment polyline, the seams' report figure)."""
+    return float(np.linalg.norm(np.diff(boundary_points(cp, side, 64), axis=0), axis=1).sum())
+
+
+def _visible(hits, hit_patch, cam, X, face, obj, faces, o):
+    """Whether the visible surface at each point's pixel belongs to one of the seam's faces."""
+    from .camera import project
+
+    xy = np.floor(project(cam, X)).astype(np.int64)
+    h, w = hit_patch.shape
+    inside = (xy[:, 0] >= 0) & (xy[:, 0] < w) & (xy[:, 1] >= 0) & (xy[:, 1] < h)
+    pid = np.full(len(X), -1)
+    pid[inside] = hit_patch[xy[inside, 1], xy[inside, 0]]
+    ok = pid >= 0
+    hit_face = np.where(ok, face[np.maximum(pid, 0)], -1)
+    return ok & np.isin(hit_face, list(faces)) & (obj[np.maximum(pid, 0)] == o)
