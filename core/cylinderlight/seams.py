@@ -129,7 +129,8 @@ def seam_samples(ps, seam, n, tol):
     """Sample points of one seam: n even parameters on p's side (midpoints of n intervals) and,
     where the side runs beyond q's, of q's side projected back (a side covering part of the
     other); kept where they lie on both sides (within tol) and on both faces. Returns the
-    parameters (u_p, v_p, u_q, v_q) (arrays)."""
+    parameters (u_p, v_p, u_q, v_q) (arrays) and the seam's length (the sampled side's length
+    times the share of its samples kept)."""
     p, s, q, r = seam
     cp, cq = ps.control_points(p), ps.control_points(q)
     t = (np.arange(n) + 0.5) / n
@@ -141,10 +142,12 @@ def seam_samples(ps, seam, n, tol):
         tp, dist = project_to_side(cp, s, bezier.evaluate(cq, uq, vq))
         up, vp = side_parameters(s, tp)
         keep = dist <= tol
+        sampled = side_length(cq, r)
     else:
         uq, vq = side_parameters(r, tq)
+        sampled = side_length(cp, s)
     keep &= _inside_trim(ps, p, s, up, vp) & _inside_trim(ps, q, r, uq, vq)
-    return up[keep], vp[keep], uq[keep], vq[keep]
+    return up[keep], vp[keep], uq[keep], vq[keep], sampled * keep.sum() / n
 
 
 def angle_deg(a, b, lines=False):
@@ -246,9 +249,8 @@ def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=
         key = (int(obj[p]), a[0], b[0])
         piece = {"patches": (p, q), **{k: np.zeros(0) for k in MEASURES},
                  "point": np.zeros((0, 3))}
-        up, vp, uq, vq = seam_samples(ps, seam, samples, tol)
+        up, vp, uq, vq, piece["length"] = seam_samples(ps, seam, samples, tol)
         cp, cq = ps.control_points(p), ps.control_points(q)
-        piece["length"] = side_length(cp, s) * len(up) / samples  # the share on both faces
         X = bezier.evaluate(cp, up, vp)
         seen = _visible(hits, hit_patch, cam, X, face, obj, {int(face[p]), int(face[q])},
                         int(obj[p]))

@@ -1,0 +1,77 @@
+"""Seams of a Bezier model: one bicubic patch cut into pieces by de Casteljau (exact), one piece's
+parameters reversed, one cut again across the seam so that a side meets two others in part. The
+joins are inside one polynomial surface, so every measure must be at round-off and every seam
+G2, the seams must be found whatever the pieces' orientation, and the lengths must add up to the
+side's length."""
+import json
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _seam_panels as panels  # noqa: E402
+
+from cylinderlight import bezier, cli, seams  # noqa: E402
+from cylinderlight.scene import Scene  # noqa: E402
+
+
+def write_bpt(path, patches):
+    lines = [str(len(patches))]
+    for cp in patches:
+        lines.append(f"{cp.shape[0] - 1} {cp.shape[1] - 1}")
+        for i in range(cp.shape[0]):
+            for j in range(cp.shape[1]):
+                lines.append("%.17g %.17g %.17g" % tuple(cp[i, j, :3] / cp[i, j, 3]))
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def whole_patch():
+    """The panels' left height field over x in [-1, 1] as one bicubic patch."""
+    t = np.linspace(0.0, 1.0, 4)
+    B = bezier.bernstein(3, t)
+    Z = np.array([[panels.f_left(-1 + 2 * a, -0.5 + b) for b in t] for a in t])
+    C = np.linalg.solve(B, np.linalg.solve(B, Z).T).T
+    cp = np.ones((4, 4, 4))
+    for i in range(4):
+        for j in range(4):
+            cp[i, j, :3] = (-1 + 2 * i / 3, -0.5 + j / 3, C[i, j])
+    return cp
+
+
+@pytest.fixture(scope="module")
+def pieces_scene(tmp_path_factory):
+    left, right = bezier.split_u(whole_patch(), 0.5)
+    right = right[::-1]  # reversed u: the seam is its u1 side
+    low, high = bezier.split_v(right, 0.4)
+    path = str(tmp_path_factory.mktemp("pieces") / "pieces.bpt")
+    write_bpt(path, [left, low, high])
+    d = panels.scene_dict(path)
+    d["objects"] = [{"bpt": path, "material": "paint", "name": "pieces"}]
+    return Scene.from_dict(d), left
+
+
+def test_found_seams_are_the_cuts(pieces_scene):
+    scene, _ = pieces_scene
+    found, tol = seams.find_seams(scene.patches)
+    assert sorted((p, s, q, r) for p, s, q, r in found) == [
+        (0, "u1", 1, "u1"), (0, "u1", 2, "u1"), (1, "v1", 2, "v0")]
+    assert tol == pytest.approx(seams.MATCH_TOLERANCE * np.linalg.norm(np.subtract(
+        *scene.patches.bounds())))
+
+
+def test_joins_inside_one_surface_measure_at_round_off(pieces_scene):
+    scene, left = pieces_scene
+    report = seams.measure_seams(scene)
+    edges = {tuple(e["faces"]): e for e in report["edges"]}
+    assert sorted(edges) == [(0, 1), (0, 2), (1, 2)]
+    for e in edges.values():
+        assert e["class"] == "G2" and e["samples"] >= 8, e
+        assert e["g0_break"] < 1e-11 and e["g1_kink_deg"] < 1e-9 and e["normal_jump_deg"] < 1e-9
+        assert e["g2_jump"] < 1e-9  # analytic continuation: even the curvature is continuous
+    # the two parts of the left piece's side add up to its length (32 samples: 1/32 each)
+    full = seams.side_length(left, "u1")
+    assert edges[(0, 1)]["length"] + edges[(0, 2)]["length"] == pytest.approx(full, rel=1 / 16)
+    assert set(report["time_s"]) >= {"visibility", "fit", "find", "measure", "total"}
