@@ -75,3 +75,28 @@ def test_joins_inside_one_surface_measure_at_round_off(pieces_scene):
     full = seams.side_length(left, "u1")
     assert edges[(0, 1)]["length"] + edges[(0, 2)]["length"] == pytest.approx(full, rel=1 / 16)
     assert set(report["time_s"]) >= {"visibility", "fit", "find", "measure", "total"}
+
+
+def test_command_writes_the_contract_and_the_overlay(tmp_path, capsys):
+    src = tmp_path / "scene.json"
+    d = panels.scene_dict(str(tmp_path / "p.bpt"))
+    left, right = bezier.split_u(whole_patch(), 0.5)
+    write_bpt(str(tmp_path / "p.bpt"), [left, right])
+    d["objects"] = [{"bpt": "p.bpt", "material": "paint", "name": "halves"}]
+    src.write_text(json.dumps(d))
+    out, png = tmp_path / "seams.json", tmp_path / "overlay.png"
+    assert cli.main(["seams", str(src), "-o", str(out), "--png", str(png),
+                     "--g1-kink-deg", "1e-5"]) == 0
+    report = json.loads(out.read_text())
+    assert report["thresholds"]["g1_kink_deg"] == 1e-5
+    (e,) = report["edges"]
+    assert set(e) >= {"object", "faces", "length", "samples", "class", "g0_break",
+                      "g1_kink_deg", "g2_jump", "normal_jump_deg", "worst"}
+    assert e["object"] == "halves" and e["faces"] == [0, 1] and e["class"] == "G2"
+    assert len(e["worst"]["point"]) == 3 and len(e["worst"]["pixel"]) == 2
+    assert set(report["time_s"]) >= {"visibility", "fit", "find", "measure", "overlay", "total"}
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "1 seams: 0 G0, 0 G1, 1 G2" in capsys.readouterr().out
+    # bad input: a clear error naming the option
+    assert cli.main(["seams", str(src), "-o", str(out), "--samples", "0"]) == 2
+    assert "--samples" in capsys.readouterr().err

@@ -100,6 +100,12 @@ def _place(args):
     place_command(args)
 
 
+def _seams(args):
+    from .seams import seams_command
+
+    seams_command(args)
+
+
 def parser():
     p = argparse.ArgumentParser(prog="cylinderlight", description=(
         "Shade rational Bezier patches under rows of cylindrical lamps (Nishita, Takita, "
@@ -157,6 +163,17 @@ def parser():
                     help="with --fit tunnel: the tubes' direction in degrees from the camera's "
                          "right toward its up (default: across the seams or the long axis)")
     pl.set_defaults(fn=_place)
+    se = sub.add_parser("seams", help="measure the seams' continuity from the reflection lines")
+    se.add_argument("scene")
+    se.add_argument("-o", "--output", required=True, help="SEAMS.json to write (docs/seams.md)")
+    se.add_argument("--png", help="overlay: the stripes as a zebra, the seams by class")
+    se.add_argument("--bezier-seams", action="store_true",
+                    help="also the seams between the Bezier patches inside a face")
+    se.add_argument("--samples", type=int, default=32, help="samples per pair of patch sides")
+    se.add_argument("--width", type=int, help="the visibility pass's width (default: camera's)")
+    for k in ("g0-break", "g1-kink-deg", "normal-jump-deg"):
+        se.add_argument("--" + k, type=float, help="threshold (default: docs/seams.md)")
+    se.set_defaults(fn=_seams)
     return p
 
 

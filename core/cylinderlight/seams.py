@@ -219,8 +219,19 @@ def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=
     found, sampled at `samples` points per pair of patch sides, measured where both sides are
     visible in the scene's camera (at `width` pixels, default the camera's) and the mirror ray of
     side a meets a rig's footprint (fitted tunnels included). Times each step (time_s)."""
-    from . import placement, tunnel
+    return _measure(scene, samples, thresholds, bezier_seams, width)[0]
 
+
+def _measure(scene, samples, thresholds, bezier_seams, width):
+    """(the report, the details the overlay draws: hits, camera, each edge's sample points)."""
+    from . import placement, tunnel
+    from .scene import SceneError
+
+    if not (isinstance(samples, int) and samples >= 1):
+        raise SceneError(f"seams: samples (--samples) must be an integer >= 1, got {samples!r}")
+    bad = [k for k in (thresholds or {}) if k not in THRESHOLDS]
+    if bad:
+        raise SceneError(f"seams: unknown threshold {bad[0]!r} (known: {', '.join(THRESHOLDS)})")
     thresholds = dict(THRESHOLDS, **(thresholds or {}))
     times = {}
     t0 = time.perf_counter()
@@ -229,7 +240,6 @@ def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=
     t = time.perf_counter()
     scene, _ = tunnel.resolve(scene, hits, cam, 1)
     if not scene.rigs:
-        from .scene import SceneError
         raise SceneError("lamps: seams needs a rig (or a fitted tunnel) to reflect")
     times["fit"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -240,21 +250,19 @@ def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=
     lo, hi = ps.bounds()
     size = float(np.linalg.norm(hi - lo))
     obj, face = _face_key(ps)
-    hit_patch = hits["patch"]
     frames = [reflection.StripeFrame(r) for r in scene.rigs]
     edges = {}
     for seam in found:
         p, s, q, r = seam
         a, b = sorted([(int(face[p]), p, s), (int(face[q]), q, r)])
         key = (int(obj[p]), a[0], b[0])
-        piece = {"patches": (p, q), **{k: np.zeros(0) for k in MEASURES},
-                 "point": np.zeros((0, 3))}
+        piece = {"patches": (p, q)}
         up, vp, uq, vq, piece["length"] = seam_samples(ps, seam, samples, tol)
         cp, cq = ps.control_points(p), ps.control_points(q)
         X = bezier.evaluate(cp, up, vp)
-        seen = _visible(hits, hit_patch, cam, X, face, obj, {int(face[p]), int(face[q])},
+        seen = _visible(hits["patch"], cam, X, face, obj, {int(face[p]), int(face[q])},
                         int(obj[p]))
-        S, rig = reflection.stripe_samples(scene.rigs, cam, X, bezier.normal(cp, up, vp))
+        _, rig = reflection.stripe_samples(scene.rigs, cam, X, bezier.normal(cp, up, vp))
         use = seen & (rig >= 0)
         parts = []
         for k in np.unique(rig[use]):
@@ -264,16 +272,19 @@ def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=
             good = m["ok"] & np.all([np.isfinite(m[x]) for x in MEASURES], axis=0)
             parts.append({x: m[x][good] for x in MEASURES + ("point",)})
         for x in MEASURES + ("point",):
-            piece[x] = np.concatenate([piece[x]] + [pt[x] for pt in parts])
+            piece[x] = np.concatenate([np.zeros((0, 3) if x == "point" else 0)] +
+                                      [pt[x] for pt in parts])
         edges.setdefault(key, []).append(piece)
-    out = [_edge_entry(scene, k, v, thresholds, scene.unit_m, cam)
-           for k, v in sorted(edges.items())]
+    keys = sorted(edges)
+    out = [_edge_entry(scene, k, edges[k], thresholds, scene.unit_m, cam) for k in keys]
     times["measure"] = time.perf_counter() - t
     times["total"] = time.perf_counter() - t0
-    return {"format": "cylinderlight-seams/1", "edges": out, "thresholds": thresholds,
-            "match_tolerance": tol / scene.unit_m, "samples_per_side": samples,
-            "bezier_seams": bool(bezier_seams), "rigs": len(scene.rigs),
-            "time_s": {k: round(v, 6) for k, v in times.items()}}
+    report = {"format": "cylinderlight-seams/1", "edges": out, "thresholds": thresholds,
+              "match_tolerance": tol / scene.unit_m, "samples_per_side": samples,
+              "bezier_seams": bool(bezier_seams), "rigs": len(scene.rigs),
+              "time_s": {k: round(v, 6) for k, v in times.items()}}
+    points = [np.concatenate([pc["point"] for pc in edges[k]]) for k in keys]
+    return report, {"hits": hits, "camera": cam, "points": points, "scene": scene}
 
 
 def side_length(cp, side):
@@ -281,7 +292,7 @@ def side_length(cp, side):
     return float(np.linalg.norm(np.diff(boundary_points(cp, side, 64), axis=0), axis=1).sum())
 
 
-def _visible(hits, hit_patch, cam, X, face, obj, faces, o):
+def _visible(hit_patch, cam, X, face, obj, faces, o):
     """Whether the visible surface at each point's pixel belongs to one of the seam's faces."""
     from .camera import project
 
@@ -293,3 +304,60 @@ def _visible(hits, hit_patch, cam, X, face, obj, faces, o):
     ok = pid >= 0
     hit_face = np.where(ok, face[np.maximum(pid, 0)], -1)
     return ok & np.isin(hit_face, list(faces)) & (obj[np.maximum(pid, 0)] == o)
+
+
+CLASS_RGB = {"G0": (230, 40, 30), "G1": (250, 160, 0), "G2": (40, 200, 60)}
+
+
+def overlay_rgb(report, detail):
+    """The overlay picture: the visible surface as a zebra of the reflection map (light where
+    frac(S) < 1/2, a stripe per row pitch; dark grey where the mirror ray meets no rig), each
+    edge's measured samples as dots in its class's colour (G0 red, G1 orange, G2 green) and its
+    worst point as a white-ringed square."""
+    from .camera import project
+
+    hits, cam = detail["hits"], detail["camera"]
+    S, _ = reflection.stripe_samples(detail["scene"].rigs, cam, hits["position"], hits["normal"])
+    img = np.zeros(hits["patch"].shape + (3,), np.uint8)
+    on = hits["patch"] >= 0
+    img[on] = 70
+    lit = on & np.isfinite(S)
+    img[lit] = np.where((np.mod(S[lit], 1.0) < 0.5)[:, None], 210, 25)
+    h, w = img.shape[:2]
+
+    def dot(x, y, r, rgb):
+        x0, x1, y0, y1 = max(x - r, 0), min(x + r + 1, w), max(y - r, 0), min(y + r + 1, h)
+        if x0 < x1 and y0 < y1:
+            img[y0:y1, x0:x1] = rgb
+
+    for e, pts in zip(report["edges"], detail["points"]):
+        if e["class"] is None:
+            continue
+        for x, y in np.floor(project(cam, pts)).astype(int):
+            dot(x, y, 1, CLASS_RGB[e["class"]])
+        x, y = (int(c) for c in np.floor(e["worst"]["pixel"]))
+        dot(x, y, 4, (255, 255, 255))
+        dot(x, y, 2, CLASS_RGB[e["class"]])
+    return img
+
+
+def seams_command(args):
+    """`cylinderlight seams SCENE.json -o SEAMS.json [--png OVERLAY.png] ...` (cli.py)."""
+    from . import imageio
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    thresholds = {k: v for k, v in (("g0_break", args.g0_break),
+                                    ("g1_kink_deg", args.g1_kink_deg),
+                                    ("normal_jump_deg", args.normal_jump_deg)) if v is not None}
+    report, detail = _measure(scene, args.samples, thresholds, args.bezier_seams, args.width)
+    if args.png:
+        t = time.perf_counter()
+        rgb = overlay_rgb(report, detail)
+        report["time_s"]["overlay"] = round(time.perf_counter() - t, 6)
+        imageio.write_png(args.png, rgb)
+    imageio.write_json(args.output, report)
+    counts = {c: sum(e["class"] == c for e in report["edges"]) for c in ("G0", "G1", "G2")}
+    unseen = sum(e["class"] is None for e in report["edges"])
+    print(f"{len(report['edges'])} seams: {counts['G0']} G0, {counts['G1']} G1, {counts['G2']} G2"
+          f", {unseen} not seen; wrote {args.output} ({report['time_s']['total']:.2f} s)")
