@@ -52,6 +52,7 @@ def _face(f, x0, x1, y0=-0.5, y1=0.5):
 
 def panel(kind):
     """The Part shell of a panel: [left face, right face]."""
+    import FreeCAD  # noqa: F401 (before Part, or Part crashes)
     import Part
 
     return Part.makeShell([_face(f_left, -1.0, 0.0), _face(RIGHT[kind], 0.0, 1.0)])

@@ -86,30 +86,36 @@ def find_seams(ps, bezier_seams=False, tolerance=None, probe=8):
            MATCH_TOLERANCE * max(float(np.linalg.norm(hi - lo)), 1e-300))
     obj, face = _face_key(ps)
     cps = [ps.control_points(p) for p in range(ps.n)]
-    boxes, owners = [], []
+    t_probe = (np.arange(probe) + 0.5) / probe
+    owners, probes, polys, reach = [], [], [], []
     for p in range(ps.n):
         for s in SIDES:
-            row = {"u0": cps[p][0], "u1": cps[p][-1], "v0": cps[p][:, 0], "v1": cps[p][:, -1]}[s]
-            e = row[:, :3] / row[:, 3:4]
-            boxes.append((e.min(0) - tol, e.max(0) + tol))
             owners.append((p, s))
-    blo = np.array([b[0] for b in boxes])
-    bhi = np.array([b[1] for b in boxes])
-    t_probe = (np.arange(probe) + 0.5) / probe
+            probes.append(bezier.evaluate(cps[p], *side_parameters(s, t_probe)))
+            polys.append(boundary_points(cps[p], s, 64))
+            # a point of the side lies within half an arc between two vertices of its
+            # polyline of one of them: within the longest chord, with a wide margin
+            reach.append(np.linalg.norm(np.diff(polys[-1], axis=0), axis=1).max() + tol)
+    blo = np.array([c.min(0) for c in polys]) - np.array(reach)[:, None]
+    bhi = np.array([c.max(0) for c in polys]) + np.array(reach)[:, None]
+
+    def on(a, b):
+        """All of side a's probes on side b: a cheap necessary test, then the projection."""
+        d = np.linalg.norm(probes[a][:, None, :] - polys[b][None], axis=2).min(axis=1)
+        if np.any(d > reach[b]):
+            return False
+        q, r = owners[b]
+        return bool(np.all(project_to_side(cps[q], r, probes[a])[1] <= tol))
+
     out = []
     for a, (p, s) in enumerate(owners):
         near = np.nonzero(np.all(blo[a + 1:] <= bhi[a], axis=1) &
                           np.all(bhi[a + 1:] >= blo[a], axis=1))[0] + a + 1
         for b in near:
             q, r = owners[b]
-            if q == p or (not bezier_seams and obj[p] == obj[q] and face[p] == face[q]):
+            if q == p or obj[p] != obj[q] or (not bezier_seams and face[p] == face[q]):
                 continue
-            if obj[p] != obj[q]:
-                continue
-            Xp = bezier.evaluate(cps[p], *side_parameters(s, t_probe))
-            Xq = bezier.evaluate(cps[q], *side_parameters(r, t_probe))
-            if (np.all(project_to_side(cps[q], r, Xp)[1] <= tol) or
-                    np.all(project_to_side(cps[p], s, Xq)[1] <= tol)):
+            if on(a, b) or on(b, a):
                 out.append((p, s, q, r))
     return out, tol
 
