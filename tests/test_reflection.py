@@ -188,3 +188,48 @@ def test_render_writes_the_stripe_channel():
     near_edge = np.abs(S_ref - np.clip(S_ref, -0.5, 9.5)) < 1e-3
     assert np.isnan(S[on & ~inside & ~near_edge]).all()
     assert np.isnan(S[~on]).all()
+
+
+def test_reflection_lines_around_a_cylinder_are_its_circles():
+    """Tubes across the cylinder: the traced lines are the circles y = y_row (closed form), from
+    side to side of the patch, each point's mirror ray on the row's axis to 1e-6 of the eye
+    distance, the chord error rho (1 - cos(dtheta / 2)) of every step below the tolerance."""
+    from cylinderlight import reflection_lines as rl
+
+    rho, chord = 0.5, 1e-4
+    cam = {"eye": np.array([0.0, 0.0, 10.0]), "target": np.zeros(3), "ortho_height": 4.0}
+    frame = reflection.StripeFrame(rig([-2.0, 2.0, 3.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0],
+                                       rows=30, pitch=0.13))
+    cp = quarter_cylinder(rho)
+    lines = rl.trace_patch(cp, cam, frame, frame.rows, chord)
+    # the rows whose axis y = 2 - 0.13 k lies over y in [-1, 1]: k = 8..23, one line each
+    assert sorted(k for k, _ in lines) == list(range(8, 24))
+    for k, uv in lines:
+        P = bezier.evaluate(cp, uv[:, 0], uv[:, 1])
+        assert np.max(np.abs(P[:, 1] - (2.0 - 0.13 * k))) < 1e-12
+        th = np.arctan2(P[:, 0], P[:, 2])
+        assert th[0] * th[-1] < 0 and np.abs(th[[0, -1]]) == pytest.approx(math.pi / 4, abs=1e-9)
+        err = rho * (1.0 - np.cos(np.abs(np.diff(th)) / 2))
+        assert err.max() < chord and err.max() > 0.1 * chord  # spaced for it, not far denser
+        assert rl.axis_distance(cp, uv, cam, frame, frame.rows[k]).max() < 1e-6
+
+
+def test_reflection_lines_along_a_cylinder_are_its_rulings():
+    """Tubes along the cylinder: the lines are rulings at the theta where the closed form
+    x(theta) = rho sin th + t sin 2th (t = (H - rho cos th) / cos 2th) meets the row's axis."""
+    from cylinderlight import reflection_lines as rl
+
+    rho, H = 0.5, 3.0
+    cam = {"eye": np.array([0.0, 0.0, 10.0]), "target": np.zeros(3), "ortho_height": 4.0}
+    frame = reflection.StripeFrame(rig([-2.0, -2.0, H], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0],
+                                       rows=30, pitch=0.13))
+    cp = quarter_cylinder(rho)
+    lines = rl.trace_patch(cp, cam, frame, frame.rows, 1e-4)
+    assert len(lines) >= 10
+    for k, uv in lines:
+        P = bezier.evaluate(cp, uv[:, 0], uv[:, 1])
+        th = np.arctan2(P[:, 0], P[:, 2])
+        assert np.ptp(th) < 1e-12 and np.abs(P[[0, -1], 1]) == pytest.approx(1.0)
+        t = (H - rho * np.cos(th)) / np.cos(2 * th)
+        x = rho * np.sin(th) + t * np.sin(2 * th)
+        assert np.max(np.abs(x - (-2.0 + 0.13 * k))) < 1e-9

@@ -84,9 +84,9 @@ def test_command_writes_the_contract_and_the_overlay(tmp_path, capsys):
     write_bpt(str(tmp_path / "p.bpt"), [left, right])
     d["objects"] = [{"bpt": "p.bpt", "material": "paint", "name": "halves"}]
     src.write_text(json.dumps(d))
-    out, png = tmp_path / "seams.json", tmp_path / "overlay.png"
-    assert cli.main(["seams", str(src), "-o", str(out), "--png", str(png),
-                     "--g1-kink-deg", "1e-5"]) == 0
+    out, png, curves = tmp_path / "seams.json", tmp_path / "overlay.png", tmp_path / "c.json"
+    assert cli.main(["seams", str(src), "-o", str(out), "--png", str(png), "--curves",
+                     str(curves), "--g1-kink-deg", "1e-5"]) == 0
     report = json.loads(out.read_text())
     assert report["thresholds"]["g1_kink_deg"] == 1e-5
     (e,) = report["edges"]
@@ -94,7 +94,13 @@ def test_command_writes_the_contract_and_the_overlay(tmp_path, capsys):
                       "g1_kink_deg", "g2_jump", "normal_jump_deg", "worst"}
     assert e["object"] == "halves" and e["faces"] == [0, 1] and e["class"] == "G2"
     assert len(e["worst"]["point"]) == 3 and len(e["worst"]["pixel"]) == 2
-    assert set(report["time_s"]) >= {"visibility", "fit", "find", "measure", "overlay", "total"}
+    assert set(report["time_s"]) >= {"visibility", "fit", "find", "measure", "overlay",
+                                     "curves", "total"}
+    c = json.loads(curves.read_text())
+    assert c["curves"] and c["axis_distance_max"] < c["axis_tolerance"] == 1e-6
+    assert set(c["curves"][0]) >= {"rig", "row", "tube", "object", "face", "points"}
+    assert {x["object"] for x in c["curves"]} == {"halves"}
+    assert all(len(x["points"]) >= 2 and len(x["points"][0]) == 3 for x in c["curves"])
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "1 seams: 0 G0, 0 G1, 1 G2" in capsys.readouterr().out
     # bad input: a clear error naming the option

@@ -166,6 +166,7 @@ def parser():
     se = sub.add_parser("seams", help="measure the seams' continuity from the reflection lines")
     se.add_argument("scene")
     se.add_argument("-o", "--output", required=True, help="SEAMS.json to write (docs/seams.md)")
+    se.add_argument("--curves", help="CURVES.json: the reflection lines as 3D polylines")
     se.add_argument("--png", help="overlay: the stripes as a zebra, the seams by class")
     se.add_argument("--bezier-seams", action="store_true",
                     help="also the seams between the Bezier patches inside a face")

@@ -32,6 +32,7 @@ class StripeFrame:
         self.pitch = (float(offs[-1] - offs[0]) / (len(offs) - 1) if len(offs) > 1
                       else 2.0 * rig.radius)
         self.rows = (offs - self.y0) / self.pitch  # each row's S
+        self.tube_x0, self.tube_x1 = rig.tube_x0, rig.tube_x1
         self.x_range = (float(rig.tube_x0[0]), float(rig.tube_x1[-1]))
 
     def in_footprint(self, x, s):

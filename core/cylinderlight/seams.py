@@ -348,7 +348,8 @@ def overlay_rgb(report, detail):
 
 
 def seams_command(args):
-    """`cylinderlight seams SCENE.json -o SEAMS.json [--png OVERLAY.png] ...` (cli.py)."""
+    """`cylinderlight seams SCENE.json -o SEAMS.json [--curves CURVES.json] [--png OVERLAY.png]
+    ...` (cli.py)."""
     from . import imageio
     from .scene import load_scene
 
@@ -357,13 +358,24 @@ def seams_command(args):
                                     ("g1_kink_deg", args.g1_kink_deg),
                                     ("normal_jump_deg", args.normal_jump_deg)) if v is not None}
     report, detail = _measure(scene, args.samples, thresholds, args.bezier_seams, args.width)
+    if args.curves:
+        from .reflection_lines import reflection_lines
+
+        t = time.perf_counter()
+        curves = reflection_lines(detail["scene"], detail["camera"])
+        curves["time_s"] = round(time.perf_counter() - t, 6)
+        report["time_s"]["curves"] = curves["time_s"]
+        imageio.write_json(args.curves, curves)
     if args.png:
         t = time.perf_counter()
         rgb = overlay_rgb(report, detail)
         report["time_s"]["overlay"] = round(time.perf_counter() - t, 6)
         imageio.write_png(args.png, rgb)
+    times = report["time_s"]
+    times["total"] = round(times["total"] + times.get("curves", 0) + times.get("overlay", 0), 6)
     imageio.write_json(args.output, report)
     counts = {c: sum(e["class"] == c for e in report["edges"]) for c in ("G0", "G1", "G2")}
     unseen = sum(e["class"] is None for e in report["edges"])
     print(f"{len(report['edges'])} seams: {counts['G0']} G0, {counts['G1']} G1, {counts['G2']} G2"
-          f", {unseen} not seen; wrote {args.output} ({report['time_s']['total']:.2f} s)")
+          f", {unseen} not seen; wrote {args.output}"
+          + (f" and {args.curves}" if args.curves else "") + f" ({times['total']:.2f} s)")

@@ -108,3 +108,31 @@ def test_kink_agrees_with_freecad_differences(measured, kind):
     ta, tb = tangents
     ref = math.degrees(math.atan2(np.linalg.norm(np.cross(ta, tb)), abs(ta @ tb)))
     assert e["g1_kink_deg"] == pytest.approx(ref, rel=1e-6)
+
+
+def test_reflection_lines_meet_the_axes_by_freecads_normals(measured):
+    """CURVES' points on the weak G1 panel, checked with FreeCAD's own point and normal (the
+    face's Surface.parameter, value, normal): each mirror ray passes its tube's axis within 1e-6
+    of the eye distance."""
+    from cylinderlight.reflection_lines import reflection_lines
+
+    shape, scene, _ = measured["weak_g1"]
+    curves = reflection_lines(scene, scene.camera)
+    assert len(curves["curves"]) > 20 and curves["axis_distance_max"] < 1e-6
+    rig = scene.rigs[0]
+    eye = np.asarray(scene.camera["eye"], float)
+    worst, count = 0.0, 0
+    for c in curves["curves"]:
+        surface = shape.Faces[c["face"]].Surface
+        q = rig.origin + rig.row_offsets[c["row"]] * rig.across
+        for X in c["points"][::5]:
+            u, v = surface.parameter(FreeCAD.Vector(*X))
+            P, N = np.array(surface.value(u, v)), np.array(surface.normal(u, v))
+            V = (eye - P) / np.linalg.norm(eye - P)
+            R = 2 * (N @ V) * N - V
+            w = np.cross(R, rig.axis)
+            worst = max(worst, abs((P - q) @ w) / np.linalg.norm(w) / np.linalg.norm(eye - P))
+            count += 1
+    print(f"{count} points: worst axis distance by FreeCAD's normals {worst:.2e} of the eye "
+          "distance")
+    assert count > 100 and worst < 1e-6
