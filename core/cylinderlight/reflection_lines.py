@@ -185,16 +185,21 @@ def axis_distance(cp, uv, cam, frame, row):
 
 
 def reflection_lines(scene, cam, chord=None):
-    """CURVES.json's content: every rig's reflection lines on every patch (docs/seams.md). chord:
-    the largest chord error (metres; default render.tolerance times the patches' diagonal)."""
+    """CURVES.json's content: every rig's reflection lines on every patch of a material with a
+    specular term (docs/seams.md). chord: the largest chord error (metres; default
+    render.tolerance times those patches' diagonal)."""
     ps = scene.patches
-    lo, hi = ps.bounds()
+    glossy = [p for p in range(ps.n)
+              if ps.material[p] >= 0 and scene.materials[ps.material[p]].has_specular]
     if chord is None:
-        chord = float(scene.render["tolerance"]) * float(np.linalg.norm(hi - lo))
+        e = np.concatenate([ps.control_points(p).reshape(-1, 4) for p in glossy] or
+                           [np.zeros((1, 4)) + 1.0])
+        e = e[:, :3] / e[:, 3:]
+        chord = float(scene.render["tolerance"]) * float(np.linalg.norm(np.ptp(e, axis=0)))
     curves, worst = [], 0.0
     for r_index, rig in enumerate(scene.rigs):
         frame = reflection.StripeFrame(rig)
-        for p in range(ps.n):
+        for p in glossy:
             cp = ps.control_points(p)
             for k, uv in trace_patch(cp, cam, frame, frame.rows, chord):
                 worst = max(worst, float(np.max(axis_distance(cp, uv, cam, frame,
