@@ -26,7 +26,8 @@ _SITE = _os.path.join(_os.path.dirname(_CORE), ".venv", "lib",
 if _os.path.isdir(_SITE) and _SITE not in _sys.path:
     _sys.path.append(_SITE)
 
-_LAZY = {"render": "api", "prepare": "api", "place_lamps": "api", "Result": "api"}
+_LAZY = {"render": "api", "prepare": "api", "place_lamps": "api", "Result": "api",
+         "check_seams": "api", "reflection_lines_object": "api"}
 
 
 def __getattr__(name):

@@ -23,6 +23,9 @@
   preset or dict}).
 It returns a Result. ``prepare`` does everything but the engine's run (the GUI converts in its main
 thread and renders in a worker thread). ``place_lamps`` adds the rigs of the paper's sec. 6.1.
+``check_seams`` measures the seams' continuity from the exact reflection lines (SEAMS.json's
+content, docs/seams.md) and ``reflection_lines_object`` puts the reflection lines in the document
+as a compound of B-spline curves.
 """
 import json
 import os
@@ -352,3 +355,34 @@ def place_lamps(doc_or_study, camera=None, width=240, height=None):
         placement, values = rig_values(r)
         rigs.append(make_rig(doc, "PlacedRig", placement, **values))
     return rigs, proposal.figures
+
+
+def check_seams(doc_or_shapes, rig=None, camera=None, settings=None, bezier_seams=False,
+                curves=False, samples=32):
+    """The continuity of the seams between the faces, measured from the exact reflection lines
+    (cylinderlight.seams): SEAMS.json's dict (docs/seams.md; lengths and points in mm), with
+    CURVES.json's under "curves" when asked, and "objects": [{"name", "label", "patches"}] (an
+    edge's "object" is the label)."""
+    from cylinderlight.scene import Scene
+    from cylinderlight.seams import measure_seams
+    job = prepare(doc_or_shapes, rig, camera, settings)
+    report = measure_seams(Scene.from_dict(job.scene, name="study"), samples=samples,
+                           bezier_seams=bezier_seams, curves=curves)
+    report["objects"] = job.objects
+    return report
+
+
+def reflection_lines_object(doc, curves, name="ReflectionLines"):
+    """A Part::Feature holding a compound of B-spline curves interpolating the reflection lines
+    (CURVES.json's "curves", mm), so that they can be kept, measured and compared; the caller
+    owns the transaction."""
+    import Part
+    edges = []
+    for c in curves:
+        if len(c["points"]) >= 2:
+            b = Part.BSplineCurve()
+            b.interpolate([FreeCAD.Vector(*p) for p in c["points"]])
+            edges.append(b.toShape())
+    obj = doc.addObject("Part::Feature", name)
+    obj.Shape = Part.makeCompound(edges)
+    return obj

@@ -220,12 +220,27 @@ def project_pixel(cam, X):
     return [[float(round(c, 3)) for c in xy] for xy in project(cam, X)]
 
 
-def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=None):
+def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=None,
+                  curves=False):
     """SEAMS.json's content (docs/seams.md) for a scene (cylinderlight.scene.Scene): every seam
     found, sampled at `samples` points per pair of patch sides, measured where both sides are
     visible in the scene's camera (at `width` pixels, default the camera's) and the mirror ray of
-    side a meets a rig's footprint (fitted tunnels included). Times each step (time_s)."""
-    return _measure(scene, samples, thresholds, bezier_seams, width)[0]
+    side a meets a rig's footprint (fitted tunnels included). Times each step (time_s). curves:
+    also CURVES.json's content under "curves" (reflection_lines.py)."""
+    report, detail = _measure(scene, samples, thresholds, bezier_seams, width)
+    if curves:
+        report["curves"] = _curves(report, detail)
+    return report
+
+
+def _curves(report, detail):
+    """CURVES.json's content for the measured scene (its fitted rigs), timed in the report."""
+    from .reflection_lines import reflection_lines
+
+    t = time.perf_counter()
+    out = reflection_lines(detail["scene"], detail["camera"])
+    out["time_s"] = report["time_s"]["curves"] = round(time.perf_counter() - t, 6)
+    return out
 
 
 def _measure(scene, samples, thresholds, bezier_seams, width):
@@ -359,13 +374,7 @@ def seams_command(args):
                                     ("normal_jump_deg", args.normal_jump_deg)) if v is not None}
     report, detail = _measure(scene, args.samples, thresholds, args.bezier_seams, args.width)
     if args.curves:
-        from .reflection_lines import reflection_lines
-
-        t = time.perf_counter()
-        curves = reflection_lines(detail["scene"], detail["camera"])
-        curves["time_s"] = round(time.perf_counter() - t, 6)
-        report["time_s"]["curves"] = curves["time_s"]
-        imageio.write_json(args.curves, curves)
+        imageio.write_json(args.curves, _curves(report, detail))
     if args.png:
         t = time.perf_counter()
         rgb = overlay_rgb(report, detail)

@@ -136,3 +136,28 @@ def test_reflection_lines_meet_the_axes_by_freecads_normals(measured):
     print(f"{count} points: worst axis distance by FreeCAD's normals {worst:.2e} of the eye "
           "distance")
     assert count > 100 and worst < 1e-6
+
+
+def test_macro_api_measures_the_same_and_keeps_the_lines(measured):
+    """check_seams on the Part shape (the workbench's path: FreeCAD's mm, the scene's numbers read
+    as mm; the measures are scale-free) gives the engine's figures, and reflection_lines_object
+    puts one B-spline edge per curve through its points in the document."""
+    from freecad_cylinderlight import api
+
+    shape, scene, report = measured["weak_g1"]
+    d = panels.scene_dict("unused.brep")
+    got = api.check_seams(shape, rig=d["lamps"][0], camera=d["camera"], curves=True)
+    (e,) = got["edges"]
+    ref = report["edges"][0]
+    assert e["class"] == ref["class"] == "G1" and e["samples"] == ref["samples"]
+    assert e["g1_kink_deg"] == pytest.approx(ref["g1_kink_deg"], rel=1e-9)
+    assert e["g0_break"] < 1e-9 and got["objects"][0]["patches"] == 2
+    doc = FreeCAD.newDocument("SeamLines")
+    try:
+        obj = api.reflection_lines_object(doc, got["curves"]["curves"])
+        assert len(obj.Shape.Edges) == len(got["curves"]["curves"]) > 20
+        for c, edge in list(zip(got["curves"]["curves"], obj.Shape.Edges))[::10]:
+            for p in c["points"]:
+                assert edge.distToShape(Part.Vertex(FreeCAD.Vector(*p)))[0] < 1e-9
+    finally:
+        FreeCAD.closeDocument(doc.Name)
