@@ -358,16 +358,17 @@ def place_lamps(doc_or_study, camera=None, width=240, height=None):
 
 
 def check_seams(doc_or_shapes, rig=None, camera=None, settings=None, bezier_seams=False,
-                curves=False, samples=32):
+                curves=False, samples=32, overlay=False):
     """The continuity of the seams between the faces, measured from the exact reflection lines
     (cylinderlight.seams): SEAMS.json's dict (docs/seams.md; lengths and points in mm), with
-    CURVES.json's under "curves" when asked, and "objects": [{"name", "label", "patches"}] (an
-    edge's "object" is the label)."""
+    CURVES.json's under "curves" when asked, the overlay picture (uint8 (H, W, 3)) under
+    "overlay" when asked, and "objects": [{"name", "label", "patches"}] (an edge's "object" is
+    the label)."""
     from cylinderlight.scene import Scene
     from cylinderlight.seams import measure_seams
     job = prepare(doc_or_shapes, rig, camera, settings)
     report = measure_seams(Scene.from_dict(job.scene, name="study"), samples=samples,
-                           bezier_seams=bezier_seams, curves=curves)
+                           bezier_seams=bezier_seams, curves=curves, overlay=overlay)
     report["objects"] = job.objects
     return report
 
@@ -377,11 +378,15 @@ def reflection_lines_object(doc, curves, name="ReflectionLines"):
     (CURVES.json's "curves", mm), so that they can be kept, measured and compared; the caller
     owns the transaction."""
     import Part
+    import numpy as np
     edges = []
     for c in curves:
-        if len(c["points"]) >= 2:
+        pts = np.asarray(c["points"], dtype=float)
+        # OCCT's interpolation refuses points closer than its confusion tolerance (1e-7 mm)
+        pts = pts[np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-6]]
+        if len(pts) >= 2:
             b = Part.BSplineCurve()
-            b.interpolate([FreeCAD.Vector(*p) for p in c["points"]])
+            b.interpolate([FreeCAD.Vector(*p) for p in pts])
             edges.append(b.toShape())
     obj = doc.addObject("Part::Feature", name)
     obj.Shape = Part.makeCompound(edges)

@@ -10,6 +10,7 @@ from .paths import icon
 TOOLBAR = ["CylinderLight_AddRig", "CylinderLight_PlaceLamps", "CylinderLight_PlaceLampsAdd",
            "CylinderLight_FreezeLights", "CylinderLight_EditStudy",
            "Separator", "CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare",
+           "CylinderLight_CheckSeams", "CylinderLight_ReflectionLines",
            "Separator", "CylinderLight_ExportScene"]
 MENU = TOOLBAR
 CONTEXT = ["CylinderLight_Render", "CylinderLight_ShowResult", "CylinderLight_Compare"]
@@ -28,6 +29,20 @@ def active_study(doc):
 def _bound_box(doc, study):
     from .scenebuild import global_shape, targets, tight_bound_box
     return tight_bound_box([global_shape(obj) for obj, _ in targets(doc, study)])
+
+
+def _busy(what, fn, *args, **kw):
+    """fn(*args, **kw) under a wait cursor; None, after telling the user, when it raises (`what`
+    it was to do)."""
+    QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
+    try:
+        return fn(*args, **kw)
+    except Exception as e:  # bad input: tell the user, never a traceback dialog
+        QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
+                                  f"Cannot {what}: {e}")
+        return None
+    finally:
+        QtGui.QApplication.restoreOverrideCursor()
 
 
 class _Command:
@@ -73,14 +88,7 @@ class PlaceLamps(_Command):
 
     def Activated(self):
         from .placement_command import activated
-        QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
-        try:
-            activated(replace=self.replace)
-        except Exception as e:
-            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
-                                      f"Cannot place lamps: {e}")
-        finally:
-            QtGui.QApplication.restoreOverrideCursor()
+        _busy("place lamps", activated, replace=self.replace)
 
 
 class PlaceLampsAdd(PlaceLamps):
@@ -214,6 +222,49 @@ class Compare(_Command):
                                       f"Cannot compare: {e}")
 
 
+def _seams(doc, study, what, **options):
+    """check_seams on the study (its camera, as Render: the 3D view without a study)."""
+    from .api import check_seams
+    return _busy(what, check_seams, study if study is not None else doc,
+                 camera=None if study is not None else "view", **options)
+
+
+class CheckSeams(_Command):
+    menu = "Check seams"
+    tooltip = ("Measure every seam between the faces from the exact reflection lines: break, "
+               "kink, curvature jump, class G0 / G1 / G2 (a table, worst first; click a row)")
+
+    def Activated(self):
+        from .seams_view import show_seams
+        doc = FreeCAD.ActiveDocument
+        study = active_study(doc)
+        report = _seams(doc, study, "check the seams", overlay=True)
+        if report is not None:
+            show_seams(report, doc, study)
+
+
+class ReflectionLines(_Command):
+    menu = "Reflection lines as curves"
+    tooltip = ("Add the reflection lines of the study's lamps (exact, on the faces) to the "
+               "document as a compound of B-spline curves, to keep, measure and compare")
+
+    def Activated(self):
+        from .api import reflection_lines_object
+        doc = FreeCAD.ActiveDocument
+        report = _seams(doc, active_study(doc), "trace the reflection lines", curves=True)
+        if report is None:
+            return
+        curves = report["curves"]
+        doc.openTransaction("Reflection lines")
+        obj = reflection_lines_object(doc, curves["curves"])
+        doc.commitTransaction()
+        doc.recompute()
+        FreeCAD.Console.PrintMessage(
+            f"CylinderLight: {len(obj.Shape.Edges)} reflection lines in {obj.Label}, every "
+            f"point's mirror ray within {curves['axis_distance_max']:.1e} of the eye distance "
+            "of its tube's axis\n")
+
+
 class ExportScene(_Command):
     pixmap = "ExportScene.svg"
     menu = "Export scene…"
@@ -251,7 +302,9 @@ COMMANDS = {"CylinderLight_AddRig": AddRig, "CylinderLight_PlaceLamps": PlaceLam
             "CylinderLight_FreezeLights": FreezeLights,
             "CylinderLight_EditStudy": EditStudy,
             "CylinderLight_Render": Render, "CylinderLight_ShowResult": ShowResult,
-            "CylinderLight_Compare": Compare, "CylinderLight_ExportScene": ExportScene}
+            "CylinderLight_Compare": Compare, "CylinderLight_CheckSeams": CheckSeams,
+            "CylinderLight_ReflectionLines": ReflectionLines,
+            "CylinderLight_ExportScene": ExportScene}
 
 
 def register():

@@ -3,7 +3,8 @@ false colour with a legend, normals, patch ids, the paper's Fig. 9 overlays (pat
 iso-parameter lines, contour lines), and the before/after difference with its numbers."""
 import numpy as np
 
-CHANNELS = ["Radiance", "Diffuse", "Specular", "Illuminance", "Normal", "Patch id", "Depth"]
+CHANNELS = ["Radiance", "Diffuse", "Specular", "Illuminance", "Normal", "Patch id", "Depth",
+            "Stripes"]
 FALSE_COLOUR = ("Illuminance", "Depth")
 UNITS = {"Radiance": "cd/m²", "Diffuse": "cd/m²", "Specular": "cd/m²", "Illuminance": "lx",
          "Depth": "mm"}
@@ -86,6 +87,11 @@ def picture(ch, name, exposure=None, value_limits=None):
         legend = None
     elif name == "Patch id":
         img = patch_colours(ch["patch.id"])
+        legend = None
+    elif name == "Stripes":  # the reflection map stripe.S as a zebra (docs/seams.md); a render
+        from cylinderlight.reflection import zebra  # made before the channel existed: all grey
+        S = ch.get("stripe.S", np.full(ch["patch.id"].shape, np.nan))
+        img = np.repeat(zebra(S)[..., None], 3, axis=2)
         legend = None
     else:
         raise ValueError(f"unknown channel {name!r}; choose one of {', '.join(CHANNELS)}")

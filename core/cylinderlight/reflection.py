@@ -151,3 +151,14 @@ def line_geometry(P, S):
         along = np.einsum("...i,...i->...", X2, tangent)
         curvature = (X2 - along[..., None] * tangent) / speed2[..., None]
     return gradient, tangent, curvature
+
+
+def zebra(S, light=210, dark=25, none=70):
+    """A grey picture (uint8, S's shape) of the reflection map: `light` where frac(S) < 1/2, so
+    a stripe per row pitch with its edges a quarter pitch either side of each tube's axis,
+    `dark` elsewhere, `none` where S is NaN (the mirror ray meets no rig)."""
+    S = np.asarray(S, dtype=np.float64)
+    out = np.full(S.shape, none, np.uint8)
+    ok = np.isfinite(S)
+    out[ok] = np.where(np.mod(S[ok], 1.0) < 0.5, light, dark)
+    return out

@@ -130,8 +130,10 @@ def trace_patch(cp, cam, frame, levels, chord, max_steps=4000):
         end = np.array(p[-1])
         twin = np.nonzero((k == k[i]) & (np.linalg.norm(seeds - end, axis=1) < 1e-6))[0]
         p = np.array(p)
-        # no repeated point (a line touching a corner is one point, no line)
-        p = p[np.r_[True, np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9]]
+        # no repeated point (a line touching a corner is one point, no line): none within 1e-9
+        # of the patch's size of the one before
+        X = bezier.evaluate(cp, p[:, 0], p[:, 1])
+        p = p[np.r_[True, np.linalg.norm(np.diff(X, axis=0), axis=1) > 1e-9 * size]]
         if len(p) > 1 and not any(j < i for j in twin if j != i):
             keep.append((int(k[i]), p))
     return keep

@@ -221,15 +221,18 @@ def project_pixel(cam, X):
 
 
 def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=None,
-                  curves=False):
+                  curves=False, overlay=False):
     """SEAMS.json's content (docs/seams.md) for a scene (cylinderlight.scene.Scene): every seam
     found, sampled at `samples` points per pair of patch sides, measured where both sides are
     visible in the scene's camera (at `width` pixels, default the camera's) and the mirror ray of
     side a meets a rig's footprint (fitted tunnels included). Times each step (time_s). curves:
-    also CURVES.json's content under "curves" (reflection_lines.py)."""
+    also CURVES.json's content under "curves" (reflection_lines.py); overlay: the overlay
+    picture (uint8 (H, W, 3), overlay_rgb) under "overlay"."""
     report, detail = _measure(scene, samples, thresholds, bezier_seams, width)
     if curves:
         report["curves"] = _curves(report, detail)
+    if overlay:
+        report["overlay"] = overlay_rgb(report, detail)
     return report
 
 
@@ -339,11 +342,9 @@ def overlay_rgb(report, detail):
 
     hits, cam = detail["hits"], detail["camera"]
     S, _ = reflection.stripe_samples(detail["scene"].rigs, cam, hits["position"], hits["normal"])
-    img = np.zeros(hits["patch"].shape + (3,), np.uint8)
     on = hits["patch"] >= 0
-    img[on] = 70
-    lit = on & np.isfinite(S)
-    img[lit] = np.where((np.mod(S[lit], 1.0) < 0.5)[:, None], 210, 25)
+    img = np.where(on[..., None], reflection.zebra(S)[..., None], 0).repeat(3, axis=2)
+    img = img.astype(np.uint8)
     h, w = img.shape[:2]
 
     def dot(x, y, r, rgb):

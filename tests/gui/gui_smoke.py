@@ -285,7 +285,32 @@ def compare():
           and "Radiance change" in cmp.numbers.text(), "compare view with its numbers")
     shot = os.path.join(ARTEFACTS, "gui_compare.png")
     step(lambda: (check(grab_main_window().save(shot), f"compare screenshot {shot}"),
-                  step(freeze, 100)), 800)
+                  step(check_seams, 100)), 800)
+
+
+def check_seams():
+    """Check seams: the table of the seams by class, a click zooms to the worst point and selects
+    the two faces; Reflection lines as curves adds their compound to the document."""
+    Gui.runCommand("CylinderLight_CheckSeams")
+    area = Gui.getMainWindow().findChild(QtGui.QMdiArea)
+    subs = [s for s in area.subWindowList() if s.windowTitle().startswith("CylinderLight seams")]
+    check(subs, "Check seams opened its window")
+    view = subs[0].widget()
+    edges = view.report["edges"]
+    check(edges and view.table.rowCount() == len(edges)
+          and any(e["class"] for e in edges), f"seam table of {len(edges)} seams "
+          f"({sum(e['class'] == 'G0' for e in edges)} G0)")
+    view.table.cellClicked.emit(0, 0)
+    sel = Gui.Selection.getSelectionEx()
+    check(view.zoom.image is not None and sel and len(sel[0].SubElementNames) == 2,
+          "a row's click zooms to its worst point and selects its two faces")
+    shot = os.path.join(ARTEFACTS, "gui_seams.png")
+    check(grab_main_window().save(shot), f"seams screenshot {shot}")
+    Gui.runCommand("CylinderLight_ReflectionLines")
+    lines = FreeCAD.ActiveDocument.getObject("ReflectionLines")
+    check(lines is not None and len(lines.Shape.Edges) > 10,
+          f"reflection lines as curves: {len(lines.Shape.Edges) if lines else 0} B-spline edges")
+    step(freeze, 100)
 
 
 def reopen():
