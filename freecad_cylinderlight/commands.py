@@ -235,12 +235,12 @@ class CheckSeams(_Command):
                "kink, curvature jump, class G0 / G1 / G2 (a table, worst first; click a row)")
 
     def Activated(self):
-        from .seams_view import show_seams
+        from .seams_view import save_check, show_seams
         doc = FreeCAD.ActiveDocument
         study = active_study(doc)
         report = _seams(doc, study, "check the seams", overlay=True)
         if report is not None:
-            show_seams(report, doc, study)
+            show_seams(report, doc, study, save_check(doc, study, report))
 
 
 class ReflectionLines(_Command):

@@ -1,7 +1,12 @@
 """Check seams in the workbench: the seams' continuity measured from the exact reflection lines
 (cylinderlight.seams, docs/seams.md) in an MDI window: the overlay (the stripes as a zebra, each
-seam's samples coloured by class), a table of the seams, worst first, and a close-up: clicking a
-row zooms to the seam's worst point and selects its two faces in the 3D view."""
+seam's samples coloured by class), a table of the seams, worst first, with what changed since the
+previous check, and a close-up: clicking a row zooms to the seam's worst point and selects its two
+faces in the 3D view. Each check is saved beside the document (<Study>.seams.json, the one before
+kept as <Study>.seams.previous.json)."""
+import json
+import os
+
 import FreeCADGui
 from PySide import QtCore, QtGui
 
@@ -9,7 +14,7 @@ from .paths import icon
 from .viewer import ImageCanvas, _show, qimage
 
 COLUMNS = ("Object", "Faces", "Class", "Break (pitch)", "Kink (°)", "Curvature jump",
-           "Normal jump (°)", "Samples")
+           "Normal jump (°)", "Samples", "Since previous")
 CLASS_COLOURS = {"G0": (230, 40, 30), "G1": (250, 160, 0), "G2": (40, 200, 60)}
 ZOOM = 24  # half the side of the close-up, in pixels of the overlay
 
@@ -21,10 +26,29 @@ def severity(edge):
     return rank, -(edge[measure] if measure else 0.0)
 
 
+def save_check(doc, study, report):
+    """Save the report beside the document, the one before kept as previous; returns that
+    previous report (None at the first check)."""
+    from cylinderlight import imageio
+    from .study import result_paths
+    stem = os.path.splitext(result_paths(doc, study)["exr"])[0]
+    current, previous = stem + ".seams.json", stem + ".seams.previous.json"
+    before = None
+    if os.path.exists(current):
+        with open(current) as f:
+            before = json.load(f)
+        os.replace(current, previous)
+    imageio.write_json(current, {k: v for k, v in report.items() if k != "overlay"})
+    return before
+
+
 class SeamsView(QtGui.QWidget):
-    def __init__(self, report, doc, title):
+    def __init__(self, report, doc, title, previous=None):
         super().__init__()
+        from cylinderlight.seams import compare
         self.report, self.doc = report, doc
+        changes = compare(previous, report) if previous is not None else []
+        self.changes = {(c["object"], tuple(c["faces"])): c["change"] for c in changes}
         self.edges = sorted(report["edges"], key=severity)
         self.setWindowTitle(title)
         self.setWindowIcon(QtGui.QIcon(icon("CylinderLight.svg")))
@@ -42,6 +66,7 @@ class SeamsView(QtGui.QWidget):
             cells += ["" if e[k] is None else f"{e[k]:.3g}" for k in
                       ("g0_break", "g1_kink_deg", "g2_jump", "normal_jump_deg")]
             cells.append(str(e["samples"]))
+            cells.append(self.changes.get((e["object"], tuple(e["faces"])), ""))
             for j, text in enumerate(cells):
                 item = QtGui.QTableWidgetItem(text)
                 if j == 2 and e["class"] in CLASS_COLOURS:
@@ -54,7 +79,10 @@ class SeamsView(QtGui.QWidget):
             f"{len(self.edges)} seams: {counts['G0']} G0, {counts['G1']} G1, {counts['G2']} G2 "
             f"(G0 above a break of {t['g0_break']:g} pitch or a normal jump of "
             f"{t['normal_jump_deg']:g}°, G1 above a kink of {t['g1_kink_deg']:g}°) in "
-            f"{report['time_s']['total']:.1f} s. Faces are numbered as FreeCAD's Face1, Face2…")
+            f"{report['time_s']['total']:.1f} s. Faces are numbered as FreeCAD's Face1, Face2…"
+            + ("" if previous is None else "  Since the previous check: " + ", ".join(
+                f"{sum(c == k for c in self.changes.values())} {k}"
+                for k in ("better", "worse", "new", "gone"))))
         self.info.setWordWrap(True)
         pictures = QtGui.QHBoxLayout()
         pictures.addWidget(self.canvas, 2)
@@ -82,6 +110,6 @@ class SeamsView(QtGui.QWidget):
                 FreeCADGui.Selection.addSelection(obj, f"Face{f + 1}")
 
 
-def show_seams(report, doc, study):
+def show_seams(report, doc, study, previous=None):
     name = study.Label if study is not None else doc.Label
-    return _show(SeamsView(report, doc, f"CylinderLight seams – {name}"))
+    return _show(SeamsView(report, doc, f"CylinderLight seams – {name}", previous))

@@ -106,3 +106,22 @@ def test_command_writes_the_contract_and_the_overlay(tmp_path, capsys):
     # bad input: a clear error naming the option
     assert cli.main(["seams", str(src), "-o", str(out), "--samples", "0"]) == 2
     assert "--samples" in capsys.readouterr().err
+
+
+def test_compare_tells_edge_by_edge_what_got_better_and_worse():
+    """Hand-made reports: a G1 seam made G2 is better, a G2 whose curvature jump grew by 50 % is
+    worse, one within 1 % the same, an edge only after is new; worse ones first."""
+    def edge(faces, cls, **m):
+        e = {"object": "part", "faces": faces, "class": cls, "g0_break": 0.0,
+             "g1_kink_deg": 0.0, "g2_jump": 0.0, "normal_jump_deg": 0.0}
+        e.update(m)
+        return e
+
+    before = {"edges": [edge([0, 1], "G1", g1_kink_deg=3.0), edge([1, 2], "G2", g2_jump=0.2),
+                        edge([2, 3], "G2", g2_jump=0.2)]}
+    after = {"edges": [edge([0, 1], "G2", g2_jump=0.5), edge([1, 2], "G2", g2_jump=0.3),
+                       edge([2, 3], "G2", g2_jump=0.201), edge([3, 4], "G0", g0_break=0.1)]}
+    got = {tuple(c["faces"]): c["change"] for c in seams.compare(before, after)}
+    assert got == {(0, 1): "better", (1, 2): "worse", (2, 3): "same", (3, 4): "new"}
+    assert seams.compare(before, after)[0]["faces"] == [1, 2]
+    assert all(c["change"] == "same" for c in seams.compare(after, after))

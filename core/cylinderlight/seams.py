@@ -232,7 +232,7 @@ def measure_seams(scene, samples=32, thresholds=None, bezier_seams=False, width=
     if curves:
         report["curves"] = _curves(report, detail)
     if overlay:
-        report["overlay"] = overlay_rgb(report, detail)
+        report["overlay"] = _overlay(report, detail)
     return report
 
 
@@ -242,8 +242,25 @@ def _curves(report, detail):
 
     t = time.perf_counter()
     out = reflection_lines(detail["scene"], detail["camera"])
-    out["time_s"] = report["time_s"]["curves"] = round(time.perf_counter() - t, 6)
+    out["time_s"] = _took(report, "curves", t)
     return out
+
+
+def _overlay(report, detail):
+    """overlay_rgb, timed in the report."""
+    t = time.perf_counter()
+    rgb = overlay_rgb(report, detail)
+    _took(report, "overlay", t)
+    return rgb
+
+
+def _took(report, step, t):
+    """Record a step that started at t in the report's time_s (and its total)."""
+    dt = time.perf_counter() - t
+    times = report["time_s"]
+    times[step] = round(dt, 6)
+    times["total"] = round(times["total"] + dt, 6)
+    return times[step]
 
 
 def _measure(scene, samples, thresholds, bezier_seams, width):
@@ -377,15 +394,50 @@ def seams_command(args):
     if args.curves:
         imageio.write_json(args.curves, _curves(report, detail))
     if args.png:
-        t = time.perf_counter()
-        rgb = overlay_rgb(report, detail)
-        report["time_s"]["overlay"] = round(time.perf_counter() - t, 6)
-        imageio.write_png(args.png, rgb)
+        imageio.write_png(args.png, _overlay(report, detail))
     times = report["time_s"]
-    times["total"] = round(times["total"] + times.get("curves", 0) + times.get("overlay", 0), 6)
     imageio.write_json(args.output, report)
     counts = {c: sum(e["class"] == c for e in report["edges"]) for c in ("G0", "G1", "G2")}
     unseen = sum(e["class"] is None for e in report["edges"])
     print(f"{len(report['edges'])} seams: {counts['G0']} G0, {counts['G1']} G1, {counts['G2']} G2"
           f", {unseen} not seen; wrote {args.output}"
           + (f" and {args.curves}" if args.curves else "") + f" ({times['total']:.2f} s)")
+
+
+CLASS_RANK = {"G0": 0, "G1": 1, "G2": 2}
+SAME_WITHIN = 0.01  # relative change of the deciding measure under which a seam is unchanged
+
+
+def compare(before, after):
+    """Edge by edge, what changed between two SEAMS reports (matched by object and faces): a list
+    of {"object", "faces", "before", "after", "change"} with before/after {"class", and the
+    measure that decides it} (None for an edge only in one of them) and change "better" (a higher
+    class, or the same with its deciding measure down by more than SAME_WITHIN), "worse" (the
+    reverse), "same", "new" or "gone"; worst changes first."""
+    def key(e):
+        return e["object"], tuple(e["faces"])
+
+    def state(e):
+        if e is None or e["class"] is None:
+            return None
+        m = WORST_BY[e["class"]]
+        return {"class": e["class"], m: e[m]}
+
+    a = {key(e): e for e in before["edges"]}
+    b = {key(e): e for e in after["edges"]}
+    out = []
+    for k in sorted(set(a) | set(b)):
+        sa, sb = state(a.get(k)), state(b.get(k))
+        if sa is None or sb is None:
+            change = "same" if sa == sb else ("new" if sa is None else "gone")
+        elif sa["class"] != sb["class"]:
+            change = "better" if CLASS_RANK[sb["class"]] > CLASS_RANK[sa["class"]] else "worse"
+        else:
+            m = WORST_BY[sa["class"]]
+            ratio = sb[m] / sa[m] if sa[m] > 0 else (1.0 if sb[m] == 0 else np.inf)
+            change = ("worse" if ratio > 1 + SAME_WITHIN else
+                      "better" if ratio < 1 - SAME_WITHIN else "same")
+        out.append({"object": k[0], "faces": list(k[1]), "before": sa, "after": sb,
+                    "change": change})
+    order = {"worse": 0, "gone": 1, "new": 2, "better": 3, "same": 4}
+    return sorted(out, key=lambda c: order[c["change"]])

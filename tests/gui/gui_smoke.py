@@ -306,6 +306,12 @@ def check_seams():
           "a row's click zooms to its worst point and selects its two faces")
     shot = os.path.join(ARTEFACTS, "gui_seams.png")
     check(grab_main_window().save(shot), f"seams screenshot {shot}")
+    Gui.runCommand("CylinderLight_CheckSeams")  # again: the same seams, compared edge by edge
+    again = [s for s in area.subWindowList()
+             if s.windowTitle().startswith("CylinderLight seams")][0].widget()
+    check(len(again.changes) == len(edges) and all(c == "same" for c in again.changes.values())
+          and "Since the previous check: 0 better, 0 worse" in again.info.text(),
+          "a second check compares the seam table edge by edge (nothing changed)")
     Gui.runCommand("CylinderLight_ReflectionLines")
     lines = FreeCAD.ActiveDocument.getObject("ReflectionLines")
     check(lines is not None and len(lines.Shape.Edges) > 10,
