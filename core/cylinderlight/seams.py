@@ -16,21 +16,22 @@ A seam is G0 when its break or its normal jump exceeds the thresholds, else G1 w
 else G2 (THRESHOLDS, the round-off that the exact evaluation reaches, with a wide margin; see
 docs/seams.md).
 
-Seams are found between the Bezier patches' boundaries: two boundary curves of patches of
-different faces (CAD faces, or the patches of a Bezier model) that coincide within
-MATCH_TOLERANCE of the scene size. A CAD edge that is a trim curve inside a patch is not found
-(not yet: only patch boundaries are compared). With ``bezier_seams`` the seams between the patches
-of one face are measured too.
+Seams are found between the Bezier patches' boundaries of untrimmed faces (CAD faces, or the
+patches of a Bezier model): two boundary curves that coincide within MATCH_TOLERANCE of the
+scene size; and along the trim loops of trimmed faces (cad_edges.py: their vertices within
+TRIM_MATCH_TOLERANCE of another face). With ``bezier_seams`` the seams between the patches of one
+face are measured too.
 """
 import time
 
 import numpy as np
 
-from . import bezier, jets, reflection, trims
+from . import bezier, cad_edges, jets, reflection, trims
 
 #: Defaults: a seam is G0 above either of the first two, G1 above the kink's (docs/seams.md)
 THRESHOLDS = {"g0_break": 1e-7, "normal_jump_deg": 1e-6, "g1_kink_deg": 1e-6}
 MATCH_TOLERANCE = 1e-7  # boundary curves closer than this share of the scene size coincide
+TRIM_MATCH_TOLERANCE = 1e-6  # a trim loop's vertex this near another face lies on their edge
 SIDES = ("u0", "u1", "v0", "v1")
 
 
@@ -115,6 +116,8 @@ def find_seams(ps, bezier_seams=False, tolerance=None, probe=8):
             q, r = owners[b]
             if q == p or obj[p] != obj[q] or (not bezier_seams and face[p] == face[q]):
                 continue
+            if face[p] != face[q] and (ps.face[p] >= 0 or ps.face[q] >= 0):
+                continue  # a trimmed face's edges come from its loops (cad_edges.py)
             if on(a, b) or on(b, a):
                 out.append((p, s, q, r))
     return out, tol
@@ -286,19 +289,18 @@ def _measure(scene, samples, thresholds, bezier_seams, width):
     t = time.perf_counter()
     ps = scene.patches
     found, tol = find_seams(ps, bezier_seams)
+    pieces = [(p, q) + seam_samples(ps, (p, s, q, r), samples, tol) for p, s, q, r in found]
+    lo, hi = ps.bounds()
+    pieces += cad_edges.trim_pieces(ps, TRIM_MATCH_TOLERANCE * float(np.linalg.norm(hi - lo)))
     times["find"] = time.perf_counter() - t
     t = time.perf_counter()
-    lo, hi = ps.bounds()
     size = float(np.linalg.norm(hi - lo))
     obj, face = _face_key(ps)
     frames = [reflection.StripeFrame(r) for r in scene.rigs]
     edges = {}
-    for seam in found:
-        p, s, q, r = seam
-        a, b = sorted([(int(face[p]), p, s), (int(face[q]), q, r)])
-        key = (int(obj[p]), a[0], b[0])
-        piece = {"patches": (p, q)}
-        up, vp, uq, vq, piece["length"] = seam_samples(ps, seam, samples, tol)
+    for p, q, up, vp, uq, vq, length in pieces:
+        key = (int(obj[p]),) + tuple(sorted((int(face[p]), int(face[q]))))
+        piece = {"patches": (p, q), "length": length}
         cp, cq = ps.control_points(p), ps.control_points(q)
         X = bezier.evaluate(cp, up, vp)
         seen = _visible(hits["patch"], cam, X, face, obj, {int(face[p]), int(face[q])},
@@ -322,6 +324,7 @@ def _measure(scene, samples, thresholds, bezier_seams, width):
     times["total"] = time.perf_counter() - t0
     report = {"format": "cylinderlight-seams/1", "edges": out, "thresholds": thresholds,
               "match_tolerance": tol / scene.unit_m, "samples_per_side": samples,
+              "trim_match_tolerance": TRIM_MATCH_TOLERANCE * size / scene.unit_m,
               "bezier_seams": bool(bezier_seams), "rigs": len(scene.rigs),
               "time_s": {k: round(v, 6) for k, v in times.items()}}
     points = [np.concatenate([pc["point"] for pc in edges[k]]) for k in keys]

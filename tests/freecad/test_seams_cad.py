@@ -161,3 +161,26 @@ def test_macro_api_measures_the_same_and_keeps_the_lines(measured):
                 assert edge.distToShape(Part.Vertex(FreeCAD.Vector(*p)))[0] < 1e-9
     finally:
         FreeCAD.closeDocument(doc.Name)
+
+
+def test_edge_along_a_trim_curve(tmp_path):
+    """One bicubic face split by a cylinder (Part's generalFuse): two trimmed faces of one surface
+    whose shared edge is a trim curve across the patch, not a patch side. The edge is found from
+    the trim loops (cad_edges.py), its length is FreeCAD's, and the join inside one surface
+    measures at round-off: G2."""
+    whole = panels._face(panels.f_left, -1.0, 1.0)
+    cyl = Part.makeCylinder(0.6, 4, FreeCAD.Vector(0.3, -0.2, -2), FreeCAD.Vector(0, 0, 1))
+    pieces, _ = whole.generalFuse([cyl.Faces[0]])
+    faces = [f for f in pieces.Faces if isinstance(f.Surface, Part.BSplineSurface)]
+    assert len(faces) == 2
+    path = str(tmp_path / "split.brep")
+    shell = Part.makeShell(faces)
+    shell.exportBrep(path)
+    scene = Scene.from_dict(panels.scene_dict(path))
+    assert (scene.patches.face >= 0).all() and scene.patches.n == 2  # trimmed, one patch each
+    assert not seams.find_seams(scene.patches)[0]  # no patch side is the edge
+    (e,) = seams.measure_seams(scene)["edges"]
+    shared = [a for a in shell.Faces[0].Edges if any(a.isSame(b) for b in shell.Faces[1].Edges)]
+    assert e["length"] == pytest.approx(sum(a.Length for a in shared), rel=1e-4)
+    assert e["class"] == "G2" and e["samples"] >= 100
+    assert e["g0_break"] < 1e-10 and e["g1_kink_deg"] < 1e-9 and e["normal_jump_deg"] < 1e-9
