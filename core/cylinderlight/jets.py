@@ -84,13 +84,10 @@ class Jet:
             return Jet(self.c * np.asarray(other, dtype=np.float64), self.order)
         a, b = self._pair(other)
         k = a.order
-        c = np.zeros((k + 1, k + 1) + np.broadcast(a.value, b.value).shape)
-        # Cauchy product of the two series, truncated at total degree k
-        for i in range(k + 1):
-            for j in range(k + 1 - i):
-                for p in range(i + 1):
-                    for q in range(j + 1):
-                        c[i, j] += a.c[p, q] * b.c[i - p, j - q]
+        p, q, r, s, gather = _product_table(k)
+        terms = a.c[p, q] * b.c[r, s]  # every product a[p, q] b[i - p, j - q], i + j <= k
+        shape = terms.shape[1:]
+        c = (gather @ terms.reshape(len(p), -1)).reshape((k + 1, k + 1) + shape)
         return Jet(c, k)
 
     __rmul__ = __mul__
@@ -127,6 +124,24 @@ class Jet:
                 coef.append(b * np.sqrt(a0) / a0 ** k)
                 b *= (0.5 - k) / (k + 1)
         return self._series(coef)
+
+
+_PRODUCTS = {}
+
+
+def _product_table(k):
+    """The Cauchy product of two order-k series, c[i, j] = sum a[p, q] b[i - p, j - q] over
+    p <= i, q <= j, i + j <= k, as index arrays (p, q, i - p, j - q) of its terms and the 0/1
+    matrix that sums each (i, j)'s terms: one gather, one product and one matrix product instead
+    of a Python loop per term."""
+    if k not in _PRODUCTS:
+        rows = [(i, j, p, q) for i in range(k + 1) for j in range(k + 1 - i)
+                for p in range(i + 1) for q in range(j + 1)]
+        i, j, p, q = (np.array(x) for x in zip(*rows))
+        gather = np.zeros(((k + 1) * (k + 1), len(rows)))
+        gather[i * (k + 1) + j, np.arange(len(rows))] = 1.0
+        _PRODUCTS[k] = (p, q, i - p, j - q, gather)
+    return _PRODUCTS[k]
 
 
 def vector(c, order=None):

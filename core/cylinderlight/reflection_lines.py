@@ -174,6 +174,29 @@ def _along_side(cp, side, t, level, cam, frame, iterations=8):
     return t, ok
 
 
+def may_reflect(cp, cam, frame, n=16):
+    """Whether the patch may reflect a tube of the rig: on an (n+1)^2 grid of its parameters some
+    mirror ray crosses the lit side of the C-plane and the crossings (S across the rows, x along
+    the tubes) do not all lie beyond the rig's rows or tubes on one side by more than the largest
+    step between grid neighbours (so a reflection between grid points is not missed)."""
+    g = np.linspace(0.0, 1.0, n + 1)
+    uu, vv = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    _, _, S, lit, x = reflection.patch_stripe(cp, uu, vv, cam, frame, 0)
+    if not lit.any():
+        return False
+    ranges = ((S.value, frame.rows[0] - 0.5, frame.rows[-1] + 0.5),
+              (x, frame.tube_x0[0], frame.tube_x1[-1]))
+    for val, lo, hi in ranges:
+        grid = val.reshape(n + 1, n + 1)
+        with np.errstate(invalid="ignore"):
+            step = max(np.nanmax(np.abs(np.diff(grid, axis=0)), initial=0.0),
+                       np.nanmax(np.abs(np.diff(grid, axis=1)), initial=0.0))
+            v = val[lit]
+            if np.all(v < lo - step) or np.all(v > hi + step):
+                return False
+    return True
+
+
 def axis_distance(cp, uv, cam, frame, row):
     """Each point's mirror ray's distance to the row's axis line, over the eye distance."""
     P, _, S, _, _ = reflection.patch_stripe(cp, uv[:, 0], uv[:, 1], cam, frame, 0)
@@ -206,6 +229,8 @@ def reflection_lines(scene, cam, chord=None):
         frame = reflection.StripeFrame(rig)
         for p in glossy:
             cp = ps.control_points(p)
+            if not may_reflect(cp, cam, frame):
+                continue
             for k, uv in trace_patch(cp, cam, frame, frame.rows, chord):
                 worst = max(worst, float(np.max(axis_distance(cp, uv, cam, frame,
                                                               frame.rows[k]))))
