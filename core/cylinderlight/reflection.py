@@ -51,13 +51,17 @@ def toward_eye(cam, P):
     return jets.unit(jets.sub(jets.constant_vector(cam["eye"], P[0].order, P[0].value.shape), P))
 
 
-def stripe(P, N, cam, frame):
-    """The stripe coordinate S (a jet) at points P with unit normals N (vector jets of any order,
-    N of either orientation: R does not depend on N's sign) for one StripeFrame, and, as arrays,
-    whether the mirror ray crosses the C-plane from its lit side, where along the axis and how
-    far along the ray (t, |R| = 1) it does."""
+def mirror(P, N, cam):
+    """The unit mirror directions R = 2 (N.V) N - V (a vector jet) at points P with unit normals
+    N (vector jets; N of either orientation: R does not depend on N's sign)."""
     V = toward_eye(cam, P)
-    R = jets.sub(jets.scale(2.0 * jets.dot(N, V), N), V)
+    return jets.sub(jets.scale(2.0 * jets.dot(N, V), N), V)
+
+
+def crossing(P, R, frame):
+    """The stripe coordinate S (a jet) of the mirror rays P + t R for one StripeFrame, and, as
+    arrays, whether each crosses the C-plane from its lit side, where along the axis and how far
+    along the ray (t, |R| = 1) it does."""
     rel = jets.sub(P, jets.constant_vector(frame.origin, P[0].order, P[0].value.shape))
     h = jets.dot(rel, tuple(frame.normal))  # height above the C-plane (lit side > 0)
     rn = jets.dot(R, tuple(frame.normal))
@@ -67,6 +71,11 @@ def stripe(P, N, cam, frame):
     with np.errstate(invalid="ignore"):
         lit = (h.value > 0) & (rn.value < 0)
     return S, lit, jets.dot(X, tuple(frame.axis)).value, t.value
+
+
+def stripe(P, N, cam, frame):
+    """crossing() of the mirror rays at points P with normals N (vector jets of any order)."""
+    return crossing(P, mirror(P, N, cam), frame)
 
 
 def stripe_samples(rigs, cam, position, normal):
@@ -80,10 +89,11 @@ def stripe_samples(rigs, cam, position, normal):
     ok = np.all(np.isfinite(position), axis=-1) & np.all(np.isfinite(normal), axis=-1)
     P = jets.vector(np.where(ok[..., None], position, 0.0)[None, None], 0)
     N = jets.vector(np.where(ok[..., None], normal, [0.0, 0.0, 1.0])[None, None], 0)
+    R = mirror(P, N, cam)  # the same for every rig
     for k, rig in enumerate(rigs):
         frame = StripeFrame(rig)
         with np.errstate(invalid="ignore", divide="ignore"):
-            S, lit, x, t = stripe(P, N, cam, frame)
+            S, lit, x, t = crossing(P, R, frame)
             met = ok & lit & frame.in_footprint(x, S.value)
         t = np.where(met, t, np.inf)  # the nearest crossing along the ray wins
         take = t < best_t
