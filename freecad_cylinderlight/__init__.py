@@ -27,7 +27,7 @@ if _os.path.isdir(_SITE) and _SITE not in _sys.path:
     _sys.path.append(_SITE)
 
 _LAZY = {"render": "api", "prepare": "api", "place_lamps": "api", "Result": "api",
-         "batch": "api"}
+         "batch": "api", "check_seams": "api", "reflection_lines_object": "api"}
 
 
 def __getattr__(name):

@@ -25,6 +25,9 @@ It returns a Result. ``batch(parts, out_dir, ...)`` renders many parts from seve
 Dask worker processes (docs/batch.md), from a jobs file, a list of parts or a document's parts.
 ``prepare`` does everything but the engine's run (the GUI converts in its main
 thread and renders in a worker thread). ``place_lamps`` adds the rigs of the paper's sec. 6.1.
+``check_seams`` measures the seams' continuity from the exact reflection lines (SEAMS.json's
+content, docs/seams.md) and ``reflection_lines_object`` puts the reflection lines in the document
+as a compound of B-spline curves.
 """
 import json
 import os
@@ -443,3 +446,38 @@ def _part_entries(parts, out_dir):
         raise ValueError("batch: nothing to render: no visible shape with faces")
     return entries
 
+
+def check_seams(doc_or_shapes, rig=None, camera=None, settings=None, bezier_seams=False,
+                curves=False, samples=32, overlay=False):
+    """The continuity of the seams between the faces, measured from the exact reflection lines
+    (cylinderlight.seams): SEAMS.json's dict (docs/seams.md; lengths and points in mm), with
+    CURVES.json's under "curves" when asked, the overlay picture (uint8 (H, W, 3)) under
+    "overlay" when asked, and "objects": [{"name", "label", "patches"}] (an edge's "object" is
+    the label)."""
+    from cylinderlight.scene import Scene
+    from cylinderlight.seams import measure_seams
+    job = prepare(doc_or_shapes, rig, camera, settings)
+    report = measure_seams(Scene.from_dict(job.scene, name="study"), samples=samples,
+                           bezier_seams=bezier_seams, curves=curves, overlay=overlay)
+    report["objects"] = job.objects
+    return report
+
+
+def reflection_lines_object(doc, curves, name="ReflectionLines"):
+    """A Part::Feature holding a compound of B-spline curves interpolating the reflection lines
+    (CURVES.json's "curves", mm), so that they can be kept, measured and compared; the caller
+    owns the transaction."""
+    import Part
+    import numpy as np
+    edges = []
+    for c in curves:
+        pts = np.asarray(c["points"], dtype=float)
+        # OCCT's interpolation refuses points closer than its confusion tolerance (1e-7 mm)
+        pts = pts[np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-6]]
+        if len(pts) >= 2:
+            b = Part.BSplineCurve()
+            b.interpolate([FreeCAD.Vector(*p) for p in pts])
+            edges.append(b.toShape())
+    obj = doc.addObject("Part::Feature", name)
+    obj.Shape = Part.makeCompound(edges)
+    return obj

@@ -180,6 +180,12 @@ def _positive_int(text):
     return int(text)
 
 
+def _seams(args):
+    from .seams import seams_command
+
+    seams_command(args)
+
+
 def parser():
     p = _Parser(prog="cylinderlight", description=(
         "Shade rational Bezier patches under rows of cylindrical lamps (Nishita, Takita, "
@@ -254,6 +260,18 @@ def parser():
     b.add_argument("--antialias", type=int)
     b.add_argument("--no-shadows", action="store_true")
     b.set_defaults(fn=_batch)
+    se = sub.add_parser("seams", help="measure the seams' continuity from the reflection lines")
+    se.add_argument("scene")
+    se.add_argument("-o", "--output", required=True, help="SEAMS.json to write (docs/seams.md)")
+    se.add_argument("--curves", help="CURVES.json: the reflection lines as 3D polylines")
+    se.add_argument("--png", help="overlay: the stripes as a zebra, the seams by class")
+    se.add_argument("--bezier-seams", action="store_true",
+                    help="also the seams between the Bezier patches inside a face")
+    se.add_argument("--samples", type=int, default=32, help="samples per pair of patch sides")
+    se.add_argument("--width", type=int, help="the visibility pass's width (default: camera's)")
+    for k in ("g0-break", "g1-kink-deg", "normal-jump-deg"):
+        se.add_argument("--" + k, type=float, help="threshold (default: docs/seams.md)")
+    se.set_defaults(fn=_seams)
     return p
 
 
