@@ -282,7 +282,7 @@ def _measure(scene, samples, thresholds, bezier_seams, width):
     hits, cam = placement.visible_samples(scene, width=width)
     times["visibility"] = time.perf_counter() - t0
     t = time.perf_counter()
-    scene, _ = tunnel.resolve(scene, hits, cam, 1)
+    scene, _ = tunnel.resolve(scene, hits, cam)
     if not scene.rigs:
         raise SceneError("lamps: seams needs a rig (or a fitted tunnel) to reflect")
     times["fit"] = time.perf_counter() - t
