@@ -159,7 +159,7 @@ def test_overrides_apply_to_every_job(tmp_path):
 @pytest.mark.parametrize("part, key", [
     ({"file": TEAPOT, "views": ["sideways"]}, "parts[0].views[0]"),
     ({"file": TEAPOT, "antialias": 0}, "parts[0].antialias"),
-    ({"file": TEAPOT, "run": ["seams"]}, "parts[0].run"),
+    ({"file": TEAPOT, "run": ["shade"]}, "parts[0].run"),
     ({"file": TEAPOT, "run": ["render", "grid"]}, "parts[0].run"),
     ({"file": "part.xyz"}, "parts[0].file"),
     ({"file": TEAPOT, "colour": 1}, "parts[0]"),
@@ -284,3 +284,32 @@ def test_a_rig_file_lights_the_part_where_it_says(tmp_path, units):
     assert not scene.tunnels and len(scene.rigs) == 1
     np.testing.assert_allclose(scene.rigs[0].origin, [-1.275, 0.825, 1.6], atol=1e-12)
     assert scene.rigs[0].nrows * scene.rigs[0].ntubes == 48
+
+
+def test_run_seams_writes_the_seam_table_and_its_worst_by_class(tmp_path):
+    """run: seams writes SEAMS.json for the job's view and lighting; the summary's row holds,
+    per class, the count and the worst seam of that table; and the freeglut teapot's seams are
+    classed as the independent analysis in ../shared/data/teaset says (its body's seams along v
+    are curvature-continuous, those along u between rows of patches jump in curvature)."""
+    jobs = batch.load_jobs(write_jobs(tmp_path, [
+        {"file": TEAPOT, "units": "m", "views": ["iso"], "run": ["render", "seams"],
+         "width": 96, "height": 72}]), str(tmp_path / "out"))
+    row = batch.run_job(jobs[0])
+    table = json.loads((tmp_path / "out" / row["outputs"]["seams"]).read_text())
+    for cls, worst in row["seams"].items():
+        edges = [e for e in table["edges"] if e["class"] == cls]
+        assert worst["count"] == len(edges)
+        assert worst["worst"] == max(e[worst["measure"]] for e in edges)
+    # the analysis: per seam (patch i, patch j) the largest normal angle and curvature jump
+    with open(os.path.join(SHARED, "data", "teaset", "ANALYSIS_teapot_freeglut_seams.txt")) as f:
+        rows = [line.split() for line in f.readlines()[1:] if line.strip()]
+    expected = {tuple(sorted((int(r[0]), int(r[2])))): "G1" if float(r[5]) > 1e-3 else "G2"
+                for r in rows if float(r[4]) == 0.0}
+    classes = {tuple(sorted(e["faces"])): e["class"] for e in table["edges"] if e["class"]}
+    both = set(classes) & set(expected)
+    assert len(both) >= 20 and {"G1", "G2"} <= {expected[k] for k in both}
+    assert {k: classes[k] for k in both} == {k: expected[k] for k in both}
+    from cylinderlight.batch_summary import index_html
+    page = index_html({"jobs": [row], "total": 1, "ok": 1, "failed": 0, "not_run": 0,
+                       "time_s": 1.0}, "seams")
+    assert f'{row["seams"]["G1"]["count"]} G1 (worst' in page

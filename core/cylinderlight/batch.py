@@ -26,8 +26,8 @@ DEFAULTS = {"views": ["iso", "front", "top"], "lighting": "tunnel", "width": 480
             "antialias": 2, "shadows": False, "tolerance": 1e-3, "material": "Black car paint",
             "units": "mm", "run": ["render"], "threads": 0}
 PART_KEYS = set(DEFAULTS) | {"name", "file", "scene", "before"}
-RUNS = ("render", "grid")  # seams: later work (docs/batch.md)
-OUTPUTS = {"exr": "render.exr", "png": "render.png", "grid": "grid.json",
+RUNS = ("render", "grid", "seams")
+OUTPUTS = {"exr": "render.exr", "png": "render.png", "grid": "grid.json", "seams": "seams.json",
            "report": "report.json"}  # the report last
 
 _PARTS = {}  # per process: (kind, path, mtime_ns, size, units, material) -> loaded Scene
@@ -116,8 +116,8 @@ def _part_jobs(part, defaults, base_dir, where, overrides, out_dir):
             raise _error(f"{where}.material", e) from None
     runs = s["run"]
     if not isinstance(runs, list) or not runs or any(r not in RUNS for r in runs):
-        raise _error(f"{where}.run", f"must list what to run, of {', '.join(RUNS)} (seams are "
-                                     f"not in the batch yet), got {runs!r}")
+        raise _error(f"{where}.run", f"must list what to run, of {', '.join(RUNS)}, "
+                                     f"got {runs!r}")
     if "grid" in runs and kind != "scene":
         raise _error(f"{where}.run", "grid needs a part given as a scene with grids")
     lighting = s["lighting"]
@@ -201,9 +201,9 @@ def jobs_from_dict(d, base_dir, label, out_dir, overrides=None):
 
 
 def outputs(job):
-    """The paths a job writes, by kind (exr and png for a render, grid, report)."""
+    """The paths a job writes, by kind (exr and png for a render, grid, seams, report)."""
     wanted = {"report"} | ({"exr", "png"} if "render" in job["run"] else set()) | (
-        {"grid"} if "grid" in job["run"] else set())
+        {"grid", "seams"} & set(job["run"]))
     return {k: os.path.join(job["out"], name) for k, name in OUTPUTS.items() if k in wanted}
 
 
@@ -291,9 +291,25 @@ def _rig_file_in(path, unit_m):
     return [scale_rig(e, 1e-3 / unit_m) for e in rig_file(path)]
 
 
+def worst_seams(seams):
+    """The summary's seams of a job: per class (G0, G1, G2) how many seams, and the worst by its
+    class's measure (a G0's break in row pitches, a G1's kink in degrees, a G2's curvature
+    jump), with its faces and pixel (SEAMS.json, docs/seams.md)."""
+    from .seams import WORST_BY
+    out = {}
+    for cls, measure in WORST_BY.items():
+        edges = [e for e in seams["edges"] if e["class"] == cls]
+        if edges:
+            w = max(edges, key=lambda e: e[measure])
+            out[cls] = {"count": len(edges), "measure": measure, "worst": w[measure],
+                        "object": w["object"], "faces": w["faces"],
+                        "pixel": w["worst"]["pixel"] if w["worst"] else None}
+    return out
+
+
 def run_job(job):
-    """Run one job (a render, the scene's lux grids, or both) and write its outputs; returns its
-    summary row (raises on failure)."""
+    """Run one job (a render, the scene's lux grids, the seams' continuity, or several) and
+    write its outputs; returns its summary row (raises on failure)."""
     from . import imageio
     from .render import grid_illuminance, render
     start = time.monotonic()
@@ -321,6 +337,11 @@ def run_job(job):
         imageio.write_json(paths["grid"], grids)
         row["grids"] = [{k: g[k] for k in ("name", "average", "min", "max", "uniformity")}
                         for g in grids["grids"]]
+    if "seams" in job["run"]:
+        from .seams import measure_seams
+        seams = measure_seams(scene)
+        imageio.write_json(paths["seams"], seams)
+        row["seams"] = worst_seams(seams)
     row["time_s"] = time.monotonic() - start
     report["batch"] = dict(row, job={k: v for k, v in job.items() if k != "out"})
     imageio.write_json(paths["report"], report)  # last: a report says the job is complete

@@ -22,6 +22,10 @@ def write_summary(out_dir, rows, total, elapsed_s, title="CylinderLight batch"):
     return summary
 
 
+#: the unit of each class's worst measure in the page (SEAMS.json, docs/seams.md)
+UNITS = {"g0_break": "pitch", "g1_kink_deg": "deg", "g2_jump": "(relative)"}
+
+
 def _cell(value, fmt):
     return "" if value is None else fmt.format(value)
 
@@ -44,10 +48,13 @@ def index_html(summary, title):
             change["error"] if "error" in change else
             f'RMS {change["rms_change"]:.2%}, max {change["max_change"]:.1%}, '
             f'{change["pixels_changed_1pct"]:.1%} of pixels by > 1 %'))
+        seams = "; ".join(f'{s["count"]} {cls} (worst {s["worst"]:.3g} {UNITS[s["measure"]]}'
+                          f' at faces {s["faces"][0]}/{s["faces"][1]})'
+                          for cls, s in (r.get("seams") or {}).items())
         rows.append(f'<tr class="{esc(r["status"])}"><td>{thumb}</td><td>{esc(r["part"])}</td>'
                     f'<td>{esc(r["view"])}</td><td>{esc(r["status"])}</td>'
                     f'<td>{_cell(r.get("time_s"), "{:.2f} s")}</td><td>{cov}</td>'
-                    f'<td>{lux}</td><td>{change}</td>'
+                    f'<td>{lux}</td><td>{esc(seams)}</td><td>{change}</td>'
                     f'<td>{esc(r.get("message") or "")}</td></tr>')
     head = (f'{summary["ok"]} ok, {summary["failed"]} failed, {summary["not_run"]} not run '
             f'of {summary["total"]} jobs in {summary["time_s"]:.1f} s')
@@ -62,7 +69,7 @@ tr.failed td {{ background: #fdd; }}
 </style></head>
 <body><h1>{esc(title)}</h1><p>{esc(head)}</p>
 <table><tr><th></th><th>part</th><th>view</th><th>status</th><th>time</th><th>coverage</th>
-<th>lux</th><th>change</th><th>message</th></tr>
+<th>lux</th><th>seams</th><th>change</th><th>message</th></tr>
 {chr(10).join(rows)}
 </table></body></html>
 """
