@@ -103,11 +103,15 @@ def finite(*arrays):
 
 def channels_finite(result):
     """Every channel finite where there is a surface; where there is none, the radiance, normal,
-    uv channels are finite too and depth/illuminance may be +inf/NaN."""
+    uv channels are finite too and depth/illuminance may be +inf/NaN. stripe.S (the reflection
+    map) is NaN where the mirror ray meets no rig, as documented, and never infinite."""
     ch = result.channels
     hit = ch["patch.id"] >= 0
     for k, v in ch.items():
-        if not np.all(np.isfinite(v[hit] if k in ("depth.Z", "illuminance.Y") else v)):
+        if k == "stripe.S":
+            if np.any(np.isinf(v)):
+                return False
+        elif not np.all(np.isfinite(v[hit] if k in ("depth.Z", "illuminance.Y") else v)):
             return False
     return True
 
