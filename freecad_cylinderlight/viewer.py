@@ -10,6 +10,8 @@ import FreeCAD
 import FreeCADGui
 from PySide import QtCore, QtGui
 
+from cylinderlight.compare import difference
+
 from . import views
 from .canvas import ImageCanvas
 from .paths import icon
@@ -341,7 +343,7 @@ class CompareView(QtGui.QWidget):
         self.before, self.after, self.doc_name = before, after, doc_name
         self.setWindowTitle(title)
         self.setWindowIcon(QtGui.QIcon(icon("Compare.svg")))
-        self.rel, self.stats = views.difference(before.channels, after.channels)
+        self.rel, self.stats = difference(before.channels, after.channels)
         self.controls = ChannelControls()
         self.controls.set_base_ev(before.exposure_ev)
         self.canvases = [ImageCanvas() for _ in range(3)]

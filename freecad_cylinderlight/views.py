@@ -186,37 +186,6 @@ def overlay(img, mask, colour):
     return out
 
 
-def difference(before, after):
-    """Signed radiance change (after - before) and the numbers of how much changed.
-
-    Radiance is compared relative to the brighter image's 99th percentile (the tone mapper's white),
-    so the percentages read as "of the stripe brightness". Both results must share a size."""
-    if before["R"].shape != after["R"].shape:
-        raise ValueError(f"the results differ in size: {before['R'].shape[::-1]} and "
-                         f"{after['R'].shape[::-1]}; render both at the same resolution")
-    la, lb = scalar(before, "Radiance"), scalar(after, "Radiance")
-    both = coverage(before) & coverage(after)
-    d = np.where(both, lb - la, 0.0)
-    lit = np.concatenate([la[both], lb[both]])
-    white = float(np.percentile(lit, 99.0)) if lit.size and lit.max() > 0 else 1.0
-    rel = np.abs(d[both]) / white
-    ea, eb = before["illuminance.Y"][both], after["illuminance.Y"][both]
-    ok = np.isfinite(ea) & np.isfinite(eb)
-    stats = {
-        "pixels_compared": int(both.sum()),
-        "coverage_changed_pixels": int((coverage(before) != coverage(after)).sum()),
-        "patch_changed_pixels": int(((before["patch.id"] != after["patch.id"]) & both).sum()),
-        "radiance_white": white,
-        "mean_abs_change": float(rel.mean()) if rel.size else 0.0,
-        "rms_change": float(np.sqrt((rel ** 2).mean())) if rel.size else 0.0,
-        "max_change": float(rel.max()) if rel.size else 0.0,
-        "pixels_changed_1pct": float((rel > 0.01).mean()) if rel.size else 0.0,
-        "illuminance_mean_before": float(ea[ok].mean()) if ok.any() else 0.0,
-        "illuminance_mean_after": float(eb[ok].mean()) if ok.any() else 0.0,
-    }
-    return d / white, stats
-
-
 def difference_picture(rel, mask, scale=0.2):
     """Signed change in false colour: blue darker, red brighter, white unchanged (saturating at
     +-scale of the white level)."""

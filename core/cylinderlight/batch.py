@@ -225,10 +225,10 @@ def completed_row(job):
 
 
 def _material(spec):
-    """A scene-format material: the dict given, or a preset's (freecad_cylinderlight.materials)."""
+    """A scene-format material: the dict given, or a preset's (materials.PRESETS)."""
     if isinstance(spec, dict):
         return spec
-    from freecad_cylinderlight.materials import PRESETS  # plain data, no FreeCAD
+    from .materials import PRESETS
     if spec not in PRESETS:
         raise SceneError(f"material {spec!r} is neither a preset ({', '.join(PRESETS)}) nor a "
                          "scene-format material")

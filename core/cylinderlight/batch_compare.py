@@ -4,14 +4,13 @@ previous: RMS and largest radiance change relative to the stripes' brightness, t
 pixels changed by more than 1 %, mean lux before and after)."""
 import os
 
+from .compare import difference
 from .imageio import read_exr
 
 
 def add_changes(jobs, rows, out_dir):
     """Set rows[k]["change"] for every job k whose part has a before part: the numbers, or
     {"before", "error"} when one of the two renders is missing or they cannot be compared."""
-    from freecad_cylinderlight.views import difference  # numpy only, no FreeCAD
-
     where = {(r["part"], r["view"]): r for r in rows.values()}
     for k, job in enumerate(jobs):
         if not job.get("before") or k not in rows:

@@ -292,7 +292,8 @@ def test_compare_numbers_measure_a_change(rendered):
     """A brightened copy: every lit pixel changed by the known factor."""
     before = rendered.channels
     after = {k: (v * 1.1 if k in "RGB" else v) for k, v in before.items()}
-    rel, stats = views.difference(before, after)
+    from cylinderlight.compare import difference
+    rel, stats = difference(before, after)
     lum = views.scalar(before, "Radiance")
     hit = before["patch.id"] >= 0
     np.testing.assert_allclose(rel[hit], 0.1 * lum[hit] / stats["radiance_white"], atol=1e-6)
