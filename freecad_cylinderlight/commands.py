@@ -263,13 +263,19 @@ class Compare(_Command):
 
     def Activated(self):
         from .api import Result
+        from .seams_view import changes_since_previous
         from .viewer import show_compare
         a, b = self._paths()
+        doc = FreeCAD.ActiveDocument
         try:
-            show_compare(Result.load(a), Result.load(b), a, b, FreeCAD.ActiveDocument)
+            view = show_compare(Result.load(a), Result.load(b), a, b, doc)
         except ValueError as e:  # e.g. the two renders differ in size
             QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
                                       f"Cannot compare: {e}")
+            return
+        seams = changes_since_previous(doc, active_study(doc))
+        if seams:  # the seam table too, edge by edge
+            view.numbers.setText(view.numbers.text() + "\n" + seams)
 
 
 def _seams(doc, study, what, **options):

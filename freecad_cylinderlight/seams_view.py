@@ -42,6 +42,30 @@ def save_check(doc, study, report):
     return before
 
 
+def changes_since_previous(doc, study):
+    """One line on the seams between the study's last two checks (<Study>.seams.previous.json
+    and <Study>.seams.json), edge by edge (cylinderlight.seams.compare): how many got better,
+    worse, new or gone, and the worst change; None without two checks. Compare with previous
+    shows it under its numbers."""
+    from cylinderlight.seams import compare
+    from .study import result_paths
+    stem = os.path.splitext(result_paths(doc, study)["exr"])[0]
+    try:
+        with open(stem + ".seams.previous.json") as f:
+            before = json.load(f)
+        with open(stem + ".seams.json") as f:
+            after = json.load(f)
+    except (OSError, ValueError):
+        return None
+    changes = compare(before, after)
+    counts = ", ".join(f"{sum(c['change'] == k for c in changes)} {k}"
+                       for k in ("better", "worse", "new", "gone"))
+    worst = next((c for c in changes if c["change"] in ("worse", "gone")), None)
+    return (f"Seams since the previous check (Check seams): {counts}" +
+            (f"; worst: {worst['object']} faces {worst['faces'][0] + 1} and "
+             f"{worst['faces'][1] + 1}, {worst['change']}" if worst else ""))
+
+
 class SeamsView(QtGui.QWidget):
     def __init__(self, report, doc, title, previous=None):
         super().__init__()

@@ -676,6 +676,12 @@ def check_seams():
     check(len(again.changes) == len(edges) and all(c == "same" for c in again.changes.values())
           and "Since the previous check: 0 better, 0 worse" in again.info.text(),
           "a second check compares the seam table edge by edge (nothing changed)")
+    Gui.runCommand("CylinderLight_Compare")
+    cmp = [s.widget() for s in area.subWindowList()
+           if s.windowTitle().startswith("CylinderLight compare")]
+    check(cmp and "Seams since the previous check (Check seams): 0 better, 0 worse, 0 new, "
+          "0 gone" in cmp[0].numbers.text(),
+          "Compare with previous also compares the seam table edge by edge")
     Gui.runCommand("CylinderLight_ReflectionLines")
     lines = FreeCAD.ActiveDocument.getObject("ReflectionLines")
     check(lines is not None and len(lines.Shape.Edges) > 10,
