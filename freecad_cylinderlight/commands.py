@@ -109,18 +109,12 @@ class FreezeLights(_Command):
         from .api import freeze_lights
         doc = FreeCAD.ActiveDocument
         study = active_study(doc)
-        QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
         doc.openTransaction("Freeze lights")
-        try:
-            rigs = freeze_lights(study if study is not None else doc,
-                                 None if study is not None else "view")
-        except Exception as e:
+        rigs = _busy("freeze the lights", freeze_lights, study if study is not None else doc,
+                     None if study is not None else "view")
+        if rigs is None:
             doc.abortTransaction()
-            QtGui.QMessageBox.warning(FreeCADGui.getMainWindow(), "CylinderLight",
-                                      f"Cannot freeze the lights: {e}")
             return
-        finally:
-            QtGui.QApplication.restoreOverrideCursor()
         doc.commitTransaction()
         doc.recompute()
         FreeCAD.Console.PrintMessage(f"CylinderLight: the fitted tunnel is now {len(rigs)} lamp "

@@ -57,7 +57,7 @@ def trim_pieces(ps, tol):
     """The samples of the CAD edges along trim loops: a list of (p, q, s_p, t_p, s_q, t_q,
     length) with p on the trimmed face whose loop gives the samples, q on the other face, the
     parameters arrays and the length of the loop's run along the other face."""
-    face_key = np.where(ps.source_face >= 0, ps.source_face, np.arange(ps.n))
+    face_key = ps.surface_face
     box = []
     for q in range(ps.n):
         lo, hi = bezier.bounds(ps.control_points(q))

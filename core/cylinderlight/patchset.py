@@ -115,6 +115,13 @@ class PatchSet:
                        self.object_index, self.face_name, self.source_face)
         return out
 
+    @property
+    def surface_face(self):
+        """Each patch's surface: its face in the source model (a CAD model's patches of one face
+        join smoothly inside it), or the patch itself in a Bezier model (whose seams between
+        patches are what a surfacer inspects); int (n,)."""
+        return np.where(self.source_face >= 0, self.source_face, np.arange(self.n))
+
     def bounds(self):
         """Axis-aligned bounds (lo, hi) of the Euclidean control points."""
         if not len(self.cp):

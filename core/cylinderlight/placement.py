@@ -530,16 +530,12 @@ def rays_on_rig(rig, P, R):
 
 def rays_in_footprint(rig, P, R):
     """Which rays meet the rig's rectangle (its tubes' length by its rows +- half a pitch)."""
-    _, _, _, x0, x1 = _rig_arrays(rig)
-    ok, x, y, _, _ = _rig_crossing(rig, P, R)
-    half = 0.5 * float(rig["row_pitch"])
-    top = (int(rig["rows"]) - 1) * float(rig["row_pitch"])
-    return ok & (x >= x0[0]) & (x <= x1[-1]) & (y >= -half) & (y <= top + half)
+    return rays_in_footprints([rig], P, R)
 
 
 def rays_in_footprints(rigs, P, R):
-    """Which rays meet any rig's rectangle (``rays_in_footprint`` of every rig at once: the rays'
-    crossings of all the C-planes as (rays, rigs) arrays)."""
+    """Which rays meet any rig's rectangle (its tubes' length by its rows +- half a pitch), from
+    its lit side: the rays' crossings of all the C-planes at once, as (rays, rigs) arrays."""
     if not rigs:
         return np.zeros(len(P), bool)
     arrays = [_rig_arrays(r) for r in rigs]
@@ -584,19 +580,18 @@ class Proposal:
 
 
 def rig_in_units(rig, unit_m):
-    """A rig (metres) with its lengths in the unit `unit_m` (metres per unit), rounded to 1e-9 of
-    that unit so the file stays readable."""
-    s = 1.0 / unit_m
+    """A rig (metres) with its lengths in the unit `unit_m` (metres per unit, lamps.scale_rig),
+    its lengths and frame rounded to 1e-9 of that unit so the file stays readable."""
+    from .lamps import LENGTH_KEYS, scale_rig
 
     def tidy(x):
         return round(float(x), 9)
 
-    f = rig["frame"]
-    out = dict(rig)
-    out["frame"] = {"origin": [tidy(c * s) for c in f["origin"]],
-                    "axis": [tidy(c) for c in f["axis"]], "across": [tidy(c) for c in f["across"]]}
-    for k in ("row_pitch", "tube_length", "tube_gap", "diameter"):
-        out[k] = tidy(rig[k] * s)
+    out = scale_rig(rig, 1.0 / unit_m)
+    out["frame"] = {k: [tidy(c) for c in v] for k, v in out["frame"].items()}
+    for k in LENGTH_KEYS:
+        if k in out:
+            out[k] = tidy(out[k])
     return out
 
 
@@ -798,13 +793,13 @@ def _place_tunnel(scene, args):
     stripes, direction and coverage) fitted to the scene's camera, written as ordinary rigs."""
     from . import imageio, tunnel
 
-    entry = next((dict(e) for e in scene.source.get("lamps", []) if tunnel.is_tunnel(e)),
-                 {"fit": "tunnel"})
+    index, entry = next(((i, dict(e)) for i, e in enumerate(scene.source.get("lamps", []))
+                         if tunnel.is_tunnel(e)), (0, {"fit": "tunnel"}))
     for key, opt in (("stripes", "stripes"), ("direction_deg", "direction"),
                      ("coverage", "coverage")):
         if getattr(args, opt, None) is not None:
             entry[key] = getattr(args, opt)
-    spec = tunnel.spec_from_dict(entry, 0, scene.unit_m)
+    spec = tunnel.spec_from_dict(entry, index, scene.unit_m)
     if scene.camera is None:
         raise PlacementError("a fitted tunnel needs the scene's camera (camera is missing)")
     hits, cam = tunnel.fit_hits(scene, scene.camera, getattr(args, "width", None))

@@ -224,7 +224,7 @@ def reflection_lines(scene, cam, chord=None):
                            [np.zeros((1, 4)) + 1.0])
         e = e[:, :3] / e[:, 3:]
         chord = float(scene.render["tolerance"]) * float(np.linalg.norm(np.ptp(e, axis=0)))
-    curves, worst = [], 0.0
+    curves, worst, face = [], 0.0, ps.surface_face
     for r_index, rig in enumerate(scene.rigs):
         frame = reflection.StripeFrame(rig)
         for p in glossy:
@@ -238,8 +238,7 @@ def reflection_lines(scene, cam, chord=None):
                     pts = bezier.evaluate(cp, run[:, 0], run[:, 1]) / scene.unit_m
                     curves.append({"rig": r_index, "row": int(k), "tube": tube,
                                    "object": scene.objects[ps.object_index[p]]["name"],
-                                   "face": int(ps.source_face[p] if ps.source_face[p] >= 0
-                                               else p),
+                                   "face": int(face[p]),
                                    "patch": p, "points": pts.tolist()})
     return {"format": "cylinderlight-curves/1", "curves": curves,
             "chord_tolerance": chord / scene.unit_m, "axis_tolerance": AXIS_TOLERANCE,

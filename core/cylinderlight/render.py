@@ -161,9 +161,17 @@ def surface_key(patches):
     """One id per surface the image must not be smoothed across: a face of a CAD model (its
     Bezier patches join smoothly inside it), or a patch of a Bezier model (its seams are what a
     surfacer inspects)."""
-    face = np.where(patches.source_face >= 0, patches.source_face, np.arange(patches.n))
-    _, key = np.unique(np.stack([patches.object_index, face], axis=1), axis=0, return_inverse=True)
+    _, key = np.unique(np.stack([patches.object_index, patches.surface_face], axis=1), axis=0,
+                       return_inverse=True)
     return key.reshape(-1).astype(np.int64)
+
+
+def surface_image(patches, patch):
+    """surface_key of every sample of a visibility pass's patch ids (-1 where no surface)."""
+    hit = patch >= 0
+    key = np.full(patch.shape, -1, np.int64)
+    key[hit] = surface_key(patches)[patch[hit]]
+    return key
 
 
 def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_event=None):
@@ -176,8 +184,7 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
     the summed shading stats and the coherence counts."""
     patch = hits["patch"]
     hit = patch >= 0
-    key = np.full(patch.shape, -1, np.int64)
-    key[hit] = surface_key(scene.patches)[patch[hit]]
+    key = surface_image(scene.patches, patch)
     group, ngroups = row_groups(scene.rigs)
     rho, ks = _material_table(scene)
     # per material: radiance per lux (diffuse) and per unit lobe integral (specular), R+G+B

@@ -74,8 +74,7 @@ def project_to_side(cp, side, X, iterations=12, starts=64):
 
 def _face_key(ps):
     """(object, face) of every patch: its CAD face, or the patch itself in a Bezier model."""
-    face = np.where(ps.source_face >= 0, ps.source_face, np.arange(ps.n))
-    return ps.object_index, face
+    return ps.object_index, ps.surface_face
 
 
 def find_seams(ps, bezier_seams=False, tolerance=None, probe=8):

@@ -66,10 +66,10 @@ class TunnelSpec:
     """A validated ``{"fit": "tunnel"}`` lamp entry (lengths in metres)."""
 
     def __init__(self, index, stripes, direction_deg, targets, coverage, diameter, luminance,
-                 kind, name, source):
+                 kind, name):
         self.index, self.stripes, self.direction_deg = index, stripes, direction_deg
         self.targets, self.coverage, self.diameter = targets, coverage, diameter
-        self.luminance, self.kind, self.name, self.source = luminance, kind, name, source
+        self.luminance, self.kind, self.name = luminance, kind, name
 
     @property
     def where(self):
@@ -121,7 +121,7 @@ def spec_from_dict(entry, index, unit_m=1.0):
     if name is not None and not isinstance(name, str):
         raise RigError(f"{where}.name must be a string")
     return TunnelSpec(index, stripes, direction, targets, coverage, diameter, luminance, kind,
-                      name, entry)
+                      name)
 
 
 class TunnelFit:
@@ -487,7 +487,7 @@ def fit(scene, spec, cam, hits):
     """Fit the tunnel `spec` to the view: `cam` the scene camera dict (metres) of the visibility
     pass `hits` (``visibility.trace``'s dict, at any antialias). Returns a TunnelFit."""
     from .placement import mirror_rays, view_directions
-    from .render import surface_key
+    from .render import surface_image
 
     t0 = time.perf_counter()
     # every s-th sample each way, for about 4 FIT_SAMPLES of them: what the fit looks at
@@ -501,10 +501,7 @@ def fit(scene, spec, cam, hits):
     if spec.direction_deg is not None:
         candidates, reason = [spec.direction_deg], "given (direction_deg)"
     else:
-        key = np.full(patch.shape, -1, np.int64)
-        hit = patch >= 0
-        key[hit] = surface_key(scene.patches)[patch[hit]]
-        auto, reason = auto_direction(key, mask)
+        auto, reason = auto_direction(surface_image(scene.patches, patch), mask)
         candidates = [auto, auto + 90.0, auto + 45.0, auto - 45.0]
     idx = np.flatnonzero(mask.ravel())
     if len(idx) > FIT_SAMPLES:
