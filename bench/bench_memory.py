@@ -49,7 +49,7 @@ def measure(scene, width, height, groups):
 GRID_CHILD = """
 import json, resource, sys
 sys.path[:0] = {path!r}
-from cylinderlight.render import grid_illuminance
+from cylinderlight.studies import grid_illuminance
 from cylinderlight.scene import load_scene
 scene = load_scene({scene!r})
 scene.grids[0]["nu"] = scene.grids[0]["nv"] = {n}

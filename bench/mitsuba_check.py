@@ -50,8 +50,8 @@ import numpy as np
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
 from cylinderlight import geometry, lamps
-from cylinderlight.illuminance import grid_points
-from cylinderlight.render import grid_illuminance
+from cylinderlight.studies import grid_points
+from cylinderlight.studies import grid_illuminance
 from cylinderlight.scene import load_scene
 
 SENSOR_RADIUS = 1e-4   # m: the illuminance varies by far less than 1e-6 over such a disk
@@ -226,9 +226,9 @@ def main(argv=None):
     ours = {}
     ours_time = {}
     for tol in (1e-3, 1e-5):
-        scene.render["tolerance"] = tol
         t = time.time()
-        ours[tol] = {g["name"]: np.asarray(g["lux"]) for g in grid_illuminance(scene)["grids"]}
+        ours[tol] = {g["name"]: np.asarray(g["lux"])
+                     for g in grid_illuminance(scene.overridden(tolerance=tol))["grids"]}
         ours_time[tol] = time.time() - t
 
     rows = []

@@ -26,6 +26,12 @@ _SITE = _os.path.join(_os.path.dirname(_CORE), ".venv", "lib",
 if _os.path.isdir(_SITE) and _SITE not in _sys.path:
     _sys.path.append(_SITE)
 
+try:  # the engine reads the scene format's cad objects and gains `convert` (engine_plugin)
+    from .engine_plugin import register as _register
+    _register()
+except ImportError:  # no engine importable here: nothing to register with
+    pass
+
 _LAZY = {"render": "api", "prepare": "api", "place_lamps": "api", "Result": "api",
          "batch": "api", "check_seams": "api", "reflection_lines_object": "api"}
 

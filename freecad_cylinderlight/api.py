@@ -36,7 +36,7 @@ import FreeCAD
 
 from cylinderlight.camera import NAMED_VIEWS, view_direction
 from cylinderlight.lamps import rig_file
-from cylinderlight.scene import SETTINGS, SceneError, setting
+from cylinderlight.settings import LIMITS, SceneError, setting
 
 from . import materials, scenebuild
 from .camera import fit_camera, view_camera
@@ -47,7 +47,7 @@ from .study import find_studies, is_study, material_of, tunnel_entry
 
 class Result:
     """A render's channels ({name: float32 (H, W)}, names as in the EXR), report, camera and
-    exposure (EV at ISO 100, cylinderlight.imageio.tone_map: the PNG's, and where the image view
+    exposure (EV at ISO 100, cylinderlight.pictures.tone_map: the PNG's, and where the image view
     starts).
 
     ``objects`` maps patch ids to the objects they came from:
@@ -55,7 +55,7 @@ class Result:
     shape's Faces (the CAD face it is part of)."""
 
     def __init__(self, channels, report, camera=None, objects=(), exposure_ev=None):
-        from cylinderlight.imageio import auto_exposure_ev
+        from cylinderlight.pictures import auto_exposure_ev
         self.channels = channels
         self.report = report
         self.camera = camera
@@ -73,8 +73,8 @@ class Result:
 
     def image(self, ev=None):
         """The tone-mapped radiance as uint8 (H, W, 3) at exposure ev (default: the result's),
-        as the PNG and the image view show it (cylinderlight.imageio.radiance_picture)."""
-        from cylinderlight.imageio import radiance_picture
+        as the PNG and the image view show it (cylinderlight.pictures.radiance_picture)."""
+        from cylinderlight.pictures import radiance_picture
         return radiance_picture(self.channels, self.exposure_ev if ev is None else ev)
 
     def object_at(self, patch_id):
@@ -269,7 +269,7 @@ def prepare(doc_or_shapes, rig=None, camera=None, settings=None):
         if unknown:
             raise SceneError(f"unknown setting(s): {', '.join(sorted(unknown))}")
         for name, value in settings.items():  # held to their scene keys' bounds
-            key = next((k for k in SETTINGS if k.endswith("." + name)), None)
+            key = next((k for k in LIMITS if k.endswith("." + name)), None)
             if key is not None:
                 settings[name] = setting(key, value, f"settings[{name!r}]")
         explicit = set(settings)

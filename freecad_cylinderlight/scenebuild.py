@@ -11,7 +11,7 @@ import os
 import re
 
 import FreeCAD
-from cylinderlight.scene import RENDER_DEFAULTS
+from cylinderlight.settings import RenderSettings
 
 from . import materials
 from .camera import fit_camera
@@ -174,7 +174,7 @@ def study_settings(study):
     """The render settings of a Study object (defaults without one)."""
     if study is None:
         return {"width": 640, "height": 480, "antialias": 2, "tolerance": 1e-3, "shadows": False,
-                "specular": True, "coherence_cell": RENDER_DEFAULTS["coherence_cell"]}
+                "specular": True, "coherence_cell": RenderSettings.coherence_cell}
     return {"width": int(study.Width), "height": int(study.Height),
             "antialias": int(study.Antialias), "tolerance": float(study.Tolerance),
             "shadows": bool(study.Shadows), "specular": bool(study.Specular),

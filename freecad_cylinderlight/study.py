@@ -11,7 +11,7 @@ import tempfile
 
 import FreeCAD
 
-from cylinderlight.scene import RENDER_DEFAULTS
+from cylinderlight.settings import RenderSettings
 
 from . import materials
 from .proxy import Proxy, ViewProxy
@@ -61,7 +61,7 @@ class Study(Proxy):
         ("App::PropertyIntegerConstraint", "CoherenceCell", "Shading",
          "Largest cell of samples whose shading is interpolated where it is smooth within the "
          "tolerance (1: shade every sample exactly)",
-         (RENDER_DEFAULTS["coherence_cell"], 1, 256, 1)),
+         (RenderSettings.coherence_cell, 1, 256, 1)),
         ("App::PropertyBool", "Shadows", "Shading",
          "Shadows and penumbrae (the paper's sec. 5); off for a new study: the stripes need none, "
          "and under a light tunnel around the part they take minutes where the stripes take a "

@@ -66,10 +66,10 @@ def scalar(ch, name):
 
 def picture(ch, name, ev=0.0, value_limits=None):
     """(uint8 (H, W, 3), legend) of a channel choice. ev: the exposure of the radiance channels
-    (EV at ISO 100, cylinderlight.imageio.tone_map, the PNG's tone map); legend: (lo, hi, unit)
+    (EV at ISO 100, cylinderlight.pictures.tone_map, the PNG's tone map); legend: (lo, hi, unit)
     for the false-colour channels, else None. value_limits fixes the false-colour range (compare
     views)."""
-    from cylinderlight.imageio import BACKGROUND, radiance_picture
+    from cylinderlight.pictures import BACKGROUND, radiance_picture
     mask = coverage(ch)
     if name in ("Radiance", "Diffuse", "Specular"):
         keys = "RGB" if name == "Radiance" else [name.lower() + "." + c for c in "RGB"]

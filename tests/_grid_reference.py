@@ -16,13 +16,12 @@ def reference(name):
 
 def relative_errors(scene_file, ref_file, model):
     """Per grid: the error at every point in units of its bound (the test passes below 1)."""
-    from cylinderlight.render import grid_illuminance
+    from cylinderlight.studies import grid_illuminance
     from cylinderlight.scene import load_scene
 
     scene = load_scene(os.path.join(SHARED, "scenes", scene_file))
     ref = reference(ref_file)
-    scene.render["diffuse_model"] = model
-    scene.render["tolerance"] = 1e-4
+    scene = scene.overridden(diffuse_model=model, tolerance=1e-4)
     scene._load_grids([g["grid"] for g in ref["grids"]])
     out = grid_illuminance(scene)["grids"]
     key = "E_cylinder_lux" if model == "cylinder" else "E_strip_lux"

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from cylinderlight import lamps
-from cylinderlight.illuminance import (_colour_map, false_colour_png, grid_points, illuminance,
-                                       lux_stats, row_illuminance)
+from cylinderlight.illuminance import illuminance, row_illuminance
+from cylinderlight.pictures import lux_colours
+from cylinderlight.studies import false_colour_png, grid_points, lux_stats
 from cylinderlight.imageio import read_png
 
 SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared")
@@ -132,7 +133,7 @@ def test_grid_points_stats_and_picture(tmp_path):
     # grid row 0 (100..400 lx) is drawn below row 1 (500..800 lx), first column left of the last
     def where(value):
         band = np.floor((value - 100) / 700 * 8).clip(0, 7)
-        c = np.round(_colour_map((band + 0.5) / 8) * 255)
+        c = np.round(lux_colours((band + 0.5) / 8) * 255)
         ys, xs = np.nonzero(np.all(np.abs(img.astype(float) - c) <= 1, axis=2))
         return ys.mean(), xs.min()
     assert where(100)[0] > where(500)[0]

@@ -10,7 +10,7 @@ from collections import deque
 import numpy as np
 import pytest
 
-from cylinderlight import imageio, placement
+from cylinderlight import imageio, pictures, placement
 from cylinderlight.placement import PlacementError, ReferencePlane
 
 SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..",
@@ -274,7 +274,7 @@ def test_hitmap_picture_shows_counts_and_rig_outline(tmp_path):
 
 
 def test_colour_map_is_monotonic_in_brightness():
-    c = placement.colour_map(np.linspace(0, 1, 200)).astype(float)
+    c = pictures.heat_colours(np.linspace(0, 1, 200)).astype(float)
     lum = c @ [0.2126, 0.7152, 0.0722]
     assert np.all(np.diff(lum) >= -1e-9) and lum[0] < 5 and lum[-1] > 240
 
@@ -386,17 +386,17 @@ def test_plane_specs_in_scene_units():
     d = {"format": "cylinderlight-scene/1", "units": "mm",
          "camera": {"eye": [3000, -4000, 1500], "target": [0, 0, 500]}}
     scene = Scene.from_dict(d)
-    c = placement._plane_from_spec("ceiling:2500", scene)
+    c = placement.plane_from_spec("ceiling:2500", scene)
     assert np.allclose(c.point, [0, 0, 2.5]) and np.allclose(c.n, [0, 0, -1])
-    w = placement._plane_from_spec("wall", scene)
+    w = placement.plane_from_spec("wall", scene)
     assert np.allclose(w.n, [-0.6, 0.8, 0]) and abs(w.n @ (w.point - [3, -4, 0.5])) < 1e-12
-    w2 = placement._plane_from_spec("wall:1000", scene)
+    w2 = placement.plane_from_spec("wall:1000", scene)
     assert np.allclose(w2.point, [0.6, -0.8, 0.5])
-    g = placement._plane_from_spec("0,0,3000,0,0.5,-1", scene)
+    g = placement.plane_from_spec("0,0,3000,0,0.5,-1", scene)
     assert np.allclose(g.point, [0, 0, 3]) and np.allclose(g.n, np.array([0, 0.5, -1]) / 1.25 ** .5)
-    assert placement._plane_from_spec(None, scene) is None
+    assert placement.plane_from_spec(None, scene) is None
     with pytest.raises(PlacementError):
-        placement._plane_from_spec("floor", scene)
+        placement.plane_from_spec("floor", scene)
 
 
 def test_region_in_the_bend_of_another_shares_its_rig():

@@ -90,13 +90,11 @@ def test_region_of_pixels_reverse_question(teapot):
 
 
 def test_place_command_writes_a_loadable_scene_and_a_hit_map(tmp_path):
-    from types import SimpleNamespace
-
-    from cylinderlight import imageio
+    from cylinderlight import cli, imageio
 
     out, png = tmp_path / "placed.json", tmp_path / "hits.png"
-    placement.place_command(SimpleNamespace(scene=TEAPOT, output=str(out), hitmap=str(png),
-                                            plane="ceiling:1.8", coverage=0.7))
+    assert cli.main(["place", TEAPOT, "-o", str(out), "--hitmap", str(png), "--plane",
+                     "ceiling:1.8", "--coverage", "0.7"]) == 0
     placed = load_scene(str(out))
     assert placed.patches.n == load_scene(TEAPOT).patches.n and placed.rigs
     lamps = json.load(open(out))["lamps"]

@@ -8,7 +8,7 @@ import pytest
 from _shadows_util import cscene_of, eval_net, ray_blocked, scene_nets, tessellate
 from _stability_util import make_scene, scene_dict
 from cylinderlight import _clib, shadows
-from cylinderlight.render import grid_illuminance
+from cylinderlight.studies import grid_illuminance
 
 LIGHT = np.array([0.25, -0.35, 0.9])
 SHIFTS = 2e-3 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])

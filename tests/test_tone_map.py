@@ -1,4 +1,4 @@
-"""The one tone map (imageio.tone_map): exposure in EV at ISO 100 with ISO 12232's saturation
+"""The one tone map (pictures.tone_map): exposure in EV at ISO 100 with ISO 12232's saturation
 luminance as white, linear below it, sRGB; the PNG of a render is that map of its EXR at the EV
 stored in the EXR's header. The references here are the standards' formulas written out anew."""
 import os
@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from cylinderlight import imageio
+from cylinderlight import imageio, pictures
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
@@ -29,7 +29,7 @@ def white_reference(ev):
 def test_exposure_maps_the_saturation_luminance_to_white_and_is_linear_below(ev):
     white = white_reference(ev)
     shares = np.array([0.0, 0.002, 0.01, 0.18, 0.5, 0.999, 1.0, 4.0])
-    img = imageio.tone_map(np.array([shares * white]), ev)[0]
+    img = pictures.tone_map(np.array([shares * white]), ev)[0]
     assert list(img) == [srgb_reference(min(x, 1.0)) for x in shares]
     assert img[-2] == 255 and img[-1] == 255 and img[0] == 0
 
@@ -42,11 +42,11 @@ def test_auto_exposure_puts_the_stripe_peaks_at_white_and_keeps_black_paint_blac
     body = rng.uniform(4.0, 8.0, (100, 200))
     body[:, 90:100] = rng.uniform(450.0, 520.0, (100, 10))
     rad = np.repeat(body[..., None], 3, axis=2)
-    ev = imageio.auto_exposure_ev(rad)
+    ev = pictures.auto_exposure_ev(rad)
     peak = np.percentile(body, 99.9)
     # white within 0.1 EV below the 99.9th percentile (rounded down: the peaks saturate)
     assert 0.0 <= np.log2(peak / white_reference(ev)) < 0.1 + 1e-12
-    img = imageio.tone_map(rad, ev)
+    img = pictures.tone_map(rad, ev)
     assert img[:, 90:100].max() == 255  # the peaks saturate, the rest of a stripe is linear
     assert img[:, 90:100].min() >= srgb_reference(450.0 / peak) - 1
     dark = img[:, :90].astype(float)
@@ -77,7 +77,7 @@ def test_cli_png_is_the_tone_map_of_the_exr_at_the_header_exposure(tmp_path):
     # the sRGB of float32 radiance may round the other way at a half step: at most 1 level
     assert np.abs(img.astype(int) - want.astype(int)).max() <= 1
     assert len(np.unique(img)) > 50  # a picture, not a flat or clipped field
-    assert ev == np.float32(imageio.auto_exposure_ev(np.stack([ch[c] for c in "RGB"], axis=-1)))
+    assert ev == np.float32(pictures.auto_exposure_ev(np.stack([ch[c] for c in "RGB"], axis=-1)))
 
 
 def test_exr_attributes_round_trip(tmp_path):
@@ -90,8 +90,8 @@ def test_exr_attributes_round_trip(tmp_path):
 def test_the_picture_shows_the_background_where_no_surface_is_seen():
     ch = {c: np.full((2, 2), 0.6) for c in "RGB"}
     ch["patch.id"] = np.array([[0, -1], [2, -1]])
-    img = imageio.radiance_picture(ch, 0.0)
-    assert np.all(img[:, 1] == imageio.BACKGROUND)
+    img = pictures.radiance_picture(ch, 0.0)
+    assert np.all(img[:, 1] == pictures.BACKGROUND)
     assert np.all(img[:, 0] == srgb_reference(0.6 / white_reference(0.0)))
 
 

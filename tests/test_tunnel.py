@@ -259,7 +259,7 @@ def test_grid_lux_under_a_tunnel_is_the_lux_of_its_rigs():
     """A lux grid of a scene with a tunnel is lit by the rigs fitted to its camera: the same
     lux as the scene with those rigs written out (place --fit tunnel's output)."""
     from cylinderlight import tunnel
-    from cylinderlight.render import grid_illuminance
+    from cylinderlight.studies import grid_illuminance
     scene = teapot(view="iso")
     d = dict(scene.source, grids=[{"name": "desk", "origin": [-0.6, -0.6, -0.3],
                                    "u": [1.2, 0, 0], "v": [0, 1.2, 0], "nu": 3, "nv": 3}])

@@ -473,7 +473,7 @@ def test_bad_arguments_return_errors():
     ({"eye": [1, 2], "target": [0, 0, 0]}, "camera.eye"),
     ({"eye": [1, 2, 3], "target": [0, 0, 0], "fov_y_deg": 180}, "camera.fov_y_deg"),
     ({"eye": [1, 2, 3], "target": [0, 0, 0], "width": 0}, "camera.width"),
-    ({"eye": [1, 2, 3], "target": [0, 0, 0], "zoom": 2}, "camera.zoom"),
+    ({"eye": [1, 2, 3], "target": [0, 0, 0], "zoom": 2}, "camera: unknown key 'zoom'"),
     ({"eye": [1, 2, 3], "target": [0, 0, 0], "ortho_height": -1}, "camera.ortho_height"),
 ])
 def test_camera_errors_name_the_key(cam, words):

@@ -8,7 +8,6 @@ all: a job whose report is there is complete) and returns its summary row. Parts
 per process (``_PARTS``): a worker converts a CAD file for its first job of that part only.
 Spreading the jobs over processes or machines is batch_cluster's.
 """
-import copy
 import json
 import os
 import time
@@ -259,29 +258,28 @@ def _part_scene(job):
 def _job_scene(job):
     """A shallow copy of the part's scene with the job's lighting, camera and settings."""
     part = _part_scene(job)
-    scene = copy.copy(part)
-    scene.warnings = list(part.warnings)
-    scene.render = dict(part.render, threads=job["threads"] or part.render["threads"],
-                        tolerance=job["tolerance"])
-    if job["lighting"] != "scene":
-        entries = [{"fit": "tunnel"}] if job["lighting"] == "tunnel" else [
-            dict(e) for e in _rig_file_in(job["lighting"], part.unit_m)]
-        scene.rigs, scene.tunnels = [], []
-        scene._load_lamps(entries)
     if "camera" in job:
-        scene._load_camera(job["camera"])
+        camera = job["camera"]
     elif job["view"] == "scene":
         if part.camera is None:
             raise SceneError(f"{os.path.basename(job['path'])}: camera is missing (give views)")
+        camera = None
     else:
         if part.patches.n == 0:
             raise SceneError(f"{os.path.basename(job['path'])}: the part has no patches")
         lo, hi = part.patches.bounds()
         direction, up = cammod.view_direction(job["view"])
-        scene._load_camera(cammod.fit_camera(np.asarray(lo) / part.unit_m,
-                                             np.asarray(hi) / part.unit_m, job["width"],
-                                             job["height"], direction, up=up))
-    scene.camera = dict(scene.camera, width=job["width"], height=job["height"])
+        camera = cammod.fit_camera(np.asarray(lo) / part.unit_m, np.asarray(hi) / part.unit_m,
+                                   job["width"], job["height"], direction, up=up)
+    scene = part.overridden(camera, job["width"], job["height"],
+                            threads=job["threads"] or part.render.threads,
+                            tolerance=job["tolerance"])
+    scene.warnings = list(part.warnings)
+    if job["lighting"] != "scene":
+        entries = [{"fit": "tunnel"}] if job["lighting"] == "tunnel" else [
+            dict(e) for e in _rig_file_in(job["lighting"], part.unit_m)]
+        scene.rigs, scene.tunnels = [], []
+        scene._load_lamps(entries)
     return scene
 
 
@@ -311,7 +309,8 @@ def run_job(job):
     """Run one job (a render, the scene's lux grids, the seams' continuity, or several) and
     write its outputs; returns its summary row (raises on failure)."""
     from . import imageio
-    from .render import grid_illuminance, render
+    from .render import render
+    from .studies import grid_illuminance
     start = time.monotonic()
     scene = _job_scene(job)
     paths = outputs(job)

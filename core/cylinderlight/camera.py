@@ -10,37 +10,8 @@ import math
 
 import numpy as np
 
-from ._clib import Camera
-
-MAX_SIDE = 65536
-CAMERA_KEYS = ("eye", "target", "up", "fov_y_deg", "width", "height", "ortho_height")
-
-
-def _vec(value, key):
-    try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{key} must be three numbers, got {value!r}") from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{key} must be three finite numbers, got {value!r}")
-    return v
-
-
-def _size(value, key):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
-            1 <= value <= MAX_SIDE):
-        raise ValueError(f"{key} must be an integer in 1..{MAX_SIDE}, got {value!r}")
-    return int(value)
-
-
-def _positive(value, key, hi=math.inf):
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{key} must be a number, got {value!r}") from None
-    if not (0.0 < x < hi):
-        raise ValueError(f"{key} must be in (0, {hi}), got {value!r}")
-    return x
+from . import _clib
+from .settings import Camera, finite_vector, setting
 
 
 def camera_from_view(position, direction, up, fov_y_deg=None, ortho_height=None, width=640,
@@ -49,10 +20,11 @@ def camera_from_view(position, direction, up, fov_y_deg=None, ortho_height=None,
 
     Exactly one of fov_y_deg (perspective, full vertical field of view) and ortho_height
     (orthographic, full height of the view in model units) is given."""
-    eye = _vec(position, f"{prefix}.eye")
-    fwd = _vec(direction, f"{prefix}.direction")
-    upv = _vec(up, f"{prefix}.up")
-    w, h = _size(width, f"{prefix}.width"), _size(height, f"{prefix}.height")
+    eye = finite_vector(position, f"{prefix}.eye")
+    fwd = finite_vector(direction, f"{prefix}.direction")
+    upv = finite_vector(up, f"{prefix}.up")
+    w = setting("camera.width", width, where=f"{prefix}.width")
+    h = setting("camera.height", height, where=f"{prefix}.height")
     ln = np.linalg.norm(fwd)
     if not ln > 0.0:
         raise ValueError(f"{prefix}: the view direction is zero (target equals eye)")
@@ -63,40 +35,30 @@ def camera_from_view(position, direction, up, fov_y_deg=None, ortho_height=None,
         raise ValueError(f"{prefix}.up is zero or parallel to the view direction")
     right /= lr
     true_up = np.cross(right, fwd)
-    cam = Camera()
+    cam = _clib.Camera()
     cam.eye[:], cam.forward[:], cam.right[:], cam.up[:] = eye, fwd, right, true_up
     cam.width, cam.height = w, h
     if (fov_y_deg is None) == (ortho_height is None):
         raise ValueError(f"{prefix}: give exactly one of fov_y_deg and ortho_height")
     if ortho_height is not None:
         cam.ortho = 1
-        cam.ortho_half_height = 0.5 * _positive(ortho_height, f"{prefix}.ortho_height")
+        cam.ortho_half_height = 0.5 * setting("camera.ortho_height", ortho_height,
+                                              where=f"{prefix}.ortho_height")
     else:
-        fov = _positive(fov_y_deg, f"{prefix}.fov_y_deg", 180.0)
+        fov = setting("camera.fov_y_deg", fov_y_deg, where=f"{prefix}.fov_y_deg")
         cam.ortho = 0
         cam.tan_half_fov_y = math.tan(math.radians(fov) / 2.0)
     return cam
 
 
 def camera_from_scene(cam):
-    """The camera of a scene-format ``camera`` dict (defaults as in SCENE_FORMAT.md)."""
-    if not isinstance(cam, dict):
-        raise ValueError(f"camera must be an object, got {type(cam).__name__}")
-    for k in cam:
-        if k not in CAMERA_KEYS:
-            raise ValueError(f"camera.{k}: unknown key (known: {', '.join(CAMERA_KEYS)})")
-    for k in ("eye", "target"):
-        if k not in cam:
-            raise ValueError(f"camera.{k} is missing")
-    eye = _vec(cam["eye"], "camera.eye")
-    target = _vec(cam["target"], "camera.target")
-    if not np.linalg.norm(target - eye) > 0.0:
-        raise ValueError("camera.target equals camera.eye")
-    ortho = cam.get("ortho_height")
-    return camera_from_view(eye, target - eye, cam.get("up", (0.0, 0.0, 1.0)),
-                            fov_y_deg=None if ortho is not None else cam.get("fov_y_deg", 35.0),
-                            ortho_height=ortho, width=cam.get("width", 640),
-                            height=cam.get("height", 480))
+    """The C library's camera of a settings.Camera or of a scene-format ``camera`` dict (metres;
+    checked as a scene file's, defaults as in docs/scene_format.md)."""
+    if not isinstance(cam, Camera):
+        cam = Camera.from_dict(cam)
+    return camera_from_view(cam.eye, cam.target - cam.eye, cam.up,
+                            fov_y_deg=None if cam.ortho else cam.fov_y_deg,
+                            ortho_height=cam.ortho_height, width=cam.width, height=cam.height)
 
 
 def pixel_rays(cam, aa=1):
@@ -134,7 +96,7 @@ def view_direction(view):
             raise ValueError(f"view must be one of {', '.join(NAMED_VIEWS)} or [x, y, z], "
                              f"got {view!r}")
         return NAMED_VIEWS[view]
-    d = _vec(view, "view")
+    d = finite_vector(view, "view")
     if not np.linalg.norm(d) > 0:
         raise ValueError("view direction must not be zero")
     d = d / np.linalg.norm(d)

@@ -1,4 +1,5 @@
-"""The command line: ``cylinderlight render | grid | convert | place | batch``.
+"""The command line: ``cylinderlight render | grid | place | batch | seams``, and the plugins'
+commands (cylinderlight.loaders: the FreeCAD workbench's ``convert``).
 
 Exit status 0 on success; otherwise one line ``cylinderlight: error: ...`` naming the problem on
 stderr and status 2 (bad input) or 130 (interrupted). Progress goes to stderr once a stage has run
@@ -10,11 +11,12 @@ import os
 import sys
 import time
 
-from . import imageio
+from . import imageio, loaders
 from ._clib import Cancelled, CLibError
 from .outputs import check_outputs, safe_name
 from .progress import time_left
-from .scene import SceneError, _number, load_scene, setting
+from .scene import load_scene
+from .settings import SceneError, number, setting
 
 
 class Progress:
@@ -44,7 +46,7 @@ class Progress:
 
 
 def _options(args, **keys):
-    """The options given (name=scene key), each checked as its key is (scene.setting): an
+    """The options given (name=scene key), each checked as its key is (settings.setting): an
     option never gets past a bound the scene file is held to. The message names both."""
     return {name: setting(key, getattr(args, name), "--" + name.replace("_", "-"))
             for name, key in keys.items() if getattr(args, name, None) is not None}
@@ -79,21 +81,19 @@ def _render(args):
 
 
 def _grid(args):
-    from .render import grid_illuminance
+    from .studies import false_colour_png, grid_illuminance
 
     opt = _options(args, tolerance="render.tolerance")
     scene = _load(args.scene, [("-o", args.output), ("--png", args.png)])
     if not scene.grids:
         raise SceneError(f"{os.path.basename(args.scene)}: grids: the scene has no grid")
-    scene.render.update(opt)
+    scene = scene.overridden(**opt)
     pngs = _grid_pictures(args.png, [g["name"] for g in scene.grids])
     check_outputs([("-o", args.output)] + [("--png", p) for p in pngs], scene.inputs)
     out = grid_illuminance(scene, on_progress=lambda d, t: Progress()("grid", d, t))
     with imageio.written_together():
         imageio.write_json(args.output, out)
         if args.png:
-            from .illuminance import false_colour_png
-
             for g, path in zip(out["grids"], pngs):
                 false_colour_png(g["lux"], path, title=g["name"])
     for path in pngs:
@@ -118,39 +118,79 @@ def _grid_pictures(png, names):
             for i, s in enumerate(safe)]
 
 
-def _convert(args):
-    try:
-        from freecad_cylinderlight.convert import convert_file, patchset_to_json
-    except ImportError as e:
-        raise SceneError(f"convert needs FreeCAD ({e})")
-    if not os.path.isfile(args.model):
-        raise SceneError(f"model file not found: {args.model}")
-    check_outputs([("-o", args.output)], [args.model])
-    ps, warnings = convert_file(args.model, faces=args.faces)
-    for w in warnings:
-        print(f"cylinderlight: warning: {w}", file=sys.stderr)
-    imageio.write_json(args.output, patchset_to_json(ps))
-    print(f"wrote {ps.n} patches to {os.path.abspath(args.output)}")
-
-
 # place's own options (no scene key): (low, high, low excluded)
 PLACE_RANGES = {"cell": (0.0, math.inf, True), "coverage": (0.0, 1.0, True),
                 "threshold": (1, math.inf, False)}
 
 
 def _place(args):
-    from .placement import place_command
-
+    """``cylinderlight place SCENE -o PLACED [--hitmap PNG]``: the scene with the proposed rigs
+    in its lamps (placement.place, or a tunnel fitted with --fit tunnel), the hit map picture."""
     for name, value in _options(args, width="camera.width", height="camera.height").items():
         setattr(args, name, value)
     for name, (lo, hi, lo_open) in PLACE_RANGES.items():
         if getattr(args, name) is not None:
-            _number(getattr(args, name), "--" + name, lo, hi, lo_open)
+            number(getattr(args, name), "--" + name, lo, hi, lo_open)
     if args.pixels is not None and not all(map(math.isfinite, args.pixels)):
         raise SceneError(f"--pixels must be 4 finite numbers, got {args.pixels}")
-    check_outputs([("-o", args.output), ("--hitmap", args.hitmap)], [args.scene])
+    scene = _load(args.scene, [("-o", args.output), ("--hitmap", args.hitmap)])
     with imageio.written_together():
-        place_command(args)
+        (_place_tunnel if args.fit == "tunnel" else _place_by_counting)(scene, args)
+
+
+def _place_by_counting(scene, args):
+    """place's rigs from the mirror rays counted on a reference plane (the paper's sec. 6.1)."""
+    from . import placement
+
+    opt = {k: getattr(args, k) for k in ("coverage", "threshold", "orientation", "patches",
+                                         "objects", "pixels", "width", "height")}
+    opt = {k: v for k, v in opt.items() if v is not None}
+    if isinstance(opt.get("orientation"), str):
+        try:
+            opt["orientation"] = float(opt["orientation"])
+        except ValueError:
+            pass
+    prop = placement.place(scene, plane=placement.plane_from_spec(args.plane, scene),
+                           cell=args.cell * scene.unit_m if args.cell else None, **opt)
+    imageio.write_json(args.output, placement.scene_with_rigs(scene, prop.rigs, args.output,
+                                                              args.add))
+    if args.hitmap:
+        imageio.write_png(args.hitmap, prop.hitmap_rgb())
+    f = prop.figures
+    print(f"{f['rigs']} rig(s) from {f['region_samples']} samples: "
+          f"{100 * f['fraction_in_footprint']:.1f}% of the region reflects inside them, "
+          f"{100 * f['predicted_lit_fraction']:.1f}% onto a tube "
+          f"(threshold {f['threshold']} hits per 3 x 3 cells, {f['time_s']['total']:.2f} s)")
+    print(f"wrote {os.path.abspath(args.output)}" +
+          (f" and {os.path.abspath(args.hitmap)}" if args.hitmap else ""))
+
+
+def _place_tunnel(scene, args):
+    """``place --fit tunnel``: the scene's tunnel entry (or a default one, with the options'
+    stripes, direction and coverage) fitted to the scene's camera, written as ordinary rigs."""
+    from . import placement, tunnel
+
+    index, entry = next(((i, dict(e)) for i, e in enumerate(scene.source.get("lamps", []))
+                         if tunnel.is_tunnel(e)), (0, {"fit": "tunnel"}))
+    for key, opt in (("stripes", "stripes"), ("direction_deg", "direction"),
+                     ("coverage", "coverage")):
+        if getattr(args, opt) is not None:
+            entry[key] = getattr(args, opt)
+    spec = tunnel.spec_from_dict(entry, index, scene.unit_m)
+    if scene.camera is None:
+        raise placement.PlacementError("a fitted tunnel needs the scene's camera (camera is "
+                                       "missing)")
+    hits, cam = tunnel.fit_hits(scene, scene.camera, args.width)
+    f = tunnel.fit(scene, spec, cam, hits)
+    imageio.write_json(args.output, placement.scene_with_rigs(scene, f.rigs, args.output,
+                                                              args.add))
+    d = f.details
+    print(f"a tunnel of {d['rigs']} rig(s), {d['tubes']} tubes at {d['direction_deg']:.1f} deg "
+          f"({d['direction_reason']}): {100 * f.coverage:.1f}% of {d['samples']} target "
+          f"samples reflect inside it ({d['time_s']:.2f} s)")
+    for cause in d["uncovered"].values():
+        print(f"  {cause['samples']} not covered: {cause['why']}")
+    print(f"wrote {os.path.abspath(args.output)}")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -215,11 +255,10 @@ def parser():
     g.add_argument("--png", help="false-colour picture of the grid(s) with a lux legend")
     g.add_argument("--tolerance", type=float)
     g.set_defaults(fn=_grid)
-    c = sub.add_parser("convert", help="the exact rational Bezier patches of a CAD model")
-    c.add_argument("model")
-    c.add_argument("-o", "--output", required=True)
-    c.add_argument("--faces", type=int, nargs="*", help="0-based face indices")
-    c.set_defaults(fn=_convert)
+    for name, (text, add_arguments, run) in loaders.commands().items():  # the plugins'
+        c = sub.add_parser(name, help=text)
+        add_arguments(c)
+        c.set_defaults(fn=run)
     pl = sub.add_parser("place", help="propose lamp rigs by counting reflected rays")
     pl.add_argument("scene")
     pl.add_argument("-o", "--output", required=True, help="scene file with the proposed rigs")

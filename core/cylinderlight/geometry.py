@@ -1,7 +1,6 @@
 """Readers for the scene format's geometry (SCENE_FORMAT.md, objects): ``bpt``, ``quad``, ``box``
 and the object ``transform``. Each reader returns a ``PatchSet`` of exact rational Bezier patches
-(the paper's sec. 3 input; no tessellation). ``cad`` objects go through
-``freecad_cylinderlight.convert``.
+(the paper's sec. 3 input; no tessellation). ``cad`` objects are read by a plugin (loaders.py).
 
 Errors raise ``GeometryError`` (a ValueError) naming the file and line, or the key, and what is
 wrong. Patches with no area (all control points on a line or a point) are dropped with a

@@ -1,5 +1,6 @@
-"""Pictures and data files: multi-channel float EXR (OpenEXR), PNG (zlib, no extra dependency),
-tone mapping, and writing files whole or not at all."""
+"""Data files: multi-channel float EXR (OpenEXR), PNG (zlib, no extra dependency), JSON, each
+written whole or not at all (and several together: written_together); the pictures themselves are
+pictures.py's."""
 import contextlib
 import json
 import os
@@ -9,6 +10,8 @@ import threading
 import zlib
 
 import numpy as np
+
+from .pictures import auto_exposure_ev, radiance_picture
 
 
 _staged = threading.local()  # the files of the innermost written_together block of a thread
@@ -130,51 +133,8 @@ def read_png(path):
     return raw[:, 1:].reshape(h, w, c)
 
 
-def srgb_encode(x):
-    """Linear [0,1] to 8-bit sRGB."""
-    x = np.clip(np.nan_to_num(x, nan=0.0, posinf=1.0), 0.0, 1.0)
-    y = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    return np.round(y * 255.0).astype(np.uint8)
-
-
-#: The luminance (cd/m^2) that a camera at exposure value EV (ISO 100) saturates: ISO 12232's
-#: saturation-based rule L_sat = 78 / (S q) * 2^EV with S = 100 and lens transmission q = 0.65
-#: (the figure game and film renderers use, e.g. Lagarde and de Rousiers 2014, "Moving Frostbite
-#: to PBR", sec. 5.1). One number then says how bright the picture is, the same in every tool.
-SATURATION_LUMINANCE_EV0 = 78.0 / (100 * 0.65)
 #: The EXR header attribute holding the exposure (EV at ISO 100) its PNG was tone-mapped with.
 EXPOSURE_ATTRIBUTE = "cylinderlight.exposureEV"
-#: The share of the lit pixels that stays below white under the automatic exposure.
-AUTO_WHITE_PERCENTILE = 99.9
-
-
-def white_luminance(ev):
-    """The radiance (cd/m^2) that maps to white at exposure `ev`."""
-    return SATURATION_LUMINANCE_EV0 * 2.0 ** float(ev)
-
-
-def auto_exposure_ev(radiance):
-    """The automatic exposure of an (H, W[, 3]) radiance: the EV at which the 99.9th percentile
-    of the lit pixels' luminance is white, rounded down to 0.1 EV (a number one can type), so the
-    stripes' peaks just saturate and everything darker keeps its linear share (a black paint stays
-    black)."""
-    rad = np.asarray(radiance, dtype=np.float64)
-    lum = rad.mean(axis=-1) if rad.ndim == 3 else rad
-    lit = lum[np.isfinite(lum) & (lum > 0)]
-    if not lit.size:
-        return 0.0
-    white = float(np.percentile(lit, AUTO_WHITE_PERCENTILE))
-    return float(np.floor(10.0 * np.log2(white / SATURATION_LUMINANCE_EV0)) / 10.0)
-
-
-def tone_map(radiance, ev):
-    """The one tone map of the project (the PNG writer and the image view both use it): radiance
-    (cd/m^2) divided by the white luminance of exposure `ev` (EV at ISO 100, auto_exposure_ev by
-    default), clipped to [0, 1], sRGB-encoded. Linear below white on purpose: a surfacer reads
-    a dark paint's body and a stripe's falloff in proportion, which a compressive curve lifting
-    the dark parts would hide."""
-    rad = np.nan_to_num(np.asarray(radiance, dtype=np.float64), nan=0.0, posinf=0.0)
-    return srgb_encode(rad / white_luminance(ev))
 
 
 def write_exr(path, channels, attributes=None):
@@ -201,21 +161,6 @@ def read_exr(path, with_header=False):
     with OpenEXR.File(path, separate_channels=True) as f:
         channels = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
         return (channels, dict(f.header())) if with_header else channels
-
-
-#: The colour of pixels that see no surface (patch.id < 0), in the PNG and the image view alike:
-#: a dark grey, so that a black part's silhouette shows.
-BACKGROUND = (38, 41, 46)
-
-
-def radiance_picture(channels, ev, keys="RGB"):
-    """The picture of a render: channels `keys` (default the radiance R, G, B) tone-mapped at
-    exposure ev, BACKGROUND where no surface is seen. The PNG writer and the image view both draw
-    it, so they agree pixel for pixel."""
-    img = tone_map(np.stack([channels[k] for k in keys], axis=-1), ev)
-    if "patch.id" in channels:
-        img[channels["patch.id"] < 0] = BACKGROUND
-    return img
 
 
 def save_render(exr_path, png_path, channels, ev=None):

@@ -17,59 +17,73 @@ other length of a loaded scene: lux needs metres for the flux of a tube (a Lambe
 diameter d and length l emits flux = pi^2 * L * d * l) and for the inverse-square law of point
 lights.
 """
+import dataclasses
 import json
 
 import numpy as np
 
 from . import _clib
 from .bounds import MAX_COORD_M, MAX_LUMINANCE
+from .settings import MAX_COUNT, RIG_FRAME_TOLERANCE, PointLight, SceneError
 
 KINDS = {"tube": _clib.SOURCE_TUBE, "flat": _clib.SOURCE_FLAT, "line": _clib.SOURCE_LINE}
 _RIG_KEYS = {"frame", "rows", "row_pitch", "row_offsets", "tubes_per_row", "tube_length",
              "tube_gap", "diameter", "luminance", "flux_lm", "kind", "name"}
 _FRAME_KEYS = {"origin", "axis", "across"}
-_PERPENDICULAR_TOL = 1e-6
-MAX_COUNT = 100000  # rows or tubes per row (the C library's limit)
 
 
 class RigError(ValueError):
     """A lamp rig that the scene format does not allow; the message names the key."""
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
 class Rig:
-    """One C-plane of parallel tubes: the arrays the C library reads, kept alive with `.struct`.
+    """One C-plane of parallel tubes (metres), frozen: the arrays the C library reads (read-only),
+    kept alive with `.struct`.
 
     Row k's axis is the line ``origin + row_offsets[k] * across + x * axis``; tube j of every row
     covers ``x`` in ``[tube_x0[j], tube_x1[j]]``. ``normal = axis x across`` is the emitting side.
     """
+    origin: np.ndarray
+    axis: np.ndarray
+    across: np.ndarray
+    row_offsets: np.ndarray
+    tube_x0: np.ndarray
+    tube_x1: np.ndarray
+    radius: float
+    luminance: float
+    kind: str = "tube"
+    name: str = None
 
-    def __init__(self, origin, axis, across, row_offsets, tube_x0, tube_x1, radius, luminance,
-                 kind="tube", name=None):
-        self.origin = _clib.f64(origin).reshape(3)
-        self.axis = _clib.f64(axis).reshape(3)
-        self.across = _clib.f64(across).reshape(3)
-        self.normal = np.cross(self.axis, self.across)
-        self.row_offsets = _clib.f64(row_offsets).reshape(-1)
-        self.tube_x0 = _clib.f64(tube_x0).reshape(-1)
-        self.tube_x1 = _clib.f64(tube_x1).reshape(-1)
-        self.radius = float(radius)
-        self.luminance = float(luminance)
-        self.kind = kind
-        self.name = name
+    def __post_init__(self):
+        def arrays(**named):
+            for key, (value, shape) in named.items():
+                a = _clib.f64(value).reshape(shape).copy()
+                a.flags.writeable = False
+                object.__setattr__(self, key, a)
+
+        arrays(origin=(self.origin, 3), axis=(self.axis, 3), across=(self.across, 3),
+               row_offsets=(self.row_offsets, -1), tube_x0=(self.tube_x0, -1),
+               tube_x1=(self.tube_x1, -1))
+        object.__setattr__(self, "radius", float(self.radius))
+        object.__setattr__(self, "luminance", float(self.luminance))
         self._check()
-        self.struct = _clib.Rig(
+        normal = np.cross(self.axis, self.across)
+        normal.flags.writeable = False
+        object.__setattr__(self, "normal", normal)
+        object.__setattr__(self, "struct", _clib.Rig(
             origin=_clib.vec3(self.origin), axis=_clib.vec3(self.axis),
             across=_clib.vec3(self.across), normal=_clib.vec3(self.normal),
-            kind=KINDS[kind], radius=self.radius, luminance=self.luminance,
+            kind=KINDS[self.kind], radius=self.radius, luminance=self.luminance,
             nrows=len(self.row_offsets), row_offset=_clib.ptr(self.row_offsets),
             ntubes=len(self.tube_x0), tube_x0=_clib.ptr(self.tube_x0),
-            tube_x1=_clib.ptr(self.tube_x1))
+            tube_x1=_clib.ptr(self.tube_x1)))
 
     def _check(self):
         for name in ("axis", "across"):
-            if abs(np.linalg.norm(getattr(self, name)) - 1.0) > 1e-12:
+            if not abs(np.linalg.norm(getattr(self, name)) - 1.0) <= RIG_FRAME_TOLERANCE:
                 raise RigError(f"rig {name} must be a unit vector")
-        if abs(float(self.axis @ self.across)) > 1e-12:
+        if not abs(float(self.axis @ self.across)) <= RIG_FRAME_TOLERANCE:
             raise RigError("rig axis and across must be perpendicular")
         if self.kind not in KINDS:
             raise RigError(f"rig kind must be one of {sorted(KINDS)}, not {self.kind!r}")
@@ -161,7 +175,7 @@ def rig_from_dict(entry, where="lamps[0]", scale_to_m=1.0):
     axis, across = axis / np.max(np.abs(axis)), across / np.max(np.abs(across))
     axis = axis / np.linalg.norm(axis)
     across = across / np.linalg.norm(across)
-    if abs(axis @ across) > _PERPENDICULAR_TOL:
+    if not abs(axis @ across) <= RIG_FRAME_TOLERANCE:
         raise RigError(f"{where}.frame: axis and across are not perpendicular "
                        f"(cosine {axis @ across:.3g})")
     # make them exactly perpendicular (the C library relies on it)
@@ -263,44 +277,28 @@ def tubes(rig):
     return pts.reshape(-1, 2, 3)
 
 
-def point_lights_from_scene(lights):
-    """Validate a scene's ``point_lights`` list: [(position (3,), intensity cd), ...]."""
-    if not isinstance(lights, list):
-        raise RigError("point_lights must be a list")
-    out = []
-    for i, light in enumerate(lights):
-        where = f"point_lights[{i}]"
-        if not isinstance(light, dict):
-            raise RigError(f"{where} must be an object")
-        unknown = sorted(set(light) - {"position", "intensity"})
-        if unknown:
-            raise RigError(f"{where}.{unknown[0]} is not a point light key")
-        if "position" not in light:
-            raise RigError(f"{where}.position is missing")
-        out.append((_vec(light["position"], f"{where}.position"),
-                    _number(light, "intensity", where)))
-    return out
-
-
 def point_light_illuminance(P, N, lights, scale_to_m=1.0, visible=None):
     """Illuminance (lux) at points P (n, 3) with unit normals N (n, 3) from isotropic point lights
     (the paper's Fig. 9b comparison): E = I cos(theta) / dist^2, dist in metres, times
     visible(position) (the share of the light each point sees: shadows.point_light_visible) when
-    given, else unshadowed. `lights` is a scene's ``point_lights`` list or the output of
-    point_lights_from_scene."""
-    if lights and isinstance(lights[0], dict):
-        lights = point_lights_from_scene(lights)
+    given, else unshadowed. `lights`: settings.PointLight values, or a scene's ``point_lights``
+    list (positions in units of scale_to_m metres)."""
+    try:
+        lights = [p if isinstance(p, PointLight) else
+                  PointLight.from_dict(p, 1.0, f"point_lights[{i}]") for i, p in enumerate(lights)]
+    except SceneError as e:
+        raise RigError(str(e)) from None
     P = np.atleast_2d(np.asarray(P, dtype=np.float64))
     N = np.atleast_2d(np.asarray(N, dtype=np.float64))
     E = np.zeros(len(P))
-    for position, intensity in lights:
-        d = position - P
+    for light in lights:
+        d = light.position - P
         d2 = np.einsum("ij,ij->i", d, d)
         cos_d = np.einsum("ij,ij->i", d, N)
         with np.errstate(divide="ignore", invalid="ignore"):
-            e = intensity * np.maximum(cos_d, 0.0) / (d2 * np.sqrt(d2))
+            e = light.intensity * np.maximum(cos_d, 0.0) / (d2 * np.sqrt(d2))
         e = np.where(d2 > 0, e, 0.0) / scale_to_m ** 2
-        E += e if visible is None else e * visible(position)
+        E += e if visible is None else e * visible(light.position)
     return E
 
 

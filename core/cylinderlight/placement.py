@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+from .pictures import heat_colours
+
 #: Lamp sizes used when the scene has no rig to copy them from (metres, cd/m^2): T8 tubes.
 DEFAULT_PITCH = 0.15
 DEFAULT_DIAMETER = 0.026
@@ -189,7 +191,7 @@ def view_directions(cam, P):
 def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, cancel_event=None):
     """The visibility pass of the scene's camera (no shading), at width x height (a width alone
     keeps the camera's aspect): the hits dict of ``visibility.trace`` (arrays (H*aa, W*aa[, 3]))
-    and the camera dict used."""
+    and the settings.Camera used."""
     from . import camera as cammod
     from . import visibility
     from .clscene import CScene
@@ -198,19 +200,16 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
 
     if scene.camera is None:
         raise SceneError("camera is missing: placement needs the view to place lamps for")
-    cam = dict(scene.camera)
+    cam = scene.camera
     if width and not height:  # the camera's aspect kept
-        height = max(1, round(cam["height"] * int(width) / cam["width"]))
-    if width:
-        cam["width"] = int(width)
-    if height:
-        cam["height"] = int(height)
-    check_memory(cam["width"] * cam["height"] * aa * aa * BYTES_PER_SAMPLE,
-                  f"placement's view of {cam['width']} x {cam['height']} pixels at antialias {aa} "
+        height = max(1, round(cam.height * int(width) / cam.width))
+    cam = cam.replace(width=width or cam.width, height=height or cam.height)
+    check_memory(cam.width * cam.height * aa * aa * BYTES_PER_SAMPLE,
+                  f"placement's view of {cam.width} x {cam.height} pixels at antialias {aa} "
                   f"(camera.width, camera.height)")
     with CScene(scene.patches) as cscene:
         hits = visibility.trace(cscene, cammod.camera_from_scene(cam), aa=aa,
-                                threads=scene.render["threads"], on_progress=on_progress,
+                                threads=scene.render.threads, on_progress=on_progress,
                                 cancel_event=cancel_event)
     return hits, cam
 
@@ -613,8 +612,8 @@ def place(scene, plane=None, cell=None, window=None, coverage=0.8, threshold=Non
     if hits is None:
         hits, cam = visible_samples(scene, width, height, aa, on_progress, cancel_event)
     else:
-        cam = dict(scene.camera)
-        cam["height"], cam["width"] = (n // aa for n in hits["patch"].shape)
+        height, width = (n // aa for n in hits["patch"].shape)
+        cam = scene.camera.replace(width=width, height=height)
     t_vis = time.perf_counter()
     mask = region_mask(scene, hits["patch"], patches, objects, pixels, aa)
     if not mask.any():
@@ -649,18 +648,6 @@ def place(scene, plane=None, cell=None, window=None, coverage=0.8, threshold=Non
 
 
 # -- pictures ----------------------------------------------------------------------------------
-_RAMP = np.array([[0.00, 0.00, 0.02], [0.23, 0.05, 0.45], [0.75, 0.15, 0.40],
-                  [0.98, 0.55, 0.10], [1.00, 1.00, 0.75]])
-
-
-def colour_map(x):
-    """A dark-to-bright ramp (black, violet, red, orange, pale yellow) of x in [0, 1], 8-bit RGB."""
-    x = np.clip(np.nan_to_num(x), 0.0, 1.0) * (len(_RAMP) - 1)
-    i = np.minimum(x.astype(int), len(_RAMP) - 2)
-    f = (x - i)[..., None]
-    return np.round(255 * ((1 - f) * _RAMP[i] + f * _RAMP[i + 1])).astype(np.uint8)
-
-
 def hitmap_rgb(hitmap, rigs=(), threshold=None, min_side=480):
     """The hit map as a picture seen from the surfaces (e1 right, e2 up): the square root of the
     count per cell in the colour map, cells under the threshold density dimmed, each proposed rig's
@@ -669,7 +656,7 @@ def hitmap_rgb(hitmap, rigs=(), threshold=None, min_side=480):
     s = max(1, int(math.ceil(min_side / max(nu, nv))))
     s = min(s, max(1, 4096 // max(nu, nv)))
     c = hitmap.counts[::-1].astype(np.float64)  # image row 0 = the largest v
-    img = colour_map(np.sqrt(c / max(c.max(), 1.0)))
+    img = heat_colours(np.sqrt(c / max(c.max(), 1.0)))
     if threshold is not None:
         dim = hitmap.density()[::-1] < threshold
         img = np.where(dim[..., None], (img * 0.55).astype(np.uint8), img)
@@ -694,7 +681,7 @@ def hitmap_rgb(hitmap, rigs=(), threshold=None, min_side=480):
     return img
 
 
-# -- scene files and the command line ---------------------------------------------------------
+# -- scene files and the command line's plane ----------------------------------------------------
 def scene_with_rigs(scene, rigs, out_path, add=False):
     """The scene file's dict (scene.source) with `rigs` (metres) in its `lamps` (replacing them,
     or after them with add=True), model paths made relative to the directory of out_path."""
@@ -709,7 +696,7 @@ def scene_with_rigs(scene, rigs, out_path, add=False):
     return d
 
 
-def _plane_from_spec(spec, scene):
+def plane_from_spec(spec, scene):
     """'ceiling' | 'ceiling:Z' | 'wall' | 'wall:D' | 'px,py,pz,nx,ny,nz' (scene units) -> plane
     or None (the default). A wall is vertical, faces the camera's horizontal view direction
     reversed, and stands D behind the camera target toward the eye (default: through the eye)."""
@@ -748,68 +735,3 @@ def _plane_from_spec(spec, scene):
     except ValueError:
         raise PlacementError(f"--plane {spec!r}: nx,ny,nz must be numbers") from None
     return ReferencePlane(np.array([length(x) for x in parts[:3]]), normal)
-
-
-def place_command(args):
-    """``cylinderlight place SCENE -o PLACED [--hitmap PNG]``: the scene with the proposed rigs
-    in its lamps, the hit map picture. Optional attributes of args (None: defaults): plane, cell
-    (scene units), coverage, threshold, orientation, patches, objects, pixels, width, height,
-    add."""
-    from . import imageio
-    from .outputs import check_outputs
-    from .scene import load_scene
-
-    scene = load_scene(args.scene)
-    check_outputs([("-o", args.output), ("--hitmap", args.hitmap)], scene.inputs)
-    if getattr(args, "fit", None) == "tunnel":
-        return _place_tunnel(scene, args)
-    opt = {k: getattr(args, k, None) for k in ("coverage", "threshold", "orientation",
-                                                "patches", "objects", "pixels", "width",
-                                                "height")}
-    opt = {k: v for k, v in opt.items() if v is not None}
-    if isinstance(opt.get("orientation"), str):
-        try:
-            opt["orientation"] = float(opt["orientation"])
-        except ValueError:
-            pass
-    cell = getattr(args, "cell", None)
-    prop = place(scene, plane=_plane_from_spec(getattr(args, "plane", None), scene),
-                 cell=cell * scene.unit_m if cell else None, **opt)
-    imageio.write_json(args.output, scene_with_rigs(scene, prop.rigs, args.output,
-                                                    bool(getattr(args, "add", False))))
-    if args.hitmap:
-        imageio.write_png(args.hitmap, prop.hitmap_rgb())
-    f = prop.figures
-    print(f"{f['rigs']} rig(s) from {f['region_samples']} samples: "
-          f"{100 * f['fraction_in_footprint']:.1f}% of the region reflects inside them, "
-          f"{100 * f['predicted_lit_fraction']:.1f}% onto a tube "
-          f"(threshold {f['threshold']} hits per 3 x 3 cells, {f['time_s']['total']:.2f} s)")
-    print(f"wrote {os.path.abspath(args.output)}" +
-          (f" and {os.path.abspath(args.hitmap)}" if args.hitmap else ""))
-
-
-def _place_tunnel(scene, args):
-    """``place --fit tunnel``: the scene's tunnel entry (or a default one, with the options'
-    stripes, direction and coverage) fitted to the scene's camera, written as ordinary rigs."""
-    from . import imageio, tunnel
-
-    index, entry = next(((i, dict(e)) for i, e in enumerate(scene.source.get("lamps", []))
-                         if tunnel.is_tunnel(e)), (0, {"fit": "tunnel"}))
-    for key, opt in (("stripes", "stripes"), ("direction_deg", "direction"),
-                     ("coverage", "coverage")):
-        if getattr(args, opt, None) is not None:
-            entry[key] = getattr(args, opt)
-    spec = tunnel.spec_from_dict(entry, index, scene.unit_m)
-    if scene.camera is None:
-        raise PlacementError("a fitted tunnel needs the scene's camera (camera is missing)")
-    hits, cam = tunnel.fit_hits(scene, scene.camera, getattr(args, "width", None))
-    f = tunnel.fit(scene, spec, cam, hits)
-    imageio.write_json(args.output, scene_with_rigs(scene, f.rigs, args.output,
-                                                    bool(getattr(args, "add", False))))
-    d = f.details
-    print(f"a tunnel of {d['rigs']} rig(s), {d['tubes']} tubes at {d['direction_deg']:.1f} deg "
-          f"({d['direction_reason']}): {100 * f.coverage:.1f}% of {d['samples']} target "
-          f"samples reflect inside it ({d['time_s']:.2f} s)")
-    for cause in d["uncovered"].values():
-        print(f"  {cause['samples']} not covered: {cause['why']}")
-    print(f"wrote {os.path.abspath(args.output)}")

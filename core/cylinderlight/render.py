@@ -12,7 +12,7 @@ import numpy as np
 from . import _clib, coherence, imageio, reflection, tunnel
 from .clscene import CScene
 from .lamps import rig_array
-from .scene import SceneError, setting
+from .scene import SceneError
 
 STAGES = ("prepare", "visibility", "fit", "shading", "combine")
 
@@ -322,22 +322,11 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     from . import visibility
 
     watch = Stopwatch()
-    settings = dict(scene.render)
-    for k, v in (("antialias", antialias), ("tolerance", tolerance),
-                 ("coherence_cell", coherence_cell)):
-        if v is not None:
-            settings[k] = setting("render." + k, v)
-    if shadows is not None:
-        settings["shadows"] = bool(shadows)
-    if camera is not None:
-        scene._load_camera(camera)
-    scene.check_precision(settings["tolerance"])
-    cam = dict(scene.camera) if scene.camera else None
-    if cam is None:
+    if camera is None and scene.camera is None:
         raise SceneError("camera is missing: render needs a camera")
-    for k, v in (("width", width), ("height", height)):
-        if v is not None:
-            cam[k] = int(setting("camera." + k, v))
+    scene = scene.overridden(camera, width, height, antialias=antialias, tolerance=tolerance,
+                             shadows=shadows, coherence_cell=coherence_cell)
+    settings, cam = scene.render, scene.camera
     aa = int(settings["antialias"])
     if cam["width"] * cam["height"] * aa * aa > 2 ** 28:
         raise SceneError(f"{cam['width']} x {cam['height']} pixels at antialias {aa} are "
@@ -457,30 +446,3 @@ def left_out(scene, settings, stats, empty_samples):
     if scene.point_lights and not settings["shadows"]:
         out["point_light_shadows"] = "disabled by render.shadows"
     return out
-
-
-def grid_illuminance(scene, on_progress=None, cancel_event=None):
-    """Illuminance (lux) at every point of every grid of the scene, shadowed by every object."""
-    from .illuminance import grid_points, lux_stats
-
-    scene, _ = tunnel.resolve(scene)  # a tunnel fitted to the scene's camera
-    sizes = [g["nu"] * g["nv"] for g in scene.grids]
-    if sizes:
-        i = int(np.argmax(sizes))
-        check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
-                      f"the grids' {sum(sizes)} points (the largest grids[{i}], "
-                      f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
-        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points")
-    cscene = CScene(scene.patches) if scene.patches.n else None
-    out = []
-    for g in scene.grids:
-        pts = grid_points(g)
-        N = np.tile(g["normal"], (len(pts), 1))
-        E, _, _, _ = shade_points(cscene, scene, pts, N, want_radiance=False,
-                                  on_progress=on_progress, cancel_event=cancel_event)
-        lux = E.reshape(g["nv"], g["nu"])
-        entry = {"name": g["name"], "nu": g["nu"], "nv": g["nv"],
-                 "lux": [[float(x) for x in row] for row in lux]}
-        entry.update(lux_stats(lux))
-        out.append(entry)
-    return {"grids": out}

@@ -538,15 +538,15 @@ def fit(scene, spec, cam, hits):
 
 
 def fit_hits(scene, cam, side=None):
-    """A visibility pass for fitting without a render's: the camera at a longer side of `side`
-    pixels (default FIT_SIDE; never more than its own), antialias 1. Returns (hits, camera
-    dict)."""
+    """A visibility pass for fitting without a render's: the camera `cam` (a settings.Camera) at
+    a longer side of `side` pixels (default FIT_SIDE; never more than its own), antialias 1.
+    Returns (hits, the camera used)."""
     from .placement import visible_samples
 
-    w, h = cam["width"], cam["height"]
-    k = min(1.0, (side or FIT_SIDE) / max(w, h))
+    k = min(1.0, (side or FIT_SIDE) / max(cam.width, cam.height))
     probe = copy.copy(scene)
-    probe.camera = dict(cam, width=max(1, round(w * k)), height=max(1, round(h * k)))
+    probe.camera = cam.replace(width=max(1, round(cam.width * k)),
+                               height=max(1, round(cam.height * k)))
     return visible_samples(probe)
 
 

@@ -306,7 +306,7 @@ def letterbox_shown():
 def view_matches_png(view):
     """The image view at the PNG's exposure shows the PNG's pixels; one EV up it shows the tone
     map of the EXR at that EV, and no longer the PNG."""
-    from cylinderlight import imageio
+    from cylinderlight import imageio, pictures
     png = imageio.read_png(os.path.splitext(view.path)[0] + ".png")
     shown = canvas_pixels(view.canvas)
     check(shown.shape == png.shape and np.array_equal(shown, png),
@@ -315,7 +315,7 @@ def view_matches_png(view):
     ev = view.controls.ev_value()
     view.controls.exposure.setValue(view.controls.exposure.value() + 10)
     up = canvas_pixels(view.canvas)
-    check(np.array_equal(up, imageio.radiance_picture(view.result.channels, ev + 1.0))
+    check(np.array_equal(up, pictures.radiance_picture(view.result.channels, ev + 1.0))
           and not np.array_equal(up, png), "at EV + 1 the view is the tone map at EV + 1")
     view.controls.mouseDoubleClickEvent(None)
     check(np.array_equal(canvas_pixels(view.canvas), png), "double-click: back to the PNG's EV")
