@@ -96,7 +96,7 @@ class Scene:
         s._load_lamps(d.get("lamps", []))
         s._load_point_lights(d.get("point_lights", []))
         s._load_grids(d.get("grids", []))
-        s.check_precision(s.render["tolerance"])
+        s.check_precision(s.render.tolerance)
         return s
 
     # -- sections ---------------------------------------------------------------------------
@@ -221,7 +221,7 @@ class Scene:
     @property
     def needs_specular(self):
         """Whether any material reflects specularly (else no specular work is done at all)."""
-        return self.render["specular"] and any(m.has_specular for m in self.materials)
+        return self.render.specular and any(m.has_specular for m in self.materials)
 
     def check_precision(self, tolerance):
         """Refuse a scene whose coordinates are too coarse for its size at `tolerance`

@@ -4,22 +4,17 @@ and statistics, and their false-colour pictures (pictures.grid_picture).
 import numpy as np
 
 from . import imageio, pictures, tunnel
+from .settings import Grid
 
 
 def grid_points(grid):
-    """Sample points (nv * nu, 3) of a scene grid: ``origin + (i + 0.5)/nu*u + (j + 0.5)/nv*v`` at
-    index j * nu + i (row j of the grid after the other), so ``E.reshape(nv, nu)[j, i]``."""
-    for key in ("origin", "u", "v", "nu", "nv"):
-        if key not in grid:
-            raise ValueError(f"grid.{key} is missing")
-    nu, nv = grid["nu"], grid["nv"]
-    for key, value in (("nu", nu), ("nv", nv)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"grid.{key} must be an integer >= 1")
-    origin, u, v = (np.asarray(grid[k], dtype=np.float64).reshape(3) for k in ("origin", "u", "v"))
-    si = (np.arange(nu) + 0.5) / nu
-    sj = (np.arange(nv) + 0.5) / nv
-    pts = origin + sj[:, None, None] * v + si[None, :, None] * u
+    """Sample points (nv * nu, 3) of a grid (a settings.Grid, or a scene-format grid dict in
+    metres): ``origin + (i + 0.5)/nu*u + (j + 0.5)/nv*v`` at index j * nu + i (row j of the grid
+    after the other), so ``E.reshape(nv, nu)[j, i]``."""
+    g = grid if isinstance(grid, Grid) else Grid.from_dict(grid, key="grid")
+    si = (np.arange(g.nu) + 0.5) / g.nu
+    sj = (np.arange(g.nv) + 0.5) / g.nv
+    pts = g.origin + sj[:, None, None] * g.v + si[None, :, None] * g.u
     return pts.reshape(-1, 3)
 
 
