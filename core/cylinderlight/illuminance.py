@@ -1,15 +1,14 @@
-"""Illuminance from lamp rigs (eq. 1-2) at given points, and illuminance grids: the sample points of
-a scene's ``grids`` entry, lux statistics and a false-colour picture with a legend in lux.
+"""Illuminance from lamp rigs (eq. 1-2) at given points, without shadows (a scene's grids, shadowed,
+are studies.py's).
 
 `illuminance` calls the C library's cl_row_illuminance once per (point, row): convenient for tests
-and small grids; pictures go through cl_shade (threads in C). Shadows are not applied here.
+and small sets of points; renders and grids go through cl_shade (threads in C).
 """
 import ctypes as C
 
 import numpy as np
 
 from . import _clib
-from .imageio import write_png
 
 MODELS = {"cylinder": _clib.DIFFUSE_CYLINDER, "strip": _clib.DIFFUSE_STRIP}
 
