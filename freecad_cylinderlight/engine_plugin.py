@@ -3,17 +3,20 @@ scene format's ``cad`` objects and the ``convert`` command, both read with FreeC
 
 ``register`` is the entry point pyproject.toml names in the group ``cylinderlight.plugins``; the
 package calls it too when FreeCAD imports it. FreeCAD itself is imported only when a CAD file is
-read, so that a missing FreeCAD is one clear error naming the object or the command.
+read, so that a missing FreeCAD is one clear error naming the object or the command; numpy and
+the rest of the engine only when a command or a scene needs them (FreeCAD imports this package at
+its start).
 """
 import os
 import sys
 
 from cylinderlight import loaders
-from cylinderlight.settings import SceneError
 
 
 def _converter(what):
     """(ConvertError, convert_file, patchset_to_json), or SceneError saying `what` needs FreeCAD."""
+    from cylinderlight.settings import SceneError
+
     try:
         from .convert import ConvertError, convert_file, patchset_to_json
     except ImportError as e:
@@ -24,6 +27,8 @@ def _converter(what):
 def load_cad(o, key, scene):
     """A scene's ``cad`` object: the exact patches of the faces of a STEP, IGES, BREP or FCStd
     file (``faces``: their 0-based indices, default every face)."""
+    from cylinderlight.settings import SceneError
+
     path = scene.input_path(o["cad"], key + ".cad")
     faces = o.get("faces")
     if faces is not None and (not isinstance(faces, list) or not all(
@@ -48,6 +53,7 @@ def convert_command(args):
     """``cylinderlight convert MODEL -o PATCHES.json [--faces ...]``."""
     from cylinderlight import imageio
     from cylinderlight.outputs import check_outputs
+    from cylinderlight.settings import SceneError
 
     _, convert_file, patchset_to_json = _converter("convert")
     if not os.path.isfile(args.model):

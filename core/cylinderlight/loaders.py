@@ -7,7 +7,6 @@ objects and ``convert`` command, from a function named in the entry-point group
 kind or the command line's commands are looked up; a package imported directly (the workbench in
 FreeCAD) may call ``register_object`` and ``register_command`` itself.
 """
-import importlib.metadata
 import sys
 
 ENTRY_POINTS = "cylinderlight.plugins"
@@ -37,6 +36,7 @@ def discover():
     if _FOUND:
         return
     _FOUND.append(True)
+    import importlib.metadata  # here: FreeCAD imports the workbench, and so this, at its start
     for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
         try:
             ep.load()()
