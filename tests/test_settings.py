@@ -144,6 +144,17 @@ def test_render_overrides_fail_as_scene_errors_before_visibility(override, key, 
     assert snapshot(s) == before
 
 
+def test_shading_overrides_are_checked_too():
+    s = Scene.from_dict(scene_dict())
+    P, N = np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+    with pytest.raises(SceneError, match=r"render\.tolerance"):
+        render.shade_points(None, s, P, N, settings={"tolerance": 2})
+    with pytest.raises(SceneError, match="unknown key 'tol'"):
+        render.shade_points(None, s, P, N, settings={"tol": 1e-4})
+    E = render.shade_points(None, s, P, N, settings={"tolerance": 1e-6})[0]
+    assert E[0] > 0
+
+
 def test_replace_checks_and_names_the_option():
     r = RenderSettings()
     assert r.replace(tolerance=1e-4).tolerance == 1e-4 and r.tolerance == 1e-3

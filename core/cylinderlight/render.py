@@ -13,6 +13,7 @@ from . import _clib, coherence, imageio, reflection, tunnel
 from .clscene import CScene
 from .lamps import rig_array
 from .scene import SceneError
+from .settings import RenderSettings
 
 STAGES = ("prepare", "visibility", "fit", "shading", "combine")
 
@@ -51,10 +52,11 @@ ROW_GROUPS = 16  # at most this many groups of rows kept apart by image-space co
 
 
 def _settings(scene, settings):
-    """The scene's render settings with the caller's overrides."""
-    s = dict(scene.render)
-    s.update(settings or {})
-    return s
+    """The render settings to shade with: `settings` (a RenderSettings), or the scene's with the
+    caller's overrides (a dict of render keys, checked as a scene file's)."""
+    if isinstance(settings, RenderSettings):
+        return settings
+    return scene.render.replace(**settings) if settings else scene.render
 
 
 def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, groups,
