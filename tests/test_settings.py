@@ -151,7 +151,7 @@ def test_shading_overrides_are_checked_too():
         render.shade_points(None, s, P, N, settings={"tolerance": 2})
     with pytest.raises(SceneError, match="unknown key 'tol'"):
         render.shade_points(None, s, P, N, settings={"tol": 1e-4})
-    E = render.shade_points(None, s, P, N, settings={"tolerance": 1e-6})[0]
+    E = render.shade_points(None, s, P, N, settings={"tolerance": 1e-6, "shadows": False})[0]
     assert E[0] > 0
 
 
