@@ -10,7 +10,7 @@ LIBDIR := core/cylinderlight/lib
 SRC := $(wildcard core/clib/*.c)
 HDR := $(wildcard core/clib/*.h)
 
-.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize fuzz bench install-freecad uninstall-freecad clean
+.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize fuzz fuzz-build bench install-freecad uninstall-freecad clean
 
 all: lib
 
@@ -28,6 +28,15 @@ $(LIBDIR)/libcylinderlight-sanitize.so: $(SRC) $(HDR) Makefile
 	$(CC) $(CFLAGS_COMMON) -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined \
 	  -fno-sanitize-recover=undefined -shared -o $@.tmp $(SRC) -lm && mv $@.tmp $@
 
+# The libFuzzer target of the C library's entry points, under ASan + UBSan (tests/fuzz/run.py).
+FUZZ_CC ?= clang
+fuzz-build: build/fuzz/fuzz_clib
+
+build/fuzz/fuzz_clib: tests/fuzz/fuzz_clib.c $(SRC) $(HDR) Makefile
+	@mkdir -p build/fuzz
+	$(FUZZ_CC) $(CFLAGS_COMMON) -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
+	  -fno-sanitize-recover=all -Icore/clib -o $@.tmp tests/fuzz/fuzz_clib.c $(SRC) -lm && mv $@.tmp $@
+
 setup:
 	@bash tools/setup.sh
 
@@ -40,8 +49,9 @@ demo: setup
 test: setup
 	@bash tools/run_tests.sh
 
-# The hostile-input campaign, long (tests/test_properties.py, test_cancel.py and others, 20 times
-# over, against the sanitizer build): `make test` runs it short.
+# The hostile-input campaign, long: the coverage-guided fuzzers (tests/fuzz, 10 min each) and the
+# property, Ctrl-C and output-path tests 20 times over against the sanitizer build. `make test`
+# runs it short.
 fuzz: setup
 	@bash tools/run_fuzz.sh
 

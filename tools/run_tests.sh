@@ -5,7 +5,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 status=0
-make -s lib lib-sanitize || exit 1
+make -s lib lib-sanitize fuzz-build || exit 1
 mkdir -p build/test-artefacts
 .venv/bin/python -m pytest tests "$@" || status=1
 if [ -f tests/gui/gui_smoke.py ]; then

@@ -81,4 +81,9 @@ int cl_parallel_for(int64_t n, int threads, void (*fn)(void *arg, int64_t k), vo
 #define CL_MAX_RIG_COUNT 100000
 int cl_rig_check(const cl_rig *rig, int row, char *err, int errlen);
 
+/* The largest coordinate a control point may have (the loader's bounds.MAX_COORD_M): products of
+ * three differences of coordinates (the clipping's distances to a plane) stay finite. Beyond it
+ * the scanline ran for seconds per pixel (tests/fuzz/regressions). */
+#define CL_MAX_COORD 1e15
+
 #endif

@@ -55,9 +55,10 @@ static int check_patches(const cl_scene_desc *d, char *err, int errlen)
                                "patch %d: control point %lld has weight %g (must be > 0)", p,
                                (long long)k, h[3]);
             for (int c = 0; c < 3; c++)
-                if (!isfinite(h[c] / h[3]))
+                if (!(fabs(h[c] / h[3]) <= CL_MAX_COORD))
                     return cl_fail(err, errlen, CL_ERR_ARG,
-                                   "patch %d: control point %lld overflows", p, (long long)k);
+                                   "patch %d: control point %lld beyond %g", p, (long long)k,
+                                   CL_MAX_COORD);
         }
         const double *dm = d->domain + 4 * p;
         for (int c = 0; c < 4; c++)

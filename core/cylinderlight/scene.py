@@ -382,6 +382,12 @@ class Scene:
         return float(np.linalg.norm(hi - lo))
 
 
+def _json_int(text):
+    """A JSON integer: int() of thousands of digits raises ValueError, and above 1.8e308 every
+    float conversion of the checks raises OverflowError."""
+    return float(text) if len(text) > 300 else int(text)
+
+
 def load_scene(path):
     """Read and validate a scene file; errors name the file and the key."""
     name = os.path.basename(path)
@@ -396,7 +402,9 @@ def load_scene(path):
         raise SceneError(f"{name}: larger than {MAX_SCENE_BYTES >> 20} MiB, not a scene (models "
                          "belong in the files its objects name)")
     try:
-        d = json.loads(data)  # UTF-8, -16 or -32, told by the first bytes (RFC 8259)
+        # UTF-8, -16 or -32, told by the first bytes (RFC 8259); an integer of more than 300
+        # digits is read as a float (inf beyond doubles), which the keys' checks refuse
+        d = json.loads(data, parse_int=_json_int)
     except json.JSONDecodeError as e:
         raise SceneError(f"{name}: not valid JSON at line {e.lineno} column {e.colno}: {e.msg}") \
             from None
