@@ -119,6 +119,56 @@ def test_work_beyond_the_limit_is_refused_before_it_starts(tmp_path):
     assert time.monotonic() - t < 30
 
 
+def test_slow_rigs_are_refused_with_the_estimate(tmp_path):
+    """100000 rows properly apart on a 32 x 24 image: 3.1e8 (sample, row) pairs, about an hour on
+    the 2 cores (6.4 us of CPU per pair), shown with progress but not refused. It is refused at
+    once with the estimate of the work (at least 154 s on 2 cores), naming the budget's key, its
+    option and the rows' key."""
+    d = scene()
+    d["lamps"][0].update(rows=100000, row_pitch=0.03)
+    d["render"]["threads"] = 2
+    t = time.monotonic()
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"), "--width", "32",
+            "--height", "24")
+    one_error_line(p, "render.max_work = 120 s", "--max-work", "lamps[0].rows", "at least 154 s",
+                   "3.07e+08")
+    assert time.monotonic() - t < 30
+    assert not os.path.exists(tmp_path / "x.exr")
+
+
+@pytest.mark.parametrize("command", ["render", "grid"])
+def test_the_work_budget_is_the_users(tmp_path, command):
+    """The budget is a key with an option: the small teapot is refused under a budget of a
+    millisecond, and runs under the default one; the option goes through the key's bounds."""
+    d = scene()
+    d["camera"].update(width=32, height=24)
+    path = write(tmp_path, d)
+    out = str(tmp_path / "out")
+    one_error_line(run(command, path, "-o", out, "--max-work", "0.001"), "render.max_work",
+                   "--max-work", "(point, row) pairs")
+    one_error_line(run(command, path, "-o", out, "--max-work", "0"), "--max-work",
+                   "render.max_work")
+    assert not os.path.exists(out)
+    p = run(command, path, "-o", out, "--max-work", "1e9")
+    assert p.returncode == 0 and os.path.exists(out), p.stderr
+
+
+def test_the_work_estimate_is_a_floor():
+    """The estimate (pairs x US_PER_PAIR of one core) is below the CPU time the render takes, so
+    what it refuses would take longer still: teapot at 32 x 24, in this process."""
+    from cylinderlight import render as rmod
+    from cylinderlight.scene import Scene
+
+    d = scene()
+    d["camera"].update(width=32, height=24)
+    s = Scene.from_dict(d, ROOT)
+    cpu = time.process_time()
+    rmod.render(s)
+    cpu = time.process_time() - cpu
+    pairs = 32 * 24 * s.render["antialias"] ** 2 * sum(r.nrows for r in s.rigs)
+    assert pairs * rmod.US_PER_PAIR * 1e-6 < cpu
+
+
 # -- scenes that gave tracebacks ---------------------------------------------------------------
 @pytest.mark.parametrize("content,words", [
     ("[" * 100000, ["s.json", "nested too deeply"]),

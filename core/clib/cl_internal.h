@@ -85,5 +85,8 @@ int cl_rig_check(const cl_rig *rig, int row, char *err, int errlen);
  * three differences of coordinates (the clipping's distances to a plane) stay finite. Beyond it
  * the scanline ran for seconds per pixel (tests/fuzz/regressions). */
 #define CL_MAX_COORD 1e15
+/* The largest ratio of a patch's weights (CAD's rational patches stay within 1e-3..1e3): with
+ * 1e15 beside 1 the clipping took 6-17 s for an 8 x 6 image (tests/fuzz/regressions). */
+#define CL_MAX_WEIGHT_RATIO 1e12
 
 #endif

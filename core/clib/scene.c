@@ -45,8 +45,10 @@ static int check_patches(const cl_scene_desc *d, char *err, int errlen)
             return cl_fail(err, errlen, CL_ERR_ARG,
                            "patch %d: control points [%lld, %lld) outside the array of %lld", p,
                            (long long)o, (long long)(o + n), (long long)d->ncp);
+        double wlo = INFINITY, whi = 0.0;
         for (int64_t k = 0; k < n; k++) {
             const double *h = d->cp + 4 * (o + k);
+            wlo = fmin(wlo, h[3]), whi = fmax(whi, h[3]);
             if (!isfinite(h[0]) || !isfinite(h[1]) || !isfinite(h[2]) || !isfinite(h[3]))
                 return cl_fail(err, errlen, CL_ERR_ARG, "patch %d: control point %lld not finite",
                                p, (long long)k);
@@ -60,6 +62,9 @@ static int check_patches(const cl_scene_desc *d, char *err, int errlen)
                                    "patch %d: control point %lld beyond %g", p, (long long)k,
                                    CL_MAX_COORD);
         }
+        if (whi > CL_MAX_WEIGHT_RATIO * wlo)
+            return cl_fail(err, errlen, CL_ERR_ARG, "patch %d: weights %g to %g, a ratio beyond %g",
+                           p, wlo, whi, CL_MAX_WEIGHT_RATIO);
         const double *dm = d->domain + 4 * p;
         for (int c = 0; c < 4; c++)
             if (!isfinite(dm[c]))
@@ -89,7 +94,7 @@ static int check_trims(const cl_scene_desc *d, char *err, int errlen)
     if (d->loop_vertex_offset[0] != 0)
         return cl_fail(err, errlen, CL_ERR_ARG, "scene: loop_vertex_offset[0] != 0");
     for (int k = 0; k < d->nloops; k++)
-        if (d->loop_vertex_offset[k + 1] < d->loop_vertex_offset[k] + 2)
+        if (d->loop_vertex_offset[k + 1] < (int64_t)d->loop_vertex_offset[k] + 2)
             return cl_fail(err, errlen, CL_ERR_ARG, "trim loop %d: fewer than 2 vertices", k);
     int32_t nv = d->loop_vertex_offset[d->nloops];
     if (nv > 0 && !d->loop_uv)

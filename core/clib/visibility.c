@@ -58,7 +58,7 @@
 
 #define SPLIT_KEEP 0.8    /* split when a clip round keeps more than 80 % of the area (NSK 1990) */
 #define STACK_CAP 192     /* sub-patches pending per search (depth-first: about 2 per level) */
-#define NODE_LIMIT 20000  /* clip rounds per (sample, patch): a guard against pathologies */
+#define NODE_LIMIT 2000   /* clip rounds per (sample, patch): a guard against pathologies */
 #define BLOCK_LINES 8     /* sub-scanlines per work item: the active list is updated along them */
 #define TAU_REL 1e-12     /* band half-width for d1, d2, relative to the scene size */
 #define CONV_REL 1e-9     /* accepted sub-patch: control points this close to the ray (relative) */

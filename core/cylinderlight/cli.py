@@ -64,7 +64,7 @@ def _render(args):
 
     opt = _options(args, width="camera.width", height="camera.height",
                    tolerance="render.tolerance", antialias="render.antialias",
-                   coherence_cell="render.coherence_cell")
+                   coherence_cell="render.coherence_cell", max_work="render.max_work")
     scene = _load(args.scene, [("-o", args.output), ("--png", args.png),
                                ("--report", args.report)])
     res = render(scene, shadows=False if args.no_shadows else None, on_progress=Progress(),
@@ -81,7 +81,7 @@ def _render(args):
 def _grid(args):
     from .render import grid_illuminance
 
-    opt = _options(args, tolerance="render.tolerance")
+    opt = _options(args, tolerance="render.tolerance", max_work="render.max_work")
     scene = _load(args.scene, [("-o", args.output), ("--png", args.png)])
     if not scene.grids:
         raise SceneError(f"{os.path.basename(args.scene)}: grids: the scene has no grid")
@@ -153,6 +153,10 @@ def _place(args):
         place_command(args)
 
 
+MAX_WORK_HELP = ("run work estimated beyond render.max_work seconds (default 120) instead of "
+                 "refusing it")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse's parser, whose errors are one line like every other (not its usage block)."""
 
@@ -201,6 +205,7 @@ def parser():
     r.add_argument("--tolerance", type=float)
     r.add_argument("--coherence-cell", type=int,
                    help="largest cell of samples interpolated (1: shade every sample exactly)")
+    r.add_argument("--max-work", type=float, metavar="SECONDS", help=MAX_WORK_HELP)
     r.add_argument("--no-shadows", action="store_true",
                    help="leave out the shadow stage (the stripes in seconds: most of a full "
                         "render's time is its shadows)")
@@ -214,6 +219,7 @@ def parser():
     g.add_argument("-o", "--output", required=True)
     g.add_argument("--png", help="false-colour picture of the grid(s) with a lux legend")
     g.add_argument("--tolerance", type=float)
+    g.add_argument("--max-work", type=float, metavar="SECONDS", help=MAX_WORK_HELP)
     g.set_defaults(fn=_grid)
     c = sub.add_parser("convert", help="the exact rational Bezier patches of a CAD model")
     c.add_argument("model")

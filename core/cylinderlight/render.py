@@ -5,6 +5,7 @@ The result is channels (float arrays), not a picture: see SCENE_FORMAT's output 
 report says how long each stage took, how much work was done, and what was left out.
 """
 import ctypes as C
+import os
 import time
 
 import numpy as np
@@ -294,37 +295,47 @@ def check_memory(need, what):
                          f"{free / 2 ** 30:.1f} GiB available: lower them")
 
 
-# The (point, row) pairs a render or a grid may shade exactly at the most: every point for every
-# row of tubes. Coherence shades a tenth to a sixth of them on the shared scenes (README), at 12-60
-# us of one core per pair (teapot 32 x 24: 80 k pairs/s on the 2 cores), so above this a run takes
-# hours to days: refused before any work, naming the keys, rather than left to run.
-MAX_ROW_PAIRS = 2 ** 32
+# The least time of one core a (point, row) pair takes over a whole render or grid (coherence
+# interpolating what it can): office at 640 x 400 1.3 us (README's full renders), teapot_rows
+# 12 us, 100000 rows over the teapot at 32 x 24 6.4 us (every sample shaded exactly: the image is
+# smaller than a coherence cell), all in CPU time. So pairs x this / cores is a floor of the run
+# time: a run whose floor is beyond render.max_work (seconds, default 120) is refused before any
+# work, naming the keys and the estimate (docs/scene_format.md), instead of running for an hour.
+US_PER_PAIR = 1.0
 
 
-def check_work(points, rigs, what):
-    """Refuse `points` to shade under `rigs` beyond MAX_ROW_PAIRS (point, row) pairs."""
+def check_work(points, rigs, what, settings):
+    """Refuse `points` to shade under `rigs` when the estimate of the work exceeds the budget
+    settings["max_work"] (on settings["threads"] cores, 0: all); the estimate in seconds."""
     rows = [r.nrows for r in rigs]
-    if points * sum(rows) > MAX_ROW_PAIRS:
+    pairs = points * sum(rows)
+    cores = settings["threads"] or os.cpu_count() or 1
+    estimate = pairs * US_PER_PAIR * 1e-6 / cores
+    if estimate > settings["max_work"]:
         most = int(np.argmax(rows))
         raise SceneError(f"{what} under {sum(rows)} rows of tubes (the most in lamps[{most}].rows"
-                         f" or .row_offsets: {rows[most]}) are {points * sum(rows):.3g} (point, "
-                         f"row) pairs to shade, more than {MAX_ROW_PAIRS:.3g}: lower them")
+                         f" or .row_offsets: {rows[most]}) are {pairs:.3g} (point, row) pairs to "
+                         f"shade: at least {estimate:.0f} s of work on {cores} cores, more than "
+                         f"render.max_work = {settings['max_work']:g} s: lower them, or "
+                         "raise render.max_work (--max-work) to run anyway")
+    return estimate
 
 
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
-           shadows=None, coherence_cell=None, on_progress=None, cancel_event=None):
+           shadows=None, coherence_cell=None, max_work=None, on_progress=None,
+           cancel_event=None):
     """Render `scene` (a cylinderlight.scene.Scene); returns a RenderResult.
 
-    Overrides: width/height/antialias/tolerance/shadows/coherence_cell, camera (a scene-format
-    camera dict in the scene's units). on_progress(stage, done, total) is called from the calling
-    thread; setting cancel_event stops the work soon (raises cylinderlight._clib.Cancelled)."""
+    Overrides: width/height/antialias/tolerance/shadows/coherence_cell/max_work, camera (a
+    scene-format camera dict in the scene's units). on_progress(stage, done, total) is called
+    from the calling thread; setting cancel_event stops the work soon (raises cylinderlight._clib.Cancelled)."""
     from . import camera as cammod
     from . import visibility
 
     watch = Stopwatch()
     settings = dict(scene.render)
     for k, v in (("antialias", antialias), ("tolerance", tolerance),
-                 ("coherence_cell", coherence_cell)):
+                 ("coherence_cell", coherence_cell), ("max_work", max_work)):
         if v is not None:
             settings[k] = setting("render." + k, v)
     if shadows is not None:
@@ -346,7 +357,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     samples = cam["width"] * cam["height"] * aa * aa
     work = (f"{cam['width']} x {cam['height']} pixels at antialias {aa} (camera.width, "
             "camera.height, render.antialias)")
-    check_work(samples, scene.rigs, work)
+    check_work(samples, scene.rigs, work, settings)
     groups = ROW_GROUPS if scene.tunnels else row_groups(scene.rigs)[1]
     check_memory(cam["width"] * cam["height"] * aa * aa *
                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
@@ -365,7 +376,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     # the lamp entries {"fit": "tunnel"} become rigs fitted to this view (tunnel.py)
     scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam)
     if fits:  # with the fitted rigs' rows too
-        check_work(samples, scene.rigs, work)
+        check_work(samples, scene.rigs, work, settings)
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
@@ -470,7 +481,7 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
         check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
                       f"the grids' {sum(sizes)} points (the largest grids[{i}], "
                       f"{scene.grids[i]['nu']} x {scene.grids[i]['nv']}: grids[{i}].nu, .nv)")
-        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points")
+        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points", scene.render)
     cscene = CScene(scene.patches) if scene.patches.n else None
     out = []
     for g in scene.grids:

@@ -30,7 +30,7 @@ OBJECT_GEOMETRY = ("bpt", "cad", "quad", "box", "patches")
 OBJECT_KEYS = set(OBJECT_GEOMETRY) | {"material", "transform", "faces", "name"}
 RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance": 1e-3,
                    "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0,
-                   "coherence_cell": 32}
+                   "coherence_cell": 32, "max_work": 120}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
 MAX_SCENE_BYTES = 256 << 20  # a scene is settings and names; its models are other files
@@ -38,7 +38,8 @@ MAX_SCENE_BYTES = 256 << 20  # a scene is settings and names; its models are oth
 # scene loader holds them to (kind, low, high): an override goes through `setting`, as the key.
 SETTINGS = {"render.antialias": ("whole", 1, 16), "render.tolerance": ("number", 1e-9, 0.5),
             "render.threads": ("whole", 0, 256), "render.penumbra_lines": ("whole", 0, 16),
-            "render.coherence_cell": ("whole", 1, 256), "camera.width": ("whole", 1, MAX_SIDE),
+            "render.coherence_cell": ("whole", 1, 256), "render.max_work": ("number", 1e-3, 1e9),
+            "camera.width": ("whole", 1, MAX_SIDE),
             "camera.height": ("whole", 1, MAX_SIDE)}
 
 
@@ -188,7 +189,7 @@ class Scene:
         if out["diffuse_model"] not in ("cylinder", "strip"):
             raise SceneError("render.diffuse_model must be 'cylinder' or 'strip', "
                              f"got {out['diffuse_model']!r}")
-        for k in ("threads", "penumbra_lines", "coherence_cell"):
+        for k in ("threads", "penumbra_lines", "coherence_cell", "max_work"):
             out[k] = setting("render." + k, out[k])
         self.render = out
 

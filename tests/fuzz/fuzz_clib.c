@@ -20,6 +20,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -265,6 +266,28 @@ static void shade(bytes *b, const cl_scene *scene, rig_in *rigs, int nrigs, cons
                            sizeof err);
 }
 
+/* CL_FUZZ_PRINT=1 ./fuzz_clib INPUT prints the scene and camera an input makes (triage). */
+static void print_input(const scene_in *s, const cl_camera *c, const cl_visibility_settings *v)
+{
+    if (!getenv("CL_FUZZ_PRINT"))
+        return;
+    fprintf(stderr, "npatches %d ncp %lld nfaces %d nloops %d\n", s->d.npatches,
+            (long long)s->d.ncp, s->d.nfaces, s->d.nloops);
+    for (int p = 0; p < s->d.npatches && p < MAXP; p++) {
+        fprintf(stderr, "patch %d: degree %d %d offset %lld face %d domain %g %g %g %g\n", p,
+                s->degree[2 * p], s->degree[2 * p + 1], (long long)s->cp_offset[p], s->face[p],
+                s->domain[4 * p], s->domain[4 * p + 1], s->domain[4 * p + 2], s->domain[4 * p + 3]);
+    }
+    for (int64_t k = 0; k < s->d.ncp && k < MAXCP; k++)
+        fprintf(stderr, "cp %lld: %.17g %.17g %.17g %.17g\n", (long long)k, s->cp[4 * k],
+                s->cp[4 * k + 1], s->cp[4 * k + 2], s->cp[4 * k + 3]);
+    fprintf(stderr, "eye %g %g %g forward %g %g %g right %g %g %g up %g %g %g tan %g ortho %d %g "
+            "size %d x %d aa %d eps %g\n", c->eye[0], c->eye[1], c->eye[2], c->forward[0],
+            c->forward[1], c->forward[2], c->right[0], c->right[1], c->right[2], c->up[0],
+            c->up[1], c->up[2], c->tan_half_fov_y, c->ortho, c->ortho_half_height, c->width,
+            c->height, v->aa, v->eps_param);
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     bytes b = {data, size};
@@ -289,6 +312,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     cam.height = whole(&b, 6, 1, MAXSIDE);
     cl_visibility_settings vset = {.aa = whole(&b, 1, 1, 3), .threads = 1,
                                    .eps_param = number(&b, 0.0)};
+    print_input(&s, &cam, &vset);
     int64_t n = valid_side(cam.width, vset.aa) && valid_side(cam.height, vset.aa)
                     ? (int64_t)cam.width * cam.height * vset.aa * vset.aa
                     : 1;
