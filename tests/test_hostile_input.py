@@ -13,6 +13,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
 MODEL = os.path.join(ROOT, "examples", "teapot", "teapot_freeglut.bpt")
+SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
 
 
 def run(*args, cwd=None, timeout=120):
@@ -122,7 +123,7 @@ def test_work_beyond_the_limit_is_refused_before_it_starts(tmp_path):
 def test_slow_rigs_are_refused_with_the_estimate(tmp_path):
     """100000 rows properly apart on a 32 x 24 image: 3.1e8 (sample, row) pairs, about an hour on
     the 2 cores (6.4 us of CPU per pair), shown with progress but not refused. It is refused at
-    once with the estimate of the work (at least 154 s on 2 cores), naming the budget's key, its
+    once with the estimate of the work (at least 77 s on 2 cores), naming the budget's key, its
     option and the rows' key."""
     d = scene()
     d["lamps"][0].update(rows=100000, row_pitch=0.03)
@@ -130,7 +131,7 @@ def test_slow_rigs_are_refused_with_the_estimate(tmp_path):
     t = time.monotonic()
     p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"), "--width", "32",
             "--height", "24")
-    one_error_line(p, "render.max_work = 120 s", "--max-work", "lamps[0].rows", "at least 154 s",
+    one_error_line(p, "render.max_work = 60 s", "--max-work", "lamps[0].rows", "at least 77 s",
                    "3.07e+08")
     assert time.monotonic() - t < 30
     assert not os.path.exists(tmp_path / "x.exr")
@@ -153,19 +154,20 @@ def test_the_work_budget_is_the_users(tmp_path, command):
     assert p.returncode == 0 and os.path.exists(out), p.stderr
 
 
-def test_the_work_estimate_is_a_floor():
+@pytest.mark.parametrize("path,size", [(EXAMPLE, (32, 24)),
+                                       (os.path.join(SHARED, "office.json"), (320, 200))])
+def test_the_work_estimate_is_a_floor(path, size):
     """The estimate (pairs x US_PER_PAIR of one core) is below the CPU time the render takes, so
-    what it refuses would take longer still: teapot at 32 x 24, in this process."""
+    what it refuses would take longer still: teapot at 32 x 24 and office at 320 x 200 (its
+    smooth walls make it the cheapest per pair of the shared scenes), in this process."""
     from cylinderlight import render as rmod
-    from cylinderlight.scene import Scene
+    from cylinderlight.scene import load_scene
 
-    d = scene()
-    d["camera"].update(width=32, height=24)
-    s = Scene.from_dict(d, ROOT)
+    s = load_scene(path)
     cpu = time.process_time()
-    rmod.render(s)
+    rmod.render(s, width=size[0], height=size[1])
     cpu = time.process_time() - cpu
-    pairs = 32 * 24 * s.render["antialias"] ** 2 * sum(r.nrows for r in s.rigs)
+    pairs = size[0] * size[1] * s.render["antialias"] ** 2 * sum(r.nrows for r in s.rigs)
     assert pairs * rmod.US_PER_PAIR * 1e-6 < cpu
 
 

@@ -2,8 +2,8 @@
 # The hostile-input campaign, long (make fuzz):
 #   1. the coverage-guided fuzzers (tests/fuzz/run.py --long): the C library's entry points under
 #      libFuzzer with ASan/UBSan and the scene loader under atheris, FUZZ_SECONDS (600) each,
-#      going on after each finding to count them; figures in build/fuzz/<target>-long.json, the
-#      findings in build/fuzz/crashes/<target>. FUZZ_MERGE=1 folds the new inputs into
+#      going on after each finding to count them; figures in build/bench/fuzz-<target>-long.json,
+#      the findings in build/fuzz/crashes/<target>. FUZZ_MERGE=1 folds the new inputs into
 #      tests/fuzz/corpus, minimised (then commit them);
 #   2. the property tests of the scene loader and the options with 20 times the examples, drawn
 #      anew on every run, and 20 times the Ctrl-C and SIGKILL repetitions, with the C library's

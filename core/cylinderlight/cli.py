@@ -153,7 +153,7 @@ def _place(args):
         place_command(args)
 
 
-MAX_WORK_HELP = ("run work estimated beyond render.max_work seconds (default 120) instead of "
+MAX_WORK_HELP = ("run work estimated beyond render.max_work seconds (default 60) instead of "
                  "refusing it")
 
 

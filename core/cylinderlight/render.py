@@ -296,12 +296,13 @@ def check_memory(need, what):
 
 
 # The least time of one core a (point, row) pair takes over a whole render or grid (coherence
-# interpolating what it can): office at 640 x 400 1.3 us (README's full renders), teapot_rows
-# 12 us, 100000 rows over the teapot at 32 x 24 6.4 us (every sample shaded exactly: the image is
-# smaller than a coherence cell), all in CPU time. So pairs x this / cores is a floor of the run
-# time: a run whose floor is beyond render.max_work (seconds, default 120) is refused before any
-# work, naming the keys and the estimate (docs/scene_format.md), instead of running for an hour.
-US_PER_PAIR = 1.0
+# interpolating what it can), in CPU time: office at 640 x 400 0.67 us, teapot_rows about 12 us
+# (README's full renders), 100000 rows over the teapot at 32 x 24 6.4 us (every sample shaded
+# exactly: the image is smaller than a coherence cell). So pairs x this / cores is a floor of the
+# run time: a run whose floor is beyond render.max_work (seconds, default 60) is refused before
+# any work, naming the keys and the estimate (docs/scene_format.md), instead of running for an
+# hour.
+US_PER_PAIR = 0.5
 
 
 def check_work(points, rigs, what, settings):
@@ -328,7 +329,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
 
     Overrides: width/height/antialias/tolerance/shadows/coherence_cell/max_work, camera (a
     scene-format camera dict in the scene's units). on_progress(stage, done, total) is called
-    from the calling thread; setting cancel_event stops the work soon (raises cylinderlight._clib.Cancelled)."""
+    from the calling thread; setting cancel_event stops the work soon (raises
+    cylinderlight._clib.Cancelled)."""
     from . import camera as cammod
     from . import visibility
 

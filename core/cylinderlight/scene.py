@@ -30,7 +30,7 @@ OBJECT_GEOMETRY = ("bpt", "cad", "quad", "box", "patches")
 OBJECT_KEYS = set(OBJECT_GEOMETRY) | {"material", "transform", "faces", "name"}
 RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance": 1e-3,
                    "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0,
-                   "coherence_cell": 32, "max_work": 120}
+                   "coherence_cell": 32, "max_work": 60}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
 MAX_SCENE_BYTES = 256 << 20  # a scene is settings and names; its models are other files

@@ -161,7 +161,8 @@ static void make_scene(bytes *b, scene_in *s)
         s->d.ncp = whole(b, 0, -1, (int32_t)ncp); /* fewer than the patches use */
 }
 
-/* A rig of rows along x, across -y, emitting toward -z (normal = axis x across), above the patch. */
+/* A rig of rows along x, across -y, emitting toward -z (normal = axis x across), above the
+ * patch. */
 typedef struct {
     double row_offset[MAXROWS], x0[MAXTUBES], x1[MAXTUBES];
     cl_rig r;
@@ -252,8 +253,9 @@ static void shade(bytes *b, const cl_scene *scene, rig_in *rigs, int nrigs, cons
         groups.nrows = nrows + 1;
     cl_shade_stats stats;
     cl_progress prog = {0, 0, 0};
-    int rc = cl_shade(scene, rig, nrigs, (c & 8) ? NULL : mats, (c & 8) ? 0 : 2, npts, P, N, V, mat, self, &set, E,
-                      dif, spec, (c & 1) ? &groups : NULL, &stats, &prog, err, sizeof err);
+    int rc = cl_shade(scene, rig, nrigs, (c & 8) ? NULL : mats, (c & 8) ? 0 : 2, npts, P, N, V,
+                      mat, self, &set, E, dif, spec, (c & 1) ? &groups : NULL, &stats, &prog, err,
+                      sizeof err);
     if (rc == CL_OK)
         for (int64_t k = 0; k < npts; k++)
             if (!(E[k] >= 0.0) || !isfinite(E[k]) || !isfinite(dif[3 * k]) ||

@@ -1,14 +1,16 @@
 """Run the coverage-guided fuzzers (tools/run_fuzz.sh; `make test` runs them short through
-tests/test_fuzz.py), and write their figures to build/fuzz/<target>-<mode>.json.
+tests/test_fuzz.py), and write their figures to build/bench/fuzz-<target>-<mode>.json.
 
 Targets: `clib` (libFuzzer, the C library's entry points under ASan/UBSan, tests/fuzz/fuzz_clib.c)
 and `scene` (atheris, the scene loader, tests/fuzz/fuzz_scene.py). For each:
-  1. replay: every input of tests/fuzz/corpus/<target> and tests/fuzz/regressions/<target> (the
-     inputs that once crashed or hung, kept as they were found) must pass;
-  2. fresh: a bounded run from that corpus, its new inputs in build/fuzz/work/<target> (the
+  1. the regressions: every input of tests/fuzz/regressions/<target> (the inputs that once
+     crashed or hung, kept as they were found) must pass;
+  2. fresh: a bounded run from tests/fuzz/corpus/<target> (libFuzzer runs each of its inputs
+     first: they must pass too, and give the corpus' coverage), its new inputs in build/fuzz/work/<target> (the
      repository's corpus is read, never written; `--merge` folds the new inputs into it,
-     minimised, keeping the hand-written seeds, seed-*). A crash, an uncaught exception, a sanitizer report or an input slower than
-     --timeout fails the run and is written to build/fuzz/crashes/<target>/.
+     minimised, keeping the hand-written seeds, seed-*). A crash, an uncaught exception, a
+     sanitizer report or an input slower than --timeout fails the run and is written to
+     build/fuzz/crashes/<target>/.
 
 usage: run.py [--seconds N] [--timeout S] [--long] [--merge] [target ...]
 """
@@ -27,7 +29,8 @@ BUILD = os.path.join(ROOT, "build", "fuzz")
 PYTHON = os.path.join(ROOT, ".venv", "bin", "python")
 # libFuzzer's -merge runs the target again as its argv[0]: the scene target is an executable script
 # (its `env python3` is the venv's, first on PATH)
-TARGETS = {"clib": [os.path.join(BUILD, "fuzz_clib")], "scene": [os.path.join(FUZZ, "fuzz_scene.py")]}
+TARGETS = {"clib": [os.path.join(BUILD, "fuzz_clib")],
+           "scene": [os.path.join(FUZZ, "fuzz_scene.py")]}
 # libFuzzer's status lines: "#39372	DONE   cov: 409 ft: 769 corp: 44/22Kb ...".
 STATUS = re.compile(r"^#(\d+)\s+\w+\s+cov: (\d+) ft: (\d+) corp: (\d+)", re.M)
 SANITIZERS = {"ASAN_OPTIONS": "abort_on_error=1:detect_leaks=1",
@@ -73,14 +76,15 @@ def run(target, seconds, timeout, long, merge):
               f"-artifact_prefix={crashes}/"]
     figures = {"target": target, "mode": "long" if long else "short", "timeout_s": timeout}
 
-    rc, log, secs = fuzz(target, common + ["-runs=0", corpus] + ([regressions] if inputs(
-        regressions) else []), f"{target}-replay.log")
-    execs, edges, features, _ = status(log)
-    figures["replay"] = {"inputs": len(inputs(corpus)) + len(inputs(regressions)),
-                         "edges": edges, "features": features, "seconds": round(secs, 1),
-                         "passed": rc == 0}
+    # the regressions apart (the fresh run below starts by running every input of the corpus)
+    rc, log, secs = fuzz(target, common + ["-runs=0", regressions], f"{target}-replay.log")
+    figures["regressions"] = {"inputs": len(inputs(regressions)), "seconds": round(secs, 1),
+                              "passed": rc == 0}
     if rc != 0:
-        return figures, f"{target}: replaying the corpus failed (build/fuzz/{target}-replay.log)"
+        return figures, f"{target}: a regression input fails (build/fuzz/{target}-replay.log)"
+    if not long:  # a short run starts from the kept corpus alone: its time stays the same
+        shutil.rmtree(work)
+        os.makedirs(work)
 
     before = set(inputs(crashes))
     # Short: one run, stopped by the first finding. Long: runs restarted after each finding
@@ -95,6 +99,10 @@ def run(target, seconds, timeout, long, merge):
         execs += status(log)[0]
         secs += took
     _, edges, features, size = status(logs[-1])
+    inited = re.search(r"^#\d+\s+INITED cov: (\d+) ft: (\d+)", logs[0], re.M)
+    figures["corpus"] = {"inputs": len(inputs(corpus)),
+                         "edges": int(inited.group(1)) if inited else 0,
+                         "features": int(inited.group(2)) if inited else 0}
     total = TOTAL.search(logs[-1])
     found = sorted(set(inputs(crashes)) - before)
     figures["fresh"] = {"seconds": round(secs, 1), "runs": len(rcs), "execs": execs,
@@ -105,19 +113,23 @@ def run(target, seconds, timeout, long, merge):
                         "hangs": sum(f.startswith("timeout-") for f in found),
                         "slow": sum(f.startswith("slow-unit-") for f in found),
                         "ooms": sum(f.startswith("oom-") for f in found), "found": found,
-                        "passed": not any(rcs) and not [f for f in found if not f.startswith("slow")]}
+                        "passed": not any(rcs) and all(f.startswith("slow") for f in found)}
     if merge:
         merged = os.path.join(BUILD, "merged", target)
         shutil.rmtree(merged, ignore_errors=True)
         os.makedirs(merged)
-        fuzz(target, common + ["-merge=1", merged, corpus, work], f"{target}-merge.log")
+        # the fewest inputs that keep every edge (not every hit count: a tenth of the files)
+        fuzz(target, common + ["-merge=1", "-use_counters=0", merged, corpus, work],
+             f"{target}-merge.log")
         for seed in inputs(corpus):  # the hand-written seeds stay, readable
             if seed.startswith("seed-"):
                 shutil.copy(os.path.join(corpus, seed), merged)
         shutil.rmtree(corpus)
         shutil.copytree(merged, corpus)
         figures["merged_corpus"] = len(inputs(corpus))
-    with open(os.path.join(BUILD, f"{target}-{figures['mode']}.json"), "w") as f:
+    os.makedirs(os.path.join(ROOT, "build", "bench"), exist_ok=True)
+    with open(os.path.join(ROOT, "build", "bench", f"fuzz-{target}-{figures['mode']}.json"),
+              "w") as f:
         json.dump(figures, f, indent=1)
     if not figures["fresh"]["passed"]:
         return figures, (f"{target}: the fuzzer found {', '.join(found) or 'a failure'} in "
@@ -142,8 +154,10 @@ def main(argv=None):
     for target in a.targets or sorted(TARGETS):
         figures, failure = run(target, a.seconds, a.timeout, a.long, a.merge)
         fresh = figures.get("fresh", {})
-        print(f"fuzz {target}: replayed {figures['replay']['inputs']} inputs "
-              f"({figures['replay']['edges']} edges); fresh {fresh.get('seconds', 0)} s, "
+        corpus = figures.get("corpus", {})
+        print(f"fuzz {target}: {figures['regressions']['inputs']} regressions; corpus "
+              f"{corpus.get('inputs', 0)} inputs ({corpus.get('edges', 0)} edges); fresh "
+              f"{fresh.get('seconds', 0)} s, "
               f"{fresh.get('execs', 0)} execs ({fresh.get('execs_per_s', 0)}/s), "
               f"{fresh.get('edges', 0)} edges, {fresh.get('crashes', 0)} crashes, "
               f"{fresh.get('hangs', 0)} hangs")
