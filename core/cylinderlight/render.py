@@ -359,12 +359,12 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     samples = cam["width"] * cam["height"] * aa * aa
     work = (f"{cam['width']} x {cam['height']} pixels at antialias {aa} (camera.width, "
             "camera.height, render.antialias)")
-    check_work(samples, scene.rigs, work, settings)
     groups = ROW_GROUPS if scene.tunnels else row_groups(scene.rigs)[1]
     check_memory(cam["width"] * cam["height"] * aa * aa *
                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "
                   f"(camera.width, camera.height, render.antialias)")
+    check_work(samples, scene.rigs, work, settings)  # a budget the user may raise: after memory
 
     def stage_progress(stage):
         return (lambda d, t: on_progress(stage, d, t)) if on_progress else None
