@@ -165,10 +165,14 @@ def test_the_work_estimate_is_a_floor(path, size):
 
     s = load_scene(path)
     cpu = time.process_time()
-    rmod.render(s, width=size[0], height=size[1])
+    res = rmod.render(s, width=size[0], height=size[1])
     cpu = time.process_time() - cpu
     pairs = size[0] * size[1] * s.render["antialias"] ** 2 * sum(r.nrows for r in s.rigs)
     assert pairs * rmod.US_PER_PAIR * 1e-6 < cpu
+    # the report gives the estimate (on all cores) and the budget
+    cores = os.cpu_count()
+    assert res.report["work"] == {"estimate_s": round(pairs * rmod.US_PER_PAIR * 1e-6 / cores, 3),
+                                  "max_work": 60}
 
 
 # -- scenes that gave tracebacks ---------------------------------------------------------------

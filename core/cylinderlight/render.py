@@ -364,7 +364,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "
                   f"(camera.width, camera.height, render.antialias)")
-    check_work(samples, scene.rigs, work, settings)  # a budget the user may raise: after memory
+    estimate = check_work(samples, scene.rigs, work, settings)  # a budget: after the memory
 
     def stage_progress(stage):
         return (lambda d, t: on_progress(stage, d, t)) if on_progress else None
@@ -378,7 +378,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     # the lamp entries {"fit": "tunnel"} become rigs fitted to this view (tunnel.py)
     scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam)
     if fits:  # with the fitted rigs' rows too
-        check_work(samples, scene.rigs, work, settings)
+        estimate = check_work(samples, scene.rigs, work, settings)
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
@@ -442,6 +442,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      "threads": settings["threads"],
                      "penumbra_lines": settings["penumbra_lines"],
                      "coherence_cell": settings["coherence_cell"]},
+        "work": {"estimate_s": round(estimate, 3), "max_work": settings["max_work"]},
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
         "visibility_stats": vis_stats,
         "shading_stats": stats,

@@ -6,8 +6,9 @@ and `scene` (atheris, the scene loader, tests/fuzz/fuzz_scene.py). For each:
   1. the regressions: every input of tests/fuzz/regressions/<target> (the inputs that once
      crashed or hung, kept as they were found) must pass;
   2. fresh: a bounded run from tests/fuzz/corpus/<target> (libFuzzer runs each of its inputs
-     first: they must pass too, and give the corpus' coverage), its new inputs in build/fuzz/work/<target> (the
-     repository's corpus is read, never written; `--merge` folds the new inputs into it,
+     first: they must pass too, and give the corpus' coverage), its new inputs in
+     build/fuzz/work/<target> (emptied first in a short run; the repository's corpus is read,
+     never written; `--merge` folds the new inputs into it,
      minimised, keeping the hand-written seeds, seed-*). A crash, an uncaught exception, a
      sanitizer report or an input slower than --timeout fails the run and is written to
      build/fuzz/crashes/<target>/.
