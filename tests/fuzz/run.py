@@ -9,9 +9,8 @@ and `scene` (atheris, the scene loader, tests/fuzz/fuzz_scene.py). For each:
      first: they must pass too, and give the corpus' coverage), its new inputs in
      build/fuzz/work/<target> (emptied first in a short run; the repository's corpus is read,
      never written; `--merge` folds the new inputs into it, minimised, keeping the hand-written
-     seeds, seed-*). A crash, an uncaught exception, a
-     sanitizer report or an input slower than --timeout fails the run and is written to
-     build/fuzz/crashes/<target>/.
+     seeds, seed-*). A crash, an uncaught exception, a sanitizer report or an input slower than
+     --timeout fails the run and is written to build/fuzz/crashes/<target>/.
 
 usage: run.py [--seconds N] [--timeout S] [--long] [--merge] [target ...]
 """
