@@ -39,6 +39,7 @@ LIMITS = {
     "render.threads": Limit("whole", 0, 256),
     "render.penumbra_lines": Limit("whole", 0, 16),
     "render.coherence_cell": Limit("whole", 1, 256),
+    "render.max_work": Limit("number", 1e-3, 1e9),
     "grids.nu": Limit("whole", 1, MAX_COUNT),
     "grids.nv": Limit("whole", 1, MAX_COUNT),
     "point_lights.intensity": Limit("number", 0.0, MAX_INTENSITY),
@@ -222,6 +223,7 @@ class RenderSettings(_SceneEntry):
     threads: int = 0
     penumbra_lines: int = 0
     coherence_cell: int = 32
+    max_work: float = 60.0  # seconds: work estimated beyond it is refused (render.check_work)
 
     DIFFUSE_MODELS = ("cylinder", "strip")
 

@@ -38,7 +38,7 @@ def grid_illuminance(scene, on_progress=None, cancel_event=None):
         check_memory(sum(sizes) * BYTES_PER_GRID_POINT,
                       f"the grids' {sum(sizes)} points (the largest grids[{i}], "
                       f"{scene.grids[i].nu} x {scene.grids[i].nv}: grids[{i}].nu, .nv)")
-        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points")
+        check_work(sum(sizes), scene.rigs, f"the grids' {sum(sizes)} points", scene.render)
     cscene = CScene(scene.patches) if scene.patches.n else None
     out = []
     for g in scene.grids:
