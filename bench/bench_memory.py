@@ -18,7 +18,7 @@ import sys
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from cylinderlight import placement, render as render_module
+from cylinderlight import memory, placement, render as render_module
 
 CHILD = """
 import json, resource, sys
@@ -41,8 +41,8 @@ def measure(scene, width, height, groups):
     r = child_peak(CHILD, scene=scene, width=width, height=height, groups=groups)
     samples = width * height * r["antialias"] ** 2
     r["bytes_per_sample"] = round((r["peak_kib"] - r["before_kib"]) * 1024 / samples, 1)
-    r["estimate_per_sample"] = (render_module.BYTES_PER_SAMPLE +
-                                render_module.BYTES_PER_GROUP * r["groups"])
+    r["estimate_per_sample"] = (memory.BYTES_PER_SAMPLE +
+                                memory.BYTES_PER_GROUP * r["groups"])
     return r
 
 
@@ -109,9 +109,9 @@ def main():
     per_point, runs = growth(GRID_CHILD, os.path.join(_bench.SCENES, "office.json"), (300, 600),
                              lambda n: n * n)
     grids = {"scene": "office.json", "sizes": [300, 600], "runs": runs,
-             "bytes_per_point": per_point, "estimate_per_point": render_module.BYTES_PER_GRID_POINT}
+             "bytes_per_point": per_point, "estimate_per_point": memory.BYTES_PER_GRID_POINT}
     print(f"office grid 300^2 -> 600^2: {per_point:.1f} B per point, estimate "
-          f"{render_module.BYTES_PER_GRID_POINT}")
+          f"{memory.BYTES_PER_GRID_POINT}")
     per_pixel, runs = growth(PLACE_CHILD, os.path.join(_bench.SCENES, "teapot_rows.json"),
                              (640, 1280), lambda n: n * (n * 3 // 4))
     placing = {"scene": "teapot_rows.json", "widths": [640, 1280], "runs": runs,

@@ -167,31 +167,25 @@ def main():
     assert math.isnan(lib.cl_row_illuminance(C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
                                              _clib.vec3([0, 0, 1]), None, 0, 0, 1e-3))
     scene.close()
-    # coherence fill and error test: cells at the grid's edges (one-sample sides, degenerate
-    # ones), then bad cells
+    # coherence on grids with one-sample sides and cells of every size at their edges, with NaN
+    # and infinite values among the exact ones (the error test never passes them), two threads;
+    # then a bad measure index and a cell size out of range, each refused
     from cylinderlight import coherence
     rng = np.random.default_rng(3)
-    vals = rng.random((9, 7, 3, 2)).astype(np.float32)
-    done, filled = np.zeros((9, 7, 3), bool), np.zeros((9, 7, 3), bool)
-    done[::2, ::2] = done[:, -1] = done[-1] = True
-    cells = np.array([[0, 0, 6, 8], [4, 4, 6, 6], [6, 0, 6, 8], [0, 8, 6, 8], [2, 2, 2, 2]]).T
-    coherence._fill(vals, done, filled, cells, rng.random((5, 3)) < 0.7)
-    # the error test on the same cells (two threads), with NaN and infinite values among them
-    vals[1, 1, 0, 0], vals[4, 2, 1, 1] = np.nan, np.inf
-    measure = (np.zeros((9, 7), np.int32), rng.random((1, 3, 2)))
-    n = cells.shape[1]
-    coherence._judge(vals, measure, 1e-3, np.ones(3), cells, np.ones((n, 3), bool),
-                     np.ones(n, bool), np.ones(n), 2)
-    for bad in ([0, 0, 7, 8], [-1, 0, 2, 2], [3, 0, 2, 2], [0, 0, 2, 9]):
-        for call in (lambda c: coherence._fill(vals, done, filled, c, np.ones((1, 3), bool)),
-                     lambda c: coherence._judge(vals, measure, 1e-3, np.ones(3), c,
-                                                np.ones((1, 3), bool), np.ones(1, bool),
-                                                np.ones(1), 1)):
-            try:
-                call(np.array([bad]).T)
-                raise AssertionError(f"cell {bad} outside the grid accepted")
-            except _clib.CLibError:
-                pass
+    for H, W, cell in ((9, 7, 4), (1, 13, 8), (17, 1, 2), (2, 2, 256), (31, 45, 16)):
+        table = rng.random((H, W, 3, 2)) * 100 + 1
+        table[rng.random((H, W)) < 0.05] = np.nan
+        table[rng.random((H, W)) < 0.05] = np.inf
+        key = (rng.random((H, W)) < 0.1).astype(int) - (rng.random((H, W)) < 0.05)
+        coherence.refine(key, lambda iy, ix, mask, report: table[iy, ix], 3, 2, 1e-3, cell,
+                         (np.zeros((H, W), np.int32), rng.random((1, 3, 2))), threads=2)
+    for kw in ({"measure": (np.ones((9, 7), np.int32), np.ones((1, 1, 1)))}, {"cell": 257}):
+        try:
+            coherence.refine(np.zeros((9, 7), int), lambda iy, ix, m, r: np.ones((len(iy), 1, 1)),
+                             1, 1, 1e-3, kw.get("cell", 4), kw.get("measure"))
+            raise AssertionError(f"coherence accepted {kw}")
+        except _clib.CLibError:
+            pass
     # no lattice sample sees a surface (a patch smaller than a cell, a box seen from far): the
     # error test's largest values are zeros, one per quantity (a scalar was read past its end)
     key = np.full((9, 9), -1)

@@ -112,7 +112,7 @@ def test_bad_coherence_cell_option_is_named(tmp_path):
 def test_render_larger_than_memory_is_refused_before_any_work(tmp_path):
     """16000 x 16000 samples (under the sample limit) need about 100 GiB: refused at once, naming
     the keys, instead of being killed by the system part way (FreeCAD with it)."""
-    from cylinderlight import render as R
+    from cylinderlight import memory as R
 
     need = 16000 * 16000 * (R.BYTES_PER_SAMPLE + R.BYTES_PER_GROUP * 2)
     free = R.available_memory()
@@ -138,7 +138,7 @@ def test_grid_larger_than_memory_is_refused_before_any_work(tmp_path):
 
 def test_placement_larger_than_memory_is_refused_before_any_work(tmp_path):
     """Placement's view at 16384 x 16384 pixels (the largest side) needs about 50 GiB."""
-    from cylinderlight import placement, render as R
+    from cylinderlight import memory as R, placement
 
     free = R.available_memory()
     if free is None or free >= 16384 ** 2 * placement.BYTES_PER_SAMPLE:

@@ -117,35 +117,36 @@ def test_biquadratic_field_is_reproduced_on_any_grid_shape():
         assert counts["samples_shaded"] + counts["samples_interpolated"] == H * W
 
 
-def test_fill_writes_only_accepted_groups_not_shaded_and_refuses_cells_outside_the_grid():
-    """The C fill (cl_coherence_fill) against the biquadratic written out here: it writes the
-    accepted groups of every sample of a cell except the shaded ones, and a cell reaching outside
-    the grid is an error that names it, with nothing written; it counts the pairs it newly fills."""
-    H, W, G = 9, 13, 3
-    ys, xs = np.mgrid[0:H, 0:W]
-    truth = np.stack([1 + 0.3 * xs + 0.2 * ys - 0.05 * xs * ys + 0.01 * xs ** 2 * ys ** 2,
-                      2 - 0.1 * xs ** 2 + 0.4 * ys, 3 + 0.02 * xs * ys ** 2], axis=2)
-    vals = np.zeros((H, W, G, 1), np.float32)
-    done = np.zeros((H, W, G), bool)
-    nodes = np.ix_([0, 4, 8], [0, 6, 12])  # the nine nodes of the cell (0, 0)-(12, 8)
-    vals[nodes] = truth[nodes][..., None]
-    done[nodes] = True
-    done[3, 5, 0] = True  # shaded: kept as it is (0 here)
-    filled = np.zeros_like(done)
-    cell, ok = np.array([[0], [0], [12], [8]]), np.array([[True, False, True]])
-    # 117 samples less the 9 nodes in groups 0 and 2, and the one shaded in group 0
-    assert coherence._fill(vals, done, filled, cell, ok) == 2 * (117 - 9) - 1
-    assert filled.sum() == 2 * (117 - 9) - 1
-    assert np.allclose(vals[..., 0, 0][~done[..., 0]], truth[..., 0][~done[..., 0]], rtol=1e-6)
-    assert vals[3, 5, 0, 0] == 0 and not filled[3, 5, 0]
-    assert not filled[..., 1].any() and not vals[..., 1, 0][~done[..., 1]].any()
-    assert np.allclose(vals[..., 2, 0], truth[..., 2], rtol=1e-6)
-    assert coherence._fill(vals, done, filled, cell, ok) == 0  # filled already: none newly
-    before = vals.copy()
-    with pytest.raises(CLibError, match=r"cell 0 \(0, 0\)-\(13, 8\) is not inside the 13 x 9 grid"):
-        coherence._fill(vals, done, filled, np.array([[0], [0], [13], [8]]),
-                        np.ones((1, G), bool))
-    assert np.array_equal(vals, before)
+def test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic():
+    """Three groups on a grid with a kink in one: every (sample, group) pair shaded keeps the
+    exact value (float32), never one interpolated over it, and the pairs interpolated are the
+    biquadratic of their cell, which is exact for the two smooth groups."""
+    H, W = 33, 49
+    key = np.zeros((H, W), int)
+
+    def truth(ys, xs):
+        x, y = xs / 8.0, ys / 8.0
+        return np.stack([1 + 0.3 * x + 0.2 * y - 0.05 * x * y + 0.01 * x ** 2 * y ** 2,
+                         2 - 0.1 * x ** 2 + 0.4 * y,
+                         3 + np.abs(xs - 20.5) / 4.0], axis=1)[..., None]
+
+    asked = np.zeros((H, W, 3), bool)
+
+    def shade(ys, xs, mask, progress):
+        assert not (asked[ys, xs] & mask).any(), "a pair was shaded twice"
+        asked[ys, xs] |= mask
+        return truth(ys, xs)
+
+    vals, counts = coherence.refine(key, shade, 3, 1, 1e-6, 16)
+    Y, X = np.mgrid[0:H, 0:W]
+    ref = truth(Y.ravel(), X.ravel()).reshape(H, W, 3).astype(np.float32)
+    assert np.array_equal(vals[..., 0][asked], ref[asked])
+    assert (~asked[..., :2]).sum() > 0.5 * H * W  # the smooth groups are mostly interpolated
+    assert np.allclose(vals[..., :2, 0], ref[..., :2], rtol=1e-6, atol=1e-6)
+    # the kinked group is shaded along its kink, interpolated (to the tolerance) elsewhere
+    assert asked[:, 20:22, 2].all() and not asked[..., 2].all()
+    assert np.allclose(vals[..., 2, 0], ref[..., 2], rtol=3e-6, atol=0)
+    assert counts["group_share_shaded"] == round(asked.mean(), 4)
 
 
 def test_progress_follows_the_exact_shading_never_ahead_of_it():
@@ -341,77 +342,56 @@ def test_orthographic_view_direction_is_the_cameras():
     assert np.allclose(got[hit], spe[hit, 0], rtol=2e-3, atol=0)
 
 
-def test_judge_accepts_groups_whose_interpolants_hold_lets_errors_cancel_and_names_bad_input():
-    """The C error test (cl_coherence_judge) on one cell of 9 x 9 samples, against what the
-    module's rule gives by hand: a biquadratic group passes (no error); a group with a bump of
-    size b at a test point errs by b there, in units of tol (|light| + 1e-3 M); two opposite
-    bumps cancel in the sum, so every group passes together, and a lone bump beyond the budget
-    keeps its group open while the others pass (taking nothing from the budget); a cell that
-    sees two surfaces passes nothing; a bad measure index or a cell outside the grid is an error
-    that names it."""
+def test_error_test_passes_groups_whose_interpolants_hold_lets_errors_cancel_names_bad_input():
+    """The error test on one cell of 9 x 9 samples (its corners the lattice, then its nodes and
+    test points), seen by which groups the next pass shades again, against what the rule gives by
+    hand: a biquadratic group passes (no error); a group with a bump of size b at a test point
+    errs by b there, in units of tol (|light| + 1e-3 M); two opposite bumps cancel in the sum, so
+    every group passes together, and a lone bump beyond the budget keeps its group open while
+    the others pass; a cell that sees two surfaces passes nothing; a bad measure index is an error
+    that names the sample."""
     H = W = 9
-    ys, xs = np.mgrid[0:H, 0:W]
-    smooth = 50.0 + 0.5 * xs + 0.25 * ys + xs * ys ** 2 / 64.0  # exact in float32
-    vals = np.zeros((H, W, 3, 1), np.float32)
-    vals[..., 0, 0] = smooth
-    vals[..., 1, 0] = vals[..., 2, 0] = 25.0
-    cell = np.array([[0], [0], [8], [8]])
-    index, mats = np.zeros((H, W), np.int32), np.ones((1, 1, 1))
-    tol, top = 1e-3, np.array([100.0])
+    tol = 1e-3
 
-    def judge(v, open_=(True, True, True), same=True, budget=1.0):
-        return coherence._judge(v, (index, mats), tol, top, cell, np.array([open_]),
-                                np.array([same]), np.array([budget]), 1)
+    def refine_with(bumps, key=None):
+        """The groups shaded again after the first pass over the cell, given bumps {(y, x, group):
+        size} on a smooth group 0 and two flat groups of 25."""
+        def f(ys, xs):
+            v = np.stack([50.0 + 0.5 * xs + 0.25 * ys + xs * ys ** 2 / 64.0,
+                          np.full(len(ys), 25.0), np.full(len(ys), 25.0)], axis=1)
+            for (y, x, g), b in bumps.items():
+                v[(ys == y) & (xs == x), g] += b
+            return v[..., None]
 
-    ok, left = judge(vals)
-    assert ok.all() and left[0] == 1.0
-    # a bump of b at the test point (2, 2) errs by b / (tol (light there + 0.1)) of the budget
-    light = smooth[2, 2] + 50.0
+        passes = []
+
+        def shade(ys, xs, mask, progress):
+            passes.append(mask.any(axis=0))
+            return f(ys, xs)
+
+        coherence.refine(np.zeros((H, W), int) if key is None else key, shade, 3, 1, tol, 8,
+                         threads=1)
+        assert passes[0].all() and passes[1].all()  # the lattice, then the cell's 17 points
+        return passes[2].tolist() if len(passes) > 2 else [False] * 3
+
+    assert refine_with({}) == [False, False, False]
+    # M is the light at the corner (8, 8) (the brightest of the lattice): 50 + 4 + 2 + 8 + 50
+    light = 50.0 + 0.5 * 2 + 0.25 * 2 + 2 * 4 / 64.0 + 50.0  # at the test point (2, 2)
 
     def units(b):
-        return b / (tol * (light + b + 0.1))
+        return b / (tol * (light + b + 1e-3 * 114.0))
 
-    v = vals.copy()
-    v[2, 2, 1, 0] += 3 / 64
-    assert units(3 / 64) < 0.5 and judge(v)[0].all()
-    v[2, 2, 1, 0] += 7 / 64
-    assert units(10 / 64) > 1.0
-    ok, left = judge(v)
-    assert ok[0].tolist() == [True, False, True] and left[0] == 1.0  # the others err by nothing
+    assert units(3 / 64) < 0.5 and refine_with({(2, 2, 1): 3 / 64}) == [False] * 3
+    assert units(10 / 64) > 1.0 and refine_with({(2, 2, 1): 10 / 64}) == [False, True, False]
     # a small bump in one group (within half the budget) and a large one in another elsewhere:
-    # the first passes and takes its error from the budget the other is left to refine with
-    v = vals.copy()
-    v[2, 2, 1, 0] += 1 / 32  # exact in float32, as all values here
-    v[6, 6, 2, 0] += 0.5
-    ok, left = judge(v)
-    assert ok[0].tolist() == [True, True, False]
-    assert left[0] == pytest.approx(1.0 - units(1 / 32), rel=1e-12)
-    v = vals.copy()
-    v[2, 2, 1, 0] += 0.15
-    v[2, 2, 2, 0] -= 0.15
-    assert judge(v)[0].all()
-    ok, left = judge(v, open_=(True, False, True))
-    assert ok[0].tolist() == [True, False, False] and left[0] == 1.0
-    assert not judge(vals, same=False)[0].any()
-    bad = index.copy()
+    # the first passes, the other is refined
+    assert refine_with({(2, 2, 1): 1 / 32, (6, 6, 2): 0.5}) == [False, False, True]
+    assert refine_with({(2, 2, 1): 0.15, (2, 2, 2): -0.15}) == [False] * 3
+    two = np.zeros((H, W), int)
+    two[:, 5:] = 1
+    assert refine_with({}, key=two) == [True] * 3
+    bad = np.zeros((H, W), np.int32)
     bad[3, 7] = 1
     with pytest.raises(CLibError, match=r"measure of sample \(7, 3\) is 1, not one of the 1"):
-        coherence._judge(vals, (bad, mats), tol, top, cell, np.ones((1, 3), bool),
-                         np.array([True]), np.array([1.0]), 1)
-    with pytest.raises(CLibError, match=r"cell 0 \(0, 0\)-\(9, 8\) is not inside the 9 x 9 grid"):
-        coherence._judge(vals, (index, mats), tol, top, np.array([[0], [0], [9], [8]]),
-                         np.ones((1, 3), bool), np.array([True]), np.array([1.0]), 1)
-
-
-def test_sum_groups_adds_every_group_in_double():
-    """The groups' sum (cl_coherence_sum) against numpy's in double; float32 values whose sum
-    float32 would round (1 + many small ones) keep their small parts; no groups is an error."""
-    rng = np.random.default_rng(5)
-    vals = rng.random((7, 11, 13, 2)).astype(np.float32)
-    vals[0, 0, :, 0] = [1.0] + [2.0 ** -30] * 12
-    out = coherence.sum_groups(vals)
-    assert out.dtype == np.float64 and out.shape == (7, 11, 2)
-    assert np.allclose(out, vals.astype(np.float64).sum(axis=2), rtol=1e-15, atol=0)
-    assert out[0, 0, 0] == 1.0 + 12 * 2.0 ** -30
-    with pytest.raises(CLibError, match="0 groups"):
-        coherence.sum_groups(np.zeros((2, 2, 0, 2), np.float32))
+        coherence.refine(np.zeros((H, W), int), lambda ys, xs, m, p: np.ones((len(ys), 1, 1)), 1,
+                         1, tol, 8, measure=(bad, np.ones((1, 1, 1))))

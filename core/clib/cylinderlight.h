@@ -251,37 +251,77 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
                            int32_t threads, double *visible, cl_progress *progress, char *err,
                            int errlen);
 
-/* Image-space coherence (coherence.py): the error test of ncells cells (x0, y0, x1, y1, corners
- * inclusive, more than 2 x 2 samples) whose nodes and test points are shaded in vals (H x W x G x
- * C, float). The quantities tested at sample s are measure[index[s]] (K x C, M of them) times each
- * group's values; top (K) is M of the lattice. For each cell, the groups open[n][g] are tested
- * (same[n]: the cell sees one surface) and ok[n][g] says which may be interpolated; budget[n] (in
- * units of the whole budget) is lowered by what they use (coherence._choose). threads 0: all
- * cores. Returns CL_OK, CL_ERR_ARG (nothing written) or CL_ERR_LIMIT (G > CL_MAX_ROW_GROUPS, C or
- * K > 4). */
-int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
-                       const int32_t *index, int32_t M, int32_t K, const double *measure,
-                       double tol, const double *top, int64_t ncells, const int32_t *cells,
-                       const uint8_t *same, const uint8_t *open, double *budget, uint8_t *ok,
-                       int32_t threads, char *err, int errlen);
+/* ---------------------------------------------------------------------------------------------
+ * Image-space coherence (coherence.c): shade a subset of an image's samples exactly and interpolate
+ * the rest biquadratically where an error test at twelve points per cell says the interpolant is
+ * within tol (|exact| + 1e-3 M) of the light of all groups, M the largest value on the coarsest
+ * lattice; each group of values (of lamp rows) refined on its own, never across a change of
+ * surface. An error estimate, not a bound; cell 1 shades every sample.
+ * ------------------------------------------------------------------------------------------- */
+#define CL_COHERENCE_MAX_CELL 256
 
-/* Image-space coherence (coherence.py): the samples of accepted cells interpolated biquadratically
- * from each cell's nine nodes (corners, side midpoints, centre; linear along a side too short for a
- * midpoint). vals: H x W x G x C (float), done and filled: H x W x G; cells: ncells x (x0, y0, x1,
- * y1) with corners inclusive; ok: ncells x G, the groups accepted in each cell. For every sample of
- * a cell and accepted group not done (shaded exactly), the value is written and filled set; the
- * nodes must be done; *nfilled is the number of (sample, group) pairs filled that were not before.
- * Cells are taken in order. Returns CL_OK, CL_ERR_ARG (nothing written) or CL_ERR_LIMIT (more than
- * CL_MAX_ROW_GROUPS * 4 values per sample). */
-int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
-                      const uint8_t *done, uint8_t *filled, int64_t ncells,
-                      const int32_t *cells, const uint8_t *ok, int64_t *nfilled, char *err,
-                      int errlen);
+typedef struct {
+    int32_t height, width;    /* the sample grid, row-major */
+    int32_t groups, channels; /* values per sample: groups x channels (<= CL_MAX_ROW_GROUPS x 4) */
+    const int32_t *surface;   /* height*width: the surface each sample sees (-1: none, value 0) */
+    int32_t nmeasures, quantities; /* the error test watches, at sample s, measure[index[s]] */
+    const int32_t *measure_index;  /* height*width, each in [0, nmeasures) */
+    const double *measure;    /* nmeasures x quantities (<= 4) x channels: times each group's
+                                 values (linear, so interpolating values interpolates them) */
+    double tol;               /* in (0, 1) */
+    int32_t cell;             /* the coarsest cells' side in samples, 1..CL_COHERENCE_MAX_CELL */
+    int32_t threads;          /* the error test's (0: all cores) */
+} cl_coherence_grid;
 
-/* The groups of coherence's values summed: out[k][c] = sum over g of vals[k][g][c] (n samples of
- * G groups of C channels; in double, the groups in order). Returns CL_OK or CL_ERR_ARG. */
-int cl_coherence_sum(const float *vals, int64_t n, int32_t G, int32_t C, double *out, char *err,
-                     int errlen);
+/* Where the exact shading went: (sample, group) pairs shaded for the lattice, for the level whose
+ * largest cell side is s (pairs_by_side[s]) and for samples the quadtree missed (none). */
+typedef struct {
+    int64_t samples_shaded;       /* samples that see a surface with at least one group exact */
+    int64_t samples_interpolated; /* samples that see a surface with every group interpolated */
+    int64_t pairs_shaded, pairs_hit; /* exact (sample, group) pairs, and all of those seen */
+    int64_t cells;                /* accepted (cell, group) pairs */
+    int64_t pairs_lattice, pairs_missing;
+    int64_t pairs_by_side[CL_COHERENCE_MAX_CELL + 1];
+} cl_coherence_counts;
+
+/* The caller's exact shading: the values (n x groups x channels, zeroed) at samples (ys[i], xs[i])
+ * for the groups mask[i * groups + g] set (each sample once per call, each pair once in all).
+ * It may add to progress->done the pairs it has shaded as it goes (the library sets done and total
+ * again after the call: pairs shaded over those plus the pairs still open) and should stop soon
+ * when progress->cancel is set. Returns CL_OK or a negative CL_ERR_* (its message written to the
+ * err given to cl_coherence). */
+typedef int (*cl_coherence_shade)(void *ctx, int64_t n, const int32_t *ys, const int32_t *xs,
+                                  const uint8_t *mask, double *out, cl_progress *progress);
+
+/* Refine the grid: writes vals (height x width x groups x channels, float) and counts. Returns
+ * CL_OK, CL_ERR_ARG, CL_ERR_LIMIT, CL_ERR_NOMEM, CL_ERR_CANCELLED or the shading's error. */
+int cl_coherence(const cl_coherence_grid *grid, cl_coherence_shade shade, void *ctx, float *vals,
+                 cl_coherence_counts *counts, cl_progress *progress, char *err, int errlen);
+
+/* The samples of an image (a cl_visibility pass) to shade: per sample the patch seen (-1: none),
+ * position and unit normal (3 each); per patch its material (or -1) and the surface coherence
+ * must not interpolate across; extra_E (per sample, or NULL): illuminance of other lights (point
+ * lights) added to the rows' light and its radiance. */
+typedef struct {
+    int32_t height, width;
+    const int32_t *patch;
+    const double *position, *normal;
+    int32_t npatches;
+    const int32_t *patch_material, *patch_surface;
+    const double *extra_E;
+} cl_image_samples;
+
+/* Shade every sample of an image by image-space coherence (cl_coherence, cell `cell`, the rows in
+ * groups->ngroups groups by groups->group; its mask, E and S are not read), the view direction of
+ * each from cam (toward the eye; -forward for an orthographic camera). Writes, per sample, E
+ * (lux), diffuse and specular (radiance, 3 each: rho / pi E and k0 S, 0 where no surface),
+ * counts and stats (may be NULL). Returns as cl_shade and cl_coherence. */
+int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
+                   const cl_material *mats, int32_t nmats, const cl_camera *cam,
+                   const cl_image_samples *img, const cl_shade_settings *set,
+                   const cl_row_groups *groups, int32_t cell, double *E, double *diffuse,
+                   double *specular, cl_coherence_counts *counts, cl_shade_stats *stats,
+                   cl_progress *progress, char *err, int errlen);
 
 /* Version string of the library, for reports. */
 const char *cl_version(void);

@@ -38,6 +38,7 @@ typedef struct {
     cl_shade_settings set;
     double *E, *diffuse_out, *specular_out;
     const cl_row_groups *groups; /* NULL: every row, no split */
+    cl_progress *pairs; /* or NULL: (point, group) pairs shaded added to done; cancel read */
     cl_shade_stats stats; /* totals, added to atomically by each work item */
     volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
 } shade_job;
@@ -729,40 +730,53 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
     return E;
 }
 
+/* Radiance from the light at a point (NULL material: none): diffuse rho / pi (E + extra)
+ * (Lambert; extra the illuminance of other lights, added as its own term) and specular k0 S, S the
+ * lobe integral (sec. 6). */
+static void radiance(const cl_material *m, double E, double S, double extra, double dif[3],
+                     double spe[3])
+{
+    for (int c = 0; c < 3; c++) {
+        dif[c] = m ? m->diffuse[c] / M_PI * E + m->diffuse[c] / M_PI * extra : 0.0;
+        spe[c] = m ? m->specular[c] * S : 0.0;
+    }
+}
+
 static void shade_chunk(void *arg, int64_t item)
 {
     shade_job *job = arg;
+    if (job->pairs && job->pairs->cancel)
+        return;
     cl_shade_stats st;
     memset(&st, 0, sizeof st);
-    int64_t a = item * CHUNK, b = a + CHUNK < job->npoints ? a + CHUNK : job->npoints;
+    int64_t a = item * CHUNK, b = a + CHUNK < job->npoints ? a + CHUNK : job->npoints, pairs = 0;
     for (int64_t k = a; k < b; k++) {
         int mi = job->mat ? job->mat[k] : -1;
         const cl_material *m = mi >= 0 ? &job->mats[mi] : NULL;
-        double spec;
+        double spec, dif[3], spe[3];
         double E = shade_point(job, k, m, &spec, &st);
         st.points++;
         job->E[k] = E;
+        radiance(m, E, spec, 0.0, dif, spe);
         for (int c = 0; c < 3; c++) {
-            /* diffuse radiance = rho / pi * E (Lambert); specular = k0 * lobe integral */
             if (job->diffuse_out)
-                job->diffuse_out[3 * k + c] = m ? m->diffuse[c] / M_PI * E : 0.0;
+                job->diffuse_out[3 * k + c] = dif[c];
             if (job->specular_out)
-                job->specular_out[3 * k + c] = m ? m->specular[c] * spec : 0.0;
+                job->specular_out[3 * k + c] = spe[c];
         }
+        for (int g = 0; job->pairs && g < job->groups->ngroups; g++)
+            pairs += job->groups->mask[k * job->groups->ngroups + g] != 0;
     }
     add_stats(&job->stats, &st);
+    if (job->pairs)
+        __atomic_add_fetch(&job->pairs->done, pairs, __ATOMIC_RELAXED);
 }
 
-int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_material *mats,
-             int32_t nmats, int64_t npoints, const double *P, const double *N, const double *V,
-             const int32_t *mat, const int32_t *self_patch, const cl_shade_settings *set,
-             double *E, double *diffuse_out, double *specular_out,
-             const cl_row_groups *groups, cl_shade_stats *stats,
-             cl_progress *progress, char *err, int errlen)
+/* cl_shade's checks of what every point shares: the settings, rigs, materials and row groups. */
+static int check_setup(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
+                       const cl_material *mats, int32_t nmats, const cl_shade_settings *set,
+                       const cl_row_groups *groups, char *err, int errlen)
 {
-    if (!set || !E || (npoints > 0 && (!P || !N)) || npoints < 0 || nrigs < 0 || nmats < 0 ||
-        (nrigs && !rigs) || (nmats && !mats))
-        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: NULL or negative argument");
     if (set->shadows && !scene)
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: shadows need a scene");
     if (set->penumbra_lines < 0 || set->penumbra_lines > MAX_LINES)
@@ -805,22 +819,49 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
                                "cl_shade: row %lld: group %d outside [0, %d)", (long long)i,
                                groups->group[i], groups->ngroups);
     }
+    return CL_OK;
+}
+
+/* cl_shade's checks of point k: its material, its patch, a finite position and a unit normal. */
+static int check_point(const cl_scene *scene, int32_t nmats, int64_t k, const double P[3],
+                       const double N[3], int mi, int self, char *err, int errlen)
+{
+    if (mi < -1 || mi >= nmats)
+        return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: material %d outside [-1, %d)",
+                       (long long)k, mi, nmats);
+    if (scene && (self < -1 || self >= scene->npatches))
+        return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: patch %d out of range",
+                       (long long)k, self);
+    for (int c = 0; c < 3; c++)
+        if (!isfinite(P[c]) || !isfinite(N[c]))
+            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: position or normal not finite",
+                           (long long)k);
+    if (!(fabs(dot3(N, N) - 1.0) < 1e-6))
+        return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: normal is not a unit vector",
+                       (long long)k);
+    return CL_OK;
+}
+
+int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_material *mats,
+             int32_t nmats, int64_t npoints, const double *P, const double *N, const double *V,
+             const int32_t *mat, const int32_t *self_patch, const cl_shade_settings *set,
+             double *E, double *diffuse_out, double *specular_out,
+             const cl_row_groups *groups, cl_shade_stats *stats,
+             cl_progress *progress, char *err, int errlen)
+{
+    if (!set || !E || (npoints > 0 && (!P || !N)) || npoints < 0 || nrigs < 0 || nmats < 0 ||
+        (nrigs && !rigs) || (nmats && !mats))
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: NULL or negative argument");
+    int rc = check_setup(scene, rigs, nrigs, mats, nmats, set, groups, err, errlen);
+    if (rc != CL_OK)
+        return rc;
     int need_v = 0;
     for (int64_t k = 0; k < npoints; k++) {
         int mi = mat ? mat[k] : -1;
-        if (mi < -1 || mi >= nmats)
-            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: material %d outside [-1, %d)",
-                           (long long)k, mi, nmats);
-        if (self_patch && scene && (self_patch[k] < -1 || self_patch[k] >= scene->npatches))
-            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: patch %d out of range",
-                           (long long)k, self_patch[k]);
-        for (int c = 0; c < 3; c++)
-            if (!isfinite(P[3 * k + c]) || !isfinite(N[3 * k + c]))
-                return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: position or normal not finite",
-                               (long long)k);
-        if (!(fabs(dot3(N + 3 * k, N + 3 * k) - 1.0) < 1e-6))
-            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: normal is not a unit vector",
-                           (long long)k);
+        rc = check_point(scene, nmats, k, P + 3 * k, N + 3 * k, mi,
+                         self_patch ? self_patch[k] : -1, err, errlen);
+        if (rc != CL_OK)
+            return rc;
         need_v |= mi >= 0 && set->specular;
     }
     if (need_v && !V)
@@ -836,7 +877,7 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
         progress->total = items;
         progress->done = 0;
     }
-    int rc = cl_parallel_for(items, set->threads, shade_chunk, &job, progress);
+    rc = cl_parallel_for(items, set->threads, shade_chunk, &job, progress);
     if (stats)
         *stats = job.stats;
     if (rc == CL_OK && job.error)
@@ -844,5 +885,201 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
                        "shadows: more than %d visible intervals on one row", MAX_IV);
     if (rc == CL_ERR_CANCELLED)
         return cl_fail(err, errlen, rc, "cancelled");
+    return rc;
+}
+
+/* cl_shade_image's exact shading of coherence's samples: cl_shade's work on the samples asked
+ * for, their groups' light kept apart (the values per group: illuminance, lobe integral). */
+typedef struct {
+    shade_job job; /* the scene, rigs, materials and settings: the points are set per call */
+    const cl_image_samples *img;
+    const cl_camera *cam;
+    int32_t ngroups;
+    double *P, *N, *V, *E, *gE, *gS;
+    int32_t *mat, *self;
+    int64_t cap;
+    char *err;
+    int errlen;
+} image_shading;
+
+static int image_buffers(image_shading *s, int64_t n)
+{
+    if (n <= s->cap)
+        return 1;
+    free(s->P), free(s->N), free(s->V), free(s->E), free(s->gE), free(s->gS);
+    free(s->mat), free(s->self);
+    size_t g = (size_t)s->ngroups;
+    s->P = malloc((size_t)n * 3 * sizeof(double)), s->N = malloc((size_t)n * 3 * sizeof(double));
+    s->V = malloc((size_t)n * 3 * sizeof(double)), s->E = malloc((size_t)n * sizeof(double));
+    s->gE = malloc((size_t)n * g * sizeof(double)), s->gS = malloc((size_t)n * g * sizeof(double));
+    s->mat = malloc((size_t)n * sizeof(int32_t)), s->self = malloc((size_t)n * sizeof(int32_t));
+    s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self ? n : 0;
+    return s->cap > 0;
+}
+
+/* The view direction at P: toward the eye, or -forward for parallel rays. The norm's squares are
+ * summed in order, as numpy's norm does, so the render is that of shading with numpy's V. */
+static void view_direction(const cl_camera *cam, const double P[3], double V[3])
+{
+    if (cam->ortho) {
+        for (int c = 0; c < 3; c++)
+            V[c] = -cam->forward[c];
+        return;
+    }
+    double d[3] = {cam->eye[0] - P[0], cam->eye[1] - P[1], cam->eye[2] - P[2]};
+    double n = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int c = 0; c < 3; c++)
+        V[c] = d[c] / n;
+}
+
+static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const int32_t *xs,
+                               const uint8_t *mask, double *out, cl_progress *progress)
+{
+    image_shading *s = ctx;
+    const cl_image_samples *img = s->img;
+    const int G = s->ngroups;
+    if (!image_buffers(s, n))
+        return cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "shading: out of memory");
+    for (int64_t i = 0; i < n; i++) {
+        int64_t at = (int64_t)ys[i] * img->width + xs[i];
+        int p = img->patch[at];
+        memcpy(s->P + 3 * i, img->position + 3 * at, 3 * sizeof(double));
+        memcpy(s->N + 3 * i, img->normal + 3 * at, 3 * sizeof(double));
+        view_direction(s->cam, s->P + 3 * i, s->V + 3 * i);
+        s->mat[i] = img->patch_material[p], s->self[i] = p;
+    }
+    shade_job job = s->job;
+    cl_row_groups groups = *s->job.groups;
+    groups.mask = mask, groups.E = s->gE, groups.S = s->gS;
+    job.groups = &groups, job.pairs = progress;
+    job.npoints = n, job.P = s->P, job.N = s->N, job.V = s->V, job.mat = s->mat;
+    job.self_patch = s->self, job.E = s->E;
+    memset(&job.stats, 0, sizeof job.stats);
+    job.error = 0;
+    int rc = cl_parallel_for((n + CHUNK - 1) / CHUNK, job.set.threads, shade_chunk, &job, NULL);
+    add_stats(&s->job.stats, &job.stats);
+    if (rc == CL_OK && progress->cancel)
+        rc = CL_ERR_CANCELLED;
+    if (rc == CL_OK && job.error)
+        return cl_fail(s->err, s->errlen, job.error,
+                       "shadows: more than %d visible intervals on one row", MAX_IV);
+    if (rc != CL_OK)
+        return rc;
+    for (int64_t i = 0; i < n * G; i++)
+        out[2 * i] = s->gE[i], out[2 * i + 1] = s->gS[i];
+    return CL_OK;
+}
+
+/* The checks of an image's samples: the arrays, the patches and materials they name, finite
+ * positions and unit normals where a surface is seen. */
+static int check_image(const cl_scene *scene, int32_t nmats, const cl_camera *cam,
+                       const cl_image_samples *img, char *err, int errlen)
+{
+    if (!cam || !img || !img->patch || !img->position || !img->normal ||
+        (img->npatches > 0 && (!img->patch_material || !img->patch_surface)))
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: an argument is missing");
+    if (img->height < 1 || img->width < 1 || img->npatches < 0 ||
+        (scene && img->npatches != scene->npatches))
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: %d x %d samples of %d patches "
+                       "(the scene has %d)", img->width, img->height, img->npatches,
+                       scene ? scene->npatches : 0);
+    for (int c = 0; c < 3; c++)
+        if (!isfinite(cam->eye[c]) || !isfinite(cam->forward[c]))
+            return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: camera not finite");
+    for (int p = 0; p < img->npatches; p++)
+        if (img->patch_material[p] < -1 || img->patch_material[p] >= nmats ||
+            img->patch_surface[p] < 0)
+            return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: patch %d: material %d "
+                           "outside [-1, %d) or surface %d negative", p, img->patch_material[p],
+                           nmats, img->patch_surface[p]);
+    for (int64_t k = 0; k < (int64_t)img->height * img->width; k++) {
+        int p = img->patch[k];
+        if (p < -1 || p >= img->npatches)
+            return cl_fail(err, errlen, CL_ERR_ARG, "sample %lld: patch %d outside [-1, %d)",
+                           (long long)k, p, img->npatches);
+        if (img->extra_E && !(img->extra_E[k] >= 0.0 && isfinite(img->extra_E[k])))
+            return cl_fail(err, errlen, CL_ERR_ARG, "sample %lld: extra illuminance %g",
+                           (long long)k, img->extra_E[k]);
+        if (p < 0)
+            continue;
+        int rc = check_point(scene, nmats, k, img->position + 3 * k, img->normal + 3 * k,
+                             img->patch_material[p], p, err, errlen);
+        if (rc != CL_OK)
+            return rc;
+    }
+    return CL_OK;
+}
+
+int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
+                   const cl_material *mats, int32_t nmats, const cl_camera *cam,
+                   const cl_image_samples *img, const cl_shade_settings *set,
+                   const cl_row_groups *groups, int32_t cell, double *E, double *diffuse,
+                   double *specular, cl_coherence_counts *counts, cl_shade_stats *stats,
+                   cl_progress *progress, char *err, int errlen)
+{
+    if (!set || !groups || !E || !diffuse || !specular || !counts || nrigs < 0 || nmats < 0 ||
+        (nrigs && !rigs) || (nmats && !mats))
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: NULL or negative argument");
+    int rc = check_setup(scene, rigs, nrigs, mats, nmats, set, groups, err, errlen);
+    if (rc == CL_OK)
+        rc = check_image(scene, nmats, cam, img, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    const int64_t HW = (int64_t)img->height * img->width;
+    const int G = groups->ngroups;
+    /* what the error test watches, per group: the illuminance and the radiance (diffuse +
+     * specular, summed over the colour channels) of the sample's material; the last: none */
+    double *measure = malloc(((size_t)nmats + 1) * 4 * sizeof *measure);
+    int32_t *surface = malloc((size_t)HW * sizeof *surface);
+    int32_t *index = malloc((size_t)HW * sizeof *index);
+    float *vals = malloc((size_t)HW * G * 2 * sizeof *vals);
+    image_shading s;
+    memset(&s, 0, sizeof s);
+    if (!measure || !surface || !index || !vals) {
+        rc = cl_fail(err, errlen, CL_ERR_NOMEM, "cl_shade_image: out of memory");
+        goto out;
+    }
+    for (int i = 0; i <= nmats; i++) {
+        const double *rho = i < nmats ? mats[i].diffuse : NULL, *ks = i < nmats ? mats[i].specular
+                                                                                   : NULL;
+        double *m = measure + 4 * i;
+        m[0] = 1.0, m[1] = 0.0;
+        m[2] = rho ? (rho[0] + rho[1] + rho[2]) / M_PI : 0.0;
+        m[3] = ks ? ks[0] + ks[1] + ks[2] : 0.0;
+    }
+    for (int64_t k = 0; k < HW; k++) {
+        int p = img->patch[k], mi = p >= 0 ? img->patch_material[p] : -1;
+        surface[k] = p >= 0 ? img->patch_surface[p] : -1;
+        index[k] = mi >= 0 ? mi : nmats;
+    }
+    s.job.scene = scene, s.job.rigs = rigs, s.job.nrigs = nrigs, s.job.mats = mats;
+    s.job.nmats = nmats, s.job.set = *set, s.job.groups = groups;
+    s.img = img, s.cam = cam, s.ngroups = G, s.err = err, s.errlen = errlen;
+    cl_coherence_grid grid = {img->height, img->width, G, 2, surface, nmats + 1, 2, index,
+                              measure, set->tol, cell, set->threads};
+    rc = cl_coherence(&grid, shade_image_samples, &s, vals, counts, progress, err, errlen);
+    if (stats)
+        *stats = s.job.stats;
+    if (rc != CL_OK)
+        goto out;
+    /* each sample's light: its groups summed in double, in order; then its radiance */
+    for (int64_t k = 0; k < HW; k++) {
+        int p = img->patch[k], mi = p >= 0 ? img->patch_material[p] : -1;
+        const float *v = vals + k * G * 2;
+        double e = v[0], sp = v[1], extra = img->extra_E ? img->extra_E[k] : 0.0;
+        for (int g = 1; g < G; g++)
+            e += v[2 * g], sp += v[2 * g + 1];
+        if (p < 0) {
+            E[k] = 0.0;
+            for (int c = 0; c < 3; c++)
+                diffuse[3 * k + c] = specular[3 * k + c] = 0.0;
+            continue;
+        }
+        E[k] = e + extra;
+        radiance(mi >= 0 ? &mats[mi] : NULL, e, sp, extra, diffuse + 3 * k, specular + 3 * k);
+    }
+out:
+    free(measure), free(surface), free(index), free(vals);
+    free(s.P), free(s.N), free(s.V), free(s.E), free(s.gE), free(s.gS), free(s.mat), free(s.self);
     return rc;
 }

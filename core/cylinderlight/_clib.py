@@ -95,6 +95,48 @@ class RowGroups(C.Structure):
                 ("S", C.POINTER(C.c_double))]
 
 
+class CoherenceGrid(C.Structure):
+    _fields_ = [("height", C.c_int32), ("width", C.c_int32), ("groups", C.c_int32),
+                ("channels", C.c_int32), ("surface", _I32), ("nmeasures", C.c_int32),
+                ("quantities", C.c_int32), ("measure_index", _I32), ("measure", _D),
+                ("tol", C.c_double), ("cell", C.c_int32), ("threads", C.c_int32)]
+
+
+COHERENCE_MAX_CELL = 256
+
+
+class CoherenceCounts(C.Structure):
+    _fields_ = [(name, C.c_int64) for name in (
+        "samples_shaded", "samples_interpolated", "pairs_shaded", "pairs_hit", "cells",
+        "pairs_lattice", "pairs_missing")] + [("pairs_by_side",
+                                                C.c_int64 * (COHERENCE_MAX_CELL + 1))]
+
+    def as_dict(self):
+        """The report's coherence counts: pairs_by_level names each level by its largest cell
+        side in samples (only levels that shaded some pair)."""
+        levels = {"lattice": self.pairs_lattice} if self.pairs_lattice else {}
+        for side in range(COHERENCE_MAX_CELL, -1, -1):
+            if self.pairs_by_side[side]:
+                levels[str(side)] = int(self.pairs_by_side[side])
+        if self.pairs_missing:
+            levels["missing"] = self.pairs_missing
+        share = self.pairs_shaded / self.pairs_hit if self.pairs_hit else 0.0
+        return {"samples_shaded": self.samples_shaded,
+                "samples_interpolated": self.samples_interpolated,
+                "group_share_shaded": round(share, 4), "cells": self.cells,
+                "pairs_by_level": levels}
+
+
+COHERENCE_SHADE = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_int64, _I32, _I32, _U8, _D,
+                              C.POINTER(Progress))
+
+
+class ImageSamples(C.Structure):
+    _fields_ = [("height", C.c_int32), ("width", C.c_int32), ("patch", _I32), ("position", _D),
+                ("normal", _D), ("npatches", C.c_int32), ("patch_material", _I32),
+                ("patch_surface", _I32), ("extra_E", _D)]
+
+
 class CLibError(RuntimeError):
     """An error code returned by the C library, with its message."""
 
@@ -147,15 +189,14 @@ def _declare(h):
                                C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(RowGroups),
                                C.POINTER(ShadeStats),
                                C.POINTER(Progress)) + err),
-        "cl_coherence_judge": (C.c_int, (C.POINTER(C.c_float), C.c_int32, C.c_int32, C.c_int32,
-                                         C.c_int32, _I32, C.c_int32, C.c_int32, _D, C.c_double,
-                                         _D, C.c_int64, _I32, _U8, _U8, _D, _U8, C.c_int32)
-                               + err),
-        "cl_coherence_sum": (C.c_int, (C.POINTER(C.c_float), C.c_int64, C.c_int32, C.c_int32, _D)
-                             + err),
-        "cl_coherence_fill": (C.c_int, (C.POINTER(C.c_float), C.c_int32, C.c_int32, C.c_int32,
-                                        C.c_int32, _U8, _U8, C.c_int64, _I32, _U8, _I64)
-                              + err),
+        "cl_coherence": (C.c_int, (C.POINTER(CoherenceGrid), COHERENCE_SHADE, C.c_void_p,
+                                   C.POINTER(C.c_float), C.POINTER(CoherenceCounts),
+                                   C.POINTER(Progress)) + err),
+        "cl_shade_image": (C.c_int, (C.c_void_p, C.POINTER(Rig), C.c_int32, C.POINTER(Material),
+                                     C.c_int32, C.POINTER(Camera), C.POINTER(ImageSamples),
+                                     C.POINTER(ShadeSettings), C.POINTER(RowGroups), C.c_int32,
+                                     _D, _D, _D, C.POINTER(CoherenceCounts),
+                                     C.POINTER(ShadeStats), C.POINTER(Progress)) + err),
         "cl_point_light_visible": (C.c_int, (C.c_void_p, C.c_int64, _D, _D, _I32, _D, C.c_int32,
                                              _D, C.POINTER(Progress)) + err),
     }
@@ -257,3 +298,66 @@ def run_long(call, progress, on_progress=None, cancel_event=None, poll=0.1):
     if "error" in state:
         raise state["error"]
     return state["rc"]
+
+
+def coherence(key, index, measure, groups, channels, tol, cell, threads, shade):
+    """cl_coherence on the grid `key` (H, W) with the caller's exact shading, in this thread:
+    shade(ys, xs, mask, progress) returns the values (n, groups, channels) at samples (ys, xs) for
+    the groups where mask (n, groups) is set; progress is the library's Progress (done may be
+    raised as the shading goes). An exception from shade stops the refinement and is raised.
+    Returns (values (H, W, groups, channels) float32, CoherenceCounts)."""
+    H, W = key.shape
+    key, index, measure = i32(key), i32(index), f64(measure)
+    vals = np.zeros((H, W, groups, channels), np.float32)
+    grid = CoherenceGrid(H, W, groups, channels, ptr(key, _I32), measure.shape[0],
+                         measure.shape[1], ptr(index, _I32), ptr(measure), float(tol), int(cell),
+                         int(threads))
+    failure = []
+
+    def exact(ctx, n, ys, xs, mask, out, progress):
+        try:
+            ys, xs = (np.ctypeslib.as_array(a, (n,)).astype(np.intp) for a in (ys, xs))
+            m = np.ctypeslib.as_array(mask, (n, groups)).astype(bool)
+            v = np.asarray(shade(ys, xs, m, progress.contents), np.float64)
+            np.ctypeslib.as_array(out, (n * groups * channels,))[:] = v.reshape(-1)
+            return CL_OK
+        except BaseException as e:  # raised once the library has stopped
+            failure.append(e)
+            return CL_ERR_ARG
+
+    callback = COHERENCE_SHADE(exact)
+    counts, progress, err = CoherenceCounts(), Progress(), C.create_string_buffer(256)
+    rc = lib().cl_coherence(C.byref(grid), callback, None, ptr(vals, C.POINTER(C.c_float)),
+                            C.byref(counts), C.byref(progress), err, len(err))
+    if failure:
+        raise failure[0]
+    check(rc, err, "coherence")
+    return vals, counts
+
+
+def shade_image(scene, rigs, nrigs, mats, nmats, camera, patch, position, normal, patch_material,
+                patch_surface, extra_E, settings, group, ngroups, cell, on_progress=None,
+                cancel_event=None):
+    """cl_shade_image: every sample of a visibility pass (patch (H, W), position and normal
+    (H, W, 3)) shaded by image-space coherence, in a worker thread (progress, cancel: run_long).
+    rigs and mats are ctypes arrays (Rig, Material) of nrigs and nmats, camera a Camera, settings a ShadeSettings,
+    group the rows' groups (ngroups of them); extra_E (H, W) or None. Returns (E (H, W),
+    diffuse (H, W, 3), specular (H, W, 3), CoherenceCounts, ShadeStats)."""
+    H, W = patch.shape
+    patch, position, normal = i32(patch), f64(position), f64(normal)
+    patch_material, patch_surface = i32(patch_material), i32(patch_surface)
+    extra_E = None if extra_E is None else f64(extra_E)
+    img = ImageSamples(H, W, ptr(patch, _I32), ptr(position), ptr(normal), len(patch_material),
+                       ptr(patch_material, _I32), ptr(patch_surface, _I32), ptr(extra_E))
+    group = i32(group)
+    groups = RowGroups(ngroups=ngroups, nrows=len(group), group=ptr(group, _I32))
+    E, dif, spe = np.empty((H, W)), np.empty((H, W, 3)), np.empty((H, W, 3))
+    counts, stats, progress = CoherenceCounts(), ShadeStats(), Progress()
+    err = C.create_string_buffer(512)
+    rc = run_long(lambda: lib().cl_shade_image(
+        scene, rigs, nrigs, mats, nmats, C.byref(camera), C.byref(img),
+        C.byref(settings), C.byref(groups), int(cell), ptr(E), ptr(dif), ptr(spe),
+        C.byref(counts), C.byref(stats), C.byref(progress), err, len(err)),
+        progress, on_progress, cancel_event)
+    check(rc, err, "shading")
+    return E, dif, spe, counts, stats

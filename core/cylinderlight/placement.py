@@ -193,7 +193,7 @@ def visible_samples(scene, width=None, height=None, aa=1, on_progress=None, canc
     from . import camera as cammod
     from . import visibility
     from .clscene import CScene
-    from .render import check_memory
+    from .memory import check_memory
     from .scene import SceneError
 
     if scene.camera is None:

@@ -9,9 +9,11 @@ import time
 
 import numpy as np
 
-from . import _clib, coherence, imageio, reflection, tunnel
+from . import _clib, film, imageio, tunnel
 from .clscene import CScene
 from .lamps import rig_array
+from .memory import (BYTES_PER_GRID_POINT, BYTES_PER_GROUP, BYTES_PER_SAMPLE, check_memory,
+                     check_work)
 from .scene import SceneError, setting
 
 STAGES = ("prepare", "visibility", "fit", "shading", "combine")
@@ -57,6 +59,16 @@ def _settings(scene, settings):
     return s
 
 
+def _shade_settings(scene, s):
+    """The C library's shading settings of the render settings s."""
+    return _clib.ShadeSettings(
+        shadows=int(s["shadows"] and scene.patches.n > 0),
+        specular=int(scene.needs_specular), threads=int(s["threads"]),
+        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
+        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
+        penumbra_lines=int(s["penumbra_lines"]))
+
+
 def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, groups,
               on_progress, cancel_event):
     """cl_shade on the points: (E, diffuse, specular, stats); groups (a _clib.RowGroups) receives
@@ -70,12 +82,7 @@ def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, 
     E = np.zeros(n)
     dif = np.zeros((n, 3)) if want_radiance else None
     spe = np.zeros((n, 3)) if want_radiance else None
-    set_ = _clib.ShadeSettings(
-        shadows=int(s["shadows"] and scene.patches.n > 0),
-        specular=int(scene.needs_specular), threads=int(s["threads"]),
-        diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
-        else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
-        penumbra_lines=int(s["penumbra_lines"]))
+    set_ = _shade_settings(scene, s)
     stats = _clib.ShadeStats()
     progress = _clib.Progress()
     err = C.create_string_buffer(512)
@@ -102,14 +109,15 @@ def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, setting
     E, dif, spe, stats = _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings,
                                    want_radiance, None, on_progress, cancel_event)
     if scene.point_lights:
-        E, dif = _add_point_lights(cscene, scene, P, N, mat, self_patch, settings, E, dif,
-                                   cancel_event)
+        Ep = _point_light_illuminance(cscene, scene, P, N, self_patch, settings, cancel_event)
+        if dif is not None and mat is not None:
+            dif = dif + _material_table(scene)[0][np.asarray(mat)] / np.pi * Ep[:, None]
+        E = E + Ep
     return E, dif, spe, stats
 
 
-def _add_point_lights(cscene, scene, P, N, mat, self_patch, settings, E, dif, cancel_event=None):
-    """The point lights' illuminance (shadowed by the patches, when shadows are on) and its
-    diffuse radiance added."""
+def _point_light_illuminance(cscene, scene, P, N, self_patch, settings, cancel_event=None):
+    """The point lights' illuminance at P (shadowed by the patches, when shadows are on)."""
     from .lamps import point_light_illuminance
     from .shadows import point_light_visible
 
@@ -119,11 +127,7 @@ def _add_point_lights(cscene, scene, P, N, mat, self_patch, settings, E, dif, ca
         def visible(L):
             return point_light_visible(cscene, P, N, L, self_patch, s["threads"],
                                        cancel_event=cancel_event)
-    Ep = point_light_illuminance(P, N, scene.point_lights, visible=visible)
-    if dif is not None and mat is not None:
-        rho = _material_table(scene)[0]
-        dif = dif + rho[np.asarray(mat)] / np.pi * Ep[:, None]
-    return E + Ep, dif
+    return point_light_illuminance(P, N, scene.point_lights, visible=visible)
 
 
 def _material_table(scene):
@@ -175,57 +179,31 @@ def surface_image(patches, patch):
 
 
 def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_event=None):
-    """Shade the visible samples of an image, exactly or, where image-space coherence allows it
-    within the tolerance, by interpolation (coherence.py; render.coherence_cell). Each group of
-    lamp rows is interpolated on its own: a row's light is smooth except along its own shadow and
-    highlight edges, so only the rows with an edge in a cell are shaded again there.
+    """Shade the samples of an image, exactly or, where image-space coherence allows it within
+    the tolerance, by interpolation (cl_shade_image; render.coherence_cell). Each group of lamp
+    rows is interpolated on its own: a row's light is smooth except along its own shadow and
+    highlight edges, so only the rows with an edge in a cell are shaded again there. The point
+    lights' illuminance is found first and added to the rows' light in C, which computes the
+    radiance once.
 
-    Returns per hit sample (in the order of hits["patch"] >= 0): E, diffuse (n,3), specular (n,3),
-    the summed shading stats and the coherence counts."""
+    Returns per sample (H, W): E, diffuse (H, W, 3), specular (H, W, 3) (0 where no surface),
+    the shading stats and the coherence counts."""
     patch = hits["patch"]
     hit = patch >= 0
-    key = surface_image(scene.patches, patch)
     group, ngroups = row_groups(scene.rigs)
-    rho, ks = _material_table(scene)
-    # per material: radiance per lux (diffuse) and per unit lobe integral (specular), R+G+B
-    per_lux, per_lobe = rho.sum(axis=1) / np.pi, ks.sum(axis=1)
-    material = scene.patches.material
-    total = {}
-
-    def shade(iy, ix, mask, report):
-        P = hits["position"][iy, ix]
-        if ccam.ortho:  # parallel rays: one view direction
-            V = np.tile(-np.array(ccam.forward[:]), (len(P), 1))
-        else:
-            V = np.array(ccam.eye[:])[None, :] - P
-            V /= np.linalg.norm(V, axis=1, keepdims=True)
-        p = patch[iy, ix]
-        gE, gS, st = shade_row_groups(cscene, scene, P, hits["normal"][iy, ix], V, material[p],
-                                      p, settings, group, ngroups, mask, report, cancel_event)
-        for k, v in st.items():
-            total[k] = total.get(k, 0) + v
-        return np.stack([gE, gS], axis=2)
-
-    # what the error test watches, per group: the illuminance and the radiance (diffuse +
-    # specular, summed over the colour channels), per material
-    at = material[np.maximum(patch, 0)]
-    measure = (np.where(hit & (at >= 0), at, len(per_lux) - 1),  # -1: the last row, no material
-               np.stack([np.stack([np.ones_like(per_lux), np.zeros_like(per_lux)], axis=1),
-                         np.stack([per_lux, per_lobe], axis=1)], axis=1))
-    vals, counts = coherence.refine(key, shade, ngroups, 2, settings["tolerance"],
-                                    settings["coherence_cell"], measure, on_progress,
-                                    cancel_event, settings["threads"])
-    if not total:
-        total = {k: 0 for k in _clib.ShadeStats().as_dict()}
-    v = coherence.sum_groups(vals)[hit]
-    m = material[patch[hit]]
-    E = v[:, 0]
-    dif = rho[m] / np.pi * E[:, None]
-    spe = ks[m] * v[:, 1:2]
+    extra = None
     if scene.point_lights:
-        E, dif = _add_point_lights(cscene, scene, hits["position"][hit], hits["normal"][hit], m,
-                                   patch[hit], settings, E, dif, cancel_event)
-    return E, dif, spe, total, counts
+        extra = np.zeros(patch.shape)
+        extra[hit] = _point_light_illuminance(cscene, scene, hits["position"][hit],
+                                              hits["normal"][hit], patch[hit], settings,
+                                              cancel_event)
+    E, dif, spe, counts, stats = _clib.shade_image(
+        cscene.handle, rig_array(scene.rigs), len(scene.rigs), materials_array(scene),
+        len(scene.materials), ccam, patch, hits["position"], hits["normal"],
+        scene.patches.material, surface_key(scene.patches), extra,
+        _shade_settings(scene, settings), group, ngroups, settings["coherence_cell"],
+        on_progress, cancel_event)
+    return E, dif, spe, stats.as_dict(), counts.as_dict()
 
 
 class RenderResult:
@@ -245,70 +223,6 @@ class RenderResult:
         imageio.save_render(exr_path, png_path, self.channels, ev)
         if report_path:
             imageio.write_json(report_path, self.report)
-
-
-def _box(a, aa):
-    """Mean over each pixel's aa x aa samples (the box filter of the multi-scanning), as the sum
-    of aa x aa strided views (a few times faster than a mean over two strided axes)."""
-    out = a[0::aa, 0::aa].astype(np.float64)
-    for i in range(aa):
-        for j in range(aa):
-            if i or j:
-                out += a[i::aa, j::aa]
-    return out / (aa * aa)
-
-
-def _centre(a, aa):
-    """The sample nearest the pixel centre (geometric channels are not averaged)."""
-    return a[aa // 2::aa, aa // 2::aa]
-
-
-# Memory per sample of a render: the visible-surface hits, the key, the combine's arrays, and per
-# group of rows coherence's two channels (float32) and two flags. The peak resident size over the
-# start's (`.venv/bin/python bench/bench_memory.py`) is 268-277 B per sample with 1 or 4 groups
-# and 322-340 B with 12 (the three scenes at 1280 x 960, antialias 2): about 220 + 10 per group,
-# 276 at least. The estimate is 12-25 % above that. A grid point (its position, normal, light and
-# its number in the output) takes 93 B (office's workplane from 300 x 300 to 600 x 600, the same
-# script; 93-95 B from 250 x 250 to 1000 x 1000 with and without its objects); taken as 150.
-BYTES_PER_SAMPLE, BYTES_PER_GROUP, BYTES_PER_GRID_POINT = 300, 10, 150
-
-
-def available_memory():
-    """Bytes of memory available for new work (Linux's MemAvailable), None if unknown."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
-def check_memory(need, what):
-    """Refuse, before any work, what would need more memory (bytes) than is available: the
-    system would kill the process, FreeCAD with it, instead of raising an error."""
-    free = available_memory()
-    if free is not None and need > free:
-        raise SceneError(f"{what} needs about {need / 2 ** 30:.1f} GiB of memory, more than the "
-                         f"{free / 2 ** 30:.1f} GiB available: lower them")
-
-
-# The (point, row) pairs a render or a grid may shade exactly at the most: every point for every
-# row of tubes. Coherence shades a tenth to a sixth of them on the shared scenes (README), at 12-60
-# us of one core per pair (teapot 32 x 24: 80 k pairs/s on the 2 cores), so above this a run takes
-# hours to days: refused before any work, naming the keys, rather than left to run.
-MAX_ROW_PAIRS = 2 ** 32
-
-
-def check_work(points, rigs, what):
-    """Refuse `points` to shade under `rigs` beyond MAX_ROW_PAIRS (point, row) pairs."""
-    rows = [r.nrows for r in rigs]
-    if points * sum(rows) > MAX_ROW_PAIRS:
-        most = int(np.argmax(rows))
-        raise SceneError(f"{what} under {sum(rows)} rows of tubes (the most in lamps[{most}].rows"
-                         f" or .row_offsets: {rows[most]}) are {points * sum(rows):.3g} (point, "
-                         f"row) pairs to shade, more than {MAX_ROW_PAIRS:.3g}: lower them")
 
 
 def render(scene, width=None, height=None, antialias=None, tolerance=None, camera=None,
@@ -372,44 +286,12 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "shading", shade_samples, cscene, scene, hits, ccam, settings,
         on_progress=stage_progress("shading"), cancel_event=cancel_event)
 
-    def combine():
-        hs, ws = patch.shape
-        full = {}
-        for name, vals, k in (("diffuse", dif, 3), ("specular", spe, 3)):
-            a = np.zeros((hs, ws, k))
-            a[hit] = vals
-            full[name] = _box(a, aa)
-        e = np.zeros((hs, ws))
-        e[hit] = E
-        nhit = _box(hit.astype(np.float64), aa)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            lux = np.where(nhit > 0, _box(e, aa) / nhit, np.nan)
-        rad = full["diffuse"] + full["specular"]
-        ch = {}
-        for i, c in enumerate("RGB"):
-            ch[c] = rad[..., i]
-            ch["diffuse." + c] = full["diffuse"][..., i]
-            ch["specular." + c] = full["specular"][..., i]
-        ch["illuminance.Y"] = lux
-        cp = _centre(patch, aa)
-        ch["depth.Z"] = np.where(cp >= 0, _centre(hits["depth"], aa) / scene.unit_m, np.inf)
-        nrm = _centre(hits["normal"], aa)
-        uv = _centre(hits["uv"], aa)
-        for i, c in enumerate("XYZ"):
-            ch["normal." + c] = np.where(cp >= 0, nrm[..., i], 0.0)
-        ch["patch.id"] = cp.astype(np.float64)
-        ch["uv.U"] = np.where(cp >= 0, uv[..., 0], 0.0)
-        ch["uv.V"] = np.where(cp >= 0, uv[..., 1], 0.0)
-        ch["stripe.S"] = reflection.stripe_samples(scene.rigs, cam, _centre(hits["position"], aa),
-                                                   nrm)[0]
-        return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in ch.items()}
-
-    channels = watch.run("combine", combine)
+    channels = watch.run("combine", film.channels, scene, cam, aa, hits, E, dif, spe)
     warnings = list(scene.warnings)
     if scene.patches.n and not hit.any():
         warnings.append(f"no sample sees a surface: the camera sees none of the "
                         f"{scene.patches.n} patches (camera.eye, camera.target, camera.fov_y_deg)")
-    lit = _box(hit.astype(np.float64), aa) > 0  # illuminance is NaN on the other pixels
+    lit = film.box(hit.astype(np.float64), aa) > 0  # illuminance is NaN on the other pixels
     bad = int(sum(np.count_nonzero(~np.isfinite(channels[c])) for c in "RGB") +
               np.count_nonzero(~np.isfinite(channels["illuminance.Y"][lit])))
     if bad:  # the bounds of the loader keep the values finite; this is the last guard
