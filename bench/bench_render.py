@@ -20,7 +20,8 @@ as exactly shaded (sample, row group) pairs and wall seconds.
 build/bench/render_no_shadows.json.
 
 --compare LIB renders each scene with this checkout's build and with LIB (another build of the C
-library, e.g. the one before a change) in turn, each render in a process of its own, --runs
+library, e.g. the one before a change, or another checkout's directory: its Python and its build,
+for a change on both sides of the boundary) in turn, each render in a process of its own, --runs
 times interleaved: the median times of both (wall, and the render process's CPU, less disturbed
 by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
 refined); written to build/bench/render_compare.json.
@@ -118,11 +119,15 @@ def compare_builds(args):
             out = os.path.join(tmp, "r.json")
             for _ in range(max(1, args.runs)):
                 for key, lib in (("this", this), ("other", args.compare)):
+                    script = os.path.abspath(__file__)
+                    if os.path.isdir(lib):  # a checkout: its own script (its Python) and build
+                        script = os.path.join(lib, "bench", "bench_render.py")
+                        lib = os.path.join(lib, "core", "cylinderlight", "lib",
+                                           "libcylinderlight.so")
                     env = dict(os.environ, CYLINDERLIGHT_LIB=os.path.abspath(lib))
                     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    subprocess.run([sys.executable, os.path.abspath(__file__), path, "--runs",
-                                    "1", "--output", out] + opts, env=env, check=True,
-                                   stdout=subprocess.DEVNULL)
+                    subprocess.run([sys.executable, script, path, "--runs", "1", "--output", out]
+                                   + opts, env=env, check=True, stdout=subprocess.DEVNULL)
                     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     with open(out) as f:
                         runs[key].append(json.load(f)["renders"][0])
@@ -162,7 +167,8 @@ def main(argv=None):
     ap.add_argument("--compare-exact", action="store_true")
     ap.add_argument("--by-object", action="store_true")
     ap.add_argument("--no-shadows", action="store_true")
-    ap.add_argument("--compare", metavar="LIB", help="another build of the C library to time")
+    ap.add_argument("--compare", metavar="LIB",
+                    help="another build of the C library, or another checkout, to time")
     ap.add_argument("--output")
     args = ap.parse_args(argv)
     if args.compare:
