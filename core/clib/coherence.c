@@ -77,13 +77,14 @@ typedef struct {
 
 /* The quantities (K) of group g at sample `at`: measure[index[at]] (K x C) times the values v
  * (the group's C channels at that sample, or their interpolant). */
-static void measured(const judge_job *j, int64_t at, const double *v, double *q)
+static inline void measured(const judge_job *j, int C, int K, int64_t at, const double *v,
+                            double *q)
 {
-    const double *m = j->measure + (int64_t)j->index[at] * j->K * j->C;
-    for (int k = 0; k < j->K; k++) {
-        double s = m[k * j->C] * v[0];
-        for (int c = 1; c < j->C; c++)
-            s += m[k * j->C + c] * v[c];
+    const double *m = j->measure + (int64_t)j->index[at] * K * C;
+    for (int k = 0; k < K; k++) {
+        double s = m[k * C] * v[0];
+        for (int c = 1; c < C; c++)
+            s += m[k * C + c] * v[c];
         q[k] = s;
     }
 }
@@ -93,10 +94,11 @@ static void measured(const judge_job *j, int64_t at, const double *v, double *q)
  * groups), then the choice: every open group passes when the error of their sum fits the
  * cell's budget at every test point; otherwise the groups with the smallest errors pass as long as
  * the error of their sum stays within half of it, and what it uses is taken from the budget. */
-static void judge_cell(const judge_job *j, int64_t n)
+static inline __attribute__((always_inline)) void judge_cell(const judge_job *j, int64_t n, int C,
+                                                            int K)
 {
     const int32_t *cell = j->cells + 4 * n;
-    const int G = j->G, C = j->C, K = j->K, TK = TESTS * j->K;
+    const int G = j->G, TK = TESTS * K;
     const int64_t gc = (int64_t)G * C;
     const uint8_t *open = j->open + n * G;
     uint8_t *ok = j->ok + n * G;
@@ -120,7 +122,7 @@ static void judge_cell(const judge_job *j, int64_t n)
             double v[MAX_C], guess[MAX_C], q[MAX_K];
             for (int c = 0; c < C; c++)
                 v[c] = j->vals[at * gc + g * C + c];
-            measured(j, at, v, exact[g]);
+            measured(j, C, K, at, v, exact[g]);
             for (int k = 0; k < K; k++)
                 sum[k] += exact[g][k];
             if (!open[g])
@@ -132,7 +134,7 @@ static void judge_cell(const judge_job *j, int64_t n)
                         s += wy[b] * wx[a] * node[3 * b + a][g * C + c];
                 guess[c] = s;
             }
-            measured(j, at, guess, q);
+            measured(j, C, K, at, guess, q);
             for (int k = 0; k < K; k++)
                 e[g][t * K + k] = exact[g][k] - q[k];
         }
@@ -188,8 +190,12 @@ static void judge_chunk(void *arg, int64_t k)
 {
     const judge_job *j = arg;
     int64_t end = (k + 1) * 256 < j->ncells ? (k + 1) * 256 : j->ncells;
+    /* a render's two channels and two quantities as constants: loops the compiler unrolls */
     for (int64_t n = k * 256; n < end; n++)
-        judge_cell(j, n);
+        if (j->C == 2 && j->K == 2)
+            judge_cell(j, n, 2, 2);
+        else
+            judge_cell(j, n, j->C, j->K);
 }
 
 
@@ -492,37 +498,41 @@ static void fill(coh *s, const int32_t *cells, const uint8_t *ok, const int64_t 
     const cl_coherence_grid *g = s->g;
     const int G = g->groups, C = g->channels, W = g->width;
     const int64_t gc = (int64_t)G * C;
-    double row[3][CL_MAX_ROW_GROUPS * MAX_C];
+    double row[3][CL_MAX_ROW_GROUPS * MAX_C], wy[CL_COHERENCE_MAX_CELL + 1][3];
+    int acc[CL_MAX_ROW_GROUPS];
     for (int64_t i = 0; i < n; i++) {
         int64_t k = order[i];
         const int32_t *c = cells + 4 * k;
-        const uint8_t *okc = ok + k * G;
-        int x0 = c[0], y0 = c[1], sw = c[2] - c[0], sh = c[3] - c[1], X[5], Y[5];
+        int x0 = c[0], y0 = c[1], sw = c[2] - c[0], sh = c[3] - c[1], X[5], Y[5], na = 0;
+        for (int q = 0; q < G; q++)
+            if (ok[k * G + q])
+                acc[na++] = q;
         side_nodes(c[0], c[2], X);
         side_nodes(c[1], c[3], Y);
         const float *node[9];
         cell_nodes(s->vals, W, gc, X, Y, node);
+        for (int oy = 0; oy <= sh; oy++)
+            side_weights(oy, 0.0, sh / 2, sh, wy[oy]);
         for (int ox = 0; ox <= sw; ox++) {
-            /* along x first: the quadratic through each row of nodes at ox (every group and
-             * channel at once, contiguous), then along y for each sample of the column */
+            /* along x first: the quadratic through each row of nodes at ox (the accepted groups'
+             * channels), then along y for each sample of the column */
             double wx[3];
             side_weights(ox, 0.0, sw / 2, sw, wx);
             for (int j = 0; j < 3; j++)
-                for (int64_t q = 0; q < gc; q++)
-                    row[j][q] = wx[0] * node[3 * j][q] + wx[1] * node[3 * j + 1][q] +
-                                wx[2] * node[3 * j + 2][q];
+                for (int a = 0; a < na; a++)
+                    for (int64_t v = (int64_t)acc[a] * C; v < (int64_t)(acc[a] + 1) * C; v++)
+                        row[j][v] = wx[0] * node[3 * j][v] + wx[1] * node[3 * j + 1][v] +
+                                    wx[2] * node[3 * j + 2][v];
             for (int oy = 0; oy <= sh; oy++) {
-                double wy[3];
-                side_weights(oy, 0.0, sh / 2, sh, wy);
+                const double *w = wy[oy];
                 int64_t at = (int64_t)(y0 + oy) * W + x0 + ox;
-                for (int q = 0; q < G; q++) {
-                    if (!okc[q] || s->done[at * G + q])
+                for (int a = 0; a < na; a++) {
+                    int q = acc[a];
+                    if (s->done[at * G + q])
                         continue;
-                    for (int ch = 0; ch < C; ch++) {
-                        int64_t v = (int64_t)q * C + ch;
-                        s->vals[at * gc + v] = (float)(wy[0] * row[0][v] + wy[1] * row[1][v] +
-                                                       wy[2] * row[2][v]);
-                    }
+                    for (int64_t v = (int64_t)q * C; v < (int64_t)(q + 1) * C; v++)
+                        s->vals[at * gc + v] = (float)(w[0] * row[0][v] + w[1] * row[1][v] +
+                                                       w[2] * row[2][v]);
                     s->open -= !s->filled[at * G + q];
                     s->filled[at * G + q] = 1;
                 }
@@ -715,7 +725,6 @@ int cl_coherence(const cl_coherence_grid *g, cl_coherence_shade shade, void *ctx
     s.g = g, s.shade = shade, s.ctx = ctx, s.vals = vals, s.counts = counts;
     s.progress = progress ? progress : &s.local, s.err = err, s.errlen = errlen;
     memset(counts, 0, sizeof *counts);
-    memset(vals, 0, (size_t)HW * g->groups * g->channels * sizeof *vals);
     int64_t hit = 0;
     for (int64_t k = 0; k < HW; k++)
         hit += g->surface[k] >= 0;

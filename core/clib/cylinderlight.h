@@ -293,7 +293,8 @@ typedef struct {
 typedef int (*cl_coherence_shade)(void *ctx, int64_t n, const int32_t *ys, const int32_t *xs,
                                   const uint8_t *mask, double *out, cl_progress *progress);
 
-/* Refine the grid: writes vals (height x width x groups x channels, float) and counts. Returns
+/* Refine the grid: writes vals (height x width x groups x channels, float, zeroed by the caller:
+ * where no surface is seen it stays 0) and counts. Returns
  * CL_OK, CL_ERR_ARG, CL_ERR_LIMIT, CL_ERR_NOMEM, CL_ERR_CANCELLED or the shading's error. */
 int cl_coherence(const cl_coherence_grid *grid, cl_coherence_shade shade, void *ctx, float *vals,
                  cl_coherence_counts *counts, cl_progress *progress, char *err, int errlen);

@@ -1032,7 +1032,7 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
     double *measure = malloc(((size_t)nmats + 1) * 4 * sizeof *measure);
     int32_t *surface = malloc((size_t)HW * sizeof *surface);
     int32_t *index = malloc((size_t)HW * sizeof *index);
-    float *vals = malloc((size_t)HW * G * 2 * sizeof *vals);
+    float *vals = calloc((size_t)HW * G * 2, sizeof *vals);
     image_shading s;
     memset(&s, 0, sizeof s);
     if (!measure || !surface || !index || !vals) {
