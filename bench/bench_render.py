@@ -26,8 +26,10 @@ times interleaved: the median times of both (wall, and the render process's CPU,
 by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
 refined); written to build/bench/render_compare.json.
 
-Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
-shell1_lamps under 3 s on the 2 cores here."""
+Prints a table (wall seconds per stage, and the render's CPU seconds, all threads: less disturbed
+by other work on a shared machine) and writes build/bench/render.json. Targets (issues 4, 6, 7):
+teapot_rows and shell1_lamps under 3 s on the 2 cores here; without shadows (issue 26, the
+interactive preview) at or under 1 s at 640 x 480 and 0.3 s at 320 x 240."""
 import argparse
 import json
 import os
@@ -140,6 +142,9 @@ def compare_builds(args):
             row[key] = {"total_s": statistics.median(r["median_s"]["total"] for r in rs),
                         "cpu_s": statistics.median(r["cpu_s"] for r in rs),
                         "runs_cpu_s": [r["cpu_s"] for r in rs],
+                        # the render call's own CPU (no start-up), where the script records it
+                        "render_cpu_s": (statistics.median(r["median_cpu_s"] for r in rs)
+                                         if all("median_cpu_s" in r for r in rs) else None),
                         "shading_s": statistics.median(r["median_s"]["shading"] for r in rs),
                         "runs_total_s": [r["median_s"]["total"] for r in rs],
                         "shadow_lines": rs[-1]["shading_stats"]["shadow_lines"],
@@ -181,23 +186,25 @@ def main(argv=None):
           + "   (seconds, median of %d)" % args.runs)
     for path in args.scenes:
         scene = load_scene(path)
-        times = []
+        times, cpu = [], []
         for _ in range(max(1, args.runs)):
-            res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
-                         coherence_cell=args.coherence_cell, shadows=shadows)
+            res, _, c = _bench.timed(lambda: render(
+                scene, width=args.width, height=args.height, tolerance=args.tolerance,
+                coherence_cell=args.coherence_cell, shadows=shadows))
             times.append(res.report["time_s"])
+            cpu.append(c)
         med = {s: statistics.median(t.get(s, 0.0) for t in times) for s in STAGES}
         st = res.report["settings"]
         row = {"scene": os.path.basename(path), "width": st["width"], "height": st["height"],
                "antialias": st["antialias"], "tolerance": st["tolerance"],
                "shadows": st["shadows"], "penumbra_lines": st["penumbra_lines"],
-               "runs": len(times), "median_s": med,
-               "runs_s": times, "counts": res.report["counts"],
+               "runs": len(times), "median_s": med, "median_cpu_s": statistics.median(cpu),
+               "runs_s": times, "runs_cpu_s": cpu, "counts": res.report["counts"],
                "shading_stats": res.report["shading_stats"],
                "coherence_cell": st["coherence_cell"], "coherence": res.report["coherence"]}
         c = res.report["coherence"]
         print(f"{row['scene']:<18} {st['width']:>4}x{st['height']:<4} " +
-              " ".join(f"{med[s]:>10.3f}" for s in STAGES) +
+              " ".join(f"{med[s]:>10.3f}" for s in STAGES) + f"   CPU {row['median_cpu_s']:.3f}" +
               f"   shaded {c['samples_shaded']}, interpolated {c['samples_interpolated']}, "
               f"row-group pairs shaded {100 * c['group_share_shaded']:.1f} %")
         if args.compare_exact:
