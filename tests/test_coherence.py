@@ -1,4 +1,4 @@
-"""Image-space coherence (coherence.py, issue 6): samples interpolated only inside one surface and
+"""Image-space coherence (cl_coherence, issue 6): samples interpolated only inside one surface and
 within the tolerance of the exact values, checked against closed-form fields on synthetic grids and
 against the exact render (every sample shaded) of a scene with shadows."""
 import threading

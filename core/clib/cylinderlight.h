@@ -302,9 +302,10 @@ int cl_coherence(const cl_coherence_grid *grid, cl_coherence_shade shade, void *
 /* The samples of an image (a cl_visibility pass) to shade: per sample the patch seen (-1: none),
  * position and unit normal (3 each); per patch its material (or -1) and the surface coherence
  * must not interpolate across; extra_E (per sample, or NULL): illuminance of other lights (point
- * lights) added to the rows' light and its radiance. */
+ * lights) added to the rows' light and its radiance; aa: samples per pixel side (height and width
+ * are multiples of it). */
 typedef struct {
-    int32_t height, width;
+    int32_t height, width, aa;
     const int32_t *patch;
     const double *position, *normal;
     int32_t npatches;
@@ -314,9 +315,11 @@ typedef struct {
 
 /* Shade every sample of an image by image-space coherence (cl_coherence, cell `cell`, the rows in
  * groups->ngroups groups by groups->group; its mask, E and S are not read), the view direction of
- * each from cam (toward the eye; -forward for an orthographic camera). Writes, per sample, E
- * (lux), diffuse and specular (radiance, 3 each: rho / pi E and k0 S, 0 where no surface),
- * counts and stats (may be NULL). Returns as cl_shade and cl_coherence. */
+ * each from cam (toward the eye; -forward for an orthographic camera), and combine them into
+ * pixels (the box filter of the multi-scanning): per pixel ((height / aa) x (width / aa)) E, the
+ * mean illuminance (lux) of its samples that see a surface (NaN where none does), and diffuse and
+ * specular, the mean radiance (3 each: rho / pi E and k0 S, 0 where no surface) of all its samples.
+ * counts and stats may be NULL. Returns as cl_shade and cl_coherence. */
 int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
                    const cl_material *mats, int32_t nmats, const cl_camera *cam,
                    const cl_image_samples *img, const cl_shade_settings *set,

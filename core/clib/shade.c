@@ -23,7 +23,7 @@
 #define MAX_BREAKS 16 /* offsets across a row's width where the mean starts a panel (width_edges) */
 #define MAX_THIN 32   /* candidates thin enough to lie inside a row's width, per point and rig */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
- * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
+ * tolerance of that share instead (the image's errors are floored the same way: coherence.c). */
 #define DIM 1e-3
 
 typedef struct {
@@ -970,6 +970,60 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
     return CL_OK;
 }
 
+/* The film: the samples' light combined into pixels. */
+typedef struct {
+    const cl_image_samples *img;
+    const cl_material *mats;
+    const float *vals; /* per sample and group: illuminance, lobe integral */
+    int G;
+    double *E, *diffuse, *specular;
+} film;
+
+/* Sample k's illuminance and radiance: its groups summed in double, in order, the other lights'
+ * illuminance added; 0 where no surface. */
+static void sample_light(const film *f, int64_t k, double *E, double dif[3], double spe[3])
+{
+    const cl_image_samples *img = f->img;
+    int p = img->patch[k], mi = p >= 0 ? img->patch_material[p] : -1;
+    *E = 0.0;
+    for (int c = 0; c < 3; c++)
+        dif[c] = spe[c] = 0.0;
+    if (p < 0)
+        return;
+    const float *v = f->vals + k * f->G * 2;
+    double e = v[0], sp = v[1], extra = img->extra_E ? img->extra_E[k] : 0.0;
+    for (int g = 1; g < f->G; g++)
+        e += v[2 * g], sp += v[2 * g + 1];
+    *E = e + extra;
+    radiance(mi >= 0 ? &f->mats[mi] : NULL, e, sp, extra, dif, spe);
+}
+
+/* One row of pixels: the means over each pixel's aa x aa samples, summed row of samples by row,
+ * left to right, then divided (the order of the Python film's strided sums, so that the image is
+ * the same); illuminance over the samples that see a surface. */
+static void film_row(void *arg, int64_t py)
+{
+    const film *f = arg;
+    const int aa = f->img->aa, W = f->img->width, pw = W / aa;
+    const double n = (double)aa * aa;
+    for (int px = 0; px < pw; px++) {
+        double e = 0.0, hit = 0.0, dif[3] = {0.0}, spe[3] = {0.0};
+        for (int i = 0; i < aa; i++)
+            for (int j = 0; j < aa; j++) {
+                int64_t k = (py * aa + i) * (int64_t)W + px * aa + j;
+                double se, sd[3], ss[3];
+                sample_light(f, k, &se, sd, ss);
+                e += se, hit += f->img->patch[k] >= 0;
+                for (int c = 0; c < 3; c++)
+                    dif[c] += sd[c], spe[c] += ss[c];
+            }
+        int64_t at = py * pw + px;
+        f->E[at] = hit / n > 0.0 ? (e / n) / (hit / n) : NAN;
+        for (int c = 0; c < 3; c++)
+            f->diffuse[3 * at + c] = dif[c] / n, f->specular[3 * at + c] = spe[c] / n;
+    }
+}
+
 /* The checks of an image's samples: the arrays, the patches and materials they name, finite
  * positions and unit normals where a surface is seen. */
 static int check_image(const cl_scene *scene, int32_t nmats, const cl_camera *cam,
@@ -978,11 +1032,12 @@ static int check_image(const cl_scene *scene, int32_t nmats, const cl_camera *ca
     if (!cam || !img || !img->patch || !img->position || !img->normal ||
         (img->npatches > 0 && (!img->patch_material || !img->patch_surface)))
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: an argument is missing");
-    if (img->height < 1 || img->width < 1 || img->npatches < 0 ||
+    if (img->height < 1 || img->width < 1 || img->npatches < 0 || img->aa < 1 ||
+        img->height % img->aa || img->width % img->aa ||
         (scene && img->npatches != scene->npatches))
-        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: %d x %d samples of %d patches "
-                       "(the scene has %d)", img->width, img->height, img->npatches,
-                       scene ? scene->npatches : 0);
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: %d x %d samples (%d a pixel "
+                       "side) of %d patches (the scene has %d)", img->width, img->height,
+                       img->aa, img->npatches, scene ? scene->npatches : 0);
     for (int c = 0; c < 3; c++)
         if (!isfinite(cam->eye[c]) || !isfinite(cam->forward[c]))
             return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade_image: camera not finite");
@@ -1062,22 +1117,8 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
         *stats = s.job.stats;
     if (rc != CL_OK)
         goto out;
-    /* each sample's light: its groups summed in double, in order; then its radiance */
-    for (int64_t k = 0; k < HW; k++) {
-        int p = img->patch[k], mi = p >= 0 ? img->patch_material[p] : -1;
-        const float *v = vals + k * G * 2;
-        double e = v[0], sp = v[1], extra = img->extra_E ? img->extra_E[k] : 0.0;
-        for (int g = 1; g < G; g++)
-            e += v[2 * g], sp += v[2 * g + 1];
-        if (p < 0) {
-            E[k] = 0.0;
-            for (int c = 0; c < 3; c++)
-                diffuse[3 * k + c] = specular[3 * k + c] = 0.0;
-            continue;
-        }
-        E[k] = e + extra;
-        radiance(mi >= 0 ? &mats[mi] : NULL, e, sp, extra, diffuse + 3 * k, specular + 3 * k);
-    }
+    film f = {img, mats, vals, G, E, diffuse, specular};
+    rc = cl_parallel_for(img->height / img->aa, set->threads, film_row, &f, NULL);
 out:
     free(measure), free(surface), free(index), free(vals);
     free(s.P), free(s.N), free(s.V), free(s.E), free(s.gE), free(s.gS), free(s.mat), free(s.self);

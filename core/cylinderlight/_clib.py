@@ -132,7 +132,8 @@ COHERENCE_SHADE = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_int64, _I32, _I32, _U8, _
 
 
 class ImageSamples(C.Structure):
-    _fields_ = [("height", C.c_int32), ("width", C.c_int32), ("patch", _I32), ("position", _D),
+    _fields_ = [("height", C.c_int32), ("width", C.c_int32), ("aa", C.c_int32), ("patch", _I32),
+                ("position", _D),
                 ("normal", _D), ("npatches", C.c_int32), ("patch_material", _I32),
                 ("patch_surface", _I32), ("extra_E", _D)]
 
@@ -335,29 +336,33 @@ def coherence(key, index, measure, groups, channels, tol, cell, threads, shade):
     return vals, counts
 
 
-def shade_image(scene, rigs, nrigs, mats, nmats, camera, patch, position, normal, patch_material,
-                patch_surface, extra_E, settings, group, ngroups, cell, on_progress=None,
-                cancel_event=None):
+def shade_image(scene, rigs, nrigs, mats, nmats, camera, patch, position, normal, aa,
+                patch_material, patch_surface, extra_E, settings, group, ngroups, cell,
+                on_progress=None, cancel_event=None):
     """cl_shade_image: every sample of a visibility pass (patch (H, W), position and normal
-    (H, W, 3)) shaded by image-space coherence, in a worker thread (progress, cancel: run_long).
-    rigs and mats are ctypes arrays (Rig, Material) of nrigs and nmats, camera a Camera, settings a ShadeSettings,
-    group the rows' groups (ngroups of them); extra_E (H, W) or None. Returns (E (H, W),
-    diffuse (H, W, 3), specular (H, W, 3), CoherenceCounts, ShadeStats)."""
+    (H, W, 3), aa x aa samples a pixel) shaded by image-space coherence and combined into pixels,
+    in a worker thread (progress, cancel: run_long). rigs and mats are ctypes arrays (Rig,
+    Material) of nrigs and nmats, camera a Camera, settings a ShadeSettings, group the rows'
+    groups (ngroups of them); extra_E (H, W) or None. Returns per pixel (E (h, w), the mean lux
+    of its samples that see a surface, NaN where none does; diffuse (h, w, 3), specular
+    (h, w, 3), the mean radiance), CoherenceCounts and ShadeStats."""
     H, W = patch.shape
     patch, position, normal = i32(patch), f64(position), f64(normal)
     patch_material, patch_surface = i32(patch_material), i32(patch_surface)
     extra_E = None if extra_E is None else f64(extra_E)
-    img = ImageSamples(H, W, ptr(patch, _I32), ptr(position), ptr(normal), len(patch_material),
-                       ptr(patch_material, _I32), ptr(patch_surface, _I32), ptr(extra_E))
+    img = ImageSamples(H, W, aa, ptr(patch, _I32), ptr(position), ptr(normal),
+                       len(patch_material), ptr(patch_material, _I32), ptr(patch_surface, _I32),
+                       ptr(extra_E))
     group = i32(group)
     groups = RowGroups(ngroups=ngroups, nrows=len(group), group=ptr(group, _I32))
-    E, dif, spe = np.empty((H, W)), np.empty((H, W, 3)), np.empty((H, W, 3))
+    h, w = H // aa, W // aa
+    E, dif, spe = np.empty((h, w)), np.empty((h, w, 3)), np.empty((h, w, 3))
     counts, stats, progress = CoherenceCounts(), ShadeStats(), Progress()
     err = C.create_string_buffer(512)
     rc = run_long(lambda: lib().cl_shade_image(
-        scene, rigs, nrigs, mats, nmats, C.byref(camera), C.byref(img),
-        C.byref(settings), C.byref(groups), int(cell), ptr(E), ptr(dif), ptr(spe),
-        C.byref(counts), C.byref(stats), C.byref(progress), err, len(err)),
+        scene, rigs, nrigs, mats, nmats, C.byref(camera), C.byref(img), C.byref(settings),
+        C.byref(groups), int(cell), ptr(E), ptr(dif), ptr(spe), C.byref(counts),
+        C.byref(stats), C.byref(progress), err, len(err)),
         progress, on_progress, cancel_event)
     check(rc, err, "shading")
     return E, dif, spe, counts, stats

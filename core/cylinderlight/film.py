@@ -1,6 +1,6 @@
-"""The film: a render's samples combined into the pixels of its output channels (SCENE_FORMAT's
-channels): light averaged over each pixel's aa x aa samples (the box filter of the multi-scanning),
-geometric channels taken at the sample nearest the pixel centre."""
+"""The film: a render's pixels as its output channels (SCENE_FORMAT's channels): the light
+averaged over each pixel's aa x aa samples (the box filter of the multi-scanning, cl_shade_image's
+combine), geometric channels taken at the sample nearest the pixel centre."""
 import numpy as np
 
 from . import reflection
@@ -22,17 +22,14 @@ def centre(a, aa):
     return a[aa // 2::aa, aa // 2::aa]
 
 
-def channels(scene, cam, aa, hits, E, diffuse, specular):
-    """The output channels (float32 (height, width) arrays named as in the EXR) of the samples'
-    illuminance E (H, W) and radiance diffuse, specular (H, W, 3), 0 where no surface, and of
-    the visibility pass's hits: radiance R, G, B and its diffuse and specular parts, illuminance
-    (the mean over the samples that see a surface, NaN where none does), depth (in metres),
-    normal, patch id, uv, and the reflection stripes' parameter."""
+def channels(scene, cam, aa, hits, lux, dif, spe):
+    """The output channels (float32 (height, width) arrays named as in the EXR) of the pixels'
+    illuminance lux (the mean over their samples that see a surface, NaN where none does) and
+    radiance dif, spe ((height, width, 3), the means over their samples: cl_shade_image's
+    pixels), and of the visibility pass's hits: radiance R, G, B and its diffuse and specular
+    parts, illuminance, depth (in metres), normal, patch id, uv, and the reflection stripes'
+    parameter."""
     patch = hits["patch"]
-    dif, spe = box(diffuse, aa), box(specular, aa)
-    nhit = box((patch >= 0).astype(np.float64), aa)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        lux = np.where(nhit > 0, box(E, aa) / nhit, np.nan)
     rad = dif + spe
     ch = {}
     for i, c in enumerate("RGB"):

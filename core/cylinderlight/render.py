@@ -178,16 +178,17 @@ def surface_image(patches, patch):
     return key
 
 
-def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_event=None):
-    """Shade the samples of an image, exactly or, where image-space coherence allows it within
-    the tolerance, by interpolation (cl_shade_image; render.coherence_cell). Each group of lamp
-    rows is interpolated on its own: a row's light is smooth except along its own shadow and
-    highlight edges, so only the rows with an edge in a cell are shaded again there. The point
-    lights' illuminance is found first and added to the rows' light in C, which computes the
-    radiance once.
+def shade_samples(cscene, scene, hits, ccam, settings, aa, on_progress=None, cancel_event=None):
+    """Shade the samples of an image (aa x aa a pixel), exactly or, where image-space coherence
+    allows it within the tolerance, by interpolation (cl_shade_image; render.coherence_cell), and
+    combine them into pixels. Each group of lamp rows is interpolated on its own: a row's light
+    is smooth except along its own shadow and highlight edges, so only the rows with an edge in a
+    cell are shaded again there. The point lights' illuminance is found first and added to the
+    rows' light in C, which computes the radiance once.
 
-    Returns per sample (H, W): E, diffuse (H, W, 3), specular (H, W, 3) (0 where no surface),
-    the shading stats and the coherence counts."""
+    Returns per pixel (h, w): E (the mean lux of the samples that see a surface, NaN where none
+    does), diffuse (h, w, 3), specular (h, w, 3) (mean radiance), the shading stats and the
+    coherence counts."""
     patch = hits["patch"]
     hit = patch >= 0
     group, ngroups = row_groups(scene.rigs)
@@ -199,7 +200,7 @@ def shade_samples(cscene, scene, hits, ccam, settings, on_progress=None, cancel_
                                               cancel_event)
     E, dif, spe, counts, stats = _clib.shade_image(
         cscene.handle, rig_array(scene.rigs), len(scene.rigs), materials_array(scene),
-        len(scene.materials), ccam, patch, hits["position"], hits["normal"],
+        len(scene.materials), ccam, patch, hits["position"], hits["normal"], aa,
         scene.patches.material, surface_key(scene.patches), extra,
         _shade_settings(scene, settings), group, ngroups, settings["coherence_cell"],
         on_progress, cancel_event)
@@ -283,7 +284,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     patch = hits["patch"]
     hit = patch >= 0
     E, dif, spe, stats, coherent = watch.run(
-        "shading", shade_samples, cscene, scene, hits, ccam, settings,
+        "shading", shade_samples, cscene, scene, hits, ccam, settings, aa,
         on_progress=stage_progress("shading"), cancel_event=cancel_event)
 
     channels = watch.run("combine", film.channels, scene, cam, aa, hits, E, dif, spe)
