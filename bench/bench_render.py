@@ -67,39 +67,62 @@ def error_vs_exact(res, exact):
 
 
 def by_object(scene, **kw):
-    """One render with the shading stage's calls split by the object each sample sees (the
-    samples' own patch): per object name, exactly shaded (sample, row group) pairs, the wall
+    """One render whose shading is done twice: once by the C library's coherence with the exact
+    shading in Python (coherence.refine, the same quadtree and error test as cl_shade_image's),
+    each call split by the object each sample sees (the samples' own patch), for the figures; then
+    as usual, for the image. Per object name: exactly shaded (sample, row group) pairs, the wall
     seconds their shading took, the rows found shadowed among them and the lines across the
     tubes' width clipped for them (shading_stats.shadow_lines)."""
-    inner = render_module.shade_row_groups
+    from cylinderlight import coherence
+
+    real = render_module.shade_samples
     obj = np.asarray(scene.patches.object_index)
     out = {}
 
-    def split(cscene, sc, P, N, V, mat, self_patch, settings, group, ngroups, mask, *a, **k):
-        n = len(P)
-        gE, gS, total = np.zeros((n, ngroups)), np.zeros((n, ngroups)), {}
-        which = obj[self_patch]
-        for o in np.unique(which):
-            s = which == o
-            t = time.perf_counter()
-            e, sp, st = inner(cscene, sc, P[s], N[s], V[s], mat[s], self_patch[s], settings,
-                              group, ngroups, mask[s], None, *a[1:], **k)
-            rec = out.setdefault(scene.objects[o]["name"], {"pairs_shaded": 0, "shading_s": 0.0,
-                                                            "rows_shadowed": 0, "shadow_lines": 0})
-            rec["shading_s"] += time.perf_counter() - t
-            rec["pairs_shaded"] += int(mask[s].sum())
-            rec["rows_shadowed"] += st["rows_shadowed"]
-            rec["shadow_lines"] += st["shadow_lines"]
-            gE[s], gS[s] = e, sp
-            for key, v in st.items():
-                total[key] = total.get(key, 0) + v
-        return gE, gS, total
+    def split(cscene, sc, hits, ccam, settings, *a, **k):
+        patch, material = hits["patch"], sc.patches.material
+        group, ngroups = render_module.row_groups(sc.rigs)
 
-    render_module.shade_row_groups = split
+        def shade(iy, ix, mask, report):
+            P, N, p = hits["position"][iy, ix], hits["normal"][iy, ix], patch[iy, ix]
+            if ccam.ortho:
+                V = np.tile(-np.array(ccam.forward[:]), (len(P), 1))
+            else:
+                V = np.array(ccam.eye[:])[None, :] - P
+                V /= np.linalg.norm(V, axis=1, keepdims=True)
+            gE, gS = np.zeros((len(P), ngroups)), np.zeros((len(P), ngroups))
+            which = obj[p]
+            for o in np.unique(which):
+                s = which == o
+                t = time.perf_counter()
+                gE[s], gS[s], st = render_module.shade_row_groups(
+                    cscene, sc, P[s], N[s], V[s], material[p[s]], p[s], settings, group,
+                    ngroups, mask[s])
+                rec = out.setdefault(scene.objects[o]["name"], {
+                    "pairs_shaded": 0, "shading_s": 0.0, "rows_shadowed": 0, "shadow_lines": 0})
+                rec["shading_s"] += time.perf_counter() - t
+                rec["pairs_shaded"] += int(mask[s].sum())
+                rec["rows_shadowed"] += st["rows_shadowed"]
+                rec["shadow_lines"] += st["shadow_lines"]
+            return np.stack([gE, gS], axis=2)
+
+        # the error test's quantities, as cl_shade_image's: illuminance and the radiance (R+G+B)
+        # per material, the last row for samples without one
+        rho, ks = render_module._material_table(sc)
+        at = material[np.maximum(patch, 0)]
+        index = np.where((patch >= 0) & (at >= 0), at, len(rho) - 1)
+        mats = np.stack([np.stack([np.ones(len(rho)), np.zeros(len(rho))], axis=1),
+                         np.stack([rho.sum(axis=1) / np.pi, ks.sum(axis=1)], axis=1)], axis=1)
+        coherence.refine(render_module.surface_image(sc.patches, patch), shade, ngroups, 2,
+                         settings["tolerance"], settings["coherence_cell"], (index, mats),
+                         threads=settings["threads"])
+        return real(cscene, sc, hits, ccam, settings, *a, **k)
+
+    render_module.shade_samples = split
     try:
         render(scene, **kw)
     finally:
-        render_module.shade_row_groups = inner
+        render_module.shade_samples = real
     return out
 
 
