@@ -203,6 +203,31 @@ def main():
         "materials": {"m": {"diffuse": 0.5, "specular": 0.1, "exponent": 10}},
         "lamps": [dict(rig_dict, rows=2)], "render": {"antialias": 1}})
     assert (render(tiny).channels["patch.id"] >= 0).sum() > 0
+    # cl_shade_image's film at antialias 3 (an image not a multiple of the cells), a point light's
+    # illuminance added in C, shadows on; then samples it refuses
+    lit = Scene.from_dict({
+        "format": "cylinderlight-scene/1", "objects": [
+            {"quad": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], "material": "m"},
+            {"box": {"min": [-0.2, -0.2, 0], "max": [0.2, 0.2, 0.3]}, "material": "m"}],
+        "camera": {"eye": [0.5, -3, 2], "target": [0, 0, 0], "width": 13, "height": 11},
+        "materials": {"m": {"diffuse": 0.5, "specular": 0.1, "exponent": 10}},
+        "point_lights": [{"position": [0.5, 0.5, 1.0], "intensity": 5.0}],
+        "lamps": [dict(rig_dict, rows=2)], "render": {"antialias": 3, "coherence_cell": 4}})
+    assert np.isfinite(render(lit).channels["R"]).all()
+    cs = CScene(lit.patches)
+    cam = _clib.Camera()
+    cam.eye[:], cam.forward[:] = [0.0, -3.0, 2.0], [0.0, 1.0, 0.0]
+    for aa, patch in ((2, np.full((5, 4), -1)), (1, np.full((4, 4), lit.patches.n))):
+        try:
+            _clib.shade_image(cs.handle, lamps.rig_array(lit.rigs), 1, (_clib.Material * 1)(), 1,
+                              cam, patch, np.zeros(patch.shape + (3,)),
+                              np.zeros(patch.shape + (3,)), aa, np.zeros(lit.patches.n),
+                              np.zeros(lit.patches.n), None, _clib.ShadeSettings(tol=1e-3),
+                              np.zeros(2), 1, 4)
+            raise AssertionError(f"cl_shade_image accepted {patch.shape} at antialias {aa}")
+        except _clib.CLibError:
+            pass
+    cs.close()
     print("sanitize driver: all calls returned as documented")
 
 
