@@ -20,13 +20,16 @@ as exactly shaded (sample, row group) pairs and wall seconds.
 build/bench/render_no_shadows.json.
 
 --compare LIB renders each scene with this checkout's build and with LIB (another build of the C
-library, e.g. the one before a change) in turn, each render in a process of its own, --runs
+library, e.g. the one before a change, or another checkout's directory: its Python and its build,
+for a change on both sides of the boundary) in turn, each render in a process of its own, --runs
 times interleaved: the median times of both (wall, and the render process's CPU, less disturbed
 by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
 refined); written to build/bench/render_compare.json.
 
-Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
-shell1_lamps under 3 s on the 2 cores here."""
+Prints a table (wall seconds per stage, and the render's CPU seconds, all threads: less disturbed
+by other work on a shared machine) and writes build/bench/render.json. Targets (issues 4, 6, 7):
+teapot_rows and shell1_lamps under 3 s on the 2 cores here; without shadows (issue 26, the
+interactive preview) at or under 1 s at 640 x 480 and 0.3 s at 320 x 240."""
 import argparse
 import json
 import os
@@ -64,39 +67,62 @@ def error_vs_exact(res, exact):
 
 
 def by_object(scene, **kw):
-    """One render with the shading stage's calls split by the object each sample sees (the
-    samples' own patch): per object name, exactly shaded (sample, row group) pairs, the wall
+    """One render whose shading is done twice: once by the C library's coherence with the exact
+    shading in Python (coherence.refine, the same quadtree and error test as cl_shade_image's),
+    each call split by the object each sample sees (the samples' own patch), for the figures; then
+    as usual, for the image. Per object name: exactly shaded (sample, row group) pairs, the wall
     seconds their shading took, the rows found shadowed among them and the lines across the
     tubes' width clipped for them (shading_stats.shadow_lines)."""
-    inner = render_module.shade_row_groups
+    from cylinderlight import coherence
+
+    real = render_module.shade_samples
     obj = np.asarray(scene.patches.object_index)
     out = {}
 
-    def split(cscene, sc, P, N, V, mat, self_patch, settings, group, ngroups, mask, *a, **k):
-        n = len(P)
-        gE, gS, total = np.zeros((n, ngroups)), np.zeros((n, ngroups)), {}
-        which = obj[self_patch]
-        for o in np.unique(which):
-            s = which == o
-            t = time.perf_counter()
-            e, sp, st = inner(cscene, sc, P[s], N[s], V[s], mat[s], self_patch[s], settings,
-                              group, ngroups, mask[s], None, *a[1:], **k)
-            rec = out.setdefault(scene.objects[o]["name"], {"pairs_shaded": 0, "shading_s": 0.0,
-                                                            "rows_shadowed": 0, "shadow_lines": 0})
-            rec["shading_s"] += time.perf_counter() - t
-            rec["pairs_shaded"] += int(mask[s].sum())
-            rec["rows_shadowed"] += st["rows_shadowed"]
-            rec["shadow_lines"] += st["shadow_lines"]
-            gE[s], gS[s] = e, sp
-            for key, v in st.items():
-                total[key] = total.get(key, 0) + v
-        return gE, gS, total
+    def split(cscene, sc, hits, ccam, settings, *a, **k):
+        patch, material = hits["patch"], sc.patches.material
+        group, ngroups = render_module.row_groups(sc.rigs)
 
-    render_module.shade_row_groups = split
+        def shade(iy, ix, mask, report):
+            P, N, p = hits["position"][iy, ix], hits["normal"][iy, ix], patch[iy, ix]
+            if ccam.ortho:
+                V = np.tile(-np.array(ccam.forward[:]), (len(P), 1))
+            else:
+                V = np.array(ccam.eye[:])[None, :] - P
+                V /= np.linalg.norm(V, axis=1, keepdims=True)
+            gE, gS = np.zeros((len(P), ngroups)), np.zeros((len(P), ngroups))
+            which = obj[p]
+            for o in np.unique(which):
+                s = which == o
+                t = time.perf_counter()
+                gE[s], gS[s], st = render_module.shade_row_groups(
+                    cscene, sc, P[s], N[s], V[s], material[p[s]], p[s], settings, group,
+                    ngroups, mask[s])
+                rec = out.setdefault(scene.objects[o]["name"], {
+                    "pairs_shaded": 0, "shading_s": 0.0, "rows_shadowed": 0, "shadow_lines": 0})
+                rec["shading_s"] += time.perf_counter() - t
+                rec["pairs_shaded"] += int(mask[s].sum())
+                rec["rows_shadowed"] += st["rows_shadowed"]
+                rec["shadow_lines"] += st["shadow_lines"]
+            return np.stack([gE, gS], axis=2)
+
+        # the error test's quantities, as cl_shade_image's: illuminance and the radiance (R+G+B)
+        # per material, the last row for samples without one
+        rho, ks = render_module._material_table(sc)
+        at = material[np.maximum(patch, 0)]
+        index = np.where((patch >= 0) & (at >= 0), at, len(rho) - 1)
+        mats = np.stack([np.stack([np.ones(len(rho)), np.zeros(len(rho))], axis=1),
+                         np.stack([rho.sum(axis=1) / np.pi, ks.sum(axis=1)], axis=1)], axis=1)
+        coherence.refine(render_module.surface_image(sc.patches, patch), shade, ngroups, 2,
+                         settings["tolerance"], settings["coherence_cell"], (index, mats),
+                         threads=settings["threads"])
+        return real(cscene, sc, hits, ccam, settings, *a, **k)
+
+    render_module.shade_samples = split
     try:
         render(scene, **kw)
     finally:
-        render_module.shade_row_groups = inner
+        render_module.shade_samples = real
     return out
 
 
@@ -118,11 +144,15 @@ def compare_builds(args):
             out = os.path.join(tmp, "r.json")
             for _ in range(max(1, args.runs)):
                 for key, lib in (("this", this), ("other", args.compare)):
+                    script = os.path.abspath(__file__)
+                    if os.path.isdir(lib):  # a checkout: its own script (its Python) and build
+                        script = os.path.join(lib, "bench", "bench_render.py")
+                        lib = os.path.join(lib, "core", "cylinderlight", "lib",
+                                           "libcylinderlight.so")
                     env = dict(os.environ, CYLINDERLIGHT_LIB=os.path.abspath(lib))
                     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    subprocess.run([sys.executable, os.path.abspath(__file__), path, "--runs",
-                                    "1", "--output", out] + opts, env=env, check=True,
-                                   stdout=subprocess.DEVNULL)
+                    subprocess.run([sys.executable, script, path, "--runs", "1", "--output", out]
+                                   + opts, env=env, check=True, stdout=subprocess.DEVNULL)
                     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     with open(out) as f:
                         runs[key].append(json.load(f)["renders"][0])
@@ -135,6 +165,9 @@ def compare_builds(args):
             row[key] = {"total_s": statistics.median(r["median_s"]["total"] for r in rs),
                         "cpu_s": statistics.median(r["cpu_s"] for r in rs),
                         "runs_cpu_s": [r["cpu_s"] for r in rs],
+                        # the render call's own CPU (no start-up), where the script records it
+                        "render_cpu_s": (statistics.median(r["median_cpu_s"] for r in rs)
+                                         if all("median_cpu_s" in r for r in rs) else None),
                         "shading_s": statistics.median(r["median_s"]["shading"] for r in rs),
                         "runs_total_s": [r["median_s"]["total"] for r in rs],
                         "shadow_lines": rs[-1]["shading_stats"]["shadow_lines"],
@@ -162,7 +195,8 @@ def main(argv=None):
     ap.add_argument("--compare-exact", action="store_true")
     ap.add_argument("--by-object", action="store_true")
     ap.add_argument("--no-shadows", action="store_true")
-    ap.add_argument("--compare", metavar="LIB", help="another build of the C library to time")
+    ap.add_argument("--compare", metavar="LIB",
+                    help="another build of the C library, or another checkout, to time")
     ap.add_argument("--output")
     args = ap.parse_args(argv)
     if args.compare:
@@ -175,23 +209,25 @@ def main(argv=None):
           + "   (seconds, median of %d)" % args.runs)
     for path in args.scenes:
         scene = load_scene(path)
-        times = []
+        times, cpu = [], []
         for _ in range(max(1, args.runs)):
-            res = render(scene, width=args.width, height=args.height, tolerance=args.tolerance,
-                         coherence_cell=args.coherence_cell, shadows=shadows)
+            res, _, c = _bench.timed(lambda: render(
+                scene, width=args.width, height=args.height, tolerance=args.tolerance,
+                coherence_cell=args.coherence_cell, shadows=shadows))
             times.append(res.report["time_s"])
+            cpu.append(c)
         med = {s: statistics.median(t.get(s, 0.0) for t in times) for s in STAGES}
         st = res.report["settings"]
         row = {"scene": os.path.basename(path), "width": st["width"], "height": st["height"],
                "antialias": st["antialias"], "tolerance": st["tolerance"],
                "shadows": st["shadows"], "penumbra_lines": st["penumbra_lines"],
-               "runs": len(times), "median_s": med,
-               "runs_s": times, "counts": res.report["counts"],
+               "runs": len(times), "median_s": med, "median_cpu_s": statistics.median(cpu),
+               "runs_s": times, "runs_cpu_s": cpu, "counts": res.report["counts"],
                "shading_stats": res.report["shading_stats"],
                "coherence_cell": st["coherence_cell"], "coherence": res.report["coherence"]}
         c = res.report["coherence"]
         print(f"{row['scene']:<18} {st['width']:>4}x{st['height']:<4} " +
-              " ".join(f"{med[s]:>10.3f}" for s in STAGES) +
+              " ".join(f"{med[s]:>10.3f}" for s in STAGES) + f"   CPU {row['median_cpu_s']:.3f}" +
               f"   shaded {c['samples_shaded']}, interpolated {c['samples_interpolated']}, "
               f"row-group pairs shaded {100 * c['group_share_shaded']:.1f} %")
         if args.compare_exact:

@@ -160,7 +160,7 @@ def test_the_work_estimate_is_a_floor(path, size):
     """The estimate (pairs x US_PER_PAIR of one core) is below the CPU time the render takes, so
     what it refuses would take longer still: teapot at 32 x 24 and office at 320 x 200 (its
     smooth walls make it the cheapest per pair of the shared scenes), in this process."""
-    from cylinderlight import render as rmod
+    from cylinderlight import memory, render as rmod
     from cylinderlight.scene import load_scene
 
     s = load_scene(path)
@@ -168,10 +168,10 @@ def test_the_work_estimate_is_a_floor(path, size):
     res = rmod.render(s, width=size[0], height=size[1])
     cpu = time.process_time() - cpu
     pairs = size[0] * size[1] * s.render["antialias"] ** 2 * sum(r.nrows for r in s.rigs)
-    assert pairs * rmod.US_PER_PAIR * 1e-6 < cpu
+    assert pairs * memory.US_PER_PAIR * 1e-6 < cpu
     # the report gives the estimate (on all cores) and the budget
     cores = os.cpu_count()
-    assert res.report["work"] == {"estimate_s": round(pairs * rmod.US_PER_PAIR * 1e-6 / cores, 3),
+    assert res.report["work"] == {"estimate_s": round(pairs * memory.US_PER_PAIR * 1e-6 / cores, 3),
                                   "max_work": 60}
 
 

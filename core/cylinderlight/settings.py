@@ -223,7 +223,7 @@ class RenderSettings(_SceneEntry):
     threads: int = 0
     penumbra_lines: int = 0
     coherence_cell: int = 32
-    max_work: float = 60.0  # seconds: work estimated beyond it is refused (render.check_work)
+    max_work: float = 60.0  # seconds: work estimated beyond it is refused (memory.check_work)
 
     DIFFUSE_MODELS = ("cylinder", "strip")
 

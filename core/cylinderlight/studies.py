@@ -29,7 +29,8 @@ def lux_stats(lux):
 def grid_illuminance(scene, on_progress=None, cancel_event=None):
     """Illuminance (lux) at every point of every grid of the scene, shadowed by every object."""
     from .clscene import CScene
-    from .render import BYTES_PER_GRID_POINT, check_memory, check_work, shade_points
+    from .memory import BYTES_PER_GRID_POINT, check_memory, check_work
+    from .render import shade_points
 
     scene, _ = tunnel.resolve(scene)  # a tunnel fitted to the scene's camera
     sizes = [g.nu * g.nv for g in scene.grids]
