@@ -4,7 +4,9 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 CC ?= cc
-CFLAGS_COMMON := -std=c11 -D_GNU_SOURCE -fPIC -Wall -Wextra -Wno-unused-parameter -pthread
+# -fvisibility=hidden: the library exports only the CL_API functions of core/clib/cylinderlight.h
+CFLAGS_COMMON := -std=c11 -D_GNU_SOURCE -fPIC -fvisibility=hidden -Wall -Wextra \
+  -Wno-unused-parameter -pthread
 CFLAGS ?= -O2 -g
 LIBDIR := core/cylinderlight/lib
 SRC := $(wildcard core/clib/*.c)

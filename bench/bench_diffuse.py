@@ -11,7 +11,6 @@ than many rows of one tube: the fit t = a * rows + b * tubes per sample separate
 Writes build/bench/diffuse.json.
 """
 import argparse
-import ctypes as C
 import os
 import time
 
@@ -47,20 +46,16 @@ def samples(rig, n, rng):
 def shade_time(rig, P, N, model, tol, repeat):
     """Best CPU time of cl_shade over the points (one thread, no shadows, no specular); CPU time,
     not wall time, so that other work on the machine does not count."""
-    lib = _clib.lib()
     n = len(P)
     P, N = _clib.f64(P), _clib.f64(N)
     E = np.zeros(n)
     rigs = lamps.rig_array([rig])
     settings = _clib.ShadeSettings(shadows=0, specular=0, diffuse_model=model, threads=1, tol=tol)
-    err = C.create_string_buffer(256)
     best = np.inf
     for _ in range(repeat):
         t = time.process_time()
-        rc = lib.cl_shade(None, rigs, 1, None, 0, n, _clib.ptr(P), _clib.ptr(N), None, None, None,
-                          C.byref(settings), _clib.ptr(E), None, None, None, None, err, len(err))
+        _clib.shade(None, rigs, 1, None, 0, P, N, None, None, None, settings, E)
         best = min(best, time.process_time() - t)
-        _clib.check(rc, err, "cl_shade")
     return best, E
 
 

@@ -25,7 +25,6 @@ Per-call figures are thread CPU time (the machine may be shared); stage figures 
 Writes build/bench/shadows.json.
 """
 import argparse
-import ctypes as C
 import json
 import os
 import subprocess
@@ -113,29 +112,28 @@ def per_call(cs, rig, P, N, patch, tol, rng, subset):
     nrows = rig.nrows if hasattr(rig, "nrows") else rig.row_offsets.size
     k = rng.integers(len(P), size=subset)
     rows = rng.integers(nrows, size=subset)
-    f = _clib.lib().cl_row_visible
-    buf = np.zeros(512)
+    buf, count = np.zeros(512), np.zeros(1, np.int32)
     Ps, Ns = _clib.f64(P[k]), _clib.f64(N[k])
     args = [(_clib.ptr(Ps[i]), _clib.ptr(Ns[i]), int(rows[i]), int(patch[k[i]]))
             for i in range(subset)]
-    rp, bp = C.byref(rig.struct), _clib.ptr(buf)
+    rp, bp, cp = _clib.ref(rig.struct), _clib.ptr(buf), _clib.ptr(count, _clib._I32)
     bad = _clib.ptr(_clib.f64([0.0, 0.0, 0.0]))
     nodes = np.array([shadows.line_visible(cs, rig.struct, rows[i], Ps[i], Ns[i],
                                            self_patch=args[i][3], tol=tol)[1]
                       for i in range(subset)])
 
     def mean_us(sel):
-        """Thread CPU time per call minus the ctypes call alone (rejected at once: zero normal)."""
+        """Thread CPU time per call minus the call alone (rejected by its checks: zero normal)."""
         chosen = [args[i] for i in np.nonzero(sel)[0]]
         if not chosen:
             return 0.0, 0.0
         t = time.thread_time()
         for pp, nn, r, s in chosen:
-            f(cs.handle, rp, r, pp, nn, s, tol, bp, 256)
+            _clib.status("cl_row_visible", cs.handle, rp, r, pp, nn, s, tol, bp, 256, cp)
         dt = time.thread_time() - t
         t = time.thread_time()
         for pp, nn, r, s in chosen:
-            f(cs.handle, rp, r, pp, bad, s, tol, bp, 256)
+            _clib.status("cl_row_visible", cs.handle, rp, r, pp, bad, s, tol, bp, 256, cp)
         overhead = time.thread_time() - t
         return 1e6 * (dt - overhead) / len(chosen), 1e6 * overhead / len(chosen)
 

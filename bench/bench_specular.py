@@ -3,9 +3,10 @@ the time with and without the cone of eq. (10), on teapot_rows and shell1_lamps 
 
 The configurations are the shiny samples of each scene's own render (its camera, 640 x 480,
 antialias 2: the library's visibility pass gives position and normal, the camera the view, hence
-the mirror direction R). Timing runs in C (a small driver compiled here, looping over points and
-rows the way cl_shade does: the cone test of eq. 10, then cl_row_specular; unshadowed), in thread
-CPU time, one thread; the stage of a full render is every shiny sample's time shared by 2 cores.
+the mirror direction R). Timing runs in C (the library's probe cl_probe_specular_stage, looping
+over points and rows the way cl_shade does: the cone test of eq. 10, then cl_row_specular;
+unshadowed), in thread CPU time, one thread; the stage of a full render is every shiny sample's
+time shared by 2 cores.
 Also timed: without the cone (every row and tube integrated), and with cl_specular_row_range
 (eq. 10's box across the rows, once per point) before the per-row test, which is what cl_shade
 does. Stage times are the median of --runs runs; per call: the cone tests alone (the same loop
@@ -20,9 +21,7 @@ Prints a table and writes build/bench/specular.json and build/bench/specular.png
 teapot_rows, no sweep, no reference, no plot (writes build/bench/specular_stage.json).
 """
 import argparse
-import ctypes as C
 import os
-import subprocess
 import time
 
 import numpy as np
@@ -37,63 +36,6 @@ import _specular_util as ref_util  # noqa: E402
 TOLS = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5]
 TARGET_RENDER_S = 3.0
 AA = 2
-
-DRIVER_C = r"""
-#include <math.h>
-#include <time.h>
-#include "specular.h"
-/* The specular stage of cl_shade for npts points and every row of one rig: row_test 1: the cone
- * test of eq. (10) per row; 2: first the rows' offset range of eq. (10) per point, then that test
- * for the rows inside it; 0: none. Then cl_row_specular_ex (flags < 0: not called, the cone tests
- * alone). Writes each point's sum; returns the thread's CPU seconds. */
-double bench_run(const cl_rig *rig, long npts, const double *P, const double *N, const double *R,
-                 double n, double tol, int flags, int row_test, double *out,
-                 cl_specular_stats *st, long *visited)
-{
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0); /* CPU time: robust on a shared machine */
-    for (long k = 0; k < npts; k++) {
-        double s = 0.0, range[2] = {-INFINITY, INFINITY};
-        if (row_test == 2 && cl_specular_row_range(rig, P + 3 * k, R + 3 * k, n, tol, range) != 1) {
-            out[k] = 0.0;
-            continue;
-        }
-        for (int row = 0; row < rig->nrows; row++) {
-            if (rig->row_offset[row] < range[0] || rig->row_offset[row] > range[1])
-                continue;
-            if (row_test && cl_row_in_specular_cone(rig, row, P + 3 * k, R + 3 * k, n, tol) != 1)
-                continue;
-            (*visited)++;
-            if (flags >= 0)
-                s += cl_row_specular_ex(rig, row, P + 3 * k, N + 3 * k, R + 3 * k, n, 1, NULL, 0,
-                                    tol, flags, st);
-        }
-        out[k] = s;
-    }
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t1);
-    return (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
-}
-"""
-
-
-def build_driver(outdir):
-    libdir = os.path.join(_bench.CORE, "cylinderlight", "lib")
-    src = os.path.join(outdir, "specular_driver.c")
-    so = os.path.join(outdir, "specular_driver.so")
-    with open(src, "w") as f:
-        f.write(DRIVER_C)
-    subprocess.run(["cc", "-std=c11", "-D_GNU_SOURCE", "-O2", "-fPIC", "-shared", "-I",
-                    os.path.join(_bench.CORE, "clib"), "-o", so, src, "-L", libdir,
-                    "-lcylinderlight", "-Wl,-rpath," + libdir], check=True)
-    _clib.lib()  # the same library, loaded first
-    drv = C.CDLL(so)
-    D = C.POINTER(C.c_double)
-    drv.bench_run.restype = C.c_double
-    drv.bench_run.argtypes = [C.POINTER(_clib.Rig), C.c_long, D, D, D, C.c_double, C.c_double,
-                              C.c_int, C.c_int, D, C.POINTER(specular.SpecularStats),
-                              C.POINTER(C.c_long)]
-    return drv
-
 
 # --- configurations ------------------------------------------------------------------------------
 def render_samples(name, aa):
@@ -129,29 +71,26 @@ def reference_rows(rig):
 
 
 # --- the measurements ----------------------------------------------------------------------------
-def run(drv, rig, P, N, R, n, tol, flags=specular.SPEC_ALL, row_test="row"):
-    """One pass of the driver; flags=-1: the cone tests alone."""
-    out = np.zeros(len(P))
+def run(rig, P, N, R, n, tol, flags=specular.SPEC_ALL, row_test="row"):
+    """One pass of the stage (cl_probe_specular_stage); flags=-1: the cone tests alone."""
     st = specular.SpecularStats()
-    visited = C.c_long(0)
-    sec = drv.bench_run(C.byref(rig.struct), len(P), _clib.ptr(P), _clib.ptr(N), _clib.ptr(R),
-                        n, tol, flags, row_test_mode(row_test), _clib.ptr(out), C.byref(st),
-                        C.byref(visited))
-    return sec, out, st.as_dict(), visited.value
+    sec, out, visited = _clib.specular_stage(rig.struct, P, N, R, n, tol, flags,
+                                             row_test_mode(row_test), st)
+    return sec, out, st.as_dict(), visited
 
 
 def row_test_mode(name):
     return {"none": 0, "row": 1, "range": 2}[name]
 
 
-def measure_stage(drv, rig, P, N, R, n, runs, tol=1e-3):
+def measure_stage(rig, P, N, R, n, runs, tol=1e-3):
     """The specular stage of the full render (every shiny sample, all rows, tol 1e-3), median CPU
     seconds of `runs` passes, for the per-row cone loop and cl_shade's (rows' range first), and
     the per-call figures."""
     out = {}
     for mode in ("row", "range"):
-        full = [run(drv, rig, P, N, R, n, tol, row_test=mode) for _ in range(runs)]
-        cone = [run(drv, rig, P, N, R, n, tol, flags=-1, row_test=mode)[0] for _ in range(runs)]
+        full = [run(rig, P, N, R, n, tol, row_test=mode) for _ in range(runs)]
+        cone = [run(rig, P, N, R, n, tol, flags=-1, row_test=mode)[0] for _ in range(runs)]
         sec, sec_cone = float(np.median([f[0] for f in full])), float(np.median(cone))
         st, visited = full[0][2], full[0][3]
         out[mode] = {
@@ -179,12 +118,12 @@ def print_stage(name, stage):
               f"{s['contour_evals']} contour evaluations)")
 
 
-def measure_scene(drv, name, npoints, nref, rng, aa, runs):
+def measure_scene(name, npoints, nref, rng, aa, runs):
     rig, P_all, N_all, R_all, n, nsamples = render_samples(name, aa)
     sub = rng.choice(len(P_all), min(npoints, len(P_all)), replace=False)
     P, N, R = (np.ascontiguousarray(a[sub]) for a in (P_all, N_all, R_all))
     # reference on a subset: half where the tight result is bright, half at random
-    _, tight, _, _ = run(drv, rig, P, N, R, n, 1e-9)
+    _, tight, _, _ = run(rig, P, N, R, n, 1e-9)
     bright = np.flatnonzero(tight > 1e-3 * rig.luminance)
     pick = np.concatenate([rng.choice(bright, min(nref // 2, len(bright)), replace=False),
                            rng.choice(len(P), nref - min(nref // 2, len(bright)), replace=False)])
@@ -198,7 +137,7 @@ def measure_scene(drv, name, npoints, nref, rng, aa, runs):
               "reference_points": len(pick),
               "reference_time_s": round(ref_time, 2), "tolerances": []}
     for tol in TOLS:
-        sec, out, st, visited = run(drv, rig, P, N, R, n, tol)
+        sec, out, st, visited = run(rig, P, N, R, n, tol)
         err = np.abs(out[pick] - refs)
         ratio = err / (tol * refs + tol * tol * rig.luminance)
         lit = refs > 1e-3 * rig.luminance
@@ -212,12 +151,12 @@ def measure_scene(drv, name, npoints, nref, rng, aa, runs):
             "methods": {k: st[k] for k in ("by_arvo", "by_asymptotic", "by_contour")},
             "tubes_skipped": st["tubes_skipped"], "contour_evals": st["evals"]})
     tol = 1e-3
-    stage = measure_stage(drv, rig, P_all, N_all, R_all, n, runs, tol)
+    stage = measure_stage(rig, P_all, N_all, R_all, n, runs, tol)
     sec_cone, sec_range = stage["row"]["cpu_s"], stage["range"]["cpu_s"]
     vis_cone = stage["row"]["rows_integrated"]
-    _, out_range, _, _ = run(drv, rig, P_all, N_all, R_all, n, tol, row_test="range")
-    _, out_row, _, _ = run(drv, rig, P_all, N_all, R_all, n, tol)
-    sec_all, _, _, vis_all = run(drv, rig, P, N, R, n, tol,
+    _, out_range, _, _ = run(rig, P_all, N_all, R_all, n, tol, row_test="range")
+    _, out_row, _, _ = run(rig, P_all, N_all, R_all, n, tol)
+    sec_all, _, _, vis_all = run(rig, P, N, R, n, tol,
                                  specular.SPEC_ALL | specular.SPEC_NO_CONE, row_test="none")
     per_point = sec_cone / len(P_all)
     result["cone_at_tol_1e-3"] = {
@@ -282,21 +221,20 @@ def main(argv=None):
     ap.add_argument("--outdir", default=_bench.OUT_DIR)
     args = ap.parse_args(argv)
     os.makedirs(args.outdir, exist_ok=True)
-    drv = build_driver(args.outdir)
     if args.stage_only:
         stages = {}
         for name in ("teapot_rows", "shell1_lamps"):
             rig, P, N, R, n, _ = render_samples(name, AA)
-            stages[name] = measure_stage(drv, rig, P, N, R, n, args.runs)
+            stages[name] = measure_stage(rig, P, N, R, n, args.runs)
             print_stage(name, stages[name])
         path = os.path.join(args.outdir, "specular_stage.json")
-        _bench.write_json(path, {"scenes": stages, "library": _clib.lib().cl_version().decode()})
+        _bench.write_json(path, {"scenes": stages, "library": _clib.version()})
         print(f"wrote {path}")
         return
     rng = np.random.default_rng(args.seed)
     results = {}
     for name in ("teapot_rows", "shell1_lamps"):
-        res = results[name] = measure_scene(drv, name, args.points, args.ref_points, rng, AA,
+        res = results[name] = measure_scene(name, args.points, args.ref_points, rng, AA,
                                             args.runs)
         print(f"\n{name}: {res['shiny_samples']} shiny of {res['samples']} samples (640x480, aa "
               f"{AA}); sweep on {res['points']} of them x {res['rows']} rows, n = "
@@ -323,7 +261,7 @@ def main(argv=None):
               f"target for the whole render: {TARGET_RENDER_S} s")
         print_stage(name, res["stage"])
     out = {"target_render_s": TARGET_RENDER_S, "scenes": results,
-           "library": _clib.lib().cl_version().decode()}
+           "library": _clib.version()}
     _bench.write_json(os.path.join(args.outdir, "specular.json"), out)
     plot(results, os.path.join(args.outdir, "specular.png"))
     print(f"\nwrote {os.path.join(args.outdir, 'specular.json')} and specular.png")

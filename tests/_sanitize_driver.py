@@ -1,7 +1,6 @@
 """Drives every C entry point with good and bad arguments; run by test_sanitize.py under the
 AddressSanitizer + UndefinedBehaviorSanitizer build. Exits 0 when every call returned as
 documented (an out-of-bounds access or undefined behaviour aborts the process with a report)."""
-import ctypes as C
 import math
 import os
 import sys
@@ -10,6 +9,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "core"))
 
+import _clib_calls  # noqa: E402
 from cylinderlight import _clib  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402
 from cylinderlight.patchset import PatchSet  # noqa: E402
@@ -23,8 +23,6 @@ def bilinear(corners, w=1.0):
 
 
 def main():
-    lib = _clib.lib()
-    err = C.create_string_buffer(256)
     floor = bilinear([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
     blocker = bilinear([[-.2, -.2, .5], [.2, -.2, .5], [.2, .2, .5], [-.2, .2, .5]], w=2.0)
     ps = PatchSet.from_patches([floor, blocker])
@@ -46,8 +44,10 @@ def main():
         except _clib.CLibError:
             bad.append(mutate)
     assert bad == ["nan", "weight", "degree", "offset"], bad
-    rc = lib.cl_scene_create(None, None, err, len(err))
-    assert rc == _clib.CL_ERR_ARG
+    rc, msg = _clib.status("cl_scene_create", None, None)
+    assert rc == _clib.CL_ERR_ARG and msg
+    # every entry point and probe, each bad argument: a status and a message
+    _clib_calls.check_all()
 
     # visibility: a small image, and bad cameras
     from cylinderlight import camera, visibility
@@ -89,23 +89,24 @@ def main():
                 "tube_gap": 0.1, "diameter": 0.026, "luminance": 1e4}
     rig = lamps.rig_from_dict(rig_dict, "lamps[0]", 1.0)
     rs = rig.struct
-    iv = (C.c_double * 16)()
     rng = np.random.default_rng(1)
     for _ in range(200):
-        P = _clib.vec3(rng.uniform(-1.5, 1.5, 3))
-        N = _clib.vec3(rng.normal(size=3))
-        R = _clib.vec3(rng.normal(size=3))
-        n = lib.cl_row_visible(scene.handle, C.byref(rs), 1, P, N, -1, 1e-4, iv, 8)
-        assert n >= 0 or n == _clib.CL_ERR_LIMIT
-        e = lib.cl_row_illuminance(C.byref(rs), 1, P, N, None, 0, 0, 1e-3)
-        s = lib.cl_row_specular(C.byref(rs), 1, P, N, R, 1e3, 1, None, 0, 1e-3)
+        P, N, R = rng.uniform(-1.5, 1.5, 3), rng.normal(size=3), rng.normal(size=3)
+        try:
+            _clib.row_visible(scene.handle, rs, 1, P, N, -1, 1e-4, 8)
+        except _clib.CLibError as e:
+            assert "more than 8 visible intervals" in str(e), e
+        e = _clib.row_illuminance(rs, 1, P, N)
+        s = _clib.row_specular(rs, 1, P, N, R, 1e3)
         assert math.isfinite(e) and math.isfinite(s)
         for n_broad in (3.0, 40.0):  # the closed form, its end arcs as few or more chords
-            s = lib.cl_row_specular(C.byref(rs), 1, P, N, R, n_broad, 1, None, 0, 1e-3)
-            assert math.isfinite(s)
+            assert math.isfinite(_clib.row_specular(rs, 1, P, N, R, n_broad))
     for bad_row in (-1, 4, 10 ** 6):
-        assert lib.cl_row_visible(scene.handle, C.byref(rs), bad_row, _clib.vec3([0, 0, 0]),
-                                  _clib.vec3([0, 0, 1]), -1, 1e-4, iv, 8) < 0
+        try:
+            _clib.row_visible(scene.handle, rs, bad_row, [0, 0, 0], [0, 0, 1], -1, 1e-4, 8)
+            raise AssertionError(f"row {bad_row} accepted")
+        except _clib.InvalidArgument as e:
+            assert "row" in str(e)
     from cylinderlight.scene import Scene
     sc = Scene.from_dict({"format": "cylinderlight-scene/1", "materials": {
         "m": {"diffuse": 0.5, "specular": 0.1, "exponent": 100}}, "objects": [],
@@ -162,10 +163,13 @@ def main():
     # a skewed rig frame is refused by every entry point that reads rigs
     skew = lamps.rig_from_dict(rig_dict, "lamps[0]", 1.0)
     skew.struct.across = _clib.vec3([0.1, -1.0, 0.0])
-    assert lib.cl_row_visible(scene.handle, C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
-                              _clib.vec3([0, 0, 1]), -1, 1e-4, iv, 8) < 0
-    assert math.isnan(lib.cl_row_illuminance(C.byref(skew.struct), 1, _clib.vec3([0, 0, 0]),
-                                             _clib.vec3([0, 0, 1]), None, 0, 0, 1e-3))
+    for call in (lambda: _clib.row_visible(scene.handle, skew.struct, 1, [0, 0, 0], [0, 0, 1]),
+                 lambda: _clib.row_illuminance(skew.struct, 1, [0, 0, 0], [0, 0, 1])):
+        try:
+            call()
+            raise AssertionError("a skewed rig accepted")
+        except _clib.InvalidArgument as e:
+            assert "orthonormal" in str(e), e
     scene.close()
     # coherence fill and error test: cells at the grid's edges (one-sample sides, degenerate
     # ones), then bad cells

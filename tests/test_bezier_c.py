@@ -1,7 +1,5 @@
 """The C library's patch algebra (core/clib/bezier.c) against closed forms: a sphere octant as a
 rational biquadratic patch, whose normal is radial everywhere, its collapsed pole row included."""
-import ctypes as C
-
 import numpy as np
 import pytest
 
@@ -25,26 +23,11 @@ def sphere_octant(r=2.0, centre=(0.5, -1.0, 3.0)):
 
 
 def c_normal(cp, u, v):
-    lib = _clib.lib()
-    fn = lib.cl_bez_normal
-    fn.restype = C.c_int
-    fn.argtypes = [C.POINTER(C.c_double), C.c_int, C.c_int, C.c_double, C.c_double,
-                   C.POINTER(C.c_double)]
-    flat = np.ascontiguousarray(cp.reshape(-1))
-    n = (C.c_double * 3)()
-    assert fn(_clib.ptr(flat), 2, 2, u, v, n) == 0
-    return np.array(n[:])
+    return _clib.bez_normal(cp, u, v)
 
 
 def c_point(cp, u, v):
-    fn = _clib.lib().cl_bez_eval
-    fn.restype = C.c_int
-    fn.argtypes = [C.POINTER(C.c_double), C.c_int, C.c_int, C.c_double, C.c_double,
-                   C.POINTER(C.c_double), C.c_void_p, C.c_void_p]
-    flat = np.ascontiguousarray(cp.reshape(-1))
-    p = (C.c_double * 3)()
-    assert fn(_clib.ptr(flat), 2, 2, u, v, p, None, None) == 0
-    return np.array(p[:])
+    return _clib.bez_eval(cp, u, v)
 
 
 @pytest.mark.parametrize("v", [0.0, 0.3, 0.77, 1.0])

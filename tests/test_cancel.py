@@ -1,6 +1,5 @@
 """Ctrl-C and errors while the C library works: nothing the C work reads may be freed before it
 has stopped (issue 25: Ctrl-C during render or place segfaulted about 4 times in 10)."""
-import ctypes
 import os
 import random
 import signal
@@ -16,14 +15,13 @@ from cylinderlight import _clib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
-LIBC = ctypes.CDLL(None)
 
 
 def _slow_call(progress, finished, seconds=0.6):
-    """A C call that runs `seconds` with the GIL released (usleep), then notes that it returned."""
+    """A call that runs `seconds` with the GIL released (sleep), then notes that it returned."""
     def call():
         progress.total = 1
-        LIBC.usleep(int(seconds * 1e6))
+        time.sleep(seconds)
         finished.append(time.monotonic())
         return 0
     return call

@@ -96,7 +96,7 @@ def test_long_tube_closed_form(model, x_over_h):
     h, r = 1.0, 0.013
     rig = one_tube([0, 0, h], [1, 0, 0], [0, -1, 0], r, -50 * h, 50 * h)
     P = np.array([0.0, x_over_h * h, 0.0])
-    got = row_illuminance(rig, 0, P, [0, 0, 1], model, 1e-6)
+    got = row_illuminance(rig, 0, P, [0, 0, 1], model)
     want = np.pi * LUM * r * h / ((x_over_h * h) ** 2 + h ** 2)
     assert got == pytest.approx(want, rel=1e-3)
 
@@ -129,18 +129,18 @@ def test_visible_intervals_add_up(kind, model):
         N = rng.normal(size=3)
         N /= np.linalg.norm(N)
         for row in (0, 1):
-            whole = row_illuminance(rig, row, P, N, model, 1e-9)
+            whole = row_illuminance(rig, row, P, N, model)
             cuts = np.sort(rng.uniform(0, 1.2, 2))
             iv = [[0.0, cuts[0]], [cuts[0], cuts[1]], [cuts[1], 1.2], [1.5, 2.0], [2.0, 2.7]]
-            pieces = row_illuminance(rig, row, P, N, model, 1e-9, visible=iv)
+            pieces = row_illuminance(rig, row, P, N, model, visible=iv)
             assert pieces == pytest.approx(whole, rel=1e-7, abs=1e-12)
-            assert row_illuminance(rig, row, P, N, model, 1e-9,
+            assert row_illuminance(rig, row, P, N, model,
                                    visible=[[0.0, 1.2], [1.5, 2.7]]) == whole
             # an interval over the gap counts only the tubes' parts
-            assert row_illuminance(rig, row, P, N, model, 1e-9,
+            assert row_illuminance(rig, row, P, N, model,
                                    visible=[[-5.0, 10.0]]) == pytest.approx(whole, rel=1e-12)
-            assert row_illuminance(rig, row, P, N, model, 1e-9, visible=[[1.25, 1.45]]) == 0.0
-            assert row_illuminance(rig, row, P, N, model, 1e-9, visible=[]) == 0.0
+            assert row_illuminance(rig, row, P, N, model, visible=[[1.25, 1.45]]) == 0.0
+            assert row_illuminance(rig, row, P, N, model, visible=[]) == 0.0
 
 
 def test_visible_piece_of_the_strip_is_the_sub_rectangle():

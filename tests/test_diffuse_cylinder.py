@@ -54,9 +54,8 @@ def test_cylinder_matches_surface_quadrature(start, length, P, N):
     rig = lamps.Rig(start, [1, 0, 0], [0, -1, 0], [0.0], [0.0], [length], R, LUM)
     want, err = ref.cylinder_illuminance(start, [1, 0, 0], R, 0.0, length, P, N, LUM, n=24)
     assert want > 0 and err <= 1e-10 * want
-    for tol in (1e-2, 1e-9):  # nothing is approximated: the tolerance changes nothing
-        got = row_illuminance(rig, 0, P, N, "cylinder", tol)
-        assert got == pytest.approx(want, rel=1e-9), tol
+    # nothing is approximated (cl_row_illuminance has no tolerance): to the reference's 1e-10
+    assert row_illuminance(rig, 0, P, N, "cylinder") == pytest.approx(want, rel=1e-9)
 
 
 def test_cylinder_close_to_the_surface():
@@ -69,10 +68,10 @@ def test_cylinder_close_to_the_surface():
         P = np.array([0.5, 0, 0]) + (1 + gap) * R * n
         want, err = ref.cylinder_illuminance([0, 0, 0], [1, 0, 0], R, 0, 1, P, -n, LUM, n=32)
         assert err <= 1e-9 * want
-        got = row_illuminance(rig, 0, P, -n, "cylinder", 1e-6)
+        got = row_illuminance(rig, 0, P, -n, "cylinder")
         assert got == pytest.approx(want, rel=1e-6)
     P = np.array([0.5, 0, 0]) + (1 + 1e-9) * R * n
-    near = row_illuminance(rig, 0, P, -n, "cylinder", 1e-6)
+    near = row_illuminance(rig, 0, P, -n, "cylinder")
     assert 0.99 * np.pi * LUM < near <= np.pi * LUM
 
 
@@ -84,7 +83,7 @@ def test_several_tubes_and_rows_add_up():
     for row, off in enumerate((0.0, 0.1)):
         want = sum(ref.cylinder_illuminance([0, -off, 2.75], [1, 0, 0], R, a, b, P, N, LUM)[0]
                    for a, b in zip(x0, x1))
-        assert row_illuminance(rig, row, P, N, "cylinder", 1e-8) == pytest.approx(want, rel=1e-8)
+        assert row_illuminance(rig, row, P, N, "cylinder") == pytest.approx(want, rel=1e-8)
 
 
 def test_random_receivers_clipped_or_not():

@@ -1,7 +1,6 @@
 """Numerics of cl_row_illuminance: points on or near a tube, on the C-plane, exactly on the tangent
 plane through a tube end, tubes seen end-on, huge and tiny scales, far points; each with no NaN and
 a bounded error against an independent reference (tests/_diffuse_reference.py)."""
-import ctypes as C
 import os
 import sys
 
@@ -74,7 +73,7 @@ def test_on_the_c_plane(kind):
     N = unit([0, 0.3, 1.0])
     for h in (1e-13, 1e-8, 1e-4):
         P = np.array([0.6, 3 * R, -h])
-        E = row_illuminance(rig, 0, P, N, "cylinder", 1e-9)
+        E = row_illuminance(rig, 0, P, N, "cylinder")
         if kind == "tube":
             assert E == pytest.approx(cyl_ref(P, N), rel=1e-8)
         elif kind == "flat":
@@ -91,7 +90,7 @@ def test_exactly_on_the_tangent_plane_through_a_tube_end():
     # P in the plane of the end circle x = X1: facing back along the tube, the end circle lies in
     # the tangent plane; facing away, the whole tube is behind it
     P = np.array([X1, 0.3, -0.5])
-    assert row_illuminance(rig, 0, P, [-1.0, 0, 0], "cylinder", 1e-9) == pytest.approx(
+    assert row_illuminance(rig, 0, P, [-1.0, 0, 0], "cylinder") == pytest.approx(
         cyl_ref(P, [-1.0, 0, 0]), rel=1e-8)
     assert row_illuminance(rig, 0, P, [-1.0, 0, 0], "strip") == pytest.approx(
         strip_ref(P, [-1.0, 0, 0]), rel=1e-9)
@@ -116,7 +115,7 @@ def test_tube_seen_end_on():
         for dist in (0.05, 1.0, 100.0):
             P = np.array([X1 + dist, 0.0, -off * R])
             N = np.array([-1.0, 0, 0])
-            got = row_illuminance(rig, 0, P, N, "cylinder", 1e-9)
+            got = row_illuminance(rig, 0, P, N, "cylinder")
             assert got == pytest.approx(cyl_ref(P, N), rel=1e-8)
             assert row_illuminance(rig, 0, P, N, "strip") == pytest.approx(
                 strip_ref(P, N), rel=1e-9)
@@ -132,10 +131,10 @@ CONFIGS = [(np.array([0.4, 0.3, -0.9]), unit([0.1, -0.2, 1.0])),
 def test_scale_invariance(kind, model):
     """Illuminance is a projected solid angle times L: the same at every scale of the scene."""
     for P, N in CONFIGS:
-        base = row_illuminance(rig_of(kind), 0, P, N, model, 1e-9)
+        base = row_illuminance(rig_of(kind), 0, P, N, model)
         assert base > 0
         for s in (1e-150, 1e-8, 1e8, 1e150):
-            got = row_illuminance(rig_of(kind, s), 0, P * s, N, model, 1e-9)
+            got = row_illuminance(rig_of(kind, s), 0, P * s, N, model)
             assert got == pytest.approx(base, rel=1e-12)
 
 
@@ -150,7 +149,7 @@ def test_far_points_keep_relative_accuracy(kind, model):
     centre = np.array([X1 / 2, 0, 0])
     for dist in (1e2, 1e4):
         P = centre + dist * d
-        got = row_illuminance(rig, 0, P, N, model, 1e-9)
+        got = row_illuminance(rig, 0, P, N, model)
         if kind == "line":
             want = ref.line_illuminance([0, 0, 0], AXIS, 0, X1, P, N, LUM * 2 * R)
         elif kind == "flat":
@@ -166,11 +165,11 @@ def test_far_points_keep_relative_accuracy(kind, model):
     sin_axis = np.linalg.norm(np.cross(AXIS, d))
     area = 2 * R * X1 * (abs(d[2]) if kind == "flat" else sin_axis)
     limit = LUM * area * (N @ -d) / dist ** 2
-    assert row_illuminance(rig, 0, P, N, model, 1e-9) == pytest.approx(limit, rel=1e-5)
+    assert row_illuminance(rig, 0, P, N, model) == pytest.approx(limit, rel=1e-5)
 
 
-def test_invalid_arguments_return_nan():
-    fn = _clib.lib().cl_row_illuminance
+def test_invalid_arguments_get_a_status_and_a_message():
+    """Each bad argument: CL_ERR_ARG and a message naming it, *E left alone (no NaN result)."""
     rig = rig_of()
     P = np.array([0.5, 0.2, -1.0])
     N = np.array([0, 0, 1.0])
@@ -178,15 +177,25 @@ def test_invalid_arguments_return_nan():
     iv = np.array([0.0, 1.0])
     D = _clib.ptr
 
-    def call(r=C.byref(rig.struct), row=0, p=P, n=N, ivp=None, niv=0, model=0):
-        return fn(r, row, D(p), D(n), D(ivp) if ivp is not None else None, niv, model, 1e-3)
+    def call(r=rig.struct, row=0, p=P, n=N, ivp=None, niv=0, model=0, out=True):
+        E = np.full(1, -7.0)
+        rc, msg = _clib.status("cl_row_illuminance", _clib.ref(r), row, D(p), D(n), D(ivp), niv,
+                               model, D(E) if out else None)
+        return rc, msg, E[0]
 
-    assert call() > 0
-    for kwargs in ({"r": None}, {"row": 1}, {"row": -1}, {"p": bad_P}, {"n": np.zeros(3)},
-                   {"niv": 1}, {"niv": -1}, {"model": 5}):
-        assert np.isnan(call(**kwargs)), kwargs
-    assert call(ivp=iv, niv=1) > 0
-    with pytest.raises(ValueError):
+    rc, msg, E = call()
+    assert rc == _clib.CL_OK and E > 0
+    for kwargs, words in (({"r": None}, "rig is NULL"), ({"row": 1}, "row 1 outside"),
+                          ({"row": -1}, "row -1 is negative"), ({"p": bad_P}, "point"),
+                          ({"p": None}, "point"), ({"n": np.zeros(3)}, "normal"),
+                          ({"n": None}, "normal"), ({"niv": 1}, "no array"),
+                          ({"niv": -1}, "-1 visible intervals"), ({"model": 5}, "model 5"),
+                          ({"ivp": iv[::-1].copy(), "niv": 1}, "increasing order"),
+                          ({"out": False}, "result pointer")):
+        rc, msg, E = call(**kwargs)
+        assert rc == _clib.CL_ERR_ARG and words in msg and E == -7.0, (kwargs, msg)
+    assert call(ivp=iv, niv=1)[2] > 0
+    with pytest.raises(_clib.InvalidArgument, match="point"):
         row_illuminance(rig, 0, bad_P, N)
 
 
@@ -207,7 +216,7 @@ def test_random_points_stay_finite_and_bounded():
         N /= np.linalg.norm(N)
         for rig in rigs:
             for model in ("cylinder", "strip"):
-                E = row_illuminance(rig, 0, P, N, model, 10.0 ** rng.uniform(-9, -1))
+                E = row_illuminance(rig, 0, P, N, model)
                 bound = np.pi * LUM
                 if rig.kind == "line":
                     bound = 4 * LUM * R / np.hypot(P[1], P[2])

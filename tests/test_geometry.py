@@ -452,20 +452,13 @@ def test_transform_matrix_order_and_errors():
 
 
 def test_point_in_loops_matches_the_c_library():
-    """The same answer as cl_scene_in_trim (internal but exported) on a unit-domain patch, also at
-    points exactly at vertex heights and on edges, where only the shared half-open rule decides."""
-    import ctypes
-
+    """The same answer as cl_scene_in_trim (internal, through its probe) on a unit-domain patch,
+    also at points exactly at vertex heights and on edges, where only the shared half-open rule
+    decides."""
     from cylinderlight import _clib
     from cylinderlight.clscene import CScene
     from cylinderlight.patchset import PatchSet
 
-    try:
-        fn = _clib.lib().cl_scene_in_trim
-    except (OSError, AttributeError) as e:
-        pytest.skip("C library not built (%s)" % e)
-    fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double]
-    fn.restype = ctypes.c_int
     loops = [np.array([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]]),
              np.array([[0.5, 0.2], [0.7, 0.5], [0.5, 0.8], [0.3, 0.5]]),     # diamond hole
              np.array([[0.2, 0.3], [0.25, 0.35], [0.2, 0.4], [0.15, 0.35]])]  # island
@@ -479,5 +472,5 @@ def test_point_in_loops_matches_the_c_library():
     v = np.concatenate([rng.random(500), rng.choice(heights, 60), [0.5, 0.5, 0.2, 0.5, 0.1]])
     mine = trims.point_in_loops(loops, u, v)
     with CScene(ps) as scene:
-        theirs = np.array([fn(scene.handle, 0, a, b) for a, b in zip(u, v)], bool)
+        theirs = np.array([_clib.scene_in_trim(scene.handle, 0, a, b) for a, b in zip(u, v)], bool)
     assert np.array_equal(mine, theirs)

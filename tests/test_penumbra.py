@@ -1,41 +1,21 @@
 """Penumbrae across a tube's width (core/clib/penumbra.c): the span of offsets P sees and the
 adaptive mean over it, against closed forms. The end-to-end check (a shadow edge along the tubes
 against the brute-force reference over the true cylinder) is in tests/test_error_convergence.py."""
-import ctypes as C
-
 import numpy as np
 import pytest
 
 from cylinderlight import _clib, shadows
 from cylinderlight.lamps import Rig
 
-LIGHT = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_double, C.POINTER(C.c_double))
-
-
-def lib():
-    h = _clib.lib()
-    h.cl_penumbra_mean.restype = C.c_int
-    h.cl_penumbra_mean.argtypes = [LIGHT, C.c_void_p, _clib._D, C.c_int, C.c_double, _clib._D,
-                                   _clib._D]
-    return h
-
-
 def mean(f, t0, t1, tol, panels=2, scale=(1.0, 1.0)):
-    """cl_penumbra_mean of f(t) -> (a, b); returns (mean, number of evaluations)."""
+    """cl_penumbra_mean of f(t) -> (a, b) (its probe); returns (mean, the evaluations)."""
     calls = []
 
-    def cb(ctx, t, out):
-        a, b = f(t)
+    def light(t):
         calls.append(t)
-        out[0], out[1] = a, b
-        return 0
+        return f(t)
 
-    fn = LIGHT(cb)
-    out = np.zeros(2)
-    rc = lib().cl_penumbra_mean(fn, None, _clib.ptr(np.array([t0, t1], float)), panels, tol,
-                                _clib.ptr(np.array(scale, float)), _clib.ptr(out))
-    assert rc == 0
-    return out, calls
+    return _clib.penumbra_mean(light, [t0, t1], panels, tol, scale), calls
 
 
 @pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-5])
@@ -77,14 +57,11 @@ def test_zero_width_is_one_line_and_errors_pass_through():
     out, calls = mean(lambda t: (7.0, 1.0), 0.25, 0.25, 1e-3)
     assert list(out) == [7.0, 1.0] and calls == [0.25]
 
-    def bad(ctx, t, out):
-        return -3
-
-    fn = LIGHT(bad)
-    out = np.zeros(2)
-    rc = lib().cl_penumbra_mean(fn, None, _clib.ptr(np.array([0.0, 1.0])), 2, 1e-3,
-                                _clib.ptr(np.ones(2)), _clib.ptr(out))
-    assert rc == -3
+    with pytest.raises(_clib.CLibError, match="returned -4") as e:
+        _clib.penumbra_mean(lambda t: _clib.CL_ERR_LIMIT, [0.0, 1.0], 2, 1e-3, [1.0, 1.0])
+    assert not isinstance(e.value, _clib.InvalidArgument)
+    with pytest.raises(_clib.Cancelled):
+        _clib.penumbra_mean(lambda t: _clib.CL_ERR_CANCELLED, [0.0, 1.0], 2, 1e-3, [1.0, 1.0])
 
 
 def make_rig(kind="tube"):
@@ -143,5 +120,7 @@ def test_span_of_a_row_wholly_behind_is_empty_and_line_sources_have_no_width():
 
 def test_span_rejects_bad_arguments():
     rig = make_rig()
-    assert span(rig, 5, [0, 0, 0], [0, 0, 1])[0] < 0
-    assert span(rig, 0, [np.nan, 0, 0], [0, 0, 1])[0] < 0
+    with pytest.raises(_clib.InvalidArgument, match="row 5 outside"):
+        span(rig, 5, [0, 0, 0], [0, 0, 1])
+    with pytest.raises(_clib.InvalidArgument, match="point"):
+        span(rig, 0, [np.nan, 0, 0], [0, 0, 1])

@@ -8,7 +8,6 @@ on the teapot) and on constructed cases: an occluder edge parallel to the tubes 
 (a step), and a silhouette tangent to the axis inside the width (a disc just reaching into it).
 Errors must be within the tolerance relative to the row's unshadowed light."""
 import copy
-import ctypes as C
 import os
 
 import numpy as np
@@ -59,16 +58,11 @@ class RowCase:
         """(illuminance, specular lobe integral) of the parts iv (None: the whole tubes)."""
         if iv is not None and not iv:
             return np.zeros(2)
-        a = None if iv is None else np.array(iv, float).reshape(-1)
-        n = 0 if iv is None else len(iv)
-        h = _clib.lib()
-        E = h.cl_row_illuminance(C.byref(self.rig.struct), 0, _clib.ptr(self.P),
-                                 _clib.ptr(self.N), _clib.ptr(a), n, _clib.DIFFUSE_CYLINDER, tol)
+        E = _clib.row_illuminance(self.rig.struct, 0, self.P, self.N, iv, _clib.DIFFUSE_CYLINDER)
         S = 0.0
         if self.spec:
-            S = h.cl_row_specular(C.byref(self.rig.struct), 0, _clib.ptr(self.P),
-                                  _clib.ptr(self.N), _clib.ptr(self.R), self.exponent,
-                                  int(self.normalised), _clib.ptr(a), n, tol)
+            S = _clib.row_specular(self.rig.struct, 0, self.P, self.N, self.R, self.exponent,
+                                   self.normalised, iv, tol)
         return np.array([E, S])
 
     def unshadowed(self, tol):

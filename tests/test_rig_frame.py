@@ -1,8 +1,6 @@
 """The C library refuses a lamp rig whose frame is not orthonormal at every entry point (one check,
 rig.c): the diffuse, specular and shadow code read C-plane coordinates as dot products with the
 frame, so a skewed or scaled frame would give wrong light without a word."""
-import ctypes as C
-
 import numpy as np
 import pytest
 
@@ -39,15 +37,13 @@ def floor_scene():
 
 def shade_error(r):
     cs = floor_scene()
-    arr = (_clib.Rig * 1)(r.struct)
     settings = _clib.ShadeSettings(shadows=1, specular=0, threads=1, diffuse_model=0, tol=1e-3,
                                    penumbra_lines=0)
-    err = C.create_string_buffer(256)
     E = np.zeros(1)
-    rc = _clib.lib().cl_shade(cs.handle, arr, 1, None, 0, 1, _clib.ptr(P), _clib.ptr(N), None,
-                              None, None, C.byref(settings), _clib.ptr(E), None, None, None,
-                              None, None, err, len(err))
-    return rc, err.value.decode(), E[0]
+    rc, msg = _clib.status("cl_shade", cs.handle, _clib.rig_array([r.struct]), 1, None, 0, 1,
+                           _clib.ptr(P), _clib.ptr(N), None, None, None, _clib.ref(settings),
+                           _clib.ptr(E), None, None, None, None, None)
+    return rc, msg, E[0]
 
 
 def test_orthonormal_frame_is_accepted_and_lit():
@@ -61,9 +57,10 @@ def test_other_frames_are_refused_everywhere(case):
     r = rig(**BAD[case])
     rc, msg, _ = shade_error(r)
     assert rc != 0 and "orthonormal" in msg and "rig 0" in msg, (rc, msg)
-    E = _clib.lib().cl_row_illuminance(C.byref(r.struct), 0, _clib.ptr(P), _clib.ptr(N), None,
-                                       0, 0, 1e-3)
-    assert np.isnan(E)
+    with pytest.raises(_clib.InvalidArgument, match="orthonormal"):
+        _clib.row_illuminance(r.struct, 0, P, N)
+    with pytest.raises(_clib.InvalidArgument, match="orthonormal"):
+        _clib.row_specular(r.struct, 0, P, N, N, 10.0)
     with pytest.raises(_clib.CLibError):
         shadows.row_visible(floor_scene(), r.struct, 0, P, N)
     with pytest.raises(_clib.CLibError):

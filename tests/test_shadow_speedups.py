@@ -3,9 +3,8 @@ now runs the de Casteljau steps along u over whole rows of control points at onc
 [u0, u1] x [v0, v1] of a rational patch must be that patch re-parametrised, checked against an
 independent evaluation (Bernstein sums in numpy) of the original patch.
 
-cl_bez_sub_patch is internal (bezier.h, not the public header) but exported by the library, so it is
-called directly; the shadow answers themselves are checked against rays in test_shadows*.py."""
-import ctypes as C
+cl_bez_sub_patch is internal (bezier.h), called through its probe (cl_probe_bez_sub_patch); the
+shadow answers themselves are checked against rays in test_shadows*.py."""
 from math import comb
 
 import numpy as np
@@ -28,14 +27,9 @@ def evaluate(h, u, v):
 
 
 def sub_patch(h, u0, u1, v0, v1, in_place):
-    f = _clib.lib().cl_bez_sub_patch
-    f.restype = None
-    f.argtypes = [C.c_void_p, C.c_int, C.c_int, C.c_double, C.c_double, C.c_double, C.c_double,
-                  C.c_void_p]
-    du, dv = h.shape[0] - 1, h.shape[1] - 1
     src = np.ascontiguousarray(h, dtype=np.float64).copy()
     out = src if in_place else np.full_like(src, np.nan)
-    f(src.ctypes.data, du, dv, u0, u1, v0, v1, out.ctypes.data)
+    _clib.bez_sub_patch(src, u0, u1, v0, v1, out)
     return out
 
 

@@ -1,5 +1,4 @@
 """Shadows (paper sec. 5): cl_row_visible against brute-force ray casting and closed forms."""
-import ctypes as C
 import math
 import os
 import sys
@@ -326,24 +325,31 @@ def test_penumbra_lines():
 def test_bad_arguments_and_limits():
     rig = line_rig()
     cs = scene(hquad(-0.2, 0.3, -0.5, 0.5, 1.0))
-    f = _clib.lib().cl_row_visible
     buf = np.zeros(8)
     P, N = _clib.f64([0, 0, 0]), _clib.f64(UP)
 
-    def call(row=0, P=P, N=N, self_patch=-1, tol=1e-4, max_iv=4, out=buf):
-        return f(cs.handle, C.byref(rig.struct), row, _clib.ptr(P), _clib.ptr(N), self_patch,
-                 tol, _clib.ptr(out), max_iv)
+    def call(row=0, P=P, N=N, self_patch=-1, tol=1e-4, max_iv=4, out=buf, handle=cs.handle,
+             count=True):
+        """(status, message, intervals): the count is left alone on an error."""
+        niv = np.full(1, -9, np.int32)
+        rc, msg = _clib.status("cl_row_visible", handle, _clib.ref(rig.struct), row, _clib.ptr(P),
+                               _clib.ptr(N), self_patch, tol, _clib.ptr(out), max_iv,
+                               _clib.ptr(niv, _clib._I32) if count else None)
+        return rc, msg, int(niv[0])
 
-    assert call() == 2
-    assert call(max_iv=1) == _clib.CL_ERR_LIMIT
-    for bad in (dict(row=1), dict(row=-1), dict(P=_clib.f64([np.nan, 0, 0])),
-                dict(N=_clib.f64([0, 0, 0])), dict(tol=0.0), dict(tol=np.inf),
-                dict(self_patch=5), dict(max_iv=-1), dict(out=None)):
-        assert call(**bad) == _clib.CL_ERR_ARG, bad
-    assert f(None, C.byref(rig.struct), 0, _clib.ptr(P), _clib.ptr(N), -1, 1e-4,
-             _clib.ptr(buf), 4) == _clib.CL_ERR_ARG
+    assert call()[::2] == (_clib.CL_OK, 2)
+    rc, msg, n = call(max_iv=1)
+    assert rc == _clib.CL_ERR_LIMIT and "more than 1 visible intervals" in msg and n == -9
+    for bad, words in ((dict(row=1), "row 1 outside"), (dict(row=-1), "negative"),
+                       (dict(P=_clib.f64([np.nan, 0, 0])), "point"),
+                       (dict(N=_clib.f64([0, 0, 0])), "normal"), (dict(tol=0.0), "tolerance"),
+                       (dict(tol=np.inf), "tolerance"), (dict(self_patch=5), "self patch 5"),
+                       (dict(max_iv=-1), "interval array"), (dict(out=None), "interval array"),
+                       (dict(count=False), "count"), (dict(handle=None), "scene is NULL")):
+        rc, msg, n = call(**bad)
+        assert rc == _clib.CL_ERR_ARG and words in msg and n == -9, (bad, msg)
     # behind the rig: nothing is emitted toward P
-    assert call(P=_clib.f64([0, 0, 3])) == 0
+    assert call(P=_clib.f64([0, 0, 3]))[::2] == (_clib.CL_OK, 0)
 
 
 def test_threads_agree(teapot):

@@ -4,7 +4,6 @@ The lines of one point share work in cl_shade: P's parameters on its own patch a
 all its rows and lines, and a line whose visible parts equal the previous line's reuses its light.
 Each line must still get its own answer: checked against brute-force rays cast along every offset
 line on its own, and against the lines computed one call at a time (cl_line_visible)."""
-import ctypes as C
 import os
 import sys
 
@@ -25,19 +24,15 @@ def shade(cs, rig, P, N, self_patch, lines, tol=TOL):
     P, N = _clib.f64(P).reshape(-1, 3), _clib.f64(N).reshape(-1, 3)
     sp = _clib.i32(self_patch)
     E = np.zeros(len(P))
-    rigs = (_clib.Rig * 1)(rig.struct)
     settings = _clib.ShadeSettings(shadows=1, specular=0, diffuse_model=0, threads=1, tol=tol,
                                    penumbra_lines=lines)
-    stats, err = _clib.ShadeStats(), C.create_string_buffer(256)
-    rc = _clib.lib().cl_shade(cs.handle, rigs, 1, None, 0, len(P), _clib.ptr(P), _clib.ptr(N),
-                              None, None, _clib.ptr(sp, _clib._I32), C.byref(settings),
-                              _clib.ptr(E), None, None, None, C.byref(stats), None, err, len(err))
-    assert rc == 0, err.value
+    stats = _clib.shade(cs.handle, _clib.rig_array([rig.struct]), 1, None, 0, P, N, None, None,
+                        sp, settings, E)
     return E, stats
 
 
 def light(rig, row, P, N, ivs):
-    return illuminance.row_illuminance(rig, row, P, N, tol=TOL,
+    return illuminance.row_illuminance(rig, row, P, N,
                                        visible=np.array(ivs).reshape(-1, 2)) if ivs else 0.0
 
 
@@ -100,7 +95,7 @@ def test_lines_against_rays(teapot):
         lift, t_min = (0.0, 1e-9) if sp == len(nets) - 1 else (2e-4, 1e-3)
         ref = free = 0.0
         for row in range(rig.row_offsets.size):
-            free += illuminance.row_illuminance(rig, row, P, N, tol=TOL)
+            free += illuminance.row_illuminance(rig, row, P, N)
             parts = [brute_line(P + lift * N, N, rig, row, dy, dz, tris, 3000, t_min)
                      for dy, dz in shadows.penumbra_offsets(rig.struct, row, P, N, 3)]
             # no lines: the row's width is all behind P's tangent plane

@@ -1,6 +1,5 @@
 """Exact hidden-surface removal (cl_visibility): the teapot against an independent ray-cast
 reference, and one test per known failure case of Bezier clipping, each with a closed form."""
-import ctypes as C
 import math
 import os
 import sys
@@ -427,10 +426,8 @@ def raw_call(scene, cam, aa=1, threads=0, eps=0.0, hits_ok=True):
     hits = _clib.Hits(patch=_clib.ptr(bufs[0], _clib._I32) if hits_ok else None,
                       uv=_clib.ptr(bufs[1]), depth=_clib.ptr(bufs[2]))
     st = _clib.VisibilitySettings(aa=aa, threads=threads, eps_param=eps)
-    err = C.create_string_buffer(256)
-    rc = _clib.lib().cl_visibility(scene, C.byref(cam) if cam is not None else None,
-                                   C.byref(st), C.byref(hits), None, err, len(err))
-    return rc, err.value.decode()
+    return _clib.status("cl_visibility", scene, _clib.ref(cam), _clib.ref(st), _clib.ref(hits),
+                        None)
 
 
 def test_bad_arguments_return_errors():

@@ -79,9 +79,8 @@ def shaded(sc, cs, tol):
     P, N = np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]])
     E, _, _, st = shade_points(cs, sc, P, N, settings={"tolerance": tol, "threads": 1},
                                want_radiance=False)
-    ref = row_illuminance(sc.rigs[0], 0, P[0], N[0], visible=visible(sc.rigs[0], sc.bars),
-                          tol=1e-9)
-    whole = row_illuminance(sc.rigs[0], 0, P[0], N[0], tol=1e-9)
+    ref = row_illuminance(sc.rigs[0], 0, P[0], N[0], visible=visible(sc.rigs[0], sc.bars))
+    whole = row_illuminance(sc.rigs[0], 0, P[0], N[0])
     return E[0], ref, tol * max(ref, DIM * whole), st
 
 

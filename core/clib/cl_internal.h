@@ -4,6 +4,7 @@
 
 #include "cylinderlight.h"
 
+#include <stdatomic.h>
 #include <stdio.h>
 
 struct cl_scene {
@@ -66,6 +67,23 @@ int cl_fail(char *err, int errlen, int code, const char *fmt, ...)
 #endif
     ;
 
+/* The first error of the workers of a parallel entry point (first wins, with its message): set
+ * from any thread, read after cl_parallel_for has joined them. */
+typedef struct {
+    atomic_int code;   /* CL_OK until an error is recorded */
+    char msg[256];     /* its message, written by the thread that recorded it */
+} cl_first_error;
+
+/* Records code (< 0) and its message unless an error was recorded before. */
+void cl_first_error_set(cl_first_error *e, int code, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
+/* CL_OK, or the recorded error with its message copied into err. */
+int cl_first_error_report(cl_first_error *e, char *err, int errlen);
+
 /* Threads: runs fn(arg, k) for k = 0..n-1 shared among `threads` workers (0 = all cores), taking
  * work items from a shared counter so uneven items balance. Stops taking items once
  * progress->cancel is set. Returns CL_OK, CL_ERR_CANCELLED or CL_ERR_NOMEM. */
@@ -80,5 +98,27 @@ int cl_parallel_for(int64_t n, int threads, void (*fn)(void *arg, int64_t k), vo
  * index). */
 #define CL_MAX_RIG_COUNT 100000
 int cl_rig_check(const cl_rig *rig, int row, char *err, int errlen);
+
+/* Argument checks of the per-row entry points (rows.c), shared with the probes (probe.c): each
+ * returns CL_OK, or the error code with a message naming the argument. */
+/* row >= 0 of a valid rig (cl_rig_check), P present and finite. */
+int cl_check_row(const cl_rig *rig, int32_t row, const double P[3], char *err, int errlen);
+/* The same, and N present, finite and non-zero. */
+int cl_check_row_point(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                       char *err, int errlen);
+/* niv >= 0 intervals, present, finite, in increasing order. */
+int cl_check_intervals(const double *iv, int32_t niv, char *err, int errlen);
+/* A mirror direction R (finite, non-zero), a Phong exponent n in [0, 1e12], tol in (0, 0.5]. */
+int cl_check_lobe(const double R[3], double n, double tol, char *err, int errlen);
+/* All of cl_row_specular's arguments (I: its result pointer). */
+int cl_check_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                      const double R[3], double n, const double *iv, int32_t niv, double tol,
+                      const double *I, char *err, int errlen);
+/* cl_row_visible's scene, row, point, self patch and tolerance. */
+int cl_check_shadow_point(const cl_scene *scene, const cl_rig *rig, int32_t row,
+                          const double P[3], const double N[3], int32_t self_patch, double tol,
+                          char *err, int errlen);
+/* The status of a shadow stage's result n (intervals, or a negative code), its count to *niv. */
+int cl_visible_status(int32_t n, int32_t max_iv, int32_t *niv, char *err, int errlen);
 
 #endif

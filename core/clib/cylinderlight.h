@@ -5,10 +5,14 @@
  * Equation numbers in comments are the paper's.
  *
  * Conventions (Embree-like):
- *  - Plain C99, no Python.h; loaded with ctypes, so one binary serves every FreeCAD Python.
- *  - Every entry point validates its arguments and returns CL_OK or a negative CL_ERR_* code; on
- *    error it writes a one-line message into err (if err != NULL, at most errlen bytes, NUL ended).
- *    Nothing aborts, nothing writes outside the arrays it was given.
+ *  - Plain C11, no Python.h; loaded with ctypes (core/cylinderlight/_clib.py, the one binding), so
+ *    one binary serves every FreeCAD Python. The library exports exactly the functions marked
+ *    CL_API here (built with -fvisibility=hidden; tests/test_clib_boundary.py checks the list).
+ *  - Every entry point (cl_version and cl_scene_release aside) validates its arguments and
+ *    returns CL_OK or a negative CL_ERR_* code; on error it writes a one-line message into err
+ *    (if err != NULL, at most errlen bytes, NUL ended). Results go to out-parameters, written
+ *    only on CL_OK; no value (NaN or other) doubles as an error. Nothing aborts, nothing writes
+ *    outside the arrays it was given.
  *  - All arrays are caller-owned, contiguous, float64 unless stated (int32 for ints).
  *  - Long calls take a cl_progress*: they add to `done` as work finishes (out of `total`, set by the
  *    callee) and return CL_ERR_CANCELLED soon after the caller sets `cancel` to non-zero.
@@ -20,6 +24,13 @@
 
 #ifdef __cplusplus
 extern "C" {
+#endif
+
+/* The exported functions (every other symbol of the library is hidden). */
+#if defined(__GNUC__)
+#define CL_API __attribute__((visibility("default")))
+#else
+#define CL_API
 #endif
 
 #define CL_OK 0
@@ -68,8 +79,8 @@ typedef struct {
 
 typedef struct cl_scene cl_scene; /* opaque: copies of the arrays, bounds, hulls, bins */
 
-int cl_scene_create(const cl_scene_desc *desc, cl_scene **out, char *err, int errlen);
-void cl_scene_release(cl_scene *scene);
+CL_API int cl_scene_create(const cl_scene_desc *desc, cl_scene **out, char *err, int errlen);
+CL_API void cl_scene_release(cl_scene *scene);
 
 /* ---------------------------------------------------------------------------------------------
  * Camera and visibility (scanline hidden-surface removal with Bezier clipping).
@@ -123,8 +134,9 @@ typedef struct {
     double eps_param;    /* Bezier clipping stops when a parameter range is below this (default 1e-10) */
 } cl_visibility_settings;
 
-int cl_visibility(const cl_scene *scene, const cl_camera *cam, const cl_visibility_settings *set,
-                  cl_hits *out, cl_progress *progress, char *err, int errlen);
+CL_API int cl_visibility(const cl_scene *scene, const cl_camera *cam,
+                         const cl_visibility_settings *set, cl_hits *out, cl_progress *progress,
+                         char *err, int errlen);
 
 /* ---------------------------------------------------------------------------------------------
  * Lamp rigs (the C-plane with parallel tubes), paper sec. 2.
@@ -151,30 +163,35 @@ typedef struct {
 #define CL_DIFFUSE_CYLINDER 0 /* exact silhouette of the true cylinder (beyond the paper) */
 #define CL_DIFFUSE_STRIP 1    /* the paper's thin rectangle through the axis rotated to face P (eq. 2) */
 
-/* Illuminance (lux) at P with unit normal N from the parts [iv[2k], iv[2k+1]] (k < niv, axis
- * coordinate x, sorted, disjoint, inside the row's tubes) of row `row` of the rig: eq. (1)-(2), the
- * tube clipped at P's tangent plane. Pass iv = NULL to mean the whole tubes (no shadow).
- * tol is the relative error allowed where the model itself is approximated.
- * Returns 0 for P on or behind the C-plane or (CL_SOURCE_TUBE) within r of the row's axis line,
- * NaN only for invalid arguments. */
-double cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                          const double *iv, int32_t niv, int32_t model, double tol);
+/* Illuminance (lux) at P with normal N (non-zero, any length) from the parts [iv[2k], iv[2k+1]]
+ * (k < niv, axis coordinate x, sorted, disjoint, inside the row's tubes) of row `row` of the rig:
+ * eq. (1)-(2), the tube clipped at P's tangent plane, written to *E. Pass iv = NULL to mean the
+ * whole tubes (no shadow). Every model is in closed form (diffuse.c), so there is no tolerance:
+ * *E is exact to rounding. *E = 0 for P on or behind the C-plane or (CL_SOURCE_TUBE) within r
+ * of the row's axis line. Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT (the rig's sizes). */
+CL_API int cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3],
+                              const double N[3], const double *iv, int32_t niv, int32_t model,
+                              double *E, char *err, int errlen);
 
-/* Specular (sec. 6, eq. 7-10): integral over the same visible parts of the row of
- * L * lobe(theta) dOmega, lobe = cos^n(theta) * (normalised ? (n+1)/(2 pi) : 1),
- * theta the angle between the unit mirror direction R and the direction to the lamp point;
- * only the part of the tube in front of P's tangent plane (normal N) counts. */
-double cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                       const double R[3], double n, int32_t normalised,
-                       const double *iv, int32_t niv, double tol);
+/* Specular (sec. 6, eq. (7)-(10)): *I = integral over the same visible parts of the row of
+ * L * lobe(theta) dOmega, lobe = cos^n(theta) * (normalised ? (n+1)/(2 pi) : 1), theta the
+ * angle between the mirror direction R (non-zero) and the direction to the lamp point; only the
+ * part of the tube in front of P's tangent plane (normal N, non-zero) counts. n in [0, 1e12],
+ * tol in (0, 0.5]: |*I - exact| <= tol * exact + tol^2 * M (M the largest value the row could
+ * give, specular.h). Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT. */
+CL_API int cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                           const double R[3], double n, int32_t normalised, const double *iv,
+                           int32_t niv, double tol, double *I, char *err, int errlen);
 
-/* Shadows (sec. 5): the parts of row `row` visible from P (not hidden by any patch of the scene),
- * as sorted disjoint intervals of the axis coordinate written to iv_out (2*max_iv doubles).
- * Returns the number of intervals (>= 0), or a negative CL_ERR_* (CL_ERR_LIMIT if more than max_iv).
- * self_patch (or -1) is the patch P lies on: it does not shadow P near P (no acne). */
-int32_t cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
-                       const double N[3], int32_t self_patch, double tol,
-                       double *iv_out, int32_t max_iv);
+/* Shadows (sec. 5): the parts of row `row` visible from P (normal N, non-zero), not hidden by any
+ * patch of the scene, as sorted disjoint intervals of the axis coordinate written to iv_out
+ * (2*max_iv doubles), their number to *niv. self_patch (or -1) is the patch P lies on: it does
+ * not shadow P near P (no acne). tol > 0: the accuracy of the interval ends relative to the
+ * shortest tube. Returns CL_OK, CL_ERR_ARG, or CL_ERR_LIMIT when more than max_iv intervals are
+ * visible (then iv_out holds the first max_iv). */
+CL_API int cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
+                          const double P[3], const double N[3], int32_t self_patch, double tol,
+                          double *iv_out, int32_t max_iv, int32_t *niv, char *err, int errlen);
 
 /* ---------------------------------------------------------------------------------------------
  * Shading of many points (threads inside): illuminance, diffuse and specular radiance.
@@ -233,23 +250,23 @@ typedef struct {
  * (radiance, cd/m^2); diffuse_out/specular_out may be NULL. stats may be NULL. groups may be NULL
  * (every row, no split); otherwise only the marked groups are shaded, E and the radiances are their
  * sum, and groups->E/S receive each group's part (0 for groups not marked). */
-int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
-             const cl_material *mats, int32_t nmats, int64_t npoints,
-             const double *P, const double *N, const double *V, const int32_t *mat,
-             const int32_t *self_patch, const cl_shade_settings *set,
-             double *E, double *diffuse_out, double *specular_out,
-             const cl_row_groups *groups, cl_shade_stats *stats,
-             cl_progress *progress, char *err, int errlen);
+CL_API int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
+                    const cl_material *mats, int32_t nmats, int64_t npoints,
+                    const double *P, const double *N, const double *V, const int32_t *mat,
+                    const int32_t *self_patch, const cl_shade_settings *set,
+                    double *E, double *diffuse_out, double *specular_out,
+                    const cl_row_groups *groups, cl_shade_stats *stats,
+                    cl_progress *progress, char *err, int errlen);
 
 /* Shadows of a point light at L (the paper's Fig. 9b comparison): visible[k] = 1 when the segment
  * from P[3k..] (unit normal N[3k..], on patch self_patch[k] or -1; self_patch may be NULL) to L is
  * unobstructed by the scene's patches, 0 when it is blocked or L is behind P's tangent plane, a
  * fraction only where an occluder's edge passes within a millionth of the scene size of the line
  * of sight (the tubes' shadow stage on a tube shrunk to a point). threads 0: all cores. */
-int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double *P,
-                           const double *N, const int32_t *self_patch, const double L[3],
-                           int32_t threads, double *visible, cl_progress *progress, char *err,
-                           int errlen);
+CL_API int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double *P,
+                                  const double *N, const int32_t *self_patch, const double L[3],
+                                  int32_t threads, double *visible, cl_progress *progress,
+                                  char *err, int errlen);
 
 /* Image-space coherence (coherence.py): the error test of ncells cells (x0, y0, x1, y1, corners
  * inclusive, more than 2 x 2 samples) whose nodes and test points are shaded in vals (H x W x G x
@@ -259,11 +276,12 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
  * units of the whole budget) is lowered by what they use (coherence._choose). threads 0: all
  * cores. Returns CL_OK, CL_ERR_ARG (nothing written) or CL_ERR_LIMIT (G > CL_MAX_ROW_GROUPS, C or
  * K > 4). */
-int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
-                       const int32_t *index, int32_t M, int32_t K, const double *measure,
-                       double tol, const double *top, int64_t ncells, const int32_t *cells,
-                       const uint8_t *same, const uint8_t *open, double *budget, uint8_t *ok,
-                       int32_t threads, char *err, int errlen);
+CL_API int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
+                              const int32_t *index, int32_t M, int32_t K, const double *measure,
+                              double tol, const double *top, int64_t ncells,
+                              const int32_t *cells, const uint8_t *same, const uint8_t *open,
+                              double *budget, uint8_t *ok, int32_t threads, char *err,
+                              int errlen);
 
 /* Image-space coherence (coherence.py): the samples of accepted cells interpolated biquadratically
  * from each cell's nine nodes (corners, side midpoints, centre; linear along a side too short for a
@@ -273,18 +291,122 @@ int cl_coherence_judge(const float *vals, int32_t H, int32_t W, int32_t G, int32
  * nodes must be done; *nfilled is the number of (sample, group) pairs filled that were not before.
  * Cells are taken in order. Returns CL_OK, CL_ERR_ARG (nothing written) or CL_ERR_LIMIT (more than
  * CL_MAX_ROW_GROUPS * 4 values per sample). */
-int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
-                      const uint8_t *done, uint8_t *filled, int64_t ncells,
-                      const int32_t *cells, const uint8_t *ok, int64_t *nfilled, char *err,
-                      int errlen);
+CL_API int cl_coherence_fill(float *vals, int32_t H, int32_t W, int32_t G, int32_t C,
+                             const uint8_t *done, uint8_t *filled, int64_t ncells,
+                             const int32_t *cells, const uint8_t *ok, int64_t *nfilled, char *err,
+                             int errlen);
 
 /* The groups of coherence's values summed: out[k][c] = sum over g of vals[k][g][c] (n samples of
  * G groups of C channels; in double, the groups in order). Returns CL_OK or CL_ERR_ARG. */
-int cl_coherence_sum(const float *vals, int64_t n, int32_t G, int32_t C, double *out, char *err,
-                     int errlen);
+CL_API int cl_coherence_sum(const float *vals, int64_t n, int32_t G, int32_t C, double *out,
+                            char *err, int errlen);
 
 /* Version string of the library, for reports. */
-const char *cl_version(void);
+CL_API const char *cl_version(void);
+
+
+/* ---------------------------------------------------------------------------------------------
+ * Probes: internal stages exposed for the tests and the benchmarks (tests/, bench/), so that each
+ * stage can be checked against its own reference and timed alone. Not part of the rendering API:
+ * their arguments may change with the stages. They follow the conventions above (status and
+ * message, results in out-parameters).
+ * ------------------------------------------------------------------------------------------- */
+
+/* Methods cl_probe_row_specular may use for a lamp polygon (a bit set; cl_row_specular allows
+ * all; specular.c describes them). */
+#define CL_SPEC_ARVO 1        /* closed form, integer n <= CL_SPEC_ARVO_MAX (Arvo 1995) */
+#define CL_SPEC_ASYMPTOTIC 2  /* large n: half-space masses of the lobe, Laplace expansion */
+#define CL_SPEC_CONTOUR 4     /* any n: contour integral, exact across, quadrature along edges */
+#define CL_SPEC_ALL 7
+#define CL_SPEC_NO_CONE 8     /* do not skip tubes outside the cone of eq. (10) (benchmark only) */
+#define CL_SPEC_STRIP 16      /* CL_SOURCE_TUBE as the paper's strip through the axis facing P
+                               * (CL_DIFFUSE_STRIP's lamp) instead of the true cylinder */
+#define CL_SPEC_ARVO_MAX 64
+
+/* What a specular call did (added to, never reset: the caller zeroes it). */
+typedef struct {
+    int64_t polygons;     /* lamp polygons integrated */
+    int64_t by_arvo, by_asymptotic, by_contour;
+    int64_t tubes_skipped;/* tubes outside the cone of eq. (10) */
+    int64_t evals;        /* integrand evaluations of the contour quadrature */
+    int64_t fine_arcs;    /* closed-form polygons whose end arcs needed more than the few chords */
+} cl_specular_stats;
+
+/* cl_row_specular with a choice of methods (CL_SPEC_* bits; the contour method is always allowed)
+ * and statistics (stats may be NULL). */
+CL_API int cl_probe_row_specular(const cl_rig *rig, int32_t row, const double P[3],
+                                 const double N[3], const double R[3], double n,
+                                 int32_t normalised, const double *iv, int32_t niv, double tol,
+                                 int32_t methods, cl_specular_stats *stats, double *I, char *err,
+                                 int errlen);
+
+/* Eq. (10) for one row: *inside = 1 when some tube of the row may lie inside the cone about R
+ * holding all but tol^2/2 of the normalised lobe, 0 when cl_row_specular gives exactly 0. */
+CL_API int cl_probe_row_in_specular_cone(const cl_rig *rig, int32_t row, const double P[3],
+                                         const double R[3], double n, double tol,
+                                         int32_t *inside, char *err, int errlen);
+
+/* Eq. (10) across the rows: *any = 1 and range = the row offsets that may meet that cone, or
+ * *any = 0 when no row can (specular.h). */
+CL_API int cl_probe_specular_row_range(const cl_rig *rig, const double P[3], const double R[3],
+                                       double n, double tol, double range[2], int32_t *any,
+                                       char *err, int errlen);
+
+/* The specular stage as cl_shade runs it, for npts points (P, N, R: 3 each) and every row of one
+ * rig, unshadowed, in one thread: row_test 0: no cone test, 1: eq. (10) per row, 2: first the
+ * rows' offset range per point, then the per-row test; then cl_probe_row_specular with `methods`
+ * (methods < 0: not called, the cone tests alone). out[k]: point k's sum over the rows
+ * (normalised lobe); *visited: (point, row) pairs integrated; *cpu_s: the thread's CPU time. */
+CL_API int cl_probe_specular_stage(const cl_rig *rig, int64_t npts, const double *P,
+                                   const double *N, const double *R, double n, double tol,
+                                   int32_t methods, int32_t row_test, double *out,
+                                   cl_specular_stats *stats, int64_t *visited, double *cpu_s,
+                                   char *err, int errlen);
+
+/* Eq. (4): the patches that may shadow P from the rig (the pyramid of P over the C-plane and the
+ * tangent plane), up to max_cand of them in cand, their number in *ncand (CL_ERR_LIMIT: more). */
+CL_API int cl_probe_shadow_candidates(const cl_scene *scene, const cl_rig *rig,
+                                      const double P[3], const double N[3], int32_t *cand,
+                                      int32_t max_cand, int32_t *ncand, char *err, int errlen);
+
+/* cl_row_visible for the row's axis moved by dy*across + dz*normal (the penumbra's lines across
+ * the width), optionally testing only the ncand patches cand; *nodes: Bezier-clipping nodes
+ * visited (NULL: not counted). */
+CL_API int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
+                                 double dy, double dz, const double P[3], const double N[3],
+                                 int32_t self_patch, double tol, const int32_t *cand,
+                                 int32_t ncand, double *iv_out, int32_t max_iv, int32_t *niv,
+                                 int64_t *nodes, char *err, int errlen);
+
+/* The span of offsets across the width of row `row` that P sees (penumbra.h): direction u
+ * (across, normal) and range t in front of P's tangent plane; *seen = 0 when all of the width is
+ * behind that plane. */
+CL_API int cl_probe_penumbra_span(const cl_rig *rig, int32_t row, const double P[3],
+                                  const double N[3], double u[2], double t[2], int32_t *seen,
+                                  char *err, int errlen);
+
+/* The adaptive mean over [t[0], t[1]] of a line's light (two components) across a tube's width
+ * (penumbra.h), from `panels` panels to the tolerance tol relative to scale. A negative return of
+ * light stops the mean and is returned. */
+typedef int (*cl_probe_line_light)(void *ctx, double t, double out[2]);
+CL_API int cl_probe_penumbra_mean(cl_probe_line_light light, void *ctx, const double t[2],
+                                  int32_t panels, double tol, const double scale[2],
+                                  double out[2], char *err, int errlen);
+
+/* The rational Bezier patch algebra (bezier.h) on homogeneous control points cp
+ * ((du+1) x (dv+1) x 4, degrees 1..CL_MAX_DEGREE): the Euclidean point and its partial
+ * derivatives (Pu, Pv may be NULL) at (u, v); the unit normal (the limit at a collapsed edge);
+ * the sub-patch over [u0, u1] x [v0, v1] written to out (may be cp). */
+CL_API int cl_probe_bez_eval(const double *cp, int32_t du, int32_t dv, double u, double v,
+                             double P[3], double Pu[3], double Pv[3], char *err, int errlen);
+CL_API int cl_probe_bez_normal(const double *cp, int32_t du, int32_t dv, double u, double v,
+                               double N[3], char *err, int errlen);
+CL_API int cl_probe_bez_sub_patch(const double *cp, int32_t du, int32_t dv, double u0, double u1,
+                                  double v0, double v1, double *out, char *err, int errlen);
+
+/* Is the patch-local point (u, v) of patch `patch` on its face (inside its trims)? *inside. */
+CL_API int cl_probe_scene_in_trim(const cl_scene *scene, int32_t patch, double u, double v,
+                                  int32_t *inside, char *err, int errlen);
 
 #ifdef __cplusplus
 }

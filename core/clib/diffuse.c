@@ -34,11 +34,14 @@
  * (N.(a x b)) * angle/|a x b| (no differences of cosines), so tiny far-field values keep their
  * relative accuracy. Points on the back side of the C-plane (normal.(P - origin) <= 0, the C-plane
  * itself included) get nothing; points inside a tube (distance from its axis <= r, including the
- * axis' extensions beyond the ends, from where no lateral point is visible) get 0. Invalid
- * arguments return NaN (the only NaN the function returns).
+ * axis' extensions beyond the ends, from where no lateral point is visible) get 0. The arguments
+ * are checked by the entry point (cl_row_illuminance, rows.c) and by cl_shade.
  */
-#include "vec3.h"
+#include "diffuse.h"
+
 #include "cl_internal.h"
+#include "outline.h"
+#include "vec3.h"
 
 #include <math.h>
 #include <string.h>
@@ -348,34 +351,26 @@ static double line_sum(const row_view *rv, double t0, double t1)
 static int row_setup(const cl_rig *rig, double off, const double P[3], const double N[3],
                      int model, row_view *rv)
 {
-    double v[3];
-    for (int k = 0; k < 3; k++)
-        v[k] = P[k] - (rig->origin[k] + off * rig->across[k]);
-    if (!(dot3(rig->normal, v) > 0.0))
-        return 0; /* back side of the C-plane, or on it */
-    double xP = dot3(v, rig->axis);
-    double w[3];
-    for (int k = 0; k < 3; k++)
-        w[k] = v[k] - xP * rig->axis[k];
-    double D = sqrt(dot3(w, w));
+    cl_row_foot foot;
+    if (!cl_row_foot_of(rig, off, P, &foot))
+        return 0;
+    double D = foot.dist;
     /* The row scale: lengths are divided by it so that tiny and huge scenes compute alike. */
     double scale = D > rig->radius ? D : rig->radius;
     double inv = 1.0 / scale;
     rv->scale = scale;
-    rv->xP = xP;
+    rv->xP = foot.x;
     rv->r = rig->radius * inv;
     rv->D = D * inv;
     double nn = sqrt(dot3(N, N));
     for (int k = 0; k < 3; k++) {
         rv->N[k] = N[k] / nn;
         rv->a[k] = rig->axis[k];
-        rv->w[k] = w[k] * inv;
+        rv->w[k] = foot.w[k] * inv;
     }
     if (rig->kind == CL_SOURCE_TUBE && !(rv->D > rv->r))
         return 0; /* inside the tube or on the extension of its axis: no lateral point visible */
-    for (int k = 0; k < 3; k++)
-        rv->uhat[k] = rv->w[k] / rv->D;
-    cross3(rv->a, rv->uhat, rv->ehat);
+    cl_lamp_frame(rv->a, rv->w, rv->D, rv->uhat, rv->ehat);
     rv->na = dot3(rv->N, rv->a);
     rv->nu = dot3(rv->N, rv->uhat);
     rv->ne = dot3(rv->N, rv->ehat);
@@ -390,16 +385,13 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
             o[1][k] = -rv->r * rig->across[k];
         }
     } else if (model == CL_DIFFUSE_CYLINDER && rig->kind == CL_SOURCE_TUBE) {
-        double c = rv->r / rv->D;
-        /* sqrt(1 - c^2) without cancellation near the tube surface */
-        double s = sqrt((rv->D - rv->r) * (rv->D + rv->r)) / rv->D;
+        double c, s;
+        cl_silhouette(rv->r, rv->D, &c, &s);
         rv->phi0 = atan2(s, c);
         rv->cos_phi0 = c;
         rv->tan_half_phi0 = s / (1.0 + c);
-        for (int k = 0; k < 3; k++) {
-            o[0][k] = rv->r * (c * rv->uhat[k] + s * rv->ehat[k]);
-            o[1][k] = rv->r * (c * rv->uhat[k] - s * rv->ehat[k]);
-        }
+        cl_section_point(rv->r, c, s, rv->uhat, rv->ehat, o[0]);
+        cl_section_point(rv->r, c, -s, rv->uhat, rv->ehat, o[1]);
     } else {
         for (int k = 0; k < 3; k++) {
             o[0][k] = rv->r * rv->ehat[k];
@@ -484,14 +476,9 @@ static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double
     return fabs(walk(&o, rv->N));
 }
 
-double cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                          const double *iv, int32_t niv, int32_t model, double tol)
+double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                      const double *iv, int32_t niv, int32_t model)
 {
-    (void)tol; /* every model here is evaluated exactly: nothing to trade */
-    if (row < 0 || cl_rig_check(rig, row, NULL, 0) != CL_OK || !P || !N || niv < 0 ||
-        (niv > 0 && !iv) || !finite3(P) || !finite3(N) || !isfinite(tol) ||
-        (model != CL_DIFFUSE_CYLINDER && model != CL_DIFFUSE_STRIP) || !(dot3(N, N) > 0.0))
-        return NAN;
     row_view rv;
     if (!row_setup(rig, rig->row_offset[row], P, N, model, &rv))
         return 0.0;

@@ -22,7 +22,7 @@ typedef struct {
     const double *P, *N, *L;
     const int32_t *self_patch;
     double *visible;
-    volatile int32_t error; /* first error of the shadow stage (none expected: inputs checked) */
+    cl_first_error error; /* the shadow stage's first error (none expected: inputs checked) */
 } light_job;
 
 /* The visible share of the light seen from point k. */
@@ -53,7 +53,8 @@ static double seen(light_job *job, int64_t k)
                                   job->self_patch ? job->self_patch[k] : -1, 0.25, NULL, 0, iv,
                                   4, NULL);
     if (niv < 0) {
-        job->error = niv;
+        cl_first_error_set(&job->error, niv, "point %lld: the shadow stage failed (error %d)",
+                           (long long)k, niv);
         return 0.0;
     }
     double open = 0.0;
@@ -91,15 +92,19 @@ int cl_point_light_visible(const cl_scene *scene, int64_t npoints, const double 
             return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: patch %d out of range",
                            (long long)k, self_patch[k]);
     }
-    light_job job = {scene, npoints, P, N, L, self_patch, visible, 0};
+    light_job job;
+    memset(&job, 0, sizeof job);
+    job.scene = scene, job.npoints = npoints, job.P = P, job.N = N, job.L = L;
+    job.self_patch = self_patch, job.visible = visible;
+    atomic_init(&job.error.code, CL_OK);
     int64_t items = (npoints + CHUNK - 1) / CHUNK;
     if (progress) {
         progress->total = items;
         progress->done = 0;
     }
     int rc = cl_parallel_for(items, threads, light_chunk, &job, progress);
-    if (rc == CL_OK && job.error)
-        return cl_fail(err, errlen, job.error, "point light shadows: error %d", job.error);
+    if (rc == CL_OK)
+        rc = cl_first_error_report(&job.error, err, errlen);
     if (rc == CL_ERR_CANCELLED)
         return cl_fail(err, errlen, rc, "cancelled");
     return rc;

@@ -7,6 +7,7 @@
  *  - the specular term where the material has none, and rows outside the specular cone (eq. 10).
  */
 #include "cl_internal.h"
+#include "diffuse.h"
 #include "penumbra.h"
 #include "shadow.h"
 #include "specular.h"
@@ -39,8 +40,26 @@ typedef struct {
     double *E, *diffuse_out, *specular_out;
     const cl_row_groups *groups; /* NULL: every row, no split */
     cl_shade_stats stats; /* totals, added to atomically by each work item */
-    volatile int32_t error; /* first error code from cl_row_visible (CL_ERR_LIMIT) */
+    cl_first_error error; /* the first worker's error (the shadow stage's), with its message */
 } shade_job;
+
+/* Records a worker's error (the first one wins) with the point, rig and row it stopped on
+ * (row < 0: the rig's shadow candidates). */
+static void shade_error(shade_job *job, const double *P, const cl_rig *rig, int row, int code)
+{
+    const char *what = code == CL_ERR_LIMIT   ? "more visible intervals than the row holds"
+                       : code == CL_ERR_NOMEM ? "out of memory"
+                                              : "the shadow stage refused the point";
+    long long k = (long long)((P - job->P) / 3);
+    int r = (int)(rig - job->rigs);
+    if (row < 0)
+        cl_first_error_set(&job->error, code,
+                           "point %lld, rig %d, shadow candidates: %s (error %d)", k, r, what,
+                           code);
+    else
+        cl_first_error_set(&job->error, code, "point %lld, rig %d, row %d: %s (error %d)", k, r,
+                           row, what, code);
+}
 
 
 /* Signed height of X above P's tangent plane. */
@@ -176,8 +195,7 @@ static double specular_of_parts(shade_job *job, const cl_rig *rig, int row, cons
 static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
                            int spec_row, const double *iv, int32_t niv, double *E, double *S)
 {
-    *E += cl_row_illuminance(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
-                             job->set.tol);
+    *E += cl_diffuse_row(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model);
     if (spec_row)
         *S += specular_of_parts(job, rig, row, pr, iv, niv);
 }
@@ -529,7 +547,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
             rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
     }
     if (rc < 0) {
-        job->error = rc;
+        shade_error(job, pr->P, rig, row, rc);
         return;
     }
     st->shadow_lines += c.lines;
@@ -660,6 +678,8 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
     }
     for (int r = 0, base = 0; r < job->nrigs; base += job->rigs[r].nrows, r++) {
         const cl_rig *rig = &job->rigs[r];
+        if (rig->nrows == 0 || rig->ntubes == 0)
+            continue; /* a rig without tubes emits nothing */
         /* a rig none of whose rows is wanted costs nothing (not even its shadow candidates) */
         int wanted = !mask;
         for (int i = 0; !wanted && i < rig->nrows; i++)
@@ -697,7 +717,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             else if (pr.ncand == CL_ERR_LIMIT)
                 pr.cand = NULL, pr.ncand = -1;
             else {
-                job->error = pr.ncand;
+                shade_error(job, P, rig, -1, pr.ncand);
                 continue;
             }
             pr.nthin = thin_candidates(job, rig, &pr, thin);
@@ -825,8 +845,13 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
     }
     if (need_v && !V)
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: specular needs view directions V");
+    for (int64_t k = 0; need_v && k < npoints; k++)
+        if ((mat ? mat[k] : -1) >= 0 && !finite3(V + 3 * k))
+            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: view direction not finite",
+                           (long long)k);
     shade_job job;
     memset(&job, 0, sizeof job);
+    atomic_init(&job.error.code, CL_OK);
     job.scene = scene, job.rigs = rigs, job.nrigs = nrigs, job.mats = mats, job.nmats = nmats;
     job.npoints = npoints, job.P = P, job.N = N, job.V = V, job.mat = mat;
     job.self_patch = self_patch, job.set = *set, job.E = E;
@@ -839,9 +864,8 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
     int rc = cl_parallel_for(items, set->threads, shade_chunk, &job, progress);
     if (stats)
         *stats = job.stats;
-    if (rc == CL_OK && job.error)
-        return cl_fail(err, errlen, job.error,
-                       "shadows: more than %d visible intervals on one row", MAX_IV);
+    if (rc == CL_OK)
+        rc = cl_first_error_report(&job.error, err, errlen);
     if (rc == CL_ERR_CANCELLED)
         return cl_fail(err, errlen, rc, "cancelled");
     return rc;

@@ -1354,11 +1354,3 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
     return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
                                 iv_out, max_iv, nodes, NULL, NULL);
 }
-
-int32_t cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
-                       const double N[3], int32_t self_patch, double tol, double *iv_out,
-                       int32_t max_iv)
-{
-    return cl_line_visible(scene, rig, row, 0.0, 0.0, P, N, self_patch, tol, NULL, 0, iv_out,
-                           max_iv, NULL);
-}

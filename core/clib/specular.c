@@ -81,6 +81,7 @@
 #include "specular.h"
 
 #include "cl_internal.h"
+#include "outline.h"
 
 #include <math.h>
 #include <string.h>
@@ -965,28 +966,19 @@ typedef struct {
 /* Returns 0 when the row gives nothing to P (back side of the rig, inside the tube). */
 static int row_setup(const cl_rig *rig, int row, const double P[3], row_view *rv)
 {
-    double v[3];
-    for (int k = 0; k < 3; k++) {
-        rv->B[k] = rig->origin[k] + rig->row_offset[row] * rig->across[k];
-        v[k] = P[k] - rv->B[k];
-        rv->P[k] = P[k];
-    }
-    if (!(dot3(rig->normal, v) > 0.0))
+    cl_row_foot foot;
+    if (!cl_row_foot_of(rig, rig->row_offset[row], P, &foot))
         return 0;
-    rv->xp = dot3(v, rig->axis);
-    double h[3];
-    for (int k = 0; k < 3; k++)
-        h[k] = v[k] - rv->xp * rig->axis[k];
-    rv->rho = sqrt(dot3(h, h));
+    memcpy(rv->B, foot.base, sizeof rv->B);
+    memcpy(rv->P, P, sizeof rv->P);
+    rv->xp = foot.x;
+    rv->rho = foot.dist;
     rv->r = rig->radius;
     if (!(rv->rho > 0.0) || (rig->kind == CL_SOURCE_TUBE && !(rv->rho > rv->r)))
         return 0;
-    for (int k = 0; k < 3; k++)
-        rv->hhat[k] = h[k] / rv->rho;
+    cl_lamp_frame(rig->axis, foot.w, rv->rho, rv->hhat, rv->wdir);
     if (rig->kind == CL_SOURCE_FLAT)
         memcpy(rv->wdir, rig->across, sizeof rv->wdir);
-    else
-        cross3(rig->axis, rv->hhat, rv->wdir);
     return 1;
 }
 
@@ -1173,8 +1165,10 @@ static double line_piece(const row_view *rv, const cl_rig *rig, const double N[3
 static void arc_point(const row_view *rv, const cl_rig *rig, const double e[3], double x,
                       double cp, double sp, double out[3])
 {
+    double q[3];
+    cl_section_point(rv->r, cp, sp, rv->hhat, e, q);
     for (int k = 0; k < 3; k++)
-        out[k] = rv->B[k] + x * rig->axis[k] - rv->P[k] + rv->r * (cp * rv->hhat[k] + sp * e[k]);
+        out[k] = rv->B[k] + x * rig->axis[k] - rv->P[k] + q[k];
 }
 
 /* The closed form's chords (Arvo's moments need great circles; the other methods integrate the arc
@@ -1319,10 +1313,8 @@ static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *
 {
     double c = 0.0, s = 1.0; /* cos, sin of phi0: the strip's edges are at phi = +-90 degrees */
     int cyl = rig->kind == CL_SOURCE_TUBE && !(flags & CL_SPEC_STRIP);
-    if (cyl) {
-        c = rv->r / rv->rho;
-        s = sqrt((rv->rho - rv->r) * (rv->rho + rv->r)) / rv->rho; /* no cancellation near r */
-    }
+    if (cyl)
+        cl_silhouette(rv->r, rv->rho, &c, &s);
     double phi0 = atan2(s, c);
     const double *e = rv->wdir; /* axis x hhat; FLAT: the across direction, hc = 0 */
     double hc = rig->kind == CL_SOURCE_FLAT ? 0.0 : c;
@@ -1441,11 +1433,4 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         stats->evals += lc.evals;
     double scale = normalised ? 1.0 : 2.0 * M_PI / lc.np1;
     return rig->luminance * scale * total;
-}
-
-double cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                       const double R[3], double n, int32_t normalised, const double *iv,
-                       int32_t niv, double tol)
-{
-    return cl_row_specular_ex(rig, row, P, N, R, n, normalised, iv, niv, tol, CL_SPEC_ALL, NULL);
 }

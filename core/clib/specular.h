@@ -1,6 +1,7 @@
 /*
- * Specular reflection of the tubes (paper sec. 6, eq. 7-10): the parts of the API beyond
- * cl_row_specular (declared in cylinderlight.h) that the renderer, the tests and the benchmark use.
+ * Specular reflection of the tubes (paper sec. 6, eq. (7)-(10)): the library's internal stages
+ * beyond cl_row_specular (cylinderlight.h), used by cl_shade and, through the probes, by the
+ * tests and the benchmark.
  *
  * Error contract of every call here and of cl_row_specular: with M the largest value the row
  * could give (M = L for the normalised lobe, L * 2 pi / (n + 1) for the paper's; for
@@ -44,29 +45,12 @@ int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const
 int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3], double n,
                           double tol, double range[2]);
 
-/* Methods cl_row_specular_ex may use for a lamp polygon (a bit set; cl_row_specular allows all). */
-#define CL_SPEC_ARVO 1        /* closed form, integer n <= CL_SPEC_ARVO_MAX (Arvo 1995) */
-#define CL_SPEC_ASYMPTOTIC 2  /* large n: half-space masses of the lobe, Laplace expansion */
-#define CL_SPEC_CONTOUR 4     /* any n: contour integral, exact across, quadrature along edges */
-#define CL_SPEC_ALL 7
-#define CL_SPEC_NO_CONE 8     /* do not skip tubes outside the cone of eq. 10 (benchmark only) */
-#define CL_SPEC_STRIP 16      /* CL_SOURCE_TUBE as the paper's strip through the axis facing P
-                               * (CL_DIFFUSE_STRIP's lamp) instead of the true cylinder */
-
-#define CL_SPEC_ARVO_MAX 64
-
-/* What a call did (added to, never reset: the caller zeroes it). */
-typedef struct {
-    int64_t polygons;     /* lamp polygons integrated */
-    int64_t by_arvo, by_asymptotic, by_contour;
-    int64_t tubes_skipped;/* tubes outside the cone of eq. 10 */
-    int64_t evals;        /* integrand evaluations of the contour quadrature */
-    int64_t fine_arcs;    /* closed-form polygons whose end arcs needed more than the few chords */
-} cl_specular_stats;
+/* The methods (CL_SPEC_*) and the statistics (cl_specular_stats) are in cylinderlight.h's probe
+ * section. */
 
 /* cl_row_specular with a choice of methods (flags: CL_SPEC_* bits; CL_SPEC_CONTOUR is always
  * allowed as the fallback) and statistics (stats may be NULL). Same arguments and result
- * otherwise; NaN for invalid arguments. */
+ * otherwise; NaN for invalid arguments (the entry points check them first: rows.c). */
 double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                           const double R[3], double n, int32_t normalised, const double *iv,
                           int32_t niv, double tol, int32_t flags, cl_specular_stats *stats);

@@ -1,8 +1,11 @@
-"""ctypes binding of the C library (core/clib/cylinderlight.h): structures and the loaded library.
+"""The one binding of the C library (core/clib/cylinderlight.h): its structures, the loaded library
+and a Python function per entry point, taking numpy arrays and raising CLibError (with the C
+library's message) for an error status. No other module imports ctypes.
 
 One binary serves every FreeCAD Python (no Python.h). The library path is
 ``core/cylinderlight/lib/libcylinderlight.so`` (built by ``make lib``) unless the environment variable
-``CYLINDERLIGHT_LIB`` names another build (the sanitizer build in the tests).
+``CYLINDERLIGHT_LIB`` names another build (the sanitizer build in the tests). The functions after
+"Probes" bind the header's probe section: internal stages for the tests and the benchmarks.
 """
 import ctypes as C
 import os
@@ -20,10 +23,16 @@ CL_ERR_LIMIT = -4
 SOURCE_TUBE, SOURCE_FLAT, SOURCE_LINE = 0, 1, 2
 DIFFUSE_CYLINDER, DIFFUSE_STRIP = 0, 1
 
+SPEC_ARVO, SPEC_ASYMPTOTIC, SPEC_CONTOUR, SPEC_ALL = 1, 2, 4, 7
+SPEC_NO_CONE, SPEC_STRIP, SPEC_ARVO_MAX = 8, 16, 64
+
 _D = C.POINTER(C.c_double)
 _I32 = C.POINTER(C.c_int32)
 _U8 = C.POINTER(C.c_uint8)
 _I64 = C.POINTER(C.c_int64)
+_F32 = C.POINTER(C.c_float)
+_ERR = (C.c_char_p, C.c_int)
+LINE_LIGHT = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_double, _D)  # cl_probe_line_light
 
 
 class Progress(C.Structure):
@@ -95,8 +104,20 @@ class RowGroups(C.Structure):
                 ("S", C.POINTER(C.c_double))]
 
 
+class SpecularStats(_Counts):
+    """cl_specular_stats: what a specular call did (polygons by method, tubes skipped by eq. (10),
+    evals, closed-form polygons whose end arcs needed fine chords)."""
+    _fields_ = [(name, C.c_int64) for name in (
+        "polygons", "by_arvo", "by_asymptotic", "by_contour", "tubes_skipped", "evals",
+        "fine_arcs")]
+
+
 class CLibError(RuntimeError):
     """An error code returned by the C library, with its message."""
+
+
+class InvalidArgument(CLibError, ValueError):
+    """The C library refused an argument (CL_ERR_ARG)."""
 
 
 class Cancelled(CLibError):
@@ -129,42 +150,56 @@ def lib():
 
 
 def _declare(h):
-    err = (C.c_char_p, C.c_int)
+    rig, scene = C.POINTER(Rig), C.c_void_p
     proto = {
         "cl_version": (C.c_char_p, ()),
-        "cl_scene_create": (C.c_int, (C.POINTER(SceneDesc), C.POINTER(C.c_void_p)) + err),
-        "cl_scene_release": (None, (C.c_void_p,)),
-        "cl_visibility": (C.c_int, (C.c_void_p, C.POINTER(Camera), C.POINTER(VisibilitySettings),
-                                    C.POINTER(Hits), C.POINTER(Progress)) + err),
-        "cl_row_illuminance": (C.c_double, (C.POINTER(Rig), C.c_int32, _D, _D, _D, C.c_int32,
-                                            C.c_int32, C.c_double)),
-        "cl_row_specular": (C.c_double, (C.POINTER(Rig), C.c_int32, _D, _D, _D, C.c_double,
-                                         C.c_int32, _D, C.c_int32, C.c_double)),
-        "cl_row_visible": (C.c_int32, (C.c_void_p, C.POINTER(Rig), C.c_int32, _D, _D, C.c_int32,
-                                       C.c_double, _D, C.c_int32)),
-        "cl_shade": (C.c_int, (C.c_void_p, C.POINTER(Rig), C.c_int32, C.POINTER(Material),
-                               C.c_int32, C.c_int64, _D, _D, _D, _I32, _I32,
-                               C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(RowGroups),
-                               C.POINTER(ShadeStats),
-                               C.POINTER(Progress)) + err),
-        "cl_coherence_judge": (C.c_int, (C.POINTER(C.c_float), C.c_int32, C.c_int32, C.c_int32,
-                                         C.c_int32, _I32, C.c_int32, C.c_int32, _D, C.c_double,
-                                         _D, C.c_int64, _I32, _U8, _U8, _D, _U8, C.c_int32)
-                               + err),
-        "cl_coherence_sum": (C.c_int, (C.POINTER(C.c_float), C.c_int64, C.c_int32, C.c_int32, _D)
-                             + err),
-        "cl_coherence_fill": (C.c_int, (C.POINTER(C.c_float), C.c_int32, C.c_int32, C.c_int32,
-                                        C.c_int32, _U8, _U8, C.c_int64, _I32, _U8, _I64)
-                              + err),
-        "cl_point_light_visible": (C.c_int, (C.c_void_p, C.c_int64, _D, _D, _I32, _D, C.c_int32,
-                                             _D, C.POINTER(Progress)) + err),
+        "cl_scene_create": (C.POINTER(SceneDesc), C.POINTER(C.c_void_p)),
+        "cl_scene_release": (C.c_void_p,),
+        "cl_visibility": (scene, C.POINTER(Camera), C.POINTER(VisibilitySettings),
+                          C.POINTER(Hits), C.POINTER(Progress)),
+        "cl_row_illuminance": (rig, C.c_int32, _D, _D, _D, C.c_int32, C.c_int32, _D),
+        "cl_row_specular": (rig, C.c_int32, _D, _D, _D, C.c_double, C.c_int32, _D, C.c_int32,
+                            C.c_double, _D),
+        "cl_row_visible": (scene, rig, C.c_int32, _D, _D, C.c_int32, C.c_double, _D, C.c_int32,
+                           _I32),
+        "cl_shade": (scene, rig, C.c_int32, C.POINTER(Material), C.c_int32, C.c_int64, _D, _D, _D,
+                     _I32, _I32, C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(RowGroups),
+                     C.POINTER(ShadeStats), C.POINTER(Progress)),
+        "cl_point_light_visible": (scene, C.c_int64, _D, _D, _I32, _D, C.c_int32, _D,
+                                   C.POINTER(Progress)),
+        "cl_coherence_judge": (_F32, C.c_int32, C.c_int32, C.c_int32, C.c_int32, _I32, C.c_int32,
+                               C.c_int32, _D, C.c_double, _D, C.c_int64, _I32, _U8, _U8, _D, _U8,
+                               C.c_int32),
+        "cl_coherence_fill": (_F32, C.c_int32, C.c_int32, C.c_int32, C.c_int32, _U8, _U8,
+                              C.c_int64, _I32, _U8, _I64),
+        "cl_coherence_sum": (_F32, C.c_int64, C.c_int32, C.c_int32, _D),
+        # probes
+        "cl_probe_row_specular": (rig, C.c_int32, _D, _D, _D, C.c_double, C.c_int32, _D,
+                                  C.c_int32, C.c_double, C.c_int32, C.POINTER(SpecularStats), _D),
+        "cl_probe_row_in_specular_cone": (rig, C.c_int32, _D, _D, C.c_double, C.c_double, _I32),
+        "cl_probe_specular_row_range": (rig, _D, _D, C.c_double, C.c_double, _D, _I32),
+        "cl_probe_specular_stage": (rig, C.c_int64, _D, _D, _D, C.c_double, C.c_double,
+                                    C.c_int32, C.c_int32, _D, C.POINTER(SpecularStats), _I64, _D),
+        "cl_probe_shadow_candidates": (scene, rig, _D, _D, _I32, C.c_int32, _I32),
+        "cl_probe_line_visible": (scene, rig, C.c_int32, C.c_double, C.c_double, _D, _D,
+                                  C.c_int32, C.c_double, _I32, C.c_int32, _D, C.c_int32, _I32,
+                                  _I64),
+        "cl_probe_penumbra_span": (rig, C.c_int32, _D, _D, _D, _D, _I32),
+        "cl_probe_penumbra_mean": (LINE_LIGHT, C.c_void_p, _D, C.c_int32, C.c_double, _D, _D),
+        "cl_probe_bez_eval": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, _D, _D, _D),
+        "cl_probe_bez_normal": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, _D),
+        "cl_probe_bez_sub_patch": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, C.c_double,
+                                   C.c_double, _D),
+        "cl_probe_scene_in_trim": (scene, C.c_int32, C.c_double, C.c_double, _I32),
     }
-    for name, (res, args) in proto.items():
-        fn = getattr(h, name, None)
-        if fn is None:  # a module not built yet: calls to it fail clearly
-            continue
-        fn.restype = res
-        fn.argtypes = list(args)
+    for name, spec in proto.items():
+        fn = getattr(h, name)
+        if name == "cl_version":
+            fn.restype, fn.argtypes = spec[0], list(spec[1])
+        elif name == "cl_scene_release":
+            fn.restype, fn.argtypes = None, list(spec)
+        else:  # every other entry point: a status, then (char *err, int errlen)
+            fn.restype, fn.argtypes = C.c_int, list(spec + _ERR)
 
 
 def ptr(a, kind=_D):
@@ -188,14 +223,71 @@ def vec3(v):
     return (C.c_double * 3)(*[float(x) for x in v])
 
 
+def _vec(v, name):
+    a = f64(v).reshape(-1)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must be a 3-vector")
+    return a
+
+
+def _opt(a, kind=_D):
+    """ptr() of an optional array, with its length in pairs for intervals."""
+    return None if a is None else ptr(a, kind)
+
+
+def _intervals(iv):
+    """(array, count) of visible intervals [(x0, x1), ...] (None: the whole tubes)."""
+    if iv is None:
+        return None, 0
+    a = f64(np.asarray(iv, float).reshape(-1))
+    if a.size % 2:
+        raise ValueError("intervals must be pairs (x0, x1)")
+    return a, a.size // 2
+
+
+def _pairs(buf, n):
+    return [(float(buf[2 * k]), float(buf[2 * k + 1])) for k in range(n)]
+
+
 def check(rc, errbuf, what):
-    """Raise CLibError (or Cancelled) for a negative return code."""
+    """Raise CLibError (InvalidArgument for CL_ERR_ARG, Cancelled) for a negative status."""
     if rc == CL_ERR_CANCELLED:
         raise Cancelled(f"{what}: cancelled")
     if rc < 0:
         msg = errbuf.value.decode("utf-8", "replace") if errbuf is not None else ""
-        raise CLibError(f"{what}: {msg or 'error code %d' % rc}")
+        kind = InvalidArgument if rc == CL_ERR_ARG else CLibError
+        raise kind(f"{what}: {msg or 'error code %d' % rc}")
     return rc
+
+
+def _call(name, *args, what=None):
+    """The entry point `name` called with args and an error buffer; raises on an error status."""
+    err = C.create_string_buffer(512)
+    return check(getattr(lib(), name)(*args, err, len(err)), err, what or name)
+
+
+def ref(obj):
+    """A by-reference argument for an entry point (None: NULL), for status()."""
+    return None if obj is None else C.byref(obj)
+
+
+def status(name, *args):
+    """(status, message) of the entry point `name` called with args (ptr() and ref() values,
+    NULL as None) and an error buffer, without raising: the tests of the error contract."""
+    err = C.create_string_buffer(512)
+    rc = getattr(lib(), name)(*args, err, len(err))
+    return rc, err.value.decode("utf-8", "replace")
+
+
+def _long_call(name, args, what, on_progress=None, cancel_event=None):
+    """A long entry point (its last argument before the error buffer is a cl_progress), run by
+    run_long: progress reported, cancellable."""
+    progress = Progress()
+    err = C.create_string_buffer(512)
+    fn = getattr(lib(), name)
+    rc = run_long(lambda: fn(*args, C.byref(progress), err, len(err)), progress, on_progress,
+                  cancel_event)
+    return check(rc, err, what)
 
 
 def run_long(call, progress, on_progress=None, cancel_event=None, poll=0.1):
@@ -257,3 +349,237 @@ def run_long(call, progress, on_progress=None, cancel_event=None, poll=0.1):
     if "error" in state:
         raise state["error"]
     return state["rc"]
+
+
+# --- the entry points --------------------------------------------------------------------------
+def version():
+    return lib().cl_version().decode()
+
+
+def scene_create(desc):
+    """cl_scene_create of a SceneDesc (its arrays kept alive by the caller): the handle."""
+    handle = C.c_void_p()
+    _call("cl_scene_create", C.byref(desc), C.byref(handle), what="scene")
+    return handle.value
+
+
+def scene_release(handle):
+    lib().cl_scene_release(handle)
+
+
+def visibility(scene, camera, settings, out, want_stats=False, on_progress=None,
+               cancel_event=None):
+    """cl_visibility into the arrays of `out` (patch, uv, depth; position, normal, dpdu, dpdv
+    optional); returns the pass's counts (a dict) when want_stats."""
+    hits = Hits(patch=ptr(out["patch"], _I32), uv=ptr(out["uv"]), depth=ptr(out["depth"]),
+                position=_opt(out.get("position")), normal=_opt(out.get("normal")),
+                dpdu=_opt(out.get("dpdu")), dpdv=_opt(out.get("dpdv")))
+    counts = VisibilityStats()
+    if want_stats:
+        hits.stats = C.pointer(counts)
+    _long_call("cl_visibility", (scene, C.byref(camera), C.byref(settings), C.byref(hits)),
+               "visibility", on_progress, cancel_event)
+    return counts.as_dict() if want_stats else None
+
+
+def rig_array(structs):
+    """A C array of Rig structs (their arrays must stay alive while it is used)."""
+    arr = (Rig * max(len(structs), 1))()
+    for i, s in enumerate(structs):
+        arr[i] = s
+    return arr
+
+
+def material_array(materials):
+    """A C array of Material structs from (diffuse, specular, exponent, normalised) tuples."""
+    arr = (Material * max(1, len(materials)))()
+    for i, (rho, k0, exponent, normalised) in enumerate(materials):
+        arr[i].diffuse[:] = list(rho)
+        arr[i].specular[:] = list(k0)
+        arr[i].exponent = exponent
+        arr[i].normalised = int(normalised)
+    return arr
+
+
+def row_groups(group, ngroups, mask, E, S):
+    """A RowGroups over the caller's arrays (kept alive by the caller)."""
+    return RowGroups(ngroups=ngroups, nrows=len(group), group=ptr(group, _I32),
+                     mask=_opt(mask, _U8), E=_opt(E), S=_opt(S))
+
+
+def shade(scene, rigs, nrigs, mats, nmats, P, N, V, mat, self_patch, settings, E,
+          diffuse=None, specular=None, groups=None, on_progress=None, cancel_event=None):
+    """cl_shade (rigs: rig_array, mats: material_array, settings: ShadeSettings); the arrays are
+    contiguous float64 / int32. Writes E (and the radiances); returns the stats as a dict."""
+    stats = ShadeStats()
+    _long_call("cl_shade", (scene, rigs, int(nrigs), mats, int(nmats), len(P), ptr(P), ptr(N),
+                            _opt(V), _opt(mat, _I32), _opt(self_patch, _I32), C.byref(settings),
+                            ptr(E), _opt(diffuse), _opt(specular),
+                            None if groups is None else C.byref(groups), C.byref(stats)),
+               "shading", on_progress, cancel_event)
+    return stats.as_dict()
+
+
+def row_illuminance(rig, row, P, N, intervals=None, model=DIFFUSE_CYLINDER):
+    """cl_row_illuminance: lux at P (normal N) from row `row` of the Rig struct `rig`."""
+    iv, niv = _intervals(intervals)
+    E = C.c_double()
+    _call("cl_row_illuminance", C.byref(rig), int(row), ptr(_vec(P, "P")), ptr(_vec(N, "N")),
+          _opt(iv), niv, int(model), C.byref(E))
+    return E.value
+
+
+def row_specular(rig, row, P, N, R, n, normalised=True, intervals=None, tol=1e-3,
+                 methods=None, stats=None):
+    """cl_row_specular (methods None), or its probe with the CL_SPEC_* bits `methods` and a
+    SpecularStats to add to."""
+    iv, niv = _intervals(intervals)
+    out = C.c_double()
+    args = (C.byref(rig), int(row), ptr(_vec(P, "P")), ptr(_vec(N, "N")), ptr(_vec(R, "R")),
+            float(n), 1 if normalised else 0, _opt(iv), niv, float(tol))
+    if methods is None and stats is None:
+        _call("cl_row_specular", *args, C.byref(out))
+    else:
+        _call("cl_probe_row_specular", *args, int(SPEC_ALL if methods is None else methods),
+              None if stats is None else C.byref(stats), C.byref(out), what="cl_row_specular")
+    return out.value
+
+
+def row_visible(scene, rig, row, P, N, self_patch=-1, tol=1e-4, max_iv=256):
+    """cl_row_visible: the visible parts [(x0, x1), ...] of the row."""
+    buf = np.zeros(2 * max(int(max_iv), 0))
+    n = C.c_int32()
+    _call("cl_row_visible", scene, C.byref(rig), int(row), ptr(_vec(P, "P")), ptr(_vec(N, "N")),
+          int(self_patch), float(tol), ptr(buf), int(max_iv), C.byref(n))
+    return _pairs(buf, n.value)
+
+
+def point_light_visible(scene, P, N, self_patch, L, threads, out, on_progress=None,
+                        cancel_event=None):
+    """cl_point_light_visible into out."""
+    _long_call("cl_point_light_visible", (scene, len(P), ptr(P), ptr(N), _opt(self_patch, _I32),
+                                          ptr(_vec(L, "light position")), int(threads), ptr(out)),
+               "point light shadows", on_progress, cancel_event)
+
+
+def coherence_judge(vals, index, measure, tol, top, cells, same, open_, budget, ok, threads):
+    """cl_coherence_judge (vals: H x W x G x C float32; measure: (M, K) float64)."""
+    H, W, G, Cn = vals.shape
+    _call("cl_coherence_judge", ptr(vals, _F32), H, W, G, Cn, ptr(index, _I32), len(measure),
+          measure.shape[1], ptr(measure), float(tol), ptr(top), len(cells), ptr(cells, _I32),
+          ptr(same, _U8), ptr(open_, _U8), ptr(budget), ptr(ok, _U8), int(threads),
+          what="coherence")
+
+
+def coherence_fill(vals, done, filled, cells, ok):
+    """cl_coherence_fill; returns the number of (sample, group) pairs filled."""
+    H, W, G, Cn = vals.shape
+    count = C.c_int64(0)
+    _call("cl_coherence_fill", ptr(vals, _F32), H, W, G, Cn, ptr(done, _U8), ptr(filled, _U8),
+          len(cells), ptr(cells, _I32), ptr(ok, _U8), C.byref(count), what="coherence")
+    return int(count.value)
+
+
+def coherence_sum(vals, out):
+    """cl_coherence_sum of vals (H x W x G x C float32) into out (H x W x C float64)."""
+    H, W, G, Cn = vals.shape
+    _call("cl_coherence_sum", ptr(vals, _F32), H * W, G, Cn, ptr(out), what="coherence")
+
+
+# --- Probes (the header's probe section: internal stages for the tests and the benchmarks) ------
+def row_in_specular_cone(rig, row, P, R, n, tol=1e-3):
+    inside = C.c_int32()
+    _call("cl_probe_row_in_specular_cone", C.byref(rig), int(row), ptr(_vec(P, "P")),
+          ptr(_vec(R, "R")), float(n), float(tol), C.byref(inside))
+    return bool(inside.value)
+
+
+def specular_row_range(rig, P, R, n, tol=1e-3):
+    out, any_ = np.zeros(2), C.c_int32()
+    _call("cl_probe_specular_row_range", C.byref(rig), ptr(_vec(P, "P")), ptr(_vec(R, "R")),
+          float(n), float(tol), ptr(out), C.byref(any_))
+    return (float(out[0]), float(out[1])) if any_.value else None
+
+
+def specular_stage(rig, P, N, R, n, tol, methods, row_test, stats):
+    """cl_probe_specular_stage: (thread CPU seconds, per-point sums, (point, row) pairs)."""
+    out = np.zeros(len(P))
+    visited, sec = C.c_int64(0), C.c_double(0.0)
+    _call("cl_probe_specular_stage", C.byref(rig), len(P), ptr(P), ptr(N), ptr(R), float(n),
+          float(tol), int(methods), int(row_test), ptr(out), C.byref(stats), C.byref(visited),
+          C.byref(sec))
+    return sec.value, out, int(visited.value)
+
+
+def shadow_candidates(scene, rig, P, N, max_cand):
+    out = np.zeros(max(int(max_cand), 1), np.int32)
+    n = C.c_int32()
+    _call("cl_probe_shadow_candidates", scene, C.byref(rig), ptr(_vec(P, "P")),
+          ptr(_vec(N, "N")), ptr(out, _I32), int(max_cand), C.byref(n))
+    return out[:n.value].copy()
+
+
+def line_visible(scene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
+                 candidates=None, max_iv=256):
+    """(intervals, Bezier-clipping nodes visited)."""
+    buf = np.zeros(2 * max(int(max_iv), 0))
+    cand = None if candidates is None else i32(candidates)
+    n, nodes = C.c_int32(), C.c_int64(0)
+    _call("cl_probe_line_visible", scene, C.byref(rig), int(row), float(dy), float(dz),
+          ptr(_vec(P, "P")), ptr(_vec(N, "N")), int(self_patch), float(tol), _opt(cand, _I32),
+          0 if cand is None else len(cand), ptr(buf), int(max_iv), C.byref(n), C.byref(nodes))
+    return _pairs(buf, n.value), int(nodes.value)
+
+
+def penumbra_span(rig, row, P, N):
+    """(seen, u, t): seen False when all of the width is behind P's tangent plane."""
+    u, t, seen = np.zeros(2), np.zeros(2), C.c_int32()
+    _call("cl_probe_penumbra_span", C.byref(rig), int(row), ptr(_vec(P, "P")),
+          ptr(_vec(N, "N")), ptr(u), ptr(t), C.byref(seen))
+    return bool(seen.value), u, t
+
+
+def penumbra_mean(light, t, panels, tol, scale):
+    """cl_probe_penumbra_mean of light(t) -> (a, b) (or an int < 0: an error status, returned
+    by the mean); returns the mean (2,)."""
+    def cb(ctx, x, out):
+        v = light(x)
+        if isinstance(v, int):
+            return v
+        out[0], out[1] = v
+        return CL_OK
+
+    fn = LINE_LIGHT(cb)
+    out = np.zeros(2)
+    _call("cl_probe_penumbra_mean", fn, None, ptr(f64(t)), int(panels), float(tol),
+          ptr(f64(scale)), ptr(out))
+    return out
+
+
+def bez_eval(cp, u, v, derivatives=False):
+    """The point (and dP/du, dP/dv) of the rational patch cp (du+1, dv+1, 4) at (u, v)."""
+    flat = f64(cp).reshape(-1)
+    P, Pu, Pv = np.zeros(3), np.zeros(3), np.zeros(3)
+    _call("cl_probe_bez_eval", ptr(flat), cp.shape[0] - 1, cp.shape[1] - 1, float(u), float(v),
+          ptr(P), ptr(Pu) if derivatives else None, ptr(Pv) if derivatives else None)
+    return (P, Pu, Pv) if derivatives else P
+
+
+def bez_normal(cp, u, v):
+    flat = f64(cp).reshape(-1)
+    N = np.zeros(3)
+    _call("cl_probe_bez_normal", ptr(flat), cp.shape[0] - 1, cp.shape[1] - 1, float(u),
+          float(v), ptr(N))
+    return N
+
+
+def bez_sub_patch(cp, u0, u1, v0, v1, out):
+    """The sub-patch over [u0, u1] x [v0, v1] of cp (contiguous float64) into out (may be cp)."""
+    _call("cl_probe_bez_sub_patch", ptr(cp.reshape(-1)), cp.shape[0] - 1, cp.shape[1] - 1,
+          float(u0), float(u1), float(v0), float(v1), ptr(out.reshape(-1)))
+
+
+def scene_in_trim(scene, patch, u, v):
+    inside = C.c_int32()
+    _call("cl_probe_scene_in_trim", scene, int(patch), float(u), float(v), C.byref(inside))
+    return bool(inside.value)

@@ -1,8 +1,6 @@
 """The C library's scene handle (cl_scene) made from a PatchSet."""
-import ctypes as C
-
 from . import _clib
-from ._clib import SceneDesc, check, lib, ptr
+from ._clib import SceneDesc, ptr
 
 
 class CScene:
@@ -21,15 +19,11 @@ class CScene:
             nloops=len(ps.loop_vertex_offset) - 1,
             loop_vertex_offset=ptr(ps.loop_vertex_offset, _clib._I32),
             loop_uv=ptr(ps.loop_uv.reshape(-1)))
-        err = C.create_string_buffer(512)
-        handle = C.c_void_p()
-        check(lib().cl_scene_create(C.byref(desc), C.byref(handle), err, len(err)), err,
-              "scene")
-        self.handle = handle.value
+        self.handle = _clib.scene_create(desc)
 
     def close(self):
         if getattr(self, "handle", None):
-            lib().cl_scene_release(self.handle)
+            _clib.scene_release(self.handle)
             self.handle = None
 
     def __del__(self):

@@ -35,14 +35,12 @@ The test is an error estimate, not a bound: a feature narrower than a quarter of
 misses all twelve test points (a thin shadow or stripe) can be smoothed away. `cell = 1` shades
 every sample exactly; the benchmarks measure the error of the interpolated samples against that.
 """
-import ctypes
 
 import numpy as np
 
 from . import _clib
 from ._clib import Cancelled
 
-_F32 = ctypes.POINTER(ctypes.c_float)
 CELLS_AT_ONCE = 1 << 14  # cells judged at once (memory: their nodes' and test points' groups)
 DARK = 1e-3  # below this share of the brightest value, errors are held to tol of that share
 
@@ -246,7 +244,7 @@ def _judge(vals, measure, tol, top, cells, open_, same, budget, threads):
     stays within half the budget, and what that error uses is taken from the budget of the
     rest."""
     index, mats = measure
-    H, W, G, C = vals.shape
+    G = vals.shape[2]
     n = cells.shape[1]
     cells = np.ascontiguousarray(cells.T, dtype=np.int32)
     open8 = np.ascontiguousarray(open_, dtype=np.uint8)
@@ -256,13 +254,7 @@ def _judge(vals, measure, tol, top, cells, open_, same, budget, threads):
     top = _clib.f64(top)
     if top.shape != (mats.shape[1],):  # the C test reads one per quantity
         raise ValueError(f"coherence: {top.shape} largest values for {mats.shape[1]} quantities")
-    err = ctypes.create_string_buffer(256)
-    rc = _clib.lib().cl_coherence_judge(
-        _clib.ptr(vals, _F32), H, W, G, C, _clib.ptr(index, _clib._I32), len(mats),
-        mats.shape[1], _clib.ptr(mats), float(tol), _clib.ptr(top), n,
-        _clib.ptr(cells, _clib._I32), _clib.ptr(same8, _clib._U8), _clib.ptr(open8, _clib._U8),
-        _clib.ptr(budget), _clib.ptr(ok, _clib._U8), int(threads), err, len(err))
-    _clib.check(rc, err, "coherence")
+    _clib.coherence_judge(vals, index, mats, tol, top, cells, same8, open8, budget, ok, threads)
     return ok.astype(bool), budget
 
 
@@ -300,15 +292,7 @@ def _fill(vals, done, filled, acc, ok):
     order = np.lexsort((y1 - y0, x1 - x0))
     cells = np.ascontiguousarray(acc.T[order], dtype=np.int32)
     ok8 = np.ascontiguousarray(ok[order], dtype=np.uint8)
-    H, W, G, C = vals.shape
-    err = ctypes.create_string_buffer(256)
-    count = ctypes.c_int64(0)
-    rc = _clib.lib().cl_coherence_fill(
-        _clib.ptr(vals, _F32), H, W, G, C, _clib.ptr(done, _clib._U8),
-        _clib.ptr(filled, _clib._U8), len(cells), _clib.ptr(cells, _clib._I32),
-        _clib.ptr(ok8, _clib._U8), ctypes.byref(count), err, len(err))
-    _clib.check(rc, err, "coherence")
-    return count.value
+    return _clib.coherence_fill(vals, done, filled, cells, ok8)
 
 
 def sum_groups(vals):
@@ -317,8 +301,5 @@ def sum_groups(vals):
     H, W, G, C = vals.shape
     vals = np.ascontiguousarray(vals, dtype=np.float32)
     out = np.empty((H, W, C), np.float64)
-    err = ctypes.create_string_buffer(256)
-    rc = _clib.lib().cl_coherence_sum(_clib.ptr(vals, _F32), H * W, G, C, _clib.ptr(out), err,
-                                      len(err))
-    _clib.check(rc, err, "coherence")
+    _clib.coherence_sum(vals, out)
     return out

@@ -4,8 +4,6 @@ a scene's ``grids`` entry, lux statistics and a false-colour picture with a lege
 `illuminance` calls the C library's cl_row_illuminance once per (point, row): convenient for tests
 and small grids; pictures go through cl_shade (threads in C). Shadows are not applied here.
 """
-import ctypes as C
-
 import numpy as np
 
 from . import _clib
@@ -14,18 +12,11 @@ from .imageio import write_png
 MODELS = {"cylinder": _clib.DIFFUSE_CYLINDER, "strip": _clib.DIFFUSE_STRIP}
 
 
-def row_illuminance(rig, row, P, N, model="cylinder", tol=1e-3, visible=None):
+def row_illuminance(rig, row, P, N, model="cylinder", visible=None):
     """Illuminance (lux) at one point P with unit normal N from row `row` of `rig`; `visible` is an
-    optional (k, 2) array of visible axis intervals (None: the whole tubes)."""
-    p = _clib.f64(P).reshape(3)
-    n = _clib.f64(N).reshape(3)
-    iv = None if visible is None else _clib.f64(visible).reshape(-1)
-    niv = 0 if iv is None else len(iv) // 2
-    E = _clib.lib().cl_row_illuminance(C.byref(rig.struct), int(row), _clib.ptr(p), _clib.ptr(n),
-                                       _clib.ptr(iv), niv, MODELS[model], float(tol))
-    if np.isnan(E):
-        raise ValueError("cl_row_illuminance: invalid arguments")
-    return E
+    optional (k, 2) array of visible axis intervals (None: the whole tubes). Exact (closed form):
+    there is no tolerance."""
+    return _clib.row_illuminance(rig.struct, row, P, N, visible, MODELS[model])
 
 
 def illuminance(rigs, P, N, model="cylinder", tol=1e-3):
@@ -37,21 +28,12 @@ def illuminance(rigs, P, N, model="cylinder", tol=1e-3):
     single = P.ndim == 1
     P = np.atleast_2d(P)
     N = np.broadcast_to(np.asarray(N, dtype=np.float64), P.shape)
-    fn = _clib.lib().cl_row_illuminance
     code = MODELS[model]
     E = np.zeros(len(P))
-    p = np.zeros(3)
-    n = np.zeros(3)
-    pp, pn = _clib.ptr(p), _clib.ptr(n)
     for rig in rigs:
-        ref = C.byref(rig.struct)
         for k in range(len(P)):
-            p[:] = P[k]
-            n[:] = N[k]
             for row in range(rig.nrows):
-                E[k] += fn(ref, row, pp, pn, None, 0, code, tol)
-    if np.any(np.isnan(E)):
-        raise ValueError("cl_row_illuminance: invalid arguments (non-finite point or normal)")
+                E[k] += _clib.row_illuminance(rig.struct, row, P[k], N[k], None, code)
     return E[0] if single else E
 
 

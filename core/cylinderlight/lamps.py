@@ -247,11 +247,8 @@ def rigs_from_scene(lamps, scale_to_m=1.0):
 
 
 def rig_array(rigs):
-    """A ctypes array of the rigs' structs for cl_shade (the Rig objects must stay alive)."""
-    arr = (_clib.Rig * max(len(rigs), 1))()
-    for i, rig in enumerate(rigs):
-        arr[i] = rig.struct
-    return arr
+    """A C array of the rigs' structs for cl_shade (the Rig objects must stay alive)."""
+    return _clib.rig_array([rig.struct for rig in rigs])
 
 
 def tubes(rig):

@@ -4,7 +4,6 @@ clipping, C), shade them (shadows, diffuse, specular, C), combine the samples in
 The result is channels (float arrays), not a picture: see SCENE_FORMAT's output channels. The
 report says how long each stage took, how much work was done, and what was left out.
 """
-import ctypes as C
 import time
 
 import numpy as np
@@ -38,13 +37,8 @@ class Stopwatch:
 
 
 def materials_array(scene):
-    arr = (_clib.Material * max(1, len(scene.materials)))()
-    for i, m in enumerate(scene.materials):
-        arr[i].diffuse[:] = list(m.diffuse)
-        arr[i].specular[:] = list(m.specular)
-        arr[i].exponent = m.exponent
-        arr[i].normalised = int(m.normalised)
-    return arr
+    return _clib.material_array([(m.diffuse, m.specular, m.exponent, m.normalised)
+                                 for m in scene.materials])
 
 
 ROW_GROUPS = 16  # at most this many groups of rows kept apart by image-space coherence (memory)
@@ -76,22 +70,10 @@ def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, 
         diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
         else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
         penumbra_lines=int(s["penumbra_lines"]))
-    stats = _clib.ShadeStats()
-    progress = _clib.Progress()
-    err = C.create_string_buffer(512)
-    rigs = rig_array(scene.rigs)
-    mats = materials_array(scene)
-    lib = _clib.lib()
-    rc = _clib.run_long(
-        lambda: lib.cl_shade(cscene.handle if cscene else None, rigs, len(scene.rigs), mats,
-                             len(scene.materials), n, _clib.ptr(P), _clib.ptr(N), _clib.ptr(V),
-                             _clib.ptr(mat, _clib._I32), _clib.ptr(self_patch, _clib._I32),
-                             C.byref(set_), _clib.ptr(E), _clib.ptr(dif), _clib.ptr(spe),
-                             None if groups is None else C.byref(groups),
-                             C.byref(stats), C.byref(progress), err, len(err)),
-        progress, on_progress, cancel_event)
-    _clib.check(rc, err, "shading")
-    return E, dif, spe, stats.as_dict()
+    stats = _clib.shade(cscene.handle if cscene else None, rig_array(scene.rigs), len(scene.rigs),
+                        materials_array(scene), len(scene.materials), P, N, V, mat, self_patch,
+                        set_, E, dif, spe, groups, on_progress, cancel_event)
+    return E, dif, spe, stats
 
 
 def shade_points(cscene, scene, P, N, V=None, mat=None, self_patch=None, settings=None,
@@ -149,9 +131,7 @@ def shade_row_groups(cscene, scene, P, N, V, mat, self_patch, settings, group, n
     n = len(P)
     gE, gS = np.zeros((n, ngroups)), np.zeros((n, ngroups))
     m8 = np.ascontiguousarray(mask, dtype=np.uint8)
-    groups = _clib.RowGroups(ngroups=ngroups, nrows=len(group),
-                             group=_clib.ptr(group, _clib._I32), mask=_clib.ptr(m8, _clib._U8),
-                             E=_clib.ptr(gE), S=_clib.ptr(gS))
+    groups = _clib.row_groups(group, ngroups, m8, gE, gS)
     _, _, _, stats = _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, False, groups,
                                on_progress, cancel_event)
     return gE, gS, stats
@@ -434,7 +414,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
         "shading_stats": stats,
         "coherence": coherent,
         "warnings": warnings,
-        "library": _clib.lib().cl_version().decode(),
+        "library": _clib.version(),
     }
     if fits:
         report.update(tunnel.report_entries(fits, scene.unit_m))

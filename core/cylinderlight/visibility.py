@@ -1,11 +1,8 @@
 """The visible surface point of every sample: the C library's scanline method with Bezier clipping
 (``cl_visibility``), exactly on the rational patches (paper sec. 1)."""
-import ctypes as C
-
 import numpy as np
 
 from . import _clib
-from ._clib import Hits, Progress, VisibilitySettings, check, lib, ptr, run_long
 
 
 def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, eps_param=0.0,
@@ -27,22 +24,9 @@ def trace(cscene, camera, aa=1, threads=0, on_progress=None, cancel_event=None, 
            "depth": np.empty((hs, ws))}
     for name in ("position", "normal", "dpdu", "dpdv"):
         out[name] = np.empty((hs, ws, 3))
-    hits = Hits(patch=ptr(out["patch"], _clib._I32), uv=ptr(out["uv"]), depth=ptr(out["depth"]),
-                position=ptr(out["position"]), normal=ptr(out["normal"]),
-                dpdu=ptr(out["dpdu"]), dpdv=ptr(out["dpdv"]))
-    counts = _clib.VisibilityStats()
+    settings = _clib.VisibilitySettings(aa=aa, threads=int(threads), eps_param=float(eps_param))
+    counts = _clib.visibility(cscene.handle, camera, settings, out, stats is not None,
+                              on_progress, cancel_event)
     if stats is not None:
-        hits.stats = C.pointer(counts)
-    settings = VisibilitySettings(aa=aa, threads=int(threads), eps_param=float(eps_param))
-    progress = Progress()
-    err = C.create_string_buffer(512)
-    cam = camera  # kept alive by this frame during the call
-
-    def call():
-        return lib().cl_visibility(cscene.handle, C.byref(cam), C.byref(settings),
-                                   C.byref(hits), C.byref(progress), err, len(err))
-
-    check(run_long(call, progress, on_progress, cancel_event), err, "visibility")
-    if stats is not None:
-        stats.update(counts.as_dict())
+        stats.update(counts)
     return out

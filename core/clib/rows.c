@@ -1,0 +1,143 @@
+/* The per-row entry points (cl_row_illuminance, cl_row_specular, cl_row_visible): each argument
+ * checked with a message naming it, then the internal stage (diffuse.c, specular.c, shadow.c). */
+#include "cl_internal.h"
+#include "diffuse.h"
+#include "shadow.h"
+#include "specular.h"
+#include "vec3.h"
+
+#include <math.h>
+
+int cl_check_row(const cl_rig *rig, int32_t row, const double P[3], char *err, int errlen)
+{
+    char msg[160];
+    if (row < 0)
+        return cl_fail(err, errlen, CL_ERR_ARG, "row %d is negative", row);
+    int rc = cl_rig_check(rig, row, msg, (int)sizeof msg);
+    if (rc != CL_OK)
+        return cl_fail(err, errlen, rc, "rig: %s", msg);
+    if (!P || !finite3(P))
+        return cl_fail(err, errlen, CL_ERR_ARG, "point is NULL or not finite");
+    return CL_OK;
+}
+
+int cl_check_row_point(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                       char *err, int errlen)
+{
+    int rc = cl_check_row(rig, row, P, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    double u[3];
+    if (!N || !finite3(N) || !unit3(N, u))
+        return cl_fail(err, errlen, CL_ERR_ARG, "normal is NULL, not finite or zero");
+    return CL_OK;
+}
+
+int cl_check_intervals(const double *iv, int32_t niv, char *err, int errlen)
+{
+    if (niv < 0 || (niv > 0 && !iv))
+        return cl_fail(err, errlen, CL_ERR_ARG, "%d visible intervals%s", niv,
+                       niv > 0 ? " but no array" : "");
+    for (int32_t k = 0; k < 2 * niv; k++)
+        if (!isfinite(iv[k]) || (k > 0 && iv[k] < iv[k - 1]))
+            return cl_fail(err, errlen, CL_ERR_ARG,
+                           "visible interval %d: not finite, or not in increasing order", k / 2);
+    return CL_OK;
+}
+
+int cl_check_lobe(const double R[3], double n, double tol, char *err, int errlen)
+{
+    double u[3];
+    if (!R || !finite3(R) || !unit3(R, u))
+        return cl_fail(err, errlen, CL_ERR_ARG, "mirror direction is NULL, not finite or zero");
+    if (!(n >= 0.0) || !(n <= 1e12))
+        return cl_fail(err, errlen, CL_ERR_ARG, "exponent %g outside [0, 1e12]", n);
+    if (!(tol > 0.0) || !(tol <= 0.5))
+        return cl_fail(err, errlen, CL_ERR_ARG, "tolerance %g outside (0, 0.5]", tol);
+    return CL_OK;
+}
+
+int cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                       const double *iv, int32_t niv, int32_t model, double *E, char *err,
+                       int errlen)
+{
+    int rc = cl_check_row_point(rig, row, P, N, err, errlen);
+    if (rc == CL_OK)
+        rc = cl_check_intervals(iv, niv, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    if (model != CL_DIFFUSE_CYLINDER && model != CL_DIFFUSE_STRIP)
+        return cl_fail(err, errlen, CL_ERR_ARG, "unknown diffuse model %d", model);
+    if (!E)
+        return cl_fail(err, errlen, CL_ERR_ARG, "the result pointer is NULL");
+    *E = cl_diffuse_row(rig, row, P, N, iv, niv, model);
+    return CL_OK;
+}
+
+int cl_check_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                      const double R[3], double n, const double *iv, int32_t niv, double tol,
+                      const double *I, char *err, int errlen)
+{
+    int rc = cl_check_row_point(rig, row, P, N, err, errlen);
+    if (rc == CL_OK)
+        rc = cl_check_lobe(R, n, tol, err, errlen);
+    if (rc == CL_OK)
+        rc = cl_check_intervals(iv, niv, err, errlen);
+    if (rc == CL_OK && !I)
+        rc = cl_fail(err, errlen, CL_ERR_ARG, "the result pointer is NULL");
+    return rc;
+}
+
+int cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                    const double R[3], double n, int32_t normalised, const double *iv,
+                    int32_t niv, double tol, double *I, char *err, int errlen)
+{
+    int rc = cl_check_specular(rig, row, P, N, R, n, iv, niv, tol, I, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    *I = cl_row_specular_ex(rig, row, P, N, R, n, normalised, iv, niv, tol, CL_SPEC_ALL, NULL);
+    return CL_OK;
+}
+
+int cl_check_shadow_point(const cl_scene *scene, const cl_rig *rig, int32_t row,
+                          const double P[3], const double N[3], int32_t self_patch, double tol,
+                          char *err, int errlen)
+{
+    if (!scene)
+        return cl_fail(err, errlen, CL_ERR_ARG, "scene is NULL");
+    int rc = cl_check_row_point(rig, row, P, N, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    if (self_patch < -1 || self_patch >= scene->npatches)
+        return cl_fail(err, errlen, CL_ERR_ARG, "self patch %d outside [-1, %d)", self_patch,
+                       scene->npatches);
+    if (!(tol > 0.0) || !isfinite(tol))
+        return cl_fail(err, errlen, CL_ERR_ARG, "tolerance %g is not positive and finite", tol);
+    return CL_OK;
+}
+
+int cl_visible_status(int32_t n, int32_t max_iv, int32_t *niv, char *err, int errlen)
+{
+    if (n >= 0) {
+        *niv = n;
+        return CL_OK;
+    }
+    if (n == CL_ERR_LIMIT)
+        return cl_fail(err, errlen, n, "more than %d visible intervals", max_iv);
+    return cl_fail(err, errlen, n, "the shadow stage refused the arguments (error %d)", n);
+}
+
+int cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
+                   const double N[3], int32_t self_patch, double tol, double *iv_out,
+                   int32_t max_iv, int32_t *niv, char *err, int errlen)
+{
+    int rc = cl_check_shadow_point(scene, rig, row, P, N, self_patch, tol, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    if (max_iv < 0 || (max_iv > 0 && !iv_out) || !niv)
+        return cl_fail(err, errlen, CL_ERR_ARG, "the interval array (%d) or its count is NULL",
+                       max_iv);
+    int32_t n = cl_line_visible(scene, rig, row, 0.0, 0.0, P, N, self_patch, tol, NULL, 0, iv_out,
+                                max_iv, NULL);
+    return cl_visible_status(n, max_iv, niv, err, errlen);
+}
