@@ -102,7 +102,7 @@ def test_lines_against_rays(teapot):
             ref += np.mean([light(rig, row, P, N, iv) for iv in parts]) if parts else 0.0
             penumbra += len({tuple(map(tuple, np.round(iv, 3))) for iv in parts}) > 1
         assert free > 0.0 and abs(E[k] - ref) <= 1e-3 * free, (k, P, E[k], ref, free)
-    assert stats.rows_shadowed > 10 and penumbra >= 3  # shadows, and lines that differ
+    assert stats["rows_shadowed"] > 10 and penumbra >= 3  # shadows, and lines that differ
 
 
 def test_lines_match_single_line_calls(teapot):

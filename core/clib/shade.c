@@ -47,9 +47,12 @@ typedef struct {
  * (row < 0: the rig's shadow candidates). */
 static void shade_error(shade_job *job, const double *P, const cl_rig *rig, int row, int code)
 {
-    const char *what = code == CL_ERR_LIMIT   ? "more visible intervals than the row holds"
-                       : code == CL_ERR_NOMEM ? "out of memory"
-                                              : "the shadow stage refused the point";
+    char what[64];
+    if (code == CL_ERR_LIMIT)
+        snprintf(what, sizeof what, "more than %d visible intervals", MAX_IV);
+    else
+        snprintf(what, sizeof what, "%s",
+                 code == CL_ERR_NOMEM ? "out of memory" : "the shadow stage refused the point");
     long long k = (long long)((P - job->P) / 3);
     int r = (int)(rig - job->rigs);
     if (row < 0)
