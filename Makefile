@@ -12,7 +12,7 @@ LIBDIR := core/cylinderlight/lib
 SRC := $(wildcard core/clib/*.c)
 HDR := $(wildcard core/clib/*.h)
 
-.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize fuzz bench install-freecad uninstall-freecad clean
+.PHONY: all lib lib-sanitize lib-tsan setup demo test test-engine test-freecad test-gui test-sanitize fuzz bench install-freecad uninstall-freecad clean
 
 all: lib
 
@@ -29,6 +29,13 @@ $(LIBDIR)/libcylinderlight-sanitize.so: $(SRC) $(HDR) Makefile
 	@mkdir -p $(LIBDIR)
 	$(CC) $(CFLAGS_COMMON) -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined \
 	  -fno-sanitize-recover=undefined -shared -o $@.tmp $(SRC) -lm && mv $@.tmp $@
+
+# ThreadSanitizer build, loaded by tests/test_sanitize.py: the state the workers share.
+lib-tsan: $(LIBDIR)/libcylinderlight-tsan.so
+
+$(LIBDIR)/libcylinderlight-tsan.so: $(SRC) $(HDR) Makefile
+	@mkdir -p $(LIBDIR)
+	$(CC) $(CFLAGS_COMMON) -O1 -g -fsanitize=thread -shared -o $@.tmp $(SRC) -lm && mv $@.tmp $@
 
 setup:
 	@bash tools/setup.sh

@@ -8,6 +8,7 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SAN_LIB = os.path.join(ROOT, "core", "cylinderlight", "lib", "libcylinderlight-sanitize.so")
+TSAN_LIB = os.path.join(ROOT, "core", "cylinderlight", "lib", "libcylinderlight-tsan.so")
 
 
 def runtime(name):
@@ -28,6 +29,21 @@ def test_c_library_is_clean_under_sanitizers():
                        capture_output=True, text=True, env=env, timeout=600)
     report = p.stdout + p.stderr
     assert "AddressSanitizer" not in report and "runtime error" not in report, report[-4000:]
+    assert p.returncode == 0, report[-4000:]
+    assert "all calls returned as documented" in p.stdout
+
+
+def test_shared_worker_state_is_race_free_under_tsan():
+    """cl_shade's workers record their first error in one place (a C11 atomic, first wins, with
+    its message): ThreadSanitizer reports no data race (a volatile int written by every failing
+    worker was one)."""
+    subprocess.run(["make", "-s", "-C", ROOT, "lib-tsan"], check=True)
+    env = dict(os.environ, CYLINDERLIGHT_LIB=TSAN_LIB, LD_PRELOAD=runtime("libtsan.so"),
+               TSAN_OPTIONS="halt_on_error=1:report_signal_unsafe=0")
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "_tsan_driver.py")],
+                       capture_output=True, text=True, env=env, timeout=600)
+    report = p.stdout + p.stderr
+    assert "ThreadSanitizer" not in report, report[-4000:]
     assert p.returncode == 0, report[-4000:]
     assert "all calls returned as documented" in p.stdout
 
