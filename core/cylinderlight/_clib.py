@@ -193,7 +193,9 @@ def _declare(h):
         "cl_probe_scene_in_trim": (scene, C.c_int32, C.c_double, C.c_double, _I32),
     }
     for name, spec in proto.items():
-        fn = getattr(h, name)
+        fn = getattr(h, name, None)
+        if fn is None:  # another build (bench --compare): its missing calls fail when made
+            continue
         if name == "cl_version":
             fn.restype, fn.argtypes = spec[0], list(spec[1])
         elif name == "cl_scene_release":
