@@ -358,8 +358,14 @@ def version():
     return lib().cl_version().decode()
 
 
-def scene_create(desc):
-    """cl_scene_create of a SceneDesc (its arrays kept alive by the caller): the handle."""
+def scene_create(ps):
+    """cl_scene_create of a PatchSet's arrays (the C side copies them): the handle."""
+    desc = SceneDesc(
+        npatches=ps.n, degree=ptr(ps.degree.reshape(-1), _I32), cp_offset=ptr(ps.cp_offset, _I64),
+        ncp=len(ps.cp), cp=ptr(ps.cp.reshape(-1)), domain=ptr(ps.domain.reshape(-1)),
+        face=ptr(ps.face, _I32), nfaces=ps.nfaces, face_loop_offset=ptr(ps.face_loop_offset, _I32),
+        nloops=len(ps.loop_vertex_offset) - 1,
+        loop_vertex_offset=ptr(ps.loop_vertex_offset, _I32), loop_uv=ptr(ps.loop_uv.reshape(-1)))
     handle = C.c_void_p()
     _call("cl_scene_create", C.byref(desc), C.byref(handle), what="scene")
     return handle.value

@@ -1,6 +1,5 @@
 """The C library's scene handle (cl_scene) made from a PatchSet."""
 from . import _clib
-from ._clib import SceneDesc, ptr
 
 
 class CScene:
@@ -9,17 +8,7 @@ class CScene:
     def __init__(self, patches):
         self.handle = None
         self.patches = patches
-        ps = patches
-        nfaces = ps.nfaces
-        desc = SceneDesc(
-            npatches=ps.n, degree=ptr(ps.degree.reshape(-1), _clib._I32),
-            cp_offset=ptr(ps.cp_offset, _clib._I64), ncp=len(ps.cp), cp=ptr(ps.cp.reshape(-1)),
-            domain=ptr(ps.domain.reshape(-1)), face=ptr(ps.face, _clib._I32), nfaces=nfaces,
-            face_loop_offset=ptr(ps.face_loop_offset, _clib._I32),
-            nloops=len(ps.loop_vertex_offset) - 1,
-            loop_vertex_offset=ptr(ps.loop_vertex_offset, _clib._I32),
-            loop_uv=ptr(ps.loop_uv.reshape(-1)))
-        self.handle = _clib.scene_create(desc)
+        self.handle = _clib.scene_create(patches)
 
     def close(self):
         if getattr(self, "handle", None):
