@@ -10,9 +10,10 @@
  *    CL_API here (built with -fvisibility=hidden; tests/test_clib_boundary.py checks the list).
  *  - Every entry point (cl_version and cl_scene_release aside) validates its arguments and
  *    returns CL_OK or a negative CL_ERR_* code; on error it writes a one-line message into err
- *    (if err != NULL, at most errlen bytes, NUL ended). Results go to out-parameters, written
- *    only on CL_OK; no value (NaN or other) doubles as an error. Nothing aborts, nothing writes
- *    outside the arrays it was given.
+ *    (if err != NULL, at most errlen bytes, NUL ended). Results go to out-parameters; no value
+ *    (NaN or other) doubles as an error. A refused argument leaves the outputs untouched; after
+ *    any other error status (a worker's, a cancel) they are not valid. Nothing aborts, nothing
+ *    writes outside the arrays it was given.
  *  - All arrays are caller-owned, contiguous, float64 unless stated (int32 for ints).
  *  - Long calls take a cl_progress*: they add to `done` as work finishes (out of `total`, set by the
  *    callee) and return CL_ERR_CANCELLED soon after the caller sets `cancel` to non-zero.
