@@ -232,11 +232,6 @@ def _vec(v, name):
     return a
 
 
-def _opt(a, kind=_D):
-    """ptr() of an optional array, with its length in pairs for intervals."""
-    return None if a is None else ptr(a, kind)
-
-
 def _intervals(iv):
     """(array, count) of visible intervals [(x0, x1), ...] (None: the whole tubes)."""
     if iv is None:
@@ -380,8 +375,8 @@ def visibility(scene, camera, settings, out, want_stats=False, on_progress=None,
     """cl_visibility into the arrays of `out` (patch, uv, depth; position, normal, dpdu, dpdv
     optional); returns the pass's counts (a dict) when want_stats."""
     hits = Hits(patch=ptr(out["patch"], _I32), uv=ptr(out["uv"]), depth=ptr(out["depth"]),
-                position=_opt(out.get("position")), normal=_opt(out.get("normal")),
-                dpdu=_opt(out.get("dpdu")), dpdv=_opt(out.get("dpdv")))
+                position=ptr(out.get("position")), normal=ptr(out.get("normal")),
+                dpdu=ptr(out.get("dpdu")), dpdv=ptr(out.get("dpdv")))
     counts = VisibilityStats()
     if want_stats:
         hits.stats = C.pointer(counts)
@@ -412,7 +407,7 @@ def material_array(materials):
 def row_groups(group, ngroups, mask, E, S):
     """A RowGroups over the caller's arrays (kept alive by the caller)."""
     return RowGroups(ngroups=ngroups, nrows=len(group), group=ptr(group, _I32),
-                     mask=_opt(mask, _U8), E=_opt(E), S=_opt(S))
+                     mask=ptr(mask, _U8), E=ptr(E), S=ptr(S))
 
 
 def shade(scene, rigs, nrigs, mats, nmats, P, N, V, mat, self_patch, settings, E,
@@ -421,8 +416,8 @@ def shade(scene, rigs, nrigs, mats, nmats, P, N, V, mat, self_patch, settings, E
     contiguous float64 / int32. Writes E (and the radiances); returns the stats as a dict."""
     stats = ShadeStats()
     _long_call("cl_shade", (scene, rigs, int(nrigs), mats, int(nmats), len(P), ptr(P), ptr(N),
-                            _opt(V), _opt(mat, _I32), _opt(self_patch, _I32), C.byref(settings),
-                            ptr(E), _opt(diffuse), _opt(specular),
+                            ptr(V), ptr(mat, _I32), ptr(self_patch, _I32), C.byref(settings),
+                            ptr(E), ptr(diffuse), ptr(specular),
                             None if groups is None else C.byref(groups), C.byref(stats)),
                "shading", on_progress, cancel_event)
     return stats.as_dict()
@@ -433,7 +428,7 @@ def row_illuminance(rig, row, P, N, intervals=None, model=DIFFUSE_CYLINDER):
     iv, niv = _intervals(intervals)
     E = C.c_double()
     _call("cl_row_illuminance", C.byref(rig), int(row), ptr(_vec(P, "P")), ptr(_vec(N, "N")),
-          _opt(iv), niv, int(model), C.byref(E))
+          ptr(iv), niv, int(model), C.byref(E))
     return E.value
 
 
@@ -444,7 +439,7 @@ def row_specular(rig, row, P, N, R, n, normalised=True, intervals=None, tol=1e-3
     iv, niv = _intervals(intervals)
     out = C.c_double()
     args = (C.byref(rig), int(row), ptr(_vec(P, "P")), ptr(_vec(N, "N")), ptr(_vec(R, "R")),
-            float(n), 1 if normalised else 0, _opt(iv), niv, float(tol))
+            float(n), 1 if normalised else 0, ptr(iv), niv, float(tol))
     if methods is None and stats is None:
         _call("cl_row_specular", *args, C.byref(out))
     else:
@@ -465,7 +460,7 @@ def row_visible(scene, rig, row, P, N, self_patch=-1, tol=1e-4, max_iv=256):
 def point_light_visible(scene, P, N, self_patch, L, threads, out, on_progress=None,
                         cancel_event=None):
     """cl_point_light_visible into out."""
-    _long_call("cl_point_light_visible", (scene, len(P), ptr(P), ptr(N), _opt(self_patch, _I32),
+    _long_call("cl_point_light_visible", (scene, len(P), ptr(P), ptr(N), ptr(self_patch, _I32),
                                           ptr(_vec(L, "light position")), int(threads), ptr(out)),
                "point light shadows", on_progress, cancel_event)
 
@@ -534,7 +529,7 @@ def line_visible(scene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
     cand = None if candidates is None else i32(candidates)
     n, nodes = C.c_int32(), C.c_int64(0)
     _call("cl_probe_line_visible", scene, C.byref(rig), int(row), float(dy), float(dz),
-          ptr(_vec(P, "P")), ptr(_vec(N, "N")), int(self_patch), float(tol), _opt(cand, _I32),
+          ptr(_vec(P, "P")), ptr(_vec(N, "N")), int(self_patch), float(tol), ptr(cand, _I32),
           0 if cand is None else len(cand), ptr(buf), int(max_iv), C.byref(n), C.byref(nodes))
     return _pairs(buf, n.value), int(nodes.value)
 
