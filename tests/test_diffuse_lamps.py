@@ -155,7 +155,7 @@ def test_office_workplane_matches_the_reference_where_nothing_shadows():
     assert free.sum() == 12 * 19
     for model, key in (("cylinder", "E_cylinder_lux"), ("strip", "E_strip_lux")):
         want = np.array(grid[key]).reshape(-1)[free]
-        got = illuminance(rigs, pts[free], grid["grid"]["normal"], model, 1e-7)
+        got = illuminance(rigs, pts[free], grid["grid"]["normal"], model)
         np.testing.assert_allclose(got, want, rtol=1e-6)
 
 

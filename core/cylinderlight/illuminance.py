@@ -19,9 +19,9 @@ def row_illuminance(rig, row, P, N, model="cylinder", visible=None):
     return _clib.row_illuminance(rig.struct, row, P, N, visible, MODELS[model])
 
 
-def illuminance(rigs, P, N, model="cylinder", tol=1e-3):
+def illuminance(rigs, P, N, model="cylinder"):
     """Illuminance (lux) at points P (n, 3) (or one point (3,)) with unit normals N (same shape, or
-    one normal for all) from every row of every rig, without shadows."""
+    one normal for all) from every row of every rig, without shadows (exact: closed form)."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}, not {model!r}")
     P = np.asarray(P, dtype=np.float64)
