@@ -4,13 +4,15 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 CC ?= cc
-CFLAGS_COMMON := -std=c11 -D_GNU_SOURCE -fPIC -Wall -Wextra -Wno-unused-parameter -pthread
+# -fvisibility=hidden: the library exports only the CL_API functions of core/clib/cylinderlight.h
+CFLAGS_COMMON := -std=c11 -D_GNU_SOURCE -fPIC -fvisibility=hidden -Wall -Wextra \
+  -Wno-unused-parameter -pthread
 CFLAGS ?= -O2 -g
 LIBDIR := core/cylinderlight/lib
 SRC := $(wildcard core/clib/*.c)
 HDR := $(wildcard core/clib/*.h)
 
-.PHONY: all lib lib-sanitize setup demo test test-engine test-freecad test-gui test-sanitize fuzz fuzz-build bench install-freecad uninstall-freecad clean
+.PHONY: all lib lib-sanitize lib-tsan setup demo test test-engine test-freecad test-gui test-sanitize fuzz fuzz-build bench install-freecad uninstall-freecad clean
 
 all: lib
 
@@ -36,6 +38,13 @@ build/fuzz/fuzz_clib: tests/fuzz/fuzz_clib.c $(SRC) $(HDR) Makefile
 	@mkdir -p build/fuzz
 	$(FUZZ_CC) $(CFLAGS_COMMON) -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
 	  -fno-sanitize-recover=all -Icore/clib -o $@.tmp tests/fuzz/fuzz_clib.c $(SRC) -lm && mv $@.tmp $@
+
+# ThreadSanitizer build, loaded by tests/test_sanitize.py: the state the workers share.
+lib-tsan: $(LIBDIR)/libcylinderlight-tsan.so
+
+$(LIBDIR)/libcylinderlight-tsan.so: $(SRC) $(HDR) Makefile
+	@mkdir -p $(LIBDIR)
+	$(CC) $(CFLAGS_COMMON) -O1 -g -fsanitize=thread -shared -o $@.tmp $(SRC) -lm && mv $@.tmp $@
 
 setup:
 	@bash tools/setup.sh

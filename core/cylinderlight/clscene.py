@@ -1,8 +1,5 @@
 """The C library's scene handle (cl_scene) made from a PatchSet."""
-import ctypes as C
-
 from . import _clib
-from ._clib import SceneDesc, check, lib, ptr
 
 
 class CScene:
@@ -11,25 +8,11 @@ class CScene:
     def __init__(self, patches):
         self.handle = None
         self.patches = patches
-        ps = patches
-        nfaces = ps.nfaces
-        desc = SceneDesc(
-            npatches=ps.n, degree=ptr(ps.degree.reshape(-1), _clib._I32),
-            cp_offset=ptr(ps.cp_offset, _clib._I64), ncp=len(ps.cp), cp=ptr(ps.cp.reshape(-1)),
-            domain=ptr(ps.domain.reshape(-1)), face=ptr(ps.face, _clib._I32), nfaces=nfaces,
-            face_loop_offset=ptr(ps.face_loop_offset, _clib._I32),
-            nloops=len(ps.loop_vertex_offset) - 1,
-            loop_vertex_offset=ptr(ps.loop_vertex_offset, _clib._I32),
-            loop_uv=ptr(ps.loop_uv.reshape(-1)))
-        err = C.create_string_buffer(512)
-        handle = C.c_void_p()
-        check(lib().cl_scene_create(C.byref(desc), C.byref(handle), err, len(err)), err,
-              "scene")
-        self.handle = handle.value
+        self.handle = _clib.scene_create(patches)
 
     def close(self):
         if getattr(self, "handle", None):
-            lib().cl_scene_release(self.handle)
+            _clib.scene_release(self.handle)
             self.handle = None
 
     def __del__(self):
