@@ -455,6 +455,23 @@ typedef struct {
     double wmin, wmax;
 } spread;
 
+/* Range lo[c][d], hi[c][d] (c = 0, 1: d1, d2) of the differences x[step] - x of the sub-patch h's
+ * control points x = h + si i + 4 j (i < ni, j < nj): the derivative net along parameter d, over
+ * its degree. Accumulated in locals: the loop is the hot part of one_to_one. */
+static void net_range(const double *h, int ni, int nj, int si, int step, double lo[2][2],
+                      double hi[2][2], int d)
+{
+    double l0 = INFINITY, l1 = INFINITY, h0 = -INFINITY, h1 = -INFINITY;
+    for (int i = 0; i < ni; i++)
+        for (int j = 0; j < nj; j++) {
+            const double *x = h + si * i + 4 * j;
+            double g0 = x[step] - x[0], g1 = x[step + 1] - x[1];
+            l0 = g0 < l0 ? g0 : l0, h0 = g0 > h0 ? g0 : h0;
+            l1 = g1 < l1 ? g1 : l1, h1 = g1 > h1 ? g1 : h1;
+        }
+    lo[0][d] = l0, lo[1][d] = l1, hi[0][d] = h0, hi[1][d] = h1;
+}
+
 /* Is G = (d1, d2), the homogeneous distances of the sub-patch h to the ray's two planes, one-to-one
  * on the sub-patch? G's roots are the ray's hits (w > 0). For x != y in the parameter square,
  * G(x) - G(y) = M (x - y) with M the mean of the Jacobian on the segment, which lies in the
@@ -466,26 +483,14 @@ static int one_to_one(const double *h, int du, int dv, spread *sp)
 {
     if (du < 1 || dv < 1)
         return 0;
-    double lo[2][2] = {{INFINITY, INFINITY}, {INFINITY, INFINITY}};
-    double hi[2][2] = {{-INFINITY, -INFINITY}, {-INFINITY, -INFINITY}};
-    double wmin = INFINITY, wmax = -INFINITY;
+    double lo[2][2], hi[2][2], wmin = INFINITY, wmax = -INFINITY;
     int si = 4 * (dv + 1), n = (du + 1) * (dv + 1);
     for (int k = 0; k < n; k++) {
         double w = h[4 * k + 3];
         wmin = w < wmin ? w : wmin, wmax = w > wmax ? w : wmax;
     }
-    for (int k = 0; k < du * (dv + 1); k++) /* differences along u: the u-derivative net / du */
-        for (int c = 0; c < 2; c++) {
-            double g = h[4 * k + si + c] - h[4 * k + c];
-            lo[c][0] = g < lo[c][0] ? g : lo[c][0], hi[c][0] = g > hi[c][0] ? g : hi[c][0];
-        }
-    for (int i = 0; i <= du; i++) /* along v */
-        for (int j = 0; j < dv; j++)
-            for (int c = 0; c < 2; c++) {
-                const double *x = h + si * i + 4 * j + c;
-                double g = x[4] - x[0];
-                lo[c][1] = g < lo[c][1] ? g : lo[c][1], hi[c][1] = g > hi[c][1] ? g : hi[c][1];
-            }
+    net_range(h, du, dv + 1, si, si, lo, hi, 0); /* differences along u: the u-derivative net / du */
+    net_range(h, du + 1, dv, si, 4, lo, hi, 1);  /* along v */
     double m[2][2];
     for (int c = 0; c < 2; c++)
         for (int d = 0; d < 2; d++) {
@@ -725,26 +730,32 @@ static int candidate(const vis *v, int i, const ray *r, double best, double *zmi
     return 1;
 }
 
+/* Writes the empty samples idx .. idx + count - 1 (no surface: patch -1, depth +inf, NaN vectors),
+ * channel by channel: a run of them is one contiguous fill per channel, which is what the empty
+ * part of a frame costs (a thin CAD part leaves most of the image empty). */
+static void write_empty(const vis *v, int64_t idx, int64_t count)
+{
+    cl_hits *o = v->out;
+    for (int64_t k = idx; k < idx + count; k++)
+        o->patch[k] = -1, o->depth[k] = INFINITY;
+    double *vec[5] = {o->uv, o->position, o->normal, o->dpdu, o->dpdv};
+    for (int c = 0; c < 5; c++) {
+        int dim = c == 0 ? 2 : 3;
+        if (vec[c])
+            for (int64_t k = dim * idx; k < dim * (idx + count); k++)
+                vec[c][k] = NAN;
+    }
+}
+
 /* Writes sample (sx, sy)'s outputs from its hit (or the empty sample). */
 static void write_sample(const vis *v, int64_t idx, const ray *r, const hit *h)
 {
     cl_hits *o = v->out;
-    o->patch[idx] = h->patch;
     if (h->patch < 0) {
-        o->uv[2 * idx] = o->uv[2 * idx + 1] = NAN;
-        o->depth[idx] = INFINITY;
-        for (int a = 0; a < 3; a++) {
-            if (o->position)
-                o->position[3 * idx + a] = NAN;
-            if (o->normal)
-                o->normal[3 * idx + a] = NAN;
-            if (o->dpdu)
-                o->dpdu[3 * idx + a] = NAN;
-            if (o->dpdv)
-                o->dpdv[3 * idx + a] = NAN;
-        }
+        write_empty(v, idx, 1);
         return;
     }
+    o->patch[idx] = h->patch;
     double N[3] = {h->N[0], h->N[1], h->N[2]};
     o->uv[2 * idx] = h->u, o->uv[2 * idx + 1] = h->v;
     o->depth[idx] = h->t;
@@ -811,9 +822,14 @@ static int do_line(const vis *v, scratch *sc, int nact, int sy)
         nopen = m;
         ray r;
         hit best = {.patch = -1, .piece = -1, .t = INFINITY};
-        if (nopen == 0) { /* no piece here: the empty sample, without its ray */
-            prev2 = prev, prev = -1;
-            write_sample(v, base + sx, NULL, &best);
+        if (nopen == 0) {
+            /* no piece here up to the next entry's first column: empty samples, without rays */
+            int end = next < nent && sc->ent[next].xlo < v->ws ? (int)ceil(sc->ent[next].xlo)
+                                                                : v->ws;
+            end = end > sx ? end : sx + 1;
+            prev2 = prev = -1;
+            write_empty(v, base + sx, end - sx);
+            sx = end - 1;
             continue;
         }
         sample_ray(v, sx, sy, &r);
