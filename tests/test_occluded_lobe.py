@@ -30,6 +30,27 @@ def test_edge_across_the_footprint(kind, xm, n):
             assert abs(spe[0, 0] - S) <= tol * S, (s, tol, spe[0, 0], S)
 
 
+FAR_MISS = pytest.mark.xfail(strict=True, reason="the bar's edge 1.5 footprints short of the "
+                              "mirror point (a tenth of the lobe seen): the row's error estimate "
+                              "stops the refinement while the lobe's tail errs by 1.1-1.45 "
+                              "tolerances at 1e-4 (0.9 at 1e-2)")
+
+
+@pytest.mark.parametrize("kind,n", [("plate", 1e5), ("plate", 1e6), ("bar", 1e5),
+                                    pytest.param("bar", 1e6, marks=FAR_MISS)])
+@pytest.mark.parametrize("xm", [-0.3, 0.6])
+def test_edge_across_the_footprint_1m_away(kind, n, xm):
+    """Expectation: as test_edge_across_the_footprint with the tube 1 m above P (footprints of
+    1 and 3 mm against the shadow stage's tol_x of 3 mm at tolerance 1e-3): within the tolerance
+    at 1e-2, 1e-3 and 1e-4."""
+    for s in (-1.5, -0.5, 0.0, 0.5, 1.5):
+        scene, V, S, err, free = edge_case(kind, n, xm, s, tube_z=1.0)
+        assert 0.05 * free < S < 0.95 * free and err < 1e-7 * S, (s, S, free, err)
+        for tol in (1e-2, 1e-3, 1e-4):
+            _, _, spe, _ = shade(scene, P, UP, V, mat=0, tol=tol)
+            assert abs(spe[0, 0] - S) <= tol * S, (s, tol, spe[0, 0], S)
+
+
 @pytest.mark.parametrize("psi", [0.0, 0.3, math.pi / 2])
 def test_thin_rim_penumbra(psi):
     """Expectation: a rod 6 mm thick halfway to the tube hides a band of the tube seen from P on
