@@ -30,19 +30,15 @@ def test_edge_across_the_footprint(kind, xm, n):
             assert abs(spe[0, 0] - S) <= tol * S, (s, tol, spe[0, 0], S)
 
 
-FAR_MISS = pytest.mark.xfail(strict=True, reason="the bar's edge 1.5 footprints short of the "
-                              "mirror point (a tenth of the lobe seen): the row's error estimate "
-                              "stops the refinement while the lobe's tail errs by 1.1-1.45 "
-                              "tolerances at 1e-4 (0.9 at 1e-2)")
-
-
-@pytest.mark.parametrize("kind,n", [("plate", 1e5), ("plate", 1e6), ("bar", 1e5),
-                                    pytest.param("bar", 1e6, marks=FAR_MISS)])
+@pytest.mark.parametrize("kind", ["plate", "bar"])
 @pytest.mark.parametrize("xm", [-0.3, 0.6])
+@pytest.mark.parametrize("n", [1e3, 1e4, 1e5, 1e6])
 def test_edge_across_the_footprint_1m_away(kind, n, xm):
-    """Expectation: as test_edge_across_the_footprint with the tube 1 m above P (footprints of
-    1 and 3 mm against the shadow stage's tol_x of 3 mm at tolerance 1e-3): within the tolerance
-    at 1e-2, 1e-3 and 1e-4."""
+    """Expectation: as test_edge_across_the_footprint with the tube 1 m above P (a footprint of
+    1 mm at n = 1e6 against the shadow stage's tol_x of 3 mm at tolerance 1e-3): within the
+    tolerance at 1e-2, 1e-3 and 1e-4. The bar's edge 1.5 footprints short of the mirror point
+    (a tenth of the lobe seen) needs the visibility 6e3 times finer than the tolerance at
+    n = 1e6 (MAX_TIGHTEN_LOBE in shade.c; at 1e3 it was 1.45 tolerances off at 1e-4)."""
     for s in (-1.5, -0.5, 0.0, 0.5, 1.5):
         scene, V, S, err, free = edge_case(kind, n, xm, s, tube_z=1.0)
         assert 0.05 * free < S < 0.95 * free and err < 1e-7 * S, (s, S, free, err)
@@ -56,25 +52,16 @@ def test_thin_rim_penumbra(psi):
     """Expectation: a rod 6 mm thick halfway to the tube hides a band of the tube seen from P on
     the floor (along the tubes: a band across their width, between the lines across the width
     that the mean starts with; across or oblique: a short part of every line); P's illuminance is
-    within the tolerance of the reference, relative to itself, at 1e-2 and 1e-3, wherever the
-    rod's shadow falls."""
+    within the tolerance of the reference, relative to itself, at 1e-2, 1e-3 and 1e-4, wherever
+    the rod's shadow falls. Along the tubes, the rod hides both tube ends from the lines of a band
+    across the width: the end arcs' correction to the mean (cl_end_arc_correction) is 5e-4 of
+    the light there."""
     for frac in (-0.9, -0.5, 0.0, 0.4, 0.8):
         scene, E, err, free = rod_case(psi, frac)
         assert E < 0.999 * free and err < 1e-7 * E, (frac, E, free, err)
-        for tol in (1e-2, 1e-3):
+        for tol in (1e-2, 1e-3, 1e-4):
             e = shade(scene, FLOOR_P, UP, tol=tol)[0][0]
             assert abs(e - E) <= tol * E, (frac, tol, e, E)
-
-
-@pytest.mark.xfail(strict=True, reason="the mean across the width weighs its lines alike, but the "
-                   "true cylinder's end arcs make the middle of the width brighter per unit width "
-                   "(by 0.5 % here): a band hidden there errs by up to 5.5e-4 of the light")
-def test_thin_rim_penumbra_at_1e4():
-    """The case above at tolerance 1e-4, the rod along the tubes: a known limit (README)."""
-    for frac in (-0.9, -0.5, 0.0, 0.4, 0.8):
-        scene, E, _, _ = rod_case(0.0, frac)
-        e = shade(scene, FLOOR_P, UP, tol=1e-4)[0][0]
-        assert abs(e - E) <= 1e-4 * E, (frac, e, E)
 
 
 def test_cut_next_to_a_tube_end_stays_in_order():

@@ -1,9 +1,10 @@
 """The light of a row averaged across the tube's width (cl_shade's adaptive penumbra,
 core/clib/penumbra.c, called by core/clib/shade.c) against an independent
 dense reference: the lines' visible parts from cl_line_visible and their light from
-cl_row_illuminance / cl_row_specular (the stages, each tested on its own elsewhere), averaged in
-Python over 64 equal panels refined by bisection where the midpoint strays from the chord by 1e-7
-of the row's light. On real teapot_rows samples (floor points in the teapot's penumbra, points
+cl_row_illuminance / cl_row_specular (the stages, each tested on its own elsewhere), each line's
+illuminance moved by the true cylinder's end arcs where it meets them (RowCase._end_arcs: the
+ray's entry into the cylinder, solved here), averaged in Python over 64 equal panels refined by
+bisection where the midpoint strays from the chord by 1e-7 of the row's light. On real teapot_rows samples (floor points in the teapot's penumbra, points
 on the teapot) and on constructed cases: an occluder edge parallel to the tubes inside the width
 (a step), and a silhouette tangent to the axis inside the width (a disc just reaching into it).
 Errors must be within the tolerance relative to the row's unshadowed light."""
@@ -47,6 +48,48 @@ class RowCase:
             self.R = 2 * nv * self.N - self.V
             self.k0, self.exponent, self.normalised = m.specular[0], m.exponent, m.normalised
         self.front, self.u, self.t = shadows.penumbra_span(self.rig.struct, 0, self.P, self.N)
+        self.arcs = self.front == 1 and self.rig.kind == "tube" and self.t[1] > self.t[0]
+        if self.arcs:
+            self._end_arcs()
+
+    def _end_arcs(self):
+        """The true cylinder's end arcs across the width, for the reference: the line at offset t
+        meets the arc of the end at x_end where the ray from P to the line's point there meets
+        the cylinder, at axis coordinate xp + (x_end - xp) s(t) along the line (found here by
+        solving for the ray's entry into the cylinder's cross-section); the light of a part that
+        ends there takes it at the width's mean of s, so each line's light moves by the density
+        there times (x_end - xp) (s(t) - mean s)."""
+        rig = self.rig
+        o = rig.origin + rig.row_offsets[0] * rig.across - self.P
+        C2 = np.array([o @ rig.across, o @ rig.normal])     # the axis from P, cross-section
+        self.xp, r = -(o @ rig.axis), rig.radius
+
+        def s(t):
+            d = C2 + t * np.array(self.u)                   # towards the line's point
+            a, b, c = d @ d, -2 * (d @ C2), C2 @ C2 - r * r  # |lam d - C2|^2 = r^2
+            lam = (-b - np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a)
+            return 1.0 / lam
+        self.s = s
+        x, w = np.polynomial.legendre.leggauss(64)
+        t0, t1 = self.t
+        self.s_mean = 0.5 * float(sum(wi * s(0.5 * (t1 - t0) * xi + 0.5 * (t1 + t0))
+                                      for xi, wi in zip(x, w)))
+        self.end_density = {}
+        for x0, x1 in zip(rig.tube_x0, rig.tube_x1):       # central: 1e-3 of the tube inside
+            h = 1e-3 * (x1 - x0)
+            for end, part in ((x0, (x0 + 0.5 * h, x0 + 1.5 * h)), (x1, (x1 - 1.5 * h, x1 - 0.5 * h))):
+                self.end_density[float(end)] = self.light([part], 1e-9)[0] / h
+
+    def arc_shift(self, t, iv):
+        """The end arcs' share of line t's illuminance with visible parts iv (see _end_arcs)."""
+        eps = 1e-9 * (self.rig.tube_x1[-1] - self.rig.tube_x0[0])
+        shift = 0.0
+        for a, b in iv:
+            for end, sign in ((a, -1.0), (b, 1.0)):
+                for x, d in self.end_density.items():
+                    if abs(end - x) <= eps:
+                        shift += sign * d * (x - self.xp) * (self.s(t) - self.s_mean)
+        return shift
 
     def parts(self, t, tol):
         iv, _ = shadows.line_visible(self.cs, self.rig.struct, 0, self.P, self.N,
@@ -81,7 +124,13 @@ class RowCase:
         if self.front != 1:
             return np.zeros(2), 0
         scale = np.maximum(self.unshadowed(tol), 1e-300)
-        f = lambda t: self.light(self.parts(t, tol), tol)  # noqa: E731
+
+        def f(t):
+            iv = self.parts(t, tol)
+            out = self.light(iv, tol)
+            if self.arcs:
+                out[0] += self.arc_shift(t, iv)
+            return out
         t0, t1 = self.t
         ts = np.linspace(t0, t1, panels + 1)
         fs = [f(t) for t in ts]
@@ -238,14 +287,16 @@ def test_edge_along_the_tubes_inside_the_width():
 def test_edge_across_the_tubes_takes_three_lines():
     """A board's edge crossing the tubes squarely hides their far part: every line sees the same
     part, so the midpoint line agrees with the chord of the end lines (mirror images about the
-    plane through P and the axis) and three lines settle it exactly."""
+    plane through P and the axis) and three lines settle it exactly: to the reference's own
+    precision (its bisection of the end arcs' term, which is not flat, stops at 1e-7 of the
+    light)."""
     P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
     sc, cs = board_scene([[[0.5, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [0.5, 1.0, 1.0]]])
     try:
         case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
         for tol in TOLS:
             err, lines = check(case, tol)
-            assert err[0] <= 1e-12 and lines == 3, (tol, err, lines)
+            assert err[0] <= 1e-7 and lines == 3, (tol, err, lines)
     finally:
         cs.close()
 

@@ -5,6 +5,7 @@
 #include "vec3.h"
 
 #include <math.h>
+#include <stdlib.h>
 
 #define MAX_STACK 64 /* bisection depth is capped below this */
 
@@ -159,4 +160,46 @@ double cl_lobe_across_offset(const cl_lobe_across *la, double F)
     /* (sn + t u1) cos(lam) = (sa + t u0) sin(lam) */
     double t = (la->sa * s - la->sn * c) / (la->u[1] * c - la->u[0] * s);
     return fmin(fmax(t, la->t[0]), la->t[1]);
+}
+
+/* The integral of s from 0 to t: with q = rho^2 - r^2 and A = rho r / sqrt(q),
+ * s = (rho^2 + sqrt(q) sqrt(A^2 - t^2)) / q, and sqrt(A^2 - t^2) integrates to
+ * (t sqrt(A^2 - t^2) + A^2 asin(t / A)) / 2. */
+static double end_arc_integral(double rho, double r, double t)
+{
+    double q = rho * rho - r * r, A = rho * r / sqrt(q);
+    t = fmin(fmax(t, -A), A);
+    double root = sqrt(fmax(A * A - t * t, 0.0));
+    return (rho * rho * t + sqrt(q) * 0.5 * (t * root + A * A * asin(t / A))) / q;
+}
+
+static int by_offset(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+double cl_end_arc_correction(double rho, double r, const double t[2], double *at, int n)
+{
+    double w = t[1] - t[0];
+    int any = 0;
+    for (int i = 0; i < n && !any; i++)
+        any = at[2 * i + 1] != 0.0;
+    if (!any || !(w > 0.0) || !(rho > r) || !(r > 0.0))
+        return 0.0; /* every line sees every tube end (the common case): nothing to correct */
+    qsort(at, (size_t)n, 2 * sizeof(double), by_offset);
+    double s0 = end_arc_integral(rho, r, t[0]);
+    double mean = (end_arc_integral(rho, r, t[1]) - s0) / w, sum = 0.0;
+    /* the lines' coefficients, each held from its offset to halfway to its neighbours' (the
+     * span's ends: the first and the last line's), times the integral of s - mean there */
+    double a = t[0], sa = s0;
+    for (int i = 0; i < n; i++) {
+        double b = i + 1 < n ? 0.5 * (at[2 * i] + at[2 * i + 2]) : t[1];
+        b = fmin(fmax(b, a), t[1]);
+        double sb = end_arc_integral(rho, r, b);
+        if (at[2 * i + 1] != 0.0)
+            sum += at[2 * i + 1] * ((sb - sa) - mean * (b - a));
+        a = b, sa = sb;
+    }
+    return -sum / w;
 }

@@ -69,4 +69,21 @@ double cl_lobe_across_share(const cl_lobe_across *la, double t);
  * (in [0, 1]) of its mass over the span: the lines at F = (k + 1/2) / m hold equal parts. */
 double cl_lobe_across_offset(const cl_lobe_across *la, double F);
 
+/* The true cylinder's end arcs across a row's width (tubes under CL_DIFFUSE_CYLINDER). The light
+ * of a part that ends at a tube's end takes the tube's outline there, its end arc, for the whole
+ * width; but the line at offset t meets the arc at xp + (x_end - xp) s(t) (xp: P's axis
+ * coordinate), s(t) = (rho^2 + sqrt(rho^2 r^2 - t^2 (rho^2 - r^2))) / (rho^2 - r^2) (the inverse
+ * of where the ray from P to the line meets the cylinder, rho the axis' distance from P): lines
+ * in the middle of the width reach further, by about r / rho of x_end - xp. The mean across the
+ * width weighs its lines alike, which is right while every line sees the same tube ends; where an
+ * occluder hides an end from some lines and not others (a thin rim along the tubes, P in its
+ * penumbra) the lines' light errs by the density there times (x_end - xp)(s(t) - mean s), up to
+ * 5e-4 of the light for a 26 mm tube 2 m away. This is the correction to the mean: at holds n
+ * pairs (offset t_i, H_i), H_i the sum over the tube ends line i does not see of
+ * sign (x_end - xp) times the light per unit length there (sign +1 at a tube's upper end, -1 at
+ * its lower), sorted here in place; each H_i is held to halfway to its neighbours' offsets
+ * (cl_penumbra_mean finds where a line's parts change to the tolerance). Returns
+ * -(1 / w) sum_i H_i integral (s - mean s) dt over its stretch of the span t (width w). */
+double cl_end_arc_correction(double rho, double r, const double t[2], double *at, int n);
+
 #endif

@@ -22,6 +22,7 @@
 #define MAX_LINES 16 /* fixed linear sources across a tube's width (set.penumbra_lines) */
 #define MAX_BREAKS 16 /* offsets across a row's width where the mean starts a panel (width_edges) */
 #define MAX_THIN 32   /* candidates thin enough to lie inside a row's width, per point and rig */
+#define ARC_LINES 64  /* lines of a row's mean recorded for the end arcs without an allocation */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
  * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
 #define DIM 1e-3
@@ -203,6 +204,14 @@ typedef struct {
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
     double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
     int64_t lines;
+    /* the end arcs (cl_end_arc_correction), while the diffuse mean is taken (arcs): per line,
+     * its offset and the coefficient of the tube ends it does not see; per tube end, the light
+     * per unit length there (NaN until a line misses that end) */
+    int arcs;
+    double xp;                  /* P's axis coordinate */
+    double *arc_at, *arc_density;
+    int narc, arc_cap;
+    double arc_buf[2 * ARC_LINES]; /* arc_at's first ARC_LINES lines (most rows need no more) */
 } row_lines;
 
 /* Is x (axis coordinate) at the end of a tube, or where the line at offsets (dy, dz) crosses P's
@@ -249,6 +258,59 @@ static double line_error(const row_lines *c, double dy, double dz, const double 
     return ends && len > 0.0 ? 0.5 * ends * c->tol_x / len : 0.0;
 }
 
+/* The light per unit length of row c's tube k next to its lower (upper: 1) end, from the part
+ * one to two thousandths of the tube's length inside it: cut straight across at both ends, so
+ * without the end arc itself. */
+static double end_density(row_lines *c, int k, int upper)
+{
+    const cl_rig *rig = c->rig;
+    double x0 = rig->tube_x0[k], x1 = rig->tube_x1[k], h = 1e-3 * (x1 - x0);
+    double part[2] = {upper ? x1 - 2.0 * h : x0 + h, upper ? x1 - h : x0 + 2.0 * h};
+    return cl_row_illuminance(rig, c->row, c->pr->P, c->pr->N, part, 1,
+                              c->job->set.diffuse_model, c->job->set.tol) / h;
+}
+
+/* Records the line at offset t with visible parts iv for cl_end_arc_correction: the sum over the
+ * tube ends it does not see of sign (x_end - xp) times the light per unit length there. */
+static int record_arcs(row_lines *c, double t, const double *iv, int32_t niv)
+{
+    const cl_rig *rig = c->rig;
+    double eps = 1e-9 * (c->pr->x1 - c->pr->x0), H = 0.0;
+    int32_t j = 0;
+    for (int k = 0; k < rig->ntubes; k++)
+        for (int upper = 0; upper < 2; upper++) {
+            double x = upper ? rig->tube_x1[k] : rig->tube_x0[k];
+            while (j < niv && iv[2 * j + 1] < x - eps)
+                j++;
+            if (j < niv && fabs(iv[2 * j + upper] - x) <= eps)
+                continue; /* a visible part ends there */
+            if (!c->arc_density) {
+                c->arc_density = malloc(2 * (size_t)rig->ntubes * sizeof(double));
+                if (!c->arc_density)
+                    return CL_ERR_NOMEM;
+                for (int m = 0; m < 2 * rig->ntubes; m++)
+                    c->arc_density[m] = NAN;
+            }
+            double *d = c->arc_density + 2 * k + upper;
+            if (isnan(*d))
+                *d = end_density(c, k, upper);
+            H += (upper ? 1.0 : -1.0) * (x - c->xp) * *d;
+        }
+    if (c->narc == c->arc_cap) {
+        int cap = 2 * c->arc_cap;
+        double *a = malloc(2 * (size_t)cap * sizeof(double));
+        if (!a)
+            return CL_ERR_NOMEM;
+        memcpy(a, c->arc_at, 2 * (size_t)c->narc * sizeof(double));
+        if (c->arc_at != c->arc_buf)
+            free(c->arc_at);
+        c->arc_at = a, c->arc_cap = cap;
+    }
+    c->arc_at[2 * c->narc] = t, c->arc_at[2 * c->narc + 1] = H;
+    c->narc++;
+    return CL_OK;
+}
+
 static int line_light(void *ctx, double t, double out[2])
 {
     row_lines *c = ctx;
@@ -263,6 +325,11 @@ static int line_light(void *ctx, double t, double out[2])
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
     c->whole = c->whole && wholly_visible(c->rig, iv, niv);
+    if (c->arcs) {
+        int rc = record_arcs(c, t, iv, niv);
+        if (rc != CL_OK)
+            return rc;
+    }
     double win[4 * MAX_IV];
     int32_t nwin;
     double rel = line_error(c, dy, dz, iv, niv, win, &nwin);
@@ -503,6 +570,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
     c.end_error[0] = c.end_error[1] = 0.0, c.spec_lo = INFINITY, c.spec_hi = -INFINITY;
     c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
+    c.arcs = 0, c.arc_at = c.arc_buf, c.arc_density = NULL, c.narc = 0, c.arc_cap = ARC_LINES;
     double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
     if (rc == 0) {
@@ -522,11 +590,22 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
             out->light[0] += o[0] / lines, out->light[1] += o[1] / lines;
         }
     } else if (rc > 0) {
-        double edges[MAX_BREAKS + 2];
+        double edges[MAX_BREAKS + 2], o[3];
         int nedges = width_edges(rig, row, pr, c.u, t, edges);
+        for (int m = 0; m < 3; m++)
+            o[m] = rig->origin[m] + rig->row_offset[row] * rig->across[m] - pr->P[m];
+        double rho = hypot(dot3(o, rig->across), dot3(o, rig->normal));
+        c.xp = -dot3(o, rig->axis);
+        c.arcs = rig->kind == CL_SOURCE_TUBE && job->set.diffuse_model == CL_DIFFUSE_CYLINDER;
         rc = mean_over(line_light, &c, edges, nedges, job->set.tol, out->scale, out->light);
+        c.arcs = 0;
+        if (rc == CL_OK)
+            out->light[0] += cl_end_arc_correction(rho, rig->radius, t, c.arc_at, c.narc);
         if (rc == CL_OK && spec_row)
             rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
+        if (c.arc_at != c.arc_buf)
+            free(c.arc_at);
+        free(c.arc_density);
     }
     if (rc < 0) {
         job->error = rc;
@@ -541,7 +620,12 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     out->gap_error = c.gap_error, out->widest = c.widest;
 }
 
-#define MAX_TIGHTEN 1e3 /* the finest visibility asked for: the tolerance over this */
+#define MAX_TIGHTEN 1e3 /* the finest visibility asked for: the tolerance over this ... */
+/* ... or over this where the specular term asks for it: the tail of a near-mirror's lobe seen past
+ * an occluder's edge (n = 1e6, a 1 mm footprint on a 3 m tube 1 m away, 1.5 footprints of it
+ * seen) moves by a tolerance of its light as the edge moves by tol / 2 footprints, 3e-8 m at
+ * 1e-4: the visibility's tolerance 6e3 times finer (1e3 left it 1.45 tolerances off) */
+#define MAX_TIGHTEN_LOBE 1e5
 #define MAX_HELD 256    /* rows of a rig weighed together at a point (more: each on its own) */
 #define MAX_PASSES 4    /* times a row is shaded again while its share stays too large */
 
@@ -596,8 +680,9 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
     for (int j = 0; j < m; j++) {
         row_result *r = held + order[j];
         double f = 1.0, s = share[order[j]];
-        for (int pass = 0;
-             pass == 0 || (pass < MAX_PASSES && s > 2.0 * part && f > 1.0 / MAX_TIGHTEN);
+        int lobe = budget[1] > 0.0 && r->error[1] * budget[0] >= r->error[0] * budget[1];
+        double finest = 1.0 / (lobe ? MAX_TIGHTEN_LOBE : MAX_TIGHTEN);
+        for (int pass = 0; pass == 0 || (pass < MAX_PASSES && s > 2.0 * part && f > finest);
              pass++) {
             f *= part / s;
             /* a closed gap stays closed until the shadow stage's merge width (half of tol_x)
@@ -605,7 +690,7 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
              * widest */
             if (r->gap_error >= 0.5 * r->error[0] && r->widest > 0.0)
                 f = fmin(f, r->widest / tol_x);
-            f = fmax(f, 1.0 / MAX_TIGHTEN);
+            f = fmax(f, finest);
             cl_shade_stats again;
             memset(&again, 0, sizeof again);
             shade_row(job, rig, pr, job->set.tol * f, r, &again);
