@@ -23,6 +23,7 @@
 #define MAX_BREAKS 16 /* offsets across a row's width where the mean starts a panel (width_edges) */
 #define MAX_THIN 32   /* candidates thin enough to lie inside a row's width, per point and rig */
 #define ARC_LINES 64  /* lines of a row's mean recorded for the end arcs without an allocation */
+#define ARC_ENDS 256  /* and their hidden tube ends */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
  * tolerance of that share instead (the image's errors are floored the same way: coherence.py). */
 #define DIM 1e-3
@@ -205,13 +206,15 @@ typedef struct {
     double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
     int64_t lines;
     /* the end arcs (cl_end_arc_correction), while the diffuse mean is taken (arcs): per line,
-     * its offset and the coefficient of the tube ends it does not see; per tube end, the light
-     * per unit length there (NaN until a line misses that end) */
+     * its offset and where its list of the tube ends it does not see starts in arc_ends (ends
+     * numbered 2 k for tube k's lower, 2 k + 1 for its upper) */
     int arcs;
     double xp;                  /* P's axis coordinate */
-    double *arc_at, *arc_density;
-    int narc, arc_cap;
-    double arc_buf[2 * ARC_LINES]; /* arc_at's first ARC_LINES lines (most rows need no more) */
+    double *arc_at;             /* 2 per line: offset, first index in arc_ends */
+    int32_t *arc_ends;
+    int narc, arc_cap, nends, ends_cap;
+    double arc_buf[2 * ARC_LINES];  /* the first ARC_LINES lines without an allocation */
+    int32_t ends_buf[ARC_ENDS];
 } row_lines;
 
 /* Is x (axis coordinate) at the end of a tube, or where the line at offsets (dy, dz) crosses P's
@@ -258,56 +261,103 @@ static double line_error(const row_lines *c, double dy, double dz, const double 
     return ends && len > 0.0 ? 0.5 * ends * c->tol_x / len : 0.0;
 }
 
-/* The light per unit length of row c's tube k next to its lower (upper: 1) end, from the part
- * one to two thousandths of the tube's length inside it: cut straight across at both ends, so
- * without the end arc itself. */
-static double end_density(row_lines *c, int k, int upper)
+/* The light per unit length of row c's tube next to its end e (2 k: tube k's lower end, 2 k + 1:
+ * its upper), from the part one to two thousandths of the tube's length inside it: cut straight
+ * across at both ends, so without the end arc itself. */
+static double end_density(const row_lines *c, int e)
 {
     const cl_rig *rig = c->rig;
+    int k = e / 2, upper = e % 2;
     double x0 = rig->tube_x0[k], x1 = rig->tube_x1[k], h = 1e-3 * (x1 - x0);
     double part[2] = {upper ? x1 - 2.0 * h : x0 + h, upper ? x1 - h : x0 + 2.0 * h};
     return cl_row_illuminance(rig, c->row, c->pr->P, c->pr->N, part, 1,
                               c->job->set.diffuse_model, c->job->set.tol) / h;
 }
 
-/* Records the line at offset t with visible parts iv for cl_end_arc_correction: the sum over the
- * tube ends it does not see of sign (x_end - xp) times the light per unit length there. */
+/* Grows a buffer that starts as the stack one `first` (its contents kept) to hold `need` items
+ * of `size` bytes; returns NULL when out of memory. */
+static void *grow(void *buf, const void *first, int n, int *cap, int need, size_t size)
+{
+    if (need <= *cap)
+        return buf;
+    int c = 2 * *cap > need ? 2 * *cap : need;
+    void *a = malloc((size_t)c * size);
+    if (!a)
+        return NULL;
+    memcpy(a, buf, (size_t)n * size);
+    if (buf != first)
+        free(buf);
+    *cap = c;
+    return a;
+}
+
+/* Records the line at offset t with visible parts iv for the end arcs: the tube ends it does not
+ * see. */
 static int record_arcs(row_lines *c, double t, const double *iv, int32_t niv)
 {
     const cl_rig *rig = c->rig;
-    double eps = 1e-9 * (c->pr->x1 - c->pr->x0), H = 0.0;
-    int32_t j = 0;
-    for (int k = 0; k < rig->ntubes; k++)
-        for (int upper = 0; upper < 2; upper++) {
-            double x = upper ? rig->tube_x1[k] : rig->tube_x0[k];
-            while (j < niv && iv[2 * j + 1] < x - eps)
-                j++;
-            if (j < niv && fabs(iv[2 * j + upper] - x) <= eps)
-                continue; /* a visible part ends there */
-            if (!c->arc_density) {
-                c->arc_density = malloc(2 * (size_t)rig->ntubes * sizeof(double));
-                if (!c->arc_density)
-                    return CL_ERR_NOMEM;
-                for (int m = 0; m < 2 * rig->ntubes; m++)
-                    c->arc_density[m] = NAN;
-            }
-            double *d = c->arc_density + 2 * k + upper;
-            if (isnan(*d))
-                *d = end_density(c, k, upper);
-            H += (upper ? 1.0 : -1.0) * (x - c->xp) * *d;
-        }
-    if (c->narc == c->arc_cap) {
-        int cap = 2 * c->arc_cap;
-        double *a = malloc(2 * (size_t)cap * sizeof(double));
-        if (!a)
-            return CL_ERR_NOMEM;
-        memcpy(a, c->arc_at, 2 * (size_t)c->narc * sizeof(double));
-        if (c->arc_at != c->arc_buf)
-            free(c->arc_at);
-        c->arc_at = a, c->arc_cap = cap;
-    }
-    c->arc_at[2 * c->narc] = t, c->arc_at[2 * c->narc + 1] = H;
+    double eps = 1e-9 * (c->pr->x1 - c->pr->x0);
+    double *at = grow(c->arc_at, c->arc_buf, 2 * c->narc, &c->arc_cap, 2 * c->narc + 2,
+                      sizeof(double));
+    if (!at)
+        return CL_ERR_NOMEM;
+    c->arc_at = at;
+    at[2 * c->narc] = t, at[2 * c->narc + 1] = c->nends;
     c->narc++;
+    int32_t j = 0;
+    for (int e = 0; e < 2 * rig->ntubes; e++) {
+        int upper = e % 2;
+        double x = upper ? rig->tube_x1[e / 2] : rig->tube_x0[e / 2];
+        while (j < niv && iv[2 * j + 1] < x - eps)
+            j++;
+        if (j < niv && fabs(iv[2 * j + upper] - x) <= eps)
+            continue; /* a visible part ends there */
+        int32_t *ends = grow(c->arc_ends, c->ends_buf, c->nends, &c->ends_cap, c->nends + 1,
+                             sizeof(int32_t));
+        if (!ends)
+            return CL_ERR_NOMEM;
+        c->arc_ends = ends;
+        ends[c->nends++] = e;
+    }
+    return CL_OK;
+}
+
+/* The end arcs' correction to the row's diffuse mean (cl_end_arc_correction) from the lines
+ * recorded: each line's coefficient, the sum over the tube ends it does not see of
+ * sign (x_end - xp) times the light per unit length there (sign +1 at an upper end, -1 at a
+ * lower), over the ends that some lines see and others do not (an end every line misses adds the
+ * same to each, which the correction takes as nothing: their densities are not computed).
+ * Writes the coefficients over arc_at's indices. */
+static int end_arcs(row_lines *c, double rho, const double t[2], double *out)
+{
+    *out = 0.0;
+    if (c->nends == 0)
+        return CL_OK; /* every line saw every tube end: the common case */
+    int ne = 2 * c->rig->ntubes;
+    int32_t *count = calloc((size_t)ne, sizeof(int32_t));
+    double *coef = malloc((size_t)ne * sizeof(double));
+    if (!count || !coef) {
+        free(count), free(coef);
+        return CL_ERR_NOMEM;
+    }
+    for (int i = 0; i < c->nends; i++)
+        count[c->arc_ends[i]]++;
+    for (int e = 0; e < ne; e++) {
+        coef[e] = 0.0;
+        if (count[e] > 0 && count[e] < c->narc) {
+            double x = e % 2 ? c->rig->tube_x1[e / 2] : c->rig->tube_x0[e / 2];
+            coef[e] = (e % 2 ? 1.0 : -1.0) * (x - c->xp) * end_density(c, e);
+        }
+    }
+    for (int i = 0; i < c->narc; i++) {
+        int a = (int)c->arc_at[2 * i + 1], b = i + 1 < c->narc ? (int)c->arc_at[2 * i + 3] : c->nends;
+        double H = 0.0;
+        for (int k = a; k < b; k++)
+            H += coef[c->arc_ends[k]];
+        c->arc_at[2 * i + 1] = H;
+    }
+    free(count), free(coef);
+    *out = cl_end_arc_correction(rho, c->rig->radius, t, c->arc_at, c->narc);
     return CL_OK;
 }
 
@@ -570,7 +620,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
     c.end_error[0] = c.end_error[1] = 0.0, c.spec_lo = INFINITY, c.spec_hi = -INFINITY;
     c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
-    c.arcs = 0, c.arc_at = c.arc_buf, c.arc_density = NULL, c.narc = 0, c.arc_cap = ARC_LINES;
+    c.arcs = 0, c.arc_at = c.arc_buf, c.arc_ends = c.ends_buf, c.narc = c.nends = 0;
+    c.arc_cap = 2 * ARC_LINES, c.ends_cap = ARC_ENDS;
     double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
     if (rc == 0) {
@@ -599,13 +650,16 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         c.arcs = rig->kind == CL_SOURCE_TUBE && job->set.diffuse_model == CL_DIFFUSE_CYLINDER;
         rc = mean_over(line_light, &c, edges, nedges, job->set.tol, out->scale, out->light);
         c.arcs = 0;
+        double arcs = 0.0;
         if (rc == CL_OK)
-            out->light[0] += cl_end_arc_correction(rho, rig->radius, t, c.arc_at, c.narc);
+            rc = end_arcs(&c, rho, t, &arcs);
+        out->light[0] += arcs;
         if (rc == CL_OK && spec_row)
             rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
         if (c.arc_at != c.arc_buf)
             free(c.arc_at);
-        free(c.arc_density);
+        if (c.arc_ends != c.ends_buf)
+            free(c.arc_ends);
     }
     if (rc < 0) {
         job->error = rc;
