@@ -292,8 +292,8 @@ static double end_density(const row_lines *c, int e)
     int k = e / 2, upper = e % 2;
     double x0 = rig->tube_x0[k], x1 = rig->tube_x1[k], h = 1e-3 * (x1 - x0);
     double part[2] = {upper ? x1 - 2.0 * h : x0 + h, upper ? x1 - h : x0 + 2.0 * h};
-    return cl_row_illuminance(rig, c->row, c->pr->P, c->pr->N, part, 1,
-                              c->job->set.diffuse_model, c->job->set.tol) / h;
+    return cl_diffuse_row(rig, c->row, c->pr->P, c->pr->N, part, 1,
+                          c->job->set.diffuse_model) / h;
 }
 
 /* Grows a buffer that starts as the stack one `first` (its contents kept) to hold `need` items
