@@ -1,10 +1,10 @@
 """What the bench scripts share: where the checkout and the shared data are, the import path, CPU
 time, and writing the JSON figures whole or not at all.
 
-Importing this module puts core/ (the `cylinderlight` package) and the checkout root
-(`freecad_cylinderlight`, `bench.reference`) first on sys.path, so that a script run as
-`.venv/bin/python bench/X.py` from any directory imports this checkout's code; a script that needs
-tests/ helper modules adds TESTS with `on_sys_path`. Import it before any project module.
+Importing this module puts core/ (the `cylinderlight` package), the checkout root
+(`freecad_cylinderlight`) and tests/ (the `reference` package the tests use too, and the tests'
+helper modules) first on sys.path, so that a script run as `.venv/bin/python bench/X.py` from any
+directory imports this checkout's code. Import it before any project module.
 """
 import json
 import os
@@ -28,7 +28,7 @@ def on_sys_path(*dirs):
         sys.path.insert(0, d)
 
 
-on_sys_path(CORE, ROOT)
+on_sys_path(CORE, ROOT, TESTS)
 
 
 def cpu_seconds():

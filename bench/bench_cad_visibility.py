@@ -28,7 +28,7 @@ import numpy as np
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
-_bench.on_sys_path(_bench.CORE, _bench.ROOT, _bench.TESTS)
+
 
 from cylinderlight import camera, visibility  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402

@@ -3,7 +3,7 @@
 The paper replaces a tube by the strip of width d through its axis rotated to face the point
 (CL_DIFFUSE_STRIP); CL_DIFFUSE_CYLINDER integrates the exact outline of the visible part of the
 cylinder (silhouette generators and end arcs). Both are compared with an independent high-order
-quadrature over the cylinder's lateral surface (tests/_diffuse_reference.py) for a T8 tube
+quadrature over the cylinder's lateral surface (tests/reference/planar.py) for a T8 tube
 (d = 26 mm, 1.2 m), against the distance D from the axis in diameters and
  - the view angle alpha between the axis and the direction from the tube's centre to the point
    (90 deg: beside the middle; small: nearly end-on), receiver facing the tube's centre;
@@ -23,8 +23,7 @@ import _bench  # first: puts this checkout's core/ and root on sys.path
 from cylinderlight import lamps
 from cylinderlight.illuminance import row_illuminance
 
-_bench.on_sys_path(_bench.TESTS)
-import _diffuse_reference as ref  # noqa: E402
+from reference import planar as ref  # noqa: E402
 
 R, LENGTH, LUM = 0.013, 1.2, 1e4
 RATIOS = np.geomspace(0.6, 1000, 25)       # D / d
@@ -43,7 +42,7 @@ def point(ratio, alpha_deg):
 
 def errors(P, N):
     rig = lamps.Rig([0, 0, 0], AXIS, [0, -1, 0], [0.0], [0.0], [LENGTH], R, LUM)
-    true, est = ref.cylinder_illuminance([0, 0, 0], AXIS, R, 0.0, LENGTH, P, N, LUM, n=24)
+    true, est = ref.cylinder_illuminance([0, 0, 0], AXIS, R, 0.0, LENGTH, P, N, LUM)
     strip = row_illuminance(rig, 0, P, N, "strip")
     cyl = row_illuminance(rig, 0, P, N, "cylinder")
     return true, est, strip / true - 1, cyl / true - 1

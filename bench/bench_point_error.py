@@ -12,7 +12,7 @@ the tubes through narrow gaps (rows_refined counts the lines whose visible parts
 again more finely there).
 
 Two sample sets that the scenes' random samples seldom hit come after them, checked against
-bench/reference (quadrature over the true cylinder, exact occluders; tests/_occluder_util.py)
+tests/reference (quadrature over the true cylinder, exact occluders; tests/_occluder_util.py)
 instead of the renderer at 1e-6: occluded_mirror, near-mirror stripes (n = 1e3 to 1e6) partly
 hidden by an occluder's edge at five places across the lobe's footprint (the specular radiance;
 --tube-height 1 brings the tube from 2 m down to 1 m), and thin_rim, a floor point in the
@@ -25,7 +25,6 @@ import os
 import numpy as np
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
-_bench.on_sys_path(_bench.TESTS)
 import _occluder_util as occ  # noqa: E402
 
 from cylinderlight import camera, visibility
@@ -138,7 +137,7 @@ def main(argv=None):
     for r in sets:
         e = r["error"]
         print(f"{r['set']:<18} {r['samples']:>7} {r['cpu_s']:>7.2f} {'(quadrature)':>9} "
-              f"{r['rows_refined']:>8}   against bench/reference: max / p99 / rmse "
+              f"{r['rows_refined']:>8}   against tests/reference: max / p99 / rmse "
               f"{e['max']:.2e} / {e['p99']:.2e} / {e['rmse']:.2e} "
               f"(max {e['max_over_tolerance']:.2f} of the tolerance)")
     _bench.write_json(args.output, {"cpus": os.cpu_count(), "load_average": os.getloadavg(),

@@ -20,7 +20,6 @@ import tempfile
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
-_bench.on_sys_path(_bench.TESTS)
 
 import numpy as np  # noqa: E402
 

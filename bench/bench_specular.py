@@ -31,7 +31,6 @@ import _bench  # first: puts this checkout's core/ and root on sys.path
 
 from cylinderlight import _clib, specular
 
-_bench.on_sys_path(_bench.TESTS)
 import _specular_util as ref_util  # noqa: E402
 
 TOLS = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5]

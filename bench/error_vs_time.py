@@ -10,9 +10,9 @@ of several runs per stage and in total, and three errors, each against its own r
   larger, as for ``pt_E``: the renderer's tolerance bounds errors relative to the unshadowed light,
   and a pixel in deep shadow would otherwise count 100 % (shell1: ~150 floor pixels under the
   shell, dark at tolerance 1e-3, at ~3e-6 of the unshadowed light at 1e-6 from slivers the shadow
-  test leaves open, 1e-14 in bench/reference);
+  test leaves open, 1e-14 in tests/reference);
 - ``pt_L``, ``pt_E``: maximum relative error of the radiance (R+G+B) and of the illuminance at
-  sample points picked at random from lit pixels, against ``bench/reference`` (brute-force
+  sample points picked at random from lit pixels, against ``tests/reference`` (brute-force
   quadrature over the true cylinders, visibility against a fine mesh; shares no code with the
   renderer). The renderer shades exactly those points (``shade_points``) at the row's tolerance;
   ``pt_L*`` leaves out points whose reference error estimate exceeds 1e-4 of their value: the
@@ -20,12 +20,12 @@ of several runs per stage and in total, and three errors, each against its own r
   grazing P's horizon, ``PointReference``); the chord error elsewhere is not in it;
 - ``grid``: maximum relative lux error on the illuminance grids, against
   ../shared/reference/<scene>_grids.json (``E_cylinder_lux`` for the default diffuse model
-  "cylinder", ``E_strip_lux`` for "strip"), or against ``bench/reference`` where no shared
+  "cylinder", ``E_strip_lux`` for "strip"), or against ``tests/reference`` where no shared
   reference exists (the example teapot: every k-th point of its grid, at most about 64). Points
   below 1 % of the grid's maximum are compared relative to that 1 %.
 
 Writes build/bench/error_vs_time.json and the log-log plot build/bench/error_vs_time.png; the
-reference values at the sample points are cached in build/bench/reference_points_<scene>.json.
+reference values at the sample points are cached in build/tests/reference_points_<scene>.json.
 
     .venv/bin/python bench/error_vs_time.py                 # every scene, 96 x 72 pixels
     .venv/bin/python bench/error_vs_time.py --scenes office --width 160 --height 100 --runs 5
@@ -42,16 +42,16 @@ import numpy as np
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from bench.reference import cylinder as refcyl
-from bench.reference import scene as refscene
+from reference import cylinder as refcyl
+from reference import scene as refscene
+from reference.metrics import DIM, image_rmse, lit_mask
 from cylinderlight.clscene import CScene
 from cylinderlight.render import render, shade_points
 from cylinderlight.scene import load_scene
 
 TOLERANCES = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
 HIGH_TOL = 1e-6
-DIM = 1e-3  # pixel errors relative to at least this fraction of the brightest pixel (img_rmse)
-REFERENCE_VERSION = 4  # bump when bench/reference changes what it returns (invalidates caches)
+REFERENCE_VERSION = 5  # bump when tests/reference changes what it returns (invalidates caches)
 STAGES = ("prepare", "visibility", "shading", "combine", "total")
 
 
@@ -73,10 +73,6 @@ def pixel_directions(cam, width, height):
     yy = (0.5 * height - (np.arange(height) + 0.5)) * k
     d = f + xx[None, :, None] * r + yy[:, None, None] * u
     return d / np.linalg.norm(d, axis=2, keepdims=True)
-
-
-def lit_mask(rad, hit):
-    return hit & (rad > 1e-9 * max(float(rad.max()), 1e-300))
 
 
 def pick_points(scene, width, height, npoints, seed=1):
@@ -166,7 +162,7 @@ def grid_references(path, scene, out_dir, rel_tol):
         keep = [j * g["nu"] + i for j in range(0, g["nv"], k) for i in range(0, g["nu"], k)]
         pts = pts[keep]
         E = np.array([pr.illuminance(p, N)[0] for p in pts])
-        out.append((pts, N, E, "bench/reference"))
+        out.append((pts, N, E, "tests/reference"))
     return out
 
 
@@ -216,18 +212,6 @@ def timed_renders(scene, w, h, aa, tol, runs):
         for k in STAGES:
             times[k].append(res.report["time_s"].get(k, 0.0))
     return {k: float(np.median(v)) for k, v in times.items()}, res
-
-
-def image_rmse(res, hi):
-    """Relative RMSE of res against hi over hi's lit pixels, each error relative to the pixel's
-    value or DIM times the brightest, whichever is larger."""
-    a = res.channels["R"].astype(float) + res.channels["G"] + res.channels["B"]
-    b = hi.channels["R"].astype(float) + hi.channels["G"] + hi.channels["B"]
-    lit = lit_mask(b, hi.channels["patch.id"] >= 0)
-    if not lit.any():
-        return 0.0
-    scale = np.maximum(b[lit], DIM * float(b[lit].max()))
-    return float(np.sqrt(np.mean(((a - b)[lit] / scale) ** 2)))
 
 
 def run_scene(path, args):
@@ -300,7 +284,7 @@ def plot(rows, path):
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     titles = (("img_rmse", "image rel. RMSE vs tol 1e-6 render"),
-              ("pt_L", "max rel. radiance error at points vs bench/reference"),
+              ("pt_L", "max rel. radiance error at points vs tests/reference"),
               ("grid", "max rel. lux error on grids vs reference grids"))
     for ax, (key, title) in zip(axes, titles):
         for scene in sorted({r["scene"] for r in rows}):
@@ -353,12 +337,12 @@ def main(argv=None):
         "time_s": "median wall time of --runs renders, per stage and total",
         "img_rmse": f"relative RMSE over lit pixels vs the same render at tolerance {HIGH_TOL} "
                     f"(errors relative to at least {DIM} of the brightest pixel)",
-        "pt_L": "max relative radiance error at sample points vs bench/reference",
+        "pt_L": "max relative radiance error at sample points vs tests/reference",
         "pt_L_good": "pt_L over the points whose reference error estimate (quadrature and "
                      "extrapolation to no lift over the mesh) is <= 1e-4 of their radiance",
-        "pt_E": "max relative illuminance error at the sample points vs bench/reference",
+        "pt_E": "max relative illuminance error at the sample points vs tests/reference",
         "grid": "max relative lux error on grids vs ../shared/reference (E_cylinder_lux or "
-                "E_strip_lux by the scene's diffuse_model) or bench/reference"},
+                "E_strip_lux by the scene's diffuse_model) or tests/reference"},
         "settings": {"width": args.width, "height": args.height, "runs": args.runs,
                      "points": args.points, "reference_rel_tol": args.rel_tol},
         "scenes": meta, "rows": rows}

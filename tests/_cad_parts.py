@@ -1,9 +1,7 @@
 """A mechanical part made in FreeCAD's Part module, for the CAD visibility test and benchmark: a
 plate with rounded corners, a boss filleted to it, three through-holes, two of them with
 filleted rims (planes with holes, cylinders, tori: the trimmed faces of machined parts)."""
-import sys
 
-sys.path.append('/usr/lib/freecad-python3/lib')
 
 
 def bracket():

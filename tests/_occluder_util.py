@@ -1,6 +1,6 @@
 """Scenes for tests/test_occluded_lobe.py, the stability suite and bench/bench_point_error.py
 (issue 28): an occluder crossing what a point on the floor sees of one 3 m tube (diameter 26 mm)
-2 m above it, each with its value from bench/reference (adaptive quadrature over the true
+2 m above it, each with its value from tests/reference (adaptive quadrature over the true
 cylinder's surface, each ruling's hidden parts found exactly on the occluder's triangles; no code
 shared with the renderer).
 
@@ -18,17 +18,14 @@ Thin rim (rod_case): a rod 6 mm thick halfway between a floor point and the tube
 tube's distance), along, oblique to or across the tubes, P in its penumbra.
 """
 import math
-import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _shadows_util import bar_silhouette, round_bar_nets, turned_bar  # noqa: E402
 from _stability_util import (make_scene, mirror_view, patch_object, quad_cp,  # noqa: E402
                              reference, rig, scene_dict)
-from bench.reference import cylinder as refcyl  # noqa: E402
-from bench.reference.occlusion import Occluders  # noqa: E402
+from reference import cylinder as refcyl  # noqa: E402
+from reference.occlusion import Occluders  # noqa: E402
 
 UP = np.array([0.0, 0.0, 1.0])
 P = np.array([0.0, 0.3, 0.0])

@@ -3,12 +3,9 @@ AddressSanitizer + UndefinedBehaviorSanitizer build. Exits 0 when every call ret
 documented (an out-of-bounds access or undefined behaviour aborts the process with a report)."""
 import ctypes as C
 import math
-import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "core"))
 
 from cylinderlight import _clib  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402

@@ -13,11 +13,9 @@ Each face interpolates its height field at 4 x 4 points, which a bicubic patch r
 """
 import math
 import os
-import sys
 
 import numpy as np
 
-sys.path.append("/usr/lib/freecad-python3/lib")
 
 K = 0.6
 KINDS = ("g2", "weak_g1", "g1", "g0")

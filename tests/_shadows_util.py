@@ -11,7 +11,7 @@ from cylinderlight import _clib
 from cylinderlight.clscene import CScene
 from cylinderlight.patchset import PatchSet
 
-SHARED = "/work/shared"
+from _paths import SHARED
 
 
 # ----------------------------------------------------------------------------------------------
@@ -217,7 +217,7 @@ def bar_silhouette(P, xc, zc, R, y0=-1.0, y1=1.0):
     """Two triangles spanning the two silhouette lines, seen from P, of the bar of
     round_bar_nets: the planes through P tangent to the bar touch it along generators at angles
     phi -+ asin(R / D) about P in the xz-plane, so from P the quad between them hides exactly
-    what the bar hides (an exact occluder for bench/reference, whose mesh would not be)."""
+    what the bar hides (an exact occluder for tests/reference, whose mesh would not be)."""
     dx, dz = xc - P[0], zc - P[2]
     D = math.hypot(dx, dz)
     phi, alpha, L = math.atan2(dz, dx), math.asin(R / D), math.sqrt(D * D - R * R)

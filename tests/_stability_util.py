@@ -1,17 +1,12 @@
 """Helpers for tests/test_stability*.py and tests/test_pruning.py: small scenes built in memory and
-the independent reference of bench/reference (brute-force quadrature over true cylinders)."""
-import os
-import sys
+the independent reference of tests/reference (brute-force quadrature over true cylinders)."""
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for _p in (os.path.join(ROOT, "core"), ROOT):
-    if _p not in sys.path:
-        sys.path.append(_p)
+from _paths import ROOT
 
-from bench.reference import cylinder as refcyl  # noqa: E402
-from bench.reference import scene as refscene  # noqa: E402
+from reference import cylinder as refcyl  # noqa: E402
+from reference import scene as refscene  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402
 from cylinderlight.patchset import PatchSet  # noqa: E402
 from cylinderlight.render import shade_points  # noqa: E402
@@ -53,7 +48,7 @@ def patch_object(cps, material="m"):
 
 
 def reference(d, triangles=None, chord=0.0):
-    """The bench reference for a scene dict (tubes only unless triangles are given)."""
+    """The reference (tests/reference) for a scene dict (tubes only unless triangles are given)."""
     tubes = [t for r in d["lamps"] for t in refscene.rig_tubes(r, 1.0)]
     tri = np.zeros((0, 3, 3)) if triangles is None else np.asarray(triangles, float)
     return refscene.RefScene(tubes, tri, materials=d["materials"], chord_tol=chord,

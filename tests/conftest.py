@@ -1,10 +1,35 @@
-"""Shared test setup: the engine package (core/) and FreeCAD's modules importable, paths to data."""
+"""Shared test setup: the helper modules and the reference package (tests/) importable, the paths
+of ../shared as fixtures, and one clear failure when ../shared is missing.
+
+The engine (`cylinderlight`) and the workbench (`freecad_cylinderlight`) are installed in the venv
+(editable), and FreeCAD's modules are on its path through the `freecad_path.pth` that
+tools/setup.sh writes: no test edits sys.path."""
 import os
 import sys
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.path.join(os.path.dirname(ROOT), "shared")
-for p in (os.path.join(ROOT, "core"), ROOT, os.path.join(ROOT, "tests"),
-          "/usr/lib/freecad-python3/lib"):
-    if p not in sys.path:
-        sys.path.append(p)
+import pytest
+
+TESTS = os.path.dirname(os.path.abspath(__file__))
+if TESTS not in sys.path:  # the one path edit: tests/ helpers and the `reference` package
+    sys.path.insert(0, TESTS)
+
+import _paths  # noqa: E402
+
+
+def pytest_configure(config):
+    if not os.path.isdir(_paths.SHARED):
+        raise pytest.UsageError(
+            f"the tests need ../shared (scenes, CAD data, reference values) beside the checkout, "
+            f"at {_paths.SHARED}: it is missing")
+
+
+@pytest.fixture(scope="session")
+def shared():
+    """../shared: the shared scenes, data and reference values."""
+    return _paths.SHARED
+
+
+@pytest.fixture(scope="session")
+def scenes():
+    """../shared/scenes."""
+    return _paths.SCENES

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from conftest import SHARED  # noqa: E402
+from _paths import SHARED  # noqa: E402
 from cylinderlight import batch, imageio  # noqa: E402
 from cylinderlight.batch_cluster import run_batch  # noqa: E402
 from cylinderlight.cli import main  # noqa: E402

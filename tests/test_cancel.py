@@ -14,7 +14,7 @@ import pytest
 from _campaign import times
 from cylinderlight import _clib
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
 LIBC = ctypes.CDLL(None)
 

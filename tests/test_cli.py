@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
 
 

@@ -1,14 +1,11 @@
 """Lambert's polygon formula (eq. 1), the paper's strip model (eq. 2), flat and linear sources and
 the long-tube limit, against independent quadrature and closed forms
-(tests/_diffuse_reference.py)."""
-import os
-import sys
+(tests/reference/planar.py)."""
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import _diffuse_reference as ref  # noqa: E402
+from reference import planar as ref  # noqa: E402
 
 from cylinderlight import lamps  # noqa: E402
 from cylinderlight.illuminance import row_illuminance  # noqa: E402

@@ -1,17 +1,14 @@
 """CL_DIFFUSE_CYLINDER (the exact outline of the true Lambertian cylinder) against high-order
-quadrature over the cylinder's lateral surface (tests/_diffuse_reference.py), for single tubes of
+quadrature over the cylinder's lateral surface (tests/reference/planar.py), for single tubes of
 the shared scenes (office: T8 tubes 1.2 m at 2.75 m; teapot rows: 0.6 m at 1.6 m; shell: 3 m at
 1.8 m) and receivers from far to a few radii, clipped by the tangent plane or not.
 The stated error: the model is exact (closed-form arcs), so the relative error is rounding, below
 1e-9 here (the benchmark measures about 1e-12) whatever the tolerance passed."""
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import _diffuse_reference as ref  # noqa: E402
+from reference import planar as ref  # noqa: E402
 
 from cylinderlight import lamps  # noqa: E402
 from cylinderlight.illuminance import row_illuminance  # noqa: E402
@@ -52,7 +49,7 @@ def cases():
 @pytest.mark.parametrize("start,length,P,N", list(cases()))
 def test_cylinder_matches_surface_quadrature(start, length, P, N):
     rig = lamps.Rig(start, [1, 0, 0], [0, -1, 0], [0.0], [0.0], [length], R, LUM)
-    want, err = ref.cylinder_illuminance(start, [1, 0, 0], R, 0.0, length, P, N, LUM, n=24)
+    want, err = ref.cylinder_illuminance(start, [1, 0, 0], R, 0.0, length, P, N, LUM)
     assert want > 0 and err <= 1e-10 * want
     for tol in (1e-2, 1e-9):  # nothing is approximated: the tolerance changes nothing
         got = row_illuminance(rig, 0, P, N, "cylinder", tol)
@@ -67,7 +64,7 @@ def test_cylinder_close_to_the_surface():
     n = np.array([0, 0.6, -0.8])
     for gap in (0.5, 0.2, 0.05):
         P = np.array([0.5, 0, 0]) + (1 + gap) * R * n
-        want, err = ref.cylinder_illuminance([0, 0, 0], [1, 0, 0], R, 0, 1, P, -n, LUM, n=32)
+        want, err = ref.cylinder_illuminance([0, 0, 0], [1, 0, 0], R, 0, 1, P, -n, LUM)
         assert err <= 1e-9 * want
         got = row_illuminance(rig, 0, P, -n, "cylinder", 1e-6)
         assert got == pytest.approx(want, rel=1e-6)

@@ -1,5 +1,5 @@
 """Lamp rigs from the scene format, point lights, grid tools, and the office work-plane reference
-(/work/shared/reference, independent cubature) at the grid points no object can shadow."""
+(../shared/reference, independent cubature) at the grid points no object can shadow."""
 import copy
 import json
 import os
@@ -12,7 +12,6 @@ from cylinderlight.illuminance import (_colour_map, false_colour_png, grid_point
                                        lux_stats, row_illuminance)
 from cylinderlight.imageio import read_png
 
-SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared")
 RIG = {"frame": {"origin": [0.15, 4.0, 2.75], "axis": [1, 0, 0], "across": [0, -1, 0]},
        "rows": 3, "row_pitch": 0.5, "tubes_per_row": 4, "tube_length": 1.2, "tube_gap": 0.3,
        "diameter": 0.026, "luminance": 1e4}
@@ -141,13 +140,13 @@ def test_grid_points_stats_and_picture(tmp_path):
         false_colour_png(np.array([[np.nan]]), str(path))
 
 
-def test_office_workplane_matches_the_reference_where_nothing_shadows():
+def test_office_workplane_matches_the_reference_where_nothing_shadows(shared):
     """The office (48 T8 tubes by flux) at 0.75 m against the reference's cubature, for both
     models. The desks (top 0.72 m) are below the work plane and the walls around the lamps; the
     cabinet (x >= 5.6 m, top 2 m) can block a point only if the segment to a lamp point
     (x <= 5.863 m, z = 2.75 m) reaches x = 5.6 below z = 2, which needs x > 5.18 m at 0.75 m."""
-    scene = json.load(open(os.path.join(SHARED, "scenes", "office.json")))
-    data = json.load(open(os.path.join(SHARED, "reference", "office_grids.json")))
+    scene = json.load(open(os.path.join(shared, "scenes", "office.json")))
+    data = json.load(open(os.path.join(shared, "reference", "office_grids.json")))
     grid = data["grids"][0]
     rigs = lamps.rigs_from_scene(scene["lamps"], 1.0)
     pts = grid_points(grid["grid"])

@@ -1,15 +1,12 @@
 """Numerics of cl_row_illuminance: points on or near a tube, on the C-plane, exactly on the tangent
 plane through a tube end, tubes seen end-on, huge and tiny scales, far points; each with no NaN and
-a bounded error against an independent reference (tests/_diffuse_reference.py)."""
+a bounded error against an independent reference (tests/reference/planar.py)."""
 import ctypes as C
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import _diffuse_reference as ref  # noqa: E402
+from reference import planar as ref  # noqa: E402
 
 from cylinderlight import _clib, lamps  # noqa: E402
 from cylinderlight.illuminance import row_illuminance  # noqa: E402
@@ -36,7 +33,7 @@ def strip_ref(P, N, x0=0.0, x1=X1):
 
 
 def cyl_ref(P, N):
-    value, err = ref.cylinder_illuminance([0, 0, 0], AXIS, R, 0.0, X1, P, N, LUM, n=24)
+    value, err = ref.cylinder_illuminance([0, 0, 0], AXIS, R, 0.0, X1, P, N, LUM)
     assert err <= 1e-10 * max(value, 1e-300)
     return value
 

@@ -1,7 +1,7 @@
 """Issue 9: why shell1_lamps did not converge in bench/error_vs_time.py.
 
 Two engine faults in the shadows' penumbra option (the linear sources across a tube's width), each
-shown on a minimal scene against bench/reference (brute-force quadrature over the true cylinder,
+shown on a minimal scene against tests/reference (brute-force quadrature over the true cylinder,
 visibility against the exact mesh of flat quads), fixed by core/clib/penumbra.c:
 
 - a tube that straddles P's tangent plane: every line is clipped to the tangent plane by
@@ -13,19 +13,14 @@ visibility against the exact mesh of flat quads), fixed by core/clib/penumbra.c:
 And two fixes in the benchmark: the image metric, which counted pixels in deep shadow at 100 %
 error, and the reference's lift over the mesh, extrapolated to none.
 """
-import os
-import sys
 
 import numpy as np
 import pytest
 
-ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-for p in (ROOT, os.path.join(ROOT, "bench")):
-    if p not in sys.path:
-        sys.path.insert(0, p)
 
-from bench.reference import cylinder as refcyl  # noqa: E402
-from bench.reference import scene as refscene  # noqa: E402
+from reference import cylinder as refcyl  # noqa: E402
+from reference import scene as refscene  # noqa: E402
+from reference.metrics import image_rmse  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402
 from cylinderlight.render import shade_points  # noqa: E402
 from cylinderlight.scene import Scene  # noqa: E402
@@ -125,17 +120,15 @@ class _Res:
 
 
 def test_image_rmse_weighs_deep_shadow_by_the_brightest_pixel():
-    import error_vs_time as ev
-
     hi = np.array([[1000.0, 500.0, 2e-3, 1e-3]])
     lo = hi.copy()
     lo[0, 2:] = 0.0  # deep shadow: exactly dark at the looser tolerance
     hit = np.ones_like(hi, bool)
     # 2e-3 / (1e-3 * 1000) = 2e-3 at worst, not 100 %
-    assert ev.image_rmse(_Res(lo, hit), _Res(hi, hit)) == pytest.approx(
+    assert image_rmse(_Res(lo, hit), _Res(hi, hit)) == pytest.approx(
         np.sqrt((2e-3 ** 2 + 1e-3 ** 2) / 4), rel=1e-3)
     lo[0, 1] = 505.0  # a lit pixel off by 1 % counts in full
-    assert ev.image_rmse(_Res(lo, hit), _Res(hi, hit)) == pytest.approx(
+    assert image_rmse(_Res(lo, hit), _Res(hi, hit)) == pytest.approx(
         np.sqrt((1e-2 ** 2 + 2e-3 ** 2 + 1e-3 ** 2) / 4), rel=1e-3)
 
 

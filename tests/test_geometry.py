@@ -10,8 +10,7 @@ import pytest
 
 from cylinderlight import bezier, bspline, geometry, trims
 
-SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(
-    __file__)))), "shared")
+from _paths import SHARED
 TEASET = os.path.join(SHARED, "data", "teaset")
 S2 = math.sqrt(0.5)
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
 MODEL = os.path.join(ROOT, "examples", "teapot", "teapot_freeglut.bpt")
 

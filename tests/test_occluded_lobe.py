@@ -1,15 +1,13 @@
-"""Occluders crossing what a point sees of a tube (issue 28), against bench/reference (the
+"""Occluders crossing what a point sees of a tube (issue 28), against tests/reference (the
 scenes and their reference values: tests/_occluder_util.py): an occluder's edge across a
 near-mirror's footprint on the tube (the specular term), and a thin rod over the floor with P in
 its penumbra (the illuminance)."""
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _occluder_util import FLOOR_P, P, UP, edge_case, rod_case  # noqa: E402
 from _stability_util import shade  # noqa: E402
 
@@ -56,15 +54,14 @@ def test_thin_rim_penumbra_at_1e4():
         assert abs(e - E) <= 1e-4 * E, (frac, e, E)
 
 
-def test_cut_next_to_a_tube_end_stays_in_order():
+def test_cut_next_to_a_tube_end_stays_in_order(scenes):
     """A point on the teapot (teapot_rows) whose row, at tolerance 1e-6, has a cut within the
     specular term's shift of the cut (issue 28) of a tube's end: the parts stay in order, so the
     lobe integral is a number (it was NaN, the specular code's answer to unordered parts)."""
     from cylinderlight.clscene import CScene
     from cylinderlight.render import shade_points
     from cylinderlight.scene import load_scene
-    scene = load_scene(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
-                                    "shared", "scenes", "teapot_rows.json"))
+    scene = load_scene(os.path.join(scenes, "teapot_rows.json"))
     cs = CScene(scene.patches)
     try:
         P = [[0.03481107639374312, -0.04513606824022712, 0.2589964536569344]]

@@ -20,8 +20,8 @@ from cylinderlight.lamps import Rig
 from cylinderlight.render import shade_points
 from cylinderlight.scene import Scene, load_scene
 
-ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-TEAPOT_ROWS = os.path.join(ROOT, "..", "shared", "scenes", "teapot_rows.json")
+from _paths import SHARED
+TEAPOT_ROWS = os.path.join(SHARED, "scenes", "teapot_rows.json")
 TOLS = (1e-2, 1e-3, 1e-4)
 
 

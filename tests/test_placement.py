@@ -12,9 +12,9 @@ import pytest
 
 from cylinderlight import imageio, placement
 from cylinderlight.placement import PlacementError, ReferencePlane
+from _paths import SHARED  # noqa: E402
 
-SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..",
-                      "shared", "scenes")
+SCENES = os.path.join(SHARED, "scenes")
 TEMPLATE = {"row_pitch": 0.15, "diameter": 0.026, "luminance": 1e4, "tube_length": None,
             "tube_gap": 0.0, "axis": None}
 

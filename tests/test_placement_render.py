@@ -5,19 +5,17 @@ a region pixel is lit when its specular luminance is at least 0.25 k0 L; the pre
 fraction of the region's samples whose ideal mirror ray meets a proposed tube."""
 import json
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _placement_util as util  # noqa: E402
 
 from cylinderlight import placement  # noqa: E402
 from cylinderlight.scene import load_scene  # noqa: E402
+from _paths import SHARED  # noqa: E402
 
-TEAPOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..",
-                      "shared", "scenes", "teapot_rows.json")
+TEAPOT = os.path.join(SHARED, "scenes", "teapot_rows.json")
 W, H = 96, 72
 
 

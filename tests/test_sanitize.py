@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
 SAN_LIB = os.path.join(ROOT, "core", "cylinderlight", "lib", "libcylinderlight-sanitize.so")
 
 

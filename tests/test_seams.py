@@ -4,13 +4,10 @@ joins are inside one polynomial surface, so every measure must be at round-off a
 G2, the seams must be found whatever the pieces' orientation, and the lengths must add up to the
 side's length."""
 import json
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _seam_panels as panels  # noqa: E402
 
 from cylinderlight import bezier, cli, seams  # noqa: E402

@@ -1,14 +1,11 @@
 """Shadows (paper sec. 5): cl_row_visible against brute-force ray casting and closed forms."""
 import ctypes as C
 import math
-import os
-import sys
 import threading
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _shadows_util as U  # noqa: E402
 
 from cylinderlight import _clib, shadows  # noqa: E402

@@ -5,13 +5,10 @@ all its rows and lines, and a line whose visible parts equal the previous line's
 Each line must still get its own answer: checked against brute-force rays cast along every offset
 line on its own, and against the lines computed one call at a time (cl_line_visible)."""
 import ctypes as C
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _shadows_util as U  # noqa: E402
 
 from cylinderlight import _clib, illuminance, shadows  # noqa: E402

@@ -1,14 +1,11 @@
 """Specular reflection of the tubes (paper sec. 6, eq. 7-10): cl_row_specular against an independent
 area quadrature (tests/_specular_util.py), the mirror limit, smoothness, the far lobe, eq. (10)."""
 import math
-import os
 import random
-import sys
 import threading
 
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _specular_util as U  # noqa: E402
 
 from cylinderlight import specular as S  # noqa: E402

@@ -4,12 +4,9 @@ tests/_specular_util.py (which integrates the end's circular segment on its own)
 arc, inside the sliver between the arc and the silhouette points' chord, seen from beyond the end
 (the outline concave), and with the tangent plane cutting the arc."""
 import math
-import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _specular_util as U  # noqa: E402
 
 from cylinderlight import specular as S  # noqa: E402

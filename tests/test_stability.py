@@ -1,7 +1,7 @@
 """The stability suite (issue 9): stiff and extreme cases, each with its stated expectation.
 
 The lamp is one 3 m tube (diameter 26 mm, 10000 cd/m^2) 2 m above the origin, emitting downward,
-unless a case says otherwise. "Reference" means bench/reference (brute-force quadrature over the
+unless a case says otherwise. "Reference" means tests/reference (brute-force quadrature over the
 true cylinder surface, no code shared with the renderer) or a closed form from it. TOL is the
 tolerance the renderer is run at; "within the tolerance" allows 2 * TOL relative.
 """
@@ -14,7 +14,7 @@ from _occluder_util import P as OCC_P, edge_case
 from _stability_util import (channels_finite, elevate, finite, make_scene, mirror_view,
                              patch_object, quad_cp, ref_E, ref_specular, reference, rig,
                              scene_dict, shade)
-from bench.reference import closed_forms
+from reference import closed_forms
 from cylinderlight.render import render
 from cylinderlight.scene import SceneError
 
@@ -333,7 +333,7 @@ def test_mirror_stripe_partly_hidden(n, s):
     """Expectation: a round bar halfway up whose silhouette crosses the lobe's footprint on the
     tube half a footprint from the mirror point, which lies 0.6 m along the tube from P's foot (the
     edge seen obliquely across the tube): the specular radiance is within the tolerance of the
-    reference (bench/reference over the true cylinder, the bar's silhouettes as an exact quad;
+    reference (tests/reference over the true cylinder, the bar's silhouettes as an exact quad;
     tests/_occluder_util.py), whether most of the lobe is seen or little of it."""
     scene, V, expected, _, free = edge_case("bar", n, 0.6, s)
     _, _, spe, _ = shade(scene, OCC_P, UP, V, mat=0, tol=TOL)

@@ -1,4 +1,4 @@
-"""The reference the stability suite and bench/error_vs_time.py trust (bench/reference) checked
+"""The reference the stability suite and bench/error_vs_time.py trust (tests/reference) checked
 against what does not depend on it: closed forms, the shared reference grids (computed elsewhere,
 with Embree), and a plain Moller-Trumbore ray caster for its visibility."""
 import json
@@ -8,10 +8,7 @@ import os
 import numpy as np
 
 from _stability_util import reference, rig, scene_dict
-from bench.reference import closed_forms, cylinder, occlusion, scene, tessellate
-
-SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))), "shared")
+from reference import closed_forms, cylinder, occlusion, scene, tessellate
 LONG = reference(scene_dict([rig(origin=(-5000, 0, 2.0), length=10000.0)]))
 CENTRE = np.array([0.0, 0.0, 2.0])
 
@@ -55,12 +52,12 @@ def test_lambert_polygon_formula():
     assert 0 < half < E
 
 
-def test_office_grid_against_shared_reference():
+def test_office_grid_against_shared_reference(shared):
     """Eight points of the office's work-plane grid (desks shadow some) to 1e-5 of the shared
     reference (its own error estimate is 1e-6)."""
-    ref = scene.load(os.path.join(SHARED, "scenes", "office.json"))
+    ref = scene.load(os.path.join(shared, "scenes", "office.json"))
     pr = cylinder.PointReference(ref)
-    with open(os.path.join(SHARED, "reference", "office_grids.json")) as f:
+    with open(os.path.join(shared, "reference", "office_grids.json")) as f:
         g = json.load(f)["grids"][0]
     gd, E = g["grid"], np.array(g["E_cylinder_lux"])
     o, u, v = (np.array(gd[k], float) for k in ("origin", "u", "v"))

@@ -10,7 +10,7 @@ import pytest
 
 from cylinderlight import imageio
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
 EXAMPLE = os.path.join(ROOT, "examples", "teapot", "teapot.json")
 
 

@@ -17,7 +17,7 @@ from cylinderlight.camera import camera_from_scene, fit_camera, pixel_rays, view
 from cylinderlight.render import render
 from cylinderlight.scene import Scene, SceneError, load_scene
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
 TEAPOT = os.path.join(ROOT, "examples", "teapot", "teapot_freeglut.bpt")
 PAINT = {"diffuse": 0.02, "specular": 0.05, "exponent": 20000}
 

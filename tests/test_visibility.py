@@ -3,7 +3,6 @@ reference, and one test per known failure case of Bezier clipping, each with a c
 import ctypes as C
 import math
 import os
-import sys
 import threading
 
 import numpy as np
@@ -13,10 +12,10 @@ from cylinderlight import _clib, camera, visibility
 from cylinderlight.clscene import CScene
 from cylinderlight.patchset import PatchSet
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _visibility_util as ref  # noqa: E402
+from _paths import DATA  # noqa: E402
 
-TEAPOT = "/work/shared/data/teaset/teapot_freeglut.bpt"
+TEAPOT = os.path.join(DATA, "teaset", "teapot_freeglut.bpt")
 
 
 def scene_of(patches):

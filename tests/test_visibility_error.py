@@ -9,13 +9,10 @@ D)); its light is cl_row_illuminance over those ends (the diffuse stage, tested 
 elsewhere). The bars lie across the tubes, so every line across a tube's width sees the same
 parts and the width's mean is that light."""
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from test_shadows import cylinder_nets  # noqa: E402
 
 from cylinderlight.clscene import CScene  # noqa: E402

@@ -2,11 +2,9 @@
 shape cannot give, SceneError for a setting), with a message naming the object and the face,
 never FreeCAD's OCCError, FloatingPointError or ZeroDivisionError."""
 import os
-import sys
 
 import pytest
 
-sys.path.append("/usr/lib/freecad-python3/lib")
 FreeCAD = pytest.importorskip("FreeCAD")
 import Part  # noqa: E402
 

@@ -3,18 +3,15 @@ worker processes as BREP files, a study's chosen faces only, and every part-view
 a list of part entries runs the same as a jobs file."""
 import json
 import os
-import sys
 
 import pytest
 
-sys.path.append("/usr/lib/freecad-python3/lib")
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 FreeCAD = pytest.importorskip("FreeCAD")
 pytest.importorskip("distributed")
 import Part  # noqa: E402
 
 import freecad_cylinderlight as cl  # noqa: E402
-from conftest import SHARED  # noqa: E402
+from _paths import SHARED  # noqa: E402
 from cylinderlight import imageio  # noqa: E402
 from freecad_cylinderlight import study as studymod  # noqa: E402
 

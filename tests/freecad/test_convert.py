@@ -10,9 +10,7 @@ far wider than the flattening tolerance (1e-5 of the model size, mapped to (u, v
 import json
 import math
 import os
-import sys
 
-sys.path.append('/usr/lib/freecad-python3/lib')
 import FreeCAD  # noqa: E402
 import Part  # noqa: E402
 import numpy as np  # noqa: E402
@@ -21,8 +19,7 @@ import pytest  # noqa: E402
 from cylinderlight import bezier, bspline, trims  # noqa: E402
 from freecad_cylinderlight import convert  # noqa: E402
 
-DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__))))), "shared", "data")
+from _paths import DATA  # noqa: E402
 MODELS = ["occt/shell1.brep", "occt/wing.brep", "occt/Ball.brep", "occt/hammer.iges",
           "occt/linkrods.step", "pygeo/pygeo_c172.step", "pygeo/pygeo_wing.step",
           "occt/occt_shell1.step", "occt/occt_Ball.step"]

@@ -1,11 +1,8 @@
 """shell1 (a CAD model converted exactly through FreeCAD) shadowing the floor: lux against the
 independent reference within 0.5 % or the reference's stated error (0.77 % there)."""
-import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from _grid_reference import relative_errors  # noqa: E402
 
 

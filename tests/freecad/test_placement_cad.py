@@ -2,22 +2,19 @@
 FreeCAD) as the teapot in tests/test_placement_render.py (the measure: tests/_placement_util.py),
 and the workbench's "place lamps" body on a FreeCAD document."""
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.append("/usr/lib/freecad-python3/lib")
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 FreeCAD = pytest.importorskip("FreeCAD")
 import Part  # noqa: E402
 
 import _placement_util as util  # noqa: E402
 from cylinderlight import placement  # noqa: E402
 from cylinderlight.scene import load_scene  # noqa: E402
+from _paths import SHARED  # noqa: E402
 
-SHELL1 = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "shared",
-                      "scenes", "shell1_lamps.json")
+SHELL1 = os.path.join(SHARED, "scenes", "shell1_lamps.json")
 W, H = 128, 96
 
 

@@ -8,14 +8,10 @@ and the figures at the worst point must agree with FreeCAD's own evaluation: its
 points and normals by central differences (step 1e-4 in the face parameters; its truncation and
 round-off errors are below 1e-6 of the angle)."""
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.append("/usr/lib/freecad-python3/lib")
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 FreeCAD = pytest.importorskip("FreeCAD")
 import Part  # noqa: E402,F401
 

@@ -5,14 +5,10 @@ independent of it: FreeCAD's own tessellation of the trimmed faces, ray cast fro
 dense samples along each row's axis (Moller-Trumbore)."""
 import json
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.append('/usr/lib/freecad-python3/lib')
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.dirname(HERE))
 import FreeCAD  # noqa: E402,F401
 import Part  # noqa: E402
 
@@ -22,8 +18,9 @@ convert = pytest.importorskip("freecad_cylinderlight.convert")
 
 from cylinderlight import shadows  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402
+from _paths import SHARED  # noqa: E402
 
-SCENE = os.path.join(U.SHARED, "scenes", "shell1_lamps.json")
+SCENE = os.path.join(SHARED, "scenes", "shell1_lamps.json")
 
 
 @pytest.fixture(scope="module")

@@ -3,19 +3,17 @@ stripes, Place lamps falls back to it, Freeze lights turns it into LampRig objec
 study saved before it existed keeps its rigs. Coverage is counted again with FreeCAD's own normals
 (Face.normalAt at the visible point's face parameters)."""
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.append("/usr/lib/freecad-python3/lib")
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 FreeCAD = pytest.importorskip("FreeCAD")
 import Part  # noqa: E402
 
 from cylinderlight.camera import camera_from_scene, pixel_rays  # noqa: E402
 from freecad_cylinderlight import api, study as studymod  # noqa: E402
 from freecad_cylinderlight.rig import is_rig, rig_dict  # noqa: E402
+from _paths import DATA  # noqa: E402
 from test_tunnel import in_tube_area  # noqa: E402
 
 BLACK_PAINT = "Black car paint"
@@ -138,10 +136,7 @@ def test_batch_macro_defaults_give_stripes_on_every_part_and_view(tmp_path):
     batch_macro = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(batch_macro)
     from cylinderlight.imageio import read_exr
-    shared = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
-        os.path.abspath(__file__))))), "shared", "data")
-    parts = [os.path.join(shared, "occt", "Ball.brep"),
-             os.path.join(shared, "pygeo", "pygeo_wing.step")]
+    parts = [os.path.join(DATA, "occt", "Ball.brep"), os.path.join(DATA, "pygeo", "pygeo_wing.step")]
     rows = batch_macro.render_files(parts, str(tmp_path), 64, 48, ["iso", "front", [1, -1, 0.3]],
                                     antialias=1)
     assert len(rows) == 6

@@ -8,14 +8,10 @@ tangent plane, iterated), and FreeCAD's own point-in-face test on the hits of tr
 The patches come from the geometry converter (freecad_cylinderlight.convert); visible face ids are
 compared through the patches' source_face."""
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.append('/usr/lib/freecad-python3/lib')
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.dirname(HERE))
 import FreeCAD  # noqa: E402
 import Part  # noqa: E402
 
@@ -26,8 +22,9 @@ convert = pytest.importorskip("freecad_cylinderlight.convert")
 
 from cylinderlight import camera, visibility  # noqa: E402
 from cylinderlight.clscene import CScene  # noqa: E402
+from _paths import SHARED  # noqa: E402
 
-DATA = os.path.join(os.path.dirname(os.path.dirname(HERE)), "..", "shared", "data")
+DATA = os.path.join(SHARED, "data")
 
 
 def read_part(name):

@@ -7,20 +7,18 @@ normal evaluation on the model (distToShape, Surface.normal), and the scene form
 import json
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.append("/usr/lib/freecad-python3/lib")
 FreeCAD = pytest.importorskip("FreeCAD")
 import Part  # noqa: E402
 
 from freecad_cylinderlight import api, camera, materials, rig, scenebuild, study, views  # noqa
 from freecad_cylinderlight.api import Result  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BALL = os.path.join(os.path.dirname(ROOT), "shared", "data", "occt", "Ball.brep")
+from _paths import SHARED
+BALL = os.path.join(SHARED, "data", "occt", "Ball.brep")
 
 
 def _vec(v):
@@ -314,10 +312,10 @@ def test_point_light_comparison_keeps_rig_intensity(saved):
     np.testing.assert_allclose(pl["position"], centre, atol=1e-9)
 
 
-def test_rig_from_scene_dict_round_trips():
+def test_rig_from_scene_dict_round_trips(scenes):
     """A scene-format rig (one of the shared scenes') becomes a LampRig whose rig_dict is the
     same rig, in mm."""
-    with open(os.path.join(os.path.dirname(ROOT), "shared", "scenes", "shell1_lamps.json")) as f:
+    with open(os.path.join(scenes, "shell1_lamps.json")) as f:
         src = json.load(f)["lamps"][0]
     mm = dict(src, frame=dict(src["frame"], origin=[1000 * c for c in src["frame"]["origin"]]),
               row_pitch=1000 * src["row_pitch"], tube_length=1000 * src["tube_length"],

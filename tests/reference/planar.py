@@ -1,4 +1,5 @@
-"""Independent references for the diffuse tests (no code shared with core/clib/diffuse.c).
+"""Independent references for planar and linear sources, and one tube on its own (no code shared
+with core/clib/diffuse.c).
 
 Everything here integrates the definition of illuminance numerically,
 
@@ -10,6 +11,9 @@ domain, so the rules converge exponentially; each function also returns its own 
 (the change from a lower-order rule).
 """
 import numpy as np
+
+from .cylinder import tube_integral
+from .scene import Tube
 
 
 def _gl(n):
@@ -115,14 +119,18 @@ def strip_illuminance(A, axis, r, x0, x1, P, N, L, **kw):
 
 # --- the true cylinder --------------------------------------------------------------------------
 
-def _trig_roots(c, A, B):
-    """phi in (-pi, pi] with c + A cos(phi) + B sin(phi) = 0."""
-    m = np.hypot(A, B)
-    if m == 0 or abs(c) > m:
-        return []
-    base = np.arctan2(B, A)
-    d = np.arccos(np.clip(-c / m, -1.0, 1.0))
-    return [float(np.angle(np.exp(1j * (base + s * d)))) for s in (1.0, -1.0)]
+def cylinder_illuminance(A, axis, r, x0, x1, P, N, L, tol=1e-13):
+    """E (lux) at P (unit normal N) from the lateral surface of the Lambertian cylinder of radius r
+    around A + x axis, x in [x0, x1] (no end caps): the true-cylinder quadrature of
+    ``cylinder.tube_integral`` for one tube with no rig plane. Returns (E, error estimate)."""
+    a = _unit(axis)
+    A, P = np.asarray(A, dtype=np.float64), np.asarray(P, dtype=np.float64)
+    v = P - A
+    w = v - (v @ a) * a
+    across = _unit(np.cross(a, [1.0, 0, 0]) if abs(a[0]) < 0.9 else np.cross(a, [0, 1.0, 0]))
+    towards = _unit(w) if np.linalg.norm(w) > 0 else across
+    tube = Tube(A, a, x0, x1, r, L, A - towards, towards, across)
+    return tube_integral(P, _unit(N), tube, tol=tol, max_panels=4000)
 
 
 def _graded(centre, lo, hi, first, ratio=2.0):
@@ -137,68 +145,6 @@ def _graded(centre, lo, hi, first, ratio=2.0):
                 pts.append(p)
         step *= ratio
     return np.unique(pts)
-
-
-def cylinder_illuminance(A, axis, r, x0, x1, P, N, L, n=20):
-    """E (lux) at P (unit normal N) from the lateral surface of the Lambertian cylinder of radius r
-    around A + x axis, x in [x0, x1] (no end caps), only the part facing P and in front of P's
-    tangent plane. Tensor Gauss in (phi, x) on panels split at the kinks of the domain and graded
-    toward the point of the tube nearest P. Returns (E, error estimate from an n-8 point rule)."""
-    value = _cylinder_rule(A, axis, r, x0, x1, P, N, L, n)
-    coarse = _cylinder_rule(A, axis, r, x0, x1, P, N, L, n - 8)
-    return value, abs(value - coarse)
-
-
-def _cylinder_rule(A, axis, r, x0, x1, P, N, L, n):
-    a = _unit(axis)
-    A, P, N = np.asarray(A, float), np.asarray(P, float), _unit(N)
-    v = P - A
-    xP = v @ a
-    w = v - xP * a
-    D = np.linalg.norm(w)
-    if D <= r:
-        return 0.0
-    uh = w / D
-    eh = np.cross(a, uh)
-    phi0 = np.arccos(r / D)
-    c0, na, cu, ce = N @ (A - P), N @ a, r * (N @ uh), r * (N @ eh)
-    # kinks in phi: the silhouette, where the clip line crosses a tube end, or (clip parallel to
-    # the axis) where whole generators cross the tangent plane; graded toward phi = 0
-    gap = D - r
-    breaks = list(_graded(0.0, -phi0, phi0, max(0.25 * gap / np.sqrt(D * r), 1e-9 * phi0)))
-    for xe in (x0, x1):
-        breaks += _trig_roots(c0 + xe * na, cu, ce)
-    breaks = np.unique([b for b in breaks if -phi0 <= b <= phi0])
-    xg, wg = _gl(n)
-    phis, wphi = [], []
-    for lo, hi in zip(breaks[:-1], breaks[1:]):
-        phis.append(lo + (hi - lo) * xg)
-        wphi.append((hi - lo) * wg)
-    phis, wphi = np.concatenate(phis), np.concatenate(wphi)
-    # x range per phi node: [x0, x1] and in front of the tangent plane c(phi) + x na > 0
-    cphi = c0 + cu * np.cos(phis) + ce * np.sin(phis)
-    xa = np.full_like(phis, x0)
-    xb = np.full_like(phis, x1)
-    if na > 0:
-        xa = np.maximum(xa, -cphi / na)
-    elif na < 0:
-        xb = np.minimum(xb, -cphi / na)
-    else:
-        xb = np.where(cphi > 0, xb, xa)
-    xb = np.maximum(xb, xa)
-    xbreaks = _graded(xP, x0, x1, max(0.25 * gap, 1e-9 * (x1 - x0)))
-    lo = np.clip(xbreaks[:-1][None, :], xa[:, None], xb[:, None])        # (nphi, npanel)
-    hi = np.clip(xbreaks[1:][None, :], xa[:, None], xb[:, None])
-    xs = lo[..., None] + (hi - lo)[..., None] * xg                       # (nphi, npanel, n)
-    wx = (hi - lo)[..., None] * wg
-    nrm = (np.cos(phis)[:, None] * uh + np.sin(phis)[:, None] * eh)       # (nphi, 3)
-    Q0 = A - P + r * nrm                                                 # (nphi, 3)
-    R = Q0[:, None, None, :] + xs[..., None] * a
-    r2 = np.einsum("...k,...k->...", R, R)
-    cos_p = np.maximum(R @ N, 0.0)
-    cos_q = np.maximum(-np.einsum("pk,pijk->pij", nrm, R), 0.0)
-    f = L * cos_p * cos_q / (r2 * r2) * r
-    return float(np.sum(f * wx * wphi[:, None, None]))
 
 
 def line_illuminance(A, axis, x0, x1, P, N, intensity_per_length, n=40):

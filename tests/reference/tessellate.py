@@ -109,10 +109,6 @@ def box_patches(lo, hi):
 def cad_triangles(path, rel_tol, faces=None):
     """Triangles of a CAD file's faces from FreeCAD's mesher (trims respected), in file units,
     with chord tolerance rel_tol times the shape's diagonal; returns (triangles, tolerance)."""
-    import sys
-
-    if "/usr/lib/freecad-python3/lib" not in sys.path:
-        sys.path.append("/usr/lib/freecad-python3/lib")
     import FreeCAD  # noqa: F401  (must come before Part)
     import Part
 

@@ -92,7 +92,9 @@ def tube_integral(P, N, tube, view=None, lobe=None, tol=1e-7, max_panels=400):
     # the whole tube below the tangent plane: nothing (max of N.(Q-P) over the cylinder)
     if c0 + max(Na * tube.x0, Na * tube.x1) + r * math.hypot(N1, N2) <= 0:
         return 0.0, 0.0
-    xbreak = xp + rho * _GRADE
+    # graded about the foot of P at the scales of the axis' distance and of the surface's (the peak
+    # of 1/|Q-P|^4 on the rulings nearest P is as narrow as P is close to the tube)
+    xbreak = np.concatenate([xp + rho * _GRADE, xp + (rho - r) * _GRADE])
     phibreak = [phip - gam, phip + gam]
     # where the tangent plane's cut through a ruling crosses a tube end, the phi integrand kinks
     K, phiN = math.hypot(N1, N2), math.atan2(N2, N1)
