@@ -8,6 +8,7 @@ directory imports this checkout's code. Import it before any project module.
 """
 import json
 import os
+import platform
 import resource
 import sys
 import time
@@ -56,12 +57,30 @@ def timed(fn):
     return out, time.perf_counter() - w, cpu_seconds() - c
 
 
+def machine():
+    """The machine the figures were measured on, in a few words: CPU model, CPUs, system."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next(ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{model}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}"
+
+
 def write_json(path, obj, indent=1):
     """Write obj as JSON to path, whole or not at all (cylinderlight.imageio.atomic_path: a
-    temporary file beside it, renamed into place), creating its directory. NaN is written as
+    temporary file beside it, renamed into place), creating its directory, with a "meta" entry:
+    when, on what machine (load average included: the machine may be shared) and by which
+    command the figures were measured (tools/performance_page.py shows them). NaN is written as
     such: a figure that could not be measured stays in the table."""
     from cylinderlight.imageio import atomic_path
 
+    meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": machine(),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
+            "command": " ".join([os.path.relpath(sys.argv[0], ROOT)] + sys.argv[1:])}
+    if isinstance(obj, dict):
+        obj = dict(obj, meta=meta)
     with atomic_path(path) as tmp:
         with open(tmp, "w") as f:
             json.dump(obj, f, indent=indent)

@@ -1,0 +1,53 @@
+"""The documentation against the tree: docs/algorithms.md names files and the functions in them
+(its `- Code:` and `- Tests:` lines), and every equation of the paper has its section there."""
+import os
+import re
+
+from _paths import ROOT
+
+ALGORITHMS = os.path.join(ROOT, "docs", "algorithms.md")
+
+
+def _read(path):
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
+def _references(text):
+    """(line number, path, [names]) for each `- Code:` / `- Tests:` line: the first backquoted
+    token is a path of the checkout, the backquoted identifiers after it are names in that file
+    (a later path on the line starts a new group)."""
+    out = []
+    for k, line in enumerate(text.splitlines(), 1):
+        if not re.match(r"- (Code|Tests): `", line):
+            continue
+        path = None
+        for tok in re.findall(r"`([^`]+)`", line):
+            if "/" in tok:
+                path = tok
+                out.append((k, path, []))
+            elif path and re.fullmatch(r"[A-Za-z_][A-Za-z_0-9]*", tok):
+                out[-1][2].append(tok)
+    return out
+
+
+def test_algorithms_page_names_what_exists():
+    refs = _references(_read(ALGORITHMS))
+    assert len(refs) > 40
+    missing = []
+    for k, path, names in refs:
+        full = os.path.join(ROOT, path)
+        if not os.path.exists(full):
+            missing.append(f"line {k}: {path} does not exist")
+            continue
+        if names:
+            src = _read(full)
+            missing += [f"line {k}: {path} has no {n}" for n in names
+                        if not re.search(rf"\b{n}\b", src)]
+    assert not missing, "docs/algorithms.md is out of date:\n" + "\n".join(missing)
+
+
+def test_algorithms_page_has_a_section_per_equation():
+    headings = [ln for ln in _read(ALGORITHMS).splitlines() if ln.startswith("## ")]
+    for n in range(1, 11):
+        assert any(f"eq. ({n})" in h for h in headings), f"no section for eq. ({n})"
