@@ -58,7 +58,8 @@ def shade_time(rig, P, N, model, tol, repeat):
     for _ in range(repeat):
         t = time.process_time()
         rc = lib.cl_shade(None, rigs, 1, None, 0, n, _clib.ptr(P), _clib.ptr(N), None, None, None,
-                          C.byref(settings), _clib.ptr(E), None, None, None, None, err, len(err))
+                          C.byref(settings), _clib.ptr(E), None, None, None, None, None, err,
+                          len(err))
         best = min(best, time.process_time() - t)
         _clib.check(rc, err, "cl_shade")
     return best, E

@@ -51,3 +51,33 @@ def test_algorithms_page_has_a_section_per_equation():
     headings = [ln for ln in _read(ALGORITHMS).splitlines() if ln.startswith("## ")]
     for n in range(1, 11):
         assert any(f"eq. ({n})" in h for h in headings), f"no section for eq. ({n})"
+
+
+def _module_map():
+    """{directory: set of module names} from the README's module map (How it is built): a line
+    `dir/  text` starts a directory, a line `  a, b, c  text` lists its modules."""
+    text = _read(os.path.join(ROOT, "README.md"))
+    block = text.split("## How it is built", 1)[1].split("```")[1]
+    out, current = {}, None
+    for line in block.splitlines():
+        m = re.match(r"(\S+/)\s", line + " ")
+        if m:
+            current = out.setdefault(m.group(1).rstrip("/"), set())
+            continue
+        m = re.match(r"  ([A-Za-z_0-9]+(?:, [A-Za-z_0-9]+)*)(?:\s{2,}|\s*$)", line)
+        if m and current is not None:
+            current.update(m.group(1).split(", "))
+    return out
+
+
+def test_readme_module_map_matches_the_tree():
+    listed = _module_map()
+    for folder, ext in (("core/cylinderlight", ".py"), ("freecad_cylinderlight", ".py"),
+                        ("core/clib", ".c")):
+        have = {f[:-len(ext)] for f in os.listdir(os.path.join(ROOT, folder))
+                if f.endswith(ext) and f != "__init__.py"}
+        assert listed.get(folder) == have, (
+            f"README.md's module map of {folder}/: missing {sorted(have - listed[folder])}, "
+            f"not in the tree {sorted(listed[folder] - have)}")
+    for folder in listed:
+        assert os.path.isdir(os.path.join(ROOT, folder)), f"README.md names {folder}/"

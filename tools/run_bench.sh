@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Every benchmark (bench/README.md): each prints its figures and writes them under build/bench/.
+# Every benchmark (bench/README.md): each prints its figures and writes them under build/bench/;
+# then docs/performance.md and the README's summary table are written from them
+# (tools/performance_page.py).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p build/bench
@@ -9,4 +11,5 @@ for b in bench/bench_*.py bench/error_vs_time.py; do
     echo "== $b"
     .venv/bin/python "$b" || status=1
 done
+.venv/bin/python tools/performance_page.py || status=1
 exit $status
