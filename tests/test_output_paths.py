@@ -13,7 +13,6 @@ import pytest
 from _paths import DATA, ROOT
 from cylinderlight import cli, imageio
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TEAPOT = os.path.join(ROOT, "examples", "teapot")
 BALL = os.path.join(DATA, "occt", "occt_Ball.step")
 

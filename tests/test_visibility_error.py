@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from test_shadows import cylinder_nets  # noqa: E402
+from _shadows_util import round_bar_nets as cylinder_nets  # noqa: E402
 
 from cylinderlight.clscene import CScene  # noqa: E402
 from cylinderlight.illuminance import row_illuminance  # noqa: E402

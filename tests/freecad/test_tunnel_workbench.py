@@ -13,8 +13,8 @@ import Part  # noqa: E402
 from cylinderlight.camera import camera_from_scene, pixel_rays  # noqa: E402
 from freecad_cylinderlight import api, study as studymod  # noqa: E402
 from freecad_cylinderlight.rig import is_rig, rig_dict  # noqa: E402
-from _paths import DATA  # noqa: E402
-from test_tunnel import in_tube_area  # noqa: E402
+from _paths import DATA, ROOT  # noqa: E402
+from _tunnel_util import in_tube_area  # noqa: E402
 
 BLACK_PAINT = "Black car paint"
 
@@ -129,8 +129,7 @@ def test_batch_macro_defaults_give_stripes_on_every_part_and_view(tmp_path):
     """examples/batch_macro.py with its defaults (a tunnel fitted to each view) on two real
     parts in three views: each render's tunnel covers the part and its PNG shows stripes."""
     import importlib.util
-    path = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
-        os.path.abspath(__file__)))), "examples", "batch_macro.py")
+    path = os.path.join(ROOT, "examples", "batch_macro.py")
     # under another name: the macro runs itself when imported as "batch_macro" (freecadcmd)
     spec = importlib.util.spec_from_file_location("cl_batch_macro", path)
     batch_macro = importlib.util.module_from_spec(spec)
