@@ -79,7 +79,7 @@ def visibility(d):
 
 def cad_visibility(d):
     for name, r in d["cases"].items():
-        if name != "teapot_rows":
+        if "x_teapot" in r and name != "teapot_rows":
             yield (f"{name} visibility (CAD), per sample on the part vs teapot_rows",
                    f"{ratio(r['x_teapot'])}x, {seconds(r['wall_s'])}", "5x, 0.5 s", False)
 
@@ -156,10 +156,10 @@ def placement(d):
 
 
 def live(d):
-    for name, r in d.items():
-        if isinstance(r, dict) and "median_settled_s" in r:
-            yield (f"live mode on {name}: median time per update",
-                   seconds(r["median_settled_s"]), "0.3 s", False)
+    for name, r in d["models"].items():
+        yield (f"live mode on {name}: median / worst time per update after the first five",
+               f"{seconds(r['median_settled_s'])} / {seconds(r['max_settled_s'])}",
+               seconds(d["target_s"]), False)
 
 
 def tunnel(d):
