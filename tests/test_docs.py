@@ -81,3 +81,21 @@ def test_readme_module_map_matches_the_tree():
             f"not in the tree {sorted(listed[folder] - have)}")
     for folder in listed:
         assert os.path.isdir(os.path.join(ROOT, folder)), f"README.md names {folder}/"
+
+
+def test_tests_keep_their_layout():
+    """No test edits sys.path (conftest.py does, once), hard-codes a path of this machine, or
+    imports bench/ (the references the benchmarks share are tests/reference)."""
+    tests = os.path.join(ROOT, "tests")
+    bad = []
+    for d, dirs, names in os.walk(tests):
+        for n in names:
+            path = os.path.join(d, n)
+            if not n.endswith(".py") or n in ("conftest.py", "gui_smoke.py") or \
+                    path == os.path.abspath(__file__):
+                continue
+            for k, line in enumerate(_read(path).splitlines(), 1):
+                if re.search(r"sys\.path\.|/usr/lib/freecad|/work/|^\s*(import _bench|from bench\b"
+                             r"|import bench\b)", line):
+                    bad.append(f"{os.path.relpath(path, ROOT)}:{k}: {line.strip()}")
+    assert not bad, "\n".join(bad)
