@@ -279,16 +279,17 @@ def page(rows):
         lines.append(f"Measured {dates[0]} to {dates[-1]}"
                      + (f" on {machines[0]}." if len(machines) == 1 else
                         ", on the machines in the last column."))
-        lines += ["Wall times are inflated when the machine is shared (the load average at each "
-                  "run is in its JSON's meta entry); CPU times are steadier.", ""]
+        lines += ["Wall times are inflated when the machine is shared: each row gives the load "
+                  "average (1 minute) when its figures were written; CPU times are steadier.", ""]
     head = ["stage", "figure", "value", "target", "measured", "command"]
     if len(machines) > 1:
         head.append("machine")
     lines += ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for r in rows:
         m = r["meta"]
-        cells = [r["stage"], r["figure"], r["value"], r["target"],
-                 m["date"] if m else "-", f"`{m['command'] if m else r['default']}`"]
+        when = "-" if not m else m["date"] + (f", load {m['load'][0]:.1f}" if m["load"] else "")
+        cells = [r["stage"], r["figure"], r["value"], r["target"], when,
+                 f"`{m['command'] if m else r['default']}`"]
         if len(machines) > 1:
             cells.append(m["machine"] if m else "-")
         lines.append("| " + " | ".join(cell(c) for c in cells) + " |")
