@@ -2,12 +2,9 @@
 AddressSanitizer + UndefinedBehaviorSanitizer build. Exits 0 when every call returned as
 documented (an out-of-bounds access or undefined behaviour aborts the process with a report)."""
 import math
-import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "core"))
 
 import _clib_calls  # noqa: E402
 from cylinderlight import _clib  # noqa: E402

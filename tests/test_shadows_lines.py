@@ -4,13 +4,10 @@ The lines of one point share work in cl_shade: P's parameters on its own patch a
 all its rows and lines, and a line whose visible parts equal the previous line's reuses its light.
 Each line must still get its own answer: checked against brute-force rays cast along every offset
 line on its own, and against the lines computed one call at a time (cl_line_visible)."""
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _shadows_util as U  # noqa: E402
 
 from cylinderlight import _clib, illuminance, shadows  # noqa: E402
