@@ -184,3 +184,35 @@ def check_all():
         f.close()
     assert not failures, "\n".join(failures)
     return [name for name, _, _ in table]
+
+
+# -- the scene and call that make cl_shade's workers fail (more than 256 intervals a row) -----
+def slats_scene(n=800):
+    """n thin strips across the tubes halfway between P and the rig: more than 256 visible
+    intervals along every row seen from below."""
+    patches = []
+    for k in range(n):
+        x0 = -0.5 + k / n
+        cp = np.ones((2, 2, 4))
+        cp[0, 0, :3], cp[1, 0, :3] = [x0, -1, 1.0], [x0 + 0.4 / n, -1, 1.0]
+        cp[1, 1, :3], cp[0, 1, :3] = [x0 + 0.4 / n, 1, 1.0], [x0, 1, 1.0]
+        patches.append(cp)
+    return CScene(PatchSet.from_patches(patches))
+
+
+def rig_struct(rows=2, tubes=1):
+    return lamps.rig_from_dict(
+        {"frame": {"origin": [-0.5, 0.25, 2], "axis": [1, 0, 0], "across": [0, -1, 0]},
+         "rows": rows, "row_pitch": 0.5, "tubes_per_row": tubes, "tube_length": 1.0,
+         "tube_gap": 0.0, "diameter": 0.026, "luminance": 1e4}, "lamps[0]")
+
+
+def shade(cs, rig, npoints, threads):
+    P = np.zeros((npoints, 3))
+    P[:, 0] = np.linspace(-0.2, 0.2, npoints)
+    N = np.tile([0.0, 0.0, 1.0], (npoints, 1))
+    settings = _clib.ShadeSettings(shadows=1, specular=0, threads=threads, tol=1e-3)
+    E = np.full(npoints, -1.0)
+    return _clib.status("cl_shade", cs.handle, _clib.rig_array([rig.struct]), 1, None, 0,
+                        npoints, _clib.ptr(P), _clib.ptr(N), None, None, None,
+                        _clib.ref(settings), _clib.ptr(E), None, None, None, None, None), E

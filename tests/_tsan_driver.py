@@ -2,21 +2,16 @@
 progress counts; cl_point_light_visible's), on two threads with errors in several of them; run by
 test_sanitize.py under the ThreadSanitizer build. Exits 0 when they returned as documented (a data
 race is reported by ThreadSanitizer on stderr)."""
-import os
-import sys
-
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "core"))
-
-import test_clib_boundary as boundary  # noqa: E402
-from cylinderlight import _clib, shadows  # noqa: E402
+import _clib_calls
+from cylinderlight import _clib, shadows
 
 
 def main():
-    cs, rig = boundary.slats_scene(), boundary.rig_struct()
+    cs, rig = _clib_calls.slats_scene(), _clib_calls.rig_struct()
     for _ in range(3):  # every point fails on both threads: one message, the first
-        (rc, msg), _ = boundary.shade(cs, rig, 600, 2)
+        (rc, msg), _ = _clib_calls.shade(cs, rig, 600, 2)
         assert rc == _clib.CL_ERR_LIMIT and msg.startswith("point "), (rc, msg)
     P = np.zeros((600, 3))
     P[:, 0] = np.linspace(-0.2, 0.2, 600)

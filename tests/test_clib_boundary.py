@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 
 import _clib_calls
-from cylinderlight import _clib, lamps
-from cylinderlight.clscene import CScene
-from cylinderlight.patchset import PatchSet
+from cylinderlight import _clib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HEADER = os.path.join(ROOT, "core", "clib", "cylinderlight.h")
@@ -66,51 +64,20 @@ def test_every_entry_point_refuses_bad_arguments_with_a_message():
     assert covered == header_api() - {"cl_version", "cl_scene_release"}
 
 
-def slats_scene(n=800):
-    """n thin strips across the tubes halfway between P and the rig: more than 256 visible
-    intervals along every row seen from below."""
-    patches = []
-    for k in range(n):
-        x0 = -0.5 + k / n
-        cp = np.ones((2, 2, 4))
-        cp[0, 0, :3], cp[1, 0, :3] = [x0, -1, 1.0], [x0 + 0.4 / n, -1, 1.0]
-        cp[1, 1, :3], cp[0, 1, :3] = [x0 + 0.4 / n, 1, 1.0], [x0, 1, 1.0]
-        patches.append(cp)
-    return CScene(PatchSet.from_patches(patches))
-
-
-def rig_struct(rows=2, tubes=1):
-    return lamps.rig_from_dict(
-        {"frame": {"origin": [-0.5, 0.25, 2], "axis": [1, 0, 0], "across": [0, -1, 0]},
-         "rows": rows, "row_pitch": 0.5, "tubes_per_row": tubes, "tube_length": 1.0,
-         "tube_gap": 0.0, "diameter": 0.026, "luminance": 1e4}, "lamps[0]")
-
-
-def shade(cs, rig, npoints, threads):
-    P = np.zeros((npoints, 3))
-    P[:, 0] = np.linspace(-0.2, 0.2, npoints)
-    N = np.tile([0.0, 0.0, 1.0], (npoints, 1))
-    settings = _clib.ShadeSettings(shadows=1, specular=0, threads=threads, tol=1e-3)
-    E = np.full(npoints, -1.0)
-    return _clib.status("cl_shade", cs.handle, _clib.rig_array([rig.struct]), 1, None, 0,
-                        npoints, _clib.ptr(P), _clib.ptr(N), None, None, None,
-                        _clib.ref(settings), _clib.ptr(E), None, None, None, None, None), E
-
-
 def test_shade_reports_the_workers_error_with_its_point_rig_and_row():
     """A row seen through 400 slits has more visible intervals than a row holds: the status is
     the shadow stage's (CL_ERR_LIMIT), the message names one point, rig and row, and is the same
     whole message when two threads fail at once (the first error wins, atomically)."""
-    cs = slats_scene()
-    rig = rig_struct()
+    cs = _clib_calls.slats_scene()
+    rig = _clib_calls.rig_struct()
     assert len(_clib.row_visible(cs.handle, rig.struct, 0, [0, 0, 0], [0, 0, 1],
                                  max_iv=1000)) > 256
-    rc, msg = shade(cs, rig, 1, 1)[0]
+    rc, msg = _clib_calls.shade(cs, rig, 1, 1)[0]
     assert rc == _clib.CL_ERR_LIMIT, msg
     assert re.fullmatch(r"point 0, rig 0, row [01]: more than 256 visible intervals "
                         r"\(error -4\)", msg), msg
     for _ in range(5):
-        rc, msg = shade(cs, rig, 600, 2)[0]
+        rc, msg = _clib_calls.shade(cs, rig, 600, 2)[0]
         assert rc == _clib.CL_ERR_LIMIT
         assert re.fullmatch(r"point \d+, rig 0, row [01]: more than 256 visible intervals "
                             r"\(error -4\)", msg), msg
@@ -120,11 +87,11 @@ def test_shade_reports_the_workers_error_with_its_point_rig_and_row():
 def test_a_rig_without_tubes_gives_no_light_and_no_error():
     """A rig with no rows or no tubes emits nothing (the shadow stage used to refuse it, which
     cl_shade reported as too many visible intervals)."""
-    cs = slats_scene(3)
+    cs = _clib_calls.slats_scene(3)
     for field in ("nrows", "ntubes"):
-        rig = rig_struct()
+        rig = _clib_calls.rig_struct()
         setattr(rig.struct, field, 0)
-        (rc, msg), E = shade(cs, rig, 3, 1)
+        (rc, msg), E = _clib_calls.shade(cs, rig, 3, 1)
         assert rc == _clib.CL_OK, msg
         assert np.all(E == 0.0)
     cs.close()
@@ -133,7 +100,7 @@ def test_a_rig_without_tubes_gives_no_light_and_no_error():
 def test_out_parameters_are_left_alone_on_an_error():
     """No value doubles as an error: a refused call writes nothing (the NaN of cl_row_illuminance
     and cl_row_specular is gone)."""
-    rig = rig_struct()
+    rig = _clib_calls.rig_struct()
     out = np.full(1, 42.0)
     rc, msg = _clib.status("cl_row_specular", _clib.ref(rig.struct), 0, _clib.ptr(np.zeros(3)),
                            _clib.ptr(np.array([0.0, 0, 1])), _clib.ptr(np.zeros(3)), 10.0, 1,

@@ -348,15 +348,19 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     for (int k = 0; k < 2 * 8; k++)
         iv[k] = number(&b, 0.05 * k);
     double tol = number(&b, 1e-3), expo = number(&b, 20.0);
-    cl_row_illuminance(&rigs[0].r, row, P, N, niv ? iv : NULL, niv, model, tol);
-    cl_row_specular(&rigs[0].r, row, P, N, R, expo, whole(&b, 1, 0, 1), niv ? iv : NULL, niv, tol);
+    double E = 0.0, I = 0.0;
+    if (cl_row_illuminance(&rigs[0].r, row, P, N, niv ? iv : NULL, niv, model, &E, err,
+                           sizeof err) == CL_OK && !isfinite(E))
+        __builtin_trap();
+    if (cl_row_specular(&rigs[0].r, row, P, N, R, expo, whole(&b, 1, 0, 1), niv ? iv : NULL, niv,
+                        tol, &I, err, sizeof err) == CL_OK && !isfinite(I))
+        __builtin_trap();
     if (scene) {
-        int32_t max_iv = whole(&b, 8, 0, 8);
+        int32_t max_iv = whole(&b, 8, 0, 8), k = 0;
         if (max_iv < 0 || max_iv > 8)
             max_iv = 0;
-        int32_t k = cl_row_visible(scene, &rigs[0].r, row, P, N, whole(&b, -1, -2, MAXP), tol,
-                                   out, max_iv);
-        if (k > max_iv)
+        if (cl_row_visible(scene, &rigs[0].r, row, P, N, whole(&b, -1, -2, MAXP), tol, out,
+                           max_iv, &k, err, sizeof err) == CL_OK && (k < 0 || k > max_iv))
             __builtin_trap();
     }
     shade(&b, scene, rigs, nrigs, pos, nrm, patch, nhits);

@@ -7,7 +7,7 @@ and `scene` (atheris, the scene loader, tests/fuzz/fuzz_scene.py). For each:
      crashed or hung, kept as they were found) must pass;
   2. fresh: a bounded run from tests/fuzz/corpus/<target> (libFuzzer runs each of its inputs
      first: they must pass too, and give the corpus' coverage), its new inputs in
-     build/fuzz/work/<target> (emptied first in a short run; the repository's corpus is read,
+     build/fuzz/new/<target> (emptied first in a short run; the repository's corpus is read,
      never written; `--merge` folds the new inputs into it, minimised, keeping the hand-written
      seeds, seed-*). A crash, an uncaught exception, a sanitizer report or an input slower than
      --timeout fails the run and is written to build/fuzz/crashes/<target>/.
@@ -68,7 +68,7 @@ def run(target, seconds, timeout, long, merge):
     """Replay and fuzz one target; its figures (a dict, also written as JSON)."""
     corpus = os.path.join(FUZZ, "corpus", target)
     regressions = os.path.join(FUZZ, "regressions", target)
-    work = os.path.join(BUILD, "work", target)
+    work = os.path.join(BUILD, "new", target)
     crashes = os.path.join(BUILD, "crashes", target)
     os.makedirs(work, exist_ok=True)
     os.makedirs(crashes, exist_ok=True)
