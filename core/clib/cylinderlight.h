@@ -186,6 +186,10 @@ typedef struct {
     int32_t normalised;  /* 1: scene format lobe (n+1)/(2 pi); 0: the paper's */
 } cl_material;
 
+/* The shadow stage's methods (render.shadow_method): both find the visible parts to the same
+ * tolerance; "clip" is the reference. */
+enum { CL_SHADOW_PENCIL = 0, CL_SHADOW_CLIP = 1 };
+
 typedef struct {
     int32_t shadows;       /* 0: no occlusion tests */
     int32_t specular;      /* 0: skip the specular term */
@@ -195,6 +199,8 @@ typedef struct {
     int32_t penumbra_lines;/* 0: the light averaged across each tube's width adaptively, to tol;
                               n > 0: n fixed linear sources across it (the paper's remedy for
                               penumbra stripes, sec. 5) */
+    int32_t shadow_method; /* CL_SHADOW_PENCIL (0, the default) or CL_SHADOW_CLIP (the
+                              reference): how the shadow stage orders its work (shadow.h) */
 } cl_shade_settings;
 
 /* Counts of what was left out (pruning), for the report. */

@@ -257,7 +257,7 @@ static int line_light(void *ctx, double t, double out[2])
     double closed[2];
     int32_t niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N,
                                        pr->self, c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV,
-                                       NULL, pr->hint, closed);
+                                       NULL, pr->hint, closed, c->job->set.shadow_method);
     if (niv < 0)
         return niv;
     c->lines++;
@@ -765,6 +765,10 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: NULL or negative argument");
     if (set->shadows && !scene)
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: shadows need a scene");
+    if (set->shadow_method != CL_SHADOW_PENCIL && set->shadow_method != CL_SHADOW_CLIP)
+        return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: shadow_method %d is neither %d "
+                       "(pencil) nor %d (clip)", set->shadow_method, CL_SHADOW_PENCIL,
+                       CL_SHADOW_CLIP);
     if (set->penumbra_lines < 0 || set->penumbra_lines > MAX_LINES)
         return cl_fail(err, errlen, CL_ERR_LIMIT, "cl_shade: penumbra_lines %d outside 0..%d",
                        set->penumbra_lines, MAX_LINES);

@@ -205,6 +205,10 @@ typedef struct {
     cover cv;
     int64_t nodes;
     cl_self_hint *hint; /* P's parameters on its own patch, shared by the lines of a point */
+    /* CL_SHADOW_PENCIL: the sub-patches that need Bezier clipping wait (up to MAX_DEFER) until
+     * every candidate's coarse crossings are in the cover */
+    int defer, ndefer;
+    struct deferred *deferred;
 } line_ctx;
 
 /* A sub-patch of the walk: a stored node of the hierarchy (tn >= 0), or the part [u0,u1] x
@@ -215,6 +219,18 @@ typedef struct {
     int32_t tn, base;
 } node;
 
+
+/* A sub-patch of patch p whose chords (nch of them, projected to [alo, ahi]) leave more than
+ * tol_x of its cut's projected range [lo, hi] open: Bezier clipping refines it, in the pencil
+ * method only once every candidate's coarser crossings are in the cover, which often hides that
+ * open part by then. */
+#define MAX_DEFER 256
+typedef struct deferred {
+    node nd;
+    int p;
+    double near, lo, hi, alo[2], ahi[2];
+    int nch;
+} deferred;
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
  * unit gradient (so its values are distances). */
@@ -775,24 +791,25 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
     return q->sine < 1.0 && low_open(c, c->xa, c->xb, q->sine) <= c->tol_x;
 }
 
+/* Depth first: at most 3 siblings wait per stored level, 1 per clipping level. */
+#define WALK_CAP (3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8)
+
+static void walk(line_ctx *c, int p, double near, node *stack, int top);
+
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
  * below the hierarchy's leaves, by Bezier clipping and splitting of the leaf's sub-patches. */
 static void patch_occlusion(line_ctx *c, int p, double near, int self)
 {
-    double near2 = near * near;
     const cl_scene *s = c->s;
     const cl_occluders *T = s->occ;
     if (T->root[p] < 0)
         return; /* trimmed away entirely */
-    int du = s->degree[2 * p], dv = s->degree[2 * p + 1], ncp = (du + 1) * (dv + 1);
+    int du = s->degree[2 * p], dv = s->degree[2 * p + 1];
     double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
-    double d[(CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
-    /* depth first: at most 3 siblings wait per stored level, 1 per clipping level */
-    node stack[3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8];
-    const int cap = (int)(sizeof stack / sizeof stack[0]);
+    node stack[WALK_CAP];
     int top = 0;
     const cl_occ_node *rn = T->node + T->root[p];
     double uv[2];
@@ -840,6 +857,22 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
     } else {
         stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p]};
     }
+    walk(c, p, near, stack, top);
+}
+
+/* The walk of patch_occlusion from the sub-patches stack[0..top-1] of patch p (capacity
+ * WALK_CAP). */
+static void walk(line_ctx *c, int p, double near, node *stack, int top)
+{
+    double near2 = near * near;
+    const cl_scene *s = c->s;
+    const cl_occluders *T = s->occ;
+    int du = s->degree[2 * p], dv = s->degree[2 * p + 1], ncp = (du + 1) * (dv + 1);
+    double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
+    double d[(CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
+    double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
+    const int cap = WALK_CAP;
+    const cl_occ_node *rn = T->node + T->root[p];
     while (top > 0) {
         node nd = stack[--top];
         if (c->cv.overflow || c->cv.full)
@@ -998,10 +1031,20 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         }
         if (nd.depth >= MAX_DEPTH)
             continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
-        /* Bezier clipping: the parameter ranges where the hull of d meets zero */
-        double cr[4];
-        if (!clip_ranges(d, du, dv, cr))
+        if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
+            deferred *w = c->deferred + c->ndefer++;
+            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch};
+            for (int m = 0; m < nch; m++)
+                w->alo[m] = alo[m], w->ahi[m] = ahi[m];
             continue;
+        }
+        /* Bezier clipping: the parameter ranges where the hull of d meets zero. The control
+         * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
+         * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
+         * face parallel to the tubes, trimmed), which is then split as it stands */
+        double cr[4] = {0.0, 1.0, 0.0, 1.0};
+        if (!clip_ranges(d, du, dv, cr))
+            cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
         double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
         /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
          * just outside: keep a margin */
@@ -1205,6 +1248,25 @@ static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
     return c->cv.overflow || c->cv.full;
 }
 
+/* The pencil method's second pass over the sub-patches deferred by the first: each is settled
+ * by the cover as it is now (when at most tol_x of its range is still open, its chords, as a leaf
+ * of the first pass would be) or walked on from, clipping as the reference does. */
+static void refine_deferred(line_ctx *c)
+{
+    c->defer = 0;
+    for (int i = 0; i < c->ndefer && !c->cv.overflow && !c->cv.full; i++) {
+        const deferred *w = c->deferred + i;
+        if (cover_gap(&c->cv, w->lo, w->hi) <= c->tol_x) {
+            for (int m = 0; m < w->nch; m++)
+                cover_add(&c->cv, w->alo[m], w->ahi[m]);
+            continue;
+        }
+        node stack[WALK_CAP];
+        stack[0] = w->nd;
+        walk(c, w->p, w->near, stack, 1);
+    }
+}
+
 double cl_shadow_tol_x(const cl_rig *rig, double tol)
 {
     double len = INFINITY;
@@ -1217,7 +1279,8 @@ double cl_shadow_tol_x(const cl_rig *rig, double tol)
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2])
+                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
+                             int32_t method)
 {
     double Nu[3], z0r;
     plane pyr[6];
@@ -1228,7 +1291,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     if (check_point(scene, P, N, Nu) || row < 0 || check_rig(rig, row) ||
         !isfinite(dy) || !isfinite(dz) || !isfinite(tol) || !(tol > 0.0) ||
         self_patch < -1 || self_patch >= scene->npatches || max_iv < 0 ||
-        (max_iv > 0 && !iv_out) || (cand && (ncand < 0 || ncand > scene->npatches)))
+        (max_iv > 0 && !iv_out) || (cand && (ncand < 0 || ncand > scene->npatches)) ||
+        (method != CL_SHADOW_PENCIL && method != CL_SHADOW_CLIP))
         return CL_ERR_ARG;
     if (cand)
         for (int32_t k = 0; k < ncand; k++)
@@ -1242,6 +1306,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.cv.xa = -INFINITY, c.cv.xb = INFINITY; /* never full before the line is known */
     c.nodes = 0;
     c.hint = hint;
+    deferred waiting[MAX_DEFER];
+    c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis);
     c.s = scene, c.P = P;
@@ -1317,6 +1383,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             if (line_patch(&c, k, pyr, self_patch))
                 break;
     }
+    refine_deferred(&c);
     if (c.cv.overflow)
         return CL_ERR_LIMIT;
     if (nodes)
@@ -1352,7 +1419,17 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                         int32_t max_iv, int64_t *nodes)
 {
     return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL);
+                                iv_out, max_iv, nodes, NULL, NULL, CL_SHADOW_PENCIL);
+}
+
+int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
+                               double dz, const double P[3], const double N[3],
+                               int32_t self_patch, double tol, const int32_t *cand,
+                               int32_t ncand, double *iv_out, int32_t max_iv, int64_t *nodes,
+                               int32_t method)
+{
+    return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
+                                iv_out, max_iv, nodes, NULL, NULL, method);
 }
 
 int32_t cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],

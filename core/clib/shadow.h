@@ -63,6 +63,16 @@ double cl_shadow_tol_x(const cl_rig *rig, double tol);
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2]);
+                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
+                             int32_t method);
+
+/* cl_line_visible by the given method (CL_SHADOW_PENCIL or CL_SHADOW_CLIP, cylinderlight.h;
+ * cl_line_visible and cl_row_visible use the pencil method): both find each end to the same
+ * tolerance, so their answers differ by at most that (tests/test_shadow_method.py). */
+int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
+                               double dz, const double P[3], const double N[3],
+                               int32_t self_patch, double tol, const int32_t *cand,
+                               int32_t ncand, double *iv_out, int32_t max_iv, int64_t *nodes,
+                               int32_t method);
 
 #endif

@@ -79,7 +79,12 @@ class Material(C.Structure):
 
 class ShadeSettings(C.Structure):
     _fields_ = [("shadows", C.c_int32), ("specular", C.c_int32), ("diffuse_model", C.c_int32),
-                ("threads", C.c_int32), ("tol", C.c_double), ("penumbra_lines", C.c_int32)]
+                ("threads", C.c_int32), ("tol", C.c_double), ("penumbra_lines", C.c_int32),
+                ("shadow_method", C.c_int32)]
+
+
+# render.shadow_method -> cl_shade_settings.shadow_method (cylinderlight.h)
+SHADOW_METHODS = {"pencil": 0, "clip": 1}
 
 
 class ShadeStats(_Counts):
@@ -142,6 +147,10 @@ def _declare(h):
                                          C.c_int32, _D, C.c_int32, C.c_double)),
         "cl_row_visible": (C.c_int32, (C.c_void_p, C.POINTER(Rig), C.c_int32, _D, _D, C.c_int32,
                                        C.c_double, _D, C.c_int32)),
+        "cl_line_visible_method": (C.c_int32, (C.c_void_p, C.POINTER(Rig), C.c_int32, C.c_double,
+                                               C.c_double, _D, _D, C.c_int32, C.c_double, _I32,
+                                               C.c_int32, _D, C.c_int32, C.POINTER(C.c_int64),
+                                               C.c_int32)),
         "cl_shade": (C.c_int, (C.c_void_p, C.POINTER(Rig), C.c_int32, C.POINTER(Material),
                                C.c_int32, C.c_int64, _D, _D, _D, _I32, _I32,
                                C.POINTER(ShadeSettings), _D, _D, _D, C.POINTER(RowGroups),

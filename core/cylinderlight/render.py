@@ -75,7 +75,8 @@ def _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, want_radiance, 
         specular=int(scene.needs_specular), threads=int(s["threads"]),
         diffuse_model=_clib.DIFFUSE_STRIP if s["diffuse_model"] == "strip"
         else _clib.DIFFUSE_CYLINDER, tol=float(s["tolerance"]),
-        penumbra_lines=int(s["penumbra_lines"]))
+        penumbra_lines=int(s["penumbra_lines"]),
+        shadow_method=_clib.SHADOW_METHODS[s["shadow_method"]])
     stats = _clib.ShadeStats()
     progress = _clib.Progress()
     err = C.create_string_buffer(512)
@@ -428,6 +429,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
                      "specular": settings["specular"], "diffuse_model": settings["diffuse_model"],
                      "threads": settings["threads"],
                      "penumbra_lines": settings["penumbra_lines"],
+                     "shadow_method": settings["shadow_method"],
                      "coherence_cell": settings["coherence_cell"]},
         "left_out": left_out(scene, settings, stats, int(patch.size - hit.sum())),
         "visibility_stats": vis_stats,

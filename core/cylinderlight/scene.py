@@ -30,7 +30,7 @@ OBJECT_GEOMETRY = ("bpt", "cad", "quad", "box", "patches")
 OBJECT_KEYS = set(OBJECT_GEOMETRY) | {"material", "transform", "faces", "name"}
 RENDER_DEFAULTS = {"antialias": 2, "shadows": True, "specular": True, "tolerance": 1e-3,
                    "diffuse_model": "cylinder", "threads": 0, "penumbra_lines": 0,
-                   "coherence_cell": 32}
+                   "coherence_cell": 32, "shadow_method": "pencil"}
 GRID_KEYS = {"name", "origin", "u", "v", "nu", "nv", "normal"}
 MAX_SIDE = 16384
 MAX_SCENE_BYTES = 256 << 20  # a scene is settings and names; its models are other files
@@ -190,6 +190,9 @@ class Scene:
                              f"got {out['diffuse_model']!r}")
         for k in ("threads", "penumbra_lines", "coherence_cell"):
             out[k] = setting("render." + k, out[k])
+        if out["shadow_method"] not in ("pencil", "clip"):
+            raise SceneError("render.shadow_method must be 'pencil' or 'clip', "
+                             f"got {out['shadow_method']!r}")
         self.render = out
 
     def _load_camera(self, c):

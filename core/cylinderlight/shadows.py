@@ -79,20 +79,23 @@ def shadow_candidates(cscene, rig, P, N):
 
 
 def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
-                 candidates=None, max_iv=256):
+                 candidates=None, max_iv=256, method="pencil"):
     """Like row_visible for the row's axis moved by dy*across + dz*normal.
 
     Returns ``(intervals, nodes)``, nodes = Bezier-clipping nodes visited (0: settled by the
     bounding tests alone). `candidates` (from shadow_candidates) skips the per-patch pyramid test.
+    `method`: the shadow stage's method, "pencil" or "clip" (render.shadow_method).
     """
     P, N = _vec(P, "P"), _vec(N, "N")
     buf = np.zeros(2 * max_iv)
     nodes = C.c_int64(0)
     cand = None if candidates is None else _clib.i32(candidates)
-    rc = _lib().cl_line_visible(cscene.handle, C.byref(rig), int(row), float(dy), float(dz),
-                                _clib.ptr(P), _clib.ptr(N), int(self_patch), float(tol),
-                                _clib.ptr(cand, _clib._I32), 0 if cand is None else len(cand),
-                                _clib.ptr(buf), int(max_iv), C.byref(nodes))
+    if method not in _clib.SHADOW_METHODS:
+        raise ValueError(f"method must be one of {sorted(_clib.SHADOW_METHODS)}, got {method!r}")
+    rc = _clib.lib().cl_line_visible_method(
+        cscene.handle, C.byref(rig), int(row), float(dy), float(dz), _clib.ptr(P), _clib.ptr(N),
+        int(self_patch), float(tol), _clib.ptr(cand, _clib._I32), 0 if cand is None else len(cand),
+        _clib.ptr(buf), int(max_iv), C.byref(nodes), _clib.SHADOW_METHODS[method])
     return _intervals(rc, buf, "cl_line_visible"), int(nodes.value)
 
 

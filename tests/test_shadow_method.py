@@ -1,0 +1,268 @@
+"""The shadow stage's methods (render.shadow_method): the default "pencil" held to "clip", the
+reference (today's Bezier clipping line by line), on adversarial lines, and both to closed forms
+where one exists. Each method finds an end of a visible part to tol_x (the tolerance times the
+shortest tube) and closes gaps up to half of it, so the two may disagree on pieces of the line up
+to 2 tol_x long, never more."""
+import ctypes as C
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _shadows_util as U  # noqa: E402
+
+from cylinderlight import _clib, camera, shadows, visibility  # noqa: E402
+from cylinderlight.clscene import CScene  # noqa: E402
+from cylinderlight.patchset import PatchSet  # noqa: E402
+from cylinderlight.render import shade_points  # noqa: E402
+from cylinderlight.scene import SceneError, load_scene  # noqa: E402
+
+UP = np.array([0.0, 0.0, 1.0])
+TOL = 1e-3
+
+
+def tol_x(rig, tol=TOL):
+    return tol * min(b - a for a, b in zip(rig.x0, rig.x1))
+
+
+def disagreement(a, b, x0, x1):
+    """The pieces of [x0, x1] visible by one interval list and not the other: their lengths."""
+    cuts = sorted({x0, x1, *[v for iv in a + b for v in iv]})
+    pieces, start = [], None
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        m = 0.5 * (lo + hi)
+        differ = U.inside(np.array([m]), a)[0] != U.inside(np.array([m]), b)[0]
+        if differ and start is None:
+            start = lo
+        if not differ and start is not None:
+            pieces.append(lo - start)
+            start = None
+    if start is not None:
+        pieces.append(cuts[-1] - start)
+    return pieces
+
+
+def agree(cs, rig, row, P, N, self_patch=-1, dy=0.0, dz=0.0, tol=TOL):
+    """Both methods on one line; asserts they agree to 2 tol_x; returns (pencil's parts, hidden
+    pieces of the row seen by clip)."""
+    got = {m: shadows.line_visible(cs, rig.struct, row, P, N, dy=dy, dz=dz,
+                                   self_patch=self_patch, tol=tol, method=m)[0]
+           for m in ("pencil", "clip")}
+    pieces = disagreement(got["pencil"], got["clip"], rig.x0[0], rig.x1[-1])
+    assert max(pieces, default=0.0) <= 2.0 * tol_x(rig, tol) * (1 + 1e-9), (P, row, dy, dz, got)
+    return got["pencil"], got["clip"]
+
+
+def offsets(rig, row, P, N):
+    """The lines a row's mean takes first: the two outer edges of the width P sees and its middle
+    (cl_penumbra_span), and the axis."""
+    rc, u, t = shadows.penumbra_span(rig.struct, row, P, N)
+    out = [(0.0, 0.0)]
+    if rc > 0:
+        out += [(u[0] * s, u[1] * s) for s in (t[0], 0.5 * (t[0] + t[1]), t[1])]
+    return out
+
+
+def hidden_count(ivs, rig):
+    """Occluded stretches of the row between its visible parts (tube gaps not counted)."""
+    x0, x1 = rig.x0[0], rig.x1[-1]
+    edges = [x0] + [v for iv in ivs for v in iv] + [x1]
+    gaps = [(a, b) for a, b in zip(edges[0::2], edges[1::2]) if b - a > 1e-9]
+    tube_gaps = list(zip(rig.x1[:-1], rig.x0[1:]))
+    return sum(1 for a, b in gaps
+               if not any(abs(a - g0) < 1e-9 and abs(b - g1) < 1e-9 for g0, g1 in tube_gaps))
+
+
+@pytest.fixture(scope="module")
+def teapot():
+    scene = load_scene(os.path.join(U.SHARED, "scenes", "teapot_rows.json"))
+    cs = CScene(scene.patches)
+    cam = camera.camera_from_scene(dict(scene.camera, width=48, height=36))
+    hits = visibility.trace(cs, cam, aa=1)
+    ok = hits["patch"].reshape(-1) >= 0
+    with open(os.path.join(U.SHARED, "scenes", "teapot_rows.json")) as f:
+        lamp = json.load(f)["lamps"][0]
+    return (scene, cs, U.RigStruct.from_scene(lamp), hits["position"].reshape(-1, 3)[ok],
+            hits["normal"].reshape(-1, 3)[ok], hits["patch"].reshape(-1)[ok])
+
+
+def test_points_on_the_teapot_and_its_floor(teapot):
+    """Samples of the camera on the teapot (P on an occluder: its own patch shadows it) and on the
+    floor, every row, the axis and the outer edges of the width P sees: lid, spout and handle
+    make several hidden stretches on one line."""
+    scene, cs, rig, P, N, patch = teapot
+    rng = np.random.default_rng(3)
+    floor = scene.patches.n - 1
+    on_teapot = np.nonzero(patch != floor)[0]
+    on_floor = np.nonzero(patch == floor)[0]
+    picks = np.concatenate([rng.choice(on_teapot, 25, replace=False),
+                            rng.choice(on_floor, 25, replace=False)])
+    most = 0
+    for k in picks:
+        for row in range(len(rig.row_offsets)):
+            for dy, dz in offsets(rig, row, P[k], N[k]):
+                _, ref = agree(cs, rig, row, P[k], N[k], int(patch[k]), dy, dz)
+                most = max(most, hidden_count(ref, rig))
+    assert most >= 2  # the cases were exercised: lines with more than one hidden stretch
+
+
+def test_floor_points_with_several_hidden_stretches(teapot):
+    """Floor points next to the teapot along the rows' axis, where a line passes the spout, the
+    body and the handle: several hidden stretches, every one held."""
+    scene, cs, rig, *_ = teapot
+    many = 0
+    for x in np.linspace(-0.45, 0.45, 7):
+        for y in np.linspace(-0.25, 0.25, 5):
+            P = np.array([x, y, 0.0])
+            for row in range(len(rig.row_offsets)):
+                for dy, dz in offsets(rig, row, P, UP):
+                    _, ref = agree(cs, rig, row, P, UP, -1, dy, dz)
+                    many = max(many, hidden_count(ref, rig))
+    assert many >= 3
+
+
+def bar_rig(height=2.0):
+    return U.RigStruct([0, 0, height], [1, 0, 0], [0, -1, 0], [0.0], [-1.0], [1.0])
+
+
+@pytest.mark.parametrize("eps", [-1e-3, -1e-7, 0.0, 1e-7, 1e-3])
+def test_scan_plane_tangent_to_a_round_bar(eps):
+    """A round bar along the rows (4 exact rational patches), the row placed so that the plane
+    through P and its axis touches the bar (eps: the plane's angle off the tangent): the bar hides
+    the whole row or none of it, and both methods say the same."""
+    yc, zc, R, z0 = 0.3, 1.0, 0.1, 2.0
+    nets, _ = U.turned_bar([0.0, 0.0, 0.0], np.array([0.0, yc, zc]), R, 0.0, half=0.5)
+    cs = U.cscene_of(nets)
+    phi = math.atan2(zc, yc) + math.asin(R / math.hypot(yc, zc)) + eps  # the upper tangent
+    y_row = z0 / math.tan(phi)
+    rig = U.RigStruct([0, 0, z0], [1, 0, 0], [0, -1, 0], [-y_row], [-1.0], [1.0])
+    P = np.zeros(3)
+    pencil, _ = agree(cs, rig, 0, P, UP)
+    seen = sum(b - a for a, b in pencil)
+    # cut (eps < 0), the bar (x in [-0.5, 0.5], Z about 1.02 at the tangent) hides all of the row
+    # but about 0.02 at each end; missed (eps > 0), nothing
+    if eps < -1e-6:
+        assert seen <= 0.05
+    if eps > 1e-6:
+        assert seen >= 2.0 - 2 * tol_x(rig)
+
+
+@pytest.mark.parametrize("xc,zc,R", [(0.15, 1.0, 0.05), (-0.2, 0.6, 0.02), (0.0, 1.4, 0.2)])
+def test_grazing_silhouettes_of_round_bars(xc, zc, R):
+    """Bars across the rows: each end of the hidden stretch is where a plane through P touches the
+    bar (a silhouette grazed by the lines of sight), the closed form of _shadows_util's
+    bar_silhouette; both methods find it to tol_x, at the axis and at the outer edges of the
+    width."""
+    cs = U.cscene_of(U.round_bar_nets(xc, zc, R))
+    rig = bar_rig()
+    P = np.zeros(3)
+    tri = U.bar_silhouette(P, xc, zc, R)
+    want = sorted(2.0 * x / z for x, z in ((tri[0][0][0], tri[0][0][2]),
+                                            (tri[0][1][0], tri[0][1][2])))
+    for dy, dz in offsets(rig, 0, P, UP):
+        pencil, _ = agree(cs, rig, 0, P, UP, dy=dy, dz=dz)
+        if dy == 0.0 and dz == 0.0:
+            assert len(pencil) == 2
+            assert abs(pencil[0][1] - want[0]) <= tol_x(rig)
+            assert abs(pencil[1][0] - want[1]) <= tol_x(rig)
+
+
+def trimmed_plate(loop):
+    """A plate at z = 1 over [-1, 1]^2 with a hole (the loop, in the patch's parameters)."""
+    net = U.quad_net([[-1, -1, 1.0], [1, -1, 1.0], [1, 1, 1.0], [-1, 1, 1.0]])
+    outer = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    return CScene(PatchSet([[1, 1]], [0], net.reshape(-1, 4), face=[0],
+                           face_loop_offset=[0, 2],
+                           loop_vertex_offset=[0, 4, 4 + len(loop)], loop_uv=outer + loop))
+
+
+def polygon_chord(poly, y):
+    """The x range where the line at y crosses the polygon (straight edges), or None."""
+    xs = []
+    for (xa, ya), (xb, yb) in zip(poly, poly[1:] + poly[:1]):
+        if (ya <= y) != (yb <= y):  # half-open: a vertex on the line counts once
+            xs.append(xa + (y - ya) * (xb - xa) / (yb - ya))
+    return (min(xs), max(xs)) if xs else None
+
+
+def test_trim_boundaries():
+    """A plate at z = 1 (halfway to the row) with a round hole, a 64-gon trim loop: lines across
+    the hole, tangent to its edge and beside it; the light passes through the hole only, each
+    end where the line leaves the polygon (projected twice as far), and both methods agree."""
+    c, r = (0.55, 0.45), 0.12
+    loop = [(c[0] + r * math.cos(a), c[1] + r * math.sin(a))
+            for a in np.linspace(0.0, 2 * math.pi, 64, endpoint=False)]
+    cs = trimmed_plate(loop)
+    rig = bar_rig()
+    hole = [(2 * u - 1, 2 * v - 1) for u, v in loop]  # the plate maps (u, v) to (2u-1, 2v-1)
+    yc = 2 * c[1] - 1
+    checked = 0
+    for s in np.linspace(-0.26, 0.26, 27):
+        P = np.array([0.0, 2 * (yc + s), 0.0])  # the plane through P and the row meets the
+        for dy, dz in offsets(rig, 0, P, UP):   # plate along y = P's y / 2
+            pencil, _ = agree(cs, rig, 0, P, UP, dy=dy, dz=dz)
+            chord = polygon_chord(hole, yc + s)
+            if dy == 0.0 and chord and chord[1] - chord[0] > 4 * tol_x(rig):
+                assert len(pencil) == 1
+                assert abs(pencil[0][0] - 2 * chord[0]) <= tol_x(rig)
+                assert abs(pencil[0][1] - 2 * chord[1]) <= tol_x(rig)
+                checked += 1
+            elif dy == 0.0 and not chord:
+                assert pencil == []
+    assert checked > 10
+
+
+def test_patches_crossing_the_c_plane():
+    """Slanted walls from below P's level to above the rig, and a curved sheet through the
+    C-plane: the parts beyond the row hide nothing; both methods agree on random points."""
+    rng = np.random.default_rng(5)
+    wall = U.quad_net([[0.2, -1, -0.5], [0.9, -1, 3.0], [0.9, 1, 3.0], [0.2, 1, -0.5]])
+    sheet = np.zeros((4, 2, 4))
+    for i, (x, z) in enumerate([(-0.8, 0.5), (-0.2, 1.5), (-0.6, 2.5), (-0.1, 3.5)]):
+        for j, y in enumerate((-1.0, 1.0)):
+            sheet[i, j] = (x, y, z, 1.0)
+    cs = U.cscene_of([wall, sheet])
+    rig = U.RigStruct([0, 0, 2.0], [1, 0, 0], [0, -1, 0], [-0.3, 0.0, 0.3], [-1.0, 0.05],
+                      [-0.05, 1.0])
+    for _ in range(40):
+        P = np.array([*rng.uniform(-0.5, 0.5, 2), rng.uniform(0.0, 0.4)])
+        N = rng.normal(size=3)
+        N[2] = abs(N[2]) + 0.3
+        N /= np.linalg.norm(N)
+        for row in range(3):
+            for dy, dz in offsets(rig, row, P, N):
+                agree(cs, rig, row, P, N, dy=dy, dz=dz)
+
+
+def test_shaded_points_agree_within_the_tolerance(teapot):
+    """cl_shade with each method on the same samples: the illuminance agrees to the tolerance
+    (relative to each sample's, floored at 1e-3 of the largest)."""
+    scene, cs, rig, P, N, patch = teapot
+    k = np.random.default_rng(9).permutation(len(P))[:300]
+    E = {m: shade_points(cs, scene, P[k], N[k], self_patch=patch[k], want_radiance=False,
+                         settings={"shadow_method": m})[0] for m in ("pencil", "clip")}
+    floor = np.maximum(E["clip"], 1e-3 * E["clip"].max())
+    assert np.max(np.abs(E["pencil"] - E["clip"]) / floor) <= 2 * TOL
+
+
+def test_bad_method_is_refused(tmp_path):
+    scene = {"format": "cylinderlight-scene/1", "units": "m",
+             "objects": [{"quad": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]}],
+             "lamps": [], "render": {"shadow_method": "fast"}}
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(scene))
+    with pytest.raises(SceneError, match="render.shadow_method"):
+        load_scene(str(path))
+    cs = U.cscene_of([U.quad_net([[0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]])])
+    rig = bar_rig()
+    with pytest.raises(ValueError, match="method"):
+        shadows.line_visible(cs, rig.struct, 0, [0, 0, 0], UP, method="fast")
+    buf = np.zeros(8)
+    rc = _clib.lib().cl_line_visible_method(
+        cs.handle, C.byref(rig.struct), 0, 0.0, 0.0, _clib.ptr(_clib.f64([0, 0, 0])),
+        _clib.ptr(_clib.f64(UP)), -1, 1e-3, None, 0, _clib.ptr(buf), 4, None, 7)
+    assert rc == _clib.CL_ERR_ARG
