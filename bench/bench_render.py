@@ -5,7 +5,7 @@ them how many samples image-space coherence shaded and how many it interpolated,
 
     .venv/bin/python bench/bench_render.py [--runs 3] [--width W --height H] [--tolerance T]
         [--coherence-cell C] [--compare-exact] [--by-object] [--no-shadows] [--compare LIB]
-        [scene.json ...]
+        [--methods] [scene.json ...]
 
 --compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
 relative error of the interpolating render against it at lit pixels (illuminance and radiance:
@@ -24,6 +24,13 @@ library, e.g. the one before a change) in turn, each render in a process of its 
 times interleaved: the median times of both (wall, and the render process's CPU, less disturbed
 by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
 refined); written to build/bench/render_compare.json.
+
+--methods renders each scene with each shadow method (render.shadow_method: "pencil", the
+default, and "clip", the reference), interleaved run by run in this process: the median wall and
+process CPU time of each, their ratio, the shadow lines, and the largest difference of the
+illuminance (relative, at lit pixels) between the two images; with no scenes given, the shared
+three and bench/scenes/linkrods_rows.json (a CAD part at 400 x 300, antialias 1); written to
+build/bench/render_methods.json.
 
 Prints a table and writes build/bench/render.json. Targets (issues 4, 6, 7): teapot_rows and
 shell1_lamps under 3 s on the 2 cores here."""
@@ -151,6 +158,53 @@ def compare_builds(args):
                       {"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows})
 
 
+METHODS = ("pencil", "clip")
+
+
+def compare_methods(args):
+    """--methods: each scene rendered by both shadow methods, interleaved run by run."""
+    scenes = args.scenes if args.scenes != DEFAULT else DEFAULT + [
+        os.path.join(_bench.ROOT, "bench", "scenes", "linkrods_rows.json")]
+    rows = []
+    print(f"{'scene':<22} {'method':<7} {'total s':>8} {'CPU s':>8} {'lines':>10}   "
+          f"(median of {args.runs}, interleaved)")
+    for path in scenes:
+        scene = load_scene(path)
+        runs = {m: [] for m in METHODS}
+        last = {}
+        for _ in range(max(1, args.runs)):
+            for m in METHODS:
+                scene.render["shadow_method"] = m
+                cpu = time.process_time()
+                res = render(scene, width=args.width, height=args.height,
+                             tolerance=args.tolerance, coherence_cell=args.coherence_cell)
+                runs[m].append((res.report["time_s"]["total"], time.process_time() - cpu))
+                last[m] = res
+        st = last[METHODS[0]].report["settings"]
+        row = {"scene": os.path.basename(path), "width": st["width"], "height": st["height"],
+               "antialias": st["antialias"], "tolerance": st["tolerance"],
+               "patches": last[METHODS[0]].report["counts"]["patches"]}
+        for m in METHODS:
+            row[m] = {"total_s": statistics.median(t for t, _ in runs[m]),
+                      "cpu_s": statistics.median(c for _, c in runs[m]),
+                      "runs_total_s": [t for t, _ in runs[m]],
+                      "runs_cpu_s": [c for _, c in runs[m]],
+                      "shadow_lines": last[m].report["shading_stats"]["shadow_lines"],
+                      "shading_stats": last[m].report["shading_stats"]}
+            print(f"{row['scene']:<22} {m:<7} {row[m]['total_s']:>8.2f} {row[m]['cpu_s']:>8.2f} "
+                  f"{row[m]['shadow_lines']:>10}")
+        a, b = (last[m].channels["illuminance.Y"].astype(float) for m in METHODS)
+        lit = np.isfinite(b) & (b > 1e-3 * np.nanmax(b))
+        row["illuminance_rel_diff_max"] = float((np.abs(a - b)[lit] / b[lit]).max())
+        row["cpu_ratio"] = row["pencil"]["cpu_s"] / row["clip"]["cpu_s"]
+        row["total_ratio"] = row["pencil"]["total_s"] / row["clip"]["total_s"]
+        print(f"{'':<22} pencil / clip: wall {row['total_ratio']:.3f}, CPU {row['cpu_ratio']:.3f};"
+              f" illuminance differs by at most {row['illuminance_rel_diff_max']:.2e}")
+        rows.append(row)
+    _bench.write_json(args.output or os.path.join(_bench.OUT_DIR, "render_methods.json"),
+                      {"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=DEFAULT)
@@ -163,10 +217,14 @@ def main(argv=None):
     ap.add_argument("--by-object", action="store_true")
     ap.add_argument("--no-shadows", action="store_true")
     ap.add_argument("--compare", metavar="LIB", help="another build of the C library to time")
+    ap.add_argument("--methods", action="store_true",
+                    help="both shadow methods, interleaved (render_methods.json)")
     ap.add_argument("--output")
     args = ap.parse_args(argv)
     if args.compare:
         return compare_builds(args)
+    if args.methods:
+        return compare_methods(args)
     shadows = False if args.no_shadows else None  # None: the scene's own setting
     args.output = args.output or os.path.join(
         _bench.OUT_DIR, "render_no_shadows.json" if args.no_shadows else "render.json")

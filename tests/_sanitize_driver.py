@@ -118,6 +118,15 @@ def main():
     E, d, s, st = shade_points(scene, sc, P, N, V, np.zeros(300, np.int32),
                                np.zeros(300, np.int32))
     assert np.all(np.isfinite(E)) and st["points"] == 300
+    # both shadow methods (render.shadow_method), and a method neither is
+    E2 = shade_points(scene, sc, P, N, V, np.zeros(300, np.int32), np.zeros(300, np.int32),
+                      settings={"shadow_method": "clip"})[0]
+    assert np.all(np.isfinite(E2))
+    for m in (0, 1, 2, -1):
+        n = lib.cl_line_visible_method(scene.handle, C.byref(rs), 1, 0.01, 0.0,
+                                       _clib.vec3([0.1, 0.2, 0.0]), _clib.vec3([0, 0, 1]), 0,
+                                       1e-3, None, 0, iv, 8, None, m)
+        assert (n >= 0 or n == _clib.CL_ERR_LIMIT) if m in (0, 1) else n == _clib.CL_ERR_ARG
     # a point that sees the tubes only through a slit: its rows are shaded again (shade.c)
     slit = CScene(PatchSet.from_patches([
         bilinear([[-2, -1, .5], [.2, -1, .5], [.2, 1, .5], [-2, 1, .5]]),

@@ -207,7 +207,7 @@ typedef struct {
     cl_self_hint *hint; /* P's parameters on its own patch, shared by the lines of a point */
     /* CL_SHADOW_PENCIL: the sub-patches that need Bezier clipping wait (up to MAX_DEFER) until
      * every candidate's coarse crossings are in the cover */
-    int defer, ndefer;
+    int pencil, defer, ndefer;
     struct deferred *deferred;
 } line_ctx;
 
@@ -796,6 +796,27 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
 
 static void walk(line_ctx *c, int p, double near, node *stack, int top);
 
+/* Does no line of sight from P touch the surface of stored node tn (nor of its parts)? Then
+ * its contour form (S - P) . (S_u x S_v) keeps one sign over it: every Bernstein coefficient
+ * has it (occluders.h). In a scan plane the projection from P moves along a crossing curve only
+ * where the curve's tangent, normal to the surface's normal, points at P, so over such a node the
+ * projection of each crossing arc is monotone: the chord of its ends' projections is exact, and
+ * no closed loop of crossing lies inside. */
+static int contour_free(const line_ctx *c, const cl_occ_node *tn)
+{
+    if (tn->ncf == 0)
+        return 0;
+    const double *f = c->s->occ->cf + 4 * tn->cf, *P = c->P;
+    int pos = 0, neg = 0;
+    for (int k = 0; k < tn->ncf; k++, f += 4) {
+        double v = f[0] - (P[0] * f[1] + P[1] * f[2] + P[2] * f[3]);
+        pos += v > 0.0, neg += v < 0.0;
+        if (pos && neg)
+            return 0;
+    }
+    return pos == tn->ncf || neg == tn->ncf;
+}
+
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
@@ -892,7 +913,9 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue;
             if (proj && !tn->trimmed && flat_chords(c, tn, bl, bh))
                 continue;
-            if (tn->nchild > 0) {
+            /* the pencil method looks at a node without a fold seen from P before its children:
+             * one simple crossing settles it exactly (contour_free) */
+            if (tn->nchild > 0 && !(c->pencil && !tn->trimmed && contour_free(c, tn))) {
                 /* split as stored: the children (their boxes are tested when they are taken) */
                 for (int q = 0; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
@@ -1021,7 +1044,10 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
              * sub-patch): once they are in, refine only if what stays open exceeds tol_x */
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
-            tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
+            /* the pencil method: without a fold seen from P, the chords are the whole crossing's
+             * projection (contour_free) */
+            tight = (c->pencil && contour_free(c, tn ? tn : bn)) ||
+                    cover_gap(&c->cv, lo, hi) <= c->tol_x;
         }
         if (zmin > 0.0 &&
             ((uniform && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
@@ -1031,6 +1057,14 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         }
         if (nd.depth >= MAX_DEPTH)
             continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
+        if (tn && tn->nchild > 0) { /* the pencil method's look before the children: not settled */
+            for (int q = 0; q < tn->nchild && top < cap; q++) {
+                const cl_occ_node *ch = T->node + tn->child + q;
+                stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
+                                      tn->child + q, tn->child + q};
+            }
+            continue;
+        }
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
             *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch};
@@ -1254,6 +1288,17 @@ static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
 static void refine_deferred(line_ctx *c)
 {
     c->defer = 0;
+    /* the widest open range first: its refinement hides most of what the others may hide */
+    double key[MAX_DEFER];
+    for (int i = 0; i < c->ndefer; i++)
+        key[i] = c->deferred[i].hi - c->deferred[i].lo;
+    for (int i = 1; i < c->ndefer; i++)
+        for (int j = i; j > 0 && key[j - 1] < key[j]; j--) {
+            double k = key[j];
+            deferred w = c->deferred[j];
+            key[j] = key[j - 1], c->deferred[j] = c->deferred[j - 1];
+            key[j - 1] = k, c->deferred[j - 1] = w;
+        }
     for (int i = 0; i < c->ndefer && !c->cv.overflow && !c->cv.full; i++) {
         const deferred *w = c->deferred + i;
         if (cover_gap(&c->cv, w->lo, w->hi) <= c->tol_x) {
@@ -1307,7 +1352,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.nodes = 0;
     c.hint = hint;
     deferred waiting[MAX_DEFER];
-    c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    c.pencil = c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis);
     c.s = scene, c.P = P;
