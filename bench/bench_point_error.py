@@ -2,7 +2,8 @@
 each scene shaded by cl_shade at the tolerance, against the same samples at 1e-6 (self-convergence:
 shadow ends, width means and lobes all found a thousand times more finely), with the CPU time.
 
-    .venv/bin/python bench/bench_point_error.py [--samples 3000] [--tolerance 1e-3] [scene.json ...]
+    .venv/bin/python bench/bench_point_error.py [--samples 3000] [--tolerance 1e-3]
+        [--shadow-method pencil|clip] [scene.json ...]
 
 The error is relative to each sample's own illuminance (and radiance, R+G+B), floored at 1e-3 of
 the largest value among the samples, as the image errors of bench_render and error_vs_time are:
@@ -17,6 +18,9 @@ instead of the renderer at 1e-6: occluded_mirror, near-mirror stripes (n = 1e3 t
 hidden by an occluder's edge at five places across the lobe's footprint (the specular radiance;
 --tube-height 1 brings the tube from 2 m down to 1 m), and thin_rim, a floor point in the
 penumbra of a 6 mm rod (the illuminance). --no-sets leaves them out.
+
+--shadow-method clip measures the reference shadow method instead (render.shadow_method, the
+shading and its reference alike; written to point_error_clip.json).
 
 Prints a table and writes build/bench/point_error.json."""
 import argparse
@@ -53,10 +57,10 @@ def samples(scene, cs, n, seed):
     return P, hits["normal"].reshape(-1, 3)[pick], V, scene.patches.material[patch], patch
 
 
-def shade(scene, cs, pts, tol):
+def shade(scene, cs, pts, tol, method="pencil"):
     P, N, V, mat, patch = pts
     (E, dif, spe, st), wall, cpu = _bench.timed(lambda: shade_points(
-        cs, scene, P, N, V, mat, patch, settings={"tolerance": tol}))
+        cs, scene, P, N, V, mat, patch, settings={"tolerance": tol, "shadow_method": method}))
     return E, (dif + spe).sum(axis=1), st, cpu
 
 
@@ -66,7 +70,7 @@ def errors(x, ref):
             "rmse": float(np.sqrt(np.mean(rel ** 2)))}
 
 
-def occluded_sets(tol, tube_z=occ.TUBE_Z):
+def occluded_sets(tol, tube_z=occ.TUBE_Z, method="pencil"):
     """The occluded_mirror (its tube at height tube_z) and thin_rim sets at tolerance tol: per
     set, the samples' relative errors against the reference (relative to each sample's own value)
     and the CPU time of the renderer's shading."""
@@ -85,7 +89,7 @@ def occluded_sets(tol, tube_z=occ.TUBE_Z):
             cs = CScene(scene.patches)
             try:
                 (E, dif, spe, st), _, c = _bench.timed(lambda: shade_points(
-                    cs, scene, *args, settings={"tolerance": tol}))
+                    cs, scene, *args, settings={"tolerance": tol, "shadow_method": method}))
             finally:
                 cs.close()
             got.append(spe[0, 0] if name == "occluded_mirror" else E[0])
@@ -111,8 +115,13 @@ def main(argv=None):
     ap.add_argument("--no-sets", action="store_true", help="leave out the occluded sample sets")
     ap.add_argument("--tube-height", type=float, default=occ.TUBE_Z,
                     help="the occluded_mirror set's tube height (m; 1: footprints of 1 mm)")
-    ap.add_argument("--output", default=os.path.join(_bench.OUT_DIR, "point_error.json"))
+    ap.add_argument("--shadow-method", choices=("pencil", "clip"), default="pencil",
+                    help="render.shadow_method of the shading and its reference alike")
+    ap.add_argument("--output")
     args = ap.parse_args(argv)
+    args.output = args.output or os.path.join(_bench.OUT_DIR, "point_error.json" if
+                                              args.shadow_method == "pencil" else
+                                              f"point_error_{args.shadow_method}.json")
     rows = []
     print(f"{'scene':<18} {'samples':>7} {'cpu s':>7} {'ref cpu s':>9} {'refined':>8}   "
           "illuminance max / p99 / rmse      radiance max / p99 / rmse")
@@ -121,11 +130,12 @@ def main(argv=None):
         cs = CScene(scene.patches)
         try:
             pts = samples(scene, cs, args.samples, args.seed)
-            E, L, st, cpu = shade(scene, cs, pts, args.tolerance)
-            Er, Lr, _, cpu_ref = shade(scene, cs, pts, REFERENCE_TOL)
+            E, L, st, cpu = shade(scene, cs, pts, args.tolerance, args.shadow_method)
+            Er, Lr, _, cpu_ref = shade(scene, cs, pts, REFERENCE_TOL, args.shadow_method)
         finally:
             cs.close()
         row = {"scene": os.path.basename(path), "samples": len(E), "tolerance": args.tolerance,
+               "shadow_method": args.shadow_method,
                "cpu_s": cpu, "reference_cpu_s": cpu_ref, "rows_refined": st["rows_refined"],
                "shadow_lines": st["shadow_lines"], "illuminance": errors(E, Er),
                "radiance": errors(L, Lr) if _material_table(scene)[0].any() else None}
@@ -134,7 +144,8 @@ def main(argv=None):
         rad = fmt.format(**row["radiance"]) if row["radiance"] else "-"
         print(f"{row['scene']:<18} {len(E):>7} {cpu:>7.2f} {cpu_ref:>9.2f} "
               f"{st['rows_refined']:>8}   {fmt.format(**row['illuminance'])}   {rad}")
-    sets = [] if args.no_sets else occluded_sets(args.tolerance, args.tube_height)
+    sets = [] if args.no_sets else occluded_sets(args.tolerance, args.tube_height,
+                                                 args.shadow_method)
     for r in sets:
         e = r["error"]
         print(f"{r['set']:<18} {r['samples']:>7} {r['cpu_s']:>7.2f} {'(quadrature)':>9} "

@@ -19,6 +19,11 @@
 
     .venv/bin/python bench/bench_shadows.py [--subset 4000] [--stage 20000] [--threads 2]
         [--per-sample 3000] [--compare path/to/libcylinderlight.so] [--scenes teapot_rows,...]
+    .venv/bin/python bench/bench_shadows.py --growth-methods
+
+--growth-methods measures only 3. (thread CPU per floor point, all rows), for both shadow
+methods (render.shadow_method "pencil" and "clip") interleaved per case, and writes
+build/bench/shadows_growth.json.
 
 Per-call figures are thread CPU time (the machine may be shared); stage figures wall and CPU.
 
@@ -188,8 +193,9 @@ def rig_struct(origin, axis, across, offsets, x0, x1, radius=0.013):
     return Holder
 
 
-def growth(scene, rng, points=200):
-    """Time per floor point for all rows, with more tubes and with more (split) patches."""
+def growth(scene, rng, points=200, methods=("pencil",)):
+    """Time per floor point for all rows, with more tubes and with more (split) patches, for each
+    shadow method (interleaved per case)."""
     P = np.column_stack([rng.uniform(-0.6, 0.6, (points, 2)), np.zeros(points)])
     N = np.tile([0.0, 0.0, 1.0], (points, 1))
     o, ax, ac = [-1.275, 0.825, 1.6], [1.0, 0, 0], [0, -1.0, 0]
@@ -203,18 +209,27 @@ def growth(scene, rng, points=200):
 
     def run(cs, rig):
         nrows = rig.row_offsets.size
-        t = time.thread_time()
-        for i in range(points):
-            for r in range(nrows):
-                shadows.row_visible(cs, rig.struct, r, P[i], N[i], tol=1e-3)
-        return 1e6 * (time.thread_time() - t) / points
+        us = {}
+        for m in methods:
+            t = time.thread_time()
+            for i in range(points):
+                for r in range(nrows):
+                    shadows.line_visible(cs, rig.struct, r, P[i], N[i], tol=1e-3, method=m)
+            us[m] = 1e6 * (time.thread_time() - t) / points
+        return us
+
+    def record(us, **extra):
+        rec = dict(extra, us_per_point_all_rows=us[methods[0]])
+        if len(methods) > 1:
+            rec["by_method"] = us
+        return rec
 
     cs = CScene(teapot)
     for n, rig in rigs.items():
-        out["tubes"][n] = {"us_per_point_all_rows": run(cs, rig), "rows": int(rig.row_offsets.size)}
+        out["tubes"][n] = record(run(cs, rig), rows=int(rig.row_offsets.size))
     for k in (1, 2, 4):
         ps = split_patches(teapot, k) if k > 1 else teapot
-        out["patches"][ps.n] = {"us_per_point_all_rows": run(CScene(ps), rigs[48])}
+        out["patches"][ps.n] = record(run(CScene(ps), rigs[48]))
     return out
 
 
@@ -258,7 +273,18 @@ def main():
     ap.add_argument("--compare", help="another build of the C library to measure per sample")
     ap.add_argument("--scenes", default="teapot_rows,office,shell1_lamps")
     ap.add_argument("--per-sample-only", help=argparse.SUPPRESS)  # the --compare subprocess
+    ap.add_argument("--growth-methods", action="store_true",
+                    help="only the growth, both shadow methods (shadows_growth.json)")
     args = ap.parse_args()
+    if args.growth_methods:
+        scene = load("teapot_rows")[0]
+        g = growth(scene, np.random.default_rng(1), methods=("pencil", "clip"))
+        for kind, cases in g.items():
+            for n, v in cases.items():
+                print(f"  {n:4d} {kind}: " + ", ".join(
+                    f"{m} {us:.0f} us" for m, us in v["by_method"].items()) + " per floor point")
+        _bench.write_json(os.path.join(_bench.OUT_DIR, "shadows_growth.json"), g)
+        return
     if args.per_sample_only:
         scene, cs, P, N, patch, _ = load(args.per_sample_only)
         print(json.dumps(per_sample(scene, cs, P, N, patch, args.per_sample)))

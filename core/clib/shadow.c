@@ -23,6 +23,13 @@
  * chord's projection is surely hidden), or it is flat, or what it could still hide is below tol;
  * the chords' projections are then occluded. The visible parts are the tubes minus the union of
  * the occluded intervals.
+ * Two methods (render.shadow_method) share these tests. "clip", the reference, walks each
+ * candidate patch to its end in turn. "pencil", the default: (a) a stored sub-patch on which no
+ * line of sight from P touches the surface (its contour form, occluders.h, of one sign at P) has
+ * no fold seen from P, so one simple crossing gives its exact chord, looked at before its
+ * children; (b) a sub-patch left for Bezier clipping waits until every candidate's coarser
+ * crossings are in the occluded set (refine_deferred), which often hides its open part by then.
+ * Both hold each end to the same tolerance (tests/test_shadow_method.py).
  * Error: each end of an occluded interval is within a quarter of tol_x (tol times the shortest
  * tube) of the true one where a flat test decides, within tol_x where the hull does, and gaps up
  * to half of tol_x are closed; tests/test_shadows.py checks 0.4 tol_x on exact round bars.
