@@ -266,3 +266,31 @@ def test_bad_method_is_refused(tmp_path):
         cs.handle, C.byref(rig.struct), 0, 0.0, 0.0, _clib.ptr(_clib.f64([0, 0, 0])),
         _clib.ptr(_clib.f64(UP)), -1, 1e-3, None, 0, _clib.ptr(buf), 4, None, 7)
     assert rc == _clib.CL_ERR_ARG
+
+
+def test_curved_sheet_against_rays():
+    """A bicubic (polynomial) sheet bulging down toward the floor between two rows, seen from
+    floor points below and beside it: most of its sub-patches face P with no fold (the pencil
+    method's exact chords), its rim and bulge make the folds. Both methods against 2000 rays
+    per line on a 48 x 48 tessellation, and against each other."""
+    net = np.zeros((4, 4, 4))
+    for i in range(4):
+        for j in range(4):
+            x, y = -0.5 + i / 3, -0.4 + 0.8 * j / 3
+            sag = 0.35 if 0 < i < 3 and 0 < j < 3 else 0.0
+            net[i, j] = (x, y, 1.0 - sag + 0.1 * x, 1.0)
+    cs = U.cscene_of([net])
+    tris = U.tessellate([net], 48)
+    rig = U.RigStruct([-1.0, 0.45, 2.0], [1, 0, 0], [0, -1, 0], [0.0, 0.3, 0.6, 0.9],
+                      [0.0], [2.0])
+    spacing = 2.0 / 2000
+    rng = np.random.default_rng(11)
+    shadowed = 0
+    for _ in range(8):
+        P = np.array([*rng.uniform(-0.6, 0.6, 2), 0.0])
+        for row in range(4):
+            pencil, _ = agree(cs, rig, row, P, UP, tol=1e-4)
+            xs, vis = U.brute_visible(P, UP, rig, row, tris, 2000)
+            assert U.mismatch_distance(xs, vis, pencil) <= 2 * spacing, (P, row, pencil)
+            shadowed += not vis.all()
+    assert shadowed > 8

@@ -160,20 +160,19 @@ typedef struct {
     int64_t ncf, cap_cf;
 } builder;
 
-/* Makes room for n more entries of `size` bytes in the growing array *a (count used, *cap
- * allocated). Returns 0 or -2 when out of memory. */
-static int reserve(void **a, int64_t used, int64_t *cap, int64_t n, size_t size)
+/* The growing array a (used entries of `size` bytes, *cap allocated) with room for n more: a
+ * itself, or moved, or NULL when out of memory (a is then still valid). */
+static void *reserve(void *a, int64_t used, int64_t *cap, int64_t n, size_t size)
 {
     if (used + n <= *cap)
-        return 0;
+        return a;
     int64_t c = *cap ? 2 * *cap : 4096;
     while (c < used + n)
         c *= 2;
-    void *q = realloc(*a, (size_t)c * size);
-    if (!q)
-        return -2;
-    *a = q, *cap = c;
-    return 0;
+    void *q = realloc(a, (size_t)c * size);
+    if (q)
+        *cap = c;
+    return q;
 }
 
 /* Appends a node for the part of patch p (control points root) and returns its index, or -1 when
@@ -187,10 +186,16 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
     if (!trimmed && !cl_scene_in_trim(s, p, 0.5 * (u0 + u1), 0.5 * (v0 + v1)))
         return -1;
     int64_t ncf = du <= CL_OCC_CF_DEGREE && dv <= CL_OCC_CF_DEGREE ? 9LL * du * dv : 0;
-    if (reserve((void **)&b->node, b->nnodes, &b->cap_nodes, 1, sizeof *b->node) ||
-        reserve((void **)&b->cp, b->ncp, &b->cap_cp, n, 4 * sizeof(double)) ||
-        reserve((void **)&b->cf, b->ncf, &b->cap_cf, ncf, 4 * sizeof(double)))
+    void *q = reserve(b->node, b->nnodes, &b->cap_nodes, 1, sizeof *b->node);
+    if (!q)
         return -2;
+    b->node = q;
+    if (!(q = reserve(b->cp, b->ncp, &b->cap_cp, n, 4 * sizeof(double))))
+        return -2;
+    b->cp = q;
+    if (!(q = reserve(b->cf, b->ncf, &b->cap_cf, ncf, 4 * sizeof(double))))
+        return -2;
+    b->cf = q;
     double *cp = b->cp + 4 * b->ncp;
     cl_bez_sub_patch(root, du, dv, u0, u1, v0, v1, cp);
     cl_occ_node *nd = b->node + b->nnodes;
@@ -231,9 +236,11 @@ int cl_occluders_build(const cl_scene *s, cl_occluders **out)
     int levels = CL_OCC_MAX_LEVEL;
     for (; levels > 0; levels--) {
         double bytes = 0.0, nodes = (pow(4.0, levels + 1) - 1.0) / 3.0;
-        for (int p = 0; p < s->npatches; p++)
-            bytes += nodes * (sizeof(cl_occ_node) +
-                              32.0 * (s->degree[2 * p] + 1) * (s->degree[2 * p + 1] + 1));
+        for (int p = 0; p < s->npatches; p++) {
+            int du = s->degree[2 * p], dv = s->degree[2 * p + 1];
+            double cf = du <= CL_OCC_CF_DEGREE && dv <= CL_OCC_CF_DEGREE ? 9.0 * du * dv : 0.0;
+            bytes += nodes * (sizeof(cl_occ_node) + 32.0 * ((du + 1) * (dv + 1) + cf));
+        }
         if (bytes <= (double)OCC_BUDGET_BYTES)
             break;
     }

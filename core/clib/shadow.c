@@ -1083,7 +1083,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
          * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
          * face parallel to the tubes, trimmed), which is then split as it stands */
-        double cr[4] = {0.0, 1.0, 0.0, 1.0};
+        double cr[4];
         if (!clip_ranges(d, du, dv, cr))
             cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
         double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
