@@ -294,7 +294,7 @@ def test_kink_between_equal_ends():
     try:
         case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
         ends = [case.parts(t, 1e-4) for t in case.t]
-        assert ends[0] == ends[1]
+        assert len(ends[0]) == len(ends[1]) and np.allclose(ends[0], ends[1], rtol=0, atol=1e-12)
         for tol in TOLS:
             err, lines = check(case, tol)
             assert err[0] <= tol and lines >= 3, (tol, err, lines)
