@@ -67,87 +67,11 @@ double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3])
     return sqrt(dev) + cl_occ_twist(C);
 }
 
-/* Binomial coefficient C(n, k) as a double (n small). */
-static double binom(int n, int k)
-{
-    double b = 1.0;
-    for (int i = 1; i <= k; i++)
-        b = b * (n - k + i) / i;
-    return b;
-}
-
-/* The product of bivariate Bernstein polynomials A (degree a1 x a2, na numbers per coefficient)
- * and B (b1 x b2, nb numbers) in degree (a1 + b1) x (a2 + b2): op 0 the cross product of
- * 3-vectors, 1 their dot product, 2 a scalar A times a 3-vector B. Coefficients row by row (the
- * first index outer); out is cleared first. */
-static void bern_mul(const double *A, int a1, int a2, int na, const double *B, int b1, int b2,
-                     int nb, int op, double *out)
-{
-    int c1 = a1 + b1, c2 = a2 + b2, no = op == 1 ? 1 : 3;
-    memset(out, 0, sizeof(double) * (size_t)((c1 + 1) * (c2 + 1) * no));
-    for (int i = 0; i <= a1; i++)
-        for (int j = 0; j <= a2; j++)
-            for (int k = 0; k <= b1; k++)
-                for (int l = 0; l <= b2; l++) {
-                    double f = binom(a1, i) * binom(b1, k) / binom(c1, i + k) * binom(a2, j) *
-                               binom(b2, l) / binom(c2, j + l);
-                    const double *x = A + na * (i * (a2 + 1) + j), *y = B + nb * (k * (b2 + 1) + l);
-                    double *o = out + no * ((i + k) * (c2 + 1) + j + l);
-                    if (op == 0) {
-                        o[0] += f * (x[1] * y[2] - x[2] * y[1]);
-                        o[1] += f * (x[2] * y[0] - x[0] * y[2]);
-                        o[2] += f * (x[0] * y[1] - x[1] * y[0]);
-                    } else if (op == 1) {
-                        o[0] += f * (x[0] * y[0] + x[1] * y[1] + x[2] * y[2]);
-                    } else {
-                        for (int m = 0; m < 3; m++)
-                            o[m] += f * x[0] * y[m];
-                    }
-                }
-}
-
-int cl_occ_contour_form(const double *cp, int du, int dv, double *out)
-{
-    enum { D = CL_OCC_CF_DEGREE + 1, N2 = 2 * CL_OCC_CF_DEGREE, N3 = 3 * CL_OCC_CF_DEGREE };
-    if (du < 1 || dv < 1 || du > CL_OCC_CF_DEGREE || dv > CL_OCC_CF_DEGREE)
-        return 0;
-    int ncp = (du + 1) * (dv + 1);
-    for (int k = 1; k < ncp; k++)
-        if (cp[4 * k + 3] != cp[3])
-            return 0; /* rational: S_u x S_v is no polynomial of these */
-    double Q[D * D][3], Su[D * D][3], Sv[D * D][3], ones[D * D];
-    double Nn[N2 * N2][3], E[N3 * N3], Ne[N3 * N3][3];
-    for (int k = 0; k < ncp; k++)
-        for (int m = 0; m < 3; m++)
-            Q[k][m] = cp[4 * k + m] / cp[4 * k + 3];
-    for (int i = 0; i <= du; i++)
-        for (int j = 0; j <= dv; j++) {
-            ones[i * (dv + 1) + j] = 1.0;
-            for (int m = 0; m < 3; m++) {
-                if (i < du) /* S_u: degree (du - 1) x dv */
-                    Su[i * (dv + 1) + j][m] = du * (Q[(i + 1) * (dv + 1) + j][m] -
-                                                    Q[i * (dv + 1) + j][m]);
-                if (j < dv) /* S_v: degree du x (dv - 1) */
-                    Sv[i * dv + j][m] = dv * (Q[i * (dv + 1) + j + 1][m] - Q[i * (dv + 1) + j][m]);
-            }
-        }
-    bern_mul(&Su[0][0], du - 1, dv, 3, &Sv[0][0], du, dv - 1, 3, 0, &Nn[0][0]);
-    bern_mul(&Q[0][0], du, dv, 3, &Nn[0][0], 2 * du - 1, 2 * dv - 1, 3, 1, E);
-    bern_mul(ones, du, dv, 1, &Nn[0][0], 2 * du - 1, 2 * dv - 1, 3, 2, &Ne[0][0]);
-    int n = 9 * du * dv;
-    for (int k = 0; k < n; k++) {
-        out[4 * k] = E[k];
-        for (int m = 0; m < 3; m++)
-            out[4 * k + 1 + m] = Ne[k][m];
-    }
-    return n;
-}
-
 void cl_occluders_free(cl_occluders *o)
 {
     if (!o)
         return;
-    free(o->root), free(o->node), free(o->cp), free(o->cf);
+    free(o->root), free(o->node), free(o->cp);
     free(o);
 }
 
@@ -156,8 +80,6 @@ typedef struct {
     int64_t nnodes, cap_nodes;
     double *cp;
     int64_t ncp, cap_cp;
-    double *cf;
-    int64_t ncf, cap_cf;
 } builder;
 
 /* The growing array a (used entries of `size` bytes, *cap allocated) with room for n more: a
@@ -185,7 +107,6 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
     int trimmed = cl_occ_meets_trim(s, p, u0, u1, v0, v1);
     if (!trimmed && !cl_scene_in_trim(s, p, 0.5 * (u0 + u1), 0.5 * (v0 + v1)))
         return -1;
-    int64_t ncf = du <= CL_OCC_CF_DEGREE && dv <= CL_OCC_CF_DEGREE ? 9LL * du * dv : 0;
     void *q = reserve(b->node, b->nnodes, &b->cap_nodes, 1, sizeof *b->node);
     if (!q)
         return -2;
@@ -193,9 +114,6 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
     if (!(q = reserve(b->cp, b->ncp, &b->cap_cp, n, 4 * sizeof(double))))
         return -2;
     b->cp = q;
-    if (!(q = reserve(b->cf, b->ncf, &b->cap_cf, ncf, 4 * sizeof(double))))
-        return -2;
-    b->cf = q;
     double *cp = b->cp + 4 * b->ncp;
     cl_bez_sub_patch(root, du, dv, u0, u1, v0, v1, cp);
     cl_occ_node *nd = b->node + b->nnodes;
@@ -213,9 +131,6 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
         nd->n[m] = nq[m] / ln;
     nd->u0 = u0, nd->u1 = u1, nd->v0 = v0, nd->v1 = v1;
     nd->cp = b->ncp, nd->level = level, nd->trimmed = trimmed;
-    nd->cf = b->ncf;
-    nd->ncf = ncf ? cl_occ_contour_form(cp, du, dv, b->cf + 4 * b->ncf) : 0;
-    b->ncf += nd->ncf;
     b->ncp += n;
     return b->nnodes++;
 }
@@ -236,11 +151,9 @@ int cl_occluders_build(const cl_scene *s, cl_occluders **out)
     int levels = CL_OCC_MAX_LEVEL;
     for (; levels > 0; levels--) {
         double bytes = 0.0, nodes = (pow(4.0, levels + 1) - 1.0) / 3.0;
-        for (int p = 0; p < s->npatches; p++) {
-            int du = s->degree[2 * p], dv = s->degree[2 * p + 1];
-            double cf = du <= CL_OCC_CF_DEGREE && dv <= CL_OCC_CF_DEGREE ? 9.0 * du * dv : 0.0;
-            bytes += nodes * (sizeof(cl_occ_node) + 32.0 * ((du + 1) * (dv + 1) + cf));
-        }
+        for (int p = 0; p < s->npatches; p++)
+            bytes += nodes * (sizeof(cl_occ_node) +
+                              32.0 * (s->degree[2 * p] + 1) * (s->degree[2 * p + 1] + 1));
         if (bytes <= (double)OCC_BUDGET_BYTES)
             break;
     }
@@ -277,7 +190,7 @@ int cl_occluders_build(const cl_scene *s, cl_occluders **out)
             b.node[k].child = (int32_t)child, b.node[k].nchild = nchild;
         }
     }
-    o->node = b.node, o->nnodes = b.nnodes, o->cp = b.cp, o->cf = b.cf;
+    o->node = b.node, o->nnodes = b.nnodes, o->cp = b.cp;
     if (rc != CL_OK) {
         cl_occluders_free(o);
         return rc;

@@ -23,10 +23,6 @@ typedef struct {
     int32_t child, nchild; /* children node indices child .. child + nchild - 1 (0: a leaf) */
     int32_t level;         /* 0 at the patch's root */
     int32_t trimmed;       /* 1: a trim curve crosses it (0: wholly on its face) */
-    /* (S - P) . (S_u x S_v) in Bernstein form for any P (cl_occ_contour_form): ncf coefficients
-     * at cl_occluders.cf + 4 * cf (0: none, as for rational or high-degree patches) */
-    int64_t cf;
-    int32_t ncf;
 } cl_occ_node;
 
 typedef struct cl_occluders {
@@ -35,7 +31,6 @@ typedef struct cl_occluders {
     cl_occ_node *node;
     int64_t nnodes;
     double *cp;
-    double *cf; /* the nodes' contour forms */
 } cl_occluders;
 
 struct cl_scene;
@@ -49,16 +44,6 @@ void cl_occluders_free(cl_occluders *o);
  * curves? If not, it lies wholly on its face or wholly off it. */
 int cl_occ_meets_trim(const struct cl_scene *s, int p, double u0, double u1, double v0,
                       double v1);
-
-/* The highest degree whose sub-patches get a contour form. */
-#define CL_OCC_CF_DEGREE 5
-
-/* The contour form of a polynomial sub-patch (all weights equal) of degree (du, dv), both in
- * 1..CL_OCC_CF_DEGREE: c(P) = (S - P) . (S_u x S_v), of degree (3du - 1, 3dv - 1), whose
- * Bernstein coefficients are e_k - P . n_k. Writes (e_k, n_k) as 4 numbers per coefficient to
- * out (capacity 4 * 9 * du * dv) and returns their count, or 0 for a rational sub-patch. Where
- * every coefficient has one strict sign no line of sight from P touches the sub-patch. */
-int cl_occ_contour_form(const double *cp, int du, int dv, double *out);
 
 /* The corners (u,v) = (0,0), (1,0), (1,1), (0,1) of a sub-patch (Euclidean), from its control
  * points. */

@@ -24,11 +24,9 @@
  * the chords' projections are then occluded. The visible parts are the tubes minus the union of
  * the occluded intervals.
  * Two methods (render.shadow_method) share these tests. "clip", the reference, walks each
- * candidate patch to its end in turn. "pencil", the default: (a) a stored sub-patch on which no
- * line of sight from P touches the surface (its contour form, occluders.h, of one sign at P) has
- * no fold seen from P, so one simple crossing gives its exact chord, looked at before its
- * children; (b) a sub-patch left for Bezier clipping waits until every candidate's coarser
- * crossings are in the occluded set (refine_deferred), which often hides its open part by then.
+ * candidate patch to its end in turn. "pencil", the default: a sub-patch left for Bezier
+ * clipping waits until every candidate's coarser crossings are in the occluded set
+ * (refine_deferred), which often hides its open part by then.
  * Both hold each end to the same tolerance (tests/test_shadow_method.py).
  * Error: each end of an occluded interval is within a quarter of tol_x (tol times the shortest
  * tube) of the true one where a flat test decides, within tol_x where the hull does, and gaps up
@@ -214,7 +212,7 @@ typedef struct {
     cl_self_hint *hint; /* P's parameters on its own patch, shared by the lines of a point */
     /* CL_SHADOW_PENCIL: the sub-patches that need Bezier clipping wait (up to MAX_DEFER) until
      * every candidate's coarse crossings are in the cover */
-    int pencil, defer, ndefer;
+    int defer, ndefer;
     struct deferred *deferred;
 } line_ctx;
 
@@ -803,27 +801,6 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
 
 static void walk(line_ctx *c, int p, double near, node *stack, int top);
 
-/* Does no line of sight from P touch the surface of stored node tn (nor of its parts)? Then
- * its contour form (S - P) . (S_u x S_v) keeps one sign over it: every Bernstein coefficient
- * has it (occluders.h). In a scan plane the projection from P moves along a crossing curve only
- * where the curve's tangent, normal to the surface's normal, points at P, so over such a node the
- * projection of each crossing arc is monotone: the chord of its ends' projections is exact, and
- * no closed loop of crossing lies inside. */
-static int contour_free(const line_ctx *c, const cl_occ_node *tn)
-{
-    if (tn->ncf == 0)
-        return 0;
-    const double *f = c->s->occ->cf + 4 * tn->cf, *P = c->P;
-    int pos = 0, neg = 0;
-    for (int k = 0; k < tn->ncf; k++, f += 4) {
-        double v = f[0] - (P[0] * f[1] + P[1] * f[2] + P[2] * f[3]);
-        pos += v > 0.0, neg += v < 0.0;
-        if (pos && neg)
-            return 0;
-    }
-    return pos == tn->ncf || neg == tn->ncf;
-}
-
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
@@ -920,9 +897,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue;
             if (proj && !tn->trimmed && flat_chords(c, tn, bl, bh))
                 continue;
-            /* the pencil method looks at a node without a fold seen from P before its children:
-             * one simple crossing settles it exactly (contour_free) */
-            if (tn->nchild > 0 && !(c->pencil && !tn->trimmed && contour_free(c, tn))) {
+            if (tn->nchild > 0) {
                 /* split as stored: the children (their boxes are tested when they are taken) */
                 for (int q = 0; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
@@ -1051,10 +1026,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
              * sub-patch): once they are in, refine only if what stays open exceeds tol_x */
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
-            /* the pencil method: without a fold seen from P, the chords are the whole crossing's
-             * projection (contour_free) */
-            tight = (c->pencil && contour_free(c, tn ? tn : bn)) ||
-                    cover_gap(&c->cv, lo, hi) <= c->tol_x;
+            tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
         }
         if (zmin > 0.0 &&
             ((uniform && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
@@ -1064,14 +1036,6 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         }
         if (nd.depth >= MAX_DEPTH)
             continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
-        if (tn && tn->nchild > 0) { /* the pencil method's look before the children: not settled */
-            for (int q = 0; q < tn->nchild && top < cap; q++) {
-                const cl_occ_node *ch = T->node + tn->child + q;
-                stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
-                                      tn->child + q, tn->child + q};
-            }
-            continue;
-        }
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
             *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch};
@@ -1359,7 +1323,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.nodes = 0;
     c.hint = hint;
     deferred waiting[MAX_DEFER];
-    c.pencil = c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis);
     c.s = scene, c.P = P;
