@@ -294,3 +294,33 @@ def test_curved_sheet_against_rays():
             assert U.mismatch_distance(xs, vis, pencil) <= 2 * spacing, (P, row, pencil)
             shadowed += not vis.all()
     assert shadowed > 8
+
+
+@pytest.mark.xfail(strict=True, reason="both methods hide windows of 0.12-0.31 m that rays on a "
+                   "tessellation (50 to 800 per side, converged) see, at offsets -0.00975 and "
+                   "-0.0065 across row 4; a bug of the shared tests, not found yet")
+def test_vertical_ruled_face_seen_from_below():
+    """A face of the linkrods part (bench/scenes/linkrods_rows.json): a cubic curve swept 75 mm
+    upward, seen from a floor point beside it along the lines across row 4's width; the
+    lines of sight pass above and below its rim. Both methods against rays on a fine
+    tessellation (a shortcut that took such a face's chord as exact hid 0.43 m of the row that
+    the rays see at offset -0.00325)."""
+    xy = [(-0.04883083964556534, -0.03750000000000708), (0.00505716471337625, -0.018909869034031),
+          (0.05240356254463552, -0.008641326678490435), (0.10116916035439938, -0.0125000000000128)]
+    net = np.array([[[x, y, z, 1.0] for z in (0.059993081617799975, 0.1349930816178001)]
+                    for x, y in xy])
+    cs = U.cscene_of([net])
+    tris = U.tessellate([net], 200)
+    origin = np.array([-1.275, 0.825, 1.6])
+    offsets, x0 = [0.15 * k for k in range(12)], [0.65 * k for k in range(4)]
+    x1 = [x + 0.6 for x in x0]
+    rig = U.RigStruct(origin, [1, 0, 0], [0, -1, 0], offsets, x0, x1, 0.013)
+    P, row = np.array([0.09974346, -0.03447182, 0.0]), 4
+    _, u, t = shadows.penumbra_span(rig.struct, row, P, UP)
+    for s in np.linspace(t[0], t[1], 9):
+        dy, dz = u[0] * s, u[1] * s
+        pencil, _ = agree(cs, rig, row, P, UP, dy=dy, dz=dz, tol=1e-6)
+        moved = U.RigStruct(origin + dy * rig.across + dz * rig.normal, [1, 0, 0], [0, -1, 0],
+                            offsets, x0, x1, 0.013)
+        xs, vis = U.brute_visible(P, UP, moved, row, tris, 4000)
+        assert U.mismatch_distance(xs, vis, pencil) <= 2 * (x1[-1] - x0[0]) / 4000, (s, pencil)
