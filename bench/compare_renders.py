@@ -9,7 +9,6 @@ explained and within 1e-6).
 
 Writes build/bench/render_identity.json."""
 import argparse
-import json
 import os
 import subprocess
 import sys

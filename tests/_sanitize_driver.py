@@ -116,6 +116,17 @@ def main():
     E, d, s, st = shade_points(scene, sc, P, N, V, np.zeros(300, np.int32),
                                np.zeros(300, np.int32))
     assert np.all(np.isfinite(E)) and st["points"] == 300
+    # both shadow methods (render.shadow_method), and a method neither is
+    E2 = shade_points(scene, sc, P, N, V, np.zeros(300, np.int32), np.zeros(300, np.int32),
+                      settings={"shadow_method": "clip"})[0]
+    assert np.all(np.isfinite(E2))
+    count = np.zeros(1, np.int32)
+    for m in (0, 1, 2, -1):
+        rc, _ = _clib.status("cl_probe_line_visible", scene.handle, _clib.ref(rs), 1, 0.01, 0.0,
+                             _clib.ptr(_clib.f64([0.1, 0.2, 0.0])), _clib.ptr(_clib.f64([0, 0, 1])),
+                             0, 1e-3, None, 0, _clib.ptr(np.zeros(16)), 8, _clib.ptr(count, _clib._I32),
+                             None, m)
+        assert rc in (_clib.CL_OK, _clib.CL_ERR_LIMIT) if m in (0, 1) else rc == _clib.CL_ERR_ARG
     # a point that sees the tubes only through a slit: its rows are shaded again (shade.c)
     slit = CScene(PatchSet.from_patches([
         bilinear([[-2, -1, .5], [.2, -1, .5], [.2, 1, .5], [-2, 1, .5]]),

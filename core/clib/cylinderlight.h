@@ -204,6 +204,10 @@ typedef struct {
     int32_t normalised;  /* 1: scene format lobe (n+1)/(2 pi); 0: the paper's */
 } cl_material;
 
+/* The shadow stage's methods (render.shadow_method): both find the visible parts to the same
+ * tolerance; "clip" is the reference. */
+enum { CL_SHADOW_PENCIL = 0, CL_SHADOW_CLIP = 1 };
+
 typedef struct {
     int32_t shadows;       /* 0: no occlusion tests */
     int32_t specular;      /* 0: skip the specular term */
@@ -213,6 +217,8 @@ typedef struct {
     int32_t penumbra_lines;/* 0: the light averaged across each tube's width adaptively, to tol;
                               n > 0: n fixed linear sources across it (the paper's remedy for
                               penumbra stripes, sec. 5) */
+    int32_t shadow_method; /* CL_SHADOW_PENCIL (0, the default) or CL_SHADOW_CLIP (the
+                              reference): how the shadow stage orders its work (shadow.h) */
 } cl_shade_settings;
 
 /* Counts of what was left out (pruning), for the report. */
@@ -415,13 +421,14 @@ CL_API int cl_probe_shadow_candidates(const cl_scene *scene, const cl_rig *rig,
                                       int32_t max_cand, int32_t *ncand, char *err, int errlen);
 
 /* cl_row_visible for the row's axis moved by dy*across + dz*normal (the penumbra's lines across
- * the width), optionally testing only the ncand patches cand; *nodes: Bezier-clipping nodes
- * visited (NULL: not counted). */
+ * the width), optionally testing only the ncand patches cand, by the shadow method `method`
+ * (CL_SHADOW_PENCIL or CL_SHADOW_CLIP); *nodes: Bezier-clipping nodes visited (NULL: not
+ * counted). */
 CL_API int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
                                  double dy, double dz, const double P[3], const double N[3],
                                  int32_t self_patch, double tol, const int32_t *cand,
                                  int32_t ncand, double *iv_out, int32_t max_iv, int32_t *niv,
-                                 int64_t *nodes, char *err, int errlen);
+                                 int64_t *nodes, int32_t method, char *err, int errlen);
 
 /* The span of offsets across the width of row `row` that P sees (penumbra.h): direction u
  * (across, normal) and range t in front of P's tangent plane; *seen = 0 when all of the width is

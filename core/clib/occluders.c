@@ -82,6 +82,21 @@ typedef struct {
     int64_t ncp, cap_cp;
 } builder;
 
+/* The growing array a (used entries of `size` bytes, *cap allocated) with room for n more: a
+ * itself, or moved, or NULL when out of memory (a is then still valid). */
+static void *reserve(void *a, int64_t used, int64_t *cap, int64_t n, size_t size)
+{
+    if (used + n <= *cap)
+        return a;
+    int64_t c = *cap ? 2 * *cap : 4096;
+    while (c < used + n)
+        c *= 2;
+    void *q = realloc(a, (size_t)c * size);
+    if (q)
+        *cap = c;
+    return q;
+}
+
 /* Appends a node for the part of patch p (control points root) and returns its index, or -1 when
  * the part is wholly trimmed away, -2 when out of memory. */
 static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root, int level,
@@ -92,22 +107,13 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
     int trimmed = cl_occ_meets_trim(s, p, u0, u1, v0, v1);
     if (!trimmed && !cl_scene_in_trim(s, p, 0.5 * (u0 + u1), 0.5 * (v0 + v1)))
         return -1;
-    if (b->nnodes == b->cap_nodes) {
-        int64_t cap = b->cap_nodes ? 2 * b->cap_nodes : 256;
-        cl_occ_node *q = realloc(b->node, (size_t)cap * sizeof *q);
-        if (!q)
-            return -2;
-        b->node = q, b->cap_nodes = cap;
-    }
-    if (b->ncp + n > b->cap_cp) {
-        int64_t cap = b->cap_cp ? 2 * b->cap_cp : 4096;
-        while (cap < b->ncp + n)
-            cap *= 2;
-        double *q = realloc(b->cp, (size_t)cap * 4 * sizeof *q);
-        if (!q)
-            return -2;
-        b->cp = q, b->cap_cp = cap;
-    }
+    void *q = reserve(b->node, b->nnodes, &b->cap_nodes, 1, sizeof *b->node);
+    if (!q)
+        return -2;
+    b->node = q;
+    if (!(q = reserve(b->cp, b->ncp, &b->cap_cp, n, 4 * sizeof(double))))
+        return -2;
+    b->cp = q;
     double *cp = b->cp + 4 * b->ncp;
     cl_bez_sub_patch(root, du, dv, u0, u1, v0, v1, cp);
     cl_occ_node *nd = b->node + b->nnodes;

@@ -123,7 +123,8 @@ int cl_probe_shadow_candidates(const cl_scene *scene, const cl_rig *rig, const d
 int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                           double dz, const double P[3], const double N[3], int32_t self_patch,
                           double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                          int32_t max_iv, int32_t *niv, int64_t *nodes, char *err, int errlen)
+                          int32_t max_iv, int32_t *niv, int64_t *nodes, int32_t method, char *err,
+                          int errlen)
 {
     int rc = cl_check_shadow_point(scene, rig, row, P, N, self_patch, tol, err, errlen);
     if (rc != CL_OK)
@@ -140,8 +141,11 @@ int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
         if (cand[k] < 0 || cand[k] >= scene->npatches)
             return cl_fail(err, errlen, CL_ERR_ARG, "candidate %d: patch %d out of range", k,
                            cand[k]);
-    int32_t n = cl_line_visible(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes);
+    if (method != CL_SHADOW_PENCIL && method != CL_SHADOW_CLIP)
+        return cl_fail(err, errlen, CL_ERR_ARG, "shadow method %d is neither %d (pencil) nor %d "
+                       "(clip)", method, CL_SHADOW_PENCIL, CL_SHADOW_CLIP);
+    int32_t n = cl_line_visible_method(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
+                                       iv_out, max_iv, nodes, method);
     return cl_visible_status(n, max_iv, niv, err, errlen);
 }
 

@@ -88,7 +88,12 @@ class Material(C.Structure):
 
 class ShadeSettings(C.Structure):
     _fields_ = [("shadows", C.c_int32), ("specular", C.c_int32), ("diffuse_model", C.c_int32),
-                ("threads", C.c_int32), ("tol", C.c_double), ("penumbra_lines", C.c_int32)]
+                ("threads", C.c_int32), ("tol", C.c_double), ("penumbra_lines", C.c_int32),
+                ("shadow_method", C.c_int32)]
+
+
+# render.shadow_method -> cl_shade_settings.shadow_method (cylinderlight.h)
+SHADOW_METHODS = {"pencil": 0, "clip": 1}
 
 
 class ShadeStats(_Counts):
@@ -224,7 +229,7 @@ def _declare(h):
         "cl_probe_shadow_candidates": (scene, rig, _D, _D, _I32, C.c_int32, _I32),
         "cl_probe_line_visible": (scene, rig, C.c_int32, C.c_double, C.c_double, _D, _D,
                                   C.c_int32, C.c_double, _I32, C.c_int32, _D, C.c_int32, _I32,
-                                  _I64),
+                                  _I64, C.c_int32),
         "cl_probe_penumbra_span": (rig, C.c_int32, _D, _D, _D, _D, _I32),
         "cl_probe_penumbra_mean": (LINE_LIGHT, C.c_void_p, _D, C.c_int32, C.c_double, _D, _D),
         "cl_probe_bez_eval": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, _D, _D, _D),
@@ -603,14 +608,15 @@ def shadow_candidates(scene, rig, P, N, max_cand):
 
 
 def line_visible(scene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
-                 candidates=None, max_iv=256):
-    """(intervals, Bezier-clipping nodes visited)."""
+                 candidates=None, max_iv=256, method=0):
+    """(intervals, Bezier-clipping nodes visited); method: SHADOW_METHODS' value."""
     buf = np.zeros(2 * max(int(max_iv), 0))
     cand = None if candidates is None else i32(candidates)
     n, nodes = C.c_int32(), C.c_int64(0)
     _call("cl_probe_line_visible", scene, C.byref(rig), int(row), float(dy), float(dz),
           ptr(_vec(P, "P")), ptr(_vec(N, "N")), int(self_patch), float(tol), ptr(cand, _I32),
-          0 if cand is None else len(cand), ptr(buf), int(max_iv), C.byref(n), C.byref(nodes))
+          0 if cand is None else len(cand), ptr(buf), int(max_iv), C.byref(n), C.byref(nodes),
+          int(method))
     return _pairs(buf, n.value), int(nodes.value)
 
 

@@ -224,8 +224,10 @@ class RenderSettings(_SceneEntry):
     penumbra_lines: int = 0
     coherence_cell: int = 32
     max_work: float = 60.0  # seconds: work estimated beyond it is refused (memory.check_work)
+    shadow_method: str = "pencil"
 
-    DIFFUSE_MODELS = ("cylinder", "strip")
+    # the keys that name one of a few choices
+    CHOICES = {"diffuse_model": ("cylinder", "strip"), "shadow_method": ("pencil", "clip")}
 
     @staticmethod
     def from_dict(r, key="render"):
@@ -235,10 +237,11 @@ class RenderSettings(_SceneEntry):
             value = r.get(k, getattr(RenderSettings, k))
             if f"render.{k}" in LIMITS:
                 out[k] = setting(f"render.{k}", value, where=f"{key}.{k}")
-            elif k == "diffuse_model":
-                if value not in RenderSettings.DIFFUSE_MODELS:
-                    raise SceneError(f"{key}.diffuse_model must be 'cylinder' or 'strip', "
-                                     f"got {value!r}")
+            elif k in RenderSettings.CHOICES:
+                choices = RenderSettings.CHOICES[k]
+                if not isinstance(value, str) or value not in choices:
+                    raise SceneError(f"{key}.{k} must be " + " or ".join(f"'{c}'" for c in choices)
+                                     + f", got {value!r}")
                 out[k] = value
             else:
                 out[k] = truth(value, f"{key}.{k}")

@@ -29,14 +29,17 @@ def shadow_candidates(cscene, rig, P, N):
 
 
 def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
-                 candidates=None, max_iv=256):
+                 candidates=None, max_iv=256, method="pencil"):
     """Like row_visible for the row's axis moved by dy*across + dz*normal.
 
     Returns ``(intervals, nodes)``, nodes = Bezier-clipping nodes visited (0: settled by the
     bounding tests alone). `candidates` (from shadow_candidates) skips the per-patch pyramid test.
+    `method`: the shadow stage's method, "pencil" or "clip" (render.shadow_method).
     """
+    if method not in _clib.SHADOW_METHODS:
+        raise ValueError(f"method must be one of {sorted(_clib.SHADOW_METHODS)}, got {method!r}")
     return _clib.line_visible(cscene.handle, rig, row, P, N, dy, dz, self_patch, tol, candidates,
-                              max_iv)
+                              max_iv, _clib.SHADOW_METHODS[method])
 
 
 def penumbra_span(rig, row, P, N):
