@@ -3,7 +3,7 @@
 
 The samples are shaded by cl_shade on one thread without shadows or specular, so the time is the
 per-point loop calling cl_row_illuminance once per row. Rows share work (the long lines' plane
-normals, eq. 2, and for the cylinder its silhouette), so a row of many tubes costs less per tube
+normals, eq. (2), and for the cylinder its silhouette), so a row of many tubes costs less per tube
 than many rows of one tube: the fit t = a * rows + b * tubes per sample separates the two.
 
     .venv/bin/python bench/bench_diffuse.py [--samples 4000]

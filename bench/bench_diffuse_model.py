@@ -115,7 +115,7 @@ def plot(rows, path):
     axes[0].set_ylabel("|relative error| vs true cylinder (dotted: cylinder model)")
     axes[0].set_title("receiver facing the tube centre")
     axes[1].set_title("beside the middle, normal tilted about the axis")
-    fig.suptitle("T8 tube d = 26 mm, length 1.2 m: rotated strip (eq. 2) vs exact cylinder")
+    fig.suptitle("T8 tube d = 26 mm, length 1.2 m: rotated strip (eq. (2)) vs exact cylinder")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 

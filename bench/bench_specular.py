@@ -1,14 +1,14 @@
-"""Specular stage (paper sec. 6, eq. 7-10): error against run time for tolerances 1e-1 .. 1e-5, and
-the time with and without the cone of eq. (10), on teapot_rows and shell1_lamps (n = 20000).
+"""Specular stage (paper sec. 6, eq. (7)-(10)): error against run time for tolerances 1e-1 .. 1e-5,
+and the time with and without the cone of eq. (10), on teapot_rows and shell1_lamps (n = 20000).
 
 The configurations are the shiny samples of each scene's own render (its camera, 640 x 480,
 antialias 2: the library's visibility pass gives position and normal, the camera the view, hence
 the mirror direction R). Timing runs in C (the library's probe cl_probe_specular_stage, looping
-over points and rows the way cl_shade does: the cone test of eq. 10, then cl_row_specular;
+over points and rows the way cl_shade does: the cone test of eq. (10), then cl_row_specular;
 unshadowed), in thread CPU time, one thread; the stage of a full render is every shiny sample's
 time shared by 2 cores.
 Also timed: without the cone (every row and tube integrated), and with cl_specular_row_range
-(eq. 10's box across the rows, once per point) before the per-row test, which is what cl_shade
+(eq. (10)'s box across the rows, once per point) before the per-row test, which is what cl_shade
 does. Stage times are the median of --runs runs; per call: the cone tests alone (the same loop
 without cl_row_specular) per (point, row) pair, and the rest per row integrated.
 The error of each point's specular sum over all rows is measured against tests/_specular_util.py

@@ -1,6 +1,6 @@
 """The size of live mode's next update from the last one's time: a render without shadows takes
-time in proportion to its pixels (the shading of each sample dominates: shell1 without shadows,
-0.036 s at 80 x 60 and 0.22 s at 320 x 240, bench/bench_live.py), so the pixels are scaled by the
+time in proportion to its pixels (the shading of each sample dominates; bench/bench_live.py
+measures it), so the pixels are scaled by the
 target time over the time taken, at most doubled or halved at a time so that one slow update (a
 busy machine) does not swing the size."""
 import math

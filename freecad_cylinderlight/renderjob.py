@@ -34,12 +34,12 @@ class RenderJob(QtCore.QObject):
     is neither saved nor kept."""
 
     STAGES = {"preview": "Preview", "visibility": "Visible surfaces", "shading": "Shading"}
-    # the visible-surface pass's share of a render's time, with and without shadows (the three
-    # shared scenes at 640 x 480: 0.3-4 % and 15-17 %, bench/bench_render.py), so that the bar
+    # the visible-surface pass's share of a render's time, with and without shadows (as
+    # bench/bench_render.py measures it on the shared scenes), so that the bar
     # moves with the time; the shading stage's own progress follows its exact shading
     VISIBILITY_SHARE = {True: 0.03, False: 0.17}
-    # the preview's share of a render with shadows (the shared scenes at half size without
-    # shadows: 0.55-1.3 s, against 9-91 s at 640 x 480 with them; README, measured figures)
+    # the preview's share of a render with shadows (a half-size render without shadows against
+    # the full one with them, bench/bench_render.py)
     PREVIEW_SHARE = 0.02
     PREVIEW_NOTE = "Preview: half size, no shadows; the full render {}"
 

@@ -1,5 +1,5 @@
-"""Lambert's polygon formula (eq. 1), the paper's strip model (eq. 2), flat and linear sources and
-the long-tube limit, against independent quadrature and closed forms
+"""Lambert's polygon formula (eq. (1)), the paper's strip model (eq. (2)), flat and linear sources
+and the long-tube limit, against independent quadrature and closed forms
 (tests/reference/planar.py)."""
 
 import numpy as np
@@ -141,7 +141,7 @@ def test_visible_intervals_add_up(kind, model):
 
 
 def test_visible_piece_of_the_strip_is_the_sub_rectangle():
-    """A visible interval of the paper's strip is the strip over that interval (eq. 2 summed over
+    """A visible interval of the paper's strip is the strip over that interval (eq. (2) summed over
     the visible segments)."""
     rig = one_tube([0, 0, 2], [1, 0, 0], [0, -1, 0], 0.013, 0.0, 1.2)
     for P, N in (([0.3, 0.4, 0.7], [0, 0, 1]), ([1.6, -0.2, 1.0], [-0.6, 0, 0.8])):

@@ -281,7 +281,7 @@ def test_no_flicker_between_neighbouring_points(teapot):
 # ----------------------------------------------------------------------------------------------
 # the API
 def test_candidates_and_the_hierarchy(teapot):
-    """The per-rig candidates (eq. 4 pyramid) change nothing; a point the teapot cannot shadow
+    """The per-rig candidates (eq. (4) pyramid) change nothing; a point the teapot cannot shadow
     (far away on the floor) is settled without clipping."""
     nets, cs, rig, _ = teapot
     rng = np.random.default_rng(5)

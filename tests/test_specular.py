@@ -1,5 +1,6 @@
-"""Specular reflection of the tubes (paper sec. 6, eq. 7-10): cl_row_specular against an independent
-area quadrature (tests/_specular_util.py), the mirror limit, smoothness, the far lobe, eq. (10)."""
+"""Specular reflection of the tubes (paper sec. 6, eq. (7)-(10)): cl_row_specular against an
+independent area quadrature (tests/_specular_util.py), the mirror limit, smoothness, the far lobe,
+eq. (10)."""
 import math
 import random
 import threading
@@ -289,7 +290,7 @@ def test_cone_is_conservative():
 
 
 def test_row_range_bounds_every_row_in_the_cone():
-    """Eq. (10)'s box across the rows contains every row the per-row cone test keeps, and is not
+    """eq. (10)'s box across the rows contains every row the per-row cone test keeps, and is not
     much wider where the cone's trace lies within the rig (the box ignores the tubes' ends)."""
     rng = random.Random(8)
     offsets = [-1.0 + 0.004 * i for i in range(501)]

@@ -107,7 +107,8 @@ static void curve_eval(const double *pts, int n, double t, double H[4], double d
 int cl_bez_eval(const double *cp, int du, int dv, double u, double v, double P[3], double Pu[3],
                 double Pv[3])
 {
-    /* Evaluate every row along v, then the resulting curves along u (and its v-derivative). */
+    /* The rational patch of eq. (3) and its derivatives: every row evaluated along v, then the
+     * resulting curves along u (de Casteljau on the homogeneous points). */
     double row[4 * 33], drow[4 * 33], H[4], Hu[4], Hv[4], dummy[4];
     for (int i = 0; i <= du; i++)
         curve_eval(cp + 4L * i * (dv + 1), dv, v, row + 4 * i, drow + 4 * i);
@@ -195,7 +196,8 @@ void cl_bez_plane_values(const double *cp, int du, int dv, const double plane[4]
 
 int cl_bez_clip_range(const double *d, int du, int dv, int along, double *lo, double *hi)
 {
-    /* For each parameter index i the column's min and max bound the hull from below and above;
+    /* Bezier clipping of d(u, v) = sum W_ij d_ij B_i(u) B_j(v) = 0 (eq. (6)) along one parameter.
+     * For each parameter index i the column's min and max bound the hull from below and above;
      * the hull meets zero on [lo, hi] = the extreme crossings of all segments joining a point on or
      * below zero to one on or above zero (the hull's crossings are among them). */
     int n = along == 0 ? du : dv, m = along == 0 ? dv : du;

@@ -47,7 +47,7 @@ void cl_bez_bounds(const double *cp, int du, int dv, double lo[3], double hi[3])
 
 /* Signed functions for Bezier clipping: d[i*(dv+1)+j] = plane . (w x, w y, w z, w) with
  * plane = (a, b, c, e): the numerator of a*x + b*y + c*z + e, which has the sign of the distance
- * since w > 0 (eq. 5-6 in homogeneous form). */
+ * since w > 0 (eq. (5)-(6) in homogeneous form). */
 void cl_bez_plane_values(const double *cp, int du, int dv, const double plane[4], double *d);
 
 /* Bezier clipping (Nishita, Sederberg, Kakimoto 1990) of one scalar Bezier function along one

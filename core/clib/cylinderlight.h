@@ -162,7 +162,8 @@ typedef struct {
 
 /* Diffuse model of a tube for cl_row_illuminance. */
 #define CL_DIFFUSE_CYLINDER 0 /* exact silhouette of the true cylinder (beyond the paper) */
-#define CL_DIFFUSE_STRIP 1    /* the paper's thin rectangle through the axis rotated to face P (eq. 2) */
+#define CL_DIFFUSE_STRIP 1    /* the paper's thin rectangle through the axis rotated to face P
+                               * (eq. (2)) */
 
 /* Illuminance (lux) at P with normal N (non-zero, any length) from the parts [iv[2k], iv[2k+1]]
  * (k < niv, axis coordinate x, sorted, disjoint, inside the row's tubes) of row `row` of the rig:
@@ -229,7 +230,7 @@ typedef struct {
     int64_t rows_unshadowed;    /* rows whose tubes were wholly visible (shadow test passed) */
     int64_t rows_shadowed;      /* rows partly or wholly hidden by patches */
     int64_t specular_points;    /* points with a specular material */
-    int64_t specular_rows;      /* rows inside the specular cone (eq. 10) */
+    int64_t specular_rows;      /* rows inside the specular cone (eq. (10)) */
     int64_t specular_rows_skipped; /* rows outside it */
     int64_t shadow_lines;       /* lines across the tubes' widths tested for shadows */
     int64_t rows_refined;       /* rows shaded again with a finer visibility: their error estimate
@@ -391,13 +392,13 @@ CL_API int cl_probe_row_specular(const cl_rig *rig, int32_t row, const double P[
                                  int32_t methods, cl_specular_stats *stats, double *I, char *err,
                                  int errlen);
 
-/* Eq. (10) for one row: *inside = 1 when some tube of the row may lie inside the cone about R
+/* eq. (10) for one row: *inside = 1 when some tube of the row may lie inside the cone about R
  * holding all but tol^2/2 of the normalised lobe, 0 when cl_row_specular gives exactly 0. */
 CL_API int cl_probe_row_in_specular_cone(const cl_rig *rig, int32_t row, const double P[3],
                                          const double R[3], double n, double tol,
                                          int32_t *inside, char *err, int errlen);
 
-/* Eq. (10) across the rows: *any = 1 and range = the row offsets that may meet that cone, or
+/* eq. (10) across the rows: *any = 1 and range = the row offsets that may meet that cone, or
  * *any = 0 when no row can (specular.h). */
 CL_API int cl_probe_specular_row_range(const cl_rig *rig, const double P[3], const double R[3],
                                        double n, double tol, double range[2], int32_t *any,
@@ -414,7 +415,7 @@ CL_API int cl_probe_specular_stage(const cl_rig *rig, int64_t npts, const double
                                    cl_specular_stats *stats, int64_t *visited, double *cpu_s,
                                    char *err, int errlen);
 
-/* Eq. (4): the patches that may shadow P from the rig (the pyramid of P over the C-plane and the
+/* eq. (4): the patches that may shadow P from the rig (the pyramid of P over the C-plane and the
  * tangent plane), up to max_cand of them in cand, their number in *ncand (CL_ERR_LIMIT: more). */
 CL_API int cl_probe_shadow_candidates(const cl_scene *scene, const cl_rig *rig,
                                       const double P[3], const double N[3], int32_t *cand,

@@ -1,41 +1,8 @@
 /*
- * Diffuse illuminance from a row of parallel tubes (paper sec. 3, eq. 1-2).
- *
- * Lambert's contour integral (eq. 1): a Lambertian source of luminance L whose outline, seen from
- * P, is the closed curve C gives the illuminance E = L/2 * sum_i beta_i cos(delta_i), beta_i the
- * angle an edge subtends at P and delta_i the angle between the normal of the plane (P, edge) and
- * the receiver normal N. The same sum is the contour integral E = L/2 * closed-integral of
- * N . (R x dR) / |R|^2 (R from P to the outline), so curved outlines work too.
- *
- * The outline of one tube (axis A + x*axis, radius r, x in [x0, x1]) is walked in the order
- * "long line 0 along +axis, end at x1, long line 1 back, end at x0":
- *  - CL_DIFFUSE_STRIP (the paper): the rectangle of width 2r through the axis, rotated about the
- *    axis to face P. Its two long edges lie on two lines shared by every tube of the row, so their
- *    plane normals (cos d1, cos d3 of eq. 2) are computed once per row; per tube only the angles.
- *  - CL_DIFFUSE_CYLINDER (beyond the paper): the exact visible part of the true cylinder. A lateral
- *    point is visible iff its outward normal faces P (the tube is convex), i.e. the generators
- *    with cos(phi) > r/D (D = distance of P from the axis, phi measured from the direction toward
- *    P). The outline is the two silhouette generators (at r^2/D from the axis toward P, half-width
- *    r sqrt(1 - r^2/D^2)), again two lines shared by the row, and the facing half-arcs of the two
- *    end circles, whose contour integral has a closed form (arc_integral). No approximation.
- *  - CL_SOURCE_FLAT: the rectangle of width 2r in the C-plane (facing the rig's normal).
- *  - CL_SOURCE_LINE: the strip's limit of zero width with L*2r fixed, in closed form (line_sum).
- *  Flat and line sources are the same under both models.
- * Visible intervals (shadows, sec. 5) cut the tube along the axis: a cut is a straight edge across
- * (the paper's linear-source visibility); end arcs are kept only at the tubes' true ends.
- * Tangent plane: the outline is split where it crosses P's tangent plane, the parts behind are
- * dropped and each exit point is joined to the next entry point by a straight edge in the tangent
- * plane (as Sutherland-Hodgman does). Such an edge has cos(delta) = 1 and subtends the same angle
- * as the true clip curve on the source (all of a convex source lies within a half-space through
- * P), so clipping adds no error.
- *
- * Numerics: every length is divided by a row scale (so tiny and huge scenes compute alike), angles
- * come from atan2(|a x b|, a.b) (or its series for small angles) and contributions from
- * (N.(a x b)) * angle/|a x b| (no differences of cosines), so tiny far-field values keep their
- * relative accuracy. Points on the back side of the C-plane (normal.(P - origin) <= 0, the C-plane
- * itself included) get nothing; points inside a tube (distance from its axis <= r, including the
- * axis' extensions beyond the ends, from where no lateral point is visible) get 0. The arguments
- * are checked by the entry point (cl_row_illuminance, rows.c) and by cl_shade.
+ * Diffuse illuminance from a row of parallel tubes (sec. 3, eq. (1)-(2)): Lambert's contour
+ * integral over each tube's visible outline (the paper's rotated strip, or the exact true
+ * cylinder), clipped at P's tangent plane and cut at the visible intervals of sec. 5.
+ * The outline, the numerics and the tests: docs/algorithms.md, "Diffuse light of a tube".
  */
 #include "diffuse.h"
 
@@ -76,7 +43,7 @@ static inline double atan2_small(double y, double x)
     return fabs(y) < 0.1 * x ? (y / x) * atan_over_q(y / x) : atan2(y, x);
 }
 
-/* Eq. (1) for the edge a -> b (vectors from P): beta * cos(delta) with beta = atan2(|a x b|, a.b),
+/* eq. (1) for the edge a -> b (vectors from P): beta * cos(delta) with beta = atan2(|a x b|, a.b),
  * written (N . (a x b)) * beta / |a x b| so that small angles keep their relative accuracy. */
 static double edge_term(const double a[3], const double b[3], const double N[3])
 {
@@ -131,7 +98,7 @@ static void line_point(const row_view *rv, int k, double t, double out[3])
         out[j] = rv->u[k][j] + t * rv->a[j];
 }
 
-/* Long line k from ta to tb, split where it crosses the tangent plane. Eq. (2): the plane (P, line)
+/* Long line k from ta to tb, split where it crosses the tangent plane. eq. (2): the plane (P, line)
  * is the row's, so a piece [lo, hi] gives cos(delta_k) * beta with beta = atan2((hi - lo) rho,
  * rho^2 + lo hi), the angle between u + lo axis and u + hi axis. */
 static void add_line(outline *o, const row_view *rv, int k, double ta, double tb)
@@ -321,7 +288,7 @@ static double walk(const outline *o, const double N[3])
     return sum;
 }
 
-/* Eq. (2) in its limit of zero width (CL_SOURCE_LINE): the strip of width w facing P gives
+/* eq. (2) in its limit of zero width (CL_SOURCE_LINE): the strip of width w facing P gives
  * dE = L w D (N.R) / rho^4 dt with R = -w_vec + t axis, rho^2 = D^2 + t^2; in closed form over
  * [t0, t1] after clipping N.R = alpha + beta t > 0, written without differences of large terms. */
 static double line_sum(const row_view *rv, double t0, double t1)

@@ -34,7 +34,7 @@ typedef int (*cl_line_light)(void *ctx, double t, double out[2]);
 int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int panels, double tol,
                      const double scale[2], double out[2]);
 
-/* The specular lobe's footprint across a row's width (eq. 7 over the lines of cl_penumbra_span).
+/* The specular lobe's footprint across a row's width (eq. (7) over the lines of cl_penumbra_span).
  * cl_penumbra_mean weighs every line across the width alike, which is right for the diffuse light
  * (a Lambertian tube looks equally bright across its width) but not for a narrow lobe: its
  * footprint (about 1/sqrt(n) radians wide) can cover a small part of the width, and where an

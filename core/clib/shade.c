@@ -1,10 +1,11 @@
 /*
  * Shading of many points: for each point and each row of each rig, the visible parts of the row
- * (sec. 5), the diffuse illuminance over them (eq. 1-2) and the specular lobe over them (eq. 7-10).
+ * (sec. 5), the diffuse illuminance over them (eq. (1)-(2)) and the specular lobe over them
+ * (eq. (7)-(10)).
  * Work a point does not need is left out before it is done, and counted (cl_shade_stats):
  *  - a rig whose emitting side faces away from P, or whose whole C-plane lies behind P's tangent
  *    plane, and rows wholly behind the tangent plane (they give P nothing);
- *  - the specular term where the material has none, and rows outside the specular cone (eq. 10).
+ *  - the specular term where the material has none, and rows outside the specular cone (eq. (10)).
  */
 #include "cl_internal.h"
 #include "diffuse.h"
@@ -122,9 +123,9 @@ typedef struct {
     const double *P, *N, *R;
     const cl_material *m;  /* NULL: illuminance only */
     int self;
-    int spec;              /* the specular lobe may reach this rig (eq. 10 band) */
+    int spec;              /* the specular lobe may reach this rig (eq. (10) band) */
     double band[2];        /* row offsets inside that band */
-    const int32_t *cand;   /* patches that may shadow the point from this rig (eq. 4), or NULL */
+    const int32_t *cand;   /* patches that may shadow the point from this rig (eq. (4)), or NULL */
     int32_t ncand;
     cl_self_hint *hint;    /* P on its own patch, found once for all its rows and lines */
     double x0, x1;         /* the row's extent along the axis */
@@ -197,7 +198,7 @@ static double specular_of_parts(shade_job *job, const cl_rig *rig, int row, cons
 }
 
 /* Diffuse illuminance and specular lobe integral from the parts iv (NULL: the whole tubes) of a
- * row: both terms see the same visible parts (sec. 5 feeds eq. 2 and eq. 7-9 alike). */
+ * row: both terms see the same visible parts (sec. 5 feeds eq. (2) and eq. (7)-(9) alike). */
 static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
                            int spec_row, const double *iv, int32_t niv, double *E, double *S)
 {
@@ -413,7 +414,7 @@ static int line_light(void *ctx, double t, double out[2])
             light_of_parts(c->job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
                            &c->light[1]);
         /* the lobe is not even over the parts: a near-mirror's footprint on the tube (about
-         * 1/sqrt(n) radians wide, eq. 7) can be narrower than tol_x and lie on an end. So the
+         * 1/sqrt(n) radians wide, eq. (7)) can be narrower than tol_x and lie on an end. So the
          * specular term's ends err by the lobe's light within tol_x / 2 of them, taken whole
          * (a footprint narrower than that may lie wholly on the wrong side of the end found;
          * where the lobe is broad it is twice the even share's estimate above) */
@@ -440,8 +441,8 @@ static int line_light(void *ctx, double t, double out[2])
  * patch's box, as projected from P onto the strip of those lines. cl_penumbra_mean finds what
  * varies between the lines it samples, but an occluder whose shadow lies wholly between two of
  * them hides nothing from any (a thin rim running along the tubes, P in its penumbra: the light
- * of the unshadowed row, 86 % too much at every tolerance for a 6 mm rod 1 m from P under a 26 mm
- * tube 2 m away). With the ends of each box's shadow among the panels' ends, the panel it lies
+ * of the unshadowed row, far too much at every tolerance for a thin rod between P and a
+ * tube). With the ends of each box's shadow among the panels' ends, the panel it lies
  * in has its middle line sampled too. Only boxes whose shadow lies wholly inside the span are
  * such features: one that reaches past an end may hide the line there, and where it hides one
  * of two lines and not the other the mean splits between them anyway (and the breaks of every
@@ -489,7 +490,7 @@ static int width_edges(const cl_rig *rig, int row, const point_rig *pr, const do
     return ne;
 }
 
-/* The candidates (eq. 4) whose boxes are thin enough to shadow less than a row's width, for
+/* The candidates (eq. (4)) whose boxes are thin enough to shadow less than a row's width, for
  * width_edges: seen from P, the sight lines through a box's corners meet the C-plane over a
  * stretch of the across axis; a row's width (2r across the line of sight, at distance l from P)
  * meets it over 2 r l / h, h the C-plane's distance from P. A box wholly toward the C-plane whose
@@ -629,7 +630,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
             st->specular_rows_skipped++;
     }
     if (!job->set.shadows || pr->ncand == 0) {
-        /* no patch in the pyramid of P over the C-plane (eq. 4): nothing to clip */
+        /* no patch in the pyramid of P over the C-plane (eq. (4)): nothing to clip */
         if (job->set.shadows)
             st->rows_unshadowed++;
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1]);

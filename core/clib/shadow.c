@@ -1,39 +1,8 @@
 /*
- * Shadows (paper sec. 5): the parts of a row of tubes visible from a point P, by Bezier clipping.
- *
- * The C-plane coordinate system: P at the origin, X along the tubes (rig axis), Y across the rows
- * (rig across), Z toward the C-plane (minus the rig normal). The rotation is the rig's frame; per
- * point only the translation by P changes, so every test below is a plane function
- * a . (w x, w y, w z) + e w evaluated on the homogeneous world control points (no transformed copy
- * of the scene). The row's axis is the scan line Y = ys on the screen Z = z0; the scan plane
- * through P and that line is d = z0 Y - ys Z = 0 (eq. 5-6, scaled by z0), and a patch point Q in
- * it hides the axis point X' = z0 X / Z (the projection from P) when 0 < Z < z0.
- *
- * Hierarchy (cheap rejection first): (1) the patch bounds against the pyramid of P over the
- * C-plane (eq. 4) and P's tangent plane, (2) against the row's wedge (both sides of the scan
- * plane, the triangle P + the row's visible segment), (3) down the patch's stored quadtree of
- * sub-patches (occluders.h, built once per scene): a node's box is dropped when it misses the
- * wedge, lies in the ball around P or projects into the part of the row already hidden; a node
- * flat enough for this line gives its chords from its corners at once; (4) Bezier clipping with
- * subdivision: a sub-patch is dropped when its control points lie on one side of the scan plane,
- * when its hull cut by the scan plane lies outside the triangle or behind the tangent plane, or
- * projects into the part of the row already hidden. It is a leaf when its chords (the true
- * crossings on its edges, joined as marching squares pairs them) explain its projected range to
- * tol (with what is already hidden, when the crossing meets its boundary only twice, so that the
- * chord's projection is surely hidden), or it is flat, or what it could still hide is below tol;
- * the chords' projections are then occluded. The visible parts are the tubes minus the union of
- * the occluded intervals.
- * Two methods (render.shadow_method) share these tests. "clip", the reference, walks each
- * candidate patch to its end in turn. "pencil", the default: a sub-patch left for Bezier
- * clipping waits until every candidate's coarser crossings are in the occluded set
- * (refine_deferred), which often hides its open part by then.
- * Both hold each end to the same tolerance (tests/test_shadow_method.py).
- * Error: each end of an occluded interval is within a quarter of tol_x (tol times the shortest
- * tube) of the true one where a flat test decides, within tol_x where the hull does, and gaps up
- * to half of tol_x are closed; tests/test_shadows.py checks 0.4 tol_x on exact round bars.
- * Per call everything lives on the stack, the scene (and its hierarchy) is only read: the
- * functions are called concurrently from many threads. Across the calls of one point only P's
- * parameters on its own patch are kept (cl_self_hint, owned by the caller): a pure function of P.
+ * Shadows (sec. 5, eq. (4)-(6)): the parts of a row of tubes visible from a point P, by Bezier
+ * clipping of the patches against the scan plane through P and the row's axis in the C-plane
+ * coordinate system, cheapest rejection first (pyramid, wedge, quadtree, clipping).
+ * The hierarchy, the error of the ends and the tests: docs/algorithms.md, "Shadows".
  */
 #include "shadow.h"
 
@@ -205,7 +174,7 @@ typedef struct {
     double front_eps; /* the tangent plane's margin (FRONT_EPS times the scene size) */
     double ns[3];    /* unit normal of the scan plane */
     plane px, pz;    /* X and Z of the C-plane system */
-    plane pd;        /* the scan plane, as signed distance (eq. 5-6) */
+    plane pd;        /* the scan plane, as signed distance (eq. (5)-(6)) */
     plane tri[5];    /* the wedge: X' >= xa, X' <= xb, Z <= z0, front of the tangent plane, Z > 0 */
     cover cv;
     int64_t nodes;
@@ -1114,7 +1083,7 @@ static int check_rig(const cl_rig *rig, int row)
     return CL_OK;
 }
 
-/* The pyramid of P over the C-plane rectangle (eq. 4) with the tangent plane: 6 half-spaces. */
+/* The pyramid of P over the C-plane rectangle (eq. (4)) with the tangent plane: 6 half-spaces. */
 static void rig_pyramid(const cl_rig *rig, const double P[3], const double N[3],
                         double size, plane out[6], double *z0)
 {
@@ -1198,7 +1167,7 @@ static void sort_candidates(const cl_scene *s, const double P[3], int32_t *idx, 
     }
 }
 
-/* The patches whose bounds meet the pyramid (eq. 4), in patch order; at most max of them
+/* The patches whose bounds meet the pyramid (eq. (4)), in patch order; at most max of them
  * (returns max + 1 when there are more). */
 static int32_t gather_candidates(const cl_scene *s, const plane pyr[6], int32_t *out, int32_t max)
 {

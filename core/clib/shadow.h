@@ -8,7 +8,7 @@
 #include "cylinderlight.h"
 
 /* Stage 1, once per (point, rig): the patches whose bounds meet the pyramid of apex P over the
- * rig's C-plane rectangle (eq. 4), between P and the C-plane and in front of P's tangent plane.
+ * rig's C-plane rectangle (eq. (4)), between P and the C-plane and in front of P's tangent plane.
  * Writes their indices to cand (capacity max_cand) and returns their count, CL_ERR_LIMIT if more
  * than max_cand, or CL_ERR_ARG. A point behind the rig gets 0 candidates. They come in the order
  * they are best tested in: the largest seen from P first (up to 1024 of them; more stay in patch

@@ -1,81 +1,9 @@
 /*
- * Specular reflection of the tubes (paper sec. 6, eq. 7-10), stable from n = 0 to a near-mirror.
- *
- * Model. A tube is the TRUE cylinder, as diffuse.c's CL_DIFFUSE_CYLINDER: a lateral point is
- * visible from P iff its outward normal faces P (the tube is convex), so its visible part seen from
- * P is bounded by the two silhouette generators (r^2/rho from the axis toward P, half-width
- * r sqrt(1 - r^2/rho^2)) and, at the tube's true ends, the facing half-arcs of the end circles
- * (curved edges of the outline: lamp_outline); a visible interval's cut (sec. 5) is straight
- * across between the silhouette points. With CL_SPEC_STRIP it is the
- * paper's thin rectangle of width 2r through the axis, rotated about the axis to face P (eq. 2's
- * lamp, CL_DIFFUSE_STRIP's), which subtends less than the cylinder (0.28 % at n = 1 for a 26 mm
- * tube at 2 m) and has square ends. CL_SOURCE_FLAT is the strip of width 2r in the C-plane;
- * CL_SOURCE_LINE the zero-width limit with luminance*2r per unit length. In eq. (7)
- * cos(alpha)/r^2 dS is the solid angle element, so for each visible piece, an outline of straight
- * edges and end arcs (concave where P sees an end disc) cut at P's tangent plane, the specular
- * radiance is
- *   I = L * integral over the outline's spherical region A of lobe(R . w) dw,
- *   lobe = (n+1)/(2 pi) cos^n
- * (the scene format's normalised lobe; the paper's is without (n+1)/(2 pi)). A is also clipped at
- * R . w = 0, where Phong's lobe is cut off. "mass" below is that integral of the normalised lobe: a
- * number in [0, 1], 1 when the whole lobe falls on the lamp (the mirror limit: I -> L).
- *
- * Three ways to get the mass of a polygon, chosen per polygon by what is exact or cheapest within
- * the tolerance (error contract in specular.h):
- *  - Contour (any real n; the paper's adaptive integration made exact across the lobe). In polar
- *    coordinates (theta, phi) about R the lobe integrates in closed form along theta:
- *    int cos^n(t) sin(t) dt = (1 - cos^(n+1))/(n+1), so by Green's theorem
- *      mass = 1/(2 pi) * sum over edges of s_i * int (1 - c^(n+1)) / (1 - c^2) dpsi,
- *    psi the arc length along the edge's great circle, c = R . w(psi) = C cos(psi - psi0) and
- *    s_i = R . m_i (m_i the edge's inward normal; 1 - c^2 = s^2 + C^2 sin^2(psi - psi0), never a
- *    difference). The "1" part is the azimuth dphi_i the edge sweeps about R, in closed form
- *    (atan2); what remains, B_i = s_i int c^(n+1)/(1 - c^2), lives only in the lobe's core along
- *    the edge. As in the paper, each edge is integrated from its point nearest to R (psi0; the
- *    paper's x = x0) outward, only as far as c^(n+1) > eps (the paper's cos^n < eps1 stop), by
- *    adaptive Gauss-Kronrod (7/15) on panels of the lobe's width 1/sqrt(n+1), so a highlight
- *    narrower than any fixed sampling is never missed. An edge passing within the lobe's width of
- *    R keeps the bounded form (1 - c^(n+1))/(1 - c^2) <= (n+1)/2 over the core, so nothing is
- *    singular when R crosses an edge or sits on a vertex (details at mass_contour). An end arc is
- *    integrated the same way along the circle's angle t, with dphi = R.(d x d')/|R x d|^2 dt; its
- *    swept azimuth is its chord's plus 2 pi where R passes through the sliver between them
- *    (arc_sweep), its core bounded from a few samples (arc_edge_G): no chords, so the cost does
- *    not grow where a narrow lobe meets a tube's end.
- *  - Arvo (1995), integer n <= CL_SPEC_ARVO_MAX: the axial moment tau^n = int_A (R.w)^n dw obeys
- *    tau^n = ((n-1) tau^(n-2) + sum_i s_i E_i(n-1)) / (n+1), E_i(k) = int_0^Theta_i c^k dpsi, with
- *    tau^0 = solid angle, tau^-1 = 0, and k E(k) = [h c^(k-1)] + (k-1) C^2 E(k-2) along each edge;
- *    every factor is below 1 in size, so the recurrences are stable. Exact, O(n) per edge; an end
- *    arc enters as chords: a few equal ones, as many more as a bound on the lobe mass between
- *    them and the arc asks for (lamp_mass: within tol/4 of the polygon's mass), or arc_nodes'
- *    (sagitta within the tolerance, finer where the lobe reaches) when those are fewer.
- *  - Asymptotic (large n): the lobe mass outside one great circle at angle beta from R is a
- *    function of beta alone, Q(beta) = K_n int_beta^(pi/2) cos^n t dt (K_n from the Gamma
- *    function); with cos t = exp(-y^2/2) it is K_n int_y^inf exp(-n y^2/2) g(y) dy,
- *    g = y / sqrt(exp(y^2) - 1) = 1 - y^2/4 + y^4/96 + ..., i.e. erfc terms (the lobe as a narrow
- *    Gaussian) with relative error below (y^2 + 6/n)^3 / 192. Where the lobe meets no corner of the
- *    polygon (the locally straight strip between the two long edges), mass = 1 - sum_i Q(beta_i)
- *    up to the lobe mass where two outer half-spaces overlap, bounded by cos^(n+1) of the angle
- *    from R to that overlap (the cap beyond it); used only when the bounds are within the
- *    tolerance, and only for a convex polygon without end arcs (where an arc meets the cone of
- *    eq. 10 the contour form takes the polygon).
- *  Contour and Arvo are sums over the boundary: right for the concave outline too.
- * Eq. (10): tubes entirely outside the cone cos(theta0)^(n+1) = tol^2/2 about R are skipped (all
- * of them together hold at most that much of the lobe), tested against each tube's bounding
- * capsule (cl_row_in_specular_cone for a row; cl_specular_row_range bounds the rows' offsets for
- * all rows at once). Nothing here is global or static-mutable: safe to call from many threads.
- *
- * The tolerance, the one knob (contract: |error| <= tol * I + tol^2 * M, specular.h), sets
- *  - the paper's eps1 twice: the cone above (tol^2/2 of the lobe) and, along each edge, the end of
- *    the march outward from psi0 where c^(n+1) < 0.02 tol^2 / (number of edges);
- *  - the sampling: each Gauss-Kronrod panel is refined until its error estimate is below
- *    0.01 tol of its value plus its share of 0.02 tol^2 (the edges of a thin strip nearly cancel
- *    when the lobe is much wider than the strip, hence the margin);
- *  - the asymptotic form's use: only where its bound is below (tol * mass + tol^2) / 4;
- *  - the end arcs' chords of the closed form: the lobe mass between them and the arcs bounded
- *    below (tol * mass + tol^2) / 4 (a dozen chords for a broad lobe on a long tube), or sagitta
- *    below tol r and tol/4 of the lobe's width where it reaches.
- * The paper's eps2 (refining across the width where cos > eps2) has no counterpart: the lobe is
- * integrated exactly across. The error is measured in tests/test_specular.py and
- * bench/bench_specular.py against an independent area quadrature.
+ * Specular reflection of the tubes (sec. 6, eq. (7)-(10)): the normalised Phong lobe integrated
+ * over the visible parts of a row by a contour integral, Arvo's axial moments or an asymptotic
+ * form, whichever is exact or cheapest within the tolerance, tubes outside the cone of eq. (10)
+ * skipped. Nothing global or mutable: called from many threads at once.
+ * The methods, the tolerance's uses and the tests: docs/algorithms.md, "Specular".
  */
 #include "vec3.h"
 #include "specular.h"
@@ -548,7 +476,8 @@ static double arc_edge_G(const spoly *sp, const edge_t *e, lobe_ctx *lc, double 
 }
 
 /* ------------------------------------------------------------------------------------------- */
-/* Contour method: mass = 1/(2 pi) sum_i G_i, G_i = s_i int_edge (1 - c^(n+1)) / (1 - c^2) dpsi.
+/* Contour method (the paper's sums and march of eq. (9), exact across the lobe):
+ * mass = 1/(2 pi) sum_i G_i, G_i = s_i int_edge (1 - c^(n+1)) / (1 - c^2) dpsi.
  * Per edge, G_i = dphi_i - B_i (B_i = s_i int c^(n+1) / (1 - c^2), only over the lobe's core) when
  * R is well away from the edge's great circle, where dphi_i is well-conditioned; and G_i = dphi
  * of the tails (where c^(n+1) is negligible, away from R) + s_i int_core (1 - c^(n+1))/(1 - c^2)
@@ -1306,7 +1235,8 @@ static double lamp_mass(const row_view *rv, const cl_rig *rig, lobe_ctx *lc, con
  * cuts too when the end's sphere lies outside the cone of eq. (10), which then holds below tol^2/2
  * of the lobe anyway. The half-arc of an end that P lies beyond (along the axis) bulges into the
  * outline, P seeing the end disc. CL_SPEC_STRIP: the paper's rectangle of width 2r through the
- * axis facing P; CL_SOURCE_FLAT: the strip of width 2r in the C-plane. */
+ * axis facing P (the band source of eq. (8), its width integrated exactly); CL_SOURCE_FLAT: the
+ * strip of width 2r in the C-plane. */
 static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *lc, cone_t *cone,
                          double a, double b, int cap0, int cap1, int flags, outline *o,
                          end_circle ends[2])

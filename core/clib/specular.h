@@ -8,7 +8,7 @@
  * CL_SOURCE_LINE, which has no area, M = L * (2r/rho) * sqrt((n+1) / (2 pi)), the normalised
  * lobe's peak integrated across a line at distance rho on the mirror direction), the result I
  * satisfies |I - I_exact| <= tol * I_exact + tol^2 * M. Lamp parts whose whole possible
- * contribution is below that floor (outside the cone of eq. 10) give exactly 0, consistently with
+ * contribution is below that floor (outside the cone of eq. (10)) give exactly 0, consistently with
  * cl_row_in_specular_cone.
  */
 #ifndef CL_SPECULAR_H
@@ -20,19 +20,19 @@
 extern "C" {
 #endif
 
-/* Eq. (10), the cone test of a whole row: returns 1 when some tube of row `row` may lie inside the
+/* eq. (10), the cone test of a whole row: returns 1 when some tube of row `row` may lie inside the
  * cone about the unit mirror direction R that holds all but tol^2/2 of the normalised lobe
  * (cos(theta0)^(n+1) = tol^2 / 2; the paper's cos(theta0) = eps1^(1/n) with eps1 from tol), 0 when
  * the row can be skipped (then cl_row_specular returns exactly 0 for it), CL_ERR_ARG for invalid
  * arguments. The paper bounds the cone's trace on the C-plane by a box; here the cone is tested
  * against the row's bounding capsule (the axis segment from the first tube's start to the last
  * tube's end, radius r) directly, which prunes at least as much and stays bounded when R is nearly
- * parallel to the C-plane (where the box of eq. 10 is unbounded). Points on the back side of the
+ * parallel to the C-plane (where the box of eq. (10) is unbounded). Points on the back side of the
  * rig, or inside the tube, give 0. Costs a few dot products and one acos. */
 int cl_row_in_specular_cone(const cl_rig *rig, int row, const double P[3], const double R[3],
                             double n, double tol);
 
-/* Eq. (10)'s bounding box across the rows, for all rows of a rig at once: writes to range the
+/* eq. (10)'s bounding box across the rows, for all rows of a rig at once: writes to range the
  * interval [range[0], range[1]] of across-offsets (row_offset values) of the rows that may meet
  * the same cone as cl_row_in_specular_cone (bounds may be -inf/+inf), and returns 1; returns 0 when
  * no row can (P on the back side of the rig, or the cone misses every plane through P and a row),

@@ -1,52 +1,8 @@
 /*
- * Exact hidden-surface removal on the rational patches: a scanline method with Bezier clipping.
- *
- * The paper (sec. 1, after Nishita, Kaneda and Nakamae 1991) removes hidden surfaces without
- * polygons: each scan plane (through the eye and a scan line) is intersected with the patches by
- * Bezier clipping on their homogeneous control points. Here, for sub-scanline sy:
- *  - the scan plane gives d1_ij = plane1 . P_ij (P_ij = (w x, w y, w z, w)), the homogeneous form
- *    of the paper's d_ij = Y_ij - (y_s/z0) Z_ij (eq. 5-6): its sign is the side of the plane, as
- *    w > 0;
- *  - the patches are first cut (de Casteljau halving) into pieces at most PIECE_SAMPLES samples
- *    across on the image, so that projected bounds cull tightly and each clipping starts close to
- *    its answer (fewer rounds, fewer candidates per sample); on a trimmed face the pieces are
- *    sorted against the trim loops as they are cut, so a piece wholly off its face is never made
- *    and one a trim edge meets keeps those edges for the test of its hits (cut_patch);
- *  - the active pieces are those whose projected control points span the line (the piece lies in
- *    their convex hull), kept in buckets sorted by first line and updated incrementally along sy;
- *    a piece whose d1 band test fails is dropped for the line;
- *  - for each sample the second plane, through the eye and the sample's column, gives d2_ij, and a
- *    third function d3_ij = D . (P_ij - w O) is the distance along the unit ray direction D;
- *  - Bezier clipping (Nishita, Sederberg and Kakimoto 1990) alternates u and v. Choice: each
- *    direction clips the distance to one line L through the origin of the (d1, d2) plane, L
- *    parallel to the image of the other parameter's edges (so one clip narrows this parameter
- *    even where the ray's planes cut the patch at a slant), and only when L narrows nothing (a
- *    patch seen edge-on, whose image is a segment along L) the distance to L's perpendicular. It
- *    also keeps
- *    d3 >= near (only points in front of the eye: patches behind it or crossing the eye plane) and
- *    d3 <= best (depth pruning by the nearest hit so far). When a round keeps more than 80 % of the
- *    parameter area the sub-patch is split in half, the nearer half (by its least depth) first;
- *  - Newton finishing: before each clipping round, a sub-patch on which G = (d1, d2) is provably
- *    one-to-one (its Jacobian's interval, from the derivative nets, holds only regular matrices)
- *    holds at most one hit. A Krawczyk test on that interval tells at once when it holds none
- *    (the usual miss of a neighbouring piece), and otherwise Newton's method finds the root to
- *    far below CONV_REL in a few steps, starting where the previous two samples' hits on the
- *    piece extrapolate (coherence along the line). Only an undecided sub-patch (near a
- *    silhouette, a tangency, several roots) goes on to clipping. Most hits thus take no clipping
- *    round at all, and the hit is the exact root rather than a converged sub-patch's centre;
- *  - the candidates of a sample are tried the previous sample's piece first (coherence along the
- *    line), then by least depth, stopping once that exceeds the best depth.
- * Robustness: the distances are clipped to a band |d| <= tau (TAU_REL of the scene size) rather
- * than to zero, so a ray through a shared border, a grazing ray or a double root keeps a non-empty
- * hull on both sides and no crack opens (the nearest hit wins, so double hits do not matter). A
- * sub-patch is accepted once its control points all lie within CONV_REL of the scene size of the
- * ray and of each other in depth (this also ends the search at collapsed edges, whose parameter
- * range need not shrink), or its parameter ranges are below eps_param. A tangent ray's hit is
- * ill-conditioned (moving the ray by tau moves it by sqrt(2 R tau), R the radius of curvature), so
- * there the depth is good to about sqrt(2 R tau) rather than CONV_REL. Trims are tested on the
- * accepted point (against its piece's edges); a point off its face is not a hit and the search
- * goes on. All tolerances are
- * relative to the scene size, so very small and very large models behave alike.
+ * Exact hidden-surface removal on the rational patches (sec. 1): a scanline method with Bezier
+ * clipping of the homogeneous control points against each sample's two planes (eq. (5)-(6)),
+ * Newton finishing where a sub-patch provably holds one root, trims tested on the hit.
+ * Pieces, active lists, clipping, robustness and the tests: docs/algorithms.md, "Hidden surfaces".
  */
 #include "vec3.h"
 #include "bezier.h"
@@ -171,7 +127,7 @@ static double line_offset(const vis *v, int sy)
     return (0.5 * v->cam->height - (sy + 0.5) / v->aa) * v->k;
 }
 
-/* The scan plane of line sy: through the eye and the line (eq. 5-6's plane y = y_s z / z0). */
+/* The scan plane of line sy: through the eye and the line (eq. (5)-(6)'s plane y = y_s z / z0). */
 static void scan_plane(const vis *v, int sy, double p1[4])
 {
     const cl_camera *c = v->cam;

@@ -84,7 +84,8 @@ def homogeneous_taylor(cp, u, v, order):
 
 
 def evaluate(cp, u, v):
-    """Euclidean points of the patch at parameters (u[k], v[k]) in [0,1]^2: shape (N, 3)."""
+    """Euclidean points of the patch (eq. (3)) at parameters (u[k], v[k]) in [0,1]^2: shape
+    (N, 3)."""
     cp = np.asarray(cp, dtype=np.float64)
     u, v = np.broadcast_arrays(np.atleast_1d(u).astype(float), np.atleast_1d(v).astype(float))
     bu, bv = bernstein(cp.shape[0] - 1, u), bernstein(cp.shape[1] - 1, v)
@@ -219,9 +220,9 @@ def convex_hull_2d(points):
 def hull_zero_range(d, along=0):
     """Bezier clipping (Nishita, Sederberg, Kakimoto 1990) of a scalar Bezier function.
 
-    ``d`` has shape (du+1, dv+1) (values of a plane at the control points, eq. 5-6 of the paper in
-    homogeneous form). The convex hull of the points (i/du, d[i][j]) over all j (along = 0, or the
-    same over v for along = 1) meets the axis d = 0 on a parameter range [lo, hi] that contains
+    ``d`` has shape (du+1, dv+1) (values of a plane at the control points, eq. (5)-(6) of the paper
+    in homogeneous form). The convex hull of the points (i/du, d[i][j]) over all j (along = 0, or
+    the same over v for along = 1) meets the axis d = 0 on a parameter range [lo, hi] that contains
     every root; returns (lo, hi) or None when the hull misses zero. Mirrors cl_bez_clip_range."""
     d = np.asarray(d, dtype=np.float64)
     if along == 1:

@@ -1,5 +1,5 @@
-"""Illuminance from lamp rigs (eq. 1-2) at given points, without shadows (a scene's grids, shadowed,
-are studies.py's).
+"""Illuminance from lamp rigs (eq. (1)-(2)) at given points, without shadows (a scene's grids,
+shadowed, are studies.py's).
 
 `illuminance` calls the C library's cl_row_illuminance once per (point, row): convenient for tests
 and small sets of points; renders and grids go through cl_shade (threads in C).

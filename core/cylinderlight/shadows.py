@@ -2,7 +2,7 @@
 
 ``row_visible`` wraps ``cl_row_visible`` (core/clib/cylinderlight.h). ``line_visible`` and
 ``shadow_candidates`` expose the stages behind it (core/clib/shadow.h): the per-rig candidate
-patches (the pyramid of P over the C-plane, eq. 4) shared by every row of a point, and a line
+patches (the pyramid of P over the C-plane, eq. (4)) shared by every row of a point, and a line
 parallel to a row's axis, offset across it, for the penumbra option (several linear sources across
 a tube's width); ``penumbra_offsets`` places those lines as cl_shade does.
 ``point_light_visible`` wraps ``cl_point_light_visible``: the shadows of a point light (the
@@ -24,7 +24,7 @@ def row_visible(cscene, rig, row, P, N, self_patch=-1, tol=1e-4, max_iv=256):
 
 
 def shadow_candidates(cscene, rig, P, N):
-    """Indices of the patches that may shadow P from the rig (eq. 4 pyramid and tangent plane)."""
+    """Indices of the patches that may shadow P from the rig (eq. (4) pyramid and tangent plane)."""
     return _clib.shadow_candidates(cscene.handle, rig, P, N, max(cscene.patches.n, 1))
 
 

@@ -1,4 +1,4 @@
-"""Specular reflection of the tubes (paper sec. 6, eq. 7-10): Python access to the C library.
+"""Specular reflection of the tubes (paper sec. 6, eq. (7)-(10)): Python access to the C library.
 
 ``row_specular`` is the specular radiance (cd/m^2 for k0 = 1) at a point from one row of a rig:
 the integral over the visible lamp surface of L * lobe(theta) dOmega, the lobe normalised
@@ -31,11 +31,11 @@ def row_specular(rig_struct, row, P, N, R, n, normalised=True, intervals=None, t
 
 
 def row_in_specular_cone(rig_struct, row, P, R, n, tol=1e-3):
-    """Eq. (10): may row `row` hold more than tol**2/2 of the lobe about R? (False: skip it.)"""
+    """eq. (10): may row `row` hold more than tol**2/2 of the lobe about R? (False: skip it.)"""
     return _clib.row_in_specular_cone(rig_struct, row, P, R, n, tol)
 
 
 def specular_row_range(rig_struct, P, R, n, tol=1e-3):
-    """Eq. (10)'s box across the rows: (lo, hi), the across-offsets of the rows that may meet the
+    """eq. (10)'s box across the rows: (lo, hi), the across-offsets of the rows that may meet the
     cone (rows outside give exactly 0), or None when no row can."""
     return _clib.specular_row_range(rig_struct, P, R, n, tol)

@@ -1,6 +1,6 @@
 """Closed forms the quadrature (and the renderer) can be checked against.
 
-- Lambert's polygon formula (the paper's eq. 1): E = L/2 * sum_i beta_i cos(delta_i), written as
+- Lambert's polygon formula (the paper's eq. (1)): E = L/2 * sum_i beta_i cos(delta_i), written as
   E = L/2 * N . sum_i beta_i u_i (u_i the unit normal of the triangle P, Q_i, Q_i+1, beta_i the
   angle that edge subtends at P), after clipping the polygon at P's tangent plane.
 - The infinitely long tube: in the cross-section, the light from an infinite Lambertian cylinder is
@@ -34,7 +34,7 @@ def clip_polygon(poly, P, N):
 
 def lambert_polygon_illuminance(P, N, poly, L):
     """Illuminance (lux) at P (normal N) from a planar Lambertian polygon of luminance L whose
-    emitting side faces P, clipped at P's tangent plane (eq. 1)."""
+    emitting side faces P, clipped at P's tangent plane (eq. (1))."""
     P, N = np.asarray(P, float), np.asarray(N, float)
     q = clip_polygon(poly, P, N)
     if len(q) < 3:

@@ -11,10 +11,10 @@ The outer phi integral is adaptive: panels are bisected until the 8- and 16-poin
 to the tolerance, and their difference, summed, is the reported error estimate (an over-estimate:
 the 16-point value is returned).
 
-Illuminance (lux): E = L * integral of (N . d)(n_S . -d) / |d|^4 dA, d = Q - P (paper eq. 1 on
+Illuminance (lux): E = L * integral of (N . d)(n_S . -d) / |d|^4 dA, d = Q - P (paper eq. (1) on
 the true cylinder). Specular (per unit k0):
 S = L * integral of lobe(R . d / |d|) (n_S . -d) / |d|^3 dA,
-lobe = (n+1)/(2 pi) cos^n (scene format, normalised) or cos^n (the paper's eq. 7-9).
+lobe = (n+1)/(2 pi) cos^n (scene format, normalised) or cos^n (the paper's eq. (7)-(9)).
 """
 import math
 
