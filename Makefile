@@ -22,7 +22,7 @@ $(LIBDIR)/libcylinderlight.so: $(SRC) $(HDR) Makefile
 	@mkdir -p $(LIBDIR)
 	$(CC) $(CFLAGS_COMMON) $(CFLAGS) -shared -o $@.tmp $(SRC) -lm -Wl,--no-undefined && mv $@.tmp $@
 
-# AddressSanitizer + UndefinedBehaviorSanitizer build, loaded by tests/test_sanitize.py.
+# AddressSanitizer + UndefinedBehaviorSanitizer build, loaded by tests/clib/test_sanitize.py.
 lib-sanitize: $(LIBDIR)/libcylinderlight-sanitize.so
 
 $(LIBDIR)/libcylinderlight-sanitize.so: $(SRC) $(HDR) Makefile
@@ -39,7 +39,7 @@ build/fuzz/fuzz_clib: tests/fuzz/fuzz_clib.c $(SRC) $(HDR) Makefile
 	$(FUZZ_CC) $(CFLAGS_COMMON) -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
 	  -fno-sanitize-recover=all -Icore/clib -o $@.tmp tests/fuzz/fuzz_clib.c $(SRC) -lm && mv $@.tmp $@
 
-# ThreadSanitizer build, loaded by tests/test_sanitize.py: the state the workers share.
+# ThreadSanitizer build, loaded by tests/clib/test_sanitize.py: the state the workers share.
 lib-tsan: $(LIBDIR)/libcylinderlight-tsan.so
 
 $(LIBDIR)/libcylinderlight-tsan.so: $(SRC) $(HDR) Makefile

@@ -1,5 +1,5 @@
-"""Scenes for tests/test_occluded_lobe.py, the stability suite and bench/bench_point_error.py
-(issue 28): an occluder crossing what a point on the floor sees of one 3 m tube (diameter 26 mm)
+"""Scenes for tests/shadows/test_occluded_lobe.py, the stability suite and
+bench/bench_point_error.py (issue 28): an occluder crossing what a point on the floor sees of one 3 m tube (diameter 26 mm)
 2 m above it, each with its value from tests/reference (adaptive quadrature over the true
 cylinder's surface, each ruling's hidden parts found exactly on the occluder's triangles; no code
 shared with the renderer).

@@ -1,5 +1,5 @@
-"""Helpers for tests/test_stability*.py and tests/test_pruning.py: small scenes built in memory and
-the independent reference of tests/reference (brute-force quadrature over true cylinders)."""
+"""Helpers for tests/render/test_stability*.py and tests/render/test_pruning.py: small scenes
+built in memory and the independent reference of tests/reference (brute-force quadrature over true cylinders)."""
 
 import numpy as np
 

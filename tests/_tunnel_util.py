@@ -1,4 +1,4 @@
-"""What the light tunnel's tests count again on their own (tests/test_tunnel.py and
+"""What the light tunnel's tests count again on their own (tests/placement/test_tunnel.py and
 tests/freecad/test_tunnel_workbench.py)."""
 import numpy as np
 

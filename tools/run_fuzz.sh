@@ -9,7 +9,7 @@
 #      anew on every run, and 20 times the Ctrl-C and SIGKILL repetitions, with the C library's
 #      AddressSanitizer + UndefinedBehaviorSanitizer build (an out-of-bounds access or undefined
 #      behaviour aborts the run that meets it, which then fails).
-# `make test` runs both short (tests/test_fuzz.py, and the same tests with fewer examples).
+# `make test` runs both short (tests/cli/test_fuzz.py, and the same tests with fewer examples).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 make -s lib-sanitize fuzz-build || exit 1
@@ -22,6 +22,7 @@ export CYLINDERLIGHT_LIB=$PWD/core/cylinderlight/lib/libcylinderlight-sanitize.s
 export LD_PRELOAD="$(cc -print-file-name=libasan.so) $(cc -print-file-name=libubsan.so)"
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-.venv/bin/python -m pytest -q -p no:cacheprovider tests/test_properties.py \
-    tests/test_cancel.py tests/test_hostile_input.py tests/test_output_paths.py "$@" || status=1
+.venv/bin/python -m pytest -q -p no:cacheprovider tests/cli/test_properties.py \
+    tests/cli/test_cancel.py tests/cli/test_hostile_input.py tests/cli/test_output_paths.py "$@" \
+    || status=1
 exit $status

@@ -7,7 +7,8 @@
  * Conventions (Embree-like):
  *  - Plain C11, no Python.h; loaded with ctypes (core/cylinderlight/_clib.py, the one binding), so
  *    one binary serves every FreeCAD Python. The library exports exactly the functions marked
- *    CL_API here (built with -fvisibility=hidden; tests/test_clib_boundary.py checks the list).
+ *    CL_API here (built with -fvisibility=hidden; tests/clib/test_clib_boundary.py checks the
+ *    list).
  *  - Every entry point (cl_version and cl_scene_release aside) validates its arguments and
  *    returns CL_OK or a negative CL_ERR_* code; on error it writes a one-line message into err
  *    (if err != NULL, at most errlen bytes, NUL ended). Results go to out-parameters; no value

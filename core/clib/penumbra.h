@@ -46,7 +46,7 @@ int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int pane
  * erf(k (lambda - lambda_R)). cos^n theta is taken as exp(-n theta^2 / 2), which differs by
  * about n theta^4 / 12 (a few 1/n within three widths of the axis). A broad lobe is nearly even
  * across the width (k times the width's angle is small), and the form tends to that. The error
- * of the weighted mean is measured in tests/test_occluded_lobe.py against quadrature. */
+ * of the weighted mean is measured in tests/shadows/test_occluded_lobe.py against quadrature. */
 typedef struct {
     double sa, sn, u[2]; /* the line at offset t is at (sa + t u[0], sn + t u[1]) from P, in
                           * (across, normal) coordinates */

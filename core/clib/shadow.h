@@ -68,7 +68,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
 
 /* cl_line_visible by the given method (CL_SHADOW_PENCIL or CL_SHADOW_CLIP, cylinderlight.h;
  * cl_line_visible and cl_row_visible use the pencil method): both find each end to the same
- * tolerance, so their answers differ by at most that (tests/test_shadow_method.py). */
+ * tolerance, so their answers differ by at most that (tests/shadows/test_shadow_method.py). */
 int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                                double dz, const double P[3], const double N[3],
                                int32_t self_patch, double tol, const int32_t *cand,

@@ -1,6 +1,6 @@
 """Lamp placement (paper sec. 6.1) on CAD geometry: shell1 (99 B-spline faces converted exactly by
-FreeCAD) as the teapot in tests/test_placement_render.py (the measure: tests/_placement_util.py),
-and the workbench's "place lamps" body on a FreeCAD document."""
+FreeCAD) as the teapot in tests/placement/test_placement_render.py (the measure:
+tests/_placement_util.py), and the workbench's "place lamps" body on a FreeCAD document."""
 import os
 
 import numpy as np

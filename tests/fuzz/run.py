@@ -1,5 +1,5 @@
 """Run the coverage-guided fuzzers (tools/run_fuzz.sh; `make test` runs them short through
-tests/test_fuzz.py), and write their figures to build/bench/fuzz-<target>-<mode>.json.
+tests/cli/test_fuzz.py), and write their figures to build/bench/fuzz-<target>-<mode>.json.
 
 Targets: `clib` (libFuzzer, the C library's entry points under ASan/UBSan, tests/fuzz/fuzz_clib.c)
 and `scene` (atheris, the scene loader, tests/fuzz/fuzz_scene.py). For each:

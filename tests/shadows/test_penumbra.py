@@ -1,6 +1,7 @@
 """Penumbrae across a tube's width (core/clib/penumbra.c): the span of offsets P sees and the
 adaptive mean over it, against closed forms. The end-to-end check (a shadow edge along the tubes
-against the brute-force reference over the true cylinder) is in tests/test_error_convergence.py."""
+against the brute-force reference over the true cylinder) is in
+tests/render/test_error_convergence.py."""
 import numpy as np
 import pytest
 
