@@ -1,5 +1,6 @@
 """Helpers for tests/render/test_stability*.py and tests/render/test_pruning.py: small scenes
-built in memory and the independent reference of tests/reference (brute-force quadrature over true cylinders)."""
+built in memory and the independent reference of tests/reference (brute-force quadrature over
+true cylinders)."""
 
 import numpy as np
 
