@@ -1,18 +1,23 @@
 """Scenes for tests/shadows/test_occluded_lobe.py, the stability suite and
 bench/bench_point_error.py (issue 28): an occluder crossing what a point on the floor sees of one
 3 m tube (diameter 26 mm) 2 m above it, each with its value from tests/reference (adaptive
-quadrature over the true cylinder's surface, each ruling's hidden parts found exactly on the occluder's
-triangles; no code shared with the renderer). Near-mirror (edge_case): P on the floor 0.3 m beside
-the tube, the lobe of exponent n about 1/sqrt(n) radians wide, its footprint on the tube
-sigma(n) = 2/sqrt(n) m (2 mm at n = 1e6, against the shadow stage's tol_x = 3 mm at tolerance 1e-3). The
-occluder's edge passes the line of sight from P to the tube's axis point at the mirror point plus s
-sigma: a flat plate (its edge straight, a polygon for the reference) or a round bar (exact rational
-patches, whose silhouette the shadow stage finds to within its tolerance; for the reference, the
-quad between its two silhouette lines seen from P hides exactly what the bar hides). With the mirror
-point off P's foot along the tube the edge crosses the tube obliquely as seen from P (its shadow
-moves along the tube across the tube's width by more than the footprint at n = 1e6). Thin rim
-(rod_case): a rod 6 mm thick halfway between a floor point and the tube (3/1000 of the tube's
-distance), along, oblique to or across the tubes, P in its penumbra. """import math
+quadrature over the true cylinder's surface, each ruling's hidden parts found exactly on the
+occluder's triangles; no code shared with the renderer).
+
+Near-mirror (edge_case): P on the floor 0.3 m beside the tube, the lobe of exponent n about
+1/sqrt(n) radians wide, its footprint on the tube sigma(n) = 2/sqrt(n) m (2 mm at n = 1e6,
+against the shadow stage's tol_x = 3 mm at tolerance 1e-3). The occluder's edge passes the line of
+sight from P to the tube's axis point at the mirror point plus s sigma: a flat plate (its edge
+straight, a polygon for the reference) or a round bar (exact rational patches, whose silhouette
+the shadow stage finds to within its tolerance; for the reference, the quad between its two
+silhouette lines seen from P hides exactly what the bar hides). With the mirror point off P's
+foot along the tube the edge crosses the tube obliquely as seen from P (its shadow moves along
+the tube across the tube's width by more than the footprint at n = 1e6).
+
+Thin rim (rod_case): a rod 6 mm thick halfway between a floor point and the tube (3/1000 of the
+tube's distance), along, oblique to or across the tubes, P in its penumbra.
+"""
+import math
 
 import numpy as np
 

@@ -124,7 +124,8 @@ def main():
     for m in (0, 1, 2, -1):
         rc, _ = _clib.status("cl_probe_line_visible", scene.handle, _clib.ref(rs), 1, 0.01, 0.0,
                              _clib.ptr(_clib.f64([0.1, 0.2, 0.0])), _clib.ptr(_clib.f64([0, 0, 1])),
-                             0, 1e-3, None, 0, _clib.ptr(np.zeros(16)), 8, _clib.ptr(count, _clib._I32),
+                             0, 1e-3, None, 0, _clib.ptr(np.zeros(16)), 8,
+                             _clib.ptr(count, _clib._I32),
                              None, m)
         assert rc in (_clib.CL_OK, _clib.CL_ERR_LIMIT) if m in (0, 1) else rc == _clib.CL_ERR_ARG
     # a point that sees the tubes only through a slit: its rows are shaded again (shade.c)

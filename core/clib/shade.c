@@ -256,11 +256,11 @@ static int exact_end(const row_lines *c, double dy, double dz, double x)
 }
 
 /* An estimate of the visibility's error on a line's light, relative to that light. The shadow
- * stage finds each end of a visible part that an occluder makes to within tol_x (vis_tol times
- * the shortest tube, cl_shadow_tol_x), measured within 0.4 tol_x on round bars
+ * stage finds each end of a visible part that an occluder makes to within tol_x (vis_tol times the
+ * shortest tube, cl_shadow_tol_x), measured within 0.4 tol_x on round bars
  * (tests/shadows/test_shadows.py), so half of tol_x is taken; such an end moves the light by the
- * density there times its error. With the density taken as even over the visible parts, their
- * light errs by (such ends) tol_x / 2 / (their length): small where much of a row of short tubes is seen,
+ * density there times its error. With the density taken as even over the visible parts, their light
+ * errs by (such ends) tol_x / 2 / (their length): small where much of a row of short tubes is seen,
  * large where P sees the tubes through narrow gaps (deep in a penumbra, under an object resting on
  * the floor). Writes the windows of half-width tol_x / 2 about those ends, merged where they
  * overlap, to win (capacity 2 * MAX_IV intervals) and their count to *nwin. */
