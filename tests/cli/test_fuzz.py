@@ -12,7 +12,8 @@ import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _paths import ROOT
+
 SECONDS = os.environ.get("CYLINDERLIGHT_FUZZ_SECONDS", "10")
 
 

@@ -13,11 +13,11 @@ import sys
 import numpy as np
 import pytest
 
+from _paths import ROOT
 from cylinderlight import camera, cli, lamps, loaders, render, settings, studies, tunnel
 from cylinderlight.scene import Scene, SceneError, load_scene
 from cylinderlight.settings import LIMITS, Camera, PointLight, RenderSettings
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHARED = os.path.join(os.path.dirname(ROOT), "shared")
 
 RIG = {"frame": {"origin": [-0.5, -0.3, 2.0], "axis": [1, 0, 0], "across": [0, 1, 0]},

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import _clib_calls
+from _paths import ROOT
 from cylinderlight import _clib
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HEADER = os.path.join(ROOT, "core", "clib", "cylinderlight.h")
 LIBDIR = os.path.join(ROOT, "core", "cylinderlight", "lib")
 

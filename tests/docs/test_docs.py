@@ -84,18 +84,21 @@ def test_readme_module_map_matches_the_tree():
 
 
 def test_tests_keep_their_layout():
-    """No test edits sys.path (conftest.py does, once), hard-codes a path of this machine, or
+    """No test edits sys.path (conftest.py does, once), hard-codes a path of this machine, finds
+    the checkout from its own place (tests/_paths.py does: a test may move between folders), or
     imports bench/ (the references the benchmarks share are tests/reference)."""
     tests = os.path.join(ROOT, "tests")
     bad = []
     for d, dirs, names in os.walk(tests):
         for n in names:
             path = os.path.join(d, n)
-            if not n.endswith(".py") or n in ("conftest.py", "gui_smoke.py") or \
-                    path == os.path.abspath(__file__):
+            # conftest and _paths set the paths; the GUI smoke test and the fuzz runner run as
+            # scripts of their own, outside pytest
+            if not n.endswith(".py") or n in ("conftest.py", "_paths.py", "gui_smoke.py") or \
+                    path in (os.path.abspath(__file__), os.path.join(tests, "fuzz", "run.py")):
                 continue
             for k, line in enumerate(_read(path).splitlines(), 1):
                 if re.search(r"sys\.path\.|/usr/lib/freecad|/work/|^\s*(import _bench|from bench\b"
-                             r"|import bench\b)", line):
+                             r"|import bench\b)|dirname\(os\.path\.abspath\(__file__", line):
                     bad.append(f"{os.path.relpath(path, ROOT)}:{k}: {line.strip()}")
     assert not bad, "\n".join(bad)
