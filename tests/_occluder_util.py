@@ -21,11 +21,11 @@ import math
 
 import numpy as np
 
-from _shadows_util import bar_silhouette, round_bar_nets, turned_bar  # noqa: E402
-from _stability_util import (make_scene, mirror_view, patch_object, quad_cp,  # noqa: E402
+from _shadows_util import bar_silhouette, round_bar_nets, turned_bar
+from _stability_util import (make_scene, mirror_view, patch_object, quad_cp,
                              reference, rig, scene_dict)
-from reference import cylinder as refcyl  # noqa: E402
-from reference.occlusion import Occluders  # noqa: E402
+from reference import cylinder as refcyl
+from reference.occlusion import Occluders
 
 UP = np.array([0.0, 0.0, 1.0])
 P = np.array([0.0, 0.3, 0.0])

@@ -6,10 +6,10 @@ import math
 import numpy as np
 
 
-import _clib_calls  # noqa: E402
-from cylinderlight import _clib  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.patchset import PatchSet  # noqa: E402
+import _clib_calls
+from cylinderlight import _clib
+from cylinderlight.clscene import CScene
+from cylinderlight.patchset import PatchSet
 
 
 def bilinear(corners, w=1.0):

@@ -6,12 +6,12 @@ import numpy as np
 
 from _paths import ROOT
 
-from reference import cylinder as refcyl  # noqa: E402
-from reference import scene as refscene  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.patchset import PatchSet  # noqa: E402
-from cylinderlight.render import shade_points  # noqa: E402
-from cylinderlight.scene import Scene  # noqa: E402
+from reference import cylinder as refcyl
+from reference import scene as refscene
+from cylinderlight.clscene import CScene
+from cylinderlight.patchset import PatchSet
+from cylinderlight.render import shade_points
+from cylinderlight.scene import Scene
 
 FORMAT = "cylinderlight-scene/1"
 

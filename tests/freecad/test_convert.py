@@ -11,15 +11,15 @@ import json
 import math
 import os
 
-import FreeCAD  # noqa: E402
-import Part  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import FreeCAD
+import Part
+import numpy as np
+import pytest
 
-from cylinderlight import bezier, bspline, trims  # noqa: E402
-from freecad_cylinderlight import convert  # noqa: E402
+from cylinderlight import bezier, bspline, trims
+from freecad_cylinderlight import convert
 
-from _paths import DATA  # noqa: E402
+from _paths import DATA
 MODELS = ["occt/shell1.brep", "occt/wing.brep", "occt/Ball.brep", "occt/hammer.iges",
           "occt/linkrods.step", "pygeo/pygeo_c172.step", "pygeo/pygeo_wing.step",
           "occt/occt_shell1.step", "occt/occt_Ball.step"]

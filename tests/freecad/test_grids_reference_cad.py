@@ -3,7 +3,7 @@ independent reference within 0.5 % or the reference's stated error (0.77 % there
 
 import pytest
 
-from _grid_reference import relative_errors  # noqa: E402
+from _grid_reference import relative_errors
 
 
 @pytest.mark.parametrize("model", ["cylinder", "strip"])

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import FreeCAD  # noqa: E402,F401
-import Part  # noqa: E402
+import Part
 
-import _shadows_util as U  # noqa: E402
+import _shadows_util as U
 
 convert = pytest.importorskip("freecad_cylinderlight.convert")
 

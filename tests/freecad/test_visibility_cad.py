@@ -12,11 +12,11 @@ import os
 import numpy as np
 import pytest
 
-import FreeCAD  # noqa: E402
-import Part  # noqa: E402
+import FreeCAD
+import Part
 
-import _cad_parts  # noqa: E402
-import _visibility_util as ref  # noqa: E402
+import _cad_parts
+import _visibility_util as ref
 
 convert = pytest.importorskip("freecad_cylinderlight.convert")
 

@@ -17,7 +17,7 @@ import Part  # noqa: E402
 from freecad_cylinderlight import api, camera, materials, rig, scenebuild, study, views  # noqa
 from freecad_cylinderlight.api import Result  # noqa: E402
 
-from _paths import SHARED
+from _paths import SHARED  # noqa: E402
 BALL = os.path.join(SHARED, "data", "occt", "Ball.brep")
 
 

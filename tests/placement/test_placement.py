@@ -12,7 +12,7 @@ import pytest
 
 from cylinderlight import imageio, pictures, placement
 from cylinderlight.placement import PlacementError, ReferencePlane
-from _paths import SHARED  # noqa: E402
+from _paths import SHARED
 
 SCENES = os.path.join(SHARED, "scenes")
 TEMPLATE = {"row_pitch": 0.15, "diameter": 0.026, "luminance": 1e4, "tube_length": None,

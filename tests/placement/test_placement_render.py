@@ -9,11 +9,11 @@ import os
 import numpy as np
 import pytest
 
-import _placement_util as util  # noqa: E402
+import _placement_util as util
 
-from cylinderlight import placement  # noqa: E402
-from cylinderlight.scene import load_scene  # noqa: E402
-from _paths import SHARED  # noqa: E402
+from cylinderlight import placement
+from cylinderlight.scene import load_scene
+from _paths import SHARED
 
 TEAPOT = os.path.join(SHARED, "scenes", "teapot_rows.json")
 W, H = 96, 72

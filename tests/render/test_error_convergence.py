@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 
 
-from reference import cylinder as refcyl  # noqa: E402
-from reference import scene as refscene  # noqa: E402
-from reference.metrics import image_rmse  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.render import shade_points  # noqa: E402
-from cylinderlight.scene import Scene  # noqa: E402
+from reference import cylinder as refcyl
+from reference import scene as refscene
+from reference.metrics import image_rmse
+from cylinderlight.clscene import CScene
+from cylinderlight.render import shade_points
+from cylinderlight.scene import Scene
 
 TUBE_D = 0.026
 

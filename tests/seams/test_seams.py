@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-import _seam_panels as panels  # noqa: E402
+import _seam_panels as panels
 
-from cylinderlight import bezier, cli, seams  # noqa: E402
-from cylinderlight.scene import Scene  # noqa: E402
+from cylinderlight import bezier, cli, seams
+from cylinderlight.scene import Scene
 
 
 def write_bpt(path, patches):

@@ -5,10 +5,10 @@ and the long-tube limit, against independent quadrature and closed forms
 import numpy as np
 import pytest
 
-from reference import planar as ref  # noqa: E402
+from reference import planar as ref
 
-from cylinderlight import lamps  # noqa: E402
-from cylinderlight.illuminance import row_illuminance  # noqa: E402
+from cylinderlight import lamps
+from cylinderlight.illuminance import row_illuminance
 
 LUM = 1e4
 

@@ -8,10 +8,10 @@ The stated error: the model is exact (closed-form arcs), so the relative error i
 import numpy as np
 import pytest
 
-from reference import planar as ref  # noqa: E402
+from reference import planar as ref
 
-from cylinderlight import lamps  # noqa: E402
-from cylinderlight.illuminance import row_illuminance  # noqa: E402
+from cylinderlight import lamps
+from cylinderlight.illuminance import row_illuminance
 
 LUM = 1e4
 R = 0.013

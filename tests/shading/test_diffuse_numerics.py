@@ -5,10 +5,10 @@ a bounded error against an independent reference (tests/reference/planar.py)."""
 import numpy as np
 import pytest
 
-from reference import planar as ref  # noqa: E402
+from reference import planar as ref
 
-from cylinderlight import _clib, lamps  # noqa: E402
-from cylinderlight.illuminance import row_illuminance  # noqa: E402
+from cylinderlight import _clib, lamps
+from cylinderlight.illuminance import row_illuminance
 
 LUM = 1e4
 R = 0.013

@@ -7,11 +7,11 @@ import threading
 
 import pytest
 
-import _specular_util as U  # noqa: E402
+import _specular_util as U
 
-from cylinderlight import specular as S  # noqa: E402
-from cylinderlight.illuminance import row_illuminance  # noqa: E402
-from cylinderlight.lamps import Rig  # noqa: E402
+from cylinderlight import specular as S
+from cylinderlight.illuminance import row_illuminance
+from cylinderlight.lamps import Rig
 
 L = 10000.0
 RADIUS = 0.013

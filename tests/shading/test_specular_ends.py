@@ -7,10 +7,10 @@ import math
 
 import pytest
 
-import _specular_util as U  # noqa: E402
+import _specular_util as U
 
-from cylinderlight import specular as S  # noqa: E402
-from cylinderlight.lamps import Rig  # noqa: E402
+from cylinderlight import specular as S
+from cylinderlight.lamps import Rig
 
 L = 10000.0
 R_TUBE = 0.013

@@ -8,8 +8,8 @@ import os
 import numpy as np
 import pytest
 
-from _occluder_util import FLOOR_P, P, UP, edge_case, rod_case  # noqa: E402
-from _stability_util import shade  # noqa: E402
+from _occluder_util import FLOOR_P, P, UP, edge_case, rod_case
+from _stability_util import shade
 
 
 @pytest.mark.parametrize("kind", ["plate", "bar"])

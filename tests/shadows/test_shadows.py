@@ -5,11 +5,11 @@ import threading
 import numpy as np
 import pytest
 
-import _shadows_util as U  # noqa: E402
+import _shadows_util as U
 
-from cylinderlight import _clib, shadows  # noqa: E402
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.patchset import PatchSet  # noqa: E402
+from cylinderlight import _clib, shadows
+from cylinderlight.clscene import CScene
+from cylinderlight.patchset import PatchSet
 
 UP = np.array([0.0, 0.0, 1.0])
 

@@ -8,9 +8,9 @@ line on its own, and against the lines computed one call at a time (cl_line_visi
 import numpy as np
 import pytest
 
-import _shadows_util as U  # noqa: E402
+import _shadows_util as U
 
-from cylinderlight import _clib, illuminance, shadows  # noqa: E402
+from cylinderlight import _clib, illuminance, shadows
 
 UP = np.array([0.0, 0.0, 1.0])
 TOL = 1e-3

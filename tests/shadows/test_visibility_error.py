@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from _shadows_util import round_bar_nets as cylinder_nets  # noqa: E402
+from _shadows_util import round_bar_nets as cylinder_nets
 
-from cylinderlight.clscene import CScene  # noqa: E402
-from cylinderlight.illuminance import row_illuminance  # noqa: E402
-from cylinderlight.patchset import PatchSet  # noqa: E402
-from cylinderlight.render import shade_points  # noqa: E402
-from cylinderlight.scene import Scene  # noqa: E402
+from cylinderlight.clscene import CScene
+from cylinderlight.illuminance import row_illuminance
+from cylinderlight.patchset import PatchSet
+from cylinderlight.render import shade_points
+from cylinderlight.scene import Scene
 
 HEIGHT, LENGTH = 2.0, 6.0  # one tube along x over [-3, 3] at this height above P = 0
 

@@ -11,8 +11,8 @@ from cylinderlight import _clib, camera, visibility
 from cylinderlight.clscene import CScene
 from cylinderlight.patchset import PatchSet
 
-import _visibility_util as ref  # noqa: E402
-from _paths import DATA  # noqa: E402
+import _visibility_util as ref
+from _paths import DATA
 
 TEAPOT = os.path.join(DATA, "teaset", "teapot_freeglut.bpt")
 
