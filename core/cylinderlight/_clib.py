@@ -608,8 +608,8 @@ def shadow_candidates(scene, rig, P, N, max_cand):
 
 
 def line_visible(scene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
-                 candidates=None, max_iv=256, method=0):
-    """(intervals, Bezier-clipping nodes visited); method: SHADOW_METHODS' value."""
+                 candidates=None, max_iv=256, method=SHADOW_METHODS["pencil"]):
+    """(intervals, Bezier-clipping nodes visited); method: a value of SHADOW_METHODS."""
     buf = np.zeros(2 * max(int(max_iv), 0))
     cand = None if candidates is None else i32(candidates)
     n, nodes = C.c_int32(), C.c_int64(0)
