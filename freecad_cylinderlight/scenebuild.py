@@ -20,7 +20,7 @@ from .study import is_study, material_of, tunnel_entry
 
 FORMAT = "cylinderlight-scene/1"
 #: the render settings a Study carries into the scene (scene format: render.*)
-RENDER_SETTINGS = ("antialias", "tolerance", "shadows", "specular", "coherence_cell")
+RENDER_SETTINGS = ("antialias", "tolerance", "shadows", "specular", "coherence_cell", "max_work")
 
 
 def global_shape(obj):
@@ -93,7 +93,7 @@ def build_scene(shapes, rigs, camera, settings, lighting="Cylinder lamps", expor
     rigs: scene-format rig dicts (mm); camera: scene-format camera dict (mm, with its image size) or
     None (fitted at the settings' size);
     settings: {"width", "height", "antialias", "tolerance", "shadows", "specular"[,
-    "coherence_cell"]};
+    "coherence_cell", "max_work"]};
     lighting: "Cylinder lamps" or "Point lights" (Fig. 9b); export_dir: write each shape as
     <export_dir>/<name>.brep and reference it, else convert now (in-memory patches).
     Returns (scene dict, warnings, objects) where objects lists {"name", "label", "patches"[,
@@ -174,11 +174,12 @@ def study_settings(study):
     """The render settings of a Study object (defaults without one)."""
     if study is None:
         return {"width": 640, "height": 480, "antialias": 2, "tolerance": 1e-3, "shadows": False,
-                "specular": True, "coherence_cell": RenderSettings.coherence_cell}
+                "specular": True, "coherence_cell": RenderSettings.coherence_cell,
+                "max_work": RenderSettings.max_work}
     return {"width": int(study.Width), "height": int(study.Height),
             "antialias": int(study.Antialias), "tolerance": float(study.Tolerance),
             "shadows": bool(study.Shadows), "specular": bool(study.Specular),
-            "coherence_cell": int(study.CoherenceCell)}
+            "coherence_cell": int(study.CoherenceCell), "max_work": float(study.MaxWork)}
 
 
 def study_shapes(doc, study):

@@ -62,6 +62,11 @@ class Study(Proxy):
          "Largest cell of samples whose shading is interpolated where it is smooth within the "
          "tolerance (1: shade every sample exactly)",
          (RenderSettings.coherence_cell, 1, 256, 1)),
+        ("App::PropertyFloatConstraint", "MaxWork", "Shading",
+         "Seconds of work (the engine's lower-bound estimate, before any shading) beyond which "
+         "a render is refused with the estimate, instead of running for an hour: raise it to run "
+         "such a render anyway (render.max_work of the scene format)",
+         (RenderSettings.max_work, 1e-3, 1e9, 10.0)),
         ("App::PropertyBool", "Shadows", "Shading",
          "Shadows and penumbrae (the paper's sec. 5); off for a new study: the stripes need none, "
          "and under a light tunnel around the part they take minutes where the stripes take a "

@@ -249,6 +249,11 @@ class StudyTaskPanel(_TransactionPanel):
         self.specular.setChecked(obj.Specular)
         f2.addRow(self.shadows)
         f2.addRow(self.specular)
+        self.max_work = _spin(1e-3, 1e9, obj.MaxWork, decimals=0, suffix=" s", step=10.0)
+        self.max_work.setToolTip("A render whose work is estimated beyond this (a lower bound "
+                                 "of its run time) is refused before any shading, with the "
+                                 "estimate: raise it to run such a render anyway")
+        f2.addRow("Work budget", self.max_work)
         self.lighting = QtGui.QComboBox()
         self.lighting.addItems(["Cylinder lamps", "Point lights"])
         self.lighting.setCurrentText(obj.Lighting)
@@ -268,7 +273,7 @@ class StudyTaskPanel(_TransactionPanel):
         f3.addRow(self.camera_info)
         lamps = self._lamps_box(obj)
         self.form = [geo, img, lamps, cam]
-        for w in (self.width, self.height, self.aa):
+        for w in (self.width, self.height, self.aa, self.max_work):
             w.valueChanged.connect(self.apply)
         for w in (self.shadows, self.specular):
             w.toggled.connect(self.apply)
@@ -469,6 +474,7 @@ class StudyTaskPanel(_TransactionPanel):
             self.tol.setStyleSheet("color: #c0392b")
         o.Shadows = self.shadows.isChecked()
         o.Specular = self.specular.isChecked()
+        o.MaxWork = self.max_work.value()
         o.Lighting = self.lighting.currentText()
         o.CameraSource = self.camera.currentText()
         o.LampSource = self.source.currentText()

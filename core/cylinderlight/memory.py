@@ -62,6 +62,6 @@ def check_work(points, rigs, what, settings):
                          f" or .row_offsets: {rows[most]}) are {pairs:.3g} (point, row) pairs to "
                          f"shade: at least {estimate:.0f} s of work on {cores} cores, more than "
                          f"render.max_work = {settings['max_work']:g} s: lower them, or "
-                         "raise render.max_work (--max-work) to run anyway")
+                         "raise render.max_work (--max-work; a study's MaxWork) to run anyway")
     return estimate
 

@@ -468,3 +468,21 @@ def test_live_pacing_settles_on_the_size_that_takes_the_target_time():
         assert abs(widths[-1] - min(want, 640)) <= 0.1 * min(want, 640) + 1, (c, t0, widths)
     assert next_width(100, 10.0, 0.25, 32, 640) == 71  # halved pixels at most
     assert next_width(40, 10.0, 0.25, 32, 640) == 32 and next_width(600, 1e-4, 0.25, 32, 640) == 640
+
+
+def test_the_studys_max_work_bounds_a_render(saved):
+    """MaxWork is the study's render.max_work: it reaches the scene, and a render whose estimate
+    exceeds it is refused before any shading with a message naming the study's property."""
+    from cylinderlight.scene import SceneError
+    from cylinderlight.settings import RenderSettings
+    doc, _, _ = saved
+    st = doc.getObject("Study")
+    assert st.MaxWork == RenderSettings.max_work
+    assert api.prepare(st).scene["render"]["max_work"] == st.MaxWork
+    st.MaxWork = 1e-3
+    try:
+        with pytest.raises(SceneError) as e:
+            api.render(st)
+        assert "MaxWork" in str(e.value) and "render.max_work" in str(e.value), str(e.value)
+    finally:
+        st.MaxWork = RenderSettings.max_work

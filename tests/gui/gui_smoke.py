@@ -132,10 +132,11 @@ def after_study():
     panel.aa.setValue(1)
     panel.default.setCurrentText("Black car paint")
     panel.shadows.setChecked(True)  # off in a new study: on, the preview comes first
+    panel.max_work.setValue(120)
     across_edge(panel, study, doc)
     panel.accept()
-    check((study.Width, study.Height, study.Antialias, study.DefaultMaterial) ==
-          (160, 120, 1, "Black car paint")
+    check((study.Width, study.Height, study.Antialias, study.DefaultMaterial, study.MaxWork) ==
+          (160, 120, 1, "Black car paint", 120)
           and not Gui.Control.activeDialog(), "study panel: OK keeps the settings")
     # Render the part, not the empty space around it: fit the view to the shell alone.
     Gui.ActiveDocument.ActiveView.viewAxonometric()
