@@ -150,9 +150,9 @@ def cases(f):
         ("cl_probe_bez_sub_patch", [D(f.cp), 1, 1, 0.0, 0.5, 0.0, 0.5, out],
          [(0, None, ARG, "NULL"), (1, 33, LIMIT, "degree"), (4, NAN, ARG, "not finite"),
           (7, None, ARG, "NULL")]),
-        ("cl_probe_scene_in_trim", [sc, 0, 0.5, 0.5, count],
+        ("cl_probe_scene_in_trim", [sc, 0, 0.5, 0.5, 1, count],
          [(0, None, ARG, "NULL"), (1, 2, ARG, "patch 2 outside"), (2, NAN, ARG, "not finite"),
-          (4, None, ARG, "NULL")]),
+          (4, 2, ARG, "neither 0 nor 1"), (5, None, ARG, "NULL")]),
     ]
 
 

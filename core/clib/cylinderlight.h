@@ -458,9 +458,11 @@ CL_API int cl_probe_bez_normal(const double *cp, int32_t du, int32_t dv, double 
 CL_API int cl_probe_bez_sub_patch(const double *cp, int32_t du, int32_t dv, double u0, double u1,
                                   double v0, double v1, double *out, char *err, int errlen);
 
-/* Is the patch-local point (u, v) of patch `patch` on its face (inside its trims)? *inside. */
+/* Is the patch-local point (u, v) of patch `patch` on its face (inside its trims)? *inside. By
+ * the whole loops (by_occluders 0), or as the shadow stage tells it (1): from the trim grid of
+ * the leaf of the occluder hierarchy holding (u, v) (0 where that part is trimmed away). */
 CL_API int cl_probe_scene_in_trim(const cl_scene *scene, int32_t patch, double u, double v,
-                                  int32_t *inside, char *err, int errlen);
+                                  int32_t by_occluders, int32_t *inside, char *err, int errlen);
 
 #ifdef __cplusplus
 }

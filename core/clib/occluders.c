@@ -15,21 +15,53 @@
  * tolerance's need (the shadow stage treats them as flat). */
 #define OCC_FLAT_STOP 1e-9
 
-int cl_occ_meets_trim(const cl_scene *s, int p, double u0, double u1, double v0, double v1)
+/* The grid cells of node nd holding local u (or v) in [a, b]: *i0 .. *i1. */
+static void cell_span(const cl_occ_node *nd, int along_v, double a, double b, int *i0, int *i1)
 {
+    double lo = along_v ? nd->v0 : nd->u0, w = (along_v ? nd->v1 : nd->u1) - lo;
+    int g = nd->tr_g;
+    double fa = floor((a - lo) / w * g), fb = floor((b - lo) / w * g);
+    *i0 = fa < 0.0 ? 0 : fa > g - 1 ? g - 1 : (int)fa;
+    *i1 = fb < 0.0 ? 0 : fb > g - 1 ? g - 1 : (int)fb;
+}
+
+int cl_occ_meets_trim(const cl_scene *s, const cl_occluders *o, const cl_occ_node *nd, int p,
+                      double u0, double u1, double v0, double v1)
+{
+    if (!nd->trimmed)
+        return 0;
     const double box[4] = {u0, u1, v0, v1};
     double fb[4];
-    int f = cl_trim_face_box(s, p, box, fb);
-    if (f < 0)
-        return 0;
-    for (int k = s->face_loop_offset[f]; k < s->face_loop_offset[f + 1]; k++) {
-        int a = s->loop_vertex_offset[k], b = s->loop_vertex_offset[k + 1];
-        for (int i = a; i < b; i++)
-            if (cl_trim_edge_meets_box(s->loop_uv + 2 * i, s->loop_uv + 2 * (i + 1 < b ? i + 1 : a),
-                                       fb))
-                return 1;
-    }
+    cl_trim_face_box(s, p, box, fb);
+    int i0, i1, j0, j1;
+    cell_span(nd, 0, u0, u1, &i0, &i1);
+    cell_span(nd, 1, v0, v1, &j0, &j1);
+    for (int i = i0; i <= i1; i++)
+        for (int j = j0; j <= j1; j++) {
+            const cl_occ_cell *c = o->tr_cell + nd->tr_cell + i * nd->tr_g + j;
+            const int32_t *e = o->tr_edge + 2 * c->off;
+            for (int k = 0; k < c->n; k++)
+                if (cl_trim_edge_meets_box(s->loop_uv + 2 * e[2 * k],
+                                           s->loop_uv + 2 * e[2 * k + 1], fb))
+                    return 1;
+        }
     return 0;
+}
+
+int cl_occ_in_trim(const cl_scene *s, const cl_occluders *o, const cl_occ_node *nd, int p,
+                   double u, double v)
+{
+    if (!nd->trimmed)
+        return 1;
+    int i, j, unused;
+    cell_span(nd, 0, u, u, &i, &unused);
+    cell_span(nd, 1, v, v, &j, &unused);
+    const cl_occ_cell *c = o->tr_cell + nd->tr_cell + i * nd->tr_g + j;
+    const double at[4] = {u, u, v, v};
+    double fb[4];
+    cl_trim_face_box(s, p, at, fb);
+    const double q[2] = {fb[0], fb[2]};
+    return cl_trim_inside_from(s, o->tr_edge + 2 * c->off, c->n, c->ref, c->inside, q);
 }
 
 void cl_occ_corners(const double *cp, int du, int dv, double C[4][3])
@@ -71,7 +103,7 @@ void cl_occluders_free(cl_occluders *o)
 {
     if (!o)
         return;
-    free(o->root), free(o->node), free(o->cp);
+    free(o->root), free(o->node), free(o->cp), free(o->tr_cell), free(o->tr_edge);
     free(o);
 }
 
@@ -80,7 +112,17 @@ typedef struct {
     int64_t nnodes, cap_nodes;
     double *cp;
     int64_t ncp, cap_cp;
+    cl_occ_cell *tr_cell;  /* the trimmed nodes' grids */
+    int64_t ncell, cap_cell;
+    int32_t *tr_edge;      /* their cells' edges */
+    int64_t ntr, cap_tr;
+    int32_t *scratch;      /* a face's edges meeting a node's box, then one cell's (2 per edge
+                            * of its loops each) */
 } builder;
+
+/* Cells per side of a trimmed node's grid: about 4 edges per cell where they spread evenly. */
+#define OCC_TRIM_EDGES_PER_CELL 4
+#define OCC_TRIM_GRID_MAX 16
 
 /* The growing array a (used entries of `size` bytes, *cap allocated) with room for n more: a
  * itself, or moved, or NULL when out of memory (a is then still valid). */
@@ -97,6 +139,55 @@ static void *reserve(void *a, int64_t used, int64_t *cap, int64_t n, size_t size
     return q;
 }
 
+/* The point of box (patch-local) off the n edges that cl_trim_reference picks, in face
+ * parameters. */
+static void reference(const cl_scene *s, int p, const double box[4], const int32_t *edge, int n,
+                      double ref[2], double local[2])
+{
+    double fb[4];
+    cl_trim_reference(s, p, box, edge, n, local);
+    const double at[4] = {local[0], local[0], local[1], local[1]};
+    cl_trim_face_box(s, p, at, fb);
+    ref[0] = fb[0], ref[1] = fb[2];
+}
+
+/* The grid of trimmed node nd (its ne edges in the builder's scratch): each cell's edges among
+ * the node's, its reference point and that point's status, found from the node's own reference
+ * point (whose status the whole loops give) across the node's edges alone. */
+static int trim_grid(builder *b, const cl_scene *s, int p, cl_occ_node *nd, int ne)
+{
+    int g = (int)ceil(sqrt((double)ne / OCC_TRIM_EDGES_PER_CELL));
+    g = g < 1 ? 1 : g > OCC_TRIM_GRID_MAX ? OCC_TRIM_GRID_MAX : g;
+    void *q = reserve(b->tr_cell, b->ncell, &b->cap_cell, (int64_t)g * g, sizeof *b->tr_cell);
+    if (!q)
+        return CL_ERR_NOMEM;
+    b->tr_cell = q;
+    const double box[4] = {nd->u0, nd->u1, nd->v0, nd->v1};
+    double nref[2], local[2];
+    reference(s, p, box, b->scratch, ne, nref, local);
+    int ninside = cl_scene_in_trim(s, p, local[0], local[1]);
+    int32_t *mine = b->scratch + 2 * (int64_t)ne;
+    nd->tr_g = g, nd->tr_cell = b->ncell;
+    double du = (nd->u1 - nd->u0) / g, dv = (nd->v1 - nd->v0) / g;
+    for (int i = 0; i < g; i++)
+        for (int j = 0; j < g; j++) {
+            const double cb[4] = {nd->u0 + i * du, i + 1 < g ? nd->u0 + (i + 1) * du : nd->u1,
+                                  nd->v0 + j * dv, j + 1 < g ? nd->v0 + (j + 1) * dv : nd->v1};
+            int m = cl_trim_edges_in_box(s, p, cb, b->scratch, ne, mine);
+            if (!(q = reserve(b->tr_edge, 2 * b->ntr, &b->cap_tr, 2 * (int64_t)m,
+                              sizeof *b->tr_edge)))
+                return CL_ERR_NOMEM;
+            b->tr_edge = q;
+            cl_occ_cell *c = b->tr_cell + b->ncell++;
+            reference(s, p, cb, mine, m, c->ref, local);
+            c->inside = cl_trim_inside_from(s, b->scratch, ne, nref, ninside, c->ref);
+            c->n = m, c->off = b->ntr;
+            memcpy(b->tr_edge + 2 * b->ntr, mine, 2 * (size_t)m * sizeof(int32_t));
+            b->ntr += m;
+        }
+    return CL_OK;
+}
+
 /* Appends a node for the part of patch p (control points root) and returns its index, or -1 when
  * the part is wholly trimmed away, -2 when out of memory. */
 static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root, int level,
@@ -104,11 +195,12 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
 {
     int du = s->degree[2 * p], dv = s->degree[2 * p + 1];
     int64_t n = (int64_t)(du + 1) * (dv + 1);
-    int trimmed = cl_occ_meets_trim(s, p, u0, u1, v0, v1);
-    if (!trimmed && !cl_scene_in_trim(s, p, 0.5 * (u0 + u1), 0.5 * (v0 + v1)))
+    const double box[4] = {u0, u1, v0, v1};
+    int ne = cl_trim_edges_in_box(s, p, box, NULL, 0, b->scratch);
+    if (ne == 0 && !cl_scene_in_trim(s, p, 0.5 * (u0 + u1), 0.5 * (v0 + v1)))
         return -1;
-    void *q = reserve(b->node, b->nnodes, &b->cap_nodes, 1, sizeof *b->node);
-    if (!q)
+    void *q;
+    if (!(q = reserve(b->node, b->nnodes, &b->cap_nodes, 1, sizeof *b->node)))
         return -2;
     b->node = q;
     if (!(q = reserve(b->cp, b->ncp, &b->cap_cp, n, 4 * sizeof(double))))
@@ -130,8 +222,10 @@ static int64_t add_node(builder *b, const cl_scene *s, int p, const double *root
     for (int m = 0; m < 3 && ln > 0.0 && isfinite(ln); m++)
         nd->n[m] = nq[m] / ln;
     nd->u0 = u0, nd->u1 = u1, nd->v0 = v0, nd->v1 = v1;
-    nd->cp = b->ncp, nd->level = level, nd->trimmed = trimmed;
+    nd->cp = b->ncp, nd->level = level, nd->trimmed = ne > 0;
     b->ncp += n;
+    if (ne > 0 && trim_grid(b, s, p, nd, ne) != CL_OK)
+        return -2;
     return b->nnodes++;
 }
 
@@ -159,7 +253,13 @@ int cl_occluders_build(const cl_scene *s, cl_occluders **out)
     }
     double stop = OCC_FLAT_STOP * s->size;
     builder b = {0};
-    int rc = CL_OK;
+    int rc = CL_OK, most = 1;
+    for (int p = 0; p < s->npatches; p++)
+        most = cl_trim_face_edges(s, p) > most ? cl_trim_face_edges(s, p) : most;
+    if (!(b.scratch = malloc(4 * sizeof(int32_t) * (size_t)most))) {
+        cl_occluders_free(o);
+        return CL_ERR_NOMEM;
+    }
     for (int p = 0; p < s->npatches && rc == CL_OK; p++) {
         const double *root = cl_patch_cp(s, p);
         int64_t first = add_node(&b, s, p, root, 0, 0.0, 1.0, 0.0, 1.0);
@@ -190,7 +290,9 @@ int cl_occluders_build(const cl_scene *s, cl_occluders **out)
             b.node[k].child = (int32_t)child, b.node[k].nchild = nchild;
         }
     }
+    free(b.scratch);
     o->node = b.node, o->nnodes = b.nnodes, o->cp = b.cp;
+    o->tr_cell = b.tr_cell, o->tr_edge = b.tr_edge;
     if (rc != CL_OK) {
         cl_occluders_free(o);
         return rc;

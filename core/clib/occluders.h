@@ -23,7 +23,21 @@ typedef struct {
     int32_t child, nchild; /* children node indices child .. child + nchild - 1 (0: a leaf) */
     int32_t level;         /* 0 at the patch's root */
     int32_t trimmed;       /* 1: a trim curve crosses it (0: wholly on its face) */
+    /* its part of the face's trims (trimmed nodes): a grid of tr_g x tr_g cells over its
+     * parameter box (cl_occluders.tr_cell + tr_cell, row by row in u), each with the few loop
+     * edges meeting it, so that a point or a box of the node is tested against those alone */
+    int32_t tr_g;
+    int64_t tr_cell;
 } cl_occ_node;
+
+/* A cell of a trimmed node's grid: its n loop edges (cl_occluders.tr_edge + 2 * off, the pairs of
+ * vertex indices of cl_scene.loop_uv) and a point of it off them (face parameters) with its status
+ * (on the face or not), from which a point of the cell is tested (cl_trim_inside_from). */
+typedef struct {
+    int64_t off;
+    int32_t n, inside;
+    double ref[2];
+} cl_occ_cell;
 
 typedef struct cl_occluders {
     int32_t npatches;
@@ -31,6 +45,8 @@ typedef struct cl_occluders {
     cl_occ_node *node;
     int64_t nnodes;
     double *cp;
+    cl_occ_cell *tr_cell; /* the trimmed nodes' grids */
+    int32_t *tr_edge;     /* their cells' edge lists (2 vertex indices per edge) */
 } cl_occluders;
 
 struct cl_scene;
@@ -40,10 +56,17 @@ struct cl_scene;
 int cl_occluders_build(const struct cl_scene *s, cl_occluders **out);
 void cl_occluders_free(cl_occluders *o);
 
-/* Does the part [u0,u1] x [v0,v1] of patch p's local parameters meet one of its face's trim
- * curves? If not, it lies wholly on its face or wholly off it. */
-int cl_occ_meets_trim(const struct cl_scene *s, int p, double u0, double u1, double v0,
-                      double v1);
+/* Does the part [u0,u1] x [v0,v1] of patch p's local parameters, inside the box of its node nd,
+ * meet one of its face's trim curves? If not, it lies wholly on its face or wholly off it. Only
+ * the edges of nd's grid cells that the part overlaps are tested (the others miss it). */
+int cl_occ_meets_trim(const struct cl_scene *s, const cl_occluders *o, const cl_occ_node *nd,
+                      int p, double u0, double u1, double v0, double v1);
+
+/* Is the point (u, v) of patch p's local parameters, inside the box of its node nd, on its face?
+ * An untrimmed node lies wholly on its face (nodes wholly off it are not kept); a trimmed one's
+ * point is tested against the edges of its grid cell from the cell's reference point. */
+int cl_occ_in_trim(const struct cl_scene *s, const cl_occluders *o, const cl_occ_node *nd, int p,
+                   double u, double v);
 
 /* The corners (u,v) = (0,0), (1,0), (1,1), (0,1) of a sub-patch (Euclidean), from its control
  * points. */

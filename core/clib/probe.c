@@ -2,6 +2,7 @@
  * tests and the benchmarks. */
 #include "bezier.h"
 #include "cl_internal.h"
+#include "occluders.h"
 #include "penumbra.h"
 #include "shadow.h"
 #include "specular.h"
@@ -237,8 +238,28 @@ int cl_probe_bez_sub_patch(const double *cp, int32_t du, int32_t dv, double u0, 
     return CL_OK;
 }
 
+/* The leaf of the occluder hierarchy of patch p holding its local point (u, v), or NULL where
+ * that part of the patch is trimmed away (not kept). */
+static const cl_occ_node *occ_leaf(const cl_scene *s, int p, double u, double v)
+{
+    const cl_occluders *o = s->occ;
+    if (o->root[p] < 0)
+        return NULL;
+    const cl_occ_node *nd = o->node + o->root[p];
+    while (nd && nd->nchild > 0) {
+        const cl_occ_node *in = NULL;
+        for (int k = 0; k < nd->nchild && !in; k++) {
+            const cl_occ_node *ch = o->node + nd->child + k;
+            if (u >= ch->u0 && u <= ch->u1 && v >= ch->v0 && v <= ch->v1)
+                in = ch;
+        }
+        nd = in;
+    }
+    return nd;
+}
+
 int cl_probe_scene_in_trim(const cl_scene *scene, int32_t patch, double u, double v,
-                           int32_t *inside, char *err, int errlen)
+                           int32_t by_occluders, int32_t *inside, char *err, int errlen)
 {
     if (!scene || !inside)
         return cl_fail(err, errlen, CL_ERR_ARG, "scene or result pointer is NULL");
@@ -247,6 +268,13 @@ int cl_probe_scene_in_trim(const cl_scene *scene, int32_t patch, double u, doubl
                        scene->npatches);
     if (!isfinite(u) || !isfinite(v))
         return cl_fail(err, errlen, CL_ERR_ARG, "(u, v) not finite");
-    *inside = cl_scene_in_trim(scene, patch, u, v);
+    if (by_occluders != 0 && by_occluders != 1)
+        return cl_fail(err, errlen, CL_ERR_ARG, "by_occluders %d is neither 0 nor 1", by_occluders);
+    if (!by_occluders) {
+        *inside = cl_scene_in_trim(scene, patch, u, v);
+        return CL_OK;
+    }
+    const cl_occ_node *leaf = occ_leaf(scene, patch, u, v);
+    *inside = leaf && cl_occ_in_trim(scene, scene->occ, leaf, patch, u, v);
     return CL_OK;
 }

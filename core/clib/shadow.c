@@ -328,8 +328,8 @@ static int node_chords(line_ctx *c, int p, const node *nd, const double *cp, con
         double tm = 0.5 * (t0 + t1);
         double su = uv[seg[k][0]][0] + tm * (uv[seg[k][1]][0] - uv[seg[k][0]][0]);
         double sv = uv[seg[k][0]][1] + tm * (uv[seg[k][1]][1] - uv[seg[k][0]][1]);
-        if (!cl_scene_in_trim(c->s, p, nd->u0 + su * (nd->u1 - nd->u0),
-                              nd->v0 + sv * (nd->v1 - nd->v0)))
+        if (!cl_occ_in_trim(c->s, c->s->occ, c->s->occ->node + nd->base, p,
+                            nd->u0 + su * (nd->u1 - nd->u0), nd->v0 + sv * (nd->v1 - nd->v0)))
             continue;
         double x[2];
         for (int m = 0; m < 2; m++) {
@@ -988,7 +988,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * (nor one through P, where Z = 0: hence the margin) */
         int inside = zmin > c->front_eps && cb.zmax < c->z0 && cb.hmin > 0.0;
         int uniform = tn ? !tn->trimmed
-                         : !bn->trimmed || !cl_occ_meets_trim(s, p, nd.u0, nd.u1, nd.v0, nd.v1);
+                         : !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
         int tight = inside && hi - lo - chord <= c->tol_x;
         if (inside && uniform && !tight && !flat && simple_crossing(d, du, dv)) {
             /* the chords' projections are occluded (the crossing joins their ends inside the

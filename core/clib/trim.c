@@ -7,7 +7,8 @@
 
 int cl_trim_edge_meets_box(const double *p0, const double *p1, const double box[4])
 {
-    /* Liang-Barsky clipping of the segment to the box */
+    /* Liang-Barsky clipping of the segment to the box; min and max inlined (the finite values
+     * here need not libm's calls, which the shadow and visibility stages make per sub-patch) */
     double t0 = 0.0, t1 = 1.0;
     for (int c = 0; c < 2; c++) {
         double d = p1[c] - p0[c], lo = box[2 * c], hi = box[2 * c + 1];
@@ -17,7 +18,8 @@ int cl_trim_edge_meets_box(const double *p0, const double *p1, const double box[
             continue;
         }
         double ta = (lo - p0[c]) / d, tb = (hi - p0[c]) / d;
-        t0 = fmax(t0, fmin(ta, tb)), t1 = fmin(t1, fmax(ta, tb));
+        double near = ta < tb ? ta : tb, far = ta < tb ? tb : ta;
+        t0 = near > t0 ? near : t0, t1 = far < t1 ? far : t1;
         if (!(t0 <= t1))
             return 0;
     }

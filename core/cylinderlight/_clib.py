@@ -236,7 +236,7 @@ def _declare(h):
         "cl_probe_bez_normal": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, _D),
         "cl_probe_bez_sub_patch": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, C.c_double,
                                    C.c_double, _D),
-        "cl_probe_scene_in_trim": (scene, C.c_int32, C.c_double, C.c_double, _I32),
+        "cl_probe_scene_in_trim": (scene, C.c_int32, C.c_double, C.c_double, C.c_int32, _I32),
     }
     for name, spec in proto.items():
         fn = getattr(h, name, None)
@@ -668,7 +668,10 @@ def bez_sub_patch(cp, u0, u1, v0, v1, out):
           float(u0), float(u1), float(v0), float(v1), ptr(out.reshape(-1)))
 
 
-def scene_in_trim(scene, patch, u, v):
+def scene_in_trim(scene, patch, u, v, by_occluders=False):
+    """Is patch-local (u, v) on its face: by the whole loops, or as the shadow stage's occluder
+    hierarchy tells it (by_occluders: its leaves' trim grids)."""
     inside = C.c_int32()
-    _call("cl_probe_scene_in_trim", scene, int(patch), float(u), float(v), C.byref(inside))
+    _call("cl_probe_scene_in_trim", scene, int(patch), float(u), float(v), int(by_occluders),
+          C.byref(inside))
     return bool(inside.value)

@@ -473,3 +473,56 @@ def test_point_in_loops_matches_the_c_library():
     with CScene(ps) as scene:
         theirs = np.array([_clib.scene_in_trim(scene.handle, 0, a, b) for a, b in zip(u, v)], bool)
     assert np.array_equal(mine, theirs)
+
+
+def _off_edges(loops, u, v, eps=1e-9):
+    """Which of the points (u, v) lie farther than eps from every edge of the loops."""
+    q = np.stack([u, v], axis=1)[:, None, :]
+    far = np.ones(len(u), bool)
+    for lp in loops:
+        a, b = lp, np.roll(lp, -1, axis=0)
+        e = b - a
+        t = np.clip(((q - a) * e).sum(-1) / (e * e).sum(-1), 0, 1)
+        far &= (np.linalg.norm(q - (a + t[..., None] * e), axis=-1) > eps).all(axis=1)
+    return far
+
+
+@pytest.mark.parametrize("surface", ["flat", "curved"])
+def test_the_shadow_stages_trim_grids_agree_with_the_loops(surface):
+    """The shadow stage tests a point of a trimmed sub-patch against the few loop edges of its
+    cell in its occluder node's grid (occluders.c), from the cell's reference point: the same
+    answer as the Python even-odd rule over the whole loops at points off the edges. Loops of
+    thousands of vertices (a CAD fillet's polyline: 16 x 16 cells per node), a hole and an island;
+    a flat quad (the hierarchy's root only) and a curved patch (split into 16 leaves)."""
+    from cylinderlight import _clib
+    from cylinderlight.clscene import CScene
+    from cylinderlight.patchset import PatchSet
+
+    k = np.linspace(0, 2 * np.pi, 3000, endpoint=False)
+    loops = [np.array([[0.05, 0.05], [0.95, 0.05], [0.95, 0.95], [0.05, 0.95]]),
+             np.stack([0.5 + 0.3 * np.cos(k) + 0.02 * np.cos(37 * k),
+                       0.5 + 0.3 * np.sin(k)], axis=1)[::-1],              # wavy hole
+             np.array([[0.45, 0.45], [0.55, 0.45], [0.55, 0.55], [0.45, 0.55]])]  # island
+    if surface == "flat":
+        pat = geometry.quad_patches([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    else:
+        g = np.linspace(0, 1, 4)
+        cp = np.array([[[x, y, 0.3 * np.sin(3 * x) * np.cos(2 * y), 1.0] for y in g] for x in g])
+        pat = PatchSet([[3, 3]], [0], cp.reshape(-1, 4))
+    ps = PatchSet(pat.degree, pat.cp_offset, pat.cp, face=[0], face_loop_offset=[0, 3],
+                  loop_vertex_offset=np.cumsum([0] + [len(lp) for lp in loops]),
+                  loop_uv=np.concatenate(loops))
+    rng = np.random.default_rng(5)
+    u, v = rng.random(4000), rng.random(4000)
+    ring = rng.random(2000) * 2 * np.pi  # close to the wavy hole's edge
+    r = 0.3 + 0.02 * np.cos(37 * ring) + rng.normal(0, 2e-3, ring.size)
+    u = np.concatenate([u, 0.5 + r * np.cos(ring)])
+    v = np.concatenate([v, 0.5 + r * np.sin(ring)])
+    keep = _off_edges(loops, u, v)
+    u, v = u[keep], v[keep]
+    mine = trims.point_in_loops(loops, u, v)
+    with CScene(ps) as scene:
+        grid = np.array([_clib.scene_in_trim(scene.handle, 0, a, b, by_occluders=True)
+                         for a, b in zip(u, v)], bool)
+    assert mine.any() and not mine.all()
+    assert np.array_equal(mine, grid), int((mine != grid).sum())
