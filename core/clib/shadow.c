@@ -12,6 +12,7 @@
 #include "vec3.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #define MAX_COVER 1024   /* occluded intervals kept per line (more: CL_ERR_LIMIT) */
@@ -419,6 +420,91 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
     cb->a[1] = ahi, cb->b[1] = bhi, cb->t[1] = thi;
 }
 
+/* Above this many control points (a bicubic has 16) the projection's range over the cut is taken
+ * from the convex hull of the control points seen from P (cut_projection_hull), in O(n log n),
+ * instead of from every pair across the scan plane, O(n^2): a CAD part's fillets convert to
+ * patches of degree 6 x 10, whose 77 control points make some 1400 pairs. */
+#define HULL_CUT_MIN 17
+
+/* A control point seen from P in the plane of (X / Z, d / Z): the projection along the row and
+ * the scan plane's distance over Z. */
+typedef struct {
+    double x, y;
+    int k;
+} seen;
+
+static int seen_before(const void *a, const void *b)
+{
+    const seen *p = a, *q = b;
+    return p->x < q->x ? -1 : p->x > q->x ? 1 : p->y < q->y ? -1 : p->y > q->y;
+}
+
+/* cut_projection for many control points. The central projection from P, q -> (X / Z, d / Z),
+ * is projective with Z > 0 over the hull (all X, Z and d vanish at P), so it maps the hull of the
+ * control points onto the convex hull of their images and the scan plane d = 0 onto the line
+ * y = 0: the range of X / Z over the cut is where that hull meets y = 0, at two of its edges (or
+ * vertices on the line). The hull by Andrew's monotone chain; each crossing is then computed from
+ * its two control points exactly as cut_projection computes a pair's, so that the bound is the
+ * same up to the rounding of which pair attains it. */
+static void cut_projection_hull(const line_ctx *c, const double *fv, int ncp, cut_bounds *cb)
+{
+    seen pt[MAX_CP];
+    int h[2 * MAX_CP + 1], m = 0;
+    for (int k = 0; k < ncp; k++) {
+        const double *f = fv + NF * k;
+        pt[k] = (seen){f[F_X] / f[F_Z], f[F_D] / f[F_Z], k};
+    }
+    qsort(pt, (size_t)ncp, sizeof *pt, seen_before);
+    /* the lower chain left to right, then the upper one back: counter-clockwise, h[m-1] = h[0] */
+    for (int pass = 0; pass < 2; pass++) {
+        int base = m;
+        for (int i = 0; i < ncp; i++) {
+            int j = pass ? ncp - 1 - i : i;
+            while (m >= base + 2) {
+                const seen *a = pt + h[m - 2], *b = pt + h[m - 1], *q = pt + j;
+                if ((b->x - a->x) * (q->y - a->y) - (b->y - a->y) * (q->x - a->x) > 0.0)
+                    break;
+                m--;
+            }
+            h[m++] = j;
+        }
+        m--; /* each chain's last point starts the other */
+    }
+    double nlo = 1.0, dlo = 0.0, nhi = -1.0, dhi = 0.0; /* +-infinity, as fractions */
+    int alo = 0, blo = 0, ahi = 0, bhi = 0;
+    double tlo = 0.0, thi = 0.0;
+    for (int i = 0; i < m; i++) { /* vertex i and the edge from it to the next */
+        int ka = pt[h[i]].k;
+        const double *fa = fv + NF * ka;
+        if (fa[F_D] == 0.0) { /* a vertex on the plane */
+            if (fa[F_X] * dlo < nlo * fa[F_Z])
+                nlo = fa[F_X], dlo = fa[F_Z], alo = blo = ka, tlo = 0.0;
+            if (fa[F_X] * dhi > nhi * fa[F_Z])
+                nhi = fa[F_X], dhi = fa[F_Z], ahi = bhi = ka, thi = 0.0;
+            continue;
+        }
+        int kb = pt[h[(i + 1) % m]].k;
+        const double *fb = fv + NF * kb;
+        if (!((fa[F_D] < 0.0 && fb[F_D] > 0.0) || (fa[F_D] > 0.0 && fb[F_D] < 0.0)))
+            continue;
+        if (fa[F_D] > 0.0) { /* below first, as cut_projection's pairs */
+            const double *ft = fa;
+            int kt = ka;
+            fa = fb, ka = kb, fb = ft, kb = kt;
+        }
+        double ta = fb[F_D], tb = -fa[F_D];
+        double X = fa[F_X] * ta + fb[F_X] * tb, Z = fa[F_Z] * ta + fb[F_Z] * tb;
+        double t = -fa[F_D] / (fb[F_D] - fa[F_D]);
+        if (X * dlo < nlo * Z)
+            nlo = X, dlo = Z, alo = ka, blo = kb, tlo = t;
+        if (X * dhi > nhi * Z)
+            nhi = X, dhi = Z, ahi = ka, bhi = kb, thi = t;
+    }
+    cb->xlo = c->z0 * nlo / dlo, cb->xhi = c->z0 * nhi / dhi;
+    cb->a[0] = alo, cb->b[0] = blo, cb->t[0] = tlo;
+    cb->a[1] = ahi, cb->b[1] = bhi, cb->t[1] = thi;
+}
+
 /* The crossing lies in the hull of the control points cut by the scan plane: a polygon whose
  * vertices are where the segments joining control points of opposite sides meet the plane (and
  * the points on it). Over it the wedge functions, Z and H (affine: interpolated at the vertices)
@@ -430,7 +516,11 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
 static void cut_hull(const line_ctx *c, const double *fv, int du, int dv, cut_bounds *cb)
 {
     if (cb->zmin > c->front_eps && cb->zmax < c->z0 && cb->hmin > 0.0) {
-        cut_projection(c, fv, du, dv, cb);
+        int ncp = (du + 1) * (dv + 1);
+        if (ncp >= HULL_CUT_MIN)
+            cut_projection_hull(c, fv, ncp, cb);
+        else
+            cut_projection(c, fv, du, dv, cb);
         return;
     }
     int nn = 0, np = 0, ncp = (du + 1) * (dv + 1), nk[MAX_CP], pk[MAX_CP];

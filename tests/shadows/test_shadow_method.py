@@ -323,3 +323,44 @@ def test_vertical_ruled_face_seen_from_below():
                             offsets, x0, x1, 0.013)
         xs, vis = U.brute_visible(P, UP, moved, row, tris, 4000)
         assert U.mismatch_distance(xs, vis, pencil) <= 2 * (x1[-1] - x0[0]) / 4000, (s, pencil)
+
+
+def elevate(net, du, dv):
+    """The same rational patch with its degrees raised to (du, dv): Q_i = i/(n+1) P_(i-1) +
+    (1 - i/(n+1)) P_i on the homogeneous points, one degree at a time in each direction."""
+    h = np.asarray(net, float)
+    for axis, target in ((0, du), (1, dv)):
+        while h.shape[axis] - 1 < target:
+            n = h.shape[axis] - 1
+            P = np.moveaxis(h, axis, 0)
+            Q = np.empty((n + 2,) + P.shape[1:])
+            Q[0], Q[n + 1] = P[0], P[n]
+            for i in range(1, n + 1):
+                Q[i] = i / (n + 1) * P[i - 1] + (1 - i / (n + 1)) * P[i]
+            h = np.moveaxis(Q, 0, axis)
+    return h
+
+
+def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
+    """Above 16 control points the projection's range over a sub-patch's cut is taken from the
+    convex hull of its control points seen from P (cut_projection_hull), below from every pair
+    across the scan plane: the teapot's bicubics raised to degree 6 x 8 (the same surfaces, 63
+    control points each, as a CAD part's converted fillets have) must hide what the bicubics hide,
+    to 2 tol_x, on floor points around the teapot, every row, the axis and the width's edges."""
+    scene, cs, rig, *_ = teapot
+    nets, _ = U.scene_nets("teapot_rows")
+    high = U.cscene_of([elevate(n, 6, 8) if n.shape[0] == 4 else n for n in nets])
+    worst, shadowed = 0.0, 0
+    for x in np.linspace(-0.4, 0.4, 5):
+        for y in np.linspace(-0.3, 0.3, 4):
+            P = np.array([x, y, 0.0])
+            for row in range(0, len(rig.row_offsets), 2):
+                for dy, dz in offsets(rig, row, P, UP):
+                    a, _ = shadows.line_visible(cs, rig.struct, row, P, UP, dy=dy, dz=dz, tol=TOL)
+                    b, _ = shadows.line_visible(high, rig.struct, row, P, UP, dy=dy, dz=dz,
+                                                tol=TOL)
+                    worst = max(worst, max(disagreement(a, b, rig.x0[0], rig.x1[-1]),
+                                           default=0.0))
+                    shadowed += hidden_count(a, rig) > 0
+    assert worst <= 2.0 * tol_x(rig) * (1 + 1e-9), worst
+    assert shadowed >= 40  # the teapot shadowed these lines
