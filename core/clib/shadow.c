@@ -12,7 +12,6 @@
 #include "vec3.h"
 
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
 #define MAX_COVER 1024   /* occluded intervals kept per line (more: CL_ERR_LIMIT) */
@@ -433,10 +432,28 @@ typedef struct {
     int k;
 } seen;
 
-static int seen_before(const void *a, const void *b)
+static int seen_before(const seen *p, const seen *q)
 {
-    const seen *p = a, *q = b;
-    return p->x < q->x ? -1 : p->x > q->x ? 1 : p->y < q->y ? -1 : p->y > q->y;
+    return p->x < q->x || (p->x == q->x && p->y < q->y);
+}
+
+/* Sorts the n points by x, then y: by insertion, which a sub-patch's control points, nearly in
+ * order along the row in one of the net's directions, make cheap (taken in the net's order, or
+ * backwards where x falls along it); no library call per comparison. */
+static void sort_seen(seen *pt, int n)
+{
+    if (n > 1 && pt[n - 1].x < pt[0].x)
+        for (int i = 0, j = n - 1; i < j; i++, j--) {
+            seen t = pt[i];
+            pt[i] = pt[j], pt[j] = t;
+        }
+    for (int i = 1; i < n; i++) {
+        seen t = pt[i];
+        int j = i;
+        for (; j > 0 && seen_before(&t, pt + j - 1); j--)
+            pt[j] = pt[j - 1];
+        pt[j] = t;
+    }
 }
 
 /* cut_projection for many control points. The central projection from P, q -> (X / Z, d / Z),
@@ -454,7 +471,7 @@ static void cut_projection_hull(const line_ctx *c, const double *fv, int ncp, cu
         const double *f = fv + NF * k;
         pt[k] = (seen){f[F_X] / f[F_Z], f[F_D] / f[F_Z], k};
     }
-    qsort(pt, (size_t)ncp, sizeof *pt, seen_before);
+    sort_seen(pt, ncp);
     /* the lower chain left to right, then the upper one back: counter-clockwise, h[m-1] = h[0] */
     for (int pass = 0; pass < 2; pass++) {
         int base = m;
