@@ -51,20 +51,31 @@ def size(r, w="width", h="height", aa="antialias"):
 
 # --- the figures of each bench's JSON: (figure, value, target or "", summary?) -----------------
 
+# issue 26's targets, wall time on this machine: (scene, width, height, antialias) -> seconds
+FULL_RENDER_TARGETS = {("teapot_rows.json", 640, 480, 2): 4.5,
+                       ("shell1_lamps.json", 640, 480, 2): 4.5,
+                       ("office.json", 640, 400, 2): 1.5,
+                       ("linkrods_rows.json", 400, 300, 1): 5.0}
+NO_SHADOW_TARGETS = {(scene, w, h, 2): t for scene in ("teapot_rows.json", "shell1_lamps.json")
+                     for w, h, t in ((640, 480, 1.0), (320, 240, 0.3))}
+
+
 def render(d, label, targets):
     for r in d["renders"]:
         fig = f"{r['scene'][:-5]} {label}, {size(r)}, tol {r['tolerance']:g}"
-        target = "3 s" if targets and r["scene"] in ("teapot_rows.json", "shell1_lamps.json") \
-            and (r["width"], r["height"], r["antialias"]) == (640, 480, 2) else ""
-        yield fig, seconds(r["median_s"]["total"]), target, True
+        target = targets.get((r["scene"], r["width"], r["height"], r["antialias"]))
+        value = seconds(r["median_s"]["total"])
+        if r.get("median_cpu_s"):
+            value += f" (CPU {seconds(r['median_cpu_s'])})"
+        yield fig, value, seconds(target) if target else "", True
 
 
 def render_shadows(d):
-    return render(d, "full render", True)
+    return render(d, "full render", FULL_RENDER_TARGETS)
 
 
 def render_no_shadows(d):
-    return render(d, "render without shadows", False)
+    return render(d, "render without shadows", NO_SHADOW_TARGETS)
 
 
 def visibility(d):
