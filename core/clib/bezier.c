@@ -47,27 +47,46 @@ void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, do
  * doubles apart, each point `len` doubles (a multiple of 4: one homogeneous point, or a whole row
  * of them, i.e. len / 4 curves side by side, which share their de Casteljau steps and run as one
  * loop over contiguous doubles): de Casteljau at b keeping the left part (in place, the new point
- * k is the first of level k), then at a/b keeping the right part. */
-static void curve_range(double *p, int n, long stride, int len, double a, double b)
+ * k is the first of level k), then at a/b keeping the right part. Inlined where n, stride and len
+ * are constants (sub_patch_n), the loops unroll into the same operations in the same order. */
+static inline __attribute__((always_inline)) void curve_range(double *p, int n, long stride,
+                                                              int len, double a, double b)
 {
     if (b < 1.0) {
         double s = 1.0 - b;
+#pragma GCC unroll 8
         for (int r = 1; r <= n; r++)
             for (int k = n; k >= r; k--) {
                 double *q = p + k * stride, *q0 = q - stride;
+#pragma GCC unroll 16
                 for (int e = 0; e < len; e += 4)
                     cl_bez_lerp4(q + e, q0 + e, q + e, s, b);
             }
     }
     if (a > 0.0 && b > 0.0) {
         double t = a / b, s = 1.0 - t;
+#pragma GCC unroll 8
         for (int r = 1; r <= n; r++)
             for (int k = 0; k <= n - r; k++) {
                 double *q = p + k * stride, *q1 = q + stride;
+#pragma GCC unroll 16
                 for (int e = 0; e < len; e += 4)
                     cl_bez_lerp4(q + e, q + e, q1 + e, s, t);
             }
     }
+}
+
+/* cl_bez_sub_patch's de Casteljau steps on out (already a copy of the patch). */
+static inline __attribute__((always_inline)) void sub_patch_n(double *out, int du, int dv,
+                                                              double u0, double u1, double v0,
+                                                              double v1)
+{
+    /* along u: the rows i (each the dv + 1 points of one u-parameter) as one curve of rows */
+    if (u0 > 0.0 || u1 < 1.0)
+        curve_range(out, du, 4L * (dv + 1), 4 * (dv + 1), u0, u1);
+    if (v0 > 0.0 || v1 < 1.0)
+        for (int i = 0; i <= du; i++)
+            curve_range(out + 4L * i * (dv + 1), dv, 4, 4, v0, v1);
 }
 
 void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
@@ -76,12 +95,13 @@ void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, do
     int n = 4 * (du + 1) * (dv + 1);
     if (out != cp)
         memcpy(out, cp, n * sizeof(double));
-    /* along u: the rows i (each the dv + 1 points of one u-parameter) as one curve of rows */
-    if (u0 > 0.0 || u1 < 1.0)
-        curve_range(out, du, 4L * (dv + 1), 4 * (dv + 1), u0, u1);
-    if (v0 > 0.0 || v1 < 1.0)
-        for (int i = 0; i <= du; i++)
-            curve_range(out + 4L * i * (dv + 1), dv, 4, 4, v0, v1);
+    /* the bicubic and bilinear patches (most of the scenes' occluders) with constant degrees */
+    if (du == 3 && dv == 3)
+        sub_patch_n(out, 3, 3, u0, u1, v0, v1);
+    else if (du == 1 && dv == 1)
+        sub_patch_n(out, 1, 1, u0, u1, v0, v1);
+    else
+        sub_patch_n(out, du, dv, u0, u1, v0, v1);
 }
 
 /* Homogeneous point and its derivatives along one direction by de Casteljau on n+1 points. */

@@ -243,10 +243,12 @@ static int clip_segment(const plane *pl, int npl, const double A[3], const doubl
  * edge's Bezier function d (the sub-patch's homogeneous plane values, whose sign is the
  * distance's; value and derivative by de Casteljau), started at the false position and kept
  * inside the bracket of the sign changes (bisection where a step leaves it), to 1e-12; then the
- * point by de Casteljau. Returns the edge parameter and writes the Euclidean point. */
-static double edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
+ * point by de Casteljau. Returns the edge parameter and writes the Euclidean point. Inlined with
+ * the edge's degree n a constant (edge_crossing), the loops unroll into straight code whose
+ * operations are those of the general case in the same order: the same results. */
+static inline __attribute__((always_inline)) double
+edge_crossing_n(const double *cp, const double *d, int du, int dv, int e, double Q[3], int n)
 {
-    int n = e & 1 ? dv : du;
     /* the edge's k-th control point is idx0 + k step */
     int idx0 = e == 0 ? 0 : e == 1 ? du * (dv + 1) : e == 2 ? du * (dv + 1) + dv : dv;
     int step = e == 0 ? dv + 1 : e == 1 ? 1 : e == 2 ? -(dv + 1) : -1;
@@ -285,6 +287,21 @@ static double edge_crossing(const double *cp, const double *d, int du, int dv, i
     for (int m = 0; m < 3; m++)
         Q[m] = h[m] / h[3];
     return t;
+}
+
+/* edge_crossing_n for the edge's degree, a constant for the common ones. */
+static double edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
+{
+    switch (e & 1 ? dv : du) {
+    case 1:
+        return edge_crossing_n(cp, d, du, dv, e, Q, 1);
+    case 2:
+        return edge_crossing_n(cp, d, du, dv, e, Q, 2);
+    case 3:
+        return edge_crossing_n(cp, d, du, dv, e, Q, 3);
+    default:
+        return edge_crossing_n(cp, d, du, dv, e, Q, e & 1 ? dv : du);
+    }
 }
 
 /* The crossing of the sub-patch with the scan plane as chords: marching squares on the corners
@@ -371,21 +388,72 @@ static void reach_uv(int du, int dv, int a, int b, double t, double uv[2])
     uv[1] = dv ? ((1.0 - t) * (a % (dv + 1)) + t * (b % (dv + 1))) / dv : 0.0;
 }
 
+/* Bounds u[0] >= the least and u[1] <= the greatest x / z over the pairs (a, b) of values
+ * xn[a] + xp[b] and zn[a] + zp[b] (z > 0): two steps of Dinkelbach's iteration for fractional
+ * programs from the first pair's value. From a pair's value lambda, the pair that minimises
+ * (maximises) x - lambda z, found for a and b separately, has a value at least as extreme, and
+ * the steps converge fast to the extreme; each bound is a pair's value, so it is safe at any
+ * step. */
+static void pair_range(const double *xn, const double *zn, int nn, const double *xp,
+                       const double *zp, int np, double u[2])
+{
+    u[0] = u[1] = (xn[0] + xp[0]) / (zn[0] + zp[0]);
+    for (int it = 0; it < 2; it++) {
+        int al = 0, ah = 0, bl = 0, bh = 0;
+        double gal = INFINITY, gah = -INFINITY, gbl = INFINITY, gbh = -INFINITY;
+        for (int k = 0; k < nn; k++) {
+            double gl = xn[k] - u[0] * zn[k], gh = xn[k] - u[1] * zn[k];
+            al = gl < gal ? k : al, gal = mind(gal, gl);
+            ah = gh > gah ? k : ah, gah = maxd(gah, gh);
+        }
+        for (int k = 0; k < np; k++) {
+            double gl = xp[k] - u[0] * zp[k], gh = xp[k] - u[1] * zp[k];
+            bl = gl < gbl ? k : bl, gbl = mind(gbl, gl);
+            bh = gh > gbh ? k : bh, gbh = maxd(gbh, gh);
+        }
+        u[0] = mind(u[0], (xn[al] + xp[bl]) / (zn[al] + zp[bl]));
+        u[1] = maxd(u[1], (xn[ah] + xp[bh]) / (zn[ah] + zp[bh]));
+    }
+}
+
 /* The projection's range alone over the cut of the hull (as cut_hull), for a hull wholly
  * between P and the row in front of the tangent plane (Z > 0 everywhere). The least and greatest
  * X / Z are kept as fractions (numerator, positive denominator) and compared crosswise, so that
- * only the two winners are divided. */
+ * only the two winners are divided.
+ * Only the few pairs whose vertex can come near a winner go through that chain of dependent
+ * comparisons. With each point's X and Z divided by its distance |D| to the plane (hats), the
+ * vertex of pair (a, b) is (X^a + X^b) / (Z^a + Z^b), at most lambda exactly when (X^a - lambda
+ * Z^a) + (X^b - lambda Z^b) <= 0: one sum per pair, and one per row against the row's least
+ * second term. pair_range gives U, the value of a pair, at least the least vertex; with m = 1e-9
+ * of a bound R of |X / Z| over the hull (these values' rounding is a few 1e-16 R), a pair failing
+ * the test at U + m has its vertex above U + m / 2 and never beats, crosswise, a running bound
+ * at most U + m / 4. Skipping it changes the running bound only while that is above U + m / 4:
+ * a pair beating one skipped bound but not the other run's bound lies within rounding of both.
+ * U's own pair, never skipped, then replaces both, and from there the runs hold the same bound.
+ * So the winners are unchanged, bit for bit (the greatest alike); with a value not finite (the
+ * rounding's bound unknown) every pair is compared. */
 static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, cut_bounds *cb)
 {
     int nn = 0, np = 0, ncp = (du + 1) * (dv + 1), nk[MAX_CP], pk[MAX_CP];
     int alo = 0, blo = 0, ahi = 0, bhi = 0;
     double tlo = 0.0, thi = 0.0, nlo = 1.0, dlo = 0.0, nhi = -1.0, dhi = 0.0; /* +-infinity */
+    /* the hats below (n) and above (p) the plane; the greatest |X| and the least Z; every pair is
+     * compared unless each value lies in [2^-200, 2^200] (|X| below it, |D| off the plane in it),
+     * where no product of the comparisons overflows and underflow moves a ratio by 2^-270 at most */
+    double xn[MAX_CP], zn[MAX_CP], xp[MAX_CP], zp[MAX_CP], xmax = 0.0, zlo = INFINITY;
+    int every = 0;
     for (int k = 0; k < ncp; k++) {
         const double *f = fv + NF * k;
-        if (f[F_D] < 0.0) {
-            nk[nn++] = k;
-        } else if (f[F_D] > 0.0) {
-            pk[np++] = k;
+        double ad = fabs(f[F_D]);
+        every |= !(fabs(f[F_X]) <= 0x1p200 && f[F_Z] >= 0x1p-200 && f[F_Z] <= 0x1p200);
+        xmax = maxd(xmax, fabs(f[F_X])), zlo = mind(zlo, f[F_Z]);
+        if (f[F_D] < 0.0 || f[F_D] > 0.0) {
+            double w = 1.0 / ad;
+            every |= !(ad >= 0x1p-200 && ad <= 0x1p200);
+            if (f[F_D] < 0.0)
+                xn[nn] = f[F_X] * w, zn[nn] = f[F_Z] * w, nk[nn++] = k;
+            else
+                xp[np] = f[F_X] * w, zp[np] = f[F_Z] * w, pk[np++] = k;
         } else {
             if (f[F_X] * dlo < nlo * f[F_Z])
                 nlo = f[F_X], dlo = f[F_Z], alo = blo = k, tlo = 0.0;
@@ -393,10 +461,29 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
                 nhi = f[F_X], dhi = f[F_Z], ahi = bhi = k, thi = 0.0;
         }
     }
+    /* the tests' terms at the two thresholds, and the least (greatest) second term; the margin
+     * from the bound R = xmax / zlo of |X / Z|, and an absolute part for underflow */
+    double gl[MAX_CP], gh[MAX_CP], hl[MAX_CP], hh[MAX_CP], hlmin = INFINITY, hhmax = -INFINITY;
+    every = every || nn == 0 || np == 0;
+    if (!every) {
+        double u[2], m = 1e-9 * xmax / zlo + 0x1p-200;
+        pair_range(xn, zn, nn, xp, zp, np, u);
+        double ul = u[0] + m, uh = u[1] - m;
+        for (int a = 0; a < nn; a++)
+            gl[a] = xn[a] - ul * zn[a], gh[a] = xn[a] - uh * zn[a];
+        for (int b = 0; b < np; b++) {
+            hl[b] = xp[b] - ul * zp[b], hh[b] = xp[b] - uh * zp[b];
+            hlmin = mind(hlmin, hl[b]), hhmax = maxd(hhmax, hh[b]);
+        }
+    }
     int plo = -1, phi = -1; /* the winning pairs a * np + b (-1: none) */
     for (int a = 0; a < nn; a++) {
+        if (!every && gl[a] + hlmin > 0.0 && gh[a] + hhmax < 0.0)
+            continue; /* no vertex of this row near either winner */
         const double *fa = fv + NF * nk[a];
         for (int b = 0; b < np; b++) {
+            if (!every && gl[a] + hl[b] > 0.0 && gh[a] + hh[b] < 0.0)
+                continue;
             /* X / Z at the vertex: the weights' common factor cancels */
             const double *fb = fv + NF * pk[b];
             double ta = fb[F_D], tb = -fa[F_D];

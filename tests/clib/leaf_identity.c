@@ -1,0 +1,179 @@
+/*
+ * The shadow stage's leaf-level fast paths against their plain forms, bit for bit: cut_projection
+ * against every pair compared in order (the crosswise running comparison without the filter),
+ * edge_crossing's constant-degree copies and cl_bez_sub_patch's against the general code (the
+ * degree hidden from the compiler). Built with the library's sources and run by
+ * test_leaf_identity.py; prints the number of cases and of mismatches.
+ */
+#include "../../core/clib/bezier.c"
+#include "../../core/clib/shadow.c"
+
+#include <stdio.h>
+#include <stdlib.h>
+
+static unsigned long long rng = 88172645463325252ULL;
+
+static double uniform(void) /* in [0, 1) */
+{
+    rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17;
+    return (double)(rng >> 11) * 0x1.0p-53;
+}
+
+/* The reference: every vertex of the cut compared in the pairs' order, the on-plane points first. */
+static void all_pairs(const line_ctx *c, const double *fv, int ncp, cut_bounds *cb)
+{
+    double nlo = 1.0, dlo = 0.0, nhi = -1.0, dhi = 0.0;
+    int pick[2][2] = {{0, 0}, {0, 0}};
+    double t[2] = {0.0, 0.0};
+    for (int k = 0; k < ncp; k++) {
+        const double *f = fv + NF * k;
+        if (f[F_D] < 0.0 || f[F_D] > 0.0)
+            continue; /* on the plane: neither (a distance not a number too) */
+        if (f[F_X] * dlo < nlo * f[F_Z])
+            nlo = f[F_X], dlo = f[F_Z], pick[0][0] = pick[0][1] = k, t[0] = 0.0;
+        if (f[F_X] * dhi > nhi * f[F_Z])
+            nhi = f[F_X], dhi = f[F_Z], pick[1][0] = pick[1][1] = k, t[1] = 0.0;
+    }
+    for (int a = 0; a < ncp; a++)
+        for (int b = 0; b < ncp; b++) {
+            const double *fa = fv + NF * a, *fb = fv + NF * b;
+            if (!(fa[F_D] < 0.0 && fb[F_D] > 0.0))
+                continue;
+            double ta = fb[F_D], tb = -fa[F_D];
+            double X = fa[F_X] * ta + fb[F_X] * tb, Z = fa[F_Z] * ta + fb[F_Z] * tb;
+            if (X * dlo < nlo * Z)
+                nlo = X, dlo = Z, pick[0][0] = a, pick[0][1] = b, t[0] = -1.0;
+            if (X * dhi > nhi * Z)
+                nhi = X, dhi = Z, pick[1][0] = a, pick[1][1] = b, t[1] = -1.0;
+        }
+    for (int s = 0; s < 2; s++) {
+        const double *fa = fv + NF * pick[s][0], *fb = fv + NF * pick[s][1];
+        if (t[s] < 0.0)
+            t[s] = -fa[F_D] / (fb[F_D] - fa[F_D]);
+        cb->a[s] = pick[s][0], cb->b[s] = pick[s][1], cb->t[s] = t[s];
+    }
+    cb->xlo = c->z0 * nlo / dlo, cb->xhi = c->z0 * nhi / dhi;
+}
+
+static int same_bounds(const cut_bounds *x, const cut_bounds *y)
+{
+    return !memcmp(&x->xlo, &y->xlo, sizeof x->xlo) && !memcmp(&x->xhi, &y->xhi, sizeof x->xhi) &&
+           !memcmp(x->a, y->a, sizeof x->a) && !memcmp(x->b, y->b, sizeof x->b) &&
+           !memcmp(x->t, y->t, sizeof x->t);
+}
+
+/* Control-point values of one kind of hull: 0 random, 1 with repeated points and ratios (ties), 2
+ * near-ties (ratios within a few units of rounding), 3 points on the plane, 4 distances spread
+ * over 1e-300..1e300, 5 one value not finite. */
+static void hull_values(int kind, int ncp, double *fv, double *zmin)
+{
+    *zmin = INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        double *f = fv + NF * k;
+        f[F_D] = 2.0 * uniform() - 1.0, f[F_X] = 4.0 * uniform() - 2.0, f[F_Z] = 0.1 + uniform();
+        if (kind == 1 && k > 1 && uniform() < 0.5)
+            memcpy(f, fv + NF * (int)(uniform() * k), NF * sizeof(double));
+        if (kind == 1 && uniform() < 0.3)
+            f[F_X] = 0.5 * f[F_Z]; /* the same ratio as others */
+        if (kind == 2)
+            f[F_X] = f[F_Z] * (0.25 + 1e-16 * (double)(int)(8.0 * uniform()));
+        if (kind == 3 && uniform() < 0.3)
+            f[F_D] = 0.0;
+        if (kind == 4)
+            f[F_D] = (uniform() < 0.5 ? -1.0 : 1.0) * pow(10.0, 600.0 * uniform() - 300.0);
+        *zmin = mind(*zmin, f[F_Z]);
+    }
+    if (kind == 5)
+        fv[NF * (int)(uniform() * ncp) + (uniform() < 0.5 ? F_X : F_D)] =
+            uniform() < 0.5 ? NAN : INFINITY;
+}
+
+static int check_cut_projection(int *cases)
+{
+    static const int deg[][2] = {{1, 1}, {2, 2}, {3, 3}, {6, 8}, {2, 1}, {6, 10}};
+    int bad = 0;
+    line_ctx c;
+    memset(&c, 0, sizeof c);
+    c.z0 = 1.7;
+    double fv[NF * MAX_CP];
+    for (int it = 0; it < 20000; it++) {
+        int du = deg[it % 6][0], dv = deg[it % 6][1], ncp = (du + 1) * (dv + 1);
+        double zmin;
+        hull_values(it / 6 % 6, ncp, fv, &zmin);
+        cut_bounds got = {0}, want = {0};
+        got.zmin = want.zmin = zmin;
+        cut_projection(&c, fv, du, dv, &got);
+        all_pairs(&c, fv, ncp, &want);
+        bad += !same_bounds(&got, &want);
+        ++*cases;
+    }
+    return bad;
+}
+
+static void patch(int du, int dv, double *cp)
+{
+    for (int k = 0; k < (du + 1) * (dv + 1); k++) {
+        double w = 0.5 + uniform();
+        for (int m = 0; m < 3; m++)
+            cp[4 * k + m] = w * (2.0 * uniform() - 1.0);
+        cp[4 * k + 3] = w;
+    }
+}
+
+/* The degrees through a volatile: the compiler cannot make them constants. */
+static volatile int hidden[2];
+
+static int check_edge_crossing(int *cases)
+{
+    int bad = 0;
+    double cp[4 * MAX_CP], d[MAX_CP];
+    for (int it = 0; it < 20000; it++) {
+        int du = 1 + it % 3, dv = 1 + it / 3 % 3, e = it / 9 % 4, n = e & 1 ? dv : du;
+        patch(du, dv, cp);
+        double pl[4] = {2.0 * uniform() - 1.0, 2.0 * uniform() - 1.0, 2.0 * uniform() - 1.0,
+                        0.2 * uniform() - 0.1};
+        cl_bez_plane_values(cp, du, dv, pl, d);
+        int idx0 = e == 0 ? 0 : e == 1 ? du * (dv + 1) : e == 2 ? du * (dv + 1) + dv : dv;
+        int step = e == 0 ? dv + 1 : e == 1 ? 1 : e == 2 ? -(dv + 1) : -1;
+        if ((d[idx0] < 0.0) == (d[idx0 + n * step] < 0.0))
+            continue; /* not crossed: edge_crossing is only asked for crossed edges */
+        hidden[0] = n;
+        double q0[3], q1[3];
+        double t0 = edge_crossing(cp, d, du, dv, e, q0);
+        double t1 = edge_crossing_n(cp, d, du, dv, e, q1, hidden[0]);
+        bad += memcmp(&t0, &t1, sizeof t0) || memcmp(q0, q1, sizeof q0);
+        ++*cases;
+    }
+    return bad;
+}
+
+static int check_sub_patch(int *cases)
+{
+    static const int deg[][2] = {{1, 1}, {3, 3}};
+    int bad = 0;
+    double cp[4 * MAX_CP], a[4 * MAX_CP], b[4 * MAX_CP];
+    for (int it = 0; it < 20000; it++) {
+        int du = deg[it % 2][0], dv = deg[it % 2][1], n = 4 * (du + 1) * (dv + 1);
+        patch(du, dv, cp);
+        double u0 = uniform(), u1 = uniform(), v0 = uniform(), v1 = uniform();
+        if (it % 5 == 0)
+            u0 = 0.0, v1 = 1.0; /* one end of each range at the patch's */
+        cl_bez_sub_patch(cp, du, dv, mind(u0, u1), maxd(u0, u1), mind(v0, v1), maxd(v0, v1), a);
+        hidden[0] = du, hidden[1] = dv;
+        memcpy(b, cp, n * sizeof(double));
+        sub_patch_n(b, hidden[0], hidden[1], mind(u0, u1), maxd(u0, u1), mind(v0, v1),
+                    maxd(v0, v1));
+        bad += memcmp(a, b, n * sizeof(double)) != 0;
+        ++*cases;
+    }
+    return bad;
+}
+
+int main(void)
+{
+    int n[3] = {0, 0, 0};
+    int bad[3] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2)};
+    printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\n", n[0], bad[0], n[1],
+           bad[1], n[2], bad[2]);
+    return 0;
+}

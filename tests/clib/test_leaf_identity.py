@@ -1,0 +1,26 @@
+"""The shadow stage's leaf-level fast paths give the plain forms' results bit for bit (renders
+unchanged): cut_projection's filtered pairs against every pair compared in order, edge_crossing's
+and cl_bez_sub_patch's constant-degree copies against the general code, on random hulls and on
+ties, near-ties, points on the plane, extreme ranges and values not finite (leaf_identity.c)."""
+import glob
+import os
+import subprocess
+
+from _paths import ROOT
+
+CLIB = os.path.join(ROOT, "core", "clib")
+
+
+def test_leaf_fast_paths_are_bit_identical(tmp_path):
+    exe = str(tmp_path / "leaf_identity")
+    others = [p for p in sorted(glob.glob(os.path.join(CLIB, "*.c")))
+              if os.path.basename(p) not in ("shadow.c", "bezier.c")]
+    # the library's flags (Makefile): the same optimisation decides what is unrolled
+    subprocess.run(["cc", "-std=c11", "-D_GNU_SOURCE", "-O2", "-pthread", "-I" + CLIB, "-o", exe,
+                    os.path.join(ROOT, "tests", "clib", "leaf_identity.c"), *others, "-lm"],
+                   check=True)
+    out = subprocess.run([exe], capture_output=True, text=True, check=True, timeout=300).stdout
+    counts = {line.split()[0]: tuple(map(int, line.split()[1:])) for line in out.splitlines()}
+    assert set(counts) == {"cut_projection", "edge_crossing", "sub_patch"}, out
+    for name, (cases, mismatches) in counts.items():
+        assert cases >= 5000 and mismatches == 0, (name, cases, mismatches)
