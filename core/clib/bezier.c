@@ -89,19 +89,40 @@ static inline __attribute__((always_inline)) void sub_patch_n(double *out, int d
             curve_range(out + 4L * i * (dv + 1), dv, 4, 4, v0, v1);
 }
 
-void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
-                      double *out)
+/* cl_bez_sub_patch's steps, with constant degrees for the bicubic and bilinear patches (most of
+ * the scenes' occluders). */
+static inline __attribute__((always_inline)) void sub_patch_degrees(double *out, int du, int dv,
+                                                                    double u0, double u1,
+                                                                    double v0, double v1)
 {
-    int n = 4 * (du + 1) * (dv + 1);
-    if (out != cp)
-        memcpy(out, cp, n * sizeof(double));
-    /* the bicubic and bilinear patches (most of the scenes' occluders) with constant degrees */
     if (du == 3 && dv == 3)
         sub_patch_n(out, 3, 3, u0, u1, v0, v1);
     else if (du == 1 && dv == 1)
         sub_patch_n(out, 1, 1, u0, u1, v0, v1);
     else
         sub_patch_n(out, du, dv, u0, u1, v0, v1);
+}
+
+/* The same built for AVX2, used where the processor has it: a homogeneous point's four coordinates
+ * in one register halve the instructions of the de Casteljau steps, the shadow stage's most
+ * frequent arithmetic. The same IEEE operations in the same order (AVX2 brings no fused
+ * multiply-add): the same results. */
+__attribute__((target("avx2"))) static void sub_patch_avx2(double *out, int du, int dv, double u0,
+                                                           double u1, double v0, double v1)
+{
+    sub_patch_degrees(out, du, dv, u0, u1, v0, v1);
+}
+
+void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
+                      double *out)
+{
+    int n = 4 * (du + 1) * (dv + 1);
+    if (out != cp)
+        memcpy(out, cp, n * sizeof(double));
+    if (__builtin_cpu_supports("avx2"))
+        sub_patch_avx2(out, du, dv, u0, u1, v0, v1);
+    else
+        sub_patch_degrees(out, du, dv, u0, u1, v0, v1);
 }
 
 /* Homogeneous point and its derivatives along one direction by de Casteljau on n+1 points. */

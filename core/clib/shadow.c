@@ -437,19 +437,18 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
     int nn = 0, np = 0, ncp = (du + 1) * (dv + 1), nk[MAX_CP], pk[MAX_CP];
     int alo = 0, blo = 0, ahi = 0, bhi = 0;
     double tlo = 0.0, thi = 0.0, nlo = 1.0, dlo = 0.0, nhi = -1.0, dhi = 0.0; /* +-infinity */
-    /* the hats below (n) and above (p) the plane; the greatest |X| and the least Z; every pair is
-     * compared unless each value lies in [2^-200, 2^200] (|X| below it, |D| off the plane in it),
-     * where no product of the comparisons overflows and underflow moves a ratio by 2^-270 at most */
+    /* the hats below (n) and above (p) the plane, the range of |X|, Z and |D| off the plane, and
+     * a sum that is finite only if every X and Z is */
     double xn[MAX_CP], zn[MAX_CP], xp[MAX_CP], zp[MAX_CP], xmax = 0.0, zlo = INFINITY;
-    int every = 0;
+    double zhi = 0.0, admin = INFINITY, admax = 0.0, sum = 0.0;
     for (int k = 0; k < ncp; k++) {
         const double *f = fv + NF * k;
         double ad = fabs(f[F_D]);
-        every |= !(fabs(f[F_X]) <= 0x1p200 && f[F_Z] >= 0x1p-200 && f[F_Z] <= 0x1p200);
-        xmax = maxd(xmax, fabs(f[F_X])), zlo = mind(zlo, f[F_Z]);
+        xmax = maxd(xmax, fabs(f[F_X])), zlo = mind(zlo, f[F_Z]), zhi = maxd(zhi, f[F_Z]);
+        sum += f[F_X] + f[F_Z];
         if (f[F_D] < 0.0 || f[F_D] > 0.0) {
             double w = 1.0 / ad;
-            every |= !(ad >= 0x1p-200 && ad <= 0x1p200);
+            admin = mind(admin, ad), admax = maxd(admax, ad);
             if (f[F_D] < 0.0)
                 xn[nn] = f[F_X] * w, zn[nn] = f[F_Z] * w, nk[nn++] = k;
             else
@@ -461,14 +460,24 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
                 nhi = f[F_X], dhi = f[F_Z], ahi = bhi = k, thi = 0.0;
         }
     }
-    /* the tests' terms at the two thresholds, and the least (greatest) second term; the margin
-     * from the bound R = xmax / zlo of |X / Z|, and an absolute part for underflow */
-    double gl[MAX_CP], gh[MAX_CP], hl[MAX_CP], hh[MAX_CP], hlmin = INFINITY, hhmax = -INFINITY;
-    every = every || nn == 0 || np == 0;
-    if (!every) {
+    /* The tests' terms at the two thresholds (pairs with gl + hl > 0 and gh + hh < 0 are
+     * skipped), the least hl and the greatest hh. The filter needs each value in [2^-200, 2^200]
+     * (|X| below it, |D| off the plane in it), where no product of the comparisons overflows and
+     * underflow moves a ratio by 2^-270 at most; else every pair is kept. The margin m from the
+     * bound R = xmax / zlo of |X / Z|, with an absolute part for underflow. */
+    double gl[MAX_CP], gh[MAX_CP], hl[MAX_CP], hh[MAX_CP], hlmin = 0.0, hhmax = 0.0;
+    int every = !(sum - sum == 0.0 && xmax <= 0x1p200 && zlo >= 0x1p-200 && zhi <= 0x1p200 &&
+                  admin >= 0x1p-200 && admax <= 0x1p200) || nn == 0 || np == 0;
+    if (every) {
+        for (int a = 0; a < nn; a++)
+            gl[a] = -INFINITY, gh[a] = INFINITY;
+        for (int b = 0; b < np; b++)
+            hl[b] = hh[b] = 0.0;
+    } else {
         double u[2], m = 1e-9 * xmax / zlo + 0x1p-200;
         pair_range(xn, zn, nn, xp, zp, np, u);
         double ul = u[0] + m, uh = u[1] - m;
+        hlmin = INFINITY, hhmax = -INFINITY;
         for (int a = 0; a < nn; a++)
             gl[a] = xn[a] - ul * zn[a], gh[a] = xn[a] - uh * zn[a];
         for (int b = 0; b < np; b++) {
@@ -478,11 +487,11 @@ static void cut_projection(const line_ctx *c, const double *fv, int du, int dv, 
     }
     int plo = -1, phi = -1; /* the winning pairs a * np + b (-1: none) */
     for (int a = 0; a < nn; a++) {
-        if (!every && gl[a] + hlmin > 0.0 && gh[a] + hhmax < 0.0)
+        if (!(gl[a] + hlmin <= 0.0) & !(gh[a] + hhmax >= 0.0))
             continue; /* no vertex of this row near either winner */
         const double *fa = fv + NF * nk[a];
         for (int b = 0; b < np; b++) {
-            if (!every && gl[a] + hl[b] > 0.0 && gh[a] + hh[b] < 0.0)
+            if (!(gl[a] + hl[b] <= 0.0) & !(gh[a] + hh[b] >= 0.0))
                 continue;
             /* X / Z at the vertex: the weights' common factor cancels */
             const double *fb = fv + NF * pk[b];
@@ -959,6 +968,42 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
     return q->sine < 1.0 && low_open(c, c->xa, c->xb, q->sine) <= c->tol_x;
 }
 
+/* The per-control-point values of a sub-patch (control points cp) for walk: d[k] the homogeneous
+ * scan-plane values, fv the values NF per point (F_*), and over the hull the greatest wedge
+ * functions m0, m1 and the range of Z and of H. Returns 0 (and leaves fv unset) when every d[k]
+ * has one sign: the hull is on one side of the scan plane. The line's planes are read into
+ * locals first, which the compiler may keep in registers (the stores to fv cannot change them),
+ * with the same operations as pl_at's. */
+static inline int hull_values(const line_ctx *c, const double *cp, int ncp, double *d,
+                              double *fv, double *m0, double *m1, double *zlo, double *zhi,
+                              double *hlo, double *hhi)
+{
+    const plane pd = c->pd, px = c->px, pz = c->pz, ph = c->tri[3];
+    const double z0 = c->z0, xa = c->xa, xb = c->xb;
+    double dmin = INFINITY, dmax = -INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        const double *h = cp + 4 * k;
+        d[k] = dot3(pd.a, h) + pd.e * h[3];
+        dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
+    }
+    if (dmin > 0.0 || dmax < 0.0)
+        return 0;
+    double a0 = -INFINITY, a1 = -INFINITY, zl = INFINITY, zh = -INFINITY, hl = INFINITY;
+    double hh = -INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        const double *h = cp + 4 * k;
+        double iw = 1.0 / h[3], E[3] = {h[0] * iw, h[1] * iw, h[2] * iw}, *f = fv + NF * k;
+        double X = pl_at(&px, E), Z = pl_at(&pz, E);
+        f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = pl_at(&ph, E);
+        f[F_W0] = z0 * X - xa * Z, f[F_W1] = xb * Z - z0 * X;
+        a0 = maxd(a0, f[F_W0]), a1 = maxd(a1, f[F_W1]);
+        zl = mind(zl, Z), zh = maxd(zh, Z);
+        hl = mind(hl, f[F_H]), hh = maxd(hh, f[F_H]);
+    }
+    *m0 = a0, *m1 = a1, *zlo = zl, *zhi = zh, *hlo = hl, *hhi = hh;
+    return 1;
+}
+
 /* Depth first: at most 3 siblings wait per stored level, 1 per clipping level. */
 #define WALK_CAP (3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8)
 
@@ -1087,21 +1132,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         /* per control point: the scan-plane distance and the affine functions of the wedge; over
          * the whole hull they bound what the cut below bounds more tightly, and often already
          * settle the sub-patch (culled by the hull, so by the cut inside it) */
-        double dmin = INFINITY, dmax = -INFINITY, m0 = -INFINITY, m1 = -INFINITY;
-        double zlo = INFINITY, zhi = -INFINITY, hlo = INFINITY, hhi = -INFINITY;
-        for (int k = 0; k < ncp; k++) {
-            const double *h = cp + 4 * k;
-            double iw = 1.0 / h[3], E[3] = {h[0] * iw, h[1] * iw, h[2] * iw}, *f = fv + NF * k;
-            d[k] = dot3(c->pd.a, h) + c->pd.e * h[3];
-            dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
-            double X = pl_at(&c->px, E), Z = pl_at(&c->pz, E);
-            f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = pl_at(c->tri + 3, E);
-            f[F_W0] = c->z0 * X - c->xa * Z, f[F_W1] = c->xb * Z - c->z0 * X;
-            m0 = maxd(m0, f[F_W0]), m1 = maxd(m1, f[F_W1]);
-            zlo = mind(zlo, Z), zhi = maxd(zhi, Z);
-            hlo = mind(hlo, f[F_H]), hhi = maxd(hhi, f[F_H]);
-        }
-        if (dmin > 0.0 || dmax < 0.0)
+        double m0, m1, zlo, zhi, hlo, hhi;
+        if (!hull_values(c, cp, ncp, d, fv, &m0, &m1, &zlo, &zhi, &hlo, &hhi))
             continue; /* one side of the scan plane */
         if (zhi <= near && zlo >= -near) { /* else a control point is farther from P than |Z| */
             double r2 = 0.0;

@@ -1,9 +1,10 @@
 /*
  * The shadow stage's leaf-level fast paths against their plain forms, bit for bit: cut_projection
  * against every pair compared in order (the crosswise running comparison without the filter),
- * edge_crossing's constant-degree copies and cl_bez_sub_patch's against the general code (the
- * degree hidden from the compiler). Built with the library's sources and run by
- * test_leaf_identity.py; prints the number of cases and of mismatches.
+ * edge_crossing's constant-degree copies and cl_bez_sub_patch's (with AVX2 where the processor
+ * has it, and without) against the general code (the degree hidden from the compiler). Built
+ * with the library's sources and run by test_leaf_identity.py; prints the number of cases and
+ * of mismatches.
  */
 #include "../../core/clib/bezier.c"
 #include "../../core/clib/shadow.c"
@@ -65,7 +66,7 @@ static int same_bounds(const cut_bounds *x, const cut_bounds *y)
 /* Control-point values of one kind of hull: 0 random, 1 with repeated points and ratios (ties), 2
  * near-ties (ratios within a few units of rounding), 3 points on the plane, 4 distances spread
  * over 1e-300..1e300, 5 one value not finite. */
-static void hull_values(int kind, int ncp, double *fv, double *zmin)
+static void random_hull(int kind, int ncp, double *fv, double *zmin)
 {
     *zmin = INFINITY;
     for (int k = 0; k < ncp; k++) {
@@ -99,7 +100,7 @@ static int check_cut_projection(int *cases)
     for (int it = 0; it < 20000; it++) {
         int du = deg[it % 6][0], dv = deg[it % 6][1], ncp = (du + 1) * (dv + 1);
         double zmin;
-        hull_values(it / 6 % 6, ncp, fv, &zmin);
+        random_hull(it / 6 % 6, ncp, fv, &zmin);
         cut_bounds got = {0}, want = {0};
         got.zmin = want.zmin = zmin;
         cut_projection(&c, fv, du, dv, &got);
@@ -163,6 +164,9 @@ static int check_sub_patch(int *cases)
         memcpy(b, cp, n * sizeof(double));
         sub_patch_n(b, hidden[0], hidden[1], mind(u0, u1), maxd(u0, u1), mind(v0, v1),
                     maxd(v0, v1));
+        bad += memcmp(a, b, n * sizeof(double)) != 0;
+        memcpy(b, cp, n * sizeof(double)); /* the constant degrees without AVX2 */
+        sub_patch_degrees(b, du, dv, mind(u0, u1), maxd(u0, u1), mind(v0, v1), maxd(v0, v1));
         bad += memcmp(a, b, n * sizeof(double)) != 0;
         ++*cases;
     }
