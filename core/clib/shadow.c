@@ -253,14 +253,18 @@ edge_crossing_n(const double *cp, const double *d, int du, int dv, int e, double
     int idx0 = e == 0 ? 0 : e == 1 ? du * (dv + 1) : e == 2 ? du * (dv + 1) + dv : dv;
     int step = e == 0 ? dv + 1 : e == 1 ? 1 : e == 2 ? -(dv + 1) : -1;
     double f[CL_MAX_DEGREE + 1], b[CL_MAX_DEGREE + 1];
+#pragma GCC unroll 8
     for (int k = 0; k <= n; k++)
         f[k] = d[idx0 + k * step];
     double t0 = 0.0, t1 = 1.0, t = f[0] != f[n] ? f[0] / (f[0] - f[n]) : 0.5;
     int neg0 = f[0] < 0.0;
     for (int it = 0; it < 60 && n > 0; it++) {
+#pragma GCC unroll 8
         for (int k = 0; k <= n; k++) /* a loop, not memcpy: a few doubles, no library call */
             b[k] = f[k];
+#pragma GCC unroll 8
         for (int r = 1; r < n; r++)
+#pragma GCC unroll 8
             for (int k = 0; k <= n - r; k++)
                 b[k] = (1.0 - t) * b[k] + t * b[k + 1];
         double ft = (1.0 - t) * b[0] + t * b[1], dft = n * (b[1] - b[0]);
@@ -279,9 +283,12 @@ edge_crossing_n(const double *cp, const double *d, int du, int dv, int e, double
     }
     /* the point by de Casteljau on the edge's homogeneous control points */
     double h[4 * (CL_MAX_DEGREE + 1)];
+#pragma GCC unroll 8
     for (int k = 0; k <= n; k++)
         memcpy(h + 4 * k, cp + 4 * (idx0 + k * step), 4 * sizeof(double));
+#pragma GCC unroll 8
     for (int r = 1; r <= n; r++)
+#pragma GCC unroll 8
         for (int k = 0; k <= n - r; k++)
             cl_bez_lerp4(h + 4 * k, h + 4 * k, h + 4 * (k + 1), 1.0 - t, t);
     for (int m = 0; m < 3; m++)
@@ -793,17 +800,23 @@ static int box_near(const double P[3], const double lo[3], const double hi[3], d
 }
 
 /* The range of the projection x' = z0 X / Z over a box with Z > 0 (linear-fractional, so extreme
- * at its corners), clamped to [xa, xb]. Returns 0 if Z <= 0 somewhere in the box. */
+ * at its corners), clamped to [xa, xb]. Returns 0 if Z <= 0 somewhere in the box. The planes'
+ * terms at both ends of each axis are taken once; a corner's X and Z are then pl_at's sums in
+ * its order (the same values). */
 static int box_projection(const line_ctx *c, const double lo[3], const double hi[3], double *a,
                           double *b)
 {
-    double xl = INFINITY, xh = -INFINITY;
+    double xl = INFINITY, xh = -INFINITY, tx[3][2], tz[3][2];
+    for (int m = 0; m < 3; m++) {
+        tx[m][0] = c->px.a[m] * lo[m], tx[m][1] = c->px.a[m] * hi[m];
+        tz[m][0] = c->pz.a[m] * lo[m], tz[m][1] = c->pz.a[m] * hi[m];
+    }
     for (int k = 0; k < 8; k++) {
-        double q[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
-        double Z = pl_at(&c->pz, q);
+        int i = k & 1, j = k >> 1 & 1, l = k >> 2;
+        double Z = tz[0][i] + tz[1][j] + tz[2][l] + c->pz.e;
         if (!(Z > 0.0))
             return 0;
-        double x = c->z0 * pl_at(&c->px, q) / Z;
+        double x = c->z0 * (tx[0][i] + tx[1][j] + tx[2][l] + c->px.e) / Z;
         xl = mind(xl, x), xh = maxd(xh, x);
     }
     *a = maxd(xl, c->xa), *b = mind(xh, c->xb);

@@ -2,9 +2,9 @@
  * The shadow stage's leaf-level fast paths against their plain forms, bit for bit: cut_projection
  * against every pair compared in order (the crosswise running comparison without the filter),
  * edge_crossing's constant-degree copies and cl_bez_sub_patch's (with AVX2 where the processor
- * has it, and without) against the general code (the degree hidden from the compiler). Built
- * with the library's sources and run by test_leaf_identity.py; prints the number of cases and
- * of mismatches.
+ * has it, and without) against the general code (the degree hidden from the compiler),
+ * box_projection's shared terms against pl_at at each corner. Built with the library's sources
+ * and run by test_leaf_identity.py; prints the number of cases and of mismatches.
  */
 #include "../../core/clib/bezier.c"
 #include "../../core/clib/shadow.c"
@@ -20,7 +20,7 @@ static double uniform(void) /* in [0, 1) */
     return (double)(rng >> 11) * 0x1.0p-53;
 }
 
-/* The reference: every vertex of the cut compared in the pairs' order, the on-plane points first. */
+/* The reference: every vertex of the cut compared in the pairs' order, on-plane points first. */
 static void all_pairs(const line_ctx *c, const double *fv, int ncp, cut_bounds *cb)
 {
     double nlo = 1.0, dlo = 0.0, nhi = -1.0, dhi = 0.0;
@@ -173,11 +173,56 @@ static int check_sub_patch(int *cases)
     return bad;
 }
 
+/* box_projection's reference: each corner's X and Z by pl_at. */
+static int box_projection_plain(const line_ctx *c, const double lo[3], const double hi[3],
+                                double *a, double *b)
+{
+    double xl = INFINITY, xh = -INFINITY;
+    for (int k = 0; k < 8; k++) {
+        double q[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
+        double Z = pl_at(&c->pz, q);
+        if (!(Z > 0.0))
+            return 0;
+        double x = c->z0 * pl_at(&c->px, q) / Z;
+        xl = mind(xl, x), xh = maxd(xh, x);
+    }
+    *a = maxd(xl, c->xa), *b = mind(xh, c->xb);
+    return 1;
+}
+
+static void random_plane(plane *p)
+{
+    for (int m = 0; m < 3; m++)
+        p->a[m] = 2.0 * uniform() - 1.0;
+    p->e = 2.0 * uniform() - 1.0;
+}
+
+static int check_box_projection(int *cases)
+{
+    int bad = 0;
+    line_ctx c;
+    memset(&c, 0, sizeof c);
+    for (int it = 0; it < 20000; it++) {
+        random_plane(&c.px), random_plane(&c.pz);
+        c.pz.e = 3.0 * uniform() - 0.5; /* Z > 0 over most boxes, not all */
+        c.z0 = 0.5 + uniform(), c.xa = -1.0 - uniform(), c.xb = 1.0 + uniform();
+        double lo[3], hi[3], r0[2] = {0.0, 0.0}, r1[2] = {0.0, 0.0};
+        for (int m = 0; m < 3; m++)
+            lo[m] = uniform() - 0.5, hi[m] = lo[m] + uniform();
+        int k0 = box_projection(&c, lo, hi, r0, r0 + 1);
+        int k1 = box_projection_plain(&c, lo, hi, r1, r1 + 1);
+        bad += k0 != k1 || memcmp(r0, r1, sizeof r0);
+        ++*cases;
+    }
+    return bad;
+}
+
 int main(void)
 {
-    int n[3] = {0, 0, 0};
-    int bad[3] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2)};
-    printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\n", n[0], bad[0], n[1],
-           bad[1], n[2], bad[2]);
+    int n[4] = {0, 0, 0, 0};
+    int bad[4] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
+                  check_box_projection(n + 3)};
+    printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\nbox_projection %d %d\n",
+           n[0], bad[0], n[1], bad[1], n[2], bad[2], n[3], bad[3]);
     return 0;
 }
