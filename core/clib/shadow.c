@@ -306,8 +306,8 @@ static double edge_crossing(const double *cp, const double *d, int du, int dv, i
         return edge_crossing_n(cp, d, du, dv, e, Q, 2);
     case 3:
         return edge_crossing_n(cp, d, du, dv, e, Q, 3);
-    default:
-        return edge_crossing_n(cp, d, du, dv, e, Q, e & 1 ? dv : du);
+    default: /* 1..CL_MAX_DEGREE (the scene's check); the mask shows the compiler n >= 0 */
+        return edge_crossing_n(cp, d, du, dv, e, Q, (e & 1 ? dv : du) & 63);
     }
 }
 
