@@ -103,6 +103,7 @@ static inline __attribute__((always_inline)) void sub_patch_degrees(double *out,
         sub_patch_n(out, du, dv, u0, u1, v0, v1);
 }
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 /* The same built for AVX2, used where the processor has it: a homogeneous point's four coordinates
  * in one register halve the instructions of the de Casteljau steps, the shadow stage's most
  * frequent arithmetic. The same IEEE operations in the same order (AVX2 brings no fused
@@ -112,6 +113,8 @@ __attribute__((target("avx2"))) static void sub_patch_avx2(double *out, int du, 
 {
     sub_patch_degrees(out, du, dv, u0, u1, v0, v1);
 }
+#define SUB_PATCH_AVX2 1
+#endif
 
 void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, double v0, double v1,
                       double *out)
@@ -119,10 +122,13 @@ void cl_bez_sub_patch(const double *cp, int du, int dv, double u0, double u1, do
     int n = 4 * (du + 1) * (dv + 1);
     if (out != cp)
         memcpy(out, cp, n * sizeof(double));
-    if (__builtin_cpu_supports("avx2"))
+#ifdef SUB_PATCH_AVX2
+    if (__builtin_cpu_supports("avx2")) {
         sub_patch_avx2(out, du, dv, u0, u1, v0, v1);
-    else
-        sub_patch_degrees(out, du, dv, u0, u1, v0, v1);
+        return;
+    }
+#endif
+    sub_patch_degrees(out, du, dv, u0, u1, v0, v1);
 }
 
 /* Homogeneous point and its derivatives along one direction by de Casteljau on n+1 points. */

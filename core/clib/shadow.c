@@ -296,8 +296,10 @@ edge_crossing_n(const double *cp, const double *d, int du, int dv, int e, double
     return t;
 }
 
-/* edge_crossing_n for the edge's degree, a constant for the common ones. */
-static double edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
+/* edge_crossing_n for the edge's degree, a constant for the common ones (inlined into
+ * node_chords, its one caller). */
+static inline __attribute__((always_inline)) double
+edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
 {
     switch (e & 1 ? dv : du) {
     case 1:
