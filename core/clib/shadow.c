@@ -1368,6 +1368,39 @@ double cl_shadow_tol_x(const cl_rig *rig, double tol)
     return mind(tol, 0.5) * len;
 }
 
+/* The planes of P's C-plane system for the rig that do not depend on the line (the pyramid pyr
+ * of eq. (4) with the tangent plane, X, Z, Z > 0) and the C-plane's distance z0: from the hint
+ * when its first line of this point and rig found them, else found and kept there. */
+static void point_frame(cl_self_hint *hint, const cl_scene *scene, const cl_rig *rig,
+                        const double P[3], const double Nu[3], plane pyr[6], double *z0,
+                        plane *px, plane *pz, plane *zpos)
+{
+    _Static_assert(sizeof(plane) == 4 * sizeof(double), "a plane is its 4 coefficients");
+    if (hint && hint->frame_rig == rig && !memcmp(hint->frame_P, P, sizeof hint->frame_P) &&
+        !memcmp(hint->frame_N, Nu, sizeof hint->frame_N)) {
+        memcpy(pyr, hint->frame, 6 * sizeof *pyr);
+        memcpy(px, hint->frame[6], sizeof *px);
+        memcpy(pz, hint->frame[7], sizeof *pz);
+        memcpy(zpos, hint->frame[8], sizeof *zpos);
+        *z0 = hint->frame_z0;
+        return;
+    }
+    rig_pyramid(rig, P, Nu, scene->size, pyr, z0);
+    *px = local_plane(rig, P, 1, 0, 0, 0);
+    *pz = local_plane(rig, P, 0, 0, 1, 0);
+    *zpos = local_plane(rig, P, 0, 0, 1, -1e-12 * scene->size);
+    if (hint) {
+        hint->frame_rig = rig;
+        memcpy(hint->frame_P, P, sizeof hint->frame_P);
+        memcpy(hint->frame_N, Nu, sizeof hint->frame_N);
+        memcpy(hint->frame, pyr, 6 * sizeof *pyr);
+        memcpy(hint->frame[6], px, sizeof *px);
+        memcpy(hint->frame[7], pz, sizeof *pz);
+        memcpy(hint->frame[8], zpos, sizeof *zpos);
+        hint->frame_z0 = *z0;
+    }
+}
+
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
@@ -1391,7 +1424,6 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             if (cand[k] < 0 || cand[k] >= scene->npatches)
                 return CL_ERR_ARG;
     tol = mind(tol, 0.5);
-    rig_pyramid(rig, P, Nu, scene->size, pyr, &z0r);
     line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
     c.cv.n = c.cv.overflow = c.cv.full = 0;
     c.cv.closed[0] = c.cv.closed[1] = 0.0;
@@ -1400,6 +1432,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.hint = hint;
     deferred waiting[MAX_DEFER];
     c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    plane zpos;
+    point_frame(hint, scene, rig, P, Nu, pyr, &z0r, &c.px, &c.pz, &zpos);
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis);
     c.s = scene, c.P = P;
@@ -1439,15 +1473,13 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.gain = c.z0 + maxd(fabs(c.xa), fabs(c.xb));
 
     /* C-plane-system planes of this line (all through P) */
-    c.px = local_plane(rig, P, 1, 0, 0, 0);
-    c.pz = local_plane(rig, P, 0, 0, 1, 0);
     c.pd = local_plane(rig, P, 0, c.z0, -c.ys, 0);
     memcpy(c.ns, c.pd.a, sizeof c.ns);
     c.tri[0] = local_plane(rig, P, c.z0, 0, -c.xa, 0);
     c.tri[1] = local_plane(rig, P, -c.z0, 0, c.xb, 0);
     c.tri[2] = local_plane(rig, P, 0, 0, -1, c.z0);
     c.tri[3] = pyr[5];
-    c.tri[4] = local_plane(rig, P, 0, 0, 1, -1e-12 * scene->size);
+    c.tri[4] = zpos;
 
     int32_t list[MAX_SORT], count = ncand;
     if (!cand) {

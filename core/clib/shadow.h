@@ -50,6 +50,11 @@ typedef struct {
      * each line before their control points are (0: not found yet) */
     int32_t nq;
     cl_self_quarter q[4];
+    /* the planes every line of P and one rig shares (the pyramid of eq. (4) with the tangent
+     * plane, X, Z and Z > 0 of the C-plane system) and the C-plane's distance, found by the
+     * first line of the point and rig (frame_rig NULL: not yet) */
+    const cl_rig *frame_rig;
+    double frame_P[3], frame_N[3], frame_z0, frame[9][4];
 } cl_self_hint;
 
 /* The shadow stage's tolerance along the axis for tolerance tol: tol (at most 0.5) times the
