@@ -432,6 +432,16 @@ CL_API int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32
                                  int32_t ncand, double *iv_out, int32_t max_iv, int32_t *niv,
                                  int64_t *nodes, int32_t method, char *err, int errlen);
 
+/* The lines at offsets t[0..nlines-1] across the width of row `row` seen from P (each on the
+ * span of cl_probe_penumbra_span, along its direction u), in that order, as cl_shade takes the
+ * lines of one (point, row) pair with the pencil method: each walks from where the previous one
+ * stopped (the pair's sector, shadow.h), the candidates those of cl_probe_shadow_candidates.
+ * Line k's visible parts go to iv_out + 2 max_iv k, their count to niv[k]. */
+CL_API int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
+                                 const double P[3], const double N[3], int32_t self_patch,
+                                 double tol, const double *t, int32_t nlines, double *iv_out,
+                                 int32_t max_iv, int32_t *niv, char *err, int errlen);
+
 /* The span of offsets across the width of row `row` that P sees (penumbra.h): direction u
  * (across, normal) and range t in front of P's tangent plane; *seen = 0 when all of the width is
  * behind that plane. */

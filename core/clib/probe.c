@@ -9,6 +9,8 @@
 #include "vec3.h"
 
 #include <math.h>
+#include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 int cl_probe_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
@@ -148,6 +150,50 @@ int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
     int32_t n = cl_line_visible_method(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
                                        iv_out, max_iv, nodes, method);
     return cl_visible_status(n, max_iv, niv, err, errlen);
+}
+
+int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
+                          const double P[3], const double N[3], int32_t self_patch, double tol,
+                          const double *t, int32_t nlines, double *iv_out, int32_t max_iv,
+                          int32_t *niv, char *err, int errlen)
+{
+    int rc = cl_check_shadow_point(scene, rig, row, P, N, self_patch, tol, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    if (nlines < 0 || (nlines > 0 && (!t || !niv)))
+        return cl_fail(err, errlen, CL_ERR_ARG, "the offsets (%d) or their counts are NULL",
+                       nlines);
+    if (max_iv < 0 || (max_iv > 0 && !iv_out))
+        return cl_fail(err, errlen, CL_ERR_ARG, "the interval array (%d) is NULL", max_iv);
+    double u[2], span[2];
+    int seen = cl_penumbra_span(rig, row, P, N, u, span);
+    if (seen < 0)
+        return cl_fail(err, errlen, seen, "the rig has no tube");
+    for (int32_t k = 0; k < nlines; k++)
+        if (!seen || !(t[k] >= span[0] && t[k] <= span[1]))
+            return cl_fail(err, errlen, CL_ERR_ARG, "offset %d (%g) outside the span P sees",
+                           k, t[k]);
+    int32_t *cand = malloc((size_t)(scene->npatches > 0 ? scene->npatches : 1) * sizeof *cand);
+    cl_shadow_sector *sec = malloc(sizeof *sec);
+    if (!cand || !sec) {
+        free(cand), free(sec);
+        return cl_fail(err, errlen, CL_ERR_NOMEM, "out of memory");
+    }
+    int32_t ncand = cl_shadow_candidates(scene, rig, P, N, cand, scene->npatches);
+    cl_self_hint hint;
+    memset(&hint, 0, sizeof hint);
+    hint.patch = -1;
+    cl_shadow_sector_init(sec, u, span);
+    for (int32_t k = 0; k < nlines && rc == CL_OK; k++) {
+        int32_t n = ncand < 0 ? ncand
+                              : cl_line_visible_hint(scene, rig, row, u[0] * t[k], u[1] * t[k], P,
+                                                     N, self_patch, tol, cand, ncand,
+                                                     iv_out + 2 * (int64_t)max_iv * k, max_iv,
+                                                     NULL, &hint, NULL, CL_SHADOW_PENCIL, sec);
+        rc = cl_visible_status(n, max_iv, niv + k, err, errlen);
+    }
+    free(cand), free(sec);
+    return rc;
 }
 
 int cl_probe_penumbra_span(const cl_rig *rig, int32_t row, const double P[3], const double N[3],

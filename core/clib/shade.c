@@ -228,6 +228,7 @@ typedef struct {
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
     double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
     int64_t lines;
+    cl_shadow_sector sector;    /* where each line starts from the previous (shadow.h) */
     /* the end arcs (cl_end_arc_correction), while the diffuse mean is taken (arcs): per line,
      * its offset and where its list of the tube ends it does not see starts in arc_ends (ends
      * numbered 2 k for tube k's lower, 2 k + 1 for its upper) */
@@ -392,7 +393,8 @@ static int line_light(void *ctx, double t, double out[2])
     double closed[2];
     int32_t niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N,
                                        pr->self, c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV,
-                                       NULL, pr->hint, closed, c->job->set.shadow_method);
+                                       NULL, pr->hint, closed, c->job->set.shadow_method,
+                                       &c->sector);
     if (niv < 0)
         return niv;
     c->lines++;
@@ -652,8 +654,12 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         st->rows_behind++;
         return;
     }
-    if (rc > 0)
+    if (rc > 0) {
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1]);
+        cl_shadow_sector_init(&c.sector, c.u, t);
+        if (job->set.penumbra_lines == 1)
+            c.sector.state = -1; /* one line per pair: nothing to share */
+    }
     for (int k = 0; k < 2; k++)
         c.density[k] = pr->tube_len > 0.0 ? out->scale[k] / pr->tube_len : 0.0;
     int lines = job->set.penumbra_lines;

@@ -183,6 +183,11 @@ typedef struct {
      * every candidate's coarse crossings are in the cover */
     int defer, ndefer;
     struct deferred *deferred;
+    /* the pair's sector when this line keeps to it (else NULL): the walk clips the candidates
+     * (not P's own patch) to its wedge and records where it stops */
+    cl_shadow_sector *sec;
+    int32_t self_patch, pos; /* P's own patch; the position among the candidates of the patch
+                              * walked */
 } line_ctx;
 
 /* A sub-patch of the walk: a stored node of the hierarchy (tn >= 0), or the part [u0,u1] x
@@ -204,6 +209,7 @@ typedef struct deferred {
     int p;
     double near, lo, hi, alo[2], ahi[2];
     int nch;
+    int rec, pos; /* its record in the sector (sector_record), or -1; its patch's position */
 } deferred;
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
@@ -872,6 +878,97 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
     return q->sine < 1.0 && low_open(c, c->xa, c->xb, q->sine) <= c->tol_x;
 }
 
+/* ------------------------------------------------------------------------------------------ */
+/* The sector of a (point, row) pair (shadow.h): the wedge of its lines' scan planes, and the
+ * sub-patches where the last line's walk stopped. */
+#define SECTOR_MARGIN 1e-9 /* the wedge's planes widened by this (relative): rounding */
+/* and its upper plane by this much of its width more: halving a sub-patch clipped to a
+ * symmetric wedge would put an edge on the middle line's plane (exactly so for a flat face
+ * along the rows), where rounding can lose the crossing between the sub-patches on either
+ * side */
+#define SECTOR_SKEW 1e-6
+
+void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const double t[2])
+{
+    sec->state = t[1] > t[0] ? 0 : -1; /* a line source is its one line: nothing to share */
+    sec->u[0] = u[0], sec->u[1] = u[1], sec->t[0] = t[0], sec->t[1] = t[1];
+    sec->n = sec->nnext = 0;
+}
+
+/* Does the walk of patch p keep to the sector (clip to its wedge, record where it stops)? P's
+ * own patch does not: its walk starts from the parts around P that each line tests anew. */
+static int keeps_sector(const line_ctx *c, int p)
+{
+    return c->sec && p != c->self_patch;
+}
+
+/* Records that the walk of patch p took sub-patch nd, as where the pair's next line starts
+ * (sector_unrecord when it is split further). Returns its index, or -1 (not recorded). */
+static int sector_record(line_ctx *c, int p, const node *nd)
+{
+    cl_shadow_sector *sec = c->sec;
+    if (!keeps_sector(c, p) || sec->state != 1)
+        return -1;
+    if (sec->nnext == CL_SECTOR_NODES) {
+        sec->state = -1; /* too many to keep: the pair's next lines walk on their own */
+        return -1;
+    }
+    sec->next[sec->nnext] = (cl_sector_node){nd->u0, nd->u1, nd->v0, nd->v1, -INFINITY, INFINITY,
+                                             nd->depth, nd->tn, nd->base, c->pos};
+    return sec->nnext++;
+}
+
+/* The range of slopes Y / Z (C-plane system) of the control points of the sub-patch of record r,
+ * all with Z > 0, from their scan-plane distances and Z (fv, as the walk finds them): the scan
+ * plane of slope r is z0 Y - ys Z = 0 scaled to unit gradient, so a point at distance D from it
+ * has slope ys / z0 + D sqrt(z0^2 + ys^2) / (z0 Z). A line whose slope is outside the range has
+ * the hull on one side of its plane where Z > 0: the sub-patch hides nothing from it, which the
+ * pair's next lines then see without its control points (sector_lines). */
+static void sector_slopes(line_ctx *c, int r, const double *fv, int ncp)
+{
+    double lo = INFINITY, hi = -INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        double q = fv[NF * k + F_D] / fv[NF * k + F_Z];
+        lo = mind(lo, q), hi = maxd(hi, q);
+    }
+    double g = sqrt(c->z0 * c->z0 + c->ys * c->ys) / c->z0, s0 = c->ys / c->z0;
+    /* a margin for rounding: the slopes are compared with other lines' */
+    double m = SECTOR_MARGIN * (fabs(s0) + fabs(g * lo) + fabs(g * hi) + 1.0);
+    c->sec->next[r].smin = s0 + g * lo - m, c->sec->next[r].smax = s0 + g * hi + m;
+}
+
+/* The record r (sector_record) is replaced by the sub-patches it was split into. */
+static void sector_unrecord(line_ctx *c, int r)
+{
+    if (r < 0 || c->sec->state != 1)
+        return;
+    if (r == c->sec->nnext - 1)
+        c->sec->nnext--;
+    else
+        c->sec->next[r].depth = -1; /* removed by sector_keep */
+}
+
+/* Bezier clipping to the sector's wedge (instead of the line's own scan plane, so that what is
+ * clipped away hides nothing from any line of the pair): the parameter ranges where the hulls of
+ * both bounding planes' values may be >= 0, in both directions. Returns 0 if the hull misses the
+ * wedge. */
+static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, double r[4])
+{
+    double d[MAX_CP], lo, hi;
+    r[0] = r[2] = 0.0, r[1] = r[3] = 1.0;
+    for (int k = 0; k < 2; k++) {
+        cl_bez_plane_values(cp, du, dv, c->sec->slab[k], d);
+        for (int along = 0; along < 2; along++) {
+            if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
+                return 0;
+            r[2 * along] = maxd(r[2 * along], lo), r[2 * along + 1] = mind(r[2 * along + 1], hi);
+        }
+    }
+    return r[1] >= r[0] && r[3] >= r[2];
+}
+
+static void sector_slopes(line_ctx *c, int r, const double *fv, int ncp);
+
 /* Depth first: at most 3 siblings wait per stored level, 1 per clipping level. */
 #define WALK_CAP (3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8)
 
@@ -956,8 +1053,13 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
     const cl_occ_node *rn = T->node + T->root[p];
     while (top > 0) {
         node nd = stack[--top];
-        if (c->cv.overflow || c->cv.full)
-            return; /* the row is hidden already */
+        int rec = sector_record(c, p, &nd);
+        if (c->cv.overflow || c->cv.full) {
+            /* the row is hidden already: the rest is where the pair's next line starts */
+            while (top > 0)
+                sector_record(c, p, &stack[--top]);
+            return;
+        }
         const cl_occ_node *tn = nd.tn >= 0 ? T->node + nd.tn : NULL, *bn = T->node + nd.base;
         if (tn) {
             /* a stored node: its box against the scan plane, the wedge (both already passed by
@@ -975,11 +1077,14 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue;
             if (tn->nchild > 0) {
                 /* split as stored: the children (their boxes are tested when they are taken) */
-                for (int q = 0; q < tn->nchild && top < cap; q++) {
+                int q = 0;
+                for (; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
                     stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
                                           tn->child + q, tn->child + q};
                 }
+                if (q == tn->nchild)
+                    sector_unrecord(c, rec);
                 continue;
             }
         }
@@ -1014,6 +1119,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             zlo = mind(zlo, Z), zhi = maxd(zhi, Z);
             hlo = mind(hlo, f[F_H]), hhi = maxd(hhi, f[F_H]);
         }
+        if (rec >= 0 && zlo > 0.0)
+            sector_slopes(c, rec, fv, ncp);
         if (dmin > 0.0 || dmax < 0.0)
             continue; /* one side of the scan plane */
         if (zhi <= near && zlo >= -near) { /* else a control point is farther from P than |Z| */
@@ -1114,7 +1221,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
-            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch};
+            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos};
             for (int m = 0; m < nch; m++)
                 w->alo[m] = alo[m], w->ahi[m] = ahi[m];
             continue;
@@ -1124,7 +1231,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
          * face parallel to the tubes, trimmed), which is then split as it stands */
         double cr[4];
-        if (!clip_ranges(d, du, dv, cr))
+        if (!(keeps_sector(c, p) ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr)))
             cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
         double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
         /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
@@ -1172,9 +1279,10 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue; /* below double resolution */
             stack[top++] = k2;
         }
-        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap)
+        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap) {
             stack[top++] = k;
-        else /* the crossing collapsed to a parameter line */
+            sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
+        } else /* the crossing collapsed to a parameter line */
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
     }
@@ -1355,8 +1463,171 @@ static void refine_deferred(line_ctx *c)
         }
         node stack[WALK_CAP];
         stack[0] = w->nd;
+        sector_unrecord(c, w->rec); /* walked again: recorded anew */
+        c->pos = w->pos;
         walk(c, w->p, w->near, stack, 1);
     }
+}
+
+/* The line's occlusion from the candidates cand[0..ncand-1] in their order, P's own patch last,
+ * or (cand NULL) from every patch whose box meets the pyramid pyr (eq. (4)). */
+static void candidate_lines(line_ctx *c, const plane pyr[6], const int32_t *cand, int32_t ncand,
+                            int32_t self_patch)
+{
+    const cl_scene *scene = c->s;
+    int32_t list[MAX_SORT], count = ncand;
+    if (!cand) {
+        /* the candidates as cl_shadow_candidates gives them, when they are few enough to sort */
+        count = gather_candidates(scene, pyr, list, MAX_SORT);
+        if (count <= MAX_SORT) {
+            sort_candidates(scene, c->P, list, count);
+            cand = list;
+        }
+    }
+    if (cand) {
+        /* P's own patch last: it needs the deepest clipping (next to P), and other patches
+         * often hide the row, or its part near P's horizon, before */
+        int done = 0, self = 0;
+        for (int32_t k = 0; k < count && !done; k++) {
+            if (cand[k] == self_patch)
+                self = 1;
+            else
+                done = line_patch(c, cand[k], NULL, self_patch);
+        }
+        if (!done && self)
+            line_patch(c, self_patch, NULL, self_patch);
+    } else {
+        for (int32_t k = 0; k < scene->npatches; k++)
+            if (line_patch(c, k, pyr, self_patch))
+                break;
+    }
+}
+
+/* The sector's first line: the pair it holds for and its wedge, between the scan planes of the
+ * lines at t[0] and t[1] (oy, z0r: the rig origin's across and normal coordinates from P, as
+ * cl_line_visible_hint takes the lines). A line not in front of P (z0 <= 0) leaves it unusable. */
+static void sector_start(cl_shadow_sector *sec, const cl_rig *rig, int32_t row, const double P[3],
+                         const double N[3], int32_t self_patch, const int32_t *cand,
+                         int32_t ncand, double oy, double z0r)
+{
+    sec->rig = rig, sec->row = row, sec->self_patch = self_patch;
+    sec->cand = cand, sec->ncand = ncand;
+    memcpy(sec->P, P, sizeof sec->P), memcpy(sec->N, N, sizeof sec->N);
+    double r[2];
+    for (int k = 0; k < 2; k++) {
+        double dy = sec->u[0] * sec->t[k], dz = sec->u[1] * sec->t[k], z0 = z0r - dz;
+        if (!(z0 > 0.0)) {
+            sec->state = -1;
+            return;
+        }
+        r[k] = (oy + rig->row_offset[row] + dy) / z0;
+    }
+    sec->rlo = mind(r[0], r[1]), sec->rhi = maxd(r[0], r[1]);
+    /* Y - r Z >= 0 and r' Z - Y >= 0: for Z > 0 the slopes between (their margin for rounding) */
+    double m = SECTOR_MARGIN * (sec->rhi - sec->rlo + fabs(sec->rlo) + fabs(sec->rhi) + 1.0);
+    plane lo = local_plane(rig, P, 0, 1, -(sec->rlo - m), 0);
+    plane hi = local_plane(rig, P, 0, -1, sec->rhi + m + SECTOR_SKEW * (sec->rhi - sec->rlo), 0);
+    for (int k = 0; k < 3; k++)
+        sec->slab[0][k] = lo.a[k], sec->slab[1][k] = hi.a[k];
+    sec->slab[0][3] = lo.e, sec->slab[1][3] = hi.e;
+    sec->state = 1, sec->n = sec->nnext = 0;
+}
+
+/* Is the sector usable by this line: kept for its point, row and candidates, its scan plane's
+ * slope ys / z0 inside the wedge? */
+static int sector_holds(const cl_shadow_sector *sec, const cl_rig *rig, int32_t row,
+                        const double P[3], const double N[3], int32_t self_patch,
+                        const int32_t *cand, int32_t ncand, double ys, double z0)
+{
+    double r = ys / z0;
+    return sec->state == 1 && sec->rig == rig && sec->row == row &&
+           sec->self_patch == self_patch && sec->cand == cand && sec->ncand == ncand &&
+           !memcmp(sec->P, P, sizeof sec->P) && !memcmp(sec->N, N, sizeof sec->N) &&
+           r >= sec->rlo && r <= sec->rhi;
+}
+
+/* Keeps the sector's record k for the next line unchanged (the line did not walk it). */
+static void sector_carry(cl_shadow_sector *sec, int k)
+{
+    if (sec->state != 1)
+        return;
+    if (sec->nnext == CL_SECTOR_NODES) {
+        sec->state = -1;
+        return;
+    }
+    sec->next[sec->nnext++] = sec->node[k];
+}
+
+/* The line's occlusion in the sector: each candidate in their order from where the previous line
+ * stopped on it (from its root when no line walked it: the box tests of line_patch first), P's
+ * own patch last as without the sector. What the line does not walk (a candidate it misses, or
+ * everything once it is hidden) is kept as it was for the next line. */
+static void sector_lines(line_ctx *c, cl_shadow_sector *sec, const int32_t *cand, int32_t ncand,
+                         int32_t self_patch)
+{
+    const cl_scene *s = c->s;
+    const cl_occluders *T = s->occ;
+    double near = NEAR_P * s->size;
+    int done = 0, self = 0, e0 = 0;
+    sec->nnext = 0;
+    for (int32_t k = 0; k < ncand; k++) {
+        int p = cand[k];
+        if (p == self_patch) {
+            self = 1;
+            continue;
+        }
+        /* its records: in the candidates' order (sector_keep) */
+        int a = e0;
+        while (e0 < sec->n && sec->node[e0].pos == k)
+            e0++;
+        c->pos = k;
+        if (a == e0) {
+            if (!done)
+                done = line_patch(c, p, NULL, self_patch);
+            continue;
+        }
+        const cl_occ_node *rn = T->node + T->root[p];
+        int skip = done || !line_box(c, s->lo + 3 * p, s->hi + 3 * p) ||
+                   pl_box_min(&c->pd, rn->lo, rn->hi) > 0.0 ||
+                   pl_box_max(&c->pd, rn->lo, rn->hi) < 0.0 ||
+                   box_outside(c->tri, 5, rn->lo, rn->hi);
+        double r = c->ys / c->z0;
+        for (int e = a; e < e0; e++) {
+            const cl_sector_node *q = sec->node + e;
+            if (skip || r < q->smin || r > q->smax) {
+                sector_carry(sec, e);
+                continue;
+            }
+            node stack[WALK_CAP];
+            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base};
+            walk(c, p, near, stack, 1);
+            skip = c->cv.overflow || c->cv.full;
+        }
+        done = done || c->cv.overflow || c->cv.full;
+    }
+    c->pos = -1;
+    if (!done && self)
+        line_patch(c, self_patch, NULL, self_patch);
+}
+
+/* After the line: where it stopped becomes where the next line starts, without the records it
+ * split further, in the candidates' order (stable: insertion into a list that comes in that
+ * order but for the sub-patches walked again after all candidates, refine_deferred). */
+static void sector_keep(cl_shadow_sector *sec)
+{
+    if (sec->state != 1)
+        return;
+    int n = 0;
+    for (int i = 0; i < sec->nnext; i++) {
+        if (sec->next[i].depth < 0)
+            continue;
+        cl_sector_node q = sec->next[i];
+        int j = n++;
+        for (; j > 0 && sec->node[j - 1].pos > q.pos; j--)
+            sec->node[j] = sec->node[j - 1];
+        sec->node[j] = q;
+    }
+    sec->n = n, sec->nnext = 0;
 }
 
 double cl_shadow_tol_x(const cl_rig *rig, double tol)
@@ -1405,7 +1676,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                              int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
-                             int32_t method)
+                             int32_t method, cl_shadow_sector *sector)
 {
     double Nu[3], z0r;
     plane pyr[6];
@@ -1481,33 +1752,20 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.tri[3] = pyr[5];
     c.tri[4] = zpos;
 
-    int32_t list[MAX_SORT], count = ncand;
-    if (!cand) {
-        /* the candidates as cl_shadow_candidates gives them, when they are few enough to sort */
-        count = gather_candidates(scene, pyr, list, MAX_SORT);
-        if (count <= MAX_SORT) {
-            sort_candidates(scene, P, list, count);
-            cand = list;
-        }
-    }
-    if (cand) {
-        /* P's own patch last: it needs the deepest clipping (next to P), and other patches
-         * often hide the row, or its part near P's horizon, before */
-        int done = 0, self = 0;
-        for (int32_t k = 0; k < count && !done; k++) {
-            if (cand[k] == self_patch)
-                self = 1;
-            else
-                done = line_patch(&c, cand[k], NULL, self_patch);
-        }
-        if (!done && self)
-            line_patch(&c, self_patch, NULL, self_patch);
-    } else {
-        for (int32_t k = 0; k < scene->npatches; k++)
-            if (line_patch(&c, k, pyr, self_patch))
-                break;
-    }
+    if (sector && (method != CL_SHADOW_PENCIL || !cand))
+        sector = NULL;
+    if (sector && sector->state == 0)
+        sector_start(sector, rig, row, P, N, self_patch, cand, ncand, dot3(o, rig->across), z0r);
+    if (sector && !sector_holds(sector, rig, row, P, N, self_patch, cand, ncand, c.ys, c.z0))
+        sector = NULL;
+    c.sec = sector, c.self_patch = self_patch, c.pos = -1;
+    if (sector)
+        sector_lines(&c, sector, cand, ncand, self_patch);
+    else
+        candidate_lines(&c, pyr, cand, ncand, self_patch);
     refine_deferred(&c);
+    if (sector)
+        sector_keep(sector);
     if (c.cv.overflow)
         return CL_ERR_LIMIT;
     if (nodes)
@@ -1543,7 +1801,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                         int32_t max_iv, int64_t *nodes)
 {
     return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL, CL_SHADOW_PENCIL);
+                                iv_out, max_iv, nodes, NULL, NULL, CL_SHADOW_PENCIL, NULL);
 }
 
 int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
@@ -1553,5 +1811,5 @@ int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t
                                int32_t method)
 {
     return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL, method);
+                                iv_out, max_iv, nodes, NULL, NULL, method, NULL);
 }

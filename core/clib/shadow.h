@@ -57,6 +57,46 @@ typedef struct {
     double frame_P[3], frame_N[3], frame_z0, frame[9][4];
 } cl_self_hint;
 
+/* The sector of a (point, row) pair. The lines across the row's width (offsets t in [t0, t1]
+ * along u, cl_penumbra_span) are all parallel to the axis, so their scan planes through P are
+ * members of one pencil, about the line through P along the axis, and fill the thin wedge between
+ * the planes of the lines at t0 and t1 (half a degree for a 26 mm tube 1.5 m away). Every point
+ * that can hide a part of any of those lines lies in that wedge. So the lines of a pair clip
+ * the candidates to the wedge rather than to their own scan plane (what clipping drops then
+ * hides nothing from any of them), and each line starts where the previous one stopped: the
+ * sub-patches its walk ended on (examined, split no further, for whatever reason: settled, hidden
+ * already, on one side of its plane) together cover every candidate's part in the wedge, and the
+ * next line walks from them instead of from the candidates' roots, splitting further only where
+ * its own plane needs it (the refinement about the silhouettes that the previous line did is
+ * mostly what the next one needs too). A sub-patch: its patch, its part [u0, u1] x [v0, v1] of the
+ * patch's parameters, the range of the scan planes it meets, its walk depth, its stored node (tn,
+ * or -1: clipped from the stored node base). */
+typedef struct {
+    double u0, u1, v0, v1;
+    double smin, smax; /* the slopes Y / Z of its control points (-inf, inf: not known) */
+    int32_t depth, tn, base, pos; /* pos: its patch's position among the candidates */
+} cl_sector_node;
+
+#define CL_SECTOR_NODES 512 /* sub-patches kept (more: the pair's next lines start afresh) */
+
+typedef struct {
+    int32_t state; /* 0: no line yet, 1: kept, -1: not usable (each line walks on its own) */
+    double u[2], t[2]; /* the pair's lines: offsets t[0] .. t[1] along u (cl_penumbra_span) */
+    /* the point, row and candidates it holds for (a line of another pair does not use it) */
+    const cl_rig *rig;
+    int32_t row, self_patch, ncand;
+    const int32_t *cand;
+    double P[3], N[3];
+    double rlo, rhi;     /* the slopes Y / Z of the lines' scan planes (C-plane system) */
+    double slab[2][4];   /* the wedge: both planes' functions >= 0 inside */
+    int32_t n, nnext;    /* where the last line stopped (in the candidates' order), and the
+                          * line being walked */
+    cl_sector_node node[CL_SECTOR_NODES], next[CL_SECTOR_NODES];
+} cl_shadow_sector;
+
+/* Prepares a sector for the lines at offsets t[0] .. t[1] along u of one (point, row) pair. */
+void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const double t[2]);
+
 /* The shadow stage's tolerance along the axis for tolerance tol: tol (at most 0.5) times the
  * rig's shortest tube. Ends of visible parts are found to it, and gaps up to half of it closed. */
 double cl_shadow_tol_x(const cl_rig *rig, double tol);
@@ -64,12 +104,15 @@ double cl_shadow_tol_x(const cl_rig *rig, double tol);
 /* cl_line_visible with a self hint (NULL: none); the same answers. closed (may be NULL) receives
  * the length of the gaps the tolerance closed (between occluded parts less than half of tol_x
  * apart, and visible parts up to that long: what the visible parts leave out that P may see) and
- * the widest of them. */
+ * the widest of them. sector (may be NULL; the pencil method with candidates only): the pair's
+ * sector (cl_shadow_sector_init), which the line walks from and leaves for the next; a line
+ * outside it (its offsets not on the sector's span, another point, row or candidates) walks on
+ * its own. The answers stay within the tolerance of those without it. */
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                              int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
-                             int32_t method);
+                             int32_t method, cl_shadow_sector *sector);
 
 /* cl_line_visible by the given method (CL_SHADOW_PENCIL or CL_SHADOW_CLIP, cylinderlight.h;
  * cl_line_visible and cl_row_visible use the pencil method): both find each end to the same

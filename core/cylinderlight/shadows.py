@@ -42,6 +42,14 @@ def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4
                               max_iv, _clib.SHADOW_METHODS[method])
 
 
+def pair_visible(cscene, rig, row, P, N, offsets, self_patch=-1, tol=1e-4, max_iv=256):
+    """The visible intervals of the lines at `offsets` t across the row's width (along the
+    direction u of penumbra_span, each inside its span), taken in that order as cl_shade takes
+    the lines of one (point, row) pair with the pencil method: each line's walk starts where the
+    previous one's stopped (the pair's sector). One interval list per line."""
+    return _clib.pair_visible(cscene.handle, rig, row, P, N, offsets, self_patch, tol, max_iv)
+
+
 def penumbra_span(rig, row, P, N):
     """The span of offsets across the row's width that P sees (penumbra.c): (seen, u, t) with u
     the direction (across, normal) of the offsets, t their range in front of P's tangent plane,

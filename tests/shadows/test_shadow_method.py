@@ -55,6 +55,28 @@ def agree(cs, rig, row, P, N, self_patch=-1, dy=0.0, dz=0.0, tol=TOL):
     return got["pencil"], got["clip"]
 
 
+# where cl_penumbra_mean puts a row's lines across the width, in its order: the outer edges of
+# the width P sees, the middle, then halves of halves
+PAIR_SHARES = (0.0, 1.0, 0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
+
+
+def agree_pair(cs, rig, row, P, N, self_patch=-1, tol=TOL, shares=PAIR_SHARES):
+    """The lines of one (point, row) pair taken in turn as cl_shade takes them with the pencil
+    method (each walks from where the previous one stopped: the pair's sector), each held to
+    clip's answer for that line on its own to 2 tol_x. Returns the lines' parts."""
+    seen, u, t = shadows.penumbra_span(rig.struct, row, P, N)
+    if not seen:
+        return []
+    ts = [t[0] + f * (t[1] - t[0]) for f in shares]
+    got = shadows.pair_visible(cs, rig.struct, row, P, N, ts, self_patch=self_patch, tol=tol)
+    for s, pencil in zip(ts, got):
+        clip = shadows.line_visible(cs, rig.struct, row, P, N, dy=u[0] * s, dz=u[1] * s,
+                                    self_patch=self_patch, tol=tol, method="clip")[0]
+        pieces = disagreement(pencil, clip, rig.x0[0], rig.x1[-1])
+        assert max(pieces, default=0.0) <= 2.0 * tol_x(rig, tol) * (1 + 1e-9), (P, row, s, got)
+    return got
+
+
 def offsets(rig, row, P, N):
     """The lines a row's mean takes first: the two outer edges of the width P sees and its middle
     (cl_penumbra_span), and the axis."""
@@ -105,6 +127,7 @@ def test_points_on_the_teapot_and_its_floor(teapot):
             for dy, dz in offsets(rig, row, P[k], N[k]):
                 _, ref = agree(cs, rig, row, P[k], N[k], int(patch[k]), dy, dz)
                 most = max(most, hidden_count(ref, rig))
+            agree_pair(cs, rig, row, P[k], N[k], int(patch[k]))
     assert most >= 2  # the cases were exercised: lines with more than one hidden stretch
 
 
@@ -112,7 +135,8 @@ def test_floor_points_with_several_hidden_stretches(teapot):
     """Floor points next to the teapot along the rows' axis, where a line passes the spout, the
     body and the handle: several hidden stretches, every one held."""
     scene, cs, rig, *_ = teapot
-    many = 0
+    many = paired = 0
+    floor = scene.patches.n - 1
     for x in np.linspace(-0.45, 0.45, 7):
         for y in np.linspace(-0.25, 0.25, 5):
             P = np.array([x, y, 0.0])
@@ -120,7 +144,9 @@ def test_floor_points_with_several_hidden_stretches(teapot):
                 for dy, dz in offsets(rig, row, P, UP):
                     _, ref = agree(cs, rig, row, P, UP, -1, dy, dz)
                     many = max(many, hidden_count(ref, rig))
-    assert many >= 3
+                parts = agree_pair(cs, rig, row, P, UP, floor)
+                paired = max([paired] + [hidden_count(iv, rig) for iv in parts])
+    assert many >= 3 and paired >= 3
 
 
 def bar_rig(height=2.0):
@@ -140,6 +166,10 @@ def test_scan_plane_tangent_to_a_round_bar(eps):
     rig = U.RigStruct([0, 0, z0], [1, 0, 0], [0, -1, 0], [-y_row], [-1.0], [1.0])
     P = np.zeros(3)
     pencil, _ = agree(cs, rig, 0, P, UP)
+    # the pair's lines off the axis: the axis' plane within 1e-7 of the tangent cuts the bar in
+    # a sliver that a method may see or miss (the walks of a pair clip to their wedge, which
+    # keeps it; clip's line on its own loses it), and a hair's change of angle decides it
+    agree_pair(cs, rig, 0, P, UP, shares=(0.0, 1.0, 0.25, 0.75, 0.125, 0.875))
     seen = sum(b - a for a, b in pencil)
     # cut (eps < 0), the bar (x in [-0.5, 0.5], Z about 1.02 at the tangent) hides all of the row
     # but about 0.02 at each end; missed (eps > 0), nothing
@@ -161,6 +191,7 @@ def test_grazing_silhouettes_of_round_bars(xc, zc, R):
     tri = U.bar_silhouette(P, xc, zc, R)
     want = sorted(2.0 * x / z for x, z in ((tri[0][0][0], tri[0][0][2]),
                                             (tri[0][1][0], tri[0][1][2])))
+    agree_pair(cs, rig, 0, P, UP)
     for dy, dz in offsets(rig, 0, P, UP):
         pencil, _ = agree(cs, rig, 0, P, UP, dy=dy, dz=dz)
         if dy == 0.0 and dz == 0.0:
@@ -201,7 +232,8 @@ def test_trim_boundaries():
     checked = 0
     for s in np.linspace(-0.26, 0.26, 27):
         P = np.array([0.0, 2 * (yc + s), 0.0])  # the plane through P and the row meets the
-        for dy, dz in offsets(rig, 0, P, UP):   # plate along y = P's y / 2
+        agree_pair(cs, rig, 0, P, UP)           # plate along y = P's y / 2
+        for dy, dz in offsets(rig, 0, P, UP):
             pencil, _ = agree(cs, rig, 0, P, UP, dy=dy, dz=dz)
             chord = polygon_chord(hole, yc + s)
             if dy == 0.0 and chord and chord[1] - chord[0] > 4 * tol_x(rig):
@@ -234,6 +266,7 @@ def test_patches_crossing_the_c_plane():
         for row in range(3):
             for dy, dz in offsets(rig, row, P, N):
                 agree(cs, rig, row, P, N, dy=dy, dz=dz)
+            agree_pair(cs, rig, row, P, N)
 
 
 def test_shaded_points_agree_within_the_tolerance(teapot):
@@ -289,6 +322,7 @@ def test_curved_sheet_against_rays():
         P = np.array([*rng.uniform(-0.6, 0.6, 2), 0.0])
         for row in range(4):
             pencil, _ = agree(cs, rig, row, P, UP, tol=1e-4)
+            agree_pair(cs, rig, row, P, UP, tol=1e-4)
             xs, vis = U.brute_visible(P, UP, rig, row, tris, 2000)
             assert U.mismatch_distance(xs, vis, pencil) <= 2 * spacing, (P, row, pencil)
             shadowed += not vis.all()

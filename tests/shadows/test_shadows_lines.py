@@ -2,8 +2,11 @@
 
 The lines of one point share work in cl_shade: P's parameters on its own patch are found once for
 all its rows and lines, and a line whose visible parts equal the previous line's reuses its light.
-Each line must still get its own answer: checked against brute-force rays cast along every offset
-line on its own, and against the lines computed one call at a time (cl_line_visible)."""
+With the pencil method the lines of one (point, row) pair also share their walk (each starts where
+the previous one stopped, clipping to the wedge of the pair's scan planes: the pair's sector),
+which moves their shadow ends within the tolerance. Each line must still get its own answer:
+checked against brute-force rays cast along every offset line on its own, and against the lines
+computed one call at a time (cl_line_visible)."""
 
 import numpy as np
 import pytest
@@ -16,13 +19,14 @@ UP = np.array([0.0, 0.0, 1.0])
 TOL = 1e-3
 
 
-def shade(cs, rig, P, N, self_patch, lines, tol=TOL):
+def shade(cs, rig, P, N, self_patch, lines, tol=TOL, method="pencil"):
     """Illuminance at the points from cl_shade with shadows, `lines` linear sources per tube."""
     P, N = _clib.f64(P).reshape(-1, 3), _clib.f64(N).reshape(-1, 3)
     sp = _clib.i32(self_patch)
     E = np.zeros(len(P))
     settings = _clib.ShadeSettings(shadows=1, specular=0, diffuse_model=0, threads=1, tol=tol,
-                                   penumbra_lines=lines)
+                                   penumbra_lines=lines,
+                                   shadow_method=_clib.SHADOW_METHODS[method])
     stats = _clib.shade(cs.handle, _clib.rig_array([rig.struct]), 1, None, 0, P, N, None, None,
                         sp, settings, E)
     return E, stats
@@ -102,20 +106,31 @@ def test_lines_against_rays(teapot):
     assert stats["rows_shadowed"] > 10 and penumbra >= 3  # shadows, and lines that differ
 
 
-def test_lines_match_single_line_calls(teapot):
-    """The work shared between a point's lines changes nothing: cl_shade equals the lines computed
-    one cl_line_visible call at a time (no hint, no reuse), for 1, 3 and 5 lines."""
+@pytest.mark.parametrize("method", ["clip", "pencil"])
+def test_lines_match_single_line_calls(teapot, method):
+    """The work shared between a point's lines changes nothing but the pair's shared walk does
+    (the pencil method's, with more than one line): cl_shade equals the lines computed one
+    cl_line_visible call at a time (no hint, no reuse), for 1, 3 and 5 lines, to rounding; the
+    pencil method's pairs of 3 and 5 lines to the tolerance of the light (each line's ends within
+    2 tol_x of their own: tests/shadows/test_shadow_method.py holds them so line by line)."""
     nets, cs, rig, _ = teapot
     rng = np.random.default_rng(4)
     pts = sample_points(nets, rng) + sample_points(nets, rng)
+    shared = 0
     for lines in (1, 3, 5):
         E, _ = shade(cs, rig, [p[0] for p in pts], [p[1] for p in pts], [p[2] for p in pts],
-                     lines)
+                     lines, method=method)
         for k, (P, N, sp) in enumerate(pts):
-            ref = 0.0
+            ref = free = 0.0
             for row in range(rig.row_offsets.size):
+                free += illuminance.row_illuminance(rig, row, P, N)
                 offs = shadows.penumbra_offsets(rig.struct, row, P, N, lines)
                 ref += np.mean([light(rig, row, P, N, shadows.line_visible(
-                    cs, rig.struct, row, P, N, dy=dy, dz=dz, self_patch=sp, tol=TOL)[0])
-                    for dy, dz in offs]) if offs else 0.0
-            assert abs(E[k] - ref) <= 1e-9 * max(ref, 1.0), (lines, k, E[k], ref)
+                    cs, rig.struct, row, P, N, dy=dy, dz=dz, self_patch=sp, tol=TOL,
+                    method=method)[0]) for dy, dz in offs]) if offs else 0.0
+            if method == "pencil" and lines > 1:
+                assert abs(E[k] - ref) <= TOL * free, (lines, k, E[k], ref, free)
+                shared += abs(E[k] - ref) > 1e-9 * max(ref, 1.0)
+            else:
+                assert abs(E[k] - ref) <= 1e-9 * max(ref, 1.0), (lines, k, E[k], ref)
+    assert method == "clip" or shared > 0  # the pairs' walks were shared
