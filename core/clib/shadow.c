@@ -186,6 +186,9 @@ typedef struct {
     /* the pair's sector when this line keeps to it (else NULL): the walk clips the candidates
      * (not P's own patch) to its wedge and records where it stops */
     cl_shadow_sector *sec;
+    plane wedge[2]; /* its planes (sec->slab) */
+    double slope_g;  /* sqrt(z0^2 + ys^2) / z0: a distance from the scan plane in slopes
+                      * (sector_slopes) */
     int32_t self_patch, pos; /* P's own patch; the position among the candidates of the patch
                               * walked */
 } line_ctx;
@@ -196,6 +199,8 @@ typedef struct {
     double u0, u1, v0, v1;
     int depth;
     int32_t tn, base;
+    int32_t own; /* clipped to this line's own scan plane below a sub-patch of the pair's
+                  * sector (sector_record): walked for this line only */
 } node;
 
 
@@ -887,6 +892,10 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
  * along the rows), where rounding can lose the crossing between the sub-patches on either
  * side */
 #define SECTOR_SKEW 1e-6
+/* A sub-patch of the sector whose projection from P spans less than this many tol_x is refined
+ * by each line with its own scan plane (below it, what the lines need differs: the ends of their
+ * own hidden parts) */
+#define SECTOR_OWN 16.0
 
 void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const double t[2])
 {
@@ -902,12 +911,23 @@ static int keeps_sector(const line_ctx *c, int p)
     return c->sec && p != c->self_patch;
 }
 
+/* The range of slopes s0 + g D / Z of points at distances D from the line's scan plane and Z
+ * whose D / Z lie in [lo, hi] (sector_slopes), widened for rounding (they are compared with
+ * other lines' slopes). */
+static void slope_range(const line_ctx *c, double lo, double hi, double *smin, double *smax)
+{
+    double g = c->slope_g, s0 = c->ys / c->z0;
+    double m = SECTOR_MARGIN * (fabs(s0) + fabs(g * lo) + fabs(g * hi) + 1.0);
+    *smin = s0 + g * lo - m, *smax = s0 + g * hi + m;
+}
+
 /* Records that the walk of patch p took sub-patch nd, as where the pair's next line starts
- * (sector_unrecord when it is split further). Returns its index, or -1 (not recorded). */
+ * (sector_unrecord when it is split further, sector_culled or sector_slopes narrow the lines it
+ * concerns). Returns its index, or -1 (not recorded). */
 static int sector_record(line_ctx *c, int p, const node *nd)
 {
     cl_shadow_sector *sec = c->sec;
-    if (!keeps_sector(c, p) || sec->state != 1)
+    if (!keeps_sector(c, p) || sec->state != 1 || nd->own)
         return -1;
     if (sec->nnext == CL_SECTOR_NODES) {
         sec->state = -1; /* too many to keep: the pair's next lines walk on their own */
@@ -916,6 +936,27 @@ static int sector_record(line_ctx *c, int p, const node *nd)
     sec->next[sec->nnext] = (cl_sector_node){nd->u0, nd->u1, nd->v0, nd->v1, -INFINITY, INFINITY,
                                              nd->depth, nd->tn, nd->base, c->pos};
     return sec->nnext++;
+}
+
+static void sector_unrecord(line_ctx *c, int r);
+
+/* The stored node of record r, box [lo, hi], hides nothing from this line by its box. Outside
+ * the pair's wedge (beyond either plane, behind P's tangent plane or P) it hides nothing from
+ * any line of the pair: dropped. Wholly on one side of this line's scan plane, it lies on that
+ * side of every line's plane beyond this one's (the slopes Y / Z of its points with Z > 0 are all
+ * below this line's, or all above): the lines it still concerns are narrowed to the other side. */
+static void sector_culled(line_ctx *c, int r, const double lo[3], const double hi[3])
+{
+    if (r < 0 || c->sec->state != 1)
+        return;
+    cl_sector_node *q = c->sec->next + r;
+    double s0 = c->ys / c->z0, m = SECTOR_MARGIN * (fabs(s0) + 1.0);
+    if (box_outside(c->wedge, 2, lo, hi) || box_outside(c->tri + 3, 2, lo, hi))
+        sector_unrecord(c, r);
+    else if (pl_box_max(&c->pd, lo, hi) < 0.0)
+        q->smax = mind(q->smax, s0 + m);
+    else if (pl_box_min(&c->pd, lo, hi) > 0.0)
+        q->smin = maxd(q->smin, s0 - m);
 }
 
 /* The range of slopes Y / Z (C-plane system) of the control points of the sub-patch of record r,
@@ -931,13 +972,10 @@ static void sector_slopes(line_ctx *c, int r, const double *fv, int ncp)
         double q = fv[NF * k + F_D] / fv[NF * k + F_Z];
         lo = mind(lo, q), hi = maxd(hi, q);
     }
-    double g = sqrt(c->z0 * c->z0 + c->ys * c->ys) / c->z0, s0 = c->ys / c->z0;
-    /* a margin for rounding: the slopes are compared with other lines' */
-    double m = SECTOR_MARGIN * (fabs(s0) + fabs(g * lo) + fabs(g * hi) + 1.0);
-    c->sec->next[r].smin = s0 + g * lo - m, c->sec->next[r].smax = s0 + g * hi + m;
+    slope_range(c, lo, hi, &c->sec->next[r].smin, &c->sec->next[r].smax);
 }
 
-/* The record r (sector_record) is replaced by the sub-patches it was split into. */
+/* The record r (sector_record) is replaced by the sub-patches it was split into (or dropped). */
 static void sector_unrecord(line_ctx *c, int r)
 {
     if (r < 0 || c->sec->state != 1)
@@ -966,8 +1004,6 @@ static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, dou
     }
     return r[1] >= r[0] && r[3] >= r[2];
 }
-
-static void sector_slopes(line_ctx *c, int r, const double *fv, int ncp);
 
 /* Depth first: at most 3 siblings wait per stored level, 1 per clipping level. */
 #define WALK_CAP (3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8)
@@ -1031,9 +1067,9 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         for (int q = 0; q < nq; q++)
             if (!hint || !quarter_settled(c, hint->q + q))
                 stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1,
-                                      T->root[p]};
+                                      T->root[p], 0};
     } else {
-        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p]};
+        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0};
     }
     walk(c, p, near, stack, top);
 }
@@ -1068,8 +1104,10 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             if ((tn != rn && (pl_box_min(&c->pd, tn->lo, tn->hi) > 0.0 ||
                               pl_box_max(&c->pd, tn->lo, tn->hi) < 0.0 ||
                               box_outside(c->tri, 5, tn->lo, tn->hi))) ||
-                box_near(c->P, tn->lo, tn->hi, near))
+                box_near(c->P, tn->lo, tn->hi, near)) {
+                sector_culled(c, rec, tn->lo, tn->hi);
                 continue;
+            }
             int proj = box_projection(c, tn->lo, tn->hi, &bl, &bh);
             if (proj && (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
                 continue;
@@ -1081,7 +1119,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 for (; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
                     stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
-                                          tn->child + q, tn->child + q};
+                                          tn->child + q, tn->child + q, 0};
                 }
                 if (q == tn->nchild)
                     sector_unrecord(c, rec);
@@ -1231,7 +1269,16 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
          * face parallel to the tubes, trimmed), which is then split as it stands */
         double cr[4];
-        if (!(keeps_sector(c, p) ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr)))
+        /* in the pair's sector: clipped to its wedge while that narrows the sub-patch, and
+         * halved across it while its projection spans SECTOR_OWN tol_x or more; below that, to
+         * the line's own plane (its parts for this line only: the sub-patch stays where the
+         * pair's next line starts) */
+        int wedge = keeps_sector(c, p) && !nd.own;
+        int hit = wedge ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr);
+        if (wedge && hit && cr[1] - cr[0] > 0.8 && cr[3] - cr[2] > 0.8 &&
+            hi - lo < SECTOR_OWN * c->tol_x)
+            wedge = 0, hit = clip_ranges(d, du, dv, cr);
+        if (!hit)
             cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
         double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
         /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
@@ -1241,7 +1288,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
         int32_t base = tn ? nd.tn : nd.base;
         node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
-                  nd.depth + 1, -1, base};
+                  nd.depth + 1, -1, base, nd.own || (keeps_sector(c, p) && !wedge)};
         /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
         widen(&k.u0, &k.u1, nd.u0, nd.u1);
         widen(&k.v0, &k.v1, nd.v0, nd.v1);
@@ -1281,7 +1328,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         }
         if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap) {
             stack[top++] = k;
-            sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
+            if (!k.own)
+                sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
         } else /* the crossing collapsed to a parameter line */
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
@@ -1599,7 +1647,7 @@ static void sector_lines(line_ctx *c, cl_shadow_sector *sec, const int32_t *cand
                 continue;
             }
             node stack[WALK_CAP];
-            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base};
+            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base, 0};
             walk(c, p, near, stack, 1);
             skip = c->cv.overflow || c->cv.full;
         }
@@ -1759,6 +1807,9 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     if (sector && !sector_holds(sector, rig, row, P, N, self_patch, cand, ncand, c.ys, c.z0))
         sector = NULL;
     c.sec = sector, c.self_patch = self_patch, c.pos = -1;
+    for (int k = 0; sector && k < 2; k++)
+        memcpy(&c.wedge[k], sector->slab[k], sizeof c.wedge[k]);
+    c.slope_g = sqrt(c.z0 * c.z0 + c.ys * c.ys) / c.z0;
     if (sector)
         sector_lines(&c, sector, cand, ncand, self_patch);
     else

@@ -68,7 +68,10 @@ typedef struct {
  * already, on one side of its plane) together cover every candidate's part in the wedge, and the
  * next line walks from them instead of from the candidates' roots, splitting further only where
  * its own plane needs it (the refinement about the silhouettes that the previous line did is
- * mostly what the next one needs too). A sub-patch: its patch, its part [u0, u1] x [v0, v1] of the
+ * mostly what the next one needs too). Sub-patches whose projection from P is already short (a
+ * few tol_x) are refined by each line with its own plane, below the sector's: there the lines
+ * need different things (their own ends), and the wedge's strips bound a crossing more loosely
+ * than a band about the line's plane. A sub-patch: its patch, its part [u0, u1] x [v0, v1] of the
  * patch's parameters, the range of the scan planes it meets, its walk depth, its stored node (tn,
  * or -1: clipped from the stored node base). */
 typedef struct {
