@@ -183,6 +183,14 @@ typedef struct {
      * every candidate's coarse crossings are in the cover */
     int defer, ndefer;
     struct deferred *deferred;
+    /* the pair's sector when this line keeps to it (else NULL): the walk clips the candidates
+     * (not P's own patch) to its wedge and records where it stops */
+    cl_shadow_sector *sec;
+    plane wedge[2]; /* its planes (sec->slab) */
+    double slope_g;  /* sqrt(z0^2 + ys^2) / z0: a distance from the scan plane in slopes
+                      * (sector_slopes) */
+    int32_t self_patch, pos; /* P's own patch; the position among the candidates of the patch
+                              * walked */
 } line_ctx;
 
 /* A sub-patch of the walk: a stored node of the hierarchy (tn >= 0), or the part [u0,u1] x
@@ -191,6 +199,8 @@ typedef struct {
     double u0, u1, v0, v1;
     int depth;
     int32_t tn, base;
+    int32_t own; /* clipped to this line's own scan plane below a sub-patch of the pair's
+                  * sector (sector_record): walked for this line only */
 } node;
 
 
@@ -204,6 +214,7 @@ typedef struct deferred {
     int p;
     double near, lo, hi, alo[2], ahi[2];
     int nch;
+    int rec, pos; /* its record in the sector (sector_record), or -1; its patch's position */
 } deferred;
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
@@ -985,13 +996,13 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
 
 /* The per-control-point values of a sub-patch (control points cp) for walk: d[k] the homogeneous
  * scan-plane values, fv the values NF per point (F_*), and over the hull the greatest wedge
- * functions m0, m1 and the range of Z and of H. Returns 0 (and leaves fv unset) when every d[k]
- * has one sign: the hull is on one side of the scan plane. The line's planes are read into
- * locals first, which the compiler may keep in registers (the stores to fv cannot change them),
- * with the same operations as pl_at's. */
+ * functions m0, m1 and the range of Z and of H. Returns 0 when every d[k] has one sign: the hull
+ * is on one side of the scan plane (fv and the bounds are then left unset unless `all`). The
+ * line's planes are read into locals first, which the compiler may keep in registers (the stores
+ * to fv cannot change them), with the same operations as pl_at's. */
 static inline int hull_values(const line_ctx *c, const double *cp, int ncp, double *d,
-                              double *fv, double *m0, double *m1, double *zlo, double *zhi,
-                              double *hlo, double *hhi)
+                              double *fv, int all, double *m0, double *m1, double *zlo,
+                              double *zhi, double *hlo, double *hhi)
 {
     const plane pd = c->pd, px = c->px, pz = c->pz, ph = c->tri[3];
     const double z0 = c->z0, xa = c->xa, xb = c->xb;
@@ -1001,7 +1012,8 @@ static inline int hull_values(const line_ctx *c, const double *cp, int ncp, doub
         d[k] = dot3(pd.a, h) + pd.e * h[3];
         dmin = mind(dmin, d[k]), dmax = maxd(dmax, d[k]);
     }
-    if (dmin > 0.0 || dmax < 0.0)
+    int crosses = !(dmin > 0.0 || dmax < 0.0);
+    if (!crosses && !all)
         return 0;
     double a0 = -INFINITY, a1 = -INFINITY, zl = INFINITY, zh = -INFINITY, hl = INFINITY;
     double hh = -INFINITY;
@@ -1016,7 +1028,129 @@ static inline int hull_values(const line_ctx *c, const double *cp, int ncp, doub
         hl = mind(hl, f[F_H]), hh = maxd(hh, f[F_H]);
     }
     *m0 = a0, *m1 = a1, *zlo = zl, *zhi = zh, *hlo = hl, *hhi = hh;
-    return 1;
+    return crosses;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* The sector of a (point, row) pair (shadow.h): the wedge of its lines' scan planes, and the
+ * sub-patches where the last line's walk stopped. */
+#define SECTOR_MARGIN 1e-9 /* the wedge's planes widened by this (relative): rounding */
+/* and its upper plane by this much of its width more: halving a sub-patch clipped to a
+ * symmetric wedge would put an edge on the middle line's plane (exactly so for a flat face
+ * along the rows), where rounding can lose the crossing between the sub-patches on either
+ * side */
+#define SECTOR_SKEW 1e-6
+/* A sub-patch of the sector whose projection from P spans less than this many tol_x is refined
+ * by each line with its own scan plane (below it, what the lines need differs: the ends of their
+ * own hidden parts) */
+#define SECTOR_OWN 16.0
+
+void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const double t[2])
+{
+    sec->state = t[1] > t[0] ? 0 : -1; /* a line source is its one line: nothing to share */
+    sec->u[0] = u[0], sec->u[1] = u[1], sec->t[0] = t[0], sec->t[1] = t[1];
+    sec->n = sec->nnext = 0;
+}
+
+/* Does the walk of patch p keep to the sector (clip to its wedge, record where it stops)? P's
+ * own patch does not: its walk starts from the parts around P that each line tests anew. */
+static int keeps_sector(const line_ctx *c, int p)
+{
+    return c->sec && p != c->self_patch;
+}
+
+/* The range of slopes s0 + g D / Z of points at distances D from the line's scan plane and Z
+ * whose D / Z lie in [lo, hi] (sector_slopes), widened for rounding (they are compared with
+ * other lines' slopes). */
+static void slope_range(const line_ctx *c, double lo, double hi, double *smin, double *smax)
+{
+    double g = c->slope_g, s0 = c->ys / c->z0;
+    double m = SECTOR_MARGIN * (fabs(s0) + fabs(g * lo) + fabs(g * hi) + 1.0);
+    *smin = s0 + g * lo - m, *smax = s0 + g * hi + m;
+}
+
+/* Records that the walk of patch p took sub-patch nd, as where the pair's next line starts
+ * (sector_unrecord when it is split further, sector_culled or sector_slopes narrow the lines it
+ * concerns). Returns its index, or -1 (not recorded). */
+static int sector_record(line_ctx *c, int p, const node *nd)
+{
+    cl_shadow_sector *sec = c->sec;
+    if (!keeps_sector(c, p) || sec->state != 1 || nd->own)
+        return -1;
+    if (sec->nnext == CL_SECTOR_NODES) {
+        sec->state = -1; /* too many to keep: the pair's next lines walk on their own */
+        return -1;
+    }
+    sec->next[sec->nnext] = (cl_sector_node){nd->u0, nd->u1, nd->v0, nd->v1, -INFINITY, INFINITY,
+                                             nd->depth, nd->tn, nd->base, c->pos};
+    return sec->nnext++;
+}
+
+static void sector_unrecord(line_ctx *c, int r);
+
+/* The stored node of record r, box [lo, hi], hides nothing from this line by its box. Outside
+ * the pair's wedge (beyond either plane, behind P's tangent plane or P) it hides nothing from
+ * any line of the pair: dropped. Wholly on one side of this line's scan plane, it lies on that
+ * side of every line's plane beyond this one's (the slopes Y / Z of its points with Z > 0 are all
+ * below this line's, or all above): the lines it still concerns are narrowed to the other side. */
+static void sector_culled(line_ctx *c, int r, const double lo[3], const double hi[3])
+{
+    if (r < 0 || c->sec->state != 1)
+        return;
+    cl_sector_node *q = c->sec->next + r;
+    double s0 = c->ys / c->z0, m = SECTOR_MARGIN * (fabs(s0) + 1.0);
+    if (box_outside(c->wedge, 2, lo, hi) || box_outside(c->tri + 3, 2, lo, hi))
+        sector_unrecord(c, r);
+    else if (pl_box_max(&c->pd, lo, hi) < 0.0)
+        q->smax = mind(q->smax, s0 + m);
+    else if (pl_box_min(&c->pd, lo, hi) > 0.0)
+        q->smin = maxd(q->smin, s0 - m);
+}
+
+/* The range of slopes Y / Z (C-plane system) of the control points of the sub-patch of record r,
+ * all with Z > 0, from their scan-plane distances and Z (fv, as the walk finds them): the scan
+ * plane of slope r is z0 Y - ys Z = 0 scaled to unit gradient, so a point at distance D from it
+ * has slope ys / z0 + D sqrt(z0^2 + ys^2) / (z0 Z). A line whose slope is outside the range has
+ * the hull on one side of its plane where Z > 0: the sub-patch hides nothing from it, which the
+ * pair's next lines then see without its control points (sector_lines). */
+static void sector_slopes(line_ctx *c, int r, const double *fv, int ncp)
+{
+    double lo = INFINITY, hi = -INFINITY;
+    for (int k = 0; k < ncp; k++) {
+        double q = fv[NF * k + F_D] / fv[NF * k + F_Z];
+        lo = mind(lo, q), hi = maxd(hi, q);
+    }
+    slope_range(c, lo, hi, &c->sec->next[r].smin, &c->sec->next[r].smax);
+}
+
+/* The record r (sector_record) is replaced by the sub-patches it was split into (or dropped). */
+static void sector_unrecord(line_ctx *c, int r)
+{
+    if (r < 0 || c->sec->state != 1)
+        return;
+    if (r == c->sec->nnext - 1)
+        c->sec->nnext--;
+    else
+        c->sec->next[r].depth = -1; /* removed by sector_keep */
+}
+
+/* Bezier clipping to the sector's wedge (instead of the line's own scan plane, so that what is
+ * clipped away hides nothing from any line of the pair): the parameter ranges where the hulls of
+ * both bounding planes' values may be >= 0, in both directions. Returns 0 if the hull misses the
+ * wedge. */
+static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, double r[4])
+{
+    double d[MAX_CP], lo, hi;
+    r[0] = r[2] = 0.0, r[1] = r[3] = 1.0;
+    for (int k = 0; k < 2; k++) {
+        cl_bez_plane_values(cp, du, dv, c->sec->slab[k], d);
+        for (int along = 0; along < 2; along++) {
+            if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
+                return 0;
+            r[2 * along] = maxd(r[2 * along], lo), r[2 * along + 1] = mind(r[2 * along + 1], hi);
+        }
+    }
+    return r[1] >= r[0] && r[3] >= r[2];
 }
 
 /* Depth first: at most 3 siblings wait per stored level, 1 per clipping level. */
@@ -1081,9 +1215,9 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         for (int q = 0; q < nq; q++)
             if (!hint || !quarter_settled(c, hint->q + q))
                 stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1,
-                                      T->root[p]};
+                                      T->root[p], 0};
     } else {
-        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p]};
+        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0};
     }
     walk(c, p, near, stack, top);
 }
@@ -1103,8 +1237,13 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
     const cl_occ_node *rn = T->node + T->root[p];
     while (top > 0) {
         node nd = stack[--top];
-        if (c->cv.overflow || c->cv.full)
-            return; /* the row is hidden already */
+        int rec = sector_record(c, p, &nd);
+        if (c->cv.overflow || c->cv.full) {
+            /* the row is hidden already: the rest is where the pair's next line starts */
+            while (top > 0)
+                sector_record(c, p, &stack[--top]);
+            return;
+        }
         const cl_occ_node *tn = nd.tn >= 0 ? T->node + nd.tn : NULL, *bn = T->node + nd.base;
         if (tn) {
             /* a stored node: its box against the scan plane, the wedge (both already passed by
@@ -1113,8 +1252,10 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             if ((tn != rn && (pl_box_min(&c->pd, tn->lo, tn->hi) > 0.0 ||
                               pl_box_max(&c->pd, tn->lo, tn->hi) < 0.0 ||
                               box_outside(c->tri, 5, tn->lo, tn->hi))) ||
-                box_near(c->P, tn->lo, tn->hi, near))
+                box_near(c->P, tn->lo, tn->hi, near)) {
+                sector_culled(c, rec, tn->lo, tn->hi);
                 continue;
+            }
             int proj = box_projection(c, tn->lo, tn->hi, &bl, &bh);
             if (proj && (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
                 continue;
@@ -1122,11 +1263,14 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue;
             if (tn->nchild > 0) {
                 /* split as stored: the children (their boxes are tested when they are taken) */
-                for (int q = 0; q < tn->nchild && top < cap; q++) {
+                int q = 0;
+                for (; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
                     stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
-                                          tn->child + q, tn->child + q};
+                                          tn->child + q, tn->child + q, 0};
                 }
+                if (q == tn->nchild)
+                    sector_unrecord(c, rec);
                 continue;
             }
         }
@@ -1148,7 +1292,12 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * the whole hull they bound what the cut below bounds more tightly, and often already
          * settle the sub-patch (culled by the hull, so by the cut inside it) */
         double m0, m1, zlo, zhi, hlo, hhi;
-        if (!hull_values(c, cp, ncp, d, fv, &m0, &m1, &zlo, &zhi, &hlo, &hhi))
+        /* a sub-patch the pair's sector records needs its values on either side of the scan
+         * plane: its slopes tell the pair's next lines whether their planes cross it */
+        int crosses = hull_values(c, cp, ncp, d, fv, rec >= 0, &m0, &m1, &zlo, &zhi, &hlo, &hhi);
+        if (rec >= 0 && zlo > 0.0)
+            sector_slopes(c, rec, fv, ncp);
+        if (!crosses)
             continue; /* one side of the scan plane */
         if (zhi <= near && zlo >= -near) { /* else a control point is farther from P than |Z| */
             double r2 = 0.0;
@@ -1248,7 +1397,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
-            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch};
+            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos};
             for (int m = 0; m < nch; m++)
                 w->alo[m] = alo[m], w->ahi[m] = ahi[m];
             continue;
@@ -1258,7 +1407,16 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
          * face parallel to the tubes, trimmed), which is then split as it stands */
         double cr[4];
-        if (!clip_ranges(d, du, dv, cr))
+        /* in the pair's sector: clipped to its wedge while that narrows the sub-patch, and
+         * halved across it while its projection spans SECTOR_OWN tol_x or more; below that, to
+         * the line's own plane (its parts for this line only: the sub-patch stays where the
+         * pair's next line starts) */
+        int wedge = keeps_sector(c, p) && !nd.own;
+        int hit = wedge ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr);
+        if (wedge && hit && cr[1] - cr[0] > 0.8 && cr[3] - cr[2] > 0.8 &&
+            hi - lo < SECTOR_OWN * c->tol_x)
+            wedge = 0, hit = clip_ranges(d, du, dv, cr);
+        if (!hit)
             cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
         double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
         /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
@@ -1268,7 +1426,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
         int32_t base = tn ? nd.tn : nd.base;
         node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
-                  nd.depth + 1, -1, base};
+                  nd.depth + 1, -1, base, nd.own || (keeps_sector(c, p) && !wedge)};
         /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
         widen(&k.u0, &k.u1, nd.u0, nd.u1);
         widen(&k.v0, &k.v1, nd.v0, nd.v1);
@@ -1306,9 +1464,11 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue; /* below double resolution */
             stack[top++] = k2;
         }
-        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap)
+        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap) {
             stack[top++] = k;
-        else /* the crossing collapsed to a parameter line */
+            if (!k.own)
+                sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
+        } else /* the crossing collapsed to a parameter line */
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
     }
@@ -1489,8 +1649,171 @@ static void refine_deferred(line_ctx *c)
         }
         node stack[WALK_CAP];
         stack[0] = w->nd;
+        sector_unrecord(c, w->rec); /* walked again: recorded anew */
+        c->pos = w->pos;
         walk(c, w->p, w->near, stack, 1);
     }
+}
+
+/* The line's occlusion from the candidates cand[0..ncand-1] in their order, P's own patch last,
+ * or (cand NULL) from every patch whose box meets the pyramid pyr (eq. (4)). */
+static void candidate_lines(line_ctx *c, const plane pyr[6], const int32_t *cand, int32_t ncand,
+                            int32_t self_patch)
+{
+    const cl_scene *scene = c->s;
+    int32_t list[MAX_SORT], count = ncand;
+    if (!cand) {
+        /* the candidates as cl_shadow_candidates gives them, when they are few enough to sort */
+        count = gather_candidates(scene, pyr, list, MAX_SORT);
+        if (count <= MAX_SORT) {
+            sort_candidates(scene, c->P, list, count);
+            cand = list;
+        }
+    }
+    if (cand) {
+        /* P's own patch last: it needs the deepest clipping (next to P), and other patches
+         * often hide the row, or its part near P's horizon, before */
+        int done = 0, self = 0;
+        for (int32_t k = 0; k < count && !done; k++) {
+            if (cand[k] == self_patch)
+                self = 1;
+            else
+                done = line_patch(c, cand[k], NULL, self_patch);
+        }
+        if (!done && self)
+            line_patch(c, self_patch, NULL, self_patch);
+    } else {
+        for (int32_t k = 0; k < scene->npatches; k++)
+            if (line_patch(c, k, pyr, self_patch))
+                break;
+    }
+}
+
+/* The sector's first line: the pair it holds for and its wedge, between the scan planes of the
+ * lines at t[0] and t[1] (oy, z0r: the rig origin's across and normal coordinates from P, as
+ * cl_line_visible_hint takes the lines). A line not in front of P (z0 <= 0) leaves it unusable. */
+static void sector_start(cl_shadow_sector *sec, const cl_rig *rig, int32_t row, const double P[3],
+                         const double N[3], int32_t self_patch, const int32_t *cand,
+                         int32_t ncand, double oy, double z0r)
+{
+    sec->rig = rig, sec->row = row, sec->self_patch = self_patch;
+    sec->cand = cand, sec->ncand = ncand;
+    memcpy(sec->P, P, sizeof sec->P), memcpy(sec->N, N, sizeof sec->N);
+    double r[2];
+    for (int k = 0; k < 2; k++) {
+        double dy = sec->u[0] * sec->t[k], dz = sec->u[1] * sec->t[k], z0 = z0r - dz;
+        if (!(z0 > 0.0)) {
+            sec->state = -1;
+            return;
+        }
+        r[k] = (oy + rig->row_offset[row] + dy) / z0;
+    }
+    sec->rlo = mind(r[0], r[1]), sec->rhi = maxd(r[0], r[1]);
+    /* Y - r Z >= 0 and r' Z - Y >= 0: for Z > 0 the slopes between (their margin for rounding) */
+    double m = SECTOR_MARGIN * (sec->rhi - sec->rlo + fabs(sec->rlo) + fabs(sec->rhi) + 1.0);
+    plane lo = local_plane(rig, P, 0, 1, -(sec->rlo - m), 0);
+    plane hi = local_plane(rig, P, 0, -1, sec->rhi + m + SECTOR_SKEW * (sec->rhi - sec->rlo), 0);
+    for (int k = 0; k < 3; k++)
+        sec->slab[0][k] = lo.a[k], sec->slab[1][k] = hi.a[k];
+    sec->slab[0][3] = lo.e, sec->slab[1][3] = hi.e;
+    sec->state = 1, sec->n = sec->nnext = 0;
+}
+
+/* Is the sector usable by this line: kept for its point, row and candidates, its scan plane's
+ * slope ys / z0 inside the wedge? */
+static int sector_holds(const cl_shadow_sector *sec, const cl_rig *rig, int32_t row,
+                        const double P[3], const double N[3], int32_t self_patch,
+                        const int32_t *cand, int32_t ncand, double ys, double z0)
+{
+    double r = ys / z0;
+    return sec->state == 1 && sec->rig == rig && sec->row == row &&
+           sec->self_patch == self_patch && sec->cand == cand && sec->ncand == ncand &&
+           !memcmp(sec->P, P, sizeof sec->P) && !memcmp(sec->N, N, sizeof sec->N) &&
+           r >= sec->rlo && r <= sec->rhi;
+}
+
+/* Keeps the sector's record k for the next line unchanged (the line did not walk it). */
+static void sector_carry(cl_shadow_sector *sec, int k)
+{
+    if (sec->state != 1)
+        return;
+    if (sec->nnext == CL_SECTOR_NODES) {
+        sec->state = -1;
+        return;
+    }
+    sec->next[sec->nnext++] = sec->node[k];
+}
+
+/* The line's occlusion in the sector: each candidate in their order from where the previous line
+ * stopped on it (from its root when no line walked it: the box tests of line_patch first), P's
+ * own patch last as without the sector. What the line does not walk (a candidate it misses, or
+ * everything once it is hidden) is kept as it was for the next line. */
+static void sector_lines(line_ctx *c, cl_shadow_sector *sec, const int32_t *cand, int32_t ncand,
+                         int32_t self_patch)
+{
+    const cl_scene *s = c->s;
+    const cl_occluders *T = s->occ;
+    double near = NEAR_P * s->size;
+    int done = 0, self = 0, e0 = 0;
+    sec->nnext = 0;
+    for (int32_t k = 0; k < ncand; k++) {
+        int p = cand[k];
+        if (p == self_patch) {
+            self = 1;
+            continue;
+        }
+        /* its records: in the candidates' order (sector_keep) */
+        int a = e0;
+        while (e0 < sec->n && sec->node[e0].pos == k)
+            e0++;
+        c->pos = k;
+        if (a == e0) {
+            if (!done)
+                done = line_patch(c, p, NULL, self_patch);
+            continue;
+        }
+        const cl_occ_node *rn = T->node + T->root[p];
+        int skip = done || !line_box(c, s->lo + 3 * p, s->hi + 3 * p) ||
+                   pl_box_min(&c->pd, rn->lo, rn->hi) > 0.0 ||
+                   pl_box_max(&c->pd, rn->lo, rn->hi) < 0.0 ||
+                   box_outside(c->tri, 5, rn->lo, rn->hi);
+        double r = c->ys / c->z0;
+        for (int e = a; e < e0; e++) {
+            const cl_sector_node *q = sec->node + e;
+            if (skip || r < q->smin || r > q->smax) {
+                sector_carry(sec, e);
+                continue;
+            }
+            node stack[WALK_CAP];
+            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base, 0};
+            walk(c, p, near, stack, 1);
+            skip = c->cv.overflow || c->cv.full;
+        }
+        done = done || c->cv.overflow || c->cv.full;
+    }
+    c->pos = -1;
+    if (!done && self)
+        line_patch(c, self_patch, NULL, self_patch);
+}
+
+/* After the line: where it stopped becomes where the next line starts, without the records it
+ * split further, in the candidates' order (stable: insertion into a list that comes in that
+ * order but for the sub-patches walked again after all candidates, refine_deferred). */
+static void sector_keep(cl_shadow_sector *sec)
+{
+    if (sec->state != 1)
+        return;
+    int n = 0;
+    for (int i = 0; i < sec->nnext; i++) {
+        if (sec->next[i].depth < 0)
+            continue;
+        cl_sector_node q = sec->next[i];
+        int j = n++;
+        for (; j > 0 && sec->node[j - 1].pos > q.pos; j--)
+            sec->node[j] = sec->node[j - 1];
+        sec->node[j] = q;
+    }
+    sec->n = n, sec->nnext = 0;
 }
 
 double cl_shadow_tol_x(const cl_rig *rig, double tol)
@@ -1502,11 +1825,44 @@ double cl_shadow_tol_x(const cl_rig *rig, double tol)
     return mind(tol, 0.5) * len;
 }
 
+/* The planes of P's C-plane system for the rig that do not depend on the line (the pyramid pyr
+ * of eq. (4) with the tangent plane, X, Z, Z > 0) and the C-plane's distance z0: from the hint
+ * when its first line of this point and rig found them, else found and kept there. */
+static void point_frame(cl_self_hint *hint, const cl_scene *scene, const cl_rig *rig,
+                        const double P[3], const double Nu[3], plane pyr[6], double *z0,
+                        plane *px, plane *pz, plane *zpos)
+{
+    _Static_assert(sizeof(plane) == 4 * sizeof(double), "a plane is its 4 coefficients");
+    if (hint && hint->frame_rig == rig && !memcmp(hint->frame_P, P, sizeof hint->frame_P) &&
+        !memcmp(hint->frame_N, Nu, sizeof hint->frame_N)) {
+        memcpy(pyr, hint->frame, 6 * sizeof *pyr);
+        memcpy(px, hint->frame[6], sizeof *px);
+        memcpy(pz, hint->frame[7], sizeof *pz);
+        memcpy(zpos, hint->frame[8], sizeof *zpos);
+        *z0 = hint->frame_z0;
+        return;
+    }
+    rig_pyramid(rig, P, Nu, scene->size, pyr, z0);
+    *px = local_plane(rig, P, 1, 0, 0, 0);
+    *pz = local_plane(rig, P, 0, 0, 1, 0);
+    *zpos = local_plane(rig, P, 0, 0, 1, -1e-12 * scene->size);
+    if (hint) {
+        hint->frame_rig = rig;
+        memcpy(hint->frame_P, P, sizeof hint->frame_P);
+        memcpy(hint->frame_N, Nu, sizeof hint->frame_N);
+        memcpy(hint->frame, pyr, 6 * sizeof *pyr);
+        memcpy(hint->frame[6], px, sizeof *px);
+        memcpy(hint->frame[7], pz, sizeof *pz);
+        memcpy(hint->frame[8], zpos, sizeof *zpos);
+        hint->frame_z0 = *z0;
+    }
+}
+
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                              int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
-                             int32_t method)
+                             int32_t method, cl_shadow_sector *sector)
 {
     double Nu[3], z0r;
     plane pyr[6];
@@ -1525,7 +1881,6 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
             if (cand[k] < 0 || cand[k] >= scene->npatches)
                 return CL_ERR_ARG;
     tol = mind(tol, 0.5);
-    rig_pyramid(rig, P, Nu, scene->size, pyr, &z0r);
     line_ctx c; /* every field is set below; the cover's arrays are filled as it grows */
     c.cv.n = c.cv.overflow = c.cv.full = 0;
     c.cv.closed[0] = c.cv.closed[1] = 0.0;
@@ -1534,6 +1889,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.hint = hint;
     deferred waiting[MAX_DEFER];
     c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    plane zpos;
+    point_frame(hint, scene, rig, P, Nu, pyr, &z0r, &c.px, &c.pz, &zpos);
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis);
     c.s = scene, c.P = P;
@@ -1573,43 +1930,31 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.gain = c.z0 + maxd(fabs(c.xa), fabs(c.xb));
 
     /* C-plane-system planes of this line (all through P) */
-    c.px = local_plane(rig, P, 1, 0, 0, 0);
-    c.pz = local_plane(rig, P, 0, 0, 1, 0);
     c.pd = local_plane(rig, P, 0, c.z0, -c.ys, 0);
     memcpy(c.ns, c.pd.a, sizeof c.ns);
     c.tri[0] = local_plane(rig, P, c.z0, 0, -c.xa, 0);
     c.tri[1] = local_plane(rig, P, -c.z0, 0, c.xb, 0);
     c.tri[2] = local_plane(rig, P, 0, 0, -1, c.z0);
     c.tri[3] = pyr[5];
-    c.tri[4] = local_plane(rig, P, 0, 0, 1, -1e-12 * scene->size);
+    c.tri[4] = zpos;
 
-    int32_t list[MAX_SORT], count = ncand;
-    if (!cand) {
-        /* the candidates as cl_shadow_candidates gives them, when they are few enough to sort */
-        count = gather_candidates(scene, pyr, list, MAX_SORT);
-        if (count <= MAX_SORT) {
-            sort_candidates(scene, P, list, count);
-            cand = list;
-        }
-    }
-    if (cand) {
-        /* P's own patch last: it needs the deepest clipping (next to P), and other patches
-         * often hide the row, or its part near P's horizon, before */
-        int done = 0, self = 0;
-        for (int32_t k = 0; k < count && !done; k++) {
-            if (cand[k] == self_patch)
-                self = 1;
-            else
-                done = line_patch(&c, cand[k], NULL, self_patch);
-        }
-        if (!done && self)
-            line_patch(&c, self_patch, NULL, self_patch);
-    } else {
-        for (int32_t k = 0; k < scene->npatches; k++)
-            if (line_patch(&c, k, pyr, self_patch))
-                break;
-    }
+    if (sector && (method != CL_SHADOW_PENCIL || !cand))
+        sector = NULL;
+    if (sector && sector->state == 0)
+        sector_start(sector, rig, row, P, N, self_patch, cand, ncand, dot3(o, rig->across), z0r);
+    if (sector && !sector_holds(sector, rig, row, P, N, self_patch, cand, ncand, c.ys, c.z0))
+        sector = NULL;
+    c.sec = sector, c.self_patch = self_patch, c.pos = -1;
+    for (int k = 0; sector && k < 2; k++)
+        memcpy(&c.wedge[k], sector->slab[k], sizeof c.wedge[k]);
+    c.slope_g = sqrt(c.z0 * c.z0 + c.ys * c.ys) / c.z0;
+    if (sector)
+        sector_lines(&c, sector, cand, ncand, self_patch);
+    else
+        candidate_lines(&c, pyr, cand, ncand, self_patch);
     refine_deferred(&c);
+    if (sector)
+        sector_keep(sector);
     if (c.cv.overflow)
         return CL_ERR_LIMIT;
     if (nodes)
@@ -1645,7 +1990,7 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                         int32_t max_iv, int64_t *nodes)
 {
     return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL, CL_SHADOW_PENCIL);
+                                iv_out, max_iv, nodes, NULL, NULL, CL_SHADOW_PENCIL, NULL);
 }
 
 int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
@@ -1655,5 +2000,5 @@ int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t
                                int32_t method)
 {
     return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL, method);
+                                iv_out, max_iv, nodes, NULL, NULL, method, NULL);
 }
