@@ -225,6 +225,7 @@ typedef struct {
     double spec_lo, spec_hi;    /* the least and the largest specular light of the lines */
     int whole;                  /* every line saw every tube whole */
     double density[2];          /* the row's unshadowed light per unit length (both components) */
+    const double *unshadowed;   /* the row's unshadowed light (both components), or NULL */
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
     double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
     int64_t lines;
@@ -384,6 +385,19 @@ static int end_arcs(row_lines *c, double rho, const double t[2], double *out)
     return CL_OK;
 }
 
+/* The light of a line's visible parts iv (whole: they are every tube whole): the row's
+ * unshadowed light, found once for the row (shade_row), where the line sees every tube whole (its
+ * sum over the same parts, so the same value), else that of its parts. Added to light. */
+static void light_of_line(const row_lines *c, const double *iv, int32_t niv, int whole,
+                          double light[2])
+{
+    if (whole && c->unshadowed) {
+        light[0] += c->unshadowed[0], light[1] += c->unshadowed[1];
+        return;
+    }
+    light_of_parts(c->job, c->rig, c->row, c->pr, c->spec_row, iv, niv, &light[0], &light[1]);
+}
+
 static int line_light(void *ctx, double t, double out[2])
 {
     row_lines *c = ctx;
@@ -397,7 +411,8 @@ static int line_light(void *ctx, double t, double out[2])
         return niv;
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
-    c->whole = c->whole && wholly_visible(c->rig, iv, niv);
+    int whole = wholly_visible(c->rig, iv, niv);
+    c->whole = c->whole && whole;
     if (c->arcs) {
         int rc = record_arcs(c, t, iv, niv);
         if (rc != CL_OK)
@@ -411,8 +426,7 @@ static int line_light(void *ctx, double t, double out[2])
     if (niv != c->niv_prev || memcmp(iv, c->iv[1 - c->cur], 2 * (size_t)niv * sizeof(double))) {
         c->light[0] = c->light[1] = c->end_error[1] = 0.0;
         if (niv > 0)
-            light_of_parts(c->job, c->rig, c->row, pr, c->spec_row, iv, niv, &c->light[0],
-                           &c->light[1]);
+            light_of_line(c, iv, niv, whole, c->light);
         /* the lobe is not even over the parts: a near-mirror's footprint on the tube (about
          * 1/sqrt(n) radians wide, eq. (7)) can be narrower than tol_x and lie on an end. So the
          * specular term's ends err by the lobe's light within tol_x / 2 of them, taken whole
@@ -652,8 +666,11 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         st->rows_behind++;
         return;
     }
-    if (rc > 0)
+    c.unshadowed = NULL;
+    if (rc > 0) {
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1]);
+        c.unshadowed = out->scale;
+    }
     for (int k = 0; k < 2; k++)
         c.density[k] = pr->tube_len > 0.0 ? out->scale[k] / pr->tube_len : 0.0;
     int lines = job->set.penumbra_lines;
