@@ -274,10 +274,12 @@ static double arc_sweep(const end_circle *c, const double R[3], double t1, doubl
 }
 
 /* Builds the spherical polygon from the outline vertices V (from P, in order; arc NULL: all edges
- * straight, else arc/ta/tb per edge as in outline, ends the circles). Returns the number of edges
- * kept (0: nothing to integrate). */
+ * straight, else arc/ta/tb per edge as in outline, ends the circles). azimuths: also the edges'
+ * psi0 and dphi, which only the contour method reads (Arvo's moments take the edges' cosines
+ * alone: two atan2 calls an edge fewer). Returns the number of edges kept (0: nothing to
+ * integrate). */
 static int spoly_make(const double (*V)[3], const int *arc, const double *ta, const double *tb,
-                      int nv, const end_circle *ends, const double R[3], spoly *sp)
+                      int nv, const end_circle *ends, const double R[3], int azimuths, spoly *sp)
 {
     /* unit directions; an edge to a repeated direction (a clip through a vertex) is dropped with
      * its start vertex */
@@ -362,6 +364,9 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         e->b = dot3(R, t);
         e->cb = dot3(R, ub);
         e->C = hypot(e->a, e->b);
+        ne++;
+        if (!azimuths)
+            continue;
         e->psi0 = atan2(e->b, e->a);
         /* keep the copy of psi0 nearest the arc's middle, so the lobe's core is one interval */
         if (e->psi0 - 0.5 * e->theta > M_PI)
@@ -370,7 +375,6 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
             e->psi0 += 2.0 * M_PI;
         /* the swept azimuth: atan2(R.(pa x pb), pa.pb) with p the parts of ua, ub normal to R */
         e->dphi = atan2(e->s * sinT, cosT - e->a * e->cb);
-        ne++;
     }
     sp->nv = ne;
     return ne + narc >= 3 ? ne : 0;
@@ -856,7 +860,7 @@ static double polygon_mass(const outline *o, const end_circle *ends, const doubl
     if ((lc->flags & CL_SPEC_ARVO) && lc->n <= CL_SPEC_ARVO_MAX && lc->n == floor(lc->n)) {
         double V[MAXV][3];
         int nv = outline_chords(&o2, ends, V);
-        if (spoly_make((const double (*)[3])V, NULL, NULL, NULL, nv, ends, lc->R, &sp) == 0)
+        if (spoly_make((const double (*)[3])V, NULL, NULL, NULL, nv, ends, lc->R, 0, &sp) == 0)
             return 0.0;
         if (lc->st) {
             lc->st->polygons++;
@@ -864,7 +868,8 @@ static double polygon_mass(const outline *o, const end_circle *ends, const doubl
         }
         return mass_arvo(&sp, (int)lc->n);
     }
-    if (spoly_make((const double (*)[3])o2.v, o2.arc, o2.ta, o2.tb, o2.nv, ends, lc->R, &sp) == 0)
+    if (spoly_make((const double (*)[3])o2.v, o2.arc, o2.ta, o2.tb, o2.nv, ends, lc->R, 1,
+                   &sp) == 0)
         return 0.0;
     if (lc->st)
         lc->st->polygons++;
