@@ -443,10 +443,11 @@ static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double
     return fabs(walk(&o, rv->N));
 }
 
-double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                      const double *iv, int32_t niv, int32_t model)
+double cl_diffuse_row_memo(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                           const double *iv, int32_t niv, int32_t model, cl_tube_memo *memo)
 {
     row_view rv;
+    cl_tube_memo_clear(memo, iv, rig->ntubes);
     if (!row_setup(rig, rig->row_offset[row], P, N, model, &rv))
         return 0.0;
     double sum = 0.0;
@@ -456,13 +457,20 @@ double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const d
         if (!(x1 > x0))
             continue;
         if (!iv) {
-            sum += piece_sum(&rv, rig, model, x0, x1, 1, 1);
+            double v = piece_sum(&rv, rig, model, x0, x1, 1, 1);
+            if (memo && k < CL_TUBE_MEMO)
+                memo->value[k] = v, memo->added[k] = 1;
+            sum += v;
             continue;
         }
         /* an end of a piece within this of the tube's end is the true end (keeps its arc) */
         double eps = 1e-12 * (x1 - x0);
         while (j < niv && iv[2 * j + 1] <= x0)
             j++;
+        if (memo && k < memo->n && memo->added[k] && cl_tube_seen_whole(iv, niv, j, x0, x1)) {
+            sum += memo->value[k]; /* piece_sum(x0, x1, 1, 1), as below */
+            continue;
+        }
         for (int i = j; i < niv && iv[2 * i] < x1; i++) {
             double xa = iv[2 * i] > x0 ? iv[2 * i] : x0;
             double xb = iv[2 * i + 1] < x1 ? iv[2 * i + 1] : x1;
@@ -472,4 +480,10 @@ double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const d
     }
     double E = 0.5 * rig->luminance * sum; /* eq. (1) */
     return isfinite(E) ? E : 0.0;
+}
+
+double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                      const double *iv, int32_t niv, int32_t model)
+{
+    return cl_diffuse_row_memo(rig, row, P, N, iv, niv, model, NULL);
 }

@@ -4,6 +4,7 @@
 #include "vec3.h"
 
 #include <math.h>
+#include <string.h>
 
 int cl_row_foot_of(const cl_rig *rig, double offset, const double P[3], cl_row_foot *foot)
 {
@@ -40,4 +41,17 @@ void cl_section_point(double r, double c, double s, const double toward[3], cons
 {
     for (int k = 0; k < 3; k++)
         out[k] = r * (c * toward[k] + s * width[k]);
+}
+
+void cl_tube_memo_clear(cl_tube_memo *memo, const double *iv, int32_t ntubes)
+{
+    if (!memo || iv)
+        return;
+    memo->n = ntubes < CL_TUBE_MEMO ? ntubes : CL_TUBE_MEMO;
+    memset(memo->added, 0, (size_t)memo->n);
+}
+
+int cl_tube_seen_whole(const double *iv, int32_t niv, int32_t j, double x0, double x1)
+{
+    return j < niv && iv[2 * j] <= x0 && iv[2 * j + 1] >= x1;
 }

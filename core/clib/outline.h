@@ -34,4 +34,23 @@ void cl_silhouette(double r, double dist, double *c, double *s);
 void cl_section_point(double r, double c, double s, const double toward[3], const double width[3],
                       double out[3]);
 
+/* The light of each tube of a row seen whole from one point (a diffuse or a specular sum), kept
+ * while the row's lines across the width are shaded: a line that sees tube k whole takes the
+ * value its piece gave when the row was integrated unshadowed (the same piece with the same
+ * arguments, so the same number) instead of integrating it again. */
+#define CL_TUBE_MEMO 64 /* tubes a memo holds (a row of more: the others integrated each time) */
+typedef struct {
+    int32_t n;                  /* tubes it has a place for (the row's, at most CL_TUBE_MEMO) */
+    uint8_t added[CL_TUBE_MEMO]; /* tube k's piece was integrated (not skipped) */
+    double value[CL_TUBE_MEMO];
+} cl_tube_memo;
+
+/* Before a row is integrated: with iv NULL (the whole tubes) the memo is emptied for the row's
+ * ntubes tubes, to be recorded; with parts (or no memo) nothing changes. */
+void cl_tube_memo_clear(cl_tube_memo *memo, const double *iv, int32_t ntubes);
+
+/* Is tube k of the row (x0, x1) seen whole by the parts iv[j..niv) (sorted, the first that may
+ * overlap it), i.e. does one part cover [x0, x1]? Then its piece is the whole tube's. */
+int cl_tube_seen_whole(const double *iv, int32_t niv, int32_t j, double x0, double x1);
+
 #endif

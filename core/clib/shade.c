@@ -188,23 +188,26 @@ static const double *silhouette_parts(shade_job *job, const cl_rig *rig, int row
  * axis coordinates) of a row, seen as the diffuse model sees the lamp outline: the true
  * cylinder, or the paper's strip. */
 static double specular_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
-                                const double *iv, int32_t niv)
+                                const double *iv, int32_t niv, cl_tube_memo *memo)
 {
     double buf[4 * MAX_IV];
     const double *cut = silhouette_parts(job, rig, row, pr, iv, niv, buf);
     int flags = CL_SPEC_ALL | (job->set.diffuse_model == CL_DIFFUSE_STRIP ? CL_SPEC_STRIP : 0);
-    return cl_row_specular_ex(rig, row, pr->P, pr->N, pr->R, pr->m->exponent, pr->m->normalised,
-                              cut, niv, job->set.tol, flags, NULL);
+    return cl_row_specular_memo(rig, row, pr->P, pr->N, pr->R, pr->m->exponent,
+                                pr->m->normalised, cut, niv, job->set.tol, flags, NULL, memo);
 }
 
 /* Diffuse illuminance and specular lobe integral from the parts iv (NULL: the whole tubes) of a
- * row: both terms see the same visible parts (sec. 5 feeds eq. (2) and eq. (7)-(9) alike). */
+ * row: both terms see the same visible parts (sec. 5 feeds eq. (2) and eq. (7)-(9) alike). memo
+ * (NULL: none): each term's tube memo (cl_tube_memo: recorded with iv NULL, read with parts). */
 static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
-                           int spec_row, const double *iv, int32_t niv, double *E, double *S)
+                           int spec_row, const double *iv, int32_t niv, double *E, double *S,
+                           cl_tube_memo memo[2])
 {
-    *E += cl_diffuse_row(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model);
+    *E += cl_diffuse_row_memo(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
+                              memo ? &memo[0] : NULL);
     if (spec_row)
-        *S += specular_of_parts(job, rig, row, pr, iv, niv);
+        *S += specular_of_parts(job, rig, row, pr, iv, niv, memo ? &memo[1] : NULL);
 }
 
 /* The line at offset t across a row's width, seen from one point (cl_penumbra_mean's
@@ -226,6 +229,7 @@ typedef struct {
     int whole;                  /* every line saw every tube whole */
     double density[2];          /* the row's unshadowed light per unit length (both components) */
     const double *unshadowed;   /* the row's unshadowed light (both components), or NULL */
+    cl_tube_memo memo[2];       /* and its tubes' (diffuse, specular), when it is there */
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
     double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
     int64_t lines;
@@ -388,14 +392,15 @@ static int end_arcs(row_lines *c, double rho, const double t[2], double *out)
 /* The light of a line's visible parts iv (whole: they are every tube whole): the row's
  * unshadowed light, found once for the row (shade_row), where the line sees every tube whole (its
  * sum over the same parts, so the same value), else that of its parts. Added to light. */
-static void light_of_line(const row_lines *c, const double *iv, int32_t niv, int whole,
+static void light_of_line(row_lines *c, const double *iv, int32_t niv, int whole,
                           double light[2])
 {
     if (whole && c->unshadowed) {
         light[0] += c->unshadowed[0], light[1] += c->unshadowed[1];
         return;
     }
-    light_of_parts(c->job, c->rig, c->row, c->pr, c->spec_row, iv, niv, &light[0], &light[1]);
+    light_of_parts(c->job, c->rig, c->row, c->pr, c->spec_row, iv, niv, &light[0], &light[1],
+                   c->unshadowed ? c->memo : NULL);
 }
 
 static int line_light(void *ctx, double t, double out[2])
@@ -433,7 +438,7 @@ static int line_light(void *ctx, double t, double out[2])
          * (a footprint narrower than that may lie wholly on the wrong side of the end found;
          * where the lobe is broad it is twice the even share's estimate above) */
         if (c->spec_row && nwin > 0)
-            c->end_error[1] = specular_of_parts(c->job, c->rig, c->row, pr, win, nwin);
+            c->end_error[1] = specular_of_parts(c->job, c->rig, c->row, pr, win, nwin, NULL);
     }
     c->end_error[0] = rel * c->light[0];
     /* the estimate of this line's error: its ends' (line_error), and the light of the gaps the
@@ -647,7 +652,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         /* no patch in the pyramid of P over the C-plane (eq. (4)): nothing to clip */
         if (job->set.shadows)
             st->rows_unshadowed++;
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1]);
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1],
+                       NULL);
         out->scale[0] = out->light[0], out->scale[1] = out->light[1];
         return;
     }
@@ -666,9 +672,10 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         st->rows_behind++;
         return;
     }
-    c.unshadowed = NULL;
+    c.unshadowed = NULL, c.memo[0].n = c.memo[1].n = 0;
     if (rc > 0) {
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1]);
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1],
+                       c.memo);
         c.unshadowed = out->scale;
     }
     for (int k = 0; k < 2; k++)

@@ -284,11 +284,11 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
     /* unit directions; an edge to a repeated direction (a clip through a vertex) is dropped with
      * its start vertex */
     int m = 0, karc[MAXV];
-    double kta[MAXV], ktb[MAXV];
+    double kta[MAXV], ktb[MAXV], ln = nv > 0 ? sqrt(dot3(V[0], V[0])) : 0.0;
     for (int i = 0; i < nv; i++) {
-        double l = sqrt(dot3(V[i], V[i]));
+        double l = ln; /* |V[i]|, found as the previous vertex's next */
         const double *nx = V[(i + 1) % nv];
-        double ln = sqrt(dot3(nx, nx));
+        ln = i + 1 < nv ? sqrt(dot3(nx, nx)) : sqrt(dot3(V[0], V[0]));
         if (!(l > 0.0) || !(ln > 0.0))
             return 0; /* not reached: P is outside the convex tube */
         double u[3] = {V[i][0] / l, V[i][1] / l, V[i][2] / l};
@@ -566,37 +566,43 @@ static double mass_arvo(const spoly *sp, int n)
     int ne = sp->nv;
     if (n == 0)
         return solid_angle(sp) / (2.0 * M_PI);
-    double E[MAXV], ga[MAXV], gb[MAXV], gpa[MAXV], gpb[MAXV], ha[MAXV], hb[MAXV];
+    /* the edges' values as arrays, so that the recursion's loop over them reads them in order */
+    double E[MAXV], s[MAXV], C2[MAXV], ga2[MAXV], gb2[MAXV], gpa[MAXV], gpb[MAXV], ha[MAXV],
+        hb[MAXV];
     int m0 = (n % 2 == 0) ? 2 : 1;
     /* E(m0 - 1): E(0) = theta, E(1) = h(theta) - h(0), h = a sin psi - b cos psi; g = c(psi) */
+    double S = 0.0; /* sum s_i E_i(m - 1), for tau^m */
     for (int i = 0; i < ne; i++) {
         const edge_t *e = &sp->e[i];
-        ga[i] = e->a;
-        gb[i] = e->cb;
+        double ga = e->a, gb = e->cb;
+        s[i] = e->s;
+        C2[i] = e->C * e->C;
+        ga2[i] = ga * ga;
+        gb2[i] = gb * gb;
         ha[i] = -e->b;
         hb[i] = e->a * sin(e->theta) - e->b * cos(e->theta);
         E[i] = (m0 == 1) ? e->theta : hb[i] - ha[i];
-        gpa[i] = (m0 == 1) ? ga[i] : ga[i] * ga[i]; /* g^m at the ends, for the step after m0 */
-        gpb[i] = (m0 == 1) ? gb[i] : gb[i] * gb[i];
+        gpa[i] = (m0 == 1) ? ga : ga2[i]; /* g^m at the ends, for the step after m0 */
+        gpb[i] = (m0 == 1) ? gb : gb2[i];
+        S += s[i] * E[i];
     }
     double tau_prev = (m0 == 1) ? 0.0 : solid_angle(sp); /* tau^(m0 - 2): tau^-1 = 0, tau^0 */
     double tau = 0.0;
     for (int m = m0;; m += 2) {
         /* tau^m = ((m-1) tau^(m-2) + sum s_i E_i(m-1)) / (m+1) */
-        double S = 0.0;
-        for (int i = 0; i < ne; i++)
-            S += sp->e[i].s * E[i];
         tau = ((m - 1) * tau_prev + S) / (m + 1);
         if (m + 2 > n)
             break;
         tau_prev = tau;
-        /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2) */
+        /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2); and the
+         * next step's sum, in the same order */
         int k = m + 1;
+        S = 0.0;
         for (int i = 0; i < ne; i++) {
-            double C2 = sp->e[i].C * sp->e[i].C;
-            E[i] = (hb[i] * gpb[i] - ha[i] * gpa[i] + (k - 1) * C2 * E[i]) / k;
-            gpa[i] *= ga[i] * ga[i];
-            gpb[i] *= gb[i] * gb[i];
+            E[i] = (hb[i] * gpb[i] - ha[i] * gpa[i] + (k - 1) * C2[i] * E[i]) / k;
+            S += s[i] * E[i];
+            gpa[i] *= ga2[i];
+            gpb[i] *= gb2[i];
         }
     }
     double mass = (n + 1) / (2.0 * M_PI) * tau;
@@ -1291,9 +1297,10 @@ static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *
     }
 }
 
-double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                          const double R[3], double n, int32_t normalised, const double *iv,
-                          int32_t niv, double tol, int32_t flags, cl_specular_stats *stats)
+double cl_row_specular_memo(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                            const double R[3], double n, int32_t normalised, const double *iv,
+                            int32_t niv, double tol, int32_t flags, cl_specular_stats *stats,
+                            cl_tube_memo *memo)
 {
     lobe_ctx lc;
     double Nu[3];
@@ -1306,6 +1313,7 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         if (!isfinite(iv[k]) || (k > 0 && iv[k] < iv[k - 1]))
             return NAN;
     row_view rv;
+    cl_tube_memo_clear(memo, iv, rig->ntubes);
     if (rig->luminance == 0.0 || !row_setup(rig, row, P, &rv))
         return 0.0;
     lc.n = n;
@@ -1332,6 +1340,12 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, &cone)) {
             if (stats)
                 stats->tubes_skipped++;
+            continue;
+        }
+        while (iv && j < niv && iv[2 * j + 1] <= t0)
+            j++;
+        if (iv && memo && k < memo->n && memo->added[k] && cl_tube_seen_whole(iv, niv, j, t0, t1)) {
+            total += memo->value[k]; /* the piece [t0, t1] with both caps, as below */
             continue;
         }
         for (int q = (iv ? j : 0); iv ? q < niv : q < 1; q++) {
@@ -1361,11 +1375,22 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
             outline o;
             end_circle ends[2];
             lamp_outline(&rv, rig, &lc, &cone, a, b, cap0, cap1, flags, &o, ends);
-            total += lamp_mass(&rv, rig, &lc, &o, ends, Nu);
+            double mass = lamp_mass(&rv, rig, &lc, &o, ends, Nu);
+            if (!iv && memo && k < CL_TUBE_MEMO)
+                memo->value[k] = mass, memo->added[k] = 1;
+            total += mass;
         }
     }
     if (stats)
         stats->evals += lc.evals;
     double scale = normalised ? 1.0 : 2.0 * M_PI / lc.np1;
     return rig->luminance * scale * total;
+}
+
+double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                          const double R[3], double n, int32_t normalised, const double *iv,
+                          int32_t niv, double tol, int32_t flags, cl_specular_stats *stats)
+{
+    return cl_row_specular_memo(rig, row, P, N, R, n, normalised, iv, niv, tol, flags, stats,
+                                NULL);
 }

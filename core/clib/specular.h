@@ -15,6 +15,7 @@
 #define CL_SPECULAR_H
 
 #include "cylinderlight.h"
+#include "outline.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -54,6 +55,14 @@ int cl_specular_row_range(const cl_rig *rig, const double P[3], const double R[3
 double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                           const double R[3], double n, int32_t normalised, const double *iv,
                           int32_t niv, double tol, int32_t flags, cl_specular_stats *stats);
+
+/* cl_row_specular_ex keeping each tube's lobe mass: with iv NULL it records them in memo, with
+ * parts it takes the recorded mass of every tube they show whole (the same arguments otherwise;
+ * memo NULL: none). */
+double cl_row_specular_memo(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                            const double R[3], double n, int32_t normalised, const double *iv,
+                            int32_t niv, double tol, int32_t flags, cl_specular_stats *stats,
+                            cl_tube_memo *memo);
 
 #ifdef __cplusplus
 }
