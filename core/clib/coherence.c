@@ -514,14 +514,15 @@ static void fill(coh *s, const int32_t *cells, const uint8_t *ok, const int64_t 
         for (int oy = 0; oy <= sh; oy++)
             side_weights(oy, 0.0, sh / 2, sh, wy[oy]);
         for (int ox = 0; ox <= sw; ox++) {
-            /* along x first: the quadratic through each row of nodes at ox (every group and
-             * channel at once, contiguous), then along y for each sample of the column */
+            /* along x first: the quadratic through each row of nodes at ox (the accepted
+             * groups' channels), then along y for each sample of the column */
             double wx[3];
             side_weights(ox, 0.0, sw / 2, sw, wx);
             for (int j = 0; j < 3; j++)
-                for (int64_t v = 0; v < gc; v++)
-                    row[j][v] = wx[0] * node[3 * j][v] + wx[1] * node[3 * j + 1][v] +
-                                wx[2] * node[3 * j + 2][v];
+                for (int a = 0; a < na; a++)
+                    for (int64_t v = (int64_t)acc[a] * C; v < (int64_t)(acc[a] + 1) * C; v++)
+                        row[j][v] = wx[0] * node[3 * j][v] + wx[1] * node[3 * j + 1][v] +
+                                    wx[2] * node[3 * j + 2][v];
             for (int oy = 0; oy <= sh; oy++) {
                 const double *w = wy[oy];
                 int64_t at = (int64_t)(y0 + oy) * W + x0 + ox;

@@ -66,8 +66,8 @@ typedef struct {
     double r;             /* radius */
     double uhat[3], ehat[3]; /* unit toward P, and axis x uhat */
     double nu, ne, na;    /* N . uhat, N . ehat, N . axis */
-    double phi0;          /* the facing arc is phi in [-phi0, phi0], cos(phi0) = r / D */
-    double cos_phi0, tan_half_phi0;
+    double cos_phi0, sin_phi0, tan_half_phi0; /* the facing arc is phi in [-phi0, phi0],
+                                               * cos(phi0) = r / D */
     double u[2][3];       /* from P to the two long lines (perpendicular to the axis) */
     double rho[2];        /* distances from P to the long lines */
     double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line), edge along +axis */
@@ -159,7 +159,8 @@ static void add_across(outline *o, const row_view *rv, double t, int i, int j)
 
 /* A point of an end circle, phi from uhat toward ehat, with tan(phi/2) and cos(phi) for the
  * closed form. The arc's ends are the silhouette points: there the row's values are used (no trig),
- * and the point is the long line's end, so the outline closes exactly. */
+ * and the point is the long line's end, so the outline closes exactly; phi itself is +-phi0 there,
+ * which only an arc split by the tangent plane needs (add_arc sets it). */
 typedef struct {
     double phi, tan_half, cosp;
     double pt[3];
@@ -168,7 +169,6 @@ typedef struct {
 static void arc_end_node(const row_view *rv, int k, double t, arc_node *n)
 {
     double sg = k == 0 ? 1.0 : -1.0;
-    n->phi = sg * rv->phi0;
     n->tan_half = sg * rv->tan_half_phi0;
     n->cosp = rv->cos_phi0;
     line_point(rv, k, t, n->pt);
@@ -226,13 +226,15 @@ static void add_arc(outline *o, const row_view *rv, double t, int k)
     double A = rv->r * rv->nu, B = rv->r * rv->ne, M = rv->harc;
     arc_node node[4];
     int nn = 0;
-    arc_end_node(rv, k, t, &node[nn++]);
+    double phi0 = atan2(rv->sin_phi0, rv->cos_phi0), from = k == 0 ? phi0 : -phi0;
+    arc_end_node(rv, k, t, &node[nn]);
+    node[nn++].phi = from;
     if (M > 0.0 && fabs(hc) < M) {
         double psi = atan2(B, A), d = acos(-hc / M), roots[2];
         int nr = 0;
         for (int sgn = -1; sgn <= 1; sgn += 2) {
             double f = remainder(psi + sgn * d, 2.0 * M_PI); /* in [-pi, pi] */
-            if (fabs(f) < rv->phi0)
+            if (fabs(f) < phi0)
                 roots[nr++] = f;
         }
         /* in walk order: phi decreases from line 0 (+phi0), increases from line 1 (-phi0) */
@@ -244,7 +246,8 @@ static void add_arc(outline *o, const row_view *rv, double t, int k)
         for (int i = 0; i < nr; i++)
             arc_node_at(rv, t, roots[i], &node[nn++]);
     }
-    arc_end_node(rv, 1 - k, t, &node[nn++]);
+    arc_end_node(rv, 1 - k, t, &node[nn]);
+    node[nn++].phi = -from;
     for (int i = 0; i + 1 < nn; i++) {
         piece *q = new_piece(o);
         if (!q)
@@ -341,7 +344,7 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     rv->na = dot3(rv->N, rv->a);
     rv->nu = dot3(rv->N, rv->uhat);
     rv->ne = dot3(rv->N, rv->ehat);
-    rv->phi0 = rv->cos_phi0 = rv->tan_half_phi0 = 0.0;
+    rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = 0.0;
     rv->hw = -dot3(rv->N, rv->w);
     rv->harc = rv->r * hypot(rv->nu, rv->ne);
     /* Offsets o0, o1 of the two long lines from the axis. */
@@ -354,8 +357,8 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     } else if (model == CL_DIFFUSE_CYLINDER && rig->kind == CL_SOURCE_TUBE) {
         double c, s;
         cl_silhouette(rv->r, rv->D, &c, &s);
-        rv->phi0 = atan2(s, c);
         rv->cos_phi0 = c;
+        rv->sin_phi0 = s;
         rv->tan_half_phi0 = s / (1.0 + c);
         cl_section_point(rv->r, c, s, rv->uhat, rv->ehat, o[0]);
         cl_section_point(rv->r, c, -s, rv->uhat, rv->ehat, o[1]);
