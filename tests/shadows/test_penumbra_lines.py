@@ -242,14 +242,17 @@ def test_teapot_rows_penumbra_within_tolerance(teapot, where):
 
 # -- constructed cases ------------------------------------------------------------------------
 
-def board_scene(quads):
-    """One tube 3 m long at height 2 m above a floor point, occluded by flat quads."""
+def board_scene(quads, tubes=1):
+    """A row 3 m long of `tubes` tubes (0.3 m apart) at height 2 m above a floor point, occluded
+    by flat quads."""
+    gap = 0.3 if tubes > 1 else 0.0
     d = {"format": "cylinderlight-scene/1", "units": "m",
          "materials": {"m": {"diffuse": 0.5}},
          "objects": [{"quad": q, "material": "m"} for q in quads],
          "lamps": [{"frame": {"origin": [-1.5, 0.0, 2.0], "axis": [1, 0, 0],
                               "across": [0, -1, 0]},
-                    "rows": 1, "tubes_per_row": 1, "tube_length": 3.0,
+                    "rows": 1, "tubes_per_row": tubes, "tube_gap": gap,
+                    "tube_length": (3.0 - gap * (tubes - 1)) / tubes,
                     "diameter": 0.026, "luminance": 10000}]}
     sc = Scene.from_dict(d)
     return sc, CScene(sc.patches)
@@ -288,6 +291,28 @@ def test_edge_across_the_tubes_takes_three_lines():
     sc, cs = board_scene([[[0.5, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [0.5, 1.0, 1.0]]])
     try:
         case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+        for tol in TOLS:
+            err, lines = check(case, tol)
+            assert err[0] <= 1e-7 and lines == 3, (tol, err, lines)
+    finally:
+        cs.close()
+
+
+def test_tubes_seen_whole_beside_a_partly_hidden_one():
+    """A row of three tubes, a narrow board across the middle one hiding a part of it from every
+    line: the outer tubes are seen whole by every line (their light is the unshadowed row's,
+    kept per tube while the lines are shaded: cl_tube_memo) and the middle one in two parts. The
+    lines' light is as the reference's, which integrates every line's parts anew, to its own
+    precision, with three lines."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    # the middle tube spans x in [-0.4, 0.4] at 2 m; the board at 1 m hides about [0.2, 0.3]
+    sc, cs = board_scene([[[0.1, -1.0, 1.0], [0.15, -1.0, 1.0], [0.15, 1.0, 1.0],
+                           [0.1, 1.0, 1.0]]], tubes=3)
+    try:
+        case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+        parts = case.parts(0.5 * (case.t[0] + case.t[1]), 1e-6)
+        assert len(parts) == 4 and parts[0] == (sc.rigs[0].tube_x0[0], sc.rigs[0].tube_x1[0])
+        assert parts[3] == (sc.rigs[0].tube_x0[2], sc.rigs[0].tube_x1[2])
         for tol in TOLS:
             err, lines = check(case, tol)
             assert err[0] <= 1e-7 and lines == 3, (tol, err, lines)
