@@ -284,15 +284,21 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
     /* unit directions; an edge to a repeated direction (a clip through a vertex) is dropped with
      * its start vertex */
     int m = 0, karc[MAXV];
-    double kta[MAXV], ktb[MAXV], ln = nv > 0 ? sqrt(dot3(V[0], V[0])) : 0.0;
+    double kta[MAXV], ktb[MAXV], un[3], ln = nv > 0 ? sqrt(dot3(V[0], V[0])) : 0.0;
+    if (nv > 0 && !(ln > 0.0))
+        return 0; /* not reached: P is outside the convex tube */
+    for (int k = 0; k < 3 && nv > 0; k++)
+        un[k] = V[0][k] / ln;
     for (int i = 0; i < nv; i++) {
-        double l = ln; /* |V[i]|, found as the previous vertex's next */
+        /* V[i] / |V[i]|, found as the previous vertex's next */
+        double u[3] = {un[0], un[1], un[2]};
         const double *nx = V[(i + 1) % nv];
-        ln = i + 1 < nv ? sqrt(dot3(nx, nx)) : sqrt(dot3(V[0], V[0]));
-        if (!(l > 0.0) || !(ln > 0.0))
-            return 0; /* not reached: P is outside the convex tube */
-        double u[3] = {V[i][0] / l, V[i][1] / l, V[i][2] / l};
-        double d[3] = {u[0] - nx[0] / ln, u[1] - nx[1] / ln, u[2] - nx[2] / ln};
+        ln = sqrt(dot3(nx, nx));
+        if (!(ln > 0.0))
+            return 0;
+        for (int k = 0; k < 3; k++)
+            un[k] = nx[k] / ln;
+        double d[3] = {u[0] - un[0], u[1] - un[1], u[2] - un[2]};
         if (dot3(d, d) < 1e-28)
             continue;
         memcpy(sp->u[m], u, sizeof u);
@@ -352,11 +358,11 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         double sinT = sqrt(dot3(cr, cr)), cosT = dot3(ua, ub);
         if (!(sinT > 0.0))
             continue; /* a zero-length edge sweeps nothing */
-        for (int k = 0; k < 3; k++)
-            e->m[k] = sig * cr[k] / sinT;
         double g[3], t[3]; /* t = (geometric normal) x ua: the tangent at ua toward ub */
-        for (int k = 0; k < 3; k++)
+        for (int k = 0; k < 3; k++) {
             g[k] = cr[k] / sinT;
+            e->m[k] = sig * g[k]; /* sig = +-1: (sig cr) / sinT exactly */
+        }
         cross3(g, ua, t);
         e->theta = atan2(sinT, cosT);
         e->s = dot3(R, e->m);
@@ -561,14 +567,16 @@ static double solid_angle(const spoly *sp_u)
     return fabs(om);
 }
 
+typedef double v2d __attribute__((vector_size(16))); /* two lanes (GCC and Clang vectors) */
+
 static double mass_arvo(const spoly *sp, int n)
 {
     int ne = sp->nv;
     if (n == 0)
         return solid_angle(sp) / (2.0 * M_PI);
     /* the edges' values as arrays, so that the recursion's loop over them reads them in order */
-    double E[MAXV], s[MAXV], C2[MAXV], ga2[MAXV], gb2[MAXV], gpa[MAXV], gpb[MAXV], ha[MAXV],
-        hb[MAXV];
+    double E[MAXV + 1], s[MAXV + 1], C2[MAXV + 1], ga2[MAXV + 1], gb2[MAXV + 1], gpa[MAXV + 1],
+        gpb[MAXV + 1], ha[MAXV + 1], hb[MAXV + 1];
     int m0 = (n % 2 == 0) ? 2 : 1;
     /* E(m0 - 1): E(0) = theta, E(1) = h(theta) - h(0), h = a sin psi - b cos psi; g = c(psi) */
     double S = 0.0; /* sum s_i E_i(m - 1), for tau^m */
@@ -586,6 +594,9 @@ static double mass_arvo(const spoly *sp, int n)
         gpb[i] = (m0 == 1) ? gb : gb2[i];
         S += s[i] * E[i];
     }
+    int ne2 = ne + (ne & 1); /* a last lane of zeros where the count is odd */
+    if (ne2 > ne)
+        E[ne] = s[ne] = C2[ne] = ga2[ne] = gb2[ne] = gpa[ne] = gpb[ne] = ha[ne] = hb[ne] = 0.0;
     double tau_prev = (m0 == 1) ? 0.0 : solid_angle(sp); /* tau^(m0 - 2): tau^-1 = 0, tau^0 */
     double tau = 0.0;
     for (int m = m0;; m += 2) {
@@ -597,13 +608,23 @@ static double mass_arvo(const spoly *sp, int n)
         /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2); and the
          * next step's sum, in the same order */
         int k = m + 1;
-        S = 0.0;
-        for (int i = 0; i < ne; i++) {
-            E[i] = (hb[i] * gpb[i] - ha[i] * gpa[i] + (k - 1) * C2[i] * E[i]) / k;
-            S += s[i] * E[i];
-            gpa[i] *= ga2[i];
-            gpb[i] *= gb2[i];
+        v2d kk = {k, k}, k1 = {k - 1, k - 1};
+        /* two edges at a time (the arrays padded to an even count), each lane the same
+         * operations in the same order as one edge alone */
+        for (int i = 0; i < ne2; i += 2) {
+            v2d e, a, b, c, d, g, x, y;
+            memcpy(&e, E + i, sizeof e), memcpy(&a, hb + i, sizeof a);
+            memcpy(&b, gpb + i, sizeof b), memcpy(&c, ha + i, sizeof c);
+            memcpy(&d, gpa + i, sizeof d), memcpy(&g, C2 + i, sizeof g);
+            memcpy(&x, ga2 + i, sizeof x), memcpy(&y, gb2 + i, sizeof y);
+            e = (a * b - c * d + k1 * g * e) / kk;
+            d *= x, b *= y;
+            memcpy(E + i, &e, sizeof e), memcpy(gpa + i, &d, sizeof d);
+            memcpy(gpb + i, &b, sizeof b);
         }
+        S = 0.0;
+        for (int i = 0; i < ne; i++)
+            S += s[i] * E[i];
     }
     double mass = (n + 1) / (2.0 * M_PI) * tau;
     return mass > 0.0 ? mass : 0.0;
