@@ -274,23 +274,31 @@ static double arc_sweep(const end_circle *c, const double R[3], double t1, doubl
 }
 
 /* Builds the spherical polygon from the outline vertices V (from P, in order; arc NULL: all edges
- * straight, else arc/ta/tb per edge as in outline, ends the circles). Returns the number of edges
- * kept (0: nothing to integrate). */
+ * straight, else arc/ta/tb per edge as in outline, ends the circles). azimuths: also the edges'
+ * psi0 and dphi, which only the contour method reads (Arvo's moments take the edges' cosines
+ * alone: two atan2 calls an edge fewer). Returns the number of edges kept (0: nothing to
+ * integrate). */
 static int spoly_make(const double (*V)[3], const int *arc, const double *ta, const double *tb,
-                      int nv, const end_circle *ends, const double R[3], spoly *sp)
+                      int nv, const end_circle *ends, const double R[3], int azimuths, spoly *sp)
 {
     /* unit directions; an edge to a repeated direction (a clip through a vertex) is dropped with
      * its start vertex */
     int m = 0, karc[MAXV];
-    double kta[MAXV], ktb[MAXV];
+    double kta[MAXV], ktb[MAXV], un[3], ln = nv > 0 ? sqrt(dot3(V[0], V[0])) : 0.0;
+    if (nv > 0 && !(ln > 0.0))
+        return 0; /* not reached: P is outside the convex tube */
+    for (int k = 0; k < 3 && nv > 0; k++)
+        un[k] = V[0][k] / ln;
     for (int i = 0; i < nv; i++) {
-        double l = sqrt(dot3(V[i], V[i]));
+        /* V[i] / |V[i]|, found as the previous vertex's next */
+        double u[3] = {un[0], un[1], un[2]};
         const double *nx = V[(i + 1) % nv];
-        double ln = sqrt(dot3(nx, nx));
-        if (!(l > 0.0) || !(ln > 0.0))
-            return 0; /* not reached: P is outside the convex tube */
-        double u[3] = {V[i][0] / l, V[i][1] / l, V[i][2] / l};
-        double d[3] = {u[0] - nx[0] / ln, u[1] - nx[1] / ln, u[2] - nx[2] / ln};
+        ln = sqrt(dot3(nx, nx));
+        if (!(ln > 0.0))
+            return 0;
+        for (int k = 0; k < 3; k++)
+            un[k] = nx[k] / ln;
+        double d[3] = {u[0] - un[0], u[1] - un[1], u[2] - un[2]};
         if (dot3(d, d) < 1e-28)
             continue;
         memcpy(sp->u[m], u, sizeof u);
@@ -350,11 +358,11 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         double sinT = sqrt(dot3(cr, cr)), cosT = dot3(ua, ub);
         if (!(sinT > 0.0))
             continue; /* a zero-length edge sweeps nothing */
-        for (int k = 0; k < 3; k++)
-            e->m[k] = sig * cr[k] / sinT;
         double g[3], t[3]; /* t = (geometric normal) x ua: the tangent at ua toward ub */
-        for (int k = 0; k < 3; k++)
+        for (int k = 0; k < 3; k++) {
             g[k] = cr[k] / sinT;
+            e->m[k] = sig * g[k]; /* sig = +-1: (sig cr) / sinT exactly */
+        }
         cross3(g, ua, t);
         e->theta = atan2(sinT, cosT);
         e->s = dot3(R, e->m);
@@ -362,6 +370,9 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         e->b = dot3(R, t);
         e->cb = dot3(R, ub);
         e->C = hypot(e->a, e->b);
+        ne++;
+        if (!azimuths)
+            continue;
         e->psi0 = atan2(e->b, e->a);
         /* keep the copy of psi0 nearest the arc's middle, so the lobe's core is one interval */
         if (e->psi0 - 0.5 * e->theta > M_PI)
@@ -370,7 +381,6 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
             e->psi0 += 2.0 * M_PI;
         /* the swept azimuth: atan2(R.(pa x pb), pa.pb) with p the parts of ua, ub normal to R */
         e->dphi = atan2(e->s * sinT, cosT - e->a * e->cb);
-        ne++;
     }
     sp->nv = ne;
     return ne + narc >= 3 ? ne : 0;
@@ -557,43 +567,64 @@ static double solid_angle(const spoly *sp_u)
     return fabs(om);
 }
 
+typedef double v2d __attribute__((vector_size(16))); /* two lanes (GCC and Clang vectors) */
+
 static double mass_arvo(const spoly *sp, int n)
 {
     int ne = sp->nv;
     if (n == 0)
         return solid_angle(sp) / (2.0 * M_PI);
-    double E[MAXV], ga[MAXV], gb[MAXV], gpa[MAXV], gpb[MAXV], ha[MAXV], hb[MAXV];
+    /* the edges' values as arrays, so that the recursion's loop over them reads them in order */
+    double E[MAXV + 1], s[MAXV + 1], C2[MAXV + 1], ga2[MAXV + 1], gb2[MAXV + 1], gpa[MAXV + 1],
+        gpb[MAXV + 1], ha[MAXV + 1], hb[MAXV + 1];
     int m0 = (n % 2 == 0) ? 2 : 1;
     /* E(m0 - 1): E(0) = theta, E(1) = h(theta) - h(0), h = a sin psi - b cos psi; g = c(psi) */
+    double S = 0.0; /* sum s_i E_i(m - 1), for tau^m */
     for (int i = 0; i < ne; i++) {
         const edge_t *e = &sp->e[i];
-        ga[i] = e->a;
-        gb[i] = e->cb;
+        double ga = e->a, gb = e->cb;
+        s[i] = e->s;
+        C2[i] = e->C * e->C;
+        ga2[i] = ga * ga;
+        gb2[i] = gb * gb;
         ha[i] = -e->b;
         hb[i] = e->a * sin(e->theta) - e->b * cos(e->theta);
         E[i] = (m0 == 1) ? e->theta : hb[i] - ha[i];
-        gpa[i] = (m0 == 1) ? ga[i] : ga[i] * ga[i]; /* g^m at the ends, for the step after m0 */
-        gpb[i] = (m0 == 1) ? gb[i] : gb[i] * gb[i];
+        gpa[i] = (m0 == 1) ? ga : ga2[i]; /* g^m at the ends, for the step after m0 */
+        gpb[i] = (m0 == 1) ? gb : gb2[i];
+        S += s[i] * E[i];
     }
+    int ne2 = ne + (ne & 1); /* a last lane of zeros where the count is odd */
+    if (ne2 > ne)
+        E[ne] = s[ne] = C2[ne] = ga2[ne] = gb2[ne] = gpa[ne] = gpb[ne] = ha[ne] = hb[ne] = 0.0;
     double tau_prev = (m0 == 1) ? 0.0 : solid_angle(sp); /* tau^(m0 - 2): tau^-1 = 0, tau^0 */
     double tau = 0.0;
     for (int m = m0;; m += 2) {
         /* tau^m = ((m-1) tau^(m-2) + sum s_i E_i(m-1)) / (m+1) */
-        double S = 0.0;
-        for (int i = 0; i < ne; i++)
-            S += sp->e[i].s * E[i];
         tau = ((m - 1) * tau_prev + S) / (m + 1);
         if (m + 2 > n)
             break;
         tau_prev = tau;
-        /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2) */
+        /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2); and the
+         * next step's sum, in the same order */
         int k = m + 1;
-        for (int i = 0; i < ne; i++) {
-            double C2 = sp->e[i].C * sp->e[i].C;
-            E[i] = (hb[i] * gpb[i] - ha[i] * gpa[i] + (k - 1) * C2 * E[i]) / k;
-            gpa[i] *= ga[i] * ga[i];
-            gpb[i] *= gb[i] * gb[i];
+        v2d kk = {k, k}, k1 = {k - 1, k - 1};
+        /* two edges at a time (the arrays padded to an even count), each lane the same
+         * operations in the same order as one edge alone */
+        for (int i = 0; i < ne2; i += 2) {
+            v2d e, a, b, c, d, g, x, y;
+            memcpy(&e, E + i, sizeof e), memcpy(&a, hb + i, sizeof a);
+            memcpy(&b, gpb + i, sizeof b), memcpy(&c, ha + i, sizeof c);
+            memcpy(&d, gpa + i, sizeof d), memcpy(&g, C2 + i, sizeof g);
+            memcpy(&x, ga2 + i, sizeof x), memcpy(&y, gb2 + i, sizeof y);
+            e = (a * b - c * d + k1 * g * e) / kk;
+            d *= x, b *= y;
+            memcpy(E + i, &e, sizeof e), memcpy(gpa + i, &d, sizeof d);
+            memcpy(gpb + i, &b, sizeof b);
         }
+        S = 0.0;
+        for (int i = 0; i < ne; i++)
+            S += s[i] * E[i];
     }
     double mass = (n + 1) / (2.0 * M_PI) * tau;
     return mass > 0.0 ? mass : 0.0;
@@ -856,7 +887,7 @@ static double polygon_mass(const outline *o, const end_circle *ends, const doubl
     if ((lc->flags & CL_SPEC_ARVO) && lc->n <= CL_SPEC_ARVO_MAX && lc->n == floor(lc->n)) {
         double V[MAXV][3];
         int nv = outline_chords(&o2, ends, V);
-        if (spoly_make((const double (*)[3])V, NULL, NULL, NULL, nv, ends, lc->R, &sp) == 0)
+        if (spoly_make((const double (*)[3])V, NULL, NULL, NULL, nv, ends, lc->R, 0, &sp) == 0)
             return 0.0;
         if (lc->st) {
             lc->st->polygons++;
@@ -864,7 +895,8 @@ static double polygon_mass(const outline *o, const end_circle *ends, const doubl
         }
         return mass_arvo(&sp, (int)lc->n);
     }
-    if (spoly_make((const double (*)[3])o2.v, o2.arc, o2.ta, o2.tb, o2.nv, ends, lc->R, &sp) == 0)
+    if (spoly_make((const double (*)[3])o2.v, o2.arc, o2.ta, o2.tb, o2.nv, ends, lc->R, 1,
+                   &sp) == 0)
         return 0.0;
     if (lc->st)
         lc->st->polygons++;
@@ -1286,9 +1318,10 @@ static void lamp_outline(const row_view *rv, const cl_rig *rig, const lobe_ctx *
     }
 }
 
-double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
-                          const double R[3], double n, int32_t normalised, const double *iv,
-                          int32_t niv, double tol, int32_t flags, cl_specular_stats *stats)
+double cl_row_specular_memo(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                            const double R[3], double n, int32_t normalised, const double *iv,
+                            int32_t niv, double tol, int32_t flags, cl_specular_stats *stats,
+                            cl_tube_memo *memo)
 {
     lobe_ctx lc;
     double Nu[3];
@@ -1301,6 +1334,7 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         if (!isfinite(iv[k]) || (k > 0 && iv[k] < iv[k - 1]))
             return NAN;
     row_view rv;
+    cl_tube_memo_clear(memo, iv, rig->ntubes);
     if (rig->luminance == 0.0 || !row_setup(rig, row, P, &rv))
         return 0.0;
     lc.n = n;
@@ -1327,6 +1361,12 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
         if (!(flags & CL_SPEC_NO_CONE) && !segment_in_cone(&rv, rig, lc.R, t0, t1, &cone)) {
             if (stats)
                 stats->tubes_skipped++;
+            continue;
+        }
+        while (iv && j < niv && iv[2 * j + 1] <= t0)
+            j++;
+        if (iv && memo && k < memo->n && memo->added[k] && cl_tube_seen_whole(iv, niv, j, t0, t1)) {
+            total += memo->value[k]; /* the piece [t0, t1] with both caps, as below */
             continue;
         }
         for (int q = (iv ? j : 0); iv ? q < niv : q < 1; q++) {
@@ -1356,11 +1396,22 @@ double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], con
             outline o;
             end_circle ends[2];
             lamp_outline(&rv, rig, &lc, &cone, a, b, cap0, cap1, flags, &o, ends);
-            total += lamp_mass(&rv, rig, &lc, &o, ends, Nu);
+            double mass = lamp_mass(&rv, rig, &lc, &o, ends, Nu);
+            if (!iv && memo && k < CL_TUBE_MEMO)
+                memo->value[k] = mass, memo->added[k] = 1;
+            total += mass;
         }
     }
     if (stats)
         stats->evals += lc.evals;
     double scale = normalised ? 1.0 : 2.0 * M_PI / lc.np1;
     return rig->luminance * scale * total;
+}
+
+double cl_row_specular_ex(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
+                          const double R[3], double n, int32_t normalised, const double *iv,
+                          int32_t niv, double tol, int32_t flags, cl_specular_stats *stats)
+{
+    return cl_row_specular_memo(rig, row, P, N, R, n, normalised, iv, niv, tol, flags, stats,
+                                NULL);
 }
