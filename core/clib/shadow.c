@@ -1096,10 +1096,14 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         int inside = zmin > c->front_eps && cb.zmax < c->z0 && cb.hmin > 0.0;
         int uniform = tn ? !tn->trimmed
                          : !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
-        int tight = inside && hi - lo - chord <= c->tol_x;
-        if (inside && uniform && !tight && !flat && simple_crossing(d, du, dv)) {
-            /* the chords' projections are occluded (the crossing joins their ends inside the
-             * sub-patch): once they are in, refine only if what stays open exceeds tol_x */
+        /* and only if the crossing joins their ends inside the sub-patch (simple_crossing): one
+         * that leaves through an edge and comes back (a rim seen from below) hides less than
+         * its chord, however tight the chord is to the hull's range */
+        int simple = inside && uniform && !flat && simple_crossing(d, du, dv);
+        int tight = simple && hi - lo - chord <= c->tol_x;
+        if (simple && !tight) {
+            /* the chords' projections are occluded: once they are in, refine only if what stays
+             * open exceeds tol_x */
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
             tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;

@@ -295,15 +295,13 @@ def test_curved_sheet_against_rays():
     assert shadowed > 8
 
 
-@pytest.mark.xfail(strict=True, reason="both methods hide windows of 0.12-0.31 m that rays on a "
-                   "tessellation (50 to 800 per side, converged) see, at offsets -0.00975 and "
-                   "-0.0065 across row 4; a bug of the shared tests, not found yet")
 def test_vertical_ruled_face_seen_from_below():
     """A face of the linkrods part (bench/scenes/linkrods_rows.json): a cubic curve swept 75 mm
     upward, seen from a floor point beside it along the lines across row 4's width; the
     lines of sight pass above and below its rim. Both methods against rays on a fine
     tessellation (a shortcut that took such a face's chord as exact hid 0.43 m of the row that
-    the rays see at offset -0.00325)."""
+    the rays see at offset -0.00325; a chord across a sub-patch whose crossing leaves it through
+    its rim and comes back, taken as tight, hid 0.12-0.31 m at offsets -0.00975 and -0.0065)."""
     xy = [(-0.04883083964556534, -0.03750000000000708), (0.00505716471337625, -0.018909869034031),
           (0.05240356254463552, -0.008641326678490435), (0.10116916035439938, -0.0125000000000128)]
     net = np.array([[[x, y, z, 1.0] for z in (0.059993081617799975, 0.1349930816178001)]
@@ -364,3 +362,30 @@ def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
                     shadowed += hidden_count(a, rig) > 0
     assert worst <= 2.0 * tol_x(rig) * (1 + 1e-9), worst
     assert shadowed >= 40  # the teapot shadowed these lines
+
+
+@pytest.mark.parametrize("method", ["pencil", "clip"])
+@pytest.mark.parametrize("peak", [1.02, 1.1, 1.2])
+def test_crossing_through_the_rim_and_back(method, peak):
+    """A vertical ruled face (a parabola swept upward, degree (2, 1)) seen from a floor point
+    below it: the scan plane y = k z cuts it along v(u) = peak - a (u - u_peak)^2, which rises
+    above the rim (v = 1) inside one stored leaf of the hierarchy and comes back, so the leaf's
+    corners give one chord across it that spans its hull's whole projected range, yet the rays
+    between the two rim crossings pass over the face. The visible window is the projection of
+    those rim points, u = u_peak -+ sqrt((peak - 1) / a), from P onto the row: closed form."""
+    zl, zh, k, u_peak, a = 0.05, 0.15, 0.2, 0.375, 16.0
+    # y(u) = k (zl + v(u) (zh - zl)) puts the crossing on v(u); its quadratic Bernstein form
+    y0, y1 = (k * (zl + (peak - a * (u - u_peak) ** 2) * (zh - zl)) for u in (0.0, 1.0))
+    slope0 = 2 * a * u_peak * k * (zh - zl)
+    xy = [(-0.2, y0), (0.0, y0 + 0.5 * slope0), (0.2, y1)]
+    net = np.array([[[x, y, z, 1.0] for z in (zl, zh)] for x, y in xy])
+    cs = U.cscene_of([net])
+    # one tube of 2 m along x at height 1, its axis in the plane y = k z
+    rig = U.RigStruct([-1.0, k, 1.0], [1, 0, 0], [0, -1, 0], [0.0], [0.0], [2.0])
+    h = math.sqrt((peak - 1.0) / a)
+    assert 0.25 < u_peak - h and u_peak + h < 0.5  # within one leaf (u in [1/4, 1/2])
+    # the rim point x(u) = -0.2 + 0.4 u at z = zh, seen from P = 0 on the row at z = 1
+    exact = [(-0.2 + 0.4 * (u_peak + s * h)) / zh + 1.0 for s in (-1, 1)]
+    got = shadows.line_visible(cs, rig.struct, 0, np.zeros(3), UP, tol=TOL, method=method)[0]
+    assert len(got) == 1, got
+    assert np.allclose(got[0], exact, rtol=0, atol=tol_x(rig)), (got, exact)
