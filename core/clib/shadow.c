@@ -659,11 +659,14 @@ static void widen(double *a, double *b, double lo, double hi)
     *a = maxd(lo, m - 0.5 * PARAM_MIN), *b = mind(hi, m + 0.5 * PARAM_MIN);
 }
 
-/* Does the scan plane cross the sub-patch's boundary exactly twice? Each edge's control polygon
+/* Does the scan plane cross the sub-patch's boundary twice at most? Each edge's control polygon
  * (values d, homogeneous, signed as the distance) changes sign at most once, so each edge has at
- * most one root (variation diminishing), and two edges are crossed: the crossing curve then joins
- * those two boundary points inside the sub-patch (its other parts are closed loops), so their
- * chord's projection is occluded. */
+ * most one root (variation diminishing), and two edges are crossed, or none: the crossing curve
+ * then joins those two boundary points inside the sub-patch (its other parts are closed loops),
+ * so their chord's projection is occluded; it never leaves the sub-patch between them. A value 0
+ * counts as positive, as in node_chords (the plane moved by an infinitesimal, whose crossing
+ * tends to this one): an edge lying in the plane is then a side of the crossing, not a cause for
+ * refining along it. */
 static int simple_crossing(const double *d, int du, int dv)
 {
     int total = 0;
@@ -673,8 +676,6 @@ static int simple_crossing(const double *d, int du, int dv)
         for (int k = 0; k <= n; k++) {
             int idx = e == 0 ? k * (dv + 1) : e == 1 ? du * (dv + 1) + k
                     : e == 2 ? (du - k) * (dv + 1) + dv : dv - k;
-            if (d[idx] == 0.0)
-                return 0;
             changes += k > 0 && (d[idx] < 0.0) != (prev < 0.0);
             prev = d[idx];
         }
@@ -682,7 +683,7 @@ static int simple_crossing(const double *d, int du, int dv)
             return 0;
         total += changes;
     }
-    return total == 2;
+    return total <= 2;
 }
 
 /* Is the box wholly within distance r of P? */
@@ -722,8 +723,11 @@ static int box_projection(const line_ctx *c, const double lo[3], const double hi
  * of them in the scan plane (theta the angle between the node and the scan plane); projected from
  * P that moves x' by at most (z0 + |x'|) / Z times as much, to be kept below a quarter of tol_x.
  * Only for a node wholly between P and the row, in front of the tangent plane, with Z > 0
- * (its box), on its face; [bl, bh] is its box's projection. Returns 1 if done. */
-static int flat_chords(line_ctx *c, const cl_occ_node *tn, double bl, double bh)
+ * (its box), on its face, whose crossing joins the chord's ends inside it (simple_crossing: one
+ * that leaves through an edge and comes back, along a rim nearly in the scan plane, hides a
+ * window less than its chord, however flat the node); [bl, bh] is its box's projection. Node tn
+ * of patch p. Returns 1 if done. */
+static int flat_chords(line_ctx *c, int p, const cl_occ_node *tn, double bl, double bh)
 {
     double zb = pl_box_min(&c->pz, tn->lo, tn->hi);
     if (!(zb > c->front_eps) || pl_box_min(c->tri + 2, tn->lo, tn->hi) <= 0.0 ||
@@ -735,6 +739,13 @@ static int flat_chords(line_ctx *c, const cl_occ_node *tn, double bl, double bh)
     double sin_t = sqrt(dot3(x, x));
     double gain = c->z0 + maxd(fabs(bl), fabs(bh));
     if (!(2.0 * tn->flat * gain <= 0.25 * c->tol_x * sin_t * zb))
+        return 0;
+    int du = c->s->degree[2 * p], dv = c->s->degree[2 * p + 1];
+    const double *cp = c->s->occ->cp + 4 * tn->cp;
+    double d[MAX_CP];
+    for (int k = 0; k < (du + 1) * (dv + 1); k++)
+        d[k] = dot3(c->pd.a, cp + 4 * k) + c->pd.e * cp[4 * k + 3];
+    if (!simple_crossing(d, du, dv))
         return 0;
     double dc[4], Q[4][3];
     int pos[4], n = 0;
@@ -971,7 +982,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             int proj = box_projection(c, tn->lo, tn->hi, &bl, &bh);
             if (proj && (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
                 continue;
-            if (proj && !tn->trimmed && flat_chords(c, tn, bl, bh))
+            if (proj && !tn->trimmed && flat_chords(c, p, tn, bl, bh))
                 continue;
             if (tn->nchild > 0) {
                 /* split as stored: the children (their boxes are tested when they are taken) */
@@ -1096,12 +1107,13 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         int inside = zmin > c->front_eps && cb.zmax < c->z0 && cb.hmin > 0.0;
         int uniform = tn ? !tn->trimmed
                          : !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
-        /* and only if the crossing joins their ends inside the sub-patch (simple_crossing): one
-         * that leaves through an edge and comes back (a rim seen from below) hides less than
-         * its chord, however tight the chord is to the hull's range */
-        int simple = inside && uniform && !flat && simple_crossing(d, du, dv);
-        int tight = simple && hi - lo - chord <= c->tol_x;
-        if (simple && !tight) {
+        /* Flat or inside, they describe the crossing only where it joins their ends inside the
+         * sub-patch (simple_crossing): one that leaves through an edge and comes back (a rim
+         * seen from below) hides less than its chord, however flat the sub-patch or tight the
+         * chord to the hull's range */
+        int simple = uniform && (flat || inside) && simple_crossing(d, du, dv);
+        int tight = simple && inside && hi - lo - chord <= c->tol_x;
+        if (simple && inside && !tight && !flat) {
             /* the chords' projections are occluded: once they are in, refine only if what stays
              * open exceeds tol_x */
             for (int m = 0; m < nch; m++)
@@ -1109,7 +1121,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
         }
         if (zmin > 0.0 &&
-            ((uniform && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
+            ((simple && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
             for (int m = 0; m < nch; m++)
                 cover_add(&c->cv, alo[m], ahi[m]);
             continue;

@@ -365,27 +365,31 @@ def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
 
 
 @pytest.mark.parametrize("method", ["pencil", "clip"])
-@pytest.mark.parametrize("peak", [1.02, 1.1, 1.2])
-def test_crossing_through_the_rim_and_back(method, peak):
+@pytest.mark.parametrize("a, h, u_peak, tol", [
+    (16.0, 0.035, 0.375, 1e-3), (16.0, 0.079, 0.375, 1e-3), (16.0, 0.112, 0.375, 1e-3),
+    (16.0, 0.00112, 0.6, 1e-3), (0.05, 0.02, 0.375, 1e-2), (0.01, 0.1, 0.375, 1e-3)])
+def test_crossing_through_the_rim_and_back(method, a, h, u_peak, tol):
     """A vertical ruled face (a parabola swept upward, degree (2, 1)) seen from a floor point
-    below it: the scan plane y = k z cuts it along v(u) = peak - a (u - u_peak)^2, which rises
-    above the rim (v = 1) inside one stored leaf of the hierarchy and comes back, so the leaf's
-    corners give one chord across it that spans its hull's whole projected range, yet the rays
-    between the two rim crossings pass over the face. The visible window is the projection of
-    those rim points, u = u_peak -+ sqrt((peak - 1) / a), from P onto the row: closed form."""
-    zl, zh, k, u_peak, a = 0.05, 0.15, 0.2, 0.375, 16.0
+    below it: the scan plane y = k z cuts it along v(u) = 1 + a (h^2 - (u - u_peak)^2), which
+    rises above the rim (v = 1) for |u - u_peak| < h and comes back, so the rays between the two
+    rim crossings pass over the face while a sub-patch's corners give one chord across it. The
+    visible window is the projection of those rim points from P onto the row: closed form.
+    The cases: a chord that spans the hull's projected range of one stored leaf (u in [1/4, 1/2]);
+    an excursion of 2e-5 of the face's height, where a clipped sub-patch is flat enough for its
+    chord; a rim nearly in the scan plane (small a, the rays pass within 2-10 um of it), where
+    whole stored nodes are (flat_chords)."""
+    zl, zh, k = 0.05, 0.15, 0.2
     # y(u) = k (zl + v(u) (zh - zl)) puts the crossing on v(u); its quadratic Bernstein form
-    y0, y1 = (k * (zl + (peak - a * (u - u_peak) ** 2) * (zh - zl)) for u in (0.0, 1.0))
+    y0, y1 = (k * (zl + (1.0 + a * (h * h - (u - u_peak) ** 2)) * (zh - zl)) for u in (0.0, 1.0))
     slope0 = 2 * a * u_peak * k * (zh - zl)
     xy = [(-0.2, y0), (0.0, y0 + 0.5 * slope0), (0.2, y1)]
     net = np.array([[[x, y, z, 1.0] for z in (zl, zh)] for x, y in xy])
     cs = U.cscene_of([net])
     # one tube of 2 m along x at height 1, its axis in the plane y = k z
     rig = U.RigStruct([-1.0, k, 1.0], [1, 0, 0], [0, -1, 0], [0.0], [0.0], [2.0])
-    h = math.sqrt((peak - 1.0) / a)
-    assert 0.25 < u_peak - h and u_peak + h < 0.5  # within one leaf (u in [1/4, 1/2])
     # the rim point x(u) = -0.2 + 0.4 u at z = zh, seen from P = 0 on the row at z = 1
     exact = [(-0.2 + 0.4 * (u_peak + s * h)) / zh + 1.0 for s in (-1, 1)]
-    got = shadows.line_visible(cs, rig.struct, 0, np.zeros(3), UP, tol=TOL, method=method)[0]
+    assert exact[1] - exact[0] > 2.0 * tol_x(rig, tol)  # a window the methods must keep
+    got = shadows.line_visible(cs, rig.struct, 0, np.zeros(3), UP, tol=tol, method=method)[0]
     assert len(got) == 1, got
-    assert np.allclose(got[0], exact, rtol=0, atol=tol_x(rig)), (got, exact)
+    assert np.allclose(got[0], exact, rtol=0, atol=tol_x(rig, tol)), (got, exact)
