@@ -51,9 +51,11 @@ typedef struct {
  * (row < 0: the rig's shadow candidates). */
 static void shade_error(shade_job *job, const double *P, const cl_rig *rig, int row, int code)
 {
-    char what[64];
+    char what[128];
     if (code == CL_ERR_LIMIT)
-        snprintf(what, sizeof what, "more than %d visible intervals", MAX_IV);
+        snprintf(what, sizeof what,
+                 "more than %d visible intervals, or a line needing more sub-patches than the "
+                 "shadow stage examines", MAX_IV);
     else
         snprintf(what, sizeof what, "%s",
                  code == CL_ERR_NOMEM ? "out of memory" : "the shadow stage refused the point");

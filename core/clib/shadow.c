@@ -16,6 +16,11 @@
 
 #define MAX_COVER 1024   /* occluded intervals kept per line (more: CL_ERR_LIMIT) */
 #define MAX_DEPTH 80     /* clipping/subdivision levels per patch (u and v together) */
+/* sub-patches examined on one line (a line of a real scene takes tens): more is a pathological
+ * patch (coordinates of 1e15 m beside unit ones, slivers split to the depth limit over and over;
+ * a thin rim at tolerance 1e-4 needs more than 20000),
+ * refused with CL_ERR_LIMIT instead of walked for minutes */
+#define MAX_LINE_NODES 200000
 #define NEAR_P 1e-6      /* crossings this close to P (times scene size) are ignored: no acne */
 #define NEAR_SELF 1e-5   /* the same for P's own patch, whose P carries the hit's error */
 #define FRONT_EPS 1e-9   /* occluders within this (times scene size) of P's tangent plane: none */
@@ -1249,6 +1254,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
     while (top > 0) {
         node nd = stack[--top];
         int rec = sector_record(c, p, &nd);
+        if (c->nodes > MAX_LINE_NODES)
+            c->cv.overflow = 1; /* refused (CL_ERR_LIMIT) */
         if (c->cv.overflow || c->cv.full) {
             /* the row is hidden already: the rest is where the pair's next line starts */
             while (top > 0)

@@ -74,12 +74,14 @@ def test_shade_reports_the_workers_error_with_its_point_rig_and_row():
                                  max_iv=1000)) > 256
     rc, msg = _clib_calls.shade(cs, rig, 1, 1)[0]
     assert rc == _clib.CL_ERR_LIMIT, msg
-    assert re.fullmatch(r"point 0, rig 0, row [01]: more than 256 visible intervals "
+    assert re.fullmatch(r"point 0, rig 0, row [01]: more than 256 visible intervals, or a line "
+                        r"needing more sub-patches than the shadow stage examines "
                         r"\(error -4\)", msg), msg
     for _ in range(5):
         rc, msg = _clib_calls.shade(cs, rig, 600, 2)[0]
         assert rc == _clib.CL_ERR_LIMIT
-        assert re.fullmatch(r"point \d+, rig 0, row [01]: more than 256 visible intervals "
+        assert re.fullmatch(r"point \d+, rig 0, row [01]: more than 256 visible intervals, or a "
+                            r"line needing more sub-patches than the shadow stage examines "
                             r"\(error -4\)", msg), msg
     cs.close()
 
