@@ -42,6 +42,9 @@ int cl_trim_edge_meets_box(const double *p0, const double *p1, const double box[
 /* The part box = (u0, u1, v0, v1) of patch p's local square in its face's parameters (fbox);
  * returns the face (-1: untrimmed). */
 int cl_trim_face_box(const cl_scene *s, int p, const double box[4], double fbox[4]);
+/* The patch-local point (u, v) of patch p in its face's parameters (q), as cl_trim_face_box maps
+ * a box's corners. */
+void cl_trim_face_point(const cl_scene *s, int p, double u, double v, double q[2]);
 /* The edges of patch p's face meeting the local box, from the nin edges `in` (a superset, found for
  * a box holding this one) or, if in is NULL, from all the face's edges (at most
  * cl_trim_face_edges): written to out (2 per edge), their number returned. */
@@ -49,11 +52,11 @@ int cl_trim_edges_in_box(const cl_scene *s, int p, const double box[4], const in
                          int32_t *out);
 /* The number of edges of patch p's face's loops (0 untrimmed). */
 int cl_trim_face_edges(const cl_scene *s, int p);
-/* A point (patch-local, written to local) of the local box, off the n edges meeting it (farther
- * than 1e-9 of the box's diagonal from each, if one of a few tried is): a start for
- * cl_trim_inside_from, whose status a point on an edge would not tell. */
+/* A point of the local box, off the n edges meeting it (farther than 1e-9 of the box's diagonal
+ * from each, if one of a few tried is), written patch-local to local and in face parameters to
+ * face: a start for cl_trim_inside_from, whose status a point on an edge would not tell. */
 void cl_trim_reference(const cl_scene *s, int p, const double box[4], const int32_t *edge, int n,
-                       double local[2]);
+                       double local[2], double face[2]);
 /* Is the face point q inside the trims, given a point r whose status is r_inside and the n edges
  * (edge, 2 each) meeting a box that holds both r and q? Agrees with cl_scene_in_trim but for
  * points within rounding of an edge. */

@@ -57,10 +57,8 @@ int cl_occ_in_trim(const cl_scene *s, const cl_occluders *o, const cl_occ_node *
     cell_span(nd, 0, u, u, &i, &unused);
     cell_span(nd, 1, v, v, &j, &unused);
     const cl_occ_cell *c = o->tr_cell + nd->tr_cell + i * nd->tr_g + j;
-    const double at[4] = {u, u, v, v};
-    double fb[4];
-    cl_trim_face_box(s, p, at, fb);
-    const double q[2] = {fb[0], fb[2]};
+    double q[2];
+    cl_trim_face_point(s, p, u, v, q);
     return cl_trim_inside_from(s, o->tr_edge + 2 * c->off, c->n, c->ref, c->inside, q);
 }
 
@@ -139,18 +137,6 @@ static void *reserve(void *a, int64_t used, int64_t *cap, int64_t n, size_t size
     return q;
 }
 
-/* The point of box (patch-local) off the n edges that cl_trim_reference picks, in face
- * parameters. */
-static void reference(const cl_scene *s, int p, const double box[4], const int32_t *edge, int n,
-                      double ref[2], double local[2])
-{
-    double fb[4];
-    cl_trim_reference(s, p, box, edge, n, local);
-    const double at[4] = {local[0], local[0], local[1], local[1]};
-    cl_trim_face_box(s, p, at, fb);
-    ref[0] = fb[0], ref[1] = fb[2];
-}
-
 /* The grid of trimmed node nd (its ne edges in the builder's scratch): each cell's edges among
  * the node's, its reference point and that point's status, found from the node's own reference
  * point (whose status the whole loops give) across the node's edges alone. */
@@ -164,7 +150,7 @@ static int trim_grid(builder *b, const cl_scene *s, int p, cl_occ_node *nd, int 
     b->tr_cell = q;
     const double box[4] = {nd->u0, nd->u1, nd->v0, nd->v1};
     double nref[2], local[2];
-    reference(s, p, box, b->scratch, ne, nref, local);
+    cl_trim_reference(s, p, box, b->scratch, ne, local, nref);
     int ninside = cl_scene_in_trim(s, p, local[0], local[1]);
     int32_t *mine = b->scratch + 2 * (int64_t)ne;
     nd->tr_g = g, nd->tr_cell = b->ncell;
@@ -179,7 +165,7 @@ static int trim_grid(builder *b, const cl_scene *s, int p, cl_occ_node *nd, int 
                 return CL_ERR_NOMEM;
             b->tr_edge = q;
             cl_occ_cell *c = b->tr_cell + b->ncell++;
-            reference(s, p, cb, mine, m, c->ref, local);
+            cl_trim_reference(s, p, cb, mine, m, local, c->ref);
             c->inside = cl_trim_inside_from(s, b->scratch, ne, nref, ninside, c->ref);
             c->n = m, c->off = b->ntr;
             memcpy(b->tr_edge + 2 * b->ntr, mine, 2 * (size_t)m * sizeof(int32_t));

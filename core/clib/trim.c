@@ -34,6 +34,12 @@ int cl_trim_face_box(const cl_scene *s, int p, const double box[4], double fbox[
     return s->face[p];
 }
 
+void cl_trim_face_point(const cl_scene *s, int p, double u, double v, double q[2])
+{
+    const double *dm = s->domain + 4 * p;
+    q[0] = dm[0] + u * (dm[1] - dm[0]), q[1] = dm[2] + v * (dm[3] - dm[2]);
+}
+
 int cl_trim_edges_in_box(const cl_scene *s, int p, const double box[4], const int32_t *in, int nin,
                          int32_t *out)
 {
@@ -106,7 +112,7 @@ static double seg_dist2(const double *x, const double *a, const double *b)
 }
 
 void cl_trim_reference(const cl_scene *s, int p, const double box[4], const int32_t *edge, int n,
-                       double local[2])
+                       double local[2], double face[2])
 {
     /* the centre first, then points at golden-ratio fractions of the box: CAD trims often run
      * along iso-lines at round parameters, which the halvings' centres can lie on */
@@ -117,17 +123,15 @@ void cl_trim_reference(const cl_scene *s, int p, const double box[4], const int3
     for (int k = 0; k < 5; k++) {
         double l[2] = {box[0] + frac[k][0] * (box[1] - box[0]),
                        box[2] + frac[k][1] * (box[3] - box[2])};
-        const double at[4] = {l[0], l[0], l[1], l[1]};
-        double fb[4], far = INFINITY;
-        cl_trim_face_box(s, p, at, fb);
-        const double x[2] = {fb[0], fb[2]};
+        double x[2], fb[4], far = INFINITY;
+        cl_trim_face_point(s, p, l[0], l[1], x);
         cl_trim_face_box(s, p, box, fb);
         double lim = 1e-9 * hypot(fb[1] - fb[0], fb[3] - fb[2]);
         for (int j = 0; j < n; j++)
             far = fmin(far, seg_dist2(x, s->loop_uv + 2 * edge[2 * j],
                                       s->loop_uv + 2 * edge[2 * j + 1]));
         if (far > best)
-            best = far, local[0] = l[0], local[1] = l[1];
+            best = far, local[0] = l[0], local[1] = l[1], face[0] = x[0], face[1] = x[1];
         if (far > lim * lim)
             return;
     }

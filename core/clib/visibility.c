@@ -374,10 +374,8 @@ static void accept(const vis *v, scratch *sc, int i, double a, double b, const r
         return;
     const piece_trim *tr = v->pc_trim + i;
     if (tr->n >= 0) {
-        const double at[4] = {u, u, w, w};
-        double fb[4];
-        cl_trim_face_box(v->s, p, at, fb);
-        const double q[2] = {fb[0], fb[2]};
+        double q[2];
+        cl_trim_face_point(v->s, p, u, w, q);
         sc->count.trim_tests++, sc->count.trim_edges += tr->n;
         if (!cl_trim_inside_from(v->s, v->tr_edge + 2 * tr->off, tr->n, tr->ref, tr->inside, q)) {
             sc->count.trim_rejects++;
@@ -1004,11 +1002,8 @@ static int add_piece(vis *v, int p, const double box[4], const double *h, int n,
     if (ne >= 0) {
         /* the status of a point of the box off its edges by the whole loops: the start of each
          * hit's test */
-        double l[2], fb[4];
-        cl_trim_reference(v->s, p, box, edge, ne, l);
-        const double at[4] = {l[0], l[0], l[1], l[1]};
-        cl_trim_face_box(v->s, p, at, fb);
-        tr->ref[0] = fb[0], tr->ref[1] = fb[2];
+        double l[2];
+        cl_trim_reference(v->s, p, box, edge, ne, l, tr->ref);
         tr->inside = cl_scene_in_trim(v->s, p, l[0], l[1]);
         memcpy(v->tr_edge + 2 * v->ntr, edge, 2 * (size_t)ne * sizeof(int32_t));
         v->ntr += ne;
