@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import _shadows_util as U
+from _stability_util import elevate
 from _paths import SCENES
 
 from cylinderlight import _clib, camera, shadows, visibility
@@ -357,22 +358,6 @@ def test_vertical_ruled_face_seen_from_below():
         assert U.mismatch_distance(xs, vis, pencil) <= 2 * (x1[-1] - x0[0]) / 4000, (s, pencil)
 
 
-def elevate(net, du, dv):
-    """The same rational patch with its degrees raised to (du, dv): Q_i = i/(n+1) P_(i-1) +
-    (1 - i/(n+1)) P_i on the homogeneous points, one degree at a time in each direction."""
-    h = np.asarray(net, float)
-    for axis, target in ((0, du), (1, dv)):
-        while h.shape[axis] - 1 < target:
-            n = h.shape[axis] - 1
-            P = np.moveaxis(h, axis, 0)
-            Q = np.empty((n + 2,) + P.shape[1:])
-            Q[0], Q[n + 1] = P[0], P[n]
-            for i in range(1, n + 1):
-                Q[i] = i / (n + 1) * P[i - 1] + (1 - i / (n + 1)) * P[i]
-            h = np.moveaxis(Q, 0, axis)
-    return h
-
-
 def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
     """Above 16 control points the projection's range over a sub-patch's cut is taken from the
     convex hull of its control points seen from P (cut_projection_hull), below from every pair
@@ -381,7 +366,7 @@ def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
     to 2 tol_x, on floor points around the teapot, every row, the axis and the width's edges."""
     scene, cs, rig, *_ = teapot
     nets, _ = U.scene_nets("teapot_rows")
-    high = U.cscene_of([elevate(n, 6, 8) if n.shape[0] == 4 else n for n in nets])
+    high = U.cscene_of([elevate(elevate(n, 0, 3), 1, 5) if n.shape[0] == 4 else n for n in nets])
     worst, shadowed = 0.0, 0
     for x in np.linspace(-0.4, 0.4, 5):
         for y in np.linspace(-0.3, 0.3, 4):
