@@ -475,18 +475,6 @@ def test_point_in_loops_matches_the_c_library():
     assert np.array_equal(mine, theirs)
 
 
-def _off_edges(loops, u, v, eps=1e-9):
-    """Which of the points (u, v) lie farther than eps from every edge of the loops."""
-    q = np.stack([u, v], axis=1)[:, None, :]
-    far = np.ones(len(u), bool)
-    for lp in loops:
-        a, b = lp, np.roll(lp, -1, axis=0)
-        e = b - a
-        t = np.clip(((q - a) * e).sum(-1) / (e * e).sum(-1), 0, 1)
-        far &= (np.linalg.norm(q - (a + t[..., None] * e), axis=-1) > eps).all(axis=1)
-    return far
-
-
 @pytest.mark.parametrize("surface", ["flat", "curved"])
 def test_the_shadow_stages_trim_grids_agree_with_the_loops(surface):
     """The shadow stage tests a point of a trimmed sub-patch against the few loop edges of its
@@ -518,7 +506,7 @@ def test_the_shadow_stages_trim_grids_agree_with_the_loops(surface):
     r = 0.3 + 0.02 * np.cos(37 * ring) + rng.normal(0, 2e-3, ring.size)
     u = np.concatenate([u, 0.5 + r * np.cos(ring)])
     v = np.concatenate([v, 0.5 + r * np.sin(ring)])
-    keep = _off_edges(loops, u, v)
+    keep = trims.distance_to_loops(loops, u, v) > 1e-9  # off the edges
     u, v = u[keep], v[keep]
     mine = trims.point_in_loops(loops, u, v)
     with CScene(ps) as scene:
