@@ -707,7 +707,10 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         double arcs = 0.0;
         if (rc == CL_OK)
             rc = end_arcs(&c, rho, t, &arcs);
-        out->light[0] += arcs;
+        /* occlusion only takes light away: the row's light lies between none and its unshadowed
+         * light, which the end arcs' correction (an estimate from the lines' ends) can overshoot
+         * where P sees almost nothing of the row */
+        out->light[0] = fmin(fmax(out->light[0] + arcs, 0.0), out->scale[0]);
         if (rc == CL_OK && spec_row)
             rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
         if (c.arc_at != c.arc_buf)
