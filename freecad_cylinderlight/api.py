@@ -364,23 +364,30 @@ def render(doc_or_shapes, rig=None, camera=None, settings=None, on_progress=None
 def place_lamps(doc_or_study, camera=None, width=240, height=None):
     """Add LampRig objects where the paper's sec. 6.1 puts C-planes: the mirror rays of the
     visible surface (a visibility pass at width x height, no shading) are counted on a reference
-    plane above the model, and rigs cover where the count is high (cylinderlight.placement). The
-    document's first rig, if any, gives tube sizes and luminance. Returns (rigs, figures); the
-    caller owns the transaction."""
-    from cylinderlight.placement import place
+    plane above the model, and rigs cover where the count is high (cylinderlight.placement); where
+    that plane would catch too few of them (a vertical part), the rigs of a light tunnel fitted to
+    the view, as the "Place lamps" command does (placement_command.placement_or_tunnel). The
+    document's first rig, if any, gives tube sizes and luminance. Returns (rigs, figures): the
+    placement's figures, or the tunnel's under "tunnel" (with "rigs"); the study is not changed
+    and the caller owns the transaction."""
+    from cylinderlight.placement import rig_in_units
     from cylinderlight.scene import Scene
+    from .placement_command import placement_or_tunnel
     from .rig import make_rig, rig_values
     settings = {"width": int(width)}
     if height:
         settings["height"] = int(height)
     job = prepare(doc_or_study, camera=camera, settings=settings)
-    proposal = place(Scene.from_dict(job.scene, name="study"))
+    scene = Scene.from_dict(job.scene, name="study")
+    proposal, fit = placement_or_tunnel(scene)
     doc = doc_or_study.Document if is_study(doc_or_study) else doc_or_study
     rigs = []
-    for r in proposal.rigs_in_units(1e-3):  # the document's unit is mm
-        placement, values = rig_values(r)
+    for r in proposal.rigs if proposal is not None else fit.rigs:
+        placement, values = rig_values(rig_in_units(r, scene.unit_m))
         rigs.append(make_rig(doc, "PlacedRig", placement, **values))
-    return rigs, proposal.figures
+    figures = proposal.figures if proposal is not None else {"rigs": len(rigs),
+                                                             "tunnel": fit.details}
+    return rigs, figures
 
 
 def batch(parts, out_dir, scheduler=None, workers=2, resume=False, defaults=None, **overrides):

@@ -12,23 +12,6 @@ import re
 import FreeCAD
 
 
-def rig_placement_values(rig):
-    """(Placement, LampRig property values) of a scene-format rig dict in mm: the Placement's
-    local x is the tube axis, local y the row direction, local z = axis x across the lit side."""
-    f = rig["frame"]
-    x, y = FreeCAD.Vector(*f["axis"]), FreeCAD.Vector(*f["across"])
-    x.normalize()
-    y.normalize()
-    z = x.cross(y)
-    m = FreeCAD.Matrix(x.x, y.x, z.x, 0, x.y, y.y, z.y, 0, x.z, y.z, z.z, 0, 0, 0, 0, 1)
-    placement = FreeCAD.Placement(FreeCAD.Vector(*f["origin"]), FreeCAD.Rotation(m))
-    values = {"Rows": int(rig["rows"]), "RowPitch": float(rig["row_pitch"]),
-              "TubesPerRow": int(rig["tubes_per_row"]), "TubeLength": float(rig["tube_length"]),
-              "TubeGap": float(rig.get("tube_gap", 0.0)), "Diameter": float(rig["diameter"]),
-              "Photometry": "Luminance", "Luminance": float(rig["luminance"])}
-    return placement, values
-
-
 def hitmap_path(doc, study=None):
     """Where the hit map picture of a placement goes: beside the study's results."""
     from .study import results_dir
@@ -52,7 +35,7 @@ def place_lamps(doc, study=None, camera=None, options=None, replace=True):
     from cylinderlight.scene import Scene
 
     from . import api
-    from .rig import make_rig
+    from .rig import make_rig, rig_values
     from .study import make_study
 
     job = api.prepare(study if study is not None else doc, camera=camera)
@@ -67,7 +50,7 @@ def place_lamps(doc, study=None, camera=None, options=None, replace=True):
     try:
         objs = []
         for r in [placement.rig_in_units(r, scene.unit_m) for r in rigs]:
-            pl, values = rig_placement_values(r)
+            pl, values = rig_values(r)
             objs.append(make_rig(doc, "PlacedRig", placement=pl, **values))
         if replace and study is None:
             study = make_study(doc)

@@ -93,6 +93,21 @@ def test_place_lamps_falls_back_to_the_tunnel_for_a_vertical_part(doc):
     assert not [o for o in doc.Objects if is_rig(o)] and st.LampSource == "Fitted tunnel"
 
 
+def test_the_macro_api_places_the_same_tunnel_and_leaves_the_study_alone(doc):
+    """api.place_lamps (a macro's call) falls back to the tunnel as the command does: its rigs
+    light the vertical part (coverage counted with FreeCAD's normals), and the study keeps its
+    lamp source."""
+    blade = vertical_panel(doc)
+    st = studymod.make_study(doc)
+    st.DefaultMaterial = BLACK_PAINT
+    rigs, figures = api.place_lamps(st, camera=CAMERA, width=60, height=80)
+    assert rigs and figures["rigs"] == len(rigs) and figures["tunnel"]["coverage"] >= 0.95
+    assert st.LampSource == "Fitted tunnel" and not list(st.Rigs)
+    st.Rigs, st.LampSource = rigs, "Lamp rigs"
+    res = api.render(st, camera=CAMERA, settings={"shadows": False, "antialias": 1})
+    assert freecad_coverage(res, blade.Shape, [rig_dict(r) for r in rigs]) >= 0.95
+
+
 def test_freeze_lights_makes_the_tunnel_rigs(doc):
     blade = vertical_panel(doc)
     st = studymod.make_study(doc)

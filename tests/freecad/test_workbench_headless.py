@@ -431,20 +431,32 @@ def test_preview_is_half_size_without_shadows_and_at_least_as_bright(saved):
 
 def test_placed_lamps_become_rigs(saved):
     """Place lamps (the paper's sec. 6.1): the proposed rigs become LampRig objects whose
-    scene-format rigs are the proposal's, in the document's mm, tubes sized like the first rig."""
+    scene-format rigs are the proposal's, in the document's mm, tubes sized like the first rig;
+    where the proposal's rigs would catch too few mirror rays (below TUNNEL_BELOW of them), the
+    fitted tunnel's rigs instead, as the command does."""
+    from cylinderlight import placement, tunnel
     from cylinderlight.placement import place
     from cylinderlight.scene import Scene
+    from freecad_cylinderlight.placement_command import TUNNEL_BELOW
     doc, expected, _ = saved
     st = doc.getObject("Study")
-    proposal = place(Scene.from_dict(api.prepare(st, settings={"width": 48, "height": 36}).scene))
+    scene = Scene.from_dict(api.prepare(st, settings={"width": 48, "height": 36}).scene)
+    proposal = place(scene)
+    if proposal.figures["fraction_in_footprint"] >= TUNNEL_BELOW:
+        want, diameter = proposal.rigs_in_units(1e-3), expected["rig"]["diameter"]
+    else:
+        hits, cam = tunnel.fit_hits(scene, scene.camera)
+        fit = tunnel.fit(scene, tunnel.spec_from_dict({"fit": "tunnel"}, 0), cam, hits)
+        want, diameter = [placement.rig_in_units(r, 1e-3) for r in fit.rigs], None
     before = set(doc.Objects)
     rigs, fig = api.place_lamps(st, width=48, height=36)
     try:
-        assert rigs and fig["rigs"] == len(rigs) and set(doc.Objects) - before == set(rigs)
-        for obj, r in zip(rigs, proposal.rigs_in_units(1e-3)):
+        assert rigs and fig["rigs"] == len(rigs) == len(want)
+        assert set(doc.Objects) - before == set(rigs)
+        for obj, r in zip(rigs, want):
             d = rig.rig_dict(obj)
             np.testing.assert_allclose(d["frame"]["origin"], r["frame"]["origin"], atol=1e-6)
-            assert d["diameter"] == pytest.approx(expected["rig"]["diameter"], rel=1e-6)
+            assert d["diameter"] == pytest.approx(diameter or r["diameter"], rel=1e-6)
     finally:
         for obj in rigs:
             doc.removeObject(obj.Name)
