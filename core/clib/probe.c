@@ -196,6 +196,30 @@ int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
     return rc;
 }
 
+int cl_probe_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
+                       const double N[3], int32_t *clear, char *err, int errlen)
+{
+    int rc = cl_check_shadow_point(scene, rig, row, P, N, -1, 1.0, err, errlen);
+    if (rc != CL_OK)
+        return rc;
+    if (rig->ntubes < 1)
+        return cl_fail(err, errlen, CL_ERR_ARG, "the rig has no tube");
+    if (!clear)
+        return cl_fail(err, errlen, CL_ERR_ARG, "the result pointer is NULL");
+    double u[2], t[2];
+    *clear = 0;
+    if (cl_penumbra_span(rig, row, P, N, u, t) != 1)
+        return CL_OK;
+    int32_t *cand = malloc((size_t)(scene->npatches > 0 ? scene->npatches : 1) * sizeof *cand);
+    if (!cand)
+        return cl_fail(err, errlen, CL_ERR_NOMEM, "out of memory");
+    int32_t ncand = cl_shadow_candidates(scene, rig, P, N, cand, scene->npatches);
+    if (ncand >= 0)
+        *clear = cl_row_clear(scene, rig, row, P, N, u, t, cand, ncand);
+    free(cand);
+    return CL_OK;
+}
+
 int cl_probe_penumbra_span(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                            double u[2], double t[2], int32_t *seen, char *err, int errlen)
 {

@@ -112,6 +112,22 @@ static int32_t drop_slivers(double *iv, int32_t niv, double x0, double x1)
     return m;
 }
 
+/* The shadow stage gives its parts in the axis coordinates of P's C-plane system shifted back,
+ * so a part that ends at a tube's end can miss it by a rounding: such ends are set to the tube's
+ * own, so that a tube seen whole is known to be (wholly_visible, the tube memos). */
+static void snap_tube_ends(const cl_rig *rig, double *iv, int32_t niv)
+{
+    for (int32_t i = 0, k = 0; i < 2 * niv; i++) {
+        double eps = 1e-12 * (rig->tube_x1[k] - rig->tube_x0[k]);
+        while (k + 1 < rig->ntubes && iv[i] > rig->tube_x1[k] + eps)
+            k++, eps = 1e-12 * (rig->tube_x1[k] - rig->tube_x0[k]);
+        if (fabs(iv[i] - rig->tube_x0[k]) <= eps)
+            iv[i] = rig->tube_x0[k];
+        else if (fabs(iv[i] - rig->tube_x1[k]) <= eps)
+            iv[i] = rig->tube_x1[k];
+    }
+}
+
 static void add_stats(cl_shade_stats *to, const cl_shade_stats *from)
 {
     int64_t *t = (int64_t *)to;
@@ -420,6 +436,7 @@ static int line_light(void *ctx, double t, double out[2])
         return niv;
     c->lines++;
     niv = drop_slivers(iv, niv, pr->x0, pr->x1);
+    snap_tube_ends(c->rig, iv, niv);
     int whole = wholly_visible(c->rig, iv, niv);
     c->whole = c->whole && whole;
     if (c->arcs) {
@@ -677,6 +694,15 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         return;
     }
     c.unshadowed = NULL, c.memo[0].n = c.memo[1].n = 0;
+    if (rc > 0 && cl_row_clear(job->scene, rig, row, pr->P, pr->N, c.u, t, pr->cand,
+                               pr->ncand)) {
+        /* no candidate reaches the wedge of the row's lines: each would see every tube whole */
+        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1],
+                       NULL);
+        out->scale[0] = out->light[0], out->scale[1] = out->light[1];
+        st->rows_unshadowed++;
+        return;
+    }
     if (rc > 0) {
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1],
                        c.memo);

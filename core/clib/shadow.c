@@ -188,6 +188,7 @@ typedef struct {
      * every candidate's coarse crossings are in the cover */
     int defer, ndefer;
     struct deferred *deferred;
+    int pencil; /* the method is CL_SHADOW_PENCIL (else the reference, CL_SHADOW_CLIP) */
     /* the pair's sector when this line keeps to it (else NULL): the walk clips the candidates
      * (not P's own patch) to its wedge and records where it stops */
     cl_shadow_sector *sec;
@@ -1633,16 +1634,78 @@ static int line_box(const line_ctx *c, const double lo[3], const double hi[3])
            !box_outside(c->tri, 4, lo, hi);
 }
 
+/* A patch whose stored root is this flat (times the scene size) is a parallelogram: its corners'
+ * bilinear patch with no twist (cl_occ_twist), and the surface on it */
+#define PLANAR_FLAT 1e-12
+
+/* The occlusion of a parallelogram patch (untrimmed, its root within PLANAR_FLAT of its corners'
+ * bilinear patch: a wall, a desk's face), exactly: the scan plane meets it (convex, planar) in the
+ * segment between the crossings of two of its edges, which clipped to the wedge (between P and
+ * the row, in front of the tangent plane, Z > 0) projects from P onto the interval between its
+ * ends' projections. Not for a patch within the ball about P where crossings are ignored (P on
+ * it or next to it: the walk's acne rules hold there), nor for one whose corner lies on the scan
+ * plane to rounding (an edge or the whole face in it). Returns 1 when done. */
+static int planar_occlusion(line_ctx *c, int p, double near)
+{
+    const cl_occluders *T = c->s->occ;
+    double eps = PLANAR_FLAT * c->s->size;
+    if (T->root[p] < 0)
+        return 0;
+    const cl_occ_node *rn = T->node + T->root[p];
+    if (rn->trimmed || !(rn->flat <= eps))
+        return 0;
+    double d2 = 0.0, dc[4], Q[2][3];
+    for (int m = 0; m < 3; m++) {
+        double g = maxd(maxd(rn->lo[m] - c->P[m], c->P[m] - rn->hi[m]), 0.0);
+        d2 += g * g;
+    }
+    if (!(d2 > near * near))
+        return 0;
+    for (int k = 0; k < 4; k++)
+        if (!(fabs(dc[k] = pl_at(&c->pd, rn->C[k])) > eps))
+            return 0;
+    int n = 0;
+    for (int e = 0; e < 4; e++) {
+        int a = e, b = (e + 1) & 3;
+        if ((dc[a] > 0.0) == (dc[b] > 0.0))
+            continue;
+        if (n == 2)
+            return 0; /* not convex after all */
+        double t = dc[a] / (dc[a] - dc[b]);
+        for (int m = 0; m < 3; m++)
+            Q[n][m] = rn->C[a][m] + t * (rn->C[b][m] - rn->C[a][m]);
+        n++;
+    }
+    c->nodes++;
+    double t0, t1;
+    if (n < 2 || !clip_segment(c->tri, 5, Q[0], Q[1], &t0, &t1))
+        return 1;
+    double x[2];
+    for (int k = 0; k < 2; k++) {
+        double t = k ? t1 : t0, q[3];
+        for (int m = 0; m < 3; m++)
+            q[m] = Q[0][m] + t * (Q[1][m] - Q[0][m]);
+        x[k] = c->z0 * pl_at(&c->px, q) / pl_at(&c->pz, q);
+    }
+    double a = maxd(mind(x[0], x[1]), c->xa), b = mind(maxd(x[0], x[1]), c->xb);
+    if (b > a)
+        cover_add(&c->cv, a, b);
+    return 1;
+}
+
 /* Patch p's share of the line's occlusion: (1) its bounds against the pyramid over the C-plane,
  * eq. (4), when pyr is given (the caller did not do it per rig), (2) against the row's wedge,
- * (3) Bezier clipping down its hierarchy. Returns 1 when nothing more is to be done (the line is
- * hidden, or the occluded set overflowed). */
+ * (3) a parallelogram exactly (the pencil method), else Bezier clipping down its hierarchy.
+ * Returns 1 when nothing more is to be done (the line is hidden, or the occluded set
+ * overflowed). */
 static int line_patch(line_ctx *c, int p, const plane *pyr, int32_t self_patch)
 {
     const double *lo = c->s->lo + 3 * p, *hi = c->s->hi + 3 * p;
     if ((pyr && box_outside(pyr, 6, lo, hi)) || !line_box(c, lo, hi))
         return 0;
-    patch_occlusion(c, p, (p == self_patch ? NEAR_SELF : NEAR_P) * c->s->size, p == self_patch);
+    double near = (p == self_patch ? NEAR_SELF : NEAR_P) * c->s->size;
+    if (!c->pencil || !planar_occlusion(c, p, near))
+        patch_occlusion(c, p, near, p == self_patch);
     return c->cv.overflow || c->cv.full;
 }
 
@@ -1881,6 +1944,102 @@ static void point_frame(cl_self_hint *hint, const cl_scene *scene, const cl_rig 
     }
 }
 
+/* The tubes' axis coordinates [x0, x1] (local X) wholly in front of P's tangent plane on the
+ * line at (ys, z0): N . (T(X) - P) = a X + b > 0 there with a margin for rounding (the line's own
+ * clipping at -b / a then leaves them whole). */
+static int tubes_in_front(const cl_rig *rig, const double Nu[3], double ys, double z0, double x0,
+                          double x1)
+{
+    double a = dot3(rig->axis, Nu);
+    double b = ys * dot3(rig->across, Nu) - z0 * dot3(rig->normal, Nu);
+    double m = 1e-9 * (fabs(a) * maxd(fabs(x0), fabs(x1)) + fabs(b));
+    return a * x0 + b > m && a * x1 + b > m;
+}
+
+/* The plane through a, b, c with a gradient of unit length, positive on the side of `in`, moved
+ * out by margin; 0 when the three points lie on one line. */
+static int face_plane(const double a[3], const double b[3], const double c[3],
+                      const double in[3], double margin, plane *out)
+{
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {c[0] - a[0], c[1] - a[1],
+                                                                   c[2] - a[2]};
+    cross3(u, v, out->a);
+    double l = sqrt(dot3(out->a, out->a));
+    if (!(l > 0.0))
+        return 0;
+    for (int k = 0; k < 3; k++)
+        out->a[k] /= l;
+    out->e = -dot3(out->a, a);
+    if (pl_at(out, in) < 0.0) {
+        for (int k = 0; k < 3; k++)
+            out->a[k] = -out->a[k];
+        out->e = -out->e;
+    }
+    out->e += margin;
+    return 1;
+}
+
+int cl_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
+                 const double N[3], const double u[2], const double t[2], const int32_t *cand,
+                 int32_t ncand)
+{
+    double Nu[3];
+    if (!cand || ncand < 0 || check_point(scene, P, N, Nu) || check_rig(rig, row) ||
+        rig->ntubes < 1 || !(t[1] >= t[0]) || !isfinite(t[0]) || !isfinite(t[1]))
+        return 0;
+    double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
+    double ox = dot3(o, rig->axis), oy = dot3(o, rig->across) + rig->row_offset[row];
+    double z0r = -dot3(o, rig->normal), x[2] = {rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1]};
+    /* the corners of the lines at both ends of the span, V[2 k + e]: line k at tube end x[e]
+     * (the lines between lie on the strip between them) */
+    double V[4][3], lo[3], hi[3], mid[3];
+    for (int k = 0; k < 2; k++) {
+        double dy = u[0] * t[k], dz = u[1] * t[k], ys = oy + dy, z0 = z0r - dz;
+        if (!(z0 > 0.0) || !tubes_in_front(rig, Nu, ys, z0, x[0] + ox, x[1] + ox))
+            return 0;
+        for (int e = 0; e < 2; e++)
+            for (int m = 0; m < 3; m++)
+                V[2 * k + e][m] = rig->origin[m] + (rig->row_offset[row] + dy) * rig->across[m] +
+                                  dz * rig->normal[m] + x[e] * rig->axis[m];
+    }
+    /* everything that can hide a part of a line lies in the triangle of P and the line, so in
+     * the pyramid of apex P over the strip: its bounds and its faces (moved out for rounding)
+     * against each candidate's box, with P's tangent plane and Z > 0 as the lines take them */
+    for (int m = 0; m < 3; m++) {
+        lo[m] = hi[m] = P[m], mid[m] = 0.2 * P[m];
+        for (int v = 0; v < 4; v++)
+            lo[m] = mind(lo[m], V[v][m]), hi[m] = maxd(hi[m], V[v][m]), mid[m] += 0.2 * V[v][m];
+    }
+    double margin = 1e-9 * scene->size;
+    plane fence[7];
+    int nf = 0;
+    static const int faces[5][3] = {{0, 1, 4}, {2, 3, 4}, {0, 2, 4}, {1, 3, 4}, {0, 1, 2}};
+    for (int f = 0; f < 5; f++) {
+        const double *q[3];
+        for (int j = 0; j < 3; j++)
+            q[j] = faces[f][j] == 4 ? P : V[faces[f][j]];
+        nf += face_plane(q[0], q[1], q[2], mid, margin, &fence[nf]);
+    }
+    for (int k = 0; k < 3; k++)
+        fence[nf].a[k] = Nu[k];
+    fence[nf++].e = -dot3(Nu, P) - FRONT_EPS * scene->size;
+    for (int k = 0; k < 3; k++) /* Z > 0 as the lines' (point_frame's zpos): Z = -normal.(q - P) */
+        fence[nf].a[k] = -rig->normal[k];
+    fence[nf++].e = dot3(rig->normal, P) - 1e-12 * scene->size;
+    for (int32_t k = 0; k < ncand; k++) {
+        int32_t p = cand[k];
+        if (p < 0 || p >= scene->npatches)
+            return 0;
+        const double *blo = scene->lo + 3 * p, *bhi = scene->hi + 3 * p;
+        int apart = 0;
+        for (int m = 0; m < 3 && !apart; m++)
+            apart = blo[m] > hi[m] + margin || bhi[m] < lo[m] - margin;
+        if (!apart && !box_outside(fence, nf, blo, bhi))
+            return 0;
+    }
+    return 1;
+}
+
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
@@ -1911,7 +2070,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.nodes = 0;
     c.hint = hint;
     deferred waiting[MAX_DEFER];
-    c.defer = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    c.defer = c.pencil = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
     plane zpos;
     point_frame(hint, scene, rig, P, Nu, pyr, &z0r, &c.px, &c.pz, &zpos);
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};

@@ -249,7 +249,7 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     vis_stats = {}
     hits = watch.run("visibility", visibility.trace, cscene, ccam, aa=aa,
                      threads=settings["threads"], on_progress=stage_progress("visibility"),
-                     cancel_event=cancel_event, stats=vis_stats)
+                     cancel_event=cancel_event, stats=vis_stats, derivatives=False)
     # the lamp entries {"fit": "tunnel"} become rigs fitted to this view (tunnel.py)
     scene, fits = watch.run("fit", tunnel.resolve, scene, hits, cam)
     if fits:  # with the fitted rigs' rows too
