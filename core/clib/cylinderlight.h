@@ -444,7 +444,7 @@ CL_API int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32
 
 /* Does every line across the width of row `row` that P sees (cl_probe_penumbra_span) see every
  * tube whole, as shown by the boxes of the candidates (cl_probe_shadow_candidates) against the
- * pyramid of P over the lines (shadow.h, cl_row_clear)? *clear 1: yes, so cl_shade takes the
+ * pyramid of P over the lines (shadow.h, cl_row_candidates)? *clear 1: yes, so cl_shade takes the
  * row's unshadowed light without a line; 0: not shown (a candidate's box reaches the pyramid,
  * a tube crosses P's tangent plane, or P sees none of the width). */
 CL_API int cl_probe_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row,

@@ -210,12 +210,13 @@ int cl_probe_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, co
     *clear = 0;
     if (cl_penumbra_span(rig, row, P, N, u, t) != 1)
         return CL_OK;
-    int32_t *cand = malloc((size_t)(scene->npatches > 0 ? scene->npatches : 1) * sizeof *cand);
+    int32_t n = scene->npatches > 0 ? scene->npatches : 1;
+    int32_t *cand = malloc(2 * (size_t)n * sizeof *cand); /* the candidates, and the row's */
     if (!cand)
         return cl_fail(err, errlen, CL_ERR_NOMEM, "out of memory");
     int32_t ncand = cl_shadow_candidates(scene, rig, P, N, cand, scene->npatches);
     if (ncand >= 0)
-        *clear = cl_row_clear(scene, rig, row, P, N, u, t, cand, ncand);
+        *clear = cl_row_candidates(scene, rig, row, P, N, u, t, cand, ncand, cand + n) == 0;
     free(cand);
     return CL_OK;
 }

@@ -694,15 +694,22 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         return;
     }
     c.unshadowed = NULL, c.memo[0].n = c.memo[1].n = 0;
-    if (rc > 0 && cl_row_clear(job->scene, rig, row, pr->P, pr->N, c.u, t, pr->cand,
-                               pr->ncand)) {
-        /* no candidate reaches the wedge of the row's lines: each would see every tube whole */
+    /* the lines test only the candidates that reach the pyramid of P over them; none: each
+     * line would see every tube whole */
+    int32_t near[MAX_CAND];
+    point_rig own = *pr;
+    int32_t nnear = rc > 0 && pr->cand ? cl_row_candidates(job->scene, rig, row, pr->P, pr->N,
+                                                           c.u, t, pr->cand, pr->ncand, near)
+                                       : -1;
+    if (nnear == 0) {
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1],
                        NULL);
         out->scale[0] = out->light[0], out->scale[1] = out->light[1];
         st->rows_unshadowed++;
         return;
     }
+    if (nnear > 0)
+        own.cand = near, own.ncand = nnear, c.pr = &own;
     if (rc > 0) {
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1],
                        c.memo);

@@ -225,8 +225,9 @@ typedef struct deferred {
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
  * unit gradient (so its values are distances). */
-static plane local_plane(const cl_rig *rig, const double P[3], double alpha, double beta,
-                         double gamma, double c)
+static inline __attribute__((always_inline)) plane
+local_plane(const cl_rig *rig, const double P[3], double alpha, double beta, double gamma,
+            double c)
 {
     plane p;
     for (int k = 0; k < 3; k++)
@@ -1979,14 +1980,14 @@ static int face_plane(const double a[3], const double b[3], const double c[3],
     return 1;
 }
 
-int cl_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
-                 const double N[3], const double u[2], const double t[2], const int32_t *cand,
-                 int32_t ncand)
+int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
+                          const double N[3], const double u[2], const double t[2],
+                          const int32_t *cand, int32_t ncand, int32_t *out)
 {
     double Nu[3];
-    if (!cand || ncand < 0 || check_point(scene, P, N, Nu) || check_rig(rig, row) ||
+    if (!cand || ncand < 0 || !out || check_point(scene, P, N, Nu) || check_rig(rig, row) ||
         rig->ntubes < 1 || !(t[1] >= t[0]) || !isfinite(t[0]) || !isfinite(t[1]))
-        return 0;
+        return -1;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis), oy = dot3(o, rig->across) + rig->row_offset[row];
     double z0r = -dot3(o, rig->normal), x[2] = {rig->tube_x0[0], rig->tube_x1[rig->ntubes - 1]};
@@ -1996,7 +1997,7 @@ int cl_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const do
     for (int k = 0; k < 2; k++) {
         double dy = u[0] * t[k], dz = u[1] * t[k], ys = oy + dy, z0 = z0r - dz;
         if (!(z0 > 0.0) || !tubes_in_front(rig, Nu, ys, z0, x[0] + ox, x[1] + ox))
-            return 0;
+            return -1;
         for (int e = 0; e < 2; e++)
             for (int m = 0; m < 3; m++)
                 V[2 * k + e][m] = rig->origin[m] + (rig->row_offset[row] + dy) * rig->across[m] +
@@ -2026,18 +2027,19 @@ int cl_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const do
     for (int k = 0; k < 3; k++) /* Z > 0 as the lines' (point_frame's zpos): Z = -normal.(q - P) */
         fence[nf].a[k] = -rig->normal[k];
     fence[nf++].e = dot3(rig->normal, P) - 1e-12 * scene->size;
+    int32_t n = 0;
     for (int32_t k = 0; k < ncand; k++) {
         int32_t p = cand[k];
         if (p < 0 || p >= scene->npatches)
-            return 0;
+            return -1;
         const double *blo = scene->lo + 3 * p, *bhi = scene->hi + 3 * p;
         int apart = 0;
         for (int m = 0; m < 3 && !apart; m++)
             apart = blo[m] > hi[m] + margin || bhi[m] < lo[m] - margin;
         if (!apart && !box_outside(fence, nf, blo, bhi))
-            return 0;
+            out[n++] = p;
     }
-    return 1;
+    return n;
 }
 
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,

@@ -117,15 +117,17 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
                              int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
                              int32_t method, cl_shadow_sector *sector);
 
-/* Does every line at offsets t[0] .. t[1] along u across row `row` (cl_penumbra_span) see every
- * tube whole from P? So when the tubes lie in front of P's tangent plane on those lines and the
- * box of no candidate (cl_shadow_candidates' cand[0..ncand-1]) meets the wedge of their scan
- * planes in front of it: nothing can hide any part of them, and the row's light is its
- * unshadowed light without a line. 1 when so; 0 when not, or not known (bad arguments, cand
- * NULL). */
-int cl_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
-                 const double N[3], const double u[2], const double t[2], const int32_t *cand,
-                 int32_t ncand);
+/* The candidates (cl_shadow_candidates' cand[0..ncand-1], in their order) that may hide a part of
+ * a line at offsets t[0] .. t[1] along u across row `row` (cl_penumbra_span) from P: those whose
+ * box meets the pyramid of apex P over the strip of those lines, in front of P's tangent plane
+ * (everything that hides a part of a line lies in the triangle of P and the line). Written to out
+ * (capacity ncand); returns their count, 0 when no line can be shadowed (the row's light is its
+ * unshadowed light, without a line), or -1 when not known (the tubes cross P's tangent plane on
+ * those lines, bad arguments): then every candidate is to be tested. The lines find the same
+ * parts from these as from all of cand. */
+int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
+                          const double N[3], const double u[2], const double t[2],
+                          const int32_t *cand, int32_t ncand, int32_t *out);
 
 /* cl_line_visible by the given method (CL_SHADOW_PENCIL or CL_SHADOW_CLIP, cylinderlight.h;
  * cl_line_visible and cl_row_visible use the pencil method): both find each end to the same

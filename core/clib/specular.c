@@ -230,7 +230,8 @@ typedef struct {
 typedef struct {
     double s;          /* R . inward unit normal of the edge's plane (P, edge) */
     double m[3];       /* that normal */
-    double theta;      /* arc length of the edge */
+    double theta;      /* arc length of the edge (the contour method's: spoly_make's azimuths) */
+    double sin_t, cos_t; /* its sine and cosine (|ua x ub| and ua . ub) */
     double a, b;       /* R . start, R . t (t: unit tangent at the start, toward the end) */
     double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta] */
     double cb;         /* R . end */
@@ -275,9 +276,9 @@ static double arc_sweep(const end_circle *c, const double R[3], double t1, doubl
 
 /* Builds the spherical polygon from the outline vertices V (from P, in order; arc NULL: all edges
  * straight, else arc/ta/tb per edge as in outline, ends the circles). azimuths: also the edges'
- * psi0 and dphi, which only the contour method reads (Arvo's moments take the edges' cosines
- * alone: two atan2 calls an edge fewer). Returns the number of edges kept (0: nothing to
- * integrate). */
+ * theta, psi0 and dphi, which only the contour method reads (Arvo's moments take the edges'
+ * cosines and the sine and cosine of theta alone: three atan2 calls an edge fewer). Returns the
+ * number of edges kept (0: nothing to integrate). */
 static int spoly_make(const double (*V)[3], const int *arc, const double *ta, const double *tb,
                       int nv, const end_circle *ends, const double R[3], int azimuths, spoly *sp)
 {
@@ -364,7 +365,7 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
             e->m[k] = sig * g[k]; /* sig = +-1: (sig cr) / sinT exactly */
         }
         cross3(g, ua, t);
-        e->theta = atan2(sinT, cosT);
+        e->sin_t = sinT, e->cos_t = cosT;
         e->s = dot3(R, e->m);
         e->a = dot3(R, ua);
         e->b = dot3(R, t);
@@ -373,6 +374,7 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         ne++;
         if (!azimuths)
             continue;
+        e->theta = atan2(sinT, cosT);
         e->psi0 = atan2(e->b, e->a);
         /* keep the copy of psi0 nearest the arc's middle, so the lobe's core is one interval */
         if (e->psi0 - 0.5 * e->theta > M_PI)
@@ -552,9 +554,12 @@ static double mass_contour(const spoly *sp, lobe_ctx *lc)
 static double solid_angle(const spoly *sp_u)
 {
     int m = sp_u->nu;
-    /* Van Oosterom and Strackee over the fan from u0 (all triangles of a convex polygon have the
-     * same orientation, so the magnitudes add). */
-    double om = 0.0;
+    /* Van Oosterom and Strackee over the fan from u0: each triangle's half solid angle is the
+     * argument of den + i num. All triangles of a convex polygon have the same orientation, so
+     * the magnitudes add, and the polygon lies in a hemisphere (clipped to P's tangent plane):
+     * their sum is below pi, the argument of the product of those numbers (one atan2 call, not
+     * one a triangle; each factor scaled to keep the product in range). */
+    double re = 1.0, im = 0.0;
     const double *u0 = sp_u->u[0];
     for (int i = 1; i + 1 < m; i++) {
         const double *a = sp_u->u[i], *b = sp_u->u[i + 1];
@@ -562,9 +567,13 @@ static double solid_angle(const spoly *sp_u)
         cross3(a, b, c);
         double num = dot3(u0, c);
         double den = 1.0 + dot3(u0, a) + dot3(a, b) + dot3(b, u0);
-        om += 2.0 * atan2(num, den);
+        double x = re * den - im * num, y = re * num + im * den;
+        double big = fmax(fabs(x), fabs(y));
+        if (!(big > 0.0))
+            continue; /* a degenerate triangle: no angle */
+        re = x / big, im = y / big;
     }
-    return fabs(om);
+    return fabs(2.0 * atan2(im, re));
 }
 
 typedef double v2d __attribute__((vector_size(16))); /* two lanes (GCC and Clang vectors) */
@@ -588,8 +597,8 @@ static double mass_arvo(const spoly *sp, int n)
         ga2[i] = ga * ga;
         gb2[i] = gb * gb;
         ha[i] = -e->b;
-        hb[i] = e->a * sin(e->theta) - e->b * cos(e->theta);
-        E[i] = (m0 == 1) ? e->theta : hb[i] - ha[i];
+        hb[i] = e->a * e->sin_t - e->b * e->cos_t;
+        E[i] = (m0 == 1) ? atan2(e->sin_t, e->cos_t) : hb[i] - ha[i];
         gpa[i] = (m0 == 1) ? ga : ga2[i]; /* g^m at the ends, for the step after m0 */
         gpb[i] = (m0 == 1) ? gb : gb2[i];
         S += s[i] * E[i];
