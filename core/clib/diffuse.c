@@ -372,7 +372,10 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
         double m[3];
         for (int k = 0; k < 3; k++)
             rv->u[i][k] = o[i][k] - rv->w[k];
-        rv->rho[i] = sqrt(dot3(rv->u[i], rv->u[i]));
+        /* the true cylinder's silhouette lines are tangent to it: both at sqrt(D^2 - r^2) from
+         * P (as one value, so that piece_sum finds their common angle once) */
+        rv->rho[i] = rv->cos_phi0 > 0.0 ? sqrt((rv->D - rv->r) * (rv->D + rv->r))
+                                        : sqrt(dot3(rv->u[i], rv->u[i]));
         cross3(rv->u[i], rv->a, m);
         rv->cosd[i] = rv->rho[i] > 0.0 ? dot3(rv->N, m) / rv->rho[i] : 0.0;
         rv->hu[i] = dot3(rv->N, rv->u[i]);
@@ -415,11 +418,11 @@ static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double
                 (!arc0 || c0 - rv->harc > 0.0) && (!arc1 || c1 - rv->harc > 0.0);
     if (front) {
         /* all in front (the common case): eq. (2) with the row's plane normals, then the ends */
-        double dt = t1 - t0, tt = t0 * t1, sum = 0.0;
+        double dt = t1 - t0, tt = t0 * t1, sum = 0.0, y = 0.0, ang = 0.0;
         for (int k = 0; k < 2; k++) {
-            double y = dt * rv->rho[k];
-            sum += (k ? -rv->cosd[k] : rv->cosd[k]) * y *
-                   angle_over(y, rv->rho[k] * rv->rho[k] + tt);
+            if (k == 0 || rv->rho[1] != rv->rho[0]) /* else the same angle */
+                y = dt * rv->rho[k], ang = angle_over(y, rv->rho[k] * rv->rho[k] + tt);
+            sum += (k ? -rv->cosd[k] : rv->cosd[k]) * y * ang;
         }
         sum += end_term(rv, t1, 0, 1, arc1);
         sum += end_term(rv, t0, 1, 0, arc0);
