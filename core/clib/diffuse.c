@@ -68,6 +68,7 @@ typedef struct {
     double nu, ne, na;    /* N . uhat, N . ehat, N . axis */
     double cos_phi0, sin_phi0, tan_half_phi0; /* the facing arc is phi in [-phi0, phi0],
                                                * cos(phi0) = r / D */
+    double phi0;          /* the cylinder model's phi0 */
     double u[2][3];       /* from P to the two long lines (perpendicular to the axis) */
     double rho[2];        /* distances from P to the long lines */
     double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line), edge along +axis */
@@ -205,11 +206,15 @@ static double arc_integral(const row_view *rv, double t, const arc_node *a, cons
     double pm = (D - r) * (D - r) + t * t, pp = (D + r) * (D + r) + t * t;
     double s = sqrt(pm * pp), k = sqrt(pp / pm), km1 = 2.0 * m / (pm * (k + 1.0));
     double ua = a->tan_half, ub = b->tan_half;
-    double dk = atan2(k * (ub - ua), 1.0 + k * k * ua * ub); /* [atan(k u)] */
     /* [atan(k u) - atan(u)], odd in u: one call on the whole (symmetric) arc */
     double d1 = ua == -ub ? 2.0 * atan2_small(km1 * ub, 1.0 + k * ub * ub)
                           : atan2_small(km1 * ub, 1.0 + k * ub * ub) -
                                 atan2_small(km1 * ua, 1.0 + k * ua * ua);
+    /* [atan(k u)]: on the whole facing arc (u = -+tan(phi0 / 2)) that is d1 + [atan(u)], the
+     * row's phi0 with the sign of ub (both terms of one sign: no cancellation) */
+    double dk = ua == -ub && fabs(ub) == rv->tan_half_phi0 && rv->tan_half_phi0 > 0.0
+                    ? d1 + copysign(rv->phi0, ub)
+                    : atan2(k * (ub - ua), 1.0 + k * k * ua * ub);
     double J0 = 2.0 * dk / s;
     double Jc = 2.0 * m * dk / (s * (p + s)) + 2.0 * d1 / m;
     /* Js vanishes on the whole (symmetric) arc */
@@ -344,7 +349,7 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     rv->na = dot3(rv->N, rv->a);
     rv->nu = dot3(rv->N, rv->uhat);
     rv->ne = dot3(rv->N, rv->ehat);
-    rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = 0.0;
+    rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = rv->phi0 = 0.0;
     rv->hw = -dot3(rv->N, rv->w);
     rv->harc = rv->r * hypot(rv->nu, rv->ne);
     /* Offsets o0, o1 of the two long lines from the axis. */
@@ -360,6 +365,7 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
         rv->cos_phi0 = c;
         rv->sin_phi0 = s;
         rv->tan_half_phi0 = s / (1.0 + c);
+        rv->phi0 = atan2(s, c);
         cl_section_point(rv->r, c, s, rv->uhat, rv->ehat, o[0]);
         cl_section_point(rv->r, c, -s, rv->uhat, rv->ehat, o[1]);
     } else {

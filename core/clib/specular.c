@@ -233,7 +233,8 @@ typedef struct {
     double theta;      /* arc length of the edge (the contour method's: spoly_make's azimuths) */
     double sin_t, cos_t; /* its sine and cosine (|ua x ub| and ua . ub) */
     double a, b;       /* R . start, R . t (t: unit tangent at the start, toward the end) */
-    double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta] */
+    double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta]
+                        * (spoly_make's azimuths) */
     double cb;         /* R . end */
     double dphi;       /* azimuth swept about R, signed so that the sum is 2 pi [R inside] */
     int arc;           /* -1: great circle; else the end circle, from t = ta to tb */
@@ -276,9 +277,9 @@ static double arc_sweep(const end_circle *c, const double R[3], double t1, doubl
 
 /* Builds the spherical polygon from the outline vertices V (from P, in order; arc NULL: all edges
  * straight, else arc/ta/tb per edge as in outline, ends the circles). azimuths: also the edges'
- * theta, psi0 and dphi, which only the contour method reads (Arvo's moments take the edges'
- * cosines and the sine and cosine of theta alone: three atan2 calls an edge fewer). Returns the
- * number of edges kept (0: nothing to integrate). */
+ * theta, C, psi0 and dphi, which only the contour and asymptotic methods read (Arvo's moments
+ * take the edges' cosines and the sine and cosine of theta alone: three atan2 calls and a hypot
+ * an edge fewer). Returns the number of edges kept (0: nothing to integrate). */
 static int spoly_make(const double (*V)[3], const int *arc, const double *ta, const double *tb,
                       int nv, const end_circle *ends, const double R[3], int azimuths, spoly *sp)
 {
@@ -297,8 +298,9 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         ln = sqrt(dot3(nx, nx));
         if (!(ln > 0.0))
             return 0;
+        double il = 1.0 / ln;
         for (int k = 0; k < 3; k++)
-            un[k] = nx[k] / ln;
+            un[k] = nx[k] * il;
         double d[3] = {u[0] - un[0], u[1] - un[1], u[2] - un[2]};
         if (dot3(d, d) < 1e-28)
             continue;
@@ -370,10 +372,10 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         e->a = dot3(R, ua);
         e->b = dot3(R, t);
         e->cb = dot3(R, ub);
-        e->C = hypot(e->a, e->b);
         ne++;
         if (!azimuths)
             continue;
+        e->C = hypot(e->a, e->b);
         e->theta = atan2(sinT, cosT);
         e->psi0 = atan2(e->b, e->a);
         /* keep the copy of psi0 nearest the arc's middle, so the lobe's core is one interval */
@@ -593,7 +595,7 @@ static double mass_arvo(const spoly *sp, int n)
         const edge_t *e = &sp->e[i];
         double ga = e->a, gb = e->cb;
         s[i] = e->s;
-        C2[i] = e->C * e->C;
+        C2[i] = e->a * e->a + e->b * e->b;
         ga2[i] = ga * ga;
         gb2[i] = gb * gb;
         ha[i] = -e->b;
@@ -617,7 +619,7 @@ static double mass_arvo(const spoly *sp, int n)
         /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2); and the
          * next step's sum, in the same order */
         int k = m + 1;
-        v2d kk = {k, k}, k1 = {k - 1, k - 1};
+        v2d ik = {1.0 / k, 1.0 / k}, k1 = {k - 1, k - 1};
         /* two edges at a time (the arrays padded to an even count), each lane the same
          * operations in the same order as one edge alone */
         for (int i = 0; i < ne2; i += 2) {
@@ -626,7 +628,7 @@ static double mass_arvo(const spoly *sp, int n)
             memcpy(&b, gpb + i, sizeof b), memcpy(&c, ha + i, sizeof c);
             memcpy(&d, gpa + i, sizeof d), memcpy(&g, C2 + i, sizeof g);
             memcpy(&x, ga2 + i, sizeof x), memcpy(&y, gb2 + i, sizeof y);
-            e = (a * b - c * d + k1 * g * e) / kk;
+            e = (a * b - c * d + k1 * g * e) * ik;
             d *= x, b *= y;
             memcpy(E + i, &e, sizeof e), memcpy(gpa + i, &d, sizeof d);
             memcpy(gpb + i, &b, sizeof b);
