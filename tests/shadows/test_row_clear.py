@@ -1,4 +1,4 @@
-"""A row whose lines no candidate can reach (cl_row_clear, shadow.c): cl_shade then takes its
+"""A row whose lines no candidate can reach (cl_row_candidates, shadow.c): cl_shade then takes its
 unshadowed light without a line. Held to the reference method ("clip", every line on its own) on
 lines across the whole width P sees, on the office (flat occluders, P on walls, desks and floor)
 and the teapot (P on an occluder, curved patches), and on an occluder thinner than the spacing of
