@@ -351,7 +351,7 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     rv->ne = dot3(rv->N, rv->ehat);
     rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = rv->phi0 = 0.0;
     rv->hw = -dot3(rv->N, rv->w);
-    rv->harc = rv->r * hypot(rv->nu, rv->ne);
+    rv->harc = rv->r * sqrt(rv->nu * rv->nu + rv->ne * rv->ne); /* parts of a unit N */
     /* Offsets o0, o1 of the two long lines from the axis. */
     double o[2][3];
     if (rig->kind == CL_SOURCE_FLAT) {
