@@ -1957,8 +1957,8 @@ static int tubes_in_front(const cl_rig *rig, const double Nu[3], double ys, doub
     return a * x0 + b > m && a * x1 + b > m;
 }
 
-/* The plane through a, b, c with a gradient of unit length, positive on the side of `in`, moved
- * out by margin; 0 when the three points lie on one line. */
+/* The plane through a, b, c positive on the side of `in`, moved out by margin (a distance: its
+ * gradient's length times it; only signs are read); 0 when the three points lie on one line. */
 static int face_plane(const double a[3], const double b[3], const double c[3],
                       const double in[3], double margin, plane *out)
 {
@@ -1968,25 +1968,48 @@ static int face_plane(const double a[3], const double b[3], const double c[3],
     double l = sqrt(dot3(out->a, out->a));
     if (!(l > 0.0))
         return 0;
-    for (int k = 0; k < 3; k++)
-        out->a[k] /= l;
     out->e = -dot3(out->a, a);
     if (pl_at(out, in) < 0.0) {
         for (int k = 0; k < 3; k++)
             out->a[k] = -out->a[k];
         out->e = -out->e;
     }
-    out->e += margin;
+    out->e += margin * l;
     return 1;
+}
+
+/* The faces of the pyramid of apex P over the strip of corners V (moved out by margin; mid
+ * inside), with P's tangent plane and Z > 0 as the lines take them; returns their count. */
+static int pyramid_faces(const cl_scene *scene, const cl_rig *rig, const double P[3],
+                         const double Nu[3], const double V[4][3], const double mid[3],
+                         double margin, plane fence[7])
+{
+    static const int faces[5][3] = {{0, 1, 4}, {2, 3, 4}, {0, 2, 4}, {1, 3, 4}, {0, 1, 2}};
+    int nf = 0;
+    for (int f = 0; f < 5; f++) {
+        const double *q[3];
+        for (int j = 0; j < 3; j++)
+            q[j] = faces[f][j] == 4 ? P : V[faces[f][j]];
+        nf += face_plane(q[0], q[1], q[2], mid, margin, &fence[nf]);
+    }
+    for (int k = 0; k < 3; k++)
+        fence[nf].a[k] = Nu[k];
+    fence[nf++].e = -dot3(Nu, P) - FRONT_EPS * scene->size;
+    for (int k = 0; k < 3; k++) /* Z > 0 as the lines' (point_frame's zpos): Z = -normal.(q - P) */
+        fence[nf].a[k] = -rig->normal[k];
+    fence[nf++].e = dot3(rig->normal, P) - 1e-12 * scene->size;
+    return nf;
 }
 
 int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
                           const double N[3], const double u[2], const double t[2],
                           const int32_t *cand, int32_t ncand, int32_t *out)
 {
+    /* the rig and the point as the caller checked them (cl_shade, the probe): once a row */
     double Nu[3];
-    if (!cand || ncand < 0 || !out || check_point(scene, P, N, Nu) || check_rig(rig, row) ||
-        rig->ntubes < 1 || !(t[1] >= t[0]) || !isfinite(t[0]) || !isfinite(t[1]))
+    if (!cand || ncand < 0 || !out || check_point(scene, P, N, Nu) || row < 0 ||
+        row >= rig->nrows || rig->ntubes < 1 || !(t[1] >= t[0]) || !isfinite(t[0]) ||
+        !isfinite(t[1]))
         return -1;
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
     double ox = dot3(o, rig->axis), oy = dot3(o, rig->across) + rig->row_offset[row];
@@ -2013,20 +2036,7 @@ int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row,
     }
     double margin = 1e-9 * scene->size;
     plane fence[7];
-    int nf = 0;
-    static const int faces[5][3] = {{0, 1, 4}, {2, 3, 4}, {0, 2, 4}, {1, 3, 4}, {0, 1, 2}};
-    for (int f = 0; f < 5; f++) {
-        const double *q[3];
-        for (int j = 0; j < 3; j++)
-            q[j] = faces[f][j] == 4 ? P : V[faces[f][j]];
-        nf += face_plane(q[0], q[1], q[2], mid, margin, &fence[nf]);
-    }
-    for (int k = 0; k < 3; k++)
-        fence[nf].a[k] = Nu[k];
-    fence[nf++].e = -dot3(Nu, P) - FRONT_EPS * scene->size;
-    for (int k = 0; k < 3; k++) /* Z > 0 as the lines' (point_frame's zpos): Z = -normal.(q - P) */
-        fence[nf].a[k] = -rig->normal[k];
-    fence[nf++].e = dot3(rig->normal, P) - 1e-12 * scene->size;
+    int nf = -1; /* the faces are found for the first box within the bounds */
     int32_t n = 0;
     for (int32_t k = 0; k < ncand; k++) {
         int32_t p = cand[k];
@@ -2036,7 +2046,11 @@ int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row,
         int apart = 0;
         for (int m = 0; m < 3 && !apart; m++)
             apart = blo[m] > hi[m] + margin || bhi[m] < lo[m] - margin;
-        if (!apart && !box_outside(fence, nf, blo, bhi))
+        if (apart)
+            continue;
+        if (nf < 0)
+            nf = pyramid_faces(scene, rig, P, Nu, V, mid, margin, fence);
+        if (!box_outside(fence, nf, blo, bhi))
             out[n++] = p;
     }
     return n;

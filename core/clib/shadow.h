@@ -124,7 +124,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
  * (capacity ncand); returns their count, 0 when no line can be shadowed (the row's light is its
  * unshadowed light, without a line), or -1 when not known (the tubes cross P's tangent plane on
  * those lines, bad arguments): then every candidate is to be tested. The lines find the same
- * parts from these as from all of cand. */
+ * parts from these as from all of cand. The rig is not checked again (cl_rig_check): the
+ * caller's. */
 int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
                           const double N[3], const double u[2], const double t[2],
                           const int32_t *cand, int32_t ncand, int32_t *out);
