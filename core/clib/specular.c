@@ -570,7 +570,7 @@ static double solid_angle(const spoly *sp_u)
         double num = dot3(u0, c);
         double den = 1.0 + dot3(u0, a) + dot3(a, b) + dot3(b, u0);
         double x = re * den - im * num, y = re * num + im * den;
-        double big = fmax(fabs(x), fabs(y));
+        double big = fabs(x) > fabs(y) ? fabs(x) : fabs(y);
         if (!(big > 0.0))
             continue; /* a degenerate triangle: no angle */
         re = x / big, im = y / big;
@@ -619,23 +619,22 @@ static double mass_arvo(const spoly *sp, int n)
         /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2); and the
          * next step's sum, in the same order */
         int k = m + 1;
-        v2d ik = {1.0 / k, 1.0 / k}, k1 = {k - 1, k - 1};
+        v2d ik = {1.0 / k, 1.0 / k}, k1 = {k - 1, k - 1}, sum = {0.0, 0.0};
         /* two edges at a time (the arrays padded to an even count), each lane the same
-         * operations in the same order as one edge alone */
+         * operations in the same order as one edge alone; the next step's sum in two lanes */
         for (int i = 0; i < ne2; i += 2) {
-            v2d e, a, b, c, d, g, x, y;
+            v2d e, a, b, c, d, g, x, y, w;
             memcpy(&e, E + i, sizeof e), memcpy(&a, hb + i, sizeof a);
             memcpy(&b, gpb + i, sizeof b), memcpy(&c, ha + i, sizeof c);
             memcpy(&d, gpa + i, sizeof d), memcpy(&g, C2 + i, sizeof g);
             memcpy(&x, ga2 + i, sizeof x), memcpy(&y, gb2 + i, sizeof y);
+            memcpy(&w, s + i, sizeof w);
             e = (a * b - c * d + k1 * g * e) * ik;
-            d *= x, b *= y;
+            d *= x, b *= y, sum += w * e;
             memcpy(E + i, &e, sizeof e), memcpy(gpa + i, &d, sizeof d);
             memcpy(gpb + i, &b, sizeof b);
         }
-        S = 0.0;
-        for (int i = 0; i < ne; i++)
-            S += s[i] * E[i];
+        S = sum[0] + sum[1];
     }
     double mass = (n + 1) / (2.0 * M_PI) * tau;
     return mass > 0.0 ? mass : 0.0;
