@@ -68,6 +68,7 @@ typedef struct {
     double nu, ne, na;    /* N . uhat, N . ehat, N . axis */
     double cos_phi0, sin_phi0, tan_half_phi0; /* the facing arc is phi in [-phi0, phi0],
                                                * cos(phi0) = r / D */
+    double phi0;          /* the cylinder model's phi0 */
     double u[2][3];       /* from P to the two long lines (perpendicular to the axis) */
     double rho[2];        /* distances from P to the long lines */
     double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line), edge along +axis */
@@ -205,11 +206,15 @@ static double arc_integral(const row_view *rv, double t, const arc_node *a, cons
     double pm = (D - r) * (D - r) + t * t, pp = (D + r) * (D + r) + t * t;
     double s = sqrt(pm * pp), k = sqrt(pp / pm), km1 = 2.0 * m / (pm * (k + 1.0));
     double ua = a->tan_half, ub = b->tan_half;
-    double dk = atan2(k * (ub - ua), 1.0 + k * k * ua * ub); /* [atan(k u)] */
     /* [atan(k u) - atan(u)], odd in u: one call on the whole (symmetric) arc */
     double d1 = ua == -ub ? 2.0 * atan2_small(km1 * ub, 1.0 + k * ub * ub)
                           : atan2_small(km1 * ub, 1.0 + k * ub * ub) -
                                 atan2_small(km1 * ua, 1.0 + k * ua * ua);
+    /* [atan(k u)]: on the whole facing arc (u = -+tan(phi0 / 2)) that is d1 + [atan(u)], the
+     * row's phi0 with the sign of ub (both terms of one sign: no cancellation) */
+    double dk = ua == -ub && fabs(ub) == rv->tan_half_phi0 && rv->tan_half_phi0 > 0.0
+                    ? d1 + copysign(rv->phi0, ub)
+                    : atan2(k * (ub - ua), 1.0 + k * k * ua * ub);
     double J0 = 2.0 * dk / s;
     double Jc = 2.0 * m * dk / (s * (p + s)) + 2.0 * d1 / m;
     /* Js vanishes on the whole (symmetric) arc */
@@ -344,9 +349,9 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     rv->na = dot3(rv->N, rv->a);
     rv->nu = dot3(rv->N, rv->uhat);
     rv->ne = dot3(rv->N, rv->ehat);
-    rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = 0.0;
+    rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = rv->phi0 = 0.0;
     rv->hw = -dot3(rv->N, rv->w);
-    rv->harc = rv->r * hypot(rv->nu, rv->ne);
+    rv->harc = rv->r * sqrt(rv->nu * rv->nu + rv->ne * rv->ne); /* parts of a unit N */
     /* Offsets o0, o1 of the two long lines from the axis. */
     double o[2][3];
     if (rig->kind == CL_SOURCE_FLAT) {
@@ -360,6 +365,7 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
         rv->cos_phi0 = c;
         rv->sin_phi0 = s;
         rv->tan_half_phi0 = s / (1.0 + c);
+        rv->phi0 = atan2(s, c);
         cl_section_point(rv->r, c, s, rv->uhat, rv->ehat, o[0]);
         cl_section_point(rv->r, c, -s, rv->uhat, rv->ehat, o[1]);
     } else {
@@ -372,7 +378,10 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
         double m[3];
         for (int k = 0; k < 3; k++)
             rv->u[i][k] = o[i][k] - rv->w[k];
-        rv->rho[i] = sqrt(dot3(rv->u[i], rv->u[i]));
+        /* the true cylinder's silhouette lines are tangent to it: both at sqrt(D^2 - r^2) from
+         * P (as one value, so that piece_sum finds their common angle once) */
+        rv->rho[i] = rv->cos_phi0 > 0.0 ? sqrt((rv->D - rv->r) * (rv->D + rv->r))
+                                        : sqrt(dot3(rv->u[i], rv->u[i]));
         cross3(rv->u[i], rv->a, m);
         rv->cosd[i] = rv->rho[i] > 0.0 ? dot3(rv->N, m) / rv->rho[i] : 0.0;
         rv->hu[i] = dot3(rv->N, rv->u[i]);
@@ -415,11 +424,11 @@ static double piece_sum(const row_view *rv, const cl_rig *rig, int model, double
                 (!arc0 || c0 - rv->harc > 0.0) && (!arc1 || c1 - rv->harc > 0.0);
     if (front) {
         /* all in front (the common case): eq. (2) with the row's plane normals, then the ends */
-        double dt = t1 - t0, tt = t0 * t1, sum = 0.0;
+        double dt = t1 - t0, tt = t0 * t1, sum = 0.0, y = 0.0, ang = 0.0;
         for (int k = 0; k < 2; k++) {
-            double y = dt * rv->rho[k];
-            sum += (k ? -rv->cosd[k] : rv->cosd[k]) * y *
-                   angle_over(y, rv->rho[k] * rv->rho[k] + tt);
+            if (k == 0 || rv->rho[1] != rv->rho[0]) /* else the same angle */
+                y = dt * rv->rho[k], ang = angle_over(y, rv->rho[k] * rv->rho[k] + tt);
+            sum += (k ? -rv->cosd[k] : rv->cosd[k]) * y * ang;
         }
         sum += end_term(rv, t1, 0, 1, arc1);
         sum += end_term(rv, t0, 1, 0, arc0);

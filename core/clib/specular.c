@@ -230,9 +230,11 @@ typedef struct {
 typedef struct {
     double s;          /* R . inward unit normal of the edge's plane (P, edge) */
     double m[3];       /* that normal */
-    double theta;      /* arc length of the edge */
+    double theta;      /* arc length of the edge (the contour method's: spoly_make's azimuths) */
+    double sin_t, cos_t; /* its sine and cosine (|ua x ub| and ua . ub) */
     double a, b;       /* R . start, R . t (t: unit tangent at the start, toward the end) */
-    double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta] */
+    double C, psi0;    /* c(psi) = a cos psi + b sin psi = C cos(psi - psi0), psi in [0, theta]
+                        * (spoly_make's azimuths) */
     double cb;         /* R . end */
     double dphi;       /* azimuth swept about R, signed so that the sum is 2 pi [R inside] */
     int arc;           /* -1: great circle; else the end circle, from t = ta to tb */
@@ -275,9 +277,9 @@ static double arc_sweep(const end_circle *c, const double R[3], double t1, doubl
 
 /* Builds the spherical polygon from the outline vertices V (from P, in order; arc NULL: all edges
  * straight, else arc/ta/tb per edge as in outline, ends the circles). azimuths: also the edges'
- * psi0 and dphi, which only the contour method reads (Arvo's moments take the edges' cosines
- * alone: two atan2 calls an edge fewer). Returns the number of edges kept (0: nothing to
- * integrate). */
+ * theta, C, psi0 and dphi, which only the contour and asymptotic methods read (Arvo's moments
+ * take the edges' cosines and the sine and cosine of theta alone: three atan2 calls and a hypot
+ * an edge fewer). Returns the number of edges kept (0: nothing to integrate). */
 static int spoly_make(const double (*V)[3], const int *arc, const double *ta, const double *tb,
                       int nv, const end_circle *ends, const double R[3], int azimuths, spoly *sp)
 {
@@ -296,8 +298,9 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
         ln = sqrt(dot3(nx, nx));
         if (!(ln > 0.0))
             return 0;
+        double il = 1.0 / ln;
         for (int k = 0; k < 3; k++)
-            un[k] = nx[k] / ln;
+            un[k] = nx[k] * il;
         double d[3] = {u[0] - un[0], u[1] - un[1], u[2] - un[2]};
         if (dot3(d, d) < 1e-28)
             continue;
@@ -364,15 +367,16 @@ static int spoly_make(const double (*V)[3], const int *arc, const double *ta, co
             e->m[k] = sig * g[k]; /* sig = +-1: (sig cr) / sinT exactly */
         }
         cross3(g, ua, t);
-        e->theta = atan2(sinT, cosT);
+        e->sin_t = sinT, e->cos_t = cosT;
         e->s = dot3(R, e->m);
         e->a = dot3(R, ua);
         e->b = dot3(R, t);
         e->cb = dot3(R, ub);
-        e->C = hypot(e->a, e->b);
         ne++;
         if (!azimuths)
             continue;
+        e->C = hypot(e->a, e->b);
+        e->theta = atan2(sinT, cosT);
         e->psi0 = atan2(e->b, e->a);
         /* keep the copy of psi0 nearest the arc's middle, so the lobe's core is one interval */
         if (e->psi0 - 0.5 * e->theta > M_PI)
@@ -552,9 +556,12 @@ static double mass_contour(const spoly *sp, lobe_ctx *lc)
 static double solid_angle(const spoly *sp_u)
 {
     int m = sp_u->nu;
-    /* Van Oosterom and Strackee over the fan from u0 (all triangles of a convex polygon have the
-     * same orientation, so the magnitudes add). */
-    double om = 0.0;
+    /* Van Oosterom and Strackee over the fan from u0: each triangle's half solid angle is the
+     * argument of den + i num. All triangles of a convex polygon have the same orientation, so
+     * the magnitudes add, and the polygon lies in a hemisphere (clipped to P's tangent plane):
+     * their sum is below pi, the argument of the product of those numbers (one atan2 call, not
+     * one a triangle; each factor scaled to keep the product in range). */
+    double re = 1.0, im = 0.0;
     const double *u0 = sp_u->u[0];
     for (int i = 1; i + 1 < m; i++) {
         const double *a = sp_u->u[i], *b = sp_u->u[i + 1];
@@ -562,9 +569,13 @@ static double solid_angle(const spoly *sp_u)
         cross3(a, b, c);
         double num = dot3(u0, c);
         double den = 1.0 + dot3(u0, a) + dot3(a, b) + dot3(b, u0);
-        om += 2.0 * atan2(num, den);
+        double x = re * den - im * num, y = re * num + im * den;
+        double big = fabs(x) > fabs(y) ? fabs(x) : fabs(y);
+        if (!(big > 0.0))
+            continue; /* a degenerate triangle: no angle */
+        re = x / big, im = y / big;
     }
-    return fabs(om);
+    return fabs(2.0 * atan2(im, re));
 }
 
 typedef double v2d __attribute__((vector_size(16))); /* two lanes (GCC and Clang vectors) */
@@ -584,12 +595,12 @@ static double mass_arvo(const spoly *sp, int n)
         const edge_t *e = &sp->e[i];
         double ga = e->a, gb = e->cb;
         s[i] = e->s;
-        C2[i] = e->C * e->C;
+        C2[i] = e->a * e->a + e->b * e->b;
         ga2[i] = ga * ga;
         gb2[i] = gb * gb;
         ha[i] = -e->b;
-        hb[i] = e->a * sin(e->theta) - e->b * cos(e->theta);
-        E[i] = (m0 == 1) ? e->theta : hb[i] - ha[i];
+        hb[i] = e->a * e->sin_t - e->b * e->cos_t;
+        E[i] = (m0 == 1) ? atan2(e->sin_t, e->cos_t) : hb[i] - ha[i];
         gpa[i] = (m0 == 1) ? ga : ga2[i]; /* g^m at the ends, for the step after m0 */
         gpb[i] = (m0 == 1) ? gb : gb2[i];
         S += s[i] * E[i];
@@ -608,23 +619,22 @@ static double mass_arvo(const spoly *sp, int n)
         /* E(k), k = m+1, from E(k-2) = E(m-1): k E(k) = [h g^(k-1)] + (k-1) C^2 E(k-2); and the
          * next step's sum, in the same order */
         int k = m + 1;
-        v2d kk = {k, k}, k1 = {k - 1, k - 1};
+        v2d ik = {1.0 / k, 1.0 / k}, k1 = {k - 1, k - 1}, sum = {0.0, 0.0};
         /* two edges at a time (the arrays padded to an even count), each lane the same
-         * operations in the same order as one edge alone */
+         * operations in the same order as one edge alone; the next step's sum in two lanes */
         for (int i = 0; i < ne2; i += 2) {
-            v2d e, a, b, c, d, g, x, y;
+            v2d e, a, b, c, d, g, x, y, w;
             memcpy(&e, E + i, sizeof e), memcpy(&a, hb + i, sizeof a);
             memcpy(&b, gpb + i, sizeof b), memcpy(&c, ha + i, sizeof c);
             memcpy(&d, gpa + i, sizeof d), memcpy(&g, C2 + i, sizeof g);
             memcpy(&x, ga2 + i, sizeof x), memcpy(&y, gb2 + i, sizeof y);
-            e = (a * b - c * d + k1 * g * e) / kk;
-            d *= x, b *= y;
+            memcpy(&w, s + i, sizeof w);
+            e = (a * b - c * d + k1 * g * e) * ik;
+            d *= x, b *= y, sum += w * e;
             memcpy(E + i, &e, sizeof e), memcpy(gpa + i, &d, sizeof d);
             memcpy(gpb + i, &b, sizeof b);
         }
-        S = 0.0;
-        for (int i = 0; i < ne; i++)
-            S += s[i] * E[i];
+        S = sum[0] + sum[1];
     }
     double mass = (n + 1) / (2.0 * M_PI) * tau;
     return mass > 0.0 ? mass : 0.0;
