@@ -558,9 +558,11 @@ static int seen_before(const seen *p, const seen *q)
     return p->x < q->x || (p->x == q->x && p->y < q->y);
 }
 
-/* Sorts the n points by x, then y: by insertion, which a sub-patch's control points, nearly in
- * order along the row in one of the net's directions, make cheap (taken in the net's order, or
- * backwards where x falls along it); no library call per comparison. */
+/* Sorts the n points by x, then y, stably: a sub-patch's control points come nearly in order
+ * along the row in one of the net's directions (taken in the net's order, or backwards where x
+ * falls along it), so in a few ascending runs (a row of the net each), which a natural merge sort
+ * joins in O(n log runs); no library call per comparison. Stable, as an insertion sort of the
+ * same sequence: points of equal x and y keep their order (the hull then keeps the same one). */
 static void sort_seen(seen *pt, int n)
 {
     if (n > 1 && pt[n - 1].x < pt[0].x)
@@ -568,13 +570,31 @@ static void sort_seen(seen *pt, int n)
             seen t = pt[i];
             pt[i] = pt[j], pt[j] = t;
         }
-    for (int i = 1; i < n; i++) {
-        seen t = pt[i];
-        int j = i;
-        for (; j > 0 && seen_before(&t, pt + j - 1); j--)
-            pt[j] = pt[j - 1];
-        pt[j] = t;
+    seen tmp[MAX_CP], *src = pt, *dst = tmp;
+    int start[MAX_CP + 1], nr = 0; /* the runs: start[r] .. start[r + 1] - 1 */
+    for (int i = 0; i < n; i++)
+        if (i == 0 || seen_before(pt + i, pt + i - 1))
+            start[nr++] = i;
+    start[nr] = n;
+    while (nr > 1) {
+        int k = 0;
+        for (int r = 0; r < nr; r += 2) {
+            int i = start[r], b = start[r + 1], e = start[r + 2 <= nr ? r + 2 : nr], j = b;
+            int o = i;
+            while (i < b && j < e) /* the left run's point first unless strictly after */
+                dst[o++] = seen_before(src + j, src + i) ? src[j++] : src[i++];
+            while (i < b)
+                dst[o++] = src[i++];
+            while (j < e)
+                dst[o++] = src[j++];
+            start[k++] = start[r];
+        }
+        start[k] = n, nr = k;
+        seen *t = src;
+        src = dst, dst = t;
     }
+    if (src != pt)
+        memcpy(pt, src, (size_t)n * sizeof *pt);
 }
 
 /* cut_projection for many control points. The central projection from P, q -> (X / Z, d / Z),
@@ -643,6 +663,128 @@ static void cut_projection_hull(const line_ctx *c, const double *fv, int ncp, cu
     cb->a[1] = ahi, cb->b[1] = bhi, cb->t[1] = thi;
 }
 
+/* The pairs' part of cut_hull: over the vertices of the cut where the segment from control point
+ * nk[a] (below the scan plane) to pk[b] (above) meets it, the greatest wedge functions, the range
+ * of Z and H and the least and greatest projection where Z > 0 (with the pair and weight where
+ * each is reached: the first pair in the order a, then b, that reaches it), taken on from the
+ * on-plane points' bounds in cb. */
+static void cut_pairs(const line_ctx *c, const double *fv, const int *nk, int nn, const int *pk,
+                      int np, cut_bounds *cb)
+{
+    for (int a = 0; a < nn; a++) {
+        const double *fa = fv + NF * nk[a];
+        for (int b = 0; b < np; b++) {
+            /* the vertex at t = da / (da - db): value (fa db - fb da) / (db - da) */
+            const double *fb = fv + NF * pk[b];
+            double r = 1.0 / (fb[F_D] - fa[F_D]), ta = fb[F_D] * r, tb = -fa[F_D] * r;
+            double Z = fa[F_Z] * ta + fb[F_Z] * tb, H = fa[F_H] * ta + fb[F_H] * tb;
+            cb->m0 = maxd(cb->m0, fa[F_W0] * ta + fb[F_W0] * tb);
+            cb->m1 = maxd(cb->m1, fa[F_W1] * ta + fb[F_W1] * tb);
+            cb->zmin = mind(cb->zmin, Z), cb->zmax = maxd(cb->zmax, Z);
+            cb->hmin = mind(cb->hmin, H), cb->hmax = maxd(cb->hmax, H);
+            if (Z > 0.0) {
+                double xp = c->z0 * (fa[F_X] * ta + fb[F_X] * tb) / Z;
+                if (xp < cb->xlo)
+                    cb->xlo = xp, cb->a[0] = nk[a], cb->b[0] = pk[b], cb->t[0] = tb;
+                if (xp > cb->xhi)
+                    cb->xhi = xp, cb->a[1] = nk[a], cb->b[1] = pk[b], cb->t[1] = tb;
+            }
+        }
+    }
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+/* cut_pairs four pairs at a time (four points above the plane against one below), built for AVX2
+ * and used where the processor has it and every value is finite and in [2^-200, 2^200] (|D|, off
+ * the plane) or below 2^200 (the others): then no pair's value is a NaN (its weights lie in
+ * [0, 1]; a projection over Z = 0 is masked), where the running comparisons would depend on their
+ * order. Each pair's values are cut_pairs' operations in its order (AVX2 brings no fused
+ * multiply-add), so they are the same; the extremes of a set of numbers do not depend on the
+ * order they are taken in (the one exception: which zero, -0 or +0, is kept where both occur,
+ * which only comparisons and sums with other terms then see); and each lane keeps the first pair
+ * in the loop's order to reach its extreme of the projection, the lanes' earliest being the
+ * first of all. The points above go in columns padded to a multiple of 4 with copies of the last
+ * one (the same values and pair). */
+__attribute__((target("avx2"))) static void cut_pairs_avx2(const line_ctx *c, const double *fv,
+                                                           const int *nk, int nn, const int *pk,
+                                                           int np, cut_bounds *cb)
+{
+    int n4 = (np + 3) & ~3;
+    double col[7][MAX_CP + 3];
+    for (int b = 0; b < n4; b++) {
+        int j = b < np ? b : np - 1;
+        const double *f = fv + NF * pk[j];
+        col[0][b] = f[F_D], col[1][b] = f[F_Z], col[2][b] = f[F_H], col[3][b] = f[F_W0];
+        col[4][b] = f[F_W1], col[5][b] = f[F_X], col[6][b] = j;
+    }
+    __m256d m0 = _mm256_set1_pd(cb->m0), m1 = _mm256_set1_pd(cb->m1);
+    __m256d zl = _mm256_set1_pd(cb->zmin), zh = _mm256_set1_pd(cb->zmax);
+    __m256d hl = _mm256_set1_pd(cb->hmin), hh = _mm256_set1_pd(cb->hmax);
+    __m256d xl = _mm256_set1_pd(cb->xlo), xh = _mm256_set1_pd(cb->xhi);
+    __m256d il = _mm256_set1_pd(-1.0), ih = _mm256_set1_pd(-1.0); /* -1: the on-plane bound */
+    const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd();
+    const __m256d z0 = _mm256_set1_pd(c->z0);
+    for (int a = 0; a < nn; a++) {
+        const double *fa = fv + NF * nk[a];
+        const __m256d ad = _mm256_set1_pd(fa[F_D]), nad = _mm256_set1_pd(-fa[F_D]);
+        const __m256d az = _mm256_set1_pd(fa[F_Z]), ah = _mm256_set1_pd(fa[F_H]);
+        const __m256d aw0 = _mm256_set1_pd(fa[F_W0]), aw1 = _mm256_set1_pd(fa[F_W1]);
+        const __m256d ax = _mm256_set1_pd(fa[F_X]), row = _mm256_set1_pd((double)a * np);
+        for (int b = 0; b < n4; b += 4) {
+            __m256d bd = _mm256_loadu_pd(col[0] + b);
+            __m256d r = _mm256_div_pd(one, _mm256_sub_pd(bd, ad));
+            __m256d ta = _mm256_mul_pd(bd, r), tb = _mm256_mul_pd(nad, r);
+            __m256d Z = _mm256_add_pd(_mm256_mul_pd(az, ta),
+                                      _mm256_mul_pd(_mm256_loadu_pd(col[1] + b), tb));
+            __m256d H = _mm256_add_pd(_mm256_mul_pd(ah, ta),
+                                      _mm256_mul_pd(_mm256_loadu_pd(col[2] + b), tb));
+            m0 = _mm256_max_pd(m0, _mm256_add_pd(_mm256_mul_pd(aw0, ta),
+                                                 _mm256_mul_pd(_mm256_loadu_pd(col[3] + b), tb)));
+            m1 = _mm256_max_pd(m1, _mm256_add_pd(_mm256_mul_pd(aw1, ta),
+                                                 _mm256_mul_pd(_mm256_loadu_pd(col[4] + b), tb)));
+            zl = _mm256_min_pd(zl, Z), zh = _mm256_max_pd(zh, Z);
+            hl = _mm256_min_pd(hl, H), hh = _mm256_max_pd(hh, H);
+            __m256d X = _mm256_add_pd(_mm256_mul_pd(ax, ta),
+                                      _mm256_mul_pd(_mm256_loadu_pd(col[5] + b), tb));
+            __m256d xp = _mm256_div_pd(_mm256_mul_pd(z0, X), Z);
+            __m256d pos = _mm256_cmp_pd(Z, zero, _CMP_GT_OQ);
+            __m256d lo = _mm256_and_pd(pos, _mm256_cmp_pd(xp, xl, _CMP_LT_OQ));
+            __m256d hi = _mm256_and_pd(pos, _mm256_cmp_pd(xp, xh, _CMP_GT_OQ));
+            __m256d idx = _mm256_add_pd(row, _mm256_loadu_pd(col[6] + b));
+            xl = _mm256_blendv_pd(xl, xp, lo), il = _mm256_blendv_pd(il, idx, lo);
+            xh = _mm256_blendv_pd(xh, xp, hi), ih = _mm256_blendv_pd(ih, idx, hi);
+        }
+    }
+    double v[10][4];
+    _mm256_storeu_pd(v[0], m0), _mm256_storeu_pd(v[1], m1), _mm256_storeu_pd(v[2], zl);
+    _mm256_storeu_pd(v[3], zh), _mm256_storeu_pd(v[4], hl), _mm256_storeu_pd(v[5], hh);
+    _mm256_storeu_pd(v[6], xl), _mm256_storeu_pd(v[7], il), _mm256_storeu_pd(v[8], xh);
+    _mm256_storeu_pd(v[9], ih);
+    double bl = -1.0, bh = -1.0;
+    for (int l = 0; l < 4; l++) {
+        cb->m0 = maxd(cb->m0, v[0][l]), cb->m1 = maxd(cb->m1, v[1][l]);
+        cb->zmin = mind(cb->zmin, v[2][l]), cb->zmax = maxd(cb->zmax, v[3][l]);
+        cb->hmin = mind(cb->hmin, v[4][l]), cb->hmax = maxd(cb->hmax, v[5][l]);
+        /* the least (greatest) projection, reached first: the lowest pair index among equals */
+        if (v[7][l] >= 0.0 && (v[6][l] < cb->xlo || (v[6][l] == cb->xlo && v[7][l] < bl)))
+            cb->xlo = v[6][l], bl = v[7][l];
+        if (v[9][l] >= 0.0 && (v[8][l] > cb->xhi || (v[8][l] == cb->xhi && v[9][l] < bh)))
+            cb->xhi = v[8][l], bh = v[9][l];
+    }
+    double pick[2] = {bl, bh};
+    for (int s = 0; s < 2; s++) {
+        if (pick[s] < 0.0)
+            continue; /* kept from the on-plane points */
+        int a = (int)pick[s] / np, b = (int)pick[s] % np;
+        const double *fa = fv + NF * nk[a], *fb = fv + NF * pk[b];
+        double r = 1.0 / (fb[F_D] - fa[F_D]);
+        cb->a[s] = nk[a], cb->b[s] = pk[b], cb->t[s] = -fa[F_D] * r;
+    }
+}
+#define CUT_PAIRS_AVX2 1
+#endif
+
 /* The crossing lies in the hull of the control points cut by the scan plane: a polygon whose
  * vertices are where the segments joining control points of opposite sides meet the plane (and
  * the points on it). Over it the wedge functions, Z and H (affine: interpolated at the vertices)
@@ -662,51 +804,41 @@ static void cut_hull(const line_ctx *c, const double *fv, int du, int dv, cut_bo
         return;
     }
     int nn = 0, np = 0, ncp = (du + 1) * (dv + 1), nk[MAX_CP], pk[MAX_CP];
-    int alo = 0, blo = 0, ahi = 0, bhi = 0;
-    double tlo = 0.0, thi = 0.0;
-    double m0 = -INFINITY, m1 = -INFINITY, zmin = INFINITY, zmax = -INFINITY, hmin = INFINITY;
-    double hmax = -INFINITY, xlo = INFINITY, xhi = -INFINITY;
+    cut_bounds q = {-INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY,
+                    -INFINITY, {0, 0}, {0, 0}, {0.0, 0.0}};
+    /* cut_pairs_avx2's range: every value finite, none too large, no distance too small */
+    int moderate = 1;
     for (int k = 0; k < ncp; k++) {
         const double *f = fv + NF * k;
+        double ad = fabs(f[F_D]);
+        moderate &= (ad == 0.0 || (ad >= 0x1p-200 && ad <= 0x1p200)) &&
+                    fabs(f[F_W0]) <= 0x1p200 && fabs(f[F_W1]) <= 0x1p200 &&
+                    fabs(f[F_Z]) <= 0x1p200 && fabs(f[F_H]) <= 0x1p200 &&
+                    fabs(f[F_X]) <= 0x1p200;
         if (f[F_D] < 0.0) {
             nk[nn++] = k; /* below the plane */
         } else if (f[F_D] > 0.0) {
             pk[np++] = k; /* above */
         } else { /* on the plane: a vertex itself */
-            m0 = maxd(m0, f[F_W0]), m1 = maxd(m1, f[F_W1]);
-            zmin = mind(zmin, f[F_Z]), zmax = maxd(zmax, f[F_Z]);
-            hmin = mind(hmin, f[F_H]), hmax = maxd(hmax, f[F_H]);
+            q.m0 = maxd(q.m0, f[F_W0]), q.m1 = maxd(q.m1, f[F_W1]);
+            q.zmin = mind(q.zmin, f[F_Z]), q.zmax = maxd(q.zmax, f[F_Z]);
+            q.hmin = mind(q.hmin, f[F_H]), q.hmax = maxd(q.hmax, f[F_H]);
             if (f[F_Z] > 0.0) {
                 double xp = c->z0 * f[F_X] / f[F_Z];
-                if (xp < xlo)
-                    xlo = xp, alo = blo = k, tlo = 0.0;
-                if (xp > xhi)
-                    xhi = xp, ahi = bhi = k, thi = 0.0;
+                if (xp < q.xlo)
+                    q.xlo = xp, q.a[0] = q.b[0] = k, q.t[0] = 0.0;
+                if (xp > q.xhi)
+                    q.xhi = xp, q.a[1] = q.b[1] = k, q.t[1] = 0.0;
             }
         }
     }
-    for (int a = 0; a < nn; a++) {
-        const double *fa = fv + NF * nk[a];
-        for (int b = 0; b < np; b++) {
-            /* the vertex at t = da / (da - db): value (fa db - fb da) / (db - da) */
-            const double *fb = fv + NF * pk[b];
-            double r = 1.0 / (fb[F_D] - fa[F_D]), ta = fb[F_D] * r, tb = -fa[F_D] * r;
-            double Z = fa[F_Z] * ta + fb[F_Z] * tb, H = fa[F_H] * ta + fb[F_H] * tb;
-            m0 = maxd(m0, fa[F_W0] * ta + fb[F_W0] * tb);
-            m1 = maxd(m1, fa[F_W1] * ta + fb[F_W1] * tb);
-            zmin = mind(zmin, Z), zmax = maxd(zmax, Z);
-            hmin = mind(hmin, H), hmax = maxd(hmax, H);
-            if (Z > 0.0) {
-                double xp = c->z0 * (fa[F_X] * ta + fb[F_X] * tb) / Z;
-                if (xp < xlo)
-                    xlo = xp, alo = nk[a], blo = pk[b], tlo = tb;
-                if (xp > xhi)
-                    xhi = xp, ahi = nk[a], bhi = pk[b], thi = tb;
-            }
-        }
-    }
-    *cb = (cut_bounds){m0, m1, zmin, zmax, hmin, hmax, xlo, xhi, {alo, ahi}, {blo, bhi},
-                       {tlo, thi}};
+#ifdef CUT_PAIRS_AVX2
+    if (moderate && nn > 0 && np > 0 && __builtin_cpu_supports("avx2"))
+        cut_pairs_avx2(c, fv, nk, nn, pk, np, &q);
+    else
+#endif
+        cut_pairs(c, fv, nk, nn, pk, np, &q);
+    *cb = q;
 }
 
 /* Where on [lo, hi] the elevation sine equals s, by bisection (elevation increasing from lo to

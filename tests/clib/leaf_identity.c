@@ -1,6 +1,8 @@
 /*
  * The shadow stage's leaf-level fast paths against their plain forms, bit for bit: cut_projection
  * against every pair compared in order (the crosswise running comparison without the filter),
+ * sort_seen's merge of runs against an insertion sort, cut_hull's pairs four at a time (AVX2)
+ * against cut_pairs,
  * edge_crossing's constant-degree copies and cl_bez_sub_patch's (with AVX2 where the processor
  * has it, and without) against the general code (the degree hidden from the compiler),
  * box_projection's shared terms against pl_at at each corner. Built with the library's sources
@@ -106,6 +108,153 @@ static int check_cut_projection(int *cases)
         cut_projection(&c, fv, du, dv, &got);
         all_pairs(&c, fv, ncp, &want);
         bad += !same_bounds(&got, &want);
+        ++*cases;
+    }
+    return bad;
+}
+
+/* sort_seen's reference: the insertion sort of the same sequence (reversed where its last x is
+ * below its first), stable. */
+static void sort_seen_plain(seen *pt, int n)
+{
+    if (n > 1 && pt[n - 1].x < pt[0].x)
+        for (int i = 0, j = n - 1; i < j; i++, j--) {
+            seen t = pt[i];
+            pt[i] = pt[j], pt[j] = t;
+        }
+    for (int i = 1; i < n; i++) {
+        seen t = pt[i];
+        int j = i;
+        for (; j > 0 && seen_before(&t, pt + j - 1); j--)
+            pt[j] = pt[j - 1];
+        pt[j] = t;
+    }
+}
+
+/* Nets of control points seen from P: x rising along one direction of the net (runs), falling,
+ * at random, with repeated x (ties broken by y) and repeated points (ties of both: the order of k
+ * tells them apart). */
+static int check_sort_seen(int *cases)
+{
+    static const int deg[][2] = {{6, 8}, {6, 10}, {6, 3}, {3, 3}, {32, 32}, {1, 1}};
+    int bad = 0;
+    seen a[MAX_CP], b[MAX_CP];
+    for (int it = 0; it < 20000; it++) {
+        int du = deg[it % 6][0], dv = deg[it % 6][1], n = (du + 1) * (dv + 1), kind = it / 6 % 5;
+        double su = 2.0 * uniform() - 1.0, sv = 2.0 * uniform() - 1.0;
+        for (int k = 0; k < n; k++) {
+            int i = k / (dv + 1), j = k % (dv + 1);
+            double x = kind == 0 ? uniform() : su * i + sv * j + 0.01 * uniform();
+            if (kind == 2)
+                x = (double)(int)(4.0 * x); /* repeated x */
+            a[k] = (seen){x, kind == 3 ? (double)(int)(3.0 * uniform()) : uniform(), k};
+            if (kind == 4 && k > 0 && uniform() < 0.4) {
+                a[k] = a[(int)(uniform() * k)]; /* a repeated point */
+                a[k].k = k;
+            }
+        }
+        memcpy(b, a, (size_t)n * sizeof *a);
+        sort_seen(a, n);
+        sort_seen_plain(b, n);
+        for (int k = 0; k < n; k++)
+            bad += a[k].k != b[k].k || memcmp(&a[k].x, &b[k].x, sizeof a[k].x) ||
+                   memcmp(&a[k].y, &b[k].y, sizeof a[k].y);
+        ++*cases;
+    }
+    return bad;
+}
+
+/* The same number: equal (which of -0 and +0 the extremes keep may differ, cut_pairs_avx2), or
+ * the same bits (a NaN, from values not finite, which only the plain form is given). */
+static int same_number(double a, double b)
+{
+    return a == b || !memcmp(&a, &b, sizeof a);
+}
+
+/* Bounds of the cut alike: the same numbers, the projection's range and where it is reached bit
+ * for bit. */
+static int same_cut(const cut_bounds *x, const cut_bounds *y)
+{
+    return same_number(x->m0, y->m0) && same_number(x->m1, y->m1) &&
+           same_number(x->zmin, y->zmin) && same_number(x->zmax, y->zmax) &&
+           same_number(x->hmin, y->hmin) && same_number(x->hmax, y->hmax) && same_bounds(x, y);
+}
+
+/* Hulls for cut_hull's pairs: 0 random, 1 repeated points and values (ties), 2 projections within
+ * a few units of rounding of each other (near-ties), 3 points on the plane and zeros of either
+ * sign, 4 distances over 1e-300..1e300 (outside cut_pairs_avx2's range), 5 one value not finite,
+ * 6 no point on one side. */
+static void random_cut(int kind, int ncp, double *fv)
+{
+    for (int k = 0; k < ncp; k++) {
+        double *f = fv + NF * k;
+        f[F_D] = 2.0 * uniform() - 1.0, f[F_X] = 4.0 * uniform() - 2.0;
+        f[F_Z] = 2.0 * uniform() - 0.5, f[F_H] = 2.0 * uniform() - 1.0;
+        f[F_W0] = 2.0 * uniform() - 1.0, f[F_W1] = 2.0 * uniform() - 1.0;
+        if (kind == 1 && k > 1 && uniform() < 0.5)
+            memcpy(f, fv + NF * (int)(uniform() * k), NF * sizeof(double));
+        if (kind == 1 && uniform() < 0.3)
+            f[F_X] = 0.5 * f[F_Z], f[F_H] = 0.25;
+        if (kind == 2)
+            f[F_X] = f[F_Z] * (0.25 + 1e-16 * (double)(int)(8.0 * uniform()));
+        if (kind == 3) {
+            double r = uniform();
+            if (r < 0.2)
+                f[F_D] = 0.0;
+            else if (r < 0.4)
+                f[F_Z] = f[F_H] = f[F_X] = uniform() < 0.5 ? 0.0 : -0.0;
+            else if (r < 0.6)
+                f[F_W0] = f[F_W1] = uniform() < 0.5 ? 0.0 : -0.0;
+        }
+        if (kind == 4)
+            f[F_D] = (uniform() < 0.5 ? -1.0 : 1.0) * pow(10.0, 600.0 * uniform() - 300.0);
+        if (kind == 6)
+            f[F_D] = fabs(f[F_D]);
+    }
+    if (kind == 5)
+        fv[NF * (int)(uniform() * ncp) + (int)(uniform() * NF)] = uniform() < 0.5 ? NAN : INFINITY;
+}
+
+static int check_cut_pairs(int *cases)
+{
+    static const int deg[][2] = {{1, 1}, {3, 3}, {6, 8}, {6, 10}, {6, 3}, {2, 1}};
+    int bad = 0;
+    line_ctx c;
+    memset(&c, 0, sizeof c);
+    c.z0 = 1.7, c.front_eps = 1e-9;
+    double fv[NF * MAX_CP];
+    for (int it = 0; it < 21000; it++) {
+        int du = deg[it % 6][0], dv = deg[it % 6][1], ncp = (du + 1) * (dv + 1);
+        random_cut(it / 6 % 7, ncp, fv);
+        /* the whole hull's bounds on entry: Z reaching 0, so cut_hull takes every pair */
+        cut_bounds got = {INFINITY, INFINITY, -1.0, 1.0, -1.0, 1.0, 0.0, 0.0, {0, 0}, {0, 0},
+                          {0.0, 0.0}};
+        cut_hull(&c, fv, du, dv, &got);
+        /* the reference: cut_pairs from cut_hull's own start */
+        cut_bounds want = {-INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY,
+                           INFINITY, -INFINITY, {0, 0}, {0, 0}, {0.0, 0.0}};
+        int nk[MAX_CP], pk[MAX_CP], nn = 0, np = 0;
+        for (int k = 0; k < ncp; k++) {
+            const double *f = fv + NF * k;
+            if (f[F_D] < 0.0)
+                nk[nn++] = k;
+            else if (f[F_D] > 0.0)
+                pk[np++] = k;
+            else {
+                want.m0 = maxd(want.m0, f[F_W0]), want.m1 = maxd(want.m1, f[F_W1]);
+                want.zmin = mind(want.zmin, f[F_Z]), want.zmax = maxd(want.zmax, f[F_Z]);
+                want.hmin = mind(want.hmin, f[F_H]), want.hmax = maxd(want.hmax, f[F_H]);
+                if (f[F_Z] > 0.0) {
+                    double xp = c.z0 * f[F_X] / f[F_Z];
+                    if (xp < want.xlo)
+                        want.xlo = xp, want.a[0] = want.b[0] = k, want.t[0] = 0.0;
+                    if (xp > want.xhi)
+                        want.xhi = xp, want.a[1] = want.b[1] = k, want.t[1] = 0.0;
+                }
+            }
+        }
+        cut_pairs(&c, fv, nk, nn, pk, np, &want);
+        bad += !same_cut(&got, &want);
         ++*cases;
     }
     return bad;
@@ -219,10 +368,11 @@ static int check_box_projection(int *cases)
 
 int main(void)
 {
-    int n[4] = {0, 0, 0, 0};
-    int bad[4] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
-                  check_box_projection(n + 3)};
-    printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\nbox_projection %d %d\n",
-           n[0], bad[0], n[1], bad[1], n[2], bad[2], n[3], bad[3]);
+    int n[6] = {0, 0, 0, 0, 0, 0};
+    int bad[6] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
+                  check_box_projection(n + 3), check_sort_seen(n + 4), check_cut_pairs(n + 5)};
+    printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\nbox_projection %d %d\n"
+           "sort_seen %d %d\ncut_pairs %d %d\n",
+           n[0], bad[0], n[1], bad[1], n[2], bad[2], n[3], bad[3], n[4], bad[4], n[5], bad[5]);
     return 0;
 }
