@@ -46,33 +46,38 @@ void cl_bez_split_v(const double *cp, int du, int dv, double t, double *left, do
 /* In place: the control points of the part [a, b] of the curve of n+1 points spaced `stride`
  * doubles apart, each point `len` doubles (a multiple of 4: one homogeneous point, or a whole row
  * of them, i.e. len / 4 curves side by side, which share their de Casteljau steps and run as one
- * loop over contiguous doubles): de Casteljau at b keeping the left part (in place, the new point
- * k is the first of level k), then at a/b keeping the right part. Inlined where n, stride and len
- * are constants (sub_patch_n), the loops unroll into the same operations in the same order. */
+ * loop over contiguous doubles), for `count` such curves `offset` doubles apart: de Casteljau at
+ * b keeping the left part (in place, the new point k is the first of level k), then at a/b
+ * keeping the right part. Each step is taken for every curve before the next (independent work
+ * between the dependent steps). Inlined where n, stride and len are constants (sub_patch_n), the
+ * loops unroll into the same operations in the same order. */
 static inline __attribute__((always_inline)) void curve_range(double *p, int n, long stride,
-                                                              int len, double a, double b)
+                                                              int len, int count, long offset,
+                                                              double a, double b)
 {
     if (b < 1.0) {
         double s = 1.0 - b;
 #pragma GCC unroll 8
         for (int r = 1; r <= n; r++)
-            for (int k = n; k >= r; k--) {
-                double *q = p + k * stride, *q0 = q - stride;
+            for (int k = n; k >= r; k--)
+                for (int c = 0; c < count; c++) {
+                    double *q = p + c * offset + k * stride, *q0 = q - stride;
 #pragma GCC unroll 16
-                for (int e = 0; e < len; e += 4)
-                    cl_bez_lerp4(q + e, q0 + e, q + e, s, b);
-            }
+                    for (int e = 0; e < len; e += 4)
+                        cl_bez_lerp4(q + e, q0 + e, q + e, s, b);
+                }
     }
     if (a > 0.0 && b > 0.0) {
         double t = a / b, s = 1.0 - t;
 #pragma GCC unroll 8
         for (int r = 1; r <= n; r++)
-            for (int k = 0; k <= n - r; k++) {
-                double *q = p + k * stride, *q1 = q + stride;
+            for (int k = 0; k <= n - r; k++)
+                for (int c = 0; c < count; c++) {
+                    double *q = p + c * offset + k * stride, *q1 = q + stride;
 #pragma GCC unroll 16
-                for (int e = 0; e < len; e += 4)
-                    cl_bez_lerp4(q + e, q + e, q1 + e, s, t);
-            }
+                    for (int e = 0; e < len; e += 4)
+                        cl_bez_lerp4(q + e, q + e, q1 + e, s, t);
+                }
     }
 }
 
@@ -83,10 +88,10 @@ static inline __attribute__((always_inline)) void sub_patch_n(double *out, int d
 {
     /* along u: the rows i (each the dv + 1 points of one u-parameter) as one curve of rows */
     if (u0 > 0.0 || u1 < 1.0)
-        curve_range(out, du, 4L * (dv + 1), 4 * (dv + 1), u0, u1);
+        curve_range(out, du, 4L * (dv + 1), 4 * (dv + 1), 1, 0, u0, u1);
+    /* along v: the du + 1 rows, each a curve of points */
     if (v0 > 0.0 || v1 < 1.0)
-        for (int i = 0; i <= du; i++)
-            curve_range(out + 4L * i * (dv + 1), dv, 4, 4, v0, v1);
+        curve_range(out, dv, 4, 4, du + 1, 4L * (dv + 1), v0, v1);
 }
 
 /* cl_bez_sub_patch's steps, with constant degrees for the bicubic and bilinear patches (most of

@@ -80,11 +80,16 @@ double cl_occ_twist(const double C[4][3])
     return sqrt(tw);
 }
 
-double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3])
+/* The largest squared distance of a control point from the corners' bilinear patch at its
+ * Greville point; the scan, from the middle of the net (where the distances are largest; the
+ * corners' are 0), stops once it is above `stop` (INFINITY: never), returning that distance. */
+static double greville_deviation(const double *cp, int du, int dv, const double C[4][3],
+                                 double stop)
 {
     double dev = 0.0;
-    for (int i = 0; i <= du; i++)
-        for (int j = 0; j <= dv; j++) {
+    for (int a = 0; a <= du; a++)
+        for (int b = 0; b <= dv; b++) {
+            int i = (a + du / 2) % (du + 1), j = (b + dv / 2) % (dv + 1);
             const double *h = cp + 4 * (i * (dv + 1) + j);
             double su = (double)i / du, sv = (double)j / dv, dd = 0.0, iw = 1.0 / h[3];
             for (int m = 0; m < 3; m++) {
@@ -93,8 +98,33 @@ double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3])
                 dd += (h[m] * iw - b) * (h[m] * iw - b);
             }
             dev = fmax(dev, dd);
+            if (dev > stop)
+                return dev;
         }
-    return sqrt(dev) + cl_occ_twist(C);
+    return dev;
+}
+
+double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3])
+{
+    return sqrt(greville_deviation(cp, du, dv, C, INFINITY)) + cl_occ_twist(C);
+}
+
+/* The scan of the control points stops at the first whose distance alone makes the flatness
+ * exceed the bound by more than its rounding: from dev > (bound - twist + 1e-9 bound)^2 (each
+ * rounded, relative errors of a few 1e-16), sqrt(dev) + twist > bound (1 + 0.9e-9) and so does
+ * its rounded value. Otherwise the flatness is cl_occ_flatness's, its operations the same. */
+int cl_occ_flat_within(const double *cp, int du, int dv, const double C[4][3], double bound)
+{
+    double tw = cl_occ_twist(C);
+    if (!(tw <= bound))
+        return 0;
+    double stop = INFINITY;
+    if (bound >= 0x1p-960 && bound <= 0x1p400) {
+        double r = bound - tw + 1e-9 * bound;
+        stop = r * r;
+    }
+    double dev = greville_deviation(cp, du, dv, C, stop);
+    return !(dev > stop) && sqrt(dev) + tw <= bound;
 }
 
 void cl_occluders_free(cl_occluders *o)

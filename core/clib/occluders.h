@@ -11,7 +11,7 @@
 
 #include <stdint.h>
 
-#define CL_OCC_MAX_LEVEL 2 /* quadtree levels below a patch's root (at most 4^5 leaves) */
+#define CL_OCC_MAX_LEVEL 2 /* quadtree levels below a patch's root (at most 4^2 leaves) */
 
 typedef struct {
     double lo[3], hi[3];   /* bounds of the Euclidean control points (the sub-patch lies inside) */
@@ -80,5 +80,9 @@ double cl_occ_twist(const double C[4][3]);
  * of a control point from the corners' bilinear patch at its Greville point, plus the twist, so
  * the surface lies within it of the bilinear patch. */
 double cl_occ_flatness(const double *cp, int du, int dv, const double C[4][3]);
+
+/* cl_occ_twist(C) <= bound && cl_occ_flatness(cp, du, dv, C) <= bound (the same answer), which
+ * most sub-patches fail at one of their first control points: the scan stops there. */
+int cl_occ_flat_within(const double *cp, int du, int dv, const double C[4][3], double bound);
 
 #endif

@@ -312,22 +312,27 @@ edge_crossing_n(const double *cp, const double *d, int du, int dv, int e, double
     return t;
 }
 
-/* edge_crossing_n for the edge's degree, a constant for the common ones (inlined into
- * node_chords, its one caller). */
+/* edge_crossing_n for the edge's degree, a constant for the common ones (the scenes' bilinear,
+ * biquadratic and bicubic patches, and a CAD part's fillets of degree 6 x 3, 6 x 8, 6 x 10;
+ * inlined into node_chords, its one caller). */
+#define EDGE_DEGREE(k)                                                                           \
+    case k:                                                                                      \
+        return edge_crossing_n(cp, d, du, dv, e, Q, k)
 static inline __attribute__((always_inline)) double
 edge_crossing(const double *cp, const double *d, int du, int dv, int e, double Q[3])
 {
     switch (e & 1 ? dv : du) {
-    case 1:
-        return edge_crossing_n(cp, d, du, dv, e, Q, 1);
-    case 2:
-        return edge_crossing_n(cp, d, du, dv, e, Q, 2);
-    case 3:
-        return edge_crossing_n(cp, d, du, dv, e, Q, 3);
+        EDGE_DEGREE(1);
+        EDGE_DEGREE(2);
+        EDGE_DEGREE(3);
+        EDGE_DEGREE(6);
+        EDGE_DEGREE(8);
+        EDGE_DEGREE(10);
     default: /* 1..CL_MAX_DEGREE (the scene's check); the mask shows the compiler n >= 0 */
         return edge_crossing_n(cp, d, du, dv, e, Q, (e & 1 ? dv : du) & 63);
     }
 }
+#undef EDGE_DEGREE
 
 /* The crossing of the sub-patch with the scan plane as chords: marching squares on the corners
  * says which edges are crossed and how the crossings pair up; each crossing is the edge's true
@@ -1511,8 +1516,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                                nq[0] * c->ns[1] - nq[1] * c->ns[0]};
                 double bound = 0.25 * c->tol_x * sqrt(dot3(x, x)) / ln * zmin / c->gain;
                 /* the twist alone (a part of the flatness) often says no at once */
-                flat = tn ? tn->flat <= bound
-                          : cl_occ_twist(C) <= bound && cl_occ_flatness(cp, du, dv, C) <= bound;
+                flat = tn ? tn->flat <= bound : cl_occ_flat_within(cp, du, dv, C, bound);
             }
         }
         /* a leaf when the chords are trusted (flat), or when they leave at most tol_x of the hull's

@@ -2,9 +2,10 @@
  * The shadow stage's leaf-level fast paths against their plain forms, bit for bit: cut_projection
  * against every pair compared in order (the crosswise running comparison without the filter),
  * sort_seen's merge of runs against an insertion sort, cut_hull's pairs four at a time (AVX2)
- * against cut_pairs,
+ * against cut_pairs, cl_occ_flat_within's early stop against the whole flatness,
  * edge_crossing's constant-degree copies and cl_bez_sub_patch's (with AVX2 where the processor
- * has it, and without) against the general code (the degree hidden from the compiler),
+ * has it, and without) against the general code (the degree hidden from the compiler) and against
+ * de Casteljau one curve at a time,
  * box_projection's shared terms against pl_at at each corner. Built with the library's sources
  * and run by test_leaf_identity.py; prints the number of cases and of mismatches.
  */
@@ -278,7 +279,8 @@ static int check_edge_crossing(int *cases)
     int bad = 0;
     double cp[4 * MAX_CP], d[MAX_CP];
     for (int it = 0; it < 20000; it++) {
-        int du = 1 + it % 3, dv = 1 + it / 3 % 3, e = it / 9 % 4, n = e & 1 ? dv : du;
+        static const int degs[6] = {1, 2, 3, 6, 8, 10};
+        int du = degs[it % 6], dv = degs[it / 6 % 6], e = it / 36 % 4, n = e & 1 ? dv : du;
         patch(du, dv, cp);
         double pl[4] = {2.0 * uniform() - 1.0, 2.0 * uniform() - 1.0, 2.0 * uniform() - 1.0,
                         0.2 * uniform() - 0.1};
@@ -297,13 +299,25 @@ static int check_edge_crossing(int *cases)
     return bad;
 }
 
+/* sub_patch_n's reference: one curve at a time (each row along v on its own), each step as
+ * curve_range takes it. */
+static void sub_patch_plain(double *out, int du, int dv, double u0, double u1, double v0,
+                            double v1)
+{
+    if (u0 > 0.0 || u1 < 1.0)
+        curve_range(out, du, 4L * (dv + 1), 4 * (dv + 1), 1, 0, u0, u1);
+    if (v0 > 0.0 || v1 < 1.0)
+        for (int i = 0; i <= du; i++)
+            curve_range(out + 4L * i * (dv + 1), dv, 4, 4, 1, 0, v0, v1);
+}
+
 static int check_sub_patch(int *cases)
 {
-    static const int deg[][2] = {{1, 1}, {3, 3}};
+    static const int deg[][2] = {{1, 1}, {3, 3}, {6, 8}, {6, 10}, {6, 3}, {2, 1}};
     int bad = 0;
     double cp[4 * MAX_CP], a[4 * MAX_CP], b[4 * MAX_CP];
     for (int it = 0; it < 20000; it++) {
-        int du = deg[it % 2][0], dv = deg[it % 2][1], n = 4 * (du + 1) * (dv + 1);
+        int du = deg[it % 6][0], dv = deg[it % 6][1], n = 4 * (du + 1) * (dv + 1);
         patch(du, dv, cp);
         double u0 = uniform(), u1 = uniform(), v0 = uniform(), v1 = uniform();
         if (it % 5 == 0)
@@ -317,6 +331,46 @@ static int check_sub_patch(int *cases)
         memcpy(b, cp, n * sizeof(double)); /* the constant degrees without AVX2 */
         sub_patch_degrees(b, du, dv, mind(u0, u1), maxd(u0, u1), mind(v0, v1), maxd(v0, v1));
         bad += memcmp(a, b, n * sizeof(double)) != 0;
+        memcpy(b, cp, n * sizeof(double)); /* one curve at a time */
+        sub_patch_plain(b, hidden[0], hidden[1], mind(u0, u1), maxd(u0, u1), mind(v0, v1),
+                        maxd(v0, v1));
+        bad += memcmp(a, b, n * sizeof(double)) != 0;
+        ++*cases;
+    }
+    return bad;
+}
+
+/* cl_occ_flat_within against the twist and the whole flatness compared with the bound, for
+ * bounds at the flatness itself, a unit of rounding either side of it, within 1e-9 of it (the
+ * early stop's margin), far from it, and not finite. */
+static int check_flat_within(int *cases)
+{
+    static const int deg[][2] = {{1, 1}, {3, 3}, {6, 8}, {6, 10}, {6, 3}, {2, 1}};
+    int bad = 0;
+    double cp[4 * MAX_CP], C[4][3];
+    for (int it = 0; it < 24000; it++) {
+        int du = deg[it % 6][0], dv = deg[it % 6][1];
+        patch(du, dv, cp);
+        if (it / 6 % 4 == 0) /* nearly flat: a small bump on a bilinear net */
+            for (int k = 0; k < (du + 1) * (dv + 1); k++)
+                for (int m = 0; m < 3; m++)
+                    cp[4 * k + m] = cp[4 * k + 3] * (0.001 * cp[4 * k + m] +
+                                                     (m == 0 ? k / (dv + 1) : m == 1 ? k % (dv + 1)
+                                                                                     : 0.0));
+        cl_occ_corners(cp, du, dv, C);
+        double f = cl_occ_flatness(cp, du, dv, C), bound;
+        switch (it / 24 % 8) {
+        case 0: bound = f; break;
+        case 1: bound = nextafter(f, INFINITY); break;
+        case 2: bound = nextafter(f, 0.0); break;
+        case 3: bound = f * (1.0 + 1e-9 * (uniform() - 0.5)); break;
+        case 4: bound = f * (1.0 + 4e-9 * (uniform() - 0.5)); break;
+        case 5: bound = f * 4.0 * uniform(); break;
+        case 6: bound = cl_occ_twist(C) * (1.0 + 1e-12 * (uniform() - 0.5)); break;
+        default: bound = uniform() < 0.5 ? INFINITY : NAN; break;
+        }
+        int want = cl_occ_twist(C) <= bound && cl_occ_flatness(cp, du, dv, C) <= bound;
+        bad += cl_occ_flat_within(cp, du, dv, C, bound) != want;
         ++*cases;
     }
     return bad;
@@ -368,11 +422,13 @@ static int check_box_projection(int *cases)
 
 int main(void)
 {
-    int n[6] = {0, 0, 0, 0, 0, 0};
-    int bad[6] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
-                  check_box_projection(n + 3), check_sort_seen(n + 4), check_cut_pairs(n + 5)};
+    int n[7] = {0, 0, 0, 0, 0, 0, 0};
+    int bad[7] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
+                  check_box_projection(n + 3), check_sort_seen(n + 4), check_cut_pairs(n + 5),
+                  check_flat_within(n + 6)};
     printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\nbox_projection %d %d\n"
-           "sort_seen %d %d\ncut_pairs %d %d\n",
-           n[0], bad[0], n[1], bad[1], n[2], bad[2], n[3], bad[3], n[4], bad[4], n[5], bad[5]);
+           "sort_seen %d %d\ncut_pairs %d %d\nflat_within %d %d\n",
+           n[0], bad[0], n[1], bad[1], n[2], bad[2], n[3], bad[3], n[4], bad[4], n[5], bad[5],
+           n[6], bad[6]);
     return 0;
 }
