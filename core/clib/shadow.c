@@ -565,9 +565,9 @@ static int seen_before(const seen *p, const seen *q)
 
 /* Sorts the n points by x, then y, stably: a sub-patch's control points come nearly in order
  * along the row in one of the net's directions (taken in the net's order, or backwards where x
- * falls along it), so in a few ascending runs (a row of the net each), which a natural merge sort
- * joins in O(n log runs); no library call per comparison. Stable, as an insertion sort of the
- * same sequence: points of equal x and y keep their order (the hull then keeps the same one). */
+ * falls along it), so in a few runs (a row of the net each), which a natural merge sort joins in
+ * O(n log runs); no library call per comparison. Stable, as an insertion sort of the same
+ * sequence: points of equal x and y keep their order (the hull then keeps the same one). */
 static void sort_seen(seen *pt, int n)
 {
     if (n > 1 && pt[n - 1].x < pt[0].x)
@@ -576,10 +576,24 @@ static void sort_seen(seen *pt, int n)
             pt[i] = pt[j], pt[j] = t;
         }
     seen tmp[MAX_CP], *src = pt, *dst = tmp;
-    int start[MAX_CP + 1], nr = 0; /* the runs: start[r] .. start[r + 1] - 1 */
-    for (int i = 0; i < n; i++)
-        if (i == 0 || seen_before(pt + i, pt + i - 1))
-            start[nr++] = i;
+    /* the runs, start[r] .. start[r + 1] - 1: ascending, or strictly descending and reversed
+     * (no two of its points equal, so the order of equal points stays that of the sequence) */
+    int start[MAX_CP + 1], nr = 0;
+    for (int i = 0; i < n;) {
+        int j = i + 1;
+        if (j < n && seen_before(pt + j, pt + i)) {
+            while (j < n && seen_before(pt + j, pt + j - 1))
+                j++;
+            for (int a = i, b = j - 1; a < b; a++, b--) {
+                seen t = pt[a];
+                pt[a] = pt[b], pt[b] = t;
+            }
+        } else {
+            while (j < n && !seen_before(pt + j, pt + j - 1))
+                j++;
+        }
+        start[nr++] = i, i = j;
+    }
     start[nr] = n;
     while (nr > 1) {
         int k = 0;
