@@ -632,18 +632,22 @@ static void cut_projection_hull(const line_ctx *c, const double *fv, int ncp, cu
         pt[k] = (seen){f[F_X] / f[F_Z], f[F_D] / f[F_Z], k};
     }
     sort_seen(pt, ncp);
-    /* the lower chain left to right, then the upper one back: counter-clockwise, h[m-1] = h[0] */
+    /* the lower chain left to right, then the upper one back: counter-clockwise, h[m-1] = h[0];
+     * the chain's points' coordinates kept beside their indices (hx, hy), read without going
+     * through pt */
+    double hx[2 * MAX_CP + 1], hy[2 * MAX_CP + 1];
     for (int pass = 0; pass < 2; pass++) {
         int base = m;
         for (int i = 0; i < ncp; i++) {
             int j = pass ? ncp - 1 - i : i;
+            double qx = pt[j].x, qy = pt[j].y;
             while (m >= base + 2) {
-                const seen *a = pt + h[m - 2], *b = pt + h[m - 1], *q = pt + j;
-                if ((b->x - a->x) * (q->y - a->y) - (b->y - a->y) * (q->x - a->x) > 0.0)
+                double ax = hx[m - 2], ay = hy[m - 2];
+                if ((hx[m - 1] - ax) * (qy - ay) - (hy[m - 1] - ay) * (qx - ax) > 0.0)
                     break;
                 m--;
             }
-            h[m++] = j;
+            h[m] = j, hx[m] = qx, hy[m] = qy, m++;
         }
         m--; /* each chain's last point starts the other */
     }
