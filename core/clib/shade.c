@@ -702,7 +702,14 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         double rho = hypot(dot3(o, rig->across), dot3(o, rig->normal));
         c.xp = -dot3(o, rig->axis);
         c.arcs = rig->kind == CL_SOURCE_TUBE && job->set.diffuse_model == CL_DIFFUSE_CYLINDER;
-        rc = mean_over(line_light, &c, edges, nedges, job->set.tol, out->scale, out->light);
+        /* the diffuse mean is held to the visibility's tolerance, finer than the render's where
+         * the row is shaded again (refine_rows): held to the render's tolerance of the row's
+         * unshadowed light, it may err by far more than the tolerance of the little light that
+         * P sees past an occluder (the lines of one side of the width seeing a tube's end, the
+         * others nothing). The specular mean keeps the render's (lobe_mean holds it to the
+         * row's specular light) */
+        double held[2] = {out->scale[0], out->scale[1] * job->set.tol / vis_tol};
+        rc = mean_over(line_light, &c, edges, nedges, vis_tol, held, out->light);
         c.arcs = 0;
         double arcs = 0.0;
         if (rc == CL_OK)
@@ -751,18 +758,18 @@ static double row_share(const row_result *r, const double budget[2])
     return share;
 }
 
-/* The visibility's share of the error of a rig's light at P: each row's estimate, summed over
- * the rows (held[0..n-1]), in units of the budget, the tolerance of the rig's
- * light at P (or of DIM of its unshadowed light), in illuminance or in the specular lobe. The
- * estimate takes each end's error at half of tol_x where most ends err by a quarter, so when it
- * exceeds twice the budget the rows with the largest shares are shaded again: as few as bring the
- * others' sum within half the budget, each with a visibility fine enough to bring its share to an
- * equal part of the other half. So a row seen through narrow gaps is refined where its light
- * matters at P (under an object resting on the floor every row is), and not where the other rows
- * outshine it (a sliver deep in one row's penumbra). The share falls in proportion to the
- * visibility's tolerance where the light is even near the ends, but more slowly where a narrow
- * lobe's footprint lies within tol_x of one (line_light): a row whose share is still above twice
- * its part is shaded again, up to MAX_PASSES times. */
+/* The visibility's share of the error of a rig's light at P: each row's estimate, summed over the
+ * rows (held[0..n-1]), in units of the budget, the tolerance of the rig's light at P (or of DIM of
+ * its unshadowed light), in illuminance or in the specular lobe. The estimate takes each end's
+ * error at half of tol_x where most ends err by a quarter, so when it exceeds twice the budget the
+ * rows with the largest shares are shaded again: as few as bring the others' sum within half the
+ * budget, each with a visibility (and a diffuse mean across its width, shade_row) fine enough to
+ * bring its share to an equal part of the other half. So a row seen through narrow gaps is refined
+ * where its light matters at P (under an object resting on the floor every row is), and not where
+ * the other rows outshine it (a sliver deep in one row's penumbra). The share falls in proportion
+ * to the visibility's tolerance where the light is even near the ends, but more slowly where a
+ * narrow lobe's footprint lies within tol_x of one (line_light): a row whose share is still above
+ * twice its part is shaded again, up to MAX_PASSES times. */
 static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, row_result *held,
                         int n, cl_shade_stats *st)
 {

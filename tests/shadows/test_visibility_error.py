@@ -115,3 +115,59 @@ def test_mostly_visible_row_needs_no_refinement(tol):
         assert st["rows_refined"] == 0
     finally:
         cs.close()
+
+
+# -- the mean across the width at a point that sees little: a plate's oblique edge past a tube end --
+END_P = np.array([1.4, 0.0, 0.0])  # on the floor, 0.1 m short of the tube's upper end
+STRIP_R = 0.013
+
+
+def oblique_edge_scene(x0, slope):
+    """A plate at height 1 hides, from END_P, the default rig's tube (x in [-1.5, 1.5] at height
+    2) below its edge X = x0 + slope Y (Y = 0: x0): the line across the tube's width at world y
+    sees x in [a(y), 1.5] with a(y) = 2 x0 - 1.4 + slope y, nothing where a(y) >= 1.5 (the strip
+    diffuse model, so a line's light is the row's closed form over its part)."""
+    from _stability_util import make_scene, patch_object, quad_cp, rig, scene_dict
+    c = [[-3.0, -1.0, 1.0], [x0 - slope, -1.0, 1.0], [x0 + slope, 1.0, 1.0], [-3.0, 1.0, 1.0]]
+    return make_scene(scene_dict([rig()], [patch_object([quad_cp(c)])],
+                                 render={"diffuse_model": "strip"}))
+
+
+def oblique_edge_light(sc, x0, slope):
+    """The closed form's light at END_P: the mean over the tube's apparent width (the strip of
+    width 2r across the axis and the line of sight, here along y) of the row's light over each
+    line's visible part; Gauss-Legendre on the lines that see a part, up to where none does (the
+    kink of the mean's integrand), exact to round-off."""
+    lamp = sc.rigs[0]
+    kink = min(max((1.5 - 2.0 * x0 + 1.4) / slope, -STRIP_R), STRIP_R)
+    g, w = np.polynomial.legendre.leggauss(40)
+    total = 0.0
+    for y, wy in zip(0.5 * (kink + STRIP_R) * (g + 1.0) - STRIP_R, 0.5 * (kink + STRIP_R) * w):
+        a = 2.0 * x0 - 1.4 + slope * y + 1.5  # the rig's axis coordinate (from the tube's start)
+        total += wy * row_illuminance(lamp, 0, END_P, np.array([0.0, 0.0, 1.0]), "strip",
+                                      visible=np.array([[a, 3.0]]))
+    return total / (2.0 * STRIP_R), row_illuminance(lamp, 0, END_P, np.array([0.0, 0.0, 1.0]),
+                                                    "strip")
+
+
+@pytest.mark.parametrize("x0,slope", [(1.4525, 1.15), (1.4525, 0.6), (1.451, 1.15), (1.452, 2.0)])
+@pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4])
+def test_mean_across_the_width_within_tolerance_of_itself(x0, slope, tol):
+    """A plate's edge crosses the tube obliquely next to its end: the lines across one side of the
+    width see 10 to 20 mm of it (the visible length falling to nothing part way across), the
+    others none; 0.02 to 0.3 % of the unshadowed light passes. The mean across the width
+    (cl_penumbra_mean) is held to the tolerance of the row's unshadowed light, which is 300 to
+    5000 times the tolerance of the light there (DIM of it): so a row shaded again for its
+    visibility is held finer across its width too. Before, the light was 3.9 to 31 tolerances of
+    the closed form off at every tolerance (the rows were refined, their means were not)."""
+    sc = oblique_edge_scene(x0, slope)
+    cs = CScene(sc.patches)
+    try:
+        ref, whole = oblique_edge_light(sc, x0, slope)
+        assert 1e-4 * whole < ref < 5e-3 * whole
+        E, _, _, st = shade_points(cs, sc, END_P[None], np.array([[0.0, 0.0, 1.0]]),
+                                   settings={"tolerance": tol, "threads": 1}, want_radiance=False)
+        assert abs(E[0] - ref) <= tol * max(ref, DIM * whole), (E[0], ref, tol)
+        assert st["rows_refined"] > 0
+    finally:
+        cs.close()
