@@ -633,11 +633,11 @@ typedef struct {
  * apparent width of the light of the parts visible along each line across it (sec. 5; a
  * Lambertian tube looks equally bright across its width). By default adaptive (cl_penumbra_mean:
  * shadow edges along the tubes located to the tolerance, no penumbra stripes, the tolerance
- * relative to the row's unshadowed light); with set.penumbra_lines, the paper's remedy for the
- * stripes of one linear source (Fig. 8): that many lines at the midpoints of equal parts of the
- * width. */
+ * relative to the row's unshadowed light: mean_tol of it for the diffuse light, the render's for
+ * the specular); with set.penumbra_lines, the paper's remedy for the stripes of one linear source
+ * (Fig. 8): that many lines at the midpoints of equal parts of the width. */
 static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, double vis_tol,
-                      row_result *out, cl_shade_stats *st)
+                      double mean_tol, row_result *out, cl_shade_stats *st)
 {
     int row = out->row, spec_row = 0;
     out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
@@ -702,14 +702,10 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         double rho = hypot(dot3(o, rig->across), dot3(o, rig->normal));
         c.xp = -dot3(o, rig->axis);
         c.arcs = rig->kind == CL_SOURCE_TUBE && job->set.diffuse_model == CL_DIFFUSE_CYLINDER;
-        /* the diffuse mean is held to the visibility's tolerance, finer than the render's where
-         * the row is shaded again (refine_rows): held to the render's tolerance of the row's
-         * unshadowed light, it may err by far more than the tolerance of the little light that
-         * P sees past an occluder (the lines of one side of the width seeing a tube's end, the
-         * others nothing). The specular mean keeps the render's (lobe_mean holds it to the
-         * row's specular light) */
-        double held[2] = {out->scale[0], out->scale[1] * job->set.tol / vis_tol};
-        rc = mean_over(line_light, &c, edges, nedges, vis_tol, held, out->light);
+        /* the specular mean keeps the render's tolerance (lobe_mean holds it to the row's
+         * specular light) */
+        double held[2] = {out->scale[0], out->scale[1] * job->set.tol / mean_tol};
+        rc = mean_over(line_light, &c, edges, nedges, mean_tol, held, out->light);
         c.arcs = 0;
         double arcs = 0.0;
         if (rc == CL_OK)
@@ -763,13 +759,13 @@ static double row_share(const row_result *r, const double budget[2])
  * its unshadowed light), in illuminance or in the specular lobe. The estimate takes each end's
  * error at half of tol_x where most ends err by a quarter, so when it exceeds twice the budget the
  * rows with the largest shares are shaded again: as few as bring the others' sum within half the
- * budget, each with a visibility (and a diffuse mean across its width, shade_row) fine enough to
- * bring its share to an equal part of the other half. So a row seen through narrow gaps is refined
- * where its light matters at P (under an object resting on the floor every row is), and not where
- * the other rows outshine it (a sliver deep in one row's penumbra). The share falls in proportion
- * to the visibility's tolerance where the light is even near the ends, but more slowly where a
- * narrow lobe's footprint lies within tol_x of one (line_light): a row whose share is still above
- * twice its part is shaded again, up to MAX_PASSES times. */
+ * budget, each with a visibility fine enough to bring its share to an equal part of the other
+ * half, and its diffuse mean across the width held to the budget. So a row seen through narrow
+ * gaps is refined where its light matters at P (under an object resting on the floor every row
+ * is), and not where the other rows outshine it (a sliver deep in one row's penumbra). The share
+ * falls in proportion to the visibility's tolerance where the light is even near the ends, but
+ * more slowly where a narrow lobe's footprint lies within tol_x of one (line_light): a row whose
+ * share is still above twice its part is shaded again, up to MAX_PASSES times. */
 static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, row_result *held,
                         int n, cl_shade_stats *st)
 {
@@ -800,6 +796,9 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
         double f = 1.0, s = share[order[j]];
         int lobe = budget[1] > 0.0 && r->error[1] * budget[0] >= r->error[0] * budget[1];
         double finest = 1.0 / (lobe ? MAX_TIGHTEN_LOBE : MAX_TIGHTEN);
+        if (!(s > part))
+            continue; /* within its part already (one of many small shares): shaded again, it
+                       * would be held more coarsely than it was */
         for (int pass = 0; pass == 0 || (pass < MAX_PASSES && s > 2.0 * part && f > finest);
              pass++) {
             f *= part / s;
@@ -811,7 +810,15 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
             f = fmax(f, finest);
             cl_shade_stats again;
             memset(&again, 0, sizeof again);
-            shade_row(job, rig, pr, job->set.tol * f, r, &again);
+            /* the diffuse mean across the width, held to the render's tolerance of the row's
+             * unshadowed light, may err by far more than the budget where P sees little (the
+             * lines of one side of the width seeing a tube's end past an occluder, the others
+             * nothing): it is held to the budget, or to the visibility's tolerance where that
+             * is coarser */
+            double mean_tol = job->set.tol;
+            if (r->scale[0] > 0.0)
+                mean_tol = fmin(mean_tol, fmax(job->set.tol * f, budget[0] / r->scale[0]));
+            shade_row(job, rig, pr, job->set.tol * f, mean_tol, r, &again);
             st->shadow_lines += again.shadow_lines;
             st->rows_refined++;
             s = row_share(r, budget);
@@ -921,7 +928,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             }
             row_result one, *r = nheld < MAX_HELD ? &held[nheld++] : &one;
             r->row = row, r->group = gi;
-            shade_row(job, rig, &pr, job->set.tol, r, st);
+            shade_row(job, rig, &pr, job->set.tol, job->set.tol, r, st);
             if (r == &one) {
                 refine_rows(job, rig, &pr, r, 1, st);
                 add_row(r, &E, spec, gE, gS);
