@@ -78,6 +78,24 @@ def render_no_shadows(d):
     return render(d, "render without shadows", NO_SHADOW_TARGETS)
 
 
+def render_compare(d):
+    """The change against another build, run for run in one session: what a slower or busier
+    machine does to both sides cancels in the ratio."""
+    for r in d["renders"]:
+        fig = (f"{r['scene'][:-5]} full render, {r['this']['size'][0]} x {r['this']['size'][1]}:"
+               f" this build's CPU against the command's other build, interleaved")
+        yield (fig, f"{ratio(r['cpu_ratio'])}x ({seconds(r['this']['cpu_s'])} against "
+               f"{seconds(r['other']['cpu_s'])})", "", False)
+
+
+def shadows_growth(d):
+    for what in ("tubes", "patches"):
+        counts = sorted(d[what], key=int)
+        per = [d[what][n]["us_per_point_all_rows"] for n in counts]
+        yield (f"shadow stage per floor point, {counts[0]} to {counts[-1]} {what} (teapot_rows, 1 "
+               f"thread)", " -> ".join(micro(x) for x in per), "", False)
+
+
 def visibility(d):
     r = d["teapot_rows_640x480_aa2"]
     yield (f"teapot_rows visibility pass, 640 x 480, aa 2, {d['threads']} threads",
@@ -222,11 +240,15 @@ SOURCES = [
     ("render.json", render_shadows, "bench/bench_render.py", "render"),
     ("render_no_shadows.json", render_no_shadows, "bench/bench_render.py --no-shadows",
      "render"),
+    ("render_compare.json", render_compare, "bench/bench_render.py --compare OTHER_BUILD --runs 3",
+     "render"),
     ("error_vs_time.json", error_vs_time, "bench/error_vs_time.py", "tolerance"),
     ("point_error.json", point_error, "bench/bench_point_error.py", "tolerance"),
     ("visibility.json", visibility, "bench/bench_visibility.py", "visibility"),
     ("cad_visibility.json", cad_visibility, "bench/bench_cad_visibility.py", "visibility"),
     ("shadows.json", shadows, "bench/bench_shadows.py", "shadows"),
+    ("shadows_growth.json", shadows_growth, "bench/bench_shadows.py --growth-methods",
+     "shadows"),
     ("diffuse.json", diffuse, "bench/bench_diffuse.py", "diffuse"),
     ("diffuse_model.json", diffuse_model, "bench/bench_diffuse_model.py", "diffuse"),
     ("specular.json", specular, "bench/bench_specular.py", "specular"),

@@ -64,3 +64,19 @@ def test_figures_dates_and_the_readme_block(tmp_path):
     out = readme.read_text()
     assert out.startswith("intro\n") and out.endswith("rest\n") and "old" not in out
     assert "`.venv/bin/python bench/bench_placement.py --repeat 3`" in out
+
+
+def test_the_comparison_and_the_growth_rows():
+    """render_compare.json's rows give this build's CPU over the other's, shadows_growth.json's
+    the cost per point in order of the counts (not of the JSON's keys)."""
+    side = {"cpu_s": 30.0, "size": [400, 300]}
+    d = {"renders": [{"scene": "linkrods_rows.json", "cpu_ratio": 0.75, "this": side,
+                      "other": dict(side, cpu_s=40.0)}]}
+    (fig, value, target, summary), = PAGE.render_compare(d)
+    assert fig.startswith("linkrods_rows full render, 400 x 300") and target == ""
+    assert value == "0.75x (30 s against 40 s)" and not summary
+    g = {w: {n: {"us_per_point_all_rows": float(n)} for n in ("192", "12", "48")}
+         for w in ("tubes", "patches")}
+    rows = list(PAGE.shadows_growth(g))
+    assert [r[1] for r in rows] == ["12 us -> 48 us -> 192 us"] * 2
+    assert "12 to 192 tubes" in rows[0][0] and "12 to 192 patches" in rows[1][0]
