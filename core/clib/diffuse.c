@@ -491,7 +491,9 @@ double cl_diffuse_row_memo(const cl_rig *rig, int32_t row, const double P[3], co
         }
     }
     double E = 0.5 * rig->luminance * sum; /* eq. (1) */
-    return isfinite(E) ? E : 0.0;
+    /* every piece's light is an integral of a density that is nowhere negative: a sum below 0 is
+     * the rounding of its differences of angles (-1.7e-45 lx from a line source 1e15 m away) */
+    return isfinite(E) && E > 0.0 ? E : 0.0;
 }
 
 double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
