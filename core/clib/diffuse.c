@@ -66,9 +66,8 @@ typedef struct {
     double r;             /* radius */
     double uhat[3], ehat[3]; /* unit toward P, and axis x uhat */
     double nu, ne, na;    /* N . uhat, N . ehat, N . axis */
-    double cos_phi0, sin_phi0, tan_half_phi0; /* the facing arc is phi in [-phi0, phi0],
-                                               * cos(phi0) = r / D */
-    double phi0;          /* the cylinder model's phi0 */
+    double phi0;          /* the facing arc is phi in [-phi0, phi0], cos(phi0) = r / D */
+    double cos_phi0, tan_half_phi0;
     double u[2][3];       /* from P to the two long lines (perpendicular to the axis) */
     double rho[2];        /* distances from P to the long lines */
     double cosd[2];       /* eq. (2): cos(delta) of the plane (P, long line), edge along +axis */
@@ -231,7 +230,7 @@ static void add_arc(outline *o, const row_view *rv, double t, int k)
     double A = rv->r * rv->nu, B = rv->r * rv->ne, M = rv->harc;
     arc_node node[4];
     int nn = 0;
-    double phi0 = atan2(rv->sin_phi0, rv->cos_phi0), from = k == 0 ? phi0 : -phi0;
+    double phi0 = rv->phi0, from = k == 0 ? phi0 : -phi0;
     arc_end_node(rv, k, t, &node[nn]);
     node[nn++].phi = from;
     if (M > 0.0 && fabs(hc) < M) {
@@ -349,7 +348,7 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     rv->na = dot3(rv->N, rv->a);
     rv->nu = dot3(rv->N, rv->uhat);
     rv->ne = dot3(rv->N, rv->ehat);
-    rv->cos_phi0 = rv->sin_phi0 = rv->tan_half_phi0 = rv->phi0 = 0.0;
+    rv->cos_phi0 = rv->tan_half_phi0 = rv->phi0 = 0.0;
     rv->hw = -dot3(rv->N, rv->w);
     rv->harc = rv->r * sqrt(rv->nu * rv->nu + rv->ne * rv->ne); /* parts of a unit N */
     /* Offsets o0, o1 of the two long lines from the axis. */
@@ -362,10 +361,9 @@ static int row_setup(const cl_rig *rig, double off, const double P[3], const dou
     } else if (model == CL_DIFFUSE_CYLINDER && rig->kind == CL_SOURCE_TUBE) {
         double c, s;
         cl_silhouette(rv->r, rv->D, &c, &s);
-        rv->cos_phi0 = c;
-        rv->sin_phi0 = s;
-        rv->tan_half_phi0 = s / (1.0 + c);
         rv->phi0 = atan2(s, c);
+        rv->cos_phi0 = c;
+        rv->tan_half_phi0 = s / (1.0 + c);
         cl_section_point(rv->r, c, s, rv->uhat, rv->ehat, o[0]);
         cl_section_point(rv->r, c, -s, rv->uhat, rv->ehat, o[1]);
     } else {

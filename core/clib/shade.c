@@ -646,6 +646,15 @@ typedef struct {
     double gap_error, widest; /* as row_lines' */
 } row_result;
 
+/* A row whose tubes P sees whole (nothing can hide a part of them): its light is its unshadowed
+ * light, which is also its scale. */
+static void whole_row(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
+                      int spec_row, row_result *out)
+{
+    light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1], NULL);
+    out->scale[0] = out->light[0], out->scale[1] = out->light[1];
+}
+
 /* One row seen from one point with the visible parts found to vis_tol: the mean over the tube's
  * apparent width of the light of the parts visible along each line across it (sec. 5; a
  * Lambertian tube looks equally bright across its width). By default adaptive (cl_penumbra_mean:
@@ -673,9 +682,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         /* no patch in the pyramid of P over the C-plane (eq. (4)): nothing to clip */
         if (job->set.shadows)
             st->rows_unshadowed++;
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1],
-                       NULL);
-        out->scale[0] = out->light[0], out->scale[1] = out->light[1];
+        whole_row(job, rig, row, pr, spec_row, out);
         return;
     }
     row_lines c;
@@ -702,10 +709,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
                                                            c.u, t, pr->cand, pr->ncand, near)
                                        : -1;
     if (nnear == 0) {
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1],
-                       NULL);
-        out->scale[0] = out->light[0], out->scale[1] = out->light[1];
         st->rows_unshadowed++;
+        whole_row(job, rig, row, pr, spec_row, out);
         return;
     }
     if (nnear > 0)
