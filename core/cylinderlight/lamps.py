@@ -19,6 +19,7 @@ lights.
 """
 import dataclasses
 import json
+import math
 
 import numpy as np
 
@@ -124,7 +125,9 @@ def _number(entry, key, where, positive=False, default=None):
             raise RigError(f"{where}.{key} is missing")
         return default
     value = entry[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+    # math.isfinite, not numpy's: a JSON integer beyond 64 bits (2.1e47) is a Python int numpy
+    # has no type for
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise RigError(f"{where}.{key} must be a number")
     if positive and not value > 0:
         raise RigError(f"{where}.{key} must be > 0")
