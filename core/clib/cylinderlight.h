@@ -236,6 +236,8 @@ typedef struct {
     int64_t shadow_lines;       /* lines across the tubes' widths tested for shadows */
     int64_t rows_refined;       /* rows shaded again with a finer visibility: their error estimate
                                    was large against the light at P (seen through narrow gaps) */
+    int64_t tracked_lines;      /* lines across the widths whose parts were taken from their
+                                   neighbours' ends (end tracking, penumbra.h), not tested */
 } cl_shade_stats;
 
 /* The light of each row kept apart, for image-space coherence per row (the caller interpolates

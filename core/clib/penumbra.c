@@ -98,6 +98,20 @@ int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int pane
     return rc;
 }
 
+double cl_track_deviation(const double t[3], const double x[3])
+{
+    double s = (t[1] - t[0]) / (t[2] - t[0]);
+    return (x[1] - ((1.0 - s) * x[0] + s * x[2])) / (4.0 * s * (1.0 - s));
+}
+
+double cl_track_end(const double t[3], const double x[3], double s)
+{
+    double a = s - t[0], m = s - t[1], b = s - t[2];
+    return x[0] * m * b / ((t[0] - t[1]) * (t[0] - t[2])) +
+           x[1] * a * b / ((t[1] - t[0]) * (t[1] - t[2])) +
+           x[2] * a * m / ((t[2] - t[0]) * (t[2] - t[1]));
+}
+
 /* erf(b) - erf(a) for a <= b without cancellation in the tails. */
 static double erf_mass(double a, double b)
 {

@@ -34,6 +34,25 @@ typedef int (*cl_line_light)(void *ctx, double t, double out[2]);
 int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int panels, double tol,
                      const double scale[2], double out[2]);
 
+/* End tracking across the width. cl_penumbra_mean bisects on the lines' light, and every line it
+ * asks for is a walk of the shadow stage; but between two lines whose visible parts have the same
+ * structure (as many parts, each end of the same kind: a tube's end, where the line crosses P's
+ * tangent plane, or made by an occluder), the light is a smooth function of the ends, and the ends
+ * move smoothly with the offset. Each end made by an occluder is then modelled across [t_l, t_r]
+ * by the parabola through its positions at t_l, t and t_r (a tube's end stays, and the tangent
+ * plane's moves linearly: the line's height above it is linear in its axis coordinate and its
+ * offset, so the parabola is exact there), and the light of any line between them is the closed
+ * form's (eq. (1)-(2), eq. (7)-(9)) over the modelled parts.
+ * cl_track_deviation: the deviation of the parabola from the chord at the middle of [t_l, t_r],
+ * (x - chord(t)) / (4 s (1 - s)) with s = (t - t_l) / (t_r - t_l). The parabola's error is taken as a
+ * quarter of it: what it adds to the broken line through the three positions, largest at the
+ * quarters (the lower order's error bounding the higher's, as cl_penumbra_mean's criterion does
+ * for the trapezoid). */
+double cl_track_deviation(const double t[3], const double x[3]);
+
+/* The parabola through (t[i], x[i]), i = 0..2, at offset s (Lagrange's form). */
+double cl_track_end(const double t[3], const double x[3], double s);
+
 /* The specular lobe's footprint across a row's width (eq. (7) over the lines of cl_penumbra_span).
  * cl_penumbra_mean weighs every line across the width alike, which is right for the diffuse light
  * (a Lambertian tube looks equally bright across its width) but not for a narrow lobe: its

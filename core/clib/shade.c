@@ -26,6 +26,9 @@
 #define MAX_THIN 32   /* candidates thin enough to lie inside a row's width, per point and rig */
 #define ARC_LINES 64  /* lines of a row's mean recorded for the end arcs without an allocation */
 #define ARC_ENDS 256  /* and their hidden tube ends */
+#define KEPT_LINES 32 /* exact lines of a row kept for end tracking without an allocation ... */
+#define KEPT_ENDS 512 /* ... and their ends */
+#define TRACKED 16    /* stretches of a row whose ends are modelled, without an allocation */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
  * tolerance of that share instead (the image's errors are floored the same way: coherence.c). */
 #define DIM 1e-3
@@ -228,6 +231,22 @@ static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const poi
         *S += specular_of_parts(job, rig, row, pr, iv, niv, memo ? &memo[1] : NULL);
 }
 
+/* An exact line of a row kept for end tracking (penumbra.h): its offset, the gaps the shadow
+ * stage closed on it (cl_line_visible_hint's closed), and where its parts and their ends' kinds
+ * (end_kind) start in the row's pools. */
+typedef struct {
+    double t, closed[2];
+    int32_t niv, at;
+} kept_line;
+
+/* A stretch [t[0], t[1]] of a row's width between exact lines (line[0], line[2], and line[1]
+ * inside) whose ends may be modelled (cl_track_end); state 0 until a line inside is asked for,
+ * then 1 where its lines are taken from the model (track_stretch), -1 where they are not. */
+typedef struct {
+    double t[2];
+    int32_t line[3], state;
+} tracked;
+
 /* The line at offset t across a row's width, seen from one point (cl_penumbra_mean's
  * cl_line_light): its visible parts (sec. 5) and their light. */
 typedef struct {
@@ -262,21 +281,36 @@ typedef struct {
     int narc, arc_cap, nends, ends_cap;
     double arc_buf[2 * ARC_LINES];  /* the first ARC_LINES lines without an allocation */
     int32_t ends_buf[ARC_ENDS];
+    /* end tracking (penumbra.h), while the adaptive mean is taken (track): the lines tested so
+     * far (kept), their parts' ends in kept_x, and the stretches between them (tr) */
+    int track;
+    double w;                   /* the span's width */
+    double mean_tol, held[2];   /* the mean's tolerance and scales (mean_over's) */
+    kept_line *kept;
+    double *kept_x;
+    tracked *tr;
+    int nkept, kept_cap, nx, x_cap, ntr, tr_cap;
+    int64_t tracked_lines;      /* lines taken from the model */
+    kept_line kept_buf[KEPT_LINES];
+    double x_buf[KEPT_ENDS];
+    tracked tr_buf[TRACKED];
 } row_lines;
 
-/* Is x (axis coordinate) at the end of a tube, or where the line at offsets (dy, dz) crosses P's
- * tangent plane? Such ends of visible parts are exact; the others are made by occluders. */
-static int exact_end(const row_lines *c, double dy, double dz, double x)
+/* The kind of the end x (axis coordinate) of a visible part on the line at offsets (dy, dz):
+ * END_TUBE at the end of a tube, END_TANGENT where the line crosses P's tangent plane (both
+ * exact), END_OCCLUDER where an occluder makes it. */
+enum { END_OCCLUDER, END_TUBE, END_TANGENT };
+static int end_kind(const row_lines *c, double dy, double dz, double x)
 {
     const cl_rig *rig = c->rig;
     double eps = 1e-9 * (c->pr->x1 - c->pr->x0), T[3];
     for (int k = 0; k < rig->ntubes; k++)
         if (fabs(x - rig->tube_x0[k]) <= eps || fabs(x - rig->tube_x1[k]) <= eps)
-            return 1;
+            return END_TUBE;
     rig_point(rig, rig->row_offset[c->row] + dy, x, T);
     for (int m = 0; m < 3; m++)
         T[m] += dz * rig->normal[m] - c->pr->P[m];
-    return fabs(dot3(T, c->pr->N)) <= 1e-9 * sqrt(dot3(T, T));
+    return fabs(dot3(T, c->pr->N)) <= 1e-9 * sqrt(dot3(T, T)) ? END_TANGENT : END_OCCLUDER;
 }
 
 /* An estimate of the visibility's error on a line's light, relative to that light. The shadow
@@ -297,7 +331,7 @@ static double line_error(const row_lines *c, double dy, double dz, const double 
     for (int32_t i = 0; i < 2 * niv; i++) {
         if (i % 2)
             len += iv[i] - iv[i - 1];
-        if (exact_end(c, dy, dz, iv[i]))
+        if (end_kind(c, dy, dz, iv[i]) != END_OCCLUDER)
             continue;
         ends++;
         if (*nwin > 0 && win[2 * *nwin - 1] >= iv[i] - h)
@@ -321,6 +355,13 @@ static double end_density(const row_lines *c, int e)
                           c->job->set.diffuse_model) / h;
 }
 
+/* Frees a buffer that grow() moved off the stack one `first` it started as. */
+static void release(void *buf, const void *first)
+{
+    if (buf != first)
+        free(buf);
+}
+
 /* Grows a buffer that starts as the stack one `first` (its contents kept) to hold `need` items
  * of `size` bytes; returns NULL when out of memory. */
 static void *grow(void *buf, const void *first, int n, int *cap, int need, size_t size)
@@ -332,8 +373,7 @@ static void *grow(void *buf, const void *first, int n, int *cap, int need, size_
     if (!a)
         return NULL;
     memcpy(a, buf, (size_t)n * size);
-    if (buf != first)
-        free(buf);
+    release(buf, first);
     *cap = c;
     return a;
 }
@@ -408,6 +448,136 @@ static int end_arcs(row_lines *c, double rho, const double t[2], double *out)
     return CL_OK;
 }
 
+/* Is the stretch p, between the kept lines l < m < r (by offset), tracked (penumbra.h)? Where
+ * their parts have the same structure and the model's error, a quarter of each occluder end's
+ * deviation (cl_track_deviation), moves the row's mean by no more than cl_penumbra_mean lets a
+ * piece of that share of the width err: the density at each end times its error, the light of
+ * windows of half-width the error about the ends, halved, times the share, within a quarter of
+ * the tolerance of the mean's scale. The specular term's is held to what lobe_mean asks of a
+ * piece too, whose lines it weighs by the lobe's footprint: for any share of its mass, within a
+ * quarter of the tolerance of DIM of the row's unshadowed lobe (near a narrow lobe's footprint
+ * the ends stay exact). Asked only when a line inside is: most stretches have none. */
+static int track_stretch(const row_lines *c, const tracked *p)
+{
+    const kept_line *k[3] = {&c->kept[p->line[0]], &c->kept[p->line[1]], &c->kept[p->line[2]]};
+    double t[3] = {k[0]->t, k[1]->t, k[2]->t}, win[4 * MAX_IV];
+    int32_t nwin = 0;
+    for (int32_t i = 0; i < 2 * k[1]->niv; i++) {
+        double x[3];
+        int kind[3];
+        for (int j = 0; j < 3; j++) {
+            x[j] = c->kept_x[k[j]->at + i];
+            kind[j] = end_kind(c, c->u[0] * t[j], c->u[1] * t[j], x[j]);
+        }
+        if (kind[0] != kind[1] || kind[2] != kind[1])
+            return 0;
+        if (kind[1] == END_TUBE && (x[0] != x[1] || x[2] != x[1]))
+            return 0; /* ends at different tubes' ends */
+        if (kind[1] != END_OCCLUDER)
+            continue; /* a tube's end stays, the tangent plane's moves linearly */
+        double e = 0.25 * fabs(cl_track_deviation(t, x));
+        if (!(e < INFINITY))
+            return 0;
+        if (nwin > 0 && win[2 * nwin - 1] >= x[1] - e)
+            win[2 * nwin - 1] = fmax(win[2 * nwin - 1], x[1] + e);
+        else
+            win[2 * nwin] = x[1] - e, win[2 * nwin + 1] = x[1] + e, nwin++;
+    }
+    if (nwin == 0)
+        return 1;
+    double h = (t[2] - t[0]) / c->w;
+    double E = cl_diffuse_row(c->rig, c->row, c->pr->P, c->pr->N, win, nwin,
+                              c->job->set.diffuse_model);
+    return 0.5 * E * h <= 0.25 * c->mean_tol * c->held[0] &&
+           (!c->spec_row ||
+            0.5 * specular_of_parts(c->job, c->rig, c->row, c->pr, win, nwin, NULL) <=
+                0.25 * c->mean_tol * c->held[1] * DIM);
+}
+
+/* Keeps the exact line at offset t (its parts iv, the gaps closed on it) for end tracking, with
+ * the stretch between its neighbours among the kept lines as a candidate where it lies in the
+ * middle half of it (so that its deviation from the chord tells the parabola's curvature) and
+ * they have as many parts: cl_penumbra_mean asks for the middle of a piece whose ends it has,
+ * so those are its neighbours. */
+static int keep_line(row_lines *c, double t, const double *iv, int32_t niv,
+                     const double closed[2])
+{
+    kept_line *k = grow(c->kept, c->kept_buf, c->nkept, &c->kept_cap, c->nkept + 1, sizeof *k);
+    if (!k)
+        return CL_ERR_NOMEM;
+    c->kept = k;
+    double *x = grow(c->kept_x, c->x_buf, c->nx, &c->x_cap, c->nx + 2 * niv, sizeof *x);
+    if (!x)
+        return CL_ERR_NOMEM;
+    c->kept_x = x;
+    memcpy(x + c->nx, iv, 2 * (size_t)niv * sizeof *x);
+    int m = c->nkept++, l = -1, r = -1;
+    k[m] = (kept_line){t, {closed[0], closed[1]}, niv, c->nx};
+    c->nx += 2 * niv;
+    for (int i = 0; i < m; i++) {
+        if (k[i].t < t && (l < 0 || k[i].t > k[l].t))
+            l = i;
+        if (k[i].t > t && (r < 0 || k[i].t < k[r].t))
+            r = i;
+    }
+    if (l < 0 || r < 0 || k[l].niv != niv || k[r].niv != niv)
+        return CL_OK;
+    double s = (t - k[l].t) / (k[r].t - k[l].t);
+    if (!(s >= 0.25 && s <= 0.75))
+        return CL_OK;
+    tracked *tr = grow(c->tr, c->tr_buf, c->ntr, &c->tr_cap, c->ntr + 1, sizeof *tr);
+    if (!tr)
+        return CL_ERR_NOMEM;
+    c->tr = tr;
+    tr[c->ntr++] = (tracked){{k[l].t, k[r].t}, {l, m, r}, 0};
+    return CL_OK;
+}
+
+/* The kept line at offset t, or -1: the panels of mean_over share their ends, and lobe_mean
+ * asks for the span's ends and the panels' again. */
+static int kept_at(const row_lines *c, double t)
+{
+    for (int i = c->nkept - 1; i >= 0; i--)
+        if (c->kept[i].t == t)
+            return i;
+    return -1;
+}
+
+/* The tracked stretch holding offset t inside it, or NULL; a candidate's fate is settled here
+ * (the stretches not given up do not overlap: a line is tested only outside them). */
+static const tracked *tracked_at(row_lines *c, double t)
+{
+    for (int i = c->ntr - 1; i >= 0; i--) {
+        tracked *p = &c->tr[i];
+        if (p->state >= 0 && p->t[0] < t && t < p->t[1]) {
+            if (p->state == 0)
+                p->state = track_stretch(c, p) ? 1 : -1;
+            return p->state > 0 ? p : NULL;
+        }
+    }
+    return NULL;
+}
+
+/* The parts of the line at offset t inside the tracked stretch p, from its ends' model, into iv;
+ * the gaps closed, as the most of its three lines'. Returns their count. */
+static int32_t tracked_parts(const row_lines *c, const tracked *p, double t, double *iv,
+                             double closed[2])
+{
+    const kept_line *L = &c->kept[p->line[0]], *M = &c->kept[p->line[1]],
+                    *R = &c->kept[p->line[2]];
+    double ts[3] = {L->t, M->t, R->t};
+    for (int32_t i = 0; i < 2 * M->niv; i++) {
+        double x[3] = {c->kept_x[L->at + i], c->kept_x[M->at + i], c->kept_x[R->at + i]};
+        /* an end that stays (a tube's) is kept as it is, not rounded by the parabola */
+        iv[i] = x[0] == x[1] && x[2] == x[1] ? x[1] : cl_track_end(ts, x, t);
+        if (i > 0)
+            iv[i] = fmax(iv[i], iv[i - 1]); /* the parts stay in order (one may shrink to none) */
+    }
+    for (int k = 0; k < 2; k++)
+        closed[k] = fmax(L->closed[k], fmax(M->closed[k], R->closed[k]));
+    return M->niv;
+}
+
 /* The light of a line's visible parts iv (whole: they are every tube whole): the row's
  * unshadowed light, found once for the row (shade_row), where the line sees every tube whole (its
  * sum over the same parts, so the same value), else that of its parts. Added to light. */
@@ -428,22 +598,39 @@ static int line_light(void *ctx, double t, double out[2])
     const point_rig *pr = c->pr;
     double *iv = c->iv[c->cur], dy = c->u[0] * t, dz = c->u[1] * t;
     double closed[2];
-    int32_t niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N,
-                                       pr->self, c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV,
-                                       NULL, pr->hint, closed, c->job->set.shadow_method,
-                                       &c->sector);
-    if (niv < 0)
-        return niv;
-    c->lines++;
-    niv = drop_slivers(iv, niv, pr->x0, pr->x1);
-    snap_tube_ends(c->rig, iv, niv);
+    /* a line kept already has its parts, one inside a tracked stretch its ends' model's; the
+     * others the shadow stage's */
+    int same = c->track ? kept_at(c, t) : -1;
+    const tracked *p = c->track && same < 0 ? tracked_at(c, t) : NULL;
+    int32_t niv;
+    if (same >= 0) {
+        const kept_line *k = &c->kept[same];
+        niv = k->niv;
+        memcpy(iv, c->kept_x + k->at, 2 * (size_t)niv * sizeof(double));
+        closed[0] = k->closed[0], closed[1] = k->closed[1];
+    } else if (p) {
+        niv = tracked_parts(c, p, t, iv, closed);
+        c->tracked_lines++;
+    } else {
+        niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N, pr->self,
+                                   c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV, NULL, pr->hint,
+                                   closed, c->job->set.shadow_method, &c->sector);
+        if (niv < 0)
+            return niv;
+        c->lines++;
+        niv = drop_slivers(iv, niv, pr->x0, pr->x1);
+        snap_tube_ends(c->rig, iv, niv);
+    }
     int whole = wholly_visible(c->rig, iv, niv);
     c->whole = c->whole && whole;
-    if (c->arcs) {
-        int rc = record_arcs(c, t, iv, niv);
-        if (rc != CL_OK)
-            return rc;
-    }
+    /* a tracked line sees the tube ends its stretch's lines see (the same structure): the end
+     * arcs count them already */
+    int tested = same < 0 && !p;
+    int rc = c->arcs && tested ? record_arcs(c, t, iv, niv) : CL_OK;
+    if (rc == CL_OK && c->track && tested)
+        rc = keep_line(c, t, iv, niv, closed);
+    if (rc != CL_OK)
+        return rc;
     double win[4 * MAX_IV];
     int32_t nwin;
     double rel = line_error(c, dy, dz, iv, niv, win, &nwin);
@@ -693,6 +880,9 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
     c.arcs = 0, c.arc_at = c.arc_buf, c.arc_ends = c.ends_buf, c.narc = c.nends = 0;
     c.arc_cap = 2 * ARC_LINES, c.ends_cap = ARC_ENDS;
+    c.track = 0, c.tracked_lines = 0, c.nkept = c.nx = c.ntr = 0;
+    c.kept = c.kept_buf, c.kept_x = c.x_buf, c.tr = c.tr_buf;
+    c.kept_cap = KEPT_LINES, c.x_cap = KEPT_ENDS, c.tr_cap = TRACKED;
     double t[2];
     int rc = cl_penumbra_span(rig, row, pr->P, pr->N, c.u, t);
     if (rc == 0) {
@@ -743,6 +933,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         /* the specular mean keeps the render's tolerance (lobe_mean holds it to the row's
          * specular light) */
         double held[2] = {out->scale[0], out->scale[1] * job->set.tol / mean_tol};
+        c.track = 1, c.w = t[1] - t[0], c.mean_tol = mean_tol;
+        c.held[0] = held[0], c.held[1] = held[1];
         rc = mean_over(line_light, &c, edges, nedges, mean_tol, held, out->light);
         c.arcs = 0;
         double arcs = 0.0;
@@ -754,16 +946,15 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         out->light[0] = fmin(fmax(out->light[0] + arcs, 0.0), out->scale[0]);
         if (rc == CL_OK && spec_row)
             rc = lobe_mean(&c, t, edges, nedges, out->scale, &out->light[1]);
-        if (c.arc_at != c.arc_buf)
-            free(c.arc_at);
-        if (c.arc_ends != c.ends_buf)
-            free(c.arc_ends);
+        release(c.arc_at, c.arc_buf), release(c.arc_ends, c.ends_buf);
+        release(c.kept, c.kept_buf), release(c.kept_x, c.x_buf), release(c.tr, c.tr_buf);
     }
     if (rc < 0) {
         shade_error(job, pr->P, rig, row, rc);
         return;
     }
     st->shadow_lines += c.lines;
+    st->tracked_lines += c.tracked_lines;
     if (c.whole)
         st->rows_unshadowed++;
     else
@@ -858,6 +1049,7 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
                 mean_tol = fmin(mean_tol, fmax(job->set.tol * f, budget[0] / r->scale[0]));
             shade_row(job, rig, pr, job->set.tol * f, mean_tol, r, &again);
             st->shadow_lines += again.shadow_lines;
+            st->tracked_lines += again.tracked_lines;
             st->rows_refined++;
             s = row_share(r, budget);
         }

@@ -9,6 +9,7 @@ on the teapot) and on constructed cases: an occluder edge parallel to the tubes 
 (a step), and a silhouette tangent to the axis inside the width (a disc just reaching into it).
 Errors must be within the tolerance relative to the row's unshadowed light."""
 import copy
+import math
 import os
 
 import numpy as np
@@ -17,6 +18,7 @@ import pytest
 from cylinderlight import _clib, camera, shadows, visibility
 from cylinderlight.clscene import CScene
 from cylinderlight.lamps import Rig
+from cylinderlight.patchset import PatchSet
 from cylinderlight.render import shade_points
 from cylinderlight.scene import Scene, load_scene
 
@@ -32,10 +34,12 @@ def one_row(rig, row):
 
 
 class RowCase:
-    """One point and one row of a scene: the engine's mean and the dense reference."""
+    """One point and one row of a scene: the engine's mean and the dense reference (its lines
+    walked by the shadow stage's `method`)."""
 
-    def __init__(self, scene, cscene, rig, row, P, N, self_patch=-1, mat=-1, V=None):
-        self.scene, self.cs = scene, cscene
+    def __init__(self, scene, cscene, rig, row, P, N, self_patch=-1, mat=-1, V=None,
+                 method="pencil"):
+        self.scene, self.cs, self.method = scene, cscene, method
         self.rig = one_row(rig, row)
         self.P, self.N = np.asarray(P, float), np.asarray(N, float)
         self.self_patch, self.mat = int(self_patch), int(mat)
@@ -93,7 +97,7 @@ class RowCase:
     def parts(self, t, tol):
         iv, _ = shadows.line_visible(self.cs, self.rig.struct, 0, self.P, self.N,
                                      dy=self.u[0] * t, dz=self.u[1] * t,
-                                     self_patch=self.self_patch, tol=tol)
+                                     self_patch=self.self_patch, tol=tol, method=self.method)
         eps = 1e-9 * (self.rig.tube_x1[-1] - self.rig.tube_x0[0])
         return [p for p in iv if p[1] - p[0] > eps]  # slivers carry no light (shade.c)
 
@@ -153,6 +157,7 @@ class RowCase:
                                      {"tolerance": tol, "penumbra_lines": 0, "threads": 1},
                                      want_radiance=self.spec)
         S = spe[0, 0] / self.k0 if self.spec else 0.0
+        self.stats = st
         return np.array([E[0], S]), st["shadow_lines"]
 
 
@@ -242,13 +247,16 @@ def test_teapot_rows_penumbra_within_tolerance(teapot, where):
 
 # -- constructed cases ------------------------------------------------------------------------
 
-def board_scene(quads, tubes=1):
+def board_scene(quads, tubes=1, nets=()):
     """A row 3 m long of `tubes` tubes (0.3 m apart) at height 2 m above a floor point, occluded
-    by flat quads."""
+    by flat quads and the patches `nets`."""
     gap = 0.3 if tubes > 1 else 0.0
+    objects = [{"quad": q, "material": "m"} for q in quads]
+    if nets:
+        objects.append({"patches": PatchSet.from_patches(nets), "material": "m"})
     d = {"format": "cylinderlight-scene/1", "units": "m",
          "materials": {"m": {"diffuse": 0.5}},
-         "objects": [{"quad": q, "material": "m"} for q in quads],
+         "objects": objects,
          "lamps": [{"frame": {"origin": [-1.5, 0.0, 2.0], "axis": [1, 0, 0],
                               "across": [0, -1, 0]},
                     "rows": 1, "tubes_per_row": tubes, "tube_gap": gap,
@@ -370,3 +378,102 @@ def test_kink_between_equal_ends():
             assert err[0] <= tol and lines >= 3, (tol, err, lines)
     finally:
         cs.close()
+
+
+# -- end tracking (shade.c, penumbra.h): lines between two lines of the same structure taken from
+# their ends' parabola; the reference walks every line with the clip method --------------------
+
+def tracked_within_tolerance(quads, P, N, what, tubes=1, nets=(), tols=TOLS):
+    """Row 0 of a board scene seen from P against the dense reference of the clip method's
+    lines: the engine's mean within each tolerance of the unshadowed light. Returns the lines the
+    engine tested and took from its tracked ends, per tolerance."""
+    sc, cs = board_scene(quads, tubes, nets)
+    try:
+        case = RowCase(sc, cs, sc.rigs[0], 0, P, N, method="clip")
+        counts = []
+        for tol in tols:
+            err, lines = check(case, tol)
+            assert err[0] <= tol, (what, tol, err, lines)
+            counts.append((lines, case.stats["tracked_lines"]))
+        return counts
+    finally:
+        cs.close()
+
+
+def sphere_nets(centre, R):
+    """A sphere as 8 exact rational biquadratic patches: the quarter circle of its profile
+    (weights 1, sqrt(2)/2, 1) turned about z by quarter circles, the tensor product of the two
+    (weights multiplied); degenerate at the poles."""
+    q = [(1.0, 0.0, 1.0), (1.0, 1.0, math.sqrt(0.5)), (0.0, 1.0, 1.0)]
+    nets = []
+    for up in (1.0, -1.0):
+        for k in range(4):
+            c, s = math.cos(k * math.pi / 2), math.sin(k * math.pi / 2)
+            net = np.zeros((3, 3, 4))
+            for i, (rx, rz, wi) in enumerate(q):       # the profile: radius rx, height rz
+                for j, (ax, ay, wj) in enumerate(q):   # the turn: (ax, ay) turned by k quarters
+                    x, y = c * ax - s * ay, s * ax + c * ay
+                    p = np.array(centre) + R * np.array([rx * x, rx * y, up * rz])
+                    net[i, j] = (*(wi * wj * p), wi * wj)
+            nets.append(net)
+    return nets
+
+
+@pytest.mark.parametrize("centre", [(0.1, 0.0266, 0.4), (0.1, -0.0262, 0.4), (0.1, 0.0285, 0.6),
+                                    (0.3, 0.0275, 0.4), (0.1, 0.004, 0.4)])
+def test_curved_silhouette_across_the_width(centre):
+    """A ball of radius 30 mm between P and the tube: its silhouette, a circle seen from P, hides
+    a part of the tube whose ends move along curves as the lines go across the width, both made
+    by the ball: the planes through P and the lines cut it in circles whose chords shrink toward
+    its rim (the first two: from about 18 to 7 mm across the width, so the ends on the tube, 5
+    times as far from P, move by 55 mm, as a square root), the next two with the rim inside the
+    width (the lines past it miss the ball), the last with chords near its middle. The mean is
+    within the tolerance, lines are
+    taken from the tracked ends' model at some tolerance (it is used), and so it must be: taking
+    every stretch of the same structure as tracked, the first two err by 1.8 and 1.0 tolerances
+    at 1e-4."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    counts = tracked_within_tolerance([], P, N, centre, nets=sphere_nets(centre, 0.03))
+    assert any(tracked > 0 for _, tracked in counts), counts
+
+
+def test_sphere_nets_are_on_the_sphere():
+    """sphere_nets' patches lie on the sphere (the test's occluder is what it says)."""
+    from _shadows_util import eval_net
+    centre, R = np.array([0.1, 0.2, 0.3]), 0.05
+    g = np.linspace(0, 1, 7)
+    for net in sphere_nets(centre, R):
+        pts = eval_net(net, g, g).reshape(-1, 3)
+        assert np.allclose(np.linalg.norm(pts - centre, axis=1), R, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("shift", [-0.4, 0.0, 0.35])
+def test_end_crossing_a_tube_end_within_the_width(shift):
+    """Three tubes: a board's oblique edge hides the middle tube's far part, and its shadow's end
+    crosses that tube's upper end (x = 0.4) within the width, at `shift` of the half width from
+    its middle: the lines on one side see the part end at the edge, the others at the tube's
+    end (a kink in the light, and a change of the parts' structure, across which nothing is
+    tracked). The kink is found to the tolerance."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    # the tube's upper end at 2 m is at x = 0.4; the edge at 1 m meets it at 0.2 at y = y0
+    y0, slope = shift * 0.0065, 1.5
+    x0 = 0.2 - slope * y0
+    quad = [[x0 - slope, -1.0, 1.0], [3.0, -1.0, 1.0], [3.0, 1.0, 1.0], [x0 + slope, 1.0, 1.0]]
+    tracked_within_tolerance([quad], P, N, shift, tubes=3)
+
+
+@pytest.mark.parametrize("frac", [0.2, 0.37, 0.62])
+def test_narrow_occluder_between_tracked_lines(frac):
+    """A rod along the tubes whose shadow covers a tenth of the width from `frac` of it, beside
+    the curved ends of a ball's shadow that the lines track (test_curved_silhouette_across_the_
+    width's first ball): the lines at the width's ends and middle do not see the rod, but its box
+    lies inside the width, so the panels end at its shadow's ends (width_edges) and no tracked
+    stretch spans it. Missing it would give the lines in its shadow the 0.6 m of the tube it
+    hides from them, 2e-2 of the row's light over the width."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    # the lines' offsets across the width at 1 m: y in [-0.0065, 0.0065]
+    y = -0.0065 + 0.013 * frac
+    rod = [[-0.4, y, 1.0], [-0.1, y, 1.0], [-0.1, y + 0.0013, 1.0], [-0.4, y + 0.0013, 1.0]]
+    counts = tracked_within_tolerance([rod], P, N, frac,
+                                      nets=sphere_nets((0.1, 0.0266, 0.4), 0.03))
+    assert any(tracked > 0 for _, tracked in counts), counts
