@@ -63,7 +63,9 @@ int cl_penumbra_mean(cl_line_light light, void *ctx, const double t[2], int pane
     double fa[2], a = t[0];
     int rc = light(ctx, a, fa);
     for (int p = 1; rc == CL_OK && p <= panels; p++) {
-        piece first = {a, t[0] + w * p / panels, {fa[0], fa[1]}, {0.0, 0.0}, 0};
+        /* the last panel ends at the span's end itself: a caller's next span may start there */
+        piece first = {a, p == panels ? t[1] : t[0] + w * p / panels, {fa[0], fa[1]}, {0.0, 0.0},
+                       0};
         if ((rc = light(ctx, first.b, first.fb)) != CL_OK)
             break;
         int n = 0;
@@ -160,6 +162,8 @@ double cl_lobe_across_offset(const cl_lobe_across *la, double F)
 {
     /* z from the span's start with erf mass F * mass, by bisection (erf_mass is monotone in the
      * moving end); then the line whose plane is at lambda_R + z / k */
+    if (F <= 0.0 || F >= 1.0)
+        return la->t[F <= 0.0 ? 0 : 1]; /* the span's ends themselves (lines taken already) */
     double want = F * la->mass, lo = fmin(la->za, la->zb), hi = fmax(la->za, la->zb);
     int up = la->zb >= la->za;
     for (int it = 0; it < 64 && hi - lo > 1e-15 * (1.0 + fabs(lo)); it++) {
