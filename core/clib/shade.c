@@ -28,7 +28,7 @@
 #define ARC_ENDS 256  /* and their hidden tube ends */
 #define KEPT_LINES 32 /* exact lines of a row kept for end tracking without an allocation ... */
 #define KEPT_ENDS 512 /* ... and their ends */
-#define TRACKED 16    /* stretches of a row whose ends are modelled, without an allocation */
+#define TRACKED 64    /* stretches of a row whose ends may be modelled, without an allocation */
 /* Where P sees little of a rig, below DIM of its unshadowed light, the error is held to the
  * tolerance of that share instead (the image's errors are floored the same way: coherence.c). */
 #define DIM 1e-3
@@ -494,11 +494,31 @@ static int track_stretch(const row_lines *c, const tracked *p)
                 0.25 * c->mean_tol * c->held[1] * DIM);
 }
 
+/* The stretch over the kept lines l < m < r (by offset, none between them) as a candidate, where
+ * m lies in its middle half (so that its deviation from the chord tells the parabola's curvature)
+ * and they have as many parts. */
+static int add_stretch(row_lines *c, int l, int m, int r)
+{
+    const kept_line *k = c->kept;
+    if (l < 0 || r < 0 || k[l].niv != k[m].niv || k[r].niv != k[m].niv)
+        return CL_OK;
+    double s = (k[m].t - k[l].t) / (k[r].t - k[l].t);
+    if (!(s >= 0.25 && s <= 0.75))
+        return CL_OK;
+    tracked *tr = grow(c->tr, c->tr_buf, c->ntr, &c->tr_cap, c->ntr + 1, sizeof *tr);
+    if (!tr)
+        return CL_ERR_NOMEM;
+    c->tr = tr;
+    tr[c->ntr++] = (tracked){{k[l].t, k[r].t}, {l, m, r}, 0};
+    return CL_OK;
+}
+
 /* Keeps the exact line at offset t (its parts iv, the gaps closed on it) for end tracking, with
- * the stretch between its neighbours among the kept lines as a candidate where it lies in the
- * middle half of it (so that its deviation from the chord tells the parabola's curvature) and
- * they have as many parts: cl_penumbra_mean asks for the middle of a piece whose ends it has,
- * so those are its neighbours. */
+ * the stretches of three consecutive kept lines that it makes as candidates (add_stretch): the one
+ * it is the middle of (cl_penumbra_mean asks for the middle of a piece whose ends it has), and
+ * those it ends, toward its two nearest on either side. Where the bisection closes in on a
+ * feature (a step, or a kink where an end meets a tube's end), the pieces beside it then take
+ * their middle lines from the lines further out. */
 static int keep_line(row_lines *c, double t, const double *iv, int32_t niv,
                      const double closed[2])
 {
@@ -511,26 +531,25 @@ static int keep_line(row_lines *c, double t, const double *iv, int32_t niv,
         return CL_ERR_NOMEM;
     c->kept_x = x;
     memcpy(x + c->nx, iv, 2 * (size_t)niv * sizeof *x);
-    int m = c->nkept++, l = -1, r = -1;
+    int m = c->nkept++, l[2] = {-1, -1}, r[2] = {-1, -1}; /* the nearest two on either side */
     k[m] = (kept_line){t, {closed[0], closed[1]}, niv, c->nx};
     c->nx += 2 * niv;
     for (int i = 0; i < m; i++) {
-        if (k[i].t < t && (l < 0 || k[i].t > k[l].t))
-            l = i;
-        if (k[i].t > t && (r < 0 || k[i].t < k[r].t))
-            r = i;
+        if (k[i].t < t && (l[0] < 0 || k[i].t > k[l[0]].t))
+            l[1] = l[0], l[0] = i;
+        else if (k[i].t < t && (l[1] < 0 || k[i].t > k[l[1]].t))
+            l[1] = i;
+        if (k[i].t > t && (r[0] < 0 || k[i].t < k[r[0]].t))
+            r[1] = r[0], r[0] = i;
+        else if (k[i].t > t && (r[1] < 0 || k[i].t < k[r[1]].t))
+            r[1] = i;
     }
-    if (l < 0 || r < 0 || k[l].niv != niv || k[r].niv != niv)
-        return CL_OK;
-    double s = (t - k[l].t) / (k[r].t - k[l].t);
-    if (!(s >= 0.25 && s <= 0.75))
-        return CL_OK;
-    tracked *tr = grow(c->tr, c->tr_buf, c->ntr, &c->tr_cap, c->ntr + 1, sizeof *tr);
-    if (!tr)
-        return CL_ERR_NOMEM;
-    c->tr = tr;
-    tr[c->ntr++] = (tracked){{k[l].t, k[r].t}, {l, m, r}, 0};
-    return CL_OK;
+    int rc = add_stretch(c, l[0], m, r[0]);
+    if (rc == CL_OK && l[0] >= 0)
+        rc = add_stretch(c, l[1], l[0], m);
+    if (rc == CL_OK && r[0] >= 0)
+        rc = add_stretch(c, m, r[0], r[1]);
+    return rc;
 }
 
 /* The kept line at offset t, or -1: the panels of mean_over share their ends, and lobe_mean
@@ -543,8 +562,9 @@ static int kept_at(const row_lines *c, double t)
     return -1;
 }
 
-/* The tracked stretch holding offset t inside it, or NULL; a candidate's fate is settled here
- * (the stretches not given up do not overlap: a line is tested only outside them). */
+/* A tracked stretch holding offset t inside it, or NULL; the candidates' fates are settled here,
+ * so that a line is tested only where every stretch holding it is given up (a tracked one holds
+ * no tested line but its middle one). */
 static const tracked *tracked_at(row_lines *c, double t)
 {
     for (int i = c->ntr - 1; i >= 0; i--) {
@@ -552,7 +572,8 @@ static const tracked *tracked_at(row_lines *c, double t)
         if (p->state >= 0 && p->t[0] < t && t < p->t[1]) {
             if (p->state == 0)
                 p->state = track_stretch(c, p) ? 1 : -1;
-            return p->state > 0 ? p : NULL;
+            if (p->state > 0)
+                return p;
         }
     }
     return NULL;
