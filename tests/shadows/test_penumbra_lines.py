@@ -452,8 +452,8 @@ def test_end_crossing_a_tube_end_within_the_width(shift):
     """Three tubes: a board's oblique edge hides the middle tube's far part, and its shadow's end
     crosses that tube's upper end (x = 0.4) within the width, at `shift` of the half width from
     its middle: the lines on one side see the part end at the edge, the others at the tube's
-    end (a kink in the light, and a change of the parts' structure, across which nothing is
-    tracked). The kink is found to the tolerance."""
+    end (a kink in the light, and a change of the parts' structure, across which no stretch is
+    tracked; the lines beside it may be). The kink is found to the tolerance."""
     P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
     # the tube's upper end at 2 m is at x = 0.4; the edge at 1 m meets it at 0.2 at y = y0
     y0, slope = shift * 0.0065, 1.5
