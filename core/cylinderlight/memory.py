@@ -40,13 +40,15 @@ def check_memory(need, what):
 
 
 # The least time of one core a (point, row) pair takes over a whole render or grid (coherence
-# interpolating what it can), in CPU time: office at 640 x 400 0.67 us, teapot_rows about 12 us
-# (README's full renders), 100000 rows over the teapot at 32 x 24 6.4 us (every sample shaded
-# exactly: the image is smaller than a coherence cell). So pairs x this / cores is a floor of the
-# run time: a run whose floor is beyond render.max_work (seconds, default 60) is refused before
-# any work, naming the keys and the estimate (docs/scene_format.md), instead of running for an
-# hour.
-US_PER_PAIR = 0.5
+# interpolating what it can), in CPU time, below the cheapest scene measured: office (flat walls,
+# most rows interpolated) at 320 x 200 and 640 x 400, about 0.4 us; teapot_rows about 12 us
+# (build/bench/render.json: median_cpu_s over pairs); 100000 rows over the teapot at 32 x 24 about
+# 6 us (every sample shaded exactly: the image is smaller than a coherence cell). The margin is
+# for faster machines and a faster shading: tests/cli/test_hostile_input.py holds it below the
+# office's time. So pairs x this / cores is a floor of the run time: a run whose floor is beyond
+# render.max_work (seconds, default 60) is refused before any work, naming the keys and the
+# estimate (docs/scene_format.md), instead of running for an hour.
+US_PER_PAIR = 0.2
 
 
 def check_work(points, rigs, what, settings):

@@ -121,28 +121,30 @@ def test_work_beyond_the_limit_is_refused_before_it_starts(tmp_path):
 
 
 def test_slow_rigs_are_refused_with_the_estimate(tmp_path):
-    """100000 rows properly apart on a 32 x 24 image: 3.1e8 (sample, row) pairs, about an hour on
-    the 2 cores (6.4 us of CPU per pair), shown with progress but not refused. It is refused at
-    once with the estimate of the work (at least 77 s on 2 cores), naming the budget's key, its
+    """100000 rows properly apart on a 64 x 48 image: 1.2e9 (sample, row) pairs, hours on the 2
+    cores (about 6 us of CPU per pair), shown with progress but not refused. It is refused at
+    once with the estimate of the work (at least 123 s on 2 cores), naming the budget's key, its
     option and the rows' key."""
     d = scene()
     d["lamps"][0].update(rows=100000, row_pitch=0.03)
     d["render"]["threads"] = 2
     t = time.monotonic()
-    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"), "--width", "32",
-            "--height", "24")
-    one_error_line(p, "render.max_work = 60 s", "--max-work", "lamps[0].rows", "at least 77 s",
-                   "3.07e+08")
+    p = run("render", write(tmp_path, d), "-o", str(tmp_path / "x.exr"), "--width", "64",
+            "--height", "48")
+    one_error_line(p, "render.max_work = 60 s", "--max-work", "lamps[0].rows", "at least 123 s",
+                   "1.23e+09")
     assert time.monotonic() - t < 30
     assert not os.path.exists(tmp_path / "x.exr")
 
 
 @pytest.mark.parametrize("command", ["render", "grid"])
 def test_the_work_budget_is_the_users(tmp_path, command):
-    """The budget is a key with an option: the small teapot is refused under a budget of a
-    millisecond, and runs under the default one; the option goes through the key's bounds."""
+    """The budget is a key with an option: the small teapot (a 32 x 24 image, a 48 x 48 grid) is
+    refused under a budget of a millisecond, and runs under the default one; the option goes
+    through the key's bounds."""
     d = scene()
     d["camera"].update(width=32, height=24)
+    d["grids"][0].update(nu=48, nv=48)
     path = write(tmp_path, d)
     out = str(tmp_path / "out")
     one_error_line(run(command, path, "-o", out, "--max-work", "0.001"), "render.max_work",
