@@ -188,6 +188,8 @@ typedef struct {
      * every candidate's coarse crossings are in the cover */
     int defer, ndefer;
     struct deferred *deferred;
+    double *keep; /* the pool of the deferred sub-patches' values (keep_exam): nkeep of cap used */
+    int nkeep, keep_cap;
     int pencil; /* the method is CL_SHADOW_PENCIL (else the reference, CL_SHADOW_CLIP) */
     /* the pair's sector when this line keeps to it (else NULL): the walk clips the candidates
      * (not P's own patch) to its wedge and records where it stops */
@@ -209,19 +211,10 @@ typedef struct {
                   * sector (sector_record): walked for this line only */
 } node;
 
-
-/* A sub-patch of patch p whose chords (nch of them, projected to [alo, ahi]) leave more than
- * tol_x of its cut's projected range [lo, hi] open: Bezier clipping refines it, in the pencil
- * method only once every candidate's coarser crossings are in the cover, which often hides that
- * open part by then. */
-#define MAX_DEFER 256
-typedef struct deferred {
-    node nd;
-    int p;
-    double near, lo, hi, alo[2], ahi[2];
-    int nch;
-    int rec, pos; /* its record in the sector (sector_record), or -1; its patch's position */
-} deferred;
+#define MAX_DEFER 256 /* sub-patches deferred per line (more: refined at once) */
+/* values kept for them (keep_exam): a bicubic sub-patch takes 16 or 80, one of degree 6 x 10 77
+ * or 385 (more: the rest are examined again) */
+#define DEFER_KEEP 8192
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
  * unit gradient (so its values are distances). */
@@ -410,6 +403,26 @@ typedef struct {
     int a[2], b[2];
     double t[2];
 } cut_bounds;
+
+/* A sub-patch of patch p whose chords (nch of them, projected to [alo, ahi]) leave more than
+ * tol_x of its cut's projected range [lo, hi] open: Bezier clipping refines it, in the pencil
+ * method only once every candidate's coarser crossings are in the cover, which often hides that
+ * open part by then. With it, what its examination found that the cover does not change (its
+ * control points cp and their scan-plane values d, corners C, the cut's bounds cb, the acne
+ * bound sine and the tests on its chords), so that the second pass decides from those instead
+ * of examining it again (resume); d is NULL where the line's pool had no room for them
+ * (keep_exam): then it is examined again. */
+typedef struct deferred {
+    node nd;
+    int p;
+    double near, lo, hi, alo[2], ahi[2];
+    int nch;
+    int rec, pos; /* its record in the sector (sector_record), or -1; its patch's position */
+    const double *cp, *d;
+    double C[4][3], zmin, sine;
+    cut_bounds cb;
+    int flat, simple, inside;
+} deferred;
 
 /* Where (in the sub-patch's parameters) a bound of the cut's x' range is reached: at weight t
  * of control point b on the segment from control point a (indices), estimated from their Greville
@@ -1331,6 +1344,183 @@ static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, dou
 
 static void walk(line_ctx *c, int p, double near, node *stack, int top);
 
+/* Can the sub-patch whose cut projects onto [lo, hi] still hide something of the line? Not when
+ * its acne bound sine says it can hide only the parts seen that low and less than tol_x of those
+ * is still open, nor when its projection lies in the part already hidden (or is a point); else
+ * writes the open length of [lo, hi]. */
+static int still_open(const line_ctx *c, double lo, double hi, double sine, double *open)
+{
+    if (sine < 1.0 && low_open(c, lo, hi, sine) <= c->tol_x)
+        return 0;
+    *open = cover_gap(&c->cv, lo, hi);
+    return *open > 0.0;
+}
+
+/* Is the examined sub-patch nd (its cut from zmin on, projecting onto [lo, hi], open of it; its
+ * chords alo/ahi and the tests on them: flat, simple, inside) a leaf? Then its chords are in the
+ * cover (returns 1). */
+static int settled(line_ctx *c, const node *nd, double zmin, double lo, double hi, double open,
+                   int flat, int simple, int inside, int nch, const double *alo,
+                   const double *ahi)
+{
+    double chord = 0.0;
+    for (int m = 0; m < nch; m++)
+        chord += ahi[m] - alo[m];
+    int tight = simple && inside && hi - lo - chord <= c->tol_x;
+    if (simple && inside && !tight && !flat) {
+        /* the chords' projections are occluded: once they are in, refine only if what stays
+         * open exceeds tol_x */
+        for (int m = 0; m < nch; m++)
+            cover_add(&c->cv, alo[m], ahi[m]);
+        tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
+    }
+    if (zmin > 0.0 &&
+        ((simple && (flat || tight)) || open <= c->tol_x || nd->depth >= MAX_DEPTH)) {
+        for (int m = 0; m < nch; m++)
+            cover_add(&c->cv, alo[m], ahi[m]);
+        return 1;
+    }
+    /* straddling Z = 0 at the finest level: only next to P, which is excluded */
+    return nd->depth >= MAX_DEPTH;
+}
+
+/* Splits the examined sub-patch nd of patch p (its record rec, control points cp and their
+ * scan-plane values d, corners C, cut bounds cb, its cut's projection [lo, hi] and chords
+ * alo/ahi) and pushes its parts on the stack (*top of them, capacity WALK_CAP); or puts its
+ * chords in the cover where its crossing collapsed to a parameter line. */
+static void split(line_ctx *c, int p, const node *nd, int rec, const double *cp, const double *d,
+                  const double C[4][3], const cut_bounds *cb, double lo, double hi, int nch,
+                  const double *alo, const double *ahi, node *stack, int *top)
+{
+    int du = c->s->degree[2 * p], dv = c->s->degree[2 * p + 1];
+    /* Bezier clipping: the parameter ranges where the hull of d meets zero. The control
+     * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
+     * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
+     * face parallel to the tubes, trimmed), which is then split as it stands */
+    double cr[4];
+    /* in the pair's sector: clipped to its wedge while that narrows the sub-patch, and
+     * halved across it while its projection spans SECTOR_OWN tol_x or more; below that, to
+     * the line's own plane (its parts for this line only: the sub-patch stays where the
+     * pair's next line starts) */
+    int wedge = keeps_sector(c, p) && !nd->own;
+    int hit = wedge ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr);
+    if (wedge && hit && cr[1] - cr[0] > 0.8 && cr[3] - cr[2] > 0.8 &&
+        hi - lo < SECTOR_OWN * c->tol_x)
+        wedge = 0, hit = clip_ranges(d, du, dv, cr);
+    if (!hit)
+        cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
+    double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
+    /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
+     * just outside: keep a margin */
+    ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
+    vlo = maxd(0.0, vlo - CLIP_MARGIN), vhi = mind(1.0, vhi + CLIP_MARGIN);
+    double w = nd->u1 - nd->u0, h = nd->v1 - nd->v0;
+    int32_t base = nd->tn >= 0 ? nd->tn : nd->base;
+    node k = {nd->u0 + ulo * w, nd->u0 + uhi * w, nd->v0 + vlo * h, nd->v0 + vhi * h,
+              nd->depth + 1, -1, base, nd->own || (keeps_sector(c, p) && !wedge)};
+    /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
+    widen(&k.u0, &k.u1, nd->u0, nd->u1);
+    widen(&k.v0, &k.v1, nd->v0, nd->v1);
+    if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h && *top + 2 <= WALK_CAP) {
+        /* clipping stalls along the crossing curve: halve the longer side (in space) */
+        double lu = 0.0, lv = 0.0;
+        for (int m = 0; m < 3; m++) {
+            lu += fabs(C[1][m] - C[0][m]) + fabs(C[2][m] - C[3][m]);
+            lv += fabs(C[3][m] - C[0][m]) + fabs(C[2][m] - C[1][m]);
+        }
+        node k2 = k;
+        /* split where the projection's bound is reached that the chords explain least (a
+         * fold of the crossing seen from P: each part then has it on its edge, where the
+         * chord's end is exact), else in the middle */
+        double s = 0.5, gl = 0.0, gh = 0.0;
+        if (nch > 0) { /* the open parts beyond the chords */
+            double cl = alo[0], ch = ahi[0];
+            for (int m = 1; m < nch; m++)
+                cl = mind(cl, alo[m]), ch = maxd(ch, ahi[m]);
+            gl = cover_gap(&c->cv, lo, cl), gh = cover_gap(&c->cv, ch, hi);
+        }
+        if (maxd(gl, gh) > c->tol_x) {
+            int side = gh >= gl;
+            double uv[2];
+            reach_uv(du, dv, cb->a[side], cb->b[side], cb->t[side], uv);
+            double q = lu >= lv ? (nd->u0 + uv[0] * w - k.u0) / (k.u1 - k.u0)
+                                : (nd->v0 + uv[1] * h - k.v0) / (k.v1 - k.v0);
+            s = mind(0.75, maxd(0.25, q));
+        }
+        if (lu >= lv)
+            k.u1 = k2.u0 = k.u0 + s * (k.u1 - k.u0);
+        else
+            k.v1 = k2.v0 = k.v0 + s * (k.v1 - k.v0);
+        if (!(k.u1 > k.u0 && k.v1 > k.v0 && k2.u1 > k2.u0 && k2.v1 > k2.v0))
+            return; /* below double resolution */
+        stack[(*top)++] = k2;
+    }
+    if (k.u1 > k.u0 && k.v1 > k.v0 && *top < WALK_CAP) {
+        stack[(*top)++] = k;
+        if (!k.own)
+            sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
+    } else /* the crossing collapsed to a parameter line */
+        for (int m = 0; m < nch; m++)
+            cover_add(&c->cv, alo[m], ahi[m]);
+}
+
+/* Keeps in the line's pool what the examination of deferred sub-patch w found for resume: the
+ * ncp scan-plane values w->d and, when they are the walk's own (not the stored hierarchy's), its
+ * control points w->cp; and its corners C. Without room, w->d is NULL. */
+static void keep_exam(line_ctx *c, deferred *w, int ncp, int own, const double C[4][3])
+{
+    int need = ncp * (own ? 5 : 1);
+    if (c->nkeep + need > c->keep_cap) {
+        w->d = NULL;
+        return;
+    }
+    double *q = c->keep + c->nkeep;
+    c->nkeep += need;
+    memcpy(q, w->d, (size_t)ncp * sizeof *q);
+    w->d = q;
+    if (own) {
+        memcpy(q + ncp, w->cp, 4 * (size_t)ncp * sizeof *q);
+        w->cp = q + ncp;
+    }
+    memcpy(w->C, C, sizeof w->C);
+}
+
+/* The second examination of deferred sub-patch w (kept by keep_exam), as walk makes it from the
+ * cover as it is now: the same tests in the same order on the same values, less those the cover
+ * does not change (passed the first time). Returns the number of its parts put on the stack, to
+ * be walked on. */
+static int resume(line_ctx *c, const deferred *w, node *stack)
+{
+    cl_shadow_sector *sec = c->sec;
+    /* its record's slopes come from its control points' values: the same as the first time */
+    int old = w->rec >= 0 && sec->state == 1;
+    double smin = old ? sec->next[w->rec].smin : -INFINITY;
+    double smax = old ? sec->next[w->rec].smax : INFINITY;
+    sector_unrecord(c, w->rec);
+    int rec = sector_record(c, w->p, &w->nd), top = 0;
+    if (c->nodes > MAX_LINE_NODES) {
+        c->cv.overflow = 1; /* refused (CL_ERR_LIMIT) */
+        return 0;
+    }
+    if (rec >= 0)
+        sec->next[rec].smin = smin, sec->next[rec].smax = smax;
+    if (w->nd.tn >= 0) { /* a stored node: its box's projection may be hidden by now */
+        const cl_occ_node *tn = c->s->occ->node + w->nd.tn;
+        double bl, bh;
+        if (box_projection(c, tn->lo, tn->hi, &bl, &bh) &&
+            (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
+            return 0;
+    }
+    double open;
+    if (!still_open(c, w->lo, w->hi, w->sine, &open) ||
+        settled(c, &w->nd, w->zmin, w->lo, w->hi, open, w->flat, w->simple, w->inside, w->nch,
+                w->alo, w->ahi))
+        return 0;
+    split(c, w->p, &w->nd, rec, w->cp, w->d, w->C, &w->cb, w->lo, w->hi, w->nch, w->alo,
+          w->ahi, stack, &top);
+    return top;
+}
+
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
@@ -1511,11 +1701,9 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         double sine = (cb.hmax + c->front_eps) / near;
         if (zmin <= c->front_eps)
             sine = mind(sine, cone_sine(c, cp, ncp, fv));
-        if (sine < 1.0 && low_open(c, lo, hi, sine) <= c->tol_x)
+        double open;
+        if (!still_open(c, lo, hi, sine, &open))
             continue;
-        double open = cover_gap(&c->cv, lo, hi);
-        if (open <= 0.0)
-            continue; /* projects into the part already hidden (or onto a point) */
         /* flat: the surface is within `flatness` of the corners' bilinear patch; moved by that
          * much across a plane at angle theta to the scan plane, the crossing moves
          * flatness / sin(theta), which the projection from P magnifies by at most gain / Z */
@@ -1542,10 +1730,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         /* a leaf when the chords are trusted (flat), or when they leave at most tol_x of the hull's
          * projected range unexplained (the true occlusion lies between the two), both only where no
          * trim curve crosses the sub-patch; or when what is still open there is below tol_x */
-        double alo[2], ahi[2], chord = 0.0;
+        double alo[2], ahi[2];
         int nch = zmin > 0.0 ? node_chords(c, p, &nd, cp, d, du, dv, C, alo, ahi) : 0;
-        for (int m = 0; m < nch; m++)
-            chord += ahi[m] - alo[m];
         /* the chords bound the occlusion from inside only if the whole cut lies where a crossing
          * does hide (between P and the row, in front of the tangent plane): a crossing curve
          * that leaves that region between the chord's ends need not cover the chord's projection
@@ -1558,101 +1744,20 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * seen from below) hides less than its chord, however flat the sub-patch or tight the
          * chord to the hull's range */
         int simple = uniform && (flat || inside) && simple_crossing(d, du, dv);
-        int tight = simple && inside && hi - lo - chord <= c->tol_x;
-        if (simple && inside && !tight && !flat) {
-            /* the chords' projections are occluded: once they are in, refine only if what stays
-             * open exceeds tol_x */
-            for (int m = 0; m < nch; m++)
-                cover_add(&c->cv, alo[m], ahi[m]);
-            tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
-        }
-        if (zmin > 0.0 &&
-            ((simple && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
-            for (int m = 0; m < nch; m++)
-                cover_add(&c->cv, alo[m], ahi[m]);
+        if (settled(c, &nd, zmin, lo, hi, open, flat, simple, inside, nch, alo, ahi))
             continue;
-        }
-        if (nd.depth >= MAX_DEPTH)
-            continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
-            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos};
+            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos, cp, d,
+                            {{0.0}}, zmin, sine, cb, flat, simple, inside};
             for (int m = 0; m < nch; m++)
                 w->alo[m] = alo[m], w->ahi[m] = ahi[m];
+            keep_exam(c, w, ncp, cp == buf, C);
             continue;
         }
-        /* Bezier clipping: the parameter ranges where the hull of d meets zero. The control
-         * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
-         * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
-         * face parallel to the tubes, trimmed), which is then split as it stands */
-        double cr[4];
-        /* in the pair's sector: clipped to its wedge while that narrows the sub-patch, and
-         * halved across it while its projection spans SECTOR_OWN tol_x or more; below that, to
-         * the line's own plane (its parts for this line only: the sub-patch stays where the
-         * pair's next line starts) */
-        int wedge = keeps_sector(c, p) && !nd.own;
-        int hit = wedge ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr);
-        if (wedge && hit && cr[1] - cr[0] > 0.8 && cr[3] - cr[2] > 0.8 &&
-            hi - lo < SECTOR_OWN * c->tol_x)
-            wedge = 0, hit = clip_ranges(d, du, dv, cr);
-        if (!hit)
-            cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
-        double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
-        /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
-         * just outside: keep a margin */
-        ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
-        vlo = maxd(0.0, vlo - CLIP_MARGIN), vhi = mind(1.0, vhi + CLIP_MARGIN);
-        double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
-        int32_t base = tn ? nd.tn : nd.base;
-        node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
-                  nd.depth + 1, -1, base, nd.own || (keeps_sector(c, p) && !wedge)};
-        /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
-        widen(&k.u0, &k.u1, nd.u0, nd.u1);
-        widen(&k.v0, &k.v1, nd.v0, nd.v1);
-        if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h && top + 2 <= cap) {
-            /* clipping stalls along the crossing curve: halve the longer side (in space) */
-            double lu = 0.0, lv = 0.0;
-            for (int m = 0; m < 3; m++) {
-                lu += fabs(C[1][m] - C[0][m]) + fabs(C[2][m] - C[3][m]);
-                lv += fabs(C[3][m] - C[0][m]) + fabs(C[2][m] - C[1][m]);
-            }
-            node k2 = k;
-            /* split where the projection's bound is reached that the chords explain least (a
-             * fold of the crossing seen from P: each part then has it on its edge, where the
-             * chord's end is exact), else in the middle */
-            double s = 0.5, gl = 0.0, gh = 0.0;
-            if (nch > 0) { /* the open parts beyond the chords */
-                double cl = alo[0], ch = ahi[0];
-                for (int m = 1; m < nch; m++)
-                    cl = mind(cl, alo[m]), ch = maxd(ch, ahi[m]);
-                gl = cover_gap(&c->cv, lo, cl), gh = cover_gap(&c->cv, ch, hi);
-            }
-            if (maxd(gl, gh) > c->tol_x) {
-                int side = gh >= gl;
-                double uv[2];
-                reach_uv(du, dv, cb.a[side], cb.b[side], cb.t[side], uv);
-                double q = lu >= lv ? (nd.u0 + uv[0] * w - k.u0) / (k.u1 - k.u0)
-                                    : (nd.v0 + uv[1] * h - k.v0) / (k.v1 - k.v0);
-                s = mind(0.75, maxd(0.25, q));
-            }
-            if (lu >= lv)
-                k.u1 = k2.u0 = k.u0 + s * (k.u1 - k.u0);
-            else
-                k.v1 = k2.v0 = k.v0 + s * (k.v1 - k.v0);
-            if (!(k.u1 > k.u0 && k.v1 > k.v0 && k2.u1 > k2.u0 && k2.v1 > k2.v0))
-                continue; /* below double resolution */
-            stack[top++] = k2;
-        }
-        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap) {
-            stack[top++] = k;
-            if (!k.own)
-                sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
-        } else /* the crossing collapsed to a parameter line */
-            for (int m = 0; m < nch; m++)
-                cover_add(&c->cv, alo[m], ahi[m]);
+        split(c, p, &nd, rec, cp, d, C, &cb, lo, hi, nch, alo, ahi, stack, &top);
     }
 }
-
 /* ------------------------------------------------------------------------------------------ */
 static int check_rig(const cl_rig *rig, int row)
 {
@@ -1889,10 +1994,17 @@ static void refine_deferred(line_ctx *c)
             continue;
         }
         node stack[WALK_CAP];
-        stack[0] = w->nd;
-        sector_unrecord(c, w->rec); /* walked again: recorded anew */
-        c->pos = w->pos;
-        walk(c, w->p, w->near, stack, 1);
+        int top = 1;
+        if (w->d) {
+            c->pos = w->pos;
+            top = resume(c, w, stack);
+        } else { /* its examination not kept: walked again, recorded anew */
+            stack[0] = w->nd;
+            sector_unrecord(c, w->rec);
+            c->pos = w->pos;
+        }
+        if (top > 0)
+            walk(c, w->p, w->near, stack, top);
     }
 }
 
@@ -2240,7 +2352,9 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.nodes = 0;
     c.hint = hint;
     deferred waiting[MAX_DEFER];
+    double keep[DEFER_KEEP];
     c.defer = c.pencil = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    c.keep = keep, c.nkeep = 0, c.keep_cap = DEFER_KEEP;
     plane zpos;
     point_frame(hint, scene, rig, P, Nu, pyr, &z0r, &c.px, &c.pz, &zpos);
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};
