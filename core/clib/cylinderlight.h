@@ -436,11 +436,14 @@ CL_API int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32
  * span of cl_probe_penumbra_span, along its direction u), in that order, as cl_shade takes the
  * lines of one (point, row) pair with the pencil method: each walks from where the previous one
  * stopped (the pair's sector, shadow.h), the candidates those of cl_probe_shadow_candidates.
- * Line k's visible parts go to iv_out + 2 max_iv k, their count to niv[k]. */
+ * reuse 0: each line examines every sub-patch afresh instead of reading what the pair's earlier
+ * lines found about it (the reference of that reuse: the same answers). Line k's visible parts
+ * go to iv_out + 2 max_iv k, their count to niv[k]. */
 CL_API int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
                                  const double P[3], const double N[3], int32_t self_patch,
-                                 double tol, const double *t, int32_t nlines, double *iv_out,
-                                 int32_t max_iv, int32_t *niv, char *err, int errlen);
+                                 double tol, const double *t, int32_t nlines, int32_t reuse,
+                                 double *iv_out, int32_t max_iv, int32_t *niv, char *err,
+                                 int errlen);
 
 /* Does every line across the width of row `row` that P sees (cl_probe_penumbra_span) see every
  * tube whole, as shown by the boxes of the candidates (cl_probe_shadow_candidates) against the

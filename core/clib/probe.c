@@ -154,8 +154,8 @@ int cl_probe_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
 
 int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
                           const double P[3], const double N[3], int32_t self_patch, double tol,
-                          const double *t, int32_t nlines, double *iv_out, int32_t max_iv,
-                          int32_t *niv, char *err, int errlen)
+                          const double *t, int32_t nlines, int32_t reuse, double *iv_out,
+                          int32_t max_iv, int32_t *niv, char *err, int errlen)
 {
     int rc = cl_check_shadow_point(scene, rig, row, P, N, self_patch, tol, err, errlen);
     if (rc != CL_OK)
@@ -184,6 +184,7 @@ int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
     memset(&hint, 0, sizeof hint);
     hint.patch = -1;
     cl_shadow_sector_init(sec, u, span);
+    sec->reuse = reuse != 0;
     for (int32_t k = 0; k < nlines && rc == CL_OK; k++) {
         int32_t n = ncand < 0 ? ncand
                               : cl_line_visible_hint(scene, rig, row, u[0] * t[k], u[1] * t[k], P,

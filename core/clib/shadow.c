@@ -209,6 +209,7 @@ typedef struct {
     int32_t tn, base;
     int32_t own; /* clipped to this line's own scan plane below a sub-patch of the pair's
                   * sector (sector_record): walked for this line only */
+    int32_t keep; /* its values in the sector's pool (record_keep), or -1 */
 } node;
 
 #define MAX_DEFER 256 /* sub-patches deferred per line (more: refined at once) */
@@ -1185,10 +1186,12 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
  * functions m0, m1 and the range of Z and of H. Returns 0 when every d[k] has one sign: the hull
  * is on one side of the scan plane (fv and the bounds are then left unset unless `all`). The
  * line's planes are read into locals first, which the compiler may keep in registers (the stores
- * to fv cannot change them), with the same operations as pl_at's. */
+ * to fv cannot change them), with the same operations as pl_at's. xzh (may be NULL): each control
+ * point's 1 / w, X, Z and H, which do not depend on the line: read from it when `known`, else
+ * written to it as they are found. */
 static inline int hull_values(const line_ctx *c, const double *cp, int ncp, double *d,
-                              double *fv, int all, double *m0, double *m1, double *zlo,
-                              double *zhi, double *hlo, double *hhi)
+                              double *fv, int all, double *xzh, int known, double *m0,
+                              double *m1, double *zlo, double *zhi, double *hlo, double *hhi)
 {
     const plane pd = c->pd, px = c->px, pz = c->pz, ph = c->tri[3];
     const double z0 = c->z0, xa = c->xa, xb = c->xb;
@@ -1204,10 +1207,18 @@ static inline int hull_values(const line_ctx *c, const double *cp, int ncp, doub
     double a0 = -INFINITY, a1 = -INFINITY, zl = INFINITY, zh = -INFINITY, hl = INFINITY;
     double hh = -INFINITY;
     for (int k = 0; k < ncp; k++) {
-        const double *h = cp + 4 * k;
-        double iw = 1.0 / h[3], E[3] = {h[0] * iw, h[1] * iw, h[2] * iw}, *f = fv + NF * k;
-        double X = pl_at(&px, E), Z = pl_at(&pz, E);
-        f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = pl_at(&ph, E);
+        double iw, X, Z, H, *f = fv + NF * k;
+        if (known) {
+            iw = xzh[4 * k], X = xzh[4 * k + 1], Z = xzh[4 * k + 2], H = xzh[4 * k + 3];
+        } else {
+            const double *h = cp + 4 * k;
+            iw = 1.0 / h[3];
+            double E[3] = {h[0] * iw, h[1] * iw, h[2] * iw};
+            X = pl_at(&px, E), Z = pl_at(&pz, E), H = pl_at(&ph, E);
+            if (xzh)
+                xzh[4 * k] = iw, xzh[4 * k + 1] = X, xzh[4 * k + 2] = Z, xzh[4 * k + 3] = H;
+        }
+        f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = H;
         f[F_W0] = z0 * X - xa * Z, f[F_W1] = xb * Z - z0 * X;
         a0 = maxd(a0, f[F_W0]), a1 = maxd(a1, f[F_W1]);
         zl = mind(zl, Z), zh = maxd(zh, Z);
@@ -1235,7 +1246,8 @@ void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const doubl
 {
     sec->state = t[1] > t[0] ? 0 : -1; /* a line source is its one line: nothing to share */
     sec->u[0] = u[0], sec->u[1] = u[1], sec->t[0] = t[0], sec->t[1] = t[1];
-    sec->n = sec->nnext = 0;
+    sec->reuse = 1;
+    sec->n = sec->nnext = sec->npool = 0;
 }
 
 /* Does the walk of patch p keep to the sector (clip to its wedge, record where it stops)? P's
@@ -1268,11 +1280,37 @@ static int sector_record(line_ctx *c, int p, const node *nd)
         return -1;
     }
     sec->next[sec->nnext] = (cl_sector_node){nd->u0, nd->u1, nd->v0, nd->v1, -INFINITY, INFINITY,
-                                             nd->depth, nd->tn, nd->base, c->pos};
+                                             nd->depth, nd->tn, nd->base, c->pos, nd->keep};
     return sec->nnext++;
 }
 
 static void sector_unrecord(line_ctx *c, int r);
+
+/* The layout of a sector sub-patch's values in the pool (ncp control points): each control
+ * point's 1 / w, X, Z and H; cone_sine's bound and whether no trim curve crosses it (1, 0; NaN
+ * and -1: not found yet); for one clipped from a stored node (own), also its corners and control
+ * points. */
+#define KEEP_MISC(ncp) (4 * (ncp))
+#define KEEP_C(ncp) (4 * (ncp) + 2)
+#define KEEP_CP(ncp) (4 * (ncp) + 14)
+
+/* Room in the sector's pool for the values of record rec's sub-patch nd (ncp control points,
+ * own or stored), which the pair's later lines then read (node.keep, cl_sector_node.keep); NULL
+ * when it is not a record or the pool is full. */
+static double *record_keep(line_ctx *c, int rec, node *nd, int ncp, int own)
+{
+    cl_shadow_sector *sec = c->sec;
+    if (rec < 0 || !sec->reuse)
+        return NULL;
+    int need = own ? KEEP_CP(ncp) + 4 * ncp : KEEP_C(ncp);
+    if (sec->npool + need > CL_SECTOR_POOL)
+        return NULL;
+    double *kv = sec->pool + sec->npool;
+    kv[KEEP_MISC(ncp)] = NAN, kv[KEEP_MISC(ncp) + 1] = -1.0;
+    nd->keep = sec->next[rec].keep = sec->npool;
+    sec->npool += need;
+    return kv;
+}
 
 /* The stored node of record r, box [lo, hi], hides nothing from this line by its box. Outside
  * the pair's wedge (beyond either plane, behind P's tangent plane or P) it hides nothing from
@@ -1417,7 +1455,7 @@ static void split(line_ctx *c, int p, const node *nd, int rec, const double *cp,
     double w = nd->u1 - nd->u0, h = nd->v1 - nd->v0;
     int32_t base = nd->tn >= 0 ? nd->tn : nd->base;
     node k = {nd->u0 + ulo * w, nd->u0 + uhi * w, nd->v0 + vlo * h, nd->v0 + vhi * h,
-              nd->depth + 1, -1, base, nd->own || (keeps_sector(c, p) && !wedge)};
+              nd->depth + 1, -1, base, nd->own || (keeps_sector(c, p) && !wedge), -1};
     /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
     widen(&k.u0, &k.u1, nd->u0, nd->u1);
     widen(&k.v0, &k.v1, nd->v0, nd->v1);
@@ -1578,9 +1616,9 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         for (int q = 0; q < nq; q++)
             if (!hint || !quarter_settled(c, hint->q + q))
                 stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1,
-                                      T->root[p], 0};
+                                      T->root[p], 0, -1};
     } else {
-        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0};
+        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0, -1};
     }
     walk(c, p, near, stack, top);
 }
@@ -1632,7 +1670,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 for (; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
                     stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
-                                          tn->child + q, tn->child + q, 0};
+                                          tn->child + q, tn->child + q, 0, -1};
                 }
                 if (q == tn->nchild)
                     sector_unrecord(c, rec);
@@ -1642,16 +1680,25 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         c->nodes++;
         const double *cp;
         double C[4][3];
+        /* a sub-patch of the pair's sector: its values that no line changes, found by the first
+         * line that examines it (known: by an earlier one), or NULL where the pool is full */
+        int known = nd.keep >= 0;
+        double *kv = known ? c->sec->pool + nd.keep : record_keep(c, rec, &nd, ncp, !tn);
         if (tn) {
             cp = T->cp + 4 * tn->cp;
             memcpy(C, tn->C, sizeof C);
+        } else if (known) {
+            cp = kv + KEEP_CP(ncp);
+            memcpy(C, kv + KEEP_C(ncp), sizeof C);
         } else {
-            double w = bn->u1 - bn->u0, h = bn->v1 - bn->v0;
+            double w = bn->u1 - bn->u0, h = bn->v1 - bn->v0, *out = kv ? kv + KEEP_CP(ncp) : buf;
             cl_bez_sub_patch(T->cp + 4 * bn->cp, du, dv, (nd.u0 - bn->u0) / w,
                              (nd.u1 - bn->u0) / w, (nd.v0 - bn->v0) / h, (nd.v1 - bn->v0) / h,
-                             buf);
-            cp = buf;
+                             out);
+            cp = out;
             cl_occ_corners(cp, du, dv, C);
+            if (kv)
+                memcpy(kv + KEEP_C(ncp), C, sizeof C);
         }
         /* per control point: the scan-plane distance and the affine functions of the wedge; over
          * the whole hull they bound what the cut below bounds more tightly, and often already
@@ -1659,7 +1706,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         double m0, m1, zlo, zhi, hlo, hhi;
         /* a sub-patch the pair's sector records needs its values on either side of the scan
          * plane: its slopes tell the pair's next lines whether their planes cross it */
-        int crosses = hull_values(c, cp, ncp, d, fv, rec >= 0, &m0, &m1, &zlo, &zhi, &hlo, &hhi);
+        int crosses = hull_values(c, cp, ncp, d, fv, rec >= 0, kv, known, &m0, &m1, &zlo, &zhi,
+                                  &hlo, &hhi);
         if (rec >= 0 && zlo > 0.0)
             sector_slopes(c, rec, fv, ncp);
         if (!crosses)
@@ -1699,8 +1747,16 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * tol_x of them is still open, it is done (a sliver next to the horizon at most). A bound
          * of 1 or more says nothing (every sine is at most 1). */
         double sine = (cb.hmax + c->front_eps) / near;
-        if (zmin <= c->front_eps)
-            sine = mind(sine, cone_sine(c, cp, ncp, fv));
+        if (zmin <= c->front_eps) {
+            double *cone = kv ? kv + KEEP_MISC(ncp) : NULL;
+            if (!cone || isnan(*cone)) {
+                double cs = cone_sine(c, cp, ncp, fv);
+                if (cone)
+                    *cone = cs;
+                sine = mind(sine, cs);
+            } else
+                sine = mind(sine, *cone);
+        }
         double open;
         if (!still_open(c, lo, hi, sine, &open))
             continue;
@@ -1737,8 +1793,16 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * that leaves that region between the chord's ends need not cover the chord's projection
          * (nor one through P, where Z = 0: hence the margin) */
         int inside = zmin > c->front_eps && cb.zmax < c->z0 && cb.hmin > 0.0;
-        int uniform = tn ? !tn->trimmed
-                         : !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
+        int uniform;
+        if (tn)
+            uniform = !tn->trimmed;
+        else if (kv && kv[KEEP_MISC(ncp) + 1] >= 0.0)
+            uniform = kv[KEEP_MISC(ncp) + 1] > 0.0;
+        else {
+            uniform = !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
+            if (kv)
+                kv[KEEP_MISC(ncp) + 1] = uniform;
+        }
         /* Flat or inside, they describe the crossing only where it joins their ends inside the
          * sub-patch (simple_crossing): one that leaves through an edge and comes back (a rim
          * seen from below) hides less than its chord, however flat the sub-patch or tight the
@@ -2069,7 +2133,7 @@ static void sector_start(cl_shadow_sector *sec, const cl_rig *rig, int32_t row, 
     for (int k = 0; k < 3; k++)
         sec->slab[0][k] = lo.a[k], sec->slab[1][k] = hi.a[k];
     sec->slab[0][3] = lo.e, sec->slab[1][3] = hi.e;
-    sec->state = 1, sec->n = sec->nnext = 0;
+    sec->state = 1, sec->n = sec->nnext = sec->npool = 0;
 }
 
 /* Is the sector usable by this line: kept for its point, row and candidates, its scan plane's
@@ -2138,7 +2202,7 @@ static void sector_lines(line_ctx *c, cl_shadow_sector *sec, const int32_t *cand
                 continue;
             }
             node stack[WALK_CAP];
-            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base, 0};
+            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base, 0, q->keep};
             walk(c, p, near, stack, 1);
             skip = c->cv.overflow || c->cv.full;
         }
@@ -2354,7 +2418,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     deferred waiting[MAX_DEFER];
     double keep[DEFER_KEEP];
     c.defer = c.pencil = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
-    c.keep = keep, c.nkeep = 0, c.keep_cap = DEFER_KEEP;
+    c.keep = keep, c.nkeep = 0, c.keep_cap = sector && !sector->reuse ? 0 : DEFER_KEEP;
     plane zpos;
     point_frame(hint, scene, rig, P, Nu, pyr, &z0r, &c.px, &c.pz, &zpos);
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};

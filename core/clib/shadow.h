@@ -78,12 +78,24 @@ typedef struct {
     double u0, u1, v0, v1;
     double smin, smax; /* the slopes Y / Z of its control points (-inf, inf: not known) */
     int32_t depth, tn, base, pos; /* pos: its patch's position among the candidates */
+    int32_t keep; /* where its values that no line changes start in the pool (-1: not kept) */
 } cl_sector_node;
 
 #define CL_SECTOR_NODES 512 /* sub-patches kept (more: the pair's next lines start afresh) */
+/* The pool of the values of the sector's sub-patches that are the same for every line of the
+ * pair (their control points, corners, each control point's X, Z and height above P's tangent
+ * plane; shadow.c's record_keep): found by the first line that examines one, read by the others.
+ * A bicubic sub-patch takes 66 doubles, or 142 when clipped from a stored one; more than the
+ * pool holds are found by each line again. */
+#define CL_SECTOR_POOL 16384
 
 typedef struct {
     int32_t state; /* 0: no line yet, 1: kept, -1: not usable (each line walks on its own) */
+    /* 1 (cl_shadow_sector_init): each line reads what an earlier one found about a sub-patch that
+     * is the same for every line (the pool below), and a sub-patch deferred by the pencil method
+     * is decided from its first examination; 0: each line examines every sub-patch afresh, the
+     * reference of that reuse (the same answers, bit for bit) */
+    int32_t reuse;
     double u[2], t[2]; /* the pair's lines: offsets t[0] .. t[1] along u (cl_penumbra_span) */
     /* the point, row and candidates it holds for (a line of another pair does not use it) */
     const cl_rig *rig;
@@ -95,6 +107,8 @@ typedef struct {
     int32_t n, nnext;    /* where the last line stopped (in the candidates' order), and the
                           * line being walked */
     cl_sector_node node[CL_SECTOR_NODES], next[CL_SECTOR_NODES];
+    int32_t npool; /* doubles of the pool in use */
+    double pool[CL_SECTOR_POOL];
 } cl_shadow_sector;
 
 /* Prepares a sector for the lines at offsets t[0] .. t[1] along u of one (point, row) pair. */

@@ -231,7 +231,7 @@ def _declare(h):
                                   C.c_int32, C.c_double, _I32, C.c_int32, _D, C.c_int32, _I32,
                                   _I64, C.c_int32),
         "cl_probe_pair_visible": (scene, rig, C.c_int32, _D, _D, C.c_int32, C.c_double, _D,
-                                  C.c_int32, _D, C.c_int32, _I32),
+                                  C.c_int32, C.c_int32, _D, C.c_int32, _I32),
         "cl_probe_penumbra_span": (rig, C.c_int32, _D, _D, _D, _D, _I32),
         "cl_probe_row_clear": (scene, rig, C.c_int32, _D, _D, _I32),
         "cl_probe_penumbra_mean": (LINE_LIGHT, C.c_void_p, _D, C.c_int32, C.c_double, _D, _D),
@@ -623,15 +623,16 @@ def line_visible(scene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4,
     return _pairs(buf, n.value), int(nodes.value)
 
 
-def pair_visible(scene, rig, row, P, N, t, self_patch=-1, tol=1e-4, max_iv=256):
+def pair_visible(scene, rig, row, P, N, t, self_patch=-1, tol=1e-4, max_iv=256, reuse=True):
     """The intervals of the lines at offsets t across the row's width (penumbra_span's), taken
-    in turn as cl_shade takes a (point, row) pair's lines with the pencil method."""
+    in turn as cl_shade takes a (point, row) pair's lines with the pencil method (reuse False:
+    each line examines every sub-patch afresh, the reference of the lines' reuse)."""
     t = f64(t).reshape(-1)
     buf = np.zeros(2 * max(int(max_iv), 0) * max(len(t), 1))
     n = np.zeros(max(len(t), 1), np.int32)
     _call("cl_probe_pair_visible", scene, C.byref(rig), int(row), ptr(_vec(P, "P")),
-          ptr(_vec(N, "N")), int(self_patch), float(tol), ptr(t), len(t), ptr(buf),
-          int(max_iv), ptr(n, _I32))
+          ptr(_vec(N, "N")), int(self_patch), float(tol), ptr(t), len(t), int(bool(reuse)),
+          ptr(buf), int(max_iv), ptr(n, _I32))
     return [_pairs(buf[2 * int(max_iv) * k:], n[k]) for k in range(len(t))]
 
 

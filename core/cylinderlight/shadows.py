@@ -42,12 +42,16 @@ def line_visible(cscene, rig, row, P, N, dy=0.0, dz=0.0, self_patch=-1, tol=1e-4
                               max_iv, _clib.SHADOW_METHODS[method])
 
 
-def pair_visible(cscene, rig, row, P, N, offsets, self_patch=-1, tol=1e-4, max_iv=256):
+def pair_visible(cscene, rig, row, P, N, offsets, self_patch=-1, tol=1e-4, max_iv=256,
+                 reuse=True):
     """The visible intervals of the lines at `offsets` t across the row's width (along the
     direction u of penumbra_span, each inside its span), taken in that order as cl_shade takes
     the lines of one (point, row) pair with the pencil method: each line's walk starts where the
-    previous one's stopped (the pair's sector). One interval list per line."""
-    return _clib.pair_visible(cscene.handle, rig, row, P, N, offsets, self_patch, tol, max_iv)
+    previous one's stopped (the pair's sector). One interval list per line. reuse False: each
+    line examines every sub-patch afresh instead of reading what the earlier lines found about
+    it (the reference of that reuse, which must give the same answers bit for bit)."""
+    return _clib.pair_visible(cscene.handle, rig, row, P, N, offsets, self_patch, tol, max_iv,
+                              reuse)
 
 
 def penumbra_span(rig, row, P, N):

@@ -64,12 +64,18 @@ PAIR_SHARES = (0.0, 1.0, 0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
 def agree_pair(cs, rig, row, P, N, self_patch=-1, tol=TOL, shares=PAIR_SHARES):
     """The lines of one (point, row) pair taken in turn as cl_shade takes them with the pencil
     method (each walks from where the previous one stopped: the pair's sector), each held to
-    clip's answer for that line on its own to 2 tol_x. Returns the lines' parts."""
+    clip's answer for that line on its own to 2 tol_x, and all of them to the same walk without
+    its reuse (each line examining every sub-patch afresh: no value kept for the pair's later
+    lines nor for a deferred sub-patch's second examination), bit for bit. Returns the lines'
+    parts."""
     seen, u, t = shadows.penumbra_span(rig.struct, row, P, N)
     if not seen:
         return []
     ts = [t[0] + f * (t[1] - t[0]) for f in shares]
     got = shadows.pair_visible(cs, rig.struct, row, P, N, ts, self_patch=self_patch, tol=tol)
+    afresh = shadows.pair_visible(cs, rig.struct, row, P, N, ts, self_patch=self_patch, tol=tol,
+                                  reuse=False)
+    assert got == afresh, (P, row, got, afresh)
     for s, pencil in zip(ts, got):
         clip = shadows.line_visible(cs, rig.struct, row, P, N, dy=u[0] * s, dz=u[1] * s,
                                     self_patch=self_patch, tol=tol, method="clip")[0]
