@@ -1365,11 +1365,20 @@ static void sector_unrecord(line_ctx *c, int r)
 static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, double r[4])
 {
     double d[MAX_CP], lo, hi;
+    int ncp = (du + 1) * (dv + 1);
     r[0] = r[2] = 0.0, r[1] = r[3] = 1.0;
     for (int k = 0; k < 2; k++) {
         cl_bez_plane_values(cp, du, dv, c->sec->slab[k], d);
+        int inside = 1; /* every control point on the plane's inner side (not a NaN) */
+        for (int q = 0; q < ncp; q++)
+            inside &= d[q] >= 0.0;
         for (int along = 0; along < 2; along++) {
-            if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
+            if (inside) {
+                /* cl_bez_reach's answer then, without its hull: the whole range, from its first
+                 * abscissa 0 to its last, n (1 / n) */
+                int n = along ? dv : du;
+                lo = 0.0, hi = mind(1.0, n * (1.0 / n));
+            } else if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
                 return 0;
             r[2 * along] = maxd(r[2 * along], lo), r[2 * along + 1] = mind(r[2 * along + 1], hi);
         }

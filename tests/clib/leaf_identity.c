@@ -6,7 +6,8 @@
  * edge_crossing's constant-degree copies and cl_bez_sub_patch's (with AVX2 where the processor
  * has it, and without) against the general code (the degree hidden from the compiler) and against
  * de Casteljau one curve at a time,
- * box_projection's shared terms against pl_at at each corner. Built with the library's sources
+ * box_projection's shared terms against pl_at at each corner, wedge_ranges' whole range for a plane
+ * every control point is inside against cl_bez_reach's hull. Built with the library's sources
  * and run by test_leaf_identity.py; prints the number of cases and of mismatches.
  */
 #include "../../core/clib/bezier.c"
@@ -420,15 +421,74 @@ static int check_box_projection(int *cases)
     return bad;
 }
 
+/* wedge_ranges' plain form: both planes' reach from their hulls, every time. */
+static int wedge_ranges_plain(const line_ctx *c, const double *cp, int du, int dv, double r[4])
+{
+    double d[MAX_CP], lo, hi;
+    r[0] = r[2] = 0.0, r[1] = r[3] = 1.0;
+    for (int k = 0; k < 2; k++) {
+        cl_bez_plane_values(cp, du, dv, c->sec->slab[k], d);
+        for (int along = 0; along < 2; along++) {
+            if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
+                return 0;
+            r[2 * along] = maxd(r[2 * along], lo), r[2 * along + 1] = mind(r[2 * along + 1], hi);
+        }
+    }
+    return r[1] >= r[0] && r[3] >= r[2];
+}
+
+/* Planes through random sub-patches (every degree up to CL_MAX_DEGREE), each plane placed so
+ * that the control points lie on both sides, all on its inner side (some exactly on it: 0 and
+ * -0), or a weight is not a number. */
+static int check_wedge_ranges(int *cases)
+{
+    static cl_shadow_sector sec;
+    line_ctx c;
+    memset(&c, 0, sizeof c);
+    c.sec = &sec;
+    int bad = 0;
+    double cp[4 * MAX_CP];
+    for (int it = 0; it < 20000; it++) {
+        int du = 1 + it % CL_MAX_DEGREE, dv = 1 + it / CL_MAX_DEGREE % CL_MAX_DEGREE;
+        int kind = it / (CL_MAX_DEGREE * CL_MAX_DEGREE) % 4, ncp = (du + 1) * (dv + 1);
+        patch(du, dv, cp);
+        if (kind == 3)
+            cp[4 * (it % ncp) + 3] = NAN;
+        for (int k = 0; k < 2; k++) {
+            double *pl = sec.slab[k], least = INFINITY;
+            for (int m = 0; m < 3; m++)
+                pl[m] = 2.0 * uniform() - 1.0;
+            for (int q = 0; q < ncp; q++)
+                least = mind(least, dot3(pl, cp + 4 * q) / cp[4 * q + 3]);
+            /* kind 0: across the net; 1: the nearest point on the plane (to rounding); 2: all
+             * inside, some exactly on it (the net's first point at P, the plane through it) */
+            pl[3] = kind == 0 ? 2.0 * uniform() - 1.0 : -least + (kind == 1 ? 0.0 : 1e-3);
+            if (kind == 2 && k == 0) {
+                cp[0] = cp[1] = cp[2] = 0.0;
+                pl[3] = 0.0;
+                for (int q = 1; q < ncp; q++) /* the others moved to the inner side */
+                    if (dot3(pl, cp + 4 * q) < 0.0)
+                        for (int m = 0; m < 3; m++)
+                            cp[4 * q + m] = -cp[4 * q + m];
+            }
+        }
+        double r0[4], r1[4];
+        int k0 = wedge_ranges(&c, cp, du, dv, r0), k1 = wedge_ranges_plain(&c, cp, du, dv, r1);
+        bad += k0 != k1 || (k0 && memcmp(r0, r1, sizeof r0));
+        ++*cases;
+    }
+    return bad;
+}
+
 int main(void)
 {
-    int n[7] = {0, 0, 0, 0, 0, 0, 0};
-    int bad[7] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
+    int n[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    int bad[8] = {check_cut_projection(n), check_edge_crossing(n + 1), check_sub_patch(n + 2),
                   check_box_projection(n + 3), check_sort_seen(n + 4), check_cut_pairs(n + 5),
-                  check_flat_within(n + 6)};
+                  check_flat_within(n + 6), check_wedge_ranges(n + 7)};
     printf("cut_projection %d %d\nedge_crossing %d %d\nsub_patch %d %d\nbox_projection %d %d\n"
-           "sort_seen %d %d\ncut_pairs %d %d\nflat_within %d %d\n",
+           "sort_seen %d %d\ncut_pairs %d %d\nflat_within %d %d\nwedge_ranges %d %d\n",
            n[0], bad[0], n[1], bad[1], n[2], bad[2], n[3], bad[3], n[4], bad[4], n[5], bad[5],
-           n[6], bad[6]);
+           n[6], bad[6], n[7], bad[7]);
     return 0;
 }

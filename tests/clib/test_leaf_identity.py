@@ -3,8 +3,9 @@ unchanged): cut_projection's filtered pairs against every pair compared in order
 merge of runs against an insertion sort, cut_hull's pairs four at a time (AVX2) against one at a
 time, cl_occ_flat_within's early stop against the whole flatness, edge_crossing's
 and cl_bez_sub_patch's constant-degree copies against the general code, box_projection's shared
-terms against a plane evaluation per corner; on random hulls and on ties, near-ties, points on the
-plane, extreme ranges and values not finite (leaf_identity.c)."""
+terms against a plane evaluation per corner, wedge_ranges' whole range for a plane with every
+control point inside against the hull's reach; on random hulls and on ties, near-ties, points on
+the plane, extreme ranges and values not finite (leaf_identity.c)."""
 import glob
 import os
 import subprocess
@@ -25,6 +26,6 @@ def test_leaf_fast_paths_are_bit_identical(tmp_path):
     out = subprocess.run([exe], capture_output=True, text=True, check=True, timeout=300).stdout
     counts = {line.split()[0]: tuple(map(int, line.split()[1:])) for line in out.splitlines()}
     assert set(counts) == {"cut_projection", "edge_crossing", "sub_patch", "box_projection",
-                           "sort_seen", "cut_pairs", "flat_within"}, out
+                           "sort_seen", "cut_pairs", "flat_within", "wedge_ranges"}, out
     for name, (cases, mismatches) in counts.items():
         assert cases >= 5000 and mismatches == 0, (name, cases, mismatches)

@@ -389,6 +389,23 @@ def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
     assert shadowed >= 40  # the teapot shadowed these lines
 
 
+def test_pairs_of_lines_over_high_degree_occluders(teapot):
+    """The teapot raised to degree 6 x 8 (63 control points per patch: the values a pair's sector
+    keeps of each sub-patch take four times a bicubic's room, and the projection's range comes
+    from the hull of the control points): floor points in its shadows, every line of each pair
+    held to clip's answer and to the walk that examines every sub-patch afresh (agree_pair)."""
+    nets, _ = U.scene_nets("teapot_rows")
+    high = U.cscene_of([elevate(elevate(n, 0, 3), 1, 5) if n.shape[0] == 4 else n for n in nets])
+    _, _, rig, *_ = teapot
+    shadowed = 0
+    for x, y in [(-0.3, 0.1), (-0.1, -0.2), (0.0, 0.25), (0.15, 0.0), (0.3, -0.1), (0.4, 0.2)]:
+        P = np.array([x, y, 0.0])
+        for row in range(1, len(rig.row_offsets), 3):
+            parts = agree_pair(high, rig, row, P, UP)
+            shadowed += any(hidden_count(iv, rig) > 0 for iv in parts)
+    assert shadowed >= 4  # the teapot shadowed these pairs
+
+
 @pytest.mark.parametrize("method", ["pencil", "clip"])
 @pytest.mark.parametrize("a, h, u_peak, tol", [
     (16.0, 0.035, 0.375, 1e-3), (16.0, 0.079, 0.375, 1e-3), (16.0, 0.112, 0.375, 1e-3),
