@@ -85,9 +85,9 @@ typedef struct {
 /* The pool of the values of the sector's sub-patches that are the same for every line of the
  * pair (their control points, corners, each control point's X, Z and height above P's tangent
  * plane; shadow.c's record_keep): found by the first line that examines one, read by the others.
- * A bicubic sub-patch takes 66 doubles, or 142 when clipped from a stored one; more than the
- * pool holds are found by each line again. */
-#define CL_SECTOR_POOL 16384
+ * A bicubic sub-patch takes 66 doubles, or 142 when clipped from a stored one, one of degree
+ * 6 x 10 308 or 630; more than the pool holds (256 KB) are found by each line again. */
+#define CL_SECTOR_POOL 32768
 
 typedef struct {
     int32_t state; /* 0: no line yet, 1: kept, -1: not usable (each line walks on its own) */
