@@ -188,6 +188,8 @@ typedef struct {
      * every candidate's coarse crossings are in the cover */
     int defer, ndefer;
     struct deferred *deferred;
+    double *keep; /* the pool of the deferred sub-patches' values (keep_exam): nkeep of cap used */
+    int nkeep, keep_cap;
     int pencil; /* the method is CL_SHADOW_PENCIL (else the reference, CL_SHADOW_CLIP) */
     /* the pair's sector when this line keeps to it (else NULL): the walk clips the candidates
      * (not P's own patch) to its wedge and records where it stops */
@@ -207,21 +209,13 @@ typedef struct {
     int32_t tn, base;
     int32_t own; /* clipped to this line's own scan plane below a sub-patch of the pair's
                   * sector (sector_record): walked for this line only */
+    int32_t keep; /* its values in the sector's pool (record_keep), or -1 */
 } node;
 
-
-/* A sub-patch of patch p whose chords (nch of them, projected to [alo, ahi]) leave more than
- * tol_x of its cut's projected range [lo, hi] open: Bezier clipping refines it, in the pencil
- * method only once every candidate's coarser crossings are in the cover, which often hides that
- * open part by then. */
-#define MAX_DEFER 256
-typedef struct deferred {
-    node nd;
-    int p;
-    double near, lo, hi, alo[2], ahi[2];
-    int nch;
-    int rec, pos; /* its record in the sector (sector_record), or -1; its patch's position */
-} deferred;
+#define MAX_DEFER 256 /* sub-patches deferred per line (more: refined at once) */
+/* values kept for them (keep_exam): a bicubic sub-patch takes 16 or 80, one of degree 6 x 10 77
+ * or 385 (more: the rest are examined again) */
+#define DEFER_KEEP 8192
 
 /* Plane through P from the C-plane-system linear form alpha X + beta Y + gamma Z + c, scaled to
  * unit gradient (so its values are distances). */
@@ -410,6 +404,26 @@ typedef struct {
     int a[2], b[2];
     double t[2];
 } cut_bounds;
+
+/* A sub-patch of patch p whose chords (nch of them, projected to [alo, ahi]) leave more than
+ * tol_x of its cut's projected range [lo, hi] open: Bezier clipping refines it, in the pencil
+ * method only once every candidate's coarser crossings are in the cover, which often hides that
+ * open part by then. With it, what its examination found that the cover does not change (its
+ * control points cp and their scan-plane values d, corners C, the cut's bounds cb, the acne
+ * bound sine and the tests on its chords), so that the second pass decides from those instead
+ * of examining it again (resume); d is NULL where the line's pool had no room for them
+ * (keep_exam): then it is examined again. */
+typedef struct deferred {
+    node nd;
+    int p;
+    double near, lo, hi, alo[2], ahi[2];
+    int nch;
+    int rec, pos; /* its record in the sector (sector_record), or -1; its patch's position */
+    const double *cp, *d;
+    double C[4][3], zmin, sine;
+    cut_bounds cb;
+    int flat, simple, inside;
+} deferred;
 
 /* Where (in the sub-patch's parameters) a bound of the cut's x' range is reached: at weight t
  * of control point b on the segment from control point a (indices), estimated from their Greville
@@ -1172,10 +1186,12 @@ static int quarter_settled(const line_ctx *c, const cl_self_quarter *q)
  * functions m0, m1 and the range of Z and of H. Returns 0 when every d[k] has one sign: the hull
  * is on one side of the scan plane (fv and the bounds are then left unset unless `all`). The
  * line's planes are read into locals first, which the compiler may keep in registers (the stores
- * to fv cannot change them), with the same operations as pl_at's. */
+ * to fv cannot change them), with the same operations as pl_at's. xzh (may be NULL): each control
+ * point's 1 / w, X, Z and H, which do not depend on the line: read from it when `known`, else
+ * written to it as they are found. */
 static inline int hull_values(const line_ctx *c, const double *cp, int ncp, double *d,
-                              double *fv, int all, double *m0, double *m1, double *zlo,
-                              double *zhi, double *hlo, double *hhi)
+                              double *fv, int all, double *xzh, int known, double *m0,
+                              double *m1, double *zlo, double *zhi, double *hlo, double *hhi)
 {
     const plane pd = c->pd, px = c->px, pz = c->pz, ph = c->tri[3];
     const double z0 = c->z0, xa = c->xa, xb = c->xb;
@@ -1191,10 +1207,18 @@ static inline int hull_values(const line_ctx *c, const double *cp, int ncp, doub
     double a0 = -INFINITY, a1 = -INFINITY, zl = INFINITY, zh = -INFINITY, hl = INFINITY;
     double hh = -INFINITY;
     for (int k = 0; k < ncp; k++) {
-        const double *h = cp + 4 * k;
-        double iw = 1.0 / h[3], E[3] = {h[0] * iw, h[1] * iw, h[2] * iw}, *f = fv + NF * k;
-        double X = pl_at(&px, E), Z = pl_at(&pz, E);
-        f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = pl_at(&ph, E);
+        double iw, X, Z, H, *f = fv + NF * k;
+        if (known) {
+            iw = xzh[4 * k], X = xzh[4 * k + 1], Z = xzh[4 * k + 2], H = xzh[4 * k + 3];
+        } else {
+            const double *h = cp + 4 * k;
+            iw = 1.0 / h[3];
+            double E[3] = {h[0] * iw, h[1] * iw, h[2] * iw};
+            X = pl_at(&px, E), Z = pl_at(&pz, E), H = pl_at(&ph, E);
+            if (xzh)
+                xzh[4 * k] = iw, xzh[4 * k + 1] = X, xzh[4 * k + 2] = Z, xzh[4 * k + 3] = H;
+        }
+        f[F_D] = d[k] * iw, f[F_X] = X, f[F_Z] = Z, f[F_H] = H;
         f[F_W0] = z0 * X - xa * Z, f[F_W1] = xb * Z - z0 * X;
         a0 = maxd(a0, f[F_W0]), a1 = maxd(a1, f[F_W1]);
         zl = mind(zl, Z), zh = maxd(zh, Z);
@@ -1222,7 +1246,8 @@ void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const doubl
 {
     sec->state = t[1] > t[0] ? 0 : -1; /* a line source is its one line: nothing to share */
     sec->u[0] = u[0], sec->u[1] = u[1], sec->t[0] = t[0], sec->t[1] = t[1];
-    sec->n = sec->nnext = 0;
+    sec->reuse = 1;
+    sec->n = sec->nnext = sec->npool = 0;
 }
 
 /* Does the walk of patch p keep to the sector (clip to its wedge, record where it stops)? P's
@@ -1255,11 +1280,37 @@ static int sector_record(line_ctx *c, int p, const node *nd)
         return -1;
     }
     sec->next[sec->nnext] = (cl_sector_node){nd->u0, nd->u1, nd->v0, nd->v1, -INFINITY, INFINITY,
-                                             nd->depth, nd->tn, nd->base, c->pos};
+                                             nd->depth, nd->tn, nd->base, c->pos, nd->keep};
     return sec->nnext++;
 }
 
 static void sector_unrecord(line_ctx *c, int r);
+
+/* The layout of a sector sub-patch's values in the pool (ncp control points): each control
+ * point's 1 / w, X, Z and H; cone_sine's bound and whether no trim curve crosses it (1, 0; NaN
+ * and -1: not found yet); for one clipped from a stored node (own), also its corners and control
+ * points. */
+#define KEEP_MISC(ncp) (4 * (ncp))
+#define KEEP_C(ncp) (4 * (ncp) + 2)
+#define KEEP_CP(ncp) (4 * (ncp) + 14)
+
+/* Room in the sector's pool for the values of record rec's sub-patch nd (ncp control points,
+ * own or stored), which the pair's later lines then read (node.keep, cl_sector_node.keep); NULL
+ * when it is not a record or the pool is full. */
+static double *record_keep(line_ctx *c, int rec, node *nd, int ncp, int own)
+{
+    cl_shadow_sector *sec = c->sec;
+    if (rec < 0 || !sec->reuse)
+        return NULL;
+    int need = own ? KEEP_CP(ncp) + 4 * ncp : KEEP_C(ncp);
+    if (sec->npool + need > CL_SECTOR_POOL)
+        return NULL;
+    double *kv = sec->pool + sec->npool;
+    kv[KEEP_MISC(ncp)] = NAN, kv[KEEP_MISC(ncp) + 1] = -1.0;
+    nd->keep = sec->next[rec].keep = sec->npool;
+    sec->npool += need;
+    return kv;
+}
 
 /* The stored node of record r, box [lo, hi], hides nothing from this line by its box. Outside
  * the pair's wedge (beyond either plane, behind P's tangent plane or P) it hides nothing from
@@ -1314,11 +1365,20 @@ static void sector_unrecord(line_ctx *c, int r)
 static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, double r[4])
 {
     double d[MAX_CP], lo, hi;
+    int ncp = (du + 1) * (dv + 1);
     r[0] = r[2] = 0.0, r[1] = r[3] = 1.0;
     for (int k = 0; k < 2; k++) {
         cl_bez_plane_values(cp, du, dv, c->sec->slab[k], d);
+        int inside = 1; /* every control point on the plane's inner side (not a NaN) */
+        for (int q = 0; q < ncp; q++)
+            inside &= d[q] >= 0.0;
         for (int along = 0; along < 2; along++) {
-            if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
+            if (inside) {
+                /* cl_bez_reach's answer then, without its hull: the whole range, from its first
+                 * abscissa 0 to its last, n (1 / n) */
+                int n = along ? dv : du;
+                lo = 0.0, hi = mind(1.0, n * (1.0 / n));
+            } else if (!cl_bez_reach(d, du, dv, along, 1, &lo, &hi))
                 return 0;
             r[2 * along] = maxd(r[2 * along], lo), r[2 * along + 1] = mind(r[2 * along + 1], hi);
         }
@@ -1330,6 +1390,183 @@ static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, dou
 #define WALK_CAP (3 * CL_OCC_MAX_LEVEL + MAX_DEPTH + 8)
 
 static void walk(line_ctx *c, int p, double near, node *stack, int top);
+
+/* Can the sub-patch whose cut projects onto [lo, hi] still hide something of the line? Not when
+ * its acne bound sine says it can hide only the parts seen that low and less than tol_x of those
+ * is still open, nor when its projection lies in the part already hidden (or is a point); else
+ * writes the open length of [lo, hi]. */
+static int still_open(const line_ctx *c, double lo, double hi, double sine, double *open)
+{
+    if (sine < 1.0 && low_open(c, lo, hi, sine) <= c->tol_x)
+        return 0;
+    *open = cover_gap(&c->cv, lo, hi);
+    return *open > 0.0;
+}
+
+/* Is the examined sub-patch nd (its cut from zmin on, projecting onto [lo, hi], open of it; its
+ * chords alo/ahi and the tests on them: flat, simple, inside) a leaf? Then its chords are in the
+ * cover (returns 1). */
+static int settled(line_ctx *c, const node *nd, double zmin, double lo, double hi, double open,
+                   int flat, int simple, int inside, int nch, const double *alo,
+                   const double *ahi)
+{
+    double chord = 0.0;
+    for (int m = 0; m < nch; m++)
+        chord += ahi[m] - alo[m];
+    int tight = simple && inside && hi - lo - chord <= c->tol_x;
+    if (simple && inside && !tight && !flat) {
+        /* the chords' projections are occluded: once they are in, refine only if what stays
+         * open exceeds tol_x */
+        for (int m = 0; m < nch; m++)
+            cover_add(&c->cv, alo[m], ahi[m]);
+        tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
+    }
+    if (zmin > 0.0 &&
+        ((simple && (flat || tight)) || open <= c->tol_x || nd->depth >= MAX_DEPTH)) {
+        for (int m = 0; m < nch; m++)
+            cover_add(&c->cv, alo[m], ahi[m]);
+        return 1;
+    }
+    /* straddling Z = 0 at the finest level: only next to P, which is excluded */
+    return nd->depth >= MAX_DEPTH;
+}
+
+/* Splits the examined sub-patch nd of patch p (its record rec, control points cp and their
+ * scan-plane values d, corners C, cut bounds cb, its cut's projection [lo, hi] and chords
+ * alo/ahi) and pushes its parts on the stack (*top of them, capacity WALK_CAP); or puts its
+ * chords in the cover where its crossing collapsed to a parameter line. */
+static void split(line_ctx *c, int p, const node *nd, int rec, const double *cp, const double *d,
+                  const double C[4][3], const cut_bounds *cb, double lo, double hi, int nch,
+                  const double *alo, const double *ahi, node *stack, int *top)
+{
+    int du = c->s->degree[2 * p], dv = c->s->degree[2 * p + 1];
+    /* Bezier clipping: the parameter ranges where the hull of d meets zero. The control
+     * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
+     * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
+     * face parallel to the tubes, trimmed), which is then split as it stands */
+    double cr[4];
+    /* in the pair's sector: clipped to its wedge while that narrows the sub-patch, and
+     * halved across it while its projection spans SECTOR_OWN tol_x or more; below that, to
+     * the line's own plane (its parts for this line only: the sub-patch stays where the
+     * pair's next line starts) */
+    int wedge = keeps_sector(c, p) && !nd->own;
+    int hit = wedge ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr);
+    if (wedge && hit && cr[1] - cr[0] > 0.8 && cr[3] - cr[2] > 0.8 &&
+        hi - lo < SECTOR_OWN * c->tol_x)
+        wedge = 0, hit = clip_ranges(d, du, dv, cr);
+    if (!hit)
+        cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
+    double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
+    /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
+     * just outside: keep a margin */
+    ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
+    vlo = maxd(0.0, vlo - CLIP_MARGIN), vhi = mind(1.0, vhi + CLIP_MARGIN);
+    double w = nd->u1 - nd->u0, h = nd->v1 - nd->v0;
+    int32_t base = nd->tn >= 0 ? nd->tn : nd->base;
+    node k = {nd->u0 + ulo * w, nd->u0 + uhi * w, nd->v0 + vlo * h, nd->v0 + vhi * h,
+              nd->depth + 1, -1, base, nd->own || (keeps_sector(c, p) && !wedge), -1};
+    /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
+    widen(&k.u0, &k.u1, nd->u0, nd->u1);
+    widen(&k.v0, &k.v1, nd->v0, nd->v1);
+    if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h && *top + 2 <= WALK_CAP) {
+        /* clipping stalls along the crossing curve: halve the longer side (in space) */
+        double lu = 0.0, lv = 0.0;
+        for (int m = 0; m < 3; m++) {
+            lu += fabs(C[1][m] - C[0][m]) + fabs(C[2][m] - C[3][m]);
+            lv += fabs(C[3][m] - C[0][m]) + fabs(C[2][m] - C[1][m]);
+        }
+        node k2 = k;
+        /* split where the projection's bound is reached that the chords explain least (a
+         * fold of the crossing seen from P: each part then has it on its edge, where the
+         * chord's end is exact), else in the middle */
+        double s = 0.5, gl = 0.0, gh = 0.0;
+        if (nch > 0) { /* the open parts beyond the chords */
+            double cl = alo[0], ch = ahi[0];
+            for (int m = 1; m < nch; m++)
+                cl = mind(cl, alo[m]), ch = maxd(ch, ahi[m]);
+            gl = cover_gap(&c->cv, lo, cl), gh = cover_gap(&c->cv, ch, hi);
+        }
+        if (maxd(gl, gh) > c->tol_x) {
+            int side = gh >= gl;
+            double uv[2];
+            reach_uv(du, dv, cb->a[side], cb->b[side], cb->t[side], uv);
+            double q = lu >= lv ? (nd->u0 + uv[0] * w - k.u0) / (k.u1 - k.u0)
+                                : (nd->v0 + uv[1] * h - k.v0) / (k.v1 - k.v0);
+            s = mind(0.75, maxd(0.25, q));
+        }
+        if (lu >= lv)
+            k.u1 = k2.u0 = k.u0 + s * (k.u1 - k.u0);
+        else
+            k.v1 = k2.v0 = k.v0 + s * (k.v1 - k.v0);
+        if (!(k.u1 > k.u0 && k.v1 > k.v0 && k2.u1 > k2.u0 && k2.v1 > k2.v0))
+            return; /* below double resolution */
+        stack[(*top)++] = k2;
+    }
+    if (k.u1 > k.u0 && k.v1 > k.v0 && *top < WALK_CAP) {
+        stack[(*top)++] = k;
+        if (!k.own)
+            sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
+    } else /* the crossing collapsed to a parameter line */
+        for (int m = 0; m < nch; m++)
+            cover_add(&c->cv, alo[m], ahi[m]);
+}
+
+/* Keeps in the line's pool what the examination of deferred sub-patch w found for resume: the
+ * ncp scan-plane values w->d and, when they are the walk's own (not the stored hierarchy's), its
+ * control points w->cp; and its corners C. Without room, w->d is NULL. */
+static void keep_exam(line_ctx *c, deferred *w, int ncp, int own, const double C[4][3])
+{
+    int need = ncp * (own ? 5 : 1);
+    if (c->nkeep + need > c->keep_cap) {
+        w->d = NULL;
+        return;
+    }
+    double *q = c->keep + c->nkeep;
+    c->nkeep += need;
+    memcpy(q, w->d, (size_t)ncp * sizeof *q);
+    w->d = q;
+    if (own) {
+        memcpy(q + ncp, w->cp, 4 * (size_t)ncp * sizeof *q);
+        w->cp = q + ncp;
+    }
+    memcpy(w->C, C, sizeof w->C);
+}
+
+/* The second examination of deferred sub-patch w (kept by keep_exam), as walk makes it from the
+ * cover as it is now: the same tests in the same order on the same values, less those the cover
+ * does not change (passed the first time). Returns the number of its parts put on the stack, to
+ * be walked on. */
+static int resume(line_ctx *c, const deferred *w, node *stack)
+{
+    cl_shadow_sector *sec = c->sec;
+    /* its record's slopes come from its control points' values: the same as the first time */
+    int old = w->rec >= 0 && sec->state == 1;
+    double smin = old ? sec->next[w->rec].smin : -INFINITY;
+    double smax = old ? sec->next[w->rec].smax : INFINITY;
+    sector_unrecord(c, w->rec);
+    int rec = sector_record(c, w->p, &w->nd), top = 0;
+    if (c->nodes > MAX_LINE_NODES) {
+        c->cv.overflow = 1; /* refused (CL_ERR_LIMIT) */
+        return 0;
+    }
+    if (rec >= 0)
+        sec->next[rec].smin = smin, sec->next[rec].smax = smax;
+    if (w->nd.tn >= 0) { /* a stored node: its box's projection may be hidden by now */
+        const cl_occ_node *tn = c->s->occ->node + w->nd.tn;
+        double bl, bh;
+        if (box_projection(c, tn->lo, tn->hi, &bl, &bh) &&
+            (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
+            return 0;
+    }
+    double open;
+    if (!still_open(c, w->lo, w->hi, w->sine, &open) ||
+        settled(c, &w->nd, w->zmin, w->lo, w->hi, open, w->flat, w->simple, w->inside, w->nch,
+                w->alo, w->ahi))
+        return 0;
+    split(c, w->p, &w->nd, rec, w->cp, w->d, w->C, &w->cb, w->lo, w->hi, w->nch, w->alo,
+          w->ahi, stack, &top);
+    return top;
+}
 
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
@@ -1388,9 +1625,9 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
         for (int q = 0; q < nq; q++)
             if (!hint || !quarter_settled(c, hint->q + q))
                 stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1,
-                                      T->root[p], 0};
+                                      T->root[p], 0, -1};
     } else {
-        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0};
+        stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0, -1};
     }
     walk(c, p, near, stack, top);
 }
@@ -1442,7 +1679,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 for (; q < tn->nchild && top < cap; q++) {
                     const cl_occ_node *ch = T->node + tn->child + q;
                     stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
-                                          tn->child + q, tn->child + q, 0};
+                                          tn->child + q, tn->child + q, 0, -1};
                 }
                 if (q == tn->nchild)
                     sector_unrecord(c, rec);
@@ -1452,16 +1689,25 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         c->nodes++;
         const double *cp;
         double C[4][3];
+        /* a sub-patch of the pair's sector: its values that no line changes, found by the first
+         * line that examines it (known: by an earlier one), or NULL where the pool is full */
+        int known = nd.keep >= 0;
+        double *kv = known ? c->sec->pool + nd.keep : record_keep(c, rec, &nd, ncp, !tn);
         if (tn) {
             cp = T->cp + 4 * tn->cp;
             memcpy(C, tn->C, sizeof C);
+        } else if (known) {
+            cp = kv + KEEP_CP(ncp);
+            memcpy(C, kv + KEEP_C(ncp), sizeof C);
         } else {
-            double w = bn->u1 - bn->u0, h = bn->v1 - bn->v0;
+            double w = bn->u1 - bn->u0, h = bn->v1 - bn->v0, *out = kv ? kv + KEEP_CP(ncp) : buf;
             cl_bez_sub_patch(T->cp + 4 * bn->cp, du, dv, (nd.u0 - bn->u0) / w,
                              (nd.u1 - bn->u0) / w, (nd.v0 - bn->v0) / h, (nd.v1 - bn->v0) / h,
-                             buf);
-            cp = buf;
+                             out);
+            cp = out;
             cl_occ_corners(cp, du, dv, C);
+            if (kv)
+                memcpy(kv + KEEP_C(ncp), C, sizeof C);
         }
         /* per control point: the scan-plane distance and the affine functions of the wedge; over
          * the whole hull they bound what the cut below bounds more tightly, and often already
@@ -1469,7 +1715,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         double m0, m1, zlo, zhi, hlo, hhi;
         /* a sub-patch the pair's sector records needs its values on either side of the scan
          * plane: its slopes tell the pair's next lines whether their planes cross it */
-        int crosses = hull_values(c, cp, ncp, d, fv, rec >= 0, &m0, &m1, &zlo, &zhi, &hlo, &hhi);
+        int crosses = hull_values(c, cp, ncp, d, fv, rec >= 0, kv, known, &m0, &m1, &zlo, &zhi,
+                                  &hlo, &hhi);
         if (rec >= 0 && zlo > 0.0)
             sector_slopes(c, rec, fv, ncp);
         if (!crosses)
@@ -1509,13 +1756,19 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * tol_x of them is still open, it is done (a sliver next to the horizon at most). A bound
          * of 1 or more says nothing (every sine is at most 1). */
         double sine = (cb.hmax + c->front_eps) / near;
-        if (zmin <= c->front_eps)
-            sine = mind(sine, cone_sine(c, cp, ncp, fv));
-        if (sine < 1.0 && low_open(c, lo, hi, sine) <= c->tol_x)
+        if (zmin <= c->front_eps) {
+            double *cone = kv ? kv + KEEP_MISC(ncp) : NULL;
+            if (!cone || isnan(*cone)) {
+                double cs = cone_sine(c, cp, ncp, fv);
+                if (cone)
+                    *cone = cs;
+                sine = mind(sine, cs);
+            } else
+                sine = mind(sine, *cone);
+        }
+        double open;
+        if (!still_open(c, lo, hi, sine, &open))
             continue;
-        double open = cover_gap(&c->cv, lo, hi);
-        if (open <= 0.0)
-            continue; /* projects into the part already hidden (or onto a point) */
         /* flat: the surface is within `flatness` of the corners' bilinear patch; moved by that
          * much across a plane at angle theta to the scan plane, the crossing moves
          * flatness / sin(theta), which the projection from P magnifies by at most gain / Z */
@@ -1542,117 +1795,42 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         /* a leaf when the chords are trusted (flat), or when they leave at most tol_x of the hull's
          * projected range unexplained (the true occlusion lies between the two), both only where no
          * trim curve crosses the sub-patch; or when what is still open there is below tol_x */
-        double alo[2], ahi[2], chord = 0.0;
+        double alo[2], ahi[2];
         int nch = zmin > 0.0 ? node_chords(c, p, &nd, cp, d, du, dv, C, alo, ahi) : 0;
-        for (int m = 0; m < nch; m++)
-            chord += ahi[m] - alo[m];
         /* the chords bound the occlusion from inside only if the whole cut lies where a crossing
          * does hide (between P and the row, in front of the tangent plane): a crossing curve
          * that leaves that region between the chord's ends need not cover the chord's projection
          * (nor one through P, where Z = 0: hence the margin) */
         int inside = zmin > c->front_eps && cb.zmax < c->z0 && cb.hmin > 0.0;
-        int uniform = tn ? !tn->trimmed
-                         : !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
+        int uniform;
+        if (tn)
+            uniform = !tn->trimmed;
+        else if (kv && kv[KEEP_MISC(ncp) + 1] >= 0.0)
+            uniform = kv[KEEP_MISC(ncp) + 1] > 0.0;
+        else {
+            uniform = !cl_occ_meets_trim(s, T, bn, p, nd.u0, nd.u1, nd.v0, nd.v1);
+            if (kv)
+                kv[KEEP_MISC(ncp) + 1] = uniform;
+        }
         /* Flat or inside, they describe the crossing only where it joins their ends inside the
          * sub-patch (simple_crossing): one that leaves through an edge and comes back (a rim
          * seen from below) hides less than its chord, however flat the sub-patch or tight the
          * chord to the hull's range */
         int simple = uniform && (flat || inside) && simple_crossing(d, du, dv);
-        int tight = simple && inside && hi - lo - chord <= c->tol_x;
-        if (simple && inside && !tight && !flat) {
-            /* the chords' projections are occluded: once they are in, refine only if what stays
-             * open exceeds tol_x */
-            for (int m = 0; m < nch; m++)
-                cover_add(&c->cv, alo[m], ahi[m]);
-            tight = cover_gap(&c->cv, lo, hi) <= c->tol_x;
-        }
-        if (zmin > 0.0 &&
-            ((simple && (flat || tight)) || open <= c->tol_x || nd.depth >= MAX_DEPTH)) {
-            for (int m = 0; m < nch; m++)
-                cover_add(&c->cv, alo[m], ahi[m]);
+        if (settled(c, &nd, zmin, lo, hi, open, flat, simple, inside, nch, alo, ahi))
             continue;
-        }
-        if (nd.depth >= MAX_DEPTH)
-            continue; /* straddles Z = 0 at the finest level: only next to P, which is excluded */
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
-            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos};
+            *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos, cp, d,
+                            {{0.0}}, zmin, sine, cb, flat, simple, inside};
             for (int m = 0; m < nch; m++)
                 w->alo[m] = alo[m], w->ahi[m] = ahi[m];
+            keep_exam(c, w, ncp, cp == buf, C);
             continue;
         }
-        /* Bezier clipping: the parameter ranges where the hull of d meets zero. The control
-         * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
-         * rounding, on a sliver that clipping along a crossing on a parameter line left (a flat
-         * face parallel to the tubes, trimmed), which is then split as it stands */
-        double cr[4];
-        /* in the pair's sector: clipped to its wedge while that narrows the sub-patch, and
-         * halved across it while its projection spans SECTOR_OWN tol_x or more; below that, to
-         * the line's own plane (its parts for this line only: the sub-patch stays where the
-         * pair's next line starts) */
-        int wedge = keeps_sector(c, p) && !nd.own;
-        int hit = wedge ? wedge_ranges(c, cp, du, dv, cr) : clip_ranges(d, du, dv, cr);
-        if (wedge && hit && cr[1] - cr[0] > 0.8 && cr[3] - cr[2] > 0.8 &&
-            hi - lo < SECTOR_OWN * c->tol_x)
-            wedge = 0, hit = clip_ranges(d, du, dv, cr);
-        if (!hit)
-            cr[0] = 0.0, cr[1] = 1.0, cr[2] = 0.0, cr[3] = 1.0;
-        double ulo = cr[0], uhi = cr[1], vlo = cr[2], vhi = cr[3];
-        /* a root on the range's end lands on the sub-patch's edge, where rounding may move it
-         * just outside: keep a margin */
-        ulo = maxd(0.0, ulo - CLIP_MARGIN), uhi = mind(1.0, uhi + CLIP_MARGIN);
-        vlo = maxd(0.0, vlo - CLIP_MARGIN), vhi = mind(1.0, vhi + CLIP_MARGIN);
-        double w = nd.u1 - nd.u0, h = nd.v1 - nd.v0;
-        int32_t base = tn ? nd.tn : nd.base;
-        node k = {nd.u0 + ulo * w, nd.u0 + uhi * w, nd.v0 + vlo * h, nd.v0 + vhi * h,
-                  nd.depth + 1, -1, base, nd.own || (keeps_sector(c, p) && !wedge)};
-        /* a crossing along a parameter line clips to zero width: keep a sliver of it to split */
-        widen(&k.u0, &k.u1, nd.u0, nd.u1);
-        widen(&k.v0, &k.v1, nd.v0, nd.v1);
-        if ((k.u1 - k.u0) > 0.8 * w && (k.v1 - k.v0) > 0.8 * h && top + 2 <= cap) {
-            /* clipping stalls along the crossing curve: halve the longer side (in space) */
-            double lu = 0.0, lv = 0.0;
-            for (int m = 0; m < 3; m++) {
-                lu += fabs(C[1][m] - C[0][m]) + fabs(C[2][m] - C[3][m]);
-                lv += fabs(C[3][m] - C[0][m]) + fabs(C[2][m] - C[1][m]);
-            }
-            node k2 = k;
-            /* split where the projection's bound is reached that the chords explain least (a
-             * fold of the crossing seen from P: each part then has it on its edge, where the
-             * chord's end is exact), else in the middle */
-            double s = 0.5, gl = 0.0, gh = 0.0;
-            if (nch > 0) { /* the open parts beyond the chords */
-                double cl = alo[0], ch = ahi[0];
-                for (int m = 1; m < nch; m++)
-                    cl = mind(cl, alo[m]), ch = maxd(ch, ahi[m]);
-                gl = cover_gap(&c->cv, lo, cl), gh = cover_gap(&c->cv, ch, hi);
-            }
-            if (maxd(gl, gh) > c->tol_x) {
-                int side = gh >= gl;
-                double uv[2];
-                reach_uv(du, dv, cb.a[side], cb.b[side], cb.t[side], uv);
-                double q = lu >= lv ? (nd.u0 + uv[0] * w - k.u0) / (k.u1 - k.u0)
-                                    : (nd.v0 + uv[1] * h - k.v0) / (k.v1 - k.v0);
-                s = mind(0.75, maxd(0.25, q));
-            }
-            if (lu >= lv)
-                k.u1 = k2.u0 = k.u0 + s * (k.u1 - k.u0);
-            else
-                k.v1 = k2.v0 = k.v0 + s * (k.v1 - k.v0);
-            if (!(k.u1 > k.u0 && k.v1 > k.v0 && k2.u1 > k2.u0 && k2.v1 > k2.v0))
-                continue; /* below double resolution */
-            stack[top++] = k2;
-        }
-        if (k.u1 > k.u0 && k.v1 > k.v0 && top < cap) {
-            stack[top++] = k;
-            if (!k.own)
-                sector_unrecord(c, rec); /* its parts (k, and k2 when split) take its place */
-        } else /* the crossing collapsed to a parameter line */
-            for (int m = 0; m < nch; m++)
-                cover_add(&c->cv, alo[m], ahi[m]);
+        split(c, p, &nd, rec, cp, d, C, &cb, lo, hi, nch, alo, ahi, stack, &top);
     }
 }
-
 /* ------------------------------------------------------------------------------------------ */
 static int check_rig(const cl_rig *rig, int row)
 {
@@ -1889,10 +2067,17 @@ static void refine_deferred(line_ctx *c)
             continue;
         }
         node stack[WALK_CAP];
-        stack[0] = w->nd;
-        sector_unrecord(c, w->rec); /* walked again: recorded anew */
-        c->pos = w->pos;
-        walk(c, w->p, w->near, stack, 1);
+        int top = 1;
+        if (w->d) {
+            c->pos = w->pos;
+            top = resume(c, w, stack);
+        } else { /* its examination not kept: walked again, recorded anew */
+            stack[0] = w->nd;
+            sector_unrecord(c, w->rec);
+            c->pos = w->pos;
+        }
+        if (top > 0)
+            walk(c, w->p, w->near, stack, top);
     }
 }
 
@@ -1957,7 +2142,7 @@ static void sector_start(cl_shadow_sector *sec, const cl_rig *rig, int32_t row, 
     for (int k = 0; k < 3; k++)
         sec->slab[0][k] = lo.a[k], sec->slab[1][k] = hi.a[k];
     sec->slab[0][3] = lo.e, sec->slab[1][3] = hi.e;
-    sec->state = 1, sec->n = sec->nnext = 0;
+    sec->state = 1, sec->n = sec->nnext = sec->npool = 0;
 }
 
 /* Is the sector usable by this line: kept for its point, row and candidates, its scan plane's
@@ -2026,7 +2211,7 @@ static void sector_lines(line_ctx *c, cl_shadow_sector *sec, const int32_t *cand
                 continue;
             }
             node stack[WALK_CAP];
-            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base, 0};
+            stack[0] = (node){q->u0, q->u1, q->v0, q->v1, q->depth, q->tn, q->base, 0, q->keep};
             walk(c, p, near, stack, 1);
             skip = c->cv.overflow || c->cv.full;
         }
@@ -2240,7 +2425,9 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.nodes = 0;
     c.hint = hint;
     deferred waiting[MAX_DEFER];
+    double keep[DEFER_KEEP];
     c.defer = c.pencil = method == CL_SHADOW_PENCIL, c.ndefer = 0, c.deferred = waiting;
+    c.keep = keep, c.nkeep = 0, c.keep_cap = sector && !sector->reuse ? 0 : DEFER_KEEP;
     plane zpos;
     point_frame(hint, scene, rig, P, Nu, pyr, &z0r, &c.px, &c.pz, &zpos);
     double o[3] = {rig->origin[0] - P[0], rig->origin[1] - P[1], rig->origin[2] - P[2]};

@@ -64,12 +64,18 @@ PAIR_SHARES = (0.0, 1.0, 0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
 def agree_pair(cs, rig, row, P, N, self_patch=-1, tol=TOL, shares=PAIR_SHARES):
     """The lines of one (point, row) pair taken in turn as cl_shade takes them with the pencil
     method (each walks from where the previous one stopped: the pair's sector), each held to
-    clip's answer for that line on its own to 2 tol_x. Returns the lines' parts."""
+    clip's answer for that line on its own to 2 tol_x, and all of them to the same walk without
+    its reuse (each line examining every sub-patch afresh: no value kept for the pair's later
+    lines nor for a deferred sub-patch's second examination), bit for bit. Returns the lines'
+    parts."""
     seen, u, t = shadows.penumbra_span(rig.struct, row, P, N)
     if not seen:
         return []
     ts = [t[0] + f * (t[1] - t[0]) for f in shares]
     got = shadows.pair_visible(cs, rig.struct, row, P, N, ts, self_patch=self_patch, tol=tol)
+    afresh = shadows.pair_visible(cs, rig.struct, row, P, N, ts, self_patch=self_patch, tol=tol,
+                                  reuse=False)
+    assert got == afresh, (P, row, got, afresh)
     for s, pencil in zip(ts, got):
         clip = shadows.line_visible(cs, rig.struct, row, P, N, dy=u[0] * s, dz=u[1] * s,
                                     self_patch=self_patch, tol=tol, method="clip")[0]
@@ -381,6 +387,23 @@ def test_high_degree_occluders_hide_what_their_bicubics_hide(teapot):
                     shadowed += hidden_count(a, rig) > 0
     assert worst <= 2.0 * tol_x(rig) * (1 + 1e-9), worst
     assert shadowed >= 40  # the teapot shadowed these lines
+
+
+def test_pairs_of_lines_over_high_degree_occluders(teapot):
+    """The teapot raised to degree 6 x 8 (63 control points per patch: the values a pair's sector
+    keeps of each sub-patch take four times a bicubic's room, and the projection's range comes
+    from the hull of the control points): floor points in its shadows, every line of each pair
+    held to clip's answer and to the walk that examines every sub-patch afresh (agree_pair)."""
+    nets, _ = U.scene_nets("teapot_rows")
+    high = U.cscene_of([elevate(elevate(n, 0, 3), 1, 5) if n.shape[0] == 4 else n for n in nets])
+    _, _, rig, *_ = teapot
+    shadowed = 0
+    for x, y in [(-0.3, 0.1), (-0.1, -0.2), (0.0, 0.25), (0.15, 0.0), (0.3, -0.1), (0.4, 0.2)]:
+        P = np.array([x, y, 0.0])
+        for row in range(1, len(rig.row_offsets), 3):
+            parts = agree_pair(high, rig, row, P, UP)
+            shadowed += any(hidden_count(iv, rig) > 0 for iv in parts)
+    assert shadowed >= 4  # the teapot shadowed these pairs
 
 
 @pytest.mark.parametrize("method", ["pencil", "clip"])
