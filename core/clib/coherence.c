@@ -12,7 +12,8 @@
  * within tol (|exact| + DARK M), M the largest value on the coarsest lattice, and the cell sees one
  * surface. Otherwise the groups with the smallest errors are interpolated as long as their errors
  * fit in half the cell's budget, and the cell splits into four with the others open and the budget
- * left. A cell of at most 2 x 2 samples is all nodes: exact. The test is an estimate, not a bound:
+ * left, or into two across an edge of the light or a boundary between surfaces that runs along a
+ * row or a column of samples (split_of). A cell of at most 2 x 2 samples is all nodes: exact. The test is an estimate, not a bound:
  * a feature narrower than a quarter of a cell that misses all twelve test points can be smoothed
  * away; cell 1 shades every sample. */
 #include "cl_internal.h"
@@ -72,7 +73,7 @@ typedef struct {
     const int32_t *cells;
     const uint8_t *same, *open;
     double *budget;
-    uint8_t *ok;
+    uint8_t *ok, *split;
 } judge_job;
 
 /* The quantities (K) of group g at sample `at`: measure[index[at]] (K x C) times the values v
@@ -87,6 +88,60 @@ static inline void measured(const judge_job *j, int C, int K, int64_t at, const 
             s += m[k * C + c] * v[c];
         q[k] = s;
     }
+}
+
+/* How a cell with failing groups splits: in four, or in two across one direction only where the
+ * failing groups' light varies along that direction alone. Such light (a shadow or highlight
+ * edge, a kink, running along x) errs by the same amount at every test point of a row of them,
+ * whatever x, and not at all on the cell's bottom and top sides (TY 0 and 4, on the rows of
+ * nodes): where the errors of the failing groups' sum are so (within `limit`, the share a
+ * child's group is held to) and beyond `limit` somewhere, halving the height resolves the edge
+ * with about a third of the new exact samples four quarters would need (a cell of 9 x 9 samples:
+ * 16, not 44), and each half is judged by its own twelve test points like any cell. An oblique
+ * edge errs differently along a row: four quarters. */
+enum { SPLIT_BOTH, SPLIT_X, SPLIT_Y }; /* SPLIT_X: halve the width only, SPLIT_Y: the height */
+
+/* The test points (indices into TX, TY) of a row or column: the two lines of test points across
+ * y (Y[1], Y[3]), then across x (X[1], X[3]), four each; and the four of the two sides on the
+ * nodes' lines, along x (TY 0 and 4), then along y (TX 0 and 4). */
+static const int LINE[4][4] = {{0, 1, 8, 10}, {2, 3, 9, 11}, {0, 2, 4, 6}, {1, 3, 5, 7}};
+static const int ON_NODES[2][4] = {{4, 5, 6, 7}, {8, 9, 10, 11}};
+
+static int split_of(const double e[][TESTS * MAX_K], const double *allowed, const uint8_t *open,
+                    const uint8_t *ok, int G, int K, double limit)
+{
+    double sum[TESTS * MAX_K] = {0.0}, worst = 0.0;
+    for (int tk = 0; tk < TESTS * K; tk++) {
+        for (int g = 0; g < G; g++)
+            sum[tk] += open[g] && !ok[g] ? e[g][tk] : 0.0;
+        worst = fmax(worst, fabs(sum[tk]));
+        if (!(allowed[tk] > 0.0))
+            return SPLIT_BOTH;
+    }
+    if (!(worst > limit))
+        return SPLIT_BOTH; /* failing for the budget alone */
+    /* d: 0 light varying along y alone (halve the height), 1 along x alone (the width); the
+     * errors along a line compared in light, not in units of each point's budget (which follows
+     * the light itself) */
+    for (int d = 0; d < 2; d++) {
+        int one = 1;
+        for (int k = 0; k < K && one; k++) {
+            for (int i = 0; i < 4; i++)
+                one &= fabs(sum[ON_NODES[d][i] * K + k]) <= limit;
+            for (int l = 2 * d; l < 2 * d + 2; l++) {
+                double lo = INFINITY, hi = -INFINITY, least = INFINITY;
+                for (int i = 0; i < 4; i++) {
+                    int tk = LINE[l][i] * K + k;
+                    lo = fmin(lo, sum[tk] * allowed[tk]), hi = fmax(hi, sum[tk] * allowed[tk]);
+                    least = fmin(least, allowed[tk]);
+                }
+                one &= hi - lo <= limit * least;
+            }
+        }
+        if (one)
+            return d == 0 ? SPLIT_Y : SPLIT_X;
+    }
+    return SPLIT_BOTH;
 }
 
 /* One cell: the signed error of each open group's biquadratic interpolant at the twelve test
@@ -107,7 +162,7 @@ static inline __attribute__((always_inline)) void judge_cell(const judge_job *j,
     side_nodes(cell[1], cell[3], Y);
     static const int TX[TESTS] = {1, 3, 1, 3, 1, 3, 1, 3, 0, 0, 4, 4};
     static const int TY[TESTS] = {1, 1, 3, 3, 0, 0, 4, 4, 1, 3, 1, 3};
-    double e[CL_MAX_ROW_GROUPS][TESTS * MAX_K];
+    double e[CL_MAX_ROW_GROUPS][TESTS * MAX_K], allow[TESTS * MAX_K];
     const float *node[9];
     cell_nodes(j->vals, j->W, gc, X, Y, node);
     for (int t = 0; t < TESTS; t++) {
@@ -139,7 +194,7 @@ static inline __attribute__((always_inline)) void judge_cell(const judge_job *j,
                 e[g][t * K + k] = exact[g][k] - q[k];
         }
         for (int k = 0; k < K; k++) {
-            double allowed = j->tol * (fabs(sum[k]) + DARK * j->top[k]);
+            double allowed = allow[t * K + k] = j->tol * (fabs(sum[k]) + DARK * j->top[k]);
             for (int g = 0; g < G; g++) {
                 if (!open[g])
                     continue;
@@ -184,6 +239,8 @@ static inline __attribute__((always_inline)) void judge_cell(const judge_job *j,
         ok[order[i]] = 1, spent = fmax(spent, s);
     }
     j->budget[n] = budget - spent;
+    if (same)
+        j->split[n] = (uint8_t)split_of(e, allow, open, ok, G, K, j->budget[n] / 2);
 }
 
 static void judge_chunk(void *arg, int64_t k)
@@ -227,6 +284,7 @@ typedef struct {
     double *out;
     int64_t cap_batch;
     int64_t exact, open;    /* (sample, group) pairs shaded exactly; neither shaded nor filled */
+    int64_t fresh;          /* the pairs shaded exactly that were open (the progress's done) */
     double top[MAX_K];
     cl_coherence_counts *counts;
     cl_progress *progress, local;
@@ -279,13 +337,14 @@ static void level_free(level *l)
 
 static void report(coh *s)
 {
-    s->progress->total = s->exact + s->open;
-    s->progress->done = s->exact;
+    s->progress->total = s->fresh + s->open;
+    s->progress->done = s->fresh;
 }
 
 /* Ask for the groups `bits` at sample (x, y), for the pass being gathered (not those it has
- * exactly already, nor any where no surface is seen). */
-static int ask(coh *s, int x, int y, uint64_t bits)
+ * exactly already, nor any where no surface is seen); the pairs not asked for yet are counted in
+ * *tally (the level of the cell that asks first: pairs_by_side, the lattice or the misses). */
+static int ask(coh *s, int x, int y, uint64_t bits, int64_t *tally)
 {
     const cl_coherence_grid *g = s->g;
     int64_t at = (int64_t)y * g->width + x;
@@ -301,57 +360,39 @@ static int ask(coh *s, int x, int y, uint64_t bits)
             return 0;
         s->list[s->nlist++] = at;
     }
+    for (uint64_t fresh = bits & ~s->need[at]; fresh; fresh &= fresh - 1)
+        (*tally)++;
     s->need[at] |= bits;
     return 1;
 }
 
-/* Shade the pass gathered by ask() (one call of the shading), its exact pairs counted for the
- * level (side: its largest cell side, -1 the lattice, -2 the samples missed). */
-static int shade_pass(coh *s, int side)
+/* Shade the pairs of the pass gathered by ask() that were interpolated already (again: a node
+ * or test point of a cell on an edge that a neighbour accepted before filled), or the others, in
+ * one call of the shading. The first are shaded with a progress of their own, not shown: the
+ * progress counts the pairs that were open, which bound the pairs left (so it rises
+ * monotonically and is never ahead of the work), and the shading adds each pair it shades. */
+static int shade_batch(coh *s, int again)
 {
     const cl_coherence_grid *g = s->g;
     const int G = g->groups, C = g->channels, W = g->width;
-    int64_t n = s->nlist, pairs = 0;
-    if (s->progress->cancel) {
-        for (int64_t i = 0; i < n; i++)
-            s->need[s->list[i]] = 0;
-        s->nlist = 0;
-        return cl_fail(s->err, s->errlen, CL_ERR_CANCELLED, "cancelled");
-    }
-    if (!n)
-        return CL_OK;
-    if (!grow((void **)&s->ys, &s->cap_batch, n, sizeof *s->ys)) {
-        s->nlist = 0;
-        return cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
-    }
-    int64_t cap = s->cap_batch;
-    int32_t *xs = realloc(s->xs, (size_t)cap * sizeof *xs);
-    if (xs)
-        s->xs = xs;
-    uint8_t *mask = realloc(s->mask, (size_t)cap * G);
-    if (mask)
-        s->mask = mask;
-    double *out = realloc(s->out, (size_t)cap * G * C * sizeof *out);
-    if (out)
-        s->out = out;
-    if (!xs || !mask || !out) {
-        for (int64_t i = 0; i < n; i++)
-            s->need[s->list[i]] = 0;
-        s->nlist = 0;
-        return cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
-    }
-    for (int64_t i = 0; i < n; i++) {
+    int64_t m = 0, pairs = 0;
+    for (int64_t i = 0; i < s->nlist; i++) {
         int64_t at = s->list[i];
-        s->ys[i] = (int32_t)(at / W), s->xs[i] = (int32_t)(at % W);
+        int any = 0;
         for (int k = 0; k < G; k++) {
-            s->mask[i * G + k] = (s->need[at] >> k) & 1;
-            pairs += s->mask[i * G + k];
+            uint8_t bit = ((s->need[at] >> k) & 1) && s->filled[at * G + k] == again;
+            s->mask[m * G + k] = bit, any |= bit, pairs += bit;
         }
-        s->need[at] = 0;
+        if (any)
+            s->ys[m] = (int32_t)(at / W), s->xs[m] = (int32_t)(at % W), m++;
     }
-    s->nlist = 0;
-    memset(s->out, 0, (size_t)n * G * C * sizeof *s->out);
-    int rc = s->shade(s->ctx, n, s->ys, s->xs, s->mask, s->out, s->progress);
+    if (!m)
+        return CL_OK;
+    memset(s->out, 0, (size_t)m * G * C * sizeof *s->out);
+    cl_progress quiet;
+    memset(&quiet, 0, sizeof quiet);
+    quiet.cancel = s->progress->cancel;
+    int rc = s->shade(s->ctx, m, s->ys, s->xs, s->mask, s->out, again ? &quiet : s->progress);
     if (rc != CL_OK) {
         report(s);
         if (rc == CL_ERR_CANCELLED || s->progress->cancel)
@@ -359,7 +400,7 @@ static int shade_pass(coh *s, int side)
         /* the shading wrote its own message */
         return rc;
     }
-    for (int64_t i = 0; i < n; i++) {
+    for (int64_t i = 0; i < m; i++) {
         int64_t at = (int64_t)s->ys[i] * W + s->xs[i];
         for (int k = 0; k < G; k++) {
             if (!s->mask[i * G + k])
@@ -368,18 +409,45 @@ static int shade_pass(coh *s, int side)
             for (int c = 0; c < C; c++)
                 s->vals[q * C + c] = (float)s->out[(i * G + k) * C + c];
             s->done[q] = 1;
-            s->open -= !s->filled[q];
         }
     }
     s->exact += pairs;
-    if (side == -1)
-        s->counts->pairs_lattice += pairs;
-    else if (side == -2)
-        s->counts->pairs_missing += pairs;
-    else
-        s->counts->pairs_by_side[side] += pairs;
+    if (!again)
+        s->fresh += pairs, s->open -= pairs;
     report(s);
     return CL_OK;
+}
+
+/* Shade the pass gathered by ask(): the pairs interpolated already, then the open ones. */
+static int shade_pass(coh *s)
+{
+    const cl_coherence_grid *g = s->g;
+    const int G = g->groups, C = g->channels;
+    int64_t n = s->nlist;
+    int rc = CL_OK;
+    if (s->progress->cancel)
+        rc = cl_fail(s->err, s->errlen, CL_ERR_CANCELLED, "cancelled");
+    if (rc == CL_OK && n && grow((void **)&s->ys, &s->cap_batch, n, sizeof *s->ys)) {
+        int64_t cap = s->cap_batch;
+        int32_t *xs = realloc(s->xs, (size_t)cap * sizeof *xs);
+        if (xs)
+            s->xs = xs;
+        uint8_t *mask = realloc(s->mask, (size_t)cap * G);
+        if (mask)
+            s->mask = mask;
+        double *out = realloc(s->out, (size_t)cap * G * C * sizeof *out);
+        if (out)
+            s->out = out;
+        if (!xs || !mask || !out)
+            rc = cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
+    } else if (rc == CL_OK && n)
+        rc = cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
+    for (int again = 1; again >= 0 && rc == CL_OK && n; again--)
+        rc = shade_batch(s, again);
+    for (int64_t i = 0; i < n; i++)
+        s->need[s->list[i]] = 0;
+    s->nlist = 0;
+    return rc;
 }
 
 /* The sum over the rectangle of rows y0..y1-1, columns x0..x1-1 of a summed table of width w. */
@@ -389,13 +457,13 @@ static int64_t rect(const int32_t *t, int w, int y0, int y1, int x0, int x1)
            t[(int64_t)y0 * w + x0];
 }
 
-/* Does the cell (corners inclusive) see one surface: no change of surface between neighbouring
- * samples inside it? */
-static int one_surface(const coh *s, const int32_t *c)
+/* The changes of surface between neighbouring samples inside the cell (corners inclusive):
+ * along x (between a sample and the next one in its row), along y. */
+static void surface_changes(const coh *s, const int32_t *c, int64_t n[2])
 {
     int W = s->g->width;
-    return rect(s->sh, W, c[1], c[3] + 1, c[0], c[2]) == 0 &&
-           rect(s->sv, W + 1, c[1], c[3], c[0], c[2] + 1) == 0;
+    n[0] = rect(s->sh, W, c[1], c[3] + 1, c[0], c[2]);
+    n[1] = rect(s->sv, W + 1, c[1], c[3], c[0], c[2] + 1);
 }
 
 static int summed_tables(coh *s)
@@ -451,10 +519,10 @@ static int start(coh *s, level *first)
     uint64_t all = G == 64 ? ~(uint64_t)0 : (((uint64_t)1 << G) - 1);
     for (int j = 0; j < ny && rc == CL_OK; j++)
         for (int i = 0; i < nx && rc == CL_OK; i++)
-            if (!ask(s, lx[i], ly[j], all))
+            if (!ask(s, lx[i], ly[j], all, &s->counts->pairs_lattice))
                 rc = cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
     if (rc == CL_OK)
-        rc = shade_pass(s, -1);
+        rc = shade_pass(s);
     /* M: the largest magnitude of each quantity of the light of all groups on the lattice */
     for (int k = 0; k < K; k++)
         s->top[k] = 0.0;
@@ -547,6 +615,17 @@ static int increasing(const void *a, const void *b)
     return (i > j) - (i < j);
 }
 
+/* The level a cell's exact pairs are counted for: its largest side, rounded up to a power of two
+ * (the quadtree's side there; a cell at the grid's edge or a half of one is smaller), at most
+ * the coarsest cell. */
+static int level_side(const int32_t *c, int cell)
+{
+    int side = c[2] - c[0] > c[3] - c[1] ? c[2] - c[0] : c[3] - c[1], p = 1;
+    while (p < side && p < cell)
+        p *= 2;
+    return p < cell ? p : cell;
+}
+
 /* One pass over at most CELLS_AT_ONCE cells of a level (their corners shaded): shade their nodes
  * and test points, fill the groups that pass, push their children (whose corners are among
  * those) with the groups still open and their budgets to `next`. */
@@ -555,27 +634,31 @@ static int judge_pass(coh *s, const level *l, int64_t a, int64_t b, level *next)
     const cl_coherence_grid *g = s->g;
     const int G = g->groups, W = g->width;
     int64_t n = 0;
-    int side = 0, rc = CL_OK;
+    int rc = CL_OK;
     int32_t *cells = malloc((size_t)(b - a) * 4 * sizeof *cells);
     uint8_t *same = malloc((size_t)(b - a)), *open = malloc((size_t)(b - a) * G);
-    uint8_t *ok = calloc((size_t)(b - a) * G, 1);
+    uint8_t *ok = calloc((size_t)(b - a) * G, 1), *split = malloc((size_t)(b - a));
     double *budget = malloc((size_t)(b - a) * sizeof *budget);
     int64_t *order = malloc((size_t)(b - a) * sizeof *order);
     uint64_t *bits = malloc((size_t)(b - a) * sizeof *bits);
-    if (!cells || !same || !open || !ok || !budget || !order || !bits) {
+    if (!cells || !same || !open || !ok || !split || !budget || !order || !bits) {
         rc = cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
         goto out;
     }
     /* the cells that see a surface somewhere */
     for (int64_t k = a; k < b; k++) {
         const int32_t *c = l->cell + 4 * k;
-        int one = one_surface(s, c);
+        int64_t change[2];
+        surface_changes(s, c, change);
+        int one = !change[0] && !change[1];
         if (one && g->surface[(int64_t)c[1] * W + c[0]] < 0)
             continue;
         memcpy(cells + 4 * n, c, 4 * sizeof *c);
         same[n] = (uint8_t)one, bits[n] = l->open[k], budget[n] = l->budget[k];
-        side = c[2] - c[0] > side ? c[2] - c[0] : side;
-        side = c[3] - c[1] > side ? c[3] - c[1] : side;
+        /* a boundary between surfaces running along x (changes along y only) is resolved by
+         * halving the height alone, as a light's edge is (split_of), and one along y by halving
+         * the width */
+        split[n] = !change[0] ? SPLIT_Y : !change[1] ? SPLIT_X : SPLIT_BOTH;
         n++;
     }
     static const int NX[NODES] = {2, 2, 0, 4, 2, 1, 3, 1, 3, 1, 3, 1, 3, 0, 0, 4, 4};
@@ -585,12 +668,13 @@ static int judge_pass(coh *s, const level *l, int64_t a, int64_t b, level *next)
             int X[5], Y[5];
             side_nodes(cells[4 * k], cells[4 * k + 2], X);
             side_nodes(cells[4 * k + 1], cells[4 * k + 3], Y);
-            if (!ask(s, X[NX[t]], Y[NY[t]], bits[k])) {
+            if (!ask(s, X[NX[t]], Y[NY[t]], bits[k], &s->counts->pairs_by_side[level_side(
+                         cells + 4 * k, g->cell)])) {
                 rc = cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
                 goto out;
             }
         }
-    if ((rc = shade_pass(s, side)) != CL_OK)
+    if ((rc = shade_pass(s)) != CL_OK)
         goto out;
     /* the nodes of a cell of at most 2 x 2 samples are all of its samples: it is exact now */
     int64_t m = 0;
@@ -599,13 +683,13 @@ static int judge_pass(coh *s, const level *l, int64_t a, int64_t b, level *next)
         if (c[2] - c[0] <= 2 && c[3] - c[1] <= 2)
             continue;
         memmove(cells + 4 * m, c, 4 * sizeof *c);
-        same[m] = same[k], bits[m] = bits[k], budget[m] = budget[k];
+        same[m] = same[k], bits[m] = bits[k], budget[m] = budget[k], split[m] = split[k];
         for (int q = 0; q < G; q++)
             open[m * G + q] = (bits[m] >> q) & 1;
         m++;
     }
     judge_job j = {s->vals, W, G, g->channels, g->quantities, g->measure_index, g->measure,
-                   g->tol, s->top, m, cells, same, open, budget, ok};
+                   g->tol, s->top, m, cells, same, open, budget, ok, split};
     if ((rc = cl_parallel_for((m + 255) / 256, g->threads, judge_chunk, &j, &s->local)) != CL_OK)
         goto out;
     int64_t nacc = 0;
@@ -623,8 +707,9 @@ static int judge_pass(coh *s, const level *l, int64_t a, int64_t b, level *next)
         order[i] &= 0xffffffff;
     fill(s, cells, ok, order, nacc);
     report(s);
-    /* the four quarters of each cell with a group failing (halves or the cell itself along a side
-     * of one sample), quarter by quarter */
+    /* the four quarters of each cell with a group failing, or its two halves across the one
+     * direction split_of chose (halves or the cell itself along a side of one sample), quarter
+     * by quarter */
     for (int hx = 0; hx < 2; hx++)
         for (int hy = 0; hy < 2; hy++)
             for (int64_t k = 0; k < m; k++) {
@@ -633,7 +718,9 @@ static int judge_pass(coh *s, const level *l, int64_t a, int64_t b, level *next)
                 for (int q = 0; q < G; q++)
                     if (open[k * G + q] && !ok[k * G + q])
                         failing |= (uint64_t)1 << q;
-                int sx = c[2] - c[0] >= 2, sy = c[3] - c[1] >= 2;
+                int wide = c[2] - c[0] >= 2, tall = c[3] - c[1] >= 2;
+                int sx = wide && (split[k] != SPLIT_Y || !tall);
+                int sy = tall && (split[k] != SPLIT_X || !wide);
                 if (!failing || (hx && !sx) || (hy && !sy))
                     continue;
                 int cx = sx ? (c[0] + c[2]) / 2 : c[2], cy = sy ? (c[1] + c[3]) / 2 : c[3];
@@ -644,7 +731,7 @@ static int judge_pass(coh *s, const level *l, int64_t a, int64_t b, level *next)
                 }
             }
 out:
-    free(cells), free(same), free(open), free(ok), free(budget), free(order), free(bits);
+    free(cells), free(same), free(open), free(ok), free(split), free(budget), free(order), free(bits);
     return rc;
 }
 
@@ -671,11 +758,12 @@ static int refine(coh *s)
         for (int q = 0; q < G; q++)
             if (!s->done[at * G + q] && !s->filled[at * G + q])
                 miss |= (uint64_t)1 << q;
-        if (miss && !ask(s, (int)(at % g->width), (int)(at / g->width), miss))
+        if (miss && !ask(s, (int)(at % g->width), (int)(at / g->width), miss,
+                         &s->counts->pairs_missing))
             rc = cl_fail(s->err, s->errlen, CL_ERR_NOMEM, "coherence: out of memory");
     }
     if (rc == CL_OK)
-        rc = shade_pass(s, -2);
+        rc = shade_pass(s);
     if (rc != CL_OK)
         return rc;
     for (int64_t at = 0; at < HW; at++) {

@@ -313,8 +313,9 @@ typedef struct {
 /* The caller's exact shading: the values (n x groups x channels, zeroed) at samples (ys[i], xs[i])
  * for the groups mask[i * groups + g] set (each sample once per call, each pair once in all).
  * It may add to progress->done the pairs it has shaded as it goes (the library sets done and total
- * again after the call: pairs shaded over those plus the pairs still open) and should stop soon
- * when progress->cancel is set. Returns CL_OK or a negative CL_ERR_* (its message written to the
+ * again after the call: pairs shaded that were open over those plus the pairs still open; a call
+ * for pairs interpolated already, nodes of a cell on an edge its neighbour filled, gets a progress
+ * of its own with total 0, not to be shown) and should stop soon when progress->cancel is set. Returns CL_OK or a negative CL_ERR_* (its message written to the
  * err given to cl_coherence). */
 typedef int (*cl_coherence_shade)(void *ctx, int64_t n, const int32_t *ys, const int32_t *xs,
                                   const uint8_t *mask, double *out, cl_progress *progress);

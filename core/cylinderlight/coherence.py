@@ -23,10 +23,11 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
     (default: every channel). They are linear in the values, so that interpolating the values
     interpolates them. threads: the error test's (0: all cores).
 
-    on_progress(done, total) (in this thread) counts the exact (sample, group) pairs shaded over
-    those plus the pairs still open, which bound the pairs left to shade: it follows the exact
-    shading, where the time goes, is never ahead of it, rises monotonically and reaches the end
-    only with the work. Setting cancel_event stops the work at the next pass (Cancelled).
+    on_progress(done, total) (in this thread) counts the exact (sample, group) pairs shaded that
+    were open over those plus the pairs still open, which bound the pairs left to shade (a node
+    interpolated already, on an edge a neighbouring cell filled, is shaded again unseen): it
+    follows the exact shading, where the time goes, is never ahead of it, rises monotonically and
+    reaches the end only with the work. Setting cancel_event stops the work at the next pass (Cancelled).
 
     Returns (values, counts) with counts = {"samples_shaded" (with at least one group exact),
     "samples_interpolated" (every group interpolated), "group_share_shaded" (exact (sample,
@@ -47,7 +48,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         raise ValueError(f"coherence: surface ids {key.min()}..{key.max()} outside -1..2^31-1")
 
     def report(progress):
-        if on_progress:
+        if on_progress and progress.total > 0:  # a call of total 0 is not shown (cl_coherence)
             on_progress(int(progress.done), int(progress.total))
 
     def exact(ys, xs, mask, progress):

@@ -81,9 +81,11 @@ def test_surfaces_are_never_interpolated_across_and_misses_never_shaded():
     assert shaded[150, 10:290].all(), "a thin surface is shaded at every sample"
 
 
-def test_kink_and_step_are_refined_to_single_samples():
+def test_kink_and_step_are_refined_to_single_samples_across_them_only():
     """A shadow edge (a step) and a penumbra edge (a kink) across one surface: refined down to
-    the samples beside them, and the interpolation error stays within the tolerance."""
+    the samples beside them, and the interpolation error stays within the tolerance. Both run
+    along a grid axis, so the cells about them are halved across them only: beside the step most
+    samples are interpolated along it, from nodes on their own side."""
     key = np.zeros((256, 256), int)
 
     def f(ys, xs):
@@ -95,7 +97,9 @@ def test_kink_and_step_are_refined_to_single_samples():
     # the step is not smoothed: the samples on both sides of it have their exact values (shaded,
     # or interpolated along the step from one side only, where the field is linear)
     assert np.allclose(vals[:, 99:103], ref[:, 99:103], rtol=1e-6, atol=0)
-    assert shaded[:, 100:102].mean() > 0.5
+    # cells halved into quarters all the way down shade every sample beside the step, and 5.5 %
+    # of all samples
+    assert shaded[:, 100:102].mean() < 0.25 and shaded.mean() < 0.03, shaded.mean()
 
 
 def test_biquadratic_field_is_reproduced_on_any_grid_shape():
@@ -143,8 +147,9 @@ def test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic():
     assert np.array_equal(vals[..., 0][asked], ref[asked])
     assert (~asked[..., :2]).sum() > 0.5 * H * W  # the smooth groups are mostly interpolated
     assert np.allclose(vals[..., :2, 0], ref[..., :2], rtol=1e-6, atol=1e-6)
-    # the kinked group is shaded along its kink, interpolated (to the tolerance) elsewhere
-    assert asked[:, 20:22, 2].all() and not asked[..., 2].all()
+    # the kinked group is shaded beside its kink, but not all along it (it is linear along the
+    # kink, and the cells about it are halved across it only), and interpolated to the tolerance
+    assert asked[:, 20:22, 2].any() and not asked[:, 20:22, 2].all()
     assert np.allclose(vals[..., 2, 0], ref[..., 2], rtol=3e-6, atol=0)
     assert counts["group_share_shaded"] == round(asked.mean(), 4)
 
@@ -152,12 +157,15 @@ def test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic():
 def test_progress_follows_the_exact_shading_never_ahead_of_it():
     """The progress reported rises monotonically, reaches its end only when the work does, and is
     never ahead of the share of the exact shading done (counted here by the pairs asked for),
-    though the coarse cells settle most samples long before the fine ones are shaded."""
+    though the coarse cells settle most samples long before the fine ones are shaded. The edges
+    are oblique, so that the refinement goes deep (cells halved across an edge running along an
+    axis settle it in a few passes, most of the work in the first)."""
     key = np.zeros((200, 240), int)
     calls, asked = [], [0]
 
     def f(ys, xs):
-        return (100.0 + 50.0 * (xs > 100.5) + 0.8 * np.maximum(ys - 80.0, 0))[:, None, None]
+        return (100.0 + 50.0 * (xs + 0.4 * ys > 130.5) +
+                0.8 * np.maximum(ys - 80.0 - 0.3 * xs, 0))[:, None, None]
 
     def shade(ys, xs, mask, progress):
         asked[0] += int(mask.sum())
@@ -240,15 +248,15 @@ def test_render_with_coherence_matches_every_sample_shaded(tol):
 
 
 def test_groups_are_refined_only_along_their_own_edges():
-    """Two groups of light, each with a kink of its own (a shadow edge of one row along x, of
-    another along y): refined apart, each group is shaded again only near its own kink, so fewer
+    """Two groups of light, each with a kink of its own (a shadow edge of one row, of another
+    across it, both oblique to the grid, so that the cells about them are quartered): refined apart, each group is shaded again only near its own kink, so fewer
     (sample, group) pairs are shaded than when the two are refined as one sum; the sum stays within
     the tolerance of the exact values either way, and no group is asked for twice at a sample."""
     key = np.zeros((200, 240), int)
 
     def parts(ys, xs):
-        a = 100.0 + 0.9 * np.maximum(xs - 97.3, 0)
-        b = 80.0 + 0.7 * np.maximum(131.6 - ys, 0)
+        a = 100.0 + 0.9 * np.maximum(xs - 97.3 + 0.3 * ys, 0)
+        b = 80.0 + 0.7 * np.maximum(131.6 - ys + 0.2 * xs, 0)
         return np.stack([a, b], axis=1)
 
     asked = np.zeros(key.shape + (2,), int)

@@ -105,3 +105,26 @@ def test_two_surfaces_in_one_cell_are_never_blended():
     edge[:, 1:] |= pid[:, 1:] != pid[:, :-1]
     edge[1:] |= pid[1:] != pid[:-1]
     assert edge.sum() > 40  # many pixels on the surfaces' boundaries
+
+
+@pytest.mark.parametrize("cell", [16, 32])
+def test_edges_along_the_grid_halve_cells_across_them(cell):
+    """Seen from straight above, the tubes along x: a slab's sharp shadow edges and penumbra
+    kinks, the rows' highlight stripes on a glossy floor and a box's faces' edges on the floor all
+    run along the image's rows or columns, where cells are halved across an edge only (the light
+    varying across it alone, or the surface changing along one direction). The interpolated
+    render stays within the tolerance (1.5 tol: an estimate) of every sample shaded, in
+    illuminance and in radiance."""
+    mats = {"floor": {"diffuse": 0.3, "specular": 0.4, "exponent": 300},
+            "slab": {"diffuse": 0.6}}
+    slab = {"box": {"min": [-0.7, -0.04, 0.5], "max": [0.7, 0.04, 0.52]}, "material": "slab"}
+    box = {"box": {"min": [-0.35, -0.62, 0.0], "max": [0.25, -0.38, 0.06]}, "material": "slab"}
+    cam = {"eye": [0.0, 0.0, 3.2], "target": [0.0, 0.0, 0.0], "up": [0, 1, 0], "fov_y_deg": 34,
+           "width": 96, "height": 72}
+    sc = scene([slab, box], mats, cam=cam)
+    coh, ref = render(sc, coherence_cell=cell), render(sc, coherence_cell=1)
+    spec = ref.channels["specular.R"]
+    assert spec.max() > 10 * np.median(spec)  # highlight stripes on the floor
+    err = worst(coh, ref)
+    assert max(err.values()) <= 1.5e-3, err
+    assert coh.report["coherence"]["group_share_shaded"] < 0.6
