@@ -180,6 +180,7 @@ def compare_builds(args):
                         "runs_total_s": [r["median_s"]["total"] for r in rs],
                         "shadow_lines": rs[-1]["shading_stats"]["shadow_lines"],
                         "rows_refined": rs[-1]["shading_stats"]["rows_refined"],
+                        "coherence": rs[-1]["coherence"],
                         "size": [rs[-1]["width"], rs[-1]["height"]]}
             r = row[key]
             print(f"{row['scene']:<18} {key:<6} {r['total_s']:>8.2f} {r['shading_s']:>10.2f} "

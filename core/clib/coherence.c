@@ -366,11 +366,13 @@ static int ask(coh *s, int x, int y, uint64_t bits, int64_t *tally)
     return 1;
 }
 
-/* Shade the pairs of the pass gathered by ask() that were interpolated already (again: a node
- * or test point of a cell on an edge that a neighbour accepted before filled), or the others, in
- * one call of the shading. The first are shaded with a progress of their own, not shown: the
- * progress counts the pairs that were open, which bound the pairs left (so it rises
- * monotonically and is never ahead of the work), and the shading adds each pair it shades. */
+/* Shade the samples of the pass gathered by ask() with a pair interpolated already (again: a
+ * node or test point of a cell on an edge that a neighbour accepted before filled), or the
+ * others, in one call of the shading, each sample with all the groups asked for (a sample's rows
+ * are weighed together: shading them apart would change their light). The first are shaded with
+ * a progress of their own, not shown: the progress counts the pairs that were open, which bound
+ * the pairs left (so it rises monotonically and is never ahead of the work), and the shading adds
+ * each pair it shades. */
 static int shade_batch(coh *s, int again)
 {
     const cl_coherence_grid *g = s->g;
@@ -378,13 +380,14 @@ static int shade_batch(coh *s, int again)
     int64_t m = 0, pairs = 0;
     for (int64_t i = 0; i < s->nlist; i++) {
         int64_t at = s->list[i];
-        int any = 0;
-        for (int k = 0; k < G; k++) {
-            uint8_t bit = ((s->need[at] >> k) & 1) && s->filled[at * G + k] == again;
-            s->mask[m * G + k] = bit, any |= bit, pairs += bit;
-        }
-        if (any)
-            s->ys[m] = (int32_t)(at / W), s->xs[m] = (int32_t)(at % W), m++;
+        int filled = 0;
+        for (int k = 0; k < G; k++)
+            filled |= ((s->need[at] >> k) & 1) && s->filled[at * G + k];
+        if (filled != again)
+            continue;
+        for (int k = 0; k < G; k++)
+            s->mask[m * G + k] = (s->need[at] >> k) & 1, pairs += s->mask[m * G + k];
+        s->ys[m] = (int32_t)(at / W), s->xs[m] = (int32_t)(at % W), m++;
     }
     if (!m)
         return CL_OK;
@@ -409,16 +412,16 @@ static int shade_batch(coh *s, int again)
             for (int c = 0; c < C; c++)
                 s->vals[q * C + c] = (float)s->out[(i * G + k) * C + c];
             s->done[q] = 1;
+            s->fresh += !s->filled[q], s->open -= !s->filled[q];
         }
     }
     s->exact += pairs;
-    if (!again)
-        s->fresh += pairs, s->open -= pairs;
     report(s);
     return CL_OK;
 }
 
-/* Shade the pass gathered by ask(): the pairs interpolated already, then the open ones. */
+/* Shade the pass gathered by ask(): the samples with a pair interpolated already, then the
+ * others. */
 static int shade_pass(coh *s)
 {
     const cl_coherence_grid *g = s->g;
