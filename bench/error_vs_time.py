@@ -14,7 +14,10 @@ of several runs per stage and in total, and three errors, each against its own r
 - ``pt_L``, ``pt_E``: maximum relative error of the radiance (R+G+B) and of the illuminance at
   sample points picked at random from lit pixels, against ``tests/reference`` (brute-force
   quadrature over the true cylinders, visibility against a fine mesh; shares no code with the
-  renderer). The renderer shades exactly those points (``shade_points``) at the row's tolerance;
+  renderer). Each error is relative to the point's value or to 1e-3 of the largest among the
+  points, whichever is larger (a point on a lit pixel can still see almost no light: shell1 has
+  points of ~1e-9 of the others' radiance under the part, where a relative error means nothing).
+  The renderer shades exactly those points (``shade_points``) at the row's tolerance;
   ``pt_L*`` leaves out points whose reference error estimate exceeds 1e-4 of their value: the
   quadrature's, plus that of the extrapolation to no lift of the ray origin over the mesh (tubes
   grazing P's horizon, ``PointReference``); the chord error elsewhere is not in it;
@@ -191,7 +194,7 @@ def point_errors(scene, cs, pts, refs, tol):
     Lr = np.array([r["L"] for r in refs])
     Er = np.array([r["E"] for r in refs])
     good = np.array([reference_converged(r) for r in refs])
-    eL = np.abs(L - Lr) / np.maximum(Lr, 1e-300)
+    eL = np.abs(L - Lr) / np.maximum(Lr, 1e-3 * Lr.max())
     eE = np.abs(E - Er) / np.maximum(Er, 1e-3 * Er.max())
     return float(eL.max()), float(eE.max()), float(eL[good].max()) if good.any() else None
 
@@ -337,7 +340,8 @@ def main(argv=None):
         "time_s": "median wall time of --runs renders, per stage and total",
         "img_rmse": f"relative RMSE over lit pixels vs the same render at tolerance {HIGH_TOL} "
                     f"(errors relative to at least {DIM} of the brightest pixel)",
-        "pt_L": "max relative radiance error at sample points vs tests/reference",
+        "pt_L": "max relative radiance error at sample points vs tests/reference (relative to "
+                "at least 1e-3 of the largest)",
         "pt_L_good": "pt_L over the points whose reference error estimate (quadrature and "
                      "extrapolation to no lift over the mesh) is <= 1e-4 of their radiance",
         "pt_E": "max relative illuminance error at the sample points vs tests/reference",
