@@ -13,9 +13,9 @@
  * surface. Otherwise the groups with the smallest errors are interpolated as long as their errors
  * fit in half the cell's budget, and the cell splits into four with the others open and the budget
  * left, or into two across an edge of the light or a boundary between surfaces that runs along a
- * row or a column of samples (split_of). A cell of at most 2 x 2 samples is all nodes: exact. The test is an estimate, not a bound:
- * a feature narrower than a quarter of a cell that misses all twelve test points can be smoothed
- * away; cell 1 shades every sample. */
+ * row or a column of samples (split_of). A cell of at most 2 x 2 samples is all nodes: exact. The
+ * test is an estimate, not a bound: a feature narrower than a quarter of a cell that misses all
+ * twelve test points can be smoothed away; cell 1 shades every sample. */
 #include "cl_internal.h"
 
 #include <math.h>

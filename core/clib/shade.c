@@ -313,6 +313,16 @@ static int end_kind(const row_lines *c, double dy, double dz, double x)
     return fabs(dot3(T, c->pr->N)) <= 1e-9 * sqrt(dot3(T, T)) ? END_TANGENT : END_OCCLUDER;
 }
 
+/* Adds the window [x - h, x + h] about an end x to the windows win (nwin of them, ordered by
+ * their ends, as the ends x come), merged with the last one where they overlap. */
+static void add_window(double *win, int32_t *nwin, double x, double h)
+{
+    if (*nwin > 0 && win[2 * *nwin - 1] >= x - h)
+        win[2 * *nwin - 1] = fmax(win[2 * *nwin - 1], x + h);
+    else
+        win[2 * *nwin] = x - h, win[2 * *nwin + 1] = x + h, ++*nwin;
+}
+
 /* An estimate of the visibility's error on a line's light, relative to that light. The shadow
  * stage finds each end of a visible part that an occluder makes to within tol_x (vis_tol times the
  * shortest tube, cl_shadow_tol_x), measured within 0.4 tol_x on round bars
@@ -334,10 +344,7 @@ static double line_error(const row_lines *c, double dy, double dz, const double 
         if (end_kind(c, dy, dz, iv[i]) != END_OCCLUDER)
             continue;
         ends++;
-        if (*nwin > 0 && win[2 * *nwin - 1] >= iv[i] - h)
-            win[2 * *nwin - 1] = iv[i] + h;
-        else
-            win[2 * *nwin] = iv[i] - h, win[2 * *nwin + 1] = iv[i] + h, ++*nwin;
+        add_window(win, nwin, iv[i], h);
     }
     return ends && len > 0.0 ? 0.5 * ends * c->tol_x / len : 0.0;
 }
@@ -478,10 +485,7 @@ static int track_stretch(const row_lines *c, const tracked *p)
         double e = 0.25 * fabs(cl_track_deviation(t, x));
         if (!(e < INFINITY))
             return 0;
-        if (nwin > 0 && win[2 * nwin - 1] >= x[1] - e)
-            win[2 * nwin - 1] = fmax(win[2 * nwin - 1], x[1] + e);
-        else
-            win[2 * nwin] = x[1] - e, win[2 * nwin + 1] = x[1] + e, nwin++;
+        add_window(win, &nwin, x[1], e);
     }
     if (nwin == 0)
         return 1;
