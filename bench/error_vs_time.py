@@ -199,12 +199,18 @@ def point_errors(scene, cs, pts, refs, tol):
     return float(eL.max()), float(eE.max()), float(eL[good].max()) if good.any() else None
 
 
+def grid_scale(Eref):
+    """What the grid column's errors are relative to: each point's reference value, or 1 % of
+    the grid's largest where darker."""
+    return np.maximum(Eref, 0.01 * Eref.max())
+
+
 def grid_error(scene, cs, grids, tol):
     worst = 0.0
     for pts, N, Eref, _ in grids:
         E, _, _, _ = shade_points(cs, scene, pts, np.tile(N, (len(pts), 1)),
                                   settings={"tolerance": tol}, want_radiance=False)
-        worst = max(worst, float(np.max(np.abs(E - Eref) / np.maximum(Eref, 0.01 * Eref.max()))))
+        worst = max(worst, float(np.max(np.abs(E - Eref) / grid_scale(Eref))))
     return worst
 
 

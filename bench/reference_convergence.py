@@ -19,7 +19,7 @@ import numpy as np
 
 import _bench  # first: puts this checkout's core/ and root on sys.path
 
-from error_vs_time import grid_references
+from error_vs_time import grid_references, grid_scale
 from reference import cylinder as refcyl
 from reference import scene as refscene
 from cylinderlight.clscene import CScene
@@ -37,7 +37,7 @@ def worst_points(scene, cs, grids, tol, count):
     for pts, N, Eref, _ in grids:
         E, _, _, _ = shade_points(cs, scene, pts, np.tile(N, (len(pts), 1)),
                                   settings={"tolerance": tol}, want_radiance=False)
-        den = np.maximum(Eref, 0.01 * Eref.max())
+        den = grid_scale(Eref)
         err = np.abs(E - Eref) / den
         out += [(pts[i], N, float(Eref[i]), float(E[i]), float(den[i]), float(err[i]))
                 for i in np.argsort(-err)[:count]]
