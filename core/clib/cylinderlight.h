@@ -171,7 +171,8 @@ typedef struct {
  * eq. (1)-(2), the tube clipped at P's tangent plane, written to *E. Pass iv = NULL to mean the
  * whole tubes (no shadow). Every model is in closed form (diffuse.c), so there is no tolerance:
  * *E is exact to rounding. *E = 0 for P on or behind the C-plane or (CL_SOURCE_TUBE) within r
- * of the row's axis line. Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT (the rig's sizes). */
+ * of the row's axis line. Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT (the rig's sizes, or a light
+ * beyond the range of doubles: a rig's luminance times its size too large). */
 CL_API int cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3],
                               const double N[3], const double *iv, int32_t niv, int32_t model,
                               double *E, char *err, int errlen);
@@ -181,7 +182,7 @@ CL_API int cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3],
  * angle between the mirror direction R (non-zero) and the direction to the lamp point; only the
  * part of the tube in front of P's tangent plane (normal N, non-zero) counts. n in [0, 1e12],
  * tol in (0, 0.5]: |*I - exact| <= tol * exact + tol^2 * M (M the largest value the row could
- * give, specular.h). Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT. */
+ * give, specular.h). Returns CL_OK, CL_ERR_ARG or CL_ERR_LIMIT (as cl_row_illuminance's). */
 CL_API int cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                            const double R[3], double n, int32_t normalised, const double *iv,
                            int32_t niv, double tol, double *I, char *err, int errlen);
@@ -260,7 +261,8 @@ typedef struct {
  * Writes E[k] (lux, shadows included when set->shadows), diffuse_out[3k..] and specular_out[3k..]
  * (radiance, cd/m^2); diffuse_out/specular_out may be NULL. stats may be NULL. groups may be NULL
  * (every row, no split); otherwise only the marked groups are shaded, E and the radiances are their
- * sum, and groups->E/S receive each group's part (0 for groups not marked). */
+ * sum, and groups->E/S receive each group's part (0 for groups not marked). A point whose light
+ * overflows the range of doubles (a rig's luminance times its size too large) is CL_ERR_LIMIT. */
 CL_API int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
                     const cl_material *mats, int32_t nmats, int64_t npoints,
                     const double *P, const double *N, const double *V, const int32_t *mat,

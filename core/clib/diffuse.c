@@ -216,8 +216,11 @@ static double arc_integral(const row_view *rv, double t, const arc_node *a, cons
                     : atan2(k * (ub - ua), 1.0 + k * k * ua * ub);
     double J0 = 2.0 * dk / s;
     double Jc = 2.0 * m * dk / (s * (p + s)) + 2.0 * d1 / m;
-    /* Js vanishes on the whole (symmetric) arc */
-    double Js = a->cosp == b->cosp ? 0.0 : log1p(m * (a->cosp - b->cosp) / (p - m * a->cosp)) / m;
+    /* Js vanishes on the whole (symmetric) arc; |R|^2 at a is p - m cos = pm + 2 m ua^2 / (1 + ua^2)
+     * (1 - cos = 2 sin^2(phi / 2)), which keeps it positive where P is within rounding of the
+     * circle (p - m cos would be 0 there, and Js infinite times a zero beta) */
+    double ra = pm + 2.0 * m * ua * ua / (1.0 + ua * ua);
+    double Js = a->cosp == b->cosp ? 0.0 : log1p(m * (a->cosp - b->cosp) / ra) / m;
     return alpha * J0 + beta * Jc + gamma * Js;
 }
 
@@ -490,8 +493,10 @@ double cl_diffuse_row_memo(const cl_rig *rig, int32_t row, const double P[3], co
     }
     double E = 0.5 * rig->luminance * sum; /* eq. (1) */
     /* every piece's light is an integral of a density that is nowhere negative: a sum below 0 is
-     * the rounding of its differences of angles (-1.7e-45 lx from a line source 1e15 m away) */
-    return isfinite(E) && E > 0.0 ? E : 0.0;
+     * the rounding of its differences of angles (-1.7e-45 lx from a line source 1e15 m away); an
+     * infinite one (a rig's luminance times its size beyond the range of doubles) is kept for
+     * the callers to refuse */
+    return E < 0.0 ? 0.0 : E;
 }
 
 double cl_diffuse_row(const cl_rig *rig, int32_t row, const double P[3], const double N[3],

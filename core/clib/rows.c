@@ -57,6 +57,17 @@ int cl_check_lobe(const double R[3], double n, double tol, char *err, int errlen
     return CL_OK;
 }
 
+/* A row's light from valid arguments is finite unless the rig's luminance times its size (a line
+ * source's intensity per unit length, 2 r L) exceeds the range of doubles: an error, not an
+ * infinite light. */
+static int light_status(double v, const char *what, const cl_rig *rig, char *err, int errlen)
+{
+    if (isfinite(v))
+        return CL_OK;
+    return cl_fail(err, errlen, CL_ERR_LIMIT, "the row's %s overflows the range of doubles "
+                   "(luminance %g, radius %g)", what, rig->luminance, rig->radius);
+}
+
 int cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                        const double *iv, int32_t niv, int32_t model, double *E, char *err,
                        int errlen)
@@ -71,7 +82,7 @@ int cl_row_illuminance(const cl_rig *rig, int32_t row, const double P[3], const 
     if (!E)
         return cl_fail(err, errlen, CL_ERR_ARG, "the result pointer is NULL");
     *E = cl_diffuse_row(rig, row, P, N, iv, niv, model);
-    return CL_OK;
+    return light_status(*E, "illuminance", rig, err, errlen);
 }
 
 int cl_check_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
@@ -96,7 +107,7 @@ int cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const dou
     if (rc != CL_OK)
         return rc;
     *I = cl_row_specular_ex(rig, row, P, N, R, n, normalised, iv, niv, tol, CL_SPEC_ALL, NULL);
-    return CL_OK;
+    return light_status(*I, "specular lobe integral", rig, err, errlen);
 }
 
 int cl_check_shadow_point(const cl_scene *scene, const cl_rig *rig, int32_t row,

@@ -1208,6 +1208,18 @@ static void radiance(const cl_material *m, double E, double S, double extra, dou
     }
 }
 
+/* Is every value point k's shading gives finite? Each is finite for a valid scene, but a rig's
+ * luminance times its size may exceed the range of doubles (a line source of radius 1e308): the
+ * caller gets an error, never an infinite light. */
+static int light_finite(const shade_job *job, int64_t k, double E, double spec)
+{
+    int ok = isfinite(E) && isfinite(spec);
+    for (int g = 0; job->groups && g < job->groups->ngroups; g++)
+        ok = ok && isfinite(job->groups->E[k * job->groups->ngroups + g]) &&
+             isfinite(job->groups->S[k * job->groups->ngroups + g]);
+    return ok;
+}
+
 static void shade_chunk(void *arg, int64_t item)
 {
     shade_job *job = arg;
@@ -1232,6 +1244,10 @@ static void shade_chunk(void *arg, int64_t item)
         }
         for (int g = 0; job->pairs && g < job->groups->ngroups; g++)
             pairs += job->groups->mask[k * job->groups->ngroups + g] != 0;
+        if (!light_finite(job, k, E, spec))
+            cl_first_error_set(&job->error, CL_ERR_LIMIT, "point %lld: its light overflows the "
+                               "range of doubles (a rig's luminance times its size too large)",
+                               (long long)k);
     }
     add_stats(&job->stats, &st);
     if (job->pairs)

@@ -58,6 +58,38 @@ def test_near_the_surface_is_finite_and_bounded():
                     assert np.isfinite(E) and 0 <= E <= np.pi * LUM * (1 + 1e-12)
 
 
+def test_in_the_plane_of_a_tube_end_next_to_the_surface():
+    """Within rounding of the end circle (P in the end's plane, the gap 1e-15 to 1e-9 radii) the
+    light comes from a vanishing neighbourhood of P on the surface, of which the tube holds one
+    half (x > 0; N has no axis component, so the halves weigh the same): half the light beside
+    the same point in the middle of the tube. The end arc's |R|^2 once rounded to 0 there (NaN)."""
+    rig = rig_of()
+    N = unit([0, 0.7, 0.7])
+    for gap in (1e-15, 1e-12, 1e-9):
+        z = -(1 + gap) * R
+        middle = row_illuminance(rig, 0, np.array([0.6, 0, z]), N, "cylinder")
+        end = row_illuminance(rig, 0, np.array([0.0, 0, z]), N, "cylinder")
+        assert end == pytest.approx(middle / 2, rel=1e-3)
+
+
+def test_light_beyond_the_range_of_doubles_is_an_error():
+    """A line source's intensity per unit length is 2 r L: with r = 1.8e308 its light (and its
+    specular integral) overflows. An error naming the overflow, never an infinite light (a
+    fuzzing input once got cl_row_specular's infinity with CL_OK)."""
+    rig = rig_of("line", r=1.7976931348623157e308)
+    P, N = np.array([0.6, 0.3, -1.0]), unit([0, 0, 1])
+    with pytest.raises(_clib.CLibError, match="overflows the range of doubles"):
+        row_illuminance(rig, 0, P, N, "strip")
+    with pytest.raises(_clib.CLibError, match="overflows the range of doubles"):
+        _clib.row_specular(rig.struct, 0, P, N, [0, 0, 1], 20.0)
+    # cl_shade over two points, the second one under the line: the error names the point
+    Ps, Ns = _clib.f64([[0.6, 0.3, 1.0], P]), _clib.f64([N, N])
+    settings = _clib.ShadeSettings(shadows=0, specular=0, diffuse_model=0, threads=1, tol=1e-3)
+    with pytest.raises(_clib.CLibError, match="point 1: its light overflows"):
+        _clib.shade(None, _clib.rig_array([rig.struct]), 1, None, 0, Ps, Ns, None, None,
+                    _clib.i32([-1, -1]), settings, np.zeros(2))
+
+
 @pytest.mark.parametrize("kind", ["tube", "flat", "line"])
 def test_on_the_c_plane(kind):
     """On the C-plane (and behind it) nothing; just in front, finite values that match the
