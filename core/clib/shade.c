@@ -853,7 +853,7 @@ static int lobe_mean(row_lines *c, const double t[2], const double *edges, int n
  * unshadowed light, and the estimate of the visibility's error in it (the largest of its lines',
  * 0 when no line was clipped). */
 typedef struct {
-    int row, group;
+    int rig, row, group;
     double light[2], scale[2], error[2];
     double gap_error, widest; /* as row_lines' */
 } row_result;
@@ -994,8 +994,85 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
  * seen) moves by a tolerance of its light as the edge moves by tol / 2 footprints, 3e-8 m at
  * 1e-4: the visibility's tolerance 6e3 times finer (1e3 left it 1.45 tolerances off) */
 #define MAX_TIGHTEN_LOBE 1e5
-#define MAX_HELD 256    /* rows of a rig weighed together at a point (more: each on its own) */
+#define MAX_HELD 256    /* rows weighed together at a point (more: each on its own) */
 #define MAX_PASSES 4    /* times a row is shaded again while its share stays too large */
+
+/* What one point keeps while its rigs are shaded: its mirror direction, the self hint its rows
+ * share, and one rig's point_rig (with its shadow candidates) at a time. */
+typedef struct {
+    shade_job *job;
+    int64_t k;
+    const cl_material *m;
+    double R[3];
+    int want_spec;
+    cl_self_hint hint;
+    int rig;                   /* the rig pr is set up for (-1: none) */
+    point_rig pr;
+    int32_t cand[MAX_CAND];
+    double thin[16 * MAX_THIN];
+} point_ctx;
+
+/* Sets pc->pr up for rig r at the point: 0 where none of its rows is shaded (no tubes, none of
+ * its rows wanted, its emitting side facing away, its C-plane behind P's tangent plane, or its
+ * shadow candidates refused). st NULL: set up again for a row's refinement, which counts nothing
+ * twice (it gave 1 the first time). */
+static int rig_at_point(point_ctx *pc, int r, int base, cl_shade_stats *st)
+{
+    shade_job *job = pc->job;
+    const cl_rig *rig = &job->rigs[r];
+    const double *P = job->P + 3 * pc->k, *N = job->N + 3 * pc->k;
+    const cl_row_groups *g = job->groups;
+    const uint8_t *mask = g && g->mask ? g->mask + pc->k * g->ngroups : NULL;
+    pc->rig = -1;
+    if (rig->nrows == 0 || rig->ntubes == 0)
+        return 0; /* a rig without tubes emits nothing */
+    /* a rig none of whose rows is wanted costs nothing (not even its shadow candidates) */
+    int wanted = !mask || !st;
+    for (int i = 0; !wanted && i < rig->nrows; i++)
+        wanted = mask[g->group[base + i]] != 0;
+    if (!wanted)
+        return 0;
+    double first = rig->row_offset[0], last = first;
+    for (int i = 0; i < rig->nrows; i++) {
+        first = fmin(first, rig->row_offset[i]);
+        last = fmax(last, rig->row_offset[i]);
+    }
+    point_rig pr = {P, N, pc->R, pc->m, job->self_patch ? job->self_patch[pc->k] : -1, 0,
+                    {0.0, -1.0}, NULL, -1, &pc->hint, rig->tube_x0[0],
+                    rig->tube_x1[rig->ntubes - 1], 0.0, pc->thin, 0};
+    for (int t = 0; t < rig->ntubes; t++)
+        pr.tube_len += rig->tube_x1[t] - rig->tube_x0[t];
+    double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
+    if (st)
+        st->row_pairs += rig->nrows;
+    /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie
+     * wholly behind the tangent plane */
+    if (dot3(d, rig->normal) <= 0.0 || (behind(rig, first, pr.x0, pr.x1, P, N) &&
+                                        behind(rig, last, pr.x0, pr.x1, P, N))) {
+        if (st)
+            st->rows_behind += rig->nrows;
+        return 0;
+    }
+    /* eq. (10) across the rows, once per point: the band of row offsets the lobe can reach */
+    pr.spec = pc->want_spec &&
+              cl_specular_row_range(rig, P, pc->R, pc->m->exponent, job->set.tol, pr.band) == 1;
+    if (job->set.shadows) {
+        /* eq. (4) once per point and rig: the patches inside the pyramid of P over the
+         * C-plane; every row then tests only those (too many to list: test them all) */
+        pr.ncand = cl_shadow_candidates(job->scene, rig, P, N, pc->cand, MAX_CAND);
+        if (pr.ncand >= 0)
+            pr.cand = pc->cand;
+        else if (pr.ncand == CL_ERR_LIMIT)
+            pr.cand = NULL, pr.ncand = -1;
+        else {
+            shade_error(job, P, rig, -1, pr.ncand);
+            return 0;
+        }
+        pr.nthin = thin_candidates(job, rig, &pr, pc->thin);
+    }
+    pc->pr = pr, pc->rig = r;
+    return 1;
+}
 
 /* A row's estimate of the visibility's error in units of the budget (the larger of its two
  * components'). */
@@ -1008,21 +1085,23 @@ static double row_share(const row_result *r, const double budget[2])
     return share;
 }
 
-/* The visibility's share of the error of a rig's light at P: each row's estimate, summed over the
- * rows (held[0..n-1]), in units of the budget, the tolerance of the rig's light at P (or of DIM of
- * its unshadowed light), in illuminance or in the specular lobe. The estimate takes each end's
- * error at half of tol_x where most ends err by a quarter, so when it exceeds twice the budget the
- * rows with the largest shares are shaded again: as few as bring the others' sum within half the
- * budget, each with a visibility fine enough to bring its share to an equal part of the other
- * half, and its diffuse mean across the width held to the budget. So a row seen through narrow
- * gaps is refined where its light matters at P (under an object resting on the floor every row
- * is), and not where the other rows outshine it (a sliver deep in one row's penumbra). The share
- * falls in proportion to the visibility's tolerance where the light is even near the ends, but
- * more slowly where a narrow lobe's footprint lies within tol_x of one (line_light): a row whose
- * share is still above twice its part is shaded again, up to MAX_PASSES times. */
-static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, row_result *held,
-                        int n, cl_shade_stats *st)
+/* The visibility's share of the error of the point's light: each row's estimate, summed over the
+ * rows of every rig (held[0..n-1]), in units of the budget, the tolerance of the light at P (or
+ * of DIM of its unshadowed light), in illuminance or in the specular lobe. The estimate takes each
+ * end's error at half of tol_x where most ends err by a quarter, so when it exceeds twice the
+ * budget the rows with the largest shares are shaded again: as few as bring the others' sum
+ * within half the budget, each with a visibility fine enough to bring its share to an equal part
+ * of the other half, and its diffuse mean across the width held to the budget. So a row seen
+ * through narrow gaps is refined where its light matters at P (under an object resting on the
+ * floor every row is), and not where the other rows outshine it (a sliver deep in one row's
+ * penumbra, or a facet of a light tunnel that the part hides from P while others light it). The
+ * share falls in proportion to the visibility's tolerance where the light is even near the ends,
+ * but more slowly where a narrow lobe's footprint lies within tol_x of one (line_light): a row
+ * whose share is still above twice its part is shaded again, up to MAX_PASSES times. The rows
+ * are refined rig by rig, pc set up again for each (rig_at_point). */
+static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *st)
 {
+    shade_job *job = pc->job;
     double budget[2], share[MAX_HELD], total = 0.0;
     for (int k = 0; k < 2; k++) {
         double light = 0.0, scale = 0.0;
@@ -1044,7 +1123,13 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
     int m = 0;
     while (m < n && total > 0.5)
         total -= share[order[m++]];
-    double part = 0.5 / m, tol_x = cl_shadow_tol_x(rig, job->set.tol);
+    double part = 0.5 / m;
+    /* the rows to refine, rig by rig (each row's passes are its own: the order changes nothing) */
+    for (int i = 1; i < m; i++)
+        for (int j = i; j > 0 && held[order[j - 1]].rig > held[order[j]].rig; j--) {
+            int t = order[j];
+            order[j] = order[j - 1], order[j - 1] = t;
+        }
     for (int j = 0; j < m; j++) {
         row_result *r = held + order[j];
         double f = 1.0, s = share[order[j]];
@@ -1053,6 +1138,10 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
         if (!(s > part))
             continue; /* within its part already (one of many small shares): shaded again, it
                        * would be held more coarsely than it was */
+        if (pc->rig != r->rig && !rig_at_point(pc, r->rig, 0, NULL))
+            continue;
+        const cl_rig *rig = &job->rigs[r->rig];
+        double tol_x = cl_shadow_tol_x(rig, job->set.tol);
         for (int pass = 0; pass == 0 || (pass < MAX_PASSES && s > 2.0 * part && f > finest);
              pass++) {
             f *= part / s;
@@ -1072,7 +1161,7 @@ static void refine_rows(shade_job *job, const cl_rig *rig, const point_rig *pr, 
             double mean_tol = job->set.tol;
             if (r->scale[0] > 0.0)
                 mean_tol = fmin(mean_tol, fmax(job->set.tol * f, budget[0] / r->scale[0]));
-            shade_row(job, rig, pr, job->set.tol * f, mean_tol, r, &again);
+            shade_row(job, rig, &pc->pr, job->set.tol * f, mean_tol, r, &again);
             st->shadow_lines += again.shadow_lines;
             st->tracked_lines += again.tracked_lines;
             st->rows_refined++;
@@ -1090,27 +1179,28 @@ static void add_row(const row_result *r, double *E, double *S, double *gE, doubl
         gS[r->group] += r->light[1];
 }
 
-/* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. */
+/* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. The rows of
+ * every rig are held (up to MAX_HELD, the rest weighed alone) until the visibility's error is
+ * weighed against the light at P (refine_rows). */
 static double shade_point(shade_job *job, int64_t k, const cl_material *m, double *spec,
                           cl_shade_stats *st)
 {
     const double *P = job->P + 3 * k, *N = job->N + 3 * k;
-    double R[3] = {0, 0, 0};
-    int want_spec = m && job->set.specular &&
-                    (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0);
-    if (want_spec) {
+    point_ctx pc;
+    pc.job = job, pc.k = k, pc.m = m, pc.rig = -1;
+    pc.R[0] = pc.R[1] = pc.R[2] = 0.0;
+    pc.want_spec = m && job->set.specular &&
+                   (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0);
+    if (pc.want_spec) {
         /* mirror direction of the view about the normal (the Phong lobe's axis, sec. 6) */
         const double *V = job->V + 3 * k;
         double nv = dot3(N, V);
         for (int c = 0; c < 3; c++)
-            R[c] = 2.0 * nv * N[c] - V[c];
+            pc.R[c] = 2.0 * nv * N[c] - V[c];
         st->specular_points++;
     }
-    int32_t cand[MAX_CAND];
-    double thin[16 * MAX_THIN];
-    cl_self_hint hint;
-    memset(&hint, 0, sizeof hint);
-    hint.patch = -1;
+    memset(&pc.hint, 0, sizeof pc.hint);
+    pc.hint.patch = -1;
     double E = 0.0;
     *spec = 0.0;
     const cl_row_groups *g = job->groups;
@@ -1123,76 +1213,32 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
         if (gS)
             gS[i] = 0.0;
     }
+    row_result held[MAX_HELD];
+    int nheld = 0;
     for (int r = 0, base = 0; r < job->nrigs; base += job->rigs[r].nrows, r++) {
+        if (!rig_at_point(&pc, r, base, st))
+            continue;
         const cl_rig *rig = &job->rigs[r];
-        if (rig->nrows == 0 || rig->ntubes == 0)
-            continue; /* a rig without tubes emits nothing */
-        /* a rig none of whose rows is wanted costs nothing (not even its shadow candidates) */
-        int wanted = !mask;
-        for (int i = 0; !wanted && i < rig->nrows; i++)
-            wanted = mask[g->group[base + i]] != 0;
-        if (!wanted)
-            continue;
-        double first = rig->nrows ? rig->row_offset[0] : 0, last = first;
-        for (int i = 0; i < rig->nrows; i++) {
-            first = fmin(first, rig->row_offset[i]);
-            last = fmax(last, rig->row_offset[i]);
-        }
-        point_rig pr = {P, N, R, m, job->self_patch ? job->self_patch[k] : -1, 0, {0.0, -1.0},
-                        NULL, -1, &hint, rig->ntubes ? rig->tube_x0[0] : 0,
-                        rig->ntubes ? rig->tube_x1[rig->ntubes - 1] : 0, 0.0, thin, 0};
-        for (int t = 0; t < rig->ntubes; t++)
-            pr.tube_len += rig->tube_x1[t] - rig->tube_x0[t];
-        double d[3] = {P[0] - rig->origin[0], P[1] - rig->origin[1], P[2] - rig->origin[2]};
-        st->row_pairs += rig->nrows;
-        /* the emitting side (normal = axis x across) must face P; and the C-plane must not lie
-         * wholly behind the tangent plane */
-        if (dot3(d, rig->normal) <= 0.0 || (behind(rig, first, pr.x0, pr.x1, P, N) &&
-                                            behind(rig, last, pr.x0, pr.x1, P, N))) {
-            st->rows_behind += rig->nrows;
-            continue;
-        }
-        /* eq. (10) across the rows, once per point: the band of row offsets the lobe can reach */
-        pr.spec = want_spec &&
-                  cl_specular_row_range(rig, P, R, m->exponent, job->set.tol, pr.band) == 1;
-        if (job->set.shadows) {
-            /* eq. (4) once per point and rig: the patches inside the pyramid of P over the
-             * C-plane; every row then tests only those (too many to list: test them all) */
-            pr.ncand = cl_shadow_candidates(job->scene, rig, P, N, cand, MAX_CAND);
-            if (pr.ncand >= 0)
-                pr.cand = cand;
-            else if (pr.ncand == CL_ERR_LIMIT)
-                pr.cand = NULL, pr.ncand = -1;
-            else {
-                shade_error(job, P, rig, -1, pr.ncand);
-                continue;
-            }
-            pr.nthin = thin_candidates(job, rig, &pr, thin);
-        }
-        /* the rows, held (up to MAX_HELD, the rest weighed alone) until the visibility's error
-         * is weighed against the rig's light at P */
-        row_result held[MAX_HELD];
-        int nheld = 0;
         for (int row = 0; row < rig->nrows; row++) {
             int gi = g ? g->group[base + row] : 0;
             if (mask && !mask[gi])
                 continue;
-            if (behind(rig, rig->row_offset[row], pr.x0, pr.x1, P, N)) {
+            if (behind(rig, rig->row_offset[row], pc.pr.x0, pc.pr.x1, P, N)) {
                 st->rows_behind++;
                 continue;
             }
-            row_result one, *r = nheld < MAX_HELD ? &held[nheld++] : &one;
-            r->row = row, r->group = gi;
-            shade_row(job, rig, &pr, job->set.tol, job->set.tol, r, st);
-            if (r == &one) {
-                refine_rows(job, rig, &pr, r, 1, st);
-                add_row(r, &E, spec, gE, gS);
+            row_result one, *res = nheld < MAX_HELD ? &held[nheld++] : &one;
+            res->rig = r, res->row = row, res->group = gi;
+            shade_row(job, rig, &pc.pr, job->set.tol, job->set.tol, res, st);
+            if (res == &one) {
+                refine_rows(&pc, res, 1, st);
+                add_row(res, &E, spec, gE, gS);
             }
         }
-        refine_rows(job, rig, &pr, held, nheld, st);
-        for (int i = 0; i < nheld; i++)
-            add_row(&held[i], &E, spec, gE, gS);
     }
+    refine_rows(&pc, held, nheld, st);
+    for (int i = 0; i < nheld; i++)
+        add_row(&held[i], &E, spec, gE, gS);
     return E;
 }
 

@@ -24,16 +24,24 @@ from cylinderlight.scene import Scene
 HEIGHT, LENGTH = 2.0, 6.0  # one tube along x over [-3, 3] at this height above P = 0
 
 
-def bars_scene(bars, tubes=1, gap=0.0):
+def bars_scene(bars, tubes=1, gap=0.0, side_luminance=None):
+    """The bars under the rig of one row; side_luminance: a second rig of one tube at y = 16,
+    beside the bars' ends (nothing hides it from P), of that luminance."""
     nets = [n for b in bars for n in cylinder_nets(*b)]
+    lamps = [{"frame": {"origin": [-LENGTH / 2, 0.0, HEIGHT], "axis": [1, 0, 0],
+                        "across": [0, -1, 0]},
+              "rows": 1, "tubes_per_row": tubes, "tube_gap": gap,
+              "tube_length": (LENGTH - (tubes - 1) * gap) / tubes,
+              "diameter": 0.026, "luminance": 10000}]
+    if side_luminance:
+        lamps.append({"frame": {"origin": [-LENGTH / 2, 16.0, HEIGHT], "axis": [1, 0, 0],
+                                "across": [0, -1, 0]},
+                      "rows": 1, "tubes_per_row": 1, "tube_length": LENGTH,
+                      "diameter": 0.026, "luminance": side_luminance})
     d = {"format": "cylinderlight-scene/1", "units": "m",
          "materials": {"m": {"diffuse": 0.5}},
          "objects": [{"patches": PatchSet.from_patches(nets), "material": "m"}],
-         "lamps": [{"frame": {"origin": [-LENGTH / 2, 0.0, HEIGHT], "axis": [1, 0, 0],
-                              "across": [0, -1, 0]},
-                    "rows": 1, "tubes_per_row": tubes, "tube_gap": gap,
-                    "tube_length": (LENGTH - (tubes - 1) * gap) / tubes,
-                    "diameter": 0.026, "luminance": 10000}]}
+         "lamps": lamps}
     sc = Scene.from_dict(d)
     sc.bars = bars
     return sc, CScene(sc.patches)
@@ -100,6 +108,32 @@ def test_light_through_a_slit_within_tolerance_of_itself(slit, tol):
         assert st["rows_refined"] > 0
     finally:
         cs.close()
+
+
+@pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4])
+def test_a_rig_seen_through_a_slit_is_weighed_against_the_light_at_p(tol):
+    """The 5 cm slit's rig beside a second rig that nothing hides from P (a light tunnel's
+    facets: the part hides some from a point, others light it). The visibility's error is
+    weighed against the light at P, all rigs together: where the second rig gives 250 times the
+    light through the slit, the slit's row is not shaded again (alone, it is: the test above) and
+    the light at P is still within tol of the closed forms'; where the second rig is dim (a
+    40th of the slit's light), the slit's row is refined as when alone."""
+    bars = [bar_hiding(-1.0, 3.4, 0.5), bar_hiding(3.4 + 0.05, LENGTH + 1.0, 0.5)]
+    P, N = np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]])
+    for side, refined in ((1e7, False), (1e3, True)):
+        sc, cs = bars_scene(bars, side_luminance=side)
+        try:
+            slit = row_illuminance(sc.rigs[0], 0, P[0], N[0], visible=visible(sc.rigs[0], bars))
+            other = row_illuminance(sc.rigs[1], 0, P[0], N[0])
+            whole = row_illuminance(sc.rigs[0], 0, P[0], N[0]) + other
+            assert (other > 100 * slit) == (not refined)
+            E, _, _, st = shade_points(cs, sc, P, N, settings={"tolerance": tol, "threads": 1},
+                                       want_radiance=False)
+            ref = slit + other
+            assert abs(E[0] - ref) <= tol * max(ref, DIM * whole), (E[0], ref, side, tol)
+            assert (st["rows_refined"] > 0) == refined, (st, side, tol)
+        finally:
+            cs.close()
 
 
 @pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4])
