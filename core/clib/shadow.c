@@ -1013,6 +1013,15 @@ static int box_projection(const line_ctx *c, const double lo[3], const double hi
     return 1;
 }
 
+/* Does the box of stored node tn lie wholly between P and the row (Z above the front margin,
+ * below the row's Z) in front of P's tangent plane? Writes its least Z to *zb. */
+static int box_inside(const line_ctx *c, const cl_occ_node *tn, double *zb)
+{
+    *zb = pl_box_min(&c->pz, tn->lo, tn->hi);
+    return *zb > c->front_eps && pl_box_min(c->tri + 2, tn->lo, tn->hi) > 0.0 &&
+           pl_box_min(c->tri + 3, tn->lo, tn->hi) > 0.0;
+}
+
 /* A stored node flat enough for this line, seen from P: its crossing with the scan plane is
  * taken from the corners' quadrilateral (marching squares on the corners' sides, each crossing
  * interpolated along the straight edge), projected from P and added to the occluded set. Flat
@@ -1027,9 +1036,8 @@ static int box_projection(const line_ctx *c, const double lo[3], const double hi
  * of patch p. Returns 1 if done. */
 static int flat_chords(line_ctx *c, int p, const cl_occ_node *tn, double bl, double bh)
 {
-    double zb = pl_box_min(&c->pz, tn->lo, tn->hi);
-    if (!(zb > c->front_eps) || pl_box_min(c->tri + 2, tn->lo, tn->hi) <= 0.0 ||
-        pl_box_min(c->tri + 3, tn->lo, tn->hi) <= 0.0)
+    double zb;
+    if (!box_inside(c, tn, &zb))
         return 0;
     double x[3] = {tn->n[1] * c->ns[2] - tn->n[2] * c->ns[1],
                    tn->n[2] * c->ns[0] - tn->n[0] * c->ns[2],
@@ -1391,6 +1399,46 @@ static int wedge_ranges(const line_ctx *c, const double *cp, int du, int dv, dou
 
 static void walk(line_ctx *c, int p, double near, node *stack, int top);
 
+/* Does the pencil method examine the stored inner node tn (a patch's root, a node of its first
+ * level) of patch p, before its children, as any sub-patch is examined? Its chords settle it by
+ * the tests of a leaf's (settled: its crossing joins two points of its edges inside the wedge and
+ * leaves at most tol_x of its hull's projected range open once they are in), one examination
+ * where its crossing runs through several leaves (a shadow's middle, where the other chords cover
+ * what its hull adds); where they do not, the examination was spent and its children are walked
+ * (split). So only a node they can settle: no trim curve across it, its box wholly between P and
+ * the row in front of the tangent plane (what `inside` asks of its hull), and within INNER_FLAT of
+ * its size of its corners' bilinear patch (one that turns further, as a quarter of a teapot's
+ * body, has a hull reaching far beyond its chords). And only one of few control points (below
+ * HULL_CUT_MIN): an examination of many costs several of a bicubic's, and a CAD part's
+ * high-degree fillets turn too far for their inner nodes' crossings to join two edges. Which
+ * nodes are examined changes the cost only, never what settles a node. The clip method, the
+ * reference, walks from the leaves. */
+#define INNER_FLAT 0.1 /* of the sum of its box's sides */
+static int inner_exam(const line_ctx *c, int p, const cl_occ_node *tn)
+{
+    double zb;
+    return c->pencil && !tn->trimmed &&
+           (c->s->degree[2 * p] + 1) * (c->s->degree[2 * p + 1] + 1) < HULL_CUT_MIN &&
+           box_inside(c, tn, &zb) &&
+           tn->flat <= INNER_FLAT * (tn->hi[0] - tn->lo[0] + tn->hi[1] - tn->lo[1] +
+                                     tn->hi[2] - tn->lo[2]);
+}
+
+/* Splits the stored node nd (record rec) as stored: its children go on the stack (*top of them,
+ * capacity WALK_CAP), their boxes tested when they are taken. */
+static void stored_children(line_ctx *c, const node *nd, int rec, node *stack, int *top)
+{
+    const cl_occ_node *tn = c->s->occ->node + nd->tn;
+    int q = 0;
+    for (; q < tn->nchild && *top < WALK_CAP; q++) {
+        const cl_occ_node *ch = c->s->occ->node + tn->child + q;
+        stack[(*top)++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd->depth + 2, tn->child + q,
+                                 tn->child + q, 0, -1};
+    }
+    if (q == tn->nchild)
+        sector_unrecord(c, rec);
+}
+
 /* Can the sub-patch whose cut projects onto [lo, hi] still hide something of the line? Not when
  * its acne bound sine says it can hide only the parts seen that low and less than tol_x of those
  * is still open, nor when its projection lies in the part already hidden (or is a point); else
@@ -1439,6 +1487,10 @@ static void split(line_ctx *c, int p, const node *nd, int rec, const double *cp,
                   const double C[4][3], const cut_bounds *cb, double lo, double hi, int nch,
                   const double *alo, const double *ahi, node *stack, int *top)
 {
+    if (nd->tn >= 0 && c->s->occ->node[nd->tn].nchild > 0) {
+        stored_children(c, nd, rec, stack, top);
+        return;
+    }
     int du = c->s->degree[2 * p], dv = c->s->degree[2 * p + 1];
     /* Bezier clipping: the parameter ranges where the hull of d meets zero. The control
      * points lie on both sides of the scan plane (above), so their hull meets it: a miss is
@@ -1643,7 +1695,6 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
     double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double d[(CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
-    const int cap = WALK_CAP;
     const cl_occ_node *rn = T->node + T->root[p];
     while (top > 0) {
         node nd = stack[--top];
@@ -1673,16 +1724,8 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue;
             if (proj && !tn->trimmed && flat_chords(c, p, tn, bl, bh))
                 continue;
-            if (tn->nchild > 0) {
-                /* split as stored: the children (their boxes are tested when they are taken) */
-                int q = 0;
-                for (; q < tn->nchild && top < cap; q++) {
-                    const cl_occ_node *ch = T->node + tn->child + q;
-                    stack[top++] = (node){ch->u0, ch->u1, ch->v0, ch->v1, nd.depth + 2,
-                                          tn->child + q, tn->child + q, 0, -1};
-                }
-                if (q == tn->nchild)
-                    sector_unrecord(c, rec);
+            if (tn->nchild > 0 && !inner_exam(c, p, tn)) {
+                stored_children(c, &nd, rec, stack, &top);
                 continue;
             }
         }
