@@ -268,7 +268,8 @@ typedef struct {
     const double *unshadowed;   /* the row's unshadowed light (both components), or NULL */
     cl_tube_memo memo[2];       /* and its tubes' (diffuse, specular), when it is there */
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
-    double gap_error, widest;   /* the closed gaps' share of error[0], the widest gap closed */
+    double gap_error[2], widest; /* the closed gaps' share of error (both components), the
+                                  * widest gap closed */
     int64_t lines;
     cl_shadow_sector sector;    /* where each line starts from the previous (shadow.h) */
     /* the end arcs (cl_end_arc_correction), while the diffuse mean is taken (arcs): per line,
@@ -677,9 +678,10 @@ static int line_light(void *ctx, double t, double out[2])
     /* the estimate of this line's error: its ends' (line_error), and the light of the gaps the
      * shadow stage closed at the row's mean density (what P loses where it sees nothing else,
      * deep in a shadow), doubled to be as pessimistic as the ends' (refine_rows) */
-    for (int k = 0; k < 2; k++)
+    for (int k = 0; k < 2; k++) {
         c->error[k] = fmax(c->error[k], c->end_error[k] + 2.0 * closed[0] * c->density[k]);
-    c->gap_error = fmax(c->gap_error, 2.0 * closed[0] * c->density[0]);
+        c->gap_error[k] = fmax(c->gap_error[k], 2.0 * closed[0] * c->density[k]);
+    }
     c->spec_lo = fmin(c->spec_lo, c->light[1]), c->spec_hi = fmax(c->spec_hi, c->light[1]);
     c->widest = fmax(c->widest, closed[1]);
     c->niv_prev = niv;
@@ -855,7 +857,7 @@ static int lobe_mean(row_lines *c, const double t[2], const double *edges, int n
 typedef struct {
     int rig, row, group;
     double light[2], scale[2], error[2];
-    double gap_error, widest; /* as row_lines' */
+    double gap_error[2], widest; /* as row_lines' */
 } row_result;
 
 /* A row whose tubes P sees whole (nothing can hide a part of them): its light is its unshadowed
@@ -879,7 +881,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
 {
     int row = out->row, spec_row = 0;
     out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
-    out->error[0] = out->error[1] = out->gap_error = out->widest = 0.0;
+    out->error[0] = out->error[1] = out->gap_error[0] = out->gap_error[1] = out->widest = 0.0;
     if (pr->spec) {
         double y = rig->row_offset[row];
         spec_row = y >= pr->band[0] && y <= pr->band[1] &&
@@ -902,7 +904,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     c.tol_x = cl_shadow_tol_x(rig, vis_tol);
     c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
     c.end_error[0] = c.end_error[1] = 0.0, c.spec_lo = INFINITY, c.spec_hi = -INFINITY;
-    c.error[0] = c.error[1] = c.gap_error = c.widest = 0.0;
+    c.error[0] = c.error[1] = c.gap_error[0] = c.gap_error[1] = c.widest = 0.0;
     c.arcs = 0, c.arc_at = c.arc_buf, c.arc_ends = c.ends_buf, c.narc = c.nends = 0;
     c.arc_cap = 2 * ARC_LINES, c.ends_cap = ARC_ENDS;
     c.track = 0, c.tracked_lines = 0, c.nkept = c.nx = c.ntr = 0;
@@ -985,7 +987,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     else
         st->rows_shadowed++;
     out->error[0] = c.error[0], out->error[1] = c.error[1];
-    out->gap_error = c.gap_error, out->widest = c.widest;
+    out->gap_error[0] = c.gap_error[0], out->gap_error[1] = c.gap_error[1];
+    out->widest = c.widest;
 }
 
 #define MAX_TIGHTEN 1e3 /* the finest visibility asked for: the tolerance over this ... */
@@ -1085,6 +1088,12 @@ static double row_share(const row_result *r, const double budget[2])
     return share;
 }
 
+/* Which component makes the row's share (row_share): 1 where the specular lobe's does. */
+static int share_component(const row_result *r, const double budget[2])
+{
+    return budget[1] > 0.0 && r->error[1] * budget[0] >= r->error[0] * budget[1];
+}
+
 /* The visibility's share of the error of the point's light: each row's estimate, summed over the
  * rows of every rig (held[0..n-1]), in units of the budget, the tolerance of the light at P (or
  * of DIM of its unshadowed light), in illuminance or in the specular lobe. The estimate takes each
@@ -1133,8 +1142,7 @@ static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *
     for (int j = 0; j < m; j++) {
         row_result *r = held + order[j];
         double f = 1.0, s = share[order[j]];
-        int lobe = budget[1] > 0.0 && r->error[1] * budget[0] >= r->error[0] * budget[1];
-        double finest = 1.0 / (lobe ? MAX_TIGHTEN_LOBE : MAX_TIGHTEN);
+        double finest = 1.0 / (share_component(r, budget) ? MAX_TIGHTEN_LOBE : MAX_TIGHTEN);
         if (!(s > part))
             continue; /* within its part already (one of many small shares): shaded again, it
                        * would be held more coarsely than it was */
@@ -1146,9 +1154,12 @@ static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *
              pass++) {
             f *= part / s;
             /* a closed gap stays closed until the shadow stage's merge width (half of tol_x)
-             * falls below it: where closed gaps make most of the estimate, fine enough for the
-             * widest */
-            if (r->gap_error >= 0.5 * r->error[0] && r->widest > 0.0)
+             * falls below it, its light in the estimate unchanged however much finer the
+             * rest: where closed gaps make most of the component that sets the share (the
+             * lobe's too: a near-mirror's footprint seen through a slit), fine enough for the
+             * widest at once */
+            int k = share_component(r, budget);
+            if (r->gap_error[k] >= 0.5 * r->error[k] && r->widest > 0.0)
                 f = fmin(f, r->widest / tol_x);
             f = fmax(f, finest);
             cl_shade_stats again;

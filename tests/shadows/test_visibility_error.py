@@ -205,3 +205,54 @@ def test_mean_across_the_width_within_tolerance_of_itself(x0, slope, tol):
         assert st["rows_refined"] > 0
     finally:
         cs.close()
+
+
+# -- a near-mirror's footprint seen through a slit that the shadow stage closes at first --
+SLIT_P, UP = np.zeros(3), np.array([0.0, 0.0, 1.0])
+
+
+def slit_lobe_case(slit, n):
+    """Two plates 1 m above P, halfway to the default rig's tube (x in [-1.5, 1.5] at height 2),
+    hide it from P = 0 but for a slit of `slit` (on the tube) about P's foot, where the mirror
+    direction (exponent n) points, and for the tube's far part x > 0.8: (scene, V, and from
+    tests/reference the specular light, its error, the unshadowed one, the illuminance and the
+    unshadowed one)."""
+    from reference import cylinder as refcyl
+    from reference.occlusion import Occluders
+    from _stability_util import (make_scene, mirror_view, patch_object, quad_cp, reference,
+                                 rig, scene_dict)
+    a, b = -0.25 * slit, 0.25 * slit  # seen from P the plates' edges project twice as far
+    plates = [[[-3.0, -1.0, 1.0], [a, -1.0, 1.0], [a, 1.5, 1.0], [-3.0, 1.5, 1.0]],
+              [[b, -1.0, 1.0], [0.4, -1.0, 1.0], [0.4, 1.5, 1.0], [b, 1.5, 1.0]]]
+    tris = np.array([t for c in plates for t in ((c[0], c[1], c[2]), (c[0], c[2], c[3]))])
+    d = scene_dict([rig()], [patch_object([quad_cp(c) for c in plates])],
+                   materials={"m": {"diffuse": 0.5, "specular": 1.0, "exponent": n}})
+    V, R = mirror_view(SLIT_P, UP, np.array([0.0, 0.0, 2.0]))
+    ref = reference(d, tris)
+    occ = Occluders(ref.triangles).at(SLIT_P, UP)
+    S, err = refcyl.specular(ref, SLIT_P, UP, R, n, True, occ, 1e-9)
+    free, _ = refcyl.specular(ref, SLIT_P, UP, R, n, True, None, 1e-9)
+    E, _ = refcyl.illuminance(ref, SLIT_P, UP, occ, 1e-9)
+    whole, _ = refcyl.illuminance(ref, SLIT_P, UP, None, 1e-9)
+    return make_scene(d), V, S, err, free, E, whole
+
+
+@pytest.mark.parametrize("n", [1e4, 1e5])
+@pytest.mark.parametrize("tol", [1e-2, 1e-3, 1e-4])
+def test_lobe_through_a_closed_slit_opened_at_once(n, tol):
+    """A near-mirror's footprint (2 and 0.6 cm on the tube) seen through a 30 um slit that the
+    shadow stage closes at first (below half of tol_x, 1.5 mm to 15 mm), the tube's far part
+    seen past the plates: the closed gap makes most of the specular share of the estimate (the
+    illuminance's is its ends'), and it stays the same however much finer the visibility, until
+    the merge width falls below the slit. The row is shaded again fine enough for the widest gap
+    at once, as where closed gaps make the illuminance's share: the specular light (0.06 to 0.2 %
+    of the unshadowed lobe) and the illuminance are within tol of the reference (DIM of the
+    unshadowed light where less passes), in two passes at most (before, at 1e-2 the slit stayed
+    closed after four, the lobe's light 60 and 100 tolerances off, and at 1e-3 it took three)."""
+    from _stability_util import shade
+    sc, V, S, err, free, E, whole = slit_lobe_case(3e-5, n)
+    assert 5e-4 * free < S < 3e-3 * free and err < 1e-7 * S, (S, free, err)
+    Er, _, spe, st = shade(sc, SLIT_P[None], UP, V[None], mat=0, tol=tol)
+    assert abs(spe[0, 0] - S) <= tol * max(S, DIM * free), (spe[0, 0], S, tol)
+    assert abs(Er[0] - E) <= tol * max(E, DIM * whole), (Er[0], E, tol)
+    assert 0 < st["rows_refined"] <= 2, st
