@@ -31,7 +31,7 @@ import numpy as np
 import _bench  # first: puts this checkout's core/ and root on sys.path
 import _occluder_util as occ  # noqa: E402
 
-from cylinderlight import camera, visibility
+from cylinderlight import camera, tunnel, visibility
 from cylinderlight.clscene import CScene
 from cylinderlight.render import _material_table, shade_points
 from cylinderlight.scene import load_scene
@@ -125,7 +125,8 @@ def main(argv=None):
     print(f"{'scene':<18} {'samples':>7} {'cpu s':>7} {'ref cpu s':>9} {'refined':>8}   "
           "illuminance max / p99 / rmse      radiance max / p99 / rmse")
     for path in args.scenes:
-        scene = load_scene(path)
+        # a fitted tunnel's rigs as the render fits them to the scene's camera (tunnel.py)
+        scene, _ = tunnel.resolve(load_scene(path))
         cs = CScene(scene.patches)
         try:
             pts = samples(scene, cs, args.samples, args.seed)
