@@ -452,12 +452,13 @@ CL_API int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32
 
 /* Does every line across the width of row `row` that P sees (cl_probe_penumbra_span) see every
  * tube whole, as shown by the boxes of the candidates (cl_probe_shadow_candidates) against the
- * pyramid of P over the lines (shadow.h, cl_row_candidates)? *clear 1: yes, so cl_shade takes the
- * row's unshadowed light without a line; 0: not shown (a candidate's box reaches the pyramid,
- * a tube crosses P's tangent plane, or P sees none of the width). */
+ * pyramid of P over the lines, and by the bounds of the parts about P of its own patch self_patch
+ * (-1: none) (shadow.h, cl_row_candidates)? *clear 1: yes, so cl_shade takes the row's unshadowed
+ * light without a line; 0: not shown (a candidate's box reaches the pyramid, a tube crosses P's
+ * tangent plane, or P sees none of the width). */
 CL_API int cl_probe_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row,
-                              const double P[3], const double N[3], int32_t *clear, char *err,
-                              int errlen);
+                              const double P[3], const double N[3], int32_t self_patch,
+                              int32_t *clear, char *err, int errlen);
 
 /* The span of offsets across the width of row `row` that P sees (penumbra.h): direction u
  * (across, normal) and range t in front of P's tangent plane; *seen = 0 when all of the width is

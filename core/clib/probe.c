@@ -181,8 +181,7 @@ int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
     }
     int32_t ncand = cl_shadow_candidates(scene, rig, P, N, cand, scene->npatches);
     cl_self_hint hint;
-    memset(&hint, 0, sizeof hint);
-    hint.patch = -1;
+    cl_self_hint_init(&hint);
     cl_shadow_sector_init(sec, u, span);
     sec->reuse = reuse != 0;
     for (int32_t k = 0; k < nlines && rc == CL_OK; k++) {
@@ -198,9 +197,10 @@ int cl_probe_pair_visible(const cl_scene *scene, const cl_rig *rig, int32_t row,
 }
 
 int cl_probe_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
-                       const double N[3], int32_t *clear, char *err, int errlen)
+                       const double N[3], int32_t self_patch, int32_t *clear, char *err,
+                       int errlen)
 {
-    int rc = cl_check_shadow_point(scene, rig, row, P, N, -1, 1.0, err, errlen);
+    int rc = cl_check_shadow_point(scene, rig, row, P, N, self_patch, 1.0, err, errlen);
     if (rc != CL_OK)
         return rc;
     if (rig->ntubes < 1)
@@ -216,8 +216,11 @@ int cl_probe_row_clear(const cl_scene *scene, const cl_rig *rig, int32_t row, co
     if (!cand)
         return cl_fail(err, errlen, CL_ERR_NOMEM, "out of memory");
     int32_t ncand = cl_shadow_candidates(scene, rig, P, N, cand, scene->npatches);
+    cl_self_hint hint;
+    cl_self_hint_init(&hint);
     if (ncand >= 0)
-        *clear = cl_row_candidates(scene, rig, row, P, N, u, t, cand, ncand, cand + n) == 0;
+        *clear = cl_row_candidates(scene, rig, row, P, N, u, t, cand, ncand, self_patch, &hint,
+                                   cand + n) == 0;
     free(cand);
     return CL_OK;
 }

@@ -922,9 +922,10 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
      * line would see every tube whole */
     int32_t near[MAX_CAND];
     point_rig own = *pr;
-    int32_t nnear = rc > 0 && pr->cand ? cl_row_candidates(job->scene, rig, row, pr->P, pr->N,
-                                                           c.u, t, pr->cand, pr->ncand, near)
-                                       : -1;
+    int32_t nnear = rc > 0 && pr->cand
+                        ? cl_row_candidates(job->scene, rig, row, pr->P, pr->N, c.u, t, pr->cand,
+                                            pr->ncand, pr->self, pr->hint, near)
+                        : -1;
     if (nnear == 0) {
         st->rows_unshadowed++;
         whole_row(job, rig, row, pr, spec_row, out);
@@ -1210,8 +1211,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             pc.R[c] = 2.0 * nv * N[c] - V[c];
         st->specular_points++;
     }
-    memset(&pc.hint, 0, sizeof pc.hint);
-    pc.hint.patch = -1;
+    cl_self_hint_init(&pc.hint);
     double E = 0.0;
     *spec = 0.0;
     const cl_row_groups *g = job->groups;

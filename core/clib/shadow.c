@@ -12,6 +12,7 @@
 #include "vec3.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #define MAX_COVER 1024   /* occluded intervals kept per line (more: CL_ERR_LIMIT) */
@@ -1177,6 +1178,44 @@ static void quarter_bounds(const line_ctx *c, const double *cp, int du, int dv, 
     q->sine = cone_sine(c, buf, ncp, fv);
 }
 
+/* Does patch p reach into the pyramid faces fence (nf of them)? Down its stored hierarchy: a node
+ * whose box lies outside one face is out, and so is a leaf all of whose control points do (its
+ * sub-patch lies in their hull: positive weights). */
+static int hierarchy_meets(const cl_scene *s, const plane *fence, int nf, int p)
+{
+    const cl_occluders *T = s->occ;
+    if (T->root[p] < 0)
+        return 0; /* trimmed away entirely */
+    int ncp = (s->degree[2 * p] + 1) * (s->degree[2 * p + 1] + 1);
+    int32_t stack[4 * CL_OCC_MAX_LEVEL + 4];
+    int top = 0;
+    stack[top++] = T->root[p];
+    while (top > 0) {
+        const cl_occ_node *tn = T->node + stack[--top];
+        if (box_outside(fence, nf, tn->lo, tn->hi))
+            continue;
+        if (tn->nchild > 0) {
+            if (top + tn->nchild > (int)(sizeof stack / sizeof *stack))
+                return 1; /* not a quadtree: kept */
+            for (int q = 0; q < tn->nchild; q++)
+                stack[top++] = tn->child + q;
+            continue;
+        }
+        const double *cp = T->cp + 4 * tn->cp;
+        int out = 0;
+        for (int k = 0; k < nf && !out; k++) {
+            out = 1;
+            for (int i = 0; i < ncp && out; i++) /* homogeneous: the sign of pl_at times w */
+                out = fence[k].a[0] * cp[4 * i] + fence[k].a[1] * cp[4 * i + 1] +
+                          fence[k].a[2] * cp[4 * i + 2] + fence[k].e * cp[4 * i + 3] <=
+                      0.0;
+        }
+        if (!out)
+            return 1;
+    }
+    return 0;
+}
+
 /* Does part q of P's own patch surely hide nothing of this line that is still open? When its
  * control points lie below the tangent plane, on one side of the scan plane or outside the wedge,
  * or when what it could hide (seen no higher than its elevation bound) is below tol_x: what
@@ -1620,6 +1659,77 @@ static int resume(line_ctx *c, const deferred *w, node *stack)
     return top;
 }
 
+/* The parts of P's own patch p about P, P a corner of each (at most four, written to own; buf and
+ * fv scratch): P's parameters on the patch (self_params), with the hint found once per point and
+ * kept there with the parts' bounds (quarter_bounds), its chain emptied. Returns their count, 0
+ * when P is not on the patch. */
+static int self_parts(line_ctx *c, int p, double *buf, double *fv, cl_self_quarter own[4])
+{
+    const cl_occluders *T = c->s->occ;
+    const double *cp = T->cp + 4 * T->node[T->root[p]].cp;
+    int du = c->s->degree[2 * p], dv = c->s->degree[2 * p + 1];
+    cl_self_hint *hint = c->hint;
+    double uv[2];
+    int on_self;
+    if (hint && hint->state != 0 && hint->patch == p && !memcmp(hint->P, c->P, sizeof hint->P)) {
+        on_self = hint->state > 0, uv[0] = hint->uv[0], uv[1] = hint->uv[1];
+    } else {
+        on_self = self_params(c, cp, du, dv, uv);
+        if (hint) {
+            memcpy(hint->P, c->P, sizeof hint->P);
+            hint->patch = p, hint->state = on_self ? 1 : -1;
+            hint->uv[0] = uv[0], hint->uv[1] = uv[1];
+            hint->nq = 0;
+        }
+    }
+    if (!on_self)
+        return 0;
+    double us[3] = {0.0, uv[0], 1.0}, vs[3] = {0.0, uv[1], 1.0};
+    int nq = 0;
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2; j++)
+            if (us[i + 1] > us[i] && vs[j + 1] > vs[j])
+                own[nq++] = (cl_self_quarter){us[i], us[i + 1], vs[j], vs[j + 1], {0.0}, {0.0}, 0.0,
+                                              1.0};
+    if (hint && hint->nq == 0) {
+        for (int q = 0; q < nq; q++)
+            quarter_bounds(c, cp, du, dv, buf, fv, own + q);
+        memcpy(hint->q, own, (size_t)nq * sizeof *own);
+        hint->nq = nq;
+        for (int q = 0; q < 4; q++)
+            hint->levels[q] = 0;
+    }
+    return nq;
+}
+
+/* Level k of the hint's chain about P for its part i of P's own patch p (buf and fv scratch): the
+ * four halves of the part about P of level k - 1, found when first asked for (in order of k). */
+static const cl_self_quarter *chain_level(line_ctx *c, int p, double *buf, double *fv, int i,
+                                          int k)
+{
+    cl_self_hint *hint = c->hint;
+    cl_self_quarter *half = hint->chain[i][k];
+    if (hint->levels[i] > k)
+        return half;
+    const cl_occluders *T = c->s->occ;
+    const double *cp = T->cp + 4 * T->node[T->root[p]].cp;
+    const cl_self_quarter *part = k == 0 ? hint->q + i : hint->chain[i][k - 1];
+    double um = 0.5 * (part->u0 + part->u1), vm = 0.5 * (part->v0 + part->v1);
+    int pu = hint->uv[0] <= part->u0, pv = hint->uv[1] <= part->v0; /* P at the u0, v0 side */
+    /* [h & 1] the halves in u at P and away from it, [h >> 1] in v */
+    double ua[2][2] = {{pu ? part->u0 : um, pu ? um : part->u1},
+                       {pu ? um : part->u0, pu ? part->u1 : um}};
+    double va[2][2] = {{pv ? part->v0 : vm, pv ? vm : part->v1},
+                       {pv ? vm : part->v0, pv ? part->v1 : vm}};
+    for (int h = 0; h < 4; h++) {
+        half[h] = (cl_self_quarter){ua[h & 1][0], ua[h & 1][1], va[h >> 1][0], va[h >> 1][1],
+                                    {0.0}, {0.0}, 0.0, 1.0};
+        quarter_bounds(c, cp, c->s->degree[2 * p], c->s->degree[2 * p + 1], buf, fv, half + h);
+    }
+    hint->levels[i] = k + 1;
+    return half;
+}
+
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
@@ -1630,57 +1740,27 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
     const cl_occluders *T = s->occ;
     if (T->root[p] < 0)
         return; /* trimmed away entirely */
-    int du = s->degree[2 * p], dv = s->degree[2 * p + 1];
     double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
     node stack[WALK_CAP];
     int top = 0;
     const cl_occ_node *rn = T->node + T->root[p];
-    double uv[2];
     if (pl_box_min(&c->pd, rn->lo, rn->hi) > 0.0 || pl_box_max(&c->pd, rn->lo, rn->hi) < 0.0 ||
         box_outside(c->tri, 5, rn->lo, rn->hi))
         return; /* the patch misses the wedge: no need to find P on it either */
-    cl_self_hint *hint = c->hint;
-    int on_self = 0;
-    if (self && hint && hint->state != 0 && hint->patch == p &&
-        !memcmp(hint->P, c->P, sizeof hint->P)) {
-        on_self = hint->state > 0, uv[0] = hint->uv[0], uv[1] = hint->uv[1];
-    } else if (self) {
-        on_self = self_params(c, T->cp + 4 * rn->cp, du, dv, uv);
-        if (hint) {
-            memcpy(hint->P, c->P, sizeof hint->P);
-            hint->patch = p, hint->state = on_self ? 1 : -1;
-            hint->uv[0] = uv[0], hint->uv[1] = uv[1];
-            hint->nq = 0;
-        }
-    }
-    if (on_self) {
-        /* P's own patch split at P: P is a corner of the parts around it, where cone_sine
-         * bounds what they can hide without subdividing down to the ball around P. Their bounds
-         * depend on P only: with a hint they are found once per point, and a part they settle
-         * for this line is not looked at again (most lie below P's tangent plane, or on one
-         * side of the scan plane) */
-        double us[3] = {0.0, uv[0], 1.0}, vs[3] = {0.0, uv[1], 1.0};
-        cl_self_quarter own[4];
-        int nq = 0;
-        for (int i = 0; i < 2; i++)
-            for (int j = 0; j < 2; j++)
-                if (us[i + 1] > us[i] && vs[j + 1] > vs[j])
-                    own[nq++] = (cl_self_quarter){us[i], us[i + 1], vs[j], vs[j + 1],
-                                                  {0.0}, {0.0}, 0.0, 1.0};
-        if (hint && hint->nq == 0) {
-            for (int q = 0; q < nq; q++)
-                quarter_bounds(c, T->cp + 4 * rn->cp, du, dv, buf, fv, own + q);
-            memcpy(hint->q, own, sizeof own);
-            hint->nq = nq;
-        }
-        for (int q = 0; q < nq; q++)
-            if (!hint || !quarter_settled(c, hint->q + q))
-                stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1,
-                                      T->root[p], 0, -1};
-    } else {
+    cl_self_quarter own[4];
+    int nq = self ? self_parts(c, p, buf, fv, own) : 0;
+    /* P's own patch split at P: P is a corner of the parts around it, where cone_sine bounds
+     * what they can hide without subdividing down to the ball around P. Their bounds depend on
+     * P only: with a hint they are found once per point, and a part they settle for this line
+     * is not looked at again (most lie below P's tangent plane, or on one side of the scan
+     * plane) */
+    for (int q = 0; q < nq; q++)
+        if (!c->hint || !quarter_settled(c, c->hint->q + q))
+            stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1, T->root[p],
+                                  0, -1};
+    if (nq == 0)
         stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0, -1};
-    }
     walk(c, p, near, stack, top);
 }
 
@@ -2383,9 +2463,43 @@ static int pyramid_faces(const cl_scene *scene, const cl_rig *rig, const double 
     return nf;
 }
 
+/* Does part q of P's own patch surely hide nothing of the lines inside the pyramid faces fence,
+ * whose points P sees at elevation sines of at least low? Where it lies below P's tangent plane,
+ * outside a face, or in the cone of directions from P that cone_sine bounds below low. */
+static int part_clear(const cl_self_quarter *q, const plane *fence, int nf, double low)
+{
+    return q->hmax <= 0.0 || q->sine < low || box_outside(fence, nf, q->lo, q->hi);
+}
+
+/* Does P's own patch p (c: its point's frame and hint) surely hide nothing of those lines? Each
+ * part about P clear (part_clear), or the three halves of it away from P and, down the chain,
+ * the one about P (its bound shrinks with its size where the patch is smooth at P). P off the
+ * patch: not known (its lines walk it from its root). */
+static int self_clear(line_ctx *c, int p, const plane *fence, int nf, double low)
+{
+    double buf[4 * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
+    double fv[NF * (CL_MAX_DEGREE + 1) * (CL_MAX_DEGREE + 1)];
+    cl_self_quarter own[4];
+    int nq = self_parts(c, p, buf, fv, own);
+    for (int i = 0; i < nq; i++) {
+        const cl_self_quarter *part = c->hint->q + i;
+        for (int k = 0; !part_clear(part, fence, nf, low); k++) {
+            if (k == CL_SELF_LEVELS)
+                return 0;
+            const cl_self_quarter *half = chain_level(c, p, buf, fv, i, k);
+            for (int h = 1; h < 4; h++)
+                if (!part_clear(half + h, fence, nf, low))
+                    return 0;
+            part = half;
+        }
+    }
+    return nq > 0;
+}
+
 int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
                           const double N[3], const double u[2], const double t[2],
-                          const int32_t *cand, int32_t ncand, int32_t *out)
+                          const int32_t *cand, int32_t ncand, int32_t self_patch,
+                          cl_self_hint *hint, int32_t *out)
 {
     /* the rig and the point as the caller checked them (cl_shade, the probe): once a row */
     double Nu[3];
@@ -2432,10 +2546,37 @@ int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row,
             continue;
         if (nf < 0)
             nf = pyramid_faces(scene, rig, P, Nu, V, mid, margin, fence);
-        if (!box_outside(fence, nf, blo, bhi))
+        if (!box_outside(fence, nf, blo, bhi) && (p == self_patch || hierarchy_meets(scene, fence, nf, p)))
             out[n++] = p;
     }
+    int own = 0;
+    while (own < n && out[own] != self_patch)
+        own++;
+    if (own == n || !hint || self_patch < 0 || scene->occ->root[self_patch] < 0)
+        return n;
+    /* P's own patch: the parts about P in its point's frame (the lines', point_frame) against the
+     * lowest elevation of the strip, seen from P at one of its corners (the elevation of a
+     * direction has no minimum inside an arc between two directions above the horizon) */
+    line_ctx c;
+    plane pyr[6], px, pz, zpos;
+    double z0, low = INFINITY;
+    point_frame(hint, scene, rig, P, Nu, pyr, &z0, &px, &pz, &zpos);
+    c.s = scene, c.P = P, c.hint = hint, c.front_eps = FRONT_EPS * scene->size, c.tri[3] = pyr[5];
+    for (int v = 0; v < 4; v++) {
+        double d[3] = {V[v][0] - P[0], V[v][1] - P[1], V[v][2] - P[2]};
+        low = mind(low, dot3(Nu, d) / sqrt(dot3(d, d)));
+    }
+    if (self_clear(&c, self_patch, fence, nf, low * (1.0 - 1e-9))) {
+        memmove(out + own, out + own + 1, (size_t)(n - own - 1) * sizeof *out);
+        n--;
+    }
     return n;
+}
+
+void cl_self_hint_init(cl_self_hint *hint)
+{
+    memset(hint, 0, offsetof(cl_self_hint, chain));
+    hint->patch = -1;
 }
 
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,

@@ -42,6 +42,9 @@ typedef struct {
     double sine;           /* the greatest elevation sine from P of its hull (1: no bound) */
 } cl_self_quarter;
 
+/* The levels of the chain about P on its own patch (cl_self_hint.chain). */
+#define CL_SELF_LEVELS 12
+
 typedef struct {
     double P[3];
     int32_t patch, state; /* state 1: found at uv, -1: P is not on the patch */
@@ -50,12 +53,20 @@ typedef struct {
      * each line before their control points are (0: not found yet) */
     int32_t nq;
     cl_self_quarter q[4];
+    /* the chain about P (cl_row_candidates), found as rows ask for it: level k of part i holds
+     * the four halves (in u and v) of the part about P of level k - 1 (part i itself at k = 0),
+     * the one P is a corner of first; levels[i] levels of it are found */
+    int32_t levels[4];
+    cl_self_quarter chain[4][CL_SELF_LEVELS][4];
     /* the planes every line of P and one rig shares (the pyramid of eq. (4) with the tangent
      * plane, X, Z and Z > 0 of the C-plane system) and the C-plane's distance, found by the
      * first line of the point and rig (frame_rig NULL: not yet) */
     const cl_rig *frame_rig;
     double frame_P[3], frame_N[3], frame_z0, frame[9][4];
 } cl_self_hint;
+
+/* Prepares a hint for a point: nothing known yet (the chain is left as it is, unread). */
+void cl_self_hint_init(cl_self_hint *hint);
 
 /* The sector of a (point, row) pair. The lines across the row's width (offsets t in [t0, t1]
  * along u, cl_penumbra_span) are all parallel to the axis, so their scan planes through P are
@@ -134,15 +145,20 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
 /* The candidates (cl_shadow_candidates' cand[0..ncand-1], in their order) that may hide a part of
  * a line at offsets t[0] .. t[1] along u across row `row` (cl_penumbra_span) from P: those whose
  * box meets the pyramid of apex P over the strip of those lines, in front of P's tangent plane
- * (everything that hides a part of a line lies in the triangle of P and the line). Written to out
- * (capacity ncand); returns their count, 0 when no line can be shadowed (the row's light is its
- * unshadowed light, without a line), or -1 when not known (the tubes cross P's tangent plane on
- * those lines, bad arguments): then every candidate is to be tested. The lines find the same
- * parts from these as from all of cand. The rig is not checked again (cl_rig_check): the
- * caller's. */
+ * (everything that hides a part of a line lies in the triangle of P and the line). P's own patch
+ * self_patch (-1: none), whose box always meets that pyramid (P is its apex), is left out too where
+ * the bounds of its parts about P show that it hides nothing of those lines: each part below P's
+ * tangent plane, outside the pyramid, or seen from P no higher than the lowest corner of the strip
+ * (cone_sine's bound, shadow.c), the part about P halved down the hint's chain (found once per
+ * point, with hint; none: the patch is kept). Written to out (capacity ncand); returns their
+ * count, 0 when no line can be shadowed (the row's light is its unshadowed light, without a line),
+ * or -1 when not known (the tubes cross P's tangent plane on those lines, bad arguments): then
+ * every candidate is to be tested. The lines find the same parts from these as from all of cand.
+ * The rig is not checked again (cl_rig_check): the caller's. */
 int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row, const double P[3],
                           const double N[3], const double u[2], const double t[2],
-                          const int32_t *cand, int32_t ncand, int32_t *out);
+                          const int32_t *cand, int32_t ncand, int32_t self_patch,
+                          cl_self_hint *hint, int32_t *out);
 
 /* cl_line_visible by the given method (CL_SHADOW_PENCIL or CL_SHADOW_CLIP, cylinderlight.h;
  * cl_line_visible and cl_row_visible use the pencil method): both find each end to the same

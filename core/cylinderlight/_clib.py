@@ -233,7 +233,7 @@ def _declare(h):
         "cl_probe_pair_visible": (scene, rig, C.c_int32, _D, _D, C.c_int32, C.c_double, _D,
                                   C.c_int32, C.c_int32, _D, C.c_int32, _I32),
         "cl_probe_penumbra_span": (rig, C.c_int32, _D, _D, _D, _D, _I32),
-        "cl_probe_row_clear": (scene, rig, C.c_int32, _D, _D, _I32),
+        "cl_probe_row_clear": (scene, rig, C.c_int32, _D, _D, C.c_int32, _I32),
         "cl_probe_penumbra_mean": (LINE_LIGHT, C.c_void_p, _D, C.c_int32, C.c_double, _D, _D),
         "cl_probe_bez_eval": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, _D, _D, _D),
         "cl_probe_bez_normal": (_D, C.c_int32, C.c_int32, C.c_double, C.c_double, _D),
@@ -644,12 +644,13 @@ def penumbra_span(rig, row, P, N):
     return bool(seen.value), u, t
 
 
-def row_clear(scene, rig, row, P, N):
-    """cl_probe_row_clear: True when the candidates' boxes show that every line across the row's
-    width P sees sees every tube whole."""
+def row_clear(scene, rig, row, P, N, self_patch=-1):
+    """cl_probe_row_clear: True when the candidates' boxes, and the bounds of P's own patch
+    self_patch about P, show that every line across the row's width P sees sees every tube
+    whole."""
     clear = C.c_int32()
     _call("cl_probe_row_clear", scene, C.byref(rig), int(row), ptr(_vec(P, "P")),
-          ptr(_vec(N, "N")), C.byref(clear))
+          ptr(_vec(N, "N")), int(self_patch), C.byref(clear))
     return bool(clear.value)
 
 

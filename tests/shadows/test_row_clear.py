@@ -1,8 +1,10 @@
 """A row whose lines no candidate can reach (cl_row_candidates, shadow.c): cl_shade then takes its
 unshadowed light without a line. Held to the reference method ("clip", every line on its own) on
 lines across the whole width P sees, on the office (flat occluders, P on walls, desks and floor)
-and the teapot (P on an occluder, curved patches), and on an occluder thinner than the spacing of
-any fixed set of lines across the width."""
+and the teapot (P on an occluder, curved patches), on an occluder thinner than the spacing of
+any fixed set of lines across the width, and on P's own patch, which is left out of the row's
+candidates where the bounds of its parts about P show that it hides nothing: a dome P is on top
+of, a trough P lies at the bottom of whose walls hide the rows low beside it."""
 import json
 import os
 
@@ -63,7 +65,7 @@ def test_clear_rows_are_seen_whole_by_every_line(name, picks, caught):
     for k in rng.choice(len(P), picks, replace=False):
         for row in range(len(rig.row_offsets)):
             ref = lines_whole(cs, rig, row, P[k], N[k], int(patch[k]))
-            got = _clib.row_clear(cs.handle, rig.struct, row, P[k], N[k])
+            got = _clib.row_clear(cs.handle, rig.struct, row, P[k], N[k], int(patch[k]))
             if ref is None:
                 assert not got
                 continue
@@ -95,3 +97,45 @@ def test_a_rod_between_any_fixed_lines_keeps_the_row():
         hidden = [not whole(shadows.line_visible(cs, rig.struct, 0, P, N, dy=u[0] * mid,
                                                  dz=u[1] * mid, tol=1e-4, method="clip")[0], rig)]
         assert hidden == [not expect]
+
+
+def own_patch(a, curved_x):
+    """A biquadratic patch over [-1, 1]^2: z = a y^2 (and - a x^2 more where curved_x), P at its
+    middle (0, 0, 0) with the normal +z."""
+    z = np.array([[a, -a, a]] * 3, float)
+    if curved_x:
+        z = z + np.array([[a], [-a], [a]])
+    x, y = np.meshgrid([-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], indexing="ij")
+    return np.stack([x, y, z, np.ones_like(z)], axis=2)
+
+
+ROWS = [0.0, 0.5, -0.5, 1.0, 1.6, -2.4, 3.0, -4.0, 8.0]  # across offsets; tubes 2 above P
+
+
+@pytest.mark.parametrize("shape", ["dome", "trough"])
+def test_own_patch_left_out_only_where_it_hides_nothing(shape):
+    """P's own patch (cl_row_candidates with self_patch) is left out of a row's candidates only
+    where every line across the width sees every tube whole (the clip method with P's own patch):
+    on top of a dome (z = -(x^2 + y^2)), every row; at the bottom of a trough (z = y^2, walls at 45
+    degrees seen from P), the rows above its walls, and none of the rows its walls hide. P's patch
+    is the only occluder, so a row it is left out of has no candidate and no line."""
+    net = own_patch(-1.0, True) if shape == "dome" else own_patch(1.0, False)
+    cs = U.cscene_of([net])
+    rig = U.RigStruct([0, 0, 2.0], [1, 0, 0], [0, -1, 0], ROWS, [-0.6], [0.6], radius=0.013)
+    P, N = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    clear, whole_rows, by_chain = [], [], 0
+    for row in range(len(ROWS)):
+        ref = lines_whole(cs, rig, row, P, N, 0)
+        got = _clib.row_clear(cs.handle, rig.struct, row, P, N, 0)
+        assert ref is not None
+        assert ref or not got, (shape, row, ROWS[row])
+        # as any other candidate (P not said to be on it): down its hierarchy's control points
+        by_chain += got and not _clib.row_clear(cs.handle, rig.struct, row, P, N, -1)
+        clear.append(got)
+        whole_rows.append(ref)
+    if shape == "dome":
+        assert all(clear)
+    else:
+        # elevation sines of the rows' lines against the walls' 0.71 at most (y / sqrt(1 + y^2))
+        assert clear[:4] == [True] * 4 and whole_rows[5:] == [False] * 4, (clear, whole_rows)
+        assert by_chain > 0  # rows the hierarchy's hulls about P do not clear
