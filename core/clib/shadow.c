@@ -2546,7 +2546,9 @@ int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row,
             continue;
         if (nf < 0)
             nf = pyramid_faces(scene, rig, P, Nu, V, mid, margin, fence);
-        if (!box_outside(fence, nf, blo, bhi) && (p == self_patch || hierarchy_meets(scene, fence, nf, p)))
+        /* P's own patch reaches the pyramid at P, its apex: tested on its own below */
+        if (!box_outside(fence, nf, blo, bhi) &&
+            (p == self_patch || hierarchy_meets(scene, fence, nf, p)))
             out[n++] = p;
     }
     int own = 0;
@@ -2557,7 +2559,7 @@ int32_t cl_row_candidates(const cl_scene *scene, const cl_rig *rig, int32_t row,
     /* P's own patch: the parts about P in its point's frame (the lines', point_frame) against the
      * lowest elevation of the strip, seen from P at one of its corners (the elevation of a
      * direction has no minimum inside an arc between two directions above the horizon) */
-    line_ctx c;
+    line_ctx c; /* the fields the parts' bounds read (self_params, quarter_bounds, cone_sine) */
     plane pyr[6], px, pz, zpos;
     double z0, low = INFINITY;
     point_frame(hint, scene, rig, P, Nu, pyr, &z0, &px, &pz, &zpos);
