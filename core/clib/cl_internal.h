@@ -88,8 +88,10 @@ void cl_first_error_set(cl_first_error *e, int code, const char *fmt, ...)
 int cl_first_error_report(cl_first_error *e, char *err, int errlen);
 
 /* Threads: runs fn(arg, k) for k = 0..n-1 shared among `threads` workers (0 = all cores), taking
- * work items from a shared counter so uneven items balance. Stops taking items once
- * progress->cancel is set. Returns CL_OK, CL_ERR_CANCELLED or CL_ERR_NOMEM. */
+ * work items from a shared counter so uneven items balance, each worker a thread of its own with
+ * a stack the library sizes (the caller's thread only waits). Stops taking items once
+ * progress->cancel is set. Returns CL_OK, CL_ERR_CANCELLED or CL_ERR_NOMEM (no worker could be
+ * started: nothing was done). */
 int cl_parallel_for(int64_t n, int threads, void (*fn)(void *arg, int64_t k), void *arg,
                     cl_progress *progress);
 

@@ -367,7 +367,9 @@ CL_API const char *cl_version(void);
  * Probes: internal stages exposed for the tests and the benchmarks (tests/, bench/), so that each
  * stage can be checked against its own reference and timed alone. Not part of the rendering API:
  * their arguments may change with the stages. They follow the conventions above (status and
- * message, results in out-parameters).
+ * message, results in out-parameters), but run on the caller's thread, whose stack must hold the
+ * stage's frames (up to about 1 MB); the entry points above run their stages on the library's
+ * own workers, whatever the caller's stack.
  * ------------------------------------------------------------------------------------------- */
 
 /* Methods cl_probe_row_specular may use for a lamp polygon (a bit set; cl_row_specular allows

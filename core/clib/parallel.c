@@ -5,6 +5,14 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+/* The stack of each worker. The deepest chain of the shading needs about 1 MB (a row's lines,
+ * shade_row, over a line's walk of a patch and a specular polygon: gcc -fstack-usage), more than
+ * a thread gets on some hosts (RLIMIT_STACK under glibc, which users lower; 512 KB on macOS,
+ * 128 KB under musl) or in Python (threading.stack_size(), which any add-on may set). So no work
+ * runs on the caller's stack: every worker is started with this much, reserved and committed only
+ * as it is touched. */
+#define WORKER_STACK ((size_t)16 << 20)
+
 typedef struct {
     int64_t n;
     int64_t next;
@@ -47,13 +55,20 @@ int cl_parallel_for(int64_t n, int threads, void (*fn)(void *arg, int64_t k), vo
     if (threads > n)
         threads = n > 0 ? (int)n : 1;
     pthread_t tid[64];
+    pthread_attr_t attr;
     int started = 0;
-    for (int t = 1; t < threads; t++)
-        if (pthread_create(&tid[started], NULL, worker, &p) == 0)
-            started++;
-    worker(&p); /* the calling thread works too */
+    if (pthread_attr_init(&attr) == 0) {
+        if (pthread_attr_setstacksize(&attr, WORKER_STACK) == 0)
+            for (int t = 0; t < threads; t++)
+                if (pthread_create(&tid[started], &attr, worker, &p) == 0)
+                    started++;
+        pthread_attr_destroy(&attr);
+    }
+    /* the calling thread waits: its stack is not the library's to size */
     for (int t = 0; t < started; t++)
         pthread_join(tid[t], NULL);
     pthread_mutex_destroy(&p.lock);
+    if (started == 0 && n > 0)
+        return CL_ERR_NOMEM; /* not one worker could be started: nothing was done */
     return cancelled(&p) ? CL_ERR_CANCELLED : CL_OK;
 }

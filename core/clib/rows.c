@@ -99,6 +99,39 @@ int cl_check_specular(const cl_rig *rig, int32_t row, const double P[3], const d
     return rc;
 }
 
+/* The specular integral and the shadow stage of one row need up to half a megabyte of stack (a
+ * specular polygon, a line's walk): they run on a worker of cl_parallel_for, whose stack the
+ * library sizes, not on the caller's (a Python thread's may be smaller). */
+typedef struct {
+    const cl_scene *scene;
+    const cl_rig *rig;
+    int32_t row, normalised, niv, self_patch, max_iv;
+    const double *P, *N, *R, *iv;
+    double n, tol, *out;
+    int32_t result;
+} row_task;
+
+static void specular_task(void *arg, int64_t k)
+{
+    row_task *t = arg;
+    *t->out = cl_row_specular_ex(t->rig, t->row, t->P, t->N, t->R, t->n, t->normalised, t->iv,
+                                 t->niv, t->tol, CL_SPEC_ALL, NULL);
+}
+
+static void visible_task(void *arg, int64_t k)
+{
+    row_task *t = arg;
+    t->result = cl_line_visible(t->scene, t->rig, t->row, 0.0, 0.0, t->P, t->N, t->self_patch,
+                                t->tol, NULL, 0, t->out, t->max_iv, NULL);
+}
+
+static int on_worker(void (*task)(void *, int64_t), row_task *t, char *err, int errlen)
+{
+    if (cl_parallel_for(1, 1, task, t, NULL) != CL_OK)
+        return cl_fail(err, errlen, CL_ERR_NOMEM, "no worker thread could be started");
+    return CL_OK;
+}
+
 int cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const double N[3],
                     const double R[3], double n, int32_t normalised, const double *iv,
                     int32_t niv, double tol, double *I, char *err, int errlen)
@@ -106,7 +139,10 @@ int cl_row_specular(const cl_rig *rig, int32_t row, const double P[3], const dou
     int rc = cl_check_specular(rig, row, P, N, R, n, iv, niv, tol, I, err, errlen);
     if (rc != CL_OK)
         return rc;
-    *I = cl_row_specular_ex(rig, row, P, N, R, n, normalised, iv, niv, tol, CL_SPEC_ALL, NULL);
+    row_task t = {.rig = rig, .row = row, .normalised = normalised, .niv = niv, .P = P, .N = N,
+                  .R = R, .iv = iv, .n = n, .tol = tol, .out = I};
+    if ((rc = on_worker(specular_task, &t, err, errlen)) != CL_OK)
+        return rc;
     return light_status(*I, "specular lobe integral", rig, err, errlen);
 }
 
@@ -148,7 +184,9 @@ int cl_row_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, const 
     if (max_iv < 0 || (max_iv > 0 && !iv_out) || !niv)
         return cl_fail(err, errlen, CL_ERR_ARG, "the interval array (%d) or its count is NULL",
                        max_iv);
-    int32_t n = cl_line_visible(scene, rig, row, 0.0, 0.0, P, N, self_patch, tol, NULL, 0, iv_out,
-                                max_iv, NULL);
-    return cl_visible_status(n, max_iv, niv, err, errlen);
+    row_task t = {.scene = scene, .rig = rig, .row = row, .self_patch = self_patch,
+                  .max_iv = max_iv, .P = P, .N = N, .tol = tol, .out = iv_out};
+    if ((rc = on_worker(visible_task, &t, err, errlen)) != CL_OK)
+        return rc;
+    return cl_visible_status(t.result, max_iv, niv, err, errlen);
 }

@@ -302,7 +302,10 @@ def check(rc, errbuf, what):
     if rc < 0:
         msg = errbuf.value.decode("utf-8", "replace") if errbuf is not None else ""
         kind = InvalidArgument if rc == CL_ERR_ARG else CLibError
-        raise kind(f"{what}: {msg or 'error code %d' % rc}")
+        if not msg:
+            msg = ("out of memory (an allocation, or a worker thread's stack)"
+                   if rc == CL_ERR_NOMEM else "error code %d" % rc)
+        raise kind(f"{what}: {msg}")
     return rc
 
 
@@ -483,13 +486,13 @@ def row_illuminance(rig, row, P, N, intervals=None, model=DIFFUSE_CYLINDER):
 
 def row_specular(rig, row, P, N, R, n, normalised=True, intervals=None, tol=1e-3,
                  methods=None, stats=None):
-    """cl_row_specular (methods None), or its probe with the CL_SPEC_* bits `methods` and a
-    SpecularStats to add to."""
+    """cl_row_specular (methods None or all of them, no stats), or its probe with the CL_SPEC_*
+    bits `methods` and a SpecularStats to add to (a probe runs on the caller's stack)."""
     iv, niv = _intervals(intervals)
     out = C.c_double()
     args = (C.byref(rig), int(row), ptr(_vec(P, "P")), ptr(_vec(N, "N")), ptr(_vec(R, "R")),
             float(n), 1 if normalised else 0, ptr(iv), niv, float(tol))
-    if methods is None and stats is None:
+    if (methods is None or methods == SPEC_ALL) and stats is None:
         _call("cl_row_specular", *args, C.byref(out))
     else:
         _call("cl_probe_row_specular", *args, int(SPEC_ALL if methods is None else methods),
