@@ -10,14 +10,13 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import _shadows_util as SU  # noqa: E402
-import _specular_util as PU  # noqa: E402
+import _shadows_util as SU  # the script's folder, tests/, is first on sys.path
+import _specular_util as PU
 
-from cylinderlight import cli, shadows, specular  # noqa: E402
-from cylinderlight.lamps import Rig  # noqa: E402
+from cylinderlight import cli, shadows, specular
+from cylinderlight.lamps import Rig
 
-from _paths import ROOT  # noqa: E402
+from _paths import ROOT
 
 TOL = 1e-3
 
