@@ -50,9 +50,10 @@ GRID_CHILD = """
 import json, resource, sys
 sys.path[:0] = {path!r}
 from cylinderlight.studies import grid_illuminance
-from cylinderlight.scene import load_scene
-scene = load_scene({scene!r})
-scene.grids[0]["nu"] = scene.grids[0]["nv"] = {n}
+from cylinderlight.scene import Scene, load_scene
+scene = load_scene({scene!r})  # its first grid at n x n points (a scene's entries are frozen)
+grid = dict(scene.source["grids"][0], nu={n}, nv={n})
+scene = Scene.from_dict(dict(scene.source, grids=[grid]), scene.base_dir, scene.name)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 text = json.dumps(grid_illuminance(scene))
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

@@ -25,9 +25,9 @@ import numpy as np  # noqa: E402
 
 import _seam_panels as panels  # noqa: E402
 import bench_tunnel  # noqa: E402
+from _seam_panels import whole_patch, write_bpt  # noqa: E402
 from cylinderlight import bezier, seams  # noqa: E402
 from cylinderlight.scene import Scene, load_scene  # noqa: E402
-from test_seams import whole_patch, write_bpt  # noqa: E402
 
 
 def round_off():

@@ -9,33 +9,10 @@ import numpy as np
 import pytest
 
 import _seam_panels as panels
+from _seam_panels import whole_patch, write_bpt
 
 from cylinderlight import bezier, cli, seams
 from cylinderlight.scene import Scene
-
-
-def write_bpt(path, patches):
-    lines = [str(len(patches))]
-    for cp in patches:
-        lines.append(f"{cp.shape[0] - 1} {cp.shape[1] - 1}")
-        for i in range(cp.shape[0]):
-            for j in range(cp.shape[1]):
-                lines.append("%.17g %.17g %.17g" % tuple(cp[i, j, :3] / cp[i, j, 3]))
-    with open(path, "w") as f:
-        f.write("\n".join(lines) + "\n")
-
-
-def whole_patch():
-    """The panels' left height field over x in [-1, 1] as one bicubic patch."""
-    t = np.linspace(0.0, 1.0, 4)
-    B = bezier.bernstein(3, t)
-    Z = np.array([[panels.f_left(-1 + 2 * a, -0.5 + b) for b in t] for a in t])
-    C = np.linalg.solve(B, np.linalg.solve(B, Z).T).T
-    cp = np.ones((4, 4, 4))
-    for i in range(4):
-        for j in range(4):
-            cp[i, j, :3] = (-1 + 2 * i / 3, -0.5 + j / 3, C[i, j])
-    return cp
 
 
 @pytest.fixture(scope="module")
