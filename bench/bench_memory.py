@@ -53,7 +53,7 @@ from cylinderlight.studies import grid_illuminance
 from cylinderlight.scene import Scene, load_scene
 scene = load_scene({scene!r})  # its first grid at n x n points (a scene's entries are frozen)
 grid = dict(scene.source["grids"][0], nu={n}, nv={n})
-scene = Scene.from_dict(dict(scene.source, grids=[grid]), scene.base_dir, scene.name)
+scene = Scene.from_dict(dict(scene.source, grids=[grid]), scene.base_dir)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 text = json.dumps(grid_illuminance(scene))
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
