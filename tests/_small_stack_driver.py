@@ -12,6 +12,7 @@ import numpy as np
 
 import _shadows_util as SU  # the script's folder, tests/, is first on sys.path
 import _specular_util as PU
+from _method_util import tol_x
 
 from cylinderlight import cli, shadows, specular
 from cylinderlight.lamps import Rig
@@ -33,7 +34,7 @@ def shadows_against_rays():
         for row in range(3):
             parts = shadows.row_visible(cs, rig.struct, row, P, UP, tol=TOL)
             xs, vis = SU.brute_visible(P, UP, rig, row, SU.bar_silhouette(P, 0.0, 1.0, 0.1))
-            assert SU.mismatch_distance(xs, vis, parts) <= 2 * TOL * 2.0, (P, row, parts)
+            assert SU.mismatch_distance(xs, vis, parts) <= 2 * tol_x(rig, TOL), (P, row, parts)
 
 
 def specular_against_quadrature():
