@@ -6,7 +6,9 @@
    tolerance), scaled to all of them, and cl_shade's counts. Per sample: the CPU time of the shadow
    stage on one thread (with minus without, median of 3 runs) on a fixed subset of the samples;
    --compare LIB measures another build of the library (e.g. the one before a change) on the same
-   points in a subprocess and prints both figures and their ratio.
+   points in a subprocess and prints both figures and their ratio. Where the work goes (work()):
+   candidates and lines per row whose lines were tested, sub-patches examined per line, and the
+   rows bisected past three lines with their share of the lines.
 2. Per call: cl_row_visible over a random subset of those (sample, row) pairs, one thread, at the
    scene's tolerance and at 1e-4: mean time (over all pairs, over those settled and the rest), and
    the share of pairs the hierarchy settles without Bezier clipping (the patches' and their stored
@@ -57,6 +59,19 @@ def samples(scene, cs, aa=2):
     return P, N, hits["patch"].reshape(-1)[ok], int(ok.size)
 
 
+def work(st):
+    """Where the shadow stage's work goes, from cl_shade's counts: per row whose lines were
+    tested, its candidates and lines; per line, the sub-patches examined; and the rows whose mean
+    across the width took more than three lines (bisected, most often at a step where an
+    occluder's edge runs along the tubes) with their share of the lines."""
+    rows, lines = max(st["rows_tested"], 1), max(st["shadow_lines"], 1)
+    return {"candidates_per_row": st["row_candidates"] / rows,
+            "lines_per_row": st["shadow_lines"] / rows,
+            "examinations_per_line": st["line_nodes"] / lines,
+            "rows_bisected_share": st["rows_bisected"] / rows,
+            "bisected_lines_share": st["bisected_lines"] / lines}
+
+
 def shadow_stage(scene, cs, P, N, patch, threads, rng, count):
     """Wall/CPU seconds of cl_shade with and without shadows on `count` random points, and the
     same scaled to all the points."""
@@ -71,7 +86,7 @@ def shadow_stage(scene, cs, P, N, patch, threads, rng, count):
         out[flag] = (wall, cpu, stats)
     return {"points": int(len(k)), "wall_s": out[1][0] - out[0][0],
             "cpu_s": out[1][1] - out[0][1], "shade_wall_s_with_shadows": out[1][0],
-            "shade_wall_s_without": out[0][0], "stats": out[1][2],
+            "shade_wall_s_without": out[0][0], "stats": out[1][2], "work": work(out[1][2]),
             "all_samples_wall_s": scale * (out[1][0] - out[0][0]),
             "all_samples_cpu_s": scale * (out[1][1] - out[0][1])}
 
@@ -309,6 +324,11 @@ def main():
               f"{stage['wall_s']:.2f} s wall, {stage['cpu_s']:.2f} s CPU ({args.threads} threads); "
               f"all samples: {stage['all_samples_wall_s']:.1f} s wall, "
               f"{stage['all_samples_cpu_s']:.1f} s CPU")
+        w = stage["work"]
+        print(f"  rows with lines: {w['candidates_per_row']:.2f} candidates and "
+              f"{w['lines_per_row']:.2f} lines each, {w['examinations_per_line']:.1f} sub-patches "
+              f"examined per line; {100 * w['rows_bisected_share']:.1f} % of those rows bisected "
+              f"past 3 lines, with {100 * w['bisected_lines_share']:.1f} % of the lines")
         print(f"  per sample (1 thread, {sample['points']} samples, median of 3): "
               f"{sample['us_per_sample']:.1f} us CPU of shadows "
               f"({sample['us_per_sample_with_shadows']:.1f} with, "

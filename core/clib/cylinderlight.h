@@ -239,6 +239,16 @@ typedef struct {
                                    was large against the light at P (seen through narrow gaps) */
     int64_t tracked_lines;      /* lines across the widths whose parts were taken from their
                                    neighbours' ends (end tracking, penumbra.h), not tested */
+    int64_t rows_tested;        /* rows whose lines were tested (shaded again by a refinement:
+                                   counted again, as the other counts below) */
+    int64_t row_candidates;     /* the patches their lines walked (each row's candidates,
+                                   cl_row_candidates), summed over those rows */
+    int64_t line_nodes;         /* sub-patches the tested lines examined (their control points
+                                   looked at: the shadow stage's unit of work) */
+    int64_t rows_bisected;      /* rows whose mean across the width tested more than three lines
+                                   (its light changes across the width: most often a step, an
+                                   occluder's edge running along the tubes) */
+    int64_t bisected_lines;     /* the lines those rows tested */
 } cl_shade_stats;
 
 /* The light of each row kept apart, for image-space coherence per row (the caller interpolates

@@ -270,7 +270,7 @@ typedef struct {
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
     double gap_error[2], widest; /* the closed gaps' share of error (both components), the
                                   * widest gap closed */
-    int64_t lines;
+    int64_t lines, nodes;       /* lines tested, the sub-patches they examined */
     cl_shadow_sector sector;    /* where each line starts from the previous (shadow.h) */
     /* the end arcs (cl_end_arc_correction), while the diffuse mean is taken (arcs): per line,
      * its offset and where its list of the tube ends it does not see starts in arc_ends (ends
@@ -638,12 +638,13 @@ static int line_light(void *ctx, double t, double out[2])
         niv = tracked_parts(c, p, t, iv, closed);
         c->tracked_lines++;
     } else {
+        int64_t nodes;
         niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N, pr->self,
-                                   c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV, NULL, pr->hint,
+                                   c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV, &nodes, pr->hint,
                                    closed, c->job->set.shadow_method, &c->sector);
         if (niv < 0)
             return niv;
-        c->lines++;
+        c->lines++, c->nodes += nodes;
         niv = drop_slivers(iv, niv, pr->x0, pr->x1);
         snap_tube_ends(c->rig, iv, niv);
     }
@@ -902,7 +903,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     row_lines c;
     c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
     c.tol_x = cl_shadow_tol_x(rig, vis_tol);
-    c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
+    c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = c.nodes = 0;
     c.end_error[0] = c.end_error[1] = 0.0, c.spec_lo = INFINITY, c.spec_hi = -INFINITY;
     c.error[0] = c.error[1] = c.gap_error[0] = c.gap_error[1] = c.widest = 0.0;
     c.arcs = 0, c.arc_at = c.arc_buf, c.arc_ends = c.ends_buf, c.narc = c.nends = 0;
@@ -983,6 +984,11 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     }
     st->shadow_lines += c.lines;
     st->tracked_lines += c.tracked_lines;
+    st->line_nodes += c.nodes;
+    if (c.lines > 0)
+        st->rows_tested++, st->row_candidates += c.pr->ncand;
+    if (c.lines > 3)
+        st->rows_bisected++, st->bisected_lines += c.lines;
     if (c.whole)
         st->rows_unshadowed++;
     else
@@ -1176,6 +1182,10 @@ static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *
             shade_row(job, rig, &pc->pr, job->set.tol * f, mean_tol, r, &again);
             st->shadow_lines += again.shadow_lines;
             st->tracked_lines += again.tracked_lines;
+            st->rows_tested += again.rows_tested, st->row_candidates += again.row_candidates;
+            st->line_nodes += again.line_nodes;
+            st->rows_bisected += again.rows_bisected;
+            st->bisected_lines += again.bisected_lines;
             st->rows_refined++;
             s = row_share(r, budget);
         }

@@ -100,7 +100,8 @@ class ShadeStats(_Counts):
     _fields_ = [(name, C.c_int64) for name in (
         "points", "row_pairs", "rows_behind", "rows_unshadowed", "rows_shadowed",
         "specular_points", "specular_rows", "specular_rows_skipped", "shadow_lines",
-        "rows_refined", "tracked_lines")]
+        "rows_refined", "tracked_lines", "rows_tested", "row_candidates", "line_nodes",
+        "rows_bisected", "bisected_lines")]
 
 
 class RowGroups(C.Structure):

@@ -306,6 +306,36 @@ def test_edge_across_the_tubes_takes_three_lines():
         cs.close()
 
 
+def test_the_counts_say_which_rows_were_bisected():
+    """cl_shade's counts of the shadow stage's work (the report's shading_stats): a row whose
+    light is a step across the width (a board's edge along the tubes, its shadow across the
+    middle) is bisected past three lines, and all its lines are counted as the bisected row's; one
+    whose every line sees the same part (the edge across the tubes) takes three and is not; one
+    the board cannot reach from P tests no line. Each row that tested lines walked the board, its
+    one candidate."""
+    P, N = [0.2, 0.0, 0.0], [0.0, 0.0, 1.0]
+    along = [[-3, 0.0, 1.0], [3, 0.0, 1.0], [3, 1.0, 1.0], [-3, 1.0, 1.0]]
+    across = [[0.5, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [0.5, 1.0, 1.0]]
+    beside = [[-3, 2.0, 1.0], [3, 2.0, 1.0], [3, 3.0, 1.0], [-3, 3.0, 1.0]]
+    for board, bisected in ((along, True), (across, False), (beside, None)):
+        sc, cs = board_scene([board])
+        try:
+            case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+            case.engine(1e-3)
+        finally:
+            cs.close()
+        st = case.stats
+        if bisected is None:
+            assert st["rows_tested"] == 0 and st["shadow_lines"] == 0, st
+            continue
+        assert st["rows_tested"] == 1 and st["row_candidates"] == 1, st
+        if bisected:
+            assert st["rows_bisected"] == 1 and st["bisected_lines"] == st["shadow_lines"] > 3, st
+        else:
+            assert st["rows_bisected"] == 0 and st["bisected_lines"] == 0, st
+            assert st["shadow_lines"] == 3, st
+
+
 def test_tubes_seen_whole_beside_a_partly_hidden_one():
     """A row of three tubes, a narrow board across the middle one hiding a part of it from every
     line: the outer tubes are seen whole by every line (their light is the unshadowed row's,
