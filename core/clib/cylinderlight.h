@@ -242,7 +242,8 @@ typedef struct {
     int64_t rows_tested;        /* rows whose lines were tested (shaded again by a refinement:
                                    counted again, as the other counts below) */
     int64_t row_candidates;     /* the patches their lines walked (each row's candidates,
-                                   cl_row_candidates), summed over those rows */
+                                   cl_row_candidates, or every patch where eq. (4)'s were too
+                                   many to list), summed over those rows */
     int64_t line_nodes;         /* sub-patches the tested lines examined (their control points
                                    looked at: the shadow stage's unit of work) */
     int64_t rows_bisected;      /* rows whose mean across the width tested more than three lines

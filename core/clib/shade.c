@@ -986,7 +986,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     st->tracked_lines += c.tracked_lines;
     st->line_nodes += c.nodes;
     if (c.lines > 0)
-        st->rows_tested++, st->row_candidates += c.pr->ncand;
+        st->rows_tested++, st->row_candidates += c.pr->cand ? c.pr->ncand : job->scene->npatches;
     if (c.lines > 3)
         st->rows_bisected++, st->bisected_lines += c.lines;
     if (c.whole)
