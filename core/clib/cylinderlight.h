@@ -246,9 +246,9 @@ typedef struct {
                                    many to list), summed over those rows */
     int64_t line_nodes;         /* sub-patches the tested lines examined (their control points
                                    looked at: the shadow stage's unit of work) */
-    int64_t rows_bisected;      /* rows whose mean across the width tested more than three lines
-                                   (its light changes across the width: most often a step, an
-                                   occluder's edge running along the tubes) */
+    int64_t rows_bisected;      /* rows whose adaptive mean across the width (penumbra_lines 0)
+                                   tested more than three lines (its light changes across the
+                                   width: most often a step, an occluder's edge along the tubes) */
     int64_t bisected_lines;     /* the lines those rows tested */
 } cl_shade_stats;
 

@@ -987,7 +987,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     st->line_nodes += c.nodes;
     if (c.lines > 0)
         st->rows_tested++, st->row_candidates += c.pr->cand ? c.pr->ncand : job->scene->npatches;
-    if (c.lines > 3)
+    if (c.lines > 3 && job->set.penumbra_lines == 0) /* the adaptive mean's least is three */
         st->rows_bisected++, st->bisected_lines += c.lines;
     if (c.whole)
         st->rows_unshadowed++;

@@ -312,7 +312,7 @@ def test_the_counts_say_which_rows_were_bisected():
     middle) is bisected past three lines, and all its lines are counted as the bisected row's; one
     whose every line sees the same part (the edge across the tubes) takes three and is not; one
     the board cannot reach from P tests no line. Each row that tested lines walked the board, its
-    one candidate."""
+    one candidate. The paper's fixed lines (render.penumbra_lines 5) bisect nothing."""
     P, N = [0.2, 0.0, 0.0], [0.0, 0.0, 1.0]
     along = [[-3, 0.0, 1.0], [3, 0.0, 1.0], [3, 1.0, 1.0], [-3, 1.0, 1.0]]
     across = [[0.5, -1.0, 1.0], [3, -1.0, 1.0], [3, 1.0, 1.0], [0.5, 1.0, 1.0]]
@@ -334,6 +334,14 @@ def test_the_counts_say_which_rows_were_bisected():
         else:
             assert st["rows_bisected"] == 0 and st["bisected_lines"] == 0, st
             assert st["shadow_lines"] == 3, st
+    sc, cs = board_scene([along])
+    try:
+        _, _, _, st = shade_points(cs, sc, np.array([P]), np.array([N]), self_patch=None,
+                                   settings={"penumbra_lines": 5, "threads": 1},
+                                   want_radiance=False)
+    finally:
+        cs.close()
+    assert st["shadow_lines"] == 5 and st["rows_bisected"] == 0, st
 
 
 def test_tubes_seen_whole_beside_a_partly_hidden_one():
