@@ -7,7 +7,9 @@ CC ?= cc
 # -fvisibility=hidden: the library exports only the CL_API functions of core/clib/cylinderlight.h
 CFLAGS_COMMON := -std=c11 -D_GNU_SOURCE -fPIC -fvisibility=hidden -Wall -Wextra \
   -Wno-unused-parameter -pthread
-CFLAGS ?= -O2 -g
+# -O3: the shadow stage's loops unrolled and vectorised; the same IEEE operations in the same order
+# (ISO C: no contraction into FMA), so the same images as -O2, in less time (bench_render --compare)
+CFLAGS ?= -O3 -g
 LIBDIR := core/cylinderlight/lib
 SRC := $(wildcard core/clib/*.c)
 HDR := $(wildcard core/clib/*.h)

@@ -174,7 +174,7 @@ static inline __attribute__((always_inline)) void judge_cell(const judge_job *j,
         /* the budget counts every group's light, the closed ones' too (they are exact here);
          * only the open groups are interpolated */
         for (int g = 0; g < G; g++) {
-            double v[MAX_C], guess[MAX_C], q[MAX_K];
+            double v[MAX_C], guess[MAX_C] = {0.0}, q[MAX_K]; /* C >= 1: -O3 cannot tell */
             for (int c = 0; c < C; c++)
                 v[c] = j->vals[at * gc + g * C + c];
             measured(j, C, K, at, v, exact[g]);

@@ -8,6 +8,7 @@ control point inside against the hull's reach; on random hulls and on ties, near
 the plane, extreme ranges and values not finite (leaf_identity.c)."""
 import glob
 import os
+import re
 import subprocess
 
 from _paths import ROOT
@@ -19,8 +20,10 @@ def test_leaf_fast_paths_are_bit_identical(tmp_path):
     exe = str(tmp_path / "leaf_identity")
     others = [p for p in sorted(glob.glob(os.path.join(CLIB, "*.c")))
               if os.path.basename(p) not in ("shadow.c", "bezier.c")]
-    # the library's flags (Makefile): the same optimisation decides what is unrolled
-    subprocess.run(["cc", "-std=c11", "-D_GNU_SOURCE", "-O2", "-pthread", "-I" + CLIB, "-o", exe,
+    # the library's optimisation (the Makefile's CFLAGS): it decides what is unrolled
+    with open(os.path.join(ROOT, "Makefile")) as f:
+        cflags = re.search(r"^CFLAGS \?= (.*)$", f.read(), re.M).group(1).split()
+    subprocess.run(["cc", "-std=c11", "-D_GNU_SOURCE", *cflags, "-pthread", "-I" + CLIB, "-o", exe,
                     os.path.join(ROOT, "tests", "clib", "leaf_identity.c"), *others, "-lm"],
                    check=True)
     out = subprocess.run([exe], capture_output=True, text=True, check=True, timeout=300).stdout
