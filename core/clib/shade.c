@@ -876,9 +876,12 @@ static void whole_row(shade_job *job, const cl_rig *rig, int row, const point_ri
  * shadow edges along the tubes located to the tolerance, no penumbra stripes, the tolerance
  * relative to the row's unshadowed light: mean_tol of it for the diffuse light, the render's for
  * the specular); with set.penumbra_lines, the paper's remedy for the stripes of one linear source
- * (Fig. 8): that many lines at the midpoints of equal parts of the width. */
+ * (Fig. 8): that many lines at the midpoints of equal parts of the width. mean_err (0: none): an
+ * absolute illuminance the diffuse mean and the visible parts may err by where it is coarser
+ * than mean_tol and vis_tol (the latter only without a specular lobe) of the row's unshadowed
+ * light (shade_dim_after). */
 static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, double vis_tol,
-                      double mean_tol, row_result *out, cl_shade_stats *st)
+                      double mean_tol, double mean_err, row_result *out, cl_shade_stats *st)
 {
     int row = out->row, spec_row = 0;
     out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
@@ -938,6 +941,13 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
         light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1],
                        c.memo);
         c.unshadowed = out->scale;
+        if (out->scale[0] > 0.0 && mean_err / out->scale[0] > mean_tol) {
+            mean_tol = mean_err / out->scale[0];
+            /* before any line is walked; not where a lobe is cut by the parts' ends (its
+             * light is the render's tolerance's, and may be most of P's) */
+            if (mean_tol > c.vis_tol && !spec_row)
+                c.vis_tol = mean_tol, c.tol_x = cl_shadow_tol_x(rig, mean_tol);
+        }
         cl_shadow_sector_init(&c.sector, c.u, t);
         if (job->set.penumbra_lines == 1)
             c.sector.state = -1; /* one line per pair: nothing to share */
@@ -1017,6 +1027,7 @@ typedef struct {
     int want_spec;
     cl_self_hint hint;
     int rig;                   /* the rig pr is set up for (-1: none) */
+    int with_shadows;          /* and whether with its shadow candidates */
     point_rig pr;
     int32_t cand[MAX_CAND];
     double thin[16 * MAX_THIN];
@@ -1024,9 +1035,10 @@ typedef struct {
 
 /* Sets pc->pr up for rig r at the point: 0 where none of its rows is shaded (no tubes, none of
  * its rows wanted, its emitting side facing away, its C-plane behind P's tangent plane, or its
- * shadow candidates refused). st NULL: set up again for a row's refinement, which counts nothing
- * twice (it gave 1 the first time). */
-static int rig_at_point(point_ctx *pc, int r, int base, cl_shade_stats *st)
+ * shadow candidates refused). st NULL: set up again for a row's shading or refinement, which
+ * counts nothing twice (it gave 1 the first time). shadows 0: without the shadow candidates (the
+ * rows' unshadowed light only). */
+static int rig_at_point(point_ctx *pc, int r, int base, cl_shade_stats *st, int shadows)
 {
     shade_job *job = pc->job;
     const cl_rig *rig = &job->rigs[r];
@@ -1066,7 +1078,7 @@ static int rig_at_point(point_ctx *pc, int r, int base, cl_shade_stats *st)
     /* eq. (10) across the rows, once per point: the band of row offsets the lobe can reach */
     pr.spec = pc->want_spec &&
               cl_specular_row_range(rig, P, pc->R, pc->m->exponent, job->set.tol, pr.band) == 1;
-    if (job->set.shadows) {
+    if (job->set.shadows && shadows) {
         /* eq. (4) once per point and rig: the patches inside the pyramid of P over the
          * C-plane; every row then tests only those (too many to list: test them all) */
         pr.ncand = cl_shadow_candidates(job->scene, rig, P, N, pc->cand, MAX_CAND);
@@ -1080,8 +1092,14 @@ static int rig_at_point(point_ctx *pc, int r, int base, cl_shade_stats *st)
         }
         pr.nthin = thin_candidates(job, rig, &pr, pc->thin);
     }
-    pc->pr = pr, pc->rig = r;
+    pc->pr = pr, pc->rig = r, pc->with_shadows = shadows;
     return 1;
+}
+
+/* Sets pc->pr up for rig r with its shadow candidates unless it is so already. */
+static int rig_ready(point_ctx *pc, int r)
+{
+    return (pc->rig == r && pc->with_shadows) || rig_at_point(pc, r, 0, NULL, 1);
 }
 
 /* A row's estimate of the visibility's error in units of the budget (the larger of its two
@@ -1153,7 +1171,7 @@ static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *
         if (!(s > part))
             continue; /* within its part already (one of many small shares): shaded again, it
                        * would be held more coarsely than it was */
-        if (pc->rig != r->rig && !rig_at_point(pc, r->rig, 0, NULL))
+        if (!rig_ready(pc, r->rig))
             continue;
         const cl_rig *rig = &job->rigs[r->rig];
         double tol_x = cl_shadow_tol_x(rig, job->set.tol);
@@ -1179,7 +1197,7 @@ static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *
             double mean_tol = job->set.tol;
             if (r->scale[0] > 0.0)
                 mean_tol = fmin(mean_tol, fmax(job->set.tol * f, budget[0] / r->scale[0]));
-            shade_row(job, rig, &pc->pr, job->set.tol * f, mean_tol, r, &again);
+            shade_row(job, rig, &pc->pr, job->set.tol * f, mean_tol, 0.0, r, &again);
             st->shadow_lines += again.shadow_lines;
             st->tracked_lines += again.tracked_lines;
             st->rows_tested += again.rows_tested, st->row_candidates += again.row_candidates;
@@ -1201,6 +1219,67 @@ static void add_row(const row_result *r, double *E, double *S, double *gE, doubl
         gS[r->group] += r->light[1];
 }
 
+#define DIM_ROWS_SHARE 0.25 /* of the tolerance of P's light, for the dim rows' means together */
+
+/* How bright row `row` looks from P, to order the rows by (shade_dim_after): a line of the rig's
+ * luminance times its diameter, over the tubes' length or twice the distance where that is
+ * shorter, at the distance d of the row's nearest axis point, times the cosine there. An
+ * estimate that costs a few products: the order changes which rows the mean is eased for, not
+ * what the easing adds. */
+static double row_brightness(const cl_rig *rig, int row, const double P[3], const double N[3],
+                             double tube_len)
+{
+    double X[3], d[3];
+    rig_point(rig, rig->row_offset[row], 0.0, X);
+    double x = 0.0;
+    for (int m = 0; m < 3; m++)
+        x += (P[m] - X[m]) * rig->axis[m];
+    x = fmin(fmax(x, rig->tube_x0[0]), rig->tube_x1[rig->ntubes - 1]);
+    rig_point(rig, rig->row_offset[row], x, X);
+    for (int m = 0; m < 3; m++)
+        d[m] = X[m] - P[m];
+    double d2 = dot3(d, d), dist = sqrt(d2), c = dot3(d, N);
+    if (!(c > 0.0) || !(d2 > 0.0))
+        return 0.0;
+    return rig->luminance * 2.0 * rig->radius * fmin(tube_len, 2.0 * dist) * c / (dist * d2);
+}
+
+/* Shades the n held rows of a point, brightest first (row_brightness). The adaptive mean across
+ * a row's width (cl_penumbra_mean) is held to the tolerance of the row's unshadowed illuminance,
+ * but the point's light may err by the tolerance of that light: a row far dimmer than the
+ * others (the far facets of a light tunnel, a row seen near the horizon) took as many lines as
+ * the brightest to hold a mean that is a sliver of P's light. So once rows of illuminance L have
+ * been shaded, each further row is held to DIM_ROWS_SHARE / n of the tolerance of L (its mean,
+ * and its visible parts: shade_row's mean_err) where that is coarser than its own tolerance:
+ * together they add at most DIM_ROWS_SHARE of the tolerance of P's light (L only grows), and a
+ * row dimmer than L / n keeps few lines. The specular mean keeps the render's tolerance
+ * (shade_row); the visibility's error estimate goes to refine_rows as any row's, weighed against
+ * the same light. */
+static void shade_dim_after(point_ctx *pc, row_result *held, const double *bright, int n,
+                            cl_shade_stats *st)
+{
+    shade_job *job = pc->job;
+    int order[MAX_HELD];
+    for (int i = 0; i < n; i++) { /* insertion, brightest first (stable: ties keep their order) */
+        int j = i;
+        for (; j > 0 && bright[order[j - 1]] < bright[i]; j--)
+            order[j] = order[j - 1];
+        order[j] = i;
+    }
+    double lit = 0.0, tol = job->set.tol;
+    for (int j = 0; j < n; j++) {
+        row_result *r = held + order[j];
+        if (!rig_ready(pc, r->rig)) {
+            r->light[0] = r->light[1] = r->scale[0] = r->scale[1] = 0.0;
+            r->error[0] = r->error[1] = r->gap_error[0] = r->gap_error[1] = r->widest = 0.0;
+            continue;
+        }
+        shade_row(job, &job->rigs[r->rig], &pc->pr, tol, tol, DIM_ROWS_SHARE * tol * lit / n, r,
+                  st);
+        lit += r->light[0];
+    }
+}
+
 /* Shade point k: returns illuminance, adds specular radiance per unit k0 to *spec. The rows of
  * every rig are held (up to MAX_HELD, the rest weighed alone) until the visibility's error is
  * weighed against the light at P (refine_rows). */
@@ -1209,7 +1288,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
 {
     const double *P = job->P + 3 * k, *N = job->N + 3 * k;
     point_ctx pc;
-    pc.job = job, pc.k = k, pc.m = m, pc.rig = -1;
+    pc.job = job, pc.k = k, pc.m = m, pc.rig = -1, pc.with_shadows = 0;
     pc.R[0] = pc.R[1] = pc.R[2] = 0.0;
     pc.want_spec = m && job->set.specular &&
                    (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0);
@@ -1235,9 +1314,14 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             gS[i] = 0.0;
     }
     row_result held[MAX_HELD];
+    double brightness[MAX_HELD];
     int nheld = 0;
+    /* where the mean across the width is adaptive, the rows are held unshaded with their
+     * unshadowed illuminance, their rigs set up without shadow candidates, and shaded brightest
+     * first (shade_dim_after); else shaded as they come */
+    int by_light = job->set.shadows && job->set.penumbra_lines == 0;
     for (int r = 0, base = 0; r < job->nrigs; base += job->rigs[r].nrows, r++) {
-        if (!rig_at_point(&pc, r, base, st))
+        if (!rig_at_point(&pc, r, base, st, !by_light))
             continue;
         const cl_rig *rig = &job->rigs[r];
         for (int row = 0; row < rig->nrows; row++) {
@@ -1250,13 +1334,23 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             }
             row_result one, *res = nheld < MAX_HELD ? &held[nheld++] : &one;
             res->rig = r, res->row = row, res->group = gi;
-            shade_row(job, rig, &pc.pr, job->set.tol, job->set.tol, res, st);
+            if (by_light && res != &one) {
+                brightness[nheld - 1] = row_brightness(rig, row, P, N, pc.pr.tube_len);
+                continue;
+            }
+            if (!rig_ready(&pc, r)) { /* its candidates refused: the error is set */
+                nheld -= res != &one;
+                continue;
+            }
+            shade_row(job, rig, &pc.pr, job->set.tol, job->set.tol, 0.0, res, st);
             if (res == &one) {
                 refine_rows(&pc, res, 1, st);
                 add_row(res, &E, spec, gE, gS);
             }
         }
     }
+    if (by_light)
+        shade_dim_after(&pc, held, brightness, nheld, st);
     refine_rows(&pc, held, nheld, st);
     for (int i = 0; i < nheld; i++)
         add_row(&held[i], &E, spec, gE, gS);

@@ -247,9 +247,9 @@ def test_teapot_rows_penumbra_within_tolerance(teapot, where):
 
 # -- constructed cases ------------------------------------------------------------------------
 
-def board_scene(quads, tubes=1, nets=()):
+def board_scene(quads, tubes=1, nets=(), luminances=(10000,)):
     """A row 3 m long of `tubes` tubes (0.3 m apart) at height 2 m above a floor point, occluded
-    by flat quads and the patches `nets`."""
+    by flat quads and the patches `nets` (one rig of that row per luminance, in its order)."""
     gap = 0.3 if tubes > 1 else 0.0
     objects = [{"quad": q, "material": "m"} for q in quads]
     if nets:
@@ -261,7 +261,7 @@ def board_scene(quads, tubes=1, nets=()):
                               "across": [0, -1, 0]},
                     "rows": 1, "tubes_per_row": tubes, "tube_gap": gap,
                     "tube_length": (3.0 - gap * (tubes - 1)) / tubes,
-                    "diameter": 0.026, "luminance": 10000}]}
+                    "diameter": 0.026, "luminance": lum} for lum in luminances]}
     sc = Scene.from_dict(d)
     return sc, CScene(sc.patches)
 
@@ -342,6 +342,43 @@ def test_the_counts_say_which_rows_were_bisected():
     finally:
         cs.close()
     assert st["shadow_lines"] == 5 and st["rows_bisected"] == 0, st
+
+
+def test_a_dim_row_beside_a_bright_one_takes_fewer_lines():
+    """A row a thousand times dimmer than another that P sees too, both with a board's edge
+    along the tubes casting a step across their width (cl_shade's shade_dim_after): shaded after
+    the bright one, the dim row's mean is held to a share of the tolerance of P's light, not of its
+    own, so it takes fewer lines than shaded alone (when its own light is all P has, and it is
+    held to that), and P's illuminance stays within the tolerance of the two rows' references
+    summed. The rigs are given dim first: the bright one is shaded first all the same."""
+    P, N = [0.2, 0.0, 0.0], [0.0, 0.0, 1.0]
+    along = [[-3, 0.001, 1.0], [3, 0.001, 1.0], [3, 1.0, 1.0], [-3, 1.0, 1.0]]
+    sc, cs = board_scene([along], luminances=(10.0, 10000.0))
+    try:
+        dim, bright = sc.rigs
+        refs = {}
+        for tol in (1e-2, 1e-3):
+            lines = {}
+            for name, rigs in (("dim", [dim]), ("bright", [bright]), ("both", [dim, bright])):
+                one = copy.copy(sc)
+                one.rigs = rigs
+                E, _, _, st = shade_points(cs, one, np.array([P]), np.array([N]),
+                                           self_patch=None,
+                                           settings={"tolerance": tol, "threads": 1},
+                                           want_radiance=False)
+                lines[name] = (E[0], st["shadow_lines"])
+            assert lines["dim"][1] > 3, lines  # the step bisected on its own
+            assert lines["both"][1] < lines["dim"][1] + lines["bright"][1], (tol, lines)
+            for rig in (dim, bright):
+                if (rig.luminance, tol) not in refs:
+                    case = RowCase(sc, cs, rig, 0, P, N)
+                    refs[rig.luminance, tol] = case.reference(tol)[0][0]
+            ref = refs[dim.luminance, tol] + refs[bright.luminance, tol]
+            assert abs(lines["both"][0] - ref) <= tol * ref, (tol, lines, ref)
+            assert abs(lines["dim"][0] - refs[dim.luminance, tol]) <= tol * refs[dim.luminance,
+                                                                                   tol]
+    finally:
+        cs.close()
 
 
 def test_tubes_seen_whole_beside_a_partly_hidden_one():
