@@ -1219,7 +1219,7 @@ static void add_row(const row_result *r, double *E, double *S, double *gE, doubl
         gS[r->group] += r->light[1];
 }
 
-#define DIM_ROWS_SHARE 0.25 /* of the tolerance of P's light, for the dim rows' means together */
+#define DIM_ROWS_SHARE 0.25 /* of the tolerance of P's light, for the eased dim rows together */
 
 /* How bright row `row` looks from P, to order the rows by (shade_dim_after): a line of the rig's
  * luminance times its diameter, over the tubes' length or twice the distance where that is
@@ -1316,8 +1316,8 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
     row_result held[MAX_HELD];
     double brightness[MAX_HELD];
     int nheld = 0;
-    /* where the mean across the width is adaptive, the rows are held unshaded with their
-     * unshadowed illuminance, their rigs set up without shadow candidates, and shaded brightest
+    /* where the mean across the width is adaptive, the rows are held unshaded with an estimate
+     * of their brightness, their rigs set up without shadow candidates, and shaded brightest
      * first (shade_dim_after); else shaded as they come */
     int by_light = job->set.shadows && job->set.penumbra_lines == 0;
     for (int r = 0, base = 0; r < job->nrigs; base += job->rigs[r].nrows, r++) {
