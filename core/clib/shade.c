@@ -861,6 +861,13 @@ typedef struct {
     double gap_error[2], widest; /* as row_lines' */
 } row_result;
 
+/* A row's result before it is shaded: no light, no error. */
+static void no_light(row_result *out)
+{
+    out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
+    out->error[0] = out->error[1] = out->gap_error[0] = out->gap_error[1] = out->widest = 0.0;
+}
+
 /* A row whose tubes P sees whole (nothing can hide a part of them): its light is its unshadowed
  * light, which is also its scale. */
 static void whole_row(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
@@ -884,8 +891,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
                       double mean_tol, double mean_err, row_result *out, cl_shade_stats *st)
 {
     int row = out->row, spec_row = 0;
-    out->light[0] = out->light[1] = out->scale[0] = out->scale[1] = 0.0;
-    out->error[0] = out->error[1] = out->gap_error[0] = out->gap_error[1] = out->widest = 0.0;
+    no_light(out);
     if (pr->spec) {
         double y = rig->row_offset[row];
         spec_row = y >= pr->band[0] && y <= pr->band[1] &&
@@ -1033,6 +1039,32 @@ typedef struct {
     double thin[16 * MAX_THIN];
 } point_ctx;
 
+/* Adds to pc->pr, set up for rig pc->rig, the rig's shadow candidates where the render has
+ * shadows: eq. (4) once per point and rig, the patches inside the pyramid of P over the C-plane;
+ * every row then tests only those (too many to list: test them all). 0 where they are refused
+ * (the error set, pc->rig -1). */
+static int rig_candidates(point_ctx *pc)
+{
+    shade_job *job = pc->job;
+    const cl_rig *rig = &job->rigs[pc->rig];
+    point_rig *pr = &pc->pr;
+    pc->with_shadows = 1;
+    if (!job->set.shadows)
+        return 1;
+    pr->ncand = cl_shadow_candidates(job->scene, rig, pr->P, pr->N, pc->cand, MAX_CAND);
+    if (pr->ncand >= 0)
+        pr->cand = pc->cand;
+    else if (pr->ncand == CL_ERR_LIMIT)
+        pr->cand = NULL, pr->ncand = -1;
+    else {
+        shade_error(job, pr->P, rig, -1, pr->ncand);
+        pc->rig = -1;
+        return 0;
+    }
+    pr->nthin = thin_candidates(job, rig, pr, pc->thin);
+    return 1;
+}
+
 /* Sets pc->pr up for rig r at the point: 0 where none of its rows is shaded (no tubes, none of
  * its rows wanted, its emitting side facing away, its C-plane behind P's tangent plane, or its
  * shadow candidates refused). st NULL: set up again for a row's shading or refinement, which
@@ -1078,28 +1110,17 @@ static int rig_at_point(point_ctx *pc, int r, int base, cl_shade_stats *st, int 
     /* eq. (10) across the rows, once per point: the band of row offsets the lobe can reach */
     pr.spec = pc->want_spec &&
               cl_specular_row_range(rig, P, pc->R, pc->m->exponent, job->set.tol, pr.band) == 1;
-    if (job->set.shadows && shadows) {
-        /* eq. (4) once per point and rig: the patches inside the pyramid of P over the
-         * C-plane; every row then tests only those (too many to list: test them all) */
-        pr.ncand = cl_shadow_candidates(job->scene, rig, P, N, pc->cand, MAX_CAND);
-        if (pr.ncand >= 0)
-            pr.cand = pc->cand;
-        else if (pr.ncand == CL_ERR_LIMIT)
-            pr.cand = NULL, pr.ncand = -1;
-        else {
-            shade_error(job, P, rig, -1, pr.ncand);
-            return 0;
-        }
-        pr.nthin = thin_candidates(job, rig, &pr, pc->thin);
-    }
-    pc->pr = pr, pc->rig = r, pc->with_shadows = shadows;
-    return 1;
+    pc->pr = pr, pc->rig = r, pc->with_shadows = 0;
+    return !shadows || rig_candidates(pc);
 }
 
-/* Sets pc->pr up for rig r with its shadow candidates unless it is so already. */
+/* Sets pc->pr up for rig r with its shadow candidates unless it is so already (a rig set up
+ * without them gets only them). */
 static int rig_ready(point_ctx *pc, int r)
 {
-    return (pc->rig == r && pc->with_shadows) || rig_at_point(pc, r, 0, NULL, 1);
+    if (pc->rig == r)
+        return pc->with_shadows || rig_candidates(pc);
+    return rig_at_point(pc, r, 0, NULL, 1);
 }
 
 /* A row's estimate of the visibility's error in units of the budget (the larger of its two
@@ -1270,8 +1291,7 @@ static void shade_dim_after(point_ctx *pc, row_result *held, const double *brigh
     for (int j = 0; j < n; j++) {
         row_result *r = held + order[j];
         if (!rig_ready(pc, r->rig)) {
-            r->light[0] = r->light[1] = r->scale[0] = r->scale[1] = 0.0;
-            r->error[0] = r->error[1] = r->gap_error[0] = r->gap_error[1] = r->widest = 0.0;
+            no_light(r);
             continue;
         }
         shade_row(job, &job->rigs[r->rig], &pc->pr, tol, tol, DIM_ROWS_SHARE * tol * lit / n, r,
