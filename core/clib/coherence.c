@@ -392,6 +392,14 @@ static int shade_batch(coh *s, int again)
     if (!m)
         return CL_OK;
     memset(s->out, 0, (size_t)m * G * C * sizeof *s->out);
+    /* the groups not asked for hold their values where known (cl_coherence_shade) */
+    for (int64_t i = 0; i < m; i++) {
+        int64_t at = (int64_t)s->ys[i] * W + s->xs[i];
+        for (int k = 0; k < G; k++)
+            if (!s->mask[i * G + k] && (s->done[at * G + k] || s->filled[at * G + k]))
+                for (int c = 0; c < C; c++)
+                    s->out[(i * G + k) * C + c] = s->vals[(at * G + k) * C + c];
+    }
     cl_progress quiet;
     memset(&quiet, 0, sizeof quiet);
     quiet.cancel = s->progress->cancel;

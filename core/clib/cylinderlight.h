@@ -264,6 +264,9 @@ typedef struct {
     const uint8_t *mask;   /* npoints x ngroups: nonzero = shade the group there; NULL: all */
     double *E;             /* npoints x ngroups: the group's illuminance (lux), or NULL */
     double *S;             /* npoints x ngroups: its specular lobe integral per unit k0, or NULL */
+    const double *other_E; /* npoints: the illuminance of the rows of the groups not marked there
+                              (interpolated by the caller), weighed with the marked rows' light
+                              as the light at the point (shade.c, shade_point); NULL: none */
 } cl_row_groups;
 
 /* For point k: position P[3k..], unit normal N[3k..] (facing the viewer, or the receiver side),
@@ -325,8 +328,11 @@ typedef struct {
     int64_t pairs_by_side[CL_COHERENCE_MAX_CELL + 1];
 } cl_coherence_counts;
 
-/* The caller's exact shading: the values (n x groups x channels, zeroed) at samples (ys[i], xs[i])
- * for the groups mask[i * groups + g] set (each sample once per call, each pair once in all).
+/* The caller's exact shading: the values (n x groups x channels) at samples (ys[i], xs[i]) for
+ * the groups mask[i * groups + g] set (each sample once per call, each pair once in all). On the
+ * call out holds zeros for the groups asked for, and for the others their values where they are
+ * known (shaded, or interpolated within the tolerance), else zeros: the rest of the light there,
+ * which the shading may weigh its own tolerance against. Only the groups asked for are read back.
  * It may add to progress->done the pairs it has shaded as it goes (the library sets done and total
  * again after the call: pairs shaded that were open over those plus the pairs still open; a call
  * for pairs interpolated already, nodes of a cell on an edge its neighbour filled, gets a progress

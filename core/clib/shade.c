@@ -1142,7 +1142,9 @@ static int share_component(const row_result *r, const double budget[2])
 
 /* The visibility's share of the error of the point's light: each row's estimate, summed over the
  * rows of every rig (held[0..n-1]), in units of the budget, the tolerance of the light at P (or
- * of DIM of its unshadowed light), in illuminance or in the specular lobe. The estimate takes each
+ * of DIM of its unshadowed light), in illuminance or in the specular lobe; the light at P counts
+ * other_E, the illuminance of the rows not shaded here (cl_row_groups: coherence interpolates
+ * them), as when every row is shaded together. The estimate takes each
  * end's error at half of tol_x where most ends err by a quarter, so when it exceeds twice the
  * budget the rows with the largest shares are shaded again: as few as bring the others' sum
  * within half the budget, each with a visibility fine enough to bring its share to an equal part
@@ -1154,12 +1156,13 @@ static int share_component(const row_result *r, const double budget[2])
  * but more slowly where a narrow lobe's footprint lies within tol_x of one (line_light): a row
  * whose share is still above twice its part is shaded again, up to MAX_PASSES times. The rows
  * are refined rig by rig, pc set up again for each (rig_at_point). */
-static void refine_rows(point_ctx *pc, row_result *held, int n, cl_shade_stats *st)
+static void refine_rows(point_ctx *pc, row_result *held, int n, double other_E,
+                        cl_shade_stats *st)
 {
     shade_job *job = pc->job;
     double budget[2], share[MAX_HELD], total = 0.0;
     for (int k = 0; k < 2; k++) {
-        double light = 0.0, scale = 0.0;
+        double light = k == 0 ? other_E : 0.0, scale = 0.0;
         for (int i = 0; i < n; i++)
             light += held[i].light[k], scale += held[i].scale[k];
         budget[k] = job->set.tol * fmax(light, DIM * scale);
@@ -1273,11 +1276,12 @@ static double row_brightness(const cl_rig *rig, int row, const double P[3], cons
  * been shaded, each further row is held to DIM_ROWS_SHARE / n of the tolerance of L (its mean,
  * and its visible parts: shade_row's mean_err) where that is coarser than its own tolerance:
  * together they add at most DIM_ROWS_SHARE of the tolerance of P's light (L only grows), and a
- * row dimmer than L / n keeps few lines. The specular mean keeps the render's tolerance
- * (shade_row); the visibility's error estimate goes to refine_rows as any row's, weighed against
- * the same light. */
+ * row dimmer than L / n keeps few lines. L starts at other_E, the light of the rows coherence
+ * interpolates here, as if they had been shaded first. The specular mean keeps the render's
+ * tolerance (shade_row); the visibility's error estimate goes to refine_rows as any row's,
+ * weighed against the same light. */
 static void shade_dim_after(point_ctx *pc, row_result *held, const double *bright, int n,
-                            cl_shade_stats *st)
+                            double other_E, cl_shade_stats *st)
 {
     shade_job *job = pc->job;
     int order[MAX_HELD];
@@ -1287,7 +1291,7 @@ static void shade_dim_after(point_ctx *pc, row_result *held, const double *brigh
             order[j] = order[j - 1];
         order[j] = i;
     }
-    double lit = 0.0, tol = job->set.tol;
+    double lit = other_E, tol = job->set.tol;
     for (int j = 0; j < n; j++) {
         row_result *r = held + order[j];
         if (!rig_ready(pc, r->rig)) {
@@ -1364,14 +1368,15 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             }
             shade_row(job, rig, &pc.pr, job->set.tol, job->set.tol, 0.0, res, st);
             if (res == &one) {
-                refine_rows(&pc, res, 1, st);
+                refine_rows(&pc, res, 1, 0.0, st);
                 add_row(res, &E, spec, gE, gS);
             }
         }
     }
+    double other_E = g && g->other_E ? g->other_E[k] : 0.0;
     if (by_light)
-        shade_dim_after(&pc, held, brightness, nheld, st);
-    refine_rows(&pc, held, nheld, st);
+        shade_dim_after(&pc, held, brightness, nheld, other_E, st);
+    refine_rows(&pc, held, nheld, other_E, st);
     for (int i = 0; i < nheld; i++)
         add_row(&held[i], &E, spec, gE, gS);
     return E;
@@ -1530,6 +1535,10 @@ int cl_shade(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs, const cl_
         if (rc != CL_OK)
             return rc;
         need_v |= mi >= 0 && set->specular;
+        const double *other = groups ? groups->other_E : NULL;
+        if (other && !(other[k] >= 0.0 && isfinite(other[k])))
+            return cl_fail(err, errlen, CL_ERR_ARG, "point %lld: row groups' other_E %g is not a "
+                           "finite illuminance >= 0", (long long)k, other[k]);
     }
     if (need_v && !V)
         return cl_fail(err, errlen, CL_ERR_ARG, "cl_shade: specular needs view directions V");
@@ -1566,7 +1575,7 @@ typedef struct {
     const cl_image_samples *img;
     const cl_camera *cam;
     int32_t ngroups;
-    double *P, *N, *V, *E, *gE, *gS;
+    double *P, *N, *V, *E, *gE, *gS, *other_E;
     int32_t *mat, *self;
     int64_t cap;
     char *err;
@@ -1578,13 +1587,16 @@ static int image_buffers(image_shading *s, int64_t n)
     if (n <= s->cap)
         return 1;
     free(s->P), free(s->N), free(s->V), free(s->E), free(s->gE), free(s->gS);
-    free(s->mat), free(s->self);
+    free(s->mat), free(s->self), free(s->other_E);
     size_t g = (size_t)s->ngroups;
     s->P = malloc((size_t)n * 3 * sizeof(double)), s->N = malloc((size_t)n * 3 * sizeof(double));
     s->V = malloc((size_t)n * 3 * sizeof(double)), s->E = malloc((size_t)n * sizeof(double));
     s->gE = malloc((size_t)n * g * sizeof(double)), s->gS = malloc((size_t)n * g * sizeof(double));
     s->mat = malloc((size_t)n * sizeof(int32_t)), s->self = malloc((size_t)n * sizeof(int32_t));
-    s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self ? n : 0;
+    s->other_E = malloc((size_t)n * sizeof(double));
+    s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self && s->other_E
+                 ? n
+                 : 0;
     return s->cap > 0;
 }
 
@@ -1618,10 +1630,15 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
         memcpy(s->N + 3 * i, img->normal + 3 * at, 3 * sizeof(double));
         view_direction(s->cam, s->P + 3 * i, s->V + 3 * i);
         s->mat[i] = img->patch_material[p], s->self[i] = p;
+        /* the groups not asked for hold their light where coherence knows it (cl_coherence_shade):
+         * the rest of the light at P, which the shaded rows' tolerance is weighed against */
+        s->other_E[i] = 0.0;
+        for (int q = 0; q < G; q++)
+            s->other_E[i] += mask[i * G + q] ? 0.0 : out[2 * (i * G + q)];
     }
     shade_job job = s->job;
     cl_row_groups groups = *s->job.groups;
-    groups.mask = mask, groups.E = s->gE, groups.S = s->gS;
+    groups.mask = mask, groups.E = s->gE, groups.S = s->gS, groups.other_E = s->other_E;
     job.groups = &groups, job.pairs = progress;
     job.npoints = n, job.P = s->P, job.N = s->N, job.V = s->V, job.mat = s->mat;
     job.self_patch = s->self, job.E = s->E;
@@ -1792,5 +1809,6 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
 out:
     free(measure), free(surface), free(index), free(vals);
     free(s.P), free(s.N), free(s.V), free(s.E), free(s.gE), free(s.gS), free(s.mat), free(s.self);
+    free(s.other_E);
     return rc;
 }

@@ -107,7 +107,7 @@ class ShadeStats(_Counts):
 class RowGroups(C.Structure):
     _fields_ = [("ngroups", C.c_int32), ("nrows", C.c_int32), ("group", C.POINTER(C.c_int32)),
                 ("mask", C.POINTER(C.c_uint8)), ("E", C.POINTER(C.c_double)),
-                ("S", C.POINTER(C.c_double))]
+                ("S", C.POINTER(C.c_double)), ("other_E", C.POINTER(C.c_double))]
 
 
 class CoherenceGrid(C.Structure):
@@ -457,10 +457,10 @@ def material_array(materials):
     return arr
 
 
-def row_groups(group, ngroups, mask, E, S):
+def row_groups(group, ngroups, mask, E, S, other_E=None):
     """A RowGroups over the caller's arrays (kept alive by the caller)."""
     return RowGroups(ngroups=ngroups, nrows=len(group), group=ptr(group, _I32),
-                     mask=ptr(mask, _U8), E=ptr(E), S=ptr(S))
+                     mask=ptr(mask, _U8), E=ptr(E), S=ptr(S), other_E=ptr(other_E))
 
 
 def shade(scene, rigs, nrigs, mats, nmats, P, N, V, mat, self_patch, settings, E,
@@ -520,10 +520,12 @@ def point_light_visible(scene, P, N, self_patch, L, threads, out, on_progress=No
 
 def coherence(key, index, measure, groups, channels, tol, cell, threads, shade):
     """cl_coherence on the grid `key` (H, W) with the caller's exact shading, in this thread:
-    shade(ys, xs, mask, progress) returns the values (n, groups, channels) at samples (ys, xs) for
-    the groups where mask (n, groups) is set; progress is the library's Progress (done may be
-    raised as the shading goes). An exception from shade stops the refinement and is raised.
-    Returns (values (H, W, groups, channels) float32, CoherenceCounts)."""
+    shade(ys, xs, mask, progress, known) returns the values (n, groups, channels) at samples
+    (ys, xs) for the groups where mask (n, groups) is set; progress is the library's Progress
+    (done may be raised as the shading goes), known (n, groups, channels) the values the library
+    knows of the groups not asked for (shaded or interpolated; 0 where none). An exception from
+    shade stops the refinement and is raised. Returns (values (H, W, groups, channels) float32,
+    CoherenceCounts)."""
     H, W = key.shape
     key, index, measure = i32(key), i32(index), f64(measure)
     vals = np.zeros((H, W, groups, channels), np.float32)
@@ -536,8 +538,10 @@ def coherence(key, index, measure, groups, channels, tol, cell, threads, shade):
         try:
             ys, xs = (np.ctypeslib.as_array(a, (n,)).astype(np.intp) for a in (ys, xs))
             m = np.ctypeslib.as_array(mask, (n, groups)).astype(bool)
-            v = np.asarray(shade(ys, xs, m, progress.contents), np.float64)
-            np.ctypeslib.as_array(out, (n * groups * channels,))[:] = v.reshape(-1)
+            values = np.ctypeslib.as_array(out, (n * groups * channels,))
+            known = values.reshape(n, groups, channels).copy()
+            v = np.asarray(shade(ys, xs, m, progress.contents, known), np.float64)
+            values[:] = v.reshape(-1)
             return CL_OK
         except BaseException as e:  # raised once the library has stopped
             failure.append(e)

@@ -10,14 +10,18 @@ from ._clib import Cancelled
 
 
 def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=None,
-           cancel_event=None, threads=0):
+           cancel_event=None, threads=0, with_known=False):
     """Values (H, W, groups, channels), float32, at every sample of the grid, shaded or
     interpolated.
 
     key: (H, W) int array, the surface each sample sees (-1: nothing to shade, the value is 0).
     shade(iy, ix, mask, on_progress) returns the exact values (n, groups, channels) at samples
     (iy, ix) for the groups where mask (n, groups) is set (the others are ignored);
-    on_progress(done, total) is then called with the exact shading's progress (below).
+    on_progress(done, total) is then called with the exact shading's progress (below). With
+    with_known, shade(iy, ix, mask, on_progress, known) is also given the values (n, groups,
+    channels) of the groups not asked for where they are known, shaded or interpolated (0 where
+    not, and for the groups asked for): the rest of the light at each sample, which a shading
+    held to a tolerance of that light may weigh its own tolerance against.
     measure = (index, matrices) gives the quantities the error test is applied to: at sample
     (y, x), the matrix matrices[index[y, x]] (k x channels, k <= 4) times each group's values
     (default: every channel). They are linear in the values, so that interpolating the values
@@ -51,7 +55,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
         if on_progress and progress.total > 0:  # a call of total 0 is not shown (cl_coherence)
             on_progress(int(progress.done), int(progress.total))
 
-    def exact(ys, xs, mask, progress):
+    def exact(ys, xs, mask, progress, known):
         if cancel_event is not None and cancel_event.is_set():
             raise Cancelled("cancelled")
         report(progress)
@@ -61,7 +65,7 @@ def refine(key, shade, groups, channels, tol, cell, measure=None, on_progress=No
             progress.done = base + pairs * d // max(t, 1)
             report(progress)
 
-        v = shade(ys, xs, mask, part if on_progress else None)
+        v = shade(ys, xs, mask, part if on_progress else None, *([known] if with_known else []))
         return np.asarray(v, np.float64).reshape(len(ys), G, channels)
 
     vals, counts = _clib.coherence(key, index, mats, G, channels, tol, max(1, int(cell)),

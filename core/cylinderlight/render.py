@@ -130,14 +130,16 @@ def row_groups(rigs, limit=ROW_GROUPS):
 
 
 def shade_row_groups(cscene, scene, P, N, V, mat, self_patch, settings, group, ngroups, mask,
-                     on_progress=None, cancel_event=None):
+                     on_progress=None, cancel_event=None, other_E=None):
     """Each group's illuminance (n, ngroups) and specular lobe integral per unit k0 (n, ngroups)
     at the points, shaded only where mask (n, ngroups) is set (0 elsewhere); point lights not
-    included. Returns (E, S, stats)."""
+    included. other_E (n,): the illuminance of the groups not shaded at each point (known to the
+    caller), weighed with the shaded rows' light as the light at P. Returns (E, S, stats)."""
     n = len(P)
     gE, gS = np.zeros((n, ngroups)), np.zeros((n, ngroups))
     m8 = np.ascontiguousarray(mask, dtype=np.uint8)
-    groups = _clib.row_groups(group, ngroups, m8, gE, gS)
+    other = None if other_E is None else _clib.f64(np.broadcast_to(other_E, (n,)))
+    groups = _clib.row_groups(group, ngroups, m8, gE, gS, other)
     _, _, _, stats = _cl_shade(cscene, scene, P, N, V, mat, self_patch, settings, False, groups,
                                on_progress, cancel_event)
     return gE, gS, stats

@@ -121,6 +121,14 @@ def test_biquadratic_field_is_reproduced_on_any_grid_shape():
         assert counts["samples_shaded"] + counts["samples_interpolated"] == H * W
 
 
+def three_groups(ys, xs):
+    """Three groups of one channel: two smooth (biquadratic), one with a kink along x = 20.5."""
+    x, y = xs / 8.0, ys / 8.0
+    return np.stack([1 + 0.3 * x + 0.2 * y - 0.05 * x * y + 0.01 * x ** 2 * y ** 2,
+                     2 - 0.1 * x ** 2 + 0.4 * y,
+                     3 + np.abs(xs - 20.5) / 4.0], axis=1)[..., None]
+
+
 def test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic():
     """Three groups on a grid with a kink in one: every (sample, group) pair shaded keeps the
     exact value (float32), never one interpolated over it, and the pairs interpolated are the
@@ -128,22 +136,16 @@ def test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic():
     H, W = 33, 49
     key = np.zeros((H, W), int)
 
-    def truth(ys, xs):
-        x, y = xs / 8.0, ys / 8.0
-        return np.stack([1 + 0.3 * x + 0.2 * y - 0.05 * x * y + 0.01 * x ** 2 * y ** 2,
-                         2 - 0.1 * x ** 2 + 0.4 * y,
-                         3 + np.abs(xs - 20.5) / 4.0], axis=1)[..., None]
-
     asked = np.zeros((H, W, 3), bool)
 
     def shade(ys, xs, mask, progress):
         assert not (asked[ys, xs] & mask).any(), "a pair was shaded twice"
         asked[ys, xs] |= mask
-        return truth(ys, xs)
+        return three_groups(ys, xs)
 
     vals, counts = coherence.refine(key, shade, 3, 1, 1e-6, 16)
     Y, X = np.mgrid[0:H, 0:W]
-    ref = truth(Y.ravel(), X.ravel()).reshape(H, W, 3).astype(np.float32)
+    ref = three_groups(Y.ravel(), X.ravel()).reshape(H, W, 3).astype(np.float32)
     assert np.array_equal(vals[..., 0][asked], ref[asked])
     assert (~asked[..., :2]).sum() > 0.5 * H * W  # the smooth groups are mostly interpolated
     assert np.allclose(vals[..., :2, 0], ref[..., :2], rtol=1e-6, atol=1e-6)
@@ -152,6 +154,34 @@ def test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic():
     assert asked[:, 20:22, 2].any() and not asked[:, 20:22, 2].all()
     assert np.allclose(vals[..., 2, 0], ref[..., 2], rtol=3e-6, atol=0)
     assert counts["group_share_shaded"] == round(asked.mean(), 4)
+
+
+def test_the_shading_is_told_what_is_known_of_the_groups_it_is_not_asked_for():
+    """The grid of test_shaded_samples_keep_their_exact_values_and_others_the_biquadratic with
+    with_known: at each sample shaded, the groups not asked for come with their values where they
+    are known, shaded or interpolated (here the truth, the biquadratic being exact for the smooth
+    groups), else 0, and the groups asked for with 0; beside the kink, where only the kinked group
+    is shaded, the two smooth ones are known (the rest of the light a shading may weigh its
+    tolerance against)."""
+    H, W = 33, 49
+    key = np.zeros((H, W), int)
+
+    told = []
+
+    def shade(ys, xs, mask, progress, known):
+        assert known.shape == (len(ys), 3, 1) and np.all(known[mask] == 0)
+        other = ~mask[..., None] & (known != 0)
+        ref = three_groups(ys, xs)
+        assert np.allclose(known[other], ref[other], rtol=1e-6, atol=0)
+        alone = mask[:, 2] & ~mask[:, 0] & ~mask[:, 1]
+        told.append((alone & other[:, 0, 0] & other[:, 1, 0]).sum())
+        return ref
+
+    vals, _ = coherence.refine(key, shade, 3, 1, 1e-6, 16, with_known=True)
+    assert sum(told) > 2 * H, told  # the kinked group shaded alone beside its kink, many times
+    Y, X = np.mgrid[0:H, 0:W]
+    ref = three_groups(Y.ravel(), X.ravel()).reshape(H, W, 3)
+    assert np.allclose(vals[..., 0], ref, rtol=3e-6)
 
 
 def test_progress_follows_the_exact_shading_never_ahead_of_it():

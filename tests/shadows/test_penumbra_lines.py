@@ -381,6 +381,44 @@ def test_a_dim_row_beside_a_bright_one_takes_fewer_lines():
         cs.close()
 
 
+def test_a_row_shaded_where_coherence_knows_the_others_takes_fewer_lines():
+    """The dim row of test_a_dim_row_beside_a_bright_one_takes_fewer_lines shaded alone, its
+    group the only one marked (as coherence asks where it interpolates the bright one's), given
+    the bright row's light as other_E (cl_row_groups): held to a share of the tolerance of P's
+    whole light, it takes fewer lines than without, and stays within the tolerance of that light
+    of its dense reference; other_E 0 changes nothing."""
+    from cylinderlight.render import shade_row_groups
+
+    P, N = np.array([[0.2, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+    along = [[-3, 0.001, 1.0], [3, 0.001, 1.0], [3, 1.0, 1.0], [-3, 1.0, 1.0]]
+    sc, cs = board_scene([along], luminances=(10.0, 10000.0))
+    try:
+        dim, bright = sc.rigs
+        group, mask = np.array([0, 1], np.int32), np.array([[True, False]])
+        own, mat = np.array([-1], np.int32), np.array([-1], np.int32)
+        for tol in (1e-2, 1e-3):
+            settings = {"tolerance": tol, "threads": 1}
+            refs = [RowCase(sc, cs, rig, 0, P[0], N[0]).reference(tol)[0][0]
+                    for rig in (dim, bright)]
+            got = {}
+            for name, other in (("none", None), ("zero", 0.0), ("bright", refs[1])):
+                gE, _, st = shade_row_groups(cs, sc, P, N, N, mat, own, settings, group, 2, mask,
+                                             other_E=other)
+                assert gE[0, 1] == 0.0
+                got[name] = (gE[0, 0], st["shadow_lines"])
+            assert got["zero"] == got["none"], got
+            assert got["none"][1] > 3, got  # the step bisected to the dim row's own light
+            assert got["bright"][1] < got["none"][1], (tol, got)
+            assert abs(got["bright"][0] - refs[0]) <= tol * (refs[0] + refs[1]), (tol, got, refs)
+            assert abs(got["none"][0] - refs[0]) <= tol * refs[0], (tol, got, refs)
+        bad = np.array([np.nan])
+        with pytest.raises(_clib.CLibError, match="point 0: row groups' other_E nan"):
+            shade_row_groups(cs, sc, P, N, N, mat, own, {"threads": 1}, group, 2, mask,
+                             other_E=bad)
+    finally:
+        cs.close()
+
+
 def test_tubes_seen_whole_beside_a_partly_hidden_one():
     """A row of three tubes, a narrow board across the middle one hiding a part of it from every
     line: the outer tubes are seen whole by every line (their light is the unshadowed row's,
