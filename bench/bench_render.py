@@ -24,7 +24,8 @@ library, e.g. the one before a change, or another checkout's directory: its Pyth
 for a change on both sides of the boundary) in turn, each render in a process of its own, --runs
 times interleaved: the median times of both (wall, and the render process's CPU, less disturbed
 by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
-refined); written to build/bench/render_compare.json.
+refined); written to build/bench/render_compare.json, or with --no-shadows to
+build/bench/render_compare_no_shadows.json (the JSON says which: "shadows").
 
 --methods renders each scene with each shadow method (render.shadow_method: "pencil", the
 default, and "clip", the reference), interleaved run by run in this process: the median wall and
@@ -189,8 +190,10 @@ def compare_builds(args):
         row["cpu_ratio"] = row["this"]["cpu_s"] / row["other"]["cpu_s"]
         print(f"{'':<18} this / other: wall {row['total_ratio']:.3f}, CPU {row['cpu_ratio']:.3f}")
         rows.append(row)
-    _bench.write_json(args.output or os.path.join(_bench.OUT_DIR, "render_compare.json"),
-                      {"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows})
+    name = "render_compare_no_shadows.json" if args.no_shadows else "render_compare.json"
+    _bench.write_json(args.output or os.path.join(_bench.OUT_DIR, name),
+                      {"cpus": os.cpu_count(), "load_average": os.getloadavg(),
+                       "shadows": not args.no_shadows, "renders": rows})
 
 
 METHODS = ("pencil", "clip")

@@ -81,8 +81,9 @@ def render_no_shadows(d):
 def render_compare(d):
     """The change against another build, run for run in one session: what a slower or busier
     machine does to both sides cancels in the ratio."""
+    what = "full render" if d.get("shadows", True) else "render without shadows"
     for r in d["renders"]:
-        fig = (f"{r['scene'][:-5]} full render, {r['this']['size'][0]} x {r['this']['size'][1]}:"
+        fig = (f"{r['scene'][:-5]} {what}, {r['this']['size'][0]} x {r['this']['size'][1]}:"
                f" this build's CPU against the command's other build, interleaved")
         yield (fig, f"{ratio(r['cpu_ratio'])}x ({seconds(r['this']['cpu_s'])} against "
                f"{seconds(r['other']['cpu_s'])})", "", False)
@@ -242,6 +243,8 @@ SOURCES = [
      "render"),
     ("render_compare.json", render_compare, "bench/bench_render.py --compare OTHER_BUILD --runs 3",
      "render"),
+    ("render_compare_no_shadows.json", render_compare,
+     "bench/bench_render.py --compare OTHER_BUILD --runs 3 --no-shadows", "render"),
     ("error_vs_time.json", error_vs_time, "bench/error_vs_time.py", "tolerance"),
     ("point_error.json", point_error, "bench/bench_point_error.py", "tolerance"),
     ("visibility.json", visibility, "bench/bench_visibility.py", "visibility"),

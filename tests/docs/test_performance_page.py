@@ -67,14 +67,17 @@ def test_figures_dates_and_the_readme_block(tmp_path):
 
 
 def test_the_comparison_and_the_growth_rows():
-    """render_compare.json's rows give this build's CPU over the other's, shadows_growth.json's
-    the cost per point in order of the counts (not of the JSON's keys)."""
+    """render_compare.json's rows give this build's CPU over the other's (named a render without
+    shadows where the comparison ran without them), shadows_growth.json's the cost per point in
+    order of the counts (not of the JSON's keys)."""
     side = {"cpu_s": 30.0, "size": [400, 300]}
     d = {"renders": [{"scene": "linkrods_rows.json", "cpu_ratio": 0.75, "this": side,
                       "other": dict(side, cpu_s=40.0)}]}
     (fig, value, target, summary), = PAGE.render_compare(d)
     assert fig.startswith("linkrods_rows full render, 400 x 300") and target == ""
     assert value == "0.75x (30 s against 40 s)" and not summary
+    (fig, _, _, _), = PAGE.render_compare(dict(d, shadows=False))  # --no-shadows
+    assert fig.startswith("linkrods_rows render without shadows, 400 x 300"), fig
     g = {w: {n: {"us_per_point_all_rows": float(n)} for n in ("192", "12", "48")}
          for w in ("tubes", "patches")}
     rows = list(PAGE.shadows_growth(g))
