@@ -1631,10 +1631,11 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
         view_direction(s->cam, s->P + 3 * i, s->V + 3 * i);
         s->mat[i] = img->patch_material[p], s->self[i] = p;
         /* the groups not asked for hold their light where coherence knows it (cl_coherence_shade):
-         * the rest of the light at P, which the shaded rows' tolerance is weighed against */
+         * the rest of the light at P, which the shaded rows' tolerance is weighed against (an
+         * interpolated value may dip below none by the tolerance beside a shadow: none) */
         s->other_E[i] = 0.0;
         for (int q = 0; q < G; q++)
-            s->other_E[i] += mask[i * G + q] ? 0.0 : out[2 * (i * G + q)];
+            s->other_E[i] += mask[i * G + q] ? 0.0 : fmax(out[2 * (i * G + q)], 0.0);
     }
     shade_job job = s->job;
     cl_row_groups groups = *s->job.groups;
