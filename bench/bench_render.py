@@ -9,7 +9,8 @@ them how many samples image-space coherence shaded and how many it interpolated,
 
 --compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
 relative error of the interpolating render against it at lit pixels (illuminance and radiance:
-maximum, 99th percentile, RMSE): what coherence costs in accuracy.
+maximum, 99th percentile, RMSE): what coherence costs in accuracy; written to
+build/bench/render_exact.json (the timings of render.json stay those of renders alone).
 
 --by-object also renders once with the exact shading of each scene object timed apart (every
 call of the shading stage split by the object its samples see): where the time goes, per object,
@@ -92,7 +93,7 @@ def by_object(scene, **kw):
         patch, material = hits["patch"], sc.patches.material
         group, ngroups = render_module.row_groups(sc.rigs)
 
-        def shade(iy, ix, mask, report):
+        def shade(iy, ix, mask, report, known):
             P, N, p = hits["position"][iy, ix], hits["normal"][iy, ix], patch[iy, ix]
             if ccam.ortho:
                 V = np.tile(-np.array(ccam.forward[:]), (len(P), 1))
@@ -100,13 +101,16 @@ def by_object(scene, **kw):
                 V = np.array(ccam.eye[:])[None, :] - P
                 V /= np.linalg.norm(V, axis=1, keepdims=True)
             gE, gS = np.zeros((len(P), ngroups)), np.zeros((len(P), ngroups))
+            # the light of the groups not shaded, as cl_shade_image's (an interpolated value
+            # below none taken as none)
+            other_E = np.where(mask, 0.0, np.maximum(known[..., 0], 0.0)).sum(axis=1)
             which = obj[p]
             for o in np.unique(which):
                 s = which == o
                 t = time.perf_counter()
                 gE[s], gS[s], st = render_module.shade_row_groups(
                     cscene, sc, P[s], N[s], V[s], material[p[s]], p[s], settings, group,
-                    ngroups, mask[s])
+                    ngroups, mask[s], other_E=other_E[s])
                 rec = out.setdefault(scene.objects[o]["name"], {
                     "pairs_shaded": 0, "shading_s": 0.0, "rows_shadowed": 0, "shadow_lines": 0})
                 rec["shading_s"] += time.perf_counter() - t
@@ -124,7 +128,7 @@ def by_object(scene, **kw):
                          np.stack([rho.sum(axis=1) / np.pi, ks.sum(axis=1)], axis=1)], axis=1)
         coherence.refine(render_module.surface_image(sc.patches, patch), shade, ngroups, 2,
                          settings["tolerance"], settings["coherence_cell"], (index, mats),
-                         threads=settings["threads"])
+                         threads=settings["threads"], with_known=True)
         return real(cscene, sc, hits, ccam, settings, *a, **k)
 
     render_module.shade_samples = split
@@ -266,7 +270,8 @@ def main(argv=None):
         return compare_methods(args)
     shadows = False if args.no_shadows else None  # None: the scene's own setting
     args.output = args.output or os.path.join(
-        _bench.OUT_DIR, "render_no_shadows.json" if args.no_shadows else "render.json")
+        _bench.OUT_DIR, "render_no_shadows.json" if args.no_shadows else
+        "render_exact.json" if args.compare_exact else "render.json")
     rows = []
     print(f"{'scene':<18} {'size':>9} " + " ".join(f"{s:>10}" for s in STAGES)
           + "   (seconds, median of %d)" % args.runs)

@@ -70,6 +70,19 @@ def render(d, label, targets):
         yield fig, value, seconds(target) if target else "", True
 
 
+def render_exact(d):
+    """--compare-exact: what image-space coherence costs in accuracy, the image against the one
+    with every sample shaded."""
+    for r in d["renders"]:
+        e = r["error_vs_exact"]
+        yield (f"{r['scene'][:-5]} render, {size(r)}, tol {r['tolerance']:g}: image against "
+               f"every sample shaded, relative error at lit pixels, illuminance / radiance "
+               f"max (p99)",
+               f"{sci(e['illuminance']['max'])} ({sci(e['illuminance']['p99'])}) / "
+               f"{sci(e['radiance']['max'])} ({sci(e['radiance']['p99'])})",
+               f"{r['tolerance']:g}", False)
+
+
 def render_shadows(d):
     return render(d, "full render", FULL_RENDER_TARGETS)
 
@@ -246,6 +259,7 @@ SOURCES = [
     ("render_compare_no_shadows.json", render_compare,
      "bench/bench_render.py --compare OTHER_BUILD --runs 3 --no-shadows", "render"),
     ("error_vs_time.json", error_vs_time, "bench/error_vs_time.py", "tolerance"),
+    ("render_exact.json", render_exact, "bench/bench_render.py --compare-exact", "tolerance"),
     ("point_error.json", point_error, "bench/bench_point_error.py", "tolerance"),
     ("visibility.json", visibility, "bench/bench_visibility.py", "visibility"),
     ("cad_visibility.json", cad_visibility, "bench/bench_cad_visibility.py", "visibility"),

@@ -66,6 +66,18 @@ def test_figures_dates_and_the_readme_block(tmp_path):
     assert "`.venv/bin/python bench/bench_placement.py --repeat 3`" in out
 
 
+def test_the_coherence_error_rows():
+    """render_exact.json's rows (bench_render.py --compare-exact) give the image's error against
+    every sample shaded, held to the tolerance, and no timing."""
+    r = {"scene": "teapot_rows.json", "width": 640, "height": 480, "antialias": 2,
+         "tolerance": 1e-3, "median_s": {"total": 40.0}, "median_cpu_s": 80.0,
+         "error_vs_exact": {"illuminance": {"max": 0.0021, "p99": 0.00031},
+                            "radiance": {"max": 0.0019, "p99": 2e-4}}}
+    (fig, value, target, summary), = PAGE.render_exact({"renders": [r]})
+    assert fig.startswith("teapot_rows render, 640 x 480, aa 2, tol 0.001: image against")
+    assert value == "0.0021 (0.00031) / 0.0019 (0.0002)" and target == "0.001" and not summary
+
+
 def test_the_comparison_and_the_growth_rows():
     """render_compare.json's rows give this build's CPU over the other's (named a render without
     shadows where the comparison ran without them), shadows_growth.json's the cost per point in
