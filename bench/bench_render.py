@@ -10,7 +10,8 @@ them how many samples image-space coherence shaded and how many it interpolated,
 --compare-exact also renders once with every sample shaded (coherence cell 1) and prints the
 relative error of the interpolating render against it at lit pixels (illuminance and radiance:
 maximum, 99th percentile, RMSE): what coherence costs in accuracy; written to
-build/bench/render_exact.json (the timings of render.json stay those of renders alone).
+build/bench/render_exact.json, with or without --no-shadows (the timings of render.json and
+render_no_shadows.json stay those of renders alone).
 
 --by-object also renders once with the exact shading of each scene object timed apart (every
 call of the shading stage split by the object its samples see): where the time goes, per object,
@@ -270,8 +271,8 @@ def main(argv=None):
         return compare_methods(args)
     shadows = False if args.no_shadows else None  # None: the scene's own setting
     args.output = args.output or os.path.join(
-        _bench.OUT_DIR, "render_no_shadows.json" if args.no_shadows else
-        "render_exact.json" if args.compare_exact else "render.json")
+        _bench.OUT_DIR, "render_exact.json" if args.compare_exact else
+        "render_no_shadows.json" if args.no_shadows else "render.json")
     rows = []
     print(f"{'scene':<18} {'size':>9} " + " ".join(f"{s:>10}" for s in STAGES)
           + "   (seconds, median of %d)" % args.runs)

@@ -75,7 +75,8 @@ def render_exact(d):
     with every sample shaded."""
     for r in d["renders"]:
         e = r["error_vs_exact"]
-        yield (f"{r['scene'][:-5]} render, {size(r)}, tol {r['tolerance']:g}: image against "
+        what = "render" if r.get("shadows", True) else "render without shadows"
+        yield (f"{r['scene'][:-5]} {what}, {size(r)}, tol {r['tolerance']:g}: image against "
                f"every sample shaded, relative error at lit pixels, illuminance / radiance "
                f"max (p99)",
                f"{sci(e['illuminance']['max'])} ({sci(e['illuminance']['p99'])}) / "

@@ -265,9 +265,10 @@ typedef struct {
     double *E;             /* npoints x ngroups: the group's illuminance (lux), or NULL */
     double *S;             /* npoints x ngroups: its specular lobe integral per unit k0, or NULL */
     const double *other_E; /* npoints: the illuminance (>= 0) of the rows of the groups not
-                              marked there (interpolated by the caller), weighed with the marked
-                              rows' light as the light at the point (shade.c, shade_point);
-                              NULL: none */
+                              marked there, as far as the caller knows it (interpolated or shaded
+                              before), weighed with the marked rows' light as the light at the
+                              point (shade.c, shade_point); NULL: none. cl_shade_image sets its
+                              own from coherence's values */
 } cl_row_groups;
 
 /* For point k: position P[3k..], unit normal N[3k..] (facing the viewer, or the receiver side),

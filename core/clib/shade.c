@@ -1142,9 +1142,11 @@ static int share_component(const row_result *r, const double budget[2])
 
 /* The visibility's share of the error of the point's light: each row's estimate, summed over the
  * rows of every rig (held[0..n-1]), in units of the budget, the tolerance of the light at P (or
- * of DIM of its unshadowed light), in illuminance or in the specular lobe; the light at P counts
- * other_E, the illuminance of the rows not shaded here (cl_row_groups: coherence interpolates
- * them), as when every row is shaded together. The estimate takes each
+ * of DIM of its unshadowed light), in illuminance or in the specular lobe. The illuminance's
+ * counts other_E, the light of the rows not shaded here (cl_row_groups: known to coherence,
+ * interpolated or shaded in an earlier call), as when every row is shaded together; where a
+ * sample's rows are shaded in k calls each call is held so, and their errors may add to k
+ * budgets (an estimate, as coherence's test is). The estimate takes each
  * end's error at half of tol_x where most ends err by a quarter, so when it exceeds twice the
  * budget the rows with the largest shares are shaded again: as few as bring the others' sum
  * within half the budget, each with a visibility fine enough to bring its share to an equal part
@@ -1277,9 +1279,9 @@ static double row_brightness(const cl_rig *rig, int row, const double P[3], cons
  * and its visible parts: shade_row's mean_err) where that is coarser than its own tolerance:
  * together they add at most DIM_ROWS_SHARE of the tolerance of P's light (L only grows), and a
  * row dimmer than L / n keeps few lines. L starts at other_E, the light of the rows coherence
- * interpolates here, as if they had been shaded first. The specular mean keeps the render's
- * tolerance (shade_row); the visibility's error estimate goes to refine_rows as any row's,
- * weighed against the same light. */
+ * knows here (interpolated, or shaded in an earlier call), as if they had been shaded first.
+ * The specular mean keeps the render's tolerance (shade_row); the visibility's error estimate
+ * goes to refine_rows as any row's, weighed against the same light. */
 static void shade_dim_after(point_ctx *pc, row_result *held, const double *bright, int n,
                             double other_E, cl_shade_stats *st)
 {

@@ -76,6 +76,8 @@ def test_the_coherence_error_rows():
     (fig, value, target, summary), = PAGE.render_exact({"renders": [r]})
     assert fig.startswith("teapot_rows render, 640 x 480, aa 2, tol 0.001: image against")
     assert value == "0.0021 (0.00031) / 0.0019 (0.0002)" and target == "0.001" and not summary
+    (fig, _, _, _), = PAGE.render_exact({"renders": [dict(r, shadows=False)]})
+    assert fig.startswith("teapot_rows render without shadows, 640 x 480"), fig
 
 
 def test_the_comparison_and_the_growth_rows():

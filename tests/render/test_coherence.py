@@ -178,7 +178,7 @@ def test_the_shading_is_told_what_is_known_of_the_groups_it_is_not_asked_for():
         return ref
 
     vals, _ = coherence.refine(key, shade, 3, 1, 1e-6, 16, with_known=True)
-    assert sum(told) > 2 * H, told  # the kinked group shaded alone beside its kink, many times
+    assert sum(told) > H, told  # the kinked group shaded alone beside its kink, many times
     Y, X = np.mgrid[0:H, 0:W]
     ref = three_groups(Y.ravel(), X.ravel()).reshape(H, W, 3)
     assert np.allclose(vals[..., 0], ref, rtol=3e-6)

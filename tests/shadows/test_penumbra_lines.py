@@ -410,11 +410,43 @@ def test_a_row_shaded_where_coherence_knows_the_others_takes_fewer_lines():
             assert got["none"][1] > 3, got  # the step bisected to the dim row's own light
             assert got["bright"][1] < got["none"][1], (tol, got)
             assert abs(got["bright"][0] - refs[0]) <= tol * (refs[0] + refs[1]), (tol, got, refs)
+            # eased by at most DIM_ROWS_SHARE (1/4) of the tolerance of the rest of the light
+            assert abs(got["bright"][0] - refs[0]) <= tol * (refs[0] + 0.25 * refs[1])
             assert abs(got["none"][0] - refs[0]) <= tol * refs[0], (tol, got, refs)
-        bad = np.array([np.nan])
-        with pytest.raises(_clib.CLibError, match="point 0: row groups' other_E nan"):
-            shade_row_groups(cs, sc, P, N, N, mat, own, {"threads": 1}, group, 2, mask,
-                             other_E=bad)
+        for bad in (np.nan, -1.0, np.inf):
+            with pytest.raises(_clib.CLibError, match="point 0: row groups' other_E"):
+                shade_row_groups(cs, sc, P, N, N, mat, own, {"threads": 1}, group, 2, mask,
+                                 other_E=np.array([bad]))
+    finally:
+        cs.close()
+
+
+def test_a_row_seen_through_a_slit_is_refined_unless_the_rest_of_the_light_outshines_it():
+    """P sees its row only through a slit 2 cm wide across the tubes: the visibility's error
+    estimate is large against the row's light, and refine_rows shades it again. Given a thousand
+    times that light as other_E (the rows coherence interpolates at P), the row's estimate is
+    weighed against the whole light, and it is not refined; it stays within the tolerance of the
+    whole light of its dense reference."""
+    from cylinderlight.render import shade_row_groups
+
+    P, N = np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+    boards = [[[-3, -1, 1.0], [0.0, -1, 1.0], [0.0, 1, 1.0], [-3, 1, 1.0]],
+              [[0.02, -1, 1.0], [3, -1, 1.0], [3, 1, 1.0], [0.02, 1, 1.0]]]
+    sc, cs = board_scene(boards)
+    try:
+        group, mask = np.array([0], np.int32), np.array([[True]])
+        own, mat = np.array([-1], np.int32), np.array([-1], np.int32)
+        tol = 1e-3
+        ref = RowCase(sc, cs, sc.rigs[0], 0, P[0], N[0]).reference(tol)[0][0]
+        got = {}
+        for name, other in (("alone", None), ("outshone", 1000.0 * ref)):
+            gE, _, st = shade_row_groups(cs, sc, P, N, N, mat, own, {"tolerance": tol,
+                                         "threads": 1}, group, 1, mask, other_E=other)
+            got[name] = (gE[0, 0], st["rows_refined"], st["line_nodes"])
+        assert got["alone"][1] >= 1 and got["outshone"][1] == 0, got
+        assert got["outshone"][2] < got["alone"][2], got
+        assert abs(got["alone"][0] - ref) <= tol * ref, (got, ref)
+        assert abs(got["outshone"][0] - ref) <= tol * 1001.0 * ref, (got, ref)
     finally:
         cs.close()
 
