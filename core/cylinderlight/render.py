@@ -129,6 +129,15 @@ def row_groups(rigs, limit=ROW_GROUPS):
     return _clib.i32(np.arange(nrows) * ngroups // max(nrows, 1)), ngroups
 
 
+def image_group_limit(settings):
+    """At most how many groups of rows image-space coherence keeps apart in a render (row_groups):
+    with shadows ROW_GROUPS, as each row has its own shadow edges; without them one, as the
+    unshadowed rows are cheap to shade and change at few places (their horizons and highlights),
+    so that keeping them apart costs more in the error test, the fill and memory (a value per
+    group and sample) than the rows it leaves unshaded save (bench/bench_render.py --no-shadows)."""
+    return ROW_GROUPS if settings["shadows"] else 1
+
+
 def shade_row_groups(cscene, scene, P, N, V, mat, self_patch, settings, group, ngroups, mask,
                      on_progress=None, cancel_event=None, other_E=None):
     """Each group's illuminance (n, ngroups) and specular lobe integral per unit k0 (n, ngroups)
@@ -175,7 +184,7 @@ def shade_samples(cscene, scene, hits, ccam, settings, aa, on_progress=None, can
     coherence counts."""
     patch = hits["patch"]
     hit = patch >= 0
-    group, ngroups = row_groups(scene.rigs)
+    group, ngroups = row_groups(scene.rigs, image_group_limit(settings))
     extra = None
     if scene.point_lights:
         extra = np.zeros(patch.shape)
@@ -236,7 +245,8 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
     samples = cam["width"] * cam["height"] * aa * aa
     work = (f"{cam['width']} x {cam['height']} pixels at antialias {aa} (camera.width, "
             "camera.height, render.antialias)")
-    groups = ROW_GROUPS if scene.tunnels else row_groups(scene.rigs)[1]
+    limit = image_group_limit(settings)
+    groups = limit if scene.tunnels else row_groups(scene.rigs, limit)[1]
     check_memory(cam["width"] * cam["height"] * aa * aa *
                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "

@@ -277,6 +277,29 @@ def test_render_with_coherence_matches_every_sample_shaded(tol):
     assert coh.report["shading_stats"]["points"] >= c["samples_shaded"]
 
 
+@pytest.mark.parametrize("tol", [1e-2, 1e-3])
+def test_render_without_shadows_matches_every_sample_shaded(tol):
+    """The preview (render.shadows off), whose rows coherence refines as one group: a glossy floor
+    and box under three rows, each row with its own highlight on the floor and its own horizon on
+    the box's sides, within the tolerance (1.5 tol: an estimate) of the render that shades every
+    sample at every lit pixel, in illuminance and radiance, from fewer samples."""
+    lamps = [rig(rows=3, pitch=0.4, origin=(-1.5, 0.4, 1.5), tubes=2, length=1.4, gap=0.2)]
+    d = scene_dict(lamps, [FLOOR, BOX], camera=dict(CAM, width=128, height=96),
+                   materials={"m": {"diffuse": 0.3, "specular": 0.2, "exponent": 200}},
+                   render={"antialias": 2, "tolerance": tol, "shadows": False})
+    coh = render(make_scene(d), coherence_cell=32)
+    ref = render(make_scene(d), coherence_cell=1)
+    assert coh.report["settings"]["shadows"] is False
+    for ch in ("illuminance.Y", "R"):
+        a, b = coh.channels[ch].astype(float), ref.channels[ch].astype(float)
+        lit = np.isfinite(b) & (b > 1e-3 * np.nanmax(b))
+        rel = np.abs(a - b)[lit] / b[lit]
+        assert rel.max() <= 1.5 * tol, (ch, rel.max())
+    assert np.nanmax(ref.channels["specular.R"]) > 0.1 * np.nanmax(ref.channels["R"])
+    assert coh.report["coherence"]["samples_shaded"] < 0.5 * ref.report["coherence"][
+        "samples_shaded"]
+
+
 def test_groups_are_refined_only_along_their_own_edges():
     """Two groups of light, each with a kink of its own (a shadow edge of one row, of another
     across it, both oblique to the grid, so that the cells about them are quartered): refined apart, each group is shaded again only near its own kink, so fewer
