@@ -18,8 +18,9 @@ call of the shading stage split by the object its samples see): where the time g
 as exactly shaded (sample, row group) pairs and wall seconds.
 
 --no-shadows renders without the shadow stage (render.shadows off): what the rest of the renderer
-(visibility, unshadowed light and specular, coherence, the combine) costs; written to
-build/bench/render_no_shadows.json.
+(visibility, unshadowed light and specular, coherence, the combine) costs, the interactive preview;
+each scene at its own size and, unless --width/--height are given, at half its width and height
+too (the preview's two targets); written to build/bench/render_no_shadows.json.
 
 --compare LIB renders each scene with this checkout's build and with LIB (another build of the C
 library, e.g. the one before a change, or another checkout's directory: its Python and its build,
@@ -248,6 +249,16 @@ def compare_methods(args):
                       {"cpus": os.cpu_count(), "load_average": os.getloadavg(), "renders": rows})
 
 
+def sizes(args):
+    """(scene path, width, height) of each render to time: the sizes given, or the scene's own
+    (None), and without shadows also half of the scene's width and height, unless given."""
+    for path in args.scenes:
+        yield path, args.width, args.height
+        if args.no_shadows and args.width is None and args.height is None:
+            cam = load_scene(path).camera
+            yield path, cam["width"] // 2, cam["height"] // 2
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=DEFAULT)
@@ -276,12 +287,12 @@ def main(argv=None):
     rows = []
     print(f"{'scene':<18} {'size':>9} " + " ".join(f"{s:>10}" for s in STAGES)
           + "   (seconds, median of %d)" % args.runs)
-    for path in args.scenes:
+    for path, width, height in sizes(args):
         scene = load_scene(path)
         times, cpu = [], []
         for _ in range(max(1, args.runs)):
             res, _, c = _bench.timed(lambda: render(
-                scene, width=args.width, height=args.height, tolerance=args.tolerance,
+                scene, width=width, height=height, tolerance=args.tolerance,
                 coherence_cell=args.coherence_cell, shadows=shadows))
             times.append(res.report["time_s"])
             cpu.append(c)
@@ -300,7 +311,7 @@ def main(argv=None):
               f"   shaded {c['samples_shaded']}, interpolated {c['samples_interpolated']}, "
               f"row-group pairs shaded {100 * c['group_share_shaded']:.1f} %")
         if args.compare_exact:
-            exact = render(scene, width=args.width, height=args.height,
+            exact = render(scene, width=width, height=height,
                            tolerance=args.tolerance, coherence_cell=1, shadows=shadows)
             row["exact_total_s"] = exact.report["time_s"]["total"]
             row["error_vs_exact"] = error_vs_exact(res, exact)
@@ -308,7 +319,7 @@ def main(argv=None):
                   ", ".join(f"{k} max {v['max']:.2e} p99 {v['p99']:.2e} rmse {v['rmse']:.2e}"
                             for k, v in row["error_vs_exact"].items()))
         if args.by_object:
-            row["by_object"] = by_object(scene, width=args.width, height=args.height,
+            row["by_object"] = by_object(scene, width=width, height=height,
                                          tolerance=args.tolerance,
                                          coherence_cell=args.coherence_cell, shadows=shadows)
             for name, rec in row["by_object"].items():
