@@ -65,6 +65,10 @@ class Jet:
         return self, Jet.constant(other, self.order, np.broadcast(self.value, other).shape)
 
     def __add__(self, other):
+        if not isinstance(other, Jet) and np.shape(other) in ((), self.value.shape):
+            c = self.c.copy()  # a constant changes the value alone
+            c[0, 0] += other
+            return Jet(c, self.order)
         a, b = self._pair(other)
         return Jet(a.c + b.c, a.order)
 
@@ -84,6 +88,8 @@ class Jet:
             return Jet(self.c * np.asarray(other, dtype=np.float64), self.order)
         a, b = self._pair(other)
         k = a.order
+        if k == 0:  # values only (a render's stripe channel): the product table's one term
+            return Jet(a.c * b.c, 0)
         p, q, r, s, gather = _product_table(k)
         terms = a.c[p, q] * b.c[r, s]  # every product a[p, q] b[i - p, j - q], i + j <= k
         shape = terms.shape[1:]

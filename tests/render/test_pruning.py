@@ -40,16 +40,17 @@ def test_no_specular_material_skips_specular():
 def test_no_occluder_in_pyramid_skips_shadow_work():
     """A box beside the floor, outside every pyramid from the visible points to the rig: the render
     with shadows equals the render without, and the report counts every (point, row) pair as
-    unshadowed, none shadowed."""
+    unshadowed, none shadowed. Every sample is shaded: coherence keeps the rows apart with shadows
+    and together without them, which changes the float32 rounding of their sum, no more."""
     box = {"box": {"min": [3.0, 3.0, 0.0], "max": [3.2, 3.2, 0.2]}, "material": "m"}
     lamps = [rig(rows=3, pitch=0.3, origin=(-1.5, 0.3, 2.0))]
     cam = dict(CAM, fov_y_deg=25)
     s = make_scene(scene_dict(lamps, [FLOOR, box], camera=cam, render=SETTINGS))
-    on, off = render(s, shadows=True), render(s, shadows=False)
+    on, off = (render(s, shadows=shadows, coherence_cell=1) for shadows in (True, False))
     st = on.report["shading_stats"]
     assert st["rows_shadowed"] == 0 and st["rows_unshadowed"] > 0
     assert on.report["left_out"]["rows_wholly_visible_shadow_test_passed"] == st["rows_unshadowed"]
-    assert same_image(on, off)
+    assert same_image(on, off, rtol=1e-6)
 
 
 def test_rig_behind_tangent_plane_is_skipped():
