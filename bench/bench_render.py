@@ -27,8 +27,8 @@ library, e.g. the one before a change, or another checkout's directory: its Pyth
 for a change on both sides of the boundary) in turn, each render in a process of its own, --runs
 times interleaved: the median times of both (wall, and the render process's CPU, less disturbed
 by other work on a shared machine), their ratios, and the work counts of both (shadow lines, rows
-refined); written to build/bench/render_compare.json, or with --no-shadows to
-build/bench/render_compare_no_shadows.json (the JSON says which: "shadows").
+refined); written to build/bench/render_compare.json, or with --no-shadows (at the preview's two
+sizes, as above) to build/bench/render_compare_no_shadows.json (the JSON says which: "shadows").
 
 --methods renders each scene with each shadow method (render.shadow_method: "pencil", the
 default, and "clip", the reference), interleaved run by run in this process: the median wall and
@@ -146,14 +146,16 @@ def compare_builds(args):
     render (a build is loaded once per process), the two interleaved run by run."""
     this = os.path.join(_bench.ROOT, "core", "cylinderlight", "lib", "libcylinderlight.so")
     opts = [f"--{k.replace('_', '-')}={v}" for k, v in
-            (("width", args.width), ("height", args.height), ("tolerance", args.tolerance),
-             ("coherence_cell", args.coherence_cell)) if v is not None]
+            (("tolerance", args.tolerance), ("coherence_cell", args.coherence_cell))
+            if v is not None]
     if args.no_shadows:
         opts.append("--no-shadows")
     rows = []
     print(f"{'scene':<18} {'build':<6} {'total s':>8} {'shading s':>10} {'CPU s':>8} "
           f"{'lines':>10} {'refined':>8}   (median of {args.runs}, interleaved)")
-    for path in args.scenes:
+    for path, width, height in sizes(args):
+        # each render of one size, given (a build's script renders one size then)
+        size = [f"--{k}={v}" for k, v in (("width", width), ("height", height)) if v is not None]
         runs = {"this": [], "other": []}
         with tempfile.TemporaryDirectory() as tmp:
             out = os.path.join(tmp, "r.json")
@@ -167,7 +169,7 @@ def compare_builds(args):
                     env = dict(os.environ, CYLINDERLIGHT_LIB=os.path.abspath(lib))
                     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     subprocess.run([sys.executable, script, path, "--runs", "1", "--output", out]
-                                   + opts, env=env, check=True, stdout=subprocess.DEVNULL)
+                                   + opts + size, env=env, check=True, stdout=subprocess.DEVNULL)
                     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     with open(out) as f:
                         runs[key].append(json.load(f)["renders"][0])
@@ -251,12 +253,18 @@ def compare_methods(args):
 
 def sizes(args):
     """(scene path, width, height) of each render to time: the sizes given, or the scene's own
-    (None), and without shadows also half of the scene's width and height, unless given."""
+    (None), and without shadows the scene's own size and half its width and height (the
+    preview's two targets), unless a size is given."""
     for path in args.scenes:
-        yield path, args.width, args.height
-        if args.no_shadows and args.width is None and args.height is None:
-            cam = load_scene(path).camera
-            yield path, cam["width"] // 2, cam["height"] // 2
+        if not args.no_shadows or args.width is not None or args.height is not None:
+            yield path, args.width, args.height
+            continue
+        with open(path) as f:
+            cam = json.load(f).get("camera", {})
+        w, h = cam.get("width"), cam.get("height")
+        yield path, w, h
+        if w and h:
+            yield path, w // 2, h // 2
 
 
 def main(argv=None):
