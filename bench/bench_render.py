@@ -93,7 +93,8 @@ def by_object(scene, **kw):
 
     def split(cscene, sc, hits, ccam, settings, *a, **k):
         patch, material = hits["patch"], sc.patches.material
-        group, ngroups = render_module.row_groups(sc.rigs)
+        group, ngroups = render_module.row_groups(sc.rigs,
+                                                  render_module.image_group_limit(settings))
 
         def shade(iy, ix, mask, report, known):
             P, N, p = hits["position"][iy, ix], hits["normal"][iy, ix], patch[iy, ix]
