@@ -7,8 +7,9 @@
    stage on one thread (with minus without, median of 3 runs) on a fixed subset of the samples;
    --compare LIB measures another build of the library (e.g. the one before a change) on the same
    points in a subprocess and prints both figures and their ratio. Where the work goes (work()):
-   candidates and lines per row whose lines were tested, sub-patches examined per line, and the
-   rows bisected past three lines with their share of the lines.
+   candidates and lines per row whose lines were tested, sub-patches examined per line and how
+   those examinations ended (split, leaves, hidden already, outside), and the rows bisected past
+   three lines with their share of the lines.
 2. Per call: cl_row_visible over a random subset of those (sample, row) pairs, one thread, at the
    scene's tolerance and at 1e-4: mean time (over all pairs, over those settled and the rest), and
    the share of pairs the hierarchy settles without Bezier clipping (the patches' and their stored
@@ -63,11 +64,17 @@ def work(st):
     """Where the shadow stage's work goes, from cl_shade's counts: per row whose lines were
     tested, its candidates and lines; per line, the sub-patches examined; and the rows whose mean
     across the width took more than three lines (bisected, most often at a step where an
-    occluder's edge runs along the tubes) with their share of the lines."""
+    occluder's edge runs along the tubes) with their share of the lines. Per line too, how the
+    examinations ended: split (the refinements), leaves (their chords in the hidden part), hidden
+    (nothing still open that they could hide: the inner union culled them) and outside (the
+    line's wedge, one side of its plane, next to P)."""
     rows, lines = max(st["rows_tested"], 1), max(st["shadow_lines"], 1)
+    ended = {k: st[f"line_{k}"] / lines for k in ("splits", "leaves", "hidden")}
+    ended["outside"] = st["line_nodes"] / lines - sum(ended.values())
     return {"candidates_per_row": st["row_candidates"] / rows,
             "lines_per_row": st["shadow_lines"] / rows,
             "examinations_per_line": st["line_nodes"] / lines,
+            "ended_per_line": ended,
             "rows_bisected_share": st["rows_bisected"] / rows,
             "bisected_lines_share": st["bisected_lines"] / lines}
 
@@ -329,6 +336,8 @@ def main():
               f"{w['lines_per_row']:.2f} lines each, {w['examinations_per_line']:.1f} sub-patches "
               f"examined per line; {100 * w['rows_bisected_share']:.1f} % of those rows bisected "
               f"past 3 lines, with {100 * w['bisected_lines_share']:.1f} % of the lines")
+        print("  per line, the examinations " + ", ".join(
+            f"{k} {v:.1f}" for k, v in w["ended_per_line"].items()))
         print(f"  per sample (1 thread, {sample['points']} samples, median of 3): "
               f"{sample['us_per_sample']:.1f} us CPU of shadows "
               f"({sample['us_per_sample_with_shadows']:.1f} with, "

@@ -157,6 +157,12 @@ def shadows(d):
         if "per_sample" in r:
             yield (f"{name} shadow stage, CPU per sample (1 thread)",
                    micro(r["per_sample"]["us_per_sample"]), "", False)
+        ended = r.get("shadow_stage", {}).get("work", {}).get("ended_per_line")
+        if ended:
+            yield (f"{name} shadow stage, sub-patches examined per line that were split / "
+                   "leaves / hidden already / outside",
+                   " / ".join(f"{ended[k]:.1f}" for k in ("splits", "leaves", "hidden", "outside")),
+                   "", False)
 
 
 def specular(d):

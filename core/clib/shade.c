@@ -270,7 +270,8 @@ typedef struct {
     double error[2];            /* the largest error estimate of the lines' light (line_light) */
     double gap_error[2], widest; /* the closed gaps' share of error (both components), the
                                   * widest gap closed */
-    int64_t lines, nodes;       /* lines tested, the sub-patches they examined */
+    int64_t lines;              /* lines tested */
+    cl_walk_counts walked;      /* what their walks did, summed (shadow.h) */
     cl_shadow_sector sector;    /* where each line starts from the previous (shadow.h) */
     /* the end arcs (cl_end_arc_correction), while the diffuse mean is taken (arcs): per line,
      * its offset and where its list of the tube ends it does not see starts in arc_ends (ends
@@ -638,13 +639,15 @@ static int line_light(void *ctx, double t, double out[2])
         niv = tracked_parts(c, p, t, iv, closed);
         c->tracked_lines++;
     } else {
-        int64_t nodes;
+        cl_walk_counts w;
         niv = cl_line_visible_hint(c->job->scene, c->rig, c->row, dy, dz, pr->P, pr->N, pr->self,
-                                   c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV, &nodes, pr->hint,
+                                   c->vis_tol, pr->cand, pr->ncand, iv, MAX_IV, &w, pr->hint,
                                    closed, c->job->set.shadow_method, &c->sector);
         if (niv < 0)
             return niv;
-        c->lines++, c->nodes += nodes;
+        c->lines++;
+        c->walked.examined += w.examined, c->walked.split += w.split;
+        c->walked.leaf += w.leaf, c->walked.hidden += w.hidden;
         niv = drop_slivers(iv, niv, pr->x0, pr->x1);
         snap_tube_ends(c->rig, iv, niv);
     }
@@ -912,7 +915,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     row_lines c;
     c.job = job, c.rig = rig, c.row = row, c.spec_row = spec_row, c.pr = pr, c.vis_tol = vis_tol;
     c.tol_x = cl_shadow_tol_x(rig, vis_tol);
-    c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = c.nodes = 0;
+    c.niv_prev = -1, c.cur = 0, c.light[0] = c.light[1] = 0.0, c.whole = 1, c.lines = 0;
+    c.walked = (cl_walk_counts){0, 0, 0, 0};
     c.end_error[0] = c.end_error[1] = 0.0, c.spec_lo = INFINITY, c.spec_hi = -INFINITY;
     c.error[0] = c.error[1] = c.gap_error[0] = c.gap_error[1] = c.widest = 0.0;
     c.arcs = 0, c.arc_at = c.arc_buf, c.arc_ends = c.ends_buf, c.narc = c.nends = 0;
@@ -1000,7 +1004,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     }
     st->shadow_lines += c.lines;
     st->tracked_lines += c.tracked_lines;
-    st->line_nodes += c.nodes;
+    st->line_nodes += c.walked.examined, st->line_splits += c.walked.split;
+    st->line_leaves += c.walked.leaf, st->line_hidden += c.walked.hidden;
     if (c.lines > 0)
         st->rows_tested++, st->row_candidates += c.pr->cand ? c.pr->ncand : job->scene->npatches;
     if (c.lines > 3 && job->set.penumbra_lines == 0) /* the adaptive mean's least is three */
@@ -1227,7 +1232,8 @@ static void refine_rows(point_ctx *pc, row_result *held, int n, double other_E,
             st->shadow_lines += again.shadow_lines;
             st->tracked_lines += again.tracked_lines;
             st->rows_tested += again.rows_tested, st->row_candidates += again.row_candidates;
-            st->line_nodes += again.line_nodes;
+            st->line_nodes += again.line_nodes, st->line_splits += again.line_splits;
+            st->line_leaves += again.line_leaves, st->line_hidden += again.line_hidden;
             st->rows_bisected += again.rows_bisected;
             st->bisected_lines += again.bisected_lines;
             st->rows_refined++;

@@ -184,6 +184,7 @@ typedef struct {
     plane tri[5];    /* the wedge: X' >= xa, X' <= xb, Z <= z0, front of the tangent plane, Z > 0 */
     cover cv;
     int64_t nodes;
+    int64_t splits, leaves, hidden; /* how the examinations ended (cl_walk_counts) */
     cl_self_hint *hint; /* P's parameters on its own patch, shared by the lines of a point */
     /* CL_SHADOW_PENCIL: the sub-patches that need Bezier clipping wait (up to MAX_DEFER) until
      * every candidate's coarse crossings are in the cover */
@@ -1646,14 +1647,22 @@ static int resume(line_ctx *c, const deferred *w, node *stack)
         const cl_occ_node *tn = c->s->occ->node + w->nd.tn;
         double bl, bh;
         if (box_projection(c, tn->lo, tn->hi, &bl, &bh) &&
-            (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0))
+            (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0)) {
+            c->hidden++;
             return 0;
+        }
     }
     double open;
-    if (!still_open(c, w->lo, w->hi, w->sine, &open) ||
-        settled(c, &w->nd, w->zmin, w->lo, w->hi, open, w->flat, w->simple, w->inside, w->nch,
-                w->alo, w->ahi))
+    if (!still_open(c, w->lo, w->hi, w->sine, &open)) {
+        c->hidden++;
         return 0;
+    }
+    if (settled(c, &w->nd, w->zmin, w->lo, w->hi, open, w->flat, w->simple, w->inside, w->nch,
+                w->alo, w->ahi)) {
+        c->leaves++;
+        return 0;
+    }
+    c->splits++;
     split(c, w->p, &w->nd, rec, w->cp, w->d, w->C, &w->cb, w->lo, w->hi, w->nch, w->alo,
           w->ahi, stack, &top);
     return top;
@@ -1890,8 +1899,10 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 sine = mind(sine, *cone);
         }
         double open;
-        if (!still_open(c, lo, hi, sine, &open))
+        if (!still_open(c, lo, hi, sine, &open)) {
+            c->hidden++;
             continue;
+        }
         /* flat: the surface is within `flatness` of the corners' bilinear patch; moved by that
          * much across a plane at angle theta to the scan plane, the crossing moves
          * flatness / sin(theta), which the projection from P magnifies by at most gain / Z */
@@ -1940,8 +1951,10 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * seen from below) hides less than its chord, however flat the sub-patch or tight the
          * chord to the hull's range */
         int simple = uniform && (flat || inside) && simple_crossing(d, du, dv);
-        if (settled(c, &nd, zmin, lo, hi, open, flat, simple, inside, nch, alo, ahi))
+        if (settled(c, &nd, zmin, lo, hi, open, flat, simple, inside, nch, alo, ahi)) {
+            c->leaves++;
             continue;
+        }
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
             deferred *w = c->deferred + c->ndefer++;
             *w = (deferred){nd, p, near, lo, hi, {0.0, 0.0}, {0.0, 0.0}, nch, rec, c->pos, cp, d,
@@ -1951,6 +1964,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             keep_exam(c, w, ncp, cp == buf, C);
             continue;
         }
+        c->splits++;
         split(c, p, &nd, rec, cp, d, C, &cb, lo, hi, nch, alo, ahi, stack, &top);
     }
 }
@@ -2145,7 +2159,7 @@ static int planar_occlusion(line_ctx *c, int p, double near)
     }
     double a = maxd(mind(x[0], x[1]), c->xa), b = mind(maxd(x[0], x[1]), c->xb);
     if (b > a)
-        cover_add(&c->cv, a, b);
+        cover_add(&c->cv, a, b), c->leaves++; /* a leaf: its crossing is exact */
     return 1;
 }
 
@@ -2184,9 +2198,10 @@ static void refine_deferred(line_ctx *c)
         }
     for (int i = 0; i < c->ndefer && !c->cv.overflow && !c->cv.full; i++) {
         const deferred *w = c->deferred + i;
-        if (cover_gap(&c->cv, w->lo, w->hi) <= c->tol_x) {
+        if (cover_gap(&c->cv, w->lo, w->hi) <= c->tol_x) { /* a leaf now (settled's test) */
             for (int m = 0; m < w->nch; m++)
                 cover_add(&c->cv, w->alo[m], w->ahi[m]);
+            c->leaves++;
             continue;
         }
         node stack[WALK_CAP];
@@ -2584,13 +2599,13 @@ void cl_self_hint_init(cl_self_hint *hint)
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
-                             int32_t method, cl_shadow_sector *sector)
+                             int32_t max_iv, cl_walk_counts *counts, cl_self_hint *hint,
+                             double closed[2], int32_t method, cl_shadow_sector *sector)
 {
     double Nu[3], z0r;
     plane pyr[6];
-    if (nodes)
-        *nodes = 0;
+    if (counts)
+        *counts = (cl_walk_counts){0, 0, 0, 0};
     if (closed)
         closed[0] = closed[1] = 0.0;
     if (check_point(scene, P, N, Nu) || row < 0 || check_rig(rig, row) ||
@@ -2608,7 +2623,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.cv.n = c.cv.overflow = c.cv.full = 0;
     c.cv.closed[0] = c.cv.closed[1] = 0.0;
     c.cv.xa = -INFINITY, c.cv.xb = INFINITY; /* never full before the line is known */
-    c.nodes = 0;
+    c.nodes = c.splits = c.leaves = c.hidden = 0;
     c.hint = hint;
     deferred waiting[MAX_DEFER];
     double keep[DEFER_KEEP];
@@ -2682,8 +2697,8 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
         sector_keep(sector);
     if (c.cv.overflow)
         return CL_ERR_LIMIT;
-    if (nodes)
-        *nodes = c.nodes;
+    if (counts)
+        *counts = (cl_walk_counts){c.nodes, c.splits, c.leaves, c.hidden};
 
     /* the visible parts: [xa, xb] minus the occluded set (tube gaps included), in axis x; slivers
      * up to the merge width (half the tolerance) are dropped like the gaps between occluders */
@@ -2714,8 +2729,8 @@ int32_t cl_line_visible(const cl_scene *scene, const cl_rig *rig, int32_t row, d
                         double tol, const int32_t *cand, int32_t ncand, double *iv_out,
                         int32_t max_iv, int64_t *nodes)
 {
-    return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL, CL_SHADOW_PENCIL, NULL);
+    return cl_line_visible_method(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
+                                  iv_out, max_iv, nodes, CL_SHADOW_PENCIL);
 }
 
 int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
@@ -2724,6 +2739,10 @@ int32_t cl_line_visible_method(const cl_scene *scene, const cl_rig *rig, int32_t
                                int32_t ncand, double *iv_out, int32_t max_iv, int64_t *nodes,
                                int32_t method)
 {
-    return cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
-                                iv_out, max_iv, nodes, NULL, NULL, method, NULL);
+    cl_walk_counts w;
+    int32_t n = cl_line_visible_hint(scene, rig, row, dy, dz, P, N, self_patch, tol, cand, ncand,
+                                     iv_out, max_iv, &w, NULL, NULL, method, NULL);
+    if (nodes)
+        *nodes = w.examined;
+    return n;
 }

@@ -129,18 +129,28 @@ void cl_shadow_sector_init(cl_shadow_sector *sec, const double u[2], const doubl
  * rig's shortest tube. Ends of visible parts are found to it, and gaps up to half of it closed. */
 double cl_shadow_tol_x(const cl_rig *rig, double tol);
 
+/* What one line's walk did: the sub-patches it examined (their control points looked at, as
+ * cl_line_visible's nodes), and how the examinations ended: split further (by Bezier clipping or
+ * halving: the refinements), settled as leaves (their chords in the hidden part), or found with
+ * nothing still open that they could hide (the part hidden already: the inner union culled them).
+ * The rest lay outside the line's wedge, on one side of its plane or next to P. */
+typedef struct {
+    int64_t examined, split, leaf, hidden;
+} cl_walk_counts;
+
 /* cl_line_visible with a self hint (NULL: none); the same answers. closed (may be NULL) receives
  * the length of the gaps the tolerance closed (between occluded parts less than half of tol_x
  * apart, and visible parts up to that long: what the visible parts leave out that P may see) and
  * the widest of them. sector (may be NULL; the pencil method with candidates only): the pair's
  * sector (cl_shadow_sector_init), which the line walks from and leaves for the next; a line
  * outside it (its offsets not on the sector's span, another point, row or candidates) walks on
- * its own. The answers stay within the tolerance of those without it. */
+ * its own. The answers stay within the tolerance of those without it. counts (may be NULL): what
+ * the walk did. */
 int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t row, double dy,
                              double dz, const double P[3], const double N[3], int32_t self_patch,
                              double tol, const int32_t *cand, int32_t ncand, double *iv_out,
-                             int32_t max_iv, int64_t *nodes, cl_self_hint *hint, double closed[2],
-                             int32_t method, cl_shadow_sector *sector);
+                             int32_t max_iv, cl_walk_counts *counts, cl_self_hint *hint,
+                             double closed[2], int32_t method, cl_shadow_sector *sector);
 
 /* The candidates (cl_shadow_candidates' cand[0..ncand-1], in their order) that may hide a part of
  * a line at offsets t[0] .. t[1] along u across row `row` (cl_penumbra_span) from P: those whose

@@ -101,7 +101,7 @@ class ShadeStats(_Counts):
         "points", "row_pairs", "rows_behind", "rows_unshadowed", "rows_shadowed",
         "specular_points", "specular_rows", "specular_rows_skipped", "shadow_lines",
         "rows_refined", "tracked_lines", "rows_tested", "row_candidates", "line_nodes",
-        "rows_bisected", "bisected_lines")]
+        "rows_bisected", "bisected_lines", "line_splits", "line_leaves", "line_hidden")]
 
 
 class RowGroups(C.Structure):

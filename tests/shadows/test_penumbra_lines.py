@@ -344,6 +344,41 @@ def test_the_counts_say_which_rows_were_bisected():
     assert st["shadow_lines"] == 5 and st["rows_bisected"] == 0, st
 
 
+def test_the_counts_say_how_the_examinations_ended(teapot):
+    """How the lines' examinations of sub-patches ended (shading_stats line_splits, line_leaves,
+    line_hidden; the rest lay outside the lines' wedges): a board across the row, a
+    parallelogram, has its crossing exact on every line that meets it, one leaf and no split; a
+    ball of radius 30 mm (8 rational patches) whose silhouette hides a part of the tube is split
+    to find the ends of its shadow, its chords leaves; on the floor in the teapot's penumbrae the
+    far side of its body lies behind the near side, whose crossing is in the cover first: some
+    sub-patches are found hidden already. No count exceeds the examinations."""
+    P, N = [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]
+    board = [[-3, -1.0, 0.2], [0.3, -1.0, 0.2], [0.3, 1.0, 0.2], [-3, 1.0, 0.2]]
+    ball = sphere_nets((0.1, 0.0266, 0.4), 0.03)
+    stats = {}
+    for quads, nets, what in (([board], (), "board"), ([], ball, "ball")):
+        sc, cs = board_scene(quads, nets=nets)
+        try:
+            case = RowCase(sc, cs, sc.rigs[0], 0, P, N)
+            case.engine(1e-3)
+        finally:
+            cs.close()
+        stats[what] = case.stats
+    stats["teapot"] = {}
+    for case in floor_cases(*teapot, limit=4):
+        case.engine(1e-3)
+        for k, v in case.stats.items():
+            stats["teapot"][k] = stats["teapot"].get(k, 0) + v
+    for what, st in stats.items():
+        ended = st["line_splits"] + st["line_leaves"] + st["line_hidden"]
+        assert st["shadow_lines"] > 0 and 0 < ended <= st["line_nodes"], (what, st)
+    b = stats["board"]
+    assert b["line_splits"] == b["line_hidden"] == 0, b
+    assert b["line_leaves"] == b["line_nodes"] == b["shadow_lines"], b
+    assert stats["ball"]["line_splits"] > 0 and stats["ball"]["line_leaves"] > 0, stats["ball"]
+    assert stats["teapot"]["line_hidden"] > 0, stats["teapot"]
+
+
 def test_a_dim_row_beside_a_bright_one_takes_fewer_lines():
     """A row a thousand times dimmer than another that P sees too, both with a board's edge
     along the tubes casting a step across their width (cl_shade's shade_dim_after): shaded after
