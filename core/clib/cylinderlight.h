@@ -251,7 +251,7 @@ typedef struct {
                                    width: most often a step, an occluder's edge along the tubes) */
     int64_t bisected_lines;     /* the lines those rows tested */
     /* how the examinations of line_nodes ended (the rest lay outside a line's wedge, on one side
-     * of its plane or next to P): */
+     * of its plane or next to P, or waited when the whole line was found hidden): */
     int64_t line_splits;        /* split further, by Bezier clipping or halving (refinements) */
     int64_t line_leaves;        /* settled as leaves: their crossings' chords hide their part */
     int64_t line_hidden;        /* nothing they could hide was still open (the part hidden

@@ -133,7 +133,8 @@ double cl_shadow_tol_x(const cl_rig *rig, double tol);
  * cl_line_visible's nodes), and how the examinations ended: split further (by Bezier clipping or
  * halving: the refinements), settled as leaves (their chords in the hidden part), or found with
  * nothing still open that they could hide (the part hidden already: the inner union culled them).
- * The rest lay outside the line's wedge, on one side of its plane or next to P. */
+ * The rest lay outside the line's wedge, on one side of its plane or next to P, or waited (deferred)
+ * when the whole line was found hidden. */
 typedef struct {
     int64_t examined, split, leaf, hidden;
 } cl_walk_counts;
