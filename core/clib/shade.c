@@ -646,8 +646,7 @@ static int line_light(void *ctx, double t, double out[2])
         if (niv < 0)
             return niv;
         c->lines++;
-        c->walked.examined += w.examined, c->walked.split += w.split;
-        c->walked.leaf += w.leaf, c->walked.hidden += w.hidden;
+        cl_walk_counts_add(&c->walked, &w);
         niv = drop_slivers(iv, niv, pr->x0, pr->x1);
         snap_tube_ends(c->rig, iv, niv);
     }

@@ -183,8 +183,7 @@ typedef struct {
     plane pd;        /* the scan plane, as signed distance (eq. (5)-(6)) */
     plane tri[5];    /* the wedge: X' >= xa, X' <= xb, Z <= z0, front of the tangent plane, Z > 0 */
     cover cv;
-    int64_t nodes;
-    int64_t splits, leaves, hidden; /* how the examinations ended (cl_walk_counts) */
+    cl_walk_counts walked; /* the sub-patches examined and how they ended (shadow.h) */
     cl_self_hint *hint; /* P's parameters on its own patch, shared by the lines of a point */
     /* CL_SHADOW_PENCIL: the sub-patches that need Bezier clipping wait (up to MAX_DEFER) until
      * every candidate's coarse crossings are in the cover */
@@ -1637,7 +1636,7 @@ static int resume(line_ctx *c, const deferred *w, node *stack)
     double smax = old ? sec->next[w->rec].smax : INFINITY;
     sector_unrecord(c, w->rec);
     int rec = sector_record(c, w->p, &w->nd), top = 0;
-    if (c->nodes > MAX_LINE_NODES) {
+    if (c->walked.examined > MAX_LINE_NODES) {
         c->cv.overflow = 1; /* refused (CL_ERR_LIMIT) */
         return 0;
     }
@@ -1648,21 +1647,21 @@ static int resume(line_ctx *c, const deferred *w, node *stack)
         double bl, bh;
         if (box_projection(c, tn->lo, tn->hi, &bl, &bh) &&
             (!(bh >= bl) || cover_gap(&c->cv, bl, bh) <= 0.0)) {
-            c->hidden++;
+            c->walked.hidden++;
             return 0;
         }
     }
     double open;
     if (!still_open(c, w->lo, w->hi, w->sine, &open)) {
-        c->hidden++;
+        c->walked.hidden++;
         return 0;
     }
     if (settled(c, &w->nd, w->zmin, w->lo, w->hi, open, w->flat, w->simple, w->inside, w->nch,
                 w->alo, w->ahi)) {
-        c->leaves++;
+        c->walked.leaf++;
         return 0;
     }
-    c->splits++;
+    c->walked.split++;
     split(c, w->p, &w->nd, rec, w->cp, w->d, w->C, &w->cb, w->lo, w->hi, w->nch, w->alo,
           w->ahi, stack, &top);
     return top;
@@ -1788,7 +1787,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
     while (top > 0) {
         node nd = stack[--top];
         int rec = sector_record(c, p, &nd);
-        if (c->nodes > MAX_LINE_NODES)
+        if (c->walked.examined > MAX_LINE_NODES)
             c->cv.overflow = 1; /* refused (CL_ERR_LIMIT) */
         if (c->cv.overflow || c->cv.full) {
             /* the row is hidden already: the rest is where the pair's next line starts */
@@ -1818,7 +1817,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
                 continue;
             }
         }
-        c->nodes++;
+        c->walked.examined++;
         const double *cp;
         double C[4][3];
         /* a sub-patch of the pair's sector: its values that no line changes, found by the first
@@ -1900,7 +1899,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
         }
         double open;
         if (!still_open(c, lo, hi, sine, &open)) {
-            c->hidden++;
+            c->walked.hidden++;
             continue;
         }
         /* flat: the surface is within `flatness` of the corners' bilinear patch; moved by that
@@ -1952,7 +1951,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
          * chord to the hull's range */
         int simple = uniform && (flat || inside) && simple_crossing(d, du, dv);
         if (settled(c, &nd, zmin, lo, hi, open, flat, simple, inside, nch, alo, ahi)) {
-            c->leaves++;
+            c->walked.leaf++;
             continue;
         }
         if (c->defer && zmin > 0.0 && c->ndefer < MAX_DEFER) {
@@ -1964,7 +1963,7 @@ static void walk(line_ctx *c, int p, double near, node *stack, int top)
             keep_exam(c, w, ncp, cp == buf, C);
             continue;
         }
-        c->splits++;
+        c->walked.split++;
         split(c, p, &nd, rec, cp, d, C, &cb, lo, hi, nch, alo, ahi, stack, &top);
     }
 }
@@ -2146,7 +2145,7 @@ static int planar_occlusion(line_ctx *c, int p, double near)
             Q[n][m] = rn->C[a][m] + t * (rn->C[b][m] - rn->C[a][m]);
         n++;
     }
-    c->nodes++;
+    c->walked.examined++;
     double t0, t1;
     if (n < 2 || !clip_segment(c->tri, 5, Q[0], Q[1], &t0, &t1))
         return 1;
@@ -2159,7 +2158,7 @@ static int planar_occlusion(line_ctx *c, int p, double near)
     }
     double a = maxd(mind(x[0], x[1]), c->xa), b = mind(maxd(x[0], x[1]), c->xb);
     if (b > a)
-        cover_add(&c->cv, a, b), c->leaves++; /* a leaf: its crossing is exact */
+        cover_add(&c->cv, a, b), c->walked.leaf++; /* a leaf: its crossing is exact */
     return 1;
 }
 
@@ -2201,7 +2200,7 @@ static void refine_deferred(line_ctx *c)
         if (cover_gap(&c->cv, w->lo, w->hi) <= c->tol_x) { /* a leaf now (settled's test) */
             for (int m = 0; m < w->nch; m++)
                 cover_add(&c->cv, w->alo[m], w->ahi[m]);
-            c->leaves++;
+            c->walked.leaf++;
             continue;
         }
         node stack[WALK_CAP];
@@ -2623,7 +2622,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     c.cv.n = c.cv.overflow = c.cv.full = 0;
     c.cv.closed[0] = c.cv.closed[1] = 0.0;
     c.cv.xa = -INFINITY, c.cv.xb = INFINITY; /* never full before the line is known */
-    c.nodes = c.splits = c.leaves = c.hidden = 0;
+    c.walked = (cl_walk_counts){0, 0, 0, 0};
     c.hint = hint;
     deferred waiting[MAX_DEFER];
     double keep[DEFER_KEEP];
@@ -2698,7 +2697,7 @@ int32_t cl_line_visible_hint(const cl_scene *scene, const cl_rig *rig, int32_t r
     if (c.cv.overflow)
         return CL_ERR_LIMIT;
     if (counts)
-        *counts = (cl_walk_counts){c.nodes, c.splits, c.leaves, c.hidden};
+        *counts = c.walked;
 
     /* the visible parts: [xa, xb] minus the occluded set (tube gaps included), in axis x; slivers
      * up to the merge width (half the tolerance) are dropped like the gaps between occluders */

@@ -139,6 +139,13 @@ typedef struct {
     int64_t examined, split, leaf, hidden;
 } cl_walk_counts;
 
+/* to += from, count by count. */
+static inline void cl_walk_counts_add(cl_walk_counts *to, const cl_walk_counts *from)
+{
+    to->examined += from->examined, to->split += from->split;
+    to->leaf += from->leaf, to->hidden += from->hidden;
+}
+
 /* cl_line_visible with a self hint (NULL: none); the same answers. closed (may be NULL) receives
  * the length of the gaps the tolerance closed (between occluded parts less than half of tol_x
  * apart, and visible parts up to that long: what the visible parts leave out that P may see) and
