@@ -13,7 +13,7 @@ import time
 
 from . import imageio, loaders
 from ._clib import Cancelled, CLibError
-from .outputs import check_outputs, safe_name
+from .outputs import check_image_names, check_outputs, safe_name
 from .progress import time_left
 from .scene import load_scene
 from .settings import SceneError, number, setting
@@ -69,6 +69,7 @@ def _render(args):
                    coherence_cell="render.coherence_cell", max_work="render.max_work")
     scene = _load(args.scene, [("-o", args.output), ("--png", args.png),
                                ("--report", args.report)])
+    check_image_names(("-o", args.output), ("--png", args.png))
     res = render(scene, shadows=False if args.no_shadows else None, on_progress=Progress(),
                  **opt)
     with imageio.written_together():

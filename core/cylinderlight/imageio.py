@@ -11,6 +11,7 @@ import zlib
 
 import numpy as np
 
+from .outputs import check_image_names
 from .pictures import auto_exposure_ev, radiance_picture
 
 
@@ -166,7 +167,9 @@ def read_exr(path, with_header=False):
 def save_render(exr_path, png_path, channels, ev=None):
     """Write a render's channels as an EXR and/or its picture (radiance_picture) as a PNG at
     exposure `ev` (None: automatic), the EV stored in the EXR header (EXPOSURE_ATTRIBUTE) so that
-    a viewer shows the PNG's picture. Returns the EV used."""
+    a viewer shows the PNG's picture. Returns the EV used. Refuses (OutputPathError) an EXR named
+    .png or a PNG named .exr, before writing either."""
+    check_image_names(("exr_path", exr_path), ("png_path", png_path))
     if ev is None:
         ev = auto_exposure_ev(np.stack([channels[c] for c in "RGB"], axis=-1))
     ev = float(np.float32(ev))  # the header's float is 32-bit: the PNG uses the EV it keeps

@@ -184,3 +184,30 @@ def test_a_closed_stdout_does_not_fail_a_finished_render(folder):
     os.close(w)
     assert p.returncode == 0 and not p.stderr.strip(), (p.returncode, p.stderr)
     assert (folder / "x.exr").exists() and (folder / "x.png").exists()
+
+
+@pytest.mark.parametrize("options,named", [(["-o", "x.png"], "-o x.png"),
+                                           (["-o", "x.PNG", "--png", "y.png"], "-o x.PNG"),
+                                           (["-o", "x.exr", "--png", "y.exr"], "--png y.exr")])
+def test_an_image_named_for_the_other_kind_is_refused(folder, options, named):
+    """`render -o x.png` wrote an OpenEXR file under a PNG's name, which picture viewers
+    reject: refused before any work, in one line that names the option and says which option
+    writes which kind. Nothing is written."""
+    before = snapshot(folder)
+    p = run("render", "s.json", *options, cwd=folder)
+    one_error_line(p, named, "OpenEXR", "PNG")
+    assert snapshot(folder) == before
+
+
+def test_the_api_refuses_an_exr_named_png_before_writing(tmp_path):
+    """The same rule where a macro saves a render (imageio.save_render): an EXR named .png
+    is refused and no file is made; an EXR without an extension is the caller's choice."""
+    import numpy as np
+
+    from cylinderlight.outputs import OutputPathError
+    channels = {c: np.full((2, 3), 0.5, np.float32) for c in "RGB"}
+    with pytest.raises(OutputPathError, match="exr_path"):
+        imageio.save_render(str(tmp_path / "x.png"), None, channels)
+    assert os.listdir(tmp_path) == []
+    imageio.save_render(str(tmp_path / "x"), None, channels)
+    assert imageio.read_exr(str(tmp_path / "x"))["R"].shape == (2, 3)
