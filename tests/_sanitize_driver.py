@@ -227,6 +227,8 @@ def main():
         "point_lights": [{"position": [0.5, 0.5, 1.0], "intensity": 5.0}],
         "lamps": [dict(rig_dict, rows=2)], "render": {"antialias": 3, "coherence_cell": 4}})
     assert np.isfinite(render(lit).channels["R"]).all()
+    # without shadows: each row group's diffuse and specular terms refined apart
+    assert np.isfinite(render(lit, shadows=False).channels["R"]).all()
     cs = CScene(lit.patches)
     cam = _clib.Camera()
     cam.eye[:], cam.forward[:] = [0.0, -3.0, 2.0], [0.0, 1.0, 0.0]

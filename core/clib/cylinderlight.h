@@ -371,7 +371,9 @@ typedef struct {
 } cl_image_samples;
 
 /* Shade every sample of an image by image-space coherence (cl_coherence, cell `cell`, the rows in
- * groups->ngroups groups by groups->group; its mask, E and S are not read), the view direction of
+ * groups->ngroups groups by groups->group; its mask, E and S are not read; without shadows and
+ * with the specular term, each group's diffuse and specular terms are refined apart, as two groups
+ * of coherence, which counts their pairs apart), the view direction of
  * each from cam (toward the eye; -forward for an orthographic camera), and combine them into
  * pixels (the box filter of the multi-scanning): per pixel ((height / aa) x (width / aa)) E, the
  * mean illuminance (lux) of its samples that see a surface (NaN where none does), and diffuse and

@@ -45,6 +45,10 @@ typedef struct {
     cl_shade_settings set;
     double *E, *diffuse_out, *specular_out;
     const cl_row_groups *groups; /* NULL: every row, no split */
+    /* per point and group, the terms shaded (TERM_*; NULL: both): cl_shade_image without shadows
+     * asks for a row group's diffuse and specular terms apart. Only the unshadowed light leaves
+     * the diffuse term out (whole_row): with shadows, both are asked for together. */
+    const uint8_t *terms;
     cl_progress *pairs; /* or NULL: (point, group) pairs shaded added to done; cancel read */
     cl_shade_stats stats; /* totals, added to atomically by each work item */
     cl_first_error error; /* the first worker's error (the shadow stage's), with its message */
@@ -218,17 +222,29 @@ static double specular_of_parts(shade_job *job, const cl_rig *rig, int row, cons
                                 pr->m->normalised, cut, niv, job->set.tol, flags, NULL, memo);
 }
 
-/* Diffuse illuminance and specular lobe integral from the parts iv (NULL: the whole tubes) of a
- * row: both terms see the same visible parts (sec. 5 feeds eq. (2) and eq. (7)-(9) alike). memo
- * (NULL: none): each term's tube memo (cl_tube_memo: recorded with iv NULL, read with parts). */
+/* The terms of a row's light: the diffuse illuminance (eq. (2)) and the specular lobe integral
+ * (eq. (7)-(9)). */
+enum { TERM_DIFFUSE = 1, TERM_SPECULAR = 2, TERMS_BOTH = 3 };
+
+/* The terms asked for (TERM_*) of the light from the parts iv (NULL: the whole tubes) of a row:
+ * diffuse illuminance added to E, specular lobe integral to S. Both terms see the same visible
+ * parts (sec. 5 feeds eq. (2) and eq. (7)-(9) alike). memo (NULL: none): each term's tube memo
+ * (cl_tube_memo: recorded with iv NULL, read with parts). */
 static void light_of_parts(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
-                           int spec_row, const double *iv, int32_t niv, double *E, double *S,
+                           int terms, const double *iv, int32_t niv, double *E, double *S,
                            cl_tube_memo memo[2])
 {
-    *E += cl_diffuse_row_memo(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
-                              memo ? &memo[0] : NULL);
-    if (spec_row)
+    if (terms & TERM_DIFFUSE)
+        *E += cl_diffuse_row_memo(rig, row, pr->P, pr->N, iv, niv, job->set.diffuse_model,
+                                  memo ? &memo[0] : NULL);
+    if (terms & TERM_SPECULAR)
         *S += specular_of_parts(job, rig, row, pr, iv, niv, memo ? &memo[1] : NULL);
+}
+
+/* The terms of a row seen from a point whose lobe reaches the row or not (spec_row). */
+static int row_terms(int spec_row)
+{
+    return TERM_DIFFUSE | (spec_row ? TERM_SPECULAR : 0);
 }
 
 /* An exact line of a row kept for end tracking (penumbra.h): its offset, the gaps the shadow
@@ -615,8 +631,8 @@ static void light_of_line(row_lines *c, const double *iv, int32_t niv, int whole
         light[0] += c->unshadowed[0], light[1] += c->unshadowed[1];
         return;
     }
-    light_of_parts(c->job, c->rig, c->row, c->pr, c->spec_row, iv, niv, &light[0], &light[1],
-                   c->unshadowed ? c->memo : NULL);
+    light_of_parts(c->job, c->rig, c->row, c->pr, row_terms(c->spec_row), iv, niv, &light[0],
+                   &light[1], c->unshadowed ? c->memo : NULL);
 }
 
 static int line_light(void *ctx, double t, double out[2])
@@ -859,6 +875,7 @@ static int lobe_mean(row_lines *c, const double t[2], const double *edges, int n
  * 0 when no line was clipped). */
 typedef struct {
     int rig, row, group;
+    int terms; /* those asked for (TERM_*): the others stay 0 */
     double light[2], scale[2], error[2];
     double gap_error[2], widest; /* as row_lines' */
 } row_result;
@@ -870,12 +887,13 @@ static void no_light(row_result *out)
     out->error[0] = out->error[1] = out->gap_error[0] = out->gap_error[1] = out->widest = 0.0;
 }
 
-/* A row whose tubes P sees whole (nothing can hide a part of them): its light is its unshadowed
- * light, which is also its scale. */
+/* A row whose tubes P sees whole (nothing can hide a part of them): its light (the terms asked
+ * for) is its unshadowed light, which is also its scale. */
 static void whole_row(shade_job *job, const cl_rig *rig, int row, const point_rig *pr,
                       int spec_row, row_result *out)
 {
-    light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->light[0], &out->light[1], NULL);
+    light_of_parts(job, rig, row, pr, row_terms(spec_row) & out->terms, NULL, 0, &out->light[0],
+                   &out->light[1], NULL);
     out->scale[0] = out->light[0], out->scale[1] = out->light[1];
 }
 
@@ -894,7 +912,7 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
 {
     int row = out->row, spec_row = 0;
     no_light(out);
-    if (pr->spec) {
+    if (pr->spec && (out->terms & TERM_SPECULAR)) {
         double y = rig->row_offset[row];
         spec_row = y >= pr->band[0] && y <= pr->band[1] &&
                    cl_row_in_specular_cone(rig, row, pr->P, pr->R, pr->m->exponent,
@@ -947,8 +965,8 @@ static void shade_row(shade_job *job, const cl_rig *rig, const point_rig *pr, do
     if (nnear > 0)
         own.cand = near, own.ncand = nnear, c.pr = &own;
     if (rc > 0) {
-        light_of_parts(job, rig, row, pr, spec_row, NULL, 0, &out->scale[0], &out->scale[1],
-                       c.memo);
+        light_of_parts(job, rig, row, pr, row_terms(spec_row), NULL, 0, &out->scale[0],
+                       &out->scale[1], c.memo);
         c.unshadowed = out->scale;
         if (out->scale[0] > 0.0 && mean_err / out->scale[0] > mean_tol) {
             mean_tol = mean_err / out->scale[0];
@@ -1365,6 +1383,7 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
             }
             row_result one, *res = nheld < MAX_HELD ? &held[nheld++] : &one;
             res->rig = r, res->row = row, res->group = gi;
+            res->terms = job->terms ? job->terms[k * g->ngroups + gi] : TERMS_BOTH;
             if (by_light && res != &one) {
                 brightness[nheld - 1] = row_brightness(rig, row, P, N, pc.pr.tube_len);
                 continue;
@@ -1435,8 +1454,12 @@ static void shade_chunk(void *arg, int64_t item)
             if (job->specular_out)
                 job->specular_out[3 * k + c] = spe[c];
         }
-        for (int g = 0; job->pairs && g < job->groups->ngroups; g++)
-            pairs += job->groups->mask[k * job->groups->ngroups + g] != 0;
+        for (int g = 0; job->pairs && g < job->groups->ngroups; g++) {
+            int64_t at = k * job->groups->ngroups + g;
+            /* coherence's pairs: a group's terms asked for apart count apart */
+            pairs += job->terms ? (job->terms[at] & 1) + (job->terms[at] >> 1)
+                                : job->groups->mask[at] != 0;
+        }
         if (!light_finite(job, k, E, spec))
             cl_first_error_set(&job->error, CL_ERR_LIMIT, "point %lld: its light overflows the "
                                "range of doubles (a rig's luminance times its size too large)",
@@ -1581,9 +1604,11 @@ typedef struct {
     shade_job job; /* the scene, rigs, materials and settings: the points are set per call */
     const cl_image_samples *img;
     const cl_camera *cam;
-    int32_t ngroups;
+    int32_t ngroups; /* coherence's: the row groups', or twice as many (terms) */
+    int terms;       /* each row group's diffuse and specular terms refined apart */
     double *P, *N, *V, *E, *gE, *gS, *other_E;
     int32_t *mat, *self;
+    uint8_t *rows, *row_terms; /* with terms: the row groups asked for, and their terms */
     int64_t cap;
     char *err;
     int errlen;
@@ -1594,14 +1619,16 @@ static int image_buffers(image_shading *s, int64_t n)
     if (n <= s->cap)
         return 1;
     free(s->P), free(s->N), free(s->V), free(s->E), free(s->gE), free(s->gS);
-    free(s->mat), free(s->self), free(s->other_E);
+    free(s->mat), free(s->self), free(s->other_E), free(s->rows), free(s->row_terms);
     size_t g = (size_t)s->ngroups;
     s->P = malloc((size_t)n * 3 * sizeof(double)), s->N = malloc((size_t)n * 3 * sizeof(double));
     s->V = malloc((size_t)n * 3 * sizeof(double)), s->E = malloc((size_t)n * sizeof(double));
     s->gE = malloc((size_t)n * g * sizeof(double)), s->gS = malloc((size_t)n * g * sizeof(double));
     s->mat = malloc((size_t)n * sizeof(int32_t)), s->self = malloc((size_t)n * sizeof(int32_t));
     s->other_E = malloc((size_t)n * sizeof(double));
-    s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self && s->other_E
+    s->rows = malloc((size_t)n * g), s->row_terms = malloc((size_t)n * g);
+    s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self && s->other_E &&
+                     s->rows && s->row_terms
                  ? n
                  : 0;
     return s->cap > 0;
@@ -1646,8 +1673,16 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
     }
     shade_job job = s->job;
     cl_row_groups groups = *s->job.groups;
-    groups.mask = mask, groups.E = s->gE, groups.S = s->gS, groups.other_E = s->other_E;
-    job.groups = &groups, job.pairs = progress;
+    const int R = groups.ngroups; /* row groups: G, or G / 2 with terms */
+    if (s->terms) /* coherence's group 2 r: row group r's diffuse term, 2 r + 1: its specular */
+        for (int64_t i = 0; i < n * R; i++) {
+            s->row_terms[i] = (uint8_t)((mask[2 * i] ? TERM_DIFFUSE : 0) |
+                                        (mask[2 * i + 1] ? TERM_SPECULAR : 0));
+            s->rows[i] = s->row_terms[i] != 0;
+        }
+    groups.mask = s->terms ? s->rows : mask, groups.E = s->gE, groups.S = s->gS;
+    groups.other_E = s->other_E;
+    job.groups = &groups, job.pairs = progress, job.terms = s->terms ? s->row_terms : NULL;
     job.npoints = n, job.P = s->P, job.N = s->N, job.V = s->V, job.mat = s->mat;
     job.self_patch = s->self, job.E = s->E;
     memset(&job.stats, 0, sizeof job.stats);
@@ -1660,8 +1695,14 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
         rc = cl_first_error_report(&job.error, s->err, s->errlen);
     if (rc != CL_OK)
         return rc;
-    for (int64_t i = 0; i < n * G; i++)
-        out[2 * i] = s->gE[i], out[2 * i + 1] = s->gS[i];
+    if (!s->terms)
+        for (int64_t i = 0; i < n * G; i++)
+            out[2 * i] = s->gE[i], out[2 * i + 1] = s->gS[i];
+    else /* each term in its own group, the other channel none (the film sums the groups) */
+        for (int64_t i = 0; i < n * R; i++) {
+            out[4 * i] = s->gE[i], out[4 * i + 1] = 0.0;
+            out[4 * i + 2] = 0.0, out[4 * i + 3] = s->gS[i];
+        }
     return CL_OK;
 }
 
@@ -1776,7 +1817,15 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
     if (rc != CL_OK)
         return rc;
     const int64_t HW = (int64_t)img->height * img->width;
-    const int G = groups->ngroups;
+    /* Without shadows a row group's terms are refined apart: the diffuse light is smooth across
+     * the highlights that make most of the cells split (the stripes of a glossy paint), so it is
+     * interpolated there while the specular term is shaded exactly, and the diffuse term, about
+     * half of an unshadowed sample's cost (the cylinder's closed form, diffuse.c), is shaded at
+     * fewer samples. With shadows both terms come from the same visible parts, which are the cost:
+     * they are shaded together. */
+    const int terms = !set->shadows && set->specular &&
+                      2 * groups->ngroups <= CL_MAX_ROW_GROUPS;
+    const int G = groups->ngroups * (terms ? 2 : 1);
     /* what the error test watches, per group: the illuminance and the radiance (diffuse +
      * specular, summed over the colour channels) of the sample's material; the last: none */
     double *measure = malloc(((size_t)nmats + 1) * 4 * sizeof *measure);
@@ -1804,7 +1853,7 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
     }
     s.job.scene = scene, s.job.rigs = rigs, s.job.nrigs = nrigs, s.job.mats = mats;
     s.job.nmats = nmats, s.job.set = *set, s.job.groups = groups;
-    s.img = img, s.cam = cam, s.ngroups = G, s.err = err, s.errlen = errlen;
+    s.img = img, s.cam = cam, s.ngroups = G, s.terms = terms, s.err = err, s.errlen = errlen;
     cl_coherence_grid grid = {img->height, img->width, G, 2, surface, nmats + 1, 2, index,
                               measure, set->tol, cell, set->threads};
     rc = cl_coherence(&grid, shade_image_samples, &s, vals, counts, progress, err, errlen);
@@ -1817,6 +1866,6 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
 out:
     free(measure), free(surface), free(index), free(vals);
     free(s.P), free(s.N), free(s.V), free(s.E), free(s.gE), free(s.gS), free(s.mat), free(s.self);
-    free(s.other_E);
+    free(s.other_E), free(s.rows), free(s.row_terms);
     return rc;
 }

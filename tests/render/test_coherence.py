@@ -300,6 +300,39 @@ def test_render_without_shadows_matches_every_sample_shaded(tol):
         "samples_shaded"]
 
 
+def test_without_shadows_the_diffuse_term_is_interpolated_under_the_highlights():
+    """The preview refines each row group's diffuse and specular terms apart (cl_shade_image):
+    a glossy floor's narrow highlights split the cells about them, where the diffuse light is
+    smooth, so the diffuse term is interpolated at samples where the specular one is shaded.
+    Coherence then counts (sample, term) pairs: more than the samples shaded (the terms apart),
+    fewer than twice as many (not both everywhere). Each term's picture (the diffuse and specular
+    channels) stays within the tolerance of the render that shades every sample, relative to the
+    pixel's radiance, and so does the illuminance; the progress ends at its total."""
+    lamps = [rig(rows=3, pitch=0.4, origin=(-1.5, 0.4, 1.5), tubes=2, length=1.4, gap=0.2)]
+    tol = 1e-3
+    d = scene_dict(lamps, [FLOOR, BOX], camera=dict(CAM, width=128, height=96),
+                   materials={"m": {"diffuse": 0.3, "specular": 0.2, "exponent": 2000}},
+                   render={"antialias": 2, "tolerance": tol, "shadows": False})
+    seen = []
+    coh = render(make_scene(d), coherence_cell=32,
+                 on_progress=lambda stage, done, total: seen.append((stage, done, total)))
+    ref = render(make_scene(d), coherence_cell=1)
+    R = ref.channels["R"].astype(float)
+    lit = np.isfinite(R) & (R > 1e-3 * np.nanmax(R))
+    for ch in ("diffuse.R", "specular.R"):
+        err = np.abs(coh.channels[ch].astype(float) - ref.channels[ch].astype(float))[lit]
+        assert (err / R[lit]).max() <= 1.5 * tol, (ch, (err / R[lit]).max())
+    E, Er = coh.channels["illuminance.Y"].astype(float), ref.channels["illuminance.Y"]
+    assert (np.abs(E - Er)[lit] / Er[lit]).max() <= 1.5 * tol
+    assert np.nanmax(ref.channels["specular.R"]) > np.nanmax(ref.channels["diffuse.R"])
+    c = coh.report["coherence"]
+    pairs = sum(c["pairs_by_level"].values())
+    assert c["samples_shaded"] < pairs < 1.7 * c["samples_shaded"], c
+    shading = [(done, total) for stage, done, total in seen if stage == "shading"]
+    assert shading and shading[-1][0] == shading[-1][1], shading[-3:]
+    assert all(a[0] <= b[0] for a, b in zip(shading, shading[1:]))
+
+
 def test_groups_are_refined_only_along_their_own_edges():
     """Two groups of light, each with a kink of its own (a shadow edge of one row, of another
     across it, both oblique to the grid, so that the cells about them are quartered): refined apart, each group is shaded again only near its own kink, so fewer
