@@ -99,6 +99,8 @@ class Result:
         exposure and the JSON report (which also keeps the camera and the patch-to-object map,
         so that Result.load restores them)."""
         from cylinderlight import imageio
+        from cylinderlight.outputs import check_image_names
+        check_image_names(("Result.save(path)", path))  # the PNG beside it takes its stem
         stem = os.path.splitext(path)[0]
         with imageio.written_together():  # all three, or none if one fails
             imageio.save_render(path, stem + ".png" if png else None, self.channels,

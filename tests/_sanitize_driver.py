@@ -227,8 +227,14 @@ def main():
         "point_lights": [{"position": [0.5, 0.5, 1.0], "intensity": 5.0}],
         "lamps": [dict(rig_dict, rows=2)], "render": {"antialias": 3, "coherence_cell": 4}})
     assert np.isfinite(render(lit).channels["R"]).all()
-    # without shadows: each row group's diffuse and specular terms refined apart
-    assert np.isfinite(render(lit, shadows=False).channels["R"]).all()
+    # without shadows: each row group's diffuse and specular terms refined apart, the rows as one
+    # group (the render's choice) and each its own (row groups' and coherence's indices differ)
+    import cylinderlight.render as rendering
+    chosen = rendering.image_group_limit
+    for limit in (1, 2):
+        rendering.image_group_limit = lambda settings, limit=limit: limit
+        assert np.isfinite(render(lit, shadows=False).channels["R"]).all()
+    rendering.image_group_limit = chosen
     cs = CScene(lit.patches)
     cam = _clib.Camera()
     cam.eye[:], cam.forward[:] = [0.0, -3.0, 2.0], [0.0, 1.0, 0.0]

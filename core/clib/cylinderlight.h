@@ -231,9 +231,9 @@ typedef struct {
     int64_t rows_behind;        /* rows skipped: behind the tangent plane or the rig's back side */
     int64_t rows_unshadowed;    /* rows whose tubes were wholly visible (shadow test passed) */
     int64_t rows_shadowed;      /* rows partly or wholly hidden by patches */
-    int64_t specular_points;    /* points with a specular material */
+    int64_t specular_points;    /* points with a specular material whose term was asked for */
     int64_t specular_rows;      /* rows inside the specular cone (eq. (10)) */
-    int64_t specular_rows_skipped; /* rows outside it */
+    int64_t specular_rows_skipped; /* rows outside it (both: where the term was asked for) */
     int64_t shadow_lines;       /* lines across the tubes' widths tested for shadows */
     int64_t rows_refined;       /* rows shaded again with a finer visibility: their error estimate
                                    was large against the light at P (seen through narrow gaps) */
@@ -371,14 +371,15 @@ typedef struct {
 } cl_image_samples;
 
 /* Shade every sample of an image by image-space coherence (cl_coherence, cell `cell`, the rows in
- * groups->ngroups groups by groups->group; its mask, E and S are not read; without shadows and
- * with the specular term, each group's diffuse and specular terms are refined apart, as two groups
- * of coherence, which counts their pairs apart), the view direction of
+ * groups->ngroups groups by groups->group; its mask, E and S are not read; with set->shadows 0 and
+ * set->specular 1, and groups->ngroups at most CL_MAX_ROW_GROUPS / 2, each group's diffuse and
+ * specular terms are refined apart, as two groups of coherence, which counts their pairs apart),
+ * the view direction of
  * each from cam (toward the eye; -forward for an orthographic camera), and combine them into
  * pixels (the box filter of the multi-scanning): per pixel ((height / aa) x (width / aa)) E, the
  * mean illuminance (lux) of its samples that see a surface (NaN where none does), and diffuse and
  * specular, the mean radiance (3 each: rho / pi E and k0 S, 0 where no surface) of all its samples.
- * counts and stats may be NULL. Returns as cl_shade and cl_coherence. */
+ * stats may be NULL. Returns as cl_shade and cl_coherence. */
 CL_API int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
                           const cl_material *mats, int32_t nmats, const cl_camera *cam,
                           const cl_image_samples *img, const cl_shade_settings *set,

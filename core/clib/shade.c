@@ -46,8 +46,9 @@ typedef struct {
     double *E, *diffuse_out, *specular_out;
     const cl_row_groups *groups; /* NULL: every row, no split */
     /* per point and group, the terms shaded (TERM_*; NULL: both): cl_shade_image without shadows
-     * asks for a row group's diffuse and specular terms apart. Only the unshadowed light leaves
-     * the diffuse term out (whole_row): with shadows, both are asked for together. */
+     * asks for a row group's diffuse and specular terms apart. Only without shadows (set.shadows
+     * 0): the lines across a row's width always take both terms (their mean is bisected on
+     * both), and only the unshadowed light (whole_row) leaves the diffuse term out. */
     const uint8_t *terms;
     cl_progress *pairs; /* or NULL: (point, group) pairs shaded added to done; cancel read */
     cl_shade_stats stats; /* totals, added to atomically by each work item */
@@ -875,7 +876,7 @@ static int lobe_mean(row_lines *c, const double t[2], const double *edges, int n
  * 0 when no line was clipped). */
 typedef struct {
     int rig, row, group;
-    int terms; /* those asked for (TERM_*): the others stay 0 */
+    int terms; /* those asked for (TERM_*, shade_job.terms): the others stay 0 */
     double light[2], scale[2], error[2];
     double gap_error[2], widest; /* as row_lines' */
 } row_result;
@@ -1341,6 +1342,14 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
     pc.R[0] = pc.R[1] = pc.R[2] = 0.0;
     pc.want_spec = m && job->set.specular &&
                    (m->specular[0] > 0 || m->specular[1] > 0 || m->specular[2] > 0);
+    const cl_row_groups *g = job->groups;
+    if (pc.want_spec && job->terms) {
+        /* no group asks for the specular term here: no lobe to set up (its cone, eq. (10)) */
+        int asked = 0;
+        for (int i = 0; i < g->ngroups; i++)
+            asked |= (job->terms[k * g->ngroups + i] & TERM_SPECULAR) != 0;
+        pc.want_spec = asked;
+    }
     if (pc.want_spec) {
         /* mirror direction of the view about the normal (the Phong lobe's axis, sec. 6) */
         const double *V = job->V + 3 * k;
@@ -1352,7 +1361,6 @@ static double shade_point(shade_job *job, int64_t k, const cl_material *m, doubl
     cl_self_hint_init(&pc.hint);
     double E = 0.0;
     *spec = 0.0;
-    const cl_row_groups *g = job->groups;
     const uint8_t *mask = g && g->mask ? g->mask + k * g->ngroups : NULL;
     double *gE = g && g->E ? g->E + k * g->ngroups : NULL;
     double *gS = g && g->S ? g->S + k * g->ngroups : NULL;
@@ -1457,7 +1465,8 @@ static void shade_chunk(void *arg, int64_t item)
         for (int g = 0; job->pairs && g < job->groups->ngroups; g++) {
             int64_t at = k * job->groups->ngroups + g;
             /* coherence's pairs: a group's terms asked for apart count apart */
-            pairs += job->terms ? (job->terms[at] & 1) + (job->terms[at] >> 1)
+            pairs += job->terms ? !!(job->terms[at] & TERM_DIFFUSE) +
+                                      !!(job->terms[at] & TERM_SPECULAR)
                                 : job->groups->mask[at] != 0;
         }
         if (!light_finite(job, k, E, spec))
@@ -1605,6 +1614,7 @@ typedef struct {
     const cl_image_samples *img;
     const cl_camera *cam;
     int32_t ngroups; /* coherence's: the row groups', or twice as many (terms) */
+    int32_t rgroups; /* the row groups' */
     int terms;       /* each row group's diffuse and specular terms refined apart */
     double *P, *N, *V, *E, *gE, *gS, *other_E;
     int32_t *mat, *self;
@@ -1620,13 +1630,13 @@ static int image_buffers(image_shading *s, int64_t n)
         return 1;
     free(s->P), free(s->N), free(s->V), free(s->E), free(s->gE), free(s->gS);
     free(s->mat), free(s->self), free(s->other_E), free(s->rows), free(s->row_terms);
-    size_t g = (size_t)s->ngroups;
+    size_t g = (size_t)s->rgroups, t = s->terms ? (size_t)n * g : 1;
     s->P = malloc((size_t)n * 3 * sizeof(double)), s->N = malloc((size_t)n * 3 * sizeof(double));
     s->V = malloc((size_t)n * 3 * sizeof(double)), s->E = malloc((size_t)n * sizeof(double));
     s->gE = malloc((size_t)n * g * sizeof(double)), s->gS = malloc((size_t)n * g * sizeof(double));
     s->mat = malloc((size_t)n * sizeof(int32_t)), s->self = malloc((size_t)n * sizeof(int32_t));
     s->other_E = malloc((size_t)n * sizeof(double));
-    s->rows = malloc((size_t)n * g), s->row_terms = malloc((size_t)n * g);
+    s->rows = malloc(t), s->row_terms = malloc(t);
     s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self && s->other_E &&
                      s->rows && s->row_terms
                  ? n
@@ -1673,7 +1683,7 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
     }
     shade_job job = s->job;
     cl_row_groups groups = *s->job.groups;
-    const int R = groups.ngroups; /* row groups: G, or G / 2 with terms */
+    const int R = s->rgroups; /* G, or G / 2 with terms */
     if (s->terms) /* coherence's group 2 r: row group r's diffuse term, 2 r + 1: its specular */
         for (int64_t i = 0; i < n * R; i++) {
             s->row_terms[i] = (uint8_t)((mask[2 * i] ? TERM_DIFFUSE : 0) |
@@ -1817,12 +1827,13 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
     if (rc != CL_OK)
         return rc;
     const int64_t HW = (int64_t)img->height * img->width;
-    /* Without shadows a row group's terms are refined apart: the diffuse light is smooth across
-     * the highlights that make most of the cells split (the stripes of a glossy paint), so it is
-     * interpolated there while the specular term is shaded exactly, and the diffuse term, about
-     * half of an unshadowed sample's cost (the cylinder's closed form, diffuse.c), is shaded at
-     * fewer samples. With shadows both terms come from the same visible parts, which are the cost:
-     * they are shaded together. */
+    /* Without shadows a row group's terms are refined apart (while the groups fit twice in
+     * CL_MAX_ROW_GROUPS): the diffuse light is smooth across the highlights that make most of
+     * the cells split (the stripes of a glossy paint), so it is interpolated there while the
+     * specular term is shaded exactly, and the diffuse term (the cylinder's closed form,
+     * diffuse.c: most of an unshadowed sample's cost under a narrow lobe, less under a broad one)
+     * is shaded at fewer samples. With shadows both terms come from the same visible parts, which
+     * are the cost: they are shaded together. */
     const int terms = !set->shadows && set->specular &&
                       2 * groups->ngroups <= CL_MAX_ROW_GROUPS;
     const int G = groups->ngroups * (terms ? 2 : 1);
@@ -1853,7 +1864,8 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
     }
     s.job.scene = scene, s.job.rigs = rigs, s.job.nrigs = nrigs, s.job.mats = mats;
     s.job.nmats = nmats, s.job.set = *set, s.job.groups = groups;
-    s.img = img, s.cam = cam, s.ngroups = G, s.terms = terms, s.err = err, s.errlen = errlen;
+    s.img = img, s.cam = cam, s.ngroups = G, s.rgroups = groups->ngroups, s.terms = terms;
+    s.err = err, s.errlen = errlen;
     cl_coherence_grid grid = {img->height, img->width, G, 2, surface, nmats + 1, 2, index,
                               measure, set->tol, cell, set->threads};
     rc = cl_coherence(&grid, shade_image_samples, &s, vals, counts, progress, err, errlen);

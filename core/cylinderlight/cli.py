@@ -67,9 +67,9 @@ def _render(args):
     opt = _options(args, width="camera.width", height="camera.height",
                    tolerance="render.tolerance", antialias="render.antialias",
                    coherence_cell="render.coherence_cell", max_work="render.max_work")
+    check_image_names(("-o", args.output), ("--png", args.png))
     scene = _load(args.scene, [("-o", args.output), ("--png", args.png),
                                ("--report", args.report)])
-    check_image_names(("-o", args.output), ("--png", args.png))
     res = render(scene, shadows=False if args.no_shadows else None, on_progress=Progress(),
                  **opt)
     with imageio.written_together():

@@ -74,15 +74,17 @@ def check_outputs(outputs, inputs=()):
         written[ident] = option
 
 
-def check_image_names(exr, png):
+def check_image_names(exr, png=(None, None)):
     """Refuse an image output named for the other kind of image (the case of its extension
     aside): `render -o out.png` wrote an OpenEXR file that picture viewers reject. exr and png:
-    (option, path) of the OpenEXR image and of the PNG picture, path None when not asked for;
-    any other name (no extension, .tmp) is the caller's choice."""
+    (option, path) of the OpenEXR image and of the PNG picture, path None when not asked for
+    (option None: the caller writes no PNG of its own choosing); any other name (no extension,
+    .tmp) is the caller's choice."""
     (exr_option, exr_path), (png_option, png_path) = exr, png
     if exr_path and os.path.splitext(exr_path)[1].lower() == ".png":
         raise OutputPathError(f"{exr_option} {exr_path}: {exr_option} writes the OpenEXR image; "
-                              f"name it .exr, and give {png_option} {exr_path} for the PNG")
+                              "name it .exr" + (f", and give {png_option} {exr_path} for the PNG"
+                                                if png_option else ""))
     if png_path and os.path.splitext(png_path)[1].lower() == ".exr":
         raise OutputPathError(f"{png_option} {png_path}: {png_option} writes the PNG picture; "
                               f"the OpenEXR image is {exr_option}'s")

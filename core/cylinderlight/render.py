@@ -247,8 +247,9 @@ def render(scene, width=None, height=None, antialias=None, tolerance=None, camer
             "camera.height, render.antialias)")
     limit = image_group_limit(settings)
     groups = limit if scene.tunnels else row_groups(scene.rigs, limit)[1]
-    if not settings["shadows"] and settings["specular"]:
-        groups *= 2  # cl_shade_image refines each group's diffuse and specular terms apart
+    cs = _shade_settings(scene, settings)
+    if not cs.shadows and cs.specular:  # cl_shade_image refines each group's terms apart
+        groups *= 2
     check_memory(cam["width"] * cam["height"] * aa * aa *
                  (BYTES_PER_SAMPLE + BYTES_PER_GROUP * groups),
                   f"a render of {cam['width']} x {cam['height']} pixels at antialias {aa} "

@@ -98,9 +98,10 @@ def test_no_output_may_be_an_input_or_not_a_regular_file(folder, command, option
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_one_path_for_two_outputs_is_refused(folder, command):
     args, opts = COMMANDS[command]
-    p = run(*args, opts[0], "same.png", opts[1], "same.png", cwd=folder)
+    # not named .png: render's -o would be refused for that first (an EXR named as a PNG)
+    p = run(*args, opts[0], "same.out", opts[1], "same.out", cwd=folder)
     one_error_line(p, opts[1], "also the output of " + opts[0])
-    assert not (folder / "same.png").exists()
+    assert not (folder / "same.out").exists()
 
 
 @pytest.mark.skipif(not os.path.exists(BALL), reason="needs ../shared/data")

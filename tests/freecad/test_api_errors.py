@@ -92,3 +92,15 @@ def test_a_result_is_saved_whole_or_not_at_all(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         r.save(str(tmp_path / "r.exr"))
     assert os.listdir(tmp_path) == []
+
+
+def test_a_result_named_png_is_refused_before_anything_is_written(tmp_path):
+    """Result.save(path) writes the EXR at path and the PNG and report beside it: a path named
+    .png (the PNG's own name, a file picture viewers would reject) is refused, naming the call,
+    and nothing is written."""
+    from cylinderlight.outputs import OutputPathError
+
+    r = api.render(Part.makeBox(10, 10, 10), settings=dict(SMALL))
+    with pytest.raises(OutputPathError, match=r"Result.save\(path\) .*x.png.*name it .exr"):
+        r.save(str(tmp_path / "x.png"))
+    assert os.listdir(tmp_path) == []

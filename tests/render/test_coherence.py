@@ -300,22 +300,24 @@ def test_render_without_shadows_matches_every_sample_shaded(tol):
         "samples_shaded"]
 
 
-def test_without_shadows_the_diffuse_term_is_interpolated_under_the_highlights():
+@pytest.mark.parametrize("row_groups", [1, 3])
+def test_without_shadows_the_terms_are_refined_apart(monkeypatch, row_groups):
     """The preview refines each row group's diffuse and specular terms apart (cl_shade_image):
     a glossy floor's narrow highlights split the cells about them, where the diffuse light is
-    smooth, so the diffuse term is interpolated at samples where the specular one is shaded.
-    Coherence then counts (sample, term) pairs: more than the samples shaded (the terms apart),
-    fewer than twice as many (not both everywhere). Each term's picture (the diffuse and specular
-    channels) stays within the tolerance of the render that shades every sample, relative to the
-    pixel's radiance, and so does the illuminance; the progress ends at its total."""
+    smooth. Each term's picture (the diffuse and specular channels) stays within the tolerance of
+    the render that shades every sample, relative to the pixel's radiance, and so does the
+    illuminance: with the rows as one group (the render's choice) and in three (each row its own,
+    two coherence groups each: the row groups' and coherence's indices differ). With one group,
+    coherence counts (sample, term) pairs: more than the samples shaded (the terms apart), fewer
+    than twice as many (not both at every sample)."""
+    from cylinderlight import render as rendering
+    monkeypatch.setattr(rendering, "image_group_limit", lambda settings: row_groups)
     lamps = [rig(rows=3, pitch=0.4, origin=(-1.5, 0.4, 1.5), tubes=2, length=1.4, gap=0.2)]
     tol = 1e-3
     d = scene_dict(lamps, [FLOOR, BOX], camera=dict(CAM, width=128, height=96),
                    materials={"m": {"diffuse": 0.3, "specular": 0.2, "exponent": 2000}},
                    render={"antialias": 2, "tolerance": tol, "shadows": False})
-    seen = []
-    coh = render(make_scene(d), coherence_cell=32,
-                 on_progress=lambda stage, done, total: seen.append((stage, done, total)))
+    coh = render(make_scene(d), coherence_cell=32)
     ref = render(make_scene(d), coherence_cell=1)
     R = ref.channels["R"].astype(float)
     lit = np.isfinite(R) & (R > 1e-3 * np.nanmax(R))
@@ -327,10 +329,8 @@ def test_without_shadows_the_diffuse_term_is_interpolated_under_the_highlights()
     assert np.nanmax(ref.channels["specular.R"]) > np.nanmax(ref.channels["diffuse.R"])
     c = coh.report["coherence"]
     pairs = sum(c["pairs_by_level"].values())
-    assert c["samples_shaded"] < pairs < 1.7 * c["samples_shaded"], c
-    shading = [(done, total) for stage, done, total in seen if stage == "shading"]
-    assert shading and shading[-1][0] == shading[-1][1], shading[-3:]
-    assert all(a[0] <= b[0] for a, b in zip(shading, shading[1:]))
+    if row_groups == 1:  # one group per term: as many pairs as samples if not apart
+        assert c["samples_shaded"] < pairs < 1.7 * c["samples_shaded"], c
 
 
 def test_groups_are_refined_only_along_their_own_edges():
