@@ -1618,7 +1618,7 @@ typedef struct {
     int terms;       /* each row group's diffuse and specular terms refined apart */
     double *P, *N, *V, *E, *gE, *gS, *other_E;
     int32_t *mat, *self;
-    uint8_t *rows, *row_terms; /* with terms: the row groups asked for, and their terms */
+    uint8_t *row_terms; /* with terms: each row group's terms asked for (0: not asked for) */
     int64_t cap;
     char *err;
     int errlen;
@@ -1629,16 +1629,16 @@ static int image_buffers(image_shading *s, int64_t n)
     if (n <= s->cap)
         return 1;
     free(s->P), free(s->N), free(s->V), free(s->E), free(s->gE), free(s->gS);
-    free(s->mat), free(s->self), free(s->other_E), free(s->rows), free(s->row_terms);
+    free(s->mat), free(s->self), free(s->other_E), free(s->row_terms);
     size_t g = (size_t)s->rgroups, t = s->terms ? (size_t)n * g : 1;
     s->P = malloc((size_t)n * 3 * sizeof(double)), s->N = malloc((size_t)n * 3 * sizeof(double));
     s->V = malloc((size_t)n * 3 * sizeof(double)), s->E = malloc((size_t)n * sizeof(double));
     s->gE = malloc((size_t)n * g * sizeof(double)), s->gS = malloc((size_t)n * g * sizeof(double));
     s->mat = malloc((size_t)n * sizeof(int32_t)), s->self = malloc((size_t)n * sizeof(int32_t));
     s->other_E = malloc((size_t)n * sizeof(double));
-    s->rows = malloc(t), s->row_terms = malloc(t);
+    s->row_terms = malloc(t);
     s->cap = s->P && s->N && s->V && s->E && s->gE && s->gS && s->mat && s->self && s->other_E &&
-                     s->rows && s->row_terms
+                     s->row_terms
                  ? n
                  : 0;
     return s->cap > 0;
@@ -1685,12 +1685,12 @@ static int shade_image_samples(void *ctx, int64_t n, const int32_t *ys, const in
     cl_row_groups groups = *s->job.groups;
     const int R = s->rgroups; /* G, or G / 2 with terms */
     if (s->terms) /* coherence's group 2 r: row group r's diffuse term, 2 r + 1: its specular */
-        for (int64_t i = 0; i < n * R; i++) {
+        for (int64_t i = 0; i < n * R; i++)
             s->row_terms[i] = (uint8_t)((mask[2 * i] ? TERM_DIFFUSE : 0) |
                                         (mask[2 * i + 1] ? TERM_SPECULAR : 0));
-            s->rows[i] = s->row_terms[i] != 0;
-        }
-    groups.mask = s->terms ? s->rows : mask, groups.E = s->gE, groups.S = s->gS;
+    /* a row group is asked for where any of its terms is (the mask's values are only tested
+     * against 0) */
+    groups.mask = s->terms ? s->row_terms : mask, groups.E = s->gE, groups.S = s->gS;
     groups.other_E = s->other_E;
     job.groups = &groups, job.pairs = progress, job.terms = s->terms ? s->row_terms : NULL;
     job.npoints = n, job.P = s->P, job.N = s->N, job.V = s->V, job.mat = s->mat;
@@ -1878,6 +1878,6 @@ int cl_shade_image(const cl_scene *scene, const cl_rig *rigs, int32_t nrigs,
 out:
     free(measure), free(surface), free(index), free(vals);
     free(s.P), free(s.N), free(s.V), free(s.E), free(s.gE), free(s.gS), free(s.mat), free(s.self);
-    free(s.other_E), free(s.rows), free(s.row_terms);
+    free(s.other_E), free(s.row_terms);
     return rc;
 }
