@@ -1738,6 +1738,36 @@ static const cl_self_quarter *chain_level(line_ctx *c, int p, double *buf, doubl
     return half;
 }
 
+/* The walk of part q of P's own patch p (the hint's part about P, self_parts) for this line. A
+ * part its bounds do not settle (quarter_settled) goes down the hint's chain about P
+ * (chain_level): of its four halves, the three away from P are walked where their own bounds do
+ * not settle them, and the one about P goes on down, its bounds shrinking with its size where the
+ * patch is smooth at P, until they settle it or CL_SELF_LEVELS levels down, where it is walked as
+ * it stands. The chain depends on P only, so every line and row of the point shares it: what
+ * the parts' bounds settle costs no examination, where walking the whole part would have
+ * clipped it to the scan plane about P, level by level (buf and fv: scratch). */
+static void self_part_walk(line_ctx *c, int p, double near, int q, double *buf, double *fv)
+{
+    int32_t root = c->s->occ->root[p];
+    node stack[WALK_CAP];
+    const cl_self_quarter *part = c->hint->q + q;
+    for (int k = 0; !quarter_settled(c, part); k++) {
+        int top = 0;
+        if (k == CL_SELF_LEVELS) {
+            stack[top++] = (node){part->u0, part->u1, part->v0, part->v1, k + 1, -1, root, 0, -1};
+            walk(c, p, near, stack, top);
+            return;
+        }
+        const cl_self_quarter *half = chain_level(c, p, buf, fv, q, k);
+        for (int h = 1; h < 4; h++)
+            if (!quarter_settled(c, half + h))
+                stack[top++] = (node){half[h].u0, half[h].u1, half[h].v0, half[h].v1, k + 2, -1,
+                                      root, 0, -1};
+        walk(c, p, near, stack, top);
+        part = half;
+    }
+}
+
 /* The occluded intervals of one patch, depth first: down its stored hierarchy of sub-patches
  * (occluders.h), where each node's bounding box is tested against the row's wedge, the ball
  * around P and the part of the row already hidden before its control points are looked at; then,
@@ -1760,13 +1790,15 @@ static void patch_occlusion(line_ctx *c, int p, double near, int self)
     int nq = self ? self_parts(c, p, buf, fv, own) : 0;
     /* P's own patch split at P: P is a corner of the parts around it, where cone_sine bounds
      * what they can hide without subdividing down to the ball around P. Their bounds depend on
-     * P only: with a hint they are found once per point, and a part they settle for this line
-     * is not looked at again (most lie below P's tangent plane, or on one side of the scan
-     * plane) */
-    for (int q = 0; q < nq; q++)
-        if (!c->hint || !quarter_settled(c, c->hint->q + q))
+     * P only: with a hint they are found once per point, with the chain below them
+     * (self_part_walk); without one each part is walked */
+    for (int q = 0; q < nq; q++) {
+        if (c->hint)
+            self_part_walk(c, p, near, q, buf, fv);
+        else
             stack[top++] = (node){own[q].u0, own[q].u1, own[q].v0, own[q].v1, 1, -1, T->root[p],
                                   0, -1};
+    }
     if (nq == 0)
         stack[top++] = (node){rn->u0, rn->u1, rn->v0, rn->v1, 0, T->root[p], T->root[p], 0, -1};
     walk(c, p, near, stack, top);

@@ -134,3 +134,56 @@ def test_lines_match_single_line_calls(teapot, method):
             else:
                 assert abs(E[k] - ref) <= 1e-9 * max(ref, 1.0), (lines, k, E[k], ref)
     assert method == "clip" or shared > 0  # the pairs' walks were shared
+
+
+def curved_own_patch(surface):
+    """A patch that hides parts of the rows from points on itself, its control net and the point
+    and unit normal at (x, y): the parabolic trough z = y^2 (concave across), or the saddle
+    z = (x^2 - y^2) / 2 (concave along x, convex along y), both exact quadratic Bezier patches."""
+    if surface == "trough":
+        net = np.zeros((2, 3, 4))
+        for i, x in enumerate((-2.0, 2.0)):
+            for j, (y, z) in enumerate(((-1, 1), (0, -1), (1, 1))):
+                net[i, j] = (x, y, z, 1.0)
+        return net, lambda x, y: (np.array([x, y, y * y]), np.array([0.0, -2 * y, 1.0]))
+    net = np.zeros((3, 3, 4))
+    a = (1.0, -1.0, 1.0)  # Bernstein coefficients of x^2 (and y^2) over [-1, 1]
+    for i, x in enumerate((-1.0, 0.0, 1.0)):
+        for j, y in enumerate((-1.0, 0.0, 1.0)):
+            net[i, j] = (x, y, 0.5 * (a[i] - a[j]), 1.0)
+    return net, lambda x, y: (np.array([x, y, 0.5 * (x * x - y * y)]), np.array([-x, y, 1.0]))
+
+
+@pytest.mark.parametrize("surface", ["trough", "saddle"])
+def test_own_patch_in_the_shading_matches_rays(surface):
+    """Points on a curved patch that hides parts of the rows from them, shaded by cl_shade: there
+    the parts of P's own patch about P, and the chain of halves below them, are kept for all the
+    point's lines and rows (shadow.c's self_part_walk), where a single call walks each part. The
+    illuminance, one line per tube, against the light over each line's brute-force visible parts
+    (3000 rays along it against a 200 x 200 tessellation, from P lifted by 1e-5 along N), to
+    0.1 % of the unshadowed light; some rows must be partly hidden by the patch itself."""
+    net, at = curved_own_patch(surface)
+    cs = U.cscene_of([net])
+    height = {"trough": 1.5, "saddle": 0.6}[surface]  # low enough for the saddle to rise into
+    rig = U.RigStruct([-1.5, 2.5, height], [1, 0, 0], [0, -1, 0], np.linspace(0, 5, 11), [0],
+                      [3.0])
+    tris = U.tessellate([net], 200)
+    xy = {"trough": [(0.1, -0.4), (0.5, -0.7), (-0.3, 0.3), (0.8, 0.6)],
+          "saddle": [(0.3, 0.5), (-0.4, 0.2), (0.6, -0.6), (-0.7, -0.3)]}[surface]
+    pts = [at(x, y) for x, y in xy]
+    P = np.array([p for p, _ in pts])
+    N = np.array([n / np.linalg.norm(n) for _, n in pts])
+    E, stats = shade(cs, rig, P, N, [0] * len(P), 1)
+    hidden = 0
+    for k in range(len(P)):
+        ref = free = 0.0
+        for row in range(rig.row_offsets.size):
+            u = illuminance.row_illuminance(rig, row, P[k], N[k])
+            free += u
+            for dy, dz in shadows.penumbra_offsets(rig.struct, row, P[k], N[k], 1):
+                iv = brute_line(P[k] + 1e-5 * N[k], N[k], rig, row, dy, dz, tris, 3000, 1e-4)
+                lit = light(rig, row, P[k], N[k], iv)
+                ref += lit
+                hidden += lit < 0.99 * u
+        assert free > 0.0 and abs(E[k] - ref) <= 1e-3 * free, (k, P[k], E[k], ref, free)
+    assert hidden >= 2 and stats["rows_shadowed"] >= 2
