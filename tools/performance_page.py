@@ -44,6 +44,10 @@ def sci(x):
     return "-" if x is None else f"{x:.2g}"
 
 
+def giga(n):
+    return f"{n / 1e9:.4g} G"
+
+
 def size(r, w="width", h="height", aa="antialias"):
     s = f"{r[w]} x {r[h]}"
     return s + (f", aa {r[aa]}" if aa in r else "")
@@ -101,6 +105,23 @@ def render_compare(d):
                f" this build's CPU against the command's other build, interleaved")
         yield (fig, f"{ratio(r['cpu_ratio'])}x ({seconds(r['this']['cpu_s'])} against "
                f"{seconds(r['other']['cpu_s'])})", "", False)
+
+
+def instructions(d):
+    """The shading stage's instructions (callgrind), steady where times swing; with --compare this
+    build's against the other's (each named by its commit), and whether the images agree."""
+    this, other = d["builds"]["this"], d["builds"].get("other")
+    for r in d["renders"]:
+        fig = f"{r['scene'][:-5]} shading stage (shade_chunk), {size(r)}, 1 thread: instructions"
+        n = r["this"]["instructions"]
+        if not other:
+            yield fig, giga(n), "", False
+            continue
+        image = ("the same image" if r["same_image"] else
+                 f"illuminance differs by at most {sci(r['illuminance_rel_diff_max'])}")
+        yield (f"{fig}, {this['build']} against {other['build']}",
+               f"{r['ratio']:.3f}x ({giga(n)} against {giga(r['other']['instructions'])}); "
+               f"{image}", "", False)
 
 
 def shadows_growth(d):
@@ -265,6 +286,9 @@ SOURCES = [
      "render"),
     ("render_compare_no_shadows.json", render_compare,
      "bench/bench_render.py --compare OTHER_BUILD --runs 3 --no-shadows", "render"),
+    ("instructions.json", instructions, "bench/bench_instructions.py", "render"),
+    ("instructions_compare.json", instructions, "bench/bench_instructions.py --compare OTHER_BUILD",
+     "render"),
     ("error_vs_time.json", error_vs_time, "bench/error_vs_time.py", "tolerance"),
     ("render_exact.json", render_exact, "bench/bench_render.py --compare-exact", "tolerance"),
     ("point_error.json", point_error, "bench/bench_point_error.py", "tolerance"),
