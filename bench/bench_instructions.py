@@ -24,7 +24,9 @@ and prints both counts, their ratio this / other, and whether the two images are
 channel bit for bit) or the largest relative difference of their illuminance at lit pixels: a
 change of the shading's algorithm may move the image within the tolerance.
 
-Writes build/bench/instructions.json, with --compare build/bench/instructions_compare.json.
+A checkout whose library is older than its C sources is refused (its count would not be of the
+commit it is named by). Writes build/bench/instructions.json, with --compare
+build/bench/instructions_compare.json.
 Needs valgrind (a developer tool for this bench only, no dependency of the product).
 """
 import argparse
@@ -67,6 +69,11 @@ def build(lib):
         return so, so
     dirty = subprocess.run(git + ["status", "--porcelain", "--untracked-files=no", "--",
                                   "core/clib", "Makefile"], capture_output=True, text=True).stdout
+    src = os.path.join(lib, "core", "clib")
+    stale = os.path.isfile(so) and any(
+        os.path.getmtime(os.path.join(src, f)) > os.path.getmtime(so) for f in os.listdir(src))
+    if stale:  # the count would be of an older build than the commit names
+        sys.exit(f"bench_instructions.py: {so} is older than {src}: run make lib there")
     return so, name + (" with uncommitted changes to core/clib or the Makefile"
                        if dirty.strip() else "")
 
