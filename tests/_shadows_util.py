@@ -38,6 +38,25 @@ def quad_net(c):
     return np.concatenate([xyz, np.ones((2, 2, 1))], axis=2)
 
 
+def quadric_net(ax, ay):
+    """The biquadratic patch z = ax x^2 + ay y^2 over [-1, 1]^2, exactly (the Bernstein coefficients
+    of x^2 over [-1, 1] are 1, -1, 1)."""
+    b = np.array([1.0, -1.0, 1.0])
+    z = ax * b[:, None] + ay * b[None, :]
+    x, y = np.meshgrid([-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], indexing="ij")
+    return np.stack([x, y, z, np.ones_like(z)], axis=2)
+
+
+def trough_net():
+    """The parabolic trough z = y^2 over [-2, 2] x [-1, 1], exactly (linear along x, quadratic
+    across)."""
+    net = np.zeros((2, 3, 4))
+    for i, x in enumerate((-2.0, 2.0)):
+        for j, (y, z) in enumerate(((-1, 1), (0, -1), (1, 1))):  # control points of z = y^2
+            net[i, j] = (x, y, z, 1.0)
+    return net
+
+
 def box_nets(lo, hi):
     (x0, y0, z0), (x1, y1, z1) = lo, hi
     v = lambda i, j, k: [(x0, x1)[i], (y0, y1)[j], (z0, z1)[k]]  # noqa: E731

@@ -99,16 +99,6 @@ def test_a_rod_between_any_fixed_lines_keeps_the_row():
         assert hidden == [not expect]
 
 
-def own_patch(a, curved_x):
-    """A biquadratic patch over [-1, 1]^2: z = a y^2 (and - a x^2 more where curved_x), P at its
-    middle (0, 0, 0) with the normal +z."""
-    z = np.array([[a, -a, a]] * 3, float)
-    if curved_x:
-        z = z + np.array([[a], [-a], [a]])
-    x, y = np.meshgrid([-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], indexing="ij")
-    return np.stack([x, y, z, np.ones_like(z)], axis=2)
-
-
 ROWS = [0.0, 0.5, -0.5, 1.0, 1.6, -2.4, 3.0, -4.0, 8.0]  # across offsets; tubes 2 above P
 
 
@@ -119,7 +109,7 @@ def test_own_patch_left_out_only_where_it_hides_nothing(shape):
     on top of a dome (z = -(x^2 + y^2)), every row; at the bottom of a trough (z = y^2, walls at 45
     degrees seen from P), the rows above its walls, and none of the rows its walls hide. P's patch
     is the only occluder, so a row it is left out of has no candidate and no line."""
-    net = own_patch(-1.0, True) if shape == "dome" else own_patch(1.0, False)
+    net = U.quadric_net(-1.0, -1.0) if shape == "dome" else U.quadric_net(0.0, 1.0)
     cs = U.cscene_of([net])
     rig = U.RigStruct([0, 0, 2.0], [1, 0, 0], [0, -1, 0], ROWS, [-0.6], [0.6], radius=0.013)
     P, N = np.zeros(3), np.array([0.0, 0.0, 1.0])

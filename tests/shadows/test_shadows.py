@@ -245,10 +245,7 @@ def test_concave_trough_shadows_itself():
     """A parabolic trough z = y^2 (exact quadratic Bezier across): a point on its floor off the
     middle is hidden from rows beyond the far wall by the surface itself, not near P (no acne);
     checked against rays on a fine tessellation."""
-    net = np.zeros((2, 3, 4))
-    for i, x in enumerate((-2.0, 2.0)):
-        for j, (y, z) in enumerate(((-1, 1), (0, -1), (1, 1))):  # control points of z = y^2
-            net[i, j] = (x, y, z, 1.0)
+    net = U.trough_net()
     cs = scene(net)
     rig = U.RigStruct([-1.5, 2.5, 1.5], [1, 0, 0], [0, -1, 0], np.linspace(0, 5, 11), [0], [3.0])
     tris = U.tessellate([net], 200)

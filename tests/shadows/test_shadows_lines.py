@@ -141,16 +141,8 @@ def curved_own_patch(surface):
     and unit normal at (x, y): the parabolic trough z = y^2 (concave across), or the saddle
     z = (x^2 - y^2) / 2 (concave along x, convex along y), both exact quadratic Bezier patches."""
     if surface == "trough":
-        net = np.zeros((2, 3, 4))
-        for i, x in enumerate((-2.0, 2.0)):
-            for j, (y, z) in enumerate(((-1, 1), (0, -1), (1, 1))):
-                net[i, j] = (x, y, z, 1.0)
-        return net, lambda x, y: (np.array([x, y, y * y]), np.array([0.0, -2 * y, 1.0]))
-    net = np.zeros((3, 3, 4))
-    a = (1.0, -1.0, 1.0)  # Bernstein coefficients of x^2 (and y^2) over [-1, 1]
-    for i, x in enumerate((-1.0, 0.0, 1.0)):
-        for j, y in enumerate((-1.0, 0.0, 1.0)):
-            net[i, j] = (x, y, 0.5 * (a[i] - a[j]), 1.0)
+        return U.trough_net(), lambda x, y: (np.array([x, y, y * y]), np.array([0.0, -2 * y, 1.0]))
+    net = U.quadric_net(0.5, -0.5)
     return net, lambda x, y: (np.array([x, y, 0.5 * (x * x - y * y)]), np.array([-x, y, 1.0]))
 
 
